@@ -1,0 +1,109 @@
+//! The environment contract shared by the simulator and the real blimp.
+//!
+//! Modelled on Gymnasium's `Env`: `reset(seed)` starts an episode and
+//! `step(action)` advances one tick. A tick returns what a real blimp's
+//! controller would receive in that interval (the range readings, each
+//! timestamped, some missing) and never the true state: the simulator exposes
+//! its true state through its own inherent methods, for evaluation only.
+//!
+//! There is no reward here on purpose: the reward `-|d|` depends on the target
+//! altitude, which belongs to the task, not to the vehicle.
+
+use serde::{Deserialize, Serialize};
+
+use crate::MotorCommand;
+
+/// One ultrasound measurement as the controller receives it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RangeReading {
+    /// When the echo was taken, seconds since reset, on the vehicle's clock.
+    pub t_s: f64,
+    /// Measured distance to the floor, metres; `None` when no echo came back.
+    pub range_m: Option<f64>,
+}
+
+/// What `reset` and `step` hand to the controller.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Observation {
+    /// The readings that arrived during the interval, oldest first (may be empty).
+    pub readings: Vec<RangeReading>,
+}
+
+/// The result of one tick.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Step {
+    /// What the sensor delivered during the tick.
+    pub observation: Observation,
+    /// A real terminal state was reached (for the simulator: only when configured
+    /// to end on a collision; online learning never ends the flight).
+    pub terminated: bool,
+    /// The episode was cut off from outside (time limit, lost link).
+    pub truncated: bool,
+}
+
+/// Static facts about an environment, for the flight loop and for checks.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EnvSpec {
+    /// Length of one `step`, seconds.
+    pub tick_s: f64,
+    /// Nominal interval between two range readings, seconds.
+    pub sensor_period_s: f64,
+    /// Height of the floor, metres (0 by convention).
+    pub floor_m: f64,
+    /// Highest height the range sensor can reach before the hull touches the ceiling, metres.
+    pub max_height_m: f64,
+}
+
+/// Why an environment could not step.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum EnvError {
+    /// `step` was called before `reset`.
+    #[error("step called before reset")]
+    NotReset,
+    /// The link to the vehicle failed.
+    #[error("link to the vehicle failed: {0}")]
+    Link(String),
+    /// The environment is in a state it cannot continue from.
+    #[error("environment cannot continue: {0}")]
+    Invalid(String),
+}
+
+/// A vertical-axis blimp the controller can fly: simulated or real.
+pub trait Env {
+    /// Static facts: tick length, sensor rate, flight envelope.
+    fn spec(&self) -> EnvSpec;
+
+    /// Start a new flight from the configured start state, with all randomness drawn from `seed`.
+    fn reset(&mut self, seed: u64) -> Result<Observation, EnvError>;
+
+    /// Apply `command` for one tick (zero-order hold) and return what arrived meanwhile.
+    ///
+    /// A `MotorCommand` is in range by construction: the flight loop turns a
+    /// controller's raw wish into one with [`MotorCommand::clamped`] and counts
+    /// every clamping, so nothing out of range is accepted silently.
+    fn step(&mut self, command: MotorCommand) -> Result<Step, EnvError>;
+}
+
+/// The true vertical state of a simulated blimp, for evaluation and logging only.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TrueState {
+    /// Simulated time, seconds since reset.
+    pub t_s: f64,
+    /// Height of the range sensor above the floor, metres.
+    pub height_m: f64,
+    /// Vertical velocity, metres per second, positive upward.
+    pub velocity_mps: f64,
+    /// Contacts with floor or ceiling after the first lift-off, so far.
+    pub collisions: u32,
+}
+
+/// Access to the true state, which only a simulator has.
+///
+/// Kept apart from [`Env`] on purpose: a controller is handed estimates, never
+/// an environment, and the flight loop uses this only to score and log a flight.
+/// Real hardware returns `None`.
+pub trait GroundTruth {
+    /// The true state now, if this environment knows it.
+    fn true_state(&self) -> Option<TrueState>;
+}

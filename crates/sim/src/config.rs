@@ -1,0 +1,460 @@
+//! Every physical parameter of the simulated blimp, with its unit, default and source.
+//!
+//! The defaults describe the paper's vehicle (Sec. III): a commercial 1.8 m
+//! envelope carrying a ~200 g gondola with two thrust motors, flying in a
+//! factory hall with a 5 m ceiling (Sec. V). Where the paper gives no number,
+//! the reason for the value is written beside the field.
+
+use serde::{Deserialize, Serialize};
+
+/// Standard gravity, m/s^2 (ISO 80000-3).
+pub const GRAVITY_MPS2: f64 = 9.80665;
+
+/// The complete simulator configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimConfig {
+    /// The envelope, its air and its mass.
+    pub hull: HullConfig,
+    /// The two thrust motors.
+    pub motors: MotorConfig,
+    /// Vertical air currents in the hall.
+    pub gust: GustConfig,
+    /// Slow changes of the static lift: helium loss, temperature, payload.
+    pub scenario: ScenarioConfig,
+    /// The flight space.
+    pub hall: HallConfig,
+    /// The downward ultrasound range sensor.
+    pub sensor: SensorConfig,
+    /// Integration step of the dynamics, seconds.
+    pub integration_step_s: f64,
+    /// Height of the sensor above the floor at reset, metres (0 = resting on the floor).
+    pub start_height_m: f64,
+    /// End the episode (`terminated`) at a collision instead of flying on.
+    pub terminate_on_collision: bool,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            hull: HullConfig::default(),
+            motors: MotorConfig::default(),
+            gust: GustConfig::default(),
+            scenario: ScenarioConfig::default(),
+            hall: HallConfig::default(),
+            sensor: SensorConfig::default(),
+            // 10 ms: 10 RK4 steps per 100 ms sensor period; the fastest time
+            // constant (motor lag, 0.3 s) is 30 steps long, so RK4 is far inside
+            // its stability region and its error is below 1e-8 m per second.
+            integration_step_s: 0.01,
+            // Online learning starts from switch-on, with the blimp on the floor.
+            start_height_m: 0.0,
+            // The paper's online learning never restarts the blimp (Sec. V).
+            terminate_on_collision: false,
+        }
+    }
+}
+
+/// The envelope: a prolate ellipsoid of helium, with the gondola below it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct HullConfig {
+    /// Envelope length, metres (paper, Sec. III: a commercial 1.8 m envelope).
+    pub length_m: f64,
+    /// Largest envelope diameter, metres. 0.6 m gives fineness ratio 3, typical
+    /// of small indoor envelopes, and ~0.34 m^3 of helium: enough gross lift
+    /// (~0.35 kg) for the paper's 200 g gondola plus envelope and ballast.
+    pub diameter_m: f64,
+    /// Drop from the envelope's underside to the range sensor at the gondola's
+    /// bottom, metres (the gondola hangs under the envelope).
+    pub gondola_drop_m: f64,
+    /// Air density, kg/m^3: ISA at 20 degC and 1013.25 hPa.
+    pub air_density_kg_m3: f64,
+    /// Density of the lifting gas, kg/m^3: helium at 20 degC and 1013.25 hPa.
+    pub helium_density_kg_m3: f64,
+    /// Net static lift at trim (buoyancy minus weight), newtons; negative = heavy.
+    /// Indoor blimps are trimmed slightly heavy so that they sink when the
+    /// motors stop; -3 mN is 0.3 g, about 1% of the gondola's weight.
+    pub trim_net_lift_n: f64,
+    /// Drag coefficient for vertical motion, based on the area seen from above.
+    /// A circular cylinder in subcritical cross-flow has C_d ~ 1.2; end effects of
+    /// a fineness-3 body reduce it to ~0.6-0.8 (Hoerner, Fluid-Dynamic Drag,
+    /// 1965, ch. 3): 0.8. At 0.3 m/s the Reynolds number is ~1.2e4 (subcritical).
+    pub drag_coefficient: f64,
+    /// Linear (viscous and skin-friction) damping, N s/m. GT-MAB's identified
+    /// vertical damping is 0.048 N s/m (Cho et al., ICRA 2017); a larger hull has
+    /// more, so that value is a lower bound taken as it is.
+    pub linear_damping_n_s_per_m: f64,
+}
+
+impl Default for HullConfig {
+    fn default() -> Self {
+        HullConfig {
+            length_m: 1.8,
+            diameter_m: 0.6,
+            gondola_drop_m: 0.15,
+            air_density_kg_m3: 1.204,
+            helium_density_kg_m3: 0.166,
+            trim_net_lift_n: -0.003,
+            drag_coefficient: 0.8,
+            linear_damping_n_s_per_m: 0.048,
+        }
+    }
+}
+
+/// The two gondola motors, oriented vertically (paper, Sec. VI).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MotorConfig {
+    /// Number of thrust motors (paper: two, one each side of the gondola).
+    pub count: u32,
+    /// Thrust of one motor at command 1.0 spinning forward, newtons. 60 mN (6 g)
+    /// per small brushed motor on a 3.7 V cell; with two at the 0.8 limit the
+    /// blimp climbs at ~0.35 m/s, "a few tens of cm/s".
+    pub max_thrust_per_motor_n: f64,
+    /// Commands with |u| at or below this produce no thrust: the motor's static
+    /// friction is not overcome (the dead zone behind the paper's virtual PWM).
+    pub dead_zone: f64,
+    /// Thrust spinning backwards divided by thrust forwards at the same speed;
+    /// propellers are pitched for one direction, 0.6-0.8 reversed is typical.
+    pub reverse_thrust_ratio: f64,
+    /// First-order time constant of the rotor speed, seconds; ~0.3 s for a small
+    /// coreless motor with a 10 cm propeller.
+    pub lag_s: f64,
+}
+
+impl Default for MotorConfig {
+    fn default() -> Self {
+        MotorConfig {
+            count: 2,
+            max_thrust_per_motor_n: 0.06,
+            dead_zone: 0.15,
+            reverse_thrust_ratio: 0.75,
+            lag_s: 0.3,
+        }
+    }
+}
+
+/// Vertical air currents, modelled as an Ornstein-Uhlenbeck force.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GustConfig {
+    /// Stationary standard deviation of the gust force, newtons. 3 mN is the
+    /// drag of a ~5 cm/s vertical draught on this hull, typical of a heated hall.
+    pub force_std_n: f64,
+    /// Correlation time of the gust force, seconds (draughts last seconds).
+    pub correlation_time_s: f64,
+}
+
+impl Default for GustConfig {
+    fn default() -> Self {
+        GustConfig {
+            force_std_n: 0.003,
+            correlation_time_s: 3.0,
+        }
+    }
+}
+
+/// A change of payload at a given time.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PayloadStep {
+    /// When the payload changes, seconds since reset.
+    pub t_s: f64,
+    /// Change of net lift, newtons (negative = extra weight picked up).
+    pub delta_lift_n: f64,
+}
+
+/// Slow changes of the static lift over a flight.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct ScenarioConfig {
+    /// Linear drift of the net lift, newtons per second (helium loss through the
+    /// envelope, warming or cooling of the gas). Off by default.
+    pub lift_drift_n_per_s: f64,
+    /// Step changes of payload. None by default.
+    pub payload_steps: Vec<PayloadStep>,
+}
+
+/// The flight space.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct HallConfig {
+    /// Ceiling height above the floor, metres (paper, Sec. V: a 5 m factory hall).
+    pub ceiling_m: f64,
+}
+
+impl Default for HallConfig {
+    fn default() -> Self {
+        HallConfig { ceiling_m: 5.0 }
+    }
+}
+
+/// The downward ultrasound range sensor.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SensorConfig {
+    /// Readings per second, Hz (SRF08 and MaxBotix-class sensors: ~10 Hz).
+    pub rate_hz: f64,
+    /// Standard deviation of the range noise before quantisation, metres.
+    pub noise_std_m: f64,
+    /// Quantisation step, metres (paper, Sec. VI: 1 cm resolution).
+    pub resolution_m: f64,
+    /// Shortest range reported, metres; closer objects read as this (SRF08: 3 cm).
+    pub min_range_m: f64,
+    /// Longest range; beyond it no echo returns, metres (SRF08: ~6 m).
+    pub max_range_m: f64,
+    /// Probability that a reading is a spurious echo, uniform over the range
+    /// (multipath off walls and machinery; ~1% in an open hall).
+    pub spike_probability: f64,
+    /// Probability that a reading is missing (no echo: soft floor, steep angle).
+    pub dropout_probability: f64,
+}
+
+impl Default for SensorConfig {
+    fn default() -> Self {
+        SensorConfig {
+            rate_hz: 10.0,
+            noise_std_m: 0.01,
+            resolution_m: 0.01,
+            min_range_m: 0.03,
+            max_range_m: 6.0,
+            spike_probability: 0.01,
+            dropout_probability: 0.02,
+        }
+    }
+}
+
+/// A configuration value that cannot describe a physical blimp.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SimConfigError {
+    /// A field has a value outside what is physically possible.
+    #[error("sim.{field} = {value} is invalid: {reason}")]
+    Invalid {
+        /// Dotted path of the field below `sim`.
+        field: &'static str,
+        /// The offending value.
+        value: f64,
+        /// What a valid value looks like.
+        reason: &'static str,
+    },
+}
+
+fn check(
+    field: &'static str,
+    value: f64,
+    ok: bool,
+    reason: &'static str,
+) -> Result<(), SimConfigError> {
+    if value.is_finite() && ok {
+        Ok(())
+    } else {
+        Err(SimConfigError::Invalid {
+            field,
+            value,
+            reason,
+        })
+    }
+}
+
+impl SimConfig {
+    /// Check every field for physical sense; the first bad field is reported.
+    pub fn validate(&self) -> Result<(), SimConfigError> {
+        let h = &self.hull;
+        check("hull.length_m", h.length_m, h.length_m > 0.0, "must be > 0")?;
+        check(
+            "hull.diameter_m",
+            h.diameter_m,
+            h.diameter_m > 0.0 && h.diameter_m <= h.length_m,
+            "must be > 0 and at most hull.length_m (a prolate envelope)",
+        )?;
+        check(
+            "hull.gondola_drop_m",
+            h.gondola_drop_m,
+            h.gondola_drop_m >= 0.0,
+            "must be >= 0",
+        )?;
+        check(
+            "hull.air_density_kg_m3",
+            h.air_density_kg_m3,
+            h.air_density_kg_m3 > 0.0,
+            "must be > 0",
+        )?;
+        check(
+            "hull.helium_density_kg_m3",
+            h.helium_density_kg_m3,
+            h.helium_density_kg_m3 >= 0.0 && h.helium_density_kg_m3 < h.air_density_kg_m3,
+            "must be >= 0 and below the air density, or nothing lifts",
+        )?;
+        check(
+            "hull.trim_net_lift_n",
+            h.trim_net_lift_n,
+            crate::hull::Hull::new(h).structural_mass_kg() > 0.0,
+            "leaves no mass for envelope and gondola (net lift exceeds gross lift)",
+        )?;
+        check(
+            "hull.drag_coefficient",
+            h.drag_coefficient,
+            h.drag_coefficient >= 0.0,
+            "must be >= 0",
+        )?;
+        check(
+            "hull.linear_damping_n_s_per_m",
+            h.linear_damping_n_s_per_m,
+            h.linear_damping_n_s_per_m >= 0.0,
+            "must be >= 0",
+        )?;
+        let m = &self.motors;
+        check(
+            "motors.count",
+            f64::from(m.count),
+            m.count >= 1,
+            "must be at least 1",
+        )?;
+        check(
+            "motors.max_thrust_per_motor_n",
+            m.max_thrust_per_motor_n,
+            m.max_thrust_per_motor_n >= 0.0,
+            "must be >= 0",
+        )?;
+        check(
+            "motors.dead_zone",
+            m.dead_zone,
+            (0.0..blimp_core::COMMAND_MAX).contains(&m.dead_zone),
+            "must be in [0, 0.8), or no command produces thrust",
+        )?;
+        check(
+            "motors.reverse_thrust_ratio",
+            m.reverse_thrust_ratio,
+            (0.0..=1.0).contains(&m.reverse_thrust_ratio),
+            "must be in [0, 1]",
+        )?;
+        check("motors.lag_s", m.lag_s, m.lag_s > 0.0, "must be > 0")?;
+        let g = &self.gust;
+        check(
+            "gust.force_std_n",
+            g.force_std_n,
+            g.force_std_n >= 0.0,
+            "must be >= 0",
+        )?;
+        check(
+            "gust.correlation_time_s",
+            g.correlation_time_s,
+            g.correlation_time_s > 0.0,
+            "must be > 0",
+        )?;
+        check(
+            "scenario.lift_drift_n_per_s",
+            self.scenario.lift_drift_n_per_s,
+            true,
+            "must be finite",
+        )?;
+        for step in &self.scenario.payload_steps {
+            check(
+                "scenario.payload_steps.t_s",
+                step.t_s,
+                step.t_s >= 0.0,
+                "must be >= 0",
+            )?;
+            check(
+                "scenario.payload_steps.delta_lift_n",
+                step.delta_lift_n,
+                true,
+                "must be finite",
+            )?;
+        }
+        let hull_height = h.diameter_m + h.gondola_drop_m;
+        check(
+            "hall.ceiling_m",
+            self.hall.ceiling_m,
+            self.hall.ceiling_m > hull_height,
+            "must be above the floor by more than the blimp is tall (hull.diameter_m + hull.gondola_drop_m)",
+        )?;
+        let s = &self.sensor;
+        check("sensor.rate_hz", s.rate_hz, s.rate_hz > 0.0, "must be > 0")?;
+        check(
+            "sensor.noise_std_m",
+            s.noise_std_m,
+            s.noise_std_m >= 0.0,
+            "must be >= 0",
+        )?;
+        check(
+            "sensor.resolution_m",
+            s.resolution_m,
+            s.resolution_m >= 0.0,
+            "must be >= 0 (0 = no quantisation)",
+        )?;
+        check(
+            "sensor.min_range_m",
+            s.min_range_m,
+            s.min_range_m >= 0.0,
+            "must be >= 0",
+        )?;
+        check(
+            "sensor.max_range_m",
+            s.max_range_m,
+            s.max_range_m > s.min_range_m,
+            "must exceed sensor.min_range_m",
+        )?;
+        check(
+            "sensor.spike_probability",
+            s.spike_probability,
+            (0.0..=1.0).contains(&s.spike_probability),
+            "must be a probability in [0, 1]",
+        )?;
+        check(
+            "sensor.dropout_probability",
+            s.dropout_probability,
+            (0.0..=1.0).contains(&s.dropout_probability)
+                && s.dropout_probability + s.spike_probability <= 1.0,
+            "must be a probability in [0, 1], and with sensor.spike_probability at most 1",
+        )?;
+        let period = 1.0 / s.rate_hz;
+        check(
+            "integration_step_s",
+            self.integration_step_s,
+            self.integration_step_s > 0.0 && self.integration_step_s <= period,
+            "must be > 0 and at most one sensor period (1 / sensor.rate_hz)",
+        )?;
+        check(
+            "start_height_m",
+            self.start_height_m,
+            self.start_height_m >= 0.0 && self.start_height_m + hull_height <= self.hall.ceiling_m,
+            "must put the whole blimp between floor and ceiling",
+        )?;
+        Ok(())
+    }
+}
+
+/// Documentation of every field of [`SimConfig`], keyed by its dotted path, for `blimp config`.
+pub const FIELD_DOCS: &[(&str, &str)] = &[
+    ("hull.length_m", "envelope length, metres"),
+    ("hull.diameter_m", "largest envelope diameter, metres"),
+    ("hull.gondola_drop_m", "envelope underside to range sensor, metres"),
+    ("hull.air_density_kg_m3", "air density, kg/m^3 (ISA, 20 degC)"),
+    ("hull.helium_density_kg_m3", "lifting-gas density, kg/m^3"),
+    ("hull.trim_net_lift_n", "net static lift at trim, newtons (negative = heavy)"),
+    ("hull.drag_coefficient", "vertical drag coefficient on the area seen from above, dimensionless"),
+    ("hull.linear_damping_n_s_per_m", "linear damping, N s/m"),
+    ("motors.count", "number of thrust motors"),
+    ("motors.max_thrust_per_motor_n", "thrust of one motor at command 1.0, newtons"),
+    ("motors.dead_zone", "commands with |u| at or below this give no thrust, dimensionless"),
+    ("motors.reverse_thrust_ratio", "reverse thrust / forward thrust, dimensionless"),
+    ("motors.lag_s", "rotor-speed time constant, seconds"),
+    ("gust.force_std_n", "stationary std of the vertical gust force, newtons"),
+    ("gust.correlation_time_s", "gust correlation time, seconds"),
+    ("scenario.lift_drift_n_per_s", "drift of net lift, newtons per second"),
+    ("scenario.payload_steps", "list of { t_s = seconds, delta_lift_n = newtons }"),
+    ("hall.ceiling_m", "ceiling height above the floor, metres"),
+    ("sensor.rate_hz", "range readings per second, Hz"),
+    ("sensor.noise_std_m", "range noise std before quantisation, metres"),
+    ("sensor.resolution_m", "quantisation step, metres"),
+    ("sensor.min_range_m", "shortest range reported, metres"),
+    ("sensor.max_range_m", "longest range with an echo, metres"),
+    ("sensor.spike_probability", "probability of a spurious echo per reading"),
+    ("sensor.dropout_probability", "probability of a missing echo per reading"),
+    ("integration_step_s", "integration step of the dynamics, seconds"),
+    ("start_height_m", "sensor height above the floor at reset, metres"),
+    ("terminate_on_collision", "end the episode at a collision (true/false)"),
+];
