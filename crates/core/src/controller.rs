@@ -1,6 +1,6 @@
 //! The controller contract: estimate in, motor command out.
 
-use crate::{MotorCommand, StateEstimate};
+use crate::StateEstimate;
 
 /// Why a controller could not produce a command.
 #[derive(Debug, thiserror::Error)]
@@ -31,7 +31,7 @@ pub trait Controller {
     /// The command to hold until the next decision, as a raw number.
     ///
     /// `target_m` is the target altitude `h*` in metres. The flight loop clamps
-    /// the result into `[-0.8, 0.8]` with [`MotorCommand::clamped`] and counts
+    /// the result into `[-0.8, 0.8]` with [`MotorCommand::clamped`](crate::MotorCommand::clamped) and counts
     /// each clamping, so a controller cannot slip an out-of-range command past it.
     fn decide(&mut self, estimate: &StateEstimate, target_m: f64) -> Result<f64, ControllerError>;
 

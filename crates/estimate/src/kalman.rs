@@ -1,0 +1,310 @@
+//! The constant-velocity Kalman filter with gating.
+
+use blimp_core::{RangeReading, StateEstimate};
+use serde::{Deserialize, Serialize};
+
+/// Tuning of the filter. None of it describes the blimp.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FilterConfig {
+    /// Power spectral density of the white-noise acceleration, m^2/s^3. The
+    /// blimp's accelerations are below ~0.1 m/s^2 and change over ~1 s; 6e-4
+    /// minimises the velocity error on the default simulator (see the crate's
+    /// `tuning` test, which sweeps it).
+    pub accel_noise_psd_m2_s3: f64,
+    /// Standard deviation of the range noise, metres (sensor datasheet: ~1 cm).
+    pub range_noise_std_m: f64,
+    /// Quantisation step of the readings, metres (paper: 1 cm).
+    pub range_resolution_m: f64,
+    /// Innovations beyond this many standard deviations are rejected as spikes.
+    /// 4 sigma rejects 6e-5 of good readings under Gaussian noise.
+    pub gate_sigma: f64,
+    /// After this many consecutive rejections the filter re-initialises at the reading.
+    pub reinit_after_rejections: u32,
+    /// Velocity uncertainty at initialisation, m/s (the blimp may be drifting).
+    pub initial_velocity_std_mps: f64,
+}
+
+impl Default for FilterConfig {
+    fn default() -> Self {
+        FilterConfig {
+            accel_noise_psd_m2_s3: 6e-4,
+            range_noise_std_m: 0.01,
+            range_resolution_m: 0.01,
+            gate_sigma: 4.0,
+            reinit_after_rejections: 5,
+            initial_velocity_std_mps: 0.3,
+        }
+    }
+}
+
+/// Documentation of every field of [`FilterConfig`], for `blimp config`.
+pub const FIELD_DOCS: &[(&str, &str)] = &[
+    ("accel_noise_psd_m2_s3", "white-noise acceleration PSD, m^2/s^3"),
+    ("range_noise_std_m", "range noise std, metres"),
+    ("range_resolution_m", "range quantisation step, metres"),
+    ("gate_sigma", "innovation gate, standard deviations"),
+    ("reinit_after_rejections", "consecutive rejections before re-initialising"),
+    ("initial_velocity_std_mps", "velocity std at initialisation, m/s"),
+];
+
+/// A filter setting that cannot work.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum FilterConfigError {
+    /// A field is out of its valid range.
+    #[error("filter.{field} = {value} is invalid: {reason}")]
+    Invalid {
+        /// The field's name.
+        field: &'static str,
+        /// The offending value.
+        value: f64,
+        /// What is required.
+        reason: &'static str,
+    },
+}
+
+impl FilterConfig {
+    /// Check every field.
+    pub fn validate(&self) -> Result<(), FilterConfigError> {
+        let checks: [(&'static str, f64, bool, &'static str); 6] = [
+            (
+                "accel_noise_psd_m2_s3",
+                self.accel_noise_psd_m2_s3,
+                self.accel_noise_psd_m2_s3 > 0.0,
+                "must be > 0",
+            ),
+            (
+                "range_noise_std_m",
+                self.range_noise_std_m,
+                self.range_noise_std_m >= 0.0,
+                "must be >= 0",
+            ),
+            (
+                "range_resolution_m",
+                self.range_resolution_m,
+                self.range_resolution_m >= 0.0,
+                "must be >= 0",
+            ),
+            (
+                "gate_sigma",
+                self.gate_sigma,
+                self.gate_sigma > 0.0,
+                "must be > 0",
+            ),
+            (
+                "reinit_after_rejections",
+                f64::from(self.reinit_after_rejections),
+                self.reinit_after_rejections >= 1,
+                "must be at least 1",
+            ),
+            (
+                "initial_velocity_std_mps",
+                self.initial_velocity_std_mps,
+                self.initial_velocity_std_mps > 0.0,
+                "must be > 0",
+            ),
+        ];
+        for (field, value, ok, reason) in checks {
+            if !(value.is_finite() && ok) {
+                return Err(FilterConfigError::Invalid {
+                    field,
+                    value,
+                    reason,
+                });
+            }
+        }
+        if self.range_noise_std_m == 0.0 && self.range_resolution_m == 0.0 {
+            return Err(FilterConfigError::Invalid {
+                field: "range_noise_std_m",
+                value: 0.0,
+                reason: "noise and resolution cannot both be 0 (the filter would trust readings exactly)",
+            });
+        }
+        Ok(())
+    }
+
+    fn measurement_variance_m2(&self) -> f64 {
+        self.range_noise_std_m.powi(2) + self.range_resolution_m.powi(2) / 12.0
+    }
+}
+
+/// What the filter did with one reading.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ReadingOutcome {
+    /// Fused into the estimate.
+    Accepted,
+    /// Rejected as a spike by the innovation gate.
+    Gated,
+    /// Rejected: NaN, infinite or negative.
+    Invalid,
+    /// No echo: predict-only.
+    Missing,
+    /// Accepted as a fresh start, after too many rejections (or as the first reading).
+    Initialised,
+}
+
+/// Counts of what happened to the readings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct FilterStats {
+    /// Readings fused.
+    pub accepted: u64,
+    /// Readings rejected by the gate.
+    pub gated: u64,
+    /// Readings rejected as NaN, infinite or negative.
+    pub invalid: u64,
+    /// Missing echoes.
+    pub missing: u64,
+    /// Times the filter (re-)initialised at a reading.
+    pub initialisations: u64,
+}
+
+impl FilterStats {
+    /// Readings rejected for any reason (gated or invalid).
+    pub fn rejected(&self) -> u64 {
+        self.gated + self.invalid
+    }
+}
+
+/// The filter's state between readings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KalmanFilter {
+    config: FilterConfig,
+    /// `[height_m, velocity_mps]`.
+    x: [f64; 2],
+    /// Covariance of `x`.
+    p: [[f64; 2]; 2],
+    t_s: f64,
+    initialised: bool,
+    consecutive_rejections: u32,
+    stats: FilterStats,
+}
+
+impl KalmanFilter {
+    /// A filter waiting for its first reading.
+    pub fn new(config: FilterConfig) -> Result<KalmanFilter, FilterConfigError> {
+        config.validate()?;
+        Ok(KalmanFilter {
+            config,
+            x: [0.0; 2],
+            p: [[0.0; 2]; 2],
+            t_s: 0.0,
+            initialised: false,
+            consecutive_rejections: 0,
+            stats: FilterStats::default(),
+        })
+    }
+
+    /// Forget everything, as at switch-on.
+    pub fn reset(&mut self) {
+        let config = self.config.clone();
+        *self = KalmanFilter {
+            config,
+            x: [0.0; 2],
+            p: [[0.0; 2]; 2],
+            t_s: 0.0,
+            initialised: false,
+            consecutive_rejections: 0,
+            stats: FilterStats::default(),
+        };
+    }
+
+    /// What happened to the readings so far.
+    pub fn stats(&self) -> FilterStats {
+        self.stats
+    }
+
+    /// The current estimate, at the time of the last reading processed.
+    pub fn estimate(&self) -> StateEstimate {
+        StateEstimate {
+            t_s: self.t_s,
+            height_m: self.x[0],
+            velocity_mps: self.x[1],
+            initialised: self.initialised,
+        }
+    }
+
+    /// Standard deviations of height (m) and velocity (m/s).
+    pub fn std_dev(&self) -> (f64, f64) {
+        (self.p[0][0].sqrt(), self.p[1][1].sqrt())
+    }
+
+    /// Propagate the estimate to `t_s` (no-op for times not after the current one).
+    pub fn predict_to(&mut self, t_s: f64) {
+        let dt = t_s - self.t_s;
+        if !(dt > 0.0) || !dt.is_finite() {
+            return;
+        }
+        self.t_s = t_s;
+        if !self.initialised {
+            return;
+        }
+        let q = self.config.accel_noise_psd_m2_s3;
+        let [h, v] = self.x;
+        self.x = [h + dt * v, v];
+        let p = self.p;
+        // P' = F P F^T + Q for F = [[1, dt], [0, 1]].
+        let p00 = p[0][0] + dt * (p[0][1] + p[1][0]) + dt * dt * p[1][1] + q * dt.powi(3) / 3.0;
+        let p01 = p[0][1] + dt * p[1][1] + q * dt * dt / 2.0;
+        let p11 = p[1][1] + q * dt;
+        self.p = [[p00, p01], [p01, p11]];
+    }
+
+    fn initialise(&mut self, z: f64) {
+        self.x = [z, 0.0];
+        self.p = [
+            [self.config.measurement_variance_m2(), 0.0],
+            [0.0, self.config.initial_velocity_std_mps.powi(2)],
+        ];
+        self.initialised = true;
+        self.consecutive_rejections = 0;
+        self.stats.initialisations += 1;
+    }
+
+    /// Predict to the reading's time and fuse it.
+    pub fn process(&mut self, reading: &RangeReading) -> ReadingOutcome {
+        self.predict_to(reading.t_s);
+        let Some(z) = reading.range_m else {
+            self.stats.missing += 1;
+            return ReadingOutcome::Missing;
+        };
+        if !z.is_finite() || z < 0.0 {
+            self.stats.invalid += 1;
+            return ReadingOutcome::Invalid;
+        }
+        if !self.initialised {
+            self.initialise(z);
+            return ReadingOutcome::Initialised;
+        }
+        let r = self.config.measurement_variance_m2();
+        let innovation = z - self.x[0];
+        let s = self.p[0][0] + r;
+        if innovation * innovation > self.config.gate_sigma.powi(2) * s {
+            self.consecutive_rejections += 1;
+            if self.consecutive_rejections >= self.config.reinit_after_rejections {
+                self.initialise(z);
+                return ReadingOutcome::Initialised;
+            }
+            self.stats.gated += 1;
+            return ReadingOutcome::Gated;
+        }
+        self.consecutive_rejections = 0;
+        let k = [self.p[0][0] / s, self.p[1][0] / s];
+        self.x = [self.x[0] + k[0] * innovation, self.x[1] + k[1] * innovation];
+        // Joseph form keeps P symmetric positive definite under rounding.
+        let p = self.p;
+        let a = [[1.0 - k[0], 0.0], [-k[1], 1.0]];
+        let apa = |i: usize, j: usize| {
+            (0..2)
+                .map(|m| (0..2).map(|n| a[i][m] * p[m][n] * a[j][n]).sum::<f64>())
+                .sum::<f64>()
+        };
+        let p01 = apa(0, 1) + k[0] * k[1] * r;
+        self.p = [
+            [apa(0, 0) + k[0] * k[0] * r, p01],
+            [p01, apa(1, 1) + k[1] * k[1] * r],
+        ];
+        self.stats.accepted += 1;
+        ReadingOutcome::Accepted
+    }
+}

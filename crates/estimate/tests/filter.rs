@@ -1,0 +1,207 @@
+//! The Kalman filter against statistically checkable cases and the simulator.
+
+use blimp_core::{Env, GroundTruth, MotorCommand, RangeReading};
+use blimp_estimate::{FilterConfig, KalmanFilter, ReadingOutcome};
+use blimp_sim::{SimConfig, SimEnv};
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use rand_pcg::Pcg64;
+
+fn reading(t_s: f64, range_m: f64) -> RangeReading {
+    RangeReading {
+        t_s,
+        range_m: Some(range_m),
+    }
+}
+
+/// The filter's covariance must describe its actual errors: on a truth that
+/// matches its model (constant velocity, Gaussian noise), the normalised
+/// estimation error squared (NEES) averages to the state dimension, 2.
+#[test]
+fn filter_is_consistent_on_its_own_model() {
+    let config = FilterConfig {
+        range_resolution_m: 0.0,
+        accel_noise_psd_m2_s3: 1e-9,
+        ..FilterConfig::default()
+    };
+    let noise = Normal::new(0.0, config.range_noise_std_m).expect("valid std");
+    let mut rng = Pcg64::seed_from_u64(5);
+    let runs = 4000;
+    let mut nees_sum = 0.0;
+    for run in 0..runs {
+        let v = 0.1 * f64::from(run % 7) - 0.3;
+        let mut filter = KalmanFilter::new(config.clone()).expect("valid");
+        // Start with the exact first height so the velocity prior is the only prior.
+        for k in 0..60 {
+            let t = 0.1 * f64::from(k);
+            let truth = 2.0 + v * t;
+            filter.process(&reading(t, truth + noise.sample(&mut rng)));
+        }
+        let e = filter.estimate();
+        let (sh, sv) = filter.std_dev();
+        let eh = e.height_m - (2.0 + v * 5.9);
+        let ev = e.velocity_mps - v;
+        // Correlation is ignored in this scalar check; use the marginals only.
+        nees_sum += (eh / sh).powi(2) + (ev / sv).powi(2);
+    }
+    let nees = nees_sum / f64::from(runs);
+    // chi^2 with 2 dof has mean 2; the initial velocity prior (0.3 m/s std over
+    // true speeds within 0.3 m/s) adds a little, the sample error ~0.05.
+    assert!((nees - 2.0).abs() < 0.2, "mean NEES {nees}");
+}
+
+#[test]
+fn spikes_are_gated_and_missing_readings_extrapolate() {
+    let mut filter = KalmanFilter::new(FilterConfig::default()).expect("valid");
+    for k in 0..100 {
+        let t = 0.1 * f64::from(k);
+        filter.process(&reading(t, ((1.0 + 0.1 * t) * 100.0).round() / 100.0));
+    }
+    let before = filter.estimate();
+    assert_eq!(filter.process(&reading(10.0, 5.5)), ReadingOutcome::Gated);
+    let after_spike = filter.estimate();
+    assert!((after_spike.height_m - (before.height_m + 0.1 * before.velocity_mps)).abs() < 1e-9);
+    assert_eq!(
+        filter.process(&RangeReading {
+            t_s: 11.0,
+            range_m: None
+        }),
+        ReadingOutcome::Missing
+    );
+    let e = filter.estimate();
+    assert!((e.height_m - (after_spike.height_m + after_spike.velocity_mps)).abs() < 1e-9);
+    assert_eq!(
+        filter.process(&reading(11.1, f64::NAN)),
+        ReadingOutcome::Invalid
+    );
+    assert_eq!(
+        filter.process(&reading(11.2, f64::INFINITY)),
+        ReadingOutcome::Invalid
+    );
+    let stats = filter.stats();
+    assert_eq!((stats.gated, stats.missing, stats.invalid), (1, 1, 2));
+    assert_eq!(stats.rejected(), 3);
+}
+
+#[test]
+fn a_real_jump_is_accepted_after_consecutive_rejections() {
+    let config = FilterConfig::default();
+    let limit = config.reinit_after_rejections;
+    let mut filter = KalmanFilter::new(config).expect("valid");
+    for k in 0..50 {
+        filter.process(&reading(0.1 * f64::from(k), 1.0));
+    }
+    let mut outcomes = vec![];
+    for k in 0..limit {
+        outcomes.push(filter.process(&reading(5.0 + 0.1 * f64::from(k), 3.0)));
+    }
+    assert!(outcomes[..outcomes.len() - 1]
+        .iter()
+        .all(|o| *o == ReadingOutcome::Gated));
+    assert_eq!(outcomes.last(), Some(&ReadingOutcome::Initialised));
+    assert!((filter.estimate().height_m - 3.0).abs() < 1e-12);
+}
+
+struct Flight {
+    truth: Vec<(f64, f64)>,
+    readings: Vec<RangeReading>,
+}
+
+/// A 120 s default flight with a command profile that climbs, hovers and sinks.
+fn default_flight(seed: u64) -> Flight {
+    let mut env = SimEnv::new(SimConfig::default()).expect("valid");
+    let mut flight = Flight {
+        truth: vec![],
+        readings: vec![],
+    };
+    env.reset(seed).expect("reset");
+    for tick in 0..1200 {
+        let t = f64::from(tick) * 0.1;
+        let u = match t {
+            t if t < 8.0 => 0.8,
+            t if t < 40.0 => 0.3,
+            t if t < 55.0 => -0.4,
+            t if t < 80.0 => 0.45,
+            _ => 0.1,
+        };
+        let step = env.step(MotorCommand::new(u).expect("in range")).expect("step");
+        let truth = env.true_state().expect("reset");
+        flight.truth.push((truth.height_m, truth.velocity_mps));
+        flight.readings.extend(step.observation.readings);
+    }
+    flight
+}
+
+fn filter_errors(flight: &Flight, config: FilterConfig) -> (f64, f64) {
+    let mut filter = KalmanFilter::new(config).expect("valid");
+    let (mut sh, mut sv) = (0.0, 0.0);
+    for (r, (h, v)) in flight.readings.iter().zip(&flight.truth) {
+        filter.process(r);
+        let e = filter.estimate();
+        sh += (e.height_m - h).powi(2);
+        sv += (e.velocity_mps - v).powi(2);
+    }
+    let n = flight.truth.len() as f64;
+    ((sh / n).sqrt(), (sv / n).sqrt())
+}
+
+#[test]
+fn on_a_default_flight_the_filter_beats_raw_readings_and_finite_differences() {
+    for seed in [1, 2, 3] {
+        let flight = default_flight(seed);
+        let (est_h, est_v) = filter_errors(&flight, FilterConfig::default());
+        let (mut raw_h, mut raw_v, mut n_h, mut n_v) = (0.0, 0.0, 0.0, 0.0);
+        let mut previous: Option<f64> = None;
+        for (r, (h, v)) in flight.readings.iter().zip(&flight.truth) {
+            if let Some(z) = r.range_m {
+                raw_h += (z - h).powi(2);
+                n_h += 1.0;
+                if let Some(p) = previous {
+                    raw_v += ((z - p) / 0.1 - v).powi(2);
+                    n_v += 1.0;
+                }
+            }
+            previous = r.range_m;
+        }
+        let (raw_h, raw_v) = ((raw_h / n_h).sqrt(), (raw_v / n_v).sqrt());
+        assert!(est_h <= raw_h, "seed {seed}: height {est_h} vs raw {raw_h}");
+        assert!(
+            est_v < 0.2 * raw_v,
+            "seed {seed}: velocity {est_v} vs finite differences {raw_v}"
+        );
+        assert!(est_v < 0.03, "seed {seed}: velocity rms {est_v} m/s");
+    }
+}
+
+/// The default process noise is where the velocity error is lowest (within 10%).
+#[test]
+fn default_process_noise_is_near_the_best_on_the_simulator() {
+    let flights: Vec<Flight> = (10..14).map(default_flight).collect();
+    let mean_velocity_error = |q: f64| {
+        flights
+            .iter()
+            .map(|f| {
+                filter_errors(
+                    f,
+                    FilterConfig {
+                        accel_noise_psd_m2_s3: q,
+                        ..FilterConfig::default()
+                    },
+                )
+                .1
+            })
+            .sum::<f64>()
+            / flights.len() as f64
+    };
+    let default_q = FilterConfig::default().accel_noise_psd_m2_s3;
+    let at_default = mean_velocity_error(default_q);
+    let sweep: Vec<(f64, f64)> = [1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1]
+        .iter()
+        .map(|&q| (q, mean_velocity_error(q)))
+        .collect();
+    let best = sweep.iter().map(|(_, e)| *e).fold(f64::INFINITY, f64::min);
+    assert!(
+        at_default <= 1.1 * best,
+        "default q = {default_q}: {at_default}; sweep {sweep:?}"
+    );
+}
