@@ -1,1 +1,27 @@
-fn main(){}
+//! `blimp`: the command line of blimp-rl. Thin: parsing, files and exit codes;
+//! the work happens in the library crates.
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+mod cli;
+mod commands;
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(code) => code,
+        Err(error) => {
+            eprintln!("error: {error:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run() -> anyhow::Result<ExitCode> {
+    let args = cli::Cli::parse();
+    match args.command {
+        cli::Command::Sim(a) => commands::sim::run(&a),
+        cli::Command::Config(a) => commands::config::run(&a),
+    }
+}

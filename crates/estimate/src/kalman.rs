@@ -40,12 +40,21 @@ impl Default for FilterConfig {
 
 /// Documentation of every field of [`FilterConfig`], for `blimp config`.
 pub const FIELD_DOCS: &[(&str, &str)] = &[
-    ("accel_noise_psd_m2_s3", "white-noise acceleration PSD, m^2/s^3"),
+    (
+        "accel_noise_psd_m2_s3",
+        "white-noise acceleration PSD, m^2/s^3",
+    ),
     ("range_noise_std_m", "range noise std, metres"),
     ("range_resolution_m", "range quantisation step, metres"),
     ("gate_sigma", "innovation gate, standard deviations"),
-    ("reinit_after_rejections", "consecutive rejections before re-initialising"),
-    ("initial_velocity_std_mps", "velocity std at initialisation, m/s"),
+    (
+        "reinit_after_rejections",
+        "consecutive rejections before re-initialising",
+    ),
+    (
+        "initial_velocity_std_mps",
+        "velocity std at initialisation, m/s",
+    ),
 ];
 
 /// A filter setting that cannot work.
@@ -232,7 +241,7 @@ impl KalmanFilter {
     /// Propagate the estimate to `t_s` (no-op for times not after the current one).
     pub fn predict_to(&mut self, t_s: f64) {
         let dt = t_s - self.t_s;
-        if !(dt > 0.0) || !dt.is_finite() {
+        if dt.is_nan() || dt <= 0.0 || dt.is_infinite() {
             return;
         }
         self.t_s = t_s;

@@ -36,4 +36,6 @@
 
 mod kalman;
 
-pub use kalman::{FilterConfig, FilterConfigError, FilterStats, KalmanFilter, ReadingOutcome, FIELD_DOCS};
+pub use kalman::{
+    FilterConfig, FilterConfigError, FilterStats, KalmanFilter, ReadingOutcome, FIELD_DOCS,
+};

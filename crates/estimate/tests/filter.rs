@@ -124,7 +124,9 @@ fn default_flight(seed: u64) -> Flight {
             t if t < 80.0 => 0.45,
             _ => 0.1,
         };
-        let step = env.step(MotorCommand::new(u).expect("in range")).expect("step");
+        let step = env
+            .step(MotorCommand::new(u).expect("in range"))
+            .expect("step");
         let truth = env.true_state().expect("reset");
         flight.truth.push((truth.height_m, truth.velocity_mps));
         flight.readings.extend(step.observation.readings);

@@ -431,30 +431,78 @@ impl SimConfig {
 pub const FIELD_DOCS: &[(&str, &str)] = &[
     ("hull.length_m", "envelope length, metres"),
     ("hull.diameter_m", "largest envelope diameter, metres"),
-    ("hull.gondola_drop_m", "envelope underside to range sensor, metres"),
-    ("hull.air_density_kg_m3", "air density, kg/m^3 (ISA, 20 degC)"),
+    (
+        "hull.gondola_drop_m",
+        "envelope underside to range sensor, metres",
+    ),
+    (
+        "hull.air_density_kg_m3",
+        "air density, kg/m^3 (ISA, 20 degC)",
+    ),
     ("hull.helium_density_kg_m3", "lifting-gas density, kg/m^3"),
-    ("hull.trim_net_lift_n", "net static lift at trim, newtons (negative = heavy)"),
-    ("hull.drag_coefficient", "vertical drag coefficient on the area seen from above, dimensionless"),
+    (
+        "hull.trim_net_lift_n",
+        "net static lift at trim, newtons (negative = heavy)",
+    ),
+    (
+        "hull.drag_coefficient",
+        "vertical drag coefficient on the area seen from above, dimensionless",
+    ),
     ("hull.linear_damping_n_s_per_m", "linear damping, N s/m"),
     ("motors.count", "number of thrust motors"),
-    ("motors.max_thrust_per_motor_n", "thrust of one motor at command 1.0, newtons"),
-    ("motors.dead_zone", "commands with |u| at or below this give no thrust, dimensionless"),
-    ("motors.reverse_thrust_ratio", "reverse thrust / forward thrust, dimensionless"),
+    (
+        "motors.max_thrust_per_motor_n",
+        "thrust of one motor at command 1.0, newtons",
+    ),
+    (
+        "motors.dead_zone",
+        "commands with |u| at or below this give no thrust, dimensionless",
+    ),
+    (
+        "motors.reverse_thrust_ratio",
+        "reverse thrust / forward thrust, dimensionless",
+    ),
     ("motors.lag_s", "rotor-speed time constant, seconds"),
-    ("gust.force_std_n", "stationary std of the vertical gust force, newtons"),
+    (
+        "gust.force_std_n",
+        "stationary std of the vertical gust force, newtons",
+    ),
     ("gust.correlation_time_s", "gust correlation time, seconds"),
-    ("scenario.lift_drift_n_per_s", "drift of net lift, newtons per second"),
-    ("scenario.payload_steps", "list of { t_s = seconds, delta_lift_n = newtons }"),
+    (
+        "scenario.lift_drift_n_per_s",
+        "drift of net lift, newtons per second",
+    ),
+    (
+        "scenario.payload_steps",
+        "list of { t_s = seconds, delta_lift_n = newtons }",
+    ),
     ("hall.ceiling_m", "ceiling height above the floor, metres"),
     ("sensor.rate_hz", "range readings per second, Hz"),
-    ("sensor.noise_std_m", "range noise std before quantisation, metres"),
+    (
+        "sensor.noise_std_m",
+        "range noise std before quantisation, metres",
+    ),
     ("sensor.resolution_m", "quantisation step, metres"),
     ("sensor.min_range_m", "shortest range reported, metres"),
     ("sensor.max_range_m", "longest range with an echo, metres"),
-    ("sensor.spike_probability", "probability of a spurious echo per reading"),
-    ("sensor.dropout_probability", "probability of a missing echo per reading"),
-    ("integration_step_s", "integration step of the dynamics, seconds"),
-    ("start_height_m", "sensor height above the floor at reset, metres"),
-    ("terminate_on_collision", "end the episode at a collision (true/false)"),
+    (
+        "sensor.spike_probability",
+        "probability of a spurious echo per reading",
+    ),
+    (
+        "sensor.dropout_probability",
+        "probability of a missing echo per reading",
+    ),
+    (
+        "integration_step_s",
+        "integration step of the dynamics, seconds",
+    ),
+    (
+        "start_height_m",
+        "sensor height above the floor at reset, metres",
+    ),
+    (
+        "terminate_on_collision",
+        "end the episode at a collision (true/false)",
+    ),
 ];

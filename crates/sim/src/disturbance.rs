@@ -85,9 +85,17 @@ mod tests {
             .map(|i| (xs[i] - mean) * (xs[i + lag] - mean))
             .sum::<f64>()
             / (n - lag) as f64;
-        assert!((var.sqrt() / 0.003 - 1.0).abs() < 0.05, "std {}", var.sqrt());
+        assert!(
+            (var.sqrt() / 0.003 - 1.0).abs() < 0.05,
+            "std {}",
+            var.sqrt()
+        );
         // Autocorrelation at one correlation time is exp(-1).
-        assert!((cov / var - (-1.0f64).exp()).abs() < 0.05, "rho {}", cov / var);
+        assert!(
+            (cov / var - (-1.0f64).exp()).abs() < 0.05,
+            "rho {}",
+            cov / var
+        );
     }
 
     #[test]

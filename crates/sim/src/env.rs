@@ -164,9 +164,7 @@ impl Env for SimEnv {
                 ),
                 gust_n: run.gust.force_n(),
             };
-            let impact = self
-                .plant
-                .step(&mut run.state, u, forces, self.substep_s);
+            let impact = self.plant.step(&mut run.state, u, forces, self.substep_s);
             run.gust.advance();
             run.t_s += self.substep_s;
             if run.state.height_m > LIFT_OFF_HEIGHT_M {

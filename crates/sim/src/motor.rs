@@ -82,6 +82,10 @@ mod tests {
         // Full forward: 2 motors * 60 mN * ((0.8 - 0.15) / 0.85)^2.
         let expected = 2.0 * 0.06 * (0.65f64 / 0.85).powi(2);
         assert_relative_eq!(motors.steady_thrust_n(0.8), expected, epsilon = 1e-12);
-        assert_relative_eq!(motors.steady_thrust_n(-0.8), -0.75 * expected, epsilon = 1e-12);
+        assert_relative_eq!(
+            motors.steady_thrust_n(-0.8),
+            -0.75 * expected,
+            epsilon = 1e-12
+        );
     }
 }

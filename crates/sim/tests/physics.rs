@@ -15,7 +15,12 @@ fn plant(drag_coefficient: f64, linear_damping: f64) -> Plant {
         linear_damping_n_s_per_m: linear_damping,
         ..HullConfig::default()
     });
-    Plant::new(hull, Motors::new(&MotorConfig::default()), linear_damping, 50.0)
+    Plant::new(
+        hull,
+        Motors::new(&MotorConfig::default()),
+        linear_damping,
+        50.0,
+    )
 }
 
 fn fly(plant: &Plant, state: &mut PlantState, command: f64, net_lift_n: f64, seconds: f64) {
@@ -88,7 +93,11 @@ fn rotor_speed_follows_a_first_order_lag() {
     };
     fly(&plant, &mut s, 0.6, 0.0, 0.3);
     let target = plant.motors().commanded_speed(0.6);
-    assert_relative_eq!(s.rotor_speed, target * (1.0 - (-1.0f64).exp()), epsilon = 1e-8);
+    assert_relative_eq!(
+        s.rotor_speed,
+        target * (1.0 - (-1.0f64).exp()),
+        epsilon = 1e-8
+    );
 }
 
 #[test]
@@ -129,10 +138,12 @@ fn resting_on_the_floor_is_not_a_collision_but_landing_is() {
     assert_eq!(truth.height_m, 0.0, "a heavy blimp stays on the floor");
     assert_eq!(truth.collisions, 0);
     for _ in 0..60 {
-        env.step(MotorCommand::new(0.8).expect("in range")).expect("step");
+        env.step(MotorCommand::new(0.8).expect("in range"))
+            .expect("step");
     }
     for _ in 0..600 {
-        env.step(MotorCommand::new(-0.8).expect("in range")).expect("step");
+        env.step(MotorCommand::new(-0.8).expect("in range"))
+            .expect("step");
     }
     let truth = env.true_state().expect("reset");
     assert_eq!(truth.height_m, 0.0);
@@ -147,7 +158,9 @@ fn same_seed_same_flight_different_seed_different_flight() {
         env.reset(seed).expect("reset");
         for i in 0..300 {
             let u = if i < 100 { 0.6 } else { 0.2 };
-            let step = env.step(MotorCommand::new(u).expect("in range")).expect("step");
+            let step = env
+                .step(MotorCommand::new(u).expect("in range"))
+                .expect("step");
             readings.extend(step.observation.readings.iter().map(|r| r.range_m));
         }
         (readings, env.true_state().expect("reset").height_m)

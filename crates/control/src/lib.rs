@@ -1,0 +1,19 @@
+//! # blimp-control: classical controllers
+//!
+//! Controllers that need no learning. Each implements
+//! [`blimp_core::Controller`]; a new one goes in its own module here and gets a
+//! name in the flight crate's controller registry.
+//!
+//! ```
+//! use blimp_control::Constant;
+//! use blimp_core::{Controller, StateEstimate};
+//!
+//! let mut hold = Constant::new(0.3);
+//! let estimate = StateEstimate { t_s: 0.0, height_m: 1.0, velocity_mps: 0.0, initialised: true };
+//! assert_eq!(hold.decide(&estimate, 2.0).unwrap(), 0.3);
+//! ```
+#![deny(missing_docs)]
+
+mod constant;
+
+pub use constant::Constant;

@@ -1,0 +1,273 @@
+//! The whole configuration: `[sim]`, `[filter]`, `[flight]`, loaded from a
+//! partial TOML file over the defaults and validated once, here at the edge.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use blimp_estimate::{FilterConfig, FilterConfigError};
+use blimp_sim::{SimConfig, SimConfigError};
+use serde::{Deserialize, Serialize};
+
+/// The task: where the blimp should fly.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FlightConfig {
+    /// Target altitude `h*` of the range sensor above the floor, metres (paper, Fig. 4: 2 m).
+    pub target_m: f64,
+}
+
+impl Default for FlightConfig {
+    fn default() -> Self {
+        FlightConfig { target_m: 2.0 }
+    }
+}
+
+/// Every setting of blimp-rl.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    /// The simulated blimp and its sensor.
+    pub sim: SimConfig,
+    /// The Kalman filter.
+    pub filter: FilterConfig,
+    /// The task.
+    pub flight: FlightConfig,
+}
+
+/// Why a configuration was refused.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read config file {path}")]
+    Read {
+        /// The file.
+        path: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The TOML is malformed, names an unknown field or has a value of the wrong type.
+    #[error("config {origin}: {message}")]
+    Parse {
+        /// Where the text came from.
+        origin: String,
+        /// The parser's message, naming the field and the position.
+        message: String,
+    },
+    /// A simulator value is not physical.
+    #[error("config {origin}")]
+    Sim {
+        /// Where the text came from.
+        origin: String,
+        /// What is wrong.
+        source: SimConfigError,
+    },
+    /// A filter value cannot work.
+    #[error("config {origin}")]
+    Filter {
+        /// Where the text came from.
+        origin: String,
+        /// What is wrong.
+        source: FilterConfigError,
+    },
+    /// The task cannot be flown.
+    #[error("config {origin}: flight.{field} = {value} is invalid: {reason}")]
+    Flight {
+        /// Where the text came from.
+        origin: String,
+        /// The field.
+        field: &'static str,
+        /// The offending value.
+        value: f64,
+        /// What is required.
+        reason: String,
+    },
+}
+
+impl Config {
+    /// Parse a (partial) TOML text over the defaults and validate it.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Config, ConfigError> {
+        let config: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            origin: origin.to_owned(),
+            message: e.to_string().trim_end().to_owned(),
+        })?;
+        config.validate(origin)?;
+        Ok(config)
+    }
+
+    /// Load a (partial) TOML file over the defaults and validate it.
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Config::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// The defaults, or the file's settings over them.
+    pub fn load_or_default(path: Option<&Path>) -> Result<Config, ConfigError> {
+        match path {
+            Some(p) => Config::load(p),
+            None => {
+                let config = Config::default();
+                config.validate("defaults")?;
+                Ok(config)
+            }
+        }
+    }
+
+    /// Check every section.
+    pub fn validate(&self, origin: &str) -> Result<(), ConfigError> {
+        self.sim.validate().map_err(|source| ConfigError::Sim {
+            origin: origin.to_owned(),
+            source,
+        })?;
+        self.filter
+            .validate()
+            .map_err(|source| ConfigError::Filter {
+                origin: origin.to_owned(),
+                source,
+            })?;
+        let hull_height = self.sim.hull.diameter_m + self.sim.hull.gondola_drop_m;
+        let highest = self.sim.hall.ceiling_m - hull_height;
+        let t = self.flight.target_m;
+        if !(t.is_finite() && t > 0.0 && t < highest) {
+            return Err(ConfigError::Flight {
+                origin: origin.to_owned(),
+                field: "target_m",
+                value: t,
+                reason: format!(
+                    "must lie between the floor and the highest sensor height, 0 < target < {highest:.2} m"
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// The configuration as TOML with every field commented with its meaning and unit.
+    pub fn documented_toml(&self) -> Result<String, ConfigError> {
+        let value = toml::Value::try_from(self).map_err(|e| ConfigError::Parse {
+            origin: "serialisation".to_owned(),
+            message: e.to_string(),
+        })?;
+        let mut out = String::from(
+            "# blimp-rl configuration. Every field is optional: a file passed with\n\
+             # --config only needs the fields it changes.\n",
+        );
+        if let toml::Value::Table(table) = value {
+            write_table(&mut out, "", &table);
+        }
+        Ok(out)
+    }
+}
+
+/// The documentation of a field by its dotted path, if it has one.
+pub fn field_doc(path: &str) -> Option<&'static str> {
+    let (section, rest) = path.split_once('.')?;
+    let docs: &[(&str, &str)] = match section {
+        "sim" => blimp_sim::config::FIELD_DOCS,
+        "filter" => blimp_estimate::FIELD_DOCS,
+        "flight" => FLIGHT_FIELD_DOCS,
+        _ => return None,
+    };
+    docs.iter()
+        .find(|(key, _)| *key == rest)
+        .map(|(_, doc)| *doc)
+}
+
+const FLIGHT_FIELD_DOCS: &[(&str, &str)] = &[("target_m", "target altitude h*, metres")];
+
+fn write_table(out: &mut String, prefix: &str, table: &toml::map::Map<String, toml::Value>) {
+    let mut subtables = vec![];
+    for (key, value) in table {
+        let path = if prefix.is_empty() {
+            key.clone()
+        } else {
+            format!("{prefix}.{key}")
+        };
+        match value {
+            toml::Value::Table(t) => subtables.push((path, t)),
+            _ => {
+                let doc = field_doc(&path).unwrap_or("(undocumented)");
+                // Writing to a String cannot fail.
+                let _ = writeln!(out, "{key} = {value}  # {doc}");
+            }
+        }
+    }
+    for (path, t) in subtables {
+        let _ = writeln!(out, "\n[{path}]");
+        write_table(out, &path, t);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn leaf_paths(prefix: &str, value: &toml::Value, out: &mut Vec<String>) {
+        if let toml::Value::Table(t) = value {
+            for (k, v) in t {
+                let path = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                leaf_paths(&path, v, out);
+            }
+        } else {
+            out.push(prefix.to_owned());
+        }
+    }
+
+    #[test]
+    fn every_field_is_documented_and_the_documented_toml_round_trips() {
+        let config = Config::default();
+        let value = toml::Value::try_from(&config).expect("serialisable");
+        let mut paths = vec![];
+        leaf_paths("", &value, &mut paths);
+        assert!(paths.len() > 30);
+        for path in &paths {
+            assert!(field_doc(path).is_some(), "{path} has no documentation");
+        }
+        let text = config.documented_toml().expect("documented");
+        assert!(!text.contains("(undocumented)"));
+        let back = Config::from_toml_str(&text, "round trip").expect("parses");
+        assert_eq!(back, config);
+    }
+
+    #[test]
+    fn partial_files_override_only_what_they_name() {
+        let config = Config::from_toml_str("[sim.hull]\nlength_m = 2.0\n", "test").expect("valid");
+        assert_eq!(config.sim.hull.length_m, 2.0);
+        assert_eq!(config.sim.hull.diameter_m, 0.6);
+        assert_eq!(config.flight, FlightConfig::default());
+    }
+
+    #[test]
+    fn bad_values_name_the_field_and_the_value() {
+        let message = |text: &str| {
+            let error = Config::from_toml_str(text, "bad.toml").expect_err("must be refused");
+            let mut chain = error.to_string();
+            let mut source = std::error::Error::source(&error);
+            while let Some(cause) = source {
+                chain = format!("{chain}: {cause}");
+                source = cause.source();
+            }
+            chain
+        };
+        let m = message("[sim.hull]\nlengthh_m = 2.0\n");
+        assert!(m.contains("lengthh_m"), "{m}");
+        let m = message("[sim.hull]\nlength_m = \"long\"\n");
+        assert!(m.contains("length_m") && m.contains("bad.toml"), "{m}");
+        let m = message("[sim.sensor]\nrate_hz = 0.0\n");
+        assert!(m.contains("sim.sensor.rate_hz = 0"), "{m}");
+        let m = message("[sim.hall]\nceiling_m = -1.0\n");
+        assert!(m.contains("sim.hall.ceiling_m = -1"), "{m}");
+        let m = message("[sim.hull]\ntrim_net_lift_n = 10.0\n");
+        assert!(m.contains("sim.hull.trim_net_lift_n = 10"), "{m}");
+        let m = message("[flight]\ntarget_m = 7.0\n");
+        assert!(m.contains("flight.target_m = 7"), "{m}");
+        let m = message("[filter]\ngate_sigma = -2.0\n");
+        assert!(m.contains("filter.gate_sigma = -2"), "{m}");
+    }
+}

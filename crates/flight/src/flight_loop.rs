@@ -1,0 +1,177 @@
+//! The flight loop and the observer contract.
+
+use blimp_core::{
+    Controller, ControllerError, Env, EnvError, GroundTruth, MotorCommand, RangeReading,
+    StateEstimate, TrueState,
+};
+use blimp_estimate::{KalmanFilter, ReadingOutcome};
+
+/// What to fly: for how long, with which seed, to which altitude.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlightPlan {
+    /// Flight duration, seconds (the time limit: the flight is truncated there).
+    pub seconds: f64,
+    /// Seed of every random stream of the environment.
+    pub seed: u64,
+    /// Target altitude `h*`, metres above the floor.
+    pub target_m: f64,
+}
+
+/// Everything that happened in one tick, handed to every observer.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TickRecord {
+    /// Index of the tick, from 1.
+    pub tick: u64,
+    /// Time at the end of the tick, seconds since reset.
+    pub t_s: f64,
+    /// The true state at the end of the tick, if the environment knows it.
+    pub truth: Option<TrueState>,
+    /// The last reading that arrived in the tick, if any did.
+    pub reading: Option<RangeReading>,
+    /// What the filter did with that reading.
+    pub reading_outcome: Option<ReadingOutcome>,
+    /// The filter's estimate after the tick's readings.
+    pub estimate: StateEstimate,
+    /// The command that was applied during the tick.
+    pub command: f64,
+    /// Target altitude, metres.
+    pub target_m: f64,
+}
+
+/// An observer that failed (for example a trace file that cannot be written).
+#[derive(Debug, thiserror::Error)]
+#[error("observer {observer} failed: {reason}")]
+pub struct ObserverError {
+    /// Which observer.
+    pub observer: &'static str,
+    /// What went wrong.
+    pub reason: String,
+}
+
+/// Something that watches the flight: a trace writer, statistics, a progress bar.
+pub trait FlightObserver {
+    /// Called after every tick.
+    fn observe(&mut self, record: &TickRecord) -> Result<(), ObserverError>;
+
+    /// Called once when the flight ends.
+    fn finish(&mut self) -> Result<(), ObserverError> {
+        Ok(())
+    }
+}
+
+/// Why a flight stopped before its time limit with an error.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum FlightError {
+    /// The environment failed.
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// The controller failed.
+    #[error(transparent)]
+    Controller(#[from] ControllerError),
+    /// An observer failed.
+    #[error(transparent)]
+    Observer(#[from] ObserverError),
+    /// The plan cannot be flown.
+    #[error("invalid flight plan: {0}")]
+    Plan(String),
+}
+
+/// How a flight ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlightOutcome {
+    /// Ticks flown.
+    pub ticks: u64,
+    /// Decisions the controller made.
+    pub decisions: u64,
+    /// Commands that were outside `[-0.8, 0.8]` and were clamped.
+    pub clamped_commands: u64,
+    /// The environment reported a terminal state.
+    pub terminated: bool,
+}
+
+/// Fly `controller` on `env` for `plan.seconds`, filtering readings with `filter`.
+///
+/// The controller decides at reset and then every `controller.period_s()`
+/// (rounded to whole ticks, at least one); its command is clamped into range
+/// (and counted) and held until the next decision.
+pub fn fly<E: Env + GroundTruth>(
+    env: &mut E,
+    filter: &mut KalmanFilter,
+    controller: &mut dyn Controller,
+    plan: &FlightPlan,
+    observers: &mut [&mut dyn FlightObserver],
+) -> Result<FlightOutcome, FlightError> {
+    let spec = env.spec();
+    if plan.seconds.is_nan() || plan.seconds < 0.0 || plan.seconds.is_infinite() {
+        return Err(FlightError::Plan(format!(
+            "seconds = {} must be a finite number >= 0",
+            plan.seconds
+        )));
+    }
+    let period_s = controller.period_s();
+    if period_s.is_nan() || period_s <= 0.0 || period_s.is_infinite() {
+        return Err(FlightError::Plan(format!(
+            "controller {} has period {period_s} s; it must be > 0",
+            controller.name()
+        )));
+    }
+    let ticks_per_decision = ((period_s / spec.tick_s).round() as u64).max(1);
+    let total_ticks = (plan.seconds / spec.tick_s).round() as u64;
+
+    filter.reset();
+    controller.reset();
+    let first = env.reset(plan.seed)?;
+    for reading in &first.readings {
+        filter.process(reading);
+    }
+    let mut outcome = FlightOutcome {
+        ticks: 0,
+        decisions: 0,
+        clamped_commands: 0,
+        terminated: false,
+    };
+    let mut decide = |estimate: &StateEstimate, outcome: &mut FlightOutcome| {
+        let wish = controller.decide(estimate, plan.target_m)?;
+        let (command, clamped) = MotorCommand::clamped(wish);
+        outcome.decisions += 1;
+        outcome.clamped_commands += u64::from(clamped);
+        Ok::<MotorCommand, FlightError>(command)
+    };
+    let mut command = decide(&filter.estimate(), &mut outcome)?;
+    for tick in 1..=total_ticks {
+        let step = env.step(command)?;
+        let mut last = None;
+        for reading in &step.observation.readings {
+            last = Some((*reading, filter.process(reading)));
+        }
+        let t_s = tick as f64 * spec.tick_s;
+        // A tick in which nothing arrived (a lossy link) still moves the estimate on.
+        filter.predict_to(t_s);
+        let record = TickRecord {
+            tick,
+            t_s,
+            truth: env.true_state(),
+            reading: last.map(|(r, _)| r),
+            reading_outcome: last.map(|(_, o)| o),
+            estimate: filter.estimate(),
+            command: command.value(),
+            target_m: plan.target_m,
+        };
+        for observer in observers.iter_mut() {
+            observer.observe(&record)?;
+        }
+        outcome.ticks = tick;
+        if step.terminated || step.truncated {
+            outcome.terminated = step.terminated;
+            break;
+        }
+        if tick % ticks_per_decision == 0 {
+            command = decide(&record.estimate, &mut outcome)?;
+        }
+    }
+    for observer in observers.iter_mut() {
+        observer.finish()?;
+    }
+    Ok(outcome)
+}
