@@ -1,0 +1,209 @@
+//! The Cholesky factor `L L' = K + (sigma_n^2 + jitter) I` and its O(N^2) edits.
+//!
+//! Full factorisations and triangular solves are faer's. Growing the factor by
+//! a row, and removing a row and column (a rank-one update of the trailing
+//! block, faer's `rank_r_update_clobber`, then a shift), are written here:
+//! they are the online operations that keep every sample change O(N^2).
+//!
+//! The factor lives in the top-left `n x n` block of a larger matrix, whose
+//! capacity doubles when full, so adding a sample does not reallocate.
+
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch};
+use faer::linalg::cholesky::llt::update::rank_r_update_clobber;
+use faer::linalg::triangular_solve::{
+    solve_lower_triangular_in_place, solve_upper_triangular_in_place,
+};
+use faer::{Mat, MatMut, MatRef, Par};
+
+use crate::{GpError, Kernel};
+
+/// Relative jitters tried, in order, when a factorisation fails: multiples of
+/// the mean diagonal. The first is none at all; the last (1e-4) still changes
+/// predictions far less than any noise level a fit allows.
+const JITTER_LADDER: [f64; 6] = [0.0, 1e-12, 1e-10, 1e-8, 1e-6, 1e-4];
+
+#[derive(Debug, Clone)]
+pub(crate) struct Factor {
+    storage: Mat<f64>,
+    n: usize,
+    /// Jitter added to the diagonal beyond the noise, absolute.
+    pub(crate) jitter: f64,
+}
+
+/// Parallelism for O(N^3) work: faer's own threads pay off only on large
+/// matrices; below the threshold the thread start-up costs more than it saves.
+pub(crate) fn par_for(n: usize) -> Par {
+    if n >= 1000 {
+        Par::rayon(0)
+    } else {
+        Par::Seq
+    }
+}
+
+fn fill_covariance<K: Kernel>(
+    mut out: MatMut<'_, f64>,
+    kernel: &K,
+    inputs: &[f64],
+    diagonal_add: f64,
+) {
+    let d = kernel.input_dim();
+    let n = out.nrows();
+    let mut column = vec![0.0; n];
+    for j in 0..n {
+        let xj = &inputs[j * d..(j + 1) * d];
+        kernel.cross(&inputs[j * d..n * d], xj, &mut column[j..]);
+        for i in j..n {
+            out[(i, j)] = column[i];
+        }
+        out[(j, j)] = kernel.diag(xj) + diagonal_add;
+    }
+}
+
+impl Factor {
+    pub(crate) fn empty() -> Factor {
+        Factor {
+            storage: Mat::zeros(0, 0),
+            n: 0,
+            jitter: 0.0,
+        }
+    }
+
+    /// Factorise from scratch, escalating jitter until it succeeds.
+    pub(crate) fn build<K: Kernel>(
+        kernel: &K,
+        noise_variance: f64,
+        inputs: &[f64],
+        min_jitter: f64,
+    ) -> Result<Factor, GpError> {
+        let d = kernel.input_dim();
+        let n = inputs.len() / d;
+        let capacity = n.next_power_of_two().max(16);
+        let mut storage = Mat::zeros(capacity, capacity);
+        let scale = kernel.diag(inputs.get(..d).unwrap_or(&[])).abs() + noise_variance;
+        let par = par_for(n);
+        let mut buffer =
+            MemBuffer::new(cholesky_in_place_scratch::<f64>(n, par, Default::default()));
+        let mut tried = 0.0;
+        for relative in JITTER_LADDER {
+            let jitter = (relative * scale).max(min_jitter);
+            if jitter < tried {
+                continue;
+            }
+            tried = jitter;
+            let mut block = storage.as_mut().submatrix_mut(0, 0, n, n);
+            fill_covariance(block.as_mut(), kernel, inputs, noise_variance + jitter);
+            let ok = cholesky_in_place(
+                block,
+                Default::default(),
+                par,
+                MemStack::new(&mut buffer),
+                Default::default(),
+            )
+            .is_ok();
+            if ok {
+                return Ok(Factor { storage, n, jitter });
+            }
+        }
+        Err(GpError::NotPositiveDefinite {
+            samples: n,
+            jitter: tried,
+        })
+    }
+
+    pub(crate) fn l(&self) -> MatRef<'_, f64> {
+        self.storage.as_ref().submatrix(0, 0, self.n, self.n)
+    }
+
+    /// `x <- L^-1 x`.
+    pub(crate) fn solve_lower(&self, x: &mut [f64]) {
+        let n = self.n;
+        solve_lower_triangular_in_place(
+            self.l(),
+            MatMut::from_column_major_slice_mut(x, n, 1),
+            Par::Seq,
+        );
+    }
+
+    /// `x <- L^-T x`.
+    pub(crate) fn solve_upper(&self, x: &mut [f64]) {
+        let n = self.n;
+        solve_upper_triangular_in_place(
+            self.l().transpose(),
+            MatMut::from_column_major_slice_mut(x, n, 1),
+            Par::Seq,
+        );
+    }
+
+    /// Solve with the trailing block `L[from.., from..]` only: `x <- L[from..,from..]^-1 x`.
+    pub(crate) fn solve_lower_from(&self, from: usize, x: &mut [f64]) {
+        let m = self.n - from;
+        solve_lower_triangular_in_place(
+            self.storage.as_ref().submatrix(from, from, m, m),
+            MatMut::from_column_major_slice_mut(x, m, 1),
+            Par::Seq,
+        );
+    }
+
+    /// `sum_i ln L_ii`, half the log-determinant of the covariance.
+    pub(crate) fn half_log_det(&self) -> f64 {
+        (0..self.n).map(|i| self.storage[(i, i)].ln()).sum()
+    }
+
+    /// Append a row: `l` solves `L l = k` for the new point's covariances `k`,
+    /// and `diagonal^2 = k(x, x) + noise + jitter - l'l` must be positive.
+    pub(crate) fn push(&mut self, l: &[f64], diagonal: f64) {
+        let n = self.n;
+        if n + 1 > self.storage.nrows() {
+            let capacity = (2 * self.storage.nrows()).max(16);
+            let mut grown = Mat::zeros(capacity, capacity);
+            for j in 0..n {
+                grown.col_as_slice_mut(j)[j..n]
+                    .copy_from_slice(&self.storage.col_as_slice(j)[j..n]);
+            }
+            self.storage = grown;
+        }
+        for (j, v) in l.iter().enumerate() {
+            self.storage[(n, j)] = *v;
+        }
+        self.storage[(n, n)] = diagonal;
+        self.n += 1;
+    }
+
+    /// Remove sample `i`: the factor of the covariance without row and column `i`.
+    pub(crate) fn remove(&mut self, i: usize) -> Result<(), GpError> {
+        let n = self.n;
+        let tail = n - i - 1;
+        if tail > 0 {
+            // [L11 0 0; l21 l22 0; L31 l32 L33] -> [L11 0; L31 L33'] with
+            // L33' L33'^T = L33 L33^T + l32 l32^T.
+            let mut w = Mat::<f64>::zeros(tail, 1);
+            w.col_as_slice_mut(0)
+                .copy_from_slice(&self.storage.col_as_slice(i)[i + 1..n]);
+            let mut alpha = faer::diag::Diag::<f64>::full(1, 1.0);
+            rank_r_update_clobber(
+                self.storage
+                    .as_mut()
+                    .submatrix_mut(i + 1, i + 1, tail, tail),
+                w.as_mut(),
+                alpha.as_mut(),
+            )
+            .map_err(|_| GpError::NotPositiveDefinite {
+                samples: n - 1,
+                jitter: self.jitter,
+            })?;
+        }
+        // Shift: rows below i move up in the columns before i; columns after i
+        // move left (and up).
+        for j in 0..i {
+            self.storage.col_as_slice_mut(j).copy_within(i + 1..n, i);
+        }
+        for j in i + 1..n {
+            let (src_rows, dst) = (j..n, j - 1);
+            let column: Vec<f64> = self.storage.col_as_slice(j)[src_rows].to_vec();
+            self.storage.col_as_slice_mut(dst)[j - 1..n - 1].copy_from_slice(&column);
+        }
+        self.n -= 1;
+        Ok(())
+    }
+}

@@ -1,0 +1,439 @@
+//! Hyperparameter fitting by maximum marginal likelihood, on a snapshot.
+//!
+//! The free hyperparameters are optimised by argmin's L-BFGS (More-Thuente
+//! line search) in an unconstrained space: each log-hyperparameter with
+//! bounds `[ln lo, ln hi]` is `ln lo + (ln hi - ln lo) * sigmoid(u)`, so the
+//! bounds hold by construction and the noise never falls below its floor.
+//! The fit starts from the current values (warm start). A fit that fails, or
+//! ends with a NaN or a lower likelihood than it started from, keeps the
+//! previous hyperparameters and says why.
+//!
+//! [`Snapshot`] carries the samples to another thread; [`Snapshot::fit`] runs
+//! there while the live model keeps predicting and taking samples;
+//! [`Gp::adopt`] then swaps the result in, replaying what changed since the
+//! snapshot by O(N^2) edits rather than refactorising on the live thread.
+
+use std::sync::Mutex;
+use std::time::Instant;
+
+use argmin::core::{CostFunction, Executor, Gradient, State};
+use argmin::solver::linesearch::MoreThuenteLineSearch;
+use argmin::solver::quasinewton::LBFGS;
+use serde::{Deserialize, Serialize};
+
+use crate::likelihood::{log_marginal_likelihood_with_gradient, MeanMode};
+use crate::{Gp, GpError, Hyperparameters, Kernel, MeanTuning, ParamTuning};
+
+/// Settings of one fit.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FitOptions {
+    /// Most L-BFGS iterations.
+    pub max_iterations: u64,
+    /// Stop when the gradient norm (in the unconstrained space) falls below this.
+    pub gradient_tolerance: f64,
+    /// Stop when an iteration changes the negative log likelihood by less than this.
+    pub cost_tolerance: f64,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        FitOptions {
+            max_iterations: 100,
+            gradient_tolerance: 1e-5,
+            cost_tolerance: 1e-9,
+        }
+    }
+}
+
+/// How a fit ended.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum FitStatus {
+    /// New hyperparameters, at least as likely as the old.
+    Improved,
+    /// Nothing to fit (no free hyperparameters, or fewer than two samples).
+    NothingToFit,
+    /// The previous hyperparameters were kept, for this reason.
+    KeptPrevious(String),
+}
+
+/// What a fit did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FitReport<K> {
+    /// How it ended.
+    pub status: FitStatus,
+    /// The hyperparameters to use from now on.
+    pub hyperparameters: Hyperparameters<K>,
+    /// Log marginal likelihood at the start.
+    pub lml_before: f64,
+    /// Log marginal likelihood at the end.
+    pub lml_after: f64,
+    /// Likelihood evaluations (each O(N^3)).
+    pub evaluations: u64,
+    /// L-BFGS iterations.
+    pub iterations: u64,
+    /// Samples in the snapshot.
+    pub samples: usize,
+    /// Wall time of the fit, seconds.
+    pub seconds: f64,
+}
+
+/// A fit's result, ready to be adopted by the live model.
+#[derive(Debug, Clone)]
+pub struct FitOutcome<K: Kernel> {
+    /// What happened.
+    pub report: FitReport<K>,
+    model: Option<Gp<K>>,
+}
+
+/// The samples and settings of a model at one moment, without its factor.
+#[derive(Debug, Clone)]
+pub struct Snapshot<K: Kernel> {
+    data: Gp<K>,
+}
+
+/// Mean of the targets, or `fallback` when there are none.
+pub(crate) fn target_mean(targets: &[f64], fallback: f64) -> f64 {
+    if targets.is_empty() {
+        fallback
+    } else {
+        targets.iter().sum::<f64>() / targets.len() as f64
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Free {
+    index: usize,
+    log_lower: f64,
+    log_upper: f64,
+}
+
+fn sigmoid(u: f64) -> f64 {
+    1.0 / (1.0 + (-u).exp())
+}
+
+struct Objective<'a, K: Kernel> {
+    base: &'a Hyperparameters<K>,
+    mean: MeanMode,
+    inputs: &'a [f64],
+    targets: &'a [f64],
+    free: Vec<Free>,
+    log_params: Vec<f64>,
+    /// Evaluations so far and the best point seen (kept in case argmin fails later).
+    record: Mutex<Record>,
+}
+
+#[derive(Default)]
+struct Record {
+    evaluations: u64,
+    last: Option<(Vec<f64>, f64, Vec<f64>)>,
+    best: Option<(Vec<f64>, f64)>,
+}
+
+impl<K: Kernel> Objective<'_, K> {
+    fn hyper_at(&self, u: &[f64]) -> (K, f64) {
+        let mut p = self.log_params.clone();
+        for (f, ui) in self.free.iter().zip(u) {
+            p[f.index] = f.log_lower + (f.log_upper - f.log_lower) * sigmoid(*ui);
+        }
+        let k = p.len() - 1;
+        (self.base.kernel.with_log_params(&p[..k]), p[k].exp())
+    }
+
+    fn evaluate(&self, u: &[f64]) -> Result<(f64, Vec<f64>), argmin::core::Error> {
+        let mut record = self
+            .record
+            .lock()
+            .map_err(|_| argmin::core::Error::msg("poisoned"))?;
+        if let Some((last_u, cost, grad)) = &record.last {
+            if last_u.as_slice() == u {
+                return Ok((*cost, grad.clone()));
+            }
+        }
+        record.evaluations += 1;
+        let (kernel, noise) = self.hyper_at(u);
+        let lml = log_marginal_likelihood_with_gradient(
+            &kernel,
+            noise,
+            self.mean,
+            self.inputs,
+            self.targets,
+        )
+        .map_err(|e| argmin::core::Error::msg(e.to_string()))?;
+        if !lml.value.is_finite() || lml.gradient.iter().any(|g| !g.is_finite()) {
+            return Err(argmin::core::Error::msg(format!(
+                "likelihood not finite at {kernel:?}, noise {noise:e}"
+            )));
+        }
+        let cost = -lml.value;
+        let grad: Vec<f64> = self
+            .free
+            .iter()
+            .zip(u)
+            .map(|(f, ui)| {
+                let s = sigmoid(*ui);
+                -lml.gradient[f.index] * (f.log_upper - f.log_lower) * s * (1.0 - s)
+            })
+            .collect();
+        if record.best.as_ref().is_none_or(|(_, c)| cost < *c) {
+            record.best = Some((u.to_vec(), cost));
+        }
+        record.last = Some((u.to_vec(), cost, grad.clone()));
+        Ok((cost, grad))
+    }
+}
+
+/// argmin owns its problem; lending it a reference keeps the record readable afterwards.
+struct Borrowed<'o, 'a, K: Kernel>(&'o Objective<'a, K>);
+
+impl<K: Kernel> CostFunction for Borrowed<'_, '_, K> {
+    type Param = Vec<f64>;
+    type Output = f64;
+
+    fn cost(&self, u: &Self::Param) -> Result<Self::Output, argmin::core::Error> {
+        self.0.evaluate(u).map(|(c, _)| c)
+    }
+}
+
+impl<K: Kernel> Gradient for Borrowed<'_, '_, K> {
+    type Param = Vec<f64>;
+    type Gradient = Vec<f64>;
+
+    fn gradient(&self, u: &Self::Param) -> Result<Self::Gradient, argmin::core::Error> {
+        self.0.evaluate(u).map(|(_, g)| g)
+    }
+}
+
+/// Fit the free hyperparameters of `base` to the samples.
+pub fn fit_hyperparameters<K: Kernel>(
+    base: &Hyperparameters<K>,
+    tuning: &crate::Tuning,
+    inputs: &[f64],
+    targets: &[f64],
+    options: &FitOptions,
+) -> FitReport<K> {
+    let start = Instant::now();
+    let mut base = base.clone();
+    let mean = match tuning.mean {
+        MeanTuning::Fixed => MeanMode::Given(base.mean),
+        MeanTuning::TargetMean => {
+            base.mean = target_mean(targets, base.mean);
+            MeanMode::Given(base.mean)
+        }
+        MeanTuning::Fitted => MeanMode::Profiled,
+    };
+    let mut log_params = base.kernel.log_params();
+    log_params.push(base.noise_variance.ln());
+    let free: Vec<Free> = tuning
+        .kernel
+        .iter()
+        .chain(std::iter::once(&tuning.noise))
+        .enumerate()
+        .filter_map(|(index, t)| match *t {
+            ParamTuning::Fixed => None,
+            ParamTuning::Fitted { lower, upper } => Some(Free {
+                index,
+                log_lower: lower.ln(),
+                log_upper: upper.ln(),
+            }),
+        })
+        .collect();
+    let report = |status, hyperparameters, before, after, evaluations, iterations| FitReport {
+        status,
+        hyperparameters,
+        lml_before: before,
+        lml_after: after,
+        evaluations,
+        iterations,
+        samples: targets.len(),
+        seconds: start.elapsed().as_secs_f64(),
+    };
+    let objective = Objective {
+        base: &base,
+        mean,
+        inputs,
+        targets,
+        free: free.clone(),
+        log_params: log_params.clone(),
+        record: Mutex::new(Record::default()),
+    };
+    // Start inside the bounds: a value outside them is moved to the nearest bound
+    // (almost: at the bound itself the sigmoid's slope vanishes).
+    let u0: Vec<f64> = free
+        .iter()
+        .map(|f| {
+            let fraction = ((log_params[f.index] - f.log_lower) / (f.log_upper - f.log_lower))
+                .clamp(1e-4, 1.0 - 1e-4);
+            (fraction / (1.0 - fraction)).ln()
+        })
+        .collect();
+    let (kernel0, noise0) = objective.hyper_at(&u0);
+    let start_mean = match mean {
+        MeanMode::Given(m) => m,
+        MeanMode::Profiled => base.mean,
+    };
+    let start_hyper = Hyperparameters {
+        kernel: kernel0,
+        noise_variance: noise0,
+        mean: start_mean,
+    };
+    let before = match objective.evaluate(&u0) {
+        Ok((cost, _)) => -cost,
+        Err(e) => {
+            return report(
+                FitStatus::KeptPrevious(format!(
+                    "likelihood cannot be evaluated at the start: {e}"
+                )),
+                base.clone(),
+                f64::NAN,
+                f64::NAN,
+                1,
+                0,
+            )
+        }
+    };
+    if free.is_empty() || targets.len() < 2 {
+        let mut kept = base.clone();
+        if let MeanMode::Profiled = mean {
+            if let Ok(l) = log_marginal_likelihood_with_gradient(
+                &base.kernel,
+                base.noise_variance,
+                mean,
+                inputs,
+                targets,
+            ) {
+                kept.mean = l.mean;
+            }
+        }
+        return report(FitStatus::NothingToFit, kept, before, before, 1, 0);
+    }
+    let solver = LBFGS::new(MoreThuenteLineSearch::new(), 7)
+        .with_tolerance_grad(options.gradient_tolerance)
+        .and_then(|s| s.with_tolerance_cost(options.cost_tolerance));
+    let run = solver.and_then(|solver| {
+        Executor::new(Borrowed(&objective), solver)
+            .configure(|state| state.param(u0.clone()).max_iters(options.max_iterations))
+            .run()
+    });
+    let (iterations, failure) = match &run {
+        Ok(result) => (result.state().get_iter(), None),
+        Err(e) => (0, Some(e.to_string())),
+    };
+    let record = match objective.record.lock() {
+        Ok(r) => (r.evaluations, r.best.clone()),
+        Err(_) => (0, None),
+    };
+    let (evaluations, best) = record;
+    let Some((u_best, cost_best)) = best else {
+        return report(
+            FitStatus::KeptPrevious(failure.unwrap_or_else(|| "no evaluation succeeded".into())),
+            base.clone(),
+            before,
+            before,
+            evaluations,
+            iterations,
+        );
+    };
+    let after = -cost_best;
+    if !after.is_finite() || after < before {
+        return report(
+            FitStatus::KeptPrevious(format!("likelihood fell from {before} to {after}")),
+            start_hyper,
+            before,
+            before,
+            evaluations,
+            iterations,
+        );
+    }
+    let (kernel, noise_variance) = objective.hyper_at(&u_best);
+    let fitted_mean = match mean {
+        MeanMode::Given(m) => m,
+        MeanMode::Profiled => {
+            match log_marginal_likelihood_with_gradient(
+                &kernel,
+                noise_variance,
+                mean,
+                inputs,
+                targets,
+            ) {
+                Ok(l) => l.mean,
+                Err(_) => base.mean,
+            }
+        }
+    };
+    report(
+        FitStatus::Improved,
+        Hyperparameters {
+            kernel,
+            noise_variance,
+            mean: fitted_mean,
+        },
+        before,
+        after,
+        evaluations,
+        iterations,
+    )
+}
+
+impl<K: Kernel> Snapshot<K> {
+    /// Samples in the snapshot.
+    pub fn len(&self) -> usize {
+        self.data.len()
+    }
+
+    /// Whether the snapshot has no samples.
+    pub fn is_empty(&self) -> bool {
+        self.data.is_empty()
+    }
+
+    /// Fit the hyperparameters and factorise the snapshot's samples with them.
+    /// Runs anywhere (it owns its data); the live model is not touched.
+    pub fn fit(&self, options: &FitOptions) -> FitOutcome<K> {
+        let mut report = fit_hyperparameters(
+            &self.data.hyper,
+            &self.data.tuning,
+            &self.data.inputs,
+            &self.data.targets,
+            options,
+        );
+        let model = match self.data.rebuilt_with(report.hyperparameters.clone()) {
+            Ok(m) => Some(m),
+            Err(e) => {
+                report.status = FitStatus::KeptPrevious(format!(
+                    "fitted hyperparameters do not factorise: {e}"
+                ));
+                report.hyperparameters = self.data.hyper.clone();
+                None
+            }
+        };
+        report.seconds = report.seconds.max(0.0);
+        FitOutcome { report, model }
+    }
+}
+
+impl<K: Kernel> Gp<K> {
+    /// A copy of the samples and settings, for fitting on another thread.
+    pub fn snapshot(&self) -> Snapshot<K> {
+        Snapshot {
+            data: self.clone_data(),
+        }
+    }
+
+    /// Swap in a fit's hyperparameters. Samples added, merged or evicted since
+    /// the snapshot are replayed onto the fit's factor (O(N^2) each), so the
+    /// live thread does not refactorise. A fit that kept the previous
+    /// hyperparameters changes nothing.
+    pub fn adopt(&mut self, outcome: FitOutcome<K>) -> Result<(), GpError> {
+        match (outcome.report.status, outcome.model) {
+            (FitStatus::Improved, Some(model)) => self.take_over(model),
+            _ => Ok(()),
+        }
+    }
+
+    /// Fit the hyperparameters now, on this thread, and adopt them.
+    pub fn fit(&mut self, options: &FitOptions) -> Result<FitReport<K>, GpError> {
+        let outcome = self.snapshot().fit(options);
+        let report = outcome.report.clone();
+        self.adopt(outcome)?;
+        Ok(report)
+    }
+}

@@ -1,0 +1,209 @@
+//! Covariance functions behind a small trait, and the squared-exponential ARD kernel.
+//!
+//! Inference only talks to [`Kernel`], so a second kernel (Matern, say) is a
+//! new type implementing it, with no change to the model or the fit.
+
+use serde::{Deserialize, Serialize};
+
+/// A stationary covariance function with hyperparameters handled in log space.
+pub trait Kernel: Clone + std::fmt::Debug + Send + Sync + 'static {
+    /// Number of input coordinates.
+    fn input_dim(&self) -> usize;
+
+    /// Names of the hyperparameters, in the order of [`Kernel::log_params`].
+    fn param_names(&self) -> Vec<String>;
+
+    /// The natural logarithms of the hyperparameters.
+    fn log_params(&self) -> Vec<f64>;
+
+    /// The same kernel with other log-hyperparameters (same order and length).
+    fn with_log_params(&self, log_params: &[f64]) -> Self;
+
+    /// Check that every hyperparameter is usable (positive and finite).
+    fn validate(&self) -> Result<(), crate::GpError>;
+
+    /// `k(a, b)`.
+    fn eval(&self, a: &[f64], b: &[f64]) -> f64;
+
+    /// `k(a, b)` and its gradient with respect to the log-hyperparameters, written to `grad`.
+    fn eval_with_grad(&self, a: &[f64], b: &[f64], grad: &mut [f64]) -> f64;
+
+    /// `k(x, x)`.
+    fn diag(&self, x: &[f64]) -> f64 {
+        self.eval(x, x)
+    }
+
+    /// `k(x, t_i)` for every row `t_i` of `train` (row-major, `input_dim` columns), into `out`.
+    fn cross(&self, train: &[f64], x: &[f64], out: &mut [f64]) {
+        let d = self.input_dim();
+        for (o, t) in out.iter_mut().zip(train.chunks_exact(d)) {
+            *o = self.eval(t, x);
+        }
+    }
+
+    /// `sum_i w_i k(x, t_i)`: the predictive mean's inner product, without a buffer.
+    fn weighted_sum(&self, train: &[f64], x: &[f64], weights: &[f64]) -> f64 {
+        let d = self.input_dim();
+        train
+            .chunks_exact(d)
+            .zip(weights)
+            .map(|(t, w)| w * self.eval(t, x))
+            .sum()
+    }
+}
+
+/// Squared exponential with automatic relevance determination (paper, eq. 5):
+/// `k(x, y) = sigma_f^2 exp(-sum_j (x_j - y_j)^2 / (2 l_j^2))`.
+///
+/// Log-hyperparameters: `[ln sigma_f^2, ln l_1, ..., ln l_d]` (the same
+/// parametrisation as scikit-learn's `ConstantKernel * RBF`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SquaredExponentialArd {
+    /// Signal variance `sigma_f^2`, in the squared unit of the targets.
+    pub signal_variance: f64,
+    /// One length-scale per input coordinate, in that coordinate's unit.
+    pub length_scales: Vec<f64>,
+}
+
+impl SquaredExponentialArd {
+    /// A kernel with the given signal variance and length-scales.
+    pub fn new(signal_variance: f64, length_scales: Vec<f64>) -> Self {
+        SquaredExponentialArd {
+            signal_variance,
+            length_scales,
+        }
+    }
+
+    fn inverse_length_scales<const D: usize>(&self) -> [f64; D] {
+        let mut inv = [0.0; D];
+        for (i, l) in inv.iter_mut().zip(&self.length_scales) {
+            *i = 1.0 / l;
+        }
+        inv
+    }
+}
+
+/// Scaled squared distance, fixed-size so the compiler unrolls it.
+#[inline(always)]
+fn scaled_sq<const D: usize>(a: &[f64], b: &[f64], inv: &[f64; D]) -> f64 {
+    let mut s = 0.0;
+    for j in 0..D {
+        let t = (a[j] - b[j]) * inv[j];
+        s += t * t;
+    }
+    s
+}
+
+impl Kernel for SquaredExponentialArd {
+    fn input_dim(&self) -> usize {
+        self.length_scales.len()
+    }
+
+    fn param_names(&self) -> Vec<String> {
+        std::iter::once("signal_variance".to_owned())
+            .chain((0..self.length_scales.len()).map(|j| format!("length_scale[{j}]")))
+            .collect()
+    }
+
+    fn log_params(&self) -> Vec<f64> {
+        std::iter::once(self.signal_variance.ln())
+            .chain(self.length_scales.iter().map(|l| l.ln()))
+            .collect()
+    }
+
+    fn with_log_params(&self, log_params: &[f64]) -> Self {
+        SquaredExponentialArd {
+            signal_variance: log_params[0].exp(),
+            length_scales: log_params[1..].iter().map(|p| p.exp()).collect(),
+        }
+    }
+
+    fn validate(&self) -> Result<(), crate::GpError> {
+        let bad = |name: String, value: f64| crate::GpError::Hyperparameter {
+            name,
+            value,
+            reason: "must be positive and finite",
+        };
+        if !(self.signal_variance.is_finite() && self.signal_variance > 0.0) {
+            return Err(bad("signal_variance".into(), self.signal_variance));
+        }
+        if self.length_scales.is_empty() {
+            return Err(crate::GpError::Hyperparameter {
+                name: "length_scales".into(),
+                value: 0.0,
+                reason: "needs one length-scale per input coordinate",
+            });
+        }
+        for (j, l) in self.length_scales.iter().enumerate() {
+            if !(l.is_finite() && *l > 0.0) {
+                return Err(bad(format!("length_scale[{j}]"), *l));
+            }
+        }
+        Ok(())
+    }
+
+    fn eval(&self, a: &[f64], b: &[f64]) -> f64 {
+        let s: f64 = a
+            .iter()
+            .zip(b)
+            .zip(&self.length_scales)
+            .map(|((x, y), l)| ((x - y) / l).powi(2))
+            .sum();
+        self.signal_variance * (-0.5 * s).exp()
+    }
+
+    fn eval_with_grad(&self, a: &[f64], b: &[f64], grad: &mut [f64]) -> f64 {
+        let mut s = 0.0;
+        for (j, ((x, y), l)) in a.iter().zip(b).zip(&self.length_scales).enumerate() {
+            let t = ((x - y) / l).powi(2);
+            grad[j + 1] = t;
+            s += t;
+        }
+        let k = self.signal_variance * (-0.5 * s).exp();
+        grad[0] = k;
+        // d k / d ln l_j = k (x_j - y_j)^2 / l_j^2.
+        for g in &mut grad[1..] {
+            *g *= k;
+        }
+        k
+    }
+
+    fn diag(&self, _: &[f64]) -> f64 {
+        self.signal_variance
+    }
+
+    // The hot loops of prediction: written out for the learner's three inputs
+    // (d, v, a) so the distance unrolls; measured in `benches/gp.rs`.
+    fn cross(&self, train: &[f64], x: &[f64], out: &mut [f64]) {
+        if self.length_scales.len() == 3 {
+            let inv = self.inverse_length_scales::<3>();
+            for (o, t) in out.iter_mut().zip(train.chunks_exact(3)) {
+                *o = self.signal_variance * (-0.5 * scaled_sq(t, x, &inv)).exp();
+            }
+        } else {
+            let d = self.input_dim();
+            for (o, t) in out.iter_mut().zip(train.chunks_exact(d)) {
+                *o = self.eval(t, x);
+            }
+        }
+    }
+
+    fn weighted_sum(&self, train: &[f64], x: &[f64], weights: &[f64]) -> f64 {
+        if self.length_scales.len() == 3 {
+            let inv = self.inverse_length_scales::<3>();
+            let s: f64 = train
+                .chunks_exact(3)
+                .zip(weights)
+                .map(|(t, w)| w * (-0.5 * scaled_sq(t, x, &inv)).exp())
+                .sum();
+            self.signal_variance * s
+        } else {
+            let d = self.input_dim();
+            train
+                .chunks_exact(d)
+                .zip(weights)
+                .map(|(t, w)| w * self.eval(t, x))
+                .sum()
+        }
+    }
+}

@@ -1,0 +1,143 @@
+//! The log marginal likelihood and its analytic gradient.
+//!
+//! With `r = y - m`, `K_y = K + sigma_n^2 I = L L'` and `alpha = K_y^-1 r`
+//! (Rasmussen and Williams, *Gaussian Processes for Machine Learning*, 2006,
+//! eq. 2.30 and 5.9):
+//!
+//! ```text
+//! ln p(y | X, theta) = -r' alpha / 2 - sum_i ln L_ii - n ln(2 pi) / 2
+//! d/d theta_j        = tr((alpha alpha' - K_y^-1) dK_y/d theta_j) / 2
+//! ```
+//!
+//! The gradient is taken with respect to the log-hyperparameters (kernel
+//! first, then `ln sigma_n^2`), where `dK_y / d ln sigma_n^2 = sigma_n^2 I`.
+//! A profiled mean (`m = 1' K_y^-1 y / 1' K_y^-1 1`) maximises the likelihood
+//! over `m` exactly, so by the envelope theorem the same formula is the
+//! gradient of the profiled likelihood.
+
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::inverse::{inverse, inverse_scratch};
+use faer::Mat;
+
+use crate::factor::{par_for, Factor};
+use crate::{GpError, Kernel};
+
+/// The prior mean used in an evaluation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MeanMode {
+    /// This value.
+    Given(f64),
+    /// The value that maximises the likelihood for the other hyperparameters.
+    Profiled,
+}
+
+/// A log marginal likelihood with its gradient.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LmlGradient {
+    /// `ln p(y | X, theta)`.
+    pub value: f64,
+    /// Gradient with respect to `[kernel log-params..., ln sigma_n^2]`.
+    pub gradient: Vec<f64>,
+    /// The mean that was used.
+    pub mean: f64,
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// The profiled (generalised least squares) constant mean for a factor.
+pub(crate) fn profiled_mean(factor: &Factor, targets: &[f64]) -> f64 {
+    let mut a = targets.to_vec();
+    factor.solve_lower(&mut a);
+    let mut b = vec![1.0; targets.len()];
+    factor.solve_lower(&mut b);
+    // 1' K^-1 y = (L^-1 1)'(L^-1 y).
+    let denominator = dot(&b, &b);
+    if denominator > 0.0 {
+        dot(&b, &a) / denominator
+    } else {
+        0.0
+    }
+}
+
+/// The log marginal likelihood of `targets` at `inputs` (row-major), without gradient.
+pub fn log_marginal_likelihood<K: Kernel>(
+    kernel: &K,
+    noise_variance: f64,
+    mean: MeanMode,
+    inputs: &[f64],
+    targets: &[f64],
+) -> Result<f64, GpError> {
+    let factor = Factor::build(kernel, noise_variance, inputs, 0.0)?;
+    Ok(value_with(&factor, mean, targets).0)
+}
+
+fn value_with(factor: &Factor, mean: MeanMode, targets: &[f64]) -> (f64, f64, Vec<f64>) {
+    let m = match mean {
+        MeanMode::Given(m) => m,
+        MeanMode::Profiled => profiled_mean(factor, targets),
+    };
+    let mut z: Vec<f64> = targets.iter().map(|y| y - m).collect();
+    factor.solve_lower(&mut z);
+    let n = targets.len() as f64;
+    let value =
+        -0.5 * dot(&z, &z) - factor.half_log_det() - 0.5 * n * (2.0 * std::f64::consts::PI).ln();
+    factor.solve_upper(&mut z);
+    (value, m, z)
+}
+
+/// The log marginal likelihood and its gradient with respect to the log-hyperparameters.
+///
+/// O(N^3) (one factorisation and one inverse) plus O(N^2 d) kernel gradients.
+pub fn log_marginal_likelihood_with_gradient<K: Kernel>(
+    kernel: &K,
+    noise_variance: f64,
+    mean: MeanMode,
+    inputs: &[f64],
+    targets: &[f64],
+) -> Result<LmlGradient, GpError> {
+    let d = kernel.input_dim();
+    let n = targets.len();
+    if inputs.len() != n * d {
+        return Err(GpError::Dimension {
+            expected: n * d,
+            got: inputs.len(),
+        });
+    }
+    let factor = Factor::build(kernel, noise_variance, inputs, 0.0)?;
+    let (value, m, alpha) = value_with(&factor, mean, targets);
+    let par = par_for(n);
+    let mut k_inv = Mat::<f64>::zeros(n, n);
+    inverse(
+        k_inv.as_mut(),
+        factor.l(),
+        par,
+        MemStack::new(&mut MemBuffer::new(inverse_scratch::<f64>(n, par))),
+    );
+    let p = kernel.log_params().len();
+    let mut gradient = vec![0.0; p + 1];
+    let mut g = vec![0.0; p];
+    let mut noise_trace = 0.0;
+    for j in 0..n {
+        let xj = &inputs[j * d..(j + 1) * d];
+        let k_col = k_inv.col_as_slice(j);
+        for i in j..n {
+            let w = alpha[i] * alpha[j] - k_col[i];
+            kernel.eval_with_grad(&inputs[i * d..(i + 1) * d], xj, &mut g);
+            let weight = if i == j { 0.5 * w } else { w };
+            for (acc, gi) in gradient.iter_mut().zip(&g) {
+                *acc += weight * gi;
+            }
+            if i == j {
+                noise_trace += w;
+            }
+        }
+    }
+    gradient[p] = 0.5 * noise_variance * noise_trace;
+    Ok(LmlGradient {
+        value,
+        gradient,
+        mean: m,
+    })
+}

@@ -1,0 +1,608 @@
+//! The fitted model: samples, factor and weights, kept current by O(N^2) edits.
+
+use serde::{Deserialize, Serialize};
+
+use crate::factor::Factor;
+use crate::likelihood::profiled_mean;
+use crate::{GpError, Hyperparameters, Kernel, MeanTuning, StoreOptions, Tuning};
+
+/// A prediction at one point.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Prediction {
+    /// Predictive mean.
+    pub mean: f64,
+    /// Variance of the latent function at the point.
+    pub variance: f64,
+    /// Variance of a new observation there (latent variance plus noise).
+    pub variance_with_noise: f64,
+}
+
+/// What [`Gp::insert`] did with a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Insertion {
+    /// Added as a new sample at this index.
+    Added {
+        /// Index of the new sample.
+        index: usize,
+    },
+    /// Added after evicting the least recently updated sample (the budget was full).
+    AddedEvicting {
+        /// Index of the new sample.
+        index: usize,
+        /// Id of the evicted sample.
+        evicted_id: u64,
+    },
+    /// Merged into the existing sample at this index, which now stands for `count` samples.
+    Merged {
+        /// Index of the sample merged into.
+        index: usize,
+        /// How many samples it now stands for.
+        count: u32,
+    },
+}
+
+/// Counters of numerical events, for reports.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Diagnostics {
+    /// Full factorisations (initial builds, hyperparameter changes, recoveries).
+    pub factorisations: u64,
+    /// Times an online edit lost positive definiteness and the factor was
+    /// rebuilt with more jitter.
+    pub jitter_escalations: u64,
+    /// Jitter currently on the diagonal, absolute.
+    pub jitter: f64,
+    /// Samples merged into existing ones.
+    pub merges: u64,
+    /// Samples evicted by the budget.
+    pub evictions: u64,
+}
+
+/// An exact Gaussian process with a constant prior mean.
+///
+/// ```
+/// use blimp_gp::{Gp, Hyperparameters, SquaredExponentialArd, StoreOptions, Tuning};
+///
+/// let kernel = SquaredExponentialArd::new(1.0, vec![0.5]);
+/// let hyper = Hyperparameters { kernel, noise_variance: 1e-4, mean: 0.0 };
+/// let tuning = Tuning::all_fixed(&hyper.kernel);
+/// let mut gp = Gp::new(hyper, tuning, StoreOptions::default())?;
+/// for i in 0..20 {
+///     let x = i as f64 / 10.0;
+///     gp.insert(&[x], x.sin())?;
+/// }
+/// assert!((gp.predict_mean(&[0.55])? - 0.55f64.sin()).abs() < 1e-3);
+/// # Ok::<(), blimp_gp::GpError>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct Gp<K: Kernel> {
+    pub(crate) hyper: Hyperparameters<K>,
+    pub(crate) tuning: Tuning,
+    pub(crate) store: StoreOptions,
+    pub(crate) dim: usize,
+    pub(crate) inputs: Vec<f64>,
+    pub(crate) targets: Vec<f64>,
+    pub(crate) counts: Vec<u32>,
+    pub(crate) ids: Vec<u64>,
+    pub(crate) stamps: Vec<u64>,
+    pub(crate) next_id: u64,
+    pub(crate) clock: u64,
+    factor: Factor,
+    /// `L^-1 (y - m)`.
+    z: Vec<f64>,
+    /// `(K + sigma_n^2 I)^-1 (y - m)`.
+    alpha: Vec<f64>,
+    diagnostics: Diagnostics,
+}
+
+fn check_finite(what: &'static str, values: &[f64]) -> Result<(), GpError> {
+    match values.iter().find(|v| !v.is_finite()) {
+        Some(v) => Err(GpError::NotFinite { what, value: *v }),
+        None => Ok(()),
+    }
+}
+
+impl<K: Kernel> Gp<K> {
+    /// An empty model.
+    pub fn new(
+        hyper: Hyperparameters<K>,
+        tuning: Tuning,
+        store: StoreOptions,
+    ) -> Result<Self, GpError> {
+        hyper.validate()?;
+        tuning.validate(&hyper.kernel)?;
+        let dim = hyper.kernel.input_dim();
+        store.validate(dim)?;
+        Ok(Gp {
+            hyper,
+            tuning,
+            store,
+            dim,
+            inputs: Vec::new(),
+            targets: Vec::new(),
+            counts: Vec::new(),
+            ids: Vec::new(),
+            stamps: Vec::new(),
+            next_id: 0,
+            clock: 0,
+            factor: Factor::empty(),
+            z: Vec::new(),
+            alpha: Vec::new(),
+            diagnostics: Diagnostics::default(),
+        })
+    }
+
+    /// A model of the given samples (row-major inputs), factorised once; no merging.
+    pub fn with_samples(
+        hyper: Hyperparameters<K>,
+        tuning: Tuning,
+        store: StoreOptions,
+        inputs: &[f64],
+        targets: &[f64],
+    ) -> Result<Self, GpError> {
+        let mut gp = Gp::new(hyper, tuning, store)?;
+        if inputs.len() != targets.len() * gp.dim {
+            return Err(GpError::Dimension {
+                expected: targets.len() * gp.dim,
+                got: inputs.len(),
+            });
+        }
+        check_finite("input", inputs)?;
+        check_finite("target", targets)?;
+        gp.inputs = inputs.to_vec();
+        gp.targets = targets.to_vec();
+        gp.counts = vec![1; targets.len()];
+        gp.ids = (0..targets.len() as u64).collect();
+        gp.stamps = gp.ids.clone();
+        gp.next_id = targets.len() as u64;
+        gp.clock = gp.next_id;
+        gp.refactorise(0.0)?;
+        Ok(gp)
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.targets.len()
+    }
+
+    /// Whether there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.targets.is_empty()
+    }
+
+    /// Number of input coordinates.
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    /// The current hyperparameters.
+    pub fn hyperparameters(&self) -> &Hyperparameters<K> {
+        &self.hyper
+    }
+
+    /// Which hyperparameters a fit changes.
+    pub fn tuning(&self) -> &Tuning {
+        &self.tuning
+    }
+
+    /// The sample-store options.
+    pub fn store_options(&self) -> &StoreOptions {
+        &self.store
+    }
+
+    /// Inputs, row-major, `dim` per sample.
+    pub fn inputs(&self) -> &[f64] {
+        &self.inputs
+    }
+
+    /// Targets (merged samples hold the mean of what was merged).
+    pub fn targets(&self) -> &[f64] {
+        &self.targets
+    }
+
+    /// How many samples each stored sample stands for.
+    pub fn counts(&self) -> &[u32] {
+        &self.counts
+    }
+
+    /// Stable ids of the samples.
+    pub fn ids(&self) -> &[u64] {
+        &self.ids
+    }
+
+    /// The weights `alpha = (K + sigma_n^2 I)^-1 (y - m)`.
+    pub fn alpha(&self) -> &[f64] {
+        &self.alpha
+    }
+
+    /// Numerical counters.
+    pub fn diagnostics(&self) -> Diagnostics {
+        Diagnostics {
+            jitter: self.factor.jitter,
+            ..self.diagnostics
+        }
+    }
+
+    fn check_point(&self, x: &[f64]) -> Result<(), GpError> {
+        if x.len() != self.dim {
+            return Err(GpError::Dimension {
+                expected: self.dim,
+                got: x.len(),
+            });
+        }
+        check_finite("input", x)
+    }
+
+    fn input(&self, i: usize) -> &[f64] {
+        &self.inputs[i * self.dim..(i + 1) * self.dim]
+    }
+
+    /// Replace the hyperparameters and refactorise (O(N^3)).
+    pub fn set_hyperparameters(&mut self, hyper: Hyperparameters<K>) -> Result<(), GpError> {
+        hyper.validate()?;
+        if hyper.kernel.input_dim() != self.dim {
+            return Err(GpError::Dimension {
+                expected: self.dim,
+                got: hyper.kernel.input_dim(),
+            });
+        }
+        let previous = std::mem::replace(&mut self.hyper, hyper);
+        if let Err(e) = self.refactorise(0.0) {
+            self.hyper = previous;
+            self.refactorise(0.0)?;
+            return Err(e);
+        }
+        Ok(())
+    }
+
+    pub(crate) fn refactorise(&mut self, min_jitter: f64) -> Result<(), GpError> {
+        self.factor = Factor::build(
+            &self.hyper.kernel,
+            self.hyper.noise_variance,
+            &self.inputs,
+            min_jitter,
+        )?;
+        self.diagnostics.factorisations += 1;
+        self.recompute_weights();
+        Ok(())
+    }
+
+    fn recompute_weights(&mut self) {
+        let m = self.hyper.mean;
+        self.z = self.targets.iter().map(|y| y - m).collect();
+        self.factor.solve_lower(&mut self.z);
+        self.alpha = self.z.clone();
+        self.factor.solve_upper(&mut self.alpha);
+    }
+
+    fn refresh_alpha(&mut self) {
+        self.alpha.clear();
+        self.alpha.extend_from_slice(&self.z);
+        self.factor.solve_upper(&mut self.alpha);
+    }
+
+    /// Add a sample as a new row of the factor (O(N^2)), with no merging and no budget.
+    pub fn add(&mut self, x: &[f64], y: f64) -> Result<usize, GpError> {
+        self.check_point(x)?;
+        check_finite("target", &[y])?;
+        let id = self.next_id;
+        self.next_id += 1;
+        self.clock += 1;
+        self.push_sample(x, y, 1, id, self.clock)
+    }
+
+    fn push_sample(
+        &mut self,
+        x: &[f64],
+        y: f64,
+        count: u32,
+        id: u64,
+        stamp: u64,
+    ) -> Result<usize, GpError> {
+        let n = self.len();
+        let mut l = vec![0.0; n];
+        self.hyper.kernel.cross(&self.inputs, x, &mut l);
+        self.factor.solve_lower(&mut l);
+        let diag = self.hyper.kernel.diag(x) + self.hyper.noise_variance + self.factor.jitter;
+        let schur = diag - l.iter().map(|v| v * v).sum::<f64>();
+        self.inputs.extend_from_slice(x);
+        self.targets.push(y);
+        self.counts.push(count);
+        self.ids.push(id);
+        self.stamps.push(stamp);
+        // A Schur complement this small means the new point is numerically a
+        // duplicate: growing the factor would lose definiteness, so rebuild it
+        // with more jitter instead.
+        if schur > 1e-12 * diag {
+            let l_nn = schur.sqrt();
+            let z_n =
+                (y - self.hyper.mean - l.iter().zip(&self.z).map(|(a, b)| a * b).sum::<f64>())
+                    / l_nn;
+            self.factor.push(&l, l_nn);
+            self.z.push(z_n);
+            self.refresh_alpha();
+        } else {
+            self.diagnostics.jitter_escalations += 1;
+            let min_jitter = (self.factor.jitter * 100.0).max(1e-10 * diag);
+            if let Err(e) = self.refactorise(min_jitter) {
+                self.drop_last_sample();
+                self.refactorise(self.factor.jitter)?;
+                return Err(e);
+            }
+        }
+        Ok(n)
+    }
+
+    fn drop_last_sample(&mut self) {
+        let n = self.len() - 1;
+        self.inputs.truncate(n * self.dim);
+        self.targets.truncate(n);
+        self.counts.truncate(n);
+        self.ids.truncate(n);
+        self.stamps.truncate(n);
+    }
+
+    /// Change the target of sample `index` (O(N^2)).
+    pub fn set_target(&mut self, index: usize, y: f64) -> Result<(), GpError> {
+        self.check_index(index)?;
+        check_finite("target", &[y])?;
+        let delta = y - self.targets[index];
+        self.targets[index] = y;
+        // z = L^-1 r changes by delta * L^-1 e_index, which is zero above index.
+        let n = self.len();
+        let mut e = vec![0.0; n - index];
+        e[0] = delta;
+        self.factor.solve_lower_from(index, &mut e);
+        for (z, de) in self.z[index..].iter_mut().zip(&e) {
+            *z += de;
+        }
+        self.refresh_alpha();
+        Ok(())
+    }
+
+    fn check_index(&self, index: usize) -> Result<(), GpError> {
+        if index >= self.len() {
+            return Err(GpError::NoSuchSample {
+                index,
+                samples: self.len(),
+            });
+        }
+        Ok(())
+    }
+
+    /// Remove sample `index` (O(N^2): a rank-one update of the factor's trailing block).
+    pub fn remove(&mut self, index: usize) -> Result<(), GpError> {
+        self.check_index(index)?;
+        let d = self.dim;
+        self.inputs.drain(index * d..(index + 1) * d);
+        self.targets.remove(index);
+        self.counts.remove(index);
+        self.ids.remove(index);
+        self.stamps.remove(index);
+        if self.factor.remove(index).is_err() {
+            self.diagnostics.jitter_escalations += 1;
+            self.refactorise(self.factor.jitter)?;
+        } else {
+            self.recompute_weights();
+        }
+        Ok(())
+    }
+
+    /// Index of the sample nearest to `x` in the scaled merge metric, and its distance.
+    pub fn nearest(&self, x: &[f64]) -> Option<(usize, f64)> {
+        let scale = &self.store.input_scale;
+        let mut best: Option<(usize, f64)> = None;
+        for (i, t) in self.inputs.chunks_exact(self.dim).enumerate() {
+            let sq: f64 = t
+                .iter()
+                .zip(x)
+                .enumerate()
+                .map(|(j, (a, b))| {
+                    let s = scale.get(j).copied().unwrap_or(1.0);
+                    ((a - b) / s).powi(2)
+                })
+                .sum();
+            if best.is_none_or(|(_, b)| sq < b) {
+                best = Some((i, sq));
+            }
+        }
+        best.map(|(i, sq)| (i, sq.sqrt()))
+    }
+
+    /// Add a sample the way the learner does: merged into a near neighbour
+    /// (count-weighted mean of targets), or added, evicting the least recently
+    /// updated sample when the budget is full.
+    pub fn insert(&mut self, x: &[f64], y: f64) -> Result<Insertion, GpError> {
+        self.check_point(x)?;
+        check_finite("target", &[y])?;
+        if let Some((index, distance)) = self.nearest(x) {
+            if distance < self.store.merge_distance {
+                let count = self.counts[index];
+                let merged = (f64::from(count) * self.targets[index] + y) / f64::from(count + 1);
+                self.set_target(index, merged)?;
+                self.counts[index] = count + 1;
+                self.clock += 1;
+                self.stamps[index] = self.clock;
+                self.diagnostics.merges += 1;
+                return Ok(Insertion::Merged {
+                    index,
+                    count: count + 1,
+                });
+            }
+        }
+        let evicted = match self.store.budget {
+            Some(budget) if self.len() >= budget => {
+                let oldest = (0..self.len())
+                    .min_by_key(|&i| self.stamps[i])
+                    .expect("budget >= 1, so a full store is not empty");
+                let id = self.ids[oldest];
+                self.remove(oldest)?;
+                self.diagnostics.evictions += 1;
+                Some(id)
+            }
+            _ => None,
+        };
+        let index = self.add(x, y)?;
+        Ok(match evicted {
+            Some(evicted_id) => Insertion::AddedEvicting { index, evicted_id },
+            None => Insertion::Added { index },
+        })
+    }
+
+    /// Predictive mean at `x` (O(N)).
+    pub fn predict_mean(&self, x: &[f64]) -> Result<f64, GpError> {
+        self.check_point(x)?;
+        Ok(self.hyper.mean + self.hyper.kernel.weighted_sum(&self.inputs, x, &self.alpha))
+    }
+
+    /// Predictive means at the rows of `xs` (row-major), into `out` (O(N M)).
+    pub fn predict_mean_batch(&self, xs: &[f64], out: &mut [f64]) -> Result<(), GpError> {
+        if xs.len() != out.len() * self.dim {
+            return Err(GpError::Dimension {
+                expected: out.len() * self.dim,
+                got: xs.len(),
+            });
+        }
+        check_finite("input", xs)?;
+        for (o, x) in out.iter_mut().zip(xs.chunks_exact(self.dim)) {
+            *o = self.hyper.mean + self.hyper.kernel.weighted_sum(&self.inputs, x, &self.alpha);
+        }
+        Ok(())
+    }
+
+    /// Predictive mean and variances at `x` (O(N^2): one triangular solve).
+    pub fn predict(&self, x: &[f64]) -> Result<Prediction, GpError> {
+        self.check_point(x)?;
+        let mut k = vec![0.0; self.len()];
+        self.hyper.kernel.cross(&self.inputs, x, &mut k);
+        let mean = self.hyper.mean + k.iter().zip(&self.alpha).map(|(a, b)| a * b).sum::<f64>();
+        self.factor.solve_lower(&mut k);
+        let variance = (self.hyper.kernel.diag(x) - k.iter().map(|v| v * v).sum::<f64>()).max(0.0);
+        Ok(Prediction {
+            mean,
+            variance,
+            variance_with_noise: variance + self.hyper.noise_variance,
+        })
+    }
+
+    /// [`Gp::predict`] at every row of `xs`.
+    pub fn predict_batch(&self, xs: &[f64]) -> Result<Vec<Prediction>, GpError> {
+        xs.chunks(self.dim).map(|x| self.predict(x)).collect()
+    }
+
+    /// The log marginal likelihood of the samples under the current hyperparameters.
+    pub fn log_marginal_likelihood(&self) -> f64 {
+        let n = self.len() as f64;
+        -0.5 * self.z.iter().map(|v| v * v).sum::<f64>()
+            - self.factor.half_log_det()
+            - 0.5 * n * (2.0 * std::f64::consts::PI).ln()
+    }
+
+    /// The prior mean a fit would choose under the current kernel and noise.
+    pub fn fitted_mean(&self) -> f64 {
+        match self.tuning.mean {
+            MeanTuning::Fixed => self.hyper.mean,
+            MeanTuning::TargetMean => crate::fit::target_mean(&self.targets, self.hyper.mean),
+            MeanTuning::Fitted => profiled_mean(&self.factor, &self.targets),
+        }
+    }
+
+    /// Build a model sharing this one's samples and ids with other hyperparameters.
+    pub(crate) fn rebuilt_with(&self, hyper: Hyperparameters<K>) -> Result<Self, GpError> {
+        let mut gp = Gp {
+            hyper,
+            factor: Factor::empty(),
+            z: Vec::new(),
+            alpha: Vec::new(),
+            ..self.clone_data()
+        };
+        gp.refactorise(0.0)?;
+        Ok(gp)
+    }
+
+    /// The samples and settings without the factor (cheap to send to a fitting thread).
+    pub(crate) fn clone_data(&self) -> Gp<K> {
+        Gp {
+            hyper: self.hyper.clone(),
+            tuning: self.tuning.clone(),
+            store: self.store.clone(),
+            dim: self.dim,
+            inputs: self.inputs.clone(),
+            targets: self.targets.clone(),
+            counts: self.counts.clone(),
+            ids: self.ids.clone(),
+            stamps: self.stamps.clone(),
+            next_id: self.next_id,
+            clock: self.clock,
+            factor: Factor::empty(),
+            z: Vec::new(),
+            alpha: Vec::new(),
+            diagnostics: self.diagnostics,
+        }
+    }
+
+    /// Bring `self`'s samples into `fitted` (a model of an older snapshot of
+    /// them, with new hyperparameters) by O(N^2) edits, and take it over.
+    pub(crate) fn take_over(&mut self, mut fitted: Gp<K>) -> Result<(), GpError> {
+        use std::collections::HashMap;
+        let live: HashMap<u64, usize> = self
+            .ids
+            .iter()
+            .enumerate()
+            .map(|(i, id)| (*id, i))
+            .collect();
+        let changes = fitted
+            .ids
+            .iter()
+            .filter(|id| !live.contains_key(id))
+            .count()
+            + self.len().saturating_sub(fitted.len());
+        if changes > self.len() / 4 + 8 {
+            // Too much has changed: one factorisation is cheaper than the edits.
+            let rebuilt = self.rebuilt_with(fitted.hyper.clone())?;
+            *self = Gp {
+                diagnostics: self.diagnostics,
+                ..rebuilt
+            };
+            self.diagnostics.factorisations += 1;
+            return Ok(());
+        }
+        for i in (0..fitted.len()).rev() {
+            if !live.contains_key(&fitted.ids[i]) {
+                fitted.remove(i)?;
+            }
+        }
+        let old: HashMap<u64, usize> = fitted
+            .ids
+            .iter()
+            .enumerate()
+            .map(|(i, id)| (*id, i))
+            .collect();
+        for i in 0..self.len() {
+            let (id, y) = (self.ids[i], self.targets[i]);
+            match old.get(&id) {
+                Some(&j) => {
+                    if fitted.targets[j] != y {
+                        fitted.set_target(j, y)?;
+                    }
+                    fitted.counts[j] = self.counts[i];
+                    fitted.stamps[j] = self.stamps[i];
+                }
+                None => {
+                    let x = self.input(i).to_vec();
+                    fitted.push_sample(&x, y, self.counts[i], id, self.stamps[i])?;
+                }
+            }
+        }
+        fitted.next_id = self.next_id;
+        fitted.clock = self.clock;
+        fitted.store = self.store.clone();
+        fitted.tuning = self.tuning.clone();
+        let factorisations = self.diagnostics.factorisations + 1;
+        fitted.diagnostics = Diagnostics {
+            factorisations,
+            ..self.diagnostics
+        };
+        *self = fitted;
+        Ok(())
+    }
+}
