@@ -16,7 +16,9 @@
 //! * [`log_marginal_likelihood_with_gradient`] and [`Gp::fit`] /
 //!   [`Snapshot::fit`] + [`Gp::adopt`]: maximum marginal likelihood by L-BFGS,
 //!   runnable on another thread while the live model serves.
-//! * [`GpState`]: serde form; the factor is rebuilt on load.
+//! * [`GpState`]: serde form; the factor is rebuilt on load, so a loaded model
+//!   predicts as the saved one did to rounding (1e-12), and every load of the
+//!   same state predicts bit-identically.
 //!
 //! ```
 //! use blimp_gp::{FitOptions, Gp, Hyperparameters, MeanTuning, SquaredExponentialArd, StoreOptions, Tuning};
