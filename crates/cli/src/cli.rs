@@ -20,6 +20,8 @@ pub enum Command {
     Sim(SimArgs),
     /// Print the full default configuration as commented TOML.
     Config(ConfigArgs),
+    /// Time the GP learner's decision step and refit on this computer.
+    Bench(BenchArgs),
 }
 
 /// `blimp sim`.
@@ -48,4 +50,18 @@ pub struct ConfigArgs {
     /// Show this file's settings merged over the defaults instead of the defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,
+}
+
+/// `blimp bench`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Model sizes (samples in the GP), comma-separated.
+    #[arg(long, default_value = "500,1000,2000")]
+    pub sizes: String,
+    /// Decision steps timed per size.
+    #[arg(long, default_value_t = 300)]
+    pub repeats: usize,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
 }

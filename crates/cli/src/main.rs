@@ -23,5 +23,6 @@ fn run() -> anyhow::Result<ExitCode> {
     match args.command {
         cli::Command::Sim(a) => commands::sim::run(&a),
         cli::Command::Config(a) => commands::config::run(&a),
+        cli::Command::Bench(a) => commands::bench::run(&a),
     }
 }

@@ -31,9 +31,20 @@ pub(crate) struct Factor {
     pub(crate) jitter: f64,
 }
 
-/// Parallelism for O(N^3) work: faer's own threads pay off only on large
-/// matrices; below the threshold the thread start-up costs more than it saves.
-pub(crate) fn par_for(n: usize) -> Par {
+/// Parallelism for a Cholesky factorisation. Measured on the 2-core target
+/// (`examples/profile_fit.rs`): two threads were slower at N = 1000 (16.8 vs
+/// 11.4 ms) and faster at N = 2000 (70 vs 80 ms).
+pub(crate) fn factor_par(n: usize) -> Par {
+    if n >= 1500 {
+        Par::rayon(0)
+    } else {
+        Par::Seq
+    }
+}
+
+/// Parallelism for a triangular inverse (twice the flops of a factorisation,
+/// so threads pay off earlier).
+pub(crate) fn inverse_par(n: usize) -> Par {
     if n >= 1000 {
         Par::rayon(0)
     } else {
@@ -41,22 +52,27 @@ pub(crate) fn par_for(n: usize) -> Par {
     }
 }
 
-fn fill_covariance<K: Kernel>(
-    mut out: MatMut<'_, f64>,
-    kernel: &K,
-    inputs: &[f64],
-    diagonal_add: f64,
-) {
+/// Below this many samples, the likelihood gradient's O(N^2) loop runs
+/// faster on one thread than on rayon's.
+pub(crate) const PARALLEL_LOOP_MIN: usize = 256;
+
+fn fill_covariance<K: Kernel>(out: MatMut<'_, f64>, kernel: &K, inputs: &[f64], diagonal_add: f64) {
     let d = kernel.input_dim();
     let n = out.nrows();
-    let mut column = vec![0.0; n];
-    for j in 0..n {
+    let fill = |j: usize, mut col: faer::ColMut<'_, f64>| {
         let xj = &inputs[j * d..(j + 1) * d];
-        kernel.cross(&inputs[j * d..n * d], xj, &mut column[j..]);
-        for i in j..n {
-            out[(i, j)] = column[i];
+        let mut column = vec![0.0; n - j];
+        kernel.cross(&inputs[j * d..n * d], xj, &mut column);
+        for (i, v) in column.iter().enumerate() {
+            col[j + i] = *v;
         }
-        out[(j, j)] = kernel.diag(xj) + diagonal_add;
+        col[j] = kernel.diag(xj) + diagonal_add;
+    };
+    // Sequential on purpose: filling columns on rayon's pool while faer's
+    // parallel factorisation wanted the same two cores made the whole
+    // evaluation slower (measured with examples/profile_fit.rs).
+    for (j, col) in out.col_iter_mut().enumerate() {
+        fill(j, col);
     }
 }
 
@@ -81,7 +97,7 @@ impl Factor {
         let capacity = n.next_power_of_two().max(16);
         let mut storage = Mat::zeros(capacity, capacity);
         let scale = kernel.diag(inputs.get(..d).unwrap_or(&[])).abs() + noise_variance;
-        let par = par_for(n);
+        let par = factor_par(n);
         let mut buffer =
             MemBuffer::new(cholesky_in_place_scratch::<f64>(n, par, Default::default()));
         let mut tried = 0.0;
@@ -121,6 +137,8 @@ impl Factor {
         solve_lower_triangular_in_place(
             self.l(),
             MatMut::from_column_major_slice_mut(x, n, 1),
+            // Measured: a solve is memory-bound (~22 GB/s, 0.73 ms at N = 2000
+            // on one core); two threads made it slower, not faster.
             Par::Seq,
         );
     }
@@ -131,6 +149,8 @@ impl Factor {
         solve_upper_triangular_in_place(
             self.l().transpose(),
             MatMut::from_column_major_slice_mut(x, n, 1),
+            // Measured: a solve is memory-bound (~22 GB/s, 0.73 ms at N = 2000
+            // on one core); two threads made it slower, not faster.
             Par::Seq,
         );
     }

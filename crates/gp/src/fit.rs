@@ -29,18 +29,22 @@ use crate::{Gp, GpError, Hyperparameters, Kernel, MeanTuning, ParamTuning};
 pub struct FitOptions {
     /// Most L-BFGS iterations.
     pub max_iterations: u64,
-    /// Stop when the gradient norm (in the unconstrained space) falls below this.
-    pub gradient_tolerance: f64,
-    /// Stop when an iteration changes the negative log likelihood by less than this.
-    pub cost_tolerance: f64,
+    /// Stop when the norm of the gradient of the per-sample log likelihood
+    /// (in the unconstrained space) falls below this.
+    pub gradient_tolerance_per_sample: f64,
+    /// Stop when an iteration changes the log likelihood by less than this
+    /// fraction of its magnitude (as scipy's L-BFGS-B `ftol`, which
+    /// scikit-learn uses, but a little looser: 1e-8 of the likelihood is far
+    /// below what changes a prediction).
+    pub relative_cost_tolerance: f64,
 }
 
 impl Default for FitOptions {
     fn default() -> Self {
         FitOptions {
             max_iterations: 100,
-            gradient_tolerance: 1e-5,
-            cost_tolerance: 1e-9,
+            gradient_tolerance_per_sample: 1e-4,
+            relative_cost_tolerance: 1e-6,
         }
     }
 }
@@ -164,14 +168,18 @@ impl<K: Kernel> Objective<'_, K> {
                 "likelihood not finite at {kernel:?}, noise {noise:e}"
             )));
         }
-        let cost = -lml.value;
+        // Per-sample scale: the likelihood grows with N, and an O(N) gradient
+        // makes L-BFGS's first unit step (identity Hessian guess) overshoot
+        // into the saturated ends of the sigmoids.
+        let n = self.targets.len() as f64;
+        let cost = -lml.value / n;
         let grad: Vec<f64> = self
             .free
             .iter()
             .zip(u)
             .map(|(f, ui)| {
                 let s = sigmoid(*ui);
-                -lml.gradient[f.index] * (f.log_upper - f.log_lower) * s * (1.0 - s)
+                -lml.gradient[f.index] * (f.log_upper - f.log_lower) * s * (1.0 - s) / n
             })
             .collect();
         if record.best.as_ref().is_none_or(|(_, c)| cost < *c) {
@@ -276,8 +284,9 @@ pub fn fit_hyperparameters<K: Kernel>(
         noise_variance: noise0,
         mean: start_mean,
     };
+    let n = targets.len() as f64;
     let before = match objective.evaluate(&u0) {
-        Ok((cost, _)) => -cost,
+        Ok((cost, _)) => -cost * n,
         Err(e) => {
             return report(
                 FitStatus::KeptPrevious(format!(
@@ -307,8 +316,10 @@ pub fn fit_hyperparameters<K: Kernel>(
         return report(FitStatus::NothingToFit, kept, before, before, 1, 0);
     }
     let solver = LBFGS::new(MoreThuenteLineSearch::new(), 7)
-        .with_tolerance_grad(options.gradient_tolerance)
-        .and_then(|s| s.with_tolerance_cost(options.cost_tolerance));
+        .with_tolerance_grad(options.gradient_tolerance_per_sample)
+        .and_then(|s| {
+            s.with_tolerance_cost(options.relative_cost_tolerance * (before / n).abs().max(1e-3))
+        });
     let run = solver.and_then(|solver| {
         Executor::new(Borrowed(&objective), solver)
             .configure(|state| state.param(u0.clone()).max_iters(options.max_iterations))
@@ -333,7 +344,7 @@ pub fn fit_hyperparameters<K: Kernel>(
             iterations,
         );
     };
-    let after = -cost_best;
+    let after = -cost_best * n;
     if !after.is_finite() || after < before {
         return report(
             FitStatus::KeptPrevious(format!("likelihood fell from {before} to {after}")),

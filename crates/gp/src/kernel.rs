@@ -50,6 +50,26 @@ pub trait Kernel: Clone + std::fmt::Debug + Send + Sync + 'static {
             .map(|(t, w)| w * self.eval(t, x))
             .sum()
     }
+
+    /// Adds `sum_i w_i k(x_c, t_i)` to `out[c]`, where `x_c` is `x` with
+    /// coordinate `axis` set to `start + c * step`.
+    #[allow(clippy::too_many_arguments)]
+    fn weighted_sum_on_grid(
+        &self,
+        train: &[f64],
+        x: &[f64],
+        axis: usize,
+        start: f64,
+        step: f64,
+        weights: &[f64],
+        out: &mut [f64],
+    ) {
+        let mut point = x.to_vec();
+        for (c, o) in out.iter_mut().enumerate() {
+            point[axis] = start + c as f64 * step;
+            *o += self.weighted_sum(train, &point, weights);
+        }
+    }
 }
 
 /// Squared exponential with automatic relevance determination (paper, eq. 5):
@@ -184,6 +204,82 @@ impl Kernel for SquaredExponentialArd {
             let d = self.input_dim();
             for (o, t) in out.iter_mut().zip(train.chunks_exact(d)) {
                 *o = self.eval(t, x);
+            }
+        }
+    }
+
+    /// Separable along the grid axis: `k = sf2 exp(-s_i / 2) g(a_c - t_ia)`
+    /// with `s_i` the other coordinates' scaled distance, and along a uniform
+    /// grid `g` obeys a two-term multiplicative recurrence
+    /// (`g_{c+1} = g_c r_c`, `r_{c+1} = r_c exp(-delta^2)`, `delta = step / l`).
+    /// So each sample costs three exponentials and `count` multiply-adds
+    /// instead of `count` exponentials. The recurrence runs outwards from the
+    /// grid point nearest the sample, where `g` decreases monotonically, so
+    /// an underflow to 0 is exact enough (and ends that direction early).
+    /// Hand-written: this is the learner's per-decision hot loop.
+    fn weighted_sum_on_grid(
+        &self,
+        train: &[f64],
+        x: &[f64],
+        axis: usize,
+        start: f64,
+        step: f64,
+        weights: &[f64],
+        out: &mut [f64],
+    ) {
+        let d = self.input_dim();
+        let count = out.len();
+        if count == 0 {
+            return;
+        }
+        let inv: Vec<f64> = self.length_scales.iter().map(|l| 1.0 / l).collect();
+        let delta = step * inv[axis];
+        if !(delta.is_finite() && delta > 0.0) {
+            // Degenerate grid: fall back to the direct sum.
+            let mut point = x.to_vec();
+            for (c, o) in out.iter_mut().enumerate() {
+                point[axis] = start + c as f64 * step;
+                *o += self.weighted_sum(train, &point, weights);
+            }
+            return;
+        }
+        let q = (-delta * delta).exp();
+        let u0 = start * inv[axis];
+        for (t, w) in train.chunks_exact(d).zip(weights) {
+            let mut s = 0.0;
+            for j in 0..d {
+                if j != axis {
+                    let e = (t[j] - x[j]) * inv[j];
+                    s += e * e;
+                }
+            }
+            let amplitude = w * self.signal_variance * (-0.5 * s).exp();
+            if amplitude == 0.0 {
+                continue;
+            }
+            let tau = t[axis] * inv[axis];
+            let peak = ((tau - u0) / delta).round().clamp(0.0, (count - 1) as f64) as usize;
+            let offset = u0 + peak as f64 * delta - tau;
+            let g_peak = (-0.5 * offset * offset).exp();
+            // Upwards from the peak.
+            let (mut g, mut r) = (g_peak, (-0.5 * delta * delta - delta * offset).exp());
+            for o in &mut out[peak..] {
+                *o += amplitude * g;
+                g *= r;
+                r *= q;
+                if g == 0.0 {
+                    break;
+                }
+            }
+            // Downwards from just below the peak.
+            let (mut g, mut r) = (g_peak, (-0.5 * delta * delta + delta * offset).exp());
+            for o in out[..peak].iter_mut().rev() {
+                g *= r;
+                r *= q;
+                *o += amplitude * g;
+                if g == 0.0 {
+                    break;
+                }
             }
         }
     }

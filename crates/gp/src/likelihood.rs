@@ -19,7 +19,7 @@ use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::inverse::{inverse, inverse_scratch};
 use faer::Mat;
 
-use crate::factor::{par_for, Factor};
+use crate::factor::{inverse_par, Factor, PARALLEL_LOOP_MIN};
 use crate::{GpError, Kernel};
 
 /// The prior mean used in an evaluation.
@@ -107,7 +107,7 @@ pub fn log_marginal_likelihood_with_gradient<K: Kernel>(
     }
     let factor = Factor::build(kernel, noise_variance, inputs, 0.0)?;
     let (value, m, alpha) = value_with(&factor, mean, targets);
-    let par = par_for(n);
+    let par = inverse_par(n);
     let mut k_inv = Mat::<f64>::zeros(n, n);
     inverse(
         k_inv.as_mut(),
@@ -116,25 +116,44 @@ pub fn log_marginal_likelihood_with_gradient<K: Kernel>(
         MemStack::new(&mut MemBuffer::new(inverse_scratch::<f64>(n, par))),
     );
     let p = kernel.log_params().len();
-    let mut gradient = vec![0.0; p + 1];
-    let mut g = vec![0.0; p];
-    let mut noise_trace = 0.0;
-    for j in 0..n {
-        let xj = &inputs[j * d..(j + 1) * d];
-        let k_col = k_inv.col_as_slice(j);
-        for i in j..n {
-            let w = alpha[i] * alpha[j] - k_col[i];
-            kernel.eval_with_grad(&inputs[i * d..(i + 1) * d], xj, &mut g);
-            let weight = if i == j { 0.5 * w } else { w };
-            for (acc, gi) in gradient.iter_mut().zip(&g) {
-                *acc += weight * gi;
-            }
-            if i == j {
-                noise_trace += w;
+    // Partial sums over fixed blocks of columns, added in block order: the
+    // result does not depend on how rayon schedules the blocks.
+    let block_sums = |columns: std::ops::Range<usize>| {
+        let mut sums = vec![0.0; p + 1];
+        let mut g = vec![0.0; p];
+        for j in columns {
+            let xj = &inputs[j * d..(j + 1) * d];
+            let k_col = k_inv.col_as_slice(j);
+            for i in j..n {
+                let w = alpha[i] * alpha[j] - k_col[i];
+                kernel.eval_with_grad(&inputs[i * d..(i + 1) * d], xj, &mut g);
+                let weight = if i == j { 0.5 * w } else { w };
+                for (acc, gi) in sums.iter_mut().zip(&g) {
+                    *acc += weight * gi;
+                }
+                if i == j {
+                    sums[p] += w;
+                }
             }
         }
+        sums
+    };
+    const BLOCK: usize = 64;
+    let blocks: Vec<std::ops::Range<usize>> =
+        (0..n).step_by(BLOCK).map(|s| s..(s + BLOCK).min(n)).collect();
+    let partials: Vec<Vec<f64>> = if n >= PARALLEL_LOOP_MIN {
+        use rayon::prelude::*;
+        blocks.into_par_iter().map(block_sums).collect()
+    } else {
+        blocks.into_iter().map(block_sums).collect()
+    };
+    let mut gradient = vec![0.0; p + 1];
+    for partial in partials {
+        for (acc, v) in gradient.iter_mut().zip(partial) {
+            *acc += v;
+        }
     }
-    gradient[p] = 0.5 * noise_variance * noise_trace;
+    gradient[p] *= 0.5 * noise_variance;
     Ok(LmlGradient {
         value,
         gradient,

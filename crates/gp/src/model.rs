@@ -1,5 +1,7 @@
 //! The fitted model: samples, factor and weights, kept current by O(N^2) edits.
 
+use std::sync::OnceLock;
+
 use serde::{Deserialize, Serialize};
 
 use crate::factor::Factor;
@@ -87,10 +89,14 @@ pub struct Gp<K: Kernel> {
     pub(crate) next_id: u64,
     pub(crate) clock: u64,
     factor: Factor,
-    /// `L^-1 (y - m)`.
+    /// `L^-1 (y - m)`, kept current by every edit.
     z: Vec<f64>,
-    /// `(K + sigma_n^2 I)^-1 (y - m)`.
-    alpha: Vec<f64>,
+    /// `(K + sigma_n^2 I)^-1 (y - m) = L^-T z`, computed on first use after an
+    /// edit. Each solve reads the whole factor and is memory-bound (~0.7 ms at
+    /// N = 2000 here), so an edit does one pass (for `z`) and the backward pass
+    /// for `alpha` is paid once per prediction round, however many edits came
+    /// between two rounds.
+    alpha: OnceLock<Vec<f64>>,
     diagnostics: Diagnostics,
 }
 
@@ -126,7 +132,7 @@ impl<K: Kernel> Gp<K> {
             clock: 0,
             factor: Factor::empty(),
             z: Vec::new(),
-            alpha: Vec::new(),
+            alpha: OnceLock::new(),
             diagnostics: Diagnostics::default(),
         })
     }
@@ -209,9 +215,13 @@ impl<K: Kernel> Gp<K> {
         &self.ids
     }
 
-    /// The weights `alpha = (K + sigma_n^2 I)^-1 (y - m)`.
+    /// The weights `alpha = (K + sigma_n^2 I)^-1 (y - m)`, current with every edit.
     pub fn alpha(&self) -> &[f64] {
-        &self.alpha
+        self.alpha.get_or_init(|| {
+            let mut alpha = self.z.clone();
+            self.factor.solve_upper(&mut alpha);
+            alpha
+        })
     }
 
     /// Numerical counters.
@@ -270,14 +280,11 @@ impl<K: Kernel> Gp<K> {
         let m = self.hyper.mean;
         self.z = self.targets.iter().map(|y| y - m).collect();
         self.factor.solve_lower(&mut self.z);
-        self.alpha = self.z.clone();
-        self.factor.solve_upper(&mut self.alpha);
+        self.alpha = OnceLock::new();
     }
 
     fn refresh_alpha(&mut self) {
-        self.alpha.clear();
-        self.alpha.extend_from_slice(&self.z);
-        self.factor.solve_upper(&mut self.alpha);
+        self.alpha = OnceLock::new();
     }
 
     /// Add a sample as a new row of the factor (O(N^2)), with no merging and no budget.
@@ -451,7 +458,7 @@ impl<K: Kernel> Gp<K> {
     /// Predictive mean at `x` (O(N)).
     pub fn predict_mean(&self, x: &[f64]) -> Result<f64, GpError> {
         self.check_point(x)?;
-        Ok(self.hyper.mean + self.hyper.kernel.weighted_sum(&self.inputs, x, &self.alpha))
+        Ok(self.hyper.mean + self.hyper.kernel.weighted_sum(&self.inputs, x, self.alpha()))
     }
 
     /// Predictive means at the rows of `xs` (row-major), into `out` (O(N M)).
@@ -463,8 +470,40 @@ impl<K: Kernel> Gp<K> {
             });
         }
         check_finite("input", xs)?;
+        let alpha = self.alpha();
         for (o, x) in out.iter_mut().zip(xs.chunks_exact(self.dim)) {
-            *o = self.hyper.mean + self.hyper.kernel.weighted_sum(&self.inputs, x, &self.alpha);
+            *o = self.hyper.mean + self.hyper.kernel.weighted_sum(&self.inputs, x, alpha);
+        }
+        Ok(())
+    }
+
+    /// Predictive means at `count` points that share every coordinate of `x`
+    /// but `axis`, which runs `start, start + step, ...`: the learner's
+    /// candidate actions in one state. Kernels may exploit the structure
+    /// ([`SquaredExponentialArd`](crate::SquaredExponentialArd) needs O(N)
+    /// exponentials instead of O(N count)).
+    pub fn predict_mean_on_grid(
+        &self,
+        x: &[f64],
+        axis: usize,
+        start: f64,
+        step: f64,
+        out: &mut [f64],
+    ) -> Result<(), GpError> {
+        self.check_point(x)?;
+        check_finite("grid start", &[start, step])?;
+        if axis >= self.dim {
+            return Err(GpError::Dimension {
+                expected: self.dim,
+                got: axis + 1,
+            });
+        }
+        out.fill(0.0);
+        self.hyper
+            .kernel
+            .weighted_sum_on_grid(&self.inputs, x, axis, start, step, self.alpha(), out);
+        for o in out.iter_mut() {
+            *o += self.hyper.mean;
         }
         Ok(())
     }
@@ -474,7 +513,7 @@ impl<K: Kernel> Gp<K> {
         self.check_point(x)?;
         let mut k = vec![0.0; self.len()];
         self.hyper.kernel.cross(&self.inputs, x, &mut k);
-        let mean = self.hyper.mean + k.iter().zip(&self.alpha).map(|(a, b)| a * b).sum::<f64>();
+        let mean = self.hyper.mean + k.iter().zip(self.alpha()).map(|(a, b)| a * b).sum::<f64>();
         self.factor.solve_lower(&mut k);
         let variance = (self.hyper.kernel.diag(x) - k.iter().map(|v| v * v).sum::<f64>()).max(0.0);
         Ok(Prediction {
@@ -512,7 +551,7 @@ impl<K: Kernel> Gp<K> {
             hyper,
             factor: Factor::empty(),
             z: Vec::new(),
-            alpha: Vec::new(),
+            alpha: OnceLock::new(),
             ..self.clone_data()
         };
         gp.refactorise(0.0)?;
@@ -535,7 +574,7 @@ impl<K: Kernel> Gp<K> {
             clock: self.clock,
             factor: Factor::empty(),
             z: Vec::new(),
-            alpha: Vec::new(),
+            alpha: OnceLock::new(),
             diagnostics: self.diagnostics,
         }
     }
