@@ -4,8 +4,7 @@
 use std::time::Instant;
 
 use blimp_gp::{
-    log_marginal_likelihood, log_marginal_likelihood_with_gradient, MeanMode,
-    SquaredExponentialArd,
+    log_marginal_likelihood, log_marginal_likelihood_with_gradient, MeanMode, SquaredExponentialArd,
 };
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -19,7 +18,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         (state >> 11) as f64 / (1u64 << 53) as f64
     };
     let x: Vec<f64> = (0..3 * n).map(|_| 3.0 * uniform() - 1.5).collect();
-    let y: Vec<f64> = x.chunks(3).map(|p| -p[0].abs() + 0.2 * p[1] * p[2]).collect();
+    let y: Vec<f64> = x
+        .chunks(3)
+        .map(|p| -p[0].abs() + 0.2 * p[1] * p[2])
+        .collect();
     let kernel = SquaredExponentialArd::new(1.0, vec![0.5, 0.7, 0.4]);
     let reps = 5;
     let start = Instant::now();

@@ -129,6 +129,9 @@ struct Objective<'a, K: Kernel> {
 #[derive(Default)]
 struct Record {
     evaluations: u64,
+    /// Evaluations that failed, and the last failure's message.
+    failures: u64,
+    last_failure: Option<String>,
     last: Option<(Vec<f64>, f64, Vec<f64>)>,
     best: Option<(Vec<f64>, f64)>,
 }
@@ -220,6 +223,7 @@ pub fn fit_hyperparameters<K: Kernel>(
     options: &FitOptions,
 ) -> FitReport<K> {
     let start = Instant::now();
+    let previous = base.clone();
     let mut base = base.clone();
     let mean = match tuning.mean {
         MeanTuning::Fixed => MeanMode::Given(base.mean),
@@ -274,16 +278,6 @@ pub fn fit_hyperparameters<K: Kernel>(
             (fraction / (1.0 - fraction)).ln()
         })
         .collect();
-    let (kernel0, noise0) = objective.hyper_at(&u0);
-    let start_mean = match mean {
-        MeanMode::Given(m) => m,
-        MeanMode::Profiled => base.mean,
-    };
-    let start_hyper = Hyperparameters {
-        kernel: kernel0,
-        noise_variance: noise0,
-        mean: start_mean,
-    };
     let n = targets.len() as f64;
     let before = match objective.evaluate(&u0) {
         Ok((cost, _)) => -cost * n,
@@ -325,19 +319,26 @@ pub fn fit_hyperparameters<K: Kernel>(
             .configure(|state| state.param(u0.clone()).max_iters(options.max_iterations))
             .run()
     });
-    let (iterations, failure) = match &run {
-        Ok(result) => (result.state().get_iter(), None),
-        Err(e) => (0, Some(e.to_string())),
+    let (iterations, mut failure) = match &run {
+        Ok(result) => (
+            result.state().get_iter(),
+            format!("{:?}", result.state().get_termination_status()),
+        ),
+        Err(e) => (0, e.to_string()),
     };
-    let record = match objective.record.lock() {
-        Ok(r) => (r.evaluations, r.best.clone()),
+    let (evaluations, best) = match objective.record.lock() {
+        Ok(r) => {
+            if let Some(last) = &r.last_failure {
+                failure = format!("{failure}; {} evaluations failed, last: {last}", r.failures);
+            }
+            (r.evaluations, r.best.clone())
+        }
         Err(_) => (0, None),
     };
-    let (evaluations, best) = record;
     let Some((u_best, cost_best)) = best else {
         return report(
-            FitStatus::KeptPrevious(failure.unwrap_or_else(|| "no evaluation succeeded".into())),
-            base.clone(),
+            FitStatus::KeptPrevious(format!("no evaluation succeeded ({failure})")),
+            previous.clone(),
             before,
             before,
             evaluations,
@@ -345,10 +346,12 @@ pub fn fit_hyperparameters<K: Kernel>(
         );
     };
     let after = -cost_best * n;
-    if !after.is_finite() || after < before {
+    if after.is_nan() || after <= before {
         return report(
-            FitStatus::KeptPrevious(format!("likelihood fell from {before} to {after}")),
-            start_hyper,
+            FitStatus::KeptPrevious(format!(
+                "no improvement on the starting likelihood {before} (optimiser: {failure})"
+            )),
+            previous.clone(),
             before,
             before,
             evaluations,

@@ -139,8 +139,10 @@ pub fn log_marginal_likelihood_with_gradient<K: Kernel>(
         sums
     };
     const BLOCK: usize = 64;
-    let blocks: Vec<std::ops::Range<usize>> =
-        (0..n).step_by(BLOCK).map(|s| s..(s + BLOCK).min(n)).collect();
+    let blocks: Vec<std::ops::Range<usize>> = (0..n)
+        .step_by(BLOCK)
+        .map(|s| s..(s + BLOCK).min(n))
+        .collect();
     let partials: Vec<Vec<f64>> = if n >= PARALLEL_LOOP_MIN {
         use rayon::prelude::*;
         blocks.into_par_iter().map(block_sums).collect()

@@ -458,7 +458,11 @@ impl<K: Kernel> Gp<K> {
     /// Predictive mean at `x` (O(N)).
     pub fn predict_mean(&self, x: &[f64]) -> Result<f64, GpError> {
         self.check_point(x)?;
-        Ok(self.hyper.mean + self.hyper.kernel.weighted_sum(&self.inputs, x, self.alpha()))
+        Ok(self.hyper.mean
+            + self
+                .hyper
+                .kernel
+                .weighted_sum(&self.inputs, x, self.alpha()))
     }
 
     /// Predictive means at the rows of `xs` (row-major), into `out` (O(N M)).
@@ -499,9 +503,15 @@ impl<K: Kernel> Gp<K> {
             });
         }
         out.fill(0.0);
-        self.hyper
-            .kernel
-            .weighted_sum_on_grid(&self.inputs, x, axis, start, step, self.alpha(), out);
+        self.hyper.kernel.weighted_sum_on_grid(
+            &self.inputs,
+            x,
+            axis,
+            start,
+            step,
+            self.alpha(),
+            out,
+        );
         for o in out.iter_mut() {
             *o += self.hyper.mean;
         }

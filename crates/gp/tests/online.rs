@@ -368,3 +368,100 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// The separable grid recurrence gives the same means as pointwise prediction,
+    /// for any length-scales (including ones so short that terms underflow).
+    #[test]
+    fn grid_prediction_equals_pointwise_prediction(
+        seed in 0u64..10_000,
+        n in 1usize..60,
+        log_ls in proptest::array::uniform3(-4.0f64..1.0),
+        axis in 0usize..3,
+        count in 1usize..120,
+        start in -1.0f64..0.0,
+        step in 0.001f64..0.05,
+    ) {
+        let h = Hyperparameters {
+            kernel: Se::new(2.0, log_ls.iter().map(|l| l.exp()).collect()),
+            noise_variance: 0.01,
+            mean: -3.0,
+        };
+        let (x, y) = data(n, seed);
+        let gp = Gp::with_samples(h.clone(), fixed(&h), no_merge(), &x, &y).expect("valid");
+        let state = [0.3, -0.2, 0.1];
+        let mut grid = vec![0.0; count];
+        gp.predict_mean_on_grid(&state, axis, start, step, &mut grid).expect("predicts");
+        for (c, g) in grid.iter().enumerate() {
+            let mut p = state;
+            p[axis] = start + c as f64 * step;
+            let direct = gp.predict_mean(&p).expect("predicts");
+            let scale = gp.alpha().iter().map(|a| a.abs()).sum::<f64>() * 2.0 + 3.0;
+            prop_assert!((g - direct).abs() <= 1e-11 * scale, "c = {c}: grid {g} vs direct {direct}");
+        }
+    }
+}
+
+/// A kernel that turns to NaN away from its starting signal variance, as a
+/// numerically broken covariance would in the middle of a fit.
+#[derive(Debug, Clone)]
+struct BrokenAwayFromStart(Se);
+
+impl Kernel for BrokenAwayFromStart {
+    fn input_dim(&self) -> usize {
+        self.0.input_dim()
+    }
+    fn param_names(&self) -> Vec<String> {
+        self.0.param_names()
+    }
+    fn log_params(&self) -> Vec<f64> {
+        self.0.log_params()
+    }
+    fn with_log_params(&self, p: &[f64]) -> Self {
+        BrokenAwayFromStart(self.0.with_log_params(p))
+    }
+    fn validate(&self) -> Result<(), GpError> {
+        self.0.validate()
+    }
+    fn eval(&self, a: &[f64], b: &[f64]) -> f64 {
+        if (self.0.signal_variance - 0.8).abs() > 1e-9 {
+            f64::NAN
+        } else {
+            self.0.eval(a, b)
+        }
+    }
+    fn eval_with_grad(&self, a: &[f64], b: &[f64], grad: &mut [f64]) -> f64 {
+        let k = self.0.eval_with_grad(a, b, grad);
+        if (self.0.signal_variance - 0.8).abs() > 1e-9 {
+            grad.fill(f64::NAN);
+            f64::NAN
+        } else {
+            k
+        }
+    }
+}
+
+#[test]
+fn a_fit_that_meets_nan_keeps_the_previous_hyperparameters_and_says_why() {
+    let h = Hyperparameters {
+        kernel: BrokenAwayFromStart(hyper().kernel),
+        noise_variance: 0.01,
+        mean: -1.0,
+    };
+    let tuning = Tuning::all_fitted(&h.kernel, 1e-3, 1e3, 1e-6, MeanTuning::Fixed);
+    let (x, y) = data(40, 10);
+    let mut gp =
+        Gp::with_samples(h.clone(), tuning, no_merge(), &x, &y).expect("valid at the start");
+    let before = gp.predict_mean(&[0.1, 0.2, 0.3]).expect("predicts");
+    let report = gp
+        .fit(&FitOptions::default())
+        .expect("fit reports, never fails");
+    assert!(
+        matches!(report.status, FitStatus::KeptPrevious(ref why) if !why.is_empty()),
+        "{report:?}"
+    );
+    assert_eq!(gp.hyperparameters().kernel.0, h.kernel.0);
+    assert_eq!(gp.predict_mean(&[0.1, 0.2, 0.3]).expect("predicts"), before);
+}

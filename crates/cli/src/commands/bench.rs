@@ -75,24 +75,23 @@ fn measure(n: usize, repeats: usize) -> anyhow::Result<SizeResult> {
     gp.fit(&FitOptions::default())?;
     let mut decisions = Vec::with_capacity(repeats);
     let mut adds = Vec::with_capacity(repeats);
-    let mut candidates = vec![0.0; 3 * CANDIDATES];
     let mut q = vec![0.0; CANDIDATES];
+    let step = 1.6 / (CANDIDATES - 1) as f64;
     for _ in 0..repeats {
+        // A learner's second: the return that just completed goes in, then the
+        // candidate actions of the new state are scored (which brings the
+        // weights up to date after the edit).
         let (x, y) = q_sample(&mut rng);
-        for (i, c) in candidates.chunks_exact_mut(3).enumerate() {
-            c[0] = x[0];
-            c[1] = x[1];
-            c[2] = -0.8 + 1.6 * i as f64 / (CANDIDATES - 1) as f64;
-        }
+        let (state, _) = q_sample(&mut rng);
         let start = Instant::now();
-        gp.predict_mean_batch(&candidates, &mut q)?;
-        let add_start = Instant::now();
         gp.add(&x, y)?;
+        let add_end = Instant::now();
+        gp.predict_mean_on_grid(&state, 2, -0.8, step, &mut q)?;
         let end = Instant::now();
         decisions.push((end - start).as_secs_f64() * 1e3);
-        adds.push((end - add_start).as_secs_f64() * 1e3);
-        // Keep N fixed: drop the oldest sample (not timed: the budget's eviction
-        // happens only once the store is full).
+        adds.push((add_end - start).as_secs_f64() * 1e3);
+        // Keep N fixed: drop the oldest sample (not timed, like the budget's
+        // eviction, which only starts once the store is full).
         gp.remove(0)?;
     }
     decisions.sort_by(f64::total_cmp);
@@ -137,14 +136,17 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         let r = measure(n, args.repeats)?;
         if !args.json {
             println!(
-                "N = {:5}: decision p50 {:7.3} ms, p99 {:7.3} ms ({} candidates + add); add {:7.3} ms; warm refit {:8.1} ms ({} evaluations)",
-                r.n, r.decision_p50_ms, r.decision_p99_ms, CANDIDATES, r.add_sample_ms, r.refit_ms, r.refit_evaluations
+                "N = {:5}: decision (add + {} candidates) p50 {:6.3} ms, p99 {:6.3} ms; add {:6.3} ms; warm refit {:7.1} ms ({} evaluations)",
+                r.n, CANDIDATES, r.decision_p50_ms, r.decision_p99_ms, r.add_sample_ms, r.refit_ms, r.refit_evaluations
             );
         }
         results.push(r);
     }
     if args.json {
-        println!("{}", serde_json::to_string(&serde_json::json!({ "sizes": results }))?);
+        println!(
+            "{}",
+            serde_json::to_string(&serde_json::json!({ "sizes": results }))?
+        );
     }
     Ok(ExitCode::SUCCESS)
 }
