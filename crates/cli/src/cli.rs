@@ -22,14 +22,85 @@ pub enum Command {
     Config(ConfigArgs),
     /// Time the GP learner's decision step and refit on this computer.
     Bench(BenchArgs),
+    /// Score a controller on the simulator over several seeds (JSON with --json).
+    Eval(EvalArgs),
+    /// The paper's baselines: the DP policy, PD^2-T_2 tuning.
+    #[command(subcommand)]
+    Baseline(BaselineCommand),
+}
+
+/// `blimp eval`.
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// `pd2t2`, `dp` or `constant:U`.
+    #[arg(long)]
+    pub controller: String,
+    /// Seconds per flight.
+    #[arg(long, default_value_t = 180.0)]
+    pub seconds: f64,
+    /// Flights with seeds 0, 1, ..., K-1 (the same disturbances for every controller).
+    #[arg(long, default_value_t = 10)]
+    pub seeds: u64,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+    /// Start height of the sensor above the floor, metres.
+    #[arg(long, default_value_t = 0.5)]
+    pub start: f64,
+    /// Target altitude, metres (default: the configuration's).
+    #[arg(long)]
+    pub target: Option<f64>,
+    /// TOML file whose settings override the defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Folder where solved DP policies are cached.
+    #[arg(long, default_value = "runs/cache")]
+    pub cache: PathBuf,
+}
+
+/// `blimp baseline ...`.
+#[derive(Debug, Subcommand)]
+pub enum BaselineCommand {
+    /// Solve (or load) the DP policy; write policy.csv and policy.png.
+    Dp(DpArgs),
+    /// Tune PD^2-T_2's gains by Nelder-Mead on the simulator and print them.
+    TunePd2t2(TuneArgs),
+}
+
+/// `blimp baseline dp`.
+#[derive(Debug, Args)]
+pub struct DpArgs {
+    /// Output folder.
+    #[arg(long, default_value = "runs/dp")]
+    pub out: PathBuf,
+    /// TOML file whose settings override the defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Folder where solved DP policies are cached.
+    #[arg(long, default_value = "runs/cache")]
+    pub cache: PathBuf,
+}
+
+/// `blimp baseline tune-pd2t2`.
+#[derive(Debug, Args)]
+pub struct TuneArgs {
+    /// Most Nelder-Mead iterations.
+    #[arg(long, default_value_t = 150)]
+    pub iterations: u64,
+    /// TOML file whose settings override the defaults (its [pd2t2] is the start).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
 }
 
 /// `blimp sim`.
 #[derive(Debug, Args)]
 pub struct SimArgs {
-    /// Controller: `constant:U` with U in [-0.8, 0.8].
+    /// Controller: `constant:U` with U in [-0.8, 0.8], `pd2t2` or `dp`.
     #[arg(long, default_value = "constant:0.3")]
     pub controller: String,
+    /// Folder where solved DP policies are cached.
+    #[arg(long, default_value = "runs/cache")]
+    pub cache: PathBuf,
     /// Simulated seconds to fly.
     #[arg(long, default_value_t = 120.0)]
     pub seconds: f64,

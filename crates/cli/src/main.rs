@@ -24,5 +24,8 @@ fn run() -> anyhow::Result<ExitCode> {
         cli::Command::Sim(a) => commands::sim::run(&a),
         cli::Command::Config(a) => commands::config::run(&a),
         cli::Command::Bench(a) => commands::bench::run(&a),
+        cli::Command::Eval(a) => commands::eval::run(&a),
+        cli::Command::Baseline(cli::BaselineCommand::Dp(a)) => commands::baseline::dp(&a),
+        cli::Command::Baseline(cli::BaselineCommand::TunePd2t2(a)) => commands::baseline::tune(&a),
     }
 }

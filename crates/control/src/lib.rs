@@ -1,5 +1,8 @@
 //! # blimp-control: classical controllers
 //!
+//! [`Constant`] (open loop) and [`Pd2T2`], the paper's hand-tuned PD^2-T_2
+//! with its [`VirtualPwm`] for the motor dead zone.
+//!
 //! Controllers that need no learning. Each implements
 //! [`blimp_core::Controller`]; a new one goes in its own module here and gets a
 //! name in the flight crate's controller registry.
@@ -15,5 +18,9 @@
 #![deny(missing_docs)]
 
 mod constant;
+pub mod pd2t2;
+pub mod pwm;
 
 pub use constant::Constant;
+pub use pd2t2::{Pd2T2, Pd2T2Gains};
+pub use pwm::{ThrustModel, VirtualPwm};

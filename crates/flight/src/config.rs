@@ -4,7 +4,11 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use blimp_control::Pd2T2Gains;
 use blimp_estimate::{FilterConfig, FilterConfigError};
+use blimp_learn::dp::{DpConfig, DpError};
+use blimp_learn::tabular::TabularConfig;
+use blimp_learn::{LearnConfig, LearnConfigError};
 use blimp_sim::{SimConfig, SimConfigError};
 use serde::{Deserialize, Serialize};
 
@@ -32,6 +36,14 @@ pub struct Config {
     pub filter: FilterConfig,
     /// The task.
     pub flight: FlightConfig,
+    /// Reinforcement-learning constants shared by learners and the DP baseline.
+    pub learn: LearnConfig,
+    /// The DP baseline's grid.
+    pub dp: DpConfig,
+    /// The PD^2-T_2 baseline's gains.
+    pub pd2t2: Pd2T2Gains,
+    /// The tabular Monte Carlo baseline's grid.
+    pub tabular: TabularConfig,
 }
 
 /// Why a configuration was refused.
@@ -69,6 +81,34 @@ pub enum ConfigError {
         origin: String,
         /// What is wrong.
         source: FilterConfigError,
+    },
+    /// A learning constant cannot work.
+    #[error("config {origin}")]
+    Learn {
+        /// Where the text came from.
+        origin: String,
+        /// What is wrong.
+        source: LearnConfigError,
+    },
+    /// A DP setting cannot work.
+    #[error("config {origin}")]
+    Dp {
+        /// Where the text came from.
+        origin: String,
+        /// What is wrong.
+        source: DpError,
+    },
+    /// A tabular or PD^2-T_2 setting cannot work.
+    #[error("config {origin}: {field} = {value} is invalid: {reason}")]
+    Baseline {
+        /// Where the text came from.
+        origin: String,
+        /// The field.
+        field: &'static str,
+        /// The value.
+        value: f64,
+        /// What is required.
+        reason: &'static str,
     },
     /// The task cannot be flown.
     #[error("config {origin}: flight.{field} = {value} is invalid: {reason}")]
@@ -128,6 +168,74 @@ impl Config {
                 origin: origin.to_owned(),
                 source,
             })?;
+        self.learn.validate().map_err(|source| ConfigError::Learn {
+            origin: origin.to_owned(),
+            source,
+        })?;
+        self.dp.validate().map_err(|source| ConfigError::Dp {
+            origin: origin.to_owned(),
+            source,
+        })?;
+        let baseline = |field, value: f64, ok: bool, reason| {
+            if value.is_finite() && ok {
+                Ok(())
+            } else {
+                Err(ConfigError::Baseline {
+                    origin: origin.to_owned(),
+                    field,
+                    value,
+                    reason,
+                })
+            }
+        };
+        let t = &self.tabular;
+        baseline(
+            "tabular.d_cells",
+            t.d_cells as f64,
+            t.d_cells >= 1,
+            "must be at least 1",
+        )?;
+        baseline(
+            "tabular.v_cells",
+            t.v_cells as f64,
+            t.v_cells >= 1,
+            "must be at least 1",
+        )?;
+        baseline(
+            "tabular.actions",
+            t.actions as f64,
+            t.actions >= 2,
+            "must be at least 2",
+        )?;
+        baseline(
+            "tabular.d_max_m",
+            t.d_max_m,
+            t.d_max_m > t.d_min_m,
+            "must exceed tabular.d_min_m",
+        )?;
+        baseline(
+            "tabular.v_max_mps",
+            t.v_max_mps,
+            t.v_max_mps > t.v_min_mps,
+            "must exceed tabular.v_min_mps",
+        )?;
+        let g = &self.pd2t2;
+        baseline("pd2t2.t1_s", g.t1_s, g.t1_s >= 0.0, "must be >= 0")?;
+        baseline("pd2t2.t2_s", g.t2_s, g.t2_s >= 0.0, "must be >= 0")?;
+        baseline("pd2t2.kp_n_per_m", g.kp_n_per_m, true, "must be finite")?;
+        baseline("pd2t2.kd_n_s_per_m", g.kd_n_s_per_m, true, "must be finite")?;
+        baseline(
+            "pd2t2.kdd_n_s2_per_m",
+            g.kdd_n_s2_per_m,
+            true,
+            "must be finite",
+        )?;
+        baseline(
+            "pd2t2.feedforward_n",
+            g.feedforward_n,
+            true,
+            "must be finite",
+        )?;
         let hull_height = self.sim.hull.diameter_m + self.sim.hull.gondola_drop_m;
         let highest = self.sim.hall.ceiling_m - hull_height;
         let t = self.flight.target_m;
@@ -168,6 +276,10 @@ pub fn field_doc(path: &str) -> Option<&'static str> {
         "sim" => blimp_sim::config::FIELD_DOCS,
         "filter" => blimp_estimate::FIELD_DOCS,
         "flight" => FLIGHT_FIELD_DOCS,
+        "learn" => blimp_learn::config::FIELD_DOCS,
+        "dp" => blimp_learn::dp::FIELD_DOCS,
+        "pd2t2" => blimp_control::pd2t2::FIELD_DOCS,
+        "tabular" => blimp_learn::tabular::FIELD_DOCS,
         _ => return None,
     };
     docs.iter()

@@ -4,9 +4,15 @@
 //! `blimp-control` for classical ones), add a variant here, its parse rule
 //! and its `build` arm.
 
+use std::path::Path;
 use std::str::FromStr;
+use std::sync::Arc;
 
+use blimp_control::{Pd2T2, ThrustModel};
 use blimp_core::Controller;
+use blimp_learn::dp::{DpController, DpKey, DpPolicy};
+
+use crate::config::Config;
 
 /// A controller named on the command line.
 #[derive(Debug, Clone, PartialEq)]
@@ -14,6 +20,43 @@ use blimp_core::Controller;
 pub enum ControllerSpec {
     /// `constant:U`: always command `U`.
     Constant(f64),
+    /// `pd2t2`: the PD^2-T_2 baseline with the configured gains.
+    Pd2T2,
+    /// `dp`: the DP policy for the configured simulator (cached).
+    Dp,
+}
+
+/// What building a controller may need besides its name.
+#[derive(Debug, Clone, Copy)]
+pub struct BuildContext<'a> {
+    /// The validated configuration.
+    pub config: &'a Config,
+    /// Where solved DP policies are cached.
+    pub cache_dir: &'a Path,
+}
+
+/// The designer's thrust model of the configured motors (what PD^2-T_2's PWM knows).
+pub fn thrust_model(config: &Config) -> ThrustModel {
+    let m = &config.sim.motors;
+    ThrustModel {
+        dead_zone: m.dead_zone,
+        full_thrust_n: f64::from(m.count) * m.max_thrust_per_motor_n,
+        reverse_ratio: m.reverse_thrust_ratio,
+    }
+}
+
+/// The DP policy for a configuration, from the cache or solved.
+pub fn dp_policy(config: &Config, cache_dir: &Path) -> Result<DpPolicy, ControllerSpecError> {
+    let key = DpKey::new(
+        config.sim.clone(),
+        config.flight.target_m,
+        config.learn.clone(),
+        config.dp.clone(),
+    );
+    DpPolicy::load_or_solve(key, cache_dir).map_err(|e| ControllerSpecError::Build {
+        spec: "dp".into(),
+        reason: e.to_string(),
+    })
 }
 
 /// A controller name that does not parse.
@@ -21,8 +64,16 @@ pub enum ControllerSpec {
 #[non_exhaustive]
 pub enum ControllerSpecError {
     /// Unknown controller name.
-    #[error("unknown controller `{0}`; known: constant:U (U a command in [-0.8, 0.8])")]
+    #[error("unknown controller `{0}`; known: constant:U (U a command in [-0.8, 0.8]), pd2t2, dp")]
     Unknown(String),
+    /// The controller could not be built.
+    #[error("cannot build controller `{spec}`: {reason}")]
+    Build {
+        /// The spec.
+        spec: String,
+        /// Why.
+        reason: String,
+    },
     /// The parameter of a controller is not valid.
     #[error("controller `{spec}`: {reason}")]
     BadParameter {
@@ -54,6 +105,8 @@ impl FromStr for ControllerSpec {
                 })?;
                 Ok(ControllerSpec::Constant(u))
             }
+            "pd2t2" if parameter.is_empty() => Ok(ControllerSpec::Pd2T2),
+            "dp" if parameter.is_empty() => Ok(ControllerSpec::Dp),
             _ => Err(ControllerSpecError::Unknown(s.to_owned())),
         }
     }
@@ -61,9 +114,22 @@ impl FromStr for ControllerSpec {
 
 impl ControllerSpec {
     /// Build the controller.
-    pub fn build(&self) -> Result<Box<dyn Controller>, ControllerSpecError> {
+    pub fn build(
+        &self,
+        context: BuildContext<'_>,
+    ) -> Result<Box<dyn Controller>, ControllerSpecError> {
+        let config = context.config;
         match self {
             ControllerSpec::Constant(u) => Ok(Box::new(blimp_control::Constant::new(*u))),
+            ControllerSpec::Pd2T2 => Ok(Box::new(Pd2T2::new(
+                config.pd2t2,
+                thrust_model(config),
+                1.0 / config.sim.sensor.rate_hz,
+            ))),
+            ControllerSpec::Dp => Ok(Box::new(DpController::new(Arc::new(dp_policy(
+                config,
+                context.cache_dir,
+            )?)))),
         }
     }
 }
@@ -83,6 +149,8 @@ mod tests {
             "constant:0.9".parse::<ControllerSpec>(),
             Err(ControllerSpecError::BadParameter { .. })
         ));
+        assert_eq!("pd2t2".parse(), Ok(ControllerSpec::Pd2T2));
+        assert_eq!("dp".parse(), Ok(ControllerSpec::Dp));
         assert!(matches!(
             "warp".parse::<ControllerSpec>(),
             Err(ControllerSpecError::Unknown(_))

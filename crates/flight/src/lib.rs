@@ -17,7 +17,8 @@
 //! let config = Config::default();
 //! let mut env = blimp_sim::SimEnv::new(config.sim.clone())?;
 //! let mut filter = blimp_estimate::KalmanFilter::new(config.filter.clone())?;
-//! let mut controller = "constant:0.5".parse::<ControllerSpec>()?.build()?;
+//! let context = blimp_flight::controllers::BuildContext { config: &config, cache_dir: std::path::Path::new("runs/cache") };
+//! let mut controller = "constant:0.5".parse::<ControllerSpec>()?.build(context)?;
 //! let mut stats = ErrorStats::default();
 //! let plan = FlightPlan { seconds: 20.0, seed: 1, target_m: config.flight.target_m };
 //! let outcome = fly(&mut env, &mut filter, controller.as_mut(), &plan, &mut [&mut stats])?;
@@ -30,8 +31,10 @@
 pub mod config;
 pub mod controllers;
 mod flight_loop;
+pub mod metrics;
 pub mod stats;
 pub mod trace;
+pub mod tuning;
 
 pub use flight_loop::{
     fly, FlightError, FlightObserver, FlightOutcome, FlightPlan, ObserverError, TickRecord,

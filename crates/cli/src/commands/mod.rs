@@ -1,5 +1,7 @@
 //! One module per subcommand.
 
+pub mod baseline;
 pub mod bench;
 pub mod config;
+pub mod eval;
 pub mod sim;

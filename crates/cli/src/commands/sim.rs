@@ -37,7 +37,10 @@ struct Summary {
 pub fn run(args: &SimArgs) -> anyhow::Result<ExitCode> {
     let config = Config::load_or_default(args.config.as_deref())?;
     let spec: ControllerSpec = args.controller.parse()?;
-    let mut controller = spec.build()?;
+    let mut controller = spec.build(blimp_flight::controllers::BuildContext {
+        config: &config,
+        cache_dir: &args.cache,
+    })?;
     let mut env = SimEnv::new(config.sim.clone())?;
     let mut filter = KalmanFilter::new(config.filter.clone())?;
     std::fs::create_dir_all(&args.out)

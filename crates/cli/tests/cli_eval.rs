@@ -1,0 +1,137 @@
+//! `blimp eval` and `blimp baseline dp` end to end.
+
+use std::process::Command;
+
+fn blimp(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_blimp"))
+        .args(args)
+        .output()
+        .expect("runs")
+}
+
+#[test]
+fn eval_prints_the_documented_json() {
+    let out = blimp(&[
+        "eval",
+        "--controller",
+        "pd2t2",
+        "--seconds",
+        "90",
+        "--seeds",
+        "2",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(v["controller"], "pd2t2");
+    let metrics = [
+        "rms_error_m",
+        "rms_error_settled_m",
+        "settling_time_s",
+        "overshoot_m",
+        "collisions",
+        "mean_abs_action",
+    ];
+    for m in metrics {
+        assert!(v["mean"].get(m).is_some(), "mean lacks {m}");
+    }
+    let per_seed = v["per_seed"].as_array().expect("array");
+    assert_eq!(per_seed.len(), 2);
+    assert_eq!(per_seed[1]["seed"], 1);
+    assert_eq!(per_seed[0]["collisions"], 0);
+    // The same seeds give the same numbers.
+    let again = blimp(&[
+        "eval",
+        "--controller",
+        "pd2t2",
+        "--seconds",
+        "90",
+        "--seeds",
+        "2",
+        "--json",
+    ]);
+    assert_eq!(out.stdout, again.stdout);
+    // A constant command far from hover is scored the same way, and worse.
+    let constant = blimp(&[
+        "eval",
+        "--controller",
+        "constant:0.1",
+        "--seconds",
+        "90",
+        "--seeds",
+        "2",
+        "--json",
+    ]);
+    let c: serde_json::Value = serde_json::from_slice(&constant.stdout).expect("json");
+    assert!(c["mean"]["rms_error_m"].as_f64() > v["mean"]["rms_error_m"].as_f64());
+}
+
+#[test]
+fn eval_rejects_impossible_requests() {
+    let out = blimp(&["eval", "--controller", "pd2t2", "--target", "9"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("target_m = 9"));
+    let out = blimp(&["eval", "--controller", "pd2t2", "--seeds", "0"]);
+    assert!(!out.status.success());
+}
+
+#[test]
+fn baseline_dp_writes_policy_csv_and_png_and_dp_flies() {
+    let dir = std::env::temp_dir().join(format!("blimp-dp-cli-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("dir");
+    // A coarse grid keeps the test quick; the defaults are checked in blimp-learn's tests.
+    let config = dir.join("coarse.toml");
+    std::fs::write(
+        &config,
+        "[dp]\nd_step_m = 0.2\nv_step_mps = 0.05\naction_count = 17\n",
+    )
+    .expect("write");
+    let (out, cache) = (dir.join("out"), dir.join("cache"));
+    let o = blimp(&[
+        "baseline",
+        "dp",
+        "--out",
+        out.to_str().expect("utf-8"),
+        "--cache",
+        cache.to_str().expect("utf-8"),
+        "--config",
+        config.to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let png = std::fs::read(out.join("policy.png")).expect("png");
+    assert_eq!(&png[1..4], b"PNG");
+    let mut reader = csv::Reader::from_path(out.join("policy.csv")).expect("csv");
+    assert_eq!(
+        reader.headers().expect("header"),
+        vec!["d_m", "v_mps", "action"]
+    );
+    let rows: Vec<csv::StringRecord> = reader.records().map(|r| r.expect("row")).collect();
+    assert!(rows.len() > 1000);
+    for r in &rows {
+        let a: f64 = r[2].parse().expect("number");
+        assert!((-0.8..=0.8).contains(&a));
+    }
+    let e = blimp(&[
+        "eval",
+        "--controller",
+        "dp",
+        "--seconds",
+        "90",
+        "--seeds",
+        "1",
+        "--json",
+        "--cache",
+        cache.to_str().expect("utf-8"),
+        "--config",
+        config.to_str().expect("utf-8"),
+    ]);
+    assert!(e.status.success(), "{}", String::from_utf8_lossy(&e.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&e.stdout).expect("json");
+    assert_eq!(v["per_seed"][0]["collisions"], 0);
+    let _ = std::fs::remove_dir_all(&dir);
+}

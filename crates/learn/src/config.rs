@@ -1,0 +1,86 @@
+//! Settings shared by every learner and by the DP baseline.
+
+use serde::{Deserialize, Serialize};
+
+/// The task's reinforcement-learning constants.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LearnConfig {
+    /// Discount factor gamma, shared by the Monte Carlo learners and the DP
+    /// baseline. 0.8 with theta = 0.1 gives episodes of p = 11 steps (11 s at
+    /// the paper's 1 s period): long enough to see the blimp arrive at the
+    /// target from the 1.5 m safety band at its ~0.35 m/s top speed, short
+    /// enough that one episode completes every second after the first 11 s.
+    pub gamma: f64,
+    /// An episode ends when gamma^p drops below this (paper, Sec. V: 0.1).
+    pub theta: f64,
+    /// Beyond this distance from the target, actions must point back towards
+    /// it, `d * a < 0` (paper, Sec. V: 1.5 m), metres.
+    pub safety_distance_m: f64,
+    /// Seconds between two decisions (paper, Sec. VI: best at 1 s).
+    pub control_period_s: f64,
+}
+
+impl Default for LearnConfig {
+    fn default() -> Self {
+        LearnConfig {
+            gamma: 0.8,
+            theta: 0.1,
+            safety_distance_m: 1.5,
+            control_period_s: 1.0,
+        }
+    }
+}
+
+/// Documentation of every field of [`LearnConfig`], for `blimp config`.
+pub const FIELD_DOCS: &[(&str, &str)] = &[
+    ("gamma", "discount factor, dimensionless in (0, 1)"),
+    ("theta", "episode ends when gamma^p < theta, dimensionless"),
+    (
+        "safety_distance_m",
+        "beyond this |d| actions must satisfy d * a < 0, metres",
+    ),
+    ("control_period_s", "seconds between decisions"),
+];
+
+/// A learning constant that cannot work.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum LearnConfigError {
+    /// A field is out of range.
+    #[error("learn.{field} = {value} is invalid: {reason}")]
+    Invalid {
+        /// The field.
+        field: &'static str,
+        /// The value.
+        value: f64,
+        /// What is required.
+        reason: &'static str,
+    },
+}
+
+impl LearnConfig {
+    /// Check every field.
+    pub fn validate(&self) -> Result<(), LearnConfigError> {
+        let fail = |field, value, reason| {
+            Err(LearnConfigError::Invalid {
+                field,
+                value,
+                reason,
+            })
+        };
+        if !(self.gamma > 0.0 && self.gamma < 1.0) {
+            return fail("gamma", self.gamma, "must be in (0, 1) for episodes to end");
+        }
+        if !(self.theta > 0.0 && self.theta < 1.0) {
+            return fail("theta", self.theta, "must be in (0, 1)");
+        }
+        if !(self.safety_distance_m.is_finite() && self.safety_distance_m > 0.0) {
+            return fail("safety_distance_m", self.safety_distance_m, "must be > 0");
+        }
+        if !(self.control_period_s.is_finite() && self.control_period_s > 0.0) {
+            return fail("control_period_s", self.control_period_s, "must be > 0");
+        }
+        Ok(())
+    }
+}

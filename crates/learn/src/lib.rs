@@ -1,0 +1,34 @@
+//! # blimp-learn: returns, safety, dynamic programming and Monte Carlo control
+//!
+//! * [`returns`]: the paper's episodes from a sliding window (Sec. V, eq. 7-8):
+//!   each state-action pair's return is `sum_{i=0..p} gamma^i r_{t+i}` with
+//!   `r = -|d|` and `p` the smallest length with `gamma^p < theta`. Shared by
+//!   every Monte Carlo learner.
+//! * [`safety`]: the paper's rule `d * a < 0` whenever `|d| > 1.5 m`.
+//! * [`dp`]: the "base-line policy" (Sec. VI), optimal for the simulator's
+//!   noise-free dynamics, by value iteration.
+//! * [`tabular`]: standard Monte Carlo control on a grid (Sec. VI-A).
+//!
+//! ```
+//! use blimp_learn::returns::{ReturnWindow, Transition};
+//!
+//! let mut window = ReturnWindow::new(0.5, 0.3)?; // p = 2 (0.5^2 = 0.25 < 0.3)
+//! assert_eq!(window.horizon(), 2);
+//! let mut done = vec![];
+//! for (t, d) in [1.0, 0.5, 0.25, 0.0].into_iter().enumerate() {
+//!     done.extend(window.push(Transition { state: [d, 0.0], action: 0.1, offset_m: d, t_s: t as f64 }));
+//! }
+//! // The first return: -(1.0 + 0.5 * 0.5 + 0.25 * 0.25).
+//! assert_eq!(done[0].value, -1.3125);
+//! # Ok::<(), blimp_learn::LearnConfigError>(())
+//! ```
+#![deny(missing_docs)]
+
+pub mod config;
+pub mod dp;
+pub mod mc;
+pub mod returns;
+pub mod safety;
+pub mod tabular;
+
+pub use config::{LearnConfig, LearnConfigError};

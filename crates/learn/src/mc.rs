@@ -1,0 +1,193 @@
+//! On-policy epsilon-greedy Monte Carlo control (paper, Table I, in its online
+//! form of Sec. V), generic over how the Q-function is represented: a table
+//! ([`crate::tabular::TabularQ`]) or a Gaussian process (the GP learner).
+
+use blimp_core::{Controller, ControllerError, StateEstimate};
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use serde::{Deserialize, Serialize};
+
+use crate::returns::{Return, ReturnWindow, Transition};
+use crate::safety::{allowed_actions, enforce};
+use crate::{LearnConfig, LearnConfigError};
+
+/// A Q-function a Monte Carlo learner can train and act on.
+pub trait QFunction {
+    /// Take in one completed return.
+    fn update(&mut self, ret: &Return);
+
+    /// The greedy action at `(d, v)` within the `allowed` interval.
+    fn greedy(&self, d: f64, v: f64, allowed: (f64, f64)) -> f64;
+
+    /// How much the function has learned (samples, or visited cells).
+    fn samples(&self) -> usize;
+}
+
+/// Exploration rate over time: `floor + (start - floor) exp(-t / decay_s)`.
+/// Defaults: from 1 (pure exploration at switch-on) to a floor of 0.05 with a
+/// 60 s time constant, so that exploration has mostly ended after the
+/// "three to five minutes" the paper learns for (its Fig. 4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EpsilonSchedule {
+    /// Epsilon at t = 0.
+    pub start: f64,
+    /// Epsilon never falls below this.
+    pub floor: f64,
+    /// Time constant of the decay, seconds.
+    pub decay_s: f64,
+}
+
+impl Default for EpsilonSchedule {
+    fn default() -> Self {
+        EpsilonSchedule {
+            start: 1.0,
+            floor: 0.05,
+            decay_s: 60.0,
+        }
+    }
+}
+
+impl EpsilonSchedule {
+    /// Epsilon at time `t_s`.
+    pub fn at(&self, t_s: f64) -> f64 {
+        self.floor + (self.start - self.floor) * (-t_s.max(0.0) / self.decay_s).exp()
+    }
+}
+
+/// What the learner did at one decision.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Decision {
+    /// Time, seconds.
+    pub t_s: f64,
+    /// The state `(d, v)`.
+    pub state: [f64; 2],
+    /// The action chosen.
+    pub action: f64,
+    /// Epsilon at the time.
+    pub epsilon: f64,
+    /// Whether the action was random.
+    pub random: bool,
+}
+
+/// Epsilon-greedy Monte Carlo control over a Q-function.
+#[derive(Debug, Clone)]
+pub struct MonteCarloLearner<Q> {
+    q: Q,
+    config: LearnConfig,
+    schedule: EpsilonSchedule,
+    window: ReturnWindow,
+    rng: Pcg64,
+    seed: u64,
+    learning: bool,
+    last: Option<Decision>,
+    returns: u64,
+}
+
+impl<Q: QFunction> MonteCarloLearner<Q> {
+    /// A learner starting from `q`, exploring with its own random stream from `seed`.
+    pub fn new(
+        q: Q,
+        config: LearnConfig,
+        schedule: EpsilonSchedule,
+        seed: u64,
+    ) -> Result<Self, LearnConfigError> {
+        config.validate()?;
+        Ok(MonteCarloLearner {
+            window: ReturnWindow::new(config.gamma, config.theta)?,
+            q,
+            config,
+            schedule,
+            rng: Pcg64::seed_from_u64(seed),
+            seed,
+            learning: true,
+            last: None,
+            returns: 0,
+        })
+    }
+
+    /// The Q-function.
+    pub fn q(&self) -> &Q {
+        &self.q
+    }
+
+    /// Stop exploring and learning (epsilon 0, no updates): the frozen greedy policy.
+    pub fn freeze(&mut self) {
+        self.learning = false;
+        self.window.clear();
+    }
+
+    /// The last decision.
+    pub fn last_decision(&self) -> Option<Decision> {
+        self.last
+    }
+
+    /// Returns handed to the Q-function so far.
+    pub fn returns(&self) -> u64 {
+        self.returns
+    }
+
+    /// Choose the action at time `t_s` in state `(d, v)`, learning from the
+    /// window first. The safety rule holds for random and greedy actions alike.
+    pub fn step(&mut self, t_s: f64, d: f64, v: f64) -> Decision {
+        let allowed = allowed_actions(d, self.config.safety_distance_m);
+        let epsilon = if self.learning {
+            self.schedule.at(t_s)
+        } else {
+            0.0
+        };
+        let random = self.learning && self.rng.gen::<f64>() < epsilon;
+        let raw = if random {
+            self.rng.gen_range(allowed.0..=allowed.1)
+        } else {
+            self.q.greedy(d, v, allowed)
+        };
+        let action = enforce(d, raw, self.config.safety_distance_m);
+        if self.learning {
+            if let Some(ret) = self.window.push(Transition {
+                state: [d, v],
+                action,
+                offset_m: d,
+                t_s,
+            }) {
+                self.q.update(&ret);
+                self.returns += 1;
+            }
+        }
+        let decision = Decision {
+            t_s,
+            state: [d, v],
+            action,
+            epsilon,
+            random,
+        };
+        self.last = Some(decision);
+        decision
+    }
+}
+
+impl<Q: QFunction> Controller for MonteCarloLearner<Q> {
+    fn name(&self) -> String {
+        "monte-carlo".into()
+    }
+
+    fn period_s(&self) -> f64 {
+        self.config.control_period_s
+    }
+
+    fn decide(&mut self, estimate: &StateEstimate, target_m: f64) -> Result<f64, ControllerError> {
+        Ok(self
+            .step(
+                estimate.t_s,
+                estimate.height_m - target_m,
+                estimate.velocity_mps,
+            )
+            .action)
+    }
+
+    fn reset(&mut self) {
+        self.window.clear();
+        self.rng = Pcg64::seed_from_u64(self.seed);
+        self.last = None;
+    }
+}

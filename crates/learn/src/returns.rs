@@ -1,0 +1,158 @@
+//! Monte Carlo returns from a sliding window (paper, Sec. V, eq. 7 and 8).
+//!
+//! A learner that is never reset has no episodes; the paper makes one per
+//! step: for the pair `(s_t, a_t)` the episode is `t, ..., t + p`, and its
+//! return is `R_t = sum_{i=0..p} gamma^i r_{t+i}` with reward `r = -|d|`
+//! (eq. 8) and `p` the smallest integer with `gamma^p < theta`. The window
+//! holds the last `p + 1` transitions and hands out each return as soon as
+//! its `p` successors have been seen.
+
+use std::collections::VecDeque;
+
+use serde::{Deserialize, Serialize};
+
+use crate::LearnConfigError;
+
+/// One step of experience.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Transition {
+    /// The state `(d, v)` the action was chosen in (metres, m/s).
+    pub state: [f64; 2],
+    /// The action taken.
+    pub action: f64,
+    /// `d = h - h*` of that state, metres (the reward is `-|d|`).
+    pub offset_m: f64,
+    /// When, seconds.
+    pub t_s: f64,
+}
+
+/// A completed return.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Return {
+    /// The state the return starts from.
+    pub state: [f64; 2],
+    /// The action taken there.
+    pub action: f64,
+    /// The discounted return.
+    pub value: f64,
+    /// When the state was visited, seconds.
+    pub t_s: f64,
+}
+
+/// The reward of a state: `-|d|` (paper, eq. 8).
+pub fn reward(offset_m: f64) -> f64 {
+    -offset_m.abs()
+}
+
+/// The smallest `p` with `gamma^p < theta`.
+pub fn horizon(gamma: f64, theta: f64) -> usize {
+    let mut p = 0;
+    let mut g = 1.0;
+    while g >= theta {
+        g *= gamma;
+        p += 1;
+    }
+    p
+}
+
+/// The sliding window of the last `p + 1` transitions.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReturnWindow {
+    gamma: f64,
+    p: usize,
+    window: VecDeque<Transition>,
+}
+
+impl ReturnWindow {
+    /// A window for discount `gamma` and threshold `theta`, both in (0, 1).
+    pub fn new(gamma: f64, theta: f64) -> Result<ReturnWindow, LearnConfigError> {
+        let bad = |field, value| LearnConfigError::Invalid {
+            field,
+            value,
+            reason: "must be in (0, 1)",
+        };
+        if !(gamma > 0.0 && gamma < 1.0) {
+            return Err(bad("gamma", gamma));
+        }
+        if !(theta > 0.0 && theta < 1.0) {
+            return Err(bad("theta", theta));
+        }
+        let p = horizon(gamma, theta);
+        Ok(ReturnWindow {
+            gamma,
+            p,
+            window: VecDeque::with_capacity(p + 1),
+        })
+    }
+
+    /// The episode length `p` (successors per return).
+    pub fn horizon(&self) -> usize {
+        self.p
+    }
+
+    /// Forget the window (after a gap in experience, e.g. a lost link).
+    pub fn clear(&mut self) {
+        self.window.clear();
+    }
+
+    /// Add the newest transition; returns the return of the oldest one once
+    /// its `p` successors are in.
+    pub fn push(&mut self, transition: Transition) -> Option<Return> {
+        self.window.push_back(transition);
+        if self.window.len() <= self.p {
+            return None;
+        }
+        let mut value = 0.0;
+        let mut discount = 1.0;
+        for t in &self.window {
+            value += discount * reward(t.offset_m);
+            discount *= self.gamma;
+        }
+        let first = self.window.pop_front()?;
+        Some(Return {
+            state: first.state,
+            action: first.action,
+            value,
+            t_s: first.t_s,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn horizon_is_the_papers_p() {
+        assert_eq!(horizon(0.8, 0.1), 11); // 0.8^10 = 0.107, 0.8^11 = 0.086
+        assert_eq!(horizon(0.9, 0.1), 22);
+        assert_eq!(horizon(0.5, 0.1), 4);
+    }
+
+    #[test]
+    fn returns_match_a_hand_computed_window() {
+        let mut w = ReturnWindow::new(0.8, 0.1).expect("valid");
+        let offsets: Vec<f64> = (0..20).map(|i| f64::from(i) * 0.1 - 1.0).collect();
+        let mut out = vec![];
+        for (t, d) in offsets.iter().enumerate() {
+            out.extend(w.push(Transition {
+                state: [*d, 0.0],
+                action: 0.0,
+                offset_m: *d,
+                t_s: t as f64,
+            }));
+        }
+        assert_eq!(out.len(), 20 - 11);
+        for (k, r) in out.iter().enumerate() {
+            let expected: f64 = (0..=11)
+                .map(|i| -0.8f64.powi(i as i32) * offsets[k + i].abs())
+                .sum();
+            assert!(
+                (r.value - expected).abs() < 1e-12,
+                "{k}: {} vs {expected}",
+                r.value
+            );
+            assert_eq!(r.t_s, k as f64);
+        }
+    }
+}

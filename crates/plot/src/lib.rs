@@ -1,0 +1,184 @@
+//! # blimp-plot: figures that need no system font library
+//!
+//! Plots are drawn with `plotters` (no default features) and DejaVu Sans,
+//! bundled in `assets/` under its own free licence
+//! (`assets/DejaVuSans-LICENSE.txt`), registered once through `ab_glyph`.
+//!
+//! * [`policy_heatmaps`]: actions over `(d, v)`, one panel per policy (paper, Fig. 5).
+//!
+//! ```no_run
+//! use blimp_plot::{policy_heatmaps, Heatmap};
+//!
+//! let d: Vec<f64> = (0..31).map(|i| -1.5 + 0.1 * i as f64).collect();
+//! let v: Vec<f64> = (0..13).map(|j| -0.3 + 0.05 * j as f64).collect();
+//! let actions: Vec<f64> = d.iter().flat_map(|d| v.iter().map(move |v| (-d - 2.0 * v).clamp(-0.8, 0.8))).collect();
+//! let panel = Heatmap { title: "a PD law".into(), d_m: d, v_mps: v, actions };
+//! policy_heatmaps(std::path::Path::new("policy.png"), "Policy", &[panel])?;
+//! # Ok::<(), blimp_plot::PlotError>(())
+//! ```
+#![deny(missing_docs)]
+
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+static REGISTER: Once = Once::new();
+
+/// Why a figure could not be drawn.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PlotError {
+    /// Drawing or writing the file failed.
+    #[error("cannot draw {path}: {reason}")]
+    Draw {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        reason: String,
+    },
+    /// The data does not fit the figure.
+    #[error("cannot draw {path}: {reason}")]
+    Data {
+        /// The file.
+        path: String,
+        /// What is wrong with the data.
+        reason: String,
+    },
+}
+
+fn register_font() {
+    REGISTER.call_once(|| {
+        // The bytes are a valid TrueType font compiled into the binary; if
+        // registration failed, text would be missing, not the figure.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+/// One panel: actions on a `(d, v)` grid, row-major in `d`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Heatmap {
+    /// Panel title.
+    pub title: String,
+    /// Grid of `d = h - h*`, metres, ascending.
+    pub d_m: Vec<f64>,
+    /// Grid of `v`, m/s, ascending.
+    pub v_mps: Vec<f64>,
+    /// `actions[i * v.len() + j]` at `(d_m[i], v_mps[j])`, in `[-0.8, 0.8]`.
+    pub actions: Vec<f64>,
+}
+
+/// Blue (-0.8, down) through white (0) to red (+0.8, up).
+fn action_colour(a: f64) -> RGBColor {
+    let t = (a / 0.8).clamp(-1.0, 1.0);
+    let fade = |full: u8| (255.0 - (255.0 - f64::from(full)) * t.abs()) as u8;
+    if t >= 0.0 {
+        RGBColor(255, fade(40), fade(40))
+    } else {
+        RGBColor(fade(40), fade(90), 255)
+    }
+}
+
+fn draw_err(path: &Path, e: impl std::fmt::Display) -> PlotError {
+    PlotError::Draw {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    }
+}
+
+/// Side-by-side heatmaps of policies (`x`: v in m/s, `y`: d in m), as PNG
+/// (or SVG if `path` ends in `.svg`).
+pub fn policy_heatmaps(path: &Path, title: &str, panels: &[Heatmap]) -> Result<(), PlotError> {
+    for p in panels {
+        if p.d_m.len() < 2 || p.v_mps.len() < 2 || p.actions.len() != p.d_m.len() * p.v_mps.len() {
+            return Err(PlotError::Data {
+                path: path.display().to_string(),
+                reason: format!(
+                    "panel `{}`: {} actions for a {} x {} grid (at least 2 x 2)",
+                    p.title,
+                    p.actions.len(),
+                    p.d_m.len(),
+                    p.v_mps.len()
+                ),
+            });
+        }
+    }
+    register_font();
+    let size = (460 * panels.len().max(1) as u32 + 80, 460);
+    let svg = path.extension().is_some_and(|e| e == "svg");
+    if svg {
+        let root = SVGBackend::new(path, size).into_drawing_area();
+        draw_heatmaps(root, path, title, panels)
+    } else {
+        let root = BitMapBackend::new(path, size).into_drawing_area();
+        draw_heatmaps(root, path, title, panels)
+    }
+}
+
+fn draw_heatmaps<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    path: &Path,
+    title: &str,
+    panels: &[Heatmap],
+) -> Result<(), PlotError> {
+    root.fill(&WHITE).map_err(|e| draw_err(path, e))?;
+    let root = root
+        .titled(title, ("sans-serif", 22))
+        .map_err(|e| draw_err(path, e))?;
+    let (main, legend) = root.split_horizontally(root.dim_in_pixel().0 - 80);
+    let areas = main.split_evenly((1, panels.len().max(1)));
+    for (area, p) in areas.iter().zip(panels) {
+        let half = |g: &[f64], k: usize| {
+            let step = (g[g.len() - 1] - g[0]) / (g.len() - 1) as f64;
+            (g[k] - step / 2.0, g[k] + step / 2.0)
+        };
+        let (v0, _) = half(&p.v_mps, 0);
+        let (_, v1) = half(&p.v_mps, p.v_mps.len() - 1);
+        let (d0, _) = half(&p.d_m, 0);
+        let (_, d1) = half(&p.d_m, p.d_m.len() - 1);
+        let mut chart = ChartBuilder::on(area)
+            .caption(&p.title, ("sans-serif", 16))
+            .margin(8)
+            .x_label_area_size(36)
+            .y_label_area_size(44)
+            .build_cartesian_2d(v0..v1, d0..d1)
+            .map_err(|e| draw_err(path, e))?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("v (m/s)")
+            .y_desc("d = h - h* (m)")
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(|e| draw_err(path, e))?;
+        let nv = p.v_mps.len();
+        chart
+            .draw_series(p.actions.iter().enumerate().map(|(k, a)| {
+                let (x0, x1) = half(&p.v_mps, k % nv);
+                let (y0, y1) = half(&p.d_m, k / nv);
+                Rectangle::new([(x0, y0), (x1, y1)], action_colour(*a).filled())
+            }))
+            .map_err(|e| draw_err(path, e))?;
+    }
+    // Colour bar.
+    let bar = legend.margin(40, 40, 10, 30);
+    let (_, h) = bar.dim_in_pixel();
+    let steps = 64;
+    for s in 0..steps {
+        let a = 0.8 - 1.6 * f64::from(s) / f64::from(steps - 1);
+        let y0 = (f64::from(h) * f64::from(s) / f64::from(steps)) as i32;
+        let y1 = (f64::from(h) * f64::from(s + 1) / f64::from(steps)) as i32 + 1;
+        bar.draw(&Rectangle::new(
+            [(0, y0), (18, y1)],
+            action_colour(a).filled(),
+        ))
+        .map_err(|e| draw_err(path, e))?;
+    }
+    for (label, y) in [("+0.8", 0), ("0", h as i32 / 2), ("-0.8", h as i32 - 12)] {
+        bar.draw(&Text::new(label, (20, y), ("sans-serif", 12)))
+            .map_err(|e| draw_err(path, e))?;
+    }
+    root.present().map_err(|e| draw_err(path, e))
+}
