@@ -17,6 +17,14 @@ pub struct LearnConfig {
     /// Beyond this distance from the target, actions must point back towards
     /// it, `d * a < 0` (paper, Sec. V: 1.5 m), metres.
     pub safety_distance_m: f64,
+    /// The rule also applies when `d + v * lookahead` is beyond the distance,
+    /// seconds (0 = the paper's rule). 2 s: the blimp's stopping time from
+    /// full speed at full reverse thrust is ~4 s, half of it is covered by
+    /// the 0.5-0.75 m between the band edge and floor or ceiling.
+    pub safety_lookahead_s: f64,
+    /// Smallest inward command when the rule applies (0 = the paper's rule).
+    /// 0.4 is well clear of the 0.15 dead zone, so "inward" means thrust.
+    pub safety_min_command: f64,
     /// Seconds between two decisions (paper, Sec. VI: best at 1 s).
     pub control_period_s: f64,
 }
@@ -27,6 +35,8 @@ impl Default for LearnConfig {
             gamma: 0.8,
             theta: 0.1,
             safety_distance_m: 1.5,
+            safety_lookahead_s: 2.0,
+            safety_min_command: 0.4,
             control_period_s: 1.0,
         }
     }
@@ -60,6 +70,15 @@ pub enum LearnConfigError {
 }
 
 impl LearnConfig {
+    /// The safety rule these settings describe.
+    pub fn safety(&self) -> crate::safety::SafetyRule {
+        crate::safety::SafetyRule {
+            distance_m: self.safety_distance_m,
+            lookahead_s: self.safety_lookahead_s,
+            min_command: self.safety_min_command,
+        }
+    }
+
     /// Check every field.
     pub fn validate(&self) -> Result<(), LearnConfigError> {
         let fail = |field, value, reason| {
@@ -77,6 +96,20 @@ impl LearnConfig {
         }
         if !(self.safety_distance_m.is_finite() && self.safety_distance_m > 0.0) {
             return fail("safety_distance_m", self.safety_distance_m, "must be > 0");
+        }
+        if !(self.safety_lookahead_s.is_finite() && self.safety_lookahead_s >= 0.0) {
+            return fail(
+                "safety_lookahead_s",
+                self.safety_lookahead_s,
+                "must be >= 0",
+            );
+        }
+        if !(0.0..=0.8).contains(&self.safety_min_command) {
+            return fail(
+                "safety_min_command",
+                self.safety_min_command,
+                "must be in [0, 0.8]",
+            );
         }
         if !(self.control_period_s.is_finite() && self.control_period_s > 0.0) {
             return fail("control_period_s", self.control_period_s, "must be > 0");

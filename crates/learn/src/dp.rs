@@ -378,16 +378,17 @@ impl DpPolicy {
             })
             .collect();
         let gamma = self.key.learn.gamma;
-        let safety = self.key.learn.safety_distance_m;
+        let safety = self.key.learn.safety();
         for sweep in 1..=self.key.dp.max_sweeps {
             let old = &self.values;
             let new: Vec<f64> = (0..na * nd * nv)
                 .into_par_iter()
                 .map(|s| {
                     let d = self.d_grid[(s % (nd * nv)) / nv];
+                    let v = self.v_grid[s % nv];
                     let mut best = f64::NEG_INFINITY;
                     for k in 0..na {
-                        if !is_allowed(d, self.actions[k], safety) {
+                        if !is_allowed(d, v, self.actions[k], &safety) {
                             continue;
                         }
                         let (d2, v2) = successors[s * na + k];
@@ -456,12 +457,12 @@ impl DpPolicy {
     /// `Q(d, v, previous; a)` for every grid action, `None` where the safety rule forbids it.
     pub fn q_values(&self, d: f64, v: f64, previous: f64) -> Vec<Option<f64>> {
         let gamma = self.key.learn.gamma;
-        let safety = self.key.learn.safety_distance_m;
+        let safety = self.key.learn.safety();
         self.actions
             .iter()
             .enumerate()
             .map(|(k, &a)| {
-                is_allowed(d, a, safety).then(|| {
+                is_allowed(d, v, a, &safety).then(|| {
                     let (d2, v2) = transition(&self.plant, &self.key, d, v, previous, a);
                     reward(d) + gamma * self.value_at(&self.values, k, d2, v2)
                 })

@@ -130,7 +130,8 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
     /// Choose the action at time `t_s` in state `(d, v)`, learning from the
     /// window first. The safety rule holds for random and greedy actions alike.
     pub fn step(&mut self, t_s: f64, d: f64, v: f64) -> Decision {
-        let allowed = allowed_actions(d, self.config.safety_distance_m);
+        let rule = self.config.safety();
+        let allowed = allowed_actions(d, v, &rule);
         let epsilon = if self.learning {
             self.schedule.at(t_s)
         } else {
@@ -142,7 +143,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
         } else {
             self.q.greedy(d, v, allowed)
         };
-        let action = enforce(d, raw, self.config.safety_distance_m);
+        let action = enforce(d, v, raw, &rule);
         if self.learning {
             if let Some(ret) = self.window.push(Transition {
                 state: [d, v],

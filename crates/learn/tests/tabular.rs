@@ -57,7 +57,13 @@ fn exact_q(k: i32, a: f64, gamma: f64, p: usize) -> f64 {
 
 #[test]
 fn tabular_monte_carlo_converges_to_the_exact_q_of_its_policy() {
-    let config = LearnConfig::default();
+    // The paper's safety rule (no look-ahead, any inward command), which the
+    // exact answer below assumes.
+    let config = LearnConfig {
+        safety_lookahead_s: 0.0,
+        safety_min_command: 0.0,
+        ..LearnConfig::default()
+    };
     let table = TabularQ::new(TabularConfig {
         d_min_m: -2.125,
         d_max_m: 2.125,
