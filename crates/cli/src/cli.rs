@@ -16,6 +16,8 @@ pub struct Cli {
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Learn altitude control online on the simulator, then hold with the frozen policy.
+    Learn(LearnArgs),
     /// Fly the simulated blimp with a fixed controller and write a trace.
     Sim(SimArgs),
     /// Print the full default configuration as commented TOML.
@@ -135,4 +137,33 @@ pub struct BenchArgs {
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `blimp learn`.
+#[derive(Debug, Args)]
+pub struct LearnArgs {
+    /// Simulated seconds of online learning.
+    #[arg(long, default_value_t = 300.0)]
+    pub seconds: f64,
+    /// Seed of the disturbances and of the learner's exploration.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output folder (default runs/learn-<unix time>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// TOML file whose settings override the defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Folder where solved DP policies are cached.
+    #[arg(long, default_value = "runs/cache")]
+    pub cache: PathBuf,
+    /// Seconds of the evaluation hold after learning.
+    #[arg(long, default_value_t = 180.0)]
+    pub hold_seconds: f64,
+    /// Start height of the hold (and of its PD^2-T_2 comparison), metres.
+    #[arg(long, default_value_t = 0.5)]
+    pub hold_start: f64,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
 }

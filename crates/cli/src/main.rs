@@ -21,6 +21,7 @@ fn main() -> ExitCode {
 fn run() -> anyhow::Result<ExitCode> {
     let args = cli::Cli::parse();
     match args.command {
+        cli::Command::Learn(a) => commands::learn::run(&a),
         cli::Command::Sim(a) => commands::sim::run(&a),
         cli::Command::Config(a) => commands::config::run(&a),
         cli::Command::Bench(a) => commands::bench::run(&a),

@@ -7,6 +7,8 @@ use std::path::Path;
 use blimp_control::Pd2T2Gains;
 use blimp_estimate::{FilterConfig, FilterConfigError};
 use blimp_learn::dp::{DpConfig, DpError};
+use blimp_learn::gp_q::GpQConfig;
+use blimp_learn::mc::EpsilonSchedule;
 use blimp_learn::tabular::TabularConfig;
 use blimp_learn::{LearnConfig, LearnConfigError};
 use blimp_sim::{SimConfig, SimConfigError};
@@ -44,6 +46,10 @@ pub struct Config {
     pub pd2t2: Pd2T2Gains,
     /// The tabular Monte Carlo baseline's grid.
     pub tabular: TabularConfig,
+    /// The GP Q-function of the learner.
+    pub gp: GpQConfig,
+    /// The learner's exploration schedule.
+    pub epsilon: EpsilonSchedule,
 }
 
 /// Why a configuration was refused.
@@ -219,6 +225,71 @@ impl Config {
             t.v_max_mps > t.v_min_mps,
             "must exceed tabular.v_min_mps",
         )?;
+        let q = &self.gp;
+        baseline(
+            "gp.signal_variance",
+            q.signal_variance,
+            q.signal_variance > 0.0,
+            "must be > 0",
+        )?;
+        for l in q.length_scales {
+            baseline(
+                "gp.length_scales",
+                l,
+                l > 0.0,
+                "every length-scale must be > 0",
+            )?;
+        }
+        baseline(
+            "gp.noise_variance",
+            q.noise_variance,
+            q.noise_variance > 0.0,
+            "must be > 0",
+        )?;
+        baseline(
+            "gp.noise_floor",
+            q.noise_floor,
+            q.noise_floor > 0.0 && q.noise_floor < 1e3,
+            "must be in (0, 1000)",
+        )?;
+        baseline(
+            "gp.budget",
+            q.budget as f64,
+            q.budget >= 1,
+            "must be at least 1",
+        )?;
+        baseline(
+            "gp.merge_distance",
+            q.merge_distance,
+            q.merge_distance >= 0.0,
+            "must be >= 0",
+        )?;
+        baseline(
+            "gp.candidates",
+            q.candidates as f64,
+            q.candidates >= 3,
+            "must be at least 3",
+        )?;
+        baseline(
+            "gp.refit_every_returns",
+            q.refit_every_returns as f64,
+            q.refit_every_returns >= 1,
+            "must be at least 1",
+        )?;
+        let e = &self.epsilon;
+        baseline(
+            "epsilon.start",
+            e.start,
+            (0.0..=1.0).contains(&e.start),
+            "must be in [0, 1]",
+        )?;
+        baseline(
+            "epsilon.floor",
+            e.floor,
+            (0.0..=1.0).contains(&e.floor),
+            "must be in [0, 1]",
+        )?;
+        baseline("epsilon.decay_s", e.decay_s, e.decay_s > 0.0, "must be > 0")?;
         let g = &self.pd2t2;
         baseline("pd2t2.t1_s", g.t1_s, g.t1_s >= 0.0, "must be >= 0")?;
         baseline("pd2t2.t2_s", g.t2_s, g.t2_s >= 0.0, "must be >= 0")?;
@@ -280,6 +351,8 @@ pub fn field_doc(path: &str) -> Option<&'static str> {
         "dp" => blimp_learn::dp::FIELD_DOCS,
         "pd2t2" => blimp_control::pd2t2::FIELD_DOCS,
         "tabular" => blimp_learn::tabular::FIELD_DOCS,
+        "gp" => blimp_learn::gp_q::FIELD_DOCS,
+        "epsilon" => EPSILON_FIELD_DOCS,
         _ => return None,
     };
     docs.iter()
@@ -288,6 +361,12 @@ pub fn field_doc(path: &str) -> Option<&'static str> {
 }
 
 const FLIGHT_FIELD_DOCS: &[(&str, &str)] = &[("target_m", "target altitude h*, metres")];
+
+const EPSILON_FIELD_DOCS: &[(&str, &str)] = &[
+    ("start", "exploration rate at switch-on"),
+    ("floor", "exploration rate never falls below this"),
+    ("decay_s", "time constant of the decay, seconds"),
+];
 
 fn write_table(out: &mut String, prefix: &str, table: &toml::map::Map<String, toml::Value>) {
     let mut subtables = vec![];

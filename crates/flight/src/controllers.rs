@@ -11,6 +11,8 @@ use std::sync::Arc;
 use blimp_control::{Pd2T2, ThrustModel};
 use blimp_core::Controller;
 use blimp_learn::dp::{DpController, DpKey, DpPolicy};
+use blimp_learn::gp_q::ModelFile;
+use blimp_learn::mc::MonteCarloLearner;
 
 use crate::config::Config;
 
@@ -24,6 +26,8 @@ pub enum ControllerSpec {
     Pd2T2,
     /// `dp`: the DP policy for the configured simulator (cached).
     Dp,
+    /// `model:PATH`: a learned GP policy saved by `blimp learn`, flown frozen.
+    Model(std::path::PathBuf),
 }
 
 /// What building a controller may need besides its name.
@@ -64,7 +68,7 @@ pub fn dp_policy(config: &Config, cache_dir: &Path) -> Result<DpPolicy, Controll
 #[non_exhaustive]
 pub enum ControllerSpecError {
     /// Unknown controller name.
-    #[error("unknown controller `{0}`; known: constant:U (U a command in [-0.8, 0.8]), pd2t2, dp")]
+    #[error("unknown controller `{0}`; known: constant:U (U a command in [-0.8, 0.8]), pd2t2, dp, model:PATH")]
     Unknown(String),
     /// The controller could not be built.
     #[error("cannot build controller `{spec}`: {reason}")]
@@ -107,6 +111,7 @@ impl FromStr for ControllerSpec {
             }
             "pd2t2" if parameter.is_empty() => Ok(ControllerSpec::Pd2T2),
             "dp" if parameter.is_empty() => Ok(ControllerSpec::Dp),
+            "model" if !parameter.is_empty() => Ok(ControllerSpec::Model(parameter.into())),
             _ => Err(ControllerSpecError::Unknown(s.to_owned())),
         }
     }
@@ -130,6 +135,19 @@ impl ControllerSpec {
                 config,
                 context.cache_dir,
             )?)))),
+            ControllerSpec::Model(path) => {
+                let (file, q) = ModelFile::load(path).map_err(|e| ControllerSpecError::Build {
+                    spec: format!("model:{}", path.display()),
+                    reason: e.to_string(),
+                })?;
+                let mut learner = MonteCarloLearner::new(q, file.learn, config.epsilon.clone(), 0)
+                    .map_err(|e| ControllerSpecError::Build {
+                        spec: format!("model:{}", path.display()),
+                        reason: e.to_string(),
+                    })?;
+                learner.freeze();
+                Ok(Box::new(learner))
+            }
         }
     }
 }

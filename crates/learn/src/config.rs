@@ -50,6 +50,14 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
         "safety_distance_m",
         "beyond this |d| actions must satisfy d * a < 0, metres",
     ),
+    (
+        "safety_lookahead_s",
+        "the rule also applies when d + v * this is beyond the distance, seconds",
+    ),
+    (
+        "safety_min_command",
+        "smallest inward command when the rule applies",
+    ),
     ("control_period_s", "seconds between decisions"),
 ];
 

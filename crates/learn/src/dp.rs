@@ -516,10 +516,25 @@ pub fn policy_error_grid() -> Vec<[f64; 2]> {
 
 /// The paper's Fig. 2 metric: the sum over [`policy_error_grid`] of the
 /// squared difference between `greedy(d, v)` and the DP's `(d, v)` policy.
-pub fn policy_error(dp: &DpPolicy, mut greedy: impl FnMut(f64, f64) -> f64) -> f64 {
+pub fn policy_error(dp: &DpPolicy, greedy: impl FnMut(f64, f64) -> f64) -> f64 {
+    policy_error_against(&dp_reference(dp), greedy)
+}
+
+/// The DP's `(d, v)` actions on [`policy_error_grid`], to compute once and
+/// compare many times with [`policy_error_against`].
+pub fn dp_reference(dp: &DpPolicy) -> Vec<f64> {
+    policy_error_grid()
+        .par_iter()
+        .map(|[d, v]| dp.action_dv(*d, *v))
+        .collect()
+}
+
+/// [`policy_error`] against precomputed DP actions.
+pub fn policy_error_against(reference: &[f64], mut greedy: impl FnMut(f64, f64) -> f64) -> f64 {
     policy_error_grid()
         .iter()
-        .map(|[d, v]| (greedy(*d, *v) - dp.action_dv(*d, *v)).powi(2))
+        .zip(reference)
+        .map(|([d, v], a)| (greedy(*d, *v) - a).powi(2))
         .sum()
 }
 

@@ -26,6 +26,7 @@
 
 pub mod config;
 pub mod dp;
+pub mod gp_q;
 pub mod mc;
 pub mod returns;
 pub mod safety;

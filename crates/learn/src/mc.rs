@@ -68,6 +68,8 @@ pub struct Decision {
     pub epsilon: f64,
     /// Whether the action was random.
     pub random: bool,
+    /// Samples (or visited cells) in the Q-function after the decision.
+    pub samples: usize,
 }
 
 /// Epsilon-greedy Monte Carlo control over a Q-function.
@@ -109,6 +111,28 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
     /// The Q-function.
     pub fn q(&self) -> &Q {
         &self.q
+    }
+
+    /// The Q-function, mutably (to finish background work, say).
+    pub fn q_mut(&mut self) -> &mut Q {
+        &mut self.q
+    }
+
+    /// The learning constants.
+    pub fn config(&self) -> &LearnConfig {
+        &self.config
+    }
+
+    /// The greedy action at `(d, v)` under the safety rule (no exploration,
+    /// no learning): the frozen policy.
+    pub fn greedy(&self, d: f64, v: f64) -> f64 {
+        let rule = self.config.safety();
+        enforce(
+            d,
+            v,
+            self.q.greedy(d, v, allowed_actions(d, v, &rule)),
+            &rule,
+        )
     }
 
     /// Stop exploring and learning (epsilon 0, no updates): the frozen greedy policy.
@@ -161,6 +185,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
             action,
             epsilon,
             random,
+            samples: self.q.samples(),
         };
         self.last = Some(decision);
         decision

@@ -33,7 +33,7 @@ const STRICT: f64 = 1e-9;
 /// The interval of allowed actions at offset `d_m = h - h*` and velocity `v_mps`.
 pub fn allowed_actions(d_m: f64, v_mps: f64, rule: &SafetyRule) -> (f64, f64) {
     let predicted = d_m + v_mps * rule.lookahead_s;
-    let inward = rule.min_command.max(STRICT).min(COMMAND_MAX);
+    let inward = rule.min_command.clamp(STRICT, COMMAND_MAX);
     // The current offset decides first (the paper's rule); the prediction
     // only adds restrictions on the side it points to.
     if d_m > rule.distance_m || (predicted > rule.distance_m && d_m >= -rule.distance_m) {

@@ -182,3 +182,152 @@ fn draw_heatmaps<DB: DrawingBackend>(
     }
     root.present().map_err(|e| draw_err(path, e))
 }
+
+/// A line to draw against time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// Times, seconds.
+    pub t_s: Vec<f64>,
+    /// Values.
+    pub values: Vec<f64>,
+}
+
+const PALETTE: [RGBColor; 4] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+];
+
+/// Height over time with the target, and beneath it a second panel (the
+/// epsilon schedule, say): the layout of the paper's Fig. 4. PNG, or SVG if
+/// `path` ends in `.svg`.
+pub fn time_series_with_panel(
+    path: &Path,
+    title: &str,
+    top: (&str, &[Series], Option<f64>),
+    bottom: (&str, &[Series]),
+) -> Result<(), PlotError> {
+    let all = top.1.iter().chain(bottom.1);
+    for s in all {
+        if s.t_s.len() != s.values.len() || s.t_s.is_empty() {
+            return Err(PlotError::Data {
+                path: path.display().to_string(),
+                reason: format!(
+                    "series `{}`: {} times, {} values",
+                    s.label,
+                    s.t_s.len(),
+                    s.values.len()
+                ),
+            });
+        }
+    }
+    register_font();
+    let size = (900, 560);
+    if path.extension().is_some_and(|e| e == "svg") {
+        draw_series(
+            SVGBackend::new(path, size).into_drawing_area(),
+            path,
+            title,
+            top,
+            bottom,
+        )
+    } else {
+        draw_series(
+            BitMapBackend::new(path, size).into_drawing_area(),
+            path,
+            title,
+            top,
+            bottom,
+        )
+    }
+}
+
+fn bounds(series: &[Series], extra: Option<f64>) -> (f64, f64, f64, f64) {
+    let mut t = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut y = (f64::INFINITY, f64::NEG_INFINITY);
+    for s in series {
+        for (a, b) in s.t_s.iter().zip(&s.values) {
+            if a.is_finite() && b.is_finite() {
+                t = (t.0.min(*a), t.1.max(*a));
+                y = (y.0.min(*b), y.1.max(*b));
+            }
+        }
+    }
+    if let Some(e) = extra {
+        y = (y.0.min(e), y.1.max(e));
+    }
+    if t.1 <= t.0 {
+        t = (0.0, 1.0);
+    }
+    if y.1 <= y.0 {
+        // No finite value, or a constant series: a unit-high band around it.
+        let centre = if y.0.is_finite() { y.0 } else { 0.0 };
+        y = (centre - 0.5, centre + 0.5);
+    }
+    let pad = 0.05 * (y.1 - y.0);
+    (t.0, t.1, y.0 - pad, y.1 + pad)
+}
+
+fn draw_series<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    path: &Path,
+    title: &str,
+    top: (&str, &[Series], Option<f64>),
+    bottom: (&str, &[Series]),
+) -> Result<(), PlotError> {
+    root.fill(&WHITE).map_err(|e| draw_err(path, e))?;
+    let root = root
+        .titled(title, ("sans-serif", 20))
+        .map_err(|e| draw_err(path, e))?;
+    let (upper, lower) = root.split_vertically(root.dim_in_pixel().1 * 2 / 3);
+    for (area, (label, series, reference)) in [(upper, top), (lower, (bottom.0, bottom.1, None))] {
+        let (t0, t1, y0, y1) = bounds(series, reference);
+        let mut chart = ChartBuilder::on(&area)
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(50)
+            .build_cartesian_2d(t0..t1, y0..y1)
+            .map_err(|e| draw_err(path, e))?;
+        chart
+            .configure_mesh()
+            .x_desc("t (s)")
+            .y_desc(label)
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(|e| draw_err(path, e))?;
+        if let Some(r) = reference {
+            chart
+                .draw_series(LineSeries::new(
+                    [(t0, r), (t1, r)],
+                    BLACK.mix(0.5).stroke_width(1),
+                ))
+                .map_err(|e| draw_err(path, e))?
+                .label("target")
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 16, y)], BLACK.mix(0.5)));
+        }
+        for (k, s) in series.iter().enumerate() {
+            let colour = PALETTE[k % PALETTE.len()];
+            chart
+                .draw_series(LineSeries::new(
+                    s.t_s.iter().copied().zip(s.values.iter().copied()),
+                    colour.stroke_width(2),
+                ))
+                .map_err(|e| draw_err(path, e))?
+                .label(s.label.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 16, y)], colour.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK.mix(0.3))
+            .label_font(("sans-serif", 12))
+            .draw()
+            .map_err(|e| draw_err(path, e))?;
+    }
+    root.present().map_err(|e| draw_err(path, e))
+}

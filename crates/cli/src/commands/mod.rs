@@ -4,4 +4,5 @@ pub mod baseline;
 pub mod bench;
 pub mod config;
 pub mod eval;
+pub mod learn;
 pub mod sim;

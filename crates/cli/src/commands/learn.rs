@@ -1,0 +1,467 @@
+//! `blimp learn`: the main job. Switch the simulated blimp on, learn altitude
+//! control online with GP Monte Carlo for a while, freeze the policy, fly a
+//! hold with it and with PD^2-T_2 on the same disturbances, and report.
+
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
+
+use anyhow::Context;
+use blimp_control::Pd2T2;
+use blimp_core::{Controller, ControllerError, GroundTruth, StateEstimate};
+use blimp_estimate::KalmanFilter;
+use blimp_flight::config::Config;
+use blimp_flight::controllers::{dp_policy, thrust_model};
+use blimp_flight::metrics::{HoldMetrics, HoldSummary};
+use blimp_flight::{fly, FlightObserver, FlightPlan, ObserverError, TickRecord};
+use blimp_learn::dp::{dp_reference, policy_error_against, DpPolicy};
+use blimp_learn::gp_q::{FitMode, GpQ, ModelFile};
+use blimp_learn::mc::{Decision, MonteCarloLearner, QFunction};
+use blimp_plot::{policy_heatmaps, time_series_with_panel, Heatmap, Series};
+use blimp_sim::SimEnv;
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+
+use crate::cli::LearnArgs;
+
+/// How often the learning curve (policy error vs DP) is recorded, seconds.
+const CURVE_EVERY_S: f64 = 30.0;
+
+/// The learner as the flight loop sees it, plus what `blimp learn` measures
+/// around it: decision times, the decision log, the learning curve, progress.
+struct Instrumented<'a> {
+    learner: MonteCarloLearner<GpQ>,
+    reference: &'a [f64],
+    decisions: Vec<Decision>,
+    decision_ms: Vec<f64>,
+    curve: Vec<(f64, f64, usize)>,
+    next_curve_s: f64,
+    progress: Option<ProgressBar>,
+    recent_sq: std::collections::VecDeque<f64>,
+}
+
+impl Instrumented<'_> {
+    fn policy_error(&self) -> f64 {
+        policy_error_against(self.reference, |d, v| self.learner.greedy(d, v))
+    }
+}
+
+impl Controller for Instrumented<'_> {
+    fn name(&self) -> String {
+        "gp-mc".into()
+    }
+
+    fn period_s(&self) -> f64 {
+        self.learner.period_s()
+    }
+
+    fn decide(&mut self, estimate: &StateEstimate, target_m: f64) -> Result<f64, ControllerError> {
+        let start = Instant::now();
+        let action = self.learner.decide(estimate, target_m)?;
+        self.decision_ms.push(start.elapsed().as_secs_f64() * 1e3);
+        if let Some(d) = self.learner.last_decision() {
+            self.decisions.push(d);
+            let offset = d.state[0];
+            self.recent_sq.push_back(offset * offset);
+            if self.recent_sq.len() > 60 {
+                self.recent_sq.pop_front();
+            }
+            if let Some(bar) = &self.progress {
+                let rms = (self.recent_sq.iter().sum::<f64>() / self.recent_sq.len() as f64).sqrt();
+                bar.set_position(d.t_s as u64);
+                bar.set_message(format!(
+                    "eps {:.2}  samples {:4}  |d| {:.2} m  rms(60 s) {:.2} m",
+                    d.epsilon,
+                    d.samples,
+                    offset.abs(),
+                    rms
+                ));
+            }
+        }
+        if estimate.t_s >= self.next_curve_s {
+            let error = self.policy_error();
+            self.curve
+                .push((estimate.t_s, error, self.learner.q().samples()));
+            self.next_curve_s += CURVE_EVERY_S;
+        }
+        Ok(action)
+    }
+
+    fn reset(&mut self) {
+        self.learner.reset();
+    }
+}
+
+/// Keeps the true state of every tick (for the trace and the altitude plot).
+#[derive(Default)]
+struct TruthLog {
+    ticks: Vec<TickRecord>,
+}
+
+impl FlightObserver for TruthLog {
+    fn observe(&mut self, record: &TickRecord) -> Result<(), ObserverError> {
+        self.ticks.push(record.clone());
+        Ok(())
+    }
+}
+
+#[derive(Serialize)]
+struct Summary {
+    seconds: f64,
+    seed: u64,
+    samples: usize,
+    returns: u64,
+    collisions: u32,
+    hold_seconds: f64,
+    hold_start_m: f64,
+    hold_rms_error_m: f64,
+    hold_collisions: u32,
+    pd2t2_hold_rms_error_m: f64,
+    hold_ratio_to_pd2t2: f64,
+    hold: HoldSummary,
+    pd2t2_hold: HoldSummary,
+    policy_error_vs_dp: f64,
+    decision_p50_ms: f64,
+    decision_p99_ms: f64,
+    hyperparameters: serde_json::Value,
+    fits: serde_json::Value,
+    wall_seconds: f64,
+}
+
+fn default_out() -> PathBuf {
+    let seconds = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    PathBuf::from("runs").join(format!("learn-{seconds}"))
+}
+
+fn percentile(values: &[f64], p: f64) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    sorted[(((sorted.len() - 1) as f64) * p).round() as usize]
+}
+
+fn hold(
+    config: &Config,
+    controller: &mut dyn Controller,
+    seconds: f64,
+    seed: u64,
+) -> anyhow::Result<(HoldSummary, TruthLog)> {
+    let mut env = SimEnv::new(config.sim.clone())?;
+    let mut filter = KalmanFilter::new(config.filter.clone())?;
+    let mut metrics = HoldMetrics::default();
+    let mut log = TruthLog::default();
+    let plan = FlightPlan {
+        seconds,
+        seed,
+        target_m: config.flight.target_m,
+    };
+    fly(
+        &mut env,
+        &mut filter,
+        controller,
+        &plan,
+        &mut [&mut metrics, &mut log],
+    )?;
+    Ok((metrics.summary(), log))
+}
+
+fn write_trace(path: &Path, decisions: &[Decision], truth: &TruthLog) -> anyhow::Result<()> {
+    let file = File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+    let mut csv = csv::Writer::from_writer(BufWriter::new(file));
+    csv.write_record([
+        "t_s",
+        "true_height_m",
+        "true_velocity_mps",
+        "est_height_m",
+        "est_velocity_mps",
+        "d_m",
+        "action",
+        "epsilon",
+        "random",
+        "samples",
+    ])?;
+    let mut ticks = truth.ticks.iter().peekable();
+    for d in decisions {
+        // The tick that ended when the decision was taken.
+        let mut at = None;
+        while let Some(t) = ticks.peek() {
+            if t.t_s <= d.t_s + 1e-9 {
+                at = ticks.next();
+            } else {
+                break;
+            }
+        }
+        let (h, v) = at
+            .and_then(|t| t.truth)
+            .map_or((String::new(), String::new()), |t| {
+                (t.height_m.to_string(), t.velocity_mps.to_string())
+            });
+        let (eh, ev) = at.map_or((String::new(), String::new()), |t| {
+            (
+                t.estimate.height_m.to_string(),
+                t.estimate.velocity_mps.to_string(),
+            )
+        });
+        csv.write_record([
+            d.t_s.to_string(),
+            h,
+            v,
+            eh,
+            ev,
+            d.state[0].to_string(),
+            d.action.to_string(),
+            d.epsilon.to_string(),
+            u8::from(d.random).to_string(),
+            d.samples.to_string(),
+        ])?;
+    }
+    csv.flush()?;
+    Ok(())
+}
+
+fn policy_grid() -> (Vec<f64>, Vec<f64>) {
+    let d: Vec<f64> = (0..=80).map(|i| -2.0 + 0.05 * f64::from(i)).collect();
+    let v: Vec<f64> = (0..=40).map(|j| -0.4 + 0.02 * f64::from(j)).collect();
+    (d, v)
+}
+
+fn write_policy(
+    out: &Path,
+    learner: &MonteCarloLearner<GpQ>,
+    dp: &DpPolicy,
+    target_m: f64,
+) -> anyhow::Result<()> {
+    let (d, v) = policy_grid();
+    let path = out.join("policy.csv");
+    let mut csv = csv::Writer::from_path(&path)
+        .with_context(|| format!("cannot create {}", path.display()))?;
+    csv.write_record(["d_m", "v_mps", "action", "dp_action"])?;
+    let mut learned = Vec::with_capacity(d.len() * v.len());
+    let mut optimal = Vec::with_capacity(d.len() * v.len());
+    for di in &d {
+        for vj in &v {
+            let a = learner.greedy(*di, *vj);
+            let b = dp.action_dv(*di, *vj);
+            learned.push(a);
+            optimal.push(b);
+            csv.write_record([
+                format!("{di:.3}"),
+                format!("{vj:.3}"),
+                a.to_string(),
+                b.to_string(),
+            ])?;
+        }
+    }
+    csv.flush()?;
+    policy_heatmaps(
+        &out.join("policy.png"),
+        &format!("Greedy policy after learning (target {target_m} m) beside the DP policy"),
+        &[
+            Heatmap {
+                title: "learned (GP Monte Carlo)".into(),
+                d_m: d.clone(),
+                v_mps: v.clone(),
+                actions: learned,
+            },
+            Heatmap {
+                title: "DP (optimal, noise-free)".into(),
+                d_m: d,
+                v_mps: v,
+                actions: optimal,
+            },
+        ],
+    )?;
+    Ok(())
+}
+
+pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
+    let wall = Instant::now();
+    let config = Config::load_or_default(args.config.as_deref())?;
+    if !(args.seconds.is_finite() && args.seconds > 0.0) {
+        anyhow::bail!("--seconds must be a positive number, not {}", args.seconds);
+    }
+    let out = args.out.clone().unwrap_or_else(default_out);
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    eprintln!(
+        "DP baseline (for the learning curve; solved once, then cached in {})",
+        args.cache.display()
+    );
+    let dp = dp_policy(&config, &args.cache)?;
+    let reference = dp_reference(&dp);
+
+    let q = GpQ::new(config.gp.clone(), FitMode::Deterministic)?;
+    let learner =
+        MonteCarloLearner::new(q, config.learn.clone(), config.epsilon.clone(), args.seed)?;
+    let progress = (!args.quiet).then(|| {
+        let bar = ProgressBar::new(args.seconds as u64);
+        bar.set_style(
+            ProgressStyle::with_template("{bar:30} {pos:>5}/{len} s  {msg}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar
+    });
+    let mut instrumented = Instrumented {
+        learner,
+        reference: &reference,
+        decisions: Vec::new(),
+        decision_ms: Vec::new(),
+        curve: Vec::new(),
+        next_curve_s: 0.0,
+        progress,
+        recent_sq: Default::default(),
+    };
+    let mut env = SimEnv::new(config.sim.clone())?;
+    let mut filter = KalmanFilter::new(config.filter.clone())?;
+    let mut truth = TruthLog::default();
+    let plan = FlightPlan {
+        seconds: args.seconds,
+        seed: args.seed,
+        target_m: config.flight.target_m,
+    };
+    fly(
+        &mut env,
+        &mut filter,
+        &mut instrumented,
+        &plan,
+        &mut [&mut truth],
+    )?;
+    if let Some(bar) = &instrumented.progress {
+        bar.finish();
+    }
+    let collisions = env.true_state().map_or(0, |t| t.collisions);
+    instrumented.learner.q_mut().finish_fits();
+    let final_error = instrumented.policy_error();
+    instrumented.curve.push((
+        args.seconds,
+        final_error,
+        instrumented.learner.q().samples(),
+    ));
+    let mut learner = instrumented.learner;
+    learner.freeze();
+
+    // The hold: frozen policy and PD^2-T_2 from the same start, same seed.
+    let mut hold_config = config.clone();
+    hold_config.sim.start_height_m = args.hold_start;
+    hold_config.validate("--hold-start")?;
+    let (hold_summary, hold_log) = hold(&hold_config, &mut learner, args.hold_seconds, args.seed)?;
+    let mut pd = Pd2T2::new(
+        config.pd2t2,
+        thrust_model(&config),
+        1.0 / config.sim.sensor.rate_hz,
+    );
+    let (pd_summary, pd_log) = hold(&hold_config, &mut pd, args.hold_seconds, args.seed)?;
+
+    write_trace(&out.join("trace.csv"), &instrumented.decisions, &truth)?;
+    let curve_path = out.join("learning_curve.csv");
+    let mut curve = csv::Writer::from_path(&curve_path)
+        .with_context(|| format!("cannot create {}", curve_path.display()))?;
+    curve.write_record(["t_s", "policy_error_vs_dp", "samples"])?;
+    for (t, e, n) in &instrumented.curve {
+        curve.write_record([t.to_string(), e.to_string(), n.to_string()])?;
+    }
+    curve.flush()?;
+    ModelFile::of(learner.q(), learner.config()).save(&out.join("model.json"))?;
+    write_policy(&out, &learner, &dp, config.flight.target_m)?;
+    let heights = Series {
+        label: "height, learning".into(),
+        t_s: truth.ticks.iter().map(|t| t.t_s).collect(),
+        values: truth
+            .ticks
+            .iter()
+            .map(|t| t.truth.map_or(f64::NAN, |x| x.height_m))
+            .collect(),
+    };
+    let epsilon = Series {
+        label: "epsilon".into(),
+        t_s: instrumented.decisions.iter().map(|d| d.t_s).collect(),
+        values: instrumented.decisions.iter().map(|d| d.epsilon).collect(),
+    };
+    time_series_with_panel(
+        &out.join("altitude.png"),
+        "Learning online from switch-on (paper, Fig. 4)",
+        ("height (m)", &[heights], Some(config.flight.target_m)),
+        ("epsilon", &[epsilon]),
+    )?;
+    let series = |label: &str, log: &TruthLog| Series {
+        label: label.into(),
+        t_s: log.ticks.iter().map(|t| t.t_s).collect(),
+        values: log
+            .ticks
+            .iter()
+            .map(|t| t.truth.map_or(f64::NAN, |x| x.height_m))
+            .collect(),
+    };
+    let actions = |label: &str, log: &TruthLog| Series {
+        label: label.into(),
+        t_s: log.ticks.iter().map(|t| t.t_s).collect(),
+        values: log.ticks.iter().map(|t| t.command).collect(),
+    };
+    time_series_with_panel(
+        &out.join("hold.png"),
+        "Hold: frozen learned policy vs PD^2-T_2, same disturbances (paper, Fig. 6)",
+        (
+            "height (m)",
+            &[series("learned", &hold_log), series("PD^2-T_2", &pd_log)],
+            Some(config.flight.target_m),
+        ),
+        (
+            "command",
+            &[actions("learned", &hold_log), actions("PD^2-T_2", &pd_log)],
+        ),
+    )?;
+
+    let hyper = learner.q().gp().hyperparameters();
+    let summary = Summary {
+        seconds: args.seconds,
+        seed: args.seed,
+        samples: learner.q().samples(),
+        returns: learner.returns(),
+        collisions,
+        hold_seconds: args.hold_seconds,
+        hold_start_m: args.hold_start,
+        hold_rms_error_m: hold_summary.rms_error_m,
+        hold_collisions: hold_summary.collisions,
+        pd2t2_hold_rms_error_m: pd_summary.rms_error_m,
+        hold_ratio_to_pd2t2: hold_summary.rms_error_m / pd_summary.rms_error_m,
+        hold: hold_summary,
+        pd2t2_hold: pd_summary,
+        policy_error_vs_dp: final_error,
+        decision_p50_ms: percentile(&instrumented.decision_ms, 0.5),
+        decision_p99_ms: percentile(&instrumented.decision_ms, 0.99),
+        hyperparameters: serde_json::json!({
+            "signal_variance": hyper.kernel.signal_variance,
+            "length_scales": hyper.kernel.length_scales,
+            "noise_variance": hyper.noise_variance,
+            "mean": hyper.mean,
+        }),
+        fits: serde_json::to_value(learner.q().fits())?,
+        wall_seconds: wall.elapsed().as_secs_f64(),
+    };
+    std::fs::write(
+        out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)? + "\n",
+    )
+    .with_context(|| format!("cannot write {}", out.join("summary.json").display()))?;
+    println!(
+        "learned {:.0} s (seed {}): {} samples, {} collisions, policy error vs DP {:.1}; hold RMS {:.3} m vs PD^2-T_2 {:.3} m ({:.2}x), {} hold collisions; decision p99 {:.2} ms; wrote {}",
+        summary.seconds,
+        summary.seed,
+        summary.samples,
+        summary.collisions,
+        summary.policy_error_vs_dp,
+        summary.hold_rms_error_m,
+        summary.pd2t2_hold_rms_error_m,
+        summary.hold_ratio_to_pd2t2,
+        summary.hold_collisions,
+        summary.decision_p99_ms,
+        out.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,487 @@
+//! The paper's Q-function: a Gaussian process over `(d, v, a)` (Sec. IV-B).
+//!
+//! Returns go into a [`blimp_gp::Gp`] with the paper's sample merging
+//! (distance 0.01 in raw units, Sec. VI-A) and a budget. The greedy action
+//! is the GP mean's maximum over the allowed interval: a dense grid of
+//! candidates (one separable grid prediction) refined by golden-section
+//! search around the best one. Hyperparameters are refitted by marginal
+//! likelihood at fixed numbers of returns: first early (when they change
+//! most), then every `refit_every_returns` (paper: after each round of 100
+//! episodes). In [`FitMode::Deterministic`] the fit runs in place, so a seed
+//! reproduces a run exactly; in [`FitMode::Background`] it runs on a thread
+//! from a snapshot and is adopted when done, so no decision waits for it.
+//! Both go through the same snapshot -> fit -> adopt path.
+
+use std::thread::JoinHandle;
+
+use blimp_gp::{
+    FitOptions, FitOutcome, FitReport, FitStatus, Gp, GpError, GpState, Hyperparameters,
+    MeanTuning, ParamTuning, SquaredExponentialArd, StoreOptions, Tuning,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::mc::QFunction;
+use crate::returns::Return;
+
+/// Settings of the GP Q-function.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GpQConfig {
+    /// Initial signal variance, in squared return units (returns over 11
+    /// steps of -|d| span ~0 to -20).
+    pub signal_variance: f64,
+    /// Initial length-scales of `d` (m), `v` (m/s), `a`.
+    pub length_scales: [f64; 3],
+    /// Initial noise variance (returns vary with gusts and sensor noise).
+    pub noise_variance: f64,
+    /// Noise floor for fitting, squared return units.
+    pub noise_floor: f64,
+    /// Most samples kept (least recently updated evicted): ~2000 keeps a
+    /// decision near 2 ms on a small computer (BENCHMARKS.md).
+    pub budget: usize,
+    /// Merge distance (paper: 0.01), raw units.
+    pub merge_distance: f64,
+    /// Candidate actions on the grid over [-0.8, 0.8] before refinement.
+    pub candidates: usize,
+    /// First refit after this many returns; the interval then doubles up
+    /// to `refit_every_returns`.
+    pub first_refit_returns: u64,
+    /// Refit interval once grown, returns (paper: 100 episodes).
+    pub refit_every_returns: u64,
+    /// Most L-BFGS iterations per refit.
+    pub fit_max_iterations: u64,
+}
+
+impl Default for GpQConfig {
+    fn default() -> Self {
+        GpQConfig {
+            signal_variance: 10.0,
+            length_scales: [0.5, 0.2, 0.4],
+            noise_variance: 0.5,
+            noise_floor: 1e-3,
+            budget: 2000,
+            merge_distance: 0.01,
+            candidates: 65,
+            first_refit_returns: 25,
+            refit_every_returns: 100,
+            fit_max_iterations: 50,
+        }
+    }
+}
+
+/// Documentation of every field of [`GpQConfig`], for `blimp config`.
+pub const FIELD_DOCS: &[(&str, &str)] = &[
+    (
+        "signal_variance",
+        "initial signal variance, squared return units",
+    ),
+    (
+        "length_scales",
+        "initial length-scales of d (m), v (m/s), a",
+    ),
+    (
+        "noise_variance",
+        "initial noise variance, squared return units",
+    ),
+    ("noise_floor", "smallest noise variance a fit may reach"),
+    ("budget", "most samples kept in the GP"),
+    (
+        "merge_distance",
+        "samples closer than this merge (paper: 0.01)",
+    ),
+    (
+        "candidates",
+        "grid candidates of the greedy search before refinement",
+    ),
+    (
+        "first_refit_returns",
+        "returns before the first hyperparameter fit",
+    ),
+    (
+        "refit_every_returns",
+        "returns between fits once grown (paper: 100)",
+    ),
+    ("fit_max_iterations", "most L-BFGS iterations per fit"),
+];
+
+/// Where hyperparameter fits run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum FitMode {
+    /// In place, at fixed points: reproducible.
+    Deterministic,
+    /// On a background thread; adopted when finished.
+    Background,
+}
+
+/// A short record of one fit, for summaries.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FitRecord {
+    /// Returns seen when the fit started.
+    pub at_returns: u64,
+    /// Whether new hyperparameters were adopted, and if not why.
+    pub status: String,
+    /// Likelihood before and after.
+    pub lml_before: f64,
+    /// Likelihood after.
+    pub lml_after: f64,
+    /// Wall time, seconds.
+    pub seconds: f64,
+}
+
+/// The GP Q-function.
+#[derive(Debug)]
+pub struct GpQ {
+    gp: Gp<SquaredExponentialArd>,
+    config: GpQConfig,
+    mode: FitMode,
+    returns: u64,
+    next_refit: u64,
+    interval: u64,
+    pending: Option<(u64, JoinHandle<FitOutcome<SquaredExponentialArd>>)>,
+    fits: Vec<FitRecord>,
+    insert_failures: u64,
+}
+
+fn record(at_returns: u64, report: &FitReport<SquaredExponentialArd>) -> FitRecord {
+    FitRecord {
+        at_returns,
+        status: match &report.status {
+            FitStatus::Improved => "improved".into(),
+            FitStatus::NothingToFit => "nothing to fit".into(),
+            FitStatus::KeptPrevious(why) => format!("kept previous: {why}"),
+        },
+        lml_before: report.lml_before,
+        lml_after: report.lml_after,
+        seconds: report.seconds,
+    }
+}
+
+impl GpQ {
+    /// An empty GP Q-function.
+    pub fn new(config: GpQConfig, mode: FitMode) -> Result<GpQ, GpError> {
+        let hyper = Hyperparameters {
+            kernel: SquaredExponentialArd::new(
+                config.signal_variance,
+                config.length_scales.to_vec(),
+            ),
+            noise_variance: config.noise_variance,
+            // Zero until the first fit sets it to the mean return: every
+            // return is negative, so untried actions look good at first,
+            // which is what early exploration wants.
+            mean: 0.0,
+        };
+        let fitted = |lower, upper| ParamTuning::Fitted { lower, upper };
+        let tuning = Tuning {
+            kernel: vec![
+                fitted(1e-2, 1e4),
+                fitted(0.05, 20.0),
+                fitted(0.02, 10.0),
+                // At most 1.6, the width of the action interval: a longer
+                // action length-scale makes Q linear in a, so every greedy
+                // action is bang-bang at an end of the interval.
+                fitted(0.05, 1.6),
+            ],
+            noise: fitted(config.noise_floor, 1e3),
+            mean: MeanTuning::TargetMean,
+        };
+        let store = StoreOptions {
+            merge_distance: config.merge_distance,
+            input_scale: Vec::new(),
+            budget: Some(config.budget.max(1)),
+        };
+        Ok(GpQ {
+            gp: Gp::new(hyper, tuning, store)?,
+            next_refit: config.first_refit_returns.max(1),
+            interval: config.first_refit_returns.max(1),
+            config,
+            mode,
+            returns: 0,
+            pending: None,
+            fits: Vec::new(),
+            insert_failures: 0,
+        })
+    }
+
+    /// Rebuild from a saved GP state (for `model.json`).
+    pub fn from_state(
+        state: GpState<SquaredExponentialArd>,
+        config: GpQConfig,
+    ) -> Result<GpQ, GpError> {
+        let gp = Gp::from_state(state)?;
+        Ok(GpQ {
+            gp,
+            next_refit: u64::MAX,
+            interval: config.refit_every_returns,
+            config,
+            mode: FitMode::Deterministic,
+            returns: 0,
+            pending: None,
+            fits: Vec::new(),
+            insert_failures: 0,
+        })
+    }
+
+    /// The GP.
+    pub fn gp(&self) -> &Gp<SquaredExponentialArd> {
+        &self.gp
+    }
+
+    /// Fits so far.
+    pub fn fits(&self) -> &[FitRecord] {
+        &self.fits
+    }
+
+    /// Returns the GP refused (non-finite values).
+    pub fn insert_failures(&self) -> u64 {
+        self.insert_failures
+    }
+
+    /// Adopt a finished background fit, if any (non-blocking).
+    pub fn poll(&mut self) {
+        if self.pending.as_ref().is_some_and(|(_, h)| h.is_finished()) {
+            if let Some((at, handle)) = self.pending.take() {
+                if let Ok(outcome) = handle.join() {
+                    self.fits.push(record(at, &outcome.report));
+                    if self.gp.adopt(outcome).is_err() {
+                        self.insert_failures += 1;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Wait for a running background fit and adopt it (at the end of a flight).
+    pub fn finish_fits(&mut self) {
+        if let Some((at, handle)) = self.pending.take() {
+            if let Ok(outcome) = handle.join() {
+                self.fits.push(record(at, &outcome.report));
+                let _ = self.gp.adopt(outcome);
+            }
+        }
+    }
+
+    fn options(&self) -> FitOptions {
+        FitOptions {
+            max_iterations: self.config.fit_max_iterations,
+            ..FitOptions::default()
+        }
+    }
+
+    fn maybe_refit(&mut self) {
+        if self.returns < self.next_refit {
+            return;
+        }
+        self.interval = (self.interval * 2).min(self.config.refit_every_returns.max(1));
+        self.next_refit = self.returns + self.interval;
+        match self.mode {
+            FitMode::Deterministic => {
+                let outcome = self.gp.snapshot().fit(&self.options());
+                self.fits.push(record(self.returns, &outcome.report));
+                let _ = self.gp.adopt(outcome);
+            }
+            FitMode::Background => {
+                if self.pending.is_none() {
+                    let snapshot = self.gp.snapshot();
+                    let options = self.options();
+                    let handle = std::thread::spawn(move || snapshot.fit(&options));
+                    self.pending = Some((self.returns, handle));
+                }
+            }
+        }
+    }
+
+    /// The GP mean at one state-action pair (`None` on bad input).
+    pub fn value(&self, d: f64, v: f64, a: f64) -> Option<f64> {
+        self.gp.predict_mean(&[d, v, a]).ok()
+    }
+}
+
+impl QFunction for GpQ {
+    fn update(&mut self, ret: &Return) {
+        self.poll();
+        match self
+            .gp
+            .insert(&[ret.state[0], ret.state[1], ret.action], ret.value)
+        {
+            Ok(_) => self.returns += 1,
+            Err(_) => self.insert_failures += 1,
+        }
+        self.maybe_refit();
+    }
+
+    fn greedy(&self, d: f64, v: f64, allowed: (f64, f64)) -> f64 {
+        let (lo, hi) = allowed;
+        if self.gp.is_empty() {
+            return 0.0f64.clamp(lo, hi);
+        }
+        let count = self.config.candidates.max(3);
+        let step = (blimp_core::COMMAND_MAX - blimp_core::COMMAND_MIN) / (count - 1) as f64;
+        let mut means = vec![0.0; count];
+        if self
+            .gp
+            .predict_mean_on_grid(&[d, v, 0.0], 2, blimp_core::COMMAND_MIN, step, &mut means)
+            .is_err()
+        {
+            return 0.0f64.clamp(lo, hi);
+        }
+        let q = |a: f64| {
+            self.gp
+                .predict_mean(&[d, v, a])
+                .unwrap_or(f64::NEG_INFINITY)
+        };
+        // Best allowed grid point; the interval's ends are candidates too.
+        let mut best = (q(lo), lo);
+        let high = q(hi);
+        if high > best.0 {
+            best = (high, hi);
+        }
+        for (k, m) in means.iter().enumerate() {
+            let a = blimp_core::COMMAND_MIN + k as f64 * step;
+            if a >= lo && a <= hi && *m > best.0 {
+                best = (*m, a);
+            }
+        }
+        // Golden-section search on the bracket around it.
+        let (mut x0, mut x3) = ((best.1 - step).max(lo), (best.1 + step).min(hi));
+        let ratio = (5f64.sqrt() - 1.0) / 2.0;
+        let (mut x1, mut x2) = (x3 - ratio * (x3 - x0), x0 + ratio * (x3 - x0));
+        let (mut f1, mut f2) = (q(x1), q(x2));
+        for _ in 0..12 {
+            if f1 > f2 {
+                x3 = x2;
+                x2 = x1;
+                f2 = f1;
+                x1 = x3 - ratio * (x3 - x0);
+                f1 = q(x1);
+            } else {
+                x0 = x1;
+                x1 = x2;
+                f1 = f2;
+                x2 = x0 + ratio * (x3 - x0);
+                f2 = q(x2);
+            }
+        }
+        let (refined, value) = if f1 > f2 { (x1, f1) } else { (x2, f2) };
+        if value > best.0 {
+            refined
+        } else {
+            best.1
+        }
+    }
+
+    fn samples(&self) -> usize {
+        self.gp.len()
+    }
+}
+
+/// Format version of [`ModelFile`].
+pub const MODEL_VERSION: u32 = 1;
+
+/// A learned policy on disk (`model.json`): the GP's samples and
+/// hyperparameters and the settings needed to act like the learner did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelFile {
+    /// Always "blimp-rl GP Q-function", to recognise the file.
+    pub format: String,
+    /// [`MODEL_VERSION`] when written.
+    pub version: u32,
+    /// Learning constants (the safety rule, the control period).
+    pub learn: crate::LearnConfig,
+    /// Q-function settings.
+    pub gp_q: GpQConfig,
+    /// The GP.
+    pub gp: GpState<SquaredExponentialArd>,
+}
+
+const MODEL_FORMAT: &str = "blimp-rl GP Q-function";
+
+/// Why a model file could not be used.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ModelError {
+    /// Reading or writing failed.
+    #[error("model file {path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The file is not a model file of a version this build reads.
+    #[error("model file {path}: {reason}")]
+    Format {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The GP in it is invalid.
+    #[error("model file {path}: {source}")]
+    Gp {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        source: GpError,
+    },
+}
+
+impl ModelFile {
+    /// The file of a learned Q-function.
+    pub fn of(q: &GpQ, learn: &crate::LearnConfig) -> ModelFile {
+        ModelFile {
+            format: MODEL_FORMAT.into(),
+            version: MODEL_VERSION,
+            learn: learn.clone(),
+            gp_q: q.config.clone(),
+            gp: q.gp.state(),
+        }
+    }
+
+    /// Write atomically (temporary file, then rename).
+    pub fn save(&self, path: &std::path::Path) -> Result<(), ModelError> {
+        let io = |source| ModelError::Io {
+            path: path.display().to_string(),
+            source,
+        };
+        let text = serde_json::to_string(self).map_err(|e| ModelError::Format {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        let temporary = path.with_extension("json.tmp");
+        std::fs::write(&temporary, text).map_err(io)?;
+        std::fs::rename(&temporary, path).map_err(io)
+    }
+
+    /// Read and check a model file, and rebuild its Q-function.
+    pub fn load(path: &std::path::Path) -> Result<(ModelFile, GpQ), ModelError> {
+        let shown = path.display().to_string();
+        let bytes = std::fs::read(path).map_err(|source| ModelError::Io {
+            path: shown.clone(),
+            source,
+        })?;
+        let file: ModelFile = serde_json::from_slice(&bytes).map_err(|e| ModelError::Format {
+            path: shown.clone(),
+            reason: format!("not a blimp-rl model file: {e}"),
+        })?;
+        if file.format != MODEL_FORMAT || file.version != MODEL_VERSION {
+            return Err(ModelError::Format {
+                path: shown,
+                reason: format!(
+                    "format `{}` version {}; this build reads `{MODEL_FORMAT}` version {MODEL_VERSION}",
+                    file.format, file.version
+                ),
+            });
+        }
+        file.learn.validate().map_err(|e| ModelError::Format {
+            path: shown.clone(),
+            reason: e.to_string(),
+        })?;
+        let q = GpQ::from_state(file.gp.clone(), file.gp_q.clone()).map_err(|source| {
+            ModelError::Gp {
+                path: shown,
+                source,
+            }
+        })?;
+        Ok((file, q))
+    }
+}

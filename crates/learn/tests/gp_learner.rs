@@ -1,0 +1,131 @@
+//! The GP Monte Carlo learner: reproducible, safe on every step, and a saved
+//! model gives the same greedy actions.
+
+use blimp_learn::gp_q::{FitMode, GpQ, GpQConfig, ModelFile};
+use blimp_learn::mc::{EpsilonSchedule, MonteCarloLearner, QFunction};
+use blimp_learn::returns::Return;
+use blimp_learn::LearnConfig;
+use proptest::prelude::*;
+
+/// A made-up but plausible return surface: worse far from the target, better
+/// when the action pushes towards it.
+fn synthetic_return(d: f64, v: f64, a: f64) -> f64 {
+    -6.0 * d.abs() - 2.0 * (d + 2.0 * v) * a
+}
+
+fn trained(seed: u64, returns: usize, mode: FitMode) -> GpQ {
+    let mut q = GpQ::new(GpQConfig::default(), mode).expect("valid");
+    let mut state = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    let mut uniform = move || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for i in 0..returns {
+        let (d, v, a) = (
+            4.0 * uniform() - 2.0,
+            0.8 * uniform() - 0.4,
+            1.6 * uniform() - 0.8,
+        );
+        q.update(&Return {
+            state: [d, v],
+            action: a,
+            value: synthetic_return(d, v, a),
+            t_s: i as f64,
+        });
+    }
+    q.finish_fits();
+    q
+}
+
+#[test]
+fn the_greedy_action_follows_the_learned_surface() {
+    let q = trained(1, 300, FitMode::Deterministic);
+    assert!(!q.fits().is_empty(), "refits happened");
+    // dQ/da = -2 (d + 2 v): push down when above or rising, up when below or sinking.
+    assert!(q.greedy(1.0, 0.0, (-0.8, 0.8)) < -0.5);
+    assert!(q.greedy(-1.0, 0.0, (-0.8, 0.8)) > 0.5);
+    assert!(q.greedy(0.0, -0.2, (-0.8, 0.8)) > 0.5);
+    // Inside the allowed interval only.
+    let a = q.greedy(1.0, 0.0, (0.1, 0.8));
+    assert!((0.1..=0.8).contains(&a));
+}
+
+#[test]
+fn deterministic_mode_reproduces_and_background_mode_adopts_its_fits() {
+    let a = trained(2, 240, FitMode::Deterministic);
+    let b = trained(2, 240, FitMode::Deterministic);
+    assert_eq!(a.gp().state(), b.gp().state());
+    let background = trained(2, 240, FitMode::Background);
+    assert!(!background.fits().is_empty());
+    assert_eq!(background.gp().len(), a.gp().len());
+}
+
+#[test]
+fn a_saved_model_reloads_and_gives_the_same_greedy_actions() {
+    let q = trained(3, 200, FitMode::Deterministic);
+    let dir = std::env::temp_dir().join(format!("blimp-model-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let path = dir.join("model.json");
+    ModelFile::of(&q, &LearnConfig::default())
+        .save(&path)
+        .expect("saves");
+    let (_, loaded) = ModelFile::load(&path).expect("loads");
+    let mut same = 0;
+    let mut total = 0;
+    for i in 0..31 {
+        for j in 0..13 {
+            let (d, v) = (-1.5 + 0.1 * f64::from(i), -0.3 + 0.05 * f64::from(j));
+            let (x, y) = (
+                q.greedy(d, v, (-0.8, 0.8)),
+                loaded.greedy(d, v, (-0.8, 0.8)),
+            );
+            total += 1;
+            // Predictions agree to ~1e-12; a greedy action may differ only
+            // where two actions' values tie to that precision.
+            if x == y {
+                same += 1;
+            } else {
+                let (qx, qy) = (
+                    loaded.value(d, v, x).expect("finite"),
+                    loaded.value(d, v, y).expect("finite"),
+                );
+                assert!((qx - qy).abs() < 1e-9, "({d}, {v}): {x} vs {y}");
+            }
+        }
+    }
+    assert!(same * 100 >= total * 99, "{same} of {total} identical");
+    std::fs::write(&path, b"{\"format\": \"something else\"}").expect("write");
+    assert!(ModelFile::load(&path).is_err());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(16))]
+
+    /// Over a long run of random states, with random Q-functions, every
+    /// chosen action (random or greedy) obeys the paper's safety rule.
+    #[test]
+    fn every_action_obeys_the_safety_rule(seed in 0u64..1000, steps in 100usize..400) {
+        let mut learner = MonteCarloLearner::new(
+            GpQ::new(GpQConfig { first_refit_returns: 40, ..GpQConfig::default() }, FitMode::Deterministic).expect("valid"),
+            LearnConfig::default(),
+            EpsilonSchedule { start: 1.0, floor: 0.3, decay_s: 50.0 },
+            seed,
+        ).expect("valid");
+        let mut x = seed as f64 * 0.618;
+        for t in 0..steps {
+            x = (x * 9.73 + 0.31).fract();
+            let d = 4.5 * x - 2.2;
+            let v = 0.8 * (x * 7.1).fract() - 0.4;
+            let decision = learner.step(t as f64, d, v);
+            prop_assert!((-0.8..=0.8).contains(&decision.action));
+            if d.abs() > 1.5 {
+                prop_assert!(d * decision.action < 0.0, "d {} a {} (random: {})", d, decision.action, decision.random);
+            }
+        }
+    }
+}
