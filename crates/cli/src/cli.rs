@@ -148,6 +148,10 @@ pub struct LearnArgs {
     /// Seed of the disturbances and of the learner's exploration.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Learn with seeds seed, seed+1, ..., seed+K-1 (in parallel, each in
+    /// DIR/seed-N) and report per-seed figures and medians in DIR/seeds.json.
+    #[arg(long, default_value_t = 1)]
+    pub seeds: u64,
     /// Output folder (default runs/learn-<unix time>).
     #[arg(long)]
     pub out: Option<PathBuf>,

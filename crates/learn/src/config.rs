@@ -17,13 +17,14 @@ pub struct LearnConfig {
     /// Beyond this distance from the target, actions must point back towards
     /// it, `d * a < 0` (paper, Sec. V: 1.5 m), metres.
     pub safety_distance_m: f64,
-    /// The rule also applies when `d + v * lookahead` is beyond the distance,
-    /// seconds (0 = the paper's rule). 2 s: the blimp's stopping time from
-    /// full speed at full reverse thrust is ~4 s, half of it is covered by
-    /// the 0.5-0.75 m between the band edge and floor or ceiling.
+    /// When `d + v * lookahead` is beyond the distance the blimp must push
+    /// back with at least `safety_min_command`, seconds (0 = the paper's
+    /// rule). 2 s: from 0.35 m/s this triggers ~0.7 m before the band edge,
+    /// and the ~0.75 m stopping distance at full thrust then ends inside the
+    /// hall (see `safety.rs`).
     pub safety_lookahead_s: f64,
-    /// Smallest inward command when the rule applies (0 = the paper's rule).
-    /// 0.4 is well clear of the 0.15 dead zone, so "inward" means thrust.
+    /// Smallest inward command when the look-ahead triggers (0 = the paper's
+    /// rule). 0.8, full thrust: at 0.4 the blimp needs ~3 m to stop.
     pub safety_min_command: f64,
     /// Seconds between two decisions (paper, Sec. VI: best at 1 s).
     pub control_period_s: f64,
@@ -36,7 +37,7 @@ impl Default for LearnConfig {
             theta: 0.1,
             safety_distance_m: 1.5,
             safety_lookahead_s: 2.0,
-            safety_min_command: 0.4,
+            safety_min_command: 0.8,
             control_period_s: 1.0,
         }
     }

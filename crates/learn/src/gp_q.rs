@@ -34,6 +34,14 @@ pub struct GpQConfig {
     pub length_scales: [f64; 3],
     /// Initial noise variance (returns vary with gusts and sensor noise).
     pub noise_variance: f64,
+    /// Smallest length-scales a fit may choose for d (m), v (m/s), a. Finer
+    /// structure than this cannot be resolved by a few hundred returns over
+    /// the hall, and fitting it makes the greedy policy patchy.
+    pub min_length_scales: [f64; 3],
+    /// Largest length-scales a fit may choose. For `a` at most the width of
+    /// the action interval (1.6): a longer one makes Q linear in `a`, so every
+    /// greedy action sits at an end of the interval.
+    pub max_length_scales: [f64; 3],
     /// Noise floor for fitting, squared return units.
     pub noise_floor: f64,
     /// Most samples kept (least recently updated evicted): ~2000 keeps a
@@ -58,6 +66,8 @@ impl Default for GpQConfig {
             signal_variance: 10.0,
             length_scales: [0.5, 0.2, 0.4],
             noise_variance: 0.5,
+            min_length_scales: [0.05, 0.02, 0.05],
+            max_length_scales: [20.0, 10.0, 1.6],
             noise_floor: 1e-3,
             budget: 2000,
             merge_distance: 0.01,
@@ -84,6 +94,14 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
         "initial noise variance, squared return units",
     ),
     ("noise_floor", "smallest noise variance a fit may reach"),
+    (
+        "min_length_scales",
+        "smallest fitted length-scales of d (m), v (m/s), a",
+    ),
+    (
+        "max_length_scales",
+        "largest fitted length-scales of d (m), v (m/s), a",
+    ),
     ("budget", "most samples kept in the GP"),
     (
         "merge_distance",
@@ -140,6 +158,19 @@ pub struct GpQ {
     pending: Option<(u64, JoinHandle<FitOutcome<SquaredExponentialArd>>)>,
     fits: Vec<FitRecord>,
     insert_failures: u64,
+    /// The GP models `R - b(d)` with the state-only baseline
+    /// `b(d) = -|d| sum_{i=0..p} gamma^i`, the return had the blimp stayed
+    /// where it was. Subtracting a function of the state leaves the greedy
+    /// action unchanged (it is an argmax over `a`), but removes the kink of
+    /// `-|d|` at the target, which a squared-exponential kernel can only fit
+    /// with a short length-scale in `d`, at the price of generalising badly.
+    baseline_per_m: f64,
+}
+
+/// `sum_{i=0..p} gamma^i` for the episode length `p` of `gamma` and `theta`.
+pub fn discount_sum(learn: &crate::LearnConfig) -> f64 {
+    let p = crate::returns::horizon(learn.gamma, learn.theta);
+    (0..=p).map(|i| learn.gamma.powi(i as i32)).sum()
 }
 
 fn record(at_returns: u64, report: &FitReport<SquaredExponentialArd>) -> FitRecord {
@@ -158,7 +189,11 @@ fn record(at_returns: u64, report: &FitReport<SquaredExponentialArd>) -> FitReco
 
 impl GpQ {
     /// An empty GP Q-function.
-    pub fn new(config: GpQConfig, mode: FitMode) -> Result<GpQ, GpError> {
+    pub fn new(
+        config: GpQConfig,
+        mode: FitMode,
+        learn: &crate::LearnConfig,
+    ) -> Result<GpQ, GpError> {
         let hyper = Hyperparameters {
             kernel: SquaredExponentialArd::new(
                 config.signal_variance,
@@ -174,12 +209,9 @@ impl GpQ {
         let tuning = Tuning {
             kernel: vec![
                 fitted(1e-2, 1e4),
-                fitted(0.05, 20.0),
-                fitted(0.02, 10.0),
-                // At most 1.6, the width of the action interval: a longer
-                // action length-scale makes Q linear in a, so every greedy
-                // action is bang-bang at an end of the interval.
-                fitted(0.05, 1.6),
+                fitted(config.min_length_scales[0], config.max_length_scales[0]),
+                fitted(config.min_length_scales[1], config.max_length_scales[1]),
+                fitted(config.min_length_scales[2], config.max_length_scales[2]),
             ],
             noise: fitted(config.noise_floor, 1e3),
             mean: MeanTuning::TargetMean,
@@ -199,6 +231,7 @@ impl GpQ {
             pending: None,
             fits: Vec::new(),
             insert_failures: 0,
+            baseline_per_m: discount_sum(learn),
         })
     }
 
@@ -206,6 +239,7 @@ impl GpQ {
     pub fn from_state(
         state: GpState<SquaredExponentialArd>,
         config: GpQConfig,
+        learn: &crate::LearnConfig,
     ) -> Result<GpQ, GpError> {
         let gp = Gp::from_state(state)?;
         Ok(GpQ {
@@ -218,6 +252,7 @@ impl GpQ {
             pending: None,
             fits: Vec::new(),
             insert_failures: 0,
+            baseline_per_m: discount_sum(learn),
         })
     }
 
@@ -290,19 +325,26 @@ impl GpQ {
         }
     }
 
-    /// The GP mean at one state-action pair (`None` on bad input).
+    /// The Q-value at one state-action pair: GP mean plus baseline (`None` on bad input).
     pub fn value(&self, d: f64, v: f64, a: f64) -> Option<f64> {
-        self.gp.predict_mean(&[d, v, a]).ok()
+        self.gp
+            .predict_mean(&[d, v, a])
+            .ok()
+            .map(|m| m + self.baseline(d))
+    }
+
+    fn baseline(&self, d: f64) -> f64 {
+        -d.abs() * self.baseline_per_m
     }
 }
 
 impl QFunction for GpQ {
     fn update(&mut self, ret: &Return) {
         self.poll();
-        match self
-            .gp
-            .insert(&[ret.state[0], ret.state[1], ret.action], ret.value)
-        {
+        match self.gp.insert(
+            &[ret.state[0], ret.state[1], ret.action],
+            ret.value - self.baseline(ret.state[0]),
+        ) {
             Ok(_) => self.returns += 1,
             Err(_) => self.insert_failures += 1,
         }
@@ -476,12 +518,13 @@ impl ModelFile {
             path: shown.clone(),
             reason: e.to_string(),
         })?;
-        let q = GpQ::from_state(file.gp.clone(), file.gp_q.clone()).map_err(|source| {
-            ModelError::Gp {
-                path: shown,
-                source,
-            }
-        })?;
+        let q =
+            GpQ::from_state(file.gp.clone(), file.gp_q.clone(), &file.learn).map_err(|source| {
+                ModelError::Gp {
+                    path: shown,
+                    source,
+                }
+            })?;
         Ok((file, q))
     }
 }

@@ -5,12 +5,15 @@
 //! The paper's rule is `d * a < 0` whenever `|d| > 1.5 m`. Alone it lets two
 //! things through that hit the hall on this blimp: an "inward" command inside
 //! the motor dead zone (no thrust at all), and arriving at the band edge at
-//! full speed (0.35 m/s needs ~0.5-0.7 m to stop at full reverse thrust, more
-//! than the 0.5 m left to the floor). So the rule here also (a) applies when
-//! the offset predicted `lookahead_s` ahead at the current velocity is beyond
-//! the band, and (b) demands at least `min_command` in the inward direction.
-//! With `lookahead_s = 0` and `min_command = 0` it is exactly the paper's.
-//! Either way `d * a < 0` holds whenever `|d| > safety distance`.
+//! full speed: 0.35 m/s needs ~0.7-0.8 m to stop even at full thrust (the
+//! blimp decelerates at only ~0.08-0.09 m/s^2), more than the 0.5-0.75 m
+//! left to floor or ceiling. So here, when the offset predicted
+//! `lookahead_s` ahead at the current velocity is beyond the band, the
+//! action must push inwards with at least `min_command` (default: full
+//! thrust); when only the current offset is beyond it (the blimp is already
+//! coming back), the paper's rule applies as it is. With `lookahead_s = 0`
+//! and `min_command = 0` the rule is exactly the paper's. Either way
+//! `d * a < 0` holds whenever `|d| > safety distance`.
 
 use blimp_core::{COMMAND_MAX, COMMAND_MIN};
 use serde::{Deserialize, Serialize};
@@ -33,13 +36,19 @@ const STRICT: f64 = 1e-9;
 /// The interval of allowed actions at offset `d_m = h - h*` and velocity `v_mps`.
 pub fn allowed_actions(d_m: f64, v_mps: f64, rule: &SafetyRule) -> (f64, f64) {
     let predicted = d_m + v_mps * rule.lookahead_s;
-    let inward = rule.min_command.clamp(STRICT, COMMAND_MAX);
-    // The current offset decides first (the paper's rule); the prediction
-    // only adds restrictions on the side it points to.
-    if d_m > rule.distance_m || (predicted > rule.distance_m && d_m >= -rule.distance_m) {
-        (COMMAND_MIN, -inward)
-    } else if d_m < -rule.distance_m || predicted < -rule.distance_m {
-        (inward, COMMAND_MAX)
+    let hard = rule.min_command.clamp(STRICT, COMMAND_MAX);
+    let above = d_m > rule.distance_m;
+    let below = d_m < -rule.distance_m;
+    // Heading out of the band: push back hard. The current offset wins if
+    // the prediction points the other way (cannot happen at real speeds).
+    if predicted > rule.distance_m && !below {
+        (COMMAND_MIN, -hard)
+    } else if predicted < -rule.distance_m && !above {
+        (hard, COMMAND_MAX)
+    } else if above {
+        (COMMAND_MIN, -STRICT)
+    } else if below {
+        (STRICT, COMMAND_MAX)
     } else {
         (COMMAND_MIN, COMMAND_MAX)
     }

@@ -14,7 +14,7 @@ fn synthetic_return(d: f64, v: f64, a: f64) -> f64 {
 }
 
 fn trained(seed: u64, returns: usize, mode: FitMode) -> GpQ {
-    let mut q = GpQ::new(GpQConfig::default(), mode).expect("valid");
+    let mut q = GpQ::new(GpQConfig::default(), mode, &LearnConfig::default()).expect("valid");
     let mut state = seed
         .wrapping_mul(6364136223846793005)
         .wrapping_add(1442695040888963407);
@@ -111,7 +111,7 @@ proptest! {
     #[test]
     fn every_action_obeys_the_safety_rule(seed in 0u64..1000, steps in 100usize..400) {
         let mut learner = MonteCarloLearner::new(
-            GpQ::new(GpQConfig { first_refit_returns: 40, ..GpQConfig::default() }, FitMode::Deterministic).expect("valid"),
+            GpQ::new(GpQConfig { first_refit_returns: 40, ..GpQConfig::default() }, FitMode::Deterministic, &LearnConfig::default()).expect("valid"),
             LearnConfig::default(),
             EpsilonSchedule { start: 1.0, floor: 0.3, decay_s: 50.0 },
             seed,

@@ -58,10 +58,11 @@ impl Controller for Instrumented<'_> {
     }
 
     fn decide(&mut self, estimate: &StateEstimate, target_m: f64) -> Result<f64, ControllerError> {
-        let start = Instant::now();
         let action = self.learner.decide(estimate, target_m)?;
-        self.decision_ms.push(start.elapsed().as_secs_f64() * 1e3);
         if let Some(d) = self.learner.last_decision() {
+            // The decision proper: choosing the action. The learning update
+            // (and, in the deterministic mode, a refit) follows it.
+            self.decision_ms.push(d.choose_s * 1e3);
             self.decisions.push(d);
             let offset = d.state[0];
             self.recent_sq.push_back(offset * offset);
@@ -281,25 +282,20 @@ fn write_policy(
     Ok(())
 }
 
-pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
+/// One learning run and its hold; writes every output into `out`.
+fn run_one(
+    config: &Config,
+    dp: &DpPolicy,
+    reference: &[f64],
+    args: &LearnArgs,
+    seed: u64,
+    out: &Path,
+    show_progress: bool,
+) -> anyhow::Result<Summary> {
     let wall = Instant::now();
-    let config = Config::load_or_default(args.config.as_deref())?;
-    if !(args.seconds.is_finite() && args.seconds > 0.0) {
-        anyhow::bail!("--seconds must be a positive number, not {}", args.seconds);
-    }
-    let out = args.out.clone().unwrap_or_else(default_out);
-    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
-    eprintln!(
-        "DP baseline (for the learning curve; solved once, then cached in {})",
-        args.cache.display()
-    );
-    let dp = dp_policy(&config, &args.cache)?;
-    let reference = dp_reference(&dp);
-
-    let q = GpQ::new(config.gp.clone(), FitMode::Deterministic)?;
-    let learner =
-        MonteCarloLearner::new(q, config.learn.clone(), config.epsilon.clone(), args.seed)?;
-    let progress = (!args.quiet).then(|| {
+    let q = GpQ::new(config.gp.clone(), FitMode::Deterministic, &config.learn)?;
+    let learner = MonteCarloLearner::new(q, config.learn.clone(), config.epsilon.clone(), seed)?;
+    let progress = show_progress.then(|| {
         let bar = ProgressBar::new(args.seconds as u64);
         bar.set_style(
             ProgressStyle::with_template("{bar:30} {pos:>5}/{len} s  {msg}")
@@ -309,7 +305,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
     });
     let mut instrumented = Instrumented {
         learner,
-        reference: &reference,
+        reference,
         decisions: Vec::new(),
         decision_ms: Vec::new(),
         curve: Vec::new(),
@@ -322,7 +318,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
     let mut truth = TruthLog::default();
     let plan = FlightPlan {
         seconds: args.seconds,
-        seed: args.seed,
+        seed,
         target_m: config.flight.target_m,
     };
     fly(
@@ -350,13 +346,13 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
     let mut hold_config = config.clone();
     hold_config.sim.start_height_m = args.hold_start;
     hold_config.validate("--hold-start")?;
-    let (hold_summary, hold_log) = hold(&hold_config, &mut learner, args.hold_seconds, args.seed)?;
+    let (hold_summary, hold_log) = hold(&hold_config, &mut learner, args.hold_seconds, seed)?;
     let mut pd = Pd2T2::new(
         config.pd2t2,
-        thrust_model(&config),
+        thrust_model(config),
         1.0 / config.sim.sensor.rate_hz,
     );
-    let (pd_summary, pd_log) = hold(&hold_config, &mut pd, args.hold_seconds, args.seed)?;
+    let (pd_summary, pd_log) = hold(&hold_config, &mut pd, args.hold_seconds, seed)?;
 
     write_trace(&out.join("trace.csv"), &instrumented.decisions, &truth)?;
     let curve_path = out.join("learning_curve.csv");
@@ -368,7 +364,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
     }
     curve.flush()?;
     ModelFile::of(learner.q(), learner.config()).save(&out.join("model.json"))?;
-    write_policy(&out, &learner, &dp, config.flight.target_m)?;
+    write_policy(out, &learner, dp, config.flight.target_m)?;
     let heights = Series {
         label: "height, learning".into(),
         t_s: truth.ticks.iter().map(|t| t.t_s).collect(),
@@ -420,7 +416,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
     let hyper = learner.q().gp().hyperparameters();
     let summary = Summary {
         seconds: args.seconds,
-        seed: args.seed,
+        seed,
         samples: learner.q().samples(),
         returns: learner.returns(),
         collisions,
@@ -449,6 +445,89 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
         serde_json::to_string_pretty(&summary)? + "\n",
     )
     .with_context(|| format!("cannot write {}", out.join("summary.json").display()))?;
+    Ok(summary)
+}
+
+pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
+    let config = Config::load_or_default(args.config.as_deref())?;
+    if !(args.seconds.is_finite() && args.seconds > 0.0) {
+        anyhow::bail!("--seconds must be a positive number, not {}", args.seconds);
+    }
+    if args.seeds == 0 {
+        anyhow::bail!("--seeds must be at least 1");
+    }
+    let out = args.out.clone().unwrap_or_else(default_out);
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    if !args.quiet {
+        eprintln!(
+            "DP baseline (the learning curve's yardstick; solved once, then cached in {})",
+            args.cache.display()
+        );
+    }
+    let dp = dp_policy(&config, &args.cache)?;
+    let reference = dp_reference(&dp);
+    if args.seeds == 1 {
+        let summary = run_one(&config, &dp, &reference, args, args.seed, &out, !args.quiet)?;
+        print_summary(&summary, &out);
+        return Ok(ExitCode::SUCCESS);
+    }
+    // Several seeds: independent runs in parallel, each in its own folder,
+    // then the per-seed figures and their medians.
+    use rayon::prelude::*;
+    let seeds: Vec<u64> = (args.seed..args.seed + args.seeds).collect();
+    let summaries: Vec<(u64, Summary)> = seeds
+        .par_iter()
+        .map(|&seed| {
+            let dir = out.join(format!("seed-{seed}"));
+            std::fs::create_dir_all(&dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
+            run_one(&config, &dp, &reference, args, seed, &dir, false).map(|s| (seed, s))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            0.5 * (v[n / 2 - 1] + v[n / 2])
+        }
+    };
+    let per_seed: Vec<serde_json::Value> = summaries
+        .iter()
+        .map(|(seed, s)| {
+            serde_json::json!({
+                "seed": seed,
+                "hold_rms_error_m": s.hold_rms_error_m,
+                "pd2t2_hold_rms_error_m": s.pd2t2_hold_rms_error_m,
+                "hold_ratio_to_pd2t2": s.hold_ratio_to_pd2t2,
+                "collisions": s.collisions,
+                "hold_collisions": s.hold_collisions,
+                "policy_error_vs_dp": s.policy_error_vs_dp,
+                "decision_p99_ms": s.decision_p99_ms,
+                "samples": s.samples,
+            })
+        })
+        .collect();
+    let field = |f: fn(&Summary) -> f64| median(summaries.iter().map(|(_, s)| f(s)).collect());
+    let report = serde_json::json!({
+        "seconds": args.seconds,
+        "seeds": seeds,
+        "median_hold_rms_error_m": field(|s| s.hold_rms_error_m),
+        "median_pd2t2_hold_rms_error_m": field(|s| s.pd2t2_hold_rms_error_m),
+        "median_hold_ratio_to_pd2t2": field(|s| s.hold_ratio_to_pd2t2),
+        "collisions_learning": summaries.iter().map(|(_, s)| s.collisions).sum::<u32>(),
+        "collisions_hold": summaries.iter().map(|(_, s)| s.hold_collisions).sum::<u32>(),
+        "per_seed": per_seed,
+    });
+    let path = out.join("seeds.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_summary(summary: &Summary, out: &Path) {
     println!(
         "learned {:.0} s (seed {}): {} samples, {} collisions, policy error vs DP {:.1}; hold RMS {:.3} m vs PD^2-T_2 {:.3} m ({:.2}x), {} hold collisions; decision p99 {:.2} ms; wrote {}",
         summary.seconds,
@@ -463,5 +542,4 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
         summary.decision_p99_ms,
         out.display()
     );
-    Ok(ExitCode::SUCCESS)
 }
