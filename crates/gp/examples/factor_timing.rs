@@ -10,9 +10,15 @@ use faer::{Mat, Par};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let n: usize = std::env::args().nth(1).map_or(Ok(2000), |s| s.parse())?;
-    let x: Vec<f64> = (0..3 * n).map(|i| ((i * 7919) % 1000) as f64 / 500.0 - 1.0).collect();
+    let x: Vec<f64> = (0..3 * n)
+        .map(|i| ((i * 7919) % 1000) as f64 / 500.0 - 1.0)
+        .collect();
     let y: Vec<f64> = x.chunks(3).map(|p| -p[0].abs()).collect();
-    let h = Hyperparameters { kernel: SquaredExponentialArd::new(1.0, vec![0.5, 0.2, 0.4]), noise_variance: 0.05, mean: 0.0 };
+    let h = Hyperparameters {
+        kernel: SquaredExponentialArd::new(1.0, vec![0.5, 0.2, 0.4]),
+        noise_variance: 0.05,
+        mean: 0.0,
+    };
     let reps = 5;
     let time = |f: &mut dyn FnMut()| {
         let t = Instant::now();
@@ -22,7 +28,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         t.elapsed().as_secs_f64() * 1e3 / f64::from(reps)
     };
     let ours = time(&mut || {
-        let gp = Gp::with_samples(h.clone(), Tuning::all_fixed(&h.kernel), StoreOptions::default(), &x, &y).expect("factorises");
+        let gp = Gp::with_samples(
+            h.clone(),
+            Tuning::all_fixed(&h.kernel),
+            StoreOptions::default(),
+            &x,
+            &y,
+        )
+        .expect("factorises");
         std::hint::black_box(gp);
     });
     let par = if n >= 1500 { Par::rayon(0) } else { Par::Seq };
@@ -33,7 +46,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut k = Mat::<f64>::zeros(n, n);
         let mut column = vec![0.0; n];
         for j in 0..n {
-            h.kernel.cross(&x[j * 3..], &x[j * 3..j * 3 + 3], &mut column[..n - j]);
+            h.kernel
+                .cross(&x[j * 3..], &x[j * 3..j * 3 + 3], &mut column[..n - j]);
             for i in j..n {
                 k[(i, j)] = column[i - j];
             }
@@ -41,8 +55,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         fill_ms += t.elapsed().as_secs_f64() * 1e3;
         let t = Instant::now();
-        let mut buffer = MemBuffer::new(cholesky_in_place_scratch::<f64>(n, par, Default::default()));
-        cholesky_in_place(k.as_mut(), Default::default(), par, MemStack::new(&mut buffer), Default::default()).expect("pd");
+        let mut buffer =
+            MemBuffer::new(cholesky_in_place_scratch::<f64>(n, par, Default::default()));
+        cholesky_in_place(
+            k.as_mut(),
+            Default::default(),
+            par,
+            MemStack::new(&mut buffer),
+            Default::default(),
+        )
+        .expect("pd");
         chol_ms += t.elapsed().as_secs_f64() * 1e3;
     }
     println!(
