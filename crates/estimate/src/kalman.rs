@@ -206,16 +206,12 @@ impl KalmanFilter {
 
     /// Forget everything, as at switch-on.
     pub fn reset(&mut self) {
-        let config = self.config.clone();
-        *self = KalmanFilter {
-            config,
-            x: [0.0; 2],
-            p: [[0.0; 2]; 2],
-            t_s: 0.0,
-            initialised: false,
-            consecutive_rejections: 0,
-            stats: FilterStats::default(),
-        };
+        self.x = [0.0; 2];
+        self.p = [[0.0; 2]; 2];
+        self.t_s = 0.0;
+        self.initialised = false;
+        self.consecutive_rejections = 0;
+        self.stats = FilterStats::default();
     }
 
     /// What happened to the readings so far.

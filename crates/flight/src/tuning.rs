@@ -29,6 +29,56 @@ pub struct ScoredFlight {
     pub summary: HoldSummary,
 }
 
+/// Fly `controller` once on the configured simulator (from its configured
+/// start height) for `seconds` with `seed`, scoring it; `observers` watch too.
+pub fn fly_scored(
+    config: &Config,
+    controller: &mut dyn Controller,
+    seconds: f64,
+    seed: u64,
+    observers: &mut [&mut dyn crate::FlightObserver],
+) -> Result<HoldSummary, FlightError> {
+    let mut env = SimEnv::new(config.sim.clone()).map_err(|e| FlightError::Plan(e.to_string()))?;
+    let mut filter =
+        KalmanFilter::new(config.filter.clone()).map_err(|e| FlightError::Plan(e.to_string()))?;
+    let mut metrics = HoldMetrics::default();
+    let plan = FlightPlan {
+        seconds,
+        seed,
+        target_m: config.flight.target_m,
+    };
+    let mut watchers = Watchers {
+        metrics: &mut metrics,
+        others: observers,
+    };
+    fly(
+        &mut env,
+        &mut filter,
+        controller,
+        &plan,
+        &mut [&mut watchers],
+    )?;
+    Ok(metrics.summary())
+}
+
+/// The metrics and the caller's observers, as one observer.
+struct Watchers<'a, 'b> {
+    metrics: &'a mut HoldMetrics,
+    others: &'a mut [&'b mut dyn crate::FlightObserver],
+}
+
+impl crate::FlightObserver for Watchers<'_, '_> {
+    fn observe(&mut self, record: &crate::TickRecord) -> Result<(), crate::ObserverError> {
+        self.metrics.observe(record)?;
+        self.others.iter_mut().try_for_each(|o| o.observe(record))
+    }
+
+    fn finish(&mut self) -> Result<(), crate::ObserverError> {
+        self.metrics.finish()?;
+        self.others.iter_mut().try_for_each(|o| o.finish())
+    }
+}
+
 /// Fly `controller` once per (seed, start) for `seconds` and score each flight.
 pub fn score(
     config: &Config,
@@ -39,29 +89,14 @@ pub fn score(
 ) -> Result<Vec<ScoredFlight>, FlightError> {
     let mut flights = Vec::with_capacity(seeds.len() * starts_m.len());
     for &start_m in starts_m {
-        let mut sim = config.sim.clone();
-        sim.start_height_m = start_m;
-        let mut env = SimEnv::new(sim).map_err(|e| FlightError::Plan(e.to_string()))?;
-        let mut filter = KalmanFilter::new(config.filter.clone())
-            .map_err(|e| FlightError::Plan(e.to_string()))?;
+        let mut at_start = config.clone();
+        at_start.sim.start_height_m = start_m;
         for &seed in seeds {
-            let mut metrics = HoldMetrics::default();
-            let plan = FlightPlan {
-                seconds,
-                seed,
-                target_m: config.flight.target_m,
-            };
-            fly(
-                &mut env,
-                &mut filter,
-                controller,
-                &plan,
-                &mut [&mut metrics],
-            )?;
+            let summary = fly_scored(&at_start, controller, seconds, seed, &mut [])?;
             flights.push(ScoredFlight {
                 seed,
                 start_m,
-                summary: metrics.summary(),
+                summary,
             });
         }
     }

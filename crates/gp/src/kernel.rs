@@ -64,11 +64,27 @@ pub trait Kernel: Clone + std::fmt::Debug + Send + Sync + 'static {
         weights: &[f64],
         out: &mut [f64],
     ) {
-        let mut point = x.to_vec();
-        for (c, o) in out.iter_mut().enumerate() {
-            point[axis] = start + c as f64 * step;
-            *o += self.weighted_sum(train, &point, weights);
-        }
+        grid_point_by_point(self, train, x, axis, start, step, weights, out);
+    }
+}
+
+/// The grid sum evaluated point by point: the default, and the fallback of
+/// kernels with a faster path for degenerate grids.
+#[allow(clippy::too_many_arguments)]
+fn grid_point_by_point<K: Kernel + ?Sized>(
+    kernel: &K,
+    train: &[f64],
+    x: &[f64],
+    axis: usize,
+    start: f64,
+    step: f64,
+    weights: &[f64],
+    out: &mut [f64],
+) {
+    let mut point = x.to_vec();
+    for (c, o) in out.iter_mut().enumerate() {
+        point[axis] = start + c as f64 * step;
+        *o += kernel.weighted_sum(train, &point, weights);
     }
 }
 
@@ -236,11 +252,7 @@ impl Kernel for SquaredExponentialArd {
         let delta = step * inv[axis];
         if !(delta.is_finite() && delta > 0.0) {
             // Degenerate grid: fall back to the direct sum.
-            let mut point = x.to_vec();
-            for (c, o) in out.iter_mut().enumerate() {
-                point[axis] = start + c as f64 * step;
-                *o += self.weighted_sum(train, &point, weights);
-            }
+            grid_point_by_point(self, train, x, axis, start, step, weights, out);
             return;
         }
         let q = (-delta * delta).exp();

@@ -14,7 +14,8 @@ use blimp_core::{Controller, ControllerError, GroundTruth, StateEstimate};
 use blimp_estimate::KalmanFilter;
 use blimp_flight::config::Config;
 use blimp_flight::controllers::{dp_policy, thrust_model};
-use blimp_flight::metrics::{HoldMetrics, HoldSummary};
+use blimp_flight::metrics::HoldSummary;
+use blimp_flight::tuning::fly_scored;
 use blimp_flight::{fly, FlightObserver, FlightPlan, ObserverError, TickRecord};
 use blimp_learn::dp::{dp_reference, policy_error_against, DpPolicy};
 use blimp_learn::gp_q::{FitMode, GpQ, ModelFile};
@@ -154,23 +155,9 @@ fn hold(
     seconds: f64,
     seed: u64,
 ) -> anyhow::Result<(HoldSummary, TruthLog)> {
-    let mut env = SimEnv::new(config.sim.clone())?;
-    let mut filter = KalmanFilter::new(config.filter.clone())?;
-    let mut metrics = HoldMetrics::default();
     let mut log = TruthLog::default();
-    let plan = FlightPlan {
-        seconds,
-        seed,
-        target_m: config.flight.target_m,
-    };
-    fly(
-        &mut env,
-        &mut filter,
-        controller,
-        &plan,
-        &mut [&mut metrics, &mut log],
-    )?;
-    Ok((metrics.summary(), log))
+    let summary = fly_scored(config, controller, seconds, seed, &mut [&mut log])?;
+    Ok((summary, log))
 }
 
 fn write_trace(path: &Path, decisions: &[Decision], truth: &TruthLog) -> anyhow::Result<()> {
