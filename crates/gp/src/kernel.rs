@@ -71,7 +71,7 @@ pub trait Kernel: Clone + std::fmt::Debug + Send + Sync + 'static {
 /// The grid sum evaluated point by point: the default, and the fallback of
 /// kernels with a faster path for degenerate grids.
 #[allow(clippy::too_many_arguments)]
-fn grid_point_by_point<K: Kernel + ?Sized>(
+fn grid_point_by_point<K: Kernel>(
     kernel: &K,
     train: &[f64],
     x: &[f64],
