@@ -289,6 +289,12 @@ impl Config {
             (0.0..=1.0).contains(&e.floor),
             "must be in [0, 1]",
         )?;
+        baseline(
+            "epsilon.persistence",
+            e.persistence,
+            (0.0..=1.0).contains(&e.persistence),
+            "must be in [0, 1]",
+        )?;
         baseline("epsilon.decay_s", e.decay_s, e.decay_s > 0.0, "must be > 0")?;
         let g = &self.pd2t2;
         baseline("pd2t2.t1_s", g.t1_s, g.t1_s >= 0.0, "must be >= 0")?;
@@ -366,6 +372,10 @@ const EPSILON_FIELD_DOCS: &[(&str, &str)] = &[
     ("start", "exploration rate at switch-on"),
     ("floor", "exploration rate never falls below this"),
     ("decay_s", "time constant of the decay, seconds"),
+    (
+        "persistence",
+        "probability that a random action repeats the previous one",
+    ),
 ];
 
 fn write_table(out: &mut String, prefix: &str, table: &toml::map::Map<String, toml::Value>) {

@@ -119,6 +119,11 @@ impl SquaredExponentialArd {
     }
 }
 
+/// Below this a term of the grid recurrence is dropped: well above the
+/// subnormal range, whose arithmetic is slow on most CPUs, and a term of
+/// 1e-250 of the signal variance changes no mean.
+const NEGLIGIBLE: f64 = 1e-250;
+
 /// Scaled squared distance, fixed-size so the compiler unrolls it.
 #[inline(always)]
 fn scaled_sq<const D: usize>(a: &[f64], b: &[f64], inv: &[f64; D]) -> f64 {
@@ -231,7 +236,7 @@ impl Kernel for SquaredExponentialArd {
     /// So each sample costs three exponentials and `count` multiply-adds
     /// instead of `count` exponentials. The recurrence runs outwards from the
     /// grid point nearest the sample, where `g` decreases monotonically, so
-    /// an underflow to 0 is exact enough (and ends that direction early).
+    /// once `g` is negligible that direction ends.
     /// Hand-written: this is the learner's per-decision hot loop.
     fn weighted_sum_on_grid(
         &self,
@@ -279,7 +284,7 @@ impl Kernel for SquaredExponentialArd {
                 *o += amplitude * g;
                 g *= r;
                 r *= q;
-                if g == 0.0 {
+                if g < NEGLIGIBLE {
                     break;
                 }
             }
@@ -289,7 +294,7 @@ impl Kernel for SquaredExponentialArd {
                 g *= r;
                 r *= q;
                 *o += amplitude * g;
-                if g == 0.0 {
+                if g < NEGLIGIBLE {
                     break;
                 }
             }

@@ -39,6 +39,15 @@ pub struct EpsilonSchedule {
     pub floor: f64,
     /// Time constant of the decay, seconds.
     pub decay_s: f64,
+    /// Probability that a random action repeats the previous random action
+    /// (when it is still allowed) instead of drawing a new one. Independent
+    /// draws every second average out before the slow blimp responds, so
+    /// exploration stays near where the blimp is; repeated ones move it.
+    /// Default 0.5 (a random action lasts 2 s on average): over 30
+    /// development seeds (100-129, kept apart from the reported ones) the
+    /// median hold ratio to PD^2-T_2 was 1.51 with 0, 1.26 with 0.5 and
+    /// 1.33 with 0.7.
+    pub persistence: f64,
 }
 
 impl Default for EpsilonSchedule {
@@ -47,6 +56,7 @@ impl Default for EpsilonSchedule {
             start: 1.0,
             floor: 0.05,
             decay_s: 100.0,
+            persistence: 0.5,
         }
     }
 }
@@ -89,6 +99,7 @@ pub struct MonteCarloLearner<Q> {
     seed: u64,
     learning: bool,
     last: Option<Decision>,
+    last_random: Option<f64>,
     returns: u64,
 }
 
@@ -110,6 +121,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
             seed,
             learning: true,
             last: None,
+            last_random: None,
             returns: 0,
         })
     }
@@ -170,7 +182,19 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
         };
         let random = self.learning && self.rng.gen::<f64>() < epsilon;
         let raw = if random {
-            self.rng.gen_range(allowed.0..=allowed.1)
+            let draw: f64 = self.rng.gen();
+            let fresh: f64 = self.rng.gen_range(allowed.0..=allowed.1);
+            let a = match self.last_random {
+                Some(previous)
+                    if draw < self.schedule.persistence
+                        && (allowed.0..=allowed.1).contains(&previous) =>
+                {
+                    previous
+                }
+                _ => fresh,
+            };
+            self.last_random = Some(a);
+            a
         } else {
             self.q.greedy(d, v, allowed)
         };

@@ -64,6 +64,7 @@ impl Controller for Instrumented<'_> {
             // The decision proper: choosing the action. The learning update
             // (and, in the deterministic mode, a refit) follows it.
             self.decision_ms.push(d.choose_s * 1e3);
+
             self.decisions.push(d);
             let offset = d.state[0];
             self.recent_sq.push_back(offset * offset);
