@@ -4,10 +4,15 @@
 //!   each state-action pair's return is `sum_{i=0..p} gamma^i r_{t+i}` with
 //!   `r = -|d|` and `p` the smallest length with `gamma^p < theta`. Shared by
 //!   every Monte Carlo learner.
-//! * [`safety`]: the paper's rule `d * a < 0` whenever `|d| > 1.5 m`.
-//! * [`dp`]: the "base-line policy" (Sec. VI), optimal for the simulator's
-//!   noise-free dynamics, by value iteration.
+//! * [`safety`]: the paper's rule `d * a < 0` whenever `|d| > 1.5 m`, with
+//!   an optional look-ahead that brakes in time.
+//! * [`mc`]: epsilon-greedy on-policy Monte Carlo control over any
+//!   [`mc::QFunction`], the learner the flight loop drives.
+//! * [`gp_q`]: the paper's Q-function, a Gaussian process (Sec. IV-B), and
+//!   its `model.json` form.
 //! * [`tabular`]: standard Monte Carlo control on a grid (Sec. VI-A).
+//! * [`dp`]: the "base-line policy" (Sec. VI), optimal for the simulator's
+//!   noise-free dynamics, by value iteration, and the Fig. 2 policy-error metric.
 //!
 //! ```
 //! use blimp_learn::returns::{ReturnWindow, Transition};
