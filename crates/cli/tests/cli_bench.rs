@@ -1,13 +1,12 @@
 //! `blimp bench` prints the figures a user needs, in JSON when asked.
 
-use std::process::Command;
+mod common;
+
+use common::blimp;
 
 #[test]
 fn bench_json_has_the_documented_fields_per_size() {
-    let out = Command::new(env!("CARGO_BIN_EXE_blimp"))
-        .args(["bench", "--sizes", "40,80", "--repeats", "10", "--json"])
-        .output()
-        .expect("runs");
+    let out = blimp(&["bench", "--sizes", "40,80", "--repeats", "10", "--json"]);
     assert!(
         out.status.success(),
         "{}",
@@ -33,10 +32,7 @@ fn bench_json_has_the_documented_fields_per_size() {
 
 #[test]
 fn bench_rejects_bad_sizes() {
-    let out = Command::new(env!("CARGO_BIN_EXE_blimp"))
-        .args(["bench", "--sizes", "100,lots"])
-        .output()
-        .expect("runs");
+    let out = blimp(&["bench", "--sizes", "100,lots"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("lots"));
 }

@@ -1,13 +1,8 @@
 //! `blimp eval` and `blimp baseline dp` end to end.
 
-use std::process::Command;
+mod common;
 
-fn blimp(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_blimp"))
-        .args(args)
-        .output()
-        .expect("runs")
-}
+use common::{blimp, fresh_dir};
 
 #[test]
 fn eval_prints_the_documented_json() {
@@ -81,9 +76,7 @@ fn eval_rejects_impossible_requests() {
 
 #[test]
 fn baseline_dp_writes_policy_csv_and_png_and_dp_flies() {
-    let dir = std::env::temp_dir().join(format!("blimp-dp-cli-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("dir");
+    let dir = fresh_dir("dp");
     // A coarse grid keeps the test quick; the defaults are checked in blimp-learn's tests.
     let config = dir.join("coarse.toml");
     std::fs::write(

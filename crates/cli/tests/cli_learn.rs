@@ -1,14 +1,10 @@
 //! `blimp learn` end to end: outputs, reproducibility, the saved model.
 
-use std::path::Path;
-use std::process::Command;
+mod common;
 
-fn blimp(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_blimp"))
-        .args(args)
-        .output()
-        .expect("runs")
-}
+use std::path::Path;
+
+use common::{blimp, fresh_dir};
 
 fn learn(dir: &Path, name: &str, seed: &str) -> std::process::Output {
     blimp(&[
@@ -31,9 +27,7 @@ fn learn(dir: &Path, name: &str, seed: &str) -> std::process::Output {
 
 #[test]
 fn learn_writes_everything_reproducibly_and_its_model_flies() {
-    let dir = std::env::temp_dir().join(format!("blimp-learn-cli-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("dir");
+    let dir = fresh_dir("learn");
     // A coarse DP grid keeps the test quick (the DP is only the yardstick here).
     std::fs::write(
         dir.join("quick.toml"),

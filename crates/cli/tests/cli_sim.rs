@@ -1,21 +1,11 @@
 //! The `blimp` binary end to end: `sim` and `config`.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn blimp(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_blimp"))
-        .args(args)
-        .output()
-        .expect("the blimp binary runs")
-}
+use std::path::Path;
+use std::process::Output;
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("blimp-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    dir
-}
+use common::{blimp, fresh_dir as temp_dir};
 
 fn sim(out: &Path, seed: &str) -> Output {
     blimp(&[

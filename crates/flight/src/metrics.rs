@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::stats::rms;
 use crate::{FlightObserver, ObserverError, TickRecord};
 
 /// When the "settled" part of a flight begins, seconds (`rms_error_settled_m`).
@@ -45,13 +46,6 @@ pub struct HoldSummary {
 impl HoldMetrics {
     /// The figures so far.
     pub fn summary(&self) -> HoldSummary {
-        let rms = |s: f64, n: u64| {
-            if n == 0 {
-                f64::NAN
-            } else {
-                (s / n as f64).sqrt()
-            }
-        };
         HoldSummary {
             rms_error_m: rms(self.sum_sq, self.ticks),
             rms_error_settled_m: rms(self.settled_sum_sq, self.settled_ticks),

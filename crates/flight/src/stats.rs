@@ -36,7 +36,8 @@ pub struct ErrorSummary {
     pub collisions: u32,
 }
 
-fn rms(sum_sq: f64, n: u64) -> f64 {
+/// Root of the mean of `n` squares summing to `sum_sq`; NaN for none.
+pub(crate) fn rms(sum_sq: f64, n: u64) -> f64 {
     if n == 0 {
         f64::NAN
     } else {

@@ -21,7 +21,7 @@ use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::LBFGS;
 use serde::{Deserialize, Serialize};
 
-use crate::likelihood::{log_marginal_likelihood_with_gradient, MeanMode};
+use crate::likelihood::{log_marginal_likelihood_with_gradient, profiled_mean_for, MeanMode};
 use crate::{Gp, GpError, Hyperparameters, Kernel, MeanTuning, ParamTuning};
 
 /// Settings of one fit.
@@ -297,14 +297,8 @@ pub fn fit_hyperparameters<K: Kernel>(
     if free.is_empty() || targets.len() < 2 {
         let mut kept = base.clone();
         if let MeanMode::Profiled = mean {
-            if let Ok(l) = log_marginal_likelihood_with_gradient(
-                &base.kernel,
-                base.noise_variance,
-                mean,
-                inputs,
-                targets,
-            ) {
-                kept.mean = l.mean;
+            if let Ok(m) = profiled_mean_for(&base.kernel, base.noise_variance, inputs, targets) {
+                kept.mean = m;
             }
         }
         return report(FitStatus::NothingToFit, kept, before, before, 1, 0);
@@ -362,16 +356,7 @@ pub fn fit_hyperparameters<K: Kernel>(
     let fitted_mean = match mean {
         MeanMode::Given(m) => m,
         MeanMode::Profiled => {
-            match log_marginal_likelihood_with_gradient(
-                &kernel,
-                noise_variance,
-                mean,
-                inputs,
-                targets,
-            ) {
-                Ok(l) => l.mean,
-                Err(_) => base.mean,
-            }
+            profiled_mean_for(&kernel, noise_variance, inputs, targets).unwrap_or(base.mean)
         }
     };
     report(

@@ -46,6 +46,18 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
+/// The profiled constant mean for a kernel and noise: one factorisation,
+/// no inverse and no gradient (a fit needs only this once it has converged).
+pub(crate) fn profiled_mean_for<K: Kernel>(
+    kernel: &K,
+    noise_variance: f64,
+    inputs: &[f64],
+    targets: &[f64],
+) -> Result<f64, GpError> {
+    let factor = Factor::build(kernel, noise_variance, inputs, 0.0)?;
+    Ok(profiled_mean(&factor, targets))
+}
+
 /// The profiled (generalised least squares) constant mean for a factor.
 pub(crate) fn profiled_mean(factor: &Factor, targets: &[f64]) -> f64 {
     let mut a = targets.to_vec();

@@ -100,6 +100,11 @@ pub struct Gp<K: Kernel> {
     diagnostics: Diagnostics,
 }
 
+/// Position of every sample id.
+fn index_by_id(ids: &[u64]) -> std::collections::HashMap<u64, usize> {
+    ids.iter().enumerate().map(|(i, id)| (*id, i)).collect()
+}
+
 fn check_finite(what: &'static str, values: &[f64]) -> Result<(), GpError> {
     match values.iter().find(|v| !v.is_finite()) {
         Some(v) => Err(GpError::NotFinite { what, value: *v }),
@@ -592,13 +597,7 @@ impl<K: Kernel> Gp<K> {
     /// Bring `self`'s samples into `fitted` (a model of an older snapshot of
     /// them, with new hyperparameters) by O(N^2) edits, and take it over.
     pub(crate) fn take_over(&mut self, mut fitted: Gp<K>) -> Result<(), GpError> {
-        use std::collections::HashMap;
-        let live: HashMap<u64, usize> = self
-            .ids
-            .iter()
-            .enumerate()
-            .map(|(i, id)| (*id, i))
-            .collect();
+        let live = index_by_id(&self.ids);
         let changes = fitted
             .ids
             .iter()
@@ -607,12 +606,7 @@ impl<K: Kernel> Gp<K> {
             + self.len().saturating_sub(fitted.len());
         if changes > self.len() / 4 + 8 {
             // Too much has changed: one factorisation is cheaper than the edits.
-            let rebuilt = self.rebuilt_with(fitted.hyper.clone())?;
-            *self = Gp {
-                diagnostics: self.diagnostics,
-                ..rebuilt
-            };
-            self.diagnostics.factorisations += 1;
+            *self = self.rebuilt_with(fitted.hyper.clone())?;
             return Ok(());
         }
         for i in (0..fitted.len()).rev() {
@@ -620,12 +614,7 @@ impl<K: Kernel> Gp<K> {
                 fitted.remove(i)?;
             }
         }
-        let old: HashMap<u64, usize> = fitted
-            .ids
-            .iter()
-            .enumerate()
-            .map(|(i, id)| (*id, i))
-            .collect();
+        let old = index_by_id(&fitted.ids);
         for i in 0..self.len() {
             let (id, y) = (self.ids[i], self.targets[i]);
             match old.get(&id) {

@@ -339,10 +339,7 @@ impl DpPolicy {
             last_change: self.last_change,
         };
         let text = serde_json::to_string(&file).map_err(|e| fail(e.to_string()))?;
-        // Write then rename, so a crash never leaves a half-written cache.
-        let temporary = path.with_extension("json.tmp");
-        std::fs::write(&temporary, text).map_err(|e| fail(e.to_string()))?;
-        std::fs::rename(&temporary, path).map_err(|e| fail(e.to_string()))
+        crate::files::write_atomically(path, text.as_bytes()).map_err(|e| fail(e.to_string()))
     }
 
     fn index(&self, a: usize, i: usize, j: usize) -> usize {

@@ -274,14 +274,7 @@ impl GpQ {
     /// Adopt a finished background fit, if any (non-blocking).
     pub fn poll(&mut self) {
         if self.pending.as_ref().is_some_and(|(_, h)| h.is_finished()) {
-            if let Some((at, handle)) = self.pending.take() {
-                if let Ok(outcome) = handle.join() {
-                    self.fits.push(record(at, &outcome.report));
-                    if self.gp.adopt(outcome).is_err() {
-                        self.insert_failures += 1;
-                    }
-                }
-            }
+            self.finish_fits();
         }
     }
 
@@ -289,10 +282,18 @@ impl GpQ {
     pub fn finish_fits(&mut self) {
         if let Some((at, handle)) = self.pending.take() {
             if let Ok(outcome) = handle.join() {
-                self.fits.push(record(at, &outcome.report));
-                let _ = self.gp.adopt(outcome);
+                self.adopt(at, outcome);
             }
         }
+    }
+
+    /// Record a fit and swap in its hyperparameters (every mode ends here).
+    fn adopt(&mut self, at_returns: u64, outcome: FitOutcome<SquaredExponentialArd>) {
+        let mut entry = record(at_returns, &outcome.report);
+        if let Err(e) = self.gp.adopt(outcome) {
+            entry.status = format!("{}; not adopted: {e}", entry.status);
+        }
+        self.fits.push(entry);
     }
 
     fn options(&self) -> FitOptions {
@@ -311,8 +312,7 @@ impl GpQ {
         match self.mode {
             FitMode::Deterministic => {
                 let outcome = self.gp.snapshot().fit(&self.options());
-                self.fits.push(record(self.returns, &outcome.report));
-                let _ = self.gp.adopt(outcome);
+                self.adopt(self.returns, outcome);
             }
             FitMode::Background => {
                 if self.pending.is_none() {
@@ -489,9 +489,7 @@ impl ModelFile {
             path: path.display().to_string(),
             reason: e.to_string(),
         })?;
-        let temporary = path.with_extension("json.tmp");
-        std::fs::write(&temporary, text).map_err(io)?;
-        std::fs::rename(&temporary, path).map_err(io)
+        crate::files::write_atomically(path, text.as_bytes()).map_err(io)
     }
 
     /// Read and check a model file, and rebuild its Q-function.

@@ -16,6 +16,7 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use serde::Serialize;
 
+use super::figures::percentile;
 use crate::cli::BenchArgs;
 
 /// Candidate actions scored per decision: 101 covers [-0.8, 0.8] in steps of
@@ -40,11 +41,6 @@ fn q_sample(rng: &mut Pcg64) -> ([f64; 3], f64) {
     // action pushes further away; magnitudes like 10-step discounted -|d| sums.
     let q = -6.0 * d.abs() - 2.0 * (d + 2.0 * v) * a + 0.1 * rng.gen_range(-1.0..1.0);
     ([d, v, a], q)
-}
-
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    let rank = ((sorted.len() as f64 - 1.0) * p).round() as usize;
-    sorted[rank.min(sorted.len() - 1)]
 }
 
 fn model(n: usize, seed: u64) -> anyhow::Result<Gp<SquaredExponentialArd>> {
@@ -94,8 +90,6 @@ fn measure(n: usize, repeats: usize) -> anyhow::Result<SizeResult> {
         // eviction, which only starts once the store is full).
         gp.remove(0)?;
     }
-    decisions.sort_by(f64::total_cmp);
-    adds.sort_by(f64::total_cmp);
     // A warm refit after 2% new samples, as between two rounds of learning.
     for _ in 0..(n / 50).max(1) {
         let (x, y) = q_sample(&mut rng);

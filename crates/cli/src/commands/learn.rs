@@ -25,6 +25,7 @@ use blimp_sim::SimEnv;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
+use super::figures::{median, percentile};
 use crate::cli::LearnArgs;
 
 /// How often the learning curve (policy error vs DP) is recorded, seconds.
@@ -139,15 +140,6 @@ fn default_out() -> PathBuf {
         .map(|d| d.as_secs())
         .unwrap_or(0);
     PathBuf::from("runs").join(format!("learn-{seconds}"))
-}
-
-fn percentile(values: &[f64], p: f64) -> f64 {
-    if values.is_empty() {
-        return f64::NAN;
-    }
-    let mut sorted = values.to_vec();
-    sorted.sort_by(f64::total_cmp);
-    sorted[(((sorted.len() - 1) as f64) * p).round() as usize]
 }
 
 fn hold(
@@ -472,15 +464,6 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
             run_one(&config, &dp, &reference, args, seed, &dir, false).map(|s| (seed, s))
         })
         .collect::<anyhow::Result<_>>()?;
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        let n = v.len();
-        if n % 2 == 1 {
-            v[n / 2]
-        } else {
-            0.5 * (v[n / 2 - 1] + v[n / 2])
-        }
-    };
     let per_seed: Vec<serde_json::Value> = summaries
         .iter()
         .map(|(seed, s)| {
@@ -497,7 +480,8 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
             })
         })
         .collect();
-    let field = |f: fn(&Summary) -> f64| median(summaries.iter().map(|(_, s)| f(s)).collect());
+    let field =
+        |f: fn(&Summary) -> f64| median(&summaries.iter().map(|(_, s)| f(s)).collect::<Vec<_>>());
     let report = serde_json::json!({
         "seconds": args.seconds,
         "seeds": seeds,

@@ -4,5 +4,6 @@ pub mod baseline;
 pub mod bench;
 pub mod config;
 pub mod eval;
+pub mod figures;
 pub mod learn;
 pub mod sim;

@@ -1,0 +1,21 @@
+//! What every CLI test needs: run the binary, get a fresh folder.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+/// Run `blimp` with `args` and collect its output.
+pub fn blimp(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_blimp"))
+        .args(args)
+        .output()
+        .expect("the blimp binary runs")
+}
+
+/// An empty folder for this test process, named `name`.
+#[allow(dead_code)] // not every test file needs one
+pub fn fresh_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("blimp-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
