@@ -36,13 +36,24 @@ pub struct GpQConfig {
     pub noise_variance: f64,
     /// Smallest length-scales a fit may choose for d (m), v (m/s), a. Finer
     /// structure than this cannot be resolved by a few hundred returns over
-    /// the hall, and fitting it makes the greedy policy patchy.
+    /// the hall, and fitting it makes the greedy policy patchy. Successive
+    /// returns share all but one reward, so their errors are correlated and
+    /// the likelihood alone drives the length-scales to their lower bounds
+    /// and the noise to its floor. Default [0.2 m, 0.05 m/s, 0.2]: about
+    /// what one 1 s step moves the state near the target, and an eighth of
+    /// the action range. With [0.05, 0.02, 0.05] and a noise floor of 1e-3,
+    /// 12 of 30 development seeds (100-129, kept apart from the reported
+    /// ones) held worse than 1.5x PD^2-T_2; with these and a floor of 0.03,
+    /// 7 (median 1.26x -> 1.21x). Fitting on every 3rd, 6th or 11th return
+    /// instead, to decorrelate them, left too few samples: median 2.0-2.9x.
     pub min_length_scales: [f64; 3],
     /// Largest length-scales a fit may choose. For `a` at most the width of
     /// the action interval (1.6): a longer one makes Q linear in `a`, so every
     /// greedy action sits at an end of the interval.
     pub max_length_scales: [f64; 3],
-    /// Noise floor for fitting, squared return units.
+    /// Noise floor for fitting, squared return units: 0.03, a standard
+    /// deviation of 0.17 against returns spanning ~20 (see
+    /// `min_length_scales` for the measurement behind it).
     pub noise_floor: f64,
     /// Most samples kept (least recently updated evicted): ~2000 keeps a
     /// decision near 2 ms on a small computer (BENCHMARKS.md).
@@ -66,9 +77,9 @@ impl Default for GpQConfig {
             signal_variance: 10.0,
             length_scales: [0.5, 0.2, 0.4],
             noise_variance: 0.5,
-            min_length_scales: [0.05, 0.02, 0.05],
+            min_length_scales: [0.2, 0.05, 0.2],
             max_length_scales: [20.0, 10.0, 1.6],
-            noise_floor: 1e-3,
+            noise_floor: 0.03,
             budget: 2000,
             merge_distance: 0.01,
             candidates: 65,
@@ -349,6 +360,10 @@ impl QFunction for GpQ {
             Err(_) => self.insert_failures += 1,
         }
         self.maybe_refit();
+        // The update runs after the action has been chosen; refreshing the
+        // weights here (one triangular solve, ~0.7 ms at 2000 samples) keeps
+        // that solve out of the next decision.
+        self.gp.alpha();
     }
 
     fn greedy(&self, d: f64, v: f64, allowed: (f64, f64)) -> f64 {

@@ -111,6 +111,42 @@ impl FlightObserver for TruthLog {
     }
 }
 
+/// Decision-time percentiles over the decisions taken with a sample count
+/// in `[samples_from, samples_to)`.
+#[derive(Serialize)]
+struct LatencyBand {
+    samples_from: usize,
+    samples_to: usize,
+    decisions: usize,
+    p50_ms: f64,
+    p99_ms: f64,
+    max_ms: f64,
+}
+
+/// Bands 500 samples wide, only those with decisions in them.
+fn latency_by_samples(decisions: &[Decision]) -> Vec<LatencyBand> {
+    const WIDTH: usize = 500;
+    let top = decisions.iter().map(|d| d.samples).max().unwrap_or(0);
+    (0..=top / WIDTH)
+        .filter_map(|band| {
+            let (from, to) = (band * WIDTH, (band + 1) * WIDTH);
+            let ms: Vec<f64> = decisions
+                .iter()
+                .filter(|d| (from..to).contains(&d.samples))
+                .map(|d| d.choose_s * 1e3)
+                .collect();
+            (!ms.is_empty()).then(|| LatencyBand {
+                samples_from: from,
+                samples_to: to,
+                decisions: ms.len(),
+                p50_ms: percentile(&ms, 0.5),
+                p99_ms: percentile(&ms, 0.99),
+                max_ms: ms.iter().copied().fold(0.0, f64::max),
+            })
+        })
+        .collect()
+}
+
 #[derive(Serialize)]
 struct Summary {
     seconds: f64,
@@ -129,6 +165,9 @@ struct Summary {
     policy_error_vs_dp: f64,
     decision_p50_ms: f64,
     decision_p99_ms: f64,
+    /// Decision times by how many samples the GP held, so the cost at the
+    /// budget is visible apart from the cheap early decisions.
+    decision_ms_by_samples: Vec<LatencyBand>,
     hyperparameters: serde_json::Value,
     fits: serde_json::Value,
     wall_seconds: f64,
@@ -411,6 +450,7 @@ fn run_one(
         policy_error_vs_dp: final_error,
         decision_p50_ms: percentile(&instrumented.decision_ms, 0.5),
         decision_p99_ms: percentile(&instrumented.decision_ms, 0.99),
+        decision_ms_by_samples: latency_by_samples(&instrumented.decisions),
         hyperparameters: serde_json::json!({
             "signal_variance": hyper.kernel.signal_variance,
             "length_scales": hyper.kernel.length_scales,
