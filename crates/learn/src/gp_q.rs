@@ -429,6 +429,10 @@ impl QFunction for GpQ {
     fn samples(&self) -> usize {
         self.gp.len()
     }
+
+    fn settle(&mut self) {
+        self.finish_fits();
+    }
 }
 
 /// Format version of [`ModelFile`].

@@ -21,6 +21,10 @@ pub trait QFunction {
 
     /// How much the function has learned (samples, or visited cells).
     fn samples(&self) -> usize;
+
+    /// Finish any work still running in the background (a hyperparameter
+    /// fit, say), so what is read next reflects everything learned.
+    fn settle(&mut self) {}
 }
 
 /// Exploration rate over time: `floor + (start - floor) exp(-t / decay_s)`.

@@ -10,106 +10,24 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::Context;
 use blimp_control::Pd2T2;
-use blimp_core::{Controller, ControllerError, GroundTruth, StateEstimate};
-use blimp_estimate::KalmanFilter;
+use blimp_core::Controller;
 use blimp_flight::config::Config;
 use blimp_flight::controllers::{dp_policy, thrust_model};
 use blimp_flight::metrics::HoldSummary;
 use blimp_flight::tuning::fly_scored;
-use blimp_flight::{fly, FlightObserver, FlightPlan, ObserverError, TickRecord};
-use blimp_learn::dp::{dp_reference, policy_error_against, DpPolicy};
+use blimp_learn::dp::{dp_reference, DpPolicy};
 use blimp_learn::gp_q::{FitMode, GpQ, ModelFile};
 use blimp_learn::mc::{Decision, MonteCarloLearner, QFunction};
 use blimp_plot::{policy_heatmaps, time_series_with_panel, Heatmap, Series};
-use blimp_sim::SimEnv;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use super::figures::{median, percentile};
+use super::online::{learn_online, OnlineRun, Progress, TruthLog};
 use crate::cli::LearnArgs;
 
 /// How often the learning curve (policy error vs DP) is recorded, seconds.
 const CURVE_EVERY_S: f64 = 30.0;
-
-/// The learner as the flight loop sees it, plus what `blimp learn` measures
-/// around it: decision times, the decision log, the learning curve, progress.
-struct Instrumented<'a> {
-    learner: MonteCarloLearner<GpQ>,
-    reference: &'a [f64],
-    decisions: Vec<Decision>,
-    decision_ms: Vec<f64>,
-    curve: Vec<(f64, f64, usize)>,
-    next_curve_s: f64,
-    progress: Option<ProgressBar>,
-    recent_sq: std::collections::VecDeque<f64>,
-}
-
-impl Instrumented<'_> {
-    fn policy_error(&self) -> f64 {
-        policy_error_against(self.reference, |d, v| self.learner.greedy(d, v))
-    }
-}
-
-impl Controller for Instrumented<'_> {
-    fn name(&self) -> String {
-        "gp-mc".into()
-    }
-
-    fn period_s(&self) -> f64 {
-        self.learner.period_s()
-    }
-
-    fn decide(&mut self, estimate: &StateEstimate, target_m: f64) -> Result<f64, ControllerError> {
-        let action = self.learner.decide(estimate, target_m)?;
-        if let Some(d) = self.learner.last_decision() {
-            // The decision proper: choosing the action. The learning update
-            // (and, in the deterministic mode, a refit) follows it.
-            self.decision_ms.push(d.choose_s * 1e3);
-
-            self.decisions.push(d);
-            let offset = d.state[0];
-            self.recent_sq.push_back(offset * offset);
-            if self.recent_sq.len() > 60 {
-                self.recent_sq.pop_front();
-            }
-            if let Some(bar) = &self.progress {
-                let rms = (self.recent_sq.iter().sum::<f64>() / self.recent_sq.len() as f64).sqrt();
-                bar.set_position(d.t_s as u64);
-                bar.set_message(format!(
-                    "eps {:.2}  samples {:4}  |d| {:.2} m  rms(60 s) {:.2} m",
-                    d.epsilon,
-                    d.samples,
-                    offset.abs(),
-                    rms
-                ));
-            }
-        }
-        if estimate.t_s >= self.next_curve_s {
-            let error = self.policy_error();
-            self.curve
-                .push((estimate.t_s, error, self.learner.q().samples()));
-            self.next_curve_s += CURVE_EVERY_S;
-        }
-        Ok(action)
-    }
-
-    fn reset(&mut self) {
-        self.learner.reset();
-    }
-}
-
-/// Keeps the true state of every tick (for the trace and the altitude plot).
-#[derive(Default)]
-struct TruthLog {
-    ticks: Vec<TickRecord>,
-}
-
-impl FlightObserver for TruthLog {
-    fn observe(&mut self, record: &TickRecord) -> Result<(), ObserverError> {
-        self.ticks.push(record.clone());
-        Ok(())
-    }
-}
 
 /// Decision-time percentiles over the decisions taken with a sample count
 /// in `[samples_from, samples_to)`.
@@ -314,51 +232,43 @@ fn run_one(
     let wall = Instant::now();
     let q = GpQ::new(config.gp.clone(), FitMode::Deterministic, &config.learn)?;
     let learner = MonteCarloLearner::new(q, config.learn.clone(), config.epsilon.clone(), seed)?;
-    let progress = show_progress.then(|| {
+    let progress = if show_progress {
         let bar = ProgressBar::new(args.seconds as u64);
         bar.set_style(
             ProgressStyle::with_template("{bar:30} {pos:>5}/{len} s  {msg}")
                 .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
-        bar
-    });
-    let mut instrumented = Instrumented {
+        Progress::Detailed(bar)
+    } else {
+        Progress::Silent
+    };
+    let checkpoints: Vec<f64> = (0..)
+        .map(|k| f64::from(k) * CURVE_EVERY_S)
+        .take_while(|t| *t < args.seconds)
+        .collect();
+    let run = learn_online(
+        config,
         learner,
         reference,
-        decisions: Vec::new(),
-        decision_ms: Vec::new(),
-        curve: Vec::new(),
-        next_curve_s: 0.0,
-        progress,
-        recent_sq: Default::default(),
-    };
-    let mut env = SimEnv::new(config.sim.clone())?;
-    let mut filter = KalmanFilter::new(config.filter.clone())?;
-    let mut truth = TruthLog::default();
-    let plan = FlightPlan {
-        seconds: args.seconds,
+        args.seconds,
         seed,
-        target_m: config.flight.target_m,
-    };
-    fly(
-        &mut env,
-        &mut filter,
-        &mut instrumented,
-        &plan,
-        &mut [&mut truth],
+        &checkpoints,
+        true,
+        &progress,
     )?;
-    if let Some(bar) = &instrumented.progress {
+    if let Progress::Detailed(bar) = &progress {
         bar.finish();
     }
-    let collisions = env.true_state().map_or(0, |t| t.collisions);
-    instrumented.learner.q_mut().finish_fits();
-    let final_error = instrumented.policy_error();
-    instrumented.curve.push((
-        args.seconds,
-        final_error,
-        instrumented.learner.q().samples(),
-    ));
-    let mut learner = instrumented.learner;
+    let OnlineRun {
+        mut learner,
+        decisions,
+        curve: curve_points,
+        truth,
+        collisions,
+    } = run;
+    let truth = truth.unwrap_or_default();
+    let final_error = curve_points.last().map_or(f64::NAN, |p| p.policy_error);
+    let decision_ms: Vec<f64> = decisions.iter().map(|d| d.choose_s * 1e3).collect();
     learner.freeze();
 
     // The hold: frozen policy and PD^2-T_2 from the same start, same seed.
@@ -373,13 +283,17 @@ fn run_one(
     );
     let (pd_summary, pd_log) = hold(&hold_config, &mut pd, args.hold_seconds, seed)?;
 
-    write_trace(&out.join("trace.csv"), &instrumented.decisions, &truth)?;
+    write_trace(&out.join("trace.csv"), &decisions, &truth)?;
     let curve_path = out.join("learning_curve.csv");
     let mut curve = csv::Writer::from_path(&curve_path)
         .with_context(|| format!("cannot create {}", curve_path.display()))?;
     curve.write_record(["t_s", "policy_error_vs_dp", "samples"])?;
-    for (t, e, n) in &instrumented.curve {
-        curve.write_record([t.to_string(), e.to_string(), n.to_string()])?;
+    for p in &curve_points {
+        curve.write_record([
+            p.t_s.to_string(),
+            p.policy_error.to_string(),
+            p.samples.to_string(),
+        ])?;
     }
     curve.flush()?;
     ModelFile::of(learner.q(), learner.config()).save(&out.join("model.json"))?;
@@ -395,8 +309,8 @@ fn run_one(
     };
     let epsilon = Series {
         label: "epsilon".into(),
-        t_s: instrumented.decisions.iter().map(|d| d.t_s).collect(),
-        values: instrumented.decisions.iter().map(|d| d.epsilon).collect(),
+        t_s: decisions.iter().map(|d| d.t_s).collect(),
+        values: decisions.iter().map(|d| d.epsilon).collect(),
     };
     time_series_with_panel(
         &out.join("altitude.png"),
@@ -448,9 +362,9 @@ fn run_one(
         hold: hold_summary,
         pd2t2_hold: pd_summary,
         policy_error_vs_dp: final_error,
-        decision_p50_ms: percentile(&instrumented.decision_ms, 0.5),
-        decision_p99_ms: percentile(&instrumented.decision_ms, 0.99),
-        decision_ms_by_samples: latency_by_samples(&instrumented.decisions),
+        decision_p50_ms: percentile(&decision_ms, 0.5),
+        decision_p99_ms: percentile(&decision_ms, 0.99),
+        decision_ms_by_samples: latency_by_samples(&decisions),
         hyperparameters: serde_json::json!({
             "signal_variance": hyper.kernel.signal_variance,
             "length_scales": hyper.kernel.length_scales,

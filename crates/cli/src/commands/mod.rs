@@ -6,4 +6,5 @@ pub mod config;
 pub mod eval;
 pub mod figures;
 pub mod learn;
+pub mod online;
 pub mod sim;
