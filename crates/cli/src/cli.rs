@@ -29,6 +29,63 @@ pub enum Command {
     /// The paper's baselines: the DP policy, PD^2-T_2 tuning.
     #[command(subcommand)]
     Baseline(BaselineCommand),
+    /// Regenerate the paper's figures 2-6 from seeded runs (CSV, JSON, PNG, SVG, report).
+    Experiment(ExperimentArgs),
+}
+
+/// Which experiment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ExperimentName {
+    /// GP Monte Carlo vs tabular Monte Carlo, policy error vs DP over long runs.
+    Fig2,
+    /// The online learning curve over the first minutes.
+    Fig3,
+    /// Altitude of one learning run and the epsilon schedule.
+    Fig4,
+    /// The learned policy after 300 s beside the DP policy.
+    Fig5,
+    /// The learned policy vs PD^2-T_2 from the same start.
+    Fig6,
+    /// All five, and report.md.
+    All,
+}
+
+/// `blimp experiment`.
+#[derive(Debug, Args)]
+pub struct ExperimentArgs {
+    /// The experiment.
+    #[arg(value_enum)]
+    pub name: ExperimentName,
+    /// Independent runs (seeds seed, seed+1, ...).
+    #[arg(long, default_value_t = 10)]
+    pub runs: usize,
+    /// Learning seconds of every run (default: fig2 50000, fig3 600, fig4-fig6 300).
+    #[arg(long)]
+    pub seconds: Option<f64>,
+    /// Runs in parallel (default: all cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Output folder (default runs/experiment-<unix time>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// TOML file whose settings override the defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// First seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Returns between hyperparameter fits in fig2's GP runs once the
+    /// interval has grown (the paper refits every 100 episodes; at the
+    /// 2000-sample budget one fit takes seconds, and 100 would put ~500 fits
+    /// in a 50,000 s run).
+    #[arg(long, default_value_t = 2000)]
+    pub fig2_refit_every: u64,
+    /// Folder where solved DP policies are cached.
+    #[arg(long, default_value = "runs/cache")]
+    pub cache: PathBuf,
+    /// No progress bars.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// `blimp eval`.

@@ -28,5 +28,6 @@ fn run() -> anyhow::Result<ExitCode> {
         cli::Command::Eval(a) => commands::eval::run(&a),
         cli::Command::Baseline(cli::BaselineCommand::Dp(a)) => commands::baseline::dp(&a),
         cli::Command::Baseline(cli::BaselineCommand::TunePd2t2(a)) => commands::baseline::tune(&a),
+        cli::Command::Experiment(a) => commands::experiment::run(&a),
     }
 }

@@ -331,3 +331,181 @@ fn draw_series<DB: DrawingBackend>(
     }
     root.present().map_err(|e| draw_err(path, e))
 }
+
+/// A mean curve with a band around it (a confidence interval, say).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Band {
+    /// Legend label.
+    pub label: String,
+    /// Abscissae (times, seconds).
+    pub x: Vec<f64>,
+    /// The curve.
+    pub mean: Vec<f64>,
+    /// Lower edge of the band.
+    pub lower: Vec<f64>,
+    /// Upper edge of the band.
+    pub upper: Vec<f64>,
+}
+
+/// Curves with shaded bands against time, on a logarithmic time axis if
+/// `log_x` (every abscissa must then be positive): the layout of the paper's
+/// Fig. 2 and 3. PNG, or SVG if `path` ends in `.svg`.
+pub fn curves_with_bands(
+    path: &Path,
+    title: &str,
+    axes: (&str, &str),
+    curves: &[Band],
+    log_x: bool,
+) -> Result<(), PlotError> {
+    let data_err = |reason: String| PlotError::Data {
+        path: path.display().to_string(),
+        reason,
+    };
+    let mut x = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut y = (f64::INFINITY, f64::NEG_INFINITY);
+    for c in curves {
+        let n = c.x.len();
+        if n == 0 || c.mean.len() != n || c.lower.len() != n || c.upper.len() != n {
+            return Err(data_err(format!(
+                "curve `{}`: {} abscissae, {} means, {} lower, {} upper",
+                c.label,
+                n,
+                c.mean.len(),
+                c.lower.len(),
+                c.upper.len()
+            )));
+        }
+        if log_x && c.x.iter().any(|v| *v <= 0.0) {
+            return Err(data_err(format!(
+                "curve `{}`: a logarithmic axis needs positive abscissae",
+                c.label
+            )));
+        }
+        for v in &c.x {
+            x = (x.0.min(*v), x.1.max(*v));
+        }
+        for v in c.lower.iter().chain(&c.upper).chain(&c.mean) {
+            if v.is_finite() {
+                y = (y.0.min(*v), y.1.max(*v));
+            }
+        }
+    }
+    if curves.is_empty() {
+        return Err(data_err("no curves".into()));
+    }
+    if x.1 <= x.0 {
+        x = if log_x {
+            (x.0 / 2.0, x.0 * 2.0)
+        } else {
+            (x.0 - 0.5, x.0 + 0.5)
+        };
+    }
+    if y.1 <= y.0 {
+        let centre = if y.0.is_finite() { y.0 } else { 0.0 };
+        y = (centre - 0.5, centre + 0.5);
+    }
+    let y = (y.0.min(0.0), y.1 + 0.05 * (y.1 - y.0.min(0.0)));
+    register_font();
+    let size = (900, 560);
+    let svg = path.extension().is_some_and(|e| e == "svg");
+    match (svg, log_x) {
+        (true, true) => draw_bands(
+            SVGBackend::new(path, size).into_drawing_area(),
+            path,
+            title,
+            axes,
+            curves,
+            (x.0..x.1).log_scale(),
+            y,
+        ),
+        (true, false) => draw_bands(
+            SVGBackend::new(path, size).into_drawing_area(),
+            path,
+            title,
+            axes,
+            curves,
+            x.0..x.1,
+            y,
+        ),
+        (false, true) => draw_bands(
+            BitMapBackend::new(path, size).into_drawing_area(),
+            path,
+            title,
+            axes,
+            curves,
+            (x.0..x.1).log_scale(),
+            y,
+        ),
+        (false, false) => draw_bands(
+            BitMapBackend::new(path, size).into_drawing_area(),
+            path,
+            title,
+            axes,
+            curves,
+            x.0..x.1,
+            y,
+        ),
+    }
+}
+
+fn draw_bands<DB, X>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    path: &Path,
+    title: &str,
+    axes: (&str, &str),
+    curves: &[Band],
+    x_range: X,
+    y: (f64, f64),
+) -> Result<(), PlotError>
+where
+    DB: DrawingBackend,
+    X: plotters::coord::ranged1d::AsRangedCoord<Value = f64>,
+    X::CoordDescType: plotters::coord::ranged1d::ValueFormatter<f64>,
+{
+    root.fill(&WHITE).map_err(|e| draw_err(path, e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x_range, y.0..y.1)
+        .map_err(|e| draw_err(path, e))?;
+    chart
+        .configure_mesh()
+        .x_desc(axes.0)
+        .y_desc(axes.1)
+        .x_labels(8)
+        .max_light_lines(2)
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(|e| draw_err(path, e))?;
+    for (k, c) in curves.iter().enumerate() {
+        let colour = PALETTE[k % PALETTE.len()];
+        let outline: Vec<(f64, f64)> =
+            c.x.iter()
+                .copied()
+                .zip(c.upper.iter().copied())
+                .chain(c.x.iter().copied().zip(c.lower.iter().copied()).rev())
+                .filter(|(_, v)| v.is_finite())
+                .collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(outline, colour.mix(0.2))))
+            .map_err(|e| draw_err(path, e))?;
+        chart
+            .draw_series(LineSeries::new(
+                c.x.iter().copied().zip(c.mean.iter().copied()),
+                colour.stroke_width(2),
+            ))
+            .map_err(|e| draw_err(path, e))?
+            .label(c.label.clone())
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], colour.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK.mix(0.3))
+        .label_font(("sans-serif", 12))
+        .draw()
+        .map_err(|e| draw_err(path, e))?;
+    root.present().map_err(|e| draw_err(path, e))
+}

@@ -99,6 +99,40 @@ fn default_out() -> PathBuf {
     PathBuf::from("runs").join(format!("learn-{seconds}"))
 }
 
+/// The frozen policy's hold and PD^2-T_2's, from the same start on the same seed.
+pub(crate) struct Holds {
+    pub learned: HoldSummary,
+    pub learned_log: TruthLog,
+    pub pd2t2: HoldSummary,
+    pub pd2t2_log: TruthLog,
+}
+
+/// Fly `learner` (frozen) and PD^2-T_2 for `seconds` from `start_m` on `seed`.
+pub(crate) fn hold_against_pd2t2(
+    config: &Config,
+    learner: &mut dyn Controller,
+    start_m: f64,
+    seconds: f64,
+    seed: u64,
+) -> anyhow::Result<Holds> {
+    let mut hold_config = config.clone();
+    hold_config.sim.start_height_m = start_m;
+    hold_config.validate("--hold-start")?;
+    let (learned, learned_log) = hold(&hold_config, learner, seconds, seed)?;
+    let mut pd = Pd2T2::new(
+        config.pd2t2,
+        thrust_model(config),
+        1.0 / config.sim.sensor.rate_hz,
+    );
+    let (pd2t2, pd2t2_log) = hold(&hold_config, &mut pd, seconds, seed)?;
+    Ok(Holds {
+        learned,
+        learned_log,
+        pd2t2,
+        pd2t2_log,
+    })
+}
+
 fn hold(
     config: &Config,
     controller: &mut dyn Controller,
@@ -164,7 +198,7 @@ fn write_trace(path: &Path, decisions: &[Decision], truth: &TruthLog) -> anyhow:
     Ok(())
 }
 
-fn policy_grid() -> (Vec<f64>, Vec<f64>) {
+pub(crate) fn policy_grid() -> (Vec<f64>, Vec<f64>) {
     let d: Vec<f64> = (0..=80).map(|i| -2.0 + 0.05 * f64::from(i)).collect();
     let v: Vec<f64> = (0..=40).map(|j| -0.4 + 0.02 * f64::from(j)).collect();
     (d, v)
@@ -271,17 +305,19 @@ fn run_one(
     let decision_ms: Vec<f64> = decisions.iter().map(|d| d.choose_s * 1e3).collect();
     learner.freeze();
 
-    // The hold: frozen policy and PD^2-T_2 from the same start, same seed.
-    let mut hold_config = config.clone();
-    hold_config.sim.start_height_m = args.hold_start;
-    hold_config.validate("--hold-start")?;
-    let (hold_summary, hold_log) = hold(&hold_config, &mut learner, args.hold_seconds, seed)?;
-    let mut pd = Pd2T2::new(
-        config.pd2t2,
-        thrust_model(config),
-        1.0 / config.sim.sensor.rate_hz,
-    );
-    let (pd_summary, pd_log) = hold(&hold_config, &mut pd, args.hold_seconds, seed)?;
+    let holds = hold_against_pd2t2(
+        config,
+        &mut learner,
+        args.hold_start,
+        args.hold_seconds,
+        seed,
+    )?;
+    let Holds {
+        learned: hold_summary,
+        learned_log: hold_log,
+        pd2t2: pd_summary,
+        pd2t2_log: pd_log,
+    } = holds;
 
     write_trace(&out.join("trace.csv"), &decisions, &truth)?;
     let curve_path = out.join("learning_curve.csv");

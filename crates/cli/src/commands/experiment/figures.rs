@@ -1,0 +1,687 @@
+//! The five experiments of the paper's Section VI, one function each.
+
+use blimp_flight::metrics::HoldSummary;
+use blimp_learn::gp_q::{FitMode, GpQ};
+use blimp_learn::mc::MonteCarloLearner;
+use blimp_learn::tabular::TabularQ;
+use blimp_plot::{
+    curves_with_bands, policy_heatmaps, time_series_with_panel, Band, Heatmap, Series,
+};
+use rayon::prelude::*;
+use serde_json::{json, Map, Value};
+
+use super::stats::{mean_ci, welch_less};
+use super::{Context, Outcome, Table};
+use crate::commands::figures::median;
+use crate::commands::learn::{hold_against_pd2t2, policy_grid};
+use crate::commands::online::{learn_online, OnlineRun, Progress, TruthLog};
+
+/// One concrete experiment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Figure {
+    /// GP-MC vs tabular MC, long runs.
+    Fig2,
+    /// Online learning curve.
+    Fig3,
+    /// Altitude and epsilon of one run.
+    Fig4,
+    /// The policy of that run beside the DP's.
+    Fig5,
+    /// Learned policy vs PD^2-T_2 from the same start.
+    Fig6,
+}
+
+/// Confidence level of the bands and intervals.
+const LEVEL: f64 = 0.95;
+/// Significance level of the fig2 comparison (paper, Sec. VI-A).
+const ALPHA: f64 = 0.05;
+/// Default learning time of fig2 (paper: plotted to 50,000 s).
+const FIG2_SECONDS: f64 = 50_000.0;
+/// Default learning time of fig3 (paper: the first minutes online).
+const FIG3_SECONDS: f64 = 600.0;
+/// Learning time of figs 4-6 (paper: "this run, which lasted 300 seconds").
+const SHORT_SECONDS: f64 = 300.0;
+/// fig3's checkpoint spacing, seconds.
+const FIG3_EVERY_S: f64 = 15.0;
+/// fig6's hold: three minutes (paper) from the start height of `blimp learn`.
+const HOLD_SECONDS: f64 = 180.0;
+const HOLD_START_M: f64 = 0.5;
+
+fn gp_learner(
+    ctx: &Context,
+    seed: u64,
+    refit_every: Option<u64>,
+) -> anyhow::Result<MonteCarloLearner<GpQ>> {
+    let mut gp = ctx.config.gp.clone();
+    if let Some(every) = refit_every {
+        gp.refit_every_returns = every;
+    }
+    let q = GpQ::new(gp, FitMode::Deterministic, &ctx.config.learn)?;
+    Ok(MonteCarloLearner::new(
+        q,
+        ctx.config.learn.clone(),
+        ctx.config.epsilon.clone(),
+        seed,
+    )?)
+}
+
+fn tabular_learner(ctx: &Context, seed: u64) -> anyhow::Result<MonteCarloLearner<TabularQ>> {
+    Ok(MonteCarloLearner::new(
+        TabularQ::new(ctx.config.tabular.clone()),
+        ctx.config.learn.clone(),
+        ctx.config.epsilon.clone(),
+        seed,
+    )?)
+}
+
+/// 1-2-5 steps from 100 s, then every 10,000 s, up to and including `seconds`.
+pub fn fig2_checkpoints(seconds: f64) -> Vec<f64> {
+    let mut marks: Vec<f64> = [1.0, 2.0, 5.0]
+        .iter()
+        .flat_map(|m| (2..5).map(move |e| m * 10f64.powi(e)))
+        .chain(
+            (1..)
+                .map(|k| 10_000.0 * f64::from(k))
+                .take_while(|t| *t <= seconds),
+        )
+        .filter(|t| *t < seconds)
+        .collect();
+    marks.push(seconds);
+    marks.sort_by(f64::total_cmp);
+    marks.dedup();
+    marks
+}
+
+fn errors(run_curve: &[crate::commands::online::CurvePoint]) -> Vec<f64> {
+    run_curve.iter().map(|p| p.policy_error).collect()
+}
+
+fn band(label: &str, x: &[f64], per_run: &[Vec<f64>]) -> (Band, Vec<f64>) {
+    let cis: Vec<_> = (0..x.len())
+        .map(|i| {
+            let column: Vec<f64> = per_run.iter().map(|r| r[i]).collect();
+            mean_ci(&column, LEVEL)
+        })
+        .collect();
+    (
+        Band {
+            label: label.into(),
+            x: x.to_vec(),
+            mean: cis.iter().map(|c| c.mean).collect(),
+            lower: cis.iter().map(|c| c.lower).collect(),
+            upper: cis.iter().map(|c| c.upper).collect(),
+        },
+        cis.iter().map(|c| c.mean).collect(),
+    )
+}
+
+fn both_formats(
+    ctx: &Context,
+    name: &str,
+    draw: impl Fn(&std::path::Path) -> Result<(), blimp_plot::PlotError>,
+) -> anyhow::Result<()> {
+    for ext in ["png", "svg"] {
+        draw(&ctx.out.join(format!("{name}.{ext}")))?;
+    }
+    Ok(())
+}
+
+/// Fig. 2: GP Monte Carlo vs tabular Monte Carlo over long runs.
+pub fn fig2(ctx: &Context) -> anyhow::Result<Outcome> {
+    let seconds = ctx.seconds.unwrap_or(FIG2_SECONDS);
+    let checkpoints = fig2_checkpoints(seconds);
+    let seeds = ctx.seeds();
+    let bar = ctx.bar("fig2", 2 * seeds.len() as u64 * seconds as u64);
+    let progress = Progress::Shared(bar.clone());
+    let jobs: Vec<(u64, bool)> = seeds
+        .iter()
+        .flat_map(|s| [(*s, true), (*s, false)])
+        .collect();
+    let curves: Vec<(u64, bool, Vec<f64>)> = jobs
+        .par_iter()
+        .map(|&(seed, gp)| -> anyhow::Result<(u64, bool, Vec<f64>)> {
+            let curve = if gp {
+                let learner = gp_learner(ctx, seed, Some(ctx.fig2_refit_every))?;
+                learn_online(
+                    ctx.config,
+                    learner,
+                    ctx.reference,
+                    seconds,
+                    seed,
+                    &checkpoints,
+                    false,
+                    &progress,
+                )?
+                .curve
+            } else {
+                let learner = tabular_learner(ctx, seed)?;
+                learn_online(
+                    ctx.config,
+                    learner,
+                    ctx.reference,
+                    seconds,
+                    seed,
+                    &checkpoints,
+                    false,
+                    &progress,
+                )?
+                .curve
+            };
+            Ok((seed, gp, errors(&curve)))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    bar.finish();
+    let gp_runs: Vec<Vec<f64>> = curves.iter().filter(|c| c.1).map(|c| c.2.clone()).collect();
+    let tab_runs: Vec<Vec<f64>> = curves
+        .iter()
+        .filter(|c| !c.1)
+        .map(|c| c.2.clone())
+        .collect();
+    let (gp_band, gp_mean) = band("GP Monte Carlo", &checkpoints, &gp_runs);
+    let (tab_band, tab_mean) = band("tabular Monte Carlo", &checkpoints, &tab_runs);
+    let p_values: Vec<Option<f64>> = (0..checkpoints.len())
+        .map(|i| {
+            let g: Vec<f64> = gp_runs.iter().map(|r| r[i]).collect();
+            let t: Vec<f64> = tab_runs.iter().map(|r| r[i]).collect();
+            welch_less(&g, &t)
+        })
+        .collect();
+    let better: Vec<bool> = p_values
+        .iter()
+        .map(|p| p.is_some_and(|p| p < ALPHA))
+        .collect();
+    let rows: Vec<Vec<f64>> = (0..checkpoints.len())
+        .map(|i| {
+            vec![
+                checkpoints[i],
+                gp_band.mean[i],
+                gp_band.lower[i],
+                gp_band.upper[i],
+                tab_band.mean[i],
+                tab_band.lower[i],
+                tab_band.upper[i],
+                p_values[i].unwrap_or(f64::NAN),
+                f64::from(u8::from(better[i])),
+            ]
+        })
+        .collect();
+    let title = format!(
+        "Policy error vs DP, mean and 95% CI over {} runs (paper, Fig. 2)",
+        seeds.len()
+    );
+    let curves_drawn = [gp_band.clone(), tab_band.clone()];
+    let log_x = checkpoints.first().is_some_and(|c| *c > 0.0);
+    both_formats(ctx, "fig2", |p| {
+        curves_with_bands(
+            p,
+            &title,
+            ("learning time (s)", "sum of squared action differences"),
+            &curves_drawn,
+            log_x,
+        )
+    })?;
+    let below_everywhere = gp_mean.iter().zip(&tab_mean).all(|(g, t)| g < t);
+    let first_significant = checkpoints
+        .iter()
+        .zip(&better)
+        .position(|(_, b)| *b)
+        .filter(|i| better[*i..].iter().all(|b| *b))
+        .map(|i| checkpoints[i]);
+    let finding = format!(
+        "GP-MC mean error {} tabular MC's at every checkpoint to {seconds:.0} s ({:.1} vs {:.1} at the end); significantly lower (Welch, alpha 0.05) at {} of {} checkpoints{}",
+        if below_everywhere { "below" } else { "NOT below" },
+        gp_mean.last().copied().unwrap_or(f64::NAN),
+        tab_mean.last().copied().unwrap_or(f64::NAN),
+        better.iter().filter(|b| **b).count(),
+        checkpoints.len(),
+        first_significant.map_or(", not from some point on".to_string(), |t| format!(", from {t:.0} s on")),
+    );
+    let mut summary = Map::new();
+    summary.insert("runs".into(), seeds.len().into());
+    summary.insert("seeds".into(), json!(seeds));
+    summary.insert("seconds".into(), json!(seconds));
+    summary.insert("gp_refit_every_returns".into(), json!(ctx.fig2_refit_every));
+    summary.insert("checkpoints_s".into(), json!(checkpoints));
+    summary.insert("gp_mean_error".into(), json!(gp_mean));
+    summary.insert("tabular_mean_error".into(), json!(tab_mean));
+    summary.insert("p_values".into(), json!(p_values));
+    summary.insert("gp_significantly_better".into(), json!(better));
+    summary.insert(
+        "gp_below_tabular_everywhere".into(),
+        json!(below_everywhere),
+    );
+    summary.insert("gp_errors_per_run".into(), json!(gp_runs));
+    summary.insert("tabular_errors_per_run".into(), json!(tab_runs));
+    Ok(Outcome {
+        name: "fig2",
+        table: Table {
+            columns: [
+                "t_s",
+                "gp_mean_error",
+                "gp_ci_low",
+                "gp_ci_high",
+                "tabular_mean_error",
+                "tabular_ci_low",
+                "tabular_ci_high",
+                "p_value",
+                "gp_significantly_better",
+            ]
+            .map(String::from)
+            .to_vec(),
+            rows,
+        },
+        summary,
+        claim: "GP-MC converges significantly (alpha = 0.05) faster and gives a significantly better policy up to 50,000 s; the tabular error never falls below GP's up to 1,000,000 s.",
+        finding,
+    })
+}
+
+/// Fig. 3: the online learning curve over the first minutes.
+pub fn fig3(ctx: &Context) -> anyhow::Result<Outcome> {
+    let seconds = ctx.seconds.unwrap_or(FIG3_SECONDS);
+    let checkpoints: Vec<f64> = (0..)
+        .map(|k| f64::from(k) * FIG3_EVERY_S)
+        .take_while(|t| *t < seconds)
+        .collect();
+    let seeds = ctx.seeds();
+    let bar = ctx.bar("fig3", seeds.len() as u64 * seconds as u64);
+    let progress = Progress::Shared(bar.clone());
+    let runs: Vec<Vec<f64>> = seeds
+        .par_iter()
+        .map(|&seed| -> anyhow::Result<Vec<f64>> {
+            let learner = gp_learner(ctx, seed, None)?;
+            let run = learn_online(
+                ctx.config,
+                learner,
+                ctx.reference,
+                seconds,
+                seed,
+                &checkpoints,
+                false,
+                &progress,
+            )?;
+            Ok(errors(&run.curve))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    bar.finish();
+    let mut times = checkpoints.clone();
+    times.push(seconds);
+    let (curve, means) = band("GP Monte Carlo, online", &times, &runs);
+    let rows: Vec<Vec<f64>> = (0..times.len())
+        .map(|i| vec![times[i], curve.mean[i], curve.lower[i], curve.upper[i]])
+        .collect();
+    let title = format!(
+        "Online learning curve, mean and 95% CI over {} runs (paper, Fig. 3)",
+        seeds.len()
+    );
+    let drawn = [curve.clone()];
+    both_formats(ctx, "fig3", |p| {
+        curves_with_bands(
+            p,
+            &title,
+            ("time since switch-on (s)", "policy error vs DP"),
+            &drawn,
+            false,
+        )
+    })?;
+    let at = |t: f64| {
+        times
+            .iter()
+            .position(|x| *x >= t)
+            .map_or(f64::NAN, |i| means[i])
+    };
+    let start = means.first().copied().unwrap_or(f64::NAN);
+    let end = means.last().copied().unwrap_or(f64::NAN);
+    let finding = format!(
+        "mean policy error {start:.1} at switch-on, {:.1} after 60 s, {:.1} after 180 s, {end:.1} after {seconds:.0} s ({:.0}% of the start)",
+        at(60.0),
+        at(180.0),
+        100.0 * end / start
+    );
+    let mut summary = Map::new();
+    summary.insert("runs".into(), seeds.len().into());
+    summary.insert("seeds".into(), json!(seeds));
+    summary.insert("seconds".into(), json!(seconds));
+    summary.insert("errors_per_run".into(), json!(runs));
+    Ok(Outcome {
+        name: "fig3",
+        table: Table {
+            columns: ["t_s", "mean_error", "ci_low", "ci_high"].map(String::from).to_vec(),
+            rows,
+        },
+        summary,
+        claim: "A good policy is learned after only a few states have been visited; unstable at first, the learning rate stabilises and converges quickly close to the base-line policy.",
+        finding,
+    })
+}
+
+/// The one learning run figures 4 and 5 show.
+pub struct SingleRun {
+    run: OnlineRun<GpQ>,
+    seconds: f64,
+    seed: u64,
+}
+
+/// Learn once (seed = the first seed) for figures 4 and 5.
+pub fn single_run(ctx: &Context) -> anyhow::Result<SingleRun> {
+    let seconds = ctx.seconds.unwrap_or(SHORT_SECONDS);
+    let bar = ctx.bar("fig4/5", seconds as u64);
+    let learner = gp_learner(ctx, ctx.seed, None)?;
+    let run = learn_online(
+        ctx.config,
+        learner,
+        ctx.reference,
+        seconds,
+        ctx.seed,
+        &[],
+        true,
+        &Progress::Shared(bar.clone()),
+    )?;
+    bar.finish();
+    Ok(SingleRun {
+        run,
+        seconds,
+        seed: ctx.seed,
+    })
+}
+
+fn heights(label: &str, log: &TruthLog) -> Series {
+    Series {
+        label: label.into(),
+        t_s: log.ticks.iter().map(|t| t.t_s).collect(),
+        values: log
+            .ticks
+            .iter()
+            .map(|t| t.truth.map_or(f64::NAN, |x| x.height_m))
+            .collect(),
+    }
+}
+
+/// Fig. 4: altitude of one learning run, epsilon beneath.
+pub fn fig4(ctx: &Context, single: &SingleRun) -> anyhow::Result<Outcome> {
+    let truth = single
+        .run
+        .truth
+        .as_ref()
+        .ok_or_else(|| anyhow::anyhow!("the fig4 run kept no ticks"))?;
+    let target = ctx.config.flight.target_m;
+    let mut ticks = truth.ticks.iter().peekable();
+    let mut rows = Vec::with_capacity(single.run.decisions.len());
+    for d in &single.run.decisions {
+        let mut at = None;
+        while let Some(t) = ticks.next_if(|t| t.t_s <= d.t_s + 1e-9) {
+            at = Some(t);
+        }
+        let height = at.and_then(|t| t.truth).map_or(f64::NAN, |x| x.height_m);
+        rows.push(vec![
+            d.t_s,
+            height,
+            d.state[0] + target,
+            d.action,
+            d.epsilon,
+            f64::from(u8::from(d.random)),
+        ]);
+    }
+    let series = [heights("height", truth)];
+    let epsilon = [Series {
+        label: "epsilon".into(),
+        t_s: single.run.decisions.iter().map(|d| d.t_s).collect(),
+        values: single.run.decisions.iter().map(|d| d.epsilon).collect(),
+    }];
+    both_formats(ctx, "fig4", |p| {
+        time_series_with_panel(
+            p,
+            &format!(
+                "Learning to hold {target} m from switch-on, seed {} (paper, Fig. 4)",
+                single.seed
+            ),
+            ("height (m)", &series, Some(target)),
+            ("epsilon", &epsilon),
+        )
+    })?;
+    let last_minute: Vec<f64> = rows
+        .iter()
+        .filter(|r| r[0] >= single.seconds - 60.0 && r[1].is_finite())
+        .map(|r| (r[1] - target).powi(2))
+        .collect();
+    let rms_last_minute =
+        (last_minute.iter().sum::<f64>() / last_minute.len().max(1) as f64).sqrt();
+    let random_share = rows.iter().filter(|r| r[5] > 0.5).count() as f64 / rows.len().max(1) as f64;
+    let finding = format!(
+        "seed {}: {} collisions in {:.0} s; height RMS error over the last 60 s {rms_last_minute:.3} m; {:.0}% of actions random",
+        single.seed,
+        single.run.collisions,
+        single.seconds,
+        100.0 * random_share
+    );
+    let mut summary = Map::new();
+    summary.insert("seed".into(), json!(single.seed));
+    summary.insert("seconds".into(), json!(single.seconds));
+    summary.insert("collisions".into(), json!(single.run.collisions));
+    summary.insert("rms_error_last_60s_m".into(), json!(rms_last_minute));
+    summary.insert("random_action_share".into(), json!(random_share));
+    Ok(Outcome {
+        name: "fig4",
+        table: Table {
+            columns: ["t_s", "true_height_m", "est_height_m", "action", "epsilon", "random"]
+                .map(String::from)
+                .to_vec(),
+            rows,
+        },
+        summary,
+        claim: "At the beginning the blimp explores the states; with descending epsilon it gradually exploits the current policy and finally stabilises at the goal of 2 m.",
+        finding,
+    })
+}
+
+/// Fig. 5: the learned policy of the fig4 run beside the DP policy.
+pub fn fig5(ctx: &Context, single: &SingleRun) -> anyhow::Result<Outcome> {
+    let (d, v) = policy_grid();
+    let learner = &single.run.learner;
+    let mut rows = Vec::with_capacity(d.len() * v.len());
+    for di in &d {
+        for vj in &v {
+            rows.push(vec![
+                *di,
+                *vj,
+                learner.greedy(*di, *vj),
+                ctx.dp.action_dv(*di, *vj),
+            ]);
+        }
+    }
+    let learned: Vec<f64> = rows.iter().map(|r| r[2]).collect();
+    let optimal: Vec<f64> = rows.iter().map(|r| r[3]).collect();
+    let panels = [
+        Heatmap {
+            title: format!("learned online in {:.0} s (GP Monte Carlo)", single.seconds),
+            d_m: d.clone(),
+            v_mps: v.clone(),
+            actions: learned.clone(),
+        },
+        Heatmap {
+            title: "DP (optimal, noise-free)".into(),
+            d_m: d.clone(),
+            v_mps: v.clone(),
+            actions: optimal.clone(),
+        },
+    ];
+    both_formats(ctx, "fig5", |p| {
+        policy_heatmaps(
+            p,
+            "Greedy policy beside the DP policy (paper, Fig. 5)",
+            &panels,
+        )
+    })?;
+    let error = single.run.curve.last().map_or(f64::NAN, |p| p.policy_error);
+    // Agreement in direction where the DP commands clearly (|a| > 0.1).
+    let decided: Vec<(f64, f64)> = learned
+        .iter()
+        .zip(&optimal)
+        .filter(|(_, b)| b.abs() > 0.1)
+        .map(|(a, b)| (*a, *b))
+        .collect();
+    let agree =
+        decided.iter().filter(|(a, b)| a * b > 0.0).count() as f64 / decided.len().max(1) as f64;
+    let finding = format!(
+        "policy error vs DP {error:.1} after {:.0} s (seed {}); the learned action points the DP's way in {:.0}% of the grid states where the DP commands |a| > 0.1",
+        single.seconds,
+        single.seed,
+        100.0 * agree
+    );
+    let mut summary = Map::new();
+    summary.insert("seed".into(), json!(single.seed));
+    summary.insert("seconds".into(), json!(single.seconds));
+    summary.insert("policy_error_vs_dp".into(), json!(error));
+    summary.insert("direction_agreement".into(), json!(agree));
+    summary.insert("d_m".into(), json!(d));
+    summary.insert("v_mps".into(), json!(v));
+    Ok(Outcome {
+        name: "fig5",
+        table: Table {
+            columns: ["d_m", "v_mps", "learned_action", "dp_action"].map(String::from).to_vec(),
+            rows,
+        },
+        summary,
+        claim: "The policy learned online within a few minutes (Fig. 5) resembles the base-line policy.",
+        finding,
+    })
+}
+
+fn metrics(h: &HoldSummary) -> Value {
+    json!({
+        "rms_error_m": h.rms_error_m,
+        "settling_time_s": h.settling_time_s,
+        "overshoot_m": h.overshoot_m,
+        "collisions": h.collisions,
+    })
+}
+
+fn describe(label: &str, h: &HoldSummary) -> String {
+    format!(
+        "{label}: RMS {:.3} m, settling {}, overshoot {:.2} m",
+        h.rms_error_m,
+        h.settling_time_s
+            .map_or("never".to_string(), |s| format!("{s:.0} s")),
+        h.overshoot_m
+    )
+}
+
+/// Fig. 6: the learned policy and PD^2-T_2 from the same start.
+pub fn fig6(ctx: &Context) -> anyhow::Result<Outcome> {
+    let seconds = ctx.seconds.unwrap_or(SHORT_SECONDS);
+    let seeds = ctx.seeds();
+    let bar = ctx.bar("fig6", seeds.len() as u64 * seconds as u64);
+    let progress = Progress::Shared(bar.clone());
+    let mut results: Vec<(u64, crate::commands::learn::Holds, u32)> = seeds
+        .par_iter()
+        .map(|&seed| -> anyhow::Result<_> {
+            let learner = gp_learner(ctx, seed, None)?;
+            let run = learn_online(
+                ctx.config,
+                learner,
+                ctx.reference,
+                seconds,
+                seed,
+                &[],
+                false,
+                &progress,
+            )?;
+            let mut learner = run.learner;
+            learner.freeze();
+            let holds =
+                hold_against_pd2t2(ctx.config, &mut learner, HOLD_START_M, HOLD_SECONDS, seed)?;
+            Ok((seed, holds, run.collisions))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    bar.finish();
+    let ratios: Vec<f64> = results
+        .iter()
+        .map(|(_, h, _)| h.learned.rms_error_m / h.pd2t2.rms_error_m)
+        .collect();
+    let median_ratio = median(&ratios);
+    // Plot the run whose ratio is the (lower) median: typical, not the best.
+    let mut order: Vec<usize> = (0..results.len()).collect();
+    order.sort_by(|a, b| ratios[*a].total_cmp(&ratios[*b]));
+    let shown = order[(order.len() - 1) / 2];
+    let rows: Vec<Vec<f64>> = results
+        .iter()
+        .zip(&ratios)
+        .map(|((seed, h, collisions), ratio)| {
+            vec![
+                *seed as f64,
+                h.learned.rms_error_m,
+                h.pd2t2.rms_error_m,
+                *ratio,
+                h.learned.settling_time_s.unwrap_or(f64::NAN),
+                h.pd2t2.settling_time_s.unwrap_or(f64::NAN),
+                h.learned.overshoot_m,
+                h.pd2t2.overshoot_m,
+                f64::from(*collisions + h.learned.collisions),
+            ]
+        })
+        .collect();
+    let (seed, holds, _) = results.swap_remove(shown);
+    let target = ctx.config.flight.target_m;
+    let series = [
+        heights(&describe("learned", &holds.learned), &holds.learned_log),
+        heights(&describe("PD^2-T_2", &holds.pd2t2), &holds.pd2t2_log),
+    ];
+    let commands = |label: &str, log: &TruthLog| Series {
+        label: label.into(),
+        t_s: log.ticks.iter().map(|t| t.t_s).collect(),
+        values: log.ticks.iter().map(|t| t.command).collect(),
+    };
+    let panel = [
+        commands("learned", &holds.learned_log),
+        commands("PD^2-T_2", &holds.pd2t2_log),
+    ];
+    both_formats(ctx, "fig6", |p| {
+        time_series_with_panel(
+            p,
+            &format!(
+                "Learned ({seconds:.0} s online) vs PD^2-T_2 from {HOLD_START_M} m, seed {seed}, the median of {} runs (paper, Fig. 6)",
+                rows.len()
+            ),
+            ("height (m)", &series, Some(target)),
+            ("command", &panel),
+        )
+    })?;
+    let collisions: f64 = rows.iter().map(|r| r[8]).sum();
+    let finding = format!(
+        "median RMS ratio learned / PD^2-T_2 {median_ratio:.2} over {} runs (target <= 1.2; per run {}); {collisions:.0} collisions while learning or holding",
+        rows.len(),
+        ratios.iter().map(|r| format!("{r:.2}")).collect::<Vec<_>>().join(", ")
+    );
+    let mut summary = Map::new();
+    summary.insert("runs".into(), seeds.len().into());
+    summary.insert("seeds".into(), json!(seeds));
+    summary.insert("learn_seconds".into(), json!(seconds));
+    summary.insert("hold_seconds".into(), json!(HOLD_SECONDS));
+    summary.insert("hold_start_m".into(), json!(HOLD_START_M));
+    summary.insert("median_rms_ratio".into(), json!(median_ratio));
+    summary.insert("shown_seed".into(), json!(seed));
+    summary.insert("shown_learned".into(), metrics(&holds.learned));
+    summary.insert("shown_pd2t2".into(), metrics(&holds.pd2t2));
+    Ok(Outcome {
+        name: "fig6",
+        table: Table {
+            columns: [
+                "seed",
+                "learned_rms_m",
+                "pd2t2_rms_m",
+                "rms_ratio",
+                "learned_settling_s",
+                "pd2t2_settling_s",
+                "learned_overshoot_m",
+                "pd2t2_overshoot_m",
+                "collisions",
+            ]
+            .map(String::from)
+            .to_vec(),
+            rows,
+        },
+        summary,
+        claim: "The policy learned online stabilises the blimp as efficiently as the PD^2-T_2 controller, with a similar behaviour (it is not penalised for overshooting).",
+        finding,
+    })
+}

@@ -1,0 +1,262 @@
+//! `blimp experiment`: the paper's figures 2-6 regenerated from independent
+//! seeded runs, in parallel, each written as NAME.csv / .json / .png / .svg,
+//! and for `all` a report beside the paper's claims.
+//!
+//! Every run uses the deterministic fit mode (hyperparameters refitted in
+//! place at fixed sample counts), so the same command gives the same
+//! numbers; the background mode differs only in where the fit runs.
+
+mod figures;
+mod report;
+mod stats;
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
+
+use anyhow::Context as _;
+use blimp_flight::config::Config;
+use blimp_flight::controllers::dp_policy;
+use blimp_learn::dp::{dp_reference, DpPolicy};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use serde_json::{Map, Value};
+
+use crate::cli::{ExperimentArgs, ExperimentName};
+
+/// The numbers behind one figure: CSV columns and rows, the same in JSON.
+pub struct Table {
+    /// Column names (with units).
+    pub columns: Vec<String>,
+    /// Rows; a non-finite value is written as an empty CSV field and JSON null.
+    pub rows: Vec<Vec<f64>>,
+}
+
+/// What one experiment produced.
+pub struct Outcome {
+    /// `fig2` ... `fig6`.
+    pub name: &'static str,
+    /// The figure's data.
+    pub table: Table,
+    /// Summary figures for NAME.json (and the report).
+    pub summary: Map<String, Value>,
+    /// The paper's claim, in its words.
+    pub claim: &'static str,
+    /// What we measured, in one or two sentences with the numbers.
+    pub finding: String,
+}
+
+/// What every experiment needs.
+pub struct Context<'a> {
+    /// The configuration (defaults overridden by `--config`).
+    pub config: &'a Config,
+    /// The DP policy the policy error is measured against.
+    pub dp: &'a DpPolicy,
+    /// The DP's actions on the policy-error grid.
+    pub reference: &'a [f64],
+    /// Independent runs.
+    pub runs: usize,
+    /// First seed; run k uses seed + k.
+    pub seed: u64,
+    /// Learning seconds, if given (else each experiment's default).
+    pub seconds: Option<f64>,
+    /// Hyperparameter refit interval of fig2's long runs, returns.
+    pub fig2_refit_every: u64,
+    /// Output folder.
+    pub out: &'a Path,
+    /// Progress bars.
+    pub bars: &'a MultiProgress,
+    /// Whether to draw bars.
+    pub quiet: bool,
+}
+
+impl Context<'_> {
+    /// A bar over `total` simulated seconds for one experiment.
+    pub fn bar(&self, name: &str, total: u64) -> ProgressBar {
+        if self.quiet {
+            return ProgressBar::hidden();
+        }
+        let bar = self.bars.add(ProgressBar::new(total));
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{prefix:>5} {bar:30} {percent:>3}% {elapsed:>4} eta {eta}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar.set_prefix(name.to_string());
+        bar
+    }
+
+    /// The seeds of the runs.
+    pub fn seeds(&self) -> Vec<u64> {
+        (0..self.runs as u64).map(|k| self.seed + k).collect()
+    }
+}
+
+fn field(v: f64) -> String {
+    if v.is_finite() {
+        v.to_string()
+    } else {
+        String::new()
+    }
+}
+
+fn json_number(v: f64) -> Value {
+    serde_json::Number::from_f64(v).map_or(Value::Null, Value::Number)
+}
+
+/// Write NAME.csv and NAME.json (the figures are drawn by each experiment).
+fn write_outcome(out: &Path, outcome: &Outcome, wall_s: f64) -> anyhow::Result<()> {
+    let csv_path = out.join(format!("{}.csv", outcome.name));
+    let mut csv = csv::Writer::from_path(&csv_path)
+        .with_context(|| format!("cannot create {}", csv_path.display()))?;
+    csv.write_record(&outcome.table.columns)?;
+    for row in &outcome.table.rows {
+        csv.write_record(row.iter().map(|v| field(*v)))?;
+    }
+    csv.flush()?;
+    let mut json = Map::new();
+    json.insert("experiment".into(), outcome.name.into());
+    json.insert("paper_claim".into(), outcome.claim.into());
+    json.insert("finding".into(), outcome.finding.clone().into());
+    for (k, v) in &outcome.summary {
+        json.insert(k.clone(), v.clone());
+    }
+    json.insert("wall_seconds".into(), json_number(wall_s));
+    json.insert(
+        "columns".into(),
+        Value::Array(
+            outcome
+                .table
+                .columns
+                .iter()
+                .map(|c| c.clone().into())
+                .collect(),
+        ),
+    );
+    json.insert(
+        "rows".into(),
+        Value::Array(
+            outcome
+                .table
+                .rows
+                .iter()
+                .map(|r| Value::Array(r.iter().map(|v| json_number(*v)).collect()))
+                .collect(),
+        ),
+    );
+    let json_path = out.join(format!("{}.json", outcome.name));
+    std::fs::write(
+        &json_path,
+        serde_json::to_string_pretty(&Value::Object(json))? + "\n",
+    )
+    .with_context(|| format!("cannot write {}", json_path.display()))?;
+    Ok(())
+}
+
+fn default_out() -> PathBuf {
+    let seconds = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    PathBuf::from("runs").join(format!("experiment-{seconds}"))
+}
+
+/// `blimp experiment NAME`.
+pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
+    let config = Config::load_or_default(args.config.as_deref())?;
+    if args.runs == 0 {
+        anyhow::bail!("--runs must be at least 1");
+    }
+    if let Some(s) = args.seconds {
+        if !(s.is_finite() && s >= 1.0) {
+            anyhow::bail!("--seconds must be a number of at least 1, not {s}");
+        }
+    }
+    if args.fig2_refit_every == 0 {
+        anyhow::bail!("--fig2-refit-every must be at least 1");
+    }
+    let jobs = args.jobs.unwrap_or(0);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .context("cannot start the worker threads")?;
+    let out = args.out.clone().unwrap_or_else(default_out);
+    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    let dp = dp_policy(&config, &args.cache)?;
+    let reference = dp_reference(&dp);
+    let bars = MultiProgress::new();
+    let context = Context {
+        config: &config,
+        dp: &dp,
+        reference: &reference,
+        runs: args.runs,
+        seed: args.seed,
+        seconds: args.seconds,
+        fig2_refit_every: args.fig2_refit_every,
+        out: &out,
+        bars: &bars,
+        quiet: args.quiet,
+    };
+    use figures::Figure;
+    let names: Vec<Figure> = match args.name {
+        ExperimentName::All => vec![
+            Figure::Fig2,
+            Figure::Fig3,
+            Figure::Fig4,
+            Figure::Fig5,
+            Figure::Fig6,
+        ],
+        ExperimentName::Fig2 => vec![Figure::Fig2],
+        ExperimentName::Fig3 => vec![Figure::Fig3],
+        ExperimentName::Fig4 => vec![Figure::Fig4],
+        ExperimentName::Fig5 => vec![Figure::Fig5],
+        ExperimentName::Fig6 => vec![Figure::Fig6],
+    };
+    let started = Instant::now();
+    let mut done = Vec::new();
+    pool.install(|| -> anyhow::Result<()> {
+        // Figures 4 and 5 show the same run (as in the paper).
+        let mut single = None;
+        for name in &names {
+            let wall = Instant::now();
+            let outcome = match name {
+                Figure::Fig2 => figures::fig2(&context)?,
+                Figure::Fig3 => figures::fig3(&context)?,
+                Figure::Fig4 | Figure::Fig5 => {
+                    let run = match single.take() {
+                        Some(run) => run,
+                        None => figures::single_run(&context)?,
+                    };
+                    let outcome = if *name == Figure::Fig4 {
+                        figures::fig4(&context, &run)?
+                    } else {
+                        figures::fig5(&context, &run)?
+                    };
+                    single = Some(run);
+                    outcome
+                }
+                Figure::Fig6 => figures::fig6(&context)?,
+            };
+            let wall_s = wall.elapsed().as_secs_f64();
+            write_outcome(&out, &outcome, wall_s)?;
+            if !args.quiet {
+                bars.println(format!(
+                    "{}: {} ({:.0} s)",
+                    outcome.name, outcome.finding, wall_s
+                ))?;
+            }
+            done.push((outcome, wall_s));
+        }
+        Ok(())
+    })?;
+    if args.name == ExperimentName::All {
+        report::write(&out, &config, args, &done, started.elapsed().as_secs_f64())?;
+    }
+    println!(
+        "wrote {} experiment(s) to {} in {:.0} s",
+        done.len(),
+        out.display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,83 @@
+//! `report.md` for `blimp experiment all`: each figure beside the paper's
+//! claim and our number, and what produced them (configuration, commit).
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use anyhow::Context as _;
+use blimp_flight::config::Config;
+
+use super::Outcome;
+use crate::cli::ExperimentArgs;
+
+/// The commit the binary was built from (see build.rs).
+const COMMIT: &str = env!("BLIMP_COMMIT");
+
+const TITLES: &[(&str, &str)] = &[
+    (
+        "fig2",
+        "Fig. 2: GP Monte Carlo vs tabular Monte Carlo (Sec. VI-A)",
+    ),
+    ("fig3", "Fig. 3: learning online (Sec. VI-B)"),
+    (
+        "fig4",
+        "Fig. 4: altitude while learning, and the epsilon schedule",
+    ),
+    ("fig5", "Fig. 5: the learned policy beside the DP policy"),
+    ("fig6", "Fig. 6: the learned policy vs PD^2-T_2 (Sec. VI-C)"),
+];
+
+/// Write `out/report.md`.
+pub fn write(
+    out: &Path,
+    config: &Config,
+    args: &ExperimentArgs,
+    done: &[(Outcome, f64)],
+    wall_s: f64,
+) -> anyhow::Result<()> {
+    let mut md = String::new();
+    writeln!(md, "# blimp-rl: the paper's experiments, regenerated\n")?;
+    writeln!(
+        md,
+        "Rottmann, Plagemann, Hilgers and Burgard, \"Autonomous Blimp Control using Model-free Reinforcement Learning in a Continuous State and Action Space\" (IROS 2007), Sec. VI, on the blimp-rl simulator.\n"
+    )?;
+    writeln!(
+        md,
+        "Produced by `blimp experiment all --runs {} --seed {}{}{}` from commit `{COMMIT}` in {wall_s:.0} s wall time. Every run uses the deterministic fit mode, so the same command reproduces these numbers. The policy error is the sum of squared differences between the greedy action and the DP policy's over the fixed grid of 31 x 13 states d in [-1.5, 1.5] m (step 0.1), v in [-0.3, 0.3] m/s (step 0.05).\n",
+        args.runs,
+        args.seed,
+        args.seconds.map_or(String::new(), |s| format!(" --seconds {s}")),
+        args.config
+            .as_ref()
+            .map_or(String::new(), |c| format!(" --config {}", c.display())),
+    )?;
+    writeln!(md, "| figure | the paper | we measured | wall time |")?;
+    writeln!(md, "|---|---|---|---|")?;
+    for (o, w) in done {
+        writeln!(
+            md,
+            "| {} | {} | {} | {w:.0} s |",
+            o.name, o.claim, o.finding
+        )?;
+    }
+    writeln!(md)?;
+    for (o, _) in done {
+        let title = TITLES
+            .iter()
+            .find(|(n, _)| *n == o.name)
+            .map_or(o.name, |(_, t)| t);
+        writeln!(md, "## {title}\n")?;
+        writeln!(md, "![{}]({}.png)\n", o.name, o.name)?;
+        writeln!(md, "* The paper: {}", o.claim)?;
+        writeln!(md, "* We measured: {}", o.finding)?;
+        writeln!(
+            md,
+            "* Data: [{0}.csv]({0}.csv), [{0}.json]({0}.json), vector figure [{0}.svg]({0}.svg)\n",
+            o.name
+        )?;
+    }
+    writeln!(md, "## Configuration\n")?;
+    writeln!(md, "```toml\n{}```", config.documented_toml()?)?;
+    let path = out.join("report.md");
+    std::fs::write(&path, md).with_context(|| format!("cannot write {}", path.display()))
+}

@@ -1,0 +1,169 @@
+//! `blimp experiment` in its quick version: every figure's outputs exist,
+//! the CSV and the JSON hold the same numbers, nothing is NaN, and the same
+//! command gives the same numbers.
+
+mod common;
+
+use std::path::Path;
+
+use common::{blimp, fresh_dir};
+
+const FIGURES: [&str; 5] = ["fig2", "fig3", "fig4", "fig5", "fig6"];
+
+fn quick(dir: &Path, name: &str) {
+    let o = blimp(&[
+        "experiment",
+        "all",
+        "--runs",
+        "2",
+        "--seconds",
+        "120",
+        "--jobs",
+        "2",
+        "--quiet",
+        "--out",
+        dir.join(name).to_str().expect("utf-8"),
+        "--cache",
+        dir.join("cache").to_str().expect("utf-8"),
+        "--config",
+        dir.join("quick.toml").to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).expect("read json")).expect("valid json")
+}
+
+/// The CSV's rows, an empty field read as None.
+fn csv_rows(path: &Path) -> (Vec<String>, Vec<Vec<Option<f64>>>) {
+    let mut reader = csv::Reader::from_path(path).expect("csv");
+    let header = reader
+        .headers()
+        .expect("header")
+        .iter()
+        .map(String::from)
+        .collect();
+    let rows = reader
+        .records()
+        .map(|r| {
+            r.expect("record")
+                .iter()
+                .map(|f| {
+                    assert!(!f.eq_ignore_ascii_case("nan"), "NaN in {}", path.display());
+                    (!f.is_empty()).then(|| f.parse::<f64>().expect("a number"))
+                })
+                .collect()
+        })
+        .collect();
+    (header, rows)
+}
+
+#[test]
+fn every_experiment_writes_consistent_outputs_reproducibly() {
+    let dir = fresh_dir("experiment");
+    // A coarse DP grid keeps the test quick (the DP is only the yardstick here).
+    std::fs::write(
+        dir.join("quick.toml"),
+        "[dp]\nd_step_m = 0.2\nv_step_mps = 0.05\naction_count = 17\n",
+    )
+    .expect("write");
+    quick(&dir, "a");
+    quick(&dir, "b");
+    let out = dir.join("a");
+    for name in FIGURES {
+        for ext in ["csv", "json", "png", "svg"] {
+            let file = out.join(format!("{name}.{ext}"));
+            let size = std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0);
+            assert!(size > 0, "{} missing or empty", file.display());
+        }
+        let summary = json(&out.join(format!("{name}.json")));
+        let (header, rows) = csv_rows(&out.join(format!("{name}.csv")));
+        let columns: Vec<String> = summary["columns"]
+            .as_array()
+            .expect("columns")
+            .iter()
+            .map(|c| c.as_str().expect("a name").to_string())
+            .collect();
+        assert_eq!(header, columns, "{name}: CSV header vs JSON columns");
+        let json_rows = summary["rows"].as_array().expect("rows");
+        assert!(!rows.is_empty(), "{name}: no rows");
+        assert_eq!(rows.len(), json_rows.len(), "{name}: row counts");
+        for (r, j) in rows.iter().zip(json_rows) {
+            let j = j.as_array().expect("a row");
+            assert_eq!(r.len(), j.len(), "{name}: row widths");
+            for (a, b) in r.iter().zip(j) {
+                match (a, b.as_f64()) {
+                    (Some(a), Some(b)) => assert!(
+                        (a - b).abs() <= 1e-9 * b.abs().max(1.0),
+                        "{name}: {a} vs {b}"
+                    ),
+                    (None, None) => {}
+                    other => panic!("{name}: CSV and JSON disagree: {other:?}"),
+                }
+            }
+        }
+        let again = json(&dir.join("b").join(format!("{name}.json")));
+        assert_eq!(
+            summary["rows"], again["rows"],
+            "{name}: the same command gives the same numbers"
+        );
+    }
+
+    // fig2 has what the issue asks for, one entry per checkpoint, and the
+    // two learners' errors are real policy errors (>= 0, at most the grid's
+    // 403 states times the largest squared difference 1.6^2).
+    let fig2 = json(&out.join("fig2.json"));
+    let checkpoints = fig2["checkpoints_s"].as_array().expect("checkpoints").len();
+    assert_eq!(checkpoints, 2, "100 s and the end at 120 s");
+    for key in [
+        "gp_mean_error",
+        "tabular_mean_error",
+        "p_values",
+        "gp_significantly_better",
+    ] {
+        assert_eq!(
+            fig2[key].as_array().map(Vec::len),
+            Some(checkpoints),
+            "{key}"
+        );
+    }
+    for key in ["gp_mean_error", "tabular_mean_error"] {
+        for e in fig2[key].as_array().expect("errors") {
+            let e = e.as_f64().expect("a number");
+            assert!((0.0..=403.0 * 2.56).contains(&e), "{key}: {e}");
+        }
+    }
+    for p in fig2["p_values"].as_array().expect("p") {
+        let p = p.as_f64().expect("two runs give a p-value");
+        assert!((0.0..=1.0).contains(&p));
+    }
+    // fig6 compares each run's hold with PD^2-T_2's: the ratio column is the quotient.
+    let (_, rows) = csv_rows(&out.join("fig6.csv"));
+    assert_eq!(rows.len(), 2, "one row per run");
+    for r in &rows {
+        let (learned, pd, ratio) = (r[1].expect("rms"), r[2].expect("rms"), r[3].expect("ratio"));
+        assert!((learned / pd - ratio).abs() < 1e-9);
+    }
+    let report = std::fs::read_to_string(out.join("report.md")).expect("report");
+    for name in FIGURES {
+        assert!(
+            report.contains(&format!("({name}.png)")),
+            "report embeds {name}"
+        );
+    }
+    assert!(report.contains("commit"), "report names the commit");
+    assert!(report.contains("[gp]"), "report includes the configuration");
+}
+
+#[test]
+fn bad_arguments_are_refused_with_a_reason() {
+    let o = blimp(&["experiment", "fig9"]);
+    assert!(!o.status.success());
+    let o = blimp(&["experiment", "fig2", "--runs", "0"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--runs"));
+    let o = blimp(&["experiment", "fig3", "--seconds", "0"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--seconds"));
+}
