@@ -31,6 +31,83 @@ pub enum Command {
     Baseline(BaselineCommand),
     /// Regenerate the paper's figures 2-6 from seeded runs (CSV, JSON, PNG, SVG, report).
     Experiment(ExperimentArgs),
+    /// Serve the simulated blimp as a gondola on UDP (docs/protocol.md), on its own clock.
+    SimServer(SimServerArgs),
+    /// Learn online on a real (or served) gondola over a link, in real time.
+    Fly(FlyArgs),
+}
+
+/// `blimp sim-server`.
+#[derive(Debug, Args)]
+pub struct SimServerArgs {
+    /// Address to listen on, such as 127.0.0.1:9000.
+    #[arg(long)]
+    pub listen: String,
+    /// Times real time.
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+    /// Seed of the disturbances and sensor noise.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// TOML file whose settings override the defaults (the `[sim]` section is used).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// CSV file for the true state at every tick.
+    #[arg(long, default_value = "runs/sim-server/truth.csv")]
+    pub truth: PathBuf,
+    /// Stop after this many simulated seconds (default: until Ctrl-C).
+    #[arg(long)]
+    pub seconds: Option<f64>,
+    /// Failsafe after this many simulated seconds without a command or heartbeat.
+    #[arg(long, default_value_t = 2.0)]
+    pub failsafe_timeout: f64,
+    /// The failsafe motor command (0: motors off).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub failsafe_command: f64,
+}
+
+/// `blimp fly`.
+#[derive(Debug, Args)]
+pub struct FlyArgs {
+    /// The gondola: udp://HOST:PORT or serial:///dev/ttyUSB0?baud=115200.
+    #[arg(long)]
+    pub link: String,
+    /// Seconds of online learning in this flight.
+    #[arg(long, default_value_t = 300.0)]
+    pub seconds: f64,
+    /// Seconds of flying the frozen greedy policy after learning.
+    #[arg(long, default_value_t = 0.0)]
+    pub hold_seconds: f64,
+    /// Continue from the checkpoint in this folder (its samples, hyperparameters, schedule).
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+    /// Output folder (default: the --resume folder, else runs/fly-<unix time>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Times real time (against a sim-server running at the same speed).
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+    /// Flight seconds between checkpoints.
+    #[arg(long, default_value_t = 30.0)]
+    pub checkpoint_every: f64,
+    /// Seconds without a reading before the controller goes to failsafe.
+    #[arg(long, default_value_t = 1.0)]
+    pub link_timeout: f64,
+    /// Seed of the learner's exploration.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// TOML file whose settings override the defaults.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Folder where solved DP policies are cached (the policy-error yardstick).
+    #[arg(long, default_value = "runs/cache")]
+    pub cache: PathBuf,
+    /// Live terminal view instead of log lines.
+    #[arg(long)]
+    pub tui: bool,
+    /// No progress lines.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// Which experiment.

@@ -29,5 +29,7 @@ fn run() -> anyhow::Result<ExitCode> {
         cli::Command::Baseline(cli::BaselineCommand::Dp(a)) => commands::baseline::dp(&a),
         cli::Command::Baseline(cli::BaselineCommand::TunePd2t2(a)) => commands::baseline::tune(&a),
         cli::Command::Experiment(a) => commands::experiment::run(&a),
+        cli::Command::SimServer(a) => commands::sim_server::run(&a),
+        cli::Command::Fly(a) => commands::fly::run(&a),
     }
 }

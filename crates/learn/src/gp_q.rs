@@ -267,6 +267,34 @@ impl GpQ {
         })
     }
 
+    /// Continue learning from a saved GP state that has seen `returns`
+    /// returns (resuming from a checkpoint): fits go on in `mode` on the
+    /// regular schedule.
+    pub fn resume(
+        state: GpState<SquaredExponentialArd>,
+        config: GpQConfig,
+        mode: FitMode,
+        learn: &crate::LearnConfig,
+        returns: u64,
+    ) -> Result<GpQ, GpError> {
+        let mut q = GpQ::from_state(state, config, learn)?;
+        q.mode = mode;
+        q.returns = returns;
+        q.interval = q.config.refit_every_returns.max(1);
+        q.next_refit = returns + q.interval;
+        Ok(q)
+    }
+
+    /// Returns taken in.
+    pub fn returns(&self) -> u64 {
+        self.returns
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &GpQConfig {
+        &self.config
+    }
+
     /// The GP.
     pub fn gp(&self) -> &Gp<SquaredExponentialArd> {
         &self.gp

@@ -31,7 +31,7 @@
 
 pub mod config;
 pub mod dp;
-mod files;
+pub mod files;
 pub mod gp_q;
 pub mod mc;
 pub mod returns;

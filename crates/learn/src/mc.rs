@@ -105,6 +105,9 @@ pub struct MonteCarloLearner<Q> {
     last: Option<Decision>,
     last_random: Option<f64>,
     returns: u64,
+    /// Learning time before this flight (a resumed run), seconds: the
+    /// exploration schedule continues from it.
+    earlier_s: f64,
 }
 
 impl<Q: QFunction> MonteCarloLearner<Q> {
@@ -127,7 +130,32 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
             last: None,
             last_random: None,
             returns: 0,
+            earlier_s: 0.0,
         })
+    }
+
+    /// Continue a run that already learned for `earlier_s` seconds and handed
+    /// `returns` returns to its Q-function (resuming from a checkpoint).
+    pub fn continue_after(&mut self, earlier_s: f64, returns: u64) {
+        self.earlier_s = earlier_s.max(0.0);
+        self.returns = returns;
+    }
+
+    /// Learning time including earlier flights, at flight time `t_s`.
+    pub fn learning_time_s(&self, t_s: f64) -> f64 {
+        self.earlier_s + t_s
+    }
+
+    /// The flight was interrupted (the link went silent): transitions
+    /// before the gap must not be joined to those after it into one return.
+    pub fn interrupt(&mut self) {
+        self.window.clear();
+        self.last_random = None;
+    }
+
+    /// Whether the learner still explores and learns (not frozen).
+    pub fn is_learning(&self) -> bool {
+        self.learning
     }
 
     /// The Q-function.
@@ -180,7 +208,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
         let rule = self.config.safety();
         let allowed = allowed_actions(d, v, &rule);
         let epsilon = if self.learning {
-            self.schedule.at(t_s)
+            self.schedule.at(self.earlier_s + t_s)
         } else {
             0.0
         };

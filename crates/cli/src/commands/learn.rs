@@ -204,7 +204,7 @@ pub(crate) fn policy_grid() -> (Vec<f64>, Vec<f64>) {
     (d, v)
 }
 
-fn write_policy(
+pub(crate) fn write_policy(
     out: &Path,
     learner: &MonteCarloLearner<GpQ>,
     dp: &DpPolicy,

@@ -1,0 +1,50 @@
+//! `blimp sim-server`: the simulated blimp as a gondola on UDP.
+
+use std::net::ToSocketAddrs;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use blimp_flight::config::Config;
+use blimp_link::{serve, ServerOptions};
+
+use super::signals::stop_flag;
+use crate::cli::SimServerArgs;
+
+pub fn run(args: &SimServerArgs) -> anyhow::Result<ExitCode> {
+    let config = Config::load_or_default(args.config.as_deref())?;
+    let listen = args
+        .listen
+        .to_socket_addrs()
+        .with_context(|| format!("--listen `{}` is not HOST:PORT", args.listen))?
+        .next()
+        .with_context(|| format!("--listen `{}` resolves to no address", args.listen))?;
+    if !(args.failsafe_timeout.is_finite() && args.failsafe_timeout > 0.0) {
+        anyhow::bail!(
+            "--failsafe-timeout {} must be a positive number of seconds",
+            args.failsafe_timeout
+        );
+    }
+    if let Some(parent) = args.truth.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("cannot create {}", parent.display()))?;
+    }
+    let stop = stop_flag()?;
+    let options = ServerOptions {
+        listen,
+        speed: args.speed,
+        seed: args.seed,
+        failsafe_timeout_s: args.failsafe_timeout,
+        failsafe_command: args.failsafe_command,
+        seconds: args.seconds,
+        truth_log: Some(args.truth.clone()),
+    };
+    eprintln!(
+        "sim-server on udp://{listen}, {}x real time, seed {}; true state to {}",
+        args.speed,
+        args.seed,
+        args.truth.display()
+    );
+    let report = serve(config.sim.clone(), &options, &stop)?;
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    Ok(ExitCode::SUCCESS)
+}

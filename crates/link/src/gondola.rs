@@ -1,0 +1,365 @@
+//! The real blimp behind the [`Env`] trait: a gondola at the other end of a
+//! [`Transport`], flown in real time (or `speed` times faster, against a
+//! simulator server that runs at that speed).
+//!
+//! One `step` is one sensor period of wall time: the held command goes out at
+//! its start, and whatever readings arrive until its deadline come back. The
+//! flight loop and the learner cannot tell this from the simulator. What only
+//! a link has (silence, malformed lines, late ticks) is counted in a shared
+//! [`LinkHealth`] that a supervisor reads to go to failsafe and back.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use blimp_core::{
+    Env, EnvError, EnvSpec, GroundTruth, MotorCommand, Observation, RangeReading, Step, TrueState,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::protocol::{encode, Frame, LinkCounters, Message, Receiver, VERSION};
+use crate::transport::Transport;
+
+/// Settings of the controller's side of the link.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LinkConfig {
+    /// Wall-clock speed-up: 1 for hardware; N against a simulator server
+    /// running N times faster than real time.
+    pub speed: f64,
+    /// No reading for this long (gondola time, seconds) means the link is
+    /// lost. 1 s: ten sensor periods, so a few dropped echoes do not count.
+    pub link_timeout_s: f64,
+    /// How long to wait for the gondola's hello, seconds of wall time.
+    pub handshake_timeout_s: f64,
+    /// Highest safe height the hall allows, metres (the paper's hall: 5 m).
+    pub max_height_m: f64,
+}
+
+impl Default for LinkConfig {
+    fn default() -> Self {
+        LinkConfig {
+            speed: 1.0,
+            link_timeout_s: 1.0,
+            handshake_timeout_s: 5.0,
+            max_height_m: 5.0,
+        }
+    }
+}
+
+/// What the gondola said about itself in its hello and status messages.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct GondolaInfo {
+    /// Range readings per second.
+    pub sensor_rate_hz: f64,
+    /// The gondola's failsafe timeout, milliseconds.
+    pub failsafe_timeout_ms: u64,
+    /// The gondola's failsafe command.
+    pub failsafe_command: f64,
+    /// Last battery voltage reported, millivolts.
+    pub battery_mv: Option<u32>,
+    /// Last command the gondola said it applies.
+    pub applied_command: Option<f64>,
+    /// Whether the gondola last said it was in failsafe.
+    pub gondola_failsafe: bool,
+}
+
+/// Link quality and state, shared with supervisors and live views.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct LinkHealth {
+    /// Readings are arriving.
+    pub up: bool,
+    /// Times the link was lost.
+    pub outages: u64,
+    /// Flight seconds spent with the link lost.
+    pub seconds_lost: f64,
+    /// What the receiver accepted and dropped.
+    pub counters: LinkCounters,
+    /// Lines dropped for length.
+    pub too_long: u64,
+    /// Readings received (with and without echo).
+    pub readings: u64,
+    /// Ticks that started after their deadline (the loop was late).
+    pub deadline_misses: u64,
+    /// Messages sent.
+    pub sent: u64,
+    /// Gondola facts.
+    pub gondola: GondolaInfo,
+}
+
+/// The gondola as an [`Env`].
+pub struct GondolaEnv {
+    transport: Box<dyn Transport>,
+    config: LinkConfig,
+    receiver: Receiver,
+    seq: u64,
+    tick_s: f64,
+    started: Option<Instant>,
+    tick: u64,
+    /// Flight time minus gondola time, set by the first reading after (re)connection.
+    clock_offset_s: Option<f64>,
+    last_reading_t_s: f64,
+    last_heard_gondola_s: Option<f64>,
+    health: Arc<Mutex<LinkHealth>>,
+    stop: Arc<AtomicBool>,
+    lines: Vec<Vec<u8>>,
+}
+
+fn link_err(e: std::io::Error) -> EnvError {
+    EnvError::Link(e.to_string())
+}
+
+impl GondolaEnv {
+    /// A gondola on `transport`. `stop` ends the flight at the next tick
+    /// (Ctrl-C); `health` is where link quality is published.
+    pub fn new(
+        transport: Box<dyn Transport>,
+        config: LinkConfig,
+        stop: Arc<AtomicBool>,
+    ) -> Result<GondolaEnv, EnvError> {
+        if !(config.speed.is_finite() && config.speed > 0.0) {
+            return Err(EnvError::Invalid(format!(
+                "link speed {} must be a positive number",
+                config.speed
+            )));
+        }
+        if !(config.link_timeout_s.is_finite() && config.link_timeout_s > 0.0) {
+            return Err(EnvError::Invalid(format!(
+                "link_timeout_s {} must be a positive number",
+                config.link_timeout_s
+            )));
+        }
+        Ok(GondolaEnv {
+            transport,
+            config,
+            receiver: Receiver::default(),
+            seq: 0,
+            tick_s: 0.1,
+            started: None,
+            tick: 0,
+            clock_offset_s: None,
+            last_reading_t_s: 0.0,
+            last_heard_gondola_s: None,
+            health: Arc::new(Mutex::new(LinkHealth::default())),
+            stop,
+            lines: Vec::new(),
+        })
+    }
+
+    /// Send `command` now, outside the tick rhythm (the failsafe command
+    /// when a flight ends or is interrupted).
+    pub fn send_command(&mut self, command: MotorCommand) -> Result<(), EnvError> {
+        self.send(Message::Command {
+            command: command.value(),
+        })
+    }
+
+    /// The shared link health.
+    pub fn health(&self) -> Arc<Mutex<LinkHealth>> {
+        Arc::clone(&self.health)
+    }
+
+    fn update_health(&self, f: impl FnOnce(&mut LinkHealth)) {
+        // A poisoned lock means a reader panicked; the numbers are still
+        // plain data, so keep publishing.
+        let mut guard = self.health.lock().unwrap_or_else(|p| p.into_inner());
+        f(&mut guard);
+    }
+
+    fn send(&mut self, message: Message) -> Result<(), EnvError> {
+        let line = encode(&Frame {
+            seq: self.seq,
+            message,
+        });
+        self.seq += 1;
+        self.transport.send(line.as_bytes()).map_err(link_err)?;
+        self.update_health(|h| h.sent += 1);
+        Ok(())
+    }
+
+    fn wall(&self, flight_s: f64) -> Duration {
+        Duration::from_secs_f64(flight_s / self.config.speed)
+    }
+
+    /// Handle what arrived; readings go to `readings`.
+    fn absorb(&mut self, now_s: f64, readings: &mut Vec<RangeReading>) {
+        let lines = std::mem::take(&mut self.lines);
+        for line in &lines {
+            let Some(message) = self.receiver.accept(line) else {
+                continue;
+            };
+            match message {
+                Message::GondolaHello {
+                    version,
+                    sensor_rate_hz,
+                    failsafe_timeout_ms,
+                    failsafe_command,
+                } if version == VERSION => {
+                    // A (re)started gondola: its clock starts anew.
+                    self.clock_offset_s = None;
+                    self.update_health(|h| {
+                        h.gondola.sensor_rate_hz = sensor_rate_hz;
+                        h.gondola.failsafe_timeout_ms = failsafe_timeout_ms;
+                        h.gondola.failsafe_command = failsafe_command;
+                    });
+                }
+                Message::Range { t_ms, range_mm } => {
+                    let gondola_s = t_ms as f64 / 1000.0;
+                    let offset = *self.clock_offset_s.get_or_insert(now_s - gondola_s);
+                    // Stamped on the flight's clock by the gondola's, kept in
+                    // order and never in the future (the filter needs both).
+                    let t_s = (gondola_s + offset).clamp(self.last_reading_t_s, now_s);
+                    self.last_reading_t_s = t_s;
+                    self.last_heard_gondola_s = Some(now_s);
+                    readings.push(RangeReading {
+                        t_s,
+                        range_m: range_mm.map(|mm| f64::from(mm) / 1000.0),
+                    });
+                }
+                Message::Status {
+                    battery_mv,
+                    command,
+                    failsafe,
+                    ..
+                } => self.update_health(|h| {
+                    h.gondola.battery_mv = Some(battery_mv);
+                    h.gondola.applied_command = Some(command);
+                    h.gondola.gondola_failsafe = failsafe;
+                }),
+                // A hello of another version, or controller messages echoed back: ignored.
+                _ => {}
+            }
+        }
+        self.lines = lines;
+        self.lines.clear();
+    }
+}
+
+impl Env for GondolaEnv {
+    fn spec(&self) -> EnvSpec {
+        EnvSpec {
+            tick_s: self.tick_s,
+            sensor_period_s: self.tick_s,
+            floor_m: 0.0,
+            max_height_m: self.config.max_height_m,
+        }
+    }
+
+    /// Handshake: say hello until the gondola answers with its own, then
+    /// start the flight clock. The seed is unused: a real blimp has its own.
+    fn reset(&mut self, _seed: u64) -> Result<Observation, EnvError> {
+        let deadline =
+            Instant::now() + Duration::from_secs_f64(self.config.handshake_timeout_s.max(0.1));
+        self.receiver.restart();
+        loop {
+            self.send(Message::ControllerHello { version: VERSION })?;
+            let retry = Instant::now() + Duration::from_millis(200);
+            while Instant::now() < retry {
+                let mut lines = std::mem::take(&mut self.lines);
+                self.transport
+                    .receive(retry.saturating_duration_since(Instant::now()), &mut lines)
+                    .map_err(link_err)?;
+                let arrived: Vec<Vec<u8>> = lines.drain(..).collect();
+                for line in arrived {
+                    match self.receiver.accept(&line) {
+                        Some(Message::GondolaHello {
+                            version,
+                            sensor_rate_hz,
+                            failsafe_timeout_ms,
+                            failsafe_command,
+                        }) => {
+                            if version != VERSION {
+                                return Err(EnvError::Link(format!(
+                                    "the gondola speaks protocol version {version}; this controller speaks {VERSION}"
+                                )));
+                            }
+                            self.tick_s = 1.0 / sensor_rate_hz;
+                            self.update_health(|h| {
+                                h.gondola.sensor_rate_hz = sensor_rate_hz;
+                                h.gondola.failsafe_timeout_ms = failsafe_timeout_ms;
+                                h.gondola.failsafe_command = failsafe_command;
+                                h.up = true;
+                            });
+                            self.started = Some(Instant::now());
+                            self.tick = 0;
+                            self.clock_offset_s = None;
+                            self.last_reading_t_s = 0.0;
+                            self.last_heard_gondola_s = Some(0.0);
+                            self.lines = lines;
+                            return Ok(Observation::default());
+                        }
+                        _ => continue,
+                    }
+                }
+                self.lines = lines;
+            }
+            if Instant::now() >= deadline {
+                self.update_health(|h| h.counters = self.receiver.counters);
+                return Err(EnvError::Link(format!(
+                    "no hello from the gondola within {} s (is it powered, and the address right?)",
+                    self.config.handshake_timeout_s
+                )));
+            }
+        }
+    }
+
+    fn step(&mut self, command: MotorCommand) -> Result<Step, EnvError> {
+        let started = self.started.ok_or(EnvError::NotReset)?;
+        self.tick += 1;
+        let now_s = self.tick as f64 * self.tick_s;
+        let deadline = started + self.wall(now_s);
+        let late = Instant::now() > deadline;
+        self.send(Message::Command {
+            command: command.value(),
+        })?;
+        let mut readings = Vec::new();
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                break;
+            }
+            let mut lines = std::mem::take(&mut self.lines);
+            self.transport.receive(left, &mut lines).map_err(link_err)?;
+            self.lines = lines;
+            self.absorb(now_s, &mut readings);
+        }
+        let silent_for = now_s - self.last_heard_gondola_s.unwrap_or(0.0);
+        let up = silent_for <= self.config.link_timeout_s;
+        let too_long = self.transport.too_long();
+        let counters = self.receiver.counters;
+        let tick_s = self.tick_s;
+        self.update_health(|h| {
+            if h.up && !up {
+                h.outages += 1;
+            }
+            if !up {
+                h.seconds_lost += tick_s;
+            }
+            h.up = up;
+            h.counters = counters;
+            h.too_long = too_long;
+            h.readings += readings.len() as u64;
+            h.deadline_misses += u64::from(late);
+        });
+        if !up {
+            // The gondola's clock may have restarted meanwhile, and a
+            // restarted gondola streams only to a controller that greets it.
+            self.clock_offset_s = None;
+            if self.tick % (0.5 / self.tick_s).round().max(1.0) as u64 == 0 {
+                self.send(Message::ControllerHello { version: VERSION })?;
+            }
+        }
+        Ok(Step {
+            observation: Observation { readings },
+            terminated: false,
+            truncated: self.stop.load(Ordering::Relaxed),
+        })
+    }
+}
+
+impl GroundTruth for GondolaEnv {
+    /// A real blimp does not know its true state.
+    fn true_state(&self) -> Option<TrueState> {
+        None
+    }
+}

@@ -1,0 +1,20 @@
+//! # blimp-link: fly a real gondola
+//!
+//! The controller and the gondola (the board on the blimp that reads the
+//! ultrasound sensor and drives the motors) talk a small line protocol
+//! ([`protocol`], specified in `docs/protocol.md`) over UDP or a serial line
+//! ([`transport`]). [`gondola::GondolaEnv`] puts the gondola behind the same
+//! `Env` trait as the simulator, so the flight loop and the learner do not
+//! know which they fly; [`server`] is the simulator speaking the gondola's
+//! side, for tests and for rehearsing a flight.
+#![deny(missing_docs)]
+
+pub mod gondola;
+pub mod protocol;
+pub mod server;
+pub mod transport;
+
+pub use gondola::{GondolaEnv, GondolaInfo, LinkConfig, LinkHealth};
+pub use protocol::{LinkCounters, Message};
+pub use server::{serve, ServerOptions, ServerReport};
+pub use transport::{LinkAddress, LinkError, Transport};

@@ -1,0 +1,523 @@
+//! The wire protocol between the controller and the gondola (docs/protocol.md).
+//!
+//! One message per line of printable ASCII, NMEA style:
+//! `$<TYPE>,<SEQ>[,<FIELD>...]*<CK>\n`, where `CK` is two hex digits, the
+//! XOR of every byte between `$` and `*`. Text because a hobbyist can read
+//! it on a serial monitor and write the gondola side with `Serial.print` and
+//! a ten-line checksum; the checksum because ultrasound boards are noisy and
+//! a corrupted motor command must not fly.
+
+use std::fmt::Write as _;
+
+/// Protocol version this build speaks.
+pub const VERSION: u32 = 1;
+
+/// Longest line accepted, bytes including `$`, `*CK` and the newline (NMEA: 82).
+pub const MAX_LINE: usize = 96;
+
+/// A message, either direction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Message {
+    /// Gondola hello: version, sensor rate, failsafe timeout and thrust.
+    GondolaHello {
+        /// Protocol version.
+        version: u32,
+        /// Range readings per second.
+        sensor_rate_hz: f64,
+        /// The gondola applies `failsafe_command` when no command or
+        /// heartbeat has arrived for this long, milliseconds.
+        failsafe_timeout_ms: u64,
+        /// The failsafe motor command, in [-0.8, 0.8].
+        failsafe_command: f64,
+    },
+    /// One ultrasound reading: gondola time, range (None: no echo).
+    Range {
+        /// Gondola clock, milliseconds since boot.
+        t_ms: u64,
+        /// Range to the floor, millimetres; `None` when no echo came back.
+        range_mm: Option<u32>,
+    },
+    /// Gondola status, about once a second.
+    Status {
+        /// Gondola clock, milliseconds since boot.
+        t_ms: u64,
+        /// Battery voltage, millivolts.
+        battery_mv: u32,
+        /// The motor command in effect.
+        command: f64,
+        /// Whether the gondola is in failsafe (no command for too long).
+        failsafe: bool,
+    },
+    /// Controller hello: the version it speaks.
+    ControllerHello {
+        /// Protocol version.
+        version: u32,
+    },
+    /// Motor command, in [-0.8, 0.8] (the gondola clamps anything else).
+    Command {
+        /// The command.
+        command: f64,
+    },
+    /// Heartbeat: "still here" when there is no new command to send.
+    Heartbeat,
+}
+
+/// A message with its sequence number.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Frame {
+    /// The sender's sequence number, +1 per message, from 0 at its start.
+    pub seq: u64,
+    /// The message.
+    pub message: Message,
+}
+
+/// Why a line was not a message.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ParseError {
+    /// Too long (a lost newline, or garbage).
+    #[error("line longer than {MAX_LINE} bytes")]
+    TooLong,
+    /// No `$` at the start, or no `*CK` at the end.
+    #[error("not framed as $...*CK: {0}")]
+    Framing(String),
+    /// The checksum does not match.
+    #[error("checksum {got:02X}, computed {want:02X}")]
+    Checksum {
+        /// In the line.
+        got: u8,
+        /// Computed over the body.
+        want: u8,
+    },
+    /// Unknown message type.
+    #[error("unknown message type `{0}`")]
+    UnknownType(String),
+    /// A field is missing, extra, or not a number in range.
+    #[error("message {kind}: {reason}")]
+    Field {
+        /// The message type.
+        kind: &'static str,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// XOR of the bytes (the NMEA checksum).
+pub fn checksum(body: &[u8]) -> u8 {
+    body.iter().fold(0, |a, b| a ^ b)
+}
+
+fn number(v: f64) -> String {
+    // Three decimals: commands have no finer meaning, and lines stay short.
+    let s = format!("{v:.3}");
+    if s == "-0.000" {
+        "0.000".into()
+    } else {
+        s
+    }
+}
+
+/// The line for `frame`, newline included.
+pub fn encode(frame: &Frame) -> String {
+    let seq = frame.seq;
+    let body = match frame.message {
+        Message::GondolaHello {
+            version,
+            sensor_rate_hz,
+            failsafe_timeout_ms,
+            failsafe_command,
+        } => format!(
+            "HI,{seq},{version},{},{failsafe_timeout_ms},{}",
+            number(sensor_rate_hz),
+            number(failsafe_command)
+        ),
+        Message::Range { t_ms, range_mm } => match range_mm {
+            Some(mm) => format!("RG,{seq},{t_ms},{mm}"),
+            None => format!("RG,{seq},{t_ms},NONE"),
+        },
+        Message::Status {
+            t_ms,
+            battery_mv,
+            command,
+            failsafe,
+        } => format!(
+            "ST,{seq},{t_ms},{battery_mv},{},{}",
+            number(command),
+            u8::from(failsafe)
+        ),
+        Message::ControllerHello { version } => format!("CH,{seq},{version}"),
+        Message::Command { command } => format!("CM,{seq},{}", number(command)),
+        Message::Heartbeat => format!("HB,{seq}"),
+    };
+    let mut line = String::with_capacity(body.len() + 6);
+    let _ = write!(line, "${body}*{:02X}\n", checksum(body.as_bytes()));
+    line
+}
+
+fn field<T: std::str::FromStr>(
+    kind: &'static str,
+    name: &str,
+    text: &str,
+) -> Result<T, ParseError> {
+    text.parse().map_err(|_| ParseError::Field {
+        kind,
+        reason: format!("{name} `{text}` is not valid"),
+    })
+}
+
+fn finite(
+    kind: &'static str,
+    name: &str,
+    text: &str,
+    range: (f64, f64),
+) -> Result<f64, ParseError> {
+    let v: f64 = field(kind, name, text)?;
+    if v.is_finite() && v >= range.0 && v <= range.1 {
+        Ok(v)
+    } else {
+        Err(ParseError::Field {
+            kind,
+            reason: format!("{name} {text} outside [{}, {}]", range.0, range.1),
+        })
+    }
+}
+
+fn arity(kind: &'static str, fields: &[&str], want: usize) -> Result<(), ParseError> {
+    if fields.len() == want {
+        Ok(())
+    } else {
+        Err(ParseError::Field {
+            kind,
+            reason: format!("{} fields, expected {want}", fields.len()),
+        })
+    }
+}
+
+/// Parse one line (with or without its newline). Never panics.
+pub fn parse(line: &[u8]) -> Result<Frame, ParseError> {
+    if line.len() > MAX_LINE {
+        return Err(ParseError::TooLong);
+    }
+    let line = line.strip_suffix(b"\n").unwrap_or(line);
+    let line = line.strip_suffix(b"\r").unwrap_or(line);
+    let shown = || String::from_utf8_lossy(line).into_owned();
+    let inner = line
+        .strip_prefix(b"$")
+        .ok_or_else(|| ParseError::Framing(shown()))?;
+    let star = inner
+        .iter()
+        .rposition(|b| *b == b'*')
+        .ok_or_else(|| ParseError::Framing(shown()))?;
+    let (body, tail) = (&inner[..star], &inner[star + 1..]);
+    let got = std::str::from_utf8(tail)
+        .ok()
+        .filter(|t| t.len() == 2)
+        .and_then(|t| u8::from_str_radix(t, 16).ok())
+        .ok_or_else(|| ParseError::Framing(shown()))?;
+    let want = checksum(body);
+    if got != want {
+        return Err(ParseError::Checksum { got, want });
+    }
+    let body = std::str::from_utf8(body).map_err(|_| ParseError::Framing(shown()))?;
+    if !body.bytes().all(|b| b.is_ascii_graphic()) {
+        return Err(ParseError::Framing(shown()));
+    }
+    let fields: Vec<&str> = body.split(',').collect();
+    let kind = fields[0];
+    let seq_text = fields.get(1).copied().unwrap_or("");
+    let (name, want_fields): (&'static str, usize) = match kind {
+        "HI" => ("HI", 6),
+        "RG" => ("RG", 4),
+        "ST" => ("ST", 6),
+        "CH" => ("CH", 3),
+        "CM" => ("CM", 3),
+        "HB" => ("HB", 2),
+        other => return Err(ParseError::UnknownType(other.chars().take(8).collect())),
+    };
+    arity(name, &fields, want_fields)?;
+    let seq: u64 = field(name, "sequence number", seq_text)?;
+    let command_range = (blimp_core::COMMAND_MIN, blimp_core::COMMAND_MAX);
+    let message = match name {
+        "HI" => Message::GondolaHello {
+            version: field(name, "version", fields[2])?,
+            sensor_rate_hz: finite(name, "sensor rate", fields[3], (0.1, 1000.0))?,
+            failsafe_timeout_ms: field(name, "failsafe timeout", fields[4])?,
+            failsafe_command: finite(name, "failsafe command", fields[5], command_range)?,
+        },
+        "RG" => Message::Range {
+            t_ms: field(name, "time", fields[2])?,
+            range_mm: if fields[3] == "NONE" {
+                None
+            } else {
+                Some(field(name, "range", fields[3])?)
+            },
+        },
+        "ST" => Message::Status {
+            t_ms: field(name, "time", fields[2])?,
+            battery_mv: field(name, "battery", fields[3])?,
+            // The gondola reports what it applies, which it has clamped.
+            command: finite(name, "command", fields[4], command_range)?,
+            failsafe: match fields[5] {
+                "0" => false,
+                "1" => true,
+                other => {
+                    return Err(ParseError::Field {
+                        kind: name,
+                        reason: format!("failsafe flag `{other}` is not 0 or 1"),
+                    })
+                }
+            },
+        },
+        "CH" => Message::ControllerHello {
+            version: field(name, "version", fields[2])?,
+        },
+        "CM" => Message::Command {
+            command: finite(name, "command", fields[2], (-1e6, 1e6))?,
+        },
+        _ => Message::Heartbeat,
+    };
+    Ok(Frame { seq, message })
+}
+
+/// What a receiver decided about a frame's sequence number.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Order {
+    /// The next one, or later (the gap was lost).
+    Fresh,
+    /// Seen already.
+    Duplicate,
+    /// Older than the newest seen.
+    Late,
+}
+
+/// Counts of what a receiver saw on a link.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct LinkCounters {
+    /// Frames accepted.
+    pub accepted: u64,
+    /// Lines that were not messages (framing, fields, unknown type, too long).
+    pub malformed: u64,
+    /// Lines whose checksum failed.
+    pub checksum_failures: u64,
+    /// Frames seen before (same sequence number), dropped.
+    pub duplicates: u64,
+    /// Frames older than the newest, dropped.
+    pub out_of_order: u64,
+    /// Sequence numbers skipped (frames that never arrived, or arrive late).
+    pub lost: u64,
+}
+
+/// Tracks one sender's sequence numbers and counts what was dropped.
+#[derive(Debug, Clone, Default)]
+pub struct Receiver {
+    newest: Option<u64>,
+    recent: std::collections::VecDeque<u64>,
+    /// The counts so far.
+    pub counters: LinkCounters,
+}
+
+impl Receiver {
+    /// Forget the sender's numbering (it restarted: a new hello).
+    pub fn restart(&mut self) {
+        self.newest = None;
+        self.recent.clear();
+    }
+
+    /// Parse a line and decide whether to act on it; `None` when it was dropped (and counted).
+    pub fn accept(&mut self, line: &[u8]) -> Option<Message> {
+        match parse(line) {
+            Ok(frame) => {
+                // A hello starts a new numbering.
+                if matches!(
+                    frame.message,
+                    Message::GondolaHello { .. } | Message::ControllerHello { .. }
+                ) && frame.seq == 0
+                {
+                    self.restart();
+                }
+                match self.order(frame.seq) {
+                    Order::Fresh => {
+                        self.counters.accepted += 1;
+                        Some(frame.message)
+                    }
+                    Order::Duplicate => {
+                        self.counters.duplicates += 1;
+                        None
+                    }
+                    Order::Late => {
+                        self.counters.out_of_order += 1;
+                        None
+                    }
+                }
+            }
+            Err(ParseError::Checksum { .. }) => {
+                self.counters.checksum_failures += 1;
+                None
+            }
+            Err(_) => {
+                self.counters.malformed += 1;
+                None
+            }
+        }
+    }
+
+    fn order(&mut self, seq: u64) -> Order {
+        const REMEMBERED: usize = 64;
+        let order = match self.newest {
+            None => Order::Fresh,
+            Some(n) if seq > n => {
+                self.counters.lost += seq - n - 1;
+                Order::Fresh
+            }
+            Some(_) if self.recent.contains(&seq) => Order::Duplicate,
+            Some(_) => Order::Late,
+        };
+        if order == Order::Fresh {
+            self.newest = Some(seq);
+            self.recent.push_back(seq);
+            if self.recent.len() > REMEMBERED {
+                self.recent.pop_front();
+            }
+        }
+        order
+    }
+}
+
+/// Splits a byte stream (serial) or datagrams (UDP) into lines, dropping
+/// (and counting) lines longer than [`MAX_LINE`].
+#[derive(Debug, Default)]
+pub struct LineBuffer {
+    pending: Vec<u8>,
+    overflowing: bool,
+    /// Lines dropped for length.
+    pub too_long: u64,
+}
+
+impl LineBuffer {
+    /// Feed bytes; complete lines (with their newline) go to `out`.
+    pub fn push(&mut self, bytes: &[u8], out: &mut Vec<Vec<u8>>) {
+        for &b in bytes {
+            if b == b'\n' {
+                if self.overflowing {
+                    self.too_long += 1;
+                } else {
+                    self.pending.push(b);
+                    out.push(std::mem::take(&mut self.pending));
+                }
+                self.pending.clear();
+                self.overflowing = false;
+            } else if !self.overflowing {
+                self.pending.push(b);
+                if self.pending.len() >= MAX_LINE {
+                    self.overflowing = true;
+                    self.pending.clear();
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn all_messages() -> Vec<Message> {
+        vec![
+            Message::GondolaHello {
+                version: 1,
+                sensor_rate_hz: 10.0,
+                failsafe_timeout_ms: 2000,
+                failsafe_command: 0.0,
+            },
+            Message::Range {
+                t_ms: 123_456,
+                range_mm: Some(2013),
+            },
+            Message::Range {
+                t_ms: 7,
+                range_mm: None,
+            },
+            Message::Status {
+                t_ms: 99,
+                battery_mv: 3712,
+                command: -0.25,
+                failsafe: true,
+            },
+            Message::ControllerHello { version: 1 },
+            Message::Command { command: 0.8 },
+            Message::Heartbeat,
+        ]
+    }
+
+    #[test]
+    fn every_message_round_trips() {
+        for (seq, message) in all_messages().into_iter().enumerate() {
+            let frame = Frame {
+                seq: seq as u64,
+                message,
+            };
+            let line = encode(&frame);
+            assert!(line.len() <= MAX_LINE, "{line}");
+            assert_eq!(parse(line.as_bytes()), Ok(frame), "{line}");
+        }
+    }
+
+    #[test]
+    fn a_known_line_has_the_documented_checksum() {
+        // The example in docs/protocol.md.
+        let line = encode(&Frame {
+            seq: 42,
+            message: Message::Command { command: 0.35 },
+        });
+        assert_eq!(line, "$CM,42,0.350*20\n");
+    }
+
+    #[test]
+    fn corrupted_lines_are_refused() {
+        let line = encode(&Frame {
+            seq: 3,
+            message: Message::Range {
+                t_ms: 100,
+                range_mm: Some(1500),
+            },
+        });
+        let mut bad = line.clone().into_bytes();
+        bad[8] ^= 0x01;
+        assert!(matches!(parse(&bad), Err(ParseError::Checksum { .. })));
+        assert!(
+            parse(&line.as_bytes()[..line.len() - 4]).is_err(),
+            "truncated"
+        );
+        assert!(matches!(parse(b"$XX,1*00\n"), Err(_)));
+        assert!(parse(b"CM,1,0.1*00\n").is_err(), "no $");
+    }
+
+    #[test]
+    fn the_receiver_drops_and_counts_duplicates_late_and_lost_frames() {
+        let mut rx = Receiver::default();
+        let line = |seq| {
+            encode(&Frame {
+                seq,
+                message: Message::Heartbeat,
+            })
+        };
+        for seq in [0, 1, 1, 4, 2, 5] {
+            rx.accept(line(seq).as_bytes());
+        }
+        assert_eq!(rx.counters.accepted, 4, "0, 1, 4, 5");
+        assert_eq!(rx.counters.duplicates, 1);
+        assert_eq!(rx.counters.out_of_order, 1, "2 after 4");
+        assert_eq!(rx.counters.lost, 2, "2 and 3 skipped");
+    }
+
+    #[test]
+    fn long_lines_are_dropped_and_the_stream_recovers() {
+        let mut buffer = LineBuffer::default();
+        let mut out = Vec::new();
+        buffer.push(&vec![b'x'; 500], &mut out);
+        buffer.push(b"\n$HB,1*", &mut out);
+        buffer.push(b"00\n", &mut out);
+        assert_eq!(buffer.too_long, 1);
+        assert_eq!(out, vec![b"$HB,1*00\n".to_vec()]);
+    }
+}

@@ -1,0 +1,251 @@
+//! The simulated blimp as a gondola would be, on a UDP socket: it runs on its
+//! own clock (`speed` times real time), streams readings at the sensor rate
+//! to whichever controller said hello last, applies the last command it got,
+//! and falls back to the failsafe command when commands stop. It never waits
+//! for the controller. Its true state goes to a CSV file for evaluation.
+
+use std::io::Write as _;
+use std::net::{SocketAddr, UdpSocket};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use blimp_core::{Env, GroundTruth, MotorCommand, COMMAND_MAX, COMMAND_MIN};
+use blimp_sim::{SimConfig, SimEnv};
+use serde::{Deserialize, Serialize};
+
+use crate::protocol::{encode, Frame, LineBuffer, LinkCounters, Message, Receiver, VERSION};
+
+/// How the server runs.
+#[derive(Debug, Clone)]
+pub struct ServerOptions {
+    /// Where to listen.
+    pub listen: SocketAddr,
+    /// Times real time (1 = real time).
+    pub speed: f64,
+    /// Seed of the simulator's disturbances.
+    pub seed: u64,
+    /// No command or heartbeat for this long (simulated seconds) puts the
+    /// gondola in failsafe. Default 2 s: two control periods.
+    pub failsafe_timeout_s: f64,
+    /// Command applied in failsafe. Default 0 (motors off): the blimp is
+    /// near neutral buoyancy and drifts slowly, which is safer than any
+    /// thrust held blindly.
+    pub failsafe_command: f64,
+    /// Stop after this many simulated seconds (None: until stopped).
+    pub seconds: Option<f64>,
+    /// CSV of the true state at every tick.
+    pub truth_log: Option<PathBuf>,
+}
+
+/// What the server saw.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ServerReport {
+    /// Simulated seconds run.
+    pub seconds: f64,
+    /// Floor or ceiling contacts after lift-off.
+    pub collisions: u32,
+    /// Times the gondola entered failsafe.
+    pub failsafe_entries: u64,
+    /// Simulated seconds spent in failsafe.
+    pub failsafe_seconds: f64,
+    /// Commands applied.
+    pub commands: u64,
+    /// What the receiver accepted and dropped.
+    pub counters: LinkCounters,
+    /// Controllers that said hello.
+    pub hellos: u64,
+}
+
+/// Why the server stopped with an error.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ServerError {
+    /// The socket or the log failed.
+    #[error("sim-server: {0}")]
+    Io(#[from] std::io::Error),
+    /// The simulator refused its configuration or could not step.
+    #[error("sim-server: {0}")]
+    Sim(String),
+}
+
+/// Run until `stop` is set or `options.seconds` have been simulated.
+pub fn serve(
+    config: SimConfig,
+    options: &ServerOptions,
+    stop: &Arc<AtomicBool>,
+) -> Result<ServerReport, ServerError> {
+    if !(options.speed.is_finite() && options.speed > 0.0) {
+        return Err(ServerError::Sim(format!(
+            "--speed {} must be a positive number",
+            options.speed
+        )));
+    }
+    if !(COMMAND_MIN..=COMMAND_MAX).contains(&options.failsafe_command) {
+        return Err(ServerError::Sim(format!(
+            "failsafe command {} outside [{COMMAND_MIN}, {COMMAND_MAX}]",
+            options.failsafe_command
+        )));
+    }
+    let socket = UdpSocket::bind(options.listen)?;
+    let mut env = SimEnv::new(config).map_err(|e| ServerError::Sim(e.to_string()))?;
+    let spec = env.spec();
+    let rate_hz = 1.0 / spec.sensor_period_s;
+    env.reset(options.seed)
+        .map_err(|e| ServerError::Sim(e.to_string()))?;
+    let mut log = match &options.truth_log {
+        Some(path) => {
+            let mut file = std::io::BufWriter::new(std::fs::File::create(path)?);
+            writeln!(
+                file,
+                "t_s,height_m,velocity_mps,command,failsafe,collisions"
+            )?;
+            Some(file)
+        }
+        None => None,
+    };
+    let mut report = ServerReport::default();
+    let mut peer: Option<SocketAddr> = None;
+    let mut receiver = Receiver::default();
+    let mut lines = LineBuffer::default();
+    let mut seq = 0u64;
+    let mut command = options.failsafe_command;
+    let mut last_command_s = f64::NEG_INFINITY;
+    let mut failsafe = true;
+    let mut buffer = vec![0u8; 2048];
+    let mut complete = Vec::new();
+    let started = Instant::now();
+    let mut send = |socket: &UdpSocket, to: SocketAddr, message: Message| {
+        let line = encode(&Frame { seq, message });
+        seq += 1;
+        // A controller that went away makes sends fail: the gondola carries on.
+        let _ = socket.send_to(line.as_bytes(), to);
+    };
+    for tick in 1u64.. {
+        let sim_s = tick as f64 * spec.tick_s;
+        if stop.load(Ordering::Relaxed) || options.seconds.is_some_and(|s| sim_s > s + 1e-9) {
+            break;
+        }
+        let deadline = started + Duration::from_secs_f64(sim_s / options.speed);
+        // Listen until this tick is due.
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                break;
+            }
+            socket.set_read_timeout(Some(left.max(Duration::from_micros(100))))?;
+            let (n, from) = match socket.recv_from(&mut buffer) {
+                Ok(x) => x,
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock
+                            | std::io::ErrorKind::TimedOut
+                            | std::io::ErrorKind::ConnectionRefused
+                            | std::io::ErrorKind::Interrupted
+                    ) =>
+                {
+                    continue
+                }
+                Err(e) => return Err(e.into()),
+            };
+            let mut datagram = buffer[..n].to_vec();
+            if datagram.last() != Some(&b'\n') {
+                datagram.push(b'\n');
+            }
+            lines.push(&datagram, &mut complete);
+            for line in complete.drain(..) {
+                match receiver.accept(&line) {
+                    Some(Message::ControllerHello { version }) => {
+                        report.hellos += 1;
+                        peer = Some(from);
+                        if version == VERSION {
+                            send(
+                                &socket,
+                                from,
+                                Message::GondolaHello {
+                                    version: VERSION,
+                                    sensor_rate_hz: rate_hz,
+                                    failsafe_timeout_ms: (options.failsafe_timeout_s * 1000.0)
+                                        .round()
+                                        as u64,
+                                    failsafe_command: options.failsafe_command,
+                                },
+                            );
+                        }
+                    }
+                    Some(Message::Command { command: c }) if Some(from) == peer => {
+                        command = c.clamp(COMMAND_MIN, COMMAND_MAX);
+                        last_command_s = sim_s;
+                        report.commands += 1;
+                    }
+                    Some(Message::Heartbeat) if Some(from) == peer => last_command_s = sim_s,
+                    _ => {}
+                }
+            }
+        }
+        let now_failsafe = sim_s - last_command_s > options.failsafe_timeout_s;
+        if now_failsafe && !failsafe && last_command_s.is_finite() {
+            report.failsafe_entries += 1;
+        }
+        failsafe = now_failsafe;
+        let applied = if failsafe {
+            report.failsafe_seconds += spec.tick_s;
+            options.failsafe_command
+        } else {
+            command
+        };
+        let (motor, _) = MotorCommand::clamped(applied);
+        let step = env
+            .step(motor)
+            .map_err(|e| ServerError::Sim(e.to_string()))?;
+        if let Some(to) = peer {
+            for reading in &step.observation.readings {
+                send(
+                    &socket,
+                    to,
+                    Message::Range {
+                        t_ms: (reading.t_s * 1000.0).round() as u64,
+                        range_mm: reading
+                            .range_m
+                            .map(|m| (m * 1000.0).round().max(0.0) as u32),
+                    },
+                );
+            }
+            if tick % (1.0 / spec.tick_s).round().max(1.0) as u64 == 0 {
+                send(
+                    &socket,
+                    to,
+                    Message::Status {
+                        t_ms: (sim_s * 1000.0).round() as u64,
+                        // The simulator has no battery: a nominal LiPo cell.
+                        battery_mv: 3700,
+                        command: applied,
+                        failsafe,
+                    },
+                );
+            }
+        }
+        let truth = env.true_state();
+        if let (Some(file), Some(t)) = (log.as_mut(), truth) {
+            writeln!(
+                file,
+                "{},{},{},{},{},{}",
+                t.t_s,
+                t.height_m,
+                t.velocity_mps,
+                applied,
+                u8::from(failsafe),
+                t.collisions
+            )?;
+        }
+        report.seconds = sim_s;
+        report.collisions = truth.map_or(0, |t| t.collisions);
+    }
+    if let Some(mut file) = log {
+        file.flush()?;
+    }
+    report.counters = receiver.counters;
+    Ok(report)
+}
