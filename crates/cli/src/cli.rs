@@ -304,4 +304,7 @@ pub struct LearnArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Live terminal view instead of the progress bar (a single run only).
+    #[arg(long)]
+    pub tui: bool,
 }

@@ -461,6 +461,19 @@ impl QFunction for GpQ {
     fn settle(&mut self) {
         self.finish_fits();
     }
+
+    fn fitted_numbers(&self) -> Vec<(&'static str, f64)> {
+        let h = self.gp.hyperparameters();
+        let ls = &h.kernel.length_scales;
+        let at = |i: usize| ls.get(i).copied().unwrap_or(f64::NAN);
+        vec![
+            ("l_d", at(0)),
+            ("l_v", at(1)),
+            ("l_a", at(2)),
+            ("sf2", h.kernel.signal_variance),
+            ("sn2", h.noise_variance),
+        ]
+    }
 }
 
 /// Format version of [`ModelFile`].

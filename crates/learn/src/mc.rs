@@ -25,6 +25,12 @@ pub trait QFunction {
     /// Finish any work still running in the background (a hyperparameter
     /// fit, say), so what is read next reflects everything learned.
     fn settle(&mut self) {}
+
+    /// The representation's fitted numbers (hyperparameters), named, for
+    /// live views; none by default.
+    fn fitted_numbers(&self) -> Vec<(&'static str, f64)> {
+        Vec::new()
+    }
 }
 
 /// Exploration rate over time: `floor + (start - floor) exp(-t / decay_s)`.

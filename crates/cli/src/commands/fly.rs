@@ -112,11 +112,14 @@ struct Pilot {
     epsilon: EpsilonSchedule,
     last_estimate: Option<StateEstimate>,
     verbose: bool,
+    live: Option<crate::live::LiveView>,
 }
 
 impl Pilot {
     fn note(&mut self, t_s: f64, what: String) {
-        if self.verbose {
+        if let Some(view) = &mut self.live {
+            view.state.event = Some(format!("{t_s:.0} s: {what}"));
+        } else if self.verbose {
             eprintln!("[{t_s:7.1} s] {what}");
         }
         self.events.push((t_s, what));
@@ -209,6 +212,18 @@ impl Controller for Pilot {
         let action = self.learner.decide(estimate, target_m)?;
         if let Some(d) = self.learner.last_decision() {
             self.decisions.push(d);
+            let link = Some(self.health());
+            if let Some(view) = &mut self.live {
+                let learner = &self.learner;
+                // A terminal that cannot be drawn on must not stop the flight.
+                let _ = view.update(
+                    &d,
+                    estimate.height_m,
+                    learner.q().fitted_numbers(),
+                    link,
+                    |d, v| learner.greedy(d, v),
+                );
+            }
         }
         if self.learner.is_learning() && t_s >= self.next_checkpoint_s {
             self.checkpoint(t_s);
@@ -369,6 +384,14 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         epsilon,
         last_estimate: None,
         verbose: !args.quiet,
+        live: if args.tui {
+            Some(crate::live::LiveView::start(
+                format!("blimp fly {address}"),
+                config.flight.target_m,
+            )?)
+        } else {
+            None
+        },
     };
     let mut ticks = TruthLog::default();
     let plan = FlightPlan {
@@ -376,7 +399,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         seed,
         target_m: config.flight.target_m,
     };
-    if !args.quiet {
+    if !args.quiet && !args.tui {
         eprintln!(
             "flying {} at {}x real time: {} s learning{}; checkpoints every {} s to {}",
             address,
@@ -399,6 +422,8 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     if let Err(e) = failsafe_sent {
         eprintln!("warning: the final failsafe command could not be sent: {e}");
     }
+    // Leave the live view before anything is printed.
+    pilot.live = None;
     let stopped = stop.load(Ordering::Relaxed);
     let seconds_flown = flown.ticks as f64 * env_tick(&ticks);
     pilot.learner.q_mut().settle();

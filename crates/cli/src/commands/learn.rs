@@ -266,7 +266,12 @@ fn run_one(
     let wall = Instant::now();
     let q = GpQ::new(config.gp.clone(), FitMode::Deterministic, &config.learn)?;
     let learner = MonteCarloLearner::new(q, config.learn.clone(), config.epsilon.clone(), seed)?;
-    let progress = if show_progress {
+    let progress = if show_progress && args.tui {
+        Progress::Live(std::sync::Mutex::new(crate::live::LiveView::start(
+            format!("blimp learn, seed {seed}"),
+            config.flight.target_m,
+        )?))
+    } else if show_progress {
         let bar = ProgressBar::new(args.seconds as u64);
         bar.set_style(
             ProgressStyle::with_template("{bar:30} {pos:>5}/{len} s  {msg}")
@@ -290,8 +295,10 @@ fn run_one(
         true,
         &progress,
     )?;
-    if let Progress::Detailed(bar) = &progress {
-        bar.finish();
+    match progress {
+        Progress::Detailed(bar) => bar.finish(),
+        // Leave the live view before the summary is printed.
+        other => drop(other),
     }
     let OnlineRun {
         mut learner,

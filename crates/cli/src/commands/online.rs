@@ -20,6 +20,8 @@ pub enum Progress {
     Detailed(ProgressBar),
     /// A bar shared by many runs, advanced by simulated seconds.
     Shared(ProgressBar),
+    /// The live terminal view (`--tui`).
+    Live(std::sync::Mutex<crate::live::LiveView>),
 }
 
 /// One point of a learning curve.
@@ -81,7 +83,7 @@ impl<Q: QFunction> Instrumented<'_, Q> {
         }
     }
 
-    fn show(&mut self, d: &Decision) {
+    fn show(&mut self, d: &Decision, height_m: f64) {
         let offset = d.state[0];
         self.recent_sq.push_back(offset * offset);
         if self.recent_sq.len() > 60 {
@@ -89,6 +91,14 @@ impl<Q: QFunction> Instrumented<'_, Q> {
         }
         match self.progress {
             Progress::Silent => {}
+            Progress::Live(view) => {
+                let mut view = view.lock().unwrap_or_else(|p| p.into_inner());
+                let learner = &self.learner;
+                // A terminal that cannot be drawn on must not stop the flight.
+                let _ = view.update(d, height_m, learner.q().fitted_numbers(), None, |d, v| {
+                    learner.greedy(d, v)
+                });
+            }
             Progress::Shared(bar) => bar.inc(self.learner.period_s().round().max(1.0) as u64),
             Progress::Detailed(bar) => {
                 let rms = (self.recent_sq.iter().sum::<f64>() / self.recent_sq.len() as f64).sqrt();
@@ -118,7 +128,7 @@ impl<Q: QFunction> Controller for Instrumented<'_, Q> {
         let action = self.learner.decide(estimate, target_m)?;
         if let Some(d) = self.learner.last_decision() {
             self.decisions.push(d);
-            self.show(&d);
+            self.show(&d, estimate.height_m);
         }
         while self
             .checkpoints

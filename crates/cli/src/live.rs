@@ -1,0 +1,498 @@
+//! The live terminal view of `blimp fly --tui` and `blimp learn --tui`:
+//! altitude and target over the last minutes, the learner's numbers, link
+//! quality, and the current greedy policy as a small heatmap. Fits a plain
+//! 80x24 terminal. Raw mode is not used, so Ctrl-C still stops the flight.
+
+use std::collections::VecDeque;
+use std::io::Stdout;
+use std::time::{Duration, Instant};
+
+use blimp_link::LinkHealth;
+use ratatui::backend::{Backend, CrosstermBackend};
+use ratatui::layout::{Constraint, Layout, Rect};
+use ratatui::style::{Color, Style};
+use ratatui::symbols::Marker;
+use ratatui::text::{Line, Span};
+use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType, Paragraph};
+use ratatui::{Frame, Terminal};
+
+/// Seconds of altitude history shown.
+pub const HISTORY_S: f64 = 120.0;
+/// Heatmap grid: `d` from +1.5 (top) to -1.5 m, `v` from -0.3 to 0.3 m/s.
+pub const POLICY_ROWS: usize = 7;
+/// Heatmap columns.
+pub const POLICY_COLS: usize = 13;
+
+/// The `(d, v)` of heatmap cell `(row, col)`.
+pub fn policy_cell(row: usize, col: usize) -> (f64, f64) {
+    let d = 1.5 - 3.0 * row as f64 / (POLICY_ROWS - 1) as f64;
+    let v = -0.3 + 0.6 * col as f64 / (POLICY_COLS - 1) as f64;
+    (d, v)
+}
+
+/// Everything the view shows.
+#[derive(Debug, Clone, Default)]
+pub struct LiveState {
+    /// First line: what is flying.
+    pub title: String,
+    /// Flight time, seconds.
+    pub t_s: f64,
+    /// Target altitude, metres.
+    pub target_m: f64,
+    /// (time, estimated height) over the last [`HISTORY_S`].
+    pub heights: VecDeque<(f64, f64)>,
+    /// The last command.
+    pub action: f64,
+    /// Whether it was random.
+    pub random: bool,
+    /// Exploration rate.
+    pub epsilon: f64,
+    /// Samples in the GP.
+    pub samples: usize,
+    /// The Q-function's fitted numbers (hyperparameters), named.
+    pub hyper: Vec<(&'static str, f64)>,
+    /// Greedy actions, `POLICY_ROWS` x `POLICY_COLS`, row-major.
+    pub policy: Vec<f64>,
+    /// The link, when flying hardware.
+    pub link: Option<LinkHealth>,
+    /// Messages accepted per second of wall time.
+    pub messages_per_s: f64,
+    /// The latest event ("link lost", ...).
+    pub event: Option<String>,
+}
+
+impl LiveState {
+    /// Record the estimated height at `t_s`, keeping [`HISTORY_S`] of it.
+    pub fn push_height(&mut self, t_s: f64, height_m: f64) {
+        self.heights.push_back((t_s, height_m));
+        while self
+            .heights
+            .front()
+            .is_some_and(|(t, _)| *t < t_s - HISTORY_S)
+        {
+            self.heights.pop_front();
+        }
+    }
+}
+
+fn action_colour(a: f64) -> Color {
+    // Red up, blue down, as in the PNG heatmaps; white-ish near zero.
+    let x = (a / blimp_core::COMMAND_MAX).clamp(-1.0, 1.0);
+    let fade = |t: f64| (255.0 * (1.0 - t.abs())).round() as u8;
+    if x >= 0.0 {
+        Color::Rgb(255, fade(x), fade(x))
+    } else {
+        Color::Rgb(fade(x), fade(x), 255)
+    }
+}
+
+/// Draw `state` into `frame` (any size; laid out for 80x24).
+pub fn draw(frame: &mut Frame, state: &LiveState) {
+    let [title, middle, bottom] = Layout::vertical([
+        Constraint::Length(1),
+        Constraint::Min(8),
+        Constraint::Length(POLICY_ROWS as u16 + 2),
+    ])
+    .areas(frame.area());
+    frame.render_widget(
+        Paragraph::new(Line::from(vec![
+            Span::styled(state.title.clone(), Style::default().fg(Color::Yellow)),
+            Span::raw(format!("  t = {:.0} s", state.t_s)),
+            Span::raw(
+                state
+                    .event
+                    .as_ref()
+                    .map_or(String::new(), |e| format!("  | {e}")),
+            ),
+        ])),
+        title,
+    );
+    let [chart_area, numbers] =
+        Layout::horizontal([Constraint::Min(40), Constraint::Length(28)]).areas(middle);
+    draw_altitude(frame, chart_area, state);
+    draw_numbers(frame, numbers, state);
+    let [policy, link] = Layout::horizontal([
+        Constraint::Length(POLICY_COLS as u16 * 2 + 12),
+        Constraint::Min(20),
+    ])
+    .areas(bottom);
+    draw_policy(frame, policy, state);
+    draw_link(frame, link, state);
+}
+
+fn draw_altitude(frame: &mut Frame, area: Rect, state: &LiveState) {
+    let points: Vec<(f64, f64)> = state.heights.iter().copied().collect();
+    let t1 = state.t_s.max(1.0);
+    let t0 = (t1 - HISTORY_S).max(0.0);
+    let (mut lo, mut hi) = (state.target_m - 1.0, state.target_m + 1.0);
+    for (_, h) in &points {
+        lo = lo.min(*h);
+        hi = hi.max(*h);
+    }
+    let target = [(t0, state.target_m), (t1, state.target_m)];
+    let datasets = vec![
+        Dataset::default()
+            .name("target")
+            .marker(Marker::Braille)
+            .graph_type(GraphType::Line)
+            .style(Style::default().fg(Color::DarkGray))
+            .data(&target),
+        Dataset::default()
+            .name("height")
+            .marker(Marker::Braille)
+            .graph_type(GraphType::Line)
+            .style(Style::default().fg(Color::Cyan))
+            .data(&points),
+    ];
+    let chart = Chart::new(datasets)
+        .block(Block::bordered().title(format!("altitude, last {HISTORY_S:.0} s (m)")))
+        .x_axis(
+            Axis::default()
+                .bounds([t0, t1])
+                .labels([format!("{t0:.0}"), format!("{t1:.0} s")]),
+        )
+        .y_axis(
+            Axis::default()
+                .bounds([lo, hi])
+                .labels([format!("{lo:.1}"), format!("{hi:.1}")]),
+        );
+    frame.render_widget(chart, area);
+}
+
+fn draw_numbers(frame: &mut Frame, area: Rect, state: &LiveState) {
+    let mut lines = vec![
+        Line::from(format!(
+            "action   {:+.2}{}",
+            state.action,
+            if state.random { " (random)" } else { "" }
+        )),
+        Line::from(format!("epsilon  {:.3}", state.epsilon)),
+        Line::from(format!("samples  {}", state.samples)),
+        Line::from(format!(
+            "height   {}",
+            state
+                .heights
+                .back()
+                .map_or("-".to_string(), |(_, h)| format!("{h:.2} m"))
+        )),
+    ];
+    if !state.hyper.is_empty() {
+        lines.push(Line::from("hyperparameters"));
+        for pair in state.hyper.chunks(2) {
+            let cells: Vec<String> = pair
+                .iter()
+                .map(|(name, value)| format!("{name} {value:<6.3}"))
+                .collect();
+            lines.push(Line::from(format!(" {}", cells.join(" "))));
+        }
+    }
+    frame.render_widget(
+        Paragraph::new(lines).block(Block::bordered().title("learner")),
+        area,
+    );
+}
+
+fn draw_policy(frame: &mut Frame, area: Rect, state: &LiveState) {
+    let mut lines = Vec::with_capacity(POLICY_ROWS);
+    for row in 0..POLICY_ROWS {
+        let (d, _) = policy_cell(row, 0);
+        let mut spans = vec![Span::raw(format!("{d:+.1} "))];
+        for col in 0..POLICY_COLS {
+            let a = state
+                .policy
+                .get(row * POLICY_COLS + col)
+                .copied()
+                .unwrap_or(0.0);
+            spans.push(Span::styled("██", Style::default().fg(action_colour(a))));
+        }
+        lines.push(Line::from(spans));
+    }
+    frame.render_widget(
+        Paragraph::new(lines).block(Block::bordered().title("policy d x v (red up)")),
+        area,
+    );
+}
+
+fn draw_link(frame: &mut Frame, area: Rect, state: &LiveState) {
+    let lines = match &state.link {
+        Some(h) => {
+            let c = h.counters;
+            vec![
+                Line::from(vec![
+                    Span::raw("link     "),
+                    if h.up {
+                        Span::styled("up", Style::default().fg(Color::Green))
+                    } else {
+                        Span::styled("LOST: failsafe", Style::default().fg(Color::Red))
+                    },
+                ]),
+                Line::from(format!("messages {:.0}/s", state.messages_per_s)),
+                Line::from(format!(
+                    "dropped  {} (bad {}, dup {}, late {})",
+                    c.malformed + c.checksum_failures + c.duplicates + c.out_of_order,
+                    c.malformed + c.checksum_failures,
+                    c.duplicates,
+                    c.out_of_order
+                )),
+                Line::from(format!("lost     {}  outages {}", c.lost, h.outages)),
+                Line::from(format!("deadline misses {}", h.deadline_misses)),
+                Line::from(format!(
+                    "battery  {}",
+                    h.gondola.battery_mv.map_or("-".to_string(), |mv| format!(
+                        "{:.2} V",
+                        f64::from(mv) / 1000.0
+                    ))
+                )),
+            ]
+        }
+        None => vec![Line::from("simulator (no link)")],
+    };
+    frame.render_widget(
+        Paragraph::new(lines).block(Block::bordered().title("link")),
+        area,
+    );
+}
+
+/// A live view and what it shows, updated by a flight.
+pub struct LiveView {
+    /// The terminal.
+    pub live: Live<CrosstermBackend<Stdout>>,
+    /// The numbers.
+    pub state: LiveState,
+    accepted: Option<(Instant, u64)>,
+}
+
+impl LiveView {
+    /// Take over the terminal.
+    pub fn start(title: String, target_m: f64) -> anyhow::Result<LiveView> {
+        Ok(LiveView {
+            live: Live::on_stdout()?,
+            state: LiveState {
+                title,
+                target_m,
+                ..LiveState::default()
+            },
+            accepted: None,
+        })
+    }
+
+    /// Take in one decision, and redraw if due (computing the policy grid
+    /// with `greedy` only then).
+    pub fn update(
+        &mut self,
+        decision: &blimp_learn::mc::Decision,
+        height_m: f64,
+        hyper: Vec<(&'static str, f64)>,
+        link: Option<LinkHealth>,
+        greedy: impl Fn(f64, f64) -> f64,
+    ) -> anyhow::Result<()> {
+        let s = &mut self.state;
+        s.t_s = decision.t_s;
+        s.action = decision.action;
+        s.random = decision.random;
+        s.epsilon = decision.epsilon;
+        s.samples = decision.samples;
+        s.push_height(decision.t_s, height_m);
+        if let Some(h) = &link {
+            let now = (Instant::now(), h.counters.accepted);
+            if let Some((then, count)) = self.accepted {
+                let dt = now.0.duration_since(then).as_secs_f64();
+                if dt >= 1.0 {
+                    s.messages_per_s = (now.1 - count) as f64 / dt;
+                    self.accepted = Some(now);
+                }
+            } else {
+                self.accepted = Some(now);
+            }
+        }
+        s.link = link;
+        if self.live.due() {
+            s.hyper = hyper;
+            s.policy = (0..POLICY_ROWS * POLICY_COLS)
+                .map(|k| {
+                    let (d, v) = policy_cell(k / POLICY_COLS, k % POLICY_COLS);
+                    greedy(d, v)
+                })
+                .collect();
+            self.live.show(&self.state)?;
+        }
+        Ok(())
+    }
+}
+
+/// A terminal showing the view, redrawn at most every `every`.
+pub struct Live<B: Backend> {
+    terminal: Terminal<B>,
+    every: Duration,
+    last: Option<Instant>,
+    alternate: bool,
+}
+
+impl Live<CrosstermBackend<Stdout>> {
+    /// Take over the terminal (alternate screen) for the flight.
+    pub fn on_stdout() -> anyhow::Result<Self> {
+        use ratatui::crossterm::{cursor, execute, terminal};
+        let mut stdout = std::io::stdout();
+        execute!(stdout, terminal::EnterAlternateScreen, cursor::Hide)?;
+        let terminal = Terminal::new(CrosstermBackend::new(stdout))?;
+        Ok(Live {
+            terminal,
+            every: Duration::from_millis(250),
+            last: None,
+            alternate: true,
+        })
+    }
+}
+
+impl<B: Backend> Live<B> {
+    /// A view on any backend (a `TestBackend` in tests), redrawn every time.
+    #[cfg(test)]
+    pub fn on(backend: B) -> anyhow::Result<Self> {
+        Ok(Live {
+            terminal: Terminal::new(backend).map_err(|e| anyhow::anyhow!("terminal: {e}"))?,
+            every: Duration::ZERO,
+            last: None,
+            alternate: false,
+        })
+    }
+
+    /// Whether a redraw is due.
+    pub fn due(&self) -> bool {
+        self.last.is_none_or(|t| t.elapsed() >= self.every)
+    }
+
+    /// Redraw now.
+    pub fn show(&mut self, state: &LiveState) -> anyhow::Result<()> {
+        self.terminal
+            .draw(|f| draw(f, state))
+            .map_err(|e| anyhow::anyhow!("terminal: {e}"))?;
+        self.last = Some(Instant::now());
+        Ok(())
+    }
+
+    /// The backend (for tests).
+    #[cfg(test)]
+    pub fn backend(&self) -> &B {
+        self.terminal.backend()
+    }
+}
+
+impl<B: Backend> Drop for Live<B> {
+    fn drop(&mut self) {
+        if self.alternate {
+            use ratatui::crossterm::{cursor, execute, terminal};
+            let _ = execute!(
+                std::io::stdout(),
+                cursor::Show,
+                terminal::LeaveAlternateScreen
+            );
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ratatui::backend::TestBackend;
+
+    fn state() -> LiveState {
+        let mut s = LiveState {
+            title: "blimp fly udp://127.0.0.1:9000".into(),
+            t_s: 150.0,
+            target_m: 2.0,
+            action: 0.42,
+            epsilon: 0.23,
+            samples: 143,
+            hyper: vec![
+                ("l_d", 0.41),
+                ("l_v", 0.12),
+                ("l_a", 1.6),
+                ("sf2", 1.3),
+                ("sn2", 0.05),
+            ],
+            // The DP's shape: up below the switching line, down above it.
+            policy: (0..POLICY_ROWS * POLICY_COLS)
+                .map(|k| {
+                    let (d, v) = policy_cell(k / POLICY_COLS, k % POLICY_COLS);
+                    if d + 2.0 * v < 0.0 {
+                        0.8
+                    } else {
+                        -0.8
+                    }
+                })
+                .collect(),
+            link: Some(LinkHealth {
+                up: false,
+                outages: 1,
+                deadline_misses: 3,
+                ..LinkHealth::default()
+            }),
+            messages_per_s: 11.0,
+            event: Some("link lost".into()),
+            ..LiveState::default()
+        };
+        for k in 0..1500 {
+            let t = f64::from(k) * 0.1;
+            s.push_height(t, 2.0 + 0.3 * (t / 10.0).sin());
+        }
+        s
+    }
+
+    fn text(backend: &TestBackend) -> String {
+        let buffer = backend.buffer();
+        let mut out = String::new();
+        for y in 0..buffer.area.height {
+            for x in 0..buffer.area.width {
+                out.push_str(buffer[(x, y)].symbol());
+            }
+            out.push('\n');
+        }
+        out
+    }
+
+    #[test]
+    fn the_view_fits_80_by_24_and_shows_what_matters() {
+        let mut live = Live::on(TestBackend::new(80, 24)).expect("terminal");
+        live.show(&state()).expect("draw");
+        let screen = text(live.backend());
+        for needle in [
+            "altitude",
+            "epsilon  0.230",
+            "samples  143",
+            "l_d 0.410",
+            "LOST: failsafe",
+            "deadline misses 3",
+            "messages 11/s",
+            "policy",
+            "link lost",
+        ] {
+            assert!(screen.contains(needle), "`{needle}` missing in\n{screen}");
+        }
+        let kept = state().heights.len();
+        assert!(
+            (1199..=1201).contains(&kept),
+            "history trimmed to 120 s at 10 Hz: {kept}"
+        );
+    }
+
+    #[test]
+    fn the_heatmap_is_red_where_the_policy_climbs_and_blue_where_it_sinks() {
+        let mut live = Live::on(TestBackend::new(80, 24)).expect("terminal");
+        live.show(&state()).expect("draw");
+        let buffer = live.backend().buffer();
+        let colours: Vec<Color> = (0..buffer.area.height)
+            .flat_map(|y| (0..buffer.area.width).map(move |x| (x, y)))
+            .filter(|(x, y)| buffer[(*x, *y)].symbol() == "█")
+            .map(|(x, y)| buffer[(x, y)].fg)
+            .collect();
+        assert_eq!(colours.len(), POLICY_ROWS * POLICY_COLS * 2);
+        assert!(colours.contains(&Color::Rgb(255, 0, 0)));
+        assert!(colours.contains(&Color::Rgb(0, 0, 255)));
+    }
+
+    #[test]
+    fn a_tiny_terminal_does_not_panic() {
+        let mut live = Live::on(TestBackend::new(20, 6)).expect("terminal");
+        live.show(&state()).expect("draw");
+    }
+}

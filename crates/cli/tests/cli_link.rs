@@ -1,0 +1,318 @@
+//! `blimp sim-server` and `blimp fly` end to end over real UDP sockets on
+//! 127.0.0.1, at 20x real time: a whole learning flight, a server killed
+//! mid-flight and a resume against its restart, a lossy link, and a damaged
+//! checkpoint.
+
+mod common;
+
+use std::net::{SocketAddr, UdpSocket};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use common::{blimp, fresh_dir};
+
+const SPEED: &str = "20";
+
+fn free_port() -> u16 {
+    UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .map(|a| a.port())
+        .expect("a free port")
+}
+
+fn server(port: u16, truth: &Path, seconds: &str) -> Child {
+    let child = Command::new(env!("CARGO_BIN_EXE_blimp"))
+        .args([
+            "sim-server",
+            "--listen",
+            &format!("127.0.0.1:{port}"),
+            "--speed",
+            SPEED,
+            "--seed",
+            "3",
+            "--seconds",
+            seconds,
+            "--truth",
+            truth.to_str().expect("utf-8"),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("sim-server starts");
+    std::thread::sleep(Duration::from_millis(300));
+    child
+}
+
+fn fly(port: u16, out: &Path, cache: &Path, extra: &[&str]) -> std::process::Output {
+    let link = format!("udp://127.0.0.1:{port}");
+    let mut args = vec![
+        "fly",
+        "--link",
+        &link,
+        "--speed",
+        SPEED,
+        "--quiet",
+        "--cache",
+        cache.to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+    ];
+    args.extend_from_slice(extra);
+    blimp(&args)
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).expect("read")).expect("json")
+}
+
+/// Rows of the server's truth log: (t, height, failsafe, collisions).
+fn truth(path: &Path) -> Vec<(f64, f64, bool, u64)> {
+    let mut reader = csv::Reader::from_path(path).expect("truth log");
+    reader
+        .records()
+        .map(|r| {
+            let r = r.expect("row");
+            let num = |i: usize| r[i].parse::<f64>().expect("number");
+            (num(0), num(1), &r[4] == "1", num(5) as u64)
+        })
+        .collect()
+}
+
+#[test]
+fn a_served_blimp_learns_over_udp_without_collisions() {
+    let dir = fresh_dir("link-flight");
+    let port = free_port();
+    let truth_path = dir.join("truth.csv");
+    // 300 s of learning and a 60 s hold, at 20x: 18 s of wall time.
+    let mut srv = server(port, &truth_path, "380");
+    let out = dir.join("run");
+    let o = fly(
+        port,
+        &out,
+        &dir.join("cache"),
+        // A generous link timeout (5 flight seconds = 250 ms of wall time)
+        // so a test machine busy with other tests does not fake an outage.
+        &[
+            "--seconds",
+            "300",
+            "--hold-seconds",
+            "60",
+            "--link-timeout",
+            "5",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let _ = srv.wait();
+    let summary = json(&out.join("summary.json"));
+    assert_eq!(summary["link_health"]["outages"], 0, "{summary}");
+    assert!(summary["samples"].as_u64().unwrap_or(0) > 200, "{summary}");
+    assert!(summary["link_health"]["readings"].as_u64().unwrap_or(0) > 3000);
+    for file in [
+        "model.json",
+        "checkpoint.json",
+        "trace.csv",
+        "policy.png",
+        "altitude.png",
+    ] {
+        assert!(out.join(file).exists(), "{file}");
+    }
+    // The server's own record: no collision after lift-off, and the hold
+    // (the last 60 s the controller commanded) near the target. A learner
+    // flying at 1 Hz on a bang-bang-like policy chatters by some 10-20 cm;
+    // `blimp learn`'s holds from the target are of the same size.
+    let rows = truth(&truth_path);
+    assert_eq!(rows.last().map(|r| r.3), Some(0), "collisions");
+    let end = rows.iter().rposition(|r| !r.2).expect("commanded rows");
+    let t_end = rows[end].0;
+    let hold: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.0 > t_end - 60.0 && r.0 <= t_end)
+        .map(|r| (r.1 - 2.0).powi(2))
+        .collect();
+    let rms = (hold.iter().sum::<f64>() / hold.len() as f64).sqrt();
+    assert!(rms < 0.35, "hold RMS {rms} m (true, from the server)");
+}
+
+#[test]
+fn a_killed_server_means_failsafe_and_a_checkpoint_and_resume_continues() {
+    let dir = fresh_dir("link-kill");
+    let port = free_port();
+    let mut srv = server(port, &dir.join("truth-1.csv"), "1000");
+    let out = dir.join("run");
+    let cache = dir.join("cache");
+    let flight = {
+        let (out, cache) = (out.clone(), cache.clone());
+        std::thread::spawn(move || {
+            fly(
+                port,
+                &out,
+                &cache,
+                &["--seconds", "120", "--checkpoint-every", "10"],
+            )
+        })
+    };
+    // Kill it about 60 s (flight time) in: no goodbye, as a crash.
+    std::thread::sleep(Duration::from_millis(3300));
+    srv.kill().expect("kill");
+    let _ = srv.wait();
+    let o = flight.join().expect("fly thread");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = json(&out.join("summary.json"));
+    assert!(
+        summary["link_health"]["outages"].as_u64() >= Some(1),
+        "{summary}"
+    );
+    assert!(
+        summary["link_health"]["seconds_lost"].as_f64() > Some(20.0),
+        "{summary}"
+    );
+    let events = summary["events"].to_string();
+    assert!(events.contains("link lost"), "{events}");
+    let checkpoint = json(&out.join("checkpoint.json"));
+    let saved = checkpoint["model"]["gp"]["inputs"]
+        .as_array()
+        .map_or(0, |a| a.len() / 3);
+    assert!(saved > 20, "samples learned before the kill: {saved}");
+
+    // A restarted server, and fly --resume: the same samples to start with.
+    let mut srv = server(port, &dir.join("truth-2.csv"), "1000");
+    let o = fly(
+        port,
+        &out,
+        &cache,
+        &["--resume", out.to_str().expect("utf-8"), "--seconds", "30"],
+    );
+    let _ = srv.kill();
+    let _ = srv.wait();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let resumed = json(&out.join("summary.json"));
+    assert_eq!(
+        resumed["resumed_from"]["samples"].as_u64(),
+        Some(saved as u64)
+    );
+    assert!(resumed["samples"].as_u64() >= Some(saved as u64));
+    assert!(
+        resumed["learning_seconds_total"].as_f64() > checkpoint["learning_s"].as_f64(),
+        "{resumed}"
+    );
+}
+
+/// Forwards datagrams between a client and a server, dropping, duplicating,
+/// reordering and delaying some (deterministically: every n-th).
+fn lossy_relay(server: SocketAddr, stop: Arc<AtomicBool>) -> SocketAddr {
+    let socket = UdpSocket::bind("127.0.0.1:0").expect("relay");
+    let addr = socket.local_addr().expect("addr");
+    socket
+        .set_read_timeout(Some(Duration::from_millis(20)))
+        .expect("timeout");
+    std::thread::spawn(move || {
+        let mut client: Option<SocketAddr> = None;
+        let mut held: Option<(Vec<u8>, SocketAddr)> = None;
+        let mut buf = [0u8; 2048];
+        let mut count = 0u64;
+        while !stop.load(Ordering::Relaxed) {
+            let Ok((n, from)) = socket.recv_from(&mut buf) else {
+                continue;
+            };
+            let to = if from == server {
+                match client {
+                    Some(c) => c,
+                    None => continue,
+                }
+            } else {
+                client = Some(from);
+                server
+            };
+            count += 1;
+            let data = buf[..n].to_vec();
+            match count % 10 {
+                3 => {} // lost
+                5 => {
+                    let _ = socket.send_to(&data, to); // duplicated
+                    let _ = socket.send_to(&data, to);
+                }
+                7 => held = Some((data, to)), // sent after the next one
+                9 => {
+                    std::thread::sleep(Duration::from_millis(3)); // delayed
+                    let _ = socket.send_to(&data, to);
+                }
+                _ => {
+                    let _ = socket.send_to(&data, to);
+                    if let Some((d, t)) = held.take() {
+                        let _ = socket.send_to(&d, t);
+                    }
+                }
+            }
+        }
+    });
+    addr
+}
+
+#[test]
+fn a_lossy_link_is_counted_not_fatal() {
+    let dir = fresh_dir("link-lossy");
+    let port = free_port();
+    let mut srv = server(port, &dir.join("truth.csv"), "1000");
+    let stop = Arc::new(AtomicBool::new(false));
+    let relay = lossy_relay(([127, 0, 0, 1], port).into(), Arc::clone(&stop));
+    let out = dir.join("run");
+    let o = fly(
+        relay.port(),
+        &out,
+        &dir.join("cache"),
+        &["--seconds", "60", "--link-timeout", "5"],
+    );
+    stop.store(true, Ordering::Relaxed);
+    let _ = srv.kill();
+    let _ = srv.wait();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = json(&out.join("summary.json"));
+    let counters = &summary["link_health"]["counters"];
+    for key in ["lost", "duplicates", "out_of_order"] {
+        assert!(counters[key].as_u64() > Some(0), "{key}: {counters}");
+    }
+    assert!(
+        summary["samples"].as_u64() > Some(20),
+        "it still learned: {summary}"
+    );
+}
+
+#[test]
+fn a_damaged_checkpoint_is_refused_and_left_alone() {
+    let dir = fresh_dir("link-damaged");
+    let path = dir.join("checkpoint.json");
+    for (content, says) in [
+        ("{\"format\": \"blimp-rl fly ch", "damaged"),
+        (
+            "{\"format\": \"blimp-rl fly checkpoint\", \"version\": 99}",
+            "version 99",
+        ),
+        (
+            "{\"format\": \"blimp-rl fly checkpoint\", \"version\": 1}",
+            "incomplete",
+        ),
+    ] {
+        std::fs::write(&path, content).expect("write");
+        let o = blimp(&[
+            "fly",
+            "--link",
+            "udp://127.0.0.1:9",
+            "--resume",
+            dir.to_str().expect("utf-8"),
+        ]);
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(says), "{err}");
+        assert_eq!(
+            std::fs::read_to_string(&path).expect("read"),
+            content,
+            "untouched"
+        );
+    }
+    let o = blimp(&["fly", "--link", "tcp://somewhere:1"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("tcp://somewhere:1"));
+}
