@@ -259,7 +259,7 @@ impl Env for GondolaEnv {
                 self.transport
                     .receive(retry.saturating_duration_since(Instant::now()), &mut lines)
                     .map_err(link_err)?;
-                let arrived: Vec<Vec<u8>> = lines.drain(..).collect();
+                let arrived: Vec<Vec<u8>> = std::mem::take(&mut lines);
                 for line in arrived {
                     match self.receiver.accept(&line) {
                         Some(Message::GondolaHello {
@@ -345,7 +345,10 @@ impl Env for GondolaEnv {
             // The gondola's clock may have restarted meanwhile, and a
             // restarted gondola streams only to a controller that greets it.
             self.clock_offset_s = None;
-            if self.tick % (0.5 / self.tick_s).round().max(1.0) as u64 == 0 {
+            if self
+                .tick
+                .is_multiple_of((0.5 / self.tick_s).round().max(1.0) as u64)
+            {
                 self.send(Message::ControllerHello { version: VERSION })?;
             }
         }

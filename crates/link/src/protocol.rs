@@ -150,7 +150,7 @@ pub fn encode(frame: &Frame) -> String {
         Message::Heartbeat => format!("HB,{seq}"),
     };
     let mut line = String::with_capacity(body.len() + 6);
-    let _ = write!(line, "${body}*{:02X}\n", checksum(body.as_bytes()));
+    let _ = writeln!(line, "${body}*{:02X}", checksum(body.as_bytes()));
     line
 }
 
@@ -488,7 +488,7 @@ mod tests {
             parse(&line.as_bytes()[..line.len() - 4]).is_err(),
             "truncated"
         );
-        assert!(matches!(parse(b"$XX,1*00\n"), Err(_)));
+        assert!(parse(b"$XX,1*00\n").is_err(), "unknown type");
         assert!(parse(b"CM,1,0.1*00\n").is_err(), "no $");
     }
 

@@ -213,7 +213,7 @@ pub fn serve(
                     },
                 );
             }
-            if tick % (1.0 / spec.tick_s).round().max(1.0) as u64 == 0 {
+            if tick.is_multiple_of((1.0 / spec.tick_s).round().max(1.0) as u64) {
                 send(
                     &socket,
                     to,

@@ -23,7 +23,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use super::figures::{median, percentile};
-use super::online::{learn_online, OnlineRun, Progress, TruthLog};
+use super::online::{learn_online, OnlineRun, Progress, Schedule, TruthLog};
 use crate::cli::LearnArgs;
 
 /// How often the learning curve (policy error vs DP) is recorded, seconds.
@@ -267,10 +267,12 @@ fn run_one(
     let q = GpQ::new(config.gp.clone(), FitMode::Deterministic, &config.learn)?;
     let learner = MonteCarloLearner::new(q, config.learn.clone(), config.epsilon.clone(), seed)?;
     let progress = if show_progress && args.tui {
-        Progress::Live(std::sync::Mutex::new(crate::live::LiveView::start(
-            format!("blimp learn, seed {seed}"),
-            config.flight.target_m,
-        )?))
+        Progress::Live(Box::new(std::sync::Mutex::new(
+            crate::live::LiveView::start(
+                format!("blimp learn, seed {seed}"),
+                config.flight.target_m,
+            )?,
+        )))
     } else if show_progress {
         let bar = ProgressBar::new(args.seconds as u64);
         bar.set_style(
@@ -289,10 +291,12 @@ fn run_one(
         config,
         learner,
         reference,
-        args.seconds,
-        seed,
-        &checkpoints,
-        true,
+        Schedule {
+            seconds: args.seconds,
+            seed,
+            checkpoints: &checkpoints,
+            keep_truth: true,
+        },
         &progress,
     )?;
     match progress {

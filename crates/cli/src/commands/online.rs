@@ -21,7 +21,7 @@ pub enum Progress {
     /// A bar shared by many runs, advanced by simulated seconds.
     Shared(ProgressBar),
     /// The live terminal view (`--tui`).
-    Live(std::sync::Mutex<crate::live::LiveView>),
+    Live(Box<std::sync::Mutex<crate::live::LiveView>>),
 }
 
 /// One point of a learning curve.
@@ -146,7 +146,20 @@ impl<Q: QFunction> Controller for Instrumented<'_, Q> {
     }
 }
 
-/// Learn online for `seconds` from switch-on on the simulator with `seed`.
+/// What one learning flight is asked to do.
+#[derive(Debug, Clone, Copy)]
+pub struct Schedule<'a> {
+    /// Seconds of learning.
+    pub seconds: f64,
+    /// Seed of the simulator's disturbances.
+    pub seed: u64,
+    /// Times at which to record the policy error, seconds.
+    pub checkpoints: &'a [f64],
+    /// Keep every tick (for traces and altitude plots).
+    pub keep_truth: bool,
+}
+
+/// Learn online for `schedule.seconds` from switch-on on the simulator.
 /// The policy error against `reference` (see `dp_reference`) is recorded at
 /// the first decision at or after each checkpoint below `seconds`, and once
 /// more at the end, after background work has settled.
@@ -154,12 +167,15 @@ pub fn learn_online<Q: QFunction>(
     config: &Config,
     learner: MonteCarloLearner<Q>,
     reference: &[f64],
-    seconds: f64,
-    seed: u64,
-    checkpoints: &[f64],
-    keep_truth: bool,
+    schedule: Schedule,
     progress: &Progress,
 ) -> anyhow::Result<OnlineRun<Q>> {
+    let Schedule {
+        seconds,
+        seed,
+        checkpoints,
+        keep_truth,
+    } = schedule;
     let mut marks: Vec<f64> = checkpoints
         .iter()
         .copied()

@@ -14,7 +14,7 @@ use super::stats::{mean_ci, welch_less};
 use super::{Context, Outcome, Table};
 use crate::commands::figures::median;
 use crate::commands::learn::{hold_against_pd2t2, policy_grid};
-use crate::commands::online::{learn_online, OnlineRun, Progress, TruthLog};
+use crate::commands::online::{learn_online, OnlineRun, Progress, Schedule, TruthLog};
 
 /// One concrete experiment.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -146,10 +146,12 @@ pub fn fig2(ctx: &Context) -> anyhow::Result<Outcome> {
                     ctx.config,
                     learner,
                     ctx.reference,
-                    seconds,
-                    seed,
-                    &checkpoints,
-                    false,
+                    Schedule {
+                        seconds,
+                        seed,
+                        checkpoints: &checkpoints,
+                        keep_truth: false,
+                    },
                     &progress,
                 )?
                 .curve
@@ -159,10 +161,12 @@ pub fn fig2(ctx: &Context) -> anyhow::Result<Outcome> {
                     ctx.config,
                     learner,
                     ctx.reference,
-                    seconds,
-                    seed,
-                    &checkpoints,
-                    false,
+                    Schedule {
+                        seconds,
+                        seed,
+                        checkpoints: &checkpoints,
+                        keep_truth: false,
+                    },
                     &progress,
                 )?
                 .curve
@@ -294,10 +298,12 @@ pub fn fig3(ctx: &Context) -> anyhow::Result<Outcome> {
                 ctx.config,
                 learner,
                 ctx.reference,
-                seconds,
-                seed,
-                &checkpoints,
-                false,
+                Schedule {
+                    seconds,
+                    seed,
+                    checkpoints: &checkpoints,
+                    keep_truth: false,
+                },
                 &progress,
             )?;
             Ok(errors(&run.curve))
@@ -371,10 +377,12 @@ pub fn single_run(ctx: &Context) -> anyhow::Result<SingleRun> {
         ctx.config,
         learner,
         ctx.reference,
-        seconds,
-        ctx.seed,
-        &[],
-        true,
+        Schedule {
+            seconds,
+            seed: ctx.seed,
+            checkpoints: &[],
+            keep_truth: true,
+        },
         &Progress::Shared(bar.clone()),
     )?;
     bar.finish();
@@ -580,10 +588,12 @@ pub fn fig6(ctx: &Context) -> anyhow::Result<Outcome> {
                 ctx.config,
                 learner,
                 ctx.reference,
-                seconds,
-                seed,
-                &[],
-                false,
+                Schedule {
+                    seconds,
+                    seed,
+                    checkpoints: &[],
+                    keep_truth: false,
+                },
                 &progress,
             )?;
             let mut learner = run.learner;
