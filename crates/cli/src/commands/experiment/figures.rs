@@ -225,20 +225,28 @@ pub fn fig2(ctx: &Context) -> anyhow::Result<Outcome> {
         )
     })?;
     let below_everywhere = gp_mean.iter().zip(&tab_mean).all(|(g, t)| g < t);
-    let first_significant = checkpoints
-        .iter()
-        .zip(&better)
-        .position(|(_, b)| *b)
-        .filter(|i| better[*i..].iter().all(|b| *b))
-        .map(|i| checkpoints[i]);
+    let listed = |pick: bool| -> String {
+        let times: Vec<String> = checkpoints
+            .iter()
+            .zip(&better)
+            .filter(|(_, b)| **b == pick)
+            .map(|(t, _)| format!("{t:.0}"))
+            .collect();
+        if times.is_empty() {
+            "none".into()
+        } else {
+            format!("{} s", times.join(", "))
+        }
+    };
     let finding = format!(
-        "GP-MC mean error {} tabular MC's at every checkpoint to {seconds:.0} s ({:.1} vs {:.1} at the end); significantly lower (Welch, alpha 0.05) at {} of {} checkpoints{}",
+        "GP-MC's mean error is {} tabular MC's at every checkpoint to {seconds:.0} s ({:.1} vs {:.1} at the end); significantly lower (one-sided Welch, alpha 0.05) at {} of {} checkpoints ({}), not at {}",
         if below_everywhere { "below" } else { "NOT below" },
         gp_mean.last().copied().unwrap_or(f64::NAN),
         tab_mean.last().copied().unwrap_or(f64::NAN),
         better.iter().filter(|b| **b).count(),
         checkpoints.len(),
-        first_significant.map_or(", not from some point on".to_string(), |t| format!(", from {t:.0} s on")),
+        listed(true),
+        listed(false),
     );
     let mut summary = Map::new();
     summary.insert("runs".into(), seeds.len().into());
