@@ -68,17 +68,39 @@ fn json(path: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(path).expect("read")).expect("json")
 }
 
-/// Rows of the server's truth log: (t, height, failsafe, collisions).
-fn truth(path: &Path) -> Vec<(f64, f64, bool, u64)> {
+/// One row of the server's truth log.
+struct TruthRow {
+    t_s: f64,
+    height_m: f64,
+    command: f64,
+    failsafe: bool,
+    collisions: u64,
+}
+
+fn truth(path: &Path) -> Vec<TruthRow> {
     let mut reader = csv::Reader::from_path(path).expect("truth log");
     reader
         .records()
         .map(|r| {
             let r = r.expect("row");
             let num = |i: usize| r[i].parse::<f64>().expect("number");
-            (num(0), num(1), &r[4] == "1", num(5) as u64)
+            TruthRow {
+                t_s: num(0),
+                height_m: num(1),
+                command: num(3),
+                failsafe: &r[4] == "1",
+                collisions: num(5) as u64,
+            }
         })
         .collect()
+}
+
+/// Stop a server as Ctrl-C would (it then flushes its truth log).
+fn terminate(mut child: Child) {
+    let _ = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status();
+    let _ = child.wait();
 }
 
 #[test]
@@ -87,7 +109,7 @@ fn a_served_blimp_learns_over_udp_without_collisions() {
     let port = free_port();
     let truth_path = dir.join("truth.csv");
     // 300 s of learning and a 60 s hold, at 20x: 18 s of wall time.
-    let mut srv = server(port, &truth_path, "380");
+    let srv = server(port, &truth_path, "380");
     let out = dir.join("run");
     let o = fly(
         port,
@@ -105,7 +127,7 @@ fn a_served_blimp_learns_over_udp_without_collisions() {
         ],
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let _ = srv.wait();
+    terminate(srv);
     let summary = json(&out.join("summary.json"));
     assert_eq!(summary["link_health"]["outages"], 0, "{summary}");
     assert!(summary["samples"].as_u64().unwrap_or(0) > 200, "{summary}");
@@ -124,13 +146,16 @@ fn a_served_blimp_learns_over_udp_without_collisions() {
     // flying at 1 Hz on a bang-bang-like policy chatters by some 10-20 cm;
     // `blimp learn`'s holds from the target are of the same size.
     let rows = truth(&truth_path);
-    assert_eq!(rows.last().map(|r| r.3), Some(0), "collisions");
-    let end = rows.iter().rposition(|r| !r.2).expect("commanded rows");
-    let t_end = rows[end].0;
+    assert_eq!(rows.last().map(|r| r.collisions), Some(0), "collisions");
+    let end = rows
+        .iter()
+        .rposition(|r| !r.failsafe)
+        .expect("commanded rows");
+    let t_end = rows[end].t_s;
     let hold: Vec<f64> = rows
         .iter()
-        .filter(|r| r.0 > t_end - 60.0 && r.0 <= t_end)
-        .map(|r| (r.1 - 2.0).powi(2))
+        .filter(|r| r.t_s > t_end - 60.0 && r.t_s <= t_end)
+        .map(|r| (r.height_m - 2.0).powi(2))
         .collect();
     let rms = (hold.iter().sum::<f64>() / hold.len() as f64).sqrt();
     assert!(rms < 0.35, "hold RMS {rms} m (true, from the server)");
@@ -315,4 +340,55 @@ fn a_damaged_checkpoint_is_refused_and_left_alone() {
     let o = blimp(&["fly", "--link", "tcp://somewhere:1"]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("tcp://somewhere:1"));
+}
+
+#[test]
+fn sigterm_stops_a_flight_cleanly() {
+    let dir = fresh_dir("link-sigterm");
+    let port = free_port();
+    let srv = server(port, &dir.join("truth.csv"), "2000");
+    let out = dir.join("run");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_blimp"))
+        .args([
+            "fly",
+            "--link",
+            &format!("udp://127.0.0.1:{port}"),
+            "--speed",
+            SPEED,
+            "--seconds",
+            "600",
+            "--quiet",
+            "--cache",
+            dir.join("cache").to_str().expect("utf-8"),
+            "--out",
+            out.to_str().expect("utf-8"),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("fly starts");
+    std::thread::sleep(Duration::from_millis(2500));
+    let killed = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(killed.success());
+    let status = child.wait().expect("fly ends");
+    std::thread::sleep(Duration::from_millis(100));
+    terminate(srv);
+    assert!(status.success(), "a signal is a clean stop");
+    let summary = json(&out.join("summary.json"));
+    assert_eq!(summary["stopped_by_signal"], true, "{summary}");
+    let flown = summary["seconds_flown"].as_f64().unwrap_or(0.0);
+    assert!(flown > 10.0 && flown < 600.0, "stopped early: {flown} s");
+    assert!(out.join("checkpoint.json").exists());
+    assert!(out.join("model.json").exists());
+    // The last command the gondola applied before its own failsafe timer ran
+    // out was the controller's parting failsafe command: motors off.
+    let rows = truth(&dir.join("truth.csv"));
+    let last = rows
+        .iter()
+        .rposition(|r| !r.failsafe)
+        .expect("commanded rows");
+    assert_eq!(rows[last].command, 0.0);
 }
