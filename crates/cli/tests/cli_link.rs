@@ -95,11 +95,19 @@ fn truth(path: &Path) -> Vec<TruthRow> {
         .collect()
 }
 
+/// Send SIGTERM, as a service manager or Ctrl-C would.
+fn sigterm(child: &Child) {
+    use nix::sys::signal::{kill, Signal};
+    use nix::unistd::Pid;
+    let pid = i32::try_from(child.id()).expect("a pid fits i32");
+    kill(Pid::from_raw(pid), Signal::SIGTERM).expect("SIGTERM sent");
+}
+
 /// Stop a server as Ctrl-C would (it then flushes its truth log).
 fn terminate(mut child: Child) {
-    let _ = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status();
+    if child.try_wait().ok().flatten().is_none() {
+        sigterm(&child);
+    }
     let _ = child.wait();
 }
 
@@ -368,11 +376,7 @@ fn sigterm_stops_a_flight_cleanly() {
         .spawn()
         .expect("fly starts");
     std::thread::sleep(Duration::from_millis(2500));
-    let killed = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .expect("kill runs");
-    assert!(killed.success());
+    sigterm(&child);
     let status = child.wait().expect("fly ends");
     std::thread::sleep(Duration::from_millis(100));
     terminate(srv);
