@@ -6,7 +6,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{blimp, fresh_dir};
+use common::{blimp, fresh_dir, write_quick_config};
 
 const FIGURES: [&str; 5] = ["fig2", "fig3", "fig4", "fig5", "fig6"];
 
@@ -62,12 +62,7 @@ fn csv_rows(path: &Path) -> (Vec<String>, Vec<Vec<Option<f64>>>) {
 #[test]
 fn every_experiment_writes_consistent_outputs_reproducibly() {
     let dir = fresh_dir("experiment");
-    // A coarse DP grid keeps the test quick (the DP is only the yardstick here).
-    std::fs::write(
-        dir.join("quick.toml"),
-        "[dp]\nd_step_m = 0.2\nv_step_mps = 0.05\naction_count = 17\n",
-    )
-    .expect("write");
+    write_quick_config(&dir);
     quick(&dir, "a");
     quick(&dir, "b");
     let out = dir.join("a");

@@ -4,7 +4,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{blimp, fresh_dir};
+use common::{blimp, fresh_dir, write_quick_config};
 
 fn learn(dir: &Path, name: &str, seed: &str) -> std::process::Output {
     blimp(&[
@@ -28,12 +28,7 @@ fn learn(dir: &Path, name: &str, seed: &str) -> std::process::Output {
 #[test]
 fn learn_writes_everything_reproducibly_and_its_model_flies() {
     let dir = fresh_dir("learn");
-    // A coarse DP grid keeps the test quick (the DP is only the yardstick here).
-    std::fs::write(
-        dir.join("quick.toml"),
-        "[dp]\nd_step_m = 0.2\nv_step_mps = 0.05\naction_count = 17\n",
-    )
-    .expect("write");
+    write_quick_config(&dir);
     for (name, seed) in [("a", "5"), ("b", "5"), ("c", "6")] {
         let o = learn(&dir, name, seed);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

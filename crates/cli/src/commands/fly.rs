@@ -260,14 +260,6 @@ struct Summary {
     wall_seconds: f64,
 }
 
-fn default_out() -> PathBuf {
-    let seconds = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_secs())
-        .unwrap_or(0);
-    PathBuf::from("runs").join(format!("fly-{seconds}"))
-}
-
 fn write_trace(path: &Path, decisions: &[Decision]) -> anyhow::Result<()> {
     let mut csv = csv::Writer::from_path(path)
         .with_context(|| format!("cannot create {}", path.display()))?;
@@ -308,7 +300,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         .out
         .clone()
         .or_else(|| args.resume.clone())
-        .unwrap_or_else(default_out);
+        .unwrap_or_else(|| super::timestamped_out("fly"));
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
 
     let (learner, seed, epsilon) = match &resumed {

@@ -4,9 +4,9 @@
 
 use std::fs::File;
 use std::io::BufWriter;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::ExitCode;
-use std::time::{Instant, SystemTime, UNIX_EPOCH};
+use std::time::Instant;
 
 use anyhow::Context;
 use blimp_control::Pd2T2;
@@ -89,14 +89,6 @@ struct Summary {
     hyperparameters: serde_json::Value,
     fits: serde_json::Value,
     wall_seconds: f64,
-}
-
-fn default_out() -> PathBuf {
-    let seconds = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_secs())
-        .unwrap_or(0);
-    PathBuf::from("runs").join(format!("learn-{seconds}"))
 }
 
 /// The frozen policy's hold and PD^2-T_2's, from the same start on the same seed.
@@ -345,15 +337,7 @@ fn run_one(
     curve.flush()?;
     ModelFile::of(learner.q(), learner.config()).save(&out.join("model.json"))?;
     write_policy(out, &learner, dp, config.flight.target_m)?;
-    let heights = Series {
-        label: "height, learning".into(),
-        t_s: truth.ticks.iter().map(|t| t.t_s).collect(),
-        values: truth
-            .ticks
-            .iter()
-            .map(|t| t.truth.map_or(f64::NAN, |x| x.height_m))
-            .collect(),
-    };
+    let heights = truth.height_series("height, learning");
     let epsilon = Series {
         label: "epsilon".into(),
         t_s: decisions.iter().map(|d| d.t_s).collect(),
@@ -365,31 +349,23 @@ fn run_one(
         ("height (m)", &[heights], Some(config.flight.target_m)),
         ("epsilon", &[epsilon]),
     )?;
-    let series = |label: &str, log: &TruthLog| Series {
-        label: label.into(),
-        t_s: log.ticks.iter().map(|t| t.t_s).collect(),
-        values: log
-            .ticks
-            .iter()
-            .map(|t| t.truth.map_or(f64::NAN, |x| x.height_m))
-            .collect(),
-    };
-    let actions = |label: &str, log: &TruthLog| Series {
-        label: label.into(),
-        t_s: log.ticks.iter().map(|t| t.t_s).collect(),
-        values: log.ticks.iter().map(|t| t.command).collect(),
-    };
     time_series_with_panel(
         &out.join("hold.png"),
         "Hold: frozen learned policy vs PD^2-T_2, same disturbances (paper, Fig. 6)",
         (
             "height (m)",
-            &[series("learned", &hold_log), series("PD^2-T_2", &pd_log)],
+            &[
+                hold_log.height_series("learned"),
+                pd_log.height_series("PD^2-T_2"),
+            ],
             Some(config.flight.target_m),
         ),
         (
             "command",
-            &[actions("learned", &hold_log), actions("PD^2-T_2", &pd_log)],
+            &[
+                hold_log.command_series("learned"),
+                pd_log.command_series("PD^2-T_2"),
+            ],
         ),
     )?;
 
@@ -437,7 +413,10 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
     if args.seeds == 0 {
         anyhow::bail!("--seeds must be at least 1");
     }
-    let out = args.out.clone().unwrap_or_else(default_out);
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| super::timestamped_out("learn"));
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     if !args.quiet {
         eprintln!(

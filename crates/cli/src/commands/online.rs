@@ -42,6 +42,30 @@ pub struct TruthLog {
     pub ticks: Vec<TickRecord>,
 }
 
+impl TruthLog {
+    /// True height over time (NaN where the environment does not know it).
+    pub fn height_series(&self, label: &str) -> blimp_plot::Series {
+        blimp_plot::Series {
+            label: label.into(),
+            t_s: self.ticks.iter().map(|t| t.t_s).collect(),
+            values: self
+                .ticks
+                .iter()
+                .map(|t| t.truth.map_or(f64::NAN, |x| x.height_m))
+                .collect(),
+        }
+    }
+
+    /// The command applied over time.
+    pub fn command_series(&self, label: &str) -> blimp_plot::Series {
+        blimp_plot::Series {
+            label: label.into(),
+            t_s: self.ticks.iter().map(|t| t.t_s).collect(),
+            values: self.ticks.iter().map(|t| t.command).collect(),
+        }
+    }
+}
+
 impl FlightObserver for TruthLog {
     fn observe(&mut self, record: &TickRecord) -> Result<(), ObserverError> {
         self.ticks.push(record.clone());

@@ -19,3 +19,14 @@ pub fn fresh_dir(name: &str) -> PathBuf {
     std::fs::create_dir_all(&dir).expect("temp dir");
     dir
 }
+
+/// Write `dir/quick.toml`: a coarse DP grid, which keeps CLI tests quick
+/// (the DP is only the yardstick of the policy error there).
+#[allow(dead_code)] // not every test file needs one
+pub fn write_quick_config(dir: &std::path::Path) {
+    std::fs::write(
+        dir.join("quick.toml"),
+        "[dp]\nd_step_m = 0.2\nv_step_mps = 0.05\naction_count = 17\n",
+    )
+    .expect("write quick.toml");
+}

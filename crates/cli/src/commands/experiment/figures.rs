@@ -14,7 +14,7 @@ use super::stats::{mean_ci, welch_less};
 use super::{Context, Outcome, Table};
 use crate::commands::figures::median;
 use crate::commands::learn::{hold_against_pd2t2, policy_grid};
-use crate::commands::online::{learn_online, OnlineRun, Progress, Schedule, TruthLog};
+use crate::commands::online::{learn_online, OnlineRun, Progress, Schedule};
 
 /// One concrete experiment.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -140,36 +140,18 @@ pub fn fig2(ctx: &Context) -> anyhow::Result<Outcome> {
     let curves: Vec<(u64, bool, Vec<f64>)> = jobs
         .par_iter()
         .map(|&(seed, gp)| -> anyhow::Result<(u64, bool, Vec<f64>)> {
+            let schedule = Schedule {
+                seconds,
+                seed,
+                checkpoints: &checkpoints,
+                keep_truth: false,
+            };
             let curve = if gp {
                 let learner = gp_learner(ctx, seed, Some(ctx.fig2_refit_every))?;
-                learn_online(
-                    ctx.config,
-                    learner,
-                    ctx.reference,
-                    Schedule {
-                        seconds,
-                        seed,
-                        checkpoints: &checkpoints,
-                        keep_truth: false,
-                    },
-                    &progress,
-                )?
-                .curve
+                learn_online(ctx.config, learner, ctx.reference, schedule, &progress)?.curve
             } else {
                 let learner = tabular_learner(ctx, seed)?;
-                learn_online(
-                    ctx.config,
-                    learner,
-                    ctx.reference,
-                    Schedule {
-                        seconds,
-                        seed,
-                        checkpoints: &checkpoints,
-                        keep_truth: false,
-                    },
-                    &progress,
-                )?
-                .curve
+                learn_online(ctx.config, learner, ctx.reference, schedule, &progress)?.curve
             };
             Ok((seed, gp, errors(&curve)))
         })
@@ -401,18 +383,6 @@ pub fn single_run(ctx: &Context) -> anyhow::Result<SingleRun> {
     })
 }
 
-fn heights(label: &str, log: &TruthLog) -> Series {
-    Series {
-        label: label.into(),
-        t_s: log.ticks.iter().map(|t| t.t_s).collect(),
-        values: log
-            .ticks
-            .iter()
-            .map(|t| t.truth.map_or(f64::NAN, |x| x.height_m))
-            .collect(),
-    }
-}
-
 /// Fig. 4: altitude of one learning run, epsilon beneath.
 pub fn fig4(ctx: &Context, single: &SingleRun) -> anyhow::Result<Outcome> {
     let truth = single
@@ -438,7 +408,7 @@ pub fn fig4(ctx: &Context, single: &SingleRun) -> anyhow::Result<Outcome> {
             f64::from(u8::from(d.random)),
         ]);
     }
-    let series = [heights("height", truth)];
+    let series = [truth.height_series("height")];
     let epsilon = [Series {
         label: "epsilon".into(),
         t_s: single.run.decisions.iter().map(|d| d.t_s).collect(),
@@ -641,17 +611,16 @@ pub fn fig6(ctx: &Context) -> anyhow::Result<Outcome> {
     let (seed, holds, _) = results.swap_remove(shown);
     let target = ctx.config.flight.target_m;
     let series = [
-        heights(&describe("learned", &holds.learned), &holds.learned_log),
-        heights(&describe("PD^2-T_2", &holds.pd2t2), &holds.pd2t2_log),
+        holds
+            .learned_log
+            .height_series(&describe("learned", &holds.learned)),
+        holds
+            .pd2t2_log
+            .height_series(&describe("PD^2-T_2", &holds.pd2t2)),
     ];
-    let commands = |label: &str, log: &TruthLog| Series {
-        label: label.into(),
-        t_s: log.ticks.iter().map(|t| t.t_s).collect(),
-        values: log.ticks.iter().map(|t| t.command).collect(),
-    };
     let panel = [
-        commands("learned", &holds.learned_log),
-        commands("PD^2-T_2", &holds.pd2t2_log),
+        holds.learned_log.command_series("learned"),
+        holds.pd2t2_log.command_series("PD^2-T_2"),
     ];
     both_formats(ctx, "fig6", |p| {
         time_series_with_panel(

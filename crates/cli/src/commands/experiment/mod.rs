@@ -10,9 +10,9 @@ mod figures;
 mod report;
 mod stats;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::ExitCode;
-use std::time::{Instant, SystemTime, UNIX_EPOCH};
+use std::time::Instant;
 
 use anyhow::Context as _;
 use blimp_flight::config::Config;
@@ -153,14 +153,6 @@ fn write_outcome(out: &Path, outcome: &Outcome, wall_s: f64) -> anyhow::Result<(
     Ok(())
 }
 
-fn default_out() -> PathBuf {
-    let seconds = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_secs())
-        .unwrap_or(0);
-    PathBuf::from("runs").join(format!("experiment-{seconds}"))
-}
-
 /// `blimp experiment NAME`.
 pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
     let config = Config::load_or_default(args.config.as_deref())?;
@@ -180,7 +172,10 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
         .num_threads(jobs)
         .build()
         .context("cannot start the worker threads")?;
-    let out = args.out.clone().unwrap_or_else(default_out);
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| crate::commands::timestamped_out("experiment"));
     std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
     let dp = dp_policy(&config, &args.cache)?;
     let reference = dp_reference(&dp);
