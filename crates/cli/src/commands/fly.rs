@@ -410,12 +410,27 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     // Whatever happened, the motors go to failsafe first.
     let (failsafe, _) = MotorCommand::clamped(FAILSAFE_COMMAND);
     let failsafe_sent = env.send_command(failsafe);
-    let flown = flown.context("the flight stopped")?;
+    // Leave the live view before anything is printed.
+    pilot.live = None;
     if let Err(e) = failsafe_sent {
         eprintln!("warning: the final failsafe command could not be sent: {e}");
     }
-    // Leave the live view before anything is printed.
-    pilot.live = None;
+    let flown = match flown {
+        Ok(flown) => flown,
+        Err(e) => {
+            // Keep what was learned before the failure (if anything was).
+            if let Some(last) = pilot.decisions.last().map(|d| d.t_s) {
+                pilot.learner.q_mut().settle();
+                if pilot.learner.is_learning() {
+                    pilot.checkpoint(last);
+                }
+            }
+            return Err(anyhow::Error::new(e).context(format!(
+                "the flight stopped (checkpoint, if any, in {})",
+                out.display()
+            )));
+        }
+    };
     let stopped = stop.load(Ordering::Relaxed);
     let seconds_flown = flown.ticks as f64 * env_tick(&ticks);
     pilot.learner.q_mut().settle();
