@@ -396,3 +396,22 @@ fn sigterm_stops_a_flight_cleanly() {
         .expect("commanded rows");
     assert_eq!(rows[last].command, 0.0);
 }
+
+#[test]
+fn no_gondola_is_a_clear_error() {
+    let dir = fresh_dir("link-nobody");
+    // Nothing listens on this port: the handshake gives up after 5 s.
+    let o = fly(
+        free_port(),
+        &dir.join("run"),
+        &dir.join("cache"),
+        &["--seconds", "5"],
+    );
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("no hello from the gondola"), "{err}");
+    assert!(
+        !dir.join("run").join("checkpoint.json").exists(),
+        "nothing learned, nothing saved"
+    );
+}
