@@ -53,10 +53,14 @@ pub struct EpsilonSchedule {
     /// (when it is still allowed) instead of drawing a new one. Independent
     /// draws every second average out before the slow blimp responds, so
     /// exploration stays near where the blimp is; repeated ones move it.
-    /// Default 0.5 (a random action lasts 2 s on average): over 30
-    /// development seeds (100-129, kept apart from the reported ones) the
-    /// median hold ratio to PD^2-T_2 was 1.51 with 0, 1.26 with 0.5 and
-    /// 1.33 with 0.7.
+    /// Default 0.7 (a random action lasts ~3 s on average). Chosen on
+    /// development seeds kept apart from the reported ones: with the GP's
+    /// first length-scale floor ([0.05, 0.02, 0.05]) seeds 100-129 gave
+    /// median hold ratios to PD^2-T_2 of 1.51 with 0, 1.26 with 0.5 and 1.33
+    /// with 0.7; with the present floor ([0.2, 0.05, 0.2]), 1.23 / 1.16 /
+    /// 1.20 with 0.6 / 0.7 / 0.8 against 1.21 with 0.5, and on seeds
+    /// 130-159 1.17 with 0.7 against 1.29 with 0.5 (runs worse than 1.5x:
+    /// 4 against 12).
     pub persistence: f64,
 }
 
@@ -66,7 +70,7 @@ impl Default for EpsilonSchedule {
             start: 1.0,
             floor: 0.05,
             decay_s: 100.0,
-            persistence: 0.5,
+            persistence: 0.7,
         }
     }
 }
