@@ -394,6 +394,14 @@ pub struct LineBuffer {
 }
 
 impl LineBuffer {
+    /// Feed one datagram: it is complete, so a missing final newline is implied.
+    pub fn push_datagram(&mut self, datagram: &[u8], out: &mut Vec<Vec<u8>>) {
+        self.push(datagram, out);
+        if datagram.last() != Some(&b'\n') {
+            self.push(b"\n", out);
+        }
+    }
+
     /// Feed bytes; complete lines (with their newline) go to `out`.
     pub fn push(&mut self, bytes: &[u8], out: &mut Vec<Vec<u8>>) {
         for &b in bytes {

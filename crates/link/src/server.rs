@@ -134,27 +134,13 @@ pub fn serve(
             if left.is_zero() {
                 break;
             }
-            socket.set_read_timeout(Some(left.max(Duration::from_micros(100))))?;
+            socket.set_read_timeout(Some(crate::transport::at_least_a_tick(left)))?;
             let (n, from) = match socket.recv_from(&mut buffer) {
                 Ok(x) => x,
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        std::io::ErrorKind::WouldBlock
-                            | std::io::ErrorKind::TimedOut
-                            | std::io::ErrorKind::ConnectionRefused
-                            | std::io::ErrorKind::Interrupted
-                    ) =>
-                {
-                    continue
-                }
+                Err(e) if crate::transport::quiet(e.kind()) => continue,
                 Err(e) => return Err(e.into()),
             };
-            let mut datagram = buffer[..n].to_vec();
-            if datagram.last() != Some(&b'\n') {
-                datagram.push(b'\n');
-            }
-            lines.push(&datagram, &mut complete);
+            lines.push_datagram(&buffer[..n], &mut complete);
             for line in complete.drain(..) {
                 match receiver.accept(&line) {
                     Some(Message::ControllerHello { version }) => {

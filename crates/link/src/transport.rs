@@ -116,12 +116,13 @@ pub trait Transport: Send {
 }
 
 /// A socket's wait must be positive.
-fn at_least_a_tick(timeout: Duration) -> Duration {
+pub(crate) fn at_least_a_tick(timeout: Duration) -> Duration {
     timeout.max(Duration::from_micros(100))
 }
 
-fn quiet(kind: ErrorKind) -> bool {
-    // A peer that is not (yet, or no longer) listening makes Linux report
+pub(crate) fn quiet(kind: ErrorKind) -> bool {
+    // Nothing arrived in time, or a signal interrupted the wait. And a peer
+    // that is not (yet, or no longer) listening makes Linux report
     // ConnectionRefused on the next receive: for a link that is "nothing
     // arrived", which the supervisor notices by the silence.
     matches!(
@@ -176,12 +177,7 @@ impl Transport for UdpTransport {
             .set_read_timeout(Some(at_least_a_tick(timeout)))?;
         match self.socket.recv(&mut self.buffer) {
             Ok(n) => {
-                let mut line = self.buffer[..n].to_vec();
-                // A datagram is complete: a missing final newline is implied.
-                if line.last() != Some(&b'\n') {
-                    line.push(b'\n');
-                }
-                self.lines.push(&line, out);
+                self.lines.push_datagram(&self.buffer[..n], out);
                 Ok(())
             }
             Err(e) if quiet(e.kind()) => Ok(()),

@@ -408,60 +408,62 @@ pub fn curves_with_bands(
     register_font();
     let size = (900, 560);
     let svg = path.extension().is_some_and(|e| e == "svg");
-    match (svg, log_x) {
-        (true, true) => draw_bands(
-            SVGBackend::new(path, size).into_drawing_area(),
-            path,
-            title,
-            axes,
-            curves,
-            (x.0..x.1).log_scale(),
-            y,
-        ),
-        (true, false) => draw_bands(
-            SVGBackend::new(path, size).into_drawing_area(),
-            path,
-            title,
-            axes,
-            curves,
-            x.0..x.1,
-            y,
-        ),
-        (false, true) => draw_bands(
-            BitMapBackend::new(path, size).into_drawing_area(),
-            path,
-            title,
-            axes,
-            curves,
-            (x.0..x.1).log_scale(),
-            y,
-        ),
-        (false, false) => draw_bands(
-            BitMapBackend::new(path, size).into_drawing_area(),
-            path,
-            title,
-            axes,
-            curves,
-            x.0..x.1,
-            y,
-        ),
+    let figure = BandFigure {
+        path,
+        title,
+        axes,
+        curves,
+        y,
+    };
+    if svg {
+        figure.draw_on(SVGBackend::new(path, size).into_drawing_area(), x, log_x)
+    } else {
+        figure.draw_on(BitMapBackend::new(path, size).into_drawing_area(), x, log_x)
+    }
+}
+
+/// What `curves_with_bands` draws, whatever the backend and the time axis.
+struct BandFigure<'a> {
+    path: &'a Path,
+    title: &'a str,
+    axes: (&'a str, &'a str),
+    curves: &'a [Band],
+    y: (f64, f64),
+}
+
+impl BandFigure<'_> {
+    /// The time axis is a different type when logarithmic, hence two calls.
+    fn draw_on<DB: DrawingBackend>(
+        &self,
+        root: DrawingArea<DB, plotters::coord::Shift>,
+        x: (f64, f64),
+        log_x: bool,
+    ) -> Result<(), PlotError> {
+        if log_x {
+            draw_bands(root, self, (x.0..x.1).log_scale())
+        } else {
+            draw_bands(root, self, x.0..x.1)
+        }
     }
 }
 
 fn draw_bands<DB, X>(
     root: DrawingArea<DB, plotters::coord::Shift>,
-    path: &Path,
-    title: &str,
-    axes: (&str, &str),
-    curves: &[Band],
+    figure: &BandFigure,
     x_range: X,
-    y: (f64, f64),
 ) -> Result<(), PlotError>
 where
     DB: DrawingBackend,
     X: plotters::coord::ranged1d::AsRangedCoord<Value = f64>,
     X::CoordDescType: plotters::coord::ranged1d::ValueFormatter<f64>,
 {
+    let BandFigure {
+        path,
+        title,
+        axes,
+        curves,
+        y,
+    } = *figure;
     root.fill(&WHITE).map_err(|e| draw_err(path, e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 20))

@@ -13,7 +13,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::Context as _;
-use blimp_core::{Controller, ControllerError, MotorCommand, StateEstimate};
+use blimp_core::{Controller, ControllerError, Env, MotorCommand, StateEstimate};
 use blimp_estimate::KalmanFilter;
 use blimp_flight::config::Config;
 use blimp_flight::controllers::dp_policy;
@@ -329,13 +329,15 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
             (learner, args.seed, config.epsilon.clone())
         }
     };
+    // Before this flight adds any: exactly what the checkpoint held.
+    let resumed_samples = learner.q().samples();
     if let Some(c) = &resumed {
         eprintln!(
             "resuming from {}: {} samples, {:.0} s learned, {} returns",
             args.resume
                 .as_deref()
                 .map_or(String::new(), |p| p.display().to_string()),
-            c.model.gp.inputs.len() / 3,
+            resumed_samples,
             c.learning_s,
             c.returns
         );
@@ -343,7 +345,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     let resumed_info = resumed.as_ref().map(|c| {
         serde_json::json!({
             "dir": args.resume.as_ref().map(|p| p.display().to_string()),
-            "samples": c.model.gp.inputs.len() / 3,
+            "samples": resumed_samples,
             "learning_s": c.learning_s,
             "returns": c.returns,
         })
@@ -432,7 +434,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         }
     };
     let stopped = stop.load(Ordering::Relaxed);
-    let seconds_flown = flown.ticks as f64 * env_tick(&ticks);
+    let seconds_flown = flown.ticks as f64 * env.spec().tick_s;
     pilot.learner.q_mut().settle();
     let last_t = seconds_flown.min(args.seconds);
     if pilot.learner.is_learning() {
@@ -515,12 +517,4 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         out.display()
     );
     Ok(ExitCode::SUCCESS)
-}
-
-/// The tick length the flight used (from its records; 0.1 s if none).
-fn env_tick(ticks: &TruthLog) -> f64 {
-    match ticks.ticks.as_slice() {
-        [first, ..] if first.tick > 0 => first.t_s / first.tick as f64,
-        _ => 0.1,
-    }
 }

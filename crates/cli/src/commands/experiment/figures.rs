@@ -65,6 +65,16 @@ fn gp_learner(
     )?)
 }
 
+/// One GP learning run with the configured learner, seeded by the schedule.
+fn learn_gp(
+    ctx: &Context,
+    schedule: Schedule,
+    progress: &Progress,
+) -> anyhow::Result<OnlineRun<GpQ>> {
+    let learner = gp_learner(ctx, schedule.seed, None)?;
+    learn_online(ctx.config, learner, ctx.reference, schedule, progress)
+}
+
 fn tabular_learner(ctx: &Context, seed: u64) -> anyhow::Result<MonteCarloLearner<TabularQ>> {
     Ok(MonteCarloLearner::new(
         TabularQ::new(ctx.config.tabular.clone()),
@@ -283,11 +293,8 @@ pub fn fig3(ctx: &Context) -> anyhow::Result<Outcome> {
     let runs: Vec<Vec<f64>> = seeds
         .par_iter()
         .map(|&seed| -> anyhow::Result<Vec<f64>> {
-            let learner = gp_learner(ctx, seed, None)?;
-            let run = learn_online(
-                ctx.config,
-                learner,
-                ctx.reference,
+            let run = learn_gp(
+                ctx,
                 Schedule {
                     seconds,
                     seed,
@@ -362,11 +369,8 @@ pub struct SingleRun {
 pub fn single_run(ctx: &Context) -> anyhow::Result<SingleRun> {
     let seconds = ctx.seconds.unwrap_or(SHORT_SECONDS);
     let bar = ctx.bar("fig4/5", seconds as u64);
-    let learner = gp_learner(ctx, ctx.seed, None)?;
-    let run = learn_online(
-        ctx.config,
-        learner,
-        ctx.reference,
+    let run = learn_gp(
+        ctx,
         Schedule {
             seconds,
             seed: ctx.seed,
@@ -561,11 +565,8 @@ pub fn fig6(ctx: &Context) -> anyhow::Result<Outcome> {
     let mut results: Vec<(u64, crate::commands::learn::Holds, u32)> = seeds
         .par_iter()
         .map(|&seed| -> anyhow::Result<_> {
-            let learner = gp_learner(ctx, seed, None)?;
-            let run = learn_online(
-                ctx.config,
-                learner,
-                ctx.reference,
+            let run = learn_gp(
+                ctx,
                 Schedule {
                     seconds,
                     seed,
