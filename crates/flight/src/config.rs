@@ -6,7 +6,7 @@ use std::path::Path;
 
 use blimp_control::Pd2T2Gains;
 use blimp_estimate::{FilterConfig, FilterConfigError};
-use blimp_learn::dp::{DpConfig, DpError};
+use blimp_baseline::dp::{DpConfig, DpError};
 use blimp_learn::gp_q::GpQConfig;
 use blimp_learn::mc::EpsilonSchedule;
 use blimp_learn::tabular::TabularConfig;
@@ -354,7 +354,7 @@ pub fn field_doc(path: &str) -> Option<&'static str> {
         "filter" => blimp_estimate::FIELD_DOCS,
         "flight" => FLIGHT_FIELD_DOCS,
         "learn" => blimp_learn::config::FIELD_DOCS,
-        "dp" => blimp_learn::dp::FIELD_DOCS,
+        "dp" => blimp_baseline::dp::FIELD_DOCS,
         "pd2t2" => blimp_control::pd2t2::FIELD_DOCS,
         "tabular" => blimp_learn::tabular::FIELD_DOCS,
         "gp" => blimp_learn::gp_q::FIELD_DOCS,

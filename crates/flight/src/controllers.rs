@@ -10,7 +10,7 @@ use std::sync::Arc;
 
 use blimp_control::{Pd2T2, ThrustModel};
 use blimp_core::Controller;
-use blimp_learn::dp::{DpController, DpKey, DpPolicy};
+use blimp_baseline::dp::{DpController, DpKey, DpPolicy};
 use blimp_learn::gp_q::ModelFile;
 use blimp_learn::mc::MonteCarloLearner;
 

@@ -1,4 +1,4 @@
-//! # blimp-learn: returns, safety, dynamic programming and Monte Carlo control
+//! # blimp-learn: returns, safety and model-free Monte Carlo control
 //!
 //! * [`returns`]: the paper's episodes from a sliding window (Sec. V, eq. 7-8):
 //!   each state-action pair's return is `sum_{i=0..p} gamma^i r_{t+i}` with
@@ -11,8 +11,9 @@
 //! * [`gp_q`]: the paper's Q-function, a Gaussian process (Sec. IV-B), and
 //!   its `model.json` form.
 //! * [`tabular`]: standard Monte Carlo control on a grid (Sec. VI-A).
-//! * [`dp`]: the "base-line policy" (Sec. VI), optimal for the simulator's
-//!   noise-free dynamics, by value iteration, and the Fig. 2 policy-error metric.
+//!
+//! The DP "base-line policy" and the policy-error metric live in
+//! `blimp-baseline`: they need the plant, and this crate must not.
 //!
 //! ```
 //! use blimp_learn::returns::{ReturnWindow, Transition};
@@ -30,7 +31,6 @@
 #![deny(missing_docs)]
 
 pub mod config;
-pub mod dp;
 pub mod files;
 pub mod gp_q;
 pub mod mc;

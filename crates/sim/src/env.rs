@@ -7,8 +7,6 @@ use rand_pcg::Pcg64;
 
 use crate::config::SimConfig;
 use crate::disturbance::{net_lift_n, Gust};
-use crate::hull::Hull;
-use crate::motor::Motors;
 use crate::plant::{Collision, ExternalForces, Plant, PlantState, LIFT_OFF_HEIGHT_M};
 use crate::sensor::Ultrasound;
 use crate::SimConfigError;
@@ -61,14 +59,7 @@ impl SimEnv {
     /// A simulator for a configuration, which is validated here.
     pub fn new(config: SimConfig) -> Result<SimEnv, SimConfigError> {
         config.validate()?;
-        let hull = Hull::new(&config.hull);
-        let motors = Motors::new(&config.motors);
-        let plant = Plant::new(
-            hull,
-            motors,
-            config.hull.linear_damping_n_s_per_m,
-            config.hall.ceiling_m,
-        );
+        let plant = Plant::from_config(&config);
         let tick_s = 1.0 / config.sensor.rate_hz;
         let substeps = (tick_s / config.integration_step_s).ceil().max(1.0) as u32;
         Ok(SimEnv {
@@ -84,11 +75,6 @@ impl SimEnv {
     /// The configuration this simulator runs.
     pub fn config(&self) -> &SimConfig {
         &self.config
-    }
-
-    /// The plant model (hull, motors, drag), e.g. for a model-based baseline.
-    pub fn plant(&self) -> &Plant {
-        &self.plant
     }
 
     /// Every collision so far, oldest first.

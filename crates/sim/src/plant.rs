@@ -79,6 +79,18 @@ pub struct ExternalForces {
 }
 
 impl Plant {
+    /// The plant a simulator configuration describes: its hull, motors,
+    /// linear damping and ceiling. The one place a plant is assembled, so the
+    /// simulator and every model-based baseline fly the same physics.
+    pub fn from_config(config: &crate::SimConfig) -> Plant {
+        Plant::new(
+            Hull::new(&config.hull),
+            Motors::new(&config.motors),
+            config.hull.linear_damping_n_s_per_m,
+            config.hall.ceiling_m,
+        )
+    }
+
     /// A plant from derived hull, motors, damping and the highest sensor height.
     pub fn new(hull: Hull, motors: Motors, linear_damping_n_s_per_m: f64, ceiling_m: f64) -> Plant {
         Plant {

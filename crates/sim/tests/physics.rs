@@ -3,24 +3,21 @@
 use approx::assert_relative_eq;
 use blimp_core::{Env, GroundTruth, MotorCommand};
 use blimp_sim::config::{HullConfig, MotorConfig};
-use blimp_sim::hull::Hull;
-use blimp_sim::motor::Motors;
 use blimp_sim::plant::{ExternalForces, Plant, PlantState};
 use blimp_sim::{SimConfig, SimEnv};
 use proptest::prelude::*;
 
 fn plant(drag_coefficient: f64, linear_damping: f64) -> Plant {
-    let hull = Hull::new(&HullConfig {
+    let mut config = SimConfig::default();
+    config.hull = HullConfig {
         drag_coefficient,
         linear_damping_n_s_per_m: linear_damping,
         ..HullConfig::default()
-    });
-    Plant::new(
-        hull,
-        Motors::new(&MotorConfig::default()),
-        linear_damping,
-        50.0,
-    )
+    };
+    config.motors = MotorConfig::default();
+    // A tall hall, so that no closed-form flight meets the ceiling.
+    config.hall.ceiling_m = 50.0;
+    Plant::from_config(&config)
 }
 
 fn fly(plant: &Plant, state: &mut PlantState, command: f64, net_lift_n: f64, seconds: f64) {

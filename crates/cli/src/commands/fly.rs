@@ -18,7 +18,7 @@ use blimp_estimate::KalmanFilter;
 use blimp_flight::config::Config;
 use blimp_flight::controllers::dp_policy;
 use blimp_flight::{fly, FlightPlan};
-use blimp_learn::dp::{dp_reference, policy_error_against};
+use blimp_baseline::{dp_reference, policy_error_against};
 use blimp_learn::files::write_atomically;
 use blimp_learn::gp_q::{FitMode, GpQ, ModelFile};
 use blimp_learn::mc::{Decision, EpsilonSchedule, MonteCarloLearner, QFunction};

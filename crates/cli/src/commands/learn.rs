@@ -15,7 +15,7 @@ use blimp_flight::config::Config;
 use blimp_flight::controllers::{dp_policy, thrust_model};
 use blimp_flight::metrics::HoldSummary;
 use blimp_flight::tuning::fly_scored;
-use blimp_learn::dp::{dp_reference, DpPolicy};
+use blimp_baseline::{dp_reference, DpPolicy};
 use blimp_learn::gp_q::{FitMode, GpQ, ModelFile};
 use blimp_learn::mc::{Decision, MonteCarloLearner, QFunction};
 use blimp_plot::{policy_heatmaps, time_series_with_panel, Heatmap, Series};

@@ -7,7 +7,7 @@ use blimp_core::{Controller, ControllerError, GroundTruth, StateEstimate};
 use blimp_estimate::KalmanFilter;
 use blimp_flight::config::Config;
 use blimp_flight::{fly, FlightObserver, FlightPlan, ObserverError, TickRecord};
-use blimp_learn::dp::policy_error_against;
+use blimp_baseline::policy_error_against;
 use blimp_learn::mc::{Decision, MonteCarloLearner, QFunction};
 use blimp_sim::SimEnv;
 use indicatif::ProgressBar;

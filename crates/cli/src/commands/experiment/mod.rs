@@ -17,7 +17,7 @@ use std::time::Instant;
 use anyhow::Context as _;
 use blimp_flight::config::Config;
 use blimp_flight::controllers::dp_policy;
-use blimp_learn::dp::{dp_reference, DpPolicy};
+use blimp_baseline::{dp_reference, DpPolicy};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde_json::{Map, Value};
 

@@ -1,6 +1,6 @@
 //! The DP baseline: Bellman equation, refinement, sense, cache.
 
-use blimp_learn::dp::{policy_error, DpConfig, DpKey, DpPolicy};
+use blimp_baseline::{policy_error, DpConfig, DpKey, DpPolicy};
 use blimp_learn::LearnConfig;
 use blimp_sim::SimConfig;
 

@@ -29,16 +29,14 @@ use std::sync::Arc;
 use blimp_core::{Controller, ControllerError, StateEstimate};
 
 use blimp_core::{COMMAND_MAX, COMMAND_MIN};
-use blimp_sim::hull::Hull;
-use blimp_sim::motor::Motors;
 use blimp_sim::plant::{ExternalForces, Plant, PlantState};
 use blimp_sim::SimConfig;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::returns::reward;
-use crate::safety::is_allowed;
-use crate::LearnConfig;
+use blimp_learn::returns::reward;
+use blimp_learn::safety::is_allowed;
+use blimp_learn::LearnConfig;
 
 /// Grid and convergence settings of the value iteration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -225,15 +223,6 @@ pub struct DpPolicy {
     last_change: f64,
 }
 
-fn plant_for(sim: &SimConfig) -> Plant {
-    Plant::new(
-        Hull::new(&sim.hull),
-        Motors::new(&sim.motors),
-        sim.hull.linear_damping_n_s_per_m,
-        sim.hall.ceiling_m,
-    )
-}
-
 /// One control period of the noise-free plant from `(d, v)` with the rotor
 /// at the steady speed of `previous`, holding `action`; returns `(d', v')`.
 fn transition(
@@ -300,7 +289,7 @@ impl DpPolicy {
     }
 
     fn empty(key: DpKey) -> DpPolicy {
-        let plant = plant_for(&key.sim);
+        let plant = Plant::from_config(&key.sim);
         let d_grid = linspace(
             -key.target_m,
             plant.max_height_m() - key.target_m,
@@ -339,7 +328,7 @@ impl DpPolicy {
             last_change: self.last_change,
         };
         let text = serde_json::to_string(&file).map_err(|e| fail(e.to_string()))?;
-        crate::files::write_atomically(path, text.as_bytes()).map_err(|e| fail(e.to_string()))
+        blimp_learn::files::write_atomically(path, text.as_bytes()).map_err(|e| fail(e.to_string()))
     }
 
     fn index(&self, a: usize, i: usize, j: usize) -> usize {
@@ -495,44 +484,6 @@ impl DpPolicy {
         }
         a
     }
-}
-
-/// The fixed grid of states on which learned policies are compared with the
-/// DP policy (the paper's Fig. 2 metric): `d` from -1.5 to 1.5 m in steps of
-/// 0.1 m (31 values), `v` from -0.3 to 0.3 m/s in steps of 0.05 m/s (13 values),
-/// 403 states in all, row-major in `d`.
-pub fn policy_error_grid() -> Vec<[f64; 2]> {
-    let mut states = Vec::with_capacity(31 * 13);
-    for i in 0..31 {
-        for j in 0..13 {
-            states.push([-1.5 + 0.1 * i as f64, -0.3 + 0.05 * j as f64]);
-        }
-    }
-    states
-}
-
-/// The paper's Fig. 2 metric: the sum over [`policy_error_grid`] of the
-/// squared difference between `greedy(d, v)` and the DP's `(d, v)` policy.
-pub fn policy_error(dp: &DpPolicy, greedy: impl FnMut(f64, f64) -> f64) -> f64 {
-    policy_error_against(&dp_reference(dp), greedy)
-}
-
-/// The DP's `(d, v)` actions on [`policy_error_grid`], to compute once and
-/// compare many times with [`policy_error_against`].
-pub fn dp_reference(dp: &DpPolicy) -> Vec<f64> {
-    policy_error_grid()
-        .par_iter()
-        .map(|[d, v]| dp.action_dv(*d, *v))
-        .collect()
-}
-
-/// [`policy_error`] against precomputed DP actions.
-pub fn policy_error_against(reference: &[f64], mut greedy: impl FnMut(f64, f64) -> f64) -> f64 {
-    policy_error_grid()
-        .iter()
-        .zip(reference)
-        .map(|([d, v], a)| (greedy(*d, *v) - a).powi(2))
-        .sum()
 }
 
 /// FNV-1a, 64 bit: a stable file-name hash (std's hasher may change between

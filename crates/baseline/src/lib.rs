@@ -1,0 +1,30 @@
+//! # blimp-baseline: the yardsticks that know the plant
+//!
+//! The learner in `blimp-learn` is model-free; this room is where the model
+//! is allowed. It holds the paper's "base-line policy" (Sec. VI), optimal for
+//! the simulator's noise-free dynamics, and the Fig. 2 metric that measures a
+//! learned policy against it. Keeping it apart lets Cargo enforce that the
+//! learner never sees `blimp-sim`: `cargo tree -p blimp-learn -e normal`.
+//!
+//! * [`dp`]: value iteration over `(d, v, a_prev)` on the simulator's plant,
+//!   its on-disk cache, and the policy flown as a controller.
+//! * [`policy_error`]: the sum of squared action differences to the DP over a
+//!   fixed grid of 403 states.
+//!
+//! ```
+//! use blimp_baseline::policy_error::{policy_error_against, policy_error_grid};
+//!
+//! // A policy that matches the reference everywhere has no error.
+//! let grid = policy_error_grid();
+//! let reference: Vec<f64> = grid.iter().map(|[d, v]| -(d + 2.0 * v).clamp(-0.8, 0.8)).collect();
+//! let error = policy_error_against(&reference, |d, v| -(d + 2.0 * v).clamp(-0.8, 0.8));
+//! assert_eq!(grid.len(), 403);
+//! assert_eq!(error, 0.0);
+//! ```
+#![deny(missing_docs)]
+
+pub mod dp;
+pub mod policy_error;
+
+pub use dp::{DpConfig, DpController, DpError, DpKey, DpPolicy};
+pub use policy_error::{dp_reference, policy_error, policy_error_against, policy_error_grid};
