@@ -7,7 +7,8 @@ use std::collections::VecDeque;
 use std::io::Stdout;
 use std::time::{Duration, Instant};
 
-use blimp_link::LinkHealth;
+use blimp_core::EnvHealth;
+use blimp_flight::{DecisionEvent, FlightObserver, ObserverError, TickRecord};
 use ratatui::backend::{Backend, CrosstermBackend};
 use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Color, Style};
@@ -54,7 +55,7 @@ pub struct LiveState {
     /// Greedy actions, `POLICY_ROWS` x `POLICY_COLS`, row-major.
     pub policy: Vec<f64>,
     /// The link, when flying hardware.
-    pub link: Option<LinkHealth>,
+    pub link: Option<EnvHealth>,
     /// Messages accepted per second of wall time.
     pub messages_per_s: f64,
     /// The latest event ("link lost", ...).
@@ -216,7 +217,7 @@ fn draw_policy(frame: &mut Frame, area: Rect, state: &LiveState) {
 fn draw_link(frame: &mut Frame, area: Rect, state: &LiveState) {
     let lines = match &state.link {
         Some(h) => {
-            let c = h.counters;
+            let n = |name: &str| h.counter(name).unwrap_or(0.0);
             vec![
                 Line::from(vec![
                     Span::raw("link     "),
@@ -229,19 +230,17 @@ fn draw_link(frame: &mut Frame, area: Rect, state: &LiveState) {
                 Line::from(format!("messages {:.0}/s", state.messages_per_s)),
                 Line::from(format!(
                     "dropped  {} (bad {}, dup {}, late {})",
-                    c.malformed + c.checksum_failures + c.duplicates + c.out_of_order,
-                    c.malformed + c.checksum_failures,
-                    c.duplicates,
-                    c.out_of_order
+                    n("malformed") + n("checksum failures") + n("duplicates") + n("out of order"),
+                    n("malformed") + n("checksum failures"),
+                    n("duplicates"),
+                    n("out of order")
                 )),
-                Line::from(format!("lost     {}  outages {}", c.lost, h.outages)),
-                Line::from(format!("deadline misses {}", h.deadline_misses)),
+                Line::from(format!("lost     {}  outages {}", n("lost"), n("outages"))),
+                Line::from(format!("deadline misses {}", n("deadline misses"))),
                 Line::from(format!(
                     "battery  {}",
-                    h.gondola.battery_mv.map_or("-".to_string(), |mv| format!(
-                        "{:.2} V",
-                        f64::from(mv) / 1000.0
-                    ))
+                    h.counter("battery mV")
+                        .map_or("-".to_string(), |mv| format!("{:.2} V", mv / 1000.0))
                 )),
             ]
         }
@@ -259,7 +258,7 @@ pub struct LiveView {
     pub live: Live<CrosstermBackend<Stdout>>,
     /// The numbers.
     pub state: LiveState,
-    accepted: Option<(Instant, u64)>,
+    accepted: Option<(Instant, f64)>,
 }
 
 impl LiveView {
@@ -277,45 +276,58 @@ impl LiveView {
     }
 
     /// Take in one decision, and redraw if due (computing the policy grid
-    /// with `greedy` only then).
-    pub fn update(
-        &mut self,
-        decision: &blimp_learn::mc::Decision,
-        height_m: f64,
-        hyper: Vec<(&'static str, f64)>,
-        link: Option<LinkHealth>,
-        greedy: impl Fn(f64, f64) -> f64,
-    ) -> anyhow::Result<()> {
+    /// from the controller's greedy policy only then).
+    fn update(&mut self, event: &DecisionEvent<'_>) -> anyhow::Result<()> {
+        let controller = event.controller;
+        if let Some((t_s, what)) = controller.events().last() {
+            self.state.event = Some(format!("{t_s:.0} s: {what}"));
+        }
+        let Some(decision) = event.decision else {
+            return Ok(());
+        };
         let s = &mut self.state;
         s.t_s = decision.t_s;
         s.action = decision.action;
         s.random = decision.random;
         s.epsilon = decision.epsilon;
         s.samples = decision.samples;
-        s.push_height(decision.t_s, height_m);
-        if let Some(h) = &link {
-            let now = (Instant::now(), h.counters.accepted);
+        s.push_height(decision.t_s, event.estimate.height_m);
+        if let Some(h) = event.health {
+            let accepted = h.counter("accepted").unwrap_or(0.0);
+            let now = (Instant::now(), accepted);
             if let Some((then, count)) = self.accepted {
                 let dt = now.0.duration_since(then).as_secs_f64();
                 if dt >= 1.0 {
-                    s.messages_per_s = (now.1 - count) as f64 / dt;
+                    s.messages_per_s = (now.1 - count) / dt;
                     self.accepted = Some(now);
                 }
             } else {
                 self.accepted = Some(now);
             }
         }
-        s.link = link;
+        s.link = event.health.cloned();
         if self.live.due() {
-            s.hyper = hyper;
+            s.hyper = controller.fitted_numbers();
             s.policy = (0..POLICY_ROWS * POLICY_COLS)
                 .map(|k| {
                     let (d, v) = policy_cell(k / POLICY_COLS, k % POLICY_COLS);
-                    greedy(d, v)
+                    controller.greedy_action(d, v).unwrap_or(0.0)
                 })
                 .collect();
             self.live.show(&self.state)?;
         }
+        Ok(())
+    }
+}
+
+impl FlightObserver for LiveView {
+    fn observe(&mut self, _record: &TickRecord) -> Result<(), ObserverError> {
+        Ok(())
+    }
+
+    fn decided(&mut self, event: &DecisionEvent<'_>) -> Result<(), ObserverError> {
+        // A terminal that cannot be drawn on must not stop the flight.
+        let _ = self.update(event);
         Ok(())
     }
 }
@@ -421,11 +433,10 @@ mod tests {
                     }
                 })
                 .collect(),
-            link: Some(LinkHealth {
+            link: Some(EnvHealth {
                 up: false,
-                outages: 1,
-                deadline_misses: 3,
-                ..LinkHealth::default()
+                vehicle_failsafe: false,
+                counters: vec![("outages".into(), 1.0), ("deadline misses".into(), 3.0)],
             }),
             messages_per_s: 11.0,
             event: Some("link lost".into()),

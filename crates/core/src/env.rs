@@ -4,7 +4,9 @@
 //! `step(action)` advances one tick. A tick returns what a real blimp's
 //! controller would receive in that interval (the range readings, each
 //! timestamped, some missing) and never the true state: the simulator exposes
-//! its true state through its own inherent methods, for evaluation only.
+//! its true state through [`GroundTruth`], kept apart from [`Env`] and used by
+//! the flight loop for scoring and logging only. What only a link has
+//! (silence, dropped lines) is reported as [`EnvHealth`].
 //!
 //! There is no reward here on purpose: the reward `-|d|` depends on the target
 //! altitude, which belongs to the task, not to the vehicle.
@@ -69,6 +71,27 @@ pub enum EnvError {
     Invalid(String),
 }
 
+/// What an environment says about its own health (a link's, for hardware).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct EnvHealth {
+    /// Readings are arriving: the vehicle can be flown.
+    pub up: bool,
+    /// The vehicle says it is in its own failsafe (motors at its failsafe command).
+    pub vehicle_failsafe: bool,
+    /// Named counters for logs and live views (`"outages"`, `"seconds lost"`,
+    /// `"deadline misses"`, `"accepted"`, ...), in a stable order.
+    pub counters: Vec<(String, f64)>,
+}
+
+impl EnvHealth {
+    /// The counter called `name`, if reported.
+    pub fn counter(&self, name: &str) -> Option<f64> {
+        self.counters
+            .iter()
+            .find_map(|(n, v)| (n == name).then_some(*v))
+    }
+}
+
 /// A vertical-axis blimp the controller can fly: simulated or real.
 pub trait Env {
     /// Static facts: tick length, sensor rate, flight envelope.
@@ -76,6 +99,13 @@ pub trait Env {
 
     /// Start a new flight from the configured start state, with all randomness drawn from `seed`.
     fn reset(&mut self, seed: u64) -> Result<Observation, EnvError>;
+
+    /// How the environment is doing, for the flight loop to pass on to the
+    /// controller and the observers. A simulator has nothing to report
+    /// (`None`); a link to hardware reports whether readings arrive.
+    fn health(&self) -> Option<EnvHealth> {
+        None
+    }
 
     /// Apply `command` for one tick (zero-order hold) and return what arrived meanwhile.
     ///

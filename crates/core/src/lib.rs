@@ -28,6 +28,8 @@ mod env;
 mod state;
 
 pub use action::{CommandError, MotorCommand, COMMAND_MAX, COMMAND_MIN};
-pub use controller::{Controller, ControllerError};
-pub use env::{Env, EnvError, EnvSpec, GroundTruth, Observation, RangeReading, Step, TrueState};
+pub use controller::{Controller, ControllerError, Decision};
+pub use env::{
+    Env, EnvError, EnvHealth, EnvSpec, GroundTruth, Observation, RangeReading, Step, TrueState,
+};
 pub use state::StateEstimate;

@@ -4,9 +4,9 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use blimp_baseline::dp::{DpConfig, DpError};
 use blimp_control::Pd2T2Gains;
 use blimp_estimate::{FilterConfig, FilterConfigError};
-use blimp_baseline::dp::{DpConfig, DpError};
 use blimp_learn::gp_q::GpQConfig;
 use blimp_learn::mc::EpsilonSchedule;
 use blimp_learn::tabular::TabularConfig;

@@ -8,9 +8,9 @@ use std::path::Path;
 use std::str::FromStr;
 use std::sync::Arc;
 
+use blimp_baseline::dp::{DpController, DpKey, DpPolicy};
 use blimp_control::{Pd2T2, ThrustModel};
 use blimp_core::Controller;
-use blimp_baseline::dp::{DpController, DpKey, DpPolicy};
 use blimp_learn::gp_q::ModelFile;
 use blimp_learn::mc::MonteCarloLearner;
 

@@ -1,8 +1,8 @@
 //! The flight loop and the observer contract.
 
 use blimp_core::{
-    Controller, ControllerError, Env, EnvError, GroundTruth, MotorCommand, RangeReading,
-    StateEstimate, TrueState,
+    Controller, ControllerError, Decision, Env, EnvError, EnvHealth, GroundTruth, MotorCommand,
+    RangeReading, StateEstimate, TrueState,
 };
 use blimp_estimate::{KalmanFilter, ReadingOutcome};
 
@@ -36,6 +36,32 @@ pub struct TickRecord {
     pub command: f64,
     /// Target altitude, metres.
     pub target_m: f64,
+    /// The environment's health at the end of the tick, if it reports one.
+    pub health: Option<EnvHealth>,
+}
+
+/// One decision of the controller, handed to every observer right after it
+/// was taken: what the controller reported, and a read-only view of the
+/// controller itself (its greedy policy, its fitted numbers, its events), so
+/// learning curves and live views observe the loop instead of wrapping the
+/// controller.
+pub struct DecisionEvent<'a> {
+    /// Ticks flown before the decision (0 for the decision at reset).
+    pub tick: u64,
+    /// The estimate the decision was taken on.
+    pub estimate: &'a StateEstimate,
+    /// Target altitude, metres.
+    pub target_m: f64,
+    /// The command that will be held, after clamping.
+    pub command: f64,
+    /// Whether the controller's wish was outside `[-0.8, 0.8]` and clamped.
+    pub clamped: bool,
+    /// What the controller reported about the decision, if anything.
+    pub decision: Option<Decision>,
+    /// The environment's health, if it reports one.
+    pub health: Option<&'a EnvHealth>,
+    /// The controller, read-only.
+    pub controller: &'a dyn Controller,
 }
 
 /// An observer that failed (for example a trace file that cannot be written).
@@ -53,9 +79,33 @@ pub trait FlightObserver {
     /// Called after every tick.
     fn observe(&mut self, record: &TickRecord) -> Result<(), ObserverError>;
 
+    /// Called after every decision (including the first, at reset), before
+    /// the next tick. Observers of ticks only need not override it.
+    fn decided(&mut self, _event: &DecisionEvent<'_>) -> Result<(), ObserverError> {
+        Ok(())
+    }
+
     /// Called once when the flight ends.
     fn finish(&mut self) -> Result<(), ObserverError> {
         Ok(())
+    }
+}
+
+/// A caller's observers as one observer, in order: how a function that
+/// records a flight itself adds its caller's observers to its own list.
+pub struct Fanout<'a, 'b>(pub &'a mut [&'b mut dyn FlightObserver]);
+
+impl FlightObserver for Fanout<'_, '_> {
+    fn observe(&mut self, record: &TickRecord) -> Result<(), ObserverError> {
+        self.0.iter_mut().try_for_each(|o| o.observe(record))
+    }
+
+    fn decided(&mut self, event: &DecisionEvent<'_>) -> Result<(), ObserverError> {
+        self.0.iter_mut().try_for_each(|o| o.decided(event))
+    }
+
+    fn finish(&mut self) -> Result<(), ObserverError> {
+        self.0.iter_mut().try_for_each(|o| o.finish())
     }
 }
 
@@ -131,14 +181,15 @@ pub fn fly<E: Env + GroundTruth>(
         clamped_commands: 0,
         terminated: false,
     };
-    let mut decide = |estimate: &StateEstimate, outcome: &mut FlightOutcome| {
-        let wish = controller.decide(estimate, plan.target_m)?;
-        let (command, clamped) = MotorCommand::clamped(wish);
-        outcome.decisions += 1;
-        outcome.clamped_commands += u64::from(clamped);
-        Ok::<MotorCommand, FlightError>(command)
-    };
-    let mut command = decide(&filter.estimate(), &mut outcome)?;
+    let mut command = decide(
+        env,
+        controller,
+        &filter.estimate(),
+        0,
+        plan,
+        &mut outcome,
+        observers,
+    )?;
     for tick in 1..=total_ticks {
         let step = env.step(command)?;
         let mut last = None;
@@ -157,6 +208,7 @@ pub fn fly<E: Env + GroundTruth>(
             estimate: filter.estimate(),
             command: command.value(),
             target_m: plan.target_m,
+            health: env.health(),
         };
         for observer in observers.iter_mut() {
             observer.observe(&record)?;
@@ -167,11 +219,54 @@ pub fn fly<E: Env + GroundTruth>(
             break;
         }
         if tick % ticks_per_decision == 0 {
-            command = decide(&record.estimate, &mut outcome)?;
+            command = decide(
+                env,
+                controller,
+                &record.estimate,
+                tick,
+                plan,
+                &mut outcome,
+                observers,
+            )?;
         }
     }
     for observer in observers.iter_mut() {
         observer.finish()?;
     }
     Ok(outcome)
+}
+
+/// One decision: the env's health to the controller, its wish clamped and
+/// counted, then the decision to every observer.
+fn decide<E: Env>(
+    env: &E,
+    controller: &mut dyn Controller,
+    estimate: &StateEstimate,
+    tick: u64,
+    plan: &FlightPlan,
+    outcome: &mut FlightOutcome,
+    observers: &mut [&mut dyn FlightObserver],
+) -> Result<MotorCommand, FlightError> {
+    let health = env.health();
+    if let Some(h) = &health {
+        controller.observe_env_health(h);
+    }
+    let wish = controller.decide(estimate, plan.target_m)?;
+    let (command, clamped) = MotorCommand::clamped(wish);
+    outcome.decisions += 1;
+    outcome.clamped_commands += u64::from(clamped);
+    let event = DecisionEvent {
+        tick,
+        estimate,
+        target_m: plan.target_m,
+        command: command.value(),
+        clamped,
+        decision: controller.last_decision(),
+        health: health.as_ref(),
+        controller: &*controller,
+    };
+    for observer in observers.iter_mut() {
+        observer.decided(&event)?;
+    }
+    Ok(command)
 }

@@ -37,5 +37,6 @@ pub mod trace;
 pub mod tuning;
 
 pub use flight_loop::{
-    fly, FlightError, FlightObserver, FlightOutcome, FlightPlan, ObserverError, TickRecord,
+    fly, DecisionEvent, Fanout, FlightError, FlightObserver, FlightOutcome, FlightPlan,
+    ObserverError, TickRecord,
 };

@@ -47,36 +47,14 @@ pub fn fly_scored(
         seed,
         target_m: config.flight.target_m,
     };
-    let mut watchers = Watchers {
-        metrics: &mut metrics,
-        others: observers,
-    };
     fly(
         &mut env,
         &mut filter,
         controller,
         &plan,
-        &mut [&mut watchers],
+        &mut [&mut metrics, &mut crate::Fanout(observers)],
     )?;
     Ok(metrics.summary())
-}
-
-/// The metrics and the caller's observers, as one observer.
-struct Watchers<'a, 'b> {
-    metrics: &'a mut HoldMetrics,
-    others: &'a mut [&'b mut dyn crate::FlightObserver],
-}
-
-impl crate::FlightObserver for Watchers<'_, '_> {
-    fn observe(&mut self, record: &crate::TickRecord) -> Result<(), crate::ObserverError> {
-        self.metrics.observe(record)?;
-        self.others.iter_mut().try_for_each(|o| o.observe(record))
-    }
-
-    fn finish(&mut self) -> Result<(), crate::ObserverError> {
-        self.metrics.finish()?;
-        self.others.iter_mut().try_for_each(|o| o.finish())
-    }
 }
 
 /// Fly `controller` once per (seed, start) for `seconds` and score each flight.

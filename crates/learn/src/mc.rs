@@ -2,6 +2,7 @@
 //! form of Sec. V), generic over how the Q-function is represented: a table
 //! ([`crate::tabular::TabularQ`]) or a Gaussian process (the GP learner).
 
+pub use blimp_core::Decision;
 use blimp_core::{Controller, ControllerError, StateEstimate};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
@@ -80,26 +81,6 @@ impl EpsilonSchedule {
     pub fn at(&self, t_s: f64) -> f64 {
         self.floor + (self.start - self.floor) * (-t_s.max(0.0) / self.decay_s).exp()
     }
-}
-
-/// What the learner did at one decision.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Decision {
-    /// Time, seconds.
-    pub t_s: f64,
-    /// The state `(d, v)`.
-    pub state: [f64; 2],
-    /// The action chosen.
-    pub action: f64,
-    /// Epsilon at the time.
-    pub epsilon: f64,
-    /// Whether the action was random.
-    pub random: bool,
-    /// Samples (or visited cells) in the Q-function after the decision.
-    pub samples: usize,
-    /// Time spent choosing the action (excluding the learning update and
-    /// any hyperparameter fit that followed), seconds.
-    pub choose_s: f64,
 }
 
 /// Epsilon-greedy Monte Carlo control over a Q-function.
@@ -290,5 +271,17 @@ impl<Q: QFunction> Controller for MonteCarloLearner<Q> {
         self.window.clear();
         self.rng = Pcg64::seed_from_u64(self.seed);
         self.last = None;
+    }
+
+    fn last_decision(&self) -> Option<Decision> {
+        self.last
+    }
+
+    fn greedy_action(&self, d_m: f64, v_mps: f64) -> Option<f64> {
+        Some(self.greedy(d_m, v_mps))
+    }
+
+    fn fitted_numbers(&self) -> Vec<(&'static str, f64)> {
+        self.q.fitted_numbers()
     }
 }

@@ -5,15 +5,17 @@
 //! One `step` is one sensor period of wall time: the held command goes out at
 //! its start, and whatever readings arrive until its deadline come back. The
 //! flight loop and the learner cannot tell this from the simulator. What only
-//! a link has (silence, malformed lines, late ticks) is counted in a shared
-//! [`LinkHealth`] that a supervisor reads to go to failsafe and back.
+//! a link has (silence, malformed lines, late ticks) is counted in its
+//! [`LinkHealth`], which the flight loop hands on as [`EnvHealth`] to the
+//! controller (a supervisor goes to failsafe and back on it) and to observers.
 
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use blimp_core::{
-    Env, EnvError, EnvSpec, GroundTruth, MotorCommand, Observation, RangeReading, Step, TrueState,
+    Env, EnvError, EnvHealth, EnvSpec, GroundTruth, MotorCommand, Observation, RangeReading, Step,
+    TrueState,
 };
 use serde::{Deserialize, Serialize};
 
@@ -64,7 +66,7 @@ pub struct GondolaInfo {
     pub gondola_failsafe: bool,
 }
 
-/// Link quality and state, shared with supervisors and live views.
+/// Link quality and state, for supervisors, summaries and live views.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct LinkHealth {
     /// Readings are arriving.
@@ -100,7 +102,7 @@ pub struct GondolaEnv {
     clock_offset_s: Option<f64>,
     last_reading_t_s: f64,
     last_heard_gondola_s: Option<f64>,
-    health: Arc<Mutex<LinkHealth>>,
+    health: LinkHealth,
     stop: Arc<AtomicBool>,
     lines: Vec<Vec<u8>>,
 }
@@ -111,7 +113,7 @@ fn link_err(e: std::io::Error) -> EnvError {
 
 impl GondolaEnv {
     /// A gondola on `transport`. `stop` ends the flight at the next tick
-    /// (Ctrl-C); `health` is where link quality is published.
+    /// (Ctrl-C).
     pub fn new(
         transport: Box<dyn Transport>,
         config: LinkConfig,
@@ -140,7 +142,7 @@ impl GondolaEnv {
             clock_offset_s: None,
             last_reading_t_s: 0.0,
             last_heard_gondola_s: None,
-            health: Arc::new(Mutex::new(LinkHealth::default())),
+            health: LinkHealth::default(),
             stop,
             lines: Vec::new(),
         })
@@ -154,16 +156,14 @@ impl GondolaEnv {
         })
     }
 
-    /// The shared link health.
-    pub fn health(&self) -> Arc<Mutex<LinkHealth>> {
-        Arc::clone(&self.health)
+    /// The link's health in full (the flight loop sees it as
+    /// [`EnvHealth`] through [`Env::health`]).
+    pub fn link_health(&self) -> &LinkHealth {
+        &self.health
     }
 
-    fn update_health(&self, f: impl FnOnce(&mut LinkHealth)) {
-        // A poisoned lock means a reader panicked; the numbers are still
-        // plain data, so keep publishing.
-        let mut guard = self.health.lock().unwrap_or_else(|p| p.into_inner());
-        f(&mut guard);
+    fn update_health(&mut self, f: impl FnOnce(&mut LinkHealth)) {
+        f(&mut self.health);
     }
 
     fn send(&mut self, message: Message) -> Result<(), EnvError> {
@@ -235,7 +235,46 @@ impl GondolaEnv {
     }
 }
 
+impl LinkHealth {
+    /// The health as the flight loop carries it: up, the gondola's own
+    /// failsafe, and the counters by name.
+    pub fn as_env_health(&self) -> EnvHealth {
+        let c = &self.counters;
+        let counters = [
+            ("outages", self.outages as f64),
+            ("seconds lost", self.seconds_lost),
+            ("deadline misses", self.deadline_misses as f64),
+            ("readings", self.readings as f64),
+            ("sent", self.sent as f64),
+            ("accepted", c.accepted as f64),
+            ("malformed", c.malformed as f64),
+            ("checksum failures", c.checksum_failures as f64),
+            ("duplicates", c.duplicates as f64),
+            ("out of order", c.out_of_order as f64),
+            ("lost", c.lost as f64),
+            ("too long", self.too_long as f64),
+        ];
+        let battery = self
+            .gondola
+            .battery_mv
+            .map(|mv| ("battery mV", f64::from(mv)));
+        EnvHealth {
+            up: self.up,
+            vehicle_failsafe: self.gondola.gondola_failsafe,
+            counters: counters
+                .into_iter()
+                .chain(battery)
+                .map(|(name, value)| (name.to_owned(), value))
+                .collect(),
+        }
+    }
+}
+
 impl Env for GondolaEnv {
+    fn health(&self) -> Option<EnvHealth> {
+        Some(self.health.as_env_health())
+    }
+
     fn spec(&self) -> EnvSpec {
         EnvSpec {
             tick_s: self.tick_s,
@@ -294,7 +333,7 @@ impl Env for GondolaEnv {
                 self.lines = lines;
             }
             if Instant::now() >= deadline {
-                self.update_health(|h| h.counters = self.receiver.counters);
+                self.health.counters = self.receiver.counters;
                 return Err(EnvError::Link(format!(
                     "no hello from the gondola within {} s (is it powered, and the address right?)",
                     self.config.handshake_timeout_s

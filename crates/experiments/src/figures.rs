@@ -4,17 +4,17 @@ use blimp_flight::metrics::HoldSummary;
 use blimp_learn::gp_q::{FitMode, GpQ};
 use blimp_learn::mc::MonteCarloLearner;
 use blimp_learn::tabular::TabularQ;
-use blimp_plot::{
-    curves_with_bands, policy_heatmaps, time_series_with_panel, Band, Heatmap, Series,
-};
+use blimp_plot::{curves_with_bands, policy_heatmaps, time_series_with_panel, Band, Heatmap};
 use rayon::prelude::*;
 use serde_json::{json, Map, Value};
 
-use super::stats::{mean_ci, welch_less};
-use super::{Context, Outcome, Table};
-use crate::commands::figures::median;
-use crate::commands::learn::{hold_against_pd2t2, policy_grid};
-use crate::commands::online::{learn_online, OnlineRun, Progress, Schedule};
+use blimp_online::{hold_against_pd2t2, learn_online, CurvePoint, Holds, OnlineRun, Schedule};
+
+use crate::order::median;
+use crate::outputs::{command_series, epsilon_series, height_series, policy_grid};
+use crate::paper::{Context, Outcome, Table};
+use crate::progress::SharedBar;
+use crate::stats::{mean_ci, welch_less};
 
 /// One concrete experiment.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -69,10 +69,17 @@ fn gp_learner(
 fn learn_gp(
     ctx: &Context,
     schedule: Schedule,
-    progress: &Progress,
+    bar: &indicatif::ProgressBar,
 ) -> anyhow::Result<OnlineRun<GpQ>> {
     let learner = gp_learner(ctx, schedule.seed, None)?;
-    learn_online(ctx.config, learner, ctx.reference, schedule, progress)
+    let mut progress = SharedBar(bar.clone());
+    Ok(learn_online(
+        ctx.config,
+        learner,
+        ctx.reference,
+        schedule,
+        &mut [&mut progress],
+    )?)
 }
 
 fn tabular_learner(ctx: &Context, seed: u64) -> anyhow::Result<MonteCarloLearner<TabularQ>> {
@@ -102,7 +109,7 @@ pub fn fig2_checkpoints(seconds: f64) -> Vec<f64> {
     marks
 }
 
-fn errors(run_curve: &[crate::commands::online::CurvePoint]) -> Vec<f64> {
+fn errors(run_curve: &[CurvePoint]) -> Vec<f64> {
     run_curve.iter().map(|p| p.policy_error).collect()
 }
 
@@ -142,7 +149,6 @@ pub fn fig2(ctx: &Context) -> anyhow::Result<Outcome> {
     let checkpoints = fig2_checkpoints(seconds);
     let seeds = ctx.seeds();
     let bar = ctx.bar("fig2", 2 * seeds.len() as u64 * seconds as u64);
-    let progress = Progress::Shared(bar.clone());
     let jobs: Vec<(u64, bool)> = seeds
         .iter()
         .flat_map(|s| [(*s, true), (*s, false)])
@@ -156,12 +162,14 @@ pub fn fig2(ctx: &Context) -> anyhow::Result<Outcome> {
                 checkpoints: &checkpoints,
                 keep_truth: false,
             };
+            let mut progress = SharedBar(bar.clone());
+            let watchers: &mut [&mut dyn blimp_flight::FlightObserver] = &mut [&mut progress];
             let curve = if gp {
                 let learner = gp_learner(ctx, seed, Some(ctx.fig2_refit_every))?;
-                learn_online(ctx.config, learner, ctx.reference, schedule, &progress)?.curve
+                learn_online(ctx.config, learner, ctx.reference, schedule, watchers)?.curve
             } else {
                 let learner = tabular_learner(ctx, seed)?;
-                learn_online(ctx.config, learner, ctx.reference, schedule, &progress)?.curve
+                learn_online(ctx.config, learner, ctx.reference, schedule, watchers)?.curve
             };
             Ok((seed, gp, errors(&curve)))
         })
@@ -289,7 +297,6 @@ pub fn fig3(ctx: &Context) -> anyhow::Result<Outcome> {
         .collect();
     let seeds = ctx.seeds();
     let bar = ctx.bar("fig3", seeds.len() as u64 * seconds as u64);
-    let progress = Progress::Shared(bar.clone());
     let runs: Vec<Vec<f64>> = seeds
         .par_iter()
         .map(|&seed| -> anyhow::Result<Vec<f64>> {
@@ -301,7 +308,7 @@ pub fn fig3(ctx: &Context) -> anyhow::Result<Outcome> {
                     checkpoints: &checkpoints,
                     keep_truth: false,
                 },
-                &progress,
+                &bar,
             )?;
             Ok(errors(&run.curve))
         })
@@ -377,7 +384,7 @@ pub fn single_run(ctx: &Context) -> anyhow::Result<SingleRun> {
             checkpoints: &[],
             keep_truth: true,
         },
-        &Progress::Shared(bar.clone()),
+        &bar,
     )?;
     bar.finish();
     Ok(SingleRun {
@@ -412,12 +419,8 @@ pub fn fig4(ctx: &Context, single: &SingleRun) -> anyhow::Result<Outcome> {
             f64::from(u8::from(d.random)),
         ]);
     }
-    let series = [truth.height_series("height")];
-    let epsilon = [Series {
-        label: "epsilon".into(),
-        t_s: single.run.decisions.iter().map(|d| d.t_s).collect(),
-        values: single.run.decisions.iter().map(|d| d.epsilon).collect(),
-    }];
+    let series = [height_series(truth, "height")];
+    let epsilon = [epsilon_series(&single.run.decisions)];
     both_formats(ctx, "fig4", |p| {
         time_series_with_panel(
             p,
@@ -561,8 +564,7 @@ pub fn fig6(ctx: &Context) -> anyhow::Result<Outcome> {
     let seconds = ctx.seconds.unwrap_or(SHORT_SECONDS);
     let seeds = ctx.seeds();
     let bar = ctx.bar("fig6", seeds.len() as u64 * seconds as u64);
-    let progress = Progress::Shared(bar.clone());
-    let mut results: Vec<(u64, crate::commands::learn::Holds, u32)> = seeds
+    let mut results: Vec<(u64, Holds, u32)> = seeds
         .par_iter()
         .map(|&seed| -> anyhow::Result<_> {
             let run = learn_gp(
@@ -573,7 +575,7 @@ pub fn fig6(ctx: &Context) -> anyhow::Result<Outcome> {
                     checkpoints: &[],
                     keep_truth: false,
                 },
-                &progress,
+                &bar,
             )?;
             let mut learner = run.learner;
             learner.freeze();
@@ -612,16 +614,12 @@ pub fn fig6(ctx: &Context) -> anyhow::Result<Outcome> {
     let (seed, holds, _) = results.swap_remove(shown);
     let target = ctx.config.flight.target_m;
     let series = [
-        holds
-            .learned_log
-            .height_series(&describe("learned", &holds.learned)),
-        holds
-            .pd2t2_log
-            .height_series(&describe("PD^2-T_2", &holds.pd2t2)),
+        height_series(&holds.learned_log, &describe("learned", &holds.learned)),
+        height_series(&holds.pd2t2_log, &describe("PD^2-T_2", &holds.pd2t2)),
     ];
     let panel = [
-        holds.learned_log.command_series("learned"),
-        holds.pd2t2_log.command_series("PD^2-T_2"),
+        command_series(&holds.learned_log, "learned"),
+        command_series(&holds.pd2t2_log, "PD^2-T_2"),
     ];
     both_formats(ctx, "fig6", |p| {
         time_series_with_panel(

@@ -7,8 +7,7 @@ use std::path::Path;
 use anyhow::Context as _;
 use blimp_flight::config::Config;
 
-use super::Outcome;
-use crate::cli::ExperimentArgs;
+use crate::paper::{Done, ExperimentSettings};
 
 /// The commit the binary was built from (see build.rs).
 const COMMIT: &str = env!("BLIMP_COMMIT");
@@ -27,14 +26,14 @@ const TITLES: &[(&str, &str)] = &[
     ("fig6", "Fig. 6: the learned policy vs PD^2-T_2 (Sec. VI-C)"),
 ];
 
-/// Write `out/report.md`.
+/// Write `report.md` into the settings' output folder.
 pub fn write(
-    out: &Path,
     config: &Config,
-    args: &ExperimentArgs,
-    done: &[(Outcome, f64)],
+    args: &ExperimentSettings,
+    done: &[Done],
     wall_s: f64,
 ) -> anyhow::Result<()> {
+    let out: &Path = &args.out;
     let mut md = String::new();
     writeln!(md, "# blimp-rl: the paper's experiments, regenerated\n")?;
     writeln!(
@@ -47,13 +46,17 @@ pub fn write(
         args.runs,
         args.seed,
         args.seconds.map_or(String::new(), |s| format!(" --seconds {s}")),
-        args.config
+        args.config_file
             .as_ref()
             .map_or(String::new(), |c| format!(" --config {}", c.display())),
     )?;
     writeln!(md, "| figure | the paper | we measured | wall time |")?;
     writeln!(md, "|---|---|---|---|")?;
-    for (o, w) in done {
+    for Done {
+        outcome: o,
+        wall_s: w,
+    } in done
+    {
         writeln!(
             md,
             "| {} | {} | {} | {w:.0} s |",
@@ -61,7 +64,7 @@ pub fn write(
         )?;
     }
     writeln!(md)?;
-    for (o, _) in done {
+    for Done { outcome: o, .. } in done {
         let title = TITLES
             .iter()
             .find(|(n, _)| *n == o.name)

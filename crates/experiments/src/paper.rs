@@ -1,27 +1,23 @@
-//! `blimp experiment`: the paper's figures 2-6 regenerated from independent
-//! seeded runs, in parallel, each written as NAME.csv / .json / .png / .svg,
-//! and for `all` a report beside the paper's claims.
+//! `blimp experiment` as a library: the paper's figures 2-6 regenerated from
+//! independent seeded runs, in parallel, each written as NAME.csv / .json /
+//! .png / .svg, and for all five a report beside the paper's claims.
 //!
 //! Every run uses the deterministic fit mode (hyperparameters refitted in
 //! place at fixed sample counts), so the same command gives the same
 //! numbers; the background mode differs only in where the fit runs.
 
-mod figures;
-mod report;
-mod stats;
-
-use std::path::Path;
-use std::process::ExitCode;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Context as _;
+use blimp_baseline::{dp_reference, DpPolicy};
 use blimp_flight::config::Config;
 use blimp_flight::controllers::dp_policy;
-use blimp_baseline::{dp_reference, DpPolicy};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde_json::{Map, Value};
 
-use crate::cli::{ExperimentArgs, ExperimentName};
+use crate::figures::{self, Figure};
+use crate::report;
 
 /// The numbers behind one figure: CSV columns and rows, the same in JSON.
 pub struct Table {
@@ -153,66 +149,88 @@ fn write_outcome(out: &Path, outcome: &Outcome, wall_s: f64) -> anyhow::Result<(
     Ok(())
 }
 
-/// `blimp experiment NAME`.
-pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
-    let config = Config::load_or_default(args.config.as_deref())?;
-    if args.runs == 0 {
+/// What `blimp experiment` is asked to do (checked by [`run`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExperimentSettings {
+    /// Which figures, in order; all five also write `report.md`.
+    pub figures: Vec<Figure>,
+    /// Independent runs (seeds `seed`, `seed + 1`, ...).
+    pub runs: usize,
+    /// First seed.
+    pub seed: u64,
+    /// Learning seconds of every run (default: each figure's).
+    pub seconds: Option<f64>,
+    /// Runs in parallel (`None`: all cores).
+    pub jobs: Option<usize>,
+    /// Returns between hyperparameter fits in fig2's GP runs.
+    pub fig2_refit_every: u64,
+    /// Output folder.
+    pub out: PathBuf,
+    /// Folder where solved DP policies are cached.
+    pub cache: PathBuf,
+    /// The configuration file the settings came from, for the report.
+    pub config_file: Option<PathBuf>,
+    /// No progress bars or findings on stderr.
+    pub quiet: bool,
+}
+
+/// One figure done: what it found and how long it took.
+pub struct Done {
+    /// The figure's outcome.
+    pub outcome: Outcome,
+    /// Wall time, seconds.
+    pub wall_s: f64,
+}
+
+/// Every figure in [`Figure`] order, for `all`.
+pub const ALL: [Figure; 5] = [
+    Figure::Fig2,
+    Figure::Fig3,
+    Figure::Fig4,
+    Figure::Fig5,
+    Figure::Fig6,
+];
+
+/// Run the experiments of `settings` into `settings.out`.
+pub fn run(config: &Config, settings: &ExperimentSettings) -> anyhow::Result<Vec<Done>> {
+    if settings.runs == 0 {
         anyhow::bail!("--runs must be at least 1");
     }
-    if let Some(s) = args.seconds {
+    if let Some(s) = settings.seconds {
         if !(s.is_finite() && s >= 1.0) {
             anyhow::bail!("--seconds must be a number of at least 1, not {s}");
         }
     }
-    if args.fig2_refit_every == 0 {
+    if settings.fig2_refit_every == 0 {
         anyhow::bail!("--fig2-refit-every must be at least 1");
     }
-    let jobs = args.jobs.unwrap_or(0);
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs)
+        .num_threads(settings.jobs.unwrap_or(0))
         .build()
         .context("cannot start the worker threads")?;
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| crate::commands::timestamped_out("experiment"));
-    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
-    let dp = dp_policy(&config, &args.cache)?;
+    let out = &settings.out;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let dp = dp_policy(config, &settings.cache)?;
     let reference = dp_reference(&dp);
     let bars = MultiProgress::new();
     let context = Context {
-        config: &config,
+        config,
         dp: &dp,
         reference: &reference,
-        runs: args.runs,
-        seed: args.seed,
-        seconds: args.seconds,
-        fig2_refit_every: args.fig2_refit_every,
-        out: &out,
+        runs: settings.runs,
+        seed: settings.seed,
+        seconds: settings.seconds,
+        fig2_refit_every: settings.fig2_refit_every,
+        out,
         bars: &bars,
-        quiet: args.quiet,
-    };
-    use figures::Figure;
-    let names: Vec<Figure> = match args.name {
-        ExperimentName::All => vec![
-            Figure::Fig2,
-            Figure::Fig3,
-            Figure::Fig4,
-            Figure::Fig5,
-            Figure::Fig6,
-        ],
-        ExperimentName::Fig2 => vec![Figure::Fig2],
-        ExperimentName::Fig3 => vec![Figure::Fig3],
-        ExperimentName::Fig4 => vec![Figure::Fig4],
-        ExperimentName::Fig5 => vec![Figure::Fig5],
-        ExperimentName::Fig6 => vec![Figure::Fig6],
+        quiet: settings.quiet,
     };
     let started = Instant::now();
     let mut done = Vec::new();
     pool.install(|| -> anyhow::Result<()> {
         // Figures 4 and 5 show the same run (as in the paper).
         let mut single = None;
-        for name in &names {
+        for name in &settings.figures {
             let wall = Instant::now();
             let outcome = match name {
                 Figure::Fig2 => figures::fig2(&context)?,
@@ -233,25 +251,19 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
                 Figure::Fig6 => figures::fig6(&context)?,
             };
             let wall_s = wall.elapsed().as_secs_f64();
-            write_outcome(&out, &outcome, wall_s)?;
-            if !args.quiet {
+            write_outcome(out, &outcome, wall_s)?;
+            if !settings.quiet {
                 bars.println(format!(
                     "{}: {} ({:.0} s)",
                     outcome.name, outcome.finding, wall_s
                 ))?;
             }
-            done.push((outcome, wall_s));
+            done.push(Done { outcome, wall_s });
         }
         Ok(())
     })?;
-    if args.name == ExperimentName::All {
-        report::write(&out, &config, args, &done, started.elapsed().as_secs_f64())?;
+    if settings.figures == ALL {
+        report::write(config, settings, &done, started.elapsed().as_secs_f64())?;
     }
-    println!(
-        "wrote {} experiment(s) to {} in {:.0} s",
-        done.len(),
-        out.display(),
-        started.elapsed().as_secs_f64()
-    );
-    Ok(ExitCode::SUCCESS)
+    Ok(done)
 }

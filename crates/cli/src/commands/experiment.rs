@@ -1,0 +1,48 @@
+//! `blimp experiment`: the paper's figures; the work is
+//! `blimp_experiments::paper`.
+
+use std::process::ExitCode;
+use std::time::Instant;
+
+use blimp_experiments::figures::Figure;
+use blimp_experiments::paper::{run as run_experiments, ExperimentSettings, ALL};
+use blimp_flight::config::Config;
+
+use crate::cli::{ExperimentArgs, ExperimentName};
+
+pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
+    let config = Config::load_or_default(args.config.as_deref())?;
+    let figures = match args.name {
+        ExperimentName::All => ALL.to_vec(),
+        ExperimentName::Fig2 => vec![Figure::Fig2],
+        ExperimentName::Fig3 => vec![Figure::Fig3],
+        ExperimentName::Fig4 => vec![Figure::Fig4],
+        ExperimentName::Fig5 => vec![Figure::Fig5],
+        ExperimentName::Fig6 => vec![Figure::Fig6],
+    };
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| super::timestamped_out("experiment"));
+    let settings = ExperimentSettings {
+        figures,
+        runs: args.runs,
+        seed: args.seed,
+        seconds: args.seconds,
+        jobs: args.jobs,
+        fig2_refit_every: args.fig2_refit_every,
+        out: out.clone(),
+        cache: args.cache.clone(),
+        config_file: args.config.clone(),
+        quiet: args.quiet,
+    };
+    let started = Instant::now();
+    let done = run_experiments(&config, &settings)?;
+    println!(
+        "wrote {} experiment(s) to {} in {:.0} s",
+        done.len(),
+        out.display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(ExitCode::SUCCESS)
+}

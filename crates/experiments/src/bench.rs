@@ -1,0 +1,115 @@
+//! What `blimp bench` measures: can this computer run the learner at 1 Hz?
+//!
+//! For each model size N it builds a GP over synthetic Q-samples in the
+//! learner's input space (d, v, a), then times what one decision costs (the
+//! greedy search's batch of candidate actions plus adding the new return) and
+//! what a warm hyperparameter refit costs.
+
+use std::time::Instant;
+
+use blimp_gp::{
+    FitOptions, Gp, Hyperparameters, MeanTuning, SquaredExponentialArd, StoreOptions, Tuning,
+};
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use serde::Serialize;
+
+use crate::order::percentile;
+
+/// Candidate actions scored per decision: 101 covers [-0.8, 0.8] in steps of
+/// 0.016, the upper end of what the learner asks for.
+pub const CANDIDATES: usize = 101;
+
+/// What one model size costs.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SizeResult {
+    /// Samples in the GP.
+    pub n: usize,
+    /// Median decision (add a return, score the candidates), milliseconds.
+    pub decision_p50_ms: f64,
+    /// 99th percentile decision, milliseconds.
+    pub decision_p99_ms: f64,
+    /// Median cost of adding one sample, milliseconds.
+    pub add_sample_ms: f64,
+    /// One warm hyperparameter refit, milliseconds.
+    pub refit_ms: f64,
+    /// Likelihood evaluations of that refit.
+    pub refit_evaluations: u64,
+}
+
+fn q_sample(rng: &mut Pcg64) -> ([f64; 3], f64) {
+    let d: f64 = rng.gen_range(-2.0..2.3);
+    let v: f64 = rng.gen_range(-0.4..0.4);
+    let a: f64 = rng.gen_range(-0.8..0.8);
+    // A plausible return surface: worse far from the target and when the
+    // action pushes further away; magnitudes like 10-step discounted -|d| sums.
+    let q = -6.0 * d.abs() - 2.0 * (d + 2.0 * v) * a + 0.1 * rng.gen_range(-1.0..1.0);
+    ([d, v, a], q)
+}
+
+fn model(n: usize, seed: u64) -> anyhow::Result<Gp<SquaredExponentialArd>> {
+    let mut rng = Pcg64::seed_from_u64(seed);
+    let hyper = Hyperparameters {
+        kernel: SquaredExponentialArd::new(10.0, vec![0.5, 0.2, 0.4]),
+        noise_variance: 0.05,
+        mean: -6.0,
+    };
+    let tuning = Tuning::all_fitted(&hyper.kernel, 1e-3, 1e3, 1e-4, MeanTuning::TargetMean);
+    let store = StoreOptions {
+        merge_distance: 0.0,
+        ..StoreOptions::default()
+    };
+    let (mut inputs, mut targets) = (Vec::with_capacity(3 * n), Vec::with_capacity(n));
+    for _ in 0..n {
+        let (x, q) = q_sample(&mut rng);
+        inputs.extend_from_slice(&x);
+        targets.push(q);
+    }
+    Ok(Gp::with_samples(hyper, tuning, store, &inputs, &targets)?)
+}
+
+/// Time `repeats` decisions and one warm refit of a GP with `n` samples.
+pub fn measure(n: usize, repeats: usize) -> anyhow::Result<SizeResult> {
+    let mut rng = Pcg64::seed_from_u64(7 + n as u64);
+    let mut gp = model(n, 1)?;
+    // One fit first, so that the refit below is warm as it is in flight.
+    gp.fit(&FitOptions::default())?;
+    let mut decisions = Vec::with_capacity(repeats);
+    let mut adds = Vec::with_capacity(repeats);
+    let mut q = vec![0.0; CANDIDATES];
+    let step = 1.6 / (CANDIDATES - 1) as f64;
+    for _ in 0..repeats {
+        // A learner's second: the return that just completed goes in, then the
+        // candidate actions of the new state are scored (which brings the
+        // weights up to date after the edit).
+        let (x, y) = q_sample(&mut rng);
+        let (state, _) = q_sample(&mut rng);
+        let start = Instant::now();
+        gp.add(&x, y)?;
+        let add_end = Instant::now();
+        gp.predict_mean_on_grid(&state, 2, -0.8, step, &mut q)?;
+        let end = Instant::now();
+        decisions.push((end - start).as_secs_f64() * 1e3);
+        adds.push((add_end - start).as_secs_f64() * 1e3);
+        // Keep N fixed: drop the oldest sample (not timed, like the budget's
+        // eviction, which only starts once the store is full).
+        gp.remove(0)?;
+    }
+    // A warm refit after 2% new samples, as between two rounds of learning.
+    for _ in 0..(n / 50).max(1) {
+        let (x, y) = q_sample(&mut rng);
+        gp.add(&x, y)?;
+    }
+    let snapshot = gp.snapshot();
+    let start = Instant::now();
+    let outcome = snapshot.fit(&FitOptions::default());
+    let refit_ms = start.elapsed().as_secs_f64() * 1e3;
+    Ok(SizeResult {
+        n,
+        decision_p50_ms: percentile(&decisions, 0.5),
+        decision_p99_ms: percentile(&decisions, 0.99),
+        add_sample_ms: percentile(&adds, 0.5),
+        refit_ms,
+        refit_evaluations: outcome.report.evaluations,
+    })
+}

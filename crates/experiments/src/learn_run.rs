@@ -1,0 +1,309 @@
+//! `blimp learn` as a library: switch the simulated blimp on, learn altitude
+//! control online with GP Monte Carlo, freeze the policy, fly a hold with it
+//! and with PD^2-T_2 on the same disturbances, write every output; and the
+//! same over many seeds with their medians.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::Context;
+use blimp_baseline::DpPolicy;
+use blimp_flight::config::Config;
+use blimp_flight::metrics::HoldSummary;
+use blimp_flight::FlightObserver;
+use blimp_learn::gp_q::{FitMode, FitRecord, GpQ, ModelFile};
+use blimp_learn::mc::{MonteCarloLearner, QFunction};
+use blimp_online::{hold_against_pd2t2, learn_online, Holds, OnlineRun, Schedule};
+use blimp_plot::time_series_with_panel;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::order::{median, percentile};
+use crate::outputs::{
+    command_series, epsilon_series, height_series, latency_by_samples, write_policy, write_trace,
+    HyperparameterSummary, LatencyBand,
+};
+
+/// How often the learning curve (policy error vs DP) is recorded, seconds.
+pub const CURVE_EVERY_S: f64 = 30.0;
+
+/// What a learning run is asked to do (checked by the caller: positive,
+/// finite times; a start height the configuration accepts).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LearnSettings {
+    /// Simulated seconds of online learning.
+    pub seconds: f64,
+    /// Seconds of the evaluation hold after learning.
+    pub hold_seconds: f64,
+    /// Start height of the hold (and of its PD^2-T_2 comparison), metres.
+    pub hold_start_m: f64,
+}
+
+/// `summary.json` of one learning run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LearnSummary {
+    /// Seconds learned.
+    pub seconds: f64,
+    /// Seed of the disturbances and the exploration.
+    pub seed: u64,
+    /// Samples in the GP at the end.
+    pub samples: usize,
+    /// Returns handed to the GP.
+    pub returns: u64,
+    /// Floor or ceiling contacts while learning.
+    pub collisions: u32,
+    /// Seconds of the hold.
+    pub hold_seconds: f64,
+    /// Start height of the hold, metres.
+    pub hold_start_m: f64,
+    /// RMS error of the learned hold, metres.
+    pub hold_rms_error_m: f64,
+    /// Contacts during the learned hold.
+    pub hold_collisions: u32,
+    /// RMS error of PD^2-T_2's hold, metres.
+    pub pd2t2_hold_rms_error_m: f64,
+    /// The learned hold's RMS over PD^2-T_2's.
+    pub hold_ratio_to_pd2t2: f64,
+    /// The learned hold's figures.
+    pub hold: HoldSummary,
+    /// PD^2-T_2's.
+    pub pd2t2_hold: HoldSummary,
+    /// Policy error vs DP at the end of learning.
+    pub policy_error_vs_dp: f64,
+    /// Median decision time, milliseconds.
+    pub decision_p50_ms: f64,
+    /// 99th percentile decision time, milliseconds.
+    pub decision_p99_ms: f64,
+    /// Decision times by how many samples the GP held, so the cost at the
+    /// budget is visible apart from the cheap early decisions.
+    pub decision_ms_by_samples: Vec<LatencyBand>,
+    /// The GP's hyperparameters at the end.
+    pub hyperparameters: HyperparameterSummary,
+    /// Every hyperparameter fit.
+    pub fits: Vec<FitRecord>,
+    /// Wall time of the run, seconds.
+    pub wall_seconds: f64,
+}
+
+/// One learning run and its hold; writes `trace.csv`, `learning_curve.csv`,
+/// `model.json`, `policy.csv`, the plots and `summary.json` into `out`.
+/// `watchers` (a progress bar, a live view) observe the learning flight.
+pub fn run_one(
+    config: &Config,
+    dp: &DpPolicy,
+    reference: &[f64],
+    settings: LearnSettings,
+    seed: u64,
+    out: &Path,
+    watchers: &mut [&mut dyn FlightObserver],
+) -> anyhow::Result<LearnSummary> {
+    let wall = Instant::now();
+    let q = GpQ::new(config.gp.clone(), FitMode::Deterministic, &config.learn)?;
+    let learner = MonteCarloLearner::new(q, config.learn.clone(), config.epsilon.clone(), seed)?;
+    let checkpoints: Vec<f64> = (0..)
+        .map(|k| f64::from(k) * CURVE_EVERY_S)
+        .take_while(|t| *t < settings.seconds)
+        .collect();
+    let run = learn_online(
+        config,
+        learner,
+        reference,
+        Schedule {
+            seconds: settings.seconds,
+            seed,
+            checkpoints: &checkpoints,
+            keep_truth: true,
+        },
+        watchers,
+    )?;
+    let OnlineRun {
+        mut learner,
+        decisions,
+        curve: curve_points,
+        truth,
+        collisions,
+    } = run;
+    let truth = truth.unwrap_or_default();
+    let final_error = curve_points.last().map_or(f64::NAN, |p| p.policy_error);
+    let decision_ms: Vec<f64> = decisions.iter().map(|d| d.choose_s * 1e3).collect();
+    learner.freeze();
+    let holds = hold_against_pd2t2(
+        config,
+        &mut learner,
+        settings.hold_start_m,
+        settings.hold_seconds,
+        seed,
+    )?;
+    let ratio = holds.ratio();
+    let Holds {
+        learned: hold_summary,
+        learned_log: hold_log,
+        pd2t2: pd_summary,
+        pd2t2_log: pd_log,
+    } = holds;
+
+    write_trace(&out.join("trace.csv"), &decisions, &truth)?;
+    let curve_path = out.join("learning_curve.csv");
+    let mut curve = csv::Writer::from_path(&curve_path)
+        .with_context(|| format!("cannot create {}", curve_path.display()))?;
+    curve.write_record(["t_s", "policy_error_vs_dp", "samples"])?;
+    for p in &curve_points {
+        curve.write_record([
+            p.t_s.to_string(),
+            p.policy_error.to_string(),
+            p.samples.to_string(),
+        ])?;
+    }
+    curve.flush()?;
+    ModelFile::of(learner.q(), learner.config()).save(&out.join("model.json"))?;
+    write_policy(out, &learner, dp, config.flight.target_m)?;
+    time_series_with_panel(
+        &out.join("altitude.png"),
+        "Learning online from switch-on (paper, Fig. 4)",
+        (
+            "height (m)",
+            &[height_series(&truth, "height, learning")],
+            Some(config.flight.target_m),
+        ),
+        ("epsilon", &[epsilon_series(&decisions)]),
+    )?;
+    time_series_with_panel(
+        &out.join("hold.png"),
+        "Hold: frozen learned policy vs PD^2-T_2, same disturbances (paper, Fig. 6)",
+        (
+            "height (m)",
+            &[
+                height_series(&hold_log, "learned"),
+                height_series(&pd_log, "PD^2-T_2"),
+            ],
+            Some(config.flight.target_m),
+        ),
+        (
+            "command",
+            &[
+                command_series(&hold_log, "learned"),
+                command_series(&pd_log, "PD^2-T_2"),
+            ],
+        ),
+    )?;
+
+    let summary = LearnSummary {
+        seconds: settings.seconds,
+        seed,
+        samples: learner.q().samples(),
+        returns: learner.returns(),
+        collisions,
+        hold_seconds: settings.hold_seconds,
+        hold_start_m: settings.hold_start_m,
+        hold_rms_error_m: hold_summary.rms_error_m,
+        hold_collisions: hold_summary.collisions,
+        pd2t2_hold_rms_error_m: pd_summary.rms_error_m,
+        hold_ratio_to_pd2t2: ratio,
+        hold: hold_summary,
+        pd2t2_hold: pd_summary,
+        policy_error_vs_dp: final_error,
+        decision_p50_ms: percentile(&decision_ms, 0.5),
+        decision_p99_ms: percentile(&decision_ms, 0.99),
+        decision_ms_by_samples: latency_by_samples(&decisions),
+        hyperparameters: HyperparameterSummary::of(&learner),
+        fits: learner.q().fits().to_vec(),
+        wall_seconds: wall.elapsed().as_secs_f64(),
+    };
+    let path = out.join("summary.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&summary)? + "\n")
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(summary)
+}
+
+/// One seed's figures in `seeds.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SeedFigures {
+    /// The seed.
+    pub seed: u64,
+    /// RMS error of the learned hold, metres.
+    pub hold_rms_error_m: f64,
+    /// RMS error of PD^2-T_2's hold, metres.
+    pub pd2t2_hold_rms_error_m: f64,
+    /// Their ratio.
+    pub hold_ratio_to_pd2t2: f64,
+    /// Contacts while learning.
+    pub collisions: u32,
+    /// Contacts during the learned hold.
+    pub hold_collisions: u32,
+    /// Policy error vs DP after learning.
+    pub policy_error_vs_dp: f64,
+    /// 99th percentile decision time, milliseconds.
+    pub decision_p99_ms: f64,
+    /// Samples in the GP at the end.
+    pub samples: usize,
+}
+
+/// `seeds.json`: a study over seeds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SeedStudy {
+    /// Seconds learned per seed.
+    pub seconds: f64,
+    /// The seeds.
+    pub seeds: Vec<u64>,
+    /// Median over seeds of the learned hold's RMS error, metres.
+    pub median_hold_rms_error_m: f64,
+    /// Median over seeds of PD^2-T_2's, metres.
+    pub median_pd2t2_hold_rms_error_m: f64,
+    /// Median over seeds of the per-seed ratio.
+    pub median_hold_ratio_to_pd2t2: f64,
+    /// Contacts while learning, all seeds.
+    pub collisions_learning: u32,
+    /// Contacts in the learned holds, all seeds.
+    pub collisions_hold: u32,
+    /// Per seed.
+    pub per_seed: Vec<SeedFigures>,
+}
+
+/// Learn with every seed of `seeds` in parallel, each into `out/seed-N`,
+/// and write their figures and medians to `out/seeds.json`.
+pub fn study(
+    config: &Config,
+    dp: &DpPolicy,
+    reference: &[f64],
+    settings: LearnSettings,
+    seeds: &[u64],
+    out: &Path,
+) -> anyhow::Result<SeedStudy> {
+    let summaries: Vec<LearnSummary> = seeds
+        .par_iter()
+        .map(|&seed| {
+            let dir = out.join(format!("seed-{seed}"));
+            std::fs::create_dir_all(&dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
+            run_one(config, dp, reference, settings, seed, &dir, &mut [])
+        })
+        .collect::<anyhow::Result<_>>()?;
+    let field = |f: fn(&LearnSummary) -> f64| median(&summaries.iter().map(f).collect::<Vec<_>>());
+    let report = SeedStudy {
+        seconds: settings.seconds,
+        seeds: seeds.to_vec(),
+        median_hold_rms_error_m: field(|s| s.hold_rms_error_m),
+        median_pd2t2_hold_rms_error_m: field(|s| s.pd2t2_hold_rms_error_m),
+        median_hold_ratio_to_pd2t2: field(|s| s.hold_ratio_to_pd2t2),
+        collisions_learning: summaries.iter().map(|s| s.collisions).sum(),
+        collisions_hold: summaries.iter().map(|s| s.hold_collisions).sum(),
+        per_seed: summaries
+            .iter()
+            .map(|s| SeedFigures {
+                seed: s.seed,
+                hold_rms_error_m: s.hold_rms_error_m,
+                pd2t2_hold_rms_error_m: s.pd2t2_hold_rms_error_m,
+                hold_ratio_to_pd2t2: s.hold_ratio_to_pd2t2,
+                collisions: s.collisions,
+                hold_collisions: s.hold_collisions,
+                policy_error_vs_dp: s.policy_error_vs_dp,
+                decision_p99_ms: s.decision_p99_ms,
+                samples: s.samples,
+            })
+            .collect(),
+    };
+    let path = out.join("seeds.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(report)
+}

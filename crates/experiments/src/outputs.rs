@@ -1,0 +1,242 @@
+//! The files a learning flight leaves behind, shared by `blimp learn` and
+//! `blimp fly`: the decision trace, the policy beside the DP's, decision
+//! times by sample count.
+
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::Path;
+
+use anyhow::Context;
+use blimp_baseline::DpPolicy;
+use blimp_core::Decision;
+use blimp_learn::gp_q::GpQ;
+use blimp_learn::mc::MonteCarloLearner;
+use blimp_online::TruthLog;
+use blimp_plot::{policy_heatmaps, Heatmap, Series};
+use serde::{Deserialize, Serialize};
+
+use crate::order::percentile;
+
+/// Decision-time percentiles over the decisions taken with a sample count
+/// in `[samples_from, samples_to)`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LatencyBand {
+    /// Lowest sample count in the band.
+    pub samples_from: usize,
+    /// One past the highest.
+    pub samples_to: usize,
+    /// Decisions in the band.
+    pub decisions: usize,
+    /// Median decision time, milliseconds.
+    pub p50_ms: f64,
+    /// 99th percentile, milliseconds.
+    pub p99_ms: f64,
+    /// Slowest, milliseconds.
+    pub max_ms: f64,
+}
+
+/// Bands 500 samples wide, only those with decisions in them.
+pub fn latency_by_samples(decisions: &[Decision]) -> Vec<LatencyBand> {
+    const WIDTH: usize = 500;
+    let top = decisions.iter().map(|d| d.samples).max().unwrap_or(0);
+    (0..=top / WIDTH)
+        .filter_map(|band| {
+            let (from, to) = (band * WIDTH, (band + 1) * WIDTH);
+            let ms: Vec<f64> = decisions
+                .iter()
+                .filter(|d| (from..to).contains(&d.samples))
+                .map(|d| d.choose_s * 1e3)
+                .collect();
+            (!ms.is_empty()).then(|| LatencyBand {
+                samples_from: from,
+                samples_to: to,
+                decisions: ms.len(),
+                p50_ms: percentile(&ms, 0.5),
+                p99_ms: percentile(&ms, 0.99),
+                max_ms: ms.iter().copied().fold(0.0, f64::max),
+            })
+        })
+        .collect()
+}
+
+/// A number as `trace.csv` writes it (Rust's shortest round-trip `Display`,
+/// the same digits as the first releases' traces), empty when unknown.
+fn field(value: Option<f64>) -> String {
+    value.map_or(String::new(), |v| v.to_string())
+}
+
+/// `trace.csv` of a learning flight on the simulator: one row per decision,
+/// with the true and estimated state at the tick that ended when it was taken.
+pub fn write_trace(path: &Path, decisions: &[Decision], truth: &TruthLog) -> anyhow::Result<()> {
+    let file = File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+    let mut csv = csv::Writer::from_writer(BufWriter::new(file));
+    csv.write_record([
+        "t_s",
+        "true_height_m",
+        "true_velocity_mps",
+        "est_height_m",
+        "est_velocity_mps",
+        "d_m",
+        "action",
+        "epsilon",
+        "random",
+        "samples",
+    ])?;
+    let mut ticks = truth.ticks.iter().peekable();
+    for d in decisions {
+        let mut at = None;
+        while let Some(t) = ticks.next_if(|t| t.t_s <= d.t_s + 1e-9) {
+            at = Some(t);
+        }
+        let truth = at.and_then(|t| t.truth);
+        csv.write_record([
+            d.t_s.to_string(),
+            field(truth.map(|t| t.height_m)),
+            field(truth.map(|t| t.velocity_mps)),
+            field(at.map(|t| t.estimate.height_m)),
+            field(at.map(|t| t.estimate.velocity_mps)),
+            d.state[0].to_string(),
+            d.action.to_string(),
+            d.epsilon.to_string(),
+            u8::from(d.random).to_string(),
+            d.samples.to_string(),
+        ])?;
+    }
+    csv.flush()?;
+    Ok(())
+}
+
+/// `trace.csv` of a flight without ground truth (a gondola): one row per decision.
+pub fn write_decisions(path: &Path, decisions: &[Decision]) -> anyhow::Result<()> {
+    let mut csv = csv::Writer::from_path(path)
+        .with_context(|| format!("cannot create {}", path.display()))?;
+    csv.write_record([
+        "t_s", "d_m", "v_mps", "action", "epsilon", "random", "samples",
+    ])?;
+    for d in decisions {
+        csv.write_record([
+            d.t_s.to_string(),
+            d.state[0].to_string(),
+            d.state[1].to_string(),
+            d.action.to_string(),
+            d.epsilon.to_string(),
+            u8::from(d.random).to_string(),
+            d.samples.to_string(),
+        ])?;
+    }
+    csv.flush()?;
+    Ok(())
+}
+
+/// The `(d, v)` grid of `policy.csv` and the policy plots: `d` from -2 to 2 m
+/// in steps of 0.05 m, `v` from -0.4 to 0.4 m/s in steps of 0.02 m/s.
+pub fn policy_grid() -> (Vec<f64>, Vec<f64>) {
+    let d: Vec<f64> = (0..=80).map(|i| -2.0 + 0.05 * f64::from(i)).collect();
+    let v: Vec<f64> = (0..=40).map(|j| -0.4 + 0.02 * f64::from(j)).collect();
+    (d, v)
+}
+
+/// `policy.csv` and `policy.png`: the learner's greedy policy beside the DP's.
+pub fn write_policy(
+    out: &Path,
+    learner: &MonteCarloLearner<GpQ>,
+    dp: &DpPolicy,
+    target_m: f64,
+) -> anyhow::Result<()> {
+    let (d, v) = policy_grid();
+    let path = out.join("policy.csv");
+    let mut csv = csv::Writer::from_path(&path)
+        .with_context(|| format!("cannot create {}", path.display()))?;
+    csv.write_record(["d_m", "v_mps", "action", "dp_action"])?;
+    let mut learned = Vec::with_capacity(d.len() * v.len());
+    let mut optimal = Vec::with_capacity(d.len() * v.len());
+    for di in &d {
+        for vj in &v {
+            let a = learner.greedy(*di, *vj);
+            let b = dp.action_dv(*di, *vj);
+            learned.push(a);
+            optimal.push(b);
+            csv.write_record([
+                format!("{di:.3}"),
+                format!("{vj:.3}"),
+                a.to_string(),
+                b.to_string(),
+            ])?;
+        }
+    }
+    csv.flush()?;
+    policy_heatmaps(
+        &out.join("policy.png"),
+        &format!("Greedy policy after learning (target {target_m} m) beside the DP policy"),
+        &[
+            Heatmap {
+                title: "learned (GP Monte Carlo)".into(),
+                d_m: d.clone(),
+                v_mps: v.clone(),
+                actions: learned,
+            },
+            Heatmap {
+                title: "DP (optimal, noise-free)".into(),
+                d_m: d,
+                v_mps: v,
+                actions: optimal,
+            },
+        ],
+    )?;
+    Ok(())
+}
+
+/// True height over time as a plot series.
+pub fn height_series(log: &TruthLog, label: &str) -> Series {
+    let (t_s, values) = log.heights();
+    Series {
+        label: label.into(),
+        t_s,
+        values,
+    }
+}
+
+/// The command over time as a plot series.
+pub fn command_series(log: &TruthLog, label: &str) -> Series {
+    let (t_s, values) = log.commands();
+    Series {
+        label: label.into(),
+        t_s,
+        values,
+    }
+}
+
+/// Epsilon at each decision as a plot series.
+pub fn epsilon_series(decisions: &[Decision]) -> Series {
+    Series {
+        label: "epsilon".into(),
+        t_s: decisions.iter().map(|d| d.t_s).collect(),
+        values: decisions.iter().map(|d| d.epsilon).collect(),
+    }
+}
+
+/// The hyperparameters of a GP Q-function, as summaries show them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HyperparameterSummary {
+    /// Length-scales of `(d, v, a)`.
+    pub length_scales: Vec<f64>,
+    /// Constant prior mean of the returns.
+    pub mean: f64,
+    /// Noise variance.
+    pub noise_variance: f64,
+    /// Signal variance.
+    pub signal_variance: f64,
+}
+
+impl HyperparameterSummary {
+    /// The learner's present hyperparameters.
+    pub fn of(learner: &MonteCarloLearner<GpQ>) -> HyperparameterSummary {
+        let h = learner.q().gp().hyperparameters();
+        HyperparameterSummary {
+            length_scales: h.kernel.length_scales.clone(),
+            mean: h.mean,
+            noise_variance: h.noise_variance,
+            signal_variance: h.kernel.signal_variance,
+        }
+    }
+}

@@ -1,0 +1,71 @@
+//! The hold: the frozen learned policy and PD^2-T_2 flown for the same time
+//! from the same start on the same disturbances (the paper's Fig. 6, and the
+//! score of every `blimp learn`).
+
+use blimp_control::Pd2T2;
+use blimp_core::Controller;
+use blimp_flight::config::Config;
+use blimp_flight::controllers::thrust_model;
+use blimp_flight::metrics::HoldSummary;
+use blimp_flight::tuning::fly_scored;
+
+use crate::observers::TruthLog;
+use crate::online::OnlineError;
+
+/// The frozen policy's hold and PD^2-T_2's, from the same start on the same seed.
+#[derive(Debug, Clone)]
+pub struct Holds {
+    /// The learned policy's figures.
+    pub learned: HoldSummary,
+    /// Every tick of its hold.
+    pub learned_log: TruthLog,
+    /// PD^2-T_2's figures.
+    pub pd2t2: HoldSummary,
+    /// Every tick of PD^2-T_2's hold.
+    pub pd2t2_log: TruthLog,
+}
+
+impl Holds {
+    /// RMS error of the learned hold over PD^2-T_2's.
+    pub fn ratio(&self) -> f64 {
+        self.learned.rms_error_m / self.pd2t2.rms_error_m
+    }
+}
+
+/// Fly `learner` (freeze it first) and PD^2-T_2 for `seconds` from `start_m`
+/// metres on `seed`.
+pub fn hold_against_pd2t2(
+    config: &Config,
+    learner: &mut dyn Controller,
+    start_m: f64,
+    seconds: f64,
+    seed: u64,
+) -> Result<Holds, OnlineError> {
+    let mut hold_config = config.clone();
+    hold_config.sim.start_height_m = start_m;
+    hold_config.validate("--hold-start")?;
+    let (learned, learned_log) = hold(&hold_config, learner, seconds, seed)?;
+    let mut pd = Pd2T2::new(
+        config.pd2t2,
+        thrust_model(config),
+        1.0 / config.sim.sensor.rate_hz,
+    );
+    let (pd2t2, pd2t2_log) = hold(&hold_config, &mut pd, seconds, seed)?;
+    Ok(Holds {
+        learned,
+        learned_log,
+        pd2t2,
+        pd2t2_log,
+    })
+}
+
+fn hold(
+    config: &Config,
+    controller: &mut dyn Controller,
+    seconds: f64,
+    seed: u64,
+) -> Result<(HoldSummary, TruthLog), OnlineError> {
+    let mut log = TruthLog::default();
+    let summary = fly_scored(config, controller, seconds, seed, &mut [&mut log])?;
+    Ok((summary, log))
+}

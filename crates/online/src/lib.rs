@@ -1,0 +1,49 @@
+//! # blimp-online: learning flights, the hold, and the pilot
+//!
+//! Everything a flight that learns needs besides the loop itself, as library
+//! code the CLI, the experiments and (later) Python call alike:
+//!
+//! * [`observers`]: what a learning flight records, as observers of the one
+//!   flight loop: every [`Decision`](blimp_core::Decision) ([`DecisionLog`]),
+//!   the policy error against the DP at checkpoints ([`LearningCurve`]), and
+//!   every tick ([`TruthLog`]).
+//! * [`online`]: one learning flight from switch-on on the simulator
+//!   ([`learn_online`]).
+//! * [`hold`]: the frozen policy and PD^2-T_2 flown from the same start on
+//!   the same disturbances ([`hold_against_pd2t2`]).
+//! * [`pilot`]: the supervisor that flies the learner on a gondola: failsafe
+//!   while the link is down, learning paused and resumed, checkpoints, and
+//!   resuming from one ([`Pilot`], [`Checkpoint`]).
+//!
+//! ```
+//! use blimp_flight::config::Config;
+//! use blimp_learn::mc::MonteCarloLearner;
+//! use blimp_learn::tabular::TabularQ;
+//! use blimp_online::{learn_online, Schedule};
+//!
+//! let config = Config::default();
+//! let learner = MonteCarloLearner::new(
+//!     TabularQ::new(config.tabular.clone()),
+//!     config.learn.clone(),
+//!     config.epsilon.clone(),
+//!     7,
+//! )?;
+//! // Against a zero reference the policy error is the sum of squared actions.
+//! let reference = vec![0.0; blimp_baseline::policy_error_grid().len()];
+//! let schedule = Schedule { seconds: 30.0, seed: 7, checkpoints: &[10.0], keep_truth: false };
+//! let run = learn_online(&config, learner, &reference, schedule, &mut [])?;
+//! assert_eq!(run.decisions.len(), 31); // at reset and once a second
+//! assert_eq!(run.curve.len(), 2); // the checkpoint at 10 s and the end
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+#![deny(missing_docs)]
+
+pub mod hold;
+pub mod observers;
+pub mod online;
+pub mod pilot;
+
+pub use hold::{hold_against_pd2t2, Holds};
+pub use observers::{CurvePoint, DecisionLog, LearningCurve, TruthLog};
+pub use online::{learn_online, OnlineError, OnlineRun, Schedule};
+pub use pilot::{Checkpoint, CheckpointError, Pilot, PilotSettings, FAILSAFE_COMMAND};

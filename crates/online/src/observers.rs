@@ -1,0 +1,126 @@
+//! What a learning flight records, as observers of the flight loop.
+
+use blimp_baseline::policy_error_against;
+use blimp_core::Decision;
+use blimp_flight::{DecisionEvent, FlightObserver, ObserverError, TickRecord};
+
+/// One point of a learning curve.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CurvePoint {
+    /// Time, seconds.
+    pub t_s: f64,
+    /// Policy error vs DP (sum of squared action differences over the grid).
+    pub policy_error: f64,
+    /// Samples (or visited cells) in the Q-function.
+    pub samples: usize,
+}
+
+/// Keeps every decision a controller reports.
+#[derive(Debug, Clone, Default)]
+pub struct DecisionLog {
+    /// The decisions, oldest first.
+    pub decisions: Vec<Decision>,
+}
+
+impl FlightObserver for DecisionLog {
+    fn observe(&mut self, _record: &TickRecord) -> Result<(), ObserverError> {
+        Ok(())
+    }
+
+    fn decided(&mut self, event: &DecisionEvent<'_>) -> Result<(), ObserverError> {
+        self.decisions.extend(event.decision);
+        Ok(())
+    }
+}
+
+/// Keeps the record of every tick (for traces and altitude plots).
+#[derive(Debug, Clone, Default)]
+pub struct TruthLog {
+    /// Every tick of the flight.
+    pub ticks: Vec<TickRecord>,
+}
+
+impl TruthLog {
+    /// True height over time (NaN where the environment does not know it).
+    pub fn heights(&self) -> (Vec<f64>, Vec<f64>) {
+        let t = self.ticks.iter().map(|t| t.t_s).collect();
+        let h = self
+            .ticks
+            .iter()
+            .map(|t| t.truth.map_or(f64::NAN, |x| x.height_m))
+            .collect();
+        (t, h)
+    }
+
+    /// The command applied over time.
+    pub fn commands(&self) -> (Vec<f64>, Vec<f64>) {
+        let t = self.ticks.iter().map(|t| t.t_s).collect();
+        let c = self.ticks.iter().map(|t| t.command).collect();
+        (t, c)
+    }
+}
+
+impl FlightObserver for TruthLog {
+    fn observe(&mut self, record: &TickRecord) -> Result<(), ObserverError> {
+        self.ticks.push(record.clone());
+        Ok(())
+    }
+}
+
+/// The policy error of the controller's greedy policy against the DP's
+/// actions on the policy-error grid, at the first decision at or after each
+/// checkpoint.
+#[derive(Debug, Clone)]
+pub struct LearningCurve<'a> {
+    reference: &'a [f64],
+    checkpoints: std::iter::Peekable<std::vec::IntoIter<f64>>,
+    /// The points so far.
+    pub points: Vec<CurvePoint>,
+}
+
+impl<'a> LearningCurve<'a> {
+    /// A curve against `reference` (see [`blimp_baseline::dp_reference`]) at
+    /// `checkpoints` (seconds, any order).
+    pub fn new(reference: &'a [f64], checkpoints: &[f64]) -> LearningCurve<'a> {
+        let mut marks = checkpoints.to_vec();
+        marks.sort_by(f64::total_cmp);
+        LearningCurve {
+            reference,
+            checkpoints: marks.into_iter().peekable(),
+            points: Vec::new(),
+        }
+    }
+
+    /// The point of `greedy` at `t_s` with `samples` samples.
+    pub fn point(
+        &self,
+        t_s: f64,
+        samples: usize,
+        greedy: impl FnMut(f64, f64) -> f64,
+    ) -> CurvePoint {
+        CurvePoint {
+            t_s,
+            policy_error: policy_error_against(self.reference, greedy),
+            samples,
+        }
+    }
+}
+
+impl FlightObserver for LearningCurve<'_> {
+    fn observe(&mut self, _record: &TickRecord) -> Result<(), ObserverError> {
+        Ok(())
+    }
+
+    fn decided(&mut self, event: &DecisionEvent<'_>) -> Result<(), ObserverError> {
+        let t_s = event.estimate.t_s;
+        while self.checkpoints.next_if(|c| t_s + 1e-9 >= *c).is_some() {
+            let controller = event.controller;
+            let samples = event.decision.map_or(0, |d| d.samples);
+            let point = self.point(t_s, samples, |d, v| {
+                controller.greedy_action(d, v).unwrap_or(f64::NAN)
+            });
+            self.points.push(point);
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,115 @@
+//! One online learning flight from switch-on on the simulator, shared by
+//! `blimp learn`, the experiments and the Python package: the Monte Carlo
+//! learner flies the simulator through the flight loop while observers record
+//! its decisions, its policy error at checkpoints and (optionally) every tick.
+
+use blimp_core::GroundTruth;
+use blimp_estimate::{FilterConfigError, KalmanFilter};
+use blimp_flight::config::Config;
+use blimp_flight::{fly, Fanout, FlightError, FlightObserver, FlightPlan};
+use blimp_learn::mc::{Decision, MonteCarloLearner, QFunction};
+use blimp_sim::{SimConfigError, SimEnv};
+
+use crate::observers::{CurvePoint, DecisionLog, LearningCurve, TruthLog};
+
+/// Why a learning flight could not be flown.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum OnlineError {
+    /// The simulator's configuration is invalid.
+    #[error("the simulator cannot be built")]
+    Sim(#[from] SimConfigError),
+    /// The filter's configuration is invalid.
+    #[error("the Kalman filter cannot be built")]
+    Filter(#[from] FilterConfigError),
+    /// The configuration for a hold is invalid (say, its start height).
+    #[error("invalid configuration for the hold")]
+    Config(#[from] blimp_flight::config::ConfigError),
+    /// The flight failed.
+    #[error("the flight failed")]
+    Flight(#[from] FlightError),
+}
+
+/// What one learning flight left behind.
+pub struct OnlineRun<Q> {
+    /// The learner, still learning (freeze it to fly the greedy policy).
+    pub learner: MonteCarloLearner<Q>,
+    /// Every decision.
+    pub decisions: Vec<Decision>,
+    /// Policy error at each checkpoint, the last at the end of the flight.
+    pub curve: Vec<CurvePoint>,
+    /// Every tick, if asked for.
+    pub truth: Option<TruthLog>,
+    /// Floor or ceiling contacts after lift-off.
+    pub collisions: u32,
+}
+
+/// What one learning flight is asked to do.
+#[derive(Debug, Clone, Copy)]
+pub struct Schedule<'a> {
+    /// Seconds of learning.
+    pub seconds: f64,
+    /// Seed of the simulator's disturbances.
+    pub seed: u64,
+    /// Times at which to record the policy error, seconds.
+    pub checkpoints: &'a [f64],
+    /// Keep every tick (for traces and altitude plots).
+    pub keep_truth: bool,
+}
+
+/// Learn online for `schedule.seconds` from switch-on on the simulator.
+/// The policy error against `reference` (see
+/// [`blimp_baseline::dp_reference`]) is recorded at the first decision at or
+/// after each checkpoint below `seconds`, and once more at the end, after
+/// background work has settled. `watchers` (a progress bar, a live view)
+/// observe the flight beside the recorders.
+pub fn learn_online<Q: QFunction>(
+    config: &Config,
+    mut learner: MonteCarloLearner<Q>,
+    reference: &[f64],
+    schedule: Schedule,
+    watchers: &mut [&mut dyn FlightObserver],
+) -> Result<OnlineRun<Q>, OnlineError> {
+    let Schedule {
+        seconds,
+        seed,
+        checkpoints,
+        keep_truth,
+    } = schedule;
+    let marks: Vec<f64> = checkpoints
+        .iter()
+        .copied()
+        .filter(|c| *c < seconds)
+        .collect();
+    let mut curve = LearningCurve::new(reference, &marks);
+    let mut decisions = DecisionLog::default();
+    let mut truth = TruthLog::default();
+    let mut env = SimEnv::new(config.sim.clone())?;
+    let mut filter = KalmanFilter::new(config.filter.clone())?;
+    let plan = FlightPlan {
+        seconds,
+        seed,
+        target_m: config.flight.target_m,
+    };
+    let mut watchers = Fanout(watchers);
+    if keep_truth {
+        let mut observers: [&mut dyn FlightObserver; 4] =
+            [&mut decisions, &mut curve, &mut truth, &mut watchers];
+        fly(&mut env, &mut filter, &mut learner, &plan, &mut observers)?;
+    } else {
+        let mut observers: [&mut dyn FlightObserver; 3] =
+            [&mut decisions, &mut curve, &mut watchers];
+        fly(&mut env, &mut filter, &mut learner, &plan, &mut observers)?;
+    }
+    learner.q_mut().settle();
+    let last = curve.point(seconds, learner.q().samples(), |d, v| learner.greedy(d, v));
+    let mut points = curve.points;
+    points.push(last);
+    Ok(OnlineRun {
+        collisions: env.true_state().map_or(0, |t| t.collisions),
+        learner,
+        decisions: decisions.decisions,
+        curve: points,
+        truth: keep_truth.then_some(truth),
+    })
+}

@@ -1,0 +1,388 @@
+//! The pilot: the GP learner flown on a gondola, supervised.
+//!
+//! The flight loop hands the pilot the link's health before every decision
+//! ([`Controller::observe_env_health`]). While the link is down the pilot
+//! commands [`FAILSAFE_COMMAND`] and learning pauses (transitions before the
+//! gap are never joined to those after it); when readings return, learning
+//! resumes. When the learning time is up it writes a checkpoint and freezes
+//! the greedy policy for the hold. Every `checkpoint_every_s` of learning it
+//! writes a [`Checkpoint`], atomically, from which a later flight resumes with
+//! the same samples, hyperparameters and exploration schedule.
+
+use std::path::{Path, PathBuf};
+
+use blimp_core::{Controller, ControllerError, Decision, EnvHealth, StateEstimate};
+use blimp_learn::files::write_atomically;
+use blimp_learn::gp_q::{FitMode, GpQ, ModelFile};
+use blimp_learn::mc::{EpsilonSchedule, MonteCarloLearner, QFunction};
+use serde::{Deserialize, Serialize};
+
+/// Format name of `checkpoint.json`.
+pub const CHECKPOINT_FORMAT: &str = "blimp-rl fly checkpoint";
+/// Format version of `checkpoint.json`. Version 2 keeps the link's health as
+/// the flight loop reports it (`EnvHealth`); version 1 kept the link's own
+/// counters and is not read.
+pub const CHECKPOINT_VERSION: u32 = 2;
+/// The command sent while the link is silent and when a flight ends: motors
+/// off, as the gondola's own failsafe (docs/protocol.md).
+pub const FAILSAFE_COMMAND: f64 = 0.0;
+
+/// Why a checkpoint could not be read or used. A refused checkpoint is left
+/// as it was.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum CheckpointError {
+    /// The file could not be read.
+    #[error("cannot read checkpoint {path}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file is not JSON, or misses fields.
+    #[error("checkpoint {path} is damaged or incomplete; nothing was resumed")]
+    Damaged {
+        /// The file.
+        path: PathBuf,
+        /// What the parser said.
+        #[source]
+        source: serde_json::Error,
+    },
+    /// The file is of another format or version.
+    #[error("checkpoint {path} is `{format}` version {version}; this build resumes `{CHECKPOINT_FORMAT}` version {CHECKPOINT_VERSION}")]
+    Version {
+        /// The file.
+        path: PathBuf,
+        /// Its format name.
+        format: String,
+        /// Its version.
+        version: u64,
+    },
+    /// The learning settings in the file are invalid.
+    #[error("checkpoint {path}: invalid learning settings")]
+    Settings {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        #[source]
+        source: blimp_learn::LearnConfigError,
+    },
+    /// The GP in the file cannot be rebuilt.
+    #[error("checkpoint {path}: the GP cannot be rebuilt")]
+    Model {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        #[source]
+        source: blimp_gp::GpError,
+    },
+}
+
+/// Everything needed to continue learning where a flight stopped. The
+/// Kalman filter's last estimate is kept for inspection only: a resumed
+/// flight starts the filter from its first reading, because the blimp has
+/// moved since. Likewise the return window (episodes cannot span a gap).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Checkpoint {
+    /// [`CHECKPOINT_FORMAT`].
+    pub format: String,
+    /// [`CHECKPOINT_VERSION`].
+    pub version: u32,
+    /// Learning seconds over all flights so far.
+    pub learning_s: f64,
+    /// Returns handed to the GP so far.
+    pub returns: u64,
+    /// The exploration seed of the first flight.
+    pub seed: u64,
+    /// The GP and the settings it was learned with.
+    pub model: ModelFile,
+    /// The exploration schedule (continued from `learning_s`).
+    pub epsilon: EpsilonSchedule,
+    /// The filter's last estimate.
+    pub filter: StateEstimate,
+    /// The link's health at the time, as the flight loop reported it.
+    pub link: Option<EnvHealth>,
+    /// Unix time of writing, seconds.
+    pub written_unix_s: u64,
+}
+
+impl Checkpoint {
+    /// The checkpoint in `dir/checkpoint.json`, checked: format, version and
+    /// learning settings. Reading never changes the file.
+    pub fn load(dir: &Path) -> Result<Checkpoint, CheckpointError> {
+        let path = dir.join("checkpoint.json");
+        let bytes = std::fs::read(&path).map_err(|source| CheckpointError::Read {
+            path: path.clone(),
+            source,
+        })?;
+        let damaged = |source| CheckpointError::Damaged {
+            path: path.clone(),
+            source,
+        };
+        let value: serde_json::Value = serde_json::from_slice(&bytes).map_err(damaged)?;
+        let format = value.get("format").and_then(|f| f.as_str()).unwrap_or("");
+        let version = value.get("version").and_then(|v| v.as_u64()).unwrap_or(0);
+        if format != CHECKPOINT_FORMAT || version != u64::from(CHECKPOINT_VERSION) {
+            return Err(CheckpointError::Version {
+                path,
+                format: format.to_owned(),
+                version,
+            });
+        }
+        let checkpoint: Checkpoint = serde_json::from_value(value).map_err(damaged)?;
+        checkpoint
+            .model
+            .learn
+            .validate()
+            .map_err(|source| CheckpointError::Settings {
+                path: path.clone(),
+                source,
+            })?;
+        Ok(checkpoint)
+    }
+
+    /// The learner this checkpoint describes: its samples, hyperparameters
+    /// and schedule, fitting in `fit_mode`, with a fresh exploration stream
+    /// (the first flight's would repeat), continuing from `learning_s`.
+    pub fn learner(
+        &self,
+        dir: &Path,
+        fit_mode: FitMode,
+    ) -> Result<MonteCarloLearner<GpQ>, CheckpointError> {
+        let path = dir.join("checkpoint.json");
+        let q = GpQ::resume(
+            self.model.gp.clone(),
+            self.model.gp_q.clone(),
+            fit_mode,
+            &self.model.learn,
+            self.returns,
+        )
+        .map_err(|source| CheckpointError::Model {
+            path: path.clone(),
+            source,
+        })?;
+        let mut learner = MonteCarloLearner::new(
+            q,
+            self.model.learn.clone(),
+            self.epsilon.clone(),
+            self.seed + self.returns,
+        )
+        .map_err(|source| CheckpointError::Settings { path, source })?;
+        learner.continue_after(self.learning_s, self.returns);
+        Ok(learner)
+    }
+}
+
+/// What the pilot is asked to do.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PilotSettings {
+    /// Seconds of learning in this flight; after that the greedy policy is frozen.
+    pub learn_seconds: f64,
+    /// Flight seconds between checkpoints.
+    pub checkpoint_every_s: f64,
+    /// Where checkpoints are written (`checkpoint.json` in the output folder).
+    pub checkpoint_path: PathBuf,
+    /// The exploration seed of the first flight (kept in checkpoints).
+    pub seed: u64,
+    /// The exploration schedule (kept in checkpoints).
+    pub epsilon: EpsilonSchedule,
+}
+
+/// The GP learner as the flight loop sees it when flying a gondola.
+pub struct Pilot {
+    learner: MonteCarloLearner<GpQ>,
+    settings: PilotSettings,
+    health: Option<EnvHealth>,
+    in_failsafe: bool,
+    events: Vec<(f64, String)>,
+    reported: Option<Decision>,
+    next_checkpoint_s: f64,
+    checkpoints_written: u64,
+    checkpoint_errors: Vec<String>,
+    last_estimate: Option<StateEstimate>,
+    last_decision_t_s: Option<f64>,
+}
+
+fn unix_now_s() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs())
+}
+
+impl Pilot {
+    /// A pilot for `learner` (new, or from [`Checkpoint::learner`]).
+    pub fn new(learner: MonteCarloLearner<GpQ>, settings: PilotSettings) -> Pilot {
+        Pilot {
+            learner,
+            next_checkpoint_s: settings.checkpoint_every_s,
+            settings,
+            health: None,
+            in_failsafe: false,
+            events: Vec::new(),
+            reported: None,
+            checkpoints_written: 0,
+            checkpoint_errors: Vec::new(),
+            last_estimate: None,
+            last_decision_t_s: None,
+        }
+    }
+
+    /// The learner.
+    pub fn learner(&self) -> &MonteCarloLearner<GpQ> {
+        &self.learner
+    }
+
+    /// Whether the pilot is holding the failsafe command now.
+    pub fn in_failsafe(&self) -> bool {
+        self.in_failsafe
+    }
+
+    /// Checkpoints written so far.
+    pub fn checkpoints_written(&self) -> u64 {
+        self.checkpoints_written
+    }
+
+    /// Checkpoints that could not be written, with why.
+    pub fn checkpoint_errors(&self) -> &[String] {
+        &self.checkpoint_errors
+    }
+
+    /// The flight ended (normally or not) at flight time `t_s`: finish the
+    /// background fits and, if still learning, write a last checkpoint. A
+    /// flight that never decided leaves nothing behind.
+    pub fn finish(&mut self, t_s: f64) {
+        if self.last_decision_t_s.is_none() {
+            return;
+        }
+        self.learner.q_mut().settle();
+        if self.learner.is_learning() {
+            self.checkpoint(t_s.min(self.settings.learn_seconds));
+        }
+    }
+
+    /// Flight time of the last decision that went through the learner.
+    pub fn last_decision_t_s(&self) -> Option<f64> {
+        self.last_decision_t_s
+    }
+
+    fn note(&mut self, t_s: f64, what: String) {
+        self.events.push((t_s, what));
+    }
+
+    /// Write a checkpoint now (at flight time `t_s`); a failure is noted as
+    /// an event and counted, never fatal: the flight goes on.
+    pub fn checkpoint(&mut self, t_s: f64) {
+        self.learner.q_mut().poll();
+        let checkpoint = Checkpoint {
+            format: CHECKPOINT_FORMAT.into(),
+            version: CHECKPOINT_VERSION,
+            learning_s: self
+                .learner
+                .learning_time_s(t_s.min(self.settings.learn_seconds)),
+            returns: self.learner.q().returns(),
+            seed: self.settings.seed,
+            model: ModelFile::of(self.learner.q(), self.learner.config()),
+            epsilon: self.settings.epsilon.clone(),
+            filter: self.last_estimate.unwrap_or(StateEstimate {
+                t_s,
+                height_m: 0.0,
+                velocity_mps: 0.0,
+                initialised: false,
+            }),
+            link: self.health.clone(),
+            written_unix_s: unix_now_s(),
+        };
+        let path = &self.settings.checkpoint_path;
+        let written = serde_json::to_vec(&checkpoint)
+            .map_err(|e| e.to_string())
+            .and_then(|bytes| write_atomically(path, &bytes).map_err(|e| e.to_string()));
+        match written {
+            Ok(()) => self.checkpoints_written += 1,
+            Err(e) => {
+                let message = format!("checkpoint {} not written: {e}", path.display());
+                self.note(t_s, message.clone());
+                self.checkpoint_errors.push(message);
+            }
+        }
+    }
+
+    /// The learner, to save its model or fly it elsewhere after the flight.
+    pub fn into_learner(self) -> MonteCarloLearner<GpQ> {
+        self.learner
+    }
+}
+
+impl Controller for Pilot {
+    fn name(&self) -> String {
+        "gp-mc over a link".into()
+    }
+
+    fn period_s(&self) -> f64 {
+        self.learner.period_s()
+    }
+
+    fn observe_env_health(&mut self, health: &EnvHealth) {
+        self.health = Some(health.clone());
+    }
+
+    fn decide(&mut self, estimate: &StateEstimate, target_m: f64) -> Result<f64, ControllerError> {
+        self.reported = None;
+        let t_s = estimate.t_s;
+        let up = self.health.as_ref().is_none_or(|h| h.up);
+        if !up {
+            if !self.in_failsafe {
+                self.in_failsafe = true;
+                self.learner.interrupt();
+                self.note(
+                    t_s,
+                    "link lost: failsafe (motors off), learning paused".into(),
+                );
+            }
+            return Ok(FAILSAFE_COMMAND);
+        }
+        if self.in_failsafe {
+            self.in_failsafe = false;
+            self.note(t_s, "link back: learning resumed".into());
+        }
+        if !estimate.initialised {
+            // No reading yet: nothing to act on.
+            return Ok(FAILSAFE_COMMAND);
+        }
+        self.last_estimate = Some(*estimate);
+        if t_s >= self.settings.learn_seconds && self.learner.is_learning() {
+            self.checkpoint(t_s);
+            self.learner.freeze();
+            self.note(t_s, "learning done: flying the frozen greedy policy".into());
+        }
+        let action = self.learner.decide(estimate, target_m)?;
+        self.reported = self.learner.last_decision();
+        self.last_decision_t_s = Some(t_s);
+        if self.learner.is_learning() && t_s >= self.next_checkpoint_s {
+            self.checkpoint(t_s);
+            self.next_checkpoint_s += self.settings.checkpoint_every_s;
+        }
+        Ok(action)
+    }
+
+    fn reset(&mut self) {
+        self.learner.reset();
+    }
+
+    fn last_decision(&self) -> Option<Decision> {
+        self.reported
+    }
+
+    fn greedy_action(&self, d_m: f64, v_mps: f64) -> Option<f64> {
+        Some(self.learner.greedy(d_m, v_mps))
+    }
+
+    fn fitted_numbers(&self) -> Vec<(&'static str, f64)> {
+        self.learner.q().fitted_numbers()
+    }
+
+    fn events(&self) -> &[(f64, String)] {
+        &self.events
+    }
+}
