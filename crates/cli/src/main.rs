@@ -7,7 +7,6 @@ use clap::Parser;
 
 mod cli;
 mod commands;
-mod live;
 
 fn main() -> ExitCode {
     match run() {

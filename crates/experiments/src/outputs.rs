@@ -240,3 +240,75 @@ impl HyperparameterSummary {
         }
     }
 }
+
+/// `policy.csv` and `policy.png` of the DP policy alone, on a fine grid over
+/// the whole hall (`d` every 0.05 m, `v` every 0.02 m/s from -0.4 to 0.4);
+/// returns the two paths.
+pub fn write_dp_policy(
+    out: &Path,
+    policy: &DpPolicy,
+    config: &blimp_flight::config::Config,
+) -> anyhow::Result<(std::path::PathBuf, std::path::PathBuf)> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    // The (d, v) policy on a fine grid over the whole hall.
+    let (d_nodes, _) = policy.grid();
+    let (d_lo, d_hi) = (d_nodes[0], d_nodes[d_nodes.len() - 1]);
+    let d: Vec<f64> = (0..=((d_hi - d_lo) / 0.05).round() as usize)
+        .map(|i| d_lo + 0.05 * i as f64)
+        .collect();
+    let v: Vec<f64> = (0..=40).map(|j| -0.4 + 0.02 * f64::from(j)).collect();
+    let mut actions = Vec::with_capacity(d.len() * v.len());
+    let csv_path = out.join("policy.csv");
+    let mut csv = csv::Writer::from_path(&csv_path)
+        .with_context(|| format!("cannot create {}", csv_path.display()))?;
+    csv.write_record(["d_m", "v_mps", "action"])?;
+    for di in &d {
+        for vj in &v {
+            let a = policy.action_dv(*di, *vj);
+            actions.push(a);
+            csv.write_record([format!("{di:.3}"), format!("{vj:.3}"), format!("{a}")])?;
+        }
+    }
+    csv.flush()?;
+    let png = out.join("policy.png");
+    policy_heatmaps(
+        &png,
+        "DP policy (optimal for the noise-free simulator)",
+        &[Heatmap {
+            title: format!(
+                "target {} m, gamma {}",
+                config.flight.target_m, config.learn.gamma
+            ),
+            d_m: d,
+            v_mps: v,
+            actions,
+        }],
+    )?;
+    Ok((csv_path, png))
+}
+
+/// A flight's altitude plot from the estimated height (hardware has no true
+/// state), epsilon beneath; nothing is drawn for a flight without decisions.
+pub fn estimated_altitude_plot(
+    path: &Path,
+    title: &str,
+    ticks: &TruthLog,
+    decisions: &[Decision],
+    target_m: f64,
+) -> anyhow::Result<()> {
+    let heights = Series {
+        label: "estimated height".into(),
+        t_s: ticks.ticks.iter().map(|t| t.t_s).collect(),
+        values: ticks.ticks.iter().map(|t| t.estimate.height_m).collect(),
+    };
+    if heights.t_s.is_empty() || decisions.is_empty() {
+        return Ok(());
+    }
+    blimp_plot::time_series_with_panel(
+        path,
+        title,
+        ("height (m)", &[heights], Some(target_m)),
+        ("epsilon", &[epsilon_series(decisions)]),
+    )?;
+    Ok(())
+}

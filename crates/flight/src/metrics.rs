@@ -93,3 +93,102 @@ impl FlightObserver for HoldMetrics {
         Ok(())
     }
 }
+
+/// One scored flight in `blimp eval`'s report (fields in the order the
+/// first releases printed them: alphabetical).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SeedHold {
+    /// Collisions with floor or ceiling.
+    pub collisions: u32,
+    /// Mean |command|.
+    pub mean_abs_action: f64,
+    /// Largest excursion past the target, metres.
+    pub overshoot_m: f64,
+    /// RMS of true `h - h*`, metres.
+    pub rms_error_m: f64,
+    /// The same after the first 60 s, metres.
+    pub rms_error_settled_m: f64,
+    /// The seed of the disturbances.
+    pub seed: u64,
+    /// Settling time, seconds (`None`: never settled).
+    pub settling_time_s: Option<f64>,
+}
+
+/// Means over the flights of a `blimp eval`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MeanHold {
+    /// Mean collisions per flight.
+    pub collisions: f64,
+    /// Mean |command|.
+    pub mean_abs_action: f64,
+    /// Mean overshoot, metres.
+    pub overshoot_m: f64,
+    /// Mean RMS error, metres.
+    pub rms_error_m: f64,
+    /// Mean settled RMS error, metres.
+    pub rms_error_settled_m: f64,
+    /// Mean settling time, seconds; `None` if any flight never settled.
+    pub settling_time_s: Option<f64>,
+}
+
+/// `blimp eval`'s report: one controller over seeds from one start.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvalReport {
+    /// The controller as named on the command line.
+    pub controller: String,
+    /// Means over the flights.
+    pub mean: MeanHold,
+    /// Every flight.
+    pub per_seed: Vec<SeedHold>,
+    /// Seconds per flight.
+    pub seconds: f64,
+    /// Start height, metres.
+    pub start_m: f64,
+    /// Target altitude, metres.
+    pub target_m: f64,
+}
+
+impl EvalReport {
+    /// The report of `flights` (at least one) of `controller`.
+    pub fn new(
+        controller: String,
+        flights: &[crate::tuning::ScoredFlight],
+        seconds: f64,
+        start_m: f64,
+        target_m: f64,
+    ) -> EvalReport {
+        let n = flights.len() as f64;
+        let mean =
+            |f: fn(&HoldSummary) -> f64| flights.iter().map(|x| f(&x.summary)).sum::<f64>() / n;
+        EvalReport {
+            controller,
+            mean: MeanHold {
+                collisions: mean(|s| f64::from(s.collisions)),
+                mean_abs_action: mean(|s| s.mean_abs_action),
+                overshoot_m: mean(|s| s.overshoot_m),
+                rms_error_m: mean(|s| s.rms_error_m),
+                rms_error_settled_m: mean(|s| s.rms_error_settled_m),
+                settling_time_s: flights
+                    .iter()
+                    .map(|x| x.summary.settling_time_s)
+                    .sum::<Option<f64>>()
+                    .map(|s| s / n),
+            },
+            per_seed: flights
+                .iter()
+                .map(|f| SeedHold {
+                    collisions: f.summary.collisions,
+                    mean_abs_action: f.summary.mean_abs_action,
+                    overshoot_m: f.summary.overshoot_m,
+                    rms_error_m: f.summary.rms_error_m,
+                    rms_error_settled_m: f.summary.rms_error_settled_m,
+                    seed: f.seed,
+                    settling_time_s: f.summary.settling_time_s,
+                })
+                .collect(),
+            seconds,
+            start_m,
+            target_m,
+        }
+    }
+}

@@ -3,11 +3,10 @@
 use std::io::Write;
 use std::process::ExitCode;
 
-use anyhow::Context;
+use blimp_experiments::outputs::write_dp_policy;
 use blimp_flight::config::Config;
 use blimp_flight::controllers::dp_policy;
 use blimp_flight::tuning::{tune_pd2t2, TUNING_SECONDS, TUNING_SEEDS, TUNING_STARTS_M};
-use blimp_plot::{policy_heatmaps, Heatmap};
 
 use crate::cli::{DpArgs, TuneArgs};
 
@@ -15,42 +14,7 @@ pub fn dp(args: &DpArgs) -> anyhow::Result<ExitCode> {
     let config = Config::load_or_default(args.config.as_deref())?;
     let policy = dp_policy(&config, &args.cache)?;
     let (sweeps, change) = policy.convergence();
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
-    // The (d, v) policy on a fine grid over the whole hall.
-    let (d_nodes, _) = policy.grid();
-    let (d_lo, d_hi) = (d_nodes[0], d_nodes[d_nodes.len() - 1]);
-    let d: Vec<f64> = (0..=((d_hi - d_lo) / 0.05).round() as usize)
-        .map(|i| d_lo + 0.05 * i as f64)
-        .collect();
-    let v: Vec<f64> = (0..=40).map(|j| -0.4 + 0.02 * f64::from(j)).collect();
-    let mut actions = Vec::with_capacity(d.len() * v.len());
-    let csv_path = args.out.join("policy.csv");
-    let mut csv = csv::Writer::from_path(&csv_path)
-        .with_context(|| format!("cannot create {}", csv_path.display()))?;
-    csv.write_record(["d_m", "v_mps", "action"])?;
-    for di in &d {
-        for vj in &v {
-            let a = policy.action_dv(*di, *vj);
-            actions.push(a);
-            csv.write_record([format!("{di:.3}"), format!("{vj:.3}"), format!("{a}")])?;
-        }
-    }
-    csv.flush()?;
-    let png = args.out.join("policy.png");
-    policy_heatmaps(
-        &png,
-        "DP policy (optimal for the noise-free simulator)",
-        &[Heatmap {
-            title: format!(
-                "target {} m, gamma {}",
-                config.flight.target_m, config.learn.gamma
-            ),
-            d_m: d,
-            v_mps: v,
-            actions,
-        }],
-    )?;
+    let (csv_path, png) = write_dp_policy(&args.out, &policy, &config)?;
     println!(
         "DP policy: {sweeps} sweeps, last change {change:.1e}, Bellman residual {:.1e}; wrote {} and {}",
         policy.bellman_residual(),

@@ -3,7 +3,6 @@
 //! paused and resumed, checkpoints) is `blimp_online::Pilot`; this opens the
 //! link, flies the pilot through the flight loop, and writes the outputs.
 
-use std::path::Path;
 use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
@@ -15,7 +14,7 @@ use blimp_core::{Controller, Env, MotorCommand};
 use blimp_estimate::KalmanFilter;
 use blimp_experiments::order::percentile;
 use blimp_experiments::outputs::{
-    epsilon_series, write_decisions, write_policy, HyperparameterSummary,
+    estimated_altitude_plot, write_decisions, write_policy, HyperparameterSummary,
 };
 use blimp_flight::config::Config;
 use blimp_flight::controllers::dp_policy;
@@ -24,7 +23,6 @@ use blimp_learn::gp_q::{FitMode, GpQ, ModelFile};
 use blimp_learn::mc::{MonteCarloLearner, QFunction};
 use blimp_link::{GondolaEnv, LinkAddress, LinkConfig, LinkHealth};
 use blimp_online::{Checkpoint, DecisionLog, Pilot, PilotSettings, TruthLog, FAILSAFE_COMMAND};
-use blimp_plot::{time_series_with_panel, Series};
 use serde::Serialize;
 
 use super::signals::stop_flag;
@@ -181,7 +179,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     let mut lines = EventLines { printed: 0 };
     let mut view = if args.tui {
         let title = format!("blimp fly {address}");
-        Some(crate::live::LiveView::start(title, config.flight.target_m)?)
+        Some(blimp_view::LiveView::start(title, config.flight.target_m)?)
     } else {
         None
     };
@@ -224,16 +222,18 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     let policy_error =
         policy_error_against(&dp_reference(&dp), |d, v| pilot.learner().greedy(d, v));
     let learner = pilot.learner();
+    let target_m = config.flight.target_m;
     ModelFile::of(learner.q(), learner.config()).save(&out.join("model.json"))?;
     write_decisions(&out.join("trace.csv"), &decisions.decisions)?;
     write_policy(&out, learner, &dp, config.flight.target_m)?;
-    draw_altitude(&out, &address, &ticks, &decisions, config.flight.target_m)?;
-    let target = config.flight.target_m;
+    let title = format!("Flying {address} (estimated height; learning, then hold)");
+    let altitude = out.join("altitude.png");
+    estimated_altitude_plot(&altitude, &title, &ticks, &decisions.decisions, target_m)?;
     let hold: Vec<f64> = ticks
         .ticks
         .iter()
         .filter(|t| t.t_s > args.seconds && t.estimate.initialised)
-        .map(|t| (t.estimate.height_m - target).powi(2))
+        .map(|t| (t.estimate.height_m - target_m).powi(2))
         .collect();
     let decision_ms: Vec<f64> = decisions
         .decisions
@@ -277,29 +277,4 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         out.display()
     );
     Ok(ExitCode::SUCCESS)
-}
-
-/// `altitude.png`: the estimated height (no true state on hardware), epsilon beneath.
-fn draw_altitude(
-    out: &Path,
-    address: &LinkAddress,
-    ticks: &TruthLog,
-    decisions: &DecisionLog,
-    target_m: f64,
-) -> anyhow::Result<()> {
-    let heights = Series {
-        label: "estimated height".into(),
-        t_s: ticks.ticks.iter().map(|t| t.t_s).collect(),
-        values: ticks.ticks.iter().map(|t| t.estimate.height_m).collect(),
-    };
-    if heights.t_s.is_empty() || decisions.decisions.is_empty() {
-        return Ok(());
-    }
-    time_series_with_panel(
-        &out.join("altitude.png"),
-        &format!("Flying {address} (estimated height; learning, then hold)"),
-        ("height (m)", &[heights], Some(target_m)),
-        ("epsilon", &[epsilon_series(&decisions.decisions)]),
-    )?;
-    Ok(())
 }

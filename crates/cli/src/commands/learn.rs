@@ -50,7 +50,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
         run_one(&config, &dp, &reference, settings, args.seed, &out, &mut [])?
     } else if args.tui {
         let title = format!("blimp learn, seed {}", args.seed);
-        let mut view = crate::live::LiveView::start(title, config.flight.target_m)?;
+        let mut view = blimp_view::LiveView::start(title, config.flight.target_m)?;
         let watchers: &mut [&mut dyn FlightObserver] = &mut [&mut view];
         run_one(
             &config, &dp, &reference, settings, args.seed, &out, watchers,

@@ -1,7 +1,23 @@
-//! The live terminal view of `blimp fly --tui` and `blimp learn --tui`:
-//! altitude and target over the last minutes, the learner's numbers, link
-//! quality, and the current greedy policy as a small heatmap. Fits a plain
-//! 80x24 terminal. Raw mode is not used, so Ctrl-C still stops the flight.
+//! # blimp-view: the live terminal view of a flight
+//!
+//! What `blimp fly --tui` and `blimp learn --tui` show: altitude and target
+//! over the last minutes, the learner's numbers, link quality, and the
+//! current greedy policy as a small heatmap. Fits a plain 80x24 terminal.
+//! Raw mode is not used, so Ctrl-C still stops the flight.
+//!
+//! [`LiveView`] is an observer of the flight loop: everything it shows comes
+//! from the decisions, the controller's read-only view and the env's health
+//! the loop hands to observers. [`draw`] renders a [`LiveState`] on any
+//! ratatui backend, so it is tested on a `TestBackend`.
+//!
+//! ```
+//! use blimp_view::{policy_cell, POLICY_COLS, POLICY_ROWS};
+//!
+//! // The heatmap's corners: d = +1.5 m at the top, v = -0.3 m/s at the left.
+//! assert_eq!(policy_cell(0, 0), (1.5, -0.3));
+//! assert_eq!(policy_cell(POLICY_ROWS - 1, POLICY_COLS - 1), (-1.5, 0.3));
+//! ```
+#![deny(missing_docs)]
 
 use std::collections::VecDeque;
 use std::io::Stdout;
@@ -263,7 +279,7 @@ pub struct LiveView {
 
 impl LiveView {
     /// Take over the terminal.
-    pub fn start(title: String, target_m: f64) -> anyhow::Result<LiveView> {
+    pub fn start(title: String, target_m: f64) -> std::io::Result<LiveView> {
         Ok(LiveView {
             live: Live::on_stdout()?,
             state: LiveState {
@@ -277,7 +293,7 @@ impl LiveView {
 
     /// Take in one decision, and redraw if due (computing the policy grid
     /// from the controller's greedy policy only then).
-    fn update(&mut self, event: &DecisionEvent<'_>) -> anyhow::Result<()> {
+    fn update(&mut self, event: &DecisionEvent<'_>) -> std::io::Result<()> {
         let controller = event.controller;
         if let Some((t_s, what)) = controller.events().last() {
             self.state.event = Some(format!("{t_s:.0} s: {what}"));
@@ -342,7 +358,7 @@ pub struct Live<B: Backend> {
 
 impl Live<CrosstermBackend<Stdout>> {
     /// Take over the terminal (alternate screen) for the flight.
-    pub fn on_stdout() -> anyhow::Result<Self> {
+    pub fn on_stdout() -> std::io::Result<Self> {
         use ratatui::crossterm::{cursor, execute, terminal};
         let mut stdout = std::io::stdout();
         execute!(stdout, terminal::EnterAlternateScreen, cursor::Hide)?;
@@ -358,10 +374,10 @@ impl Live<CrosstermBackend<Stdout>> {
 
 impl<B: Backend> Live<B> {
     /// A view on any backend (a `TestBackend` in tests), redrawn every time.
-    #[cfg(test)]
-    pub fn on(backend: B) -> anyhow::Result<Self> {
+    pub fn on(backend: B) -> std::io::Result<Self> {
         Ok(Live {
-            terminal: Terminal::new(backend).map_err(|e| anyhow::anyhow!("terminal: {e}"))?,
+            terminal: Terminal::new(backend)
+                .map_err(|e| std::io::Error::other(format!("terminal: {e}")))?,
             every: Duration::ZERO,
             last: None,
             alternate: false,
@@ -374,16 +390,15 @@ impl<B: Backend> Live<B> {
     }
 
     /// Redraw now.
-    pub fn show(&mut self, state: &LiveState) -> anyhow::Result<()> {
+    pub fn show(&mut self, state: &LiveState) -> std::io::Result<()> {
         self.terminal
             .draw(|f| draw(f, state))
-            .map_err(|e| anyhow::anyhow!("terminal: {e}"))?;
+            .map_err(|e| std::io::Error::other(format!("terminal: {e}")))?;
         self.last = Some(Instant::now());
         Ok(())
     }
 
     /// The backend (for tests).
-    #[cfg(test)]
     pub fn backend(&self) -> &B {
         self.terminal.backend()
     }
