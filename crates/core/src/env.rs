@@ -72,7 +72,10 @@ pub enum EnvError {
 }
 
 /// What an environment says about its own health (a link's, for hardware).
+/// Missing fields read as their defaults, so a record with more or fewer
+/// counters (an older file) still reads.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
 pub struct EnvHealth {
     /// Readings are arriving: the vehicle can be flown.
     pub up: bool,

@@ -19,10 +19,11 @@ use serde::{Deserialize, Serialize};
 
 /// Format name of `checkpoint.json`.
 pub const CHECKPOINT_FORMAT: &str = "blimp-rl fly checkpoint";
-/// Format version of `checkpoint.json`. Version 2 keeps the link's health as
-/// the flight loop reports it (`EnvHealth`); version 1 kept the link's own
-/// counters and is not read.
-pub const CHECKPOINT_VERSION: u32 = 2;
+/// Format version of `checkpoint.json`. The `link` field holds the link's
+/// health as the flight loop reports it ([`EnvHealth`]); files written before
+/// the loop carried it hold the link's own counters there, which read as an
+/// `EnvHealth` with its `up` flag (the field is for inspection only).
+pub const CHECKPOINT_VERSION: u32 = 1;
 /// The command sent while the link is silent and when a flight ends: motors
 /// off, as the gondola's own failsafe (docs/protocol.md).
 pub const FAILSAFE_COMMAND: f64 = 0.0;

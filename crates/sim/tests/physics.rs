@@ -8,13 +8,15 @@ use blimp_sim::{SimConfig, SimEnv};
 use proptest::prelude::*;
 
 fn plant(drag_coefficient: f64, linear_damping: f64) -> Plant {
-    let mut config = SimConfig::default();
-    config.hull = HullConfig {
-        drag_coefficient,
-        linear_damping_n_s_per_m: linear_damping,
-        ..HullConfig::default()
+    let mut config = SimConfig {
+        hull: HullConfig {
+            drag_coefficient,
+            linear_damping_n_s_per_m: linear_damping,
+            ..HullConfig::default()
+        },
+        motors: MotorConfig::default(),
+        ..SimConfig::default()
     };
-    config.motors = MotorConfig::default();
     // A tall hall, so that no closed-form flight meets the ceiling.
     config.hall.ceiling_m = 50.0;
     Plant::from_config(&config)
