@@ -6,14 +6,17 @@ use blimp_learn::mc::MonteCarloLearner;
 use blimp_learn::tabular::TabularQ;
 use blimp_plot::{curves_with_bands, policy_heatmaps, time_series_with_panel, Band, Heatmap};
 use rayon::prelude::*;
-use serde_json::{json, Map, Value};
 
 use blimp_online::{hold_against_pd2t2, learn_online, CurvePoint, Holds, OnlineRun, Schedule};
 
 use crate::order::median;
 use crate::outputs::{command_series, epsilon_series, height_series, policy_grid};
-use crate::paper::{Context, Outcome, Table};
+use crate::paper::{Context, Outcome};
 use crate::progress::SharedBar;
+use crate::results::{
+    Fig2Row, Fig2Summary, Fig3Row, Fig3Summary, Fig4Row, Fig4Summary, Fig5Row, Fig5Summary,
+    Fig6Row, Fig6Summary, FigureData, FigureResult, ShownHold,
+};
 use crate::stats::{mean_ci, welch_less};
 
 /// One concrete experiment.
@@ -194,19 +197,17 @@ pub fn fig2(ctx: &Context) -> anyhow::Result<Outcome> {
         .iter()
         .map(|p| p.is_some_and(|p| p < ALPHA))
         .collect();
-    let rows: Vec<Vec<f64>> = (0..checkpoints.len())
-        .map(|i| {
-            vec![
-                checkpoints[i],
-                gp_band.mean[i],
-                gp_band.lower[i],
-                gp_band.upper[i],
-                tab_band.mean[i],
-                tab_band.lower[i],
-                tab_band.upper[i],
-                p_values[i].unwrap_or(f64::NAN),
-                f64::from(u8::from(better[i])),
-            ]
+    let rows: Vec<Fig2Row> = (0..checkpoints.len())
+        .map(|i| Fig2Row {
+            t_s: checkpoints[i],
+            gp_mean_error: gp_band.mean[i],
+            gp_ci_low: gp_band.lower[i],
+            gp_ci_high: gp_band.upper[i],
+            tabular_mean_error: tab_band.mean[i],
+            tabular_ci_low: tab_band.lower[i],
+            tabular_ci_high: tab_band.upper[i],
+            p_value: p_values[i],
+            gp_significantly_better: better[i],
         })
         .collect();
     let title = format!(
@@ -248,41 +249,23 @@ pub fn fig2(ctx: &Context) -> anyhow::Result<Outcome> {
         listed(true),
         listed(false),
     );
-    let mut summary = Map::new();
-    summary.insert("runs".into(), seeds.len().into());
-    summary.insert("seeds".into(), json!(seeds));
-    summary.insert("seconds".into(), json!(seconds));
-    summary.insert("gp_refit_every_returns".into(), json!(ctx.fig2_refit_every));
-    summary.insert("checkpoints_s".into(), json!(checkpoints));
-    summary.insert("gp_mean_error".into(), json!(gp_mean));
-    summary.insert("tabular_mean_error".into(), json!(tab_mean));
-    summary.insert("p_values".into(), json!(p_values));
-    summary.insert("gp_significantly_better".into(), json!(better));
-    summary.insert(
-        "gp_below_tabular_everywhere".into(),
-        json!(below_everywhere),
-    );
-    summary.insert("gp_errors_per_run".into(), json!(gp_runs));
-    summary.insert("tabular_errors_per_run".into(), json!(tab_runs));
+    let summary = Fig2Summary {
+        runs: seeds.len(),
+        seeds,
+        seconds,
+        gp_refit_every_returns: ctx.fig2_refit_every,
+        checkpoints_s: checkpoints,
+        gp_mean_error: gp_mean,
+        tabular_mean_error: tab_mean,
+        p_values,
+        gp_significantly_better: better,
+        gp_below_tabular_everywhere: below_everywhere,
+        gp_errors_per_run: gp_runs,
+        tabular_errors_per_run: tab_runs,
+    };
     Ok(Outcome {
         name: "fig2",
-        table: Table {
-            columns: [
-                "t_s",
-                "gp_mean_error",
-                "gp_ci_low",
-                "gp_ci_high",
-                "tabular_mean_error",
-                "tabular_ci_low",
-                "tabular_ci_high",
-                "p_value",
-                "gp_significantly_better",
-            ]
-            .map(String::from)
-            .to_vec(),
-            rows,
-        },
-        summary,
+        result: FigureResult::Fig2(FigureData { rows, summary }),
         claim: "GP-MC converges significantly (alpha = 0.05) faster and gives a significantly better policy up to 50,000 s; the tabular error never falls below GP's up to 1,000,000 s.",
         finding,
     })
@@ -317,8 +300,13 @@ pub fn fig3(ctx: &Context) -> anyhow::Result<Outcome> {
     let mut times = checkpoints.clone();
     times.push(seconds);
     let (curve, means) = band("GP Monte Carlo, online", &times, &runs);
-    let rows: Vec<Vec<f64>> = (0..times.len())
-        .map(|i| vec![times[i], curve.mean[i], curve.lower[i], curve.upper[i]])
+    let rows: Vec<Fig3Row> = (0..times.len())
+        .map(|i| Fig3Row {
+            t_s: times[i],
+            mean_error: curve.mean[i],
+            ci_low: curve.lower[i],
+            ci_high: curve.upper[i],
+        })
         .collect();
     let title = format!(
         "Online learning curve, mean and 95% CI over {} runs (paper, Fig. 3)",
@@ -348,18 +336,15 @@ pub fn fig3(ctx: &Context) -> anyhow::Result<Outcome> {
         at(180.0),
         100.0 * end / start
     );
-    let mut summary = Map::new();
-    summary.insert("runs".into(), seeds.len().into());
-    summary.insert("seeds".into(), json!(seeds));
-    summary.insert("seconds".into(), json!(seconds));
-    summary.insert("errors_per_run".into(), json!(runs));
+    let summary = Fig3Summary {
+        runs: seeds.len(),
+        seeds,
+        seconds,
+        errors_per_run: runs,
+    };
     Ok(Outcome {
         name: "fig3",
-        table: Table {
-            columns: ["t_s", "mean_error", "ci_low", "ci_high"].map(String::from).to_vec(),
-            rows,
-        },
-        summary,
+        result: FigureResult::Fig3(FigureData { rows, summary }),
         claim: "A good policy is learned after only a few states have been visited; unstable at first, the learning rate stabilises and converges quickly close to the base-line policy.",
         finding,
     })
@@ -410,14 +395,14 @@ pub fn fig4(ctx: &Context, single: &SingleRun) -> anyhow::Result<Outcome> {
             at = Some(t);
         }
         let height = at.and_then(|t| t.truth).map_or(f64::NAN, |x| x.height_m);
-        rows.push(vec![
-            d.t_s,
-            height,
-            d.state[0] + target,
-            d.action,
-            d.epsilon,
-            f64::from(u8::from(d.random)),
-        ]);
+        rows.push(Fig4Row {
+            t_s: d.t_s,
+            true_height_m: height,
+            est_height_m: d.state[0] + target,
+            action: d.action,
+            epsilon: d.epsilon,
+            random: d.random,
+        });
     }
     let series = [height_series(truth, "height")];
     let epsilon = [epsilon_series(&single.run.decisions)];
@@ -434,12 +419,12 @@ pub fn fig4(ctx: &Context, single: &SingleRun) -> anyhow::Result<Outcome> {
     })?;
     let last_minute: Vec<f64> = rows
         .iter()
-        .filter(|r| r[0] >= single.seconds - 60.0 && r[1].is_finite())
-        .map(|r| (r[1] - target).powi(2))
+        .filter(|r| r.t_s >= single.seconds - 60.0 && r.true_height_m.is_finite())
+        .map(|r| (r.true_height_m - target).powi(2))
         .collect();
     let rms_last_minute =
         (last_minute.iter().sum::<f64>() / last_minute.len().max(1) as f64).sqrt();
-    let random_share = rows.iter().filter(|r| r[5] > 0.5).count() as f64 / rows.len().max(1) as f64;
+    let random_share = rows.iter().filter(|r| r.random).count() as f64 / rows.len().max(1) as f64;
     let finding = format!(
         "seed {}: {} collisions in {:.0} s; height RMS error over the last 60 s {rms_last_minute:.3} m; {:.0}% of actions random",
         single.seed,
@@ -447,21 +432,16 @@ pub fn fig4(ctx: &Context, single: &SingleRun) -> anyhow::Result<Outcome> {
         single.seconds,
         100.0 * random_share
     );
-    let mut summary = Map::new();
-    summary.insert("seed".into(), json!(single.seed));
-    summary.insert("seconds".into(), json!(single.seconds));
-    summary.insert("collisions".into(), json!(single.run.collisions));
-    summary.insert("rms_error_last_60s_m".into(), json!(rms_last_minute));
-    summary.insert("random_action_share".into(), json!(random_share));
+    let summary = Fig4Summary {
+        seed: single.seed,
+        seconds: single.seconds,
+        collisions: single.run.collisions,
+        rms_error_last_60s_m: rms_last_minute,
+        random_action_share: random_share,
+    };
     Ok(Outcome {
         name: "fig4",
-        table: Table {
-            columns: ["t_s", "true_height_m", "est_height_m", "action", "epsilon", "random"]
-                .map(String::from)
-                .to_vec(),
-            rows,
-        },
-        summary,
+        result: FigureResult::Fig4(FigureData { rows, summary }),
         claim: "At the beginning the blimp explores the states; with descending epsilon it gradually exploits the current policy and finally stabilises at the goal of 2 m.",
         finding,
     })
@@ -474,16 +454,16 @@ pub fn fig5(ctx: &Context, single: &SingleRun) -> anyhow::Result<Outcome> {
     let mut rows = Vec::with_capacity(d.len() * v.len());
     for di in &d {
         for vj in &v {
-            rows.push(vec![
-                *di,
-                *vj,
-                learner.greedy(*di, *vj),
-                ctx.dp.action_dv(*di, *vj),
-            ]);
+            rows.push(Fig5Row {
+                d_m: *di,
+                v_mps: *vj,
+                learned_action: learner.greedy(*di, *vj),
+                dp_action: ctx.dp.action_dv(*di, *vj),
+            });
         }
     }
-    let learned: Vec<f64> = rows.iter().map(|r| r[2]).collect();
-    let optimal: Vec<f64> = rows.iter().map(|r| r[3]).collect();
+    let learned: Vec<f64> = rows.iter().map(|r| r.learned_action).collect();
+    let optimal: Vec<f64> = rows.iter().map(|r| r.dp_action).collect();
     let panels = [
         Heatmap {
             title: format!("learned online in {:.0} s (GP Monte Carlo)", single.seconds),
@@ -521,31 +501,19 @@ pub fn fig5(ctx: &Context, single: &SingleRun) -> anyhow::Result<Outcome> {
         single.seed,
         100.0 * agree
     );
-    let mut summary = Map::new();
-    summary.insert("seed".into(), json!(single.seed));
-    summary.insert("seconds".into(), json!(single.seconds));
-    summary.insert("policy_error_vs_dp".into(), json!(error));
-    summary.insert("direction_agreement".into(), json!(agree));
-    summary.insert("d_m".into(), json!(d));
-    summary.insert("v_mps".into(), json!(v));
+    let summary = Fig5Summary {
+        seed: single.seed,
+        seconds: single.seconds,
+        policy_error_vs_dp: error,
+        direction_agreement: agree,
+        d_m: d,
+        v_mps: v,
+    };
     Ok(Outcome {
         name: "fig5",
-        table: Table {
-            columns: ["d_m", "v_mps", "learned_action", "dp_action"].map(String::from).to_vec(),
-            rows,
-        },
-        summary,
+        result: FigureResult::Fig5(FigureData { rows, summary }),
         claim: "The policy learned online within a few minutes (Fig. 5) resembles the base-line policy.",
         finding,
-    })
-}
-
-fn metrics(h: &HoldSummary) -> Value {
-    json!({
-        "rms_error_m": h.rms_error_m,
-        "settling_time_s": h.settling_time_s,
-        "overshoot_m": h.overshoot_m,
-        "collisions": h.collisions,
     })
 }
 
@@ -594,21 +562,19 @@ pub fn fig6(ctx: &Context) -> anyhow::Result<Outcome> {
     let mut order: Vec<usize> = (0..results.len()).collect();
     order.sort_by(|a, b| ratios[*a].total_cmp(&ratios[*b]));
     let shown = order[(order.len() - 1) / 2];
-    let rows: Vec<Vec<f64>> = results
+    let rows: Vec<Fig6Row> = results
         .iter()
         .zip(&ratios)
-        .map(|((seed, h, collisions), ratio)| {
-            vec![
-                *seed as f64,
-                h.learned.rms_error_m,
-                h.pd2t2.rms_error_m,
-                *ratio,
-                h.learned.settling_time_s.unwrap_or(f64::NAN),
-                h.pd2t2.settling_time_s.unwrap_or(f64::NAN),
-                h.learned.overshoot_m,
-                h.pd2t2.overshoot_m,
-                f64::from(*collisions + h.learned.collisions),
-            ]
+        .map(|((seed, h, collisions), ratio)| Fig6Row {
+            seed: *seed,
+            learned_rms_m: h.learned.rms_error_m,
+            pd2t2_rms_m: h.pd2t2.rms_error_m,
+            rms_ratio: *ratio,
+            learned_settling_s: h.learned.settling_time_s,
+            pd2t2_settling_s: h.pd2t2.settling_time_s,
+            learned_overshoot_m: h.learned.overshoot_m,
+            pd2t2_overshoot_m: h.pd2t2.overshoot_m,
+            collisions: *collisions + h.learned.collisions,
         })
         .collect();
     let (seed, holds, _) = results.swap_remove(shown);
@@ -632,41 +598,26 @@ pub fn fig6(ctx: &Context) -> anyhow::Result<Outcome> {
             ("command", &panel),
         )
     })?;
-    let collisions: f64 = rows.iter().map(|r| r[8]).sum();
+    let collisions: u32 = rows.iter().map(|r| r.collisions).sum();
     let finding = format!(
-        "median RMS ratio learned / PD^2-T_2 {median_ratio:.2} over {} runs (target <= 1.2; per run {}); {collisions:.0} collisions while learning or holding",
+        "median RMS ratio learned / PD^2-T_2 {median_ratio:.2} over {} runs (target <= 1.2; per run {}); {collisions} collisions while learning or holding",
         rows.len(),
         ratios.iter().map(|r| format!("{r:.2}")).collect::<Vec<_>>().join(", ")
     );
-    let mut summary = Map::new();
-    summary.insert("runs".into(), seeds.len().into());
-    summary.insert("seeds".into(), json!(seeds));
-    summary.insert("learn_seconds".into(), json!(seconds));
-    summary.insert("hold_seconds".into(), json!(HOLD_SECONDS));
-    summary.insert("hold_start_m".into(), json!(HOLD_START_M));
-    summary.insert("median_rms_ratio".into(), json!(median_ratio));
-    summary.insert("shown_seed".into(), json!(seed));
-    summary.insert("shown_learned".into(), metrics(&holds.learned));
-    summary.insert("shown_pd2t2".into(), metrics(&holds.pd2t2));
+    let summary = Fig6Summary {
+        runs: seeds.len(),
+        seeds,
+        learn_seconds: seconds,
+        hold_seconds: HOLD_SECONDS,
+        hold_start_m: HOLD_START_M,
+        median_rms_ratio: median_ratio,
+        shown_seed: seed,
+        shown_learned: ShownHold::from(&holds.learned),
+        shown_pd2t2: ShownHold::from(&holds.pd2t2),
+    };
     Ok(Outcome {
         name: "fig6",
-        table: Table {
-            columns: [
-                "seed",
-                "learned_rms_m",
-                "pd2t2_rms_m",
-                "rms_ratio",
-                "learned_settling_s",
-                "pd2t2_settling_s",
-                "learned_overshoot_m",
-                "pd2t2_overshoot_m",
-                "collisions",
-            ]
-            .map(String::from)
-            .to_vec(),
-            rows,
-        },
-        summary,
+        result: FigureResult::Fig6(FigureData { rows, summary }),
         claim: "The policy learned online stabilises the blimp as efficiently as the PD^2-T_2 controller, with a similar behaviour (it is not penalised for overshooting).",
         finding,
     })

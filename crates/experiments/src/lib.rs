@@ -10,7 +10,8 @@
 //!   (`blimp learn`), and a study over seeds (`blimp learn --seeds`).
 //! * [`paper`]: the paper's Fig. 2-6 from independent seeded runs in
 //!   parallel, with [`stats`] (confidence intervals, Welch's test) and the
-//!   [`report`]; one function per figure in [`figures`].
+//!   [`report`]; one function per figure in [`figures`], each returning the
+//!   typed rows and summary of [`results`].
 //! * [`outputs`]: the files a learning flight leaves behind (trace, policy).
 //! * [`progress`]: progress bars as observers of the flight loop.
 //! * [`bench`]: what one decision and one refit cost at a given GP size.
@@ -32,4 +33,5 @@ pub mod outputs;
 pub mod paper;
 pub mod progress;
 pub mod report;
+pub mod results;
 pub mod stats;

@@ -18,23 +18,15 @@ use serde_json::{Map, Value};
 
 use crate::figures::{self, Figure};
 use crate::report;
-
-/// The numbers behind one figure: CSV columns and rows, the same in JSON.
-pub struct Table {
-    /// Column names (with units).
-    pub columns: Vec<String>,
-    /// Rows; a non-finite value is written as an empty CSV field and JSON null.
-    pub rows: Vec<Vec<f64>>,
-}
+use crate::results::FigureResult;
 
 /// What one experiment produced.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Outcome {
     /// `fig2` ... `fig6`.
     pub name: &'static str,
-    /// The figure's data.
-    pub table: Table,
-    /// Summary figures for NAME.json (and the report).
-    pub summary: Map<String, Value>,
+    /// The figure's rows and summary, typed.
+    pub result: FigureResult,
     /// The paper's claim, in its words.
     pub claim: &'static str,
     /// What we measured, in one or two sentences with the numbers.
@@ -102,11 +94,12 @@ fn json_number(v: f64) -> Value {
 
 /// Write NAME.csv and NAME.json (the figures are drawn by each experiment).
 fn write_outcome(out: &Path, outcome: &Outcome, wall_s: f64) -> anyhow::Result<()> {
+    let (columns, rows) = outcome.result.table();
     let csv_path = out.join(format!("{}.csv", outcome.name));
     let mut csv = csv::Writer::from_path(&csv_path)
         .with_context(|| format!("cannot create {}", csv_path.display()))?;
-    csv.write_record(&outcome.table.columns)?;
-    for row in &outcome.table.rows {
+    csv.write_record(&columns)?;
+    for row in &rows {
         csv.write_record(row.iter().map(|v| field(*v)))?;
     }
     csv.flush()?;
@@ -114,28 +107,15 @@ fn write_outcome(out: &Path, outcome: &Outcome, wall_s: f64) -> anyhow::Result<(
     json.insert("experiment".into(), outcome.name.into());
     json.insert("paper_claim".into(), outcome.claim.into());
     json.insert("finding".into(), outcome.finding.clone().into());
-    for (k, v) in &outcome.summary {
-        json.insert(k.clone(), v.clone());
+    if let Value::Object(summary) = outcome.result.summary_json()? {
+        json.extend(summary);
     }
     json.insert("wall_seconds".into(), json_number(wall_s));
-    json.insert(
-        "columns".into(),
-        Value::Array(
-            outcome
-                .table
-                .columns
-                .iter()
-                .map(|c| c.clone().into())
-                .collect(),
-        ),
-    );
+    json.insert("columns".into(), columns.into());
     json.insert(
         "rows".into(),
         Value::Array(
-            outcome
-                .table
-                .rows
-                .iter()
+            rows.iter()
                 .map(|r| Value::Array(r.iter().map(|v| json_number(*v)).collect()))
                 .collect(),
         ),

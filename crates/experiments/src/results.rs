@@ -1,0 +1,384 @@
+//! The typed results of the paper's experiments: one row type and one
+//! summary type per figure. NAME.csv and the `rows` of NAME.json are the
+//! rows in [`FigureRow::COLUMNS`] order; NAME.json's other fields are the
+//! summary's.
+
+use blimp_flight::metrics::HoldSummary;
+use serde::{Deserialize, Serialize};
+
+/// A row of a figure's table.
+pub trait FigureRow {
+    /// Column names, with units, in CSV order.
+    const COLUMNS: &'static [&'static str];
+
+    /// The row's numbers in [`FigureRow::COLUMNS`] order; a missing value
+    /// (no p-value, never settled) is NaN, written as an empty CSV field and
+    /// JSON null, and a flag is 0 or 1.
+    fn values(&self) -> Vec<f64>;
+}
+
+fn flag(b: bool) -> f64 {
+    f64::from(u8::from(b))
+}
+
+/// Fig. 2 at one checkpoint: both learners' mean policy error with its 95%
+/// interval, and the one-sided Welch test of GP < tabular.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Fig2Row {
+    /// Learning time, seconds.
+    pub t_s: f64,
+    /// GP Monte Carlo's mean policy error.
+    pub gp_mean_error: f64,
+    /// Lower end of its interval.
+    pub gp_ci_low: f64,
+    /// Upper end of its interval.
+    pub gp_ci_high: f64,
+    /// Tabular Monte Carlo's mean policy error.
+    pub tabular_mean_error: f64,
+    /// Lower end of its interval.
+    pub tabular_ci_low: f64,
+    /// Upper end of its interval.
+    pub tabular_ci_high: f64,
+    /// p of the one-sided Welch test (none for degenerate samples).
+    pub p_value: Option<f64>,
+    /// `p_value < 0.05`.
+    pub gp_significantly_better: bool,
+}
+
+impl FigureRow for Fig2Row {
+    const COLUMNS: &'static [&'static str] = &[
+        "t_s",
+        "gp_mean_error",
+        "gp_ci_low",
+        "gp_ci_high",
+        "tabular_mean_error",
+        "tabular_ci_low",
+        "tabular_ci_high",
+        "p_value",
+        "gp_significantly_better",
+    ];
+
+    fn values(&self) -> Vec<f64> {
+        vec![
+            self.t_s,
+            self.gp_mean_error,
+            self.gp_ci_low,
+            self.gp_ci_high,
+            self.tabular_mean_error,
+            self.tabular_ci_low,
+            self.tabular_ci_high,
+            self.p_value.unwrap_or(f64::NAN),
+            flag(self.gp_significantly_better),
+        ]
+    }
+}
+
+/// Fig. 2's summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Fig2Summary {
+    /// Runs per learner.
+    pub runs: usize,
+    /// Their seeds.
+    pub seeds: Vec<u64>,
+    /// Learning seconds per run.
+    pub seconds: f64,
+    /// Returns between the GP's refits once the interval has grown.
+    pub gp_refit_every_returns: u64,
+    /// The checkpoints, seconds.
+    pub checkpoints_s: Vec<f64>,
+    /// GP's mean error per checkpoint.
+    pub gp_mean_error: Vec<f64>,
+    /// Tabular's mean error per checkpoint.
+    pub tabular_mean_error: Vec<f64>,
+    /// Welch p-values per checkpoint.
+    pub p_values: Vec<Option<f64>>,
+    /// Significance per checkpoint.
+    pub gp_significantly_better: Vec<bool>,
+    /// GP's mean below tabular's at every checkpoint.
+    pub gp_below_tabular_everywhere: bool,
+    /// Every GP run's errors, per checkpoint.
+    pub gp_errors_per_run: Vec<Vec<f64>>,
+    /// Every tabular run's errors, per checkpoint.
+    pub tabular_errors_per_run: Vec<Vec<f64>>,
+}
+
+/// Fig. 3 at one checkpoint: the mean policy error with its interval.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Fig3Row {
+    /// Time since switch-on, seconds.
+    pub t_s: f64,
+    /// Mean policy error.
+    pub mean_error: f64,
+    /// Lower end of its interval.
+    pub ci_low: f64,
+    /// Upper end of its interval.
+    pub ci_high: f64,
+}
+
+impl FigureRow for Fig3Row {
+    const COLUMNS: &'static [&'static str] = &["t_s", "mean_error", "ci_low", "ci_high"];
+
+    fn values(&self) -> Vec<f64> {
+        vec![self.t_s, self.mean_error, self.ci_low, self.ci_high]
+    }
+}
+
+/// Fig. 3's summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Fig3Summary {
+    /// Runs.
+    pub runs: usize,
+    /// Their seeds.
+    pub seeds: Vec<u64>,
+    /// Learning seconds per run.
+    pub seconds: f64,
+    /// Every run's errors, per checkpoint.
+    pub errors_per_run: Vec<Vec<f64>>,
+}
+
+/// Fig. 4 at one decision of the shown run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Fig4Row {
+    /// Time, seconds.
+    pub t_s: f64,
+    /// True height, metres (NaN if unknown).
+    pub true_height_m: f64,
+    /// Estimated height, metres.
+    pub est_height_m: f64,
+    /// The action.
+    pub action: f64,
+    /// Epsilon.
+    pub epsilon: f64,
+    /// Whether the action was random.
+    pub random: bool,
+}
+
+impl FigureRow for Fig4Row {
+    const COLUMNS: &'static [&'static str] = &[
+        "t_s",
+        "true_height_m",
+        "est_height_m",
+        "action",
+        "epsilon",
+        "random",
+    ];
+
+    fn values(&self) -> Vec<f64> {
+        vec![
+            self.t_s,
+            self.true_height_m,
+            self.est_height_m,
+            self.action,
+            self.epsilon,
+            flag(self.random),
+        ]
+    }
+}
+
+/// Fig. 4's summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Fig4Summary {
+    /// The run's seed.
+    pub seed: u64,
+    /// Its learning seconds.
+    pub seconds: f64,
+    /// Floor or ceiling contacts.
+    pub collisions: u32,
+    /// RMS height error over the last 60 s, metres.
+    pub rms_error_last_60s_m: f64,
+    /// Share of random actions.
+    pub random_action_share: f64,
+}
+
+/// Fig. 5 at one grid state: the learned action and the DP's.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Fig5Row {
+    /// Distance to the target, metres.
+    pub d_m: f64,
+    /// Vertical velocity, m/s.
+    pub v_mps: f64,
+    /// The learned greedy action.
+    pub learned_action: f64,
+    /// The DP's action.
+    pub dp_action: f64,
+}
+
+impl FigureRow for Fig5Row {
+    const COLUMNS: &'static [&'static str] = &["d_m", "v_mps", "learned_action", "dp_action"];
+
+    fn values(&self) -> Vec<f64> {
+        vec![self.d_m, self.v_mps, self.learned_action, self.dp_action]
+    }
+}
+
+/// Fig. 5's summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Fig5Summary {
+    /// The run's seed.
+    pub seed: u64,
+    /// Its learning seconds.
+    pub seconds: f64,
+    /// Policy error vs DP at the end.
+    pub policy_error_vs_dp: f64,
+    /// Share of grid states where the DP commands |a| > 0.1 in which the
+    /// learned action has the DP's sign.
+    pub direction_agreement: f64,
+    /// The grid's `d`, metres.
+    pub d_m: Vec<f64>,
+    /// The grid's `v`, m/s.
+    pub v_mps: Vec<f64>,
+}
+
+/// Fig. 6 for one run: its hold against PD^2-T_2's.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Fig6Row {
+    /// The run's seed.
+    pub seed: u64,
+    /// RMS error of the learned hold, metres.
+    pub learned_rms_m: f64,
+    /// RMS error of PD^2-T_2's hold, metres.
+    pub pd2t2_rms_m: f64,
+    /// Their ratio.
+    pub rms_ratio: f64,
+    /// Settling time of the learned hold, seconds.
+    pub learned_settling_s: Option<f64>,
+    /// Settling time of PD^2-T_2's.
+    pub pd2t2_settling_s: Option<f64>,
+    /// Overshoot of the learned hold, metres.
+    pub learned_overshoot_m: f64,
+    /// Overshoot of PD^2-T_2's, metres.
+    pub pd2t2_overshoot_m: f64,
+    /// Contacts while learning and in the learned hold.
+    pub collisions: u32,
+}
+
+impl FigureRow for Fig6Row {
+    const COLUMNS: &'static [&'static str] = &[
+        "seed",
+        "learned_rms_m",
+        "pd2t2_rms_m",
+        "rms_ratio",
+        "learned_settling_s",
+        "pd2t2_settling_s",
+        "learned_overshoot_m",
+        "pd2t2_overshoot_m",
+        "collisions",
+    ];
+
+    fn values(&self) -> Vec<f64> {
+        vec![
+            self.seed as f64,
+            self.learned_rms_m,
+            self.pd2t2_rms_m,
+            self.rms_ratio,
+            self.learned_settling_s.unwrap_or(f64::NAN),
+            self.pd2t2_settling_s.unwrap_or(f64::NAN),
+            self.learned_overshoot_m,
+            self.pd2t2_overshoot_m,
+            f64::from(self.collisions),
+        ]
+    }
+}
+
+/// The hold figures Fig. 6's summary shows for its plotted run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ShownHold {
+    /// RMS error, metres.
+    pub rms_error_m: f64,
+    /// Settling time, seconds.
+    pub settling_time_s: Option<f64>,
+    /// Overshoot, metres.
+    pub overshoot_m: f64,
+    /// Contacts.
+    pub collisions: u32,
+}
+
+impl From<&HoldSummary> for ShownHold {
+    fn from(h: &HoldSummary) -> ShownHold {
+        ShownHold {
+            rms_error_m: h.rms_error_m,
+            settling_time_s: h.settling_time_s,
+            overshoot_m: h.overshoot_m,
+            collisions: h.collisions,
+        }
+    }
+}
+
+/// Fig. 6's summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Fig6Summary {
+    /// Runs.
+    pub runs: usize,
+    /// Their seeds.
+    pub seeds: Vec<u64>,
+    /// Learning seconds per run.
+    pub learn_seconds: f64,
+    /// Hold seconds.
+    pub hold_seconds: f64,
+    /// Start of the holds, metres.
+    pub hold_start_m: f64,
+    /// Median over runs of the RMS ratio.
+    pub median_rms_ratio: f64,
+    /// The plotted run (the lower median).
+    pub shown_seed: u64,
+    /// Its learned hold.
+    pub shown_learned: ShownHold,
+    /// Its PD^2-T_2 hold.
+    pub shown_pd2t2: ShownHold,
+}
+
+/// One figure's rows and summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FigureData<R, S> {
+    /// The table.
+    pub rows: Vec<R>,
+    /// The summary.
+    pub summary: S,
+}
+
+/// What one figure produced, by figure.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum FigureResult {
+    /// GP vs tabular Monte Carlo.
+    Fig2(FigureData<Fig2Row, Fig2Summary>),
+    /// The online learning curve.
+    Fig3(FigureData<Fig3Row, Fig3Summary>),
+    /// Altitude and epsilon of one run.
+    Fig4(FigureData<Fig4Row, Fig4Summary>),
+    /// That run's policy beside the DP's.
+    Fig5(FigureData<Fig5Row, Fig5Summary>),
+    /// Learned vs PD^2-T_2.
+    Fig6(FigureData<Fig6Row, Fig6Summary>),
+}
+
+fn table<R: FigureRow>(rows: &[R]) -> (Vec<String>, Vec<Vec<f64>>) {
+    (
+        R::COLUMNS.iter().map(|c| (*c).to_owned()).collect(),
+        rows.iter().map(FigureRow::values).collect(),
+    )
+}
+
+impl FigureResult {
+    /// Column names and rows of numbers, as NAME.csv and NAME.json write them.
+    pub fn table(&self) -> (Vec<String>, Vec<Vec<f64>>) {
+        match self {
+            FigureResult::Fig2(f) => table(&f.rows),
+            FigureResult::Fig3(f) => table(&f.rows),
+            FigureResult::Fig4(f) => table(&f.rows),
+            FigureResult::Fig5(f) => table(&f.rows),
+            FigureResult::Fig6(f) => table(&f.rows),
+        }
+    }
+
+    /// The summary as JSON (its fields join NAME.json's).
+    pub fn summary_json(&self) -> Result<serde_json::Value, serde_json::Error> {
+        match self {
+            FigureResult::Fig2(f) => serde_json::to_value(&f.summary),
+            FigureResult::Fig3(f) => serde_json::to_value(&f.summary),
+            FigureResult::Fig4(f) => serde_json::to_value(&f.summary),
+            FigureResult::Fig5(f) => serde_json::to_value(&f.summary),
+            FigureResult::Fig6(f) => serde_json::to_value(&f.summary),
+        }
+    }
+}
