@@ -26,7 +26,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use blimp_core::{Controller, ControllerError, StateEstimate};
+use blimp_core::{Controller, ControllerError, FieldError, Fields, StateEstimate};
 
 use blimp_core::{COMMAND_MAX, COMMAND_MIN};
 use blimp_sim::plant::{ExternalForces, Plant, PlantState};
@@ -94,15 +94,8 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
 #[non_exhaustive]
 pub enum DpError {
     /// A setting is out of range.
-    #[error("dp.{field} = {value} is invalid: {reason}")]
-    Invalid {
-        /// The field.
-        field: &'static str,
-        /// The value.
-        value: f64,
-        /// What is required.
-        reason: &'static str,
-    },
+    #[error(transparent)]
+    Invalid(#[from] FieldError),
     /// The value iteration did not converge.
     #[error("value iteration did not converge in {sweeps} sweeps (last change {change:e})")]
     NotConverged {
@@ -111,25 +104,33 @@ pub enum DpError {
         /// Largest change in the last sweep.
         change: f64,
     },
-    /// The cache file could not be read or written.
-    #[error("DP cache {path}: {reason}")]
-    Cache {
+    /// The cache file could not be written.
+    #[error("cannot write the DP cache {path}")]
+    CacheWrite {
+        /// The file (or its folder).
+        path: PathBuf,
+        /// What the file system said.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The key or the policy could not be put into JSON.
+    #[error("cannot encode the DP cache entry {path}")]
+    CacheEncode {
         /// The file.
         path: PathBuf,
-        /// What went wrong.
-        reason: String,
+        /// What the encoder said.
+        #[source]
+        source: serde_json::Error,
     },
 }
 
 impl DpConfig {
     /// Check every field.
     pub fn validate(&self) -> Result<(), DpError> {
-        let fail = |field, value, reason| {
-            Err(DpError::Invalid {
-                field,
-                value,
-                reason,
-            })
+        let fail = |field, value, requirement| {
+            Err(Fields::section("dp")
+                .invalid(field, value, requirement)
+                .into())
         };
         if !(self.d_step_m > 0.0 && self.d_step_m.is_finite()) {
             return fail("d_step_m", self.d_step_m, "must be > 0");
@@ -263,9 +264,9 @@ impl DpPolicy {
 
     /// The cached policy for `key` under `cache_dir`, solving and caching it if absent.
     pub fn load_or_solve(key: DpKey, cache_dir: &Path) -> Result<DpPolicy, DpError> {
-        let text = serde_json::to_string(&key).map_err(|e| DpError::Cache {
+        let text = serde_json::to_string(&key).map_err(|source| DpError::CacheEncode {
             path: cache_dir.to_path_buf(),
-            reason: e.to_string(),
+            source,
         })?;
         let path = cache_dir.join(format!("dp-{:016x}.json", fnv1a(text.as_bytes())));
         if let Ok(bytes) = std::fs::read(&path) {
@@ -314,12 +315,12 @@ impl DpPolicy {
     }
 
     fn save(&self, path: &Path) -> Result<(), DpError> {
-        let fail = |reason: String| DpError::Cache {
+        let io = |source| DpError::CacheWrite {
             path: path.to_path_buf(),
-            reason,
+            source,
         };
         if let Some(dir) = path.parent() {
-            std::fs::create_dir_all(dir).map_err(|e| fail(e.to_string()))?;
+            std::fs::create_dir_all(dir).map_err(io)?;
         }
         let file = CacheFile {
             key: self.key.clone(),
@@ -327,8 +328,11 @@ impl DpPolicy {
             sweeps: self.sweeps,
             last_change: self.last_change,
         };
-        let text = serde_json::to_string(&file).map_err(|e| fail(e.to_string()))?;
-        blimp_learn::files::write_atomically(path, text.as_bytes()).map_err(|e| fail(e.to_string()))
+        let text = serde_json::to_string(&file).map_err(|source| DpError::CacheEncode {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        blimp_learn::files::write_atomically(path, text.as_bytes()).map_err(io)
     }
 
     fn index(&self, a: usize, i: usize, j: usize) -> usize {

@@ -32,6 +32,24 @@ pub struct Pd2T2Gains {
     pub feedforward_n: f64,
 }
 
+impl Pd2T2Gains {
+    /// Check every gain (`pd2t2.*`): finite, and delays not negative.
+    pub fn validate(&self) -> Result<(), blimp_core::FieldError> {
+        let fields = blimp_core::Fields::section("pd2t2");
+        fields.require("t1_s", self.t1_s, self.t1_s >= 0.0, "must be >= 0")?;
+        fields.require("t2_s", self.t2_s, self.t2_s >= 0.0, "must be >= 0")?;
+        for (field, value) in [
+            ("kp_n_per_m", self.kp_n_per_m),
+            ("kd_n_s_per_m", self.kd_n_s_per_m),
+            ("kdd_n_s2_per_m", self.kdd_n_s2_per_m),
+            ("feedforward_n", self.feedforward_n),
+        ] {
+            fields.require(field, value, true, "must be finite")?;
+        }
+        Ok(())
+    }
+}
+
 impl Default for Pd2T2Gains {
     /// Tuned by `blimp baseline tune-pd2t2 --iterations 1000` on the default
     /// simulator from kp 0.1, kd 0.3, kdd 0.02, T1 0.3, T2 0.2, F0 0.003:

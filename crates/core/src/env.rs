@@ -63,9 +63,12 @@ pub enum EnvError {
     /// `step` was called before `reset`.
     #[error("step called before reset")]
     NotReset,
-    /// The link to the vehicle failed.
+    /// The link to the vehicle failed (a protocol or handshake problem).
     #[error("link to the vehicle failed: {0}")]
     Link(String),
+    /// The link's transport failed (socket or serial port).
+    #[error("link to the vehicle failed")]
+    LinkIo(#[from] std::io::Error),
     /// The environment is in a state it cannot continue from.
     #[error("environment cannot continue: {0}")]
     Invalid(String),

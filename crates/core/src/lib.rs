@@ -26,6 +26,7 @@ mod action;
 mod controller;
 mod env;
 mod state;
+mod validation;
 
 pub use action::{CommandError, MotorCommand, COMMAND_MAX, COMMAND_MIN};
 pub use controller::{Controller, ControllerError, Decision};
@@ -33,3 +34,4 @@ pub use env::{
     Env, EnvError, EnvHealth, EnvSpec, GroundTruth, Observation, RangeReading, Step, TrueState,
 };
 pub use state::StateEstimate;
+pub use validation::{FieldError, Fields};

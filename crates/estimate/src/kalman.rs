@@ -1,6 +1,6 @@
 //! The constant-velocity Kalman filter with gating.
 
-use blimp_core::{RangeReading, StateEstimate};
+use blimp_core::{FieldError, Fields, RangeReading, StateEstimate};
 use serde::{Deserialize, Serialize};
 
 /// Tuning of the filter. None of it describes the blimp.
@@ -62,15 +62,8 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
 #[non_exhaustive]
 pub enum FilterConfigError {
     /// A field is out of its valid range.
-    #[error("filter.{field} = {value} is invalid: {reason}")]
-    Invalid {
-        /// The field's name.
-        field: &'static str,
-        /// The offending value.
-        value: f64,
-        /// What is required.
-        reason: &'static str,
-    },
+    #[error(transparent)]
+    Invalid(#[from] FieldError),
 }
 
 impl FilterConfig {
@@ -114,21 +107,18 @@ impl FilterConfig {
                 "must be > 0",
             ),
         ];
-        for (field, value, ok, reason) in checks {
-            if !(value.is_finite() && ok) {
-                return Err(FilterConfigError::Invalid {
-                    field,
-                    value,
-                    reason,
-                });
-            }
+        let fields = Fields::section("filter");
+        for (field, value, ok, requirement) in checks {
+            fields.require(field, value, ok, requirement)?;
         }
         if self.range_noise_std_m == 0.0 && self.range_resolution_m == 0.0 {
-            return Err(FilterConfigError::Invalid {
-                field: "range_noise_std_m",
-                value: 0.0,
-                reason: "noise and resolution cannot both be 0 (the filter would trust readings exactly)",
-            });
+            return Err(fields
+                .invalid(
+                    "range_noise_std_m",
+                    0.0,
+                    "noise and resolution cannot both be 0 (the filter would trust readings exactly)",
+                )
+                .into());
         }
         Ok(())
     }

@@ -6,6 +6,7 @@ use std::path::Path;
 
 use blimp_baseline::dp::{DpConfig, DpError};
 use blimp_control::Pd2T2Gains;
+use blimp_core::{FieldError, Fields};
 use blimp_estimate::{FilterConfig, FilterConfigError};
 use blimp_learn::gp_q::GpQConfig;
 use blimp_learn::mc::EpsilonSchedule;
@@ -25,6 +26,24 @@ pub struct FlightConfig {
 impl Default for FlightConfig {
     fn default() -> Self {
         FlightConfig { target_m: 2.0 }
+    }
+}
+
+impl FlightConfig {
+    /// Check the task against the hall: the target lies between the floor
+    /// and `highest_m`, the highest the range sensor can be.
+    pub fn validate(&self, highest_m: f64) -> Result<(), FieldError> {
+        let t = self.target_m;
+        if t.is_finite() && t > 0.0 && t < highest_m {
+            return Ok(());
+        }
+        Err(Fields::section("flight").invalid(
+            "target_m",
+            t,
+            format!(
+                "must lie between the floor and the highest sensor height, 0 < target < {highest_m:.2} m"
+            ),
+        ))
     }
 }
 
@@ -65,13 +84,16 @@ pub enum ConfigError {
         source: std::io::Error,
     },
     /// The TOML is malformed, names an unknown field or has a value of the wrong type.
-    #[error("config {origin}: {message}")]
+    #[error("config {origin}")]
     Parse {
         /// Where the text came from.
         origin: String,
-        /// The parser's message, naming the field and the position.
-        message: String,
+        /// The parser's error, naming the field and the position.
+        source: toml::de::Error,
     },
+    /// The configuration could not be written as TOML.
+    #[error("the configuration cannot be written as TOML")]
+    Serialise(#[source] toml::ser::Error),
     /// A simulator value is not physical.
     #[error("config {origin}")]
     Sim {
@@ -104,38 +126,23 @@ pub enum ConfigError {
         /// What is wrong.
         source: DpError,
     },
-    /// A tabular or PD^2-T_2 setting cannot work.
-    #[error("config {origin}: {field} = {value} is invalid: {reason}")]
-    Baseline {
+    /// A setting of another section cannot work (`flight`, `pd2t2`,
+    /// `tabular`, `gp`, `epsilon`).
+    #[error("config {origin}")]
+    Field {
         /// Where the text came from.
         origin: String,
-        /// The field.
-        field: &'static str,
-        /// The value.
-        value: f64,
-        /// What is required.
-        reason: &'static str,
-    },
-    /// The task cannot be flown.
-    #[error("config {origin}: flight.{field} = {value} is invalid: {reason}")]
-    Flight {
-        /// Where the text came from.
-        origin: String,
-        /// The field.
-        field: &'static str,
-        /// The offending value.
-        value: f64,
-        /// What is required.
-        reason: String,
+        /// The field, its value and what is required.
+        source: FieldError,
     },
 }
 
 impl Config {
     /// Parse a (partial) TOML text over the defaults and validate it.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Config, ConfigError> {
-        let config: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {
+        let config: Config = toml::from_str(text).map_err(|source| ConfigError::Parse {
             origin: origin.to_owned(),
-            message: e.to_string().trim_end().to_owned(),
+            source,
         })?;
         config.validate(origin)?;
         Ok(config)
@@ -182,159 +189,24 @@ impl Config {
             origin: origin.to_owned(),
             source,
         })?;
-        let baseline = |field, value: f64, ok: bool, reason| {
-            if value.is_finite() && ok {
-                Ok(())
-            } else {
-                Err(ConfigError::Baseline {
-                    origin: origin.to_owned(),
-                    field,
-                    value,
-                    reason,
-                })
-            }
+        let field = |source| ConfigError::Field {
+            origin: origin.to_owned(),
+            source,
         };
-        let t = &self.tabular;
-        baseline(
-            "tabular.d_cells",
-            t.d_cells as f64,
-            t.d_cells >= 1,
-            "must be at least 1",
-        )?;
-        baseline(
-            "tabular.v_cells",
-            t.v_cells as f64,
-            t.v_cells >= 1,
-            "must be at least 1",
-        )?;
-        baseline(
-            "tabular.actions",
-            t.actions as f64,
-            t.actions >= 2,
-            "must be at least 2",
-        )?;
-        baseline(
-            "tabular.d_max_m",
-            t.d_max_m,
-            t.d_max_m > t.d_min_m,
-            "must exceed tabular.d_min_m",
-        )?;
-        baseline(
-            "tabular.v_max_mps",
-            t.v_max_mps,
-            t.v_max_mps > t.v_min_mps,
-            "must exceed tabular.v_min_mps",
-        )?;
-        let q = &self.gp;
-        baseline(
-            "gp.signal_variance",
-            q.signal_variance,
-            q.signal_variance > 0.0,
-            "must be > 0",
-        )?;
-        for l in q.length_scales {
-            baseline(
-                "gp.length_scales",
-                l,
-                l > 0.0,
-                "every length-scale must be > 0",
-            )?;
-        }
-        baseline(
-            "gp.noise_variance",
-            q.noise_variance,
-            q.noise_variance > 0.0,
-            "must be > 0",
-        )?;
-        baseline(
-            "gp.noise_floor",
-            q.noise_floor,
-            q.noise_floor > 0.0 && q.noise_floor < 1e3,
-            "must be in (0, 1000)",
-        )?;
-        baseline(
-            "gp.budget",
-            q.budget as f64,
-            q.budget >= 1,
-            "must be at least 1",
-        )?;
-        baseline(
-            "gp.merge_distance",
-            q.merge_distance,
-            q.merge_distance >= 0.0,
-            "must be >= 0",
-        )?;
-        baseline(
-            "gp.candidates",
-            q.candidates as f64,
-            q.candidates >= 3,
-            "must be at least 3",
-        )?;
-        baseline(
-            "gp.refit_every_returns",
-            q.refit_every_returns as f64,
-            q.refit_every_returns >= 1,
-            "must be at least 1",
-        )?;
-        let e = &self.epsilon;
-        baseline(
-            "epsilon.start",
-            e.start,
-            (0.0..=1.0).contains(&e.start),
-            "must be in [0, 1]",
-        )?;
-        baseline(
-            "epsilon.floor",
-            e.floor,
-            (0.0..=1.0).contains(&e.floor),
-            "must be in [0, 1]",
-        )?;
-        baseline(
-            "epsilon.persistence",
-            e.persistence,
-            (0.0..=1.0).contains(&e.persistence),
-            "must be in [0, 1]",
-        )?;
-        baseline("epsilon.decay_s", e.decay_s, e.decay_s > 0.0, "must be > 0")?;
-        let g = &self.pd2t2;
-        baseline("pd2t2.t1_s", g.t1_s, g.t1_s >= 0.0, "must be >= 0")?;
-        baseline("pd2t2.t2_s", g.t2_s, g.t2_s >= 0.0, "must be >= 0")?;
-        baseline("pd2t2.kp_n_per_m", g.kp_n_per_m, true, "must be finite")?;
-        baseline("pd2t2.kd_n_s_per_m", g.kd_n_s_per_m, true, "must be finite")?;
-        baseline(
-            "pd2t2.kdd_n_s2_per_m",
-            g.kdd_n_s2_per_m,
-            true,
-            "must be finite",
-        )?;
-        baseline(
-            "pd2t2.feedforward_n",
-            g.feedforward_n,
-            true,
-            "must be finite",
-        )?;
+        self.tabular.validate().map_err(field)?;
+        self.gp.validate().map_err(field)?;
+        self.epsilon.validate().map_err(field)?;
+        self.pd2t2.validate().map_err(field)?;
         let hull_height = self.sim.hull.diameter_m + self.sim.hull.gondola_drop_m;
-        let highest = self.sim.hall.ceiling_m - hull_height;
-        let t = self.flight.target_m;
-        if !(t.is_finite() && t > 0.0 && t < highest) {
-            return Err(ConfigError::Flight {
-                origin: origin.to_owned(),
-                field: "target_m",
-                value: t,
-                reason: format!(
-                    "must lie between the floor and the highest sensor height, 0 < target < {highest:.2} m"
-                ),
-            });
-        }
+        self.flight
+            .validate(self.sim.hall.ceiling_m - hull_height)
+            .map_err(field)?;
         Ok(())
     }
 
     /// The configuration as TOML with every field commented with its meaning and unit.
     pub fn documented_toml(&self) -> Result<String, ConfigError> {
-        let value = toml::Value::try_from(self).map_err(|e| ConfigError::Parse {
-            origin: "serialisation".to_owned(),
-            message: e.to_string(),
-        })?;
+        let value = toml::Value::try_from(self).map_err(ConfigError::Serialise)?;
         let mut out = String::from(
             "# blimp-rl configuration. Every field is optional: a file passed with\n\
              # --config only needs the fields it changes.\n",

@@ -8,10 +8,10 @@ use std::path::Path;
 use std::str::FromStr;
 use std::sync::Arc;
 
-use blimp_baseline::dp::{DpController, DpKey, DpPolicy};
+use blimp_baseline::dp::{DpController, DpError, DpKey, DpPolicy};
 use blimp_control::{Pd2T2, ThrustModel};
 use blimp_core::Controller;
-use blimp_learn::gp_q::ModelFile;
+use blimp_learn::gp_q::{ModelError, ModelFile};
 use blimp_learn::mc::MonteCarloLearner;
 
 use crate::config::Config;
@@ -50,17 +50,14 @@ pub fn thrust_model(config: &Config) -> ThrustModel {
 }
 
 /// The DP policy for a configuration, from the cache or solved.
-pub fn dp_policy(config: &Config, cache_dir: &Path) -> Result<DpPolicy, ControllerSpecError> {
+pub fn dp_policy(config: &Config, cache_dir: &Path) -> Result<DpPolicy, DpError> {
     let key = DpKey::new(
         config.sim.clone(),
         config.flight.target_m,
         config.learn.clone(),
         config.dp.clone(),
     );
-    DpPolicy::load_or_solve(key, cache_dir).map_err(|e| ControllerSpecError::Build {
-        spec: "dp".into(),
-        reason: e.to_string(),
-    })
+    DpPolicy::load_or_solve(key, cache_dir)
 }
 
 /// A controller name that does not parse.
@@ -70,21 +67,49 @@ pub enum ControllerSpecError {
     /// Unknown controller name.
     #[error("unknown controller `{0}`; known: constant:U (U a command in [-0.8, 0.8]), pd2t2, dp, model:PATH")]
     Unknown(String),
-    /// The controller could not be built.
-    #[error("cannot build controller `{spec}`: {reason}")]
-    Build {
-        /// The spec.
+    /// The parameter of a controller is not a number.
+    #[error("controller `{spec}`: `{parameter}` is not a number; write e.g. constant:0.3")]
+    NotANumber {
+        /// The whole spec as given.
         spec: String,
-        /// Why.
-        reason: String,
+        /// The parameter.
+        parameter: String,
     },
-    /// The parameter of a controller is not valid.
-    #[error("controller `{spec}`: {reason}")]
-    BadParameter {
+    /// The parameter of a controller is not a motor command.
+    #[error("controller `{spec}`")]
+    BadCommand {
         /// The whole spec as given.
         spec: String,
         /// What is wrong with it.
-        reason: String,
+        #[source]
+        source: blimp_core::CommandError,
+    },
+}
+
+/// A controller that parsed but could not be built.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ControllerBuildError {
+    /// The DP policy could not be solved or loaded.
+    #[error("cannot build controller `dp`")]
+    Dp(#[from] DpError),
+    /// The learned model could not be loaded.
+    #[error("cannot build controller `model:{}`", path.display())]
+    Model {
+        /// The model file.
+        path: std::path::PathBuf,
+        /// Why.
+        #[source]
+        source: ModelError,
+    },
+    /// The model's learning settings cannot fly.
+    #[error("cannot build controller `model:{}`", path.display())]
+    Learner {
+        /// The model file.
+        path: std::path::PathBuf,
+        /// Why.
+        #[source]
+        source: blimp_learn::LearnConfigError,
     },
 }
 
@@ -97,14 +122,14 @@ impl FromStr for ControllerSpec {
             "constant" => {
                 let u: f64 = parameter
                     .parse()
-                    .map_err(|_| ControllerSpecError::BadParameter {
+                    .map_err(|_| ControllerSpecError::NotANumber {
                         spec: s.to_owned(),
-                        reason: format!("`{parameter}` is not a number; write e.g. constant:0.3"),
+                        parameter: parameter.to_owned(),
                     })?;
-                blimp_core::MotorCommand::new(u).map_err(|e| {
-                    ControllerSpecError::BadParameter {
+                blimp_core::MotorCommand::new(u).map_err(|source| {
+                    ControllerSpecError::BadCommand {
                         spec: s.to_owned(),
-                        reason: e.to_string(),
+                        source,
                     }
                 })?;
                 Ok(ControllerSpec::Constant(u))
@@ -122,7 +147,7 @@ impl ControllerSpec {
     pub fn build(
         &self,
         context: BuildContext<'_>,
-    ) -> Result<Box<dyn Controller>, ControllerSpecError> {
+    ) -> Result<Box<dyn Controller>, ControllerBuildError> {
         let config = context.config;
         match self {
             ControllerSpec::Constant(u) => Ok(Box::new(blimp_control::Constant::new(*u))),
@@ -136,14 +161,15 @@ impl ControllerSpec {
                 context.cache_dir,
             )?)))),
             ControllerSpec::Model(path) => {
-                let (file, q) = ModelFile::load(path).map_err(|e| ControllerSpecError::Build {
-                    spec: format!("model:{}", path.display()),
-                    reason: e.to_string(),
-                })?;
+                let (file, q) =
+                    ModelFile::load(path).map_err(|source| ControllerBuildError::Model {
+                        path: path.clone(),
+                        source,
+                    })?;
                 let mut learner = MonteCarloLearner::new(q, file.learn, config.epsilon.clone(), 0)
-                    .map_err(|e| ControllerSpecError::Build {
-                        spec: format!("model:{}", path.display()),
-                        reason: e.to_string(),
+                    .map_err(|source| ControllerBuildError::Learner {
+                        path: path.clone(),
+                        source,
                     })?;
                 learner.freeze();
                 Ok(Box::new(learner))
@@ -161,11 +187,11 @@ mod tests {
         assert_eq!("constant:0.3".parse(), Ok(ControllerSpec::Constant(0.3)));
         assert!(matches!(
             "constant:x".parse::<ControllerSpec>(),
-            Err(ControllerSpecError::BadParameter { .. })
+            Err(ControllerSpecError::NotANumber { .. })
         ));
         assert!(matches!(
             "constant:0.9".parse::<ControllerSpec>(),
-            Err(ControllerSpecError::BadParameter { .. })
+            Err(ControllerSpecError::BadCommand { .. })
         ));
         assert_eq!("pd2t2".parse(), Ok(ControllerSpec::Pd2T2));
         assert_eq!("dp".parse(), Ok(ControllerSpec::Dp));

@@ -66,12 +66,26 @@ pub struct DecisionEvent<'a> {
 
 /// An observer that failed (for example a trace file that cannot be written).
 #[derive(Debug, thiserror::Error)]
-#[error("observer {observer} failed: {reason}")]
+#[error("observer {observer} failed")]
 pub struct ObserverError {
     /// Which observer.
     pub observer: &'static str,
     /// What went wrong.
-    pub reason: String,
+    #[source]
+    pub source: Box<dyn std::error::Error + Send + Sync>,
+}
+
+impl ObserverError {
+    /// `observer` failed because of `source` (any error, or a message).
+    pub fn new(
+        observer: &'static str,
+        source: impl Into<Box<dyn std::error::Error + Send + Sync>>,
+    ) -> ObserverError {
+        ObserverError {
+            observer,
+            source: source.into(),
+        }
+    }
 }
 
 /// Something that watches the flight: a trace writer, statistics, a progress bar.
@@ -125,6 +139,15 @@ pub enum FlightError {
     /// The plan cannot be flown.
     #[error("invalid flight plan: {0}")]
     Plan(String),
+    /// The simulator cannot be built from its configuration.
+    #[error("the simulator cannot be built")]
+    Sim(#[from] blimp_sim::SimConfigError),
+    /// The filter cannot be built from its configuration.
+    #[error("the Kalman filter cannot be built")]
+    Filter(#[from] blimp_estimate::FilterConfigError),
+    /// The optimiser that tunes PD^2-T_2 failed.
+    #[error("the PD^2-T_2 tuner failed")]
+    Tuning(#[source] Box<dyn std::error::Error + Send + Sync>),
 }
 
 /// How a flight ended.

@@ -68,10 +68,10 @@ impl HoldMetrics {
 impl FlightObserver for HoldMetrics {
     fn observe(&mut self, r: &TickRecord) -> Result<(), ObserverError> {
         let Some(truth) = r.truth else {
-            return Err(ObserverError {
-                observer: "hold metrics",
-                reason: "the environment has no true state to score".into(),
-            });
+            return Err(ObserverError::new(
+                "hold metrics",
+                "the environment has no true state to score",
+            ));
         };
         let offset = truth.height_m - r.target_m;
         let start = *self.start_offset_m.get_or_insert(offset);

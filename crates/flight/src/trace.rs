@@ -38,11 +38,8 @@ impl<W: Write> CsvTrace<W> {
     }
 }
 
-fn failed(e: impl std::fmt::Display) -> ObserverError {
-    ObserverError {
-        observer: "csv trace",
-        reason: e.to_string(),
-    }
+fn failed(e: impl std::error::Error + Send + Sync + 'static) -> ObserverError {
+    ObserverError::new("csv trace", e)
 }
 
 impl<W: Write> FlightObserver for CsvTrace<W> {

@@ -38,9 +38,8 @@ pub fn fly_scored(
     seed: u64,
     observers: &mut [&mut dyn crate::FlightObserver],
 ) -> Result<HoldSummary, FlightError> {
-    let mut env = SimEnv::new(config.sim.clone()).map_err(|e| FlightError::Plan(e.to_string()))?;
-    let mut filter =
-        KalmanFilter::new(config.filter.clone()).map_err(|e| FlightError::Plan(e.to_string()))?;
+    let mut env = SimEnv::new(config.sim.clone())?;
+    let mut filter = KalmanFilter::new(config.filter.clone())?;
     let mut metrics = HoldMetrics::default();
     let plan = FlightPlan {
         seconds,
@@ -159,7 +158,7 @@ impl CostFunction for Problem<'_> {
     type Output = f64;
 
     fn cost(&self, p: &Self::Param) -> Result<f64, argmin::core::Error> {
-        tuning_cost(self.config, gains_from(p)).map_err(|e| argmin::core::Error::msg(e.to_string()))
+        tuning_cost(self.config, gains_from(p)).map_err(argmin::core::Error::new)
     }
 }
 
@@ -187,11 +186,11 @@ pub fn tune_pd2t2(
         }
         let solver = NelderMead::new(simplex)
             .with_sd_tolerance(1e-6)
-            .map_err(|e| FlightError::Plan(e.to_string()))?;
+            .map_err(|e| FlightError::Tuning(e.into()))?;
         let result = Executor::new(Problem { config }, solver)
             .configure(|state| state.max_iters(iterations_per_round(max_iterations, iterations)))
             .run()
-            .map_err(|e| FlightError::Plan(e.to_string()))?;
+            .map_err(|e| FlightError::Tuning(e.into()))?;
         let state = result.state();
         iterations += state.get_iter();
         let round_cost = state.get_best_cost();

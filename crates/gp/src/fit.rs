@@ -165,7 +165,7 @@ impl<K: Kernel> Objective<'_, K> {
             self.inputs,
             self.targets,
         )
-        .map_err(|e| argmin::core::Error::msg(e.to_string()))?;
+        .map_err(argmin::core::Error::new)?;
         if !lml.value.is_finite() || lml.gradient.iter().any(|g| !g.is_finite()) {
             return Err(argmin::core::Error::msg(format!(
                 "likelihood not finite at {kernel:?}, noise {noise:e}"

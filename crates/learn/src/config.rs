@@ -1,5 +1,6 @@
 //! Settings shared by every learner and by the DP baseline.
 
+use blimp_core::{FieldError, Fields};
 use serde::{Deserialize, Serialize};
 
 /// The task's reinforcement-learning constants.
@@ -67,15 +68,8 @@ pub const FIELD_DOCS: &[(&str, &str)] = &[
 #[non_exhaustive]
 pub enum LearnConfigError {
     /// A field is out of range.
-    #[error("learn.{field} = {value} is invalid: {reason}")]
-    Invalid {
-        /// The field.
-        field: &'static str,
-        /// The value.
-        value: f64,
-        /// What is required.
-        reason: &'static str,
-    },
+    #[error(transparent)]
+    Invalid(#[from] FieldError),
 }
 
 impl LearnConfig {
@@ -90,12 +84,10 @@ impl LearnConfig {
 
     /// Check every field.
     pub fn validate(&self) -> Result<(), LearnConfigError> {
-        let fail = |field, value, reason| {
-            Err(LearnConfigError::Invalid {
-                field,
-                value,
-                reason,
-            })
+        let fail = |field, value, requirement| {
+            Err(Fields::section("learn")
+                .invalid(field, value, requirement)
+                .into())
         };
         if !(self.gamma > 0.0 && self.gamma < 1.0) {
             return fail("gamma", self.gamma, "must be in (0, 1) for episodes to end");

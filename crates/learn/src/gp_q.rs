@@ -71,6 +71,64 @@ pub struct GpQConfig {
     pub fit_max_iterations: u64,
 }
 
+impl GpQConfig {
+    /// Check every field (`gp.*`).
+    pub fn validate(&self) -> Result<(), blimp_core::FieldError> {
+        let fields = blimp_core::Fields::section("gp");
+        let count = |n: u64| n as f64;
+        fields.require(
+            "signal_variance",
+            self.signal_variance,
+            self.signal_variance > 0.0,
+            "must be > 0",
+        )?;
+        for l in self.length_scales {
+            fields.require(
+                "length_scales",
+                l,
+                l > 0.0,
+                "every length-scale must be > 0",
+            )?;
+        }
+        fields.require(
+            "noise_variance",
+            self.noise_variance,
+            self.noise_variance > 0.0,
+            "must be > 0",
+        )?;
+        fields.require(
+            "noise_floor",
+            self.noise_floor,
+            self.noise_floor > 0.0 && self.noise_floor < 1e3,
+            "must be in (0, 1000)",
+        )?;
+        fields.require(
+            "budget",
+            self.budget as f64,
+            self.budget >= 1,
+            "must be at least 1",
+        )?;
+        fields.require(
+            "merge_distance",
+            self.merge_distance,
+            self.merge_distance >= 0.0,
+            "must be >= 0",
+        )?;
+        fields.require(
+            "candidates",
+            self.candidates as f64,
+            self.candidates >= 3,
+            "must be at least 3",
+        )?;
+        fields.require(
+            "refit_every_returns",
+            count(self.refit_every_returns),
+            self.refit_every_returns >= 1,
+            "must be at least 1",
+        )
+    }
+}
+
 impl Default for GpQConfig {
     fn default() -> Self {
         GpQConfig {
@@ -502,23 +560,41 @@ const MODEL_FORMAT: &str = "blimp-rl GP Q-function";
 #[non_exhaustive]
 pub enum ModelError {
     /// Reading or writing failed.
-    #[error("model file {path}: {source}")]
+    #[error("cannot read or write model file {path}")]
     Io {
         /// The file.
         path: String,
         /// The I/O error.
         source: std::io::Error,
     },
-    /// The file is not a model file of a version this build reads.
-    #[error("model file {path}: {reason}")]
-    Format {
+    /// The file is not JSON of a model file (or the model cannot be encoded).
+    #[error("model file {path} is not a blimp-rl model file")]
+    Json {
+        /// The file.
+        path: String,
+        /// What the parser said.
+        source: serde_json::Error,
+    },
+    /// The file is a model file of another format or version.
+    #[error("model file {path} is `{format}` version {version}; this build reads `{MODEL_FORMAT}` version {MODEL_VERSION}")]
+    Version {
+        /// The file.
+        path: String,
+        /// Its format name.
+        format: String,
+        /// Its version.
+        version: u32,
+    },
+    /// The learning settings in it cannot work.
+    #[error("model file {path}: invalid learning settings")]
+    Settings {
         /// The file.
         path: String,
         /// What is wrong.
-        reason: String,
+        source: crate::LearnConfigError,
     },
     /// The GP in it is invalid.
-    #[error("model file {path}: {source}")]
+    #[error("model file {path}: the GP cannot be rebuilt")]
     Gp {
         /// The file.
         path: String,
@@ -545,9 +621,9 @@ impl ModelFile {
             path: path.display().to_string(),
             source,
         };
-        let text = serde_json::to_string(self).map_err(|e| ModelError::Format {
+        let text = serde_json::to_string(self).map_err(|source| ModelError::Json {
             path: path.display().to_string(),
-            reason: e.to_string(),
+            source,
         })?;
         crate::files::write_atomically(path, text.as_bytes()).map_err(io)
     }
@@ -559,23 +635,24 @@ impl ModelFile {
             path: shown.clone(),
             source,
         })?;
-        let file: ModelFile = serde_json::from_slice(&bytes).map_err(|e| ModelError::Format {
-            path: shown.clone(),
-            reason: format!("not a blimp-rl model file: {e}"),
-        })?;
+        let file: ModelFile =
+            serde_json::from_slice(&bytes).map_err(|source| ModelError::Json {
+                path: shown.clone(),
+                source,
+            })?;
         if file.format != MODEL_FORMAT || file.version != MODEL_VERSION {
-            return Err(ModelError::Format {
+            return Err(ModelError::Version {
                 path: shown,
-                reason: format!(
-                    "format `{}` version {}; this build reads `{MODEL_FORMAT}` version {MODEL_VERSION}",
-                    file.format, file.version
-                ),
+                format: file.format,
+                version: file.version,
             });
         }
-        file.learn.validate().map_err(|e| ModelError::Format {
-            path: shown.clone(),
-            reason: e.to_string(),
-        })?;
+        file.learn
+            .validate()
+            .map_err(|source| ModelError::Settings {
+                path: shown.clone(),
+                source,
+            })?;
         let q =
             GpQ::from_state(file.gp.clone(), file.gp_q.clone(), &file.learn).map_err(|source| {
                 ModelError::Gp {

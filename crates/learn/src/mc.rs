@@ -77,6 +77,21 @@ impl Default for EpsilonSchedule {
 }
 
 impl EpsilonSchedule {
+    /// Check every field (`epsilon.*`).
+    pub fn validate(&self) -> Result<(), blimp_core::FieldError> {
+        let fields = blimp_core::Fields::section("epsilon");
+        let unit = |x: f64| (0.0..=1.0).contains(&x);
+        fields.require("start", self.start, unit(self.start), "must be in [0, 1]")?;
+        fields.require("floor", self.floor, unit(self.floor), "must be in [0, 1]")?;
+        fields.require(
+            "persistence",
+            self.persistence,
+            unit(self.persistence),
+            "must be in [0, 1]",
+        )?;
+        fields.require("decay_s", self.decay_s, self.decay_s > 0.0, "must be > 0")
+    }
+
     /// Epsilon at time `t_s`.
     pub fn at(&self, t_s: f64) -> f64 {
         self.floor + (self.start - self.floor) * (-t_s.max(0.0) / self.decay_s).exp()
@@ -110,6 +125,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
         seed: u64,
     ) -> Result<Self, LearnConfigError> {
         config.validate()?;
+        schedule.validate()?;
         Ok(MonteCarloLearner {
             window: ReturnWindow::new(config.gamma, config.theta)?,
             q,

@@ -66,10 +66,10 @@ pub struct ReturnWindow {
 impl ReturnWindow {
     /// A window for discount `gamma` and threshold `theta`, both in (0, 1).
     pub fn new(gamma: f64, theta: f64) -> Result<ReturnWindow, LearnConfigError> {
-        let bad = |field, value| LearnConfigError::Invalid {
-            field,
-            value,
-            reason: "must be in (0, 1)",
+        let bad = |field, value| -> LearnConfigError {
+            blimp_core::Fields::section("learn")
+                .invalid(field, value, "must be in (0, 1)")
+                .into()
         };
         if !(gamma > 0.0 && gamma < 1.0) {
             return Err(bad("gamma", gamma));

@@ -44,6 +44,44 @@ impl Default for TabularConfig {
     }
 }
 
+impl TabularConfig {
+    /// Check every field (`tabular.*`).
+    pub fn validate(&self) -> Result<(), blimp_core::FieldError> {
+        let fields = blimp_core::Fields::section("tabular");
+        let count = |n: usize| n as f64;
+        fields.require(
+            "d_cells",
+            count(self.d_cells),
+            self.d_cells >= 1,
+            "must be at least 1",
+        )?;
+        fields.require(
+            "v_cells",
+            count(self.v_cells),
+            self.v_cells >= 1,
+            "must be at least 1",
+        )?;
+        fields.require(
+            "actions",
+            count(self.actions),
+            self.actions >= 2,
+            "must be at least 2",
+        )?;
+        fields.require(
+            "d_max_m",
+            self.d_max_m,
+            self.d_max_m > self.d_min_m,
+            "must exceed tabular.d_min_m",
+        )?;
+        fields.require(
+            "v_max_mps",
+            self.v_max_mps,
+            self.v_max_mps > self.v_min_mps,
+            "must exceed tabular.v_min_mps",
+        )
+    }
+}
+
 /// Documentation of every field of [`TabularConfig`], for `blimp config`.
 pub const FIELD_DOCS: &[(&str, &str)] = &[
     ("d_min_m", "lowest d of the table, metres"),

@@ -108,7 +108,7 @@ pub struct GondolaEnv {
 }
 
 fn link_err(e: std::io::Error) -> EnvError {
-    EnvError::Link(e.to_string())
+    EnvError::LinkIo(e)
 }
 
 impl GondolaEnv {

@@ -63,11 +63,17 @@ pub struct ServerReport {
 #[non_exhaustive]
 pub enum ServerError {
     /// The socket or the log failed.
-    #[error("sim-server: {0}")]
+    #[error("sim-server: the socket or the truth log failed")]
     Io(#[from] std::io::Error),
-    /// The simulator refused its configuration or could not step.
+    /// An option cannot work.
     #[error("sim-server: {0}")]
-    Sim(String),
+    Option(String),
+    /// The simulator refused its configuration.
+    #[error("sim-server: the simulator cannot be built")]
+    Config(#[from] blimp_sim::SimConfigError),
+    /// The simulator could not step.
+    #[error("sim-server: the simulator stopped")]
+    Env(#[from] blimp_core::EnvError),
 }
 
 /// Run until `stop` is set or `options.seconds` have been simulated.
@@ -77,23 +83,22 @@ pub fn serve(
     stop: &Arc<AtomicBool>,
 ) -> Result<ServerReport, ServerError> {
     if !(options.speed.is_finite() && options.speed > 0.0) {
-        return Err(ServerError::Sim(format!(
+        return Err(ServerError::Option(format!(
             "--speed {} must be a positive number",
             options.speed
         )));
     }
     if !(COMMAND_MIN..=COMMAND_MAX).contains(&options.failsafe_command) {
-        return Err(ServerError::Sim(format!(
+        return Err(ServerError::Option(format!(
             "failsafe command {} outside [{COMMAND_MIN}, {COMMAND_MAX}]",
             options.failsafe_command
         )));
     }
     let socket = UdpSocket::bind(options.listen)?;
-    let mut env = SimEnv::new(config).map_err(|e| ServerError::Sim(e.to_string()))?;
+    let mut env = SimEnv::new(config)?;
     let spec = env.spec();
     let rate_hz = 1.0 / spec.sensor_period_s;
-    env.reset(options.seed)
-        .map_err(|e| ServerError::Sim(e.to_string()))?;
+    env.reset(options.seed)?;
     let mut log = match &options.truth_log {
         Some(path) => {
             let mut file = std::io::BufWriter::new(std::fs::File::create(path)?);
@@ -183,9 +188,7 @@ pub fn serve(
             command
         };
         let (motor, _) = MotorCommand::clamped(applied);
-        let step = env
-            .step(motor)
-            .map_err(|e| ServerError::Sim(e.to_string()))?;
+        let step = env.step(motor)?;
         if let Some(to) = peer {
             for reading in &step.observation.readings {
                 send(

@@ -20,7 +20,7 @@ pub enum LinkError {
         reason: String,
     },
     /// The operating system refused.
-    #[error("link {address}: {source}")]
+    #[error("link {address}")]
     Io {
         /// The link.
         address: String,
@@ -28,12 +28,13 @@ pub enum LinkError {
         source: std::io::Error,
     },
     /// The serial port could not be opened.
-    #[error("serial port {path}: {reason}")]
+    #[error("serial port {path}")]
     Serial {
         /// The device.
         path: String,
         /// What the driver said.
-        reason: String,
+        #[source]
+        source: serialport::Error,
     },
 }
 
@@ -203,9 +204,9 @@ impl SerialTransport {
         let port = serialport::new(path, baud)
             .timeout(Duration::from_millis(10))
             .open()
-            .map_err(|e| LinkError::Serial {
+            .map_err(|source| LinkError::Serial {
                 path: path.to_string(),
-                reason: e.to_string(),
+                source,
             })?;
         Ok(SerialTransport::from_port(port))
     }

@@ -70,6 +70,24 @@ pub enum CheckpointError {
         #[source]
         source: blimp_learn::LearnConfigError,
     },
+    /// The checkpoint could not be encoded.
+    #[error("checkpoint {path} cannot be encoded")]
+    Encode {
+        /// The file.
+        path: PathBuf,
+        /// What the encoder said.
+        #[source]
+        source: serde_json::Error,
+    },
+    /// The checkpoint could not be written (the previous one, if any, is kept).
+    #[error("checkpoint {path} not written")]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// What the file system said.
+        #[source]
+        source: std::io::Error,
+    },
     /// The GP in the file cannot be rebuilt.
     #[error("checkpoint {path}: the GP cannot be rebuilt")]
     Model {
@@ -144,6 +162,19 @@ impl Checkpoint {
         Ok(checkpoint)
     }
 
+    /// Write the checkpoint to `path` atomically: a reader sees the previous
+    /// checkpoint or this one, never a part of either.
+    pub fn save(&self, path: &Path) -> Result<(), CheckpointError> {
+        let bytes = serde_json::to_vec(self).map_err(|source| CheckpointError::Encode {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        write_atomically(path, &bytes).map_err(|source| CheckpointError::Write {
+            path: path.to_path_buf(),
+            source,
+        })
+    }
+
     /// The learner this checkpoint describes: its samples, hyperparameters
     /// and schedule, fitting in `fit_mode`, with a fresh exploration stream
     /// (the first flight's would repeat), continuing from `learning_s`.
@@ -204,6 +235,17 @@ pub struct Pilot {
     checkpoint_errors: Vec<String>,
     last_estimate: Option<StateEstimate>,
     last_decision_t_s: Option<f64>,
+}
+
+/// An error and its causes on one line, as the summary keeps them.
+fn chain(error: &dyn std::error::Error) -> String {
+    let mut text = error.to_string();
+    let mut cause = error.source();
+    while let Some(c) = cause {
+        text = format!("{text}: {c}");
+        cause = c.source();
+    }
+    text
 }
 
 fn unix_now_s() -> u64 {
@@ -295,14 +337,10 @@ impl Pilot {
             link: self.health.clone(),
             written_unix_s: unix_now_s(),
         };
-        let path = &self.settings.checkpoint_path;
-        let written = serde_json::to_vec(&checkpoint)
-            .map_err(|e| e.to_string())
-            .and_then(|bytes| write_atomically(path, &bytes).map_err(|e| e.to_string()));
-        match written {
+        match checkpoint.save(&self.settings.checkpoint_path) {
             Ok(()) => self.checkpoints_written += 1,
             Err(e) => {
-                let message = format!("checkpoint {} not written: {e}", path.display());
+                let message = chain(&e);
                 self.note(t_s, message.clone());
                 self.checkpoint_errors.push(message);
             }

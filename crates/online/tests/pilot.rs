@@ -276,7 +276,8 @@ fn a_damaged_checkpoint_is_refused_and_left_untouched() {
     bad_settings["model"]["learn"]["gamma"] = serde_json::json!(2.0);
     let mut other_version: serde_json::Value = serde_json::from_slice(&good).expect("json");
     other_version["version"] = serde_json::json!(99);
-    let cases: Vec<(Vec<u8>, fn(&CheckpointError) -> bool)> = vec![
+    type Expected = fn(&CheckpointError) -> bool;
+    let cases: Vec<(Vec<u8>, Expected)> = vec![
         (truncated.to_vec(), |e| {
             matches!(e, CheckpointError::Damaged { .. })
         }),

@@ -32,12 +32,13 @@ static REGISTER: Once = Once::new();
 #[non_exhaustive]
 pub enum PlotError {
     /// Drawing or writing the file failed.
-    #[error("cannot draw {path}: {reason}")]
+    #[error("cannot draw {path}")]
     Draw {
         /// The file.
         path: String,
-        /// What went wrong.
-        reason: String,
+        /// What the drawing backend said.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
     },
     /// The data does not fit the figure.
     #[error("cannot draw {path}: {reason}")]
@@ -81,10 +82,10 @@ fn action_colour(a: f64) -> RGBColor {
     }
 }
 
-fn draw_err(path: &Path, e: impl std::fmt::Display) -> PlotError {
+fn draw_err(path: &Path, e: impl std::error::Error + Send + Sync + 'static) -> PlotError {
     PlotError::Draw {
         path: path.display().to_string(),
-        reason: e.to_string(),
+        source: Box::new(e),
     }
 }
 
@@ -117,7 +118,7 @@ pub fn policy_heatmaps(path: &Path, title: &str, panels: &[Heatmap]) -> Result<(
     }
 }
 
-fn draw_heatmaps<DB: DrawingBackend>(
+fn draw_heatmaps<DB: DrawingBackend<ErrorType: 'static>>(
     root: DrawingArea<DB, plotters::coord::Shift>,
     path: &Path,
     title: &str,
@@ -271,7 +272,7 @@ fn bounds(series: &[Series], extra: Option<f64>) -> (f64, f64, f64, f64) {
     (t.0, t.1, y.0 - pad, y.1 + pad)
 }
 
-fn draw_series<DB: DrawingBackend>(
+fn draw_series<DB: DrawingBackend<ErrorType: 'static>>(
     root: DrawingArea<DB, plotters::coord::Shift>,
     path: &Path,
     title: &str,
@@ -433,7 +434,7 @@ struct BandFigure<'a> {
 
 impl BandFigure<'_> {
     /// The time axis is a different type when logarithmic, hence two calls.
-    fn draw_on<DB: DrawingBackend>(
+    fn draw_on<DB: DrawingBackend<ErrorType: 'static>>(
         &self,
         root: DrawingArea<DB, plotters::coord::Shift>,
         x: (f64, f64),
@@ -453,7 +454,7 @@ fn draw_bands<DB, X>(
     x_range: X,
 ) -> Result<(), PlotError>
 where
-    DB: DrawingBackend,
+    DB: DrawingBackend<ErrorType: 'static>,
     X: plotters::coord::ranged1d::AsRangedCoord<Value = f64>,
     X::CoordDescType: plotters::coord::ranged1d::ValueFormatter<f64>,
 {

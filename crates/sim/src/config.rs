@@ -5,6 +5,7 @@
 //! factory hall with a 5 m ceiling (Sec. V). Where the paper gives no number,
 //! the reason for the value is written beside the field.
 
+use blimp_core::{FieldError, Fields};
 use serde::{Deserialize, Serialize};
 
 /// Standard gravity, m/s^2 (ISO 80000-3).
@@ -230,32 +231,18 @@ impl Default for SensorConfig {
 #[non_exhaustive]
 pub enum SimConfigError {
     /// A field has a value outside what is physically possible.
-    #[error("sim.{field} = {value} is invalid: {reason}")]
-    Invalid {
-        /// Dotted path of the field below `sim`.
-        field: &'static str,
-        /// The offending value.
-        value: f64,
-        /// What a valid value looks like.
-        reason: &'static str,
-    },
+    #[error(transparent)]
+    Invalid(#[from] FieldError),
 }
 
+/// `sim.FIELD` must be finite and `ok`.
 fn check(
     field: &'static str,
     value: f64,
     ok: bool,
-    reason: &'static str,
+    requirement: &'static str,
 ) -> Result<(), SimConfigError> {
-    if value.is_finite() && ok {
-        Ok(())
-    } else {
-        Err(SimConfigError::Invalid {
-            field,
-            value,
-            reason,
-        })
-    }
+    Ok(Fields::section("sim").require(field, value, ok, requirement)?)
 }
 
 impl SimConfig {

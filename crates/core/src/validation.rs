@@ -1,0 +1,74 @@
+//! One way to say that a configuration field is out of range, shared by
+//! every section's `validate()` (sim, filter, learn, dp, gp, ...), so that
+//! every refusal names the field by its dotted path, its value and what a
+//! valid value looks like.
+
+use std::borrow::Cow;
+
+/// A configuration field whose value cannot work.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{section}.{field} = {value} is invalid: {requirement}")]
+pub struct FieldError {
+    /// The section, as in the TOML file (`sim`, `learn`, `gp`, ...).
+    pub section: &'static str,
+    /// The field's path below the section (`hull.length_m`).
+    pub field: &'static str,
+    /// The offending value (counts and flags as numbers).
+    pub value: f64,
+    /// What a valid value looks like.
+    pub requirement: Cow<'static, str>,
+}
+
+/// The checks of one configuration section.
+///
+/// ```
+/// use blimp_core::Fields;
+///
+/// let fields = Fields::section("learn");
+/// assert!(fields.require("gamma", 0.9, 0.9 < 1.0, "must be in (0, 1)").is_ok());
+/// let error = fields.require("gamma", f64::NAN, true, "must be in (0, 1)").unwrap_err();
+/// assert_eq!(error.to_string(), "learn.gamma = NaN is invalid: must be in (0, 1)");
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Fields {
+    section: &'static str,
+}
+
+impl Fields {
+    /// The checks of `section`.
+    pub const fn section(section: &'static str) -> Fields {
+        Fields { section }
+    }
+
+    /// `Ok` if `value` is finite and `ok` holds; otherwise the error naming
+    /// `field`, its value and `requirement`.
+    pub fn require(
+        &self,
+        field: &'static str,
+        value: f64,
+        ok: bool,
+        requirement: &'static str,
+    ) -> Result<(), FieldError> {
+        if value.is_finite() && ok {
+            Ok(())
+        } else {
+            Err(self.invalid(field, value, requirement))
+        }
+    }
+
+    /// The error for `field`, whatever its value (for checks across fields,
+    /// or a requirement computed from other fields).
+    pub fn invalid(
+        &self,
+        field: &'static str,
+        value: f64,
+        requirement: impl Into<Cow<'static, str>>,
+    ) -> FieldError {
+        FieldError {
+            section: self.section,
+            field,
+            value,
+            requirement: requirement.into(),
+        }
+    }
+}
