@@ -390,8 +390,8 @@ impl<K: Kernel> Snapshot<K> {
         let mut report = fit_hyperparameters(
             &self.data.hyper,
             &self.data.tuning,
-            &self.data.inputs,
-            &self.data.targets,
+            &self.data.samples.inputs,
+            &self.data.samples.targets,
             options,
         );
         let model = match self.data.rebuilt_with(report.hyperparameters.clone()) {

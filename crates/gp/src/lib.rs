@@ -46,6 +46,7 @@ mod kernel;
 mod likelihood;
 mod model;
 mod params;
+mod samples;
 mod state;
 
 pub use error::GpError;

@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::factor::Factor;
 use crate::likelihood::profiled_mean;
+use crate::samples::Samples;
 use crate::{GpError, Hyperparameters, Kernel, MeanTuning, StoreOptions, Tuning};
 
 /// A prediction at one point.
@@ -80,12 +81,7 @@ pub struct Gp<K: Kernel> {
     pub(crate) hyper: Hyperparameters<K>,
     pub(crate) tuning: Tuning,
     pub(crate) store: StoreOptions,
-    pub(crate) dim: usize,
-    pub(crate) inputs: Vec<f64>,
-    pub(crate) targets: Vec<f64>,
-    pub(crate) counts: Vec<u32>,
-    pub(crate) ids: Vec<u64>,
-    pub(crate) stamps: Vec<u64>,
+    pub(crate) samples: Samples,
     pub(crate) next_id: u64,
     pub(crate) clock: u64,
     factor: Factor,
@@ -127,12 +123,7 @@ impl<K: Kernel> Gp<K> {
             hyper,
             tuning,
             store,
-            dim,
-            inputs: Vec::new(),
-            targets: Vec::new(),
-            counts: Vec::new(),
-            ids: Vec::new(),
-            stamps: Vec::new(),
+            samples: Samples::new(dim),
             next_id: 0,
             clock: 0,
             factor: Factor::empty(),
@@ -151,19 +142,23 @@ impl<K: Kernel> Gp<K> {
         targets: &[f64],
     ) -> Result<Self, GpError> {
         let mut gp = Gp::new(hyper, tuning, store)?;
-        if inputs.len() != targets.len() * gp.dim {
+        if inputs.len() != targets.len() * gp.samples.dim {
             return Err(GpError::Dimension {
-                expected: targets.len() * gp.dim,
+                expected: targets.len() * gp.samples.dim,
                 got: inputs.len(),
             });
         }
         check_finite("input", inputs)?;
         check_finite("target", targets)?;
-        gp.inputs = inputs.to_vec();
-        gp.targets = targets.to_vec();
-        gp.counts = vec![1; targets.len()];
-        gp.ids = (0..targets.len() as u64).collect();
-        gp.stamps = gp.ids.clone();
+        let ids: Vec<u64> = (0..targets.len() as u64).collect();
+        gp.samples = Samples {
+            dim: gp.samples.dim,
+            inputs: inputs.to_vec(),
+            targets: targets.to_vec(),
+            counts: vec![1; targets.len()],
+            stamps: ids.clone(),
+            ids,
+        };
         gp.next_id = targets.len() as u64;
         gp.clock = gp.next_id;
         gp.refactorise(0.0)?;
@@ -172,17 +167,17 @@ impl<K: Kernel> Gp<K> {
 
     /// Number of samples.
     pub fn len(&self) -> usize {
-        self.targets.len()
+        self.samples.len()
     }
 
     /// Whether there are no samples.
     pub fn is_empty(&self) -> bool {
-        self.targets.is_empty()
+        self.samples.is_empty()
     }
 
     /// Number of input coordinates.
     pub fn dim(&self) -> usize {
-        self.dim
+        self.samples.dim
     }
 
     /// The current hyperparameters.
@@ -202,22 +197,22 @@ impl<K: Kernel> Gp<K> {
 
     /// Inputs, row-major, `dim` per sample.
     pub fn inputs(&self) -> &[f64] {
-        &self.inputs
+        &self.samples.inputs
     }
 
     /// Targets (merged samples hold the mean of what was merged).
     pub fn targets(&self) -> &[f64] {
-        &self.targets
+        &self.samples.targets
     }
 
     /// How many samples each stored sample stands for.
     pub fn counts(&self) -> &[u32] {
-        &self.counts
+        &self.samples.counts
     }
 
     /// Stable ids of the samples.
     pub fn ids(&self) -> &[u64] {
-        &self.ids
+        &self.samples.ids
     }
 
     /// The weights `alpha = (K + sigma_n^2 I)^-1 (y - m)`, current with every edit.
@@ -238,9 +233,9 @@ impl<K: Kernel> Gp<K> {
     }
 
     fn check_point(&self, x: &[f64]) -> Result<(), GpError> {
-        if x.len() != self.dim {
+        if x.len() != self.samples.dim {
             return Err(GpError::Dimension {
-                expected: self.dim,
+                expected: self.samples.dim,
                 got: x.len(),
             });
         }
@@ -248,15 +243,15 @@ impl<K: Kernel> Gp<K> {
     }
 
     fn input(&self, i: usize) -> &[f64] {
-        &self.inputs[i * self.dim..(i + 1) * self.dim]
+        self.samples.input(i)
     }
 
     /// Replace the hyperparameters and refactorise (O(N^3)).
     pub fn set_hyperparameters(&mut self, hyper: Hyperparameters<K>) -> Result<(), GpError> {
         hyper.validate()?;
-        if hyper.kernel.input_dim() != self.dim {
+        if hyper.kernel.input_dim() != self.samples.dim {
             return Err(GpError::Dimension {
-                expected: self.dim,
+                expected: self.samples.dim,
                 got: hyper.kernel.input_dim(),
             });
         }
@@ -273,7 +268,7 @@ impl<K: Kernel> Gp<K> {
         self.factor = Factor::build(
             &self.hyper.kernel,
             self.hyper.noise_variance,
-            &self.inputs,
+            &self.samples.inputs,
             min_jitter,
         )?;
         self.diagnostics.factorisations += 1;
@@ -283,7 +278,7 @@ impl<K: Kernel> Gp<K> {
 
     fn recompute_weights(&mut self) {
         let m = self.hyper.mean;
-        self.z = self.targets.iter().map(|y| y - m).collect();
+        self.z = self.samples.targets.iter().map(|y| y - m).collect();
         self.factor.solve_lower(&mut self.z);
         self.alpha = OnceLock::new();
     }
@@ -312,15 +307,11 @@ impl<K: Kernel> Gp<K> {
     ) -> Result<usize, GpError> {
         let n = self.len();
         let mut l = vec![0.0; n];
-        self.hyper.kernel.cross(&self.inputs, x, &mut l);
+        self.hyper.kernel.cross(&self.samples.inputs, x, &mut l);
         self.factor.solve_lower(&mut l);
         let diag = self.hyper.kernel.diag(x) + self.hyper.noise_variance + self.factor.jitter;
         let schur = diag - l.iter().map(|v| v * v).sum::<f64>();
-        self.inputs.extend_from_slice(x);
-        self.targets.push(y);
-        self.counts.push(count);
-        self.ids.push(id);
-        self.stamps.push(stamp);
+        self.samples.push(x, y, count, id, stamp);
         // A Schur complement this small means the new point is numerically a
         // duplicate: growing the factor would lose definiteness, so rebuild it
         // with more jitter instead.
@@ -346,19 +337,15 @@ impl<K: Kernel> Gp<K> {
 
     fn drop_last_sample(&mut self) {
         let n = self.len() - 1;
-        self.inputs.truncate(n * self.dim);
-        self.targets.truncate(n);
-        self.counts.truncate(n);
-        self.ids.truncate(n);
-        self.stamps.truncate(n);
+        self.samples.truncate(n);
     }
 
     /// Change the target of sample `index` (O(N^2)).
     pub fn set_target(&mut self, index: usize, y: f64) -> Result<(), GpError> {
         self.check_index(index)?;
         check_finite("target", &[y])?;
-        let delta = y - self.targets[index];
-        self.targets[index] = y;
+        let delta = y - self.samples.targets[index];
+        self.samples.targets[index] = y;
         // z = L^-1 r changes by delta * L^-1 e_index, which is zero above index.
         let n = self.len();
         let mut e = vec![0.0; n - index];
@@ -384,12 +371,7 @@ impl<K: Kernel> Gp<K> {
     /// Remove sample `index` (O(N^2): a rank-one update of the factor's trailing block).
     pub fn remove(&mut self, index: usize) -> Result<(), GpError> {
         self.check_index(index)?;
-        let d = self.dim;
-        self.inputs.drain(index * d..(index + 1) * d);
-        self.targets.remove(index);
-        self.counts.remove(index);
-        self.ids.remove(index);
-        self.stamps.remove(index);
+        self.samples.remove(index);
         if self.factor.remove(index).is_err() {
             self.diagnostics.jitter_escalations += 1;
             self.refactorise(self.factor.jitter)?;
@@ -403,7 +385,12 @@ impl<K: Kernel> Gp<K> {
     pub fn nearest(&self, x: &[f64]) -> Option<(usize, f64)> {
         let scale = &self.store.input_scale;
         let mut best: Option<(usize, f64)> = None;
-        for (i, t) in self.inputs.chunks_exact(self.dim).enumerate() {
+        for (i, t) in self
+            .samples
+            .inputs
+            .chunks_exact(self.samples.dim)
+            .enumerate()
+        {
             let sq: f64 = t
                 .iter()
                 .zip(x)
@@ -428,12 +415,13 @@ impl<K: Kernel> Gp<K> {
         check_finite("target", &[y])?;
         if let Some((index, distance)) = self.nearest(x) {
             if distance < self.store.merge_distance {
-                let count = self.counts[index];
-                let merged = (f64::from(count) * self.targets[index] + y) / f64::from(count + 1);
+                let count = self.samples.counts[index];
+                let merged =
+                    (f64::from(count) * self.samples.targets[index] + y) / f64::from(count + 1);
                 self.set_target(index, merged)?;
-                self.counts[index] = count + 1;
+                self.samples.counts[index] = count + 1;
                 self.clock += 1;
-                self.stamps[index] = self.clock;
+                self.samples.stamps[index] = self.clock;
                 self.diagnostics.merges += 1;
                 return Ok(Insertion::Merged {
                     index,
@@ -444,9 +432,9 @@ impl<K: Kernel> Gp<K> {
         let evicted = match self.store.budget {
             Some(budget) if self.len() >= budget => {
                 let oldest = (0..self.len())
-                    .min_by_key(|&i| self.stamps[i])
+                    .min_by_key(|&i| self.samples.stamps[i])
                     .expect("budget >= 1, so a full store is not empty");
-                let id = self.ids[oldest];
+                let id = self.samples.ids[oldest];
                 self.remove(oldest)?;
                 self.diagnostics.evictions += 1;
                 Some(id)
@@ -467,21 +455,25 @@ impl<K: Kernel> Gp<K> {
             + self
                 .hyper
                 .kernel
-                .weighted_sum(&self.inputs, x, self.alpha()))
+                .weighted_sum(&self.samples.inputs, x, self.alpha()))
     }
 
     /// Predictive means at the rows of `xs` (row-major), into `out` (O(N M)).
     pub fn predict_mean_batch(&self, xs: &[f64], out: &mut [f64]) -> Result<(), GpError> {
-        if xs.len() != out.len() * self.dim {
+        if xs.len() != out.len() * self.samples.dim {
             return Err(GpError::Dimension {
-                expected: out.len() * self.dim,
+                expected: out.len() * self.samples.dim,
                 got: xs.len(),
             });
         }
         check_finite("input", xs)?;
         let alpha = self.alpha();
-        for (o, x) in out.iter_mut().zip(xs.chunks_exact(self.dim)) {
-            *o = self.hyper.mean + self.hyper.kernel.weighted_sum(&self.inputs, x, alpha);
+        for (o, x) in out.iter_mut().zip(xs.chunks_exact(self.samples.dim)) {
+            *o = self.hyper.mean
+                + self
+                    .hyper
+                    .kernel
+                    .weighted_sum(&self.samples.inputs, x, alpha);
         }
         Ok(())
     }
@@ -501,15 +493,15 @@ impl<K: Kernel> Gp<K> {
     ) -> Result<(), GpError> {
         self.check_point(x)?;
         check_finite("grid start", &[start, step])?;
-        if axis >= self.dim {
+        if axis >= self.samples.dim {
             return Err(GpError::Dimension {
-                expected: self.dim,
+                expected: self.samples.dim,
                 got: axis + 1,
             });
         }
         out.fill(0.0);
         self.hyper.kernel.weighted_sum_on_grid(
-            &self.inputs,
+            &self.samples.inputs,
             x,
             axis,
             start,
@@ -527,7 +519,7 @@ impl<K: Kernel> Gp<K> {
     pub fn predict(&self, x: &[f64]) -> Result<Prediction, GpError> {
         self.check_point(x)?;
         let mut k = vec![0.0; self.len()];
-        self.hyper.kernel.cross(&self.inputs, x, &mut k);
+        self.hyper.kernel.cross(&self.samples.inputs, x, &mut k);
         let mean = self.hyper.mean + k.iter().zip(self.alpha()).map(|(a, b)| a * b).sum::<f64>();
         self.factor.solve_lower(&mut k);
         let variance = (self.hyper.kernel.diag(x) - k.iter().map(|v| v * v).sum::<f64>()).max(0.0);
@@ -540,7 +532,9 @@ impl<K: Kernel> Gp<K> {
 
     /// [`Gp::predict`] at every row of `xs`.
     pub fn predict_batch(&self, xs: &[f64]) -> Result<Vec<Prediction>, GpError> {
-        xs.chunks(self.dim).map(|x| self.predict(x)).collect()
+        xs.chunks(self.samples.dim)
+            .map(|x| self.predict(x))
+            .collect()
     }
 
     /// The log marginal likelihood of the samples under the current hyperparameters.
@@ -555,8 +549,10 @@ impl<K: Kernel> Gp<K> {
     pub fn fitted_mean(&self) -> f64 {
         match self.tuning.mean {
             MeanTuning::Fixed => self.hyper.mean,
-            MeanTuning::TargetMean => crate::fit::target_mean(&self.targets, self.hyper.mean),
-            MeanTuning::Fitted => profiled_mean(&self.factor, &self.targets),
+            MeanTuning::TargetMean => {
+                crate::fit::target_mean(&self.samples.targets, self.hyper.mean)
+            }
+            MeanTuning::Fitted => profiled_mean(&self.factor, &self.samples.targets),
         }
     }
 
@@ -579,12 +575,7 @@ impl<K: Kernel> Gp<K> {
             hyper: self.hyper.clone(),
             tuning: self.tuning.clone(),
             store: self.store.clone(),
-            dim: self.dim,
-            inputs: self.inputs.clone(),
-            targets: self.targets.clone(),
-            counts: self.counts.clone(),
-            ids: self.ids.clone(),
-            stamps: self.stamps.clone(),
+            samples: self.samples.clone(),
             next_id: self.next_id,
             clock: self.clock,
             factor: Factor::empty(),
@@ -597,8 +588,9 @@ impl<K: Kernel> Gp<K> {
     /// Bring `self`'s samples into `fitted` (a model of an older snapshot of
     /// them, with new hyperparameters) by O(N^2) edits, and take it over.
     pub(crate) fn take_over(&mut self, mut fitted: Gp<K>) -> Result<(), GpError> {
-        let live = index_by_id(&self.ids);
+        let live = index_by_id(&self.samples.ids);
         let changes = fitted
+            .samples
             .ids
             .iter()
             .filter(|id| !live.contains_key(id))
@@ -610,24 +602,30 @@ impl<K: Kernel> Gp<K> {
             return Ok(());
         }
         for i in (0..fitted.len()).rev() {
-            if !live.contains_key(&fitted.ids[i]) {
+            if !live.contains_key(&fitted.samples.ids[i]) {
                 fitted.remove(i)?;
             }
         }
-        let old = index_by_id(&fitted.ids);
+        let old = index_by_id(&fitted.samples.ids);
         for i in 0..self.len() {
-            let (id, y) = (self.ids[i], self.targets[i]);
+            let (id, y) = (self.samples.ids[i], self.samples.targets[i]);
             match old.get(&id) {
                 Some(&j) => {
-                    if fitted.targets[j] != y {
+                    if fitted.samples.targets[j] != y {
                         fitted.set_target(j, y)?;
                     }
-                    fitted.counts[j] = self.counts[i];
-                    fitted.stamps[j] = self.stamps[i];
+                    fitted.samples.counts[j] = self.samples.counts[i];
+                    fitted.samples.stamps[j] = self.samples.stamps[i];
                 }
                 None => {
                     let x = self.input(i).to_vec();
-                    fitted.push_sample(&x, y, self.counts[i], id, self.stamps[i])?;
+                    fitted.push_sample(
+                        &x,
+                        y,
+                        self.samples.counts[i],
+                        id,
+                        self.samples.stamps[i],
+                    )?;
                 }
             }
         }

@@ -42,11 +42,11 @@ impl<K: Kernel> Gp<K> {
             hyperparameters: self.hyper.clone(),
             tuning: self.tuning.clone(),
             store: self.store.clone(),
-            inputs: self.inputs.clone(),
-            targets: self.targets.clone(),
-            counts: self.counts.clone(),
-            ids: self.ids.clone(),
-            stamps: self.stamps.clone(),
+            inputs: self.samples.inputs.clone(),
+            targets: self.samples.targets.clone(),
+            counts: self.samples.counts.clone(),
+            ids: self.samples.ids.clone(),
+            stamps: self.samples.stamps.clone(),
             next_id: self.next_id,
             clock: self.clock,
         }
@@ -88,9 +88,9 @@ impl<K: Kernel> Gp<K> {
             &state.inputs,
             &state.targets,
         )?;
-        gp.counts = state.counts;
-        gp.ids = state.ids;
-        gp.stamps = state.stamps;
+        gp.samples.counts = state.counts;
+        gp.samples.ids = state.ids;
+        gp.samples.stamps = state.stamps;
         gp.next_id = state.next_id;
         gp.clock = state.clock;
         Ok(gp)
