@@ -37,10 +37,9 @@ pub trait QFunction {
 /// Exploration rate over time: `floor + (start - floor) exp(-t / decay_s)`.
 /// Defaults: from 1 (pure exploration at switch-on) to a floor of 0.05 with a
 /// 100 s time constant: epsilon is 0.2 after three minutes and 0.1 after
-/// five, the paper's learning time (its Fig. 4 shows the same shape). A
-/// 60 s constant explored too little: over seeds 100-109 (which were kept
-/// apart from the reported seeds) the median hold ratio to PD^2-T_2 was
-/// 1.36 with 60 s and 1.10 with 100 s.
+/// five, the paper's learning time (its Fig. 4 shows the same shape). The
+/// time constant and the persistence were chosen on development seeds; the
+/// measurements are in BENCHMARKS.md, "How the learner's defaults were chosen".
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct EpsilonSchedule {
@@ -54,14 +53,8 @@ pub struct EpsilonSchedule {
     /// (when it is still allowed) instead of drawing a new one. Independent
     /// draws every second average out before the slow blimp responds, so
     /// exploration stays near where the blimp is; repeated ones move it.
-    /// Default 0.7 (a random action lasts ~3 s on average). Chosen on
-    /// development seeds kept apart from the reported ones: with the GP's
-    /// first length-scale floor ([0.05, 0.02, 0.05]) seeds 100-129 gave
-    /// median hold ratios to PD^2-T_2 of 1.51 with 0, 1.26 with 0.5 and 1.33
-    /// with 0.7; with the present floor ([0.2, 0.05, 0.2]), 1.23 / 1.16 /
-    /// 1.20 with 0.6 / 0.7 / 0.8 against 1.21 with 0.5, and on seeds
-    /// 130-159 1.17 with 0.7 against 1.29 with 0.5 (runs worse than 1.5x:
-    /// 4 against 12).
+    /// Default 0.7 (a random action lasts ~3 s on average), chosen on
+    /// development seeds (BENCHMARKS.md).
     pub persistence: f64,
 }
 

@@ -88,6 +88,24 @@ pub struct HullConfig {
     pub linear_damping_n_s_per_m: f64,
 }
 
+impl HullConfig {
+    /// Envelope volume, a prolate ellipsoid, cubic metres.
+    pub fn volume_m3(&self) -> f64 {
+        std::f64::consts::PI / 6.0 * self.length_m * self.diameter_m * self.diameter_m
+    }
+
+    /// Buoyancy of the helium minus its weight, newtons.
+    pub fn gross_lift_n(&self) -> f64 {
+        (self.air_density_kg_m3 - self.helium_density_kg_m3) * self.volume_m3() * GRAVITY_MPS2
+    }
+
+    /// Mass of envelope, gondola and ballast (everything but the helium)
+    /// that leaves `trim_net_lift_n` of net lift, kg.
+    pub fn structural_mass_kg(&self) -> f64 {
+        (self.gross_lift_n() - self.trim_net_lift_n) / GRAVITY_MPS2
+    }
+}
+
 impl Default for HullConfig {
     fn default() -> Self {
         HullConfig {
@@ -277,7 +295,7 @@ impl SimConfig {
         check(
             "hull.trim_net_lift_n",
             h.trim_net_lift_n,
-            crate::hull::Hull::new(h).structural_mass_kg() > 0.0,
+            h.structural_mass_kg() > 0.0,
             "leaves no mass for envelope and gondola (net lift exceeds gross lift)",
         )?;
         check(

@@ -58,10 +58,9 @@ pub struct Hull {
 impl Hull {
     /// Derive the hull from its configuration (which [`crate::SimConfig::validate`] has checked).
     pub fn new(config: &HullConfig) -> Hull {
-        let volume_m3 = PI / 6.0 * config.length_m * config.diameter_m * config.diameter_m;
-        let gross_lift_n =
-            (config.air_density_kg_m3 - config.helium_density_kg_m3) * volume_m3 * GRAVITY_MPS2;
-        let structural_mass_kg = (gross_lift_n - config.trim_net_lift_n) / GRAVITY_MPS2;
+        let volume_m3 = config.volume_m3();
+        let gross_lift_n = config.gross_lift_n();
+        let structural_mass_kg = config.structural_mass_kg();
         let moving_mass_kg = structural_mass_kg + config.helium_density_kg_m3 * volume_m3;
         let k2 = lamb_transverse_coefficient(config.length_m / config.diameter_m);
         let added_mass_kg = k2 * config.air_density_kg_m3 * volume_m3;

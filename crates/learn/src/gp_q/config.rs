@@ -1,0 +1,168 @@
+//! Settings of the GP Q-function (`[gp]`), their checks and their documentation.
+
+use serde::{Deserialize, Serialize};
+
+/// Settings of the GP Q-function.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GpQConfig {
+    /// Initial signal variance, in squared return units (returns over 11
+    /// steps of -|d| span ~0 to -20).
+    pub signal_variance: f64,
+    /// Initial length-scales of `d` (m), `v` (m/s), `a`.
+    pub length_scales: [f64; 3],
+    /// Initial noise variance (returns vary with gusts and sensor noise).
+    pub noise_variance: f64,
+    /// Smallest length-scales a fit may choose for d (m), v (m/s), a. Finer
+    /// structure than this cannot be resolved by a few hundred returns over
+    /// the hall, and fitting it makes the greedy policy patchy. Successive
+    /// returns share all but one reward, so their errors are correlated and
+    /// the likelihood alone drives the length-scales to their lower bounds
+    /// and the noise to its floor. Default [0.2 m, 0.05 m/s, 0.2]: about
+    /// what one 1 s step moves the state near the target, and an eighth of
+    /// the action range; chosen on development seeds (BENCHMARKS.md, "How
+    /// the learner's defaults were chosen").
+    pub min_length_scales: [f64; 3],
+    /// Largest length-scales a fit may choose. For `a` at most the width of
+    /// the action interval (1.6): a longer one makes Q linear in `a`, so every
+    /// greedy action sits at an end of the interval.
+    pub max_length_scales: [f64; 3],
+    /// Noise floor for fitting, squared return units: 0.03, a standard
+    /// deviation of 0.17 against returns spanning ~20 (see
+    /// `min_length_scales` for the measurement behind it).
+    pub noise_floor: f64,
+    /// Most samples kept (least recently updated evicted): ~2000 keeps a
+    /// decision near 2 ms on a small computer (BENCHMARKS.md).
+    pub budget: usize,
+    /// Merge distance (paper: 0.01), raw units.
+    pub merge_distance: f64,
+    /// Candidate actions on the grid over [-0.8, 0.8] before refinement.
+    pub candidates: usize,
+    /// First refit after this many returns; the interval then doubles up
+    /// to `refit_every_returns`.
+    pub first_refit_returns: u64,
+    /// Refit interval once grown, returns (paper: 100 episodes).
+    pub refit_every_returns: u64,
+    /// Most L-BFGS iterations per refit.
+    pub fit_max_iterations: u64,
+}
+
+impl GpQConfig {
+    /// Check every field (`gp.*`).
+    pub fn validate(&self) -> Result<(), blimp_core::FieldError> {
+        let fields = blimp_core::Fields::section("gp");
+        let count = |n: u64| n as f64;
+        fields.require(
+            "signal_variance",
+            self.signal_variance,
+            self.signal_variance > 0.0,
+            "must be > 0",
+        )?;
+        for l in self.length_scales {
+            fields.require(
+                "length_scales",
+                l,
+                l > 0.0,
+                "every length-scale must be > 0",
+            )?;
+        }
+        fields.require(
+            "noise_variance",
+            self.noise_variance,
+            self.noise_variance > 0.0,
+            "must be > 0",
+        )?;
+        fields.require(
+            "noise_floor",
+            self.noise_floor,
+            self.noise_floor > 0.0 && self.noise_floor < 1e3,
+            "must be in (0, 1000)",
+        )?;
+        fields.require(
+            "budget",
+            self.budget as f64,
+            self.budget >= 1,
+            "must be at least 1",
+        )?;
+        fields.require(
+            "merge_distance",
+            self.merge_distance,
+            self.merge_distance >= 0.0,
+            "must be >= 0",
+        )?;
+        fields.require(
+            "candidates",
+            self.candidates as f64,
+            self.candidates >= 3,
+            "must be at least 3",
+        )?;
+        fields.require(
+            "refit_every_returns",
+            count(self.refit_every_returns),
+            self.refit_every_returns >= 1,
+            "must be at least 1",
+        )
+    }
+}
+
+impl Default for GpQConfig {
+    fn default() -> Self {
+        GpQConfig {
+            signal_variance: 10.0,
+            length_scales: [0.5, 0.2, 0.4],
+            noise_variance: 0.5,
+            min_length_scales: [0.2, 0.05, 0.2],
+            max_length_scales: [20.0, 10.0, 1.6],
+            noise_floor: 0.03,
+            budget: 2000,
+            merge_distance: 0.01,
+            candidates: 65,
+            first_refit_returns: 25,
+            refit_every_returns: 100,
+            fit_max_iterations: 50,
+        }
+    }
+}
+
+/// Documentation of every field of [`GpQConfig`], for `blimp config`.
+pub const FIELD_DOCS: &[(&str, &str)] = &[
+    (
+        "signal_variance",
+        "initial signal variance, squared return units",
+    ),
+    (
+        "length_scales",
+        "initial length-scales of d (m), v (m/s), a",
+    ),
+    (
+        "noise_variance",
+        "initial noise variance, squared return units",
+    ),
+    ("noise_floor", "smallest noise variance a fit may reach"),
+    (
+        "min_length_scales",
+        "smallest fitted length-scales of d (m), v (m/s), a",
+    ),
+    (
+        "max_length_scales",
+        "largest fitted length-scales of d (m), v (m/s), a",
+    ),
+    ("budget", "most samples kept in the GP"),
+    (
+        "merge_distance",
+        "samples closer than this merge (paper: 0.01)",
+    ),
+    (
+        "candidates",
+        "grid candidates of the greedy search before refinement",
+    ),
+    (
+        "first_refit_returns",
+        "returns before the first hyperparameter fit",
+    ),
+    (
+        "refit_every_returns",
+        "returns between fits once grown (paper: 100)",
+    ),
+    ("fit_max_iterations", "most L-BFGS iterations per fit"),
+];

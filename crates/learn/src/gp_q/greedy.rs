@@ -1,0 +1,71 @@
+//! The greedy action: the GP mean's maximum over the allowed actions at a
+//! state. A dense grid of candidates (one separable grid prediction over `a`)
+//! finds the best region; golden-section search refines it. Written by hand:
+//! the grid prediction shares the kernel's `(d, v)` factor across all
+//! candidates, which a generic optimiser would not.
+
+use blimp_gp::{Gp, SquaredExponentialArd};
+
+/// The action in `allowed` with the highest GP mean at `(d, v)`, searched on
+/// `candidates` grid points over `[-0.8, 0.8]` and refined; 0 (clamped into
+/// `allowed`) for an empty GP or a failed prediction.
+pub(crate) fn argmax(
+    gp: &Gp<SquaredExponentialArd>,
+    d: f64,
+    v: f64,
+    allowed: (f64, f64),
+    candidates: usize,
+) -> f64 {
+    let (lo, hi) = allowed;
+    if gp.is_empty() {
+        return 0.0f64.clamp(lo, hi);
+    }
+    let count = candidates.max(3);
+    let step = (blimp_core::COMMAND_MAX - blimp_core::COMMAND_MIN) / (count - 1) as f64;
+    let mut means = vec![0.0; count];
+    if gp
+        .predict_mean_on_grid(&[d, v, 0.0], 2, blimp_core::COMMAND_MIN, step, &mut means)
+        .is_err()
+    {
+        return 0.0f64.clamp(lo, hi);
+    }
+    let q = |a: f64| gp.predict_mean(&[d, v, a]).unwrap_or(f64::NEG_INFINITY);
+    // Best allowed grid point; the interval's ends are candidates too.
+    let mut best = (q(lo), lo);
+    let high = q(hi);
+    if high > best.0 {
+        best = (high, hi);
+    }
+    for (k, m) in means.iter().enumerate() {
+        let a = blimp_core::COMMAND_MIN + k as f64 * step;
+        if a >= lo && a <= hi && *m > best.0 {
+            best = (*m, a);
+        }
+    }
+    // Golden-section search on the bracket around it.
+    let (mut x0, mut x3) = ((best.1 - step).max(lo), (best.1 + step).min(hi));
+    let ratio = (5f64.sqrt() - 1.0) / 2.0;
+    let (mut x1, mut x2) = (x3 - ratio * (x3 - x0), x0 + ratio * (x3 - x0));
+    let (mut f1, mut f2) = (q(x1), q(x2));
+    for _ in 0..12 {
+        if f1 > f2 {
+            x3 = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = x3 - ratio * (x3 - x0);
+            f1 = q(x1);
+        } else {
+            x0 = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = x0 + ratio * (x3 - x0);
+            f2 = q(x2);
+        }
+    }
+    let (refined, value) = if f1 > f2 { (x1, f1) } else { (x2, f2) };
+    if value > best.0 {
+        refined
+    } else {
+        best.1
+    }
+}

@@ -1,0 +1,318 @@
+//! The paper's Q-function: a Gaussian process over `(d, v, a)` (Sec. IV-B).
+//!
+//! Returns go into a [`blimp_gp::Gp`] with the paper's sample merging
+//! (distance 0.01 in raw units, Sec. VI-A) and a budget. The greedy action
+//! is the GP mean's maximum over the allowed interval: a dense grid of
+//! candidates (one separable grid prediction) refined by golden-section
+//! search around the best one. Hyperparameters are refitted by marginal
+//! likelihood at fixed numbers of returns: first early (when they change
+//! most), then every `refit_every_returns` (paper: after each round of 100
+//! episodes). In [`FitMode::Deterministic`] the fit runs in place, so a seed
+//! reproduces a run exactly; in [`FitMode::Background`] it runs on a thread
+//! from a snapshot and is adopted when done, so no decision waits for it.
+//! Both go through the same snapshot -> fit -> adopt path.
+
+use std::thread::JoinHandle;
+
+use blimp_gp::{
+    FitOptions, FitOutcome, FitReport, FitStatus, Gp, GpError, GpState, Hyperparameters,
+    MeanTuning, ParamTuning, SquaredExponentialArd, StoreOptions, Tuning,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::mc::QFunction;
+use crate::returns::Return;
+
+mod config;
+mod greedy;
+mod model_file;
+
+pub use config::{GpQConfig, FIELD_DOCS};
+pub use model_file::{ModelError, ModelFile, MODEL_VERSION};
+
+/// Where hyperparameter fits run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum FitMode {
+    /// In place, at fixed points: reproducible.
+    Deterministic,
+    /// On a background thread; adopted when finished.
+    Background,
+}
+
+/// A short record of one fit, for summaries.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FitRecord {
+    /// Returns seen when the fit started.
+    pub at_returns: u64,
+    /// Whether new hyperparameters were adopted, and if not why.
+    pub status: String,
+    /// Likelihood before and after.
+    pub lml_before: f64,
+    /// Likelihood after.
+    pub lml_after: f64,
+    /// Wall time, seconds.
+    pub seconds: f64,
+}
+
+/// The GP Q-function.
+#[derive(Debug)]
+pub struct GpQ {
+    gp: Gp<SquaredExponentialArd>,
+    config: GpQConfig,
+    mode: FitMode,
+    returns: u64,
+    next_refit: u64,
+    interval: u64,
+    pending: Option<(u64, JoinHandle<FitOutcome<SquaredExponentialArd>>)>,
+    fits: Vec<FitRecord>,
+    insert_failures: u64,
+    /// The GP models `R - b(d)` with the state-only baseline
+    /// `b(d) = -|d| sum_{i=0..p} gamma^i`, the return had the blimp stayed
+    /// where it was. Subtracting a function of the state leaves the greedy
+    /// action unchanged (it is an argmax over `a`), but removes the kink of
+    /// `-|d|` at the target, which a squared-exponential kernel can only fit
+    /// with a short length-scale in `d`, at the price of generalising badly.
+    baseline_per_m: f64,
+}
+
+/// `sum_{i=0..p} gamma^i` for the episode length `p` of `gamma` and `theta`.
+pub fn discount_sum(learn: &crate::LearnConfig) -> f64 {
+    let p = crate::returns::horizon(learn.gamma, learn.theta);
+    (0..=p).map(|i| learn.gamma.powi(i as i32)).sum()
+}
+
+fn record(at_returns: u64, report: &FitReport<SquaredExponentialArd>) -> FitRecord {
+    FitRecord {
+        at_returns,
+        status: match &report.status {
+            FitStatus::Improved => "improved".into(),
+            FitStatus::NothingToFit => "nothing to fit".into(),
+            FitStatus::KeptPrevious(why) => format!("kept previous: {why}"),
+        },
+        lml_before: report.lml_before,
+        lml_after: report.lml_after,
+        seconds: report.seconds,
+    }
+}
+
+impl GpQ {
+    /// An empty GP Q-function.
+    pub fn new(
+        config: GpQConfig,
+        mode: FitMode,
+        learn: &crate::LearnConfig,
+    ) -> Result<GpQ, GpError> {
+        let hyper = Hyperparameters {
+            kernel: SquaredExponentialArd::new(
+                config.signal_variance,
+                config.length_scales.to_vec(),
+            ),
+            noise_variance: config.noise_variance,
+            // Zero until the first fit sets it to the mean return: every
+            // return is negative, so untried actions look good at first,
+            // which is what early exploration wants.
+            mean: 0.0,
+        };
+        let fitted = |lower, upper| ParamTuning::Fitted { lower, upper };
+        let tuning = Tuning {
+            kernel: vec![
+                fitted(1e-2, 1e4),
+                fitted(config.min_length_scales[0], config.max_length_scales[0]),
+                fitted(config.min_length_scales[1], config.max_length_scales[1]),
+                fitted(config.min_length_scales[2], config.max_length_scales[2]),
+            ],
+            noise: fitted(config.noise_floor, 1e3),
+            mean: MeanTuning::TargetMean,
+        };
+        let store = StoreOptions {
+            merge_distance: config.merge_distance,
+            input_scale: Vec::new(),
+            budget: Some(config.budget.max(1)),
+        };
+        Ok(GpQ {
+            gp: Gp::new(hyper, tuning, store)?,
+            next_refit: config.first_refit_returns.max(1),
+            interval: config.first_refit_returns.max(1),
+            config,
+            mode,
+            returns: 0,
+            pending: None,
+            fits: Vec::new(),
+            insert_failures: 0,
+            baseline_per_m: discount_sum(learn),
+        })
+    }
+
+    /// Rebuild from a saved GP state (for `model.json`).
+    pub fn from_state(
+        state: GpState<SquaredExponentialArd>,
+        config: GpQConfig,
+        learn: &crate::LearnConfig,
+    ) -> Result<GpQ, GpError> {
+        let gp = Gp::from_state(state)?;
+        Ok(GpQ {
+            gp,
+            next_refit: u64::MAX,
+            interval: config.refit_every_returns,
+            config,
+            mode: FitMode::Deterministic,
+            returns: 0,
+            pending: None,
+            fits: Vec::new(),
+            insert_failures: 0,
+            baseline_per_m: discount_sum(learn),
+        })
+    }
+
+    /// Continue learning from a saved GP state that has seen `returns`
+    /// returns (resuming from a checkpoint): fits go on in `mode` on the
+    /// regular schedule.
+    pub fn resume(
+        state: GpState<SquaredExponentialArd>,
+        config: GpQConfig,
+        mode: FitMode,
+        learn: &crate::LearnConfig,
+        returns: u64,
+    ) -> Result<GpQ, GpError> {
+        let mut q = GpQ::from_state(state, config, learn)?;
+        q.mode = mode;
+        q.returns = returns;
+        q.interval = q.config.refit_every_returns.max(1);
+        q.next_refit = returns + q.interval;
+        Ok(q)
+    }
+
+    /// Returns taken in.
+    pub fn returns(&self) -> u64 {
+        self.returns
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &GpQConfig {
+        &self.config
+    }
+
+    /// The GP.
+    pub fn gp(&self) -> &Gp<SquaredExponentialArd> {
+        &self.gp
+    }
+
+    /// Fits so far.
+    pub fn fits(&self) -> &[FitRecord] {
+        &self.fits
+    }
+
+    /// Returns the GP refused (non-finite values).
+    pub fn insert_failures(&self) -> u64 {
+        self.insert_failures
+    }
+
+    /// Adopt a finished background fit, if any (non-blocking).
+    pub fn poll(&mut self) {
+        if self.pending.as_ref().is_some_and(|(_, h)| h.is_finished()) {
+            self.finish_fits();
+        }
+    }
+
+    /// Wait for a running background fit and adopt it (at the end of a flight).
+    pub fn finish_fits(&mut self) {
+        if let Some((at, handle)) = self.pending.take() {
+            if let Ok(outcome) = handle.join() {
+                self.adopt(at, outcome);
+            }
+        }
+    }
+
+    /// Record a fit and swap in its hyperparameters (every mode ends here).
+    fn adopt(&mut self, at_returns: u64, outcome: FitOutcome<SquaredExponentialArd>) {
+        let mut entry = record(at_returns, &outcome.report);
+        if let Err(e) = self.gp.adopt(outcome) {
+            entry.status = format!("{}; not adopted: {e}", entry.status);
+        }
+        self.fits.push(entry);
+    }
+
+    fn options(&self) -> FitOptions {
+        FitOptions {
+            max_iterations: self.config.fit_max_iterations,
+            ..FitOptions::default()
+        }
+    }
+
+    fn maybe_refit(&mut self) {
+        if self.returns < self.next_refit {
+            return;
+        }
+        self.interval = (self.interval * 2).min(self.config.refit_every_returns.max(1));
+        self.next_refit = self.returns + self.interval;
+        match self.mode {
+            FitMode::Deterministic => {
+                let outcome = self.gp.snapshot().fit(&self.options());
+                self.adopt(self.returns, outcome);
+            }
+            FitMode::Background => {
+                if self.pending.is_none() {
+                    let snapshot = self.gp.snapshot();
+                    let options = self.options();
+                    let handle = std::thread::spawn(move || snapshot.fit(&options));
+                    self.pending = Some((self.returns, handle));
+                }
+            }
+        }
+    }
+
+    /// The Q-value at one state-action pair: GP mean plus baseline (`None` on bad input).
+    pub fn value(&self, d: f64, v: f64, a: f64) -> Option<f64> {
+        self.gp
+            .predict_mean(&[d, v, a])
+            .ok()
+            .map(|m| m + self.baseline(d))
+    }
+
+    fn baseline(&self, d: f64) -> f64 {
+        -d.abs() * self.baseline_per_m
+    }
+}
+
+impl QFunction for GpQ {
+    fn update(&mut self, ret: &Return) {
+        self.poll();
+        match self.gp.insert(
+            &[ret.state[0], ret.state[1], ret.action],
+            ret.value - self.baseline(ret.state[0]),
+        ) {
+            Ok(_) => self.returns += 1,
+            Err(_) => self.insert_failures += 1,
+        }
+        self.maybe_refit();
+        // The update runs after the action has been chosen; refreshing the
+        // weights here (one triangular solve, ~0.7 ms at 2000 samples) keeps
+        // that solve out of the next decision.
+        self.gp.alpha();
+    }
+
+    fn greedy(&self, d: f64, v: f64, allowed: (f64, f64)) -> f64 {
+        greedy::argmax(&self.gp, d, v, allowed, self.config.candidates)
+    }
+
+    fn samples(&self) -> usize {
+        self.gp.len()
+    }
+
+    fn settle(&mut self) {
+        self.finish_fits();
+    }
+
+    fn fitted_numbers(&self) -> Vec<(&'static str, f64)> {
+        let h = self.gp.hyperparameters();
+        let ls = &h.kernel.length_scales;
+        let at = |i: usize| ls.get(i).copied().unwrap_or(f64::NAN);
+        vec![
+            ("l_d", at(0)),
+            ("l_v", at(1)),
+            ("l_a", at(2)),
+            ("sf2", h.kernel.signal_variance),
+            ("sn2", h.noise_variance),
+        ]
+    }
+}
