@@ -37,9 +37,10 @@ use serde::{Deserialize, Serialize};
 use blimp_learn::returns::reward;
 use blimp_learn::safety::is_allowed;
 use blimp_learn::LearnConfig;
+use documented::DocumentedFields;
 
 /// Grid and convergence settings of the value iteration.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
 pub struct DpConfig {
     /// Spacing of the `d` grid, metres. 0.1 m: refining to 0.05 m changes the
@@ -76,18 +77,6 @@ impl Default for DpConfig {
         }
     }
 }
-
-/// Documentation of every field of [`DpConfig`], for `blimp config`.
-pub const FIELD_DOCS: &[(&str, &str)] = &[
-    ("d_step_m", "grid spacing of d = h - h*, metres"),
-    ("v_min_mps", "lowest grid velocity, m/s"),
-    ("v_max_mps", "highest grid velocity, m/s"),
-    ("v_step_mps", "grid spacing of v, m/s"),
-    ("action_count", "actions evenly over [-0.8, 0.8]"),
-    ("substep_s", "integration step of the transitions, seconds"),
-    ("tolerance", "stop when no value changes by more than this"),
-    ("max_sweeps", "most value-iteration sweeps"),
-];
 
 /// Why a DP policy could not be made or loaded.
 #[derive(Debug, thiserror::Error)]
@@ -537,5 +526,11 @@ impl Controller for DpController {
 
     fn reset(&mut self) {
         self.previous = 0.0;
+    }
+}
+
+impl blimp_core::FieldDocs for DpConfig {
+    fn field_doc(path: &str) -> Option<&'static str> {
+        Self::get_field_docs(path).ok()
     }
 }

@@ -13,9 +13,10 @@ use blimp_core::{Controller, ControllerError, StateEstimate};
 use serde::{Deserialize, Serialize};
 
 use crate::pwm::{ThrustModel, VirtualPwm};
+use documented::DocumentedFields;
 
 /// Gains of the PD^2-T_2 law, in thrust units.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
 pub struct Pd2T2Gains {
     /// Proportional gain, N/m.
@@ -68,16 +69,6 @@ impl Default for Pd2T2Gains {
         }
     }
 }
-
-/// Documentation of every field of [`Pd2T2Gains`], for `blimp config`.
-pub const FIELD_DOCS: &[(&str, &str)] = &[
-    ("kp_n_per_m", "proportional gain, N/m"),
-    ("kd_n_s_per_m", "derivative gain, N s/m"),
-    ("kdd_n_s2_per_m", "second-derivative gain, N s^2/m"),
-    ("t1_s", "first delay, seconds"),
-    ("t2_s", "second delay, seconds"),
-    ("feedforward_n", "static thrust balancing the trim, newtons"),
-];
 
 /// The controller.
 #[derive(Debug, Clone)]
@@ -145,5 +136,11 @@ impl Controller for Pd2T2 {
         self.delay1 = 0.0;
         self.delay2 = 0.0;
         self.pwm.reset();
+    }
+}
+
+impl blimp_core::FieldDocs for Pd2T2Gains {
+    fn field_doc(path: &str) -> Option<&'static str> {
+        Self::get_field_docs(path).ok()
     }
 }

@@ -34,4 +34,4 @@ pub use env::{
     Env, EnvError, EnvHealth, EnvSpec, GroundTruth, Observation, RangeReading, Step, TrueState,
 };
 pub use state::StateEstimate;
-pub use validation::{FieldError, Fields};
+pub use validation::{FieldDocs, FieldError, Fields};

@@ -72,3 +72,13 @@ impl Fields {
         }
     }
 }
+
+/// A configuration section that tells the documentation of its fields, for
+/// `blimp config` and for messages. The text is the field's doc comment, so
+/// it lives beside the field and cannot drift from it.
+pub trait FieldDocs {
+    /// The doc comment of the field at `path` below this section
+    /// (`length_m`, or `hull.length_m` into a subsection), lines joined by
+    /// `\n`; `None` if there is no such field.
+    fn field_doc(path: &str) -> Option<&'static str>;
+}

@@ -1,10 +1,11 @@
 //! The constant-velocity Kalman filter with gating.
 
 use blimp_core::{FieldError, Fields, RangeReading, StateEstimate};
+use documented::DocumentedFields;
 use serde::{Deserialize, Serialize};
 
 /// Tuning of the filter. None of it describes the blimp.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
 pub struct FilterConfig {
     /// Power spectral density of the white-noise acceleration, m^2/s^3. The
@@ -37,25 +38,6 @@ impl Default for FilterConfig {
         }
     }
 }
-
-/// Documentation of every field of [`FilterConfig`], for `blimp config`.
-pub const FIELD_DOCS: &[(&str, &str)] = &[
-    (
-        "accel_noise_psd_m2_s3",
-        "white-noise acceleration PSD, m^2/s^3",
-    ),
-    ("range_noise_std_m", "range noise std, metres"),
-    ("range_resolution_m", "range quantisation step, metres"),
-    ("gate_sigma", "innovation gate, standard deviations"),
-    (
-        "reinit_after_rejections",
-        "consecutive rejections before re-initialising",
-    ),
-    (
-        "initial_velocity_std_mps",
-        "velocity std at initialisation, m/s",
-    ),
-];
 
 /// A filter setting that cannot work.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -301,5 +283,11 @@ impl KalmanFilter {
         ];
         self.stats.accepted += 1;
         ReadingOutcome::Accepted
+    }
+}
+
+impl blimp_core::FieldDocs for FilterConfig {
+    fn field_doc(path: &str) -> Option<&'static str> {
+        Self::get_field_docs(path).ok()
     }
 }

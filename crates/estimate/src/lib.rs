@@ -36,6 +36,4 @@
 
 mod kalman;
 
-pub use kalman::{
-    FilterConfig, FilterConfigError, FilterStats, KalmanFilter, ReadingOutcome, FIELD_DOCS,
-};
+pub use kalman::{FilterConfig, FilterConfigError, FilterStats, KalmanFilter, ReadingOutcome};

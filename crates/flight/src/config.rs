@@ -6,17 +6,18 @@ use std::path::Path;
 
 use blimp_baseline::dp::{DpConfig, DpError};
 use blimp_control::Pd2T2Gains;
-use blimp_core::{FieldError, Fields};
+use blimp_core::{FieldDocs, FieldError, Fields};
 use blimp_estimate::{FilterConfig, FilterConfigError};
 use blimp_learn::gp_q::GpQConfig;
 use blimp_learn::mc::EpsilonSchedule;
 use blimp_learn::tabular::TabularConfig;
 use blimp_learn::{LearnConfig, LearnConfigError};
 use blimp_sim::{SimConfig, SimConfigError};
+use documented::DocumentedFields;
 use serde::{Deserialize, Serialize};
 
 /// The task: where the blimp should fly.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
 pub struct FlightConfig {
     /// Target altitude `h*` of the range sensor above the floor, metres (paper, Fig. 4: 2 m).
@@ -218,37 +219,47 @@ impl Config {
     }
 }
 
-/// The documentation of a field by its dotted path, if it has one.
+/// The documentation of a field by its dotted path (`sim.hull.length_m`):
+/// the field's doc comment, if there is such a field.
 pub fn field_doc(path: &str) -> Option<&'static str> {
     let (section, rest) = path.split_once('.')?;
-    let docs: &[(&str, &str)] = match section {
-        "sim" => blimp_sim::config::FIELD_DOCS,
-        "filter" => blimp_estimate::FIELD_DOCS,
-        "flight" => FLIGHT_FIELD_DOCS,
-        "learn" => blimp_learn::config::FIELD_DOCS,
-        "dp" => blimp_baseline::dp::FIELD_DOCS,
-        "pd2t2" => blimp_control::pd2t2::FIELD_DOCS,
-        "tabular" => blimp_learn::tabular::FIELD_DOCS,
-        "gp" => blimp_learn::gp_q::FIELD_DOCS,
-        "epsilon" => EPSILON_FIELD_DOCS,
-        _ => return None,
-    };
-    docs.iter()
-        .find(|(key, _)| *key == rest)
-        .map(|(_, doc)| *doc)
+    match section {
+        "sim" => SimConfig::field_doc(rest),
+        "filter" => FilterConfig::field_doc(rest),
+        "flight" => FlightConfig::field_doc(rest),
+        "learn" => LearnConfig::field_doc(rest),
+        "dp" => DpConfig::field_doc(rest),
+        "pd2t2" => Pd2T2Gains::field_doc(rest),
+        "tabular" => TabularConfig::field_doc(rest),
+        "gp" => GpQConfig::field_doc(rest),
+        "epsilon" => EpsilonSchedule::field_doc(rest),
+        _ => None,
+    }
 }
 
-const FLIGHT_FIELD_DOCS: &[(&str, &str)] = &[("target_m", "target altitude h*, metres")];
+impl FieldDocs for FlightConfig {
+    fn field_doc(path: &str) -> Option<&'static str> {
+        Self::get_field_docs(path).ok()
+    }
+}
 
-const EPSILON_FIELD_DOCS: &[(&str, &str)] = &[
-    ("start", "exploration rate at switch-on"),
-    ("floor", "exploration rate never falls below this"),
-    ("decay_s", "time constant of the decay, seconds"),
-    (
-        "persistence",
-        "probability that a random action repeats the previous one",
-    ),
-];
+/// `doc` as TOML comment lines of at most 78 columns.
+fn write_comment(out: &mut String, doc: &str) {
+    let mut line = String::new();
+    for word in doc.split_whitespace() {
+        if !line.is_empty() && line.len() + 1 + word.len() > 76 {
+            let _ = writeln!(out, "# {line}");
+            line.clear();
+        }
+        if !line.is_empty() {
+            line.push(' ');
+        }
+        line.push_str(word);
+    }
+    if !line.is_empty() {
+        let _ = writeln!(out, "# {line}");
+    }
+}
 
 fn write_table(out: &mut String, prefix: &str, table: &toml::map::Map<String, toml::Value>) {
     let mut subtables = vec![];
@@ -261,9 +272,9 @@ fn write_table(out: &mut String, prefix: &str, table: &toml::map::Map<String, to
         match value {
             toml::Value::Table(t) => subtables.push((path, t)),
             _ => {
-                let doc = field_doc(&path).unwrap_or("(undocumented)");
+                write_comment(out, field_doc(&path).unwrap_or("(undocumented)"));
                 // Writing to a String cannot fail.
-                let _ = writeln!(out, "{key} = {value}  # {doc}");
+                let _ = writeln!(out, "{key} = {value}");
             }
         }
     }

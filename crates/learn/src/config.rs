@@ -1,10 +1,11 @@
 //! Settings shared by every learner and by the DP baseline.
 
 use blimp_core::{FieldError, Fields};
+use documented::DocumentedFields;
 use serde::{Deserialize, Serialize};
 
 /// The task's reinforcement-learning constants.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
 pub struct LearnConfig {
     /// Discount factor gamma, shared by the Monte Carlo learners and the DP
@@ -43,25 +44,6 @@ impl Default for LearnConfig {
         }
     }
 }
-
-/// Documentation of every field of [`LearnConfig`], for `blimp config`.
-pub const FIELD_DOCS: &[(&str, &str)] = &[
-    ("gamma", "discount factor, dimensionless in (0, 1)"),
-    ("theta", "episode ends when gamma^p < theta, dimensionless"),
-    (
-        "safety_distance_m",
-        "beyond this |d| actions must satisfy d * a < 0, metres",
-    ),
-    (
-        "safety_lookahead_s",
-        "the rule also applies when d + v * this is beyond the distance, seconds",
-    ),
-    (
-        "safety_min_command",
-        "smallest inward command when the rule applies",
-    ),
-    ("control_period_s", "seconds between decisions"),
-];
 
 /// A learning constant that cannot work.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -116,5 +98,11 @@ impl LearnConfig {
             return fail("control_period_s", self.control_period_s, "must be > 0");
         }
         Ok(())
+    }
+}
+
+impl blimp_core::FieldDocs for LearnConfig {
+    fn field_doc(path: &str) -> Option<&'static str> {
+        Self::get_field_docs(path).ok()
     }
 }

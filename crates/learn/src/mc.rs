@@ -4,6 +4,7 @@
 
 pub use blimp_core::Decision;
 use blimp_core::{Controller, ControllerError, StateEstimate};
+use documented::DocumentedFields;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
@@ -40,7 +41,7 @@ pub trait QFunction {
 /// five, the paper's learning time (its Fig. 4 shows the same shape). The
 /// time constant and the persistence were chosen on development seeds; the
 /// measurements are in BENCHMARKS.md, "How the learner's defaults were chosen".
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
 pub struct EpsilonSchedule {
     /// Epsilon at t = 0.
@@ -66,6 +67,12 @@ impl Default for EpsilonSchedule {
             decay_s: 100.0,
             persistence: 0.7,
         }
+    }
+}
+
+impl blimp_core::FieldDocs for EpsilonSchedule {
+    fn field_doc(path: &str) -> Option<&'static str> {
+        Self::get_field_docs(path).ok()
     }
 }
 

@@ -6,12 +6,13 @@ use serde::{Deserialize, Serialize};
 
 use crate::mc::QFunction;
 use crate::returns::Return;
+use documented::DocumentedFields;
 
 /// The grid of the table. Defaults: `d` over the hall's range around a 2 m
 /// target in 0.25 m cells, `v` over +-0.5 m/s in 0.1 m/s cells, 17 actions in
 /// steps of 0.1: coarse enough that cells fill within the paper's run lengths,
 /// fine enough that the greedy action resolves the ~0.3 hover command.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
 pub struct TabularConfig {
     /// Lowest `d`, metres (cells below it are clamped into the first).
@@ -81,17 +82,6 @@ impl TabularConfig {
         )
     }
 }
-
-/// Documentation of every field of [`TabularConfig`], for `blimp config`.
-pub const FIELD_DOCS: &[(&str, &str)] = &[
-    ("d_min_m", "lowest d of the table, metres"),
-    ("d_max_m", "highest d of the table, metres"),
-    ("d_cells", "cells along d"),
-    ("v_min_mps", "lowest v of the table, m/s"),
-    ("v_max_mps", "highest v of the table, m/s"),
-    ("v_cells", "cells along v"),
-    ("actions", "actions evenly over [-0.8, 0.8]"),
-];
 
 /// The Q-table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -181,5 +171,11 @@ impl QFunction for TabularQ {
 
     fn samples(&self) -> usize {
         self.visited_cells()
+    }
+}
+
+impl blimp_core::FieldDocs for TabularConfig {
+    fn field_doc(path: &str) -> Option<&'static str> {
+        Self::get_field_docs(path).ok()
     }
 }

@@ -5,14 +5,15 @@
 //! factory hall with a 5 m ceiling (Sec. V). Where the paper gives no number,
 //! the reason for the value is written beside the field.
 
-use blimp_core::{FieldError, Fields};
+use blimp_core::{FieldDocs, FieldError, Fields};
+use documented::DocumentedFields;
 use serde::{Deserialize, Serialize};
 
 /// Standard gravity, m/s^2 (ISO 80000-3).
 pub const GRAVITY_MPS2: f64 = 9.80665;
 
 /// The complete simulator configuration.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimConfig {
     /// The envelope, its air and its mass.
@@ -57,7 +58,7 @@ impl Default for SimConfig {
 }
 
 /// The envelope: a prolate ellipsoid of helium, with the gondola below it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
 pub struct HullConfig {
     /// Envelope length, metres (paper, Sec. III: a commercial 1.8 m envelope).
@@ -122,7 +123,7 @@ impl Default for HullConfig {
 }
 
 /// The two gondola motors, oriented vertically (paper, Sec. VI).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
 pub struct MotorConfig {
     /// Number of thrust motors (paper: two, one each side of the gondola).
@@ -155,7 +156,7 @@ impl Default for MotorConfig {
 }
 
 /// Vertical air currents, modelled as an Ornstein-Uhlenbeck force.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
 pub struct GustConfig {
     /// Stationary standard deviation of the gust force, newtons. 3 mN is the
@@ -185,7 +186,7 @@ pub struct PayloadStep {
 }
 
 /// Slow changes of the static lift over a flight.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
 pub struct ScenarioConfig {
     /// Linear drift of the net lift, newtons per second (helium loss through the
@@ -196,7 +197,7 @@ pub struct ScenarioConfig {
 }
 
 /// The flight space.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
 pub struct HallConfig {
     /// Ceiling height above the floor, metres (paper, Sec. V: a 5 m factory hall).
@@ -210,7 +211,7 @@ impl Default for HallConfig {
 }
 
 /// The downward ultrasound range sensor.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
 pub struct SensorConfig {
     /// Readings per second, Hz (SRF08 and MaxBotix-class sensors: ~10 Hz).
@@ -432,82 +433,53 @@ impl SimConfig {
     }
 }
 
-/// Documentation of every field of [`SimConfig`], keyed by its dotted path, for `blimp config`.
-pub const FIELD_DOCS: &[(&str, &str)] = &[
-    ("hull.length_m", "envelope length, metres"),
-    ("hull.diameter_m", "largest envelope diameter, metres"),
-    (
-        "hull.gondola_drop_m",
-        "envelope underside to range sensor, metres",
-    ),
-    (
-        "hull.air_density_kg_m3",
-        "air density, kg/m^3 (ISA, 20 degC)",
-    ),
-    ("hull.helium_density_kg_m3", "lifting-gas density, kg/m^3"),
-    (
-        "hull.trim_net_lift_n",
-        "net static lift at trim, newtons (negative = heavy)",
-    ),
-    (
-        "hull.drag_coefficient",
-        "vertical drag coefficient on the area seen from above, dimensionless",
-    ),
-    ("hull.linear_damping_n_s_per_m", "linear damping, N s/m"),
-    ("motors.count", "number of thrust motors"),
-    (
-        "motors.max_thrust_per_motor_n",
-        "thrust of one motor at command 1.0, newtons",
-    ),
-    (
-        "motors.dead_zone",
-        "commands with |u| at or below this give no thrust, dimensionless",
-    ),
-    (
-        "motors.reverse_thrust_ratio",
-        "reverse thrust / forward thrust, dimensionless",
-    ),
-    ("motors.lag_s", "rotor-speed time constant, seconds"),
-    (
-        "gust.force_std_n",
-        "stationary std of the vertical gust force, newtons",
-    ),
-    ("gust.correlation_time_s", "gust correlation time, seconds"),
-    (
-        "scenario.lift_drift_n_per_s",
-        "drift of net lift, newtons per second",
-    ),
-    (
-        "scenario.payload_steps",
-        "list of { t_s = seconds, delta_lift_n = newtons }",
-    ),
-    ("hall.ceiling_m", "ceiling height above the floor, metres"),
-    ("sensor.rate_hz", "range readings per second, Hz"),
-    (
-        "sensor.noise_std_m",
-        "range noise std before quantisation, metres",
-    ),
-    ("sensor.resolution_m", "quantisation step, metres"),
-    ("sensor.min_range_m", "shortest range reported, metres"),
-    ("sensor.max_range_m", "longest range with an echo, metres"),
-    (
-        "sensor.spike_probability",
-        "probability of a spurious echo per reading",
-    ),
-    (
-        "sensor.dropout_probability",
-        "probability of a missing echo per reading",
-    ),
-    (
-        "integration_step_s",
-        "integration step of the dynamics, seconds",
-    ),
-    (
-        "start_height_m",
-        "sensor height above the floor at reset, metres",
-    ),
-    (
-        "terminate_on_collision",
-        "end the episode at a collision (true/false)",
-    ),
-];
+impl FieldDocs for SimConfig {
+    fn field_doc(path: &str) -> Option<&'static str> {
+        match path.split_once('.') {
+            Some(("hull", rest)) => HullConfig::field_doc(rest),
+            Some(("motors", rest)) => MotorConfig::field_doc(rest),
+            Some(("gust", rest)) => GustConfig::field_doc(rest),
+            Some(("scenario", rest)) => ScenarioConfig::field_doc(rest),
+            Some(("hall", rest)) => HallConfig::field_doc(rest),
+            Some(("sensor", rest)) => SensorConfig::field_doc(rest),
+            Some(_) => None,
+            None => Self::get_field_docs(path).ok(),
+        }
+    }
+}
+
+impl FieldDocs for HullConfig {
+    fn field_doc(path: &str) -> Option<&'static str> {
+        Self::get_field_docs(path).ok()
+    }
+}
+
+impl FieldDocs for MotorConfig {
+    fn field_doc(path: &str) -> Option<&'static str> {
+        Self::get_field_docs(path).ok()
+    }
+}
+
+impl FieldDocs for GustConfig {
+    fn field_doc(path: &str) -> Option<&'static str> {
+        Self::get_field_docs(path).ok()
+    }
+}
+
+impl FieldDocs for ScenarioConfig {
+    fn field_doc(path: &str) -> Option<&'static str> {
+        Self::get_field_docs(path).ok()
+    }
+}
+
+impl FieldDocs for HallConfig {
+    fn field_doc(path: &str) -> Option<&'static str> {
+        Self::get_field_docs(path).ok()
+    }
+}
+
+impl FieldDocs for SensorConfig {
+    fn field_doc(path: &str) -> Option<&'static str> {
+        Self::get_field_docs(path).ok()
+    }
+}

@@ -1,9 +1,10 @@
 //! Settings of the GP Q-function (`[gp]`), their checks and their documentation.
 
+use documented::DocumentedFields;
 use serde::{Deserialize, Serialize};
 
 /// Settings of the GP Q-function.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
 pub struct GpQConfig {
     /// Initial signal variance, in squared return units (returns over 11
@@ -124,45 +125,8 @@ impl Default for GpQConfig {
     }
 }
 
-/// Documentation of every field of [`GpQConfig`], for `blimp config`.
-pub const FIELD_DOCS: &[(&str, &str)] = &[
-    (
-        "signal_variance",
-        "initial signal variance, squared return units",
-    ),
-    (
-        "length_scales",
-        "initial length-scales of d (m), v (m/s), a",
-    ),
-    (
-        "noise_variance",
-        "initial noise variance, squared return units",
-    ),
-    ("noise_floor", "smallest noise variance a fit may reach"),
-    (
-        "min_length_scales",
-        "smallest fitted length-scales of d (m), v (m/s), a",
-    ),
-    (
-        "max_length_scales",
-        "largest fitted length-scales of d (m), v (m/s), a",
-    ),
-    ("budget", "most samples kept in the GP"),
-    (
-        "merge_distance",
-        "samples closer than this merge (paper: 0.01)",
-    ),
-    (
-        "candidates",
-        "grid candidates of the greedy search before refinement",
-    ),
-    (
-        "first_refit_returns",
-        "returns before the first hyperparameter fit",
-    ),
-    (
-        "refit_every_returns",
-        "returns between fits once grown (paper: 100)",
-    ),
-    ("fit_max_iterations", "most L-BFGS iterations per fit"),
-];
+impl blimp_core::FieldDocs for GpQConfig {
+    fn field_doc(path: &str) -> Option<&'static str> {
+        Self::get_field_docs(path).ok()
+    }
+}

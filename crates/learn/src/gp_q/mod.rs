@@ -27,7 +27,7 @@ mod config;
 mod greedy;
 mod model_file;
 
-pub use config::{GpQConfig, FIELD_DOCS};
+pub use config::GpQConfig;
 pub use model_file::{ModelError, ModelFile, MODEL_VERSION};
 
 /// Where hyperparameter fits run.
