@@ -529,8 +529,4 @@ impl Controller for DpController {
     }
 }
 
-impl blimp_core::FieldDocs for DpConfig {
-    fn field_doc(path: &str) -> Option<&'static str> {
-        Self::get_field_docs(path).ok()
-    }
-}
+blimp_core::field_docs_from_doc_comments!(DpConfig);

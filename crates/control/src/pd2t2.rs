@@ -139,8 +139,4 @@ impl Controller for Pd2T2 {
     }
 }
 
-impl blimp_core::FieldDocs for Pd2T2Gains {
-    fn field_doc(path: &str) -> Option<&'static str> {
-        Self::get_field_docs(path).ok()
-    }
-}
+blimp_core::field_docs_from_doc_comments!(Pd2T2Gains);

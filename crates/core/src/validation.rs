@@ -82,3 +82,20 @@ pub trait FieldDocs {
     /// `\n`; `None` if there is no such field.
     fn field_doc(path: &str) -> Option<&'static str>;
 }
+
+/// Implement [`FieldDocs`] for configuration sections without subsections
+/// from their doc comments: each type must derive `documented::DocumentedFields`
+/// (so an undocumented field does not compile), and the calling crate must
+/// depend on `documented`.
+#[macro_export]
+macro_rules! field_docs_from_doc_comments {
+    ($($section:ty),+ $(,)?) => {
+        $(
+            impl $crate::FieldDocs for $section {
+                fn field_doc(path: &str) -> Option<&'static str> {
+                    <$section as documented::DocumentedFields>::get_field_docs(path).ok()
+                }
+            }
+        )+
+    };
+}

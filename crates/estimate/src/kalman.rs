@@ -286,8 +286,4 @@ impl KalmanFilter {
     }
 }
 
-impl blimp_core::FieldDocs for FilterConfig {
-    fn field_doc(path: &str) -> Option<&'static str> {
-        Self::get_field_docs(path).ok()
-    }
-}
+blimp_core::field_docs_from_doc_comments!(FilterConfig);

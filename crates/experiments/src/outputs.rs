@@ -65,6 +65,16 @@ fn field(value: Option<f64>) -> String {
     value.map_or(String::new(), |v| v.to_string())
 }
 
+/// The columns both traces end with: `action`, `epsilon`, `random`, `samples`.
+fn what_was_done(d: &Decision) -> [String; 4] {
+    [
+        d.action.to_string(),
+        d.epsilon.to_string(),
+        u8::from(d.random).to_string(),
+        d.samples.to_string(),
+    ]
+}
+
 /// `trace.csv` of a learning flight on the simulator: one row per decision,
 /// with the true and estimated state at the tick that ended when it was taken.
 pub fn write_trace(path: &Path, decisions: &[Decision], truth: &TruthLog) -> anyhow::Result<()> {
@@ -89,18 +99,15 @@ pub fn write_trace(path: &Path, decisions: &[Decision], truth: &TruthLog) -> any
             at = Some(t);
         }
         let truth = at.and_then(|t| t.truth);
-        csv.write_record([
+        let state = [
             d.t_s.to_string(),
             field(truth.map(|t| t.height_m)),
             field(truth.map(|t| t.velocity_mps)),
             field(at.map(|t| t.estimate.height_m)),
             field(at.map(|t| t.estimate.velocity_mps)),
             d.state[0].to_string(),
-            d.action.to_string(),
-            d.epsilon.to_string(),
-            u8::from(d.random).to_string(),
-            d.samples.to_string(),
-        ])?;
+        ];
+        csv.write_record(state.into_iter().chain(what_was_done(d)))?;
     }
     csv.flush()?;
     Ok(())
@@ -114,15 +121,12 @@ pub fn write_decisions(path: &Path, decisions: &[Decision]) -> anyhow::Result<()
         "t_s", "d_m", "v_mps", "action", "epsilon", "random", "samples",
     ])?;
     for d in decisions {
-        csv.write_record([
+        let state = [
             d.t_s.to_string(),
             d.state[0].to_string(),
             d.state[1].to_string(),
-            d.action.to_string(),
-            d.epsilon.to_string(),
-            u8::from(d.random).to_string(),
-            d.samples.to_string(),
-        ])?;
+        ];
+        csv.write_record(state.into_iter().chain(what_was_done(d)))?;
     }
     csv.flush()?;
     Ok(())

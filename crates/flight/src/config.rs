@@ -237,11 +237,7 @@ pub fn field_doc(path: &str) -> Option<&'static str> {
     }
 }
 
-impl FieldDocs for FlightConfig {
-    fn field_doc(path: &str) -> Option<&'static str> {
-        Self::get_field_docs(path).ok()
-    }
-}
+blimp_core::field_docs_from_doc_comments!(FlightConfig);
 
 /// `doc` as TOML comment lines of at most 78 columns.
 fn write_comment(out: &mut String, doc: &str) {

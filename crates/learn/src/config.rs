@@ -101,8 +101,4 @@ impl LearnConfig {
     }
 }
 
-impl blimp_core::FieldDocs for LearnConfig {
-    fn field_doc(path: &str) -> Option<&'static str> {
-        Self::get_field_docs(path).ok()
-    }
-}
+blimp_core::field_docs_from_doc_comments!(LearnConfig);

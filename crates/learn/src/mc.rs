@@ -70,11 +70,7 @@ impl Default for EpsilonSchedule {
     }
 }
 
-impl blimp_core::FieldDocs for EpsilonSchedule {
-    fn field_doc(path: &str) -> Option<&'static str> {
-        Self::get_field_docs(path).ok()
-    }
-}
+blimp_core::field_docs_from_doc_comments!(EpsilonSchedule);
 
 impl EpsilonSchedule {
     /// Check every field (`epsilon.*`).

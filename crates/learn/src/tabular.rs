@@ -174,8 +174,4 @@ impl QFunction for TabularQ {
     }
 }
 
-impl blimp_core::FieldDocs for TabularConfig {
-    fn field_doc(path: &str) -> Option<&'static str> {
-        Self::get_field_docs(path).ok()
-    }
-}
+blimp_core::field_docs_from_doc_comments!(TabularConfig);

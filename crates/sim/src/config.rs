@@ -448,38 +448,11 @@ impl FieldDocs for SimConfig {
     }
 }
 
-impl FieldDocs for HullConfig {
-    fn field_doc(path: &str) -> Option<&'static str> {
-        Self::get_field_docs(path).ok()
-    }
-}
-
-impl FieldDocs for MotorConfig {
-    fn field_doc(path: &str) -> Option<&'static str> {
-        Self::get_field_docs(path).ok()
-    }
-}
-
-impl FieldDocs for GustConfig {
-    fn field_doc(path: &str) -> Option<&'static str> {
-        Self::get_field_docs(path).ok()
-    }
-}
-
-impl FieldDocs for ScenarioConfig {
-    fn field_doc(path: &str) -> Option<&'static str> {
-        Self::get_field_docs(path).ok()
-    }
-}
-
-impl FieldDocs for HallConfig {
-    fn field_doc(path: &str) -> Option<&'static str> {
-        Self::get_field_docs(path).ok()
-    }
-}
-
-impl FieldDocs for SensorConfig {
-    fn field_doc(path: &str) -> Option<&'static str> {
-        Self::get_field_docs(path).ok()
-    }
-}
+blimp_core::field_docs_from_doc_comments!(
+    HullConfig,
+    MotorConfig,
+    GustConfig,
+    ScenarioConfig,
+    HallConfig,
+    SensorConfig
+);

@@ -125,8 +125,4 @@ impl Default for GpQConfig {
     }
 }
 
-impl blimp_core::FieldDocs for GpQConfig {
-    fn field_doc(path: &str) -> Option<&'static str> {
-        Self::get_field_docs(path).ok()
-    }
-}
+blimp_core::field_docs_from_doc_comments!(GpQConfig);
