@@ -91,7 +91,7 @@ fn config_prints_documented_toml_that_loads_back() {
     let o = blimp(&["config"]);
     assert!(o.status.success());
     let text = String::from_utf8(o.stdout).expect("utf-8");
-    assert!(text.contains("[sim.hull]") && text.contains("# envelope length, metres"));
+    assert!(text.contains("[sim.hull]") && text.contains("# Envelope length, metres"));
     let dir = temp_dir("config");
     let path = dir.join("full.toml");
     std::fs::write(&path, &text).expect("write");

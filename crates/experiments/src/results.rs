@@ -382,3 +382,64 @@ impl FigureResult {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn same_width<R: FigureRow>(row: R) {
+        assert_eq!(row.values().len(), R::COLUMNS.len(), "{:?}", R::COLUMNS);
+    }
+
+    #[test]
+    fn every_row_has_a_value_per_column_and_missing_values_are_nan() {
+        let fig2 = Fig2Row {
+            t_s: 100.0,
+            gp_mean_error: 1.0,
+            gp_ci_low: 0.5,
+            gp_ci_high: 1.5,
+            tabular_mean_error: 2.0,
+            tabular_ci_low: 1.5,
+            tabular_ci_high: 2.5,
+            p_value: None,
+            gp_significantly_better: true,
+        };
+        assert!(fig2.values()[7].is_nan());
+        assert_eq!(fig2.values()[8], 1.0);
+        same_width(fig2);
+        same_width(Fig3Row {
+            t_s: 0.0,
+            mean_error: 1.0,
+            ci_low: 0.0,
+            ci_high: 2.0,
+        });
+        same_width(Fig4Row {
+            t_s: 1.0,
+            true_height_m: 0.5,
+            est_height_m: 0.5,
+            action: 0.3,
+            epsilon: 1.0,
+            random: false,
+        });
+        same_width(Fig5Row {
+            d_m: 0.0,
+            v_mps: 0.0,
+            learned_action: 0.1,
+            dp_action: 0.2,
+        });
+        let fig6 = Fig6Row {
+            seed: 7,
+            learned_rms_m: 0.2,
+            pd2t2_rms_m: 0.2,
+            rms_ratio: 1.0,
+            learned_settling_s: None,
+            pd2t2_settling_s: Some(40.0),
+            learned_overshoot_m: 0.1,
+            pd2t2_overshoot_m: 0.0,
+            collisions: 2,
+        };
+        assert!(fig6.values()[4].is_nan());
+        assert_eq!(fig6.values()[8], 2.0);
+        same_width(fig6);
+    }
+}
