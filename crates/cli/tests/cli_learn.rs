@@ -82,9 +82,20 @@ fn learn_writes_everything_reproducibly_and_its_model_flies() {
         "policy_error_vs_dp",
         "decision_p99_ms",
         "hyperparameters",
+        "hold_settled_rms_error_m",
+        "pd2t2_hold_settled_rms_error_m",
+        "dp_hold_rms_error_m",
+        "hold_ratio_to_dp",
     ] {
         assert!(summary.get(key).is_some(), "summary lacks {key}");
     }
+    let number = |key: &str| summary[key].as_f64().expect(key);
+    assert!(number("dp_hold_rms_error_m") > 0.0);
+    assert!(
+        (number("hold_ratio_to_dp") - number("hold_rms_error_m") / number("dp_hold_rms_error_m"))
+            .abs()
+            < 1e-12
+    );
     let curve = std::fs::read_to_string(dir.join("a").join("learning_curve.csv")).expect("curve");
     assert!(curve.lines().count() >= 4, "a point every 30 s: {curve}");
 
@@ -121,5 +132,58 @@ fn learn_writes_everything_reproducibly_and_its_model_flies() {
     ]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("not a blimp-rl model file"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_seed_study_reports_medians_the_worst_and_the_count_within_1_2x() {
+    let dir = fresh_dir("learn-seeds");
+    write_quick_config(&dir);
+    let out = dir.join("study");
+    let o = blimp(&[
+        "learn",
+        "--seconds",
+        "40",
+        "--hold-seconds",
+        "20",
+        "--seed",
+        "3",
+        "--seeds",
+        "3",
+        "--quiet",
+        "--out",
+        out.to_str().expect("utf-8"),
+        "--cache",
+        dir.join("cache").to_str().expect("utf-8"),
+        "--config",
+        dir.join("quick.toml").to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let study: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("seeds.json")).expect("seeds.json"))
+            .expect("json");
+    let per_seed = study["per_seed"].as_array().expect("per seed");
+    assert_eq!(study["seeds"], serde_json::json!([3, 4, 5]));
+    assert_eq!(per_seed.len(), 3);
+    let ratios: Vec<f64> = per_seed
+        .iter()
+        .map(|s| s["hold_ratio_to_pd2t2"].as_f64().expect("ratio"))
+        .collect();
+    let mut sorted = ratios.clone();
+    sorted.sort_by(f64::total_cmp);
+    assert_eq!(
+        study["median_hold_ratio_to_pd2t2"].as_f64(),
+        Some(sorted[1])
+    );
+    assert_eq!(study["worst_hold_ratio_to_pd2t2"].as_f64(), Some(sorted[2]));
+    let within = ratios.iter().filter(|r| **r <= 1.2).count() as u64;
+    assert_eq!(study["seeds_within_1_2x"].as_u64(), Some(within));
+    for s in per_seed {
+        for key in ["hold_ratio_to_dp", "dp_hold_rms_error_m"] {
+            assert!(s[key].as_f64().is_some(), "{key} missing in {s}");
+        }
+        // A 20 s hold has no settled part (it starts after 60 s): null, not 0.
+        assert!(s["hold_settled_rms_error_m"].is_null(), "{s}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -4,6 +4,7 @@
 //! same over many seeds with their medians.
 
 use std::path::Path;
+use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Context;
@@ -13,7 +14,7 @@ use blimp_flight::metrics::HoldSummary;
 use blimp_flight::FlightObserver;
 use blimp_learn::gp_q::{FitMode, FitRecord, GpQ, ModelFile};
 use blimp_learn::mc::{MonteCarloLearner, QFunction};
-use blimp_online::{hold_against_pd2t2, learn_online, Holds, OnlineRun, Schedule};
+use blimp_online::{dp_hold, hold_against_pd2t2, learn_online, Holds, OnlineRun, Schedule};
 use blimp_plot::time_series_with_panel;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -64,10 +65,21 @@ pub struct LearnSummary {
     pub pd2t2_hold_rms_error_m: f64,
     /// The learned hold's RMS over PD^2-T_2's.
     pub hold_ratio_to_pd2t2: f64,
+    /// RMS error of the learned hold after its first 60 s, metres.
+    pub hold_settled_rms_error_m: f64,
+    /// The same for PD^2-T_2, metres.
+    pub pd2t2_hold_settled_rms_error_m: f64,
+    /// RMS error of the DP policy's hold (same period, start, disturbances), metres.
+    pub dp_hold_rms_error_m: f64,
+    /// The learned hold's RMS over the DP's: the learner's quality apart
+    /// from what the control period allows.
+    pub hold_ratio_to_dp: f64,
     /// The learned hold's figures.
     pub hold: HoldSummary,
     /// PD^2-T_2's.
     pub pd2t2_hold: HoldSummary,
+    /// The DP policy's.
+    pub dp_hold: HoldSummary,
     /// Policy error vs DP at the end of learning.
     pub policy_error_vs_dp: f64,
     /// Median decision time, milliseconds.
@@ -90,7 +102,7 @@ pub struct LearnSummary {
 /// `watchers` (a progress bar, a live view) observe the learning flight.
 pub fn run_one(
     config: &Config,
-    dp: &DpPolicy,
+    dp: &Arc<DpPolicy>,
     reference: &[f64],
     settings: LearnSettings,
     seed: u64,
@@ -135,6 +147,13 @@ pub fn run_one(
         seed,
     )?;
     let ratio = holds.ratio();
+    let dp_summary = dp_hold(
+        config,
+        dp,
+        settings.hold_start_m,
+        settings.hold_seconds,
+        seed,
+    )?;
     let Holds {
         learned: hold_summary,
         learned_log: hold_log,
@@ -199,8 +218,13 @@ pub fn run_one(
         hold_collisions: hold_summary.collisions,
         pd2t2_hold_rms_error_m: pd_summary.rms_error_m,
         hold_ratio_to_pd2t2: ratio,
+        hold_settled_rms_error_m: hold_summary.rms_error_settled_m,
+        pd2t2_hold_settled_rms_error_m: pd_summary.rms_error_settled_m,
+        dp_hold_rms_error_m: dp_summary.rms_error_m,
+        hold_ratio_to_dp: hold_summary.rms_error_m / dp_summary.rms_error_m,
         hold: hold_summary,
         pd2t2_hold: pd_summary,
+        dp_hold: dp_summary,
         policy_error_vs_dp: final_error,
         decision_p50_ms: percentile(&decision_ms, 0.5),
         decision_p99_ms: percentile(&decision_ms, 0.99),
@@ -226,6 +250,14 @@ pub struct SeedFigures {
     pub pd2t2_hold_rms_error_m: f64,
     /// Their ratio.
     pub hold_ratio_to_pd2t2: f64,
+    /// RMS error of the learned hold after its first 60 s, metres.
+    pub hold_settled_rms_error_m: f64,
+    /// The same for PD^2-T_2, metres.
+    pub pd2t2_hold_settled_rms_error_m: f64,
+    /// RMS error of the DP policy's hold, metres.
+    pub dp_hold_rms_error_m: f64,
+    /// The learned hold's RMS over the DP's.
+    pub hold_ratio_to_dp: f64,
     /// Contacts while learning.
     pub collisions: u32,
     /// Contacts during the learned hold.
@@ -249,8 +281,23 @@ pub struct SeedStudy {
     pub median_hold_rms_error_m: f64,
     /// Median over seeds of PD^2-T_2's, metres.
     pub median_pd2t2_hold_rms_error_m: f64,
-    /// Median over seeds of the per-seed ratio.
+    /// Median over seeds of the per-seed ratio (the median of the ratios,
+    /// not the ratio of the medians).
     pub median_hold_ratio_to_pd2t2: f64,
+    /// The largest per-seed ratio.
+    pub worst_hold_ratio_to_pd2t2: f64,
+    /// Seeds whose ratio is at most 1.2.
+    pub seeds_within_1_2x: usize,
+    /// Median over seeds of the settled hold RMS (after 60 s), metres.
+    pub median_hold_settled_rms_error_m: f64,
+    /// Median over seeds of PD^2-T_2's settled hold RMS, metres.
+    pub median_pd2t2_hold_settled_rms_error_m: f64,
+    /// Median over seeds of the DP hold's RMS, metres.
+    pub median_dp_hold_rms_error_m: f64,
+    /// Median over seeds of the per-seed ratio to the DP.
+    pub median_hold_ratio_to_dp: f64,
+    /// The largest per-seed ratio to the DP.
+    pub worst_hold_ratio_to_dp: f64,
     /// Contacts while learning, all seeds.
     pub collisions_learning: u32,
     /// Contacts in the learned holds, all seeds.
@@ -263,7 +310,7 @@ pub struct SeedStudy {
 /// and write their figures and medians to `out/seeds.json`.
 pub fn study(
     config: &Config,
-    dp: &DpPolicy,
+    dp: &Arc<DpPolicy>,
     reference: &[f64],
     settings: LearnSettings,
     seeds: &[u64],
@@ -279,12 +326,30 @@ pub fn study(
         })
         .collect::<anyhow::Result<_>>()?;
     let field = |f: fn(&LearnSummary) -> f64| median(&summaries.iter().map(f).collect::<Vec<_>>());
+    // NaN-aware: a NaN ratio (a hold that could not be scored) is the worst.
+    let worst = |f: fn(&LearnSummary) -> f64| {
+        summaries
+            .iter()
+            .map(f)
+            .max_by(|a, b| a.total_cmp(b))
+            .unwrap_or(f64::NAN)
+    };
     let report = SeedStudy {
         seconds: settings.seconds,
         seeds: seeds.to_vec(),
         median_hold_rms_error_m: field(|s| s.hold_rms_error_m),
         median_pd2t2_hold_rms_error_m: field(|s| s.pd2t2_hold_rms_error_m),
         median_hold_ratio_to_pd2t2: field(|s| s.hold_ratio_to_pd2t2),
+        worst_hold_ratio_to_pd2t2: worst(|s| s.hold_ratio_to_pd2t2),
+        seeds_within_1_2x: summaries
+            .iter()
+            .filter(|s| s.hold_ratio_to_pd2t2 <= 1.2)
+            .count(),
+        median_hold_settled_rms_error_m: field(|s| s.hold_settled_rms_error_m),
+        median_pd2t2_hold_settled_rms_error_m: field(|s| s.pd2t2_hold_settled_rms_error_m),
+        median_dp_hold_rms_error_m: field(|s| s.dp_hold_rms_error_m),
+        median_hold_ratio_to_dp: field(|s| s.hold_ratio_to_dp),
+        worst_hold_ratio_to_dp: worst(|s| s.hold_ratio_to_dp),
         collisions_learning: summaries.iter().map(|s| s.collisions).sum(),
         collisions_hold: summaries.iter().map(|s| s.hold_collisions).sum(),
         per_seed: summaries
@@ -294,6 +359,10 @@ pub fn study(
                 hold_rms_error_m: s.hold_rms_error_m,
                 pd2t2_hold_rms_error_m: s.pd2t2_hold_rms_error_m,
                 hold_ratio_to_pd2t2: s.hold_ratio_to_pd2t2,
+                hold_settled_rms_error_m: s.hold_settled_rms_error_m,
+                pd2t2_hold_settled_rms_error_m: s.pd2t2_hold_settled_rms_error_m,
+                dp_hold_rms_error_m: s.dp_hold_rms_error_m,
+                hold_ratio_to_dp: s.hold_ratio_to_dp,
                 collisions: s.collisions,
                 hold_collisions: s.hold_collisions,
                 policy_error_vs_dp: s.policy_error_vs_dp,

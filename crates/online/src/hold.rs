@@ -2,6 +2,9 @@
 //! from the same start on the same disturbances (the paper's Fig. 6, and the
 //! score of every `blimp learn`).
 
+use std::sync::Arc;
+
+use blimp_baseline::{DpController, DpPolicy};
 use blimp_control::Pd2T2;
 use blimp_core::Controller;
 use blimp_flight::config::Config;
@@ -68,4 +71,21 @@ fn hold(
     let mut log = TruthLog::default();
     let summary = fly_scored(config, controller, seconds, seed, &mut [&mut log])?;
     Ok((summary, log))
+}
+
+/// The DP policy's hold from the same start on the same seed: the best any
+/// policy at the learner's control period can do on these disturbances, so
+/// that the learner's quality shows apart from the period's limit.
+pub fn dp_hold(
+    config: &Config,
+    dp: &Arc<DpPolicy>,
+    start_m: f64,
+    seconds: f64,
+    seed: u64,
+) -> Result<HoldSummary, OnlineError> {
+    let mut hold_config = config.clone();
+    hold_config.sim.start_height_m = start_m;
+    hold_config.validate("--hold-start")?;
+    let mut controller = DpController::new(Arc::clone(dp));
+    Ok(hold(&hold_config, &mut controller, seconds, seed)?.0)
 }

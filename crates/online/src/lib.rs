@@ -10,7 +10,8 @@
 //! * [`online`]: one learning flight from switch-on on the simulator
 //!   ([`learn_online`]).
 //! * [`hold`]: the frozen policy and PD^2-T_2 flown from the same start on
-//!   the same disturbances ([`hold_against_pd2t2`]).
+//!   the same disturbances ([`hold_against_pd2t2`]), and the DP policy's
+//!   hold, the yardstick at the learner's control period ([`dp_hold`]).
 //! * [`pilot`]: the supervisor that flies the learner on a gondola: failsafe
 //!   while the link is down, learning paused and resumed, checkpoints, and
 //!   resuming from one ([`Pilot`], [`Checkpoint`]).
@@ -43,7 +44,7 @@ pub mod observers;
 pub mod online;
 pub mod pilot;
 
-pub use hold::{hold_against_pd2t2, Holds};
+pub use hold::{dp_hold, hold_against_pd2t2, Holds};
 pub use observers::{CurvePoint, DecisionLog, LearningCurve, TruthLog};
 pub use online::{learn_online, OnlineError, OnlineRun, Schedule};
 pub use pilot::{Checkpoint, CheckpointError, Pilot, PilotSettings, FAILSAFE_COMMAND};

@@ -33,7 +33,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
             args.cache.display()
         );
     }
-    let dp = dp_policy(&config, &args.cache)?;
+    let dp = std::sync::Arc::new(dp_policy(&config, &args.cache)?);
     let reference = dp_reference(&dp);
     let settings = LearnSettings {
         seconds: args.seconds,
@@ -76,7 +76,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
 
 fn print_summary(summary: &LearnSummary, out: &std::path::Path) {
     println!(
-        "learned {:.0} s (seed {}): {} samples, {} collisions, policy error vs DP {:.1}; hold RMS {:.3} m vs PD^2-T_2 {:.3} m ({:.2}x), {} hold collisions; decision p99 {:.2} ms; wrote {}",
+        "learned {:.0} s (seed {}): {} samples, {} collisions, policy error vs DP {:.1}; hold RMS {:.3} m vs PD^2-T_2 {:.3} m ({:.2}x) and DP {:.3} m ({:.2}x), {} hold collisions; decision p99 {:.2} ms; wrote {}",
         summary.seconds,
         summary.seed,
         summary.samples,
@@ -85,6 +85,8 @@ fn print_summary(summary: &LearnSummary, out: &std::path::Path) {
         summary.hold_rms_error_m,
         summary.pd2t2_hold_rms_error_m,
         summary.hold_ratio_to_pd2t2,
+        summary.dp_hold_rms_error_m,
+        summary.hold_ratio_to_dp,
         summary.hold_collisions,
         summary.decision_p99_ms,
         out.display()
