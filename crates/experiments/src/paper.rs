@@ -176,9 +176,24 @@ pub fn run(config: &Config, settings: &ExperimentSettings) -> anyhow::Result<Vec
     if settings.runs == 0 {
         anyhow::bail!("--runs must be at least 1");
     }
+    if settings
+        .seed
+        .checked_add(settings.runs as u64 - 1)
+        .is_none()
+    {
+        anyhow::bail!(
+            "--seed {} with --runs {} runs past the largest seed, {}",
+            settings.seed,
+            settings.runs,
+            u64::MAX
+        );
+    }
     if let Some(s) = settings.seconds {
-        if !(s.is_finite() && s >= 1.0) {
-            anyhow::bail!("--seconds must be a number of at least 1, not {s}");
+        if !(s >= 1.0 && s <= blimp_flight::LONGEST_FLIGHT_S) {
+            anyhow::bail!(
+                "--seconds must be a number in [1, {}], not {s}",
+                blimp_flight::LONGEST_FLIGHT_S
+            );
         }
     }
     if settings.fig2_refit_every == 0 {

@@ -6,6 +6,11 @@ use blimp_core::{
 };
 use blimp_estimate::{KalmanFilter, ReadingOutcome};
 
+/// The longest flight the loop flies, seconds: 1e7 s (116 days), ten times
+/// the paper's longest run (1,000,000 steps of 1 s, Sec. VI-A). It keeps a
+/// mistyped duration from running for ever and every tick count finite.
+pub const LONGEST_FLIGHT_S: f64 = 1e7;
+
 /// What to fly: for how long, with which seed, to which altitude.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FlightPlan {
@@ -176,9 +181,9 @@ pub fn fly<E: Env + GroundTruth>(
     observers: &mut [&mut dyn FlightObserver],
 ) -> Result<FlightOutcome, FlightError> {
     let spec = env.spec();
-    if plan.seconds.is_nan() || plan.seconds < 0.0 || plan.seconds.is_infinite() {
+    if !(0.0..=LONGEST_FLIGHT_S).contains(&plan.seconds) {
         return Err(FlightError::Plan(format!(
-            "seconds = {} must be a finite number >= 0",
+            "seconds = {} must be in [0, {LONGEST_FLIGHT_S}]",
             plan.seconds
         )));
     }

@@ -38,5 +38,5 @@ pub mod tuning;
 
 pub use flight_loop::{
     fly, DecisionEvent, Fanout, FlightError, FlightObserver, FlightOutcome, FlightPlan,
-    ObserverError, TickRecord,
+    ObserverError, TickRecord, LONGEST_FLIGHT_S,
 };

@@ -22,6 +22,24 @@ use serde::{Deserialize, Serialize};
 use crate::protocol::{encode, Frame, LinkCounters, Message, Receiver, VERSION};
 use crate::transport::Transport;
 
+/// The slowest a link may run against real time: 100 times slower. A tick
+/// then lasts 10 s of wall time; any slower and a stop request (Ctrl-C,
+/// SIGTERM) waits minutes for the tick to end.
+pub const SPEED_MIN: f64 = 0.01;
+/// The fastest a link may run against real time. At 1000x a 0.1 s tick is
+/// 0.1 ms of wall time, already below what a UDP round trip and a decision
+/// take on a small computer; beyond it every tick misses its deadline.
+pub const SPEED_MAX: f64 = 1000.0;
+/// The longest link timeout or failsafe timeout, seconds: a minute of
+/// silence is an outage by any measure; a longer timeout would in effect
+/// switch the failsafe off.
+pub const TIMEOUT_MAX_S: f64 = 60.0;
+
+/// `value` is a finite speed-up in [[`SPEED_MIN`], [`SPEED_MAX`]].
+pub fn speed_is_valid(value: f64) -> bool {
+    (SPEED_MIN..=SPEED_MAX).contains(&value)
+}
+
 /// Settings of the controller's side of the link.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -119,15 +137,15 @@ impl GondolaEnv {
         config: LinkConfig,
         stop: Arc<AtomicBool>,
     ) -> Result<GondolaEnv, EnvError> {
-        if !(config.speed.is_finite() && config.speed > 0.0) {
+        if !speed_is_valid(config.speed) {
             return Err(EnvError::Invalid(format!(
-                "link speed {} must be a positive number",
+                "link speed {} must be in [{SPEED_MIN}, {SPEED_MAX}] times real time",
                 config.speed
             )));
         }
-        if !(config.link_timeout_s.is_finite() && config.link_timeout_s > 0.0) {
+        if !(config.link_timeout_s > 0.0 && config.link_timeout_s <= TIMEOUT_MAX_S) {
             return Err(EnvError::Invalid(format!(
-                "link_timeout_s {} must be a positive number",
+                "link_timeout_s {} must be in (0, {TIMEOUT_MAX_S}] seconds",
                 config.link_timeout_s
             )));
         }

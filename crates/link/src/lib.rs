@@ -14,7 +14,10 @@ pub mod protocol;
 pub mod server;
 pub mod transport;
 
-pub use gondola::{GondolaEnv, GondolaInfo, LinkConfig, LinkHealth};
+pub use gondola::{
+    speed_is_valid, GondolaEnv, GondolaInfo, LinkConfig, LinkHealth, SPEED_MAX, SPEED_MIN,
+    TIMEOUT_MAX_S,
+};
 pub use protocol::{LinkCounters, Message};
 pub use server::{serve, ServerOptions, ServerReport};
 pub use transport::{LinkAddress, LinkError, Transport};

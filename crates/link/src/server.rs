@@ -82,10 +82,19 @@ pub fn serve(
     options: &ServerOptions,
     stop: &Arc<AtomicBool>,
 ) -> Result<ServerReport, ServerError> {
-    if !(options.speed.is_finite() && options.speed > 0.0) {
+    if !crate::gondola::speed_is_valid(options.speed) {
         return Err(ServerError::Option(format!(
-            "--speed {} must be a positive number",
-            options.speed
+            "--speed {} must be in [{}, {}] times real time",
+            options.speed,
+            crate::gondola::SPEED_MIN,
+            crate::gondola::SPEED_MAX
+        )));
+    }
+    let timeout_max = crate::gondola::TIMEOUT_MAX_S;
+    if !(options.failsafe_timeout_s > 0.0 && options.failsafe_timeout_s <= timeout_max) {
+        return Err(ServerError::Option(format!(
+            "--failsafe-timeout {} must be in (0, {timeout_max}] seconds",
+            options.failsafe_timeout_s
         )));
     }
     if !(COMMAND_MIN..=COMMAND_MAX).contains(&options.failsafe_command) {

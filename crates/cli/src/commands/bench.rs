@@ -18,11 +18,17 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
                 .with_context(|| format!("--sizes: `{s}` is not a whole number"))
         })
         .collect::<anyhow::Result<_>>()?;
-    if sizes.iter().any(|n| *n < 2) {
-        bail!("--sizes: every size must be at least 2 samples");
+    // 10,000 samples make an 800 MB covariance factor, a third of a small
+    // machine's memory; the learner's budget is 2,000.
+    const LARGEST: usize = 10_000;
+    if let Some(n) = sizes.iter().find(|n| !(2..=LARGEST).contains(*n)) {
+        bail!("--sizes: {n} is not between 2 and {LARGEST} samples");
     }
-    if args.repeats < 10 {
-        bail!("--repeats must be at least 10 for a p99 to mean anything");
+    if !(10..=1_000_000).contains(&args.repeats) {
+        bail!(
+            "--repeats {} must be between 10 (for a p99 to mean anything) and 1000000",
+            args.repeats
+        );
     }
     let mut results = Vec::new();
     for n in sizes {

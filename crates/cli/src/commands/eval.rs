@@ -22,8 +22,12 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
     if args.seeds == 0 {
         bail!("--seeds must be at least 1");
     }
-    if !(args.seconds.is_finite() && args.seconds > 0.0) {
-        bail!("--seconds must be a positive number, not {}", args.seconds);
+    if !(args.seconds > 0.0 && args.seconds <= blimp_flight::LONGEST_FLIGHT_S) {
+        bail!(
+            "--seconds must be a number in (0, {}], not {}",
+            blimp_flight::LONGEST_FLIGHT_S,
+            args.seconds
+        );
     }
     let spec: ControllerSpec = args.controller.parse()?;
     let mut controller = spec.build(BuildContext {

@@ -83,14 +83,26 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     let wall = Instant::now();
     let config = Config::load_or_default(args.config.as_deref())?;
     let address: LinkAddress = args.link.parse()?;
-    for (name, value, least) in [
-        ("--seconds", args.seconds, 0.0),
-        ("--hold-seconds", args.hold_seconds, 0.0),
-        ("--checkpoint-every", args.checkpoint_every, 1.0),
-        ("--link-timeout", args.link_timeout, 0.1),
+    const LONGEST_S: f64 = blimp_flight::LONGEST_FLIGHT_S;
+    for (name, value, least, most) in [
+        ("--seconds", args.seconds, 0.0, LONGEST_S),
+        ("--hold-seconds", args.hold_seconds, 0.0, LONGEST_S),
+        ("--checkpoint-every", args.checkpoint_every, 1.0, LONGEST_S),
+        (
+            "--link-timeout",
+            args.link_timeout,
+            0.1,
+            blimp_link::TIMEOUT_MAX_S,
+        ),
+        (
+            "--speed",
+            args.speed,
+            blimp_link::SPEED_MIN,
+            blimp_link::SPEED_MAX,
+        ),
     ] {
-        if !(value.is_finite() && value >= least) {
-            anyhow::bail!("{name} must be a number of at least {least}, not {value}");
+        if !(value >= least && value <= most) {
+            anyhow::bail!("{name} must be a number in [{least}, {most}], not {value}");
         }
     }
     let resumed = match args.resume.as_deref() {

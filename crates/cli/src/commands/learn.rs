@@ -16,12 +16,31 @@ use crate::cli::LearnArgs;
 
 pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
     let config = Config::load_or_default(args.config.as_deref())?;
-    if !(args.seconds.is_finite() && args.seconds > 0.0) {
-        anyhow::bail!("--seconds must be a positive number, not {}", args.seconds);
+    const LONGEST_S: f64 = blimp_flight::LONGEST_FLIGHT_S;
+    if !(args.seconds > 0.0 && args.seconds <= LONGEST_S) {
+        anyhow::bail!(
+            "--seconds must be a number in (0, {LONGEST_S}], not {}",
+            args.seconds
+        );
+    }
+    // The hold is what a run is scored by: it needs at least a second.
+    if !(args.hold_seconds >= 1.0 && args.hold_seconds <= LONGEST_S) {
+        anyhow::bail!(
+            "--hold-seconds must be a number in [1, {LONGEST_S}], not {}",
+            args.hold_seconds
+        );
     }
     if args.seeds == 0 {
         anyhow::bail!("--seeds must be at least 1");
     }
+    let Some(last_seed) = args.seed.checked_add(args.seeds - 1) else {
+        anyhow::bail!(
+            "--seed {} with --seeds {} runs past the largest seed, {}",
+            args.seed,
+            args.seeds,
+            u64::MAX
+        );
+    };
     let out = args
         .out
         .clone()
@@ -41,7 +60,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
         hold_start_m: args.hold_start,
     };
     if args.seeds > 1 {
-        let seeds: Vec<u64> = (args.seed..args.seed + args.seeds).collect();
+        let seeds: Vec<u64> = (args.seed..=last_seed).collect();
         let report = study(&config, &dp, &reference, settings, &seeds, &out)?;
         println!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(ExitCode::SUCCESS);

@@ -18,10 +18,19 @@ pub fn run(args: &SimServerArgs) -> anyhow::Result<ExitCode> {
         .with_context(|| format!("--listen `{}` is not HOST:PORT", args.listen))?
         .next()
         .with_context(|| format!("--listen `{}` resolves to no address", args.listen))?;
-    if !(args.failsafe_timeout.is_finite() && args.failsafe_timeout > 0.0) {
+    if !(args.failsafe_timeout > 0.0 && args.failsafe_timeout <= blimp_link::TIMEOUT_MAX_S) {
         anyhow::bail!(
-            "--failsafe-timeout {} must be a positive number of seconds",
-            args.failsafe_timeout
+            "--failsafe-timeout {} must be in (0, {}] seconds",
+            args.failsafe_timeout,
+            blimp_link::TIMEOUT_MAX_S
+        );
+    }
+    if !blimp_link::speed_is_valid(args.speed) {
+        anyhow::bail!(
+            "--speed {} must be in [{}, {}] times real time",
+            args.speed,
+            blimp_link::SPEED_MIN,
+            blimp_link::SPEED_MAX
         );
     }
     if let Some(parent) = args.truth.parent().filter(|p| !p.as_os_str().is_empty()) {
