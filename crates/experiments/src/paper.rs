@@ -189,7 +189,7 @@ pub fn run(config: &Config, settings: &ExperimentSettings) -> anyhow::Result<Vec
         );
     }
     if let Some(s) = settings.seconds {
-        if !(s >= 1.0 && s <= blimp_flight::LONGEST_FLIGHT_S) {
+        if !(1.0..=blimp_flight::LONGEST_FLIGHT_S).contains(&s) {
             anyhow::bail!(
                 "--seconds must be a number in [1, {}], not {s}",
                 blimp_flight::LONGEST_FLIGHT_S

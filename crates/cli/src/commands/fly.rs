@@ -101,7 +101,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
             blimp_link::SPEED_MAX,
         ),
     ] {
-        if !(value >= least && value <= most) {
+        if !(least..=most).contains(&value) {
             anyhow::bail!("{name} must be a number in [{least}, {most}], not {value}");
         }
     }

@@ -24,7 +24,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
         );
     }
     // The hold is what a run is scored by: it needs at least a second.
-    if !(args.hold_seconds >= 1.0 && args.hold_seconds <= LONGEST_S) {
+    if !(1.0..=LONGEST_S).contains(&args.hold_seconds) {
         anyhow::bail!(
             "--hold-seconds must be a number in [1, {LONGEST_S}], not {}",
             args.hold_seconds
