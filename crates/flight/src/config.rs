@@ -349,5 +349,21 @@ mod tests {
         assert!(m.contains("flight.target_m = 7"), "{m}");
         let m = message("[filter]\ngate_sigma = -2.0\n");
         assert!(m.contains("filter.gate_sigma = -2"), "{m}");
+        // Values that used to hang or exhaust memory (issue 13, "Config").
+        let m = message("[learn]\ngamma = 0.999999\n");
+        assert!(
+            m.contains("learn.gamma = 0.999999") && m.contains("1000 steps"),
+            "{m}"
+        );
+        let m = message("[learn]\ncontrol_period_s = 1e6\n");
+        assert!(m.contains("learn.control_period_s = 1000000"), "{m}");
+        let m = message("[gp]\ncandidates = 100000000\n");
+        assert!(m.contains("gp.candidates = 100000000"), "{m}");
+        let m = message("[gp]\nbudget = 1000000\n");
+        assert!(m.contains("gp.budget = 1000000"), "{m}");
+        let m = message("[tabular]\nd_min_m = -inf\n");
+        assert!(m.contains("tabular.d_min_m = -inf"), "{m}");
+        let m = message("[tabular]\nd_cells = 1000000000\n");
+        assert!(m.contains("tabular.d_cells = 1000000000"), "{m}");
     }
 }

@@ -54,6 +54,9 @@ pub enum LearnConfigError {
     Invalid(#[from] FieldError),
 }
 
+/// The longest episode (rewards per return) that `gamma` and `theta` may give.
+const MAX_EPISODE_STEPS: f64 = 1000.0;
+
 impl LearnConfig {
     /// The safety rule these settings describe.
     pub fn safety(&self) -> crate::safety::SafetyRule {
@@ -77,6 +80,16 @@ impl LearnConfig {
         if !(self.theta > 0.0 && self.theta < 1.0) {
             return fail("theta", self.theta, "must be in (0, 1)");
         }
+        // Every return sums this many rewards and the window holds as many
+        // transitions: 1000 (about 17 minutes at 1 s) keeps both bounded;
+        // the paper's gamma 0.8 and theta 0.1 give 11.
+        if self.theta.ln() / self.gamma.ln() > MAX_EPISODE_STEPS {
+            return fail(
+                "gamma",
+                self.gamma,
+                "with theta gives episodes longer than 1000 steps (gamma^p < theta needs p <= 1000)",
+            );
+        }
         if !(self.safety_distance_m.is_finite() && self.safety_distance_m > 0.0) {
             return fail("safety_distance_m", self.safety_distance_m, "must be > 0");
         }
@@ -94,8 +107,12 @@ impl LearnConfig {
                 "must be in [0, 0.8]",
             );
         }
-        if !(self.control_period_s.is_finite() && self.control_period_s > 0.0) {
-            return fail("control_period_s", self.control_period_s, "must be > 0");
+        if !(self.control_period_s > 0.0 && self.control_period_s <= 10.0) {
+            return fail(
+                "control_period_s",
+                self.control_period_s,
+                "must be in (0, 10] seconds (the paper's best is 1 s; at 10 s the blimp crosses the hall between two decisions)",
+            );
         }
         Ok(())
     }

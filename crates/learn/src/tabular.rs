@@ -68,6 +68,16 @@ impl TabularConfig {
             self.actions >= 2,
             "must be at least 2",
         )?;
+        fields.require("d_min_m", self.d_min_m, true, "must be finite")?;
+        fields.require("v_min_mps", self.v_min_mps, true, "must be finite")?;
+        // One value and one count per cell: 1e7 cells are 160 MB.
+        let cells = (self.d_cells as f64) * (self.v_cells as f64) * (self.actions as f64);
+        fields.require(
+            "d_cells",
+            count(self.d_cells),
+            cells <= 1e7,
+            "times v_cells times actions must be at most 1e7 cells",
+        )?;
         fields.require(
             "d_max_m",
             self.d_max_m,

@@ -82,8 +82,8 @@ impl GpQConfig {
         fields.require(
             "budget",
             self.budget as f64,
-            self.budget >= 1,
-            "must be at least 1",
+            (1..=10_000).contains(&self.budget),
+            "must be between 1 and 10000 (10000 samples make an 800 MB factor)",
         )?;
         fields.require(
             "merge_distance",
@@ -94,14 +94,20 @@ impl GpQConfig {
         fields.require(
             "candidates",
             self.candidates as f64,
-            self.candidates >= 3,
-            "must be at least 3",
+            (3..=1001).contains(&self.candidates),
+            "must be between 3 and 1001 (1001 resolves the action to 0.0016)",
         )?;
         fields.require(
             "refit_every_returns",
             count(self.refit_every_returns),
             self.refit_every_returns >= 1,
             "must be at least 1",
+        )?;
+        fields.require(
+            "fit_max_iterations",
+            count(self.fit_max_iterations),
+            self.fit_max_iterations <= 10_000,
+            "must be at most 10000",
         )
     }
 }
