@@ -88,6 +88,15 @@ pub enum CheckpointError {
         #[source]
         source: std::io::Error,
     },
+    /// The model in the file carries settings that cannot work.
+    #[error("checkpoint {path}: its model")]
+    ModelSettings {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        #[source]
+        source: blimp_learn::gp_q::ModelError,
+    },
     /// The GP in the file cannot be rebuilt.
     #[error("checkpoint {path}: the GP cannot be rebuilt")]
     Model {
@@ -151,11 +160,24 @@ impl Checkpoint {
             });
         }
         let checkpoint: Checkpoint = serde_json::from_value(value).map_err(damaged)?;
+        let settings = |source: blimp_core::FieldError| CheckpointError::Settings {
+            path: path.clone(),
+            source: source.into(),
+        };
+        checkpoint.epsilon.validate().map_err(settings)?;
+        let fields = blimp_core::Fields::section("checkpoint");
+        fields
+            .require(
+                "learning_s",
+                checkpoint.learning_s,
+                checkpoint.learning_s >= 0.0,
+                "must be >= 0",
+            )
+            .map_err(settings)?;
         checkpoint
             .model
-            .learn
-            .validate()
-            .map_err(|source| CheckpointError::Settings {
+            .check(&path.display().to_string())
+            .map_err(|source| CheckpointError::ModelSettings {
                 path: path.clone(),
                 source,
             })?;

@@ -274,6 +274,12 @@ fn a_damaged_checkpoint_is_refused_and_left_untouched() {
     let truncated = &good[..good.len() / 2];
     let mut bad_settings: serde_json::Value = serde_json::from_slice(&good).expect("json");
     bad_settings["model"]["learn"]["gamma"] = serde_json::json!(2.0);
+    let mut bad_epsilon: serde_json::Value = serde_json::from_slice(&good).expect("json");
+    bad_epsilon["epsilon"]["start"] = serde_json::json!(5.0);
+    let mut bad_time: serde_json::Value = serde_json::from_slice(&good).expect("json");
+    bad_time["learning_s"] = serde_json::json!(-1e308);
+    let mut bad_candidates: serde_json::Value = serde_json::from_slice(&good).expect("json");
+    bad_candidates["model"]["gp_q"]["candidates"] = serde_json::json!(1_000_000_000u64);
     let mut other_version: serde_json::Value = serde_json::from_slice(&good).expect("json");
     other_version["version"] = serde_json::json!(99);
     type Expected = fn(&CheckpointError) -> bool;
@@ -282,7 +288,16 @@ fn a_damaged_checkpoint_is_refused_and_left_untouched() {
             matches!(e, CheckpointError::Damaged { .. })
         }),
         (serde_json::to_vec(&bad_settings).expect("json"), |e| {
+            matches!(e, CheckpointError::ModelSettings { .. })
+        }),
+        (serde_json::to_vec(&bad_epsilon).expect("json"), |e| {
             matches!(e, CheckpointError::Settings { .. })
+        }),
+        (serde_json::to_vec(&bad_time).expect("json"), |e| {
+            matches!(e, CheckpointError::Settings { .. })
+        }),
+        (serde_json::to_vec(&bad_candidates).expect("json"), |e| {
+            matches!(e, CheckpointError::ModelSettings { .. })
         }),
         (serde_json::to_vec(&other_version).expect("json"), |e| {
             matches!(e, CheckpointError::Version { version: 99, .. })

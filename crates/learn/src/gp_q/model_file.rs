@@ -65,6 +65,24 @@ pub enum ModelError {
         /// What is wrong.
         source: crate::LearnConfigError,
     },
+    /// The Q-function settings in it cannot work.
+    #[error("model file {path}: invalid Q-function settings")]
+    QSettings {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        source: blimp_core::FieldError,
+    },
+    /// It holds more samples than its own budget allows.
+    #[error("model file {path} holds {samples} samples, more than its budget of {budget}")]
+    OverBudget {
+        /// The file.
+        path: String,
+        /// Samples in it.
+        samples: usize,
+        /// Its `gp_q.budget`.
+        budget: usize,
+    },
     /// The GP in it is invalid.
     #[error("model file {path}: the GP cannot be rebuilt")]
     Gp {
@@ -100,6 +118,33 @@ impl ModelFile {
         crate::files::write_atomically(path, text.as_bytes()).map_err(io)
     }
 
+    /// Check the settings the file carries (named `shown` in errors): the
+    /// learning constants, the Q-function's settings, and no more samples
+    /// than its budget. The GP's own consistency is checked when it is rebuilt.
+    pub fn check(&self, shown: &str) -> Result<(), ModelError> {
+        self.learn
+            .validate()
+            .map_err(|source| ModelError::Settings {
+                path: shown.to_owned(),
+                source,
+            })?;
+        self.gp_q
+            .validate()
+            .map_err(|source| ModelError::QSettings {
+                path: shown.to_owned(),
+                source,
+            })?;
+        let samples = self.gp.targets.len();
+        if samples > self.gp_q.budget {
+            return Err(ModelError::OverBudget {
+                path: shown.to_owned(),
+                samples,
+                budget: self.gp_q.budget,
+            });
+        }
+        Ok(())
+    }
+
     /// Read and check a model file, and rebuild its Q-function.
     pub fn load(path: &std::path::Path) -> Result<(ModelFile, GpQ), ModelError> {
         let shown = path.display().to_string();
@@ -119,12 +164,7 @@ impl ModelFile {
                 version: file.version,
             });
         }
-        file.learn
-            .validate()
-            .map_err(|source| ModelError::Settings {
-                path: shown.clone(),
-                source,
-            })?;
+        file.check(&shown)?;
         let q =
             GpQ::from_state(file.gp.clone(), file.gp_q.clone(), &file.learn).map_err(|source| {
                 ModelError::Gp {
@@ -133,5 +173,48 @@ impl ModelFile {
                 }
             })?;
         Ok((file, q))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gp_q::FitMode;
+    use crate::LearnConfig;
+
+    fn file() -> ModelFile {
+        let learn = LearnConfig::default();
+        let q = GpQ::new(GpQConfig::default(), FitMode::Deterministic, &learn).expect("q");
+        ModelFile::of(&q, &learn)
+    }
+
+    #[test]
+    fn settings_that_would_hang_or_overflow_are_refused() {
+        assert!(file().check("m.json").is_ok());
+        let mut f = file();
+        f.gp_q.candidates = 1_000_000_000;
+        assert!(matches!(
+            f.check("m.json"),
+            Err(ModelError::QSettings { .. })
+        ));
+        let mut f = file();
+        f.learn.control_period_s = 1e308;
+        assert!(matches!(
+            f.check("m.json"),
+            Err(ModelError::Settings { .. })
+        ));
+        let mut f = file();
+        f.gp_q.budget = 2;
+        f.gp.targets = vec![0.0; 3];
+        let error = f.check("m.json").expect_err("over budget");
+        assert!(matches!(
+            error,
+            ModelError::OverBudget {
+                samples: 3,
+                budget: 2,
+                ..
+            }
+        ));
+        assert!(error.to_string().contains("m.json"), "{error}");
     }
 }
