@@ -44,9 +44,7 @@ pub fn hold_against_pd2t2(
     seconds: f64,
     seed: u64,
 ) -> Result<Holds, OnlineError> {
-    let mut hold_config = config.clone();
-    hold_config.sim.start_height_m = start_m;
-    hold_config.validate("--hold-start")?;
+    let hold_config = starting_at(config, start_m)?;
     let (learned, learned_log) = hold(&hold_config, learner, seconds, seed)?;
     let mut pd = Pd2T2::new(
         config.pd2t2,
@@ -60,6 +58,14 @@ pub fn hold_against_pd2t2(
         pd2t2,
         pd2t2_log,
     })
+}
+
+/// `config` with the simulator starting at `start_m` metres, checked.
+fn starting_at(config: &Config, start_m: f64) -> Result<Config, OnlineError> {
+    let mut hold_config = config.clone();
+    hold_config.sim.start_height_m = start_m;
+    hold_config.validate("--hold-start")?;
+    Ok(hold_config)
 }
 
 fn hold(
@@ -83,9 +89,7 @@ pub fn dp_hold(
     seconds: f64,
     seed: u64,
 ) -> Result<HoldSummary, OnlineError> {
-    let mut hold_config = config.clone();
-    hold_config.sim.start_height_m = start_m;
-    hold_config.validate("--hold-start")?;
+    let hold_config = starting_at(config, start_m)?;
     let mut controller = DpController::new(Arc::clone(dp));
     Ok(hold(&hold_config, &mut controller, seconds, seed)?.0)
 }
