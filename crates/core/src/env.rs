@@ -11,6 +11,8 @@
 //! There is no reward here on purpose: the reward `-|d|` depends on the target
 //! altitude, which belongs to the task, not to the vehicle.
 
+use std::borrow::Cow;
+
 use serde::{Deserialize, Serialize};
 
 use crate::MotorCommand;
@@ -85,8 +87,10 @@ pub struct EnvHealth {
     /// The vehicle says it is in its own failsafe (motors at its failsafe command).
     pub vehicle_failsafe: bool,
     /// Named counters for logs and live views (`"outages"`, `"seconds lost"`,
-    /// `"deadline misses"`, `"accepted"`, ...), in a stable order.
-    pub counters: Vec<(String, f64)>,
+    /// `"deadline misses"`, `"accepted"`, ...), in a stable order. The names
+    /// are borrowed when the env reports them, so reporting at every tick
+    /// allocates no strings; they are owned when read back from a file.
+    pub counters: Vec<(Cow<'static, str>, f64)>,
 }
 
 impl EnvHealth {

@@ -210,9 +210,9 @@ pub fn fly<E: Env + GroundTruth>(
         terminated: false,
     };
     let mut command = decide(
-        env,
         controller,
         &filter.estimate(),
+        env.health().as_ref(),
         0,
         plan,
         &mut outcome,
@@ -248,9 +248,9 @@ pub fn fly<E: Env + GroundTruth>(
         }
         if tick % ticks_per_decision == 0 {
             command = decide(
-                env,
                 controller,
                 &record.estimate,
+                record.health.as_ref(),
                 tick,
                 plan,
                 &mut outcome,
@@ -264,19 +264,19 @@ pub fn fly<E: Env + GroundTruth>(
     Ok(outcome)
 }
 
-/// One decision: the env's health to the controller, its wish clamped and
-/// counted, then the decision to every observer.
-fn decide<E: Env>(
-    env: &E,
+/// One decision: the env's health (as read for the tick just flown) to the
+/// controller, its wish clamped and counted, then the decision to every
+/// observer.
+fn decide(
     controller: &mut dyn Controller,
     estimate: &StateEstimate,
+    health: Option<&EnvHealth>,
     tick: u64,
     plan: &FlightPlan,
     outcome: &mut FlightOutcome,
     observers: &mut [&mut dyn FlightObserver],
 ) -> Result<MotorCommand, FlightError> {
-    let health = env.health();
-    if let Some(h) = &health {
+    if let Some(h) = health {
         controller.observe_env_health(h);
     }
     let wish = controller.decide(estimate, plan.target_m)?;
@@ -290,7 +290,7 @@ fn decide<E: Env>(
         command: command.value(),
         clamped,
         decision: controller.last_decision(),
-        health: health.as_ref(),
+        health,
         controller: &*controller,
     };
     for observer in observers.iter_mut() {

@@ -282,7 +282,7 @@ impl LinkHealth {
             counters: counters
                 .into_iter()
                 .chain(battery)
-                .map(|(name, value)| (name.to_owned(), value))
+                .map(|(name, value)| (name.into(), value))
                 .collect(),
         }
     }

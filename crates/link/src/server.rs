@@ -39,6 +39,35 @@ pub struct ServerOptions {
     pub truth_log: Option<PathBuf>,
 }
 
+impl ServerOptions {
+    /// Check the speed, the failsafe timeout and the failsafe command (the
+    /// messages name the `blimp sim-server` flags that set them).
+    pub fn validate(&self) -> Result<(), ServerError> {
+        if !crate::gondola::speed_is_valid(self.speed) {
+            return Err(ServerError::Option(format!(
+                "--speed {} must be in [{}, {}] times real time",
+                self.speed,
+                crate::gondola::SPEED_MIN,
+                crate::gondola::SPEED_MAX
+            )));
+        }
+        let timeout_max = crate::gondola::TIMEOUT_MAX_S;
+        if !(self.failsafe_timeout_s > 0.0 && self.failsafe_timeout_s <= timeout_max) {
+            return Err(ServerError::Option(format!(
+                "--failsafe-timeout {} must be in (0, {timeout_max}] seconds",
+                self.failsafe_timeout_s
+            )));
+        }
+        if !(COMMAND_MIN..=COMMAND_MAX).contains(&self.failsafe_command) {
+            return Err(ServerError::Option(format!(
+                "failsafe command {} outside [{COMMAND_MIN}, {COMMAND_MAX}]",
+                self.failsafe_command
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// What the server saw.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct ServerReport {
@@ -82,27 +111,7 @@ pub fn serve(
     options: &ServerOptions,
     stop: &Arc<AtomicBool>,
 ) -> Result<ServerReport, ServerError> {
-    if !crate::gondola::speed_is_valid(options.speed) {
-        return Err(ServerError::Option(format!(
-            "--speed {} must be in [{}, {}] times real time",
-            options.speed,
-            crate::gondola::SPEED_MIN,
-            crate::gondola::SPEED_MAX
-        )));
-    }
-    let timeout_max = crate::gondola::TIMEOUT_MAX_S;
-    if !(options.failsafe_timeout_s > 0.0 && options.failsafe_timeout_s <= timeout_max) {
-        return Err(ServerError::Option(format!(
-            "--failsafe-timeout {} must be in (0, {timeout_max}] seconds",
-            options.failsafe_timeout_s
-        )));
-    }
-    if !(COMMAND_MIN..=COMMAND_MAX).contains(&options.failsafe_command) {
-        return Err(ServerError::Option(format!(
-            "failsafe command {} outside [{COMMAND_MIN}, {COMMAND_MAX}]",
-            options.failsafe_command
-        )));
-    }
+    options.validate()?;
     let socket = UdpSocket::bind(options.listen)?;
     let mut env = SimEnv::new(config)?;
     let spec = env.spec();

@@ -92,15 +92,12 @@ pub fn learn_online<Q: QFunction>(
         target_m: config.flight.target_m,
     };
     let mut watchers = Fanout(watchers);
+    let mut observers: Vec<&mut dyn FlightObserver> = vec![&mut decisions, &mut curve];
     if keep_truth {
-        let mut observers: [&mut dyn FlightObserver; 4] =
-            [&mut decisions, &mut curve, &mut truth, &mut watchers];
-        fly(&mut env, &mut filter, &mut learner, &plan, &mut observers)?;
-    } else {
-        let mut observers: [&mut dyn FlightObserver; 3] =
-            [&mut decisions, &mut curve, &mut watchers];
-        fly(&mut env, &mut filter, &mut learner, &plan, &mut observers)?;
+        observers.push(&mut truth);
     }
+    observers.push(&mut watchers);
+    fly(&mut env, &mut filter, &mut learner, &plan, &mut observers)?;
     learner.q_mut().settle();
     let last = curve.point(seconds, learner.q().samples(), |d, v| learner.greedy(d, v));
     let mut points = curve.points;

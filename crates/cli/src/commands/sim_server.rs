@@ -18,26 +18,6 @@ pub fn run(args: &SimServerArgs) -> anyhow::Result<ExitCode> {
         .with_context(|| format!("--listen `{}` is not HOST:PORT", args.listen))?
         .next()
         .with_context(|| format!("--listen `{}` resolves to no address", args.listen))?;
-    if !(args.failsafe_timeout > 0.0 && args.failsafe_timeout <= blimp_link::TIMEOUT_MAX_S) {
-        anyhow::bail!(
-            "--failsafe-timeout {} must be in (0, {}] seconds",
-            args.failsafe_timeout,
-            blimp_link::TIMEOUT_MAX_S
-        );
-    }
-    if !blimp_link::speed_is_valid(args.speed) {
-        anyhow::bail!(
-            "--speed {} must be in [{}, {}] times real time",
-            args.speed,
-            blimp_link::SPEED_MIN,
-            blimp_link::SPEED_MAX
-        );
-    }
-    if let Some(parent) = args.truth.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent)
-            .with_context(|| format!("cannot create {}", parent.display()))?;
-    }
-    let stop = stop_flag()?;
     let options = ServerOptions {
         listen,
         speed: args.speed,
@@ -47,6 +27,13 @@ pub fn run(args: &SimServerArgs) -> anyhow::Result<ExitCode> {
         seconds: args.seconds,
         truth_log: Some(args.truth.clone()),
     };
+    // Before any file is created.
+    options.validate()?;
+    if let Some(parent) = args.truth.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("cannot create {}", parent.display()))?;
+    }
+    let stop = stop_flag()?;
     eprintln!(
         "sim-server on udp://{listen}, {}x real time, seed {}; true state to {}",
         args.speed,
