@@ -358,6 +358,21 @@ impl<K: Kernel> Gp<K> {
         Ok(())
     }
 
+    /// Replace every target at once (O(N^2): one pass over the factor, which
+    /// stays as it is since the inputs do not change).
+    pub fn set_targets(&mut self, targets: &[f64]) -> Result<(), GpError> {
+        if targets.len() != self.len() {
+            return Err(GpError::Dimension {
+                expected: self.len(),
+                got: targets.len(),
+            });
+        }
+        check_finite("target", targets)?;
+        self.samples.targets.copy_from_slice(targets);
+        self.recompute_weights();
+        Ok(())
+    }
+
     fn check_index(&self, index: usize) -> Result<(), GpError> {
         if index >= self.len() {
             return Err(GpError::NoSuchSample {

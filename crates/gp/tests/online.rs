@@ -72,6 +72,26 @@ fn adding_one_by_one_equals_a_full_factorisation() {
 }
 
 #[test]
+fn replacing_every_target_equals_a_fresh_model_of_them() {
+    let h = hyper();
+    let (x, y) = data(150, 5);
+    let mut gp = Gp::with_samples(h.clone(), fixed(&h), no_merge(), &x, &y).expect("valid");
+    let shifted: Vec<f64> = y
+        .iter()
+        .enumerate()
+        .map(|(i, t)| t * 0.5 - i as f64 * 0.01)
+        .collect();
+    gp.set_targets(&shifted).expect("one per sample");
+    let full = Gp::with_samples(h.clone(), fixed(&h), no_merge(), &x, &shifted).expect("valid");
+    assert_same_predictions(&gp, &full, 1e-9);
+    assert!(gp.set_targets(&shifted[1..]).is_err(), "one target short");
+    let mut bad = shifted.clone();
+    bad[3] = f64::NAN;
+    assert!(gp.set_targets(&bad).is_err(), "NaN refused");
+    assert_same_predictions(&gp, &full, 1e-9);
+}
+
+#[test]
 fn changing_a_target_and_removing_samples_equal_refactorisation() {
     let h = hyper();
     let (x, mut y) = data(120, 2);

@@ -30,6 +30,13 @@ pub struct LearnConfig {
     pub safety_min_command: f64,
     /// Seconds between two decisions (paper, Sec. VI: best at 1 s).
     pub control_period_s: f64,
+    /// Seconds of observed rewards in each return before the rest is
+    /// estimated from the learned Q-function (`R = sum_{i<n} gamma^i r +
+    /// gamma^n max_a Q(s_{t+n}, a)`, n = this / the control period, at
+    /// least 1 and at most the episode length), re-estimated at every refit.
+    /// 0 = the paper's Monte Carlo returns. The GP learner uses it; tabular
+    /// Monte Carlo keeps the paper's returns.
+    pub bootstrap_s: f64,
 }
 
 impl Default for LearnConfig {
@@ -41,6 +48,7 @@ impl Default for LearnConfig {
             safety_lookahead_s: 2.0,
             safety_min_command: 0.8,
             control_period_s: 1.0,
+            bootstrap_s: 0.0,
         }
     }
 }
@@ -65,6 +73,14 @@ impl LearnConfig {
             lookahead_s: self.safety_lookahead_s,
             min_command: self.safety_min_command,
         }
+    }
+
+    /// Rewards observed before a return is bootstrapped, if it is.
+    pub fn bootstrap_steps(&self) -> Option<usize> {
+        (self.bootstrap_s > 0.0).then(|| {
+            let p = crate::returns::horizon(self.gamma, self.theta);
+            ((self.bootstrap_s / self.control_period_s).round() as usize).clamp(1, p.max(1))
+        })
     }
 
     /// Check every field.
@@ -112,6 +128,13 @@ impl LearnConfig {
                 "control_period_s",
                 self.control_period_s,
                 "must be in (0, 10] seconds (the paper's best is 1 s; at 10 s the blimp crosses the hall between two decisions)",
+            );
+        }
+        if !(self.bootstrap_s.is_finite() && (0.0..=1e4).contains(&self.bootstrap_s)) {
+            return fail(
+                "bootstrap_s",
+                self.bootstrap_s,
+                "must be in [0, 10000] seconds (0 = Monte Carlo returns)",
             );
         }
         Ok(())

@@ -122,8 +122,12 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
     ) -> Result<Self, LearnConfigError> {
         config.validate()?;
         schedule.validate()?;
+        let window = ReturnWindow::new(config.gamma, config.theta)?;
         Ok(MonteCarloLearner {
-            window: ReturnWindow::new(config.gamma, config.theta)?,
+            window: match config.bootstrap_steps() {
+                Some(steps) => window.with_bootstrap(steps),
+                None => window,
+            },
             q,
             config,
             schedule,

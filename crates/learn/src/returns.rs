@@ -6,6 +6,11 @@
 //! (eq. 8) and `p` the smallest integer with `gamma^p < theta`. The window
 //! holds the last `p + 1` transitions and hands out each return as soon as
 //! its `p` successors have been seen.
+//!
+//! Optionally each return also carries its first `n` rewards and the state
+//! `s_{t+n}` they led to ([`Bootstrap`]), so a Q-function can estimate the
+//! rest of the return from what it has learned instead of from the rewards
+//! the exploring policy happened to collect (an n-step return).
 
 use std::collections::VecDeque;
 
@@ -26,6 +31,18 @@ pub struct Transition {
     pub t_s: f64,
 }
 
+/// The first rewards of a return and where they led: the return with its
+/// tail estimated is `partial + discount * V(successor)`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Bootstrap {
+    /// `sum_{i<n} gamma^i r_{t+i}`.
+    pub partial: f64,
+    /// `gamma^n`.
+    pub discount: f64,
+    /// The state `(d, v)` at `t + n` (metres, m/s).
+    pub successor: [f64; 2],
+}
+
 /// A completed return.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Return {
@@ -37,6 +54,9 @@ pub struct Return {
     pub value: f64,
     /// When the state was visited, seconds.
     pub t_s: f64,
+    /// Its first `n` rewards and the state they led to, when the window was
+    /// asked for them ([`ReturnWindow::with_bootstrap`]).
+    pub bootstrap: Option<Bootstrap>,
 }
 
 /// The reward of a state: `-|d|` (paper, eq. 8).
@@ -60,6 +80,8 @@ pub fn horizon(gamma: f64, theta: f64) -> usize {
 pub struct ReturnWindow {
     gamma: f64,
     p: usize,
+    /// Rewards before the bootstrap state, `1..=p`, if returns carry one.
+    bootstrap_steps: Option<usize>,
     window: VecDeque<Transition>,
 }
 
@@ -81,8 +103,16 @@ impl ReturnWindow {
         Ok(ReturnWindow {
             gamma,
             p,
+            bootstrap_steps: None,
             window: VecDeque::with_capacity(p + 1),
         })
+    }
+
+    /// Returns also carry their first `steps` rewards and the state after
+    /// them (clamped to `1..=p`).
+    pub fn with_bootstrap(mut self, steps: usize) -> ReturnWindow {
+        self.bootstrap_steps = Some(steps.clamp(1, self.p.max(1)));
+        self
     }
 
     /// The episode length `p` (successors per return).
@@ -104,7 +134,15 @@ impl ReturnWindow {
         }
         let mut value = 0.0;
         let mut discount = 1.0;
-        for t in &self.window {
+        let mut bootstrap = None;
+        for (i, t) in self.window.iter().enumerate() {
+            if Some(i) == self.bootstrap_steps {
+                bootstrap = Some(Bootstrap {
+                    partial: value,
+                    discount,
+                    successor: t.state,
+                });
+            }
             value += discount * reward(t.offset_m);
             discount *= self.gamma;
         }
@@ -114,6 +152,7 @@ impl ReturnWindow {
             action: first.action,
             value,
             t_s: first.t_s,
+            bootstrap,
         })
     }
 }
@@ -153,6 +192,38 @@ mod tests {
                 r.value
             );
             assert_eq!(r.t_s, k as f64);
+            assert_eq!(r.bootstrap, None);
         }
+    }
+
+    #[test]
+    fn a_bootstrapped_return_splits_into_its_first_rewards_and_the_state_after_them() {
+        let mut w = ReturnWindow::new(0.8, 0.1)
+            .expect("valid")
+            .with_bootstrap(3);
+        let offsets: Vec<f64> = (0..15).map(|i| f64::from(i) * 0.1 - 0.7).collect();
+        let mut out = vec![];
+        for (t, d) in offsets.iter().enumerate() {
+            out.extend(w.push(Transition {
+                state: [*d, -f64::from(t as u32)],
+                action: 0.0,
+                offset_m: *d,
+                t_s: t as f64,
+            }));
+        }
+        for (k, r) in out.iter().enumerate() {
+            let b = r.bootstrap.expect("asked for");
+            let partial: f64 = (0..3)
+                .map(|i| -0.8f64.powi(i) * offsets[k + i as usize].abs())
+                .sum();
+            assert!((b.partial - partial).abs() < 1e-12);
+            assert!((b.discount - 0.512).abs() < 1e-12);
+            assert_eq!(b.successor, [offsets[k + 3], -((k + 3) as f64)]);
+        }
+        // Steps beyond the horizon are clamped to it.
+        let w = ReturnWindow::new(0.8, 0.1)
+            .expect("valid")
+            .with_bootstrap(50);
+        assert_eq!(w.bootstrap_steps, Some(11));
     }
 }

@@ -35,6 +35,7 @@ fn trained(seed: u64, returns: usize, mode: FitMode) -> GpQ {
             action: a,
             value: synthetic_return(d, v, a),
             t_s: i as f64,
+            bootstrap: None,
         });
     }
     q.finish_fits();
@@ -127,5 +128,58 @@ proptest! {
                 prop_assert!(d * decision.action < 0.0, "d {} a {} (random: {})", d, decision.action, decision.random);
             }
         }
+    }
+}
+
+/// Bootstrapped targets converge to the fixed point of `Q = r + gamma^n max Q'`,
+/// which one observed reward alone (the target they start from) is far from.
+#[test]
+fn bootstrapped_targets_reach_the_fixed_point_of_the_observed_transitions() {
+    use blimp_learn::returns::Bootstrap;
+    let learn = LearnConfig {
+        bootstrap_s: 1.0,
+        ..LearnConfig::default()
+    };
+    let config = GpQConfig {
+        bootstrap_sweeps: 20,
+        ..GpQConfig::default()
+    };
+    let mut q = GpQ::new(config, FitMode::Deterministic, &learn).expect("valid");
+    // Whatever the action, the blimp closes 10% of its offset per step and
+    // earns -|d|: Q(d) = -|d| / (1 - 0.8 * 0.9) = -3.571 |d|.
+    let mut state = 7u64;
+    let mut uniform = move || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for i in 0..400 {
+        let (d, v, a) = (
+            2.0 * uniform() - 1.0,
+            0.2 * uniform() - 0.1,
+            1.6 * uniform() - 0.8,
+        );
+        q.update(&Return {
+            state: [d, v],
+            action: a,
+            value: -d.abs(),
+            t_s: i as f64,
+            bootstrap: Some(Bootstrap {
+                partial: -d.abs(),
+                discount: 0.8,
+                successor: [0.9 * d, v],
+            }),
+        });
+    }
+    q.finish_fits();
+    assert!(q.bootstrapped_samples() > 300);
+    for d in [-0.6, 0.5] {
+        let value = q.value(d, 0.0, 0.0).expect("finite");
+        let fixed_point = -3.571 * f64::abs(d);
+        assert!(
+            (value - fixed_point).abs() < 0.25,
+            "Q({d}) = {value}, fixed point {fixed_point}"
+        );
     }
 }

@@ -46,6 +46,10 @@ pub struct GpQConfig {
     pub refit_every_returns: u64,
     /// Most L-BFGS iterations per refit.
     pub fit_max_iterations: u64,
+    /// With bootstrapped returns (`[learn] bootstrap_s > 0`): rounds of
+    /// re-estimating every stored target from the current Q-function before
+    /// each refit. Each round shrinks the targets' error by `gamma^n`.
+    pub bootstrap_sweeps: usize,
 }
 
 impl GpQConfig {
@@ -108,6 +112,12 @@ impl GpQConfig {
             count(self.fit_max_iterations),
             self.fit_max_iterations <= 10_000,
             "must be at most 10000",
+        )?;
+        fields.require(
+            "bootstrap_sweeps",
+            self.bootstrap_sweeps as f64,
+            self.bootstrap_sweeps <= 100,
+            "must be at most 100",
         )
     }
 }
@@ -127,6 +137,7 @@ impl Default for GpQConfig {
             first_refit_returns: 25,
             refit_every_returns: 100,
             fit_max_iterations: 50,
+            bootstrap_sweeps: 5,
         }
     }
 }

@@ -16,9 +16,22 @@ pub(crate) fn argmax(
     allowed: (f64, f64),
     candidates: usize,
 ) -> f64 {
+    best(gp, d, v, allowed, candidates).0
+}
+
+/// The best action as [`argmax`] finds it, and the GP mean there (the prior
+/// mean for an empty GP, minus infinity for a failed prediction).
+pub(crate) fn best(
+    gp: &Gp<SquaredExponentialArd>,
+    d: f64,
+    v: f64,
+    allowed: (f64, f64),
+    candidates: usize,
+) -> (f64, f64) {
     let (lo, hi) = allowed;
+    let fallback = (0.0f64.clamp(lo, hi), gp.hyperparameters().mean);
     if gp.is_empty() {
-        return 0.0f64.clamp(lo, hi);
+        return fallback;
     }
     let count = candidates.max(3);
     let step = (blimp_core::COMMAND_MAX - blimp_core::COMMAND_MIN) / (count - 1) as f64;
@@ -27,7 +40,7 @@ pub(crate) fn argmax(
         .predict_mean_on_grid(&[d, v, 0.0], 2, blimp_core::COMMAND_MIN, step, &mut means)
         .is_err()
     {
-        return 0.0f64.clamp(lo, hi);
+        return (fallback.0, f64::NEG_INFINITY);
     }
     let q = |a: f64| gp.predict_mean(&[d, v, a]).unwrap_or(f64::NEG_INFINITY);
     // Best allowed grid point; the interval's ends are candidates too.
@@ -64,8 +77,8 @@ pub(crate) fn argmax(
     }
     let (refined, value) = if f1 > f2 { (x1, f1) } else { (x2, f2) };
     if value > best.0 {
-        refined
+        (refined, value)
     } else {
-        best.1
+        (best.1, best.0)
     }
 }

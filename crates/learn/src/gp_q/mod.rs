@@ -10,12 +10,15 @@
 //! episodes). In [`FitMode::Deterministic`] the fit runs in place, so a seed
 //! reproduces a run exactly; in [`FitMode::Background`] it runs on a thread
 //! from a snapshot and is adopted when done, so no decision waits for it.
-//! Both go through the same snapshot -> fit -> adopt path.
+//! Both go through the same snapshot -> fit -> adopt path. With bootstrapped
+//! returns (`[learn] bootstrap_s > 0`, see [`bootstrap`]) every refit first
+//! re-estimates the stored targets from the current Q-function, on the same
+//! path.
 
 use std::thread::JoinHandle;
 
 use blimp_gp::{
-    FitOptions, FitOutcome, FitReport, FitStatus, Gp, GpError, GpState, Hyperparameters,
+    FitOptions, FitOutcome, FitReport, FitStatus, Gp, GpError, GpState, Hyperparameters, Insertion,
     MeanTuning, ParamTuning, SquaredExponentialArd, StoreOptions, Tuning,
 };
 use serde::{Deserialize, Serialize};
@@ -23,6 +26,7 @@ use serde::{Deserialize, Serialize};
 use crate::mc::QFunction;
 use crate::returns::Return;
 
+mod bootstrap;
 mod config;
 mod greedy;
 mod model_file;
@@ -63,7 +67,7 @@ pub struct GpQ {
     returns: u64,
     next_refit: u64,
     interval: u64,
-    pending: Option<(u64, JoinHandle<FitOutcome<SquaredExponentialArd>>)>,
+    pending: Option<(u64, JoinHandle<Refit>)>,
     fits: Vec<FitRecord>,
     insert_failures: u64,
     /// The GP models `R - b(d)` with the state-only baseline
@@ -73,12 +77,28 @@ pub struct GpQ {
     /// `-|d|` at the target, which a squared-exponential kernel can only fit
     /// with a short length-scale in `d`, at the price of generalising badly.
     baseline_per_m: f64,
+    /// The tails of bootstrapped returns; `None` for Monte Carlo returns.
+    bootstrap: Option<bootstrap::Targets>,
+}
+
+/// What a refit produced: re-estimated targets by sample id (bootstrapped
+/// returns only) and the hyperparameter fit on them.
+#[derive(Debug)]
+struct Refit {
+    targets: Vec<(u64, f64)>,
+    outcome: FitOutcome<SquaredExponentialArd>,
 }
 
 /// `sum_{i=0..p} gamma^i` for the episode length `p` of `gamma` and `theta`.
 pub fn discount_sum(learn: &crate::LearnConfig) -> f64 {
     let p = crate::returns::horizon(learn.gamma, learn.theta);
     (0..=p).map(|i| learn.gamma.powi(i as i32)).sum()
+}
+
+fn bootstrap_targets(config: &GpQConfig, learn: &crate::LearnConfig) -> Option<bootstrap::Targets> {
+    learn
+        .bootstrap_steps()
+        .map(|_| bootstrap::Targets::new(learn.safety(), config.candidates, discount_sum(learn)))
 }
 
 fn record(at_returns: u64, report: &FitReport<SquaredExponentialArd>) -> FitRecord {
@@ -133,6 +153,7 @@ impl GpQ {
             gp: Gp::new(hyper, tuning, store)?,
             next_refit: config.first_refit_returns.max(1),
             interval: config.first_refit_returns.max(1),
+            bootstrap: bootstrap_targets(&config, learn),
             config,
             mode,
             returns: 0,
@@ -154,6 +175,7 @@ impl GpQ {
             gp,
             next_refit: u64::MAX,
             interval: config.refit_every_returns,
+            bootstrap: bootstrap_targets(&config, learn),
             config,
             mode: FitMode::Deterministic,
             returns: 0,
@@ -223,10 +245,15 @@ impl GpQ {
         }
     }
 
-    /// Record a fit and swap in its hyperparameters (every mode ends here).
-    fn adopt(&mut self, at_returns: u64, outcome: FitOutcome<SquaredExponentialArd>) {
-        let mut entry = record(at_returns, &outcome.report);
-        if let Err(e) = self.gp.adopt(outcome) {
+    /// Record a refit and swap in its targets and hyperparameters (every
+    /// mode ends here). The targets go in first, so that adopting the fit
+    /// (made on them) replays only what changed since its snapshot.
+    fn adopt(&mut self, at_returns: u64, refit: Refit) {
+        let mut entry = record(at_returns, &refit.outcome.report);
+        if let Err(e) = bootstrap::apply(&mut self.gp, &refit.targets) {
+            entry.status = format!("{}; targets not re-estimated: {e}", entry.status);
+        }
+        if let Err(e) = self.gp.adopt(refit.outcome) {
             entry.status = format!("{}; not adopted: {e}", entry.status);
         }
         self.fits.push(entry);
@@ -247,18 +274,30 @@ impl GpQ {
         self.next_refit = self.returns + self.interval;
         match self.mode {
             FitMode::Deterministic => {
-                let outcome = self.gp.snapshot().fit(&self.options());
-                self.adopt(self.returns, outcome);
+                let refit = refit(
+                    self.gp.clone(),
+                    self.bootstrap.clone(),
+                    self.config.bootstrap_sweeps,
+                    &self.options(),
+                );
+                self.adopt(self.returns, refit);
             }
             FitMode::Background => {
                 if self.pending.is_none() {
-                    let snapshot = self.gp.snapshot();
+                    let gp = self.gp.clone();
+                    let targets = self.bootstrap.clone();
+                    let sweeps = self.config.bootstrap_sweeps;
                     let options = self.options();
-                    let handle = std::thread::spawn(move || snapshot.fit(&options));
+                    let handle = std::thread::spawn(move || refit(gp, targets, sweeps, &options));
                     self.pending = Some((self.returns, handle));
                 }
             }
         }
+    }
+
+    /// Samples whose targets are bootstrapped (0 with Monte Carlo returns).
+    pub fn bootstrapped_samples(&self) -> usize {
+        self.bootstrap.as_ref().map_or(0, bootstrap::Targets::len)
     }
 
     /// The Q-value at one state-action pair: GP mean plus baseline (`None` on bad input).
@@ -274,14 +313,54 @@ impl GpQ {
     }
 }
 
+/// Re-estimate the targets of `gp` (bootstrapped returns), then fit the
+/// hyperparameters on them. Runs on a copy, in place or on a thread alike.
+fn refit(
+    mut gp: Gp<SquaredExponentialArd>,
+    bootstrap: Option<bootstrap::Targets>,
+    sweeps: usize,
+    options: &FitOptions,
+) -> Refit {
+    let targets = match bootstrap {
+        Some(b) if b.sweep(&mut gp, sweeps).is_ok() => gp
+            .ids()
+            .iter()
+            .copied()
+            .zip(gp.targets().iter().copied())
+            .collect(),
+        _ => Vec::new(),
+    };
+    Refit {
+        targets,
+        outcome: gp.snapshot().fit(options),
+    }
+}
+
 impl QFunction for GpQ {
     fn update(&mut self, ret: &Return) {
         self.poll();
-        match self.gp.insert(
-            &[ret.state[0], ret.state[1], ret.action],
-            ret.value - self.baseline(ret.state[0]),
-        ) {
-            Ok(_) => self.returns += 1,
+        let d = ret.state[0];
+        let tail = ret.bootstrap.filter(|_| self.bootstrap.is_some());
+        let target = match (&self.bootstrap, &tail) {
+            (Some(targets), Some(tail)) => targets.target(&self.gp, d, tail),
+            _ => ret.value - self.baseline(d),
+        };
+        match self.gp.insert(&[d, ret.state[1], ret.action], target) {
+            Ok(insertion) => {
+                self.returns += 1;
+                if let (Some(targets), Some(tail)) = (self.bootstrap.as_mut(), tail) {
+                    let index = match insertion {
+                        Insertion::Added { index } | Insertion::Merged { index, .. } => index,
+                        Insertion::AddedEvicting { index, evicted_id } => {
+                            targets.forget(evicted_id);
+                            index
+                        }
+                    };
+                    if let Some(id) = self.gp.ids().get(index) {
+                        targets.record(*id, tail);
+                    }
+                }
+            }
             Err(_) => self.insert_failures += 1,
         }
         self.maybe_refit();
