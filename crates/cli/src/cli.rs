@@ -123,7 +123,11 @@ pub enum ExperimentName {
     Fig5,
     /// The learned policy vs PD^2-T_2 from the same start.
     Fig6,
-    /// All five, and report.md.
+    /// Time to parity: hold ratio to PD^2-T_2 after 30-300 s of learning, per learner.
+    Parity,
+    /// The default learner on the variant blimps of presets/blimps/.
+    Variants,
+    /// All of them, and report.md.
     All,
 }
 
@@ -221,7 +225,7 @@ pub struct DpArgs {
 #[derive(Debug, Args)]
 pub struct TuneArgs {
     /// Most Nelder-Mead iterations.
-    #[arg(long, default_value_t = 150)]
+    #[arg(long, default_value_t = blimp_flight::tuning::TUNING_ITERATIONS)]
     pub iterations: u64,
     /// TOML file whose settings override the defaults (its [pd2t2] is the start).
     #[arg(long)]

@@ -1,4 +1,5 @@
-//! The five experiments of the paper's Section VI, one function each.
+//! The five experiments of the paper's Section VI, one function each (the
+//! ones beyond the paper are in [`crate::beyond`]).
 
 use blimp_flight::metrics::HoldSummary;
 use blimp_learn::gp_q::{FitMode, GpQ};
@@ -32,6 +33,10 @@ pub enum Figure {
     Fig5,
     /// Learned policy vs PD^2-T_2 from the same start.
     Fig6,
+    /// Hold ratio against learning time per learner (not in the paper).
+    Parity,
+    /// The default learner on variant blimps (not in the paper).
+    Variants,
 }
 
 /// Confidence level of the bands and intervals.
@@ -135,7 +140,7 @@ fn band(label: &str, x: &[f64], per_run: &[Vec<f64>]) -> (Band, Vec<f64>) {
     )
 }
 
-fn both_formats(
+pub(crate) fn both_formats(
     ctx: &Context,
     name: &str,
     draw: impl Fn(&std::path::Path) -> Result<(), blimp_plot::PlotError>,

@@ -12,6 +12,8 @@
 //!   parallel, with [`stats`] (confidence intervals, Welch's test) and the
 //!   [`report`]; one function per figure in [`figures`], each returning the
 //!   typed rows and summary of [`results`].
+//! * [`beyond`]: what the paper does not have: time to parity with
+//!   PD^2-T_2 per learner, and the default learner on variant blimps.
 //! * [`outputs`]: the files a learning flight leaves behind (trace, policy).
 //! * [`progress`]: progress bars as observers of the flight loop.
 //! * [`bench`]: what one decision and one refit cost at a given GP size.
@@ -26,6 +28,7 @@
 #![deny(missing_docs)]
 
 pub mod bench;
+pub mod beyond;
 pub mod figures;
 pub mod learn_run;
 pub mod order;

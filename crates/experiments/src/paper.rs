@@ -16,6 +16,7 @@ use blimp_flight::controllers::dp_policy;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde_json::{Map, Value};
 
+use crate::beyond;
 use crate::figures::{self, Figure};
 use crate::report;
 use crate::results::FigureResult;
@@ -51,6 +52,8 @@ pub struct Context<'a> {
     pub fig2_refit_every: u64,
     /// Output folder.
     pub out: &'a Path,
+    /// Folder where solved DP policies are cached (for the variant blimps').
+    pub cache: &'a Path,
     /// Progress bars.
     pub bars: &'a MultiProgress,
     /// Whether to draw bars.
@@ -163,12 +166,14 @@ pub struct Done {
 }
 
 /// Every figure in [`Figure`] order, for `all`.
-pub const ALL: [Figure; 5] = [
+pub const ALL: [Figure; 7] = [
     Figure::Fig2,
     Figure::Fig3,
     Figure::Fig4,
     Figure::Fig5,
     Figure::Fig6,
+    Figure::Parity,
+    Figure::Variants,
 ];
 
 /// Run the experiments of `settings` into `settings.out`.
@@ -217,6 +222,7 @@ pub fn run(config: &Config, settings: &ExperimentSettings) -> anyhow::Result<Vec
         seconds: settings.seconds,
         fig2_refit_every: settings.fig2_refit_every,
         out,
+        cache: &settings.cache,
         bars: &bars,
         quiet: settings.quiet,
     };
@@ -244,6 +250,8 @@ pub fn run(config: &Config, settings: &ExperimentSettings) -> anyhow::Result<Vec
                     outcome
                 }
                 Figure::Fig6 => figures::fig6(&context)?,
+                Figure::Parity => beyond::parity(&context)?,
+                Figure::Variants => beyond::variants(&context)?,
             };
             let wall_s = wall.elapsed().as_secs_f64();
             write_outcome(out, &outcome, wall_s)?;

@@ -327,6 +327,175 @@ pub struct Fig6Summary {
     pub shown_pd2t2: ShownHold,
 }
 
+/// Time to parity at one learning time: per learner the median hold ratio
+/// to PD^2-T_2 over runs and its interquartile band.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ParityRow {
+    /// Learning time before the hold, seconds.
+    pub t_s: f64,
+    /// Per learner (in the summary's `learners` order): median, 25th and
+    /// 75th percentile of the hold ratio, and runs within 1.2x.
+    pub learners: [ParityCell; 3],
+}
+
+/// One learner's hold ratios at one learning time.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ParityCell {
+    /// Median over runs.
+    pub median: f64,
+    /// 25th percentile.
+    pub q25: f64,
+    /// 75th percentile.
+    pub q75: f64,
+    /// Runs within 1.2x of PD^2-T_2.
+    pub within_1_2x: usize,
+}
+
+impl FigureRow for ParityRow {
+    const COLUMNS: &'static [&'static str] = &[
+        "t_s",
+        "gp_default_median_ratio",
+        "gp_default_q25_ratio",
+        "gp_default_q75_ratio",
+        "gp_default_within_1_2x",
+        "gp_paper_median_ratio",
+        "gp_paper_q25_ratio",
+        "gp_paper_q75_ratio",
+        "gp_paper_within_1_2x",
+        "tabular_median_ratio",
+        "tabular_q25_ratio",
+        "tabular_q75_ratio",
+        "tabular_within_1_2x",
+    ];
+
+    fn values(&self) -> Vec<f64> {
+        let mut v = vec![self.t_s];
+        for c in &self.learners {
+            v.extend([c.median, c.q25, c.q75, c.within_1_2x as f64]);
+        }
+        v
+    }
+}
+
+/// The parity experiment's summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ParitySummary {
+    /// Runs per learner and learning time.
+    pub runs: usize,
+    /// Their seeds.
+    pub seeds: Vec<u64>,
+    /// The learners, in column order.
+    pub learners: Vec<String>,
+    /// Hold seconds.
+    pub hold_seconds: f64,
+    /// Start of the holds, metres.
+    pub hold_start_m: f64,
+    /// Hold ratio per learner, per learning time, per run.
+    pub ratios: Vec<Vec<Vec<f64>>>,
+    /// Collisions per learner, over all its learning flights and holds.
+    pub collisions: Vec<u32>,
+}
+
+/// One run on one variant blimp: the learned hold against PD^2-T_2 at its
+/// default gains and re-tuned for that blimp, and against the DP.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct VariantRow {
+    /// The variant, an index into the summary's `variants`.
+    pub variant: usize,
+    /// The seed.
+    pub seed: u64,
+    /// Learned hold RMS error, metres.
+    pub learned_rms_m: f64,
+    /// PD^2-T_2 at its default gains, metres.
+    pub pd2t2_default_rms_m: f64,
+    /// PD^2-T_2 re-tuned for this blimp, metres.
+    pub pd2t2_tuned_rms_m: f64,
+    /// The DP policy at the learner's period, metres.
+    pub dp_rms_m: f64,
+    /// Learned over PD^2-T_2 at default gains.
+    pub ratio_to_default_pd2t2: f64,
+    /// Learned over re-tuned PD^2-T_2.
+    pub ratio_to_tuned_pd2t2: f64,
+    /// Learned over the DP.
+    pub ratio_to_dp: f64,
+    /// Learned hold RMS after its first 60 s, metres.
+    pub learned_settled_rms_m: f64,
+    /// Contacts while learning and in the learned hold.
+    pub collisions: u32,
+}
+
+impl FigureRow for VariantRow {
+    const COLUMNS: &'static [&'static str] = &[
+        "variant",
+        "seed",
+        "learned_rms_m",
+        "pd2t2_default_rms_m",
+        "pd2t2_tuned_rms_m",
+        "dp_rms_m",
+        "ratio_to_default_pd2t2",
+        "ratio_to_tuned_pd2t2",
+        "ratio_to_dp",
+        "learned_settled_rms_m",
+        "collisions",
+    ];
+
+    fn values(&self) -> Vec<f64> {
+        vec![
+            self.variant as f64,
+            self.seed as f64,
+            self.learned_rms_m,
+            self.pd2t2_default_rms_m,
+            self.pd2t2_tuned_rms_m,
+            self.dp_rms_m,
+            self.ratio_to_default_pd2t2,
+            self.ratio_to_tuned_pd2t2,
+            self.ratio_to_dp,
+            self.learned_settled_rms_m,
+            f64::from(self.collisions),
+        ]
+    }
+}
+
+/// One variant blimp's figures over its runs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VariantFigures {
+    /// The preset file.
+    pub preset: String,
+    /// PD^2-T_2's gains re-tuned for it.
+    pub tuned_gains: blimp_control::Pd2T2Gains,
+    /// Median ratio to PD^2-T_2 at default gains.
+    pub median_ratio_to_default_pd2t2: f64,
+    /// Worst ratio to PD^2-T_2 at default gains.
+    pub worst_ratio_to_default_pd2t2: f64,
+    /// Median ratio to re-tuned PD^2-T_2.
+    pub median_ratio_to_tuned_pd2t2: f64,
+    /// Worst ratio to re-tuned PD^2-T_2.
+    pub worst_ratio_to_tuned_pd2t2: f64,
+    /// Median ratio to the DP.
+    pub median_ratio_to_dp: f64,
+    /// Median settled RMS of the learned hold, metres.
+    pub median_settled_rms_m: f64,
+    /// Collisions over all runs.
+    pub collisions: u32,
+}
+
+/// The variant-blimp experiment's summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VariantsSummary {
+    /// Runs per variant.
+    pub runs: usize,
+    /// Their seeds.
+    pub seeds: Vec<u64>,
+    /// Learning seconds per run.
+    pub learn_seconds: f64,
+    /// Hold seconds.
+    pub hold_seconds: f64,
+    /// Start of the holds, metres.
+    pub hold_start_m: f64,
+    /// Per variant, in `variant` index order.
+    pub variants: Vec<VariantFigures>,
+}
+
 /// One figure's rows and summary.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FigureData<R, S> {
@@ -350,6 +519,10 @@ pub enum FigureResult {
     Fig5(FigureData<Fig5Row, Fig5Summary>),
     /// Learned vs PD^2-T_2.
     Fig6(FigureData<Fig6Row, Fig6Summary>),
+    /// Hold ratio against learning time, per learner.
+    Parity(FigureData<ParityRow, ParitySummary>),
+    /// The default learner on variant blimps.
+    Variants(FigureData<VariantRow, VariantsSummary>),
 }
 
 fn table<R: FigureRow>(rows: &[R]) -> (Vec<String>, Vec<Vec<f64>>) {
@@ -368,6 +541,8 @@ impl FigureResult {
             FigureResult::Fig4(f) => table(&f.rows),
             FigureResult::Fig5(f) => table(&f.rows),
             FigureResult::Fig6(f) => table(&f.rows),
+            FigureResult::Parity(f) => table(&f.rows),
+            FigureResult::Variants(f) => table(&f.rows),
         }
     }
 
@@ -379,6 +554,8 @@ impl FigureResult {
             FigureResult::Fig4(f) => serde_json::to_value(&f.summary),
             FigureResult::Fig5(f) => serde_json::to_value(&f.summary),
             FigureResult::Fig6(f) => serde_json::to_value(&f.summary),
+            FigureResult::Parity(f) => serde_json::to_value(&f.summary),
+            FigureResult::Variants(f) => serde_json::to_value(&f.summary),
         }
     }
 }
@@ -441,5 +618,30 @@ mod tests {
         assert!(fig6.values()[4].is_nan());
         assert_eq!(fig6.values()[8], 2.0);
         same_width(fig6);
+        let cell = ParityCell {
+            median: 1.1,
+            q25: 1.0,
+            q75: 1.3,
+            within_1_2x: 7,
+        };
+        let parity = ParityRow {
+            t_s: 60.0,
+            learners: [cell; 3],
+        };
+        assert_eq!(parity.values()[4], 7.0);
+        same_width(parity);
+        same_width(VariantRow {
+            variant: 2,
+            seed: 600,
+            learned_rms_m: 0.3,
+            pd2t2_default_rms_m: 0.25,
+            pd2t2_tuned_rms_m: 0.24,
+            dp_rms_m: 0.26,
+            ratio_to_default_pd2t2: 1.2,
+            ratio_to_tuned_pd2t2: 1.25,
+            ratio_to_dp: 1.15,
+            learned_settled_rms_m: 0.05,
+            collisions: 0,
+        });
     }
 }

@@ -32,6 +32,7 @@ pub mod config;
 pub mod controllers;
 mod flight_loop;
 pub mod metrics;
+pub mod presets;
 pub mod stats;
 pub mod trace;
 pub mod tuning;

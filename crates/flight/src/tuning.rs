@@ -99,6 +99,10 @@ pub const TUNING_STARTS_M: [f64; 3] = [0.5, 1.2, 3.2];
 pub const TUNING_SEEDS: [u64; 4] = [1000, 1001, 1002, 1003];
 /// Length of each tuning flight, seconds.
 pub const TUNING_SECONDS: f64 = 120.0;
+/// Most Nelder-Mead iterations of a tuning, `blimp baseline tune-pd2t2`'s
+/// default (the restarts stop earlier once a restart no longer helps); the
+/// variant-blimp experiment re-tunes with it.
+pub const TUNING_ITERATIONS: u64 = 150;
 
 /// Shortest delay the tuning allows, seconds: the sensor period, below which
 /// a delay element at the sensor rate does nothing (and the law would stop

@@ -5,7 +5,7 @@
 use std::sync::Arc;
 
 use blimp_baseline::{DpController, DpPolicy};
-use blimp_control::Pd2T2;
+use blimp_control::{Pd2T2, Pd2T2Gains};
 use blimp_core::Controller;
 use blimp_flight::config::Config;
 use blimp_flight::controllers::thrust_model;
@@ -46,18 +46,37 @@ pub fn hold_against_pd2t2(
 ) -> Result<Holds, OnlineError> {
     let hold_config = starting_at(config, start_m)?;
     let (learned, learned_log) = hold(&hold_config, learner, seconds, seed)?;
-    let mut pd = Pd2T2::new(
-        config.pd2t2,
-        thrust_model(config),
-        1.0 / config.sim.sensor.rate_hz,
-    );
-    let (pd2t2, pd2t2_log) = hold(&hold_config, &mut pd, seconds, seed)?;
+    let (pd2t2, pd2t2_log) = hold(
+        &hold_config,
+        &mut pd2t2_of(config, config.pd2t2),
+        seconds,
+        seed,
+    )?;
     Ok(Holds {
         learned,
         learned_log,
         pd2t2,
         pd2t2_log,
     })
+}
+
+/// PD^2-T_2 with `gains` on the configured motors, at the sensor's rate.
+fn pd2t2_of(config: &Config, gains: Pd2T2Gains) -> Pd2T2 {
+    Pd2T2::new(gains, thrust_model(config), 1.0 / config.sim.sensor.rate_hz)
+}
+
+/// PD^2-T_2 with other `gains` than the configured ones (re-tuned for a
+/// variant blimp, say) on the hold of [`hold_against_pd2t2`]: same start,
+/// same seed, same disturbances.
+pub fn pd2t2_hold(
+    config: &Config,
+    gains: Pd2T2Gains,
+    start_m: f64,
+    seconds: f64,
+    seed: u64,
+) -> Result<HoldSummary, OnlineError> {
+    let hold_config = starting_at(config, start_m)?;
+    Ok(hold(&hold_config, &mut pd2t2_of(config, gains), seconds, seed)?.0)
 }
 
 /// `config` with the simulator starting at `start_m` metres, checked.

@@ -44,7 +44,7 @@ pub mod observers;
 pub mod online;
 pub mod pilot;
 
-pub use hold::{dp_hold, hold_against_pd2t2, Holds};
+pub use hold::{dp_hold, hold_against_pd2t2, pd2t2_hold, Holds};
 pub use observers::{CurvePoint, DecisionLog, LearningCurve, TruthLog};
 pub use online::{learn_online, OnlineError, OnlineRun, Schedule};
 pub use pilot::{Checkpoint, CheckpointError, Pilot, PilotSettings, FAILSAFE_COMMAND};

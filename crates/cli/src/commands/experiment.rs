@@ -19,6 +19,8 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
         ExperimentName::Fig4 => vec![Figure::Fig4],
         ExperimentName::Fig5 => vec![Figure::Fig5],
         ExperimentName::Fig6 => vec![Figure::Fig6],
+        ExperimentName::Parity => vec![Figure::Parity],
+        ExperimentName::Variants => vec![Figure::Variants],
     };
     let out = args
         .out
