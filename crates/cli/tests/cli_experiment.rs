@@ -8,7 +8,9 @@ use std::path::Path;
 
 use common::{blimp, fresh_dir, write_quick_config};
 
-const FIGURES: [&str; 5] = ["fig2", "fig3", "fig4", "fig5", "fig6"];
+const FIGURES: [&str; 7] = ["fig2", "fig3", "fig4", "fig5", "fig6", "parity", "variants"];
+/// Experiments with a table but no drawing.
+const UNDRAWN: [&str; 1] = ["variants"];
 
 fn quick(dir: &Path, name: &str) {
     let o = blimp(&[
@@ -68,6 +70,9 @@ fn every_experiment_writes_consistent_outputs_reproducibly() {
     let out = dir.join("a");
     for name in FIGURES {
         for ext in ["csv", "json", "png", "svg"] {
+            if UNDRAWN.contains(&name) && (ext == "png" || ext == "svg") {
+                continue;
+            }
             let file = out.join(format!("{name}.{ext}"));
             let size = std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0);
             assert!(size > 0, "{} missing or empty", file.display());
@@ -140,8 +145,45 @@ fn every_experiment_writes_consistent_outputs_reproducibly() {
         let (learned, pd, ratio) = (r[1].expect("rms"), r[2].expect("rms"), r[3].expect("ratio"));
         assert!((learned / pd - ratio).abs() < 1e-9);
     }
+    // parity: one row per learning time up to the run length, each learner's
+    // median inside its band; the runs are the paper preset's and the
+    // default learner's, and the report shows both.
+    let (header, rows) = csv_rows(&out.join("parity.csv"));
+    assert_eq!(header.len(), 13);
+    let times: Vec<f64> = rows.iter().map(|r| r[0].expect("t")).collect();
+    assert_eq!(times, [30.0, 60.0, 90.0, 120.0]);
+    for r in &rows {
+        for learner in 0..3 {
+            let (m, lo, hi) = (
+                r[1 + 4 * learner].expect("median"),
+                r[2 + 4 * learner].expect("q25"),
+                r[3 + 4 * learner].expect("q75"),
+            );
+            assert!(lo <= m && m <= hi && lo > 0.0, "{r:?}");
+        }
+    }
+    // variants: one row per variant and run, the ratios the quotients.
+    let (_, rows) = csv_rows(&out.join("variants.csv"));
+    assert_eq!(rows.len(), 3 * 2);
+    for r in &rows {
+        let (learned, pd, tuned) = (r[2].expect("rms"), r[3].expect("rms"), r[4].expect("rms"));
+        assert!((learned / pd - r[6].expect("ratio")).abs() < 1e-9);
+        assert!((learned / tuned - r[7].expect("ratio")).abs() < 1e-9);
+    }
+    let variants = json(&out.join("variants.json"));
+    assert_eq!(variants["variants"].as_array().map(Vec::len), Some(3));
     let report = std::fs::read_to_string(out.join("report.md")).expect("report");
-    for name in FIGURES {
+    for name in ["fig2", "fig3", "fig6"] {
+        assert!(
+            report.contains(&format!("(default-learner/{name}.png)")),
+            "report shows the default learner's {name}"
+        );
+        assert!(out
+            .join("default-learner")
+            .join(format!("{name}.json"))
+            .exists());
+    }
+    for name in FIGURES.iter().filter(|n| !UNDRAWN.contains(n)) {
         assert!(
             report.contains(&format!("({name}.png)")),
             "report embeds {name}"

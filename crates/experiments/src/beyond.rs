@@ -255,8 +255,8 @@ pub fn parity(ctx: &Context) -> anyhow::Result<Outcome> {
     })
 }
 
-/// The variant blimps: each preset in `presets/blimps/` over the defaults,
-/// learned with the default learner for 300 s (or `--seconds`), held against
+/// The variant blimps: the `[sim]` of each preset in `presets/blimps/` on
+/// the configured task, learned with the default learner for 300 s (or `--seconds`), held against
 /// PD^2-T_2 at its default gains and re-tuned for that blimp (the same
 /// tuning as `blimp baseline tune-pd2t2 --config FILE`), and against the DP
 /// solved for that blimp.
@@ -316,7 +316,14 @@ fn one_variant(
     seeds: &[u64],
     bar: &indicatif::ProgressBar,
 ) -> anyhow::Result<(Vec<VariantRow>, VariantFigures)> {
-    let config = preset.config()?;
+    // The variant's blimp; everything else (the DP grid, PD^2-T_2's default
+    // gains, the task) as configured, and the default learner.
+    let variant = preset.config()?;
+    let config = presets::with_default_learner(&Config {
+        sim: variant.sim,
+        ..ctx.config.clone()
+    });
+    config.validate(preset.name)?;
     let tuned = tune_pd2t2(&config, config.pd2t2, TUNING_ITERATIONS)?.gains;
     let dp = Arc::new(dp_policy(&config, ctx.cache)?);
     let rows: Vec<VariantRow> = seeds

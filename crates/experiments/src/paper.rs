@@ -151,7 +151,11 @@ pub struct ExperimentSettings {
     pub out: PathBuf,
     /// Folder where solved DP policies are cached.
     pub cache: PathBuf,
-    /// The configuration file the settings came from, for the report.
+    /// Where the configuration came from, for the report: a file given
+    /// with `--config`, or the built-in paper preset.
+    pub config_name: String,
+    /// Whether the configuration came from `--config` (the report then
+    /// repeats the flag).
     pub config_file: Option<PathBuf>,
     /// No progress bars or findings on stderr.
     pub quiet: bool,
@@ -175,6 +179,74 @@ pub const ALL: [Figure; 7] = [
     Figure::Parity,
     Figure::Variants,
 ];
+
+/// The figures `experiment all` also shows for the default learner.
+pub const SIDE_BY_SIDE: [Figure; 3] = [Figure::Fig2, Figure::Fig3, Figure::Fig6];
+
+/// Subfolder of `experiment all`'s output with the default learner's figures.
+pub const DEFAULT_LEARNER_DIR: &str = "default-learner";
+
+/// Run `figures` with `config` into `out`, in order.
+fn run_figures(
+    config: &Config,
+    settings: &ExperimentSettings,
+    figures: &[Figure],
+    out: &Path,
+    bars: &MultiProgress,
+) -> anyhow::Result<Vec<Done>> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let dp = dp_policy(config, &settings.cache)?;
+    let reference = dp_reference(&dp);
+    let context = Context {
+        config,
+        dp: &dp,
+        reference: &reference,
+        runs: settings.runs,
+        seed: settings.seed,
+        seconds: settings.seconds,
+        fig2_refit_every: settings.fig2_refit_every,
+        out,
+        cache: &settings.cache,
+        bars,
+        quiet: settings.quiet,
+    };
+    let mut done = Vec::new();
+    // Figures 4 and 5 show the same run (as in the paper).
+    let mut single = None;
+    for name in figures {
+        let wall = Instant::now();
+        let outcome = match name {
+            Figure::Fig2 => figures::fig2(&context)?,
+            Figure::Fig3 => figures::fig3(&context)?,
+            Figure::Fig4 | Figure::Fig5 => {
+                let run = match single.take() {
+                    Some(run) => run,
+                    None => figures::single_run(&context)?,
+                };
+                let outcome = if *name == Figure::Fig4 {
+                    figures::fig4(&context, &run)?
+                } else {
+                    figures::fig5(&context, &run)?
+                };
+                single = Some(run);
+                outcome
+            }
+            Figure::Fig6 => figures::fig6(&context)?,
+            Figure::Parity => beyond::parity(&context)?,
+            Figure::Variants => beyond::variants(&context)?,
+        };
+        let wall_s = wall.elapsed().as_secs_f64();
+        write_outcome(out, &outcome, wall_s)?;
+        if !settings.quiet {
+            bars.println(format!(
+                "{}: {} ({:.0} s)",
+                outcome.name, outcome.finding, wall_s
+            ))?;
+        }
+        done.push(Done { outcome, wall_s });
+    }
+    Ok(done)
+}
 
 /// Run the experiments of `settings` into `settings.out`.
 pub fn run(config: &Config, settings: &ExperimentSettings) -> anyhow::Result<Vec<Done>> {
@@ -208,65 +280,30 @@ pub fn run(config: &Config, settings: &ExperimentSettings) -> anyhow::Result<Vec
         .num_threads(settings.jobs.unwrap_or(0))
         .build()
         .context("cannot start the worker threads")?;
-    let out = &settings.out;
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let dp = dp_policy(config, &settings.cache)?;
-    let reference = dp_reference(&dp);
-    let bars = MultiProgress::new();
-    let context = Context {
-        config,
-        dp: &dp,
-        reference: &reference,
-        runs: settings.runs,
-        seed: settings.seed,
-        seconds: settings.seconds,
-        fig2_refit_every: settings.fig2_refit_every,
-        out,
-        cache: &settings.cache,
-        bars: &bars,
-        quiet: settings.quiet,
-    };
     let started = Instant::now();
-    let mut done = Vec::new();
-    pool.install(|| -> anyhow::Result<()> {
-        // Figures 4 and 5 show the same run (as in the paper).
-        let mut single = None;
-        for name in &settings.figures {
-            let wall = Instant::now();
-            let outcome = match name {
-                Figure::Fig2 => figures::fig2(&context)?,
-                Figure::Fig3 => figures::fig3(&context)?,
-                Figure::Fig4 | Figure::Fig5 => {
-                    let run = match single.take() {
-                        Some(run) => run,
-                        None => figures::single_run(&context)?,
-                    };
-                    let outcome = if *name == Figure::Fig4 {
-                        figures::fig4(&context, &run)?
-                    } else {
-                        figures::fig5(&context, &run)?
-                    };
-                    single = Some(run);
-                    outcome
-                }
-                Figure::Fig6 => figures::fig6(&context)?,
-                Figure::Parity => beyond::parity(&context)?,
-                Figure::Variants => beyond::variants(&context)?,
-            };
-            let wall_s = wall.elapsed().as_secs_f64();
-            write_outcome(out, &outcome, wall_s)?;
-            if !settings.quiet {
-                bars.println(format!(
-                    "{}: {} ({:.0} s)",
-                    outcome.name, outcome.finding, wall_s
-                ))?;
-            }
-            done.push(Done { outcome, wall_s });
-        }
-        Ok(())
-    })?;
+    let bars = MultiProgress::new();
+    let done =
+        pool.install(|| run_figures(config, settings, &settings.figures, &settings.out, &bars))?;
     if settings.figures == ALL {
-        report::write(config, settings, &done, started.elapsed().as_secs_f64())?;
+        // The same blimp with the default learner, for the report's side by
+        // side of what the paper's method gives and what the default does.
+        let default_learner = blimp_flight::presets::with_default_learner(config);
+        let beside = pool.install(|| {
+            run_figures(
+                &default_learner,
+                settings,
+                &SIDE_BY_SIDE,
+                &settings.out.join(DEFAULT_LEARNER_DIR),
+                &bars,
+            )
+        })?;
+        report::write(
+            config,
+            settings,
+            &done,
+            &beside,
+            started.elapsed().as_secs_f64(),
+        )?;
     }
     Ok(done)
 }

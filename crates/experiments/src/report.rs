@@ -1,5 +1,6 @@
 //! `report.md` for `blimp experiment all`: each figure beside the paper's
-//! claim and our number, and what produced them (configuration, commit).
+//! claim and our number, the paper's learner beside the default learner,
+//! and what produced them (configuration, commit).
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -7,7 +8,7 @@ use std::path::Path;
 use anyhow::Context as _;
 use blimp_flight::config::Config;
 
-use crate::paper::{Done, ExperimentSettings};
+use crate::paper::{Done, ExperimentSettings, DEFAULT_LEARNER_DIR};
 
 /// The commit the binary was built from (see build.rs).
 const COMMIT: &str = env!("BLIMP_COMMIT");
@@ -24,13 +25,26 @@ const TITLES: &[(&str, &str)] = &[
     ),
     ("fig5", "Fig. 5: the learned policy beside the DP policy"),
     ("fig6", "Fig. 6: the learned policy vs PD^2-T_2 (Sec. VI-C)"),
+    ("parity", "Time to parity with PD^2-T_2 (not in the paper)"),
+    (
+        "variants",
+        "Variant blimps no default was tuned for (not in the paper)",
+    ),
 ];
+
+fn title(name: &str) -> &str {
+    TITLES
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map_or(name, |(_, t)| t)
+}
 
 /// Write `report.md` into the settings' output folder.
 pub fn write(
     config: &Config,
     args: &ExperimentSettings,
     done: &[Done],
+    beside: &[Done],
     wall_s: f64,
 ) -> anyhow::Result<()> {
     let out: &Path = &args.out;
@@ -50,6 +64,11 @@ pub fn write(
             .as_ref()
             .map_or(String::new(), |c| format!(" --config {}", c.display())),
     )?;
+    writeln!(
+        md,
+        "The learner of Fig. 2-6 is `{}`; the section [The paper's learner beside the default learner](#the-papers-learner-beside-the-default-learner) repeats Fig. 2, 3 and 6 with the default learner of `blimp learn` on the same blimp and seeds.\n",
+        args.config_name
+    )?;
     writeln!(md, "| figure | the paper | we measured | wall time |")?;
     writeln!(md, "|---|---|---|---|")?;
     for Done {
@@ -65,19 +84,42 @@ pub fn write(
     }
     writeln!(md)?;
     for Done { outcome: o, .. } in done {
-        let title = TITLES
-            .iter()
-            .find(|(n, _)| *n == o.name)
-            .map_or(o.name, |(_, t)| t);
-        writeln!(md, "## {title}\n")?;
-        writeln!(md, "![{}]({}.png)\n", o.name, o.name)?;
+        writeln!(md, "## {}\n", title(o.name))?;
+        if out.join(format!("{}.png", o.name)).exists() {
+            writeln!(md, "![{}]({}.png)\n", o.name, o.name)?;
+        }
         writeln!(md, "* The paper: {}", o.claim)?;
         writeln!(md, "* We measured: {}", o.finding)?;
+        let vector = if out.join(format!("{}.svg", o.name)).exists() {
+            format!(", vector figure [{0}.svg]({0}.svg)", o.name)
+        } else {
+            String::new()
+        };
         writeln!(
             md,
-            "* Data: [{0}.csv]({0}.csv), [{0}.json]({0}.json), vector figure [{0}.svg]({0}.svg)\n",
+            "* Data: [{0}.csv]({0}.csv), [{0}.json]({0}.json){vector}\n",
             o.name
         )?;
+    }
+    writeln!(md, "## The paper's learner beside the default learner\n")?;
+    writeln!(
+        md,
+        "Left: `{}`; right: the default learner (`[learn]`, `[gp]` and `[epsilon]` at the defaults of `blimp config`), same blimp, seeds and runs; its files are in [{DEFAULT_LEARNER_DIR}/]({DEFAULT_LEARNER_DIR}/).\n",
+        args.config_name
+    )?;
+    for Done { outcome: d, .. } in beside {
+        let Some(Done { outcome: p, .. }) = done.iter().find(|x| x.outcome.name == d.name) else {
+            continue;
+        };
+        writeln!(md, "### {}\n", title(d.name))?;
+        writeln!(md, "| `{}` | default learner |", args.config_name)?;
+        writeln!(md, "|---|---|")?;
+        writeln!(
+            md,
+            "| ![{0}]({0}.png) | ![{0}, default learner]({DEFAULT_LEARNER_DIR}/{0}.png) |",
+            d.name
+        )?;
+        writeln!(md, "| {} | {} |\n", p.finding, d.finding)?;
     }
     writeln!(md, "## Configuration\n")?;
     writeln!(md, "```toml\n{}```", config.documented_toml()?)?;

@@ -55,3 +55,52 @@ pub fn with_default_learner(config: &Config) -> Config {
         ..config.clone()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_paper_preset_carries_the_papers_parameters() {
+        let paper = PAPER.config().expect("the preset is valid");
+        let l = &paper.learn;
+        assert_eq!(l.control_period_s, 1.0, "Sec. VI: 1 s");
+        assert_eq!((l.gamma, l.theta), (0.8, 0.1), "Sec. V: theta 0.1");
+        assert_eq!(l.bootstrap_s, 0.0, "Table I: Monte Carlo returns");
+        // The paper's safety rule and nothing more.
+        let rule = l.safety();
+        assert_eq!(
+            (rule.distance_m, rule.lookahead_s, rule.min_command),
+            (1.5, 0.0, 0.0)
+        );
+        assert_eq!(paper.epsilon.persistence, 0.0, "plain epsilon-greedy");
+        assert_eq!(paper.gp.merge_distance, 0.01, "Sec. VI-A");
+        assert_eq!(
+            (paper.gp.first_refit_returns, paper.gp.refit_every_returns),
+            (100, 100),
+            "Sec. IV-B: after each round of 100 episodes"
+        );
+        // The blimp and the baselines are the defaults.
+        let defaults = Config::default();
+        assert_eq!(paper.sim, defaults.sim);
+        assert_eq!(paper.pd2t2, defaults.pd2t2);
+        assert_eq!(paper.dp, defaults.dp);
+    }
+
+    #[test]
+    fn every_variant_blimp_changes_only_the_blimp() {
+        let defaults = Config::default();
+        for preset in BLIMPS {
+            let c = preset
+                .config()
+                .unwrap_or_else(|e| panic!("{}: {e:?}", preset.name));
+            assert_ne!(c.sim, defaults.sim, "{} changes the blimp", preset.name);
+            assert_eq!(with_default_learner(&c).learn, defaults.learn);
+            assert_eq!(c.learn, defaults.learn, "{}", preset.name);
+            assert_eq!(c.gp, defaults.gp, "{}", preset.name);
+            assert_eq!(c.epsilon, defaults.epsilon, "{}", preset.name);
+            assert_eq!(c.pd2t2, defaults.pd2t2, "{}", preset.name);
+            assert_eq!(c.flight, defaults.flight, "{}", preset.name);
+        }
+    }
+}

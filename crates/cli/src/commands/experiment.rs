@@ -7,11 +7,19 @@ use std::time::Instant;
 use blimp_experiments::figures::Figure;
 use blimp_experiments::paper::{run as run_experiments, ExperimentSettings, ALL};
 use blimp_flight::config::Config;
+use blimp_flight::presets;
 
 use crate::cli::{ExperimentArgs, ExperimentName};
 
 pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
-    let config = Config::load_or_default(args.config.as_deref())?;
+    // The paper's experiments reproduce the paper's learner unless told otherwise.
+    let (config, config_name) = match &args.config {
+        Some(path) => (Config::load(path)?, path.display().to_string()),
+        None => (
+            presets::PAPER.config()?,
+            format!("{} (built in)", presets::PAPER.name),
+        ),
+    };
     let figures = match args.name {
         ExperimentName::All => ALL.to_vec(),
         ExperimentName::Fig2 => vec![Figure::Fig2],
@@ -35,6 +43,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
         fig2_refit_every: args.fig2_refit_every,
         out: out.clone(),
         cache: args.cache.clone(),
+        config_name,
         config_file: args.config.clone(),
         quiet: args.quiet,
     };
