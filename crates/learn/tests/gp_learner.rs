@@ -183,3 +183,82 @@ fn bootstrapped_targets_reach_the_fixed_point_of_the_observed_transitions() {
         );
     }
 }
+
+/// Forgetting: new returns supersede old samples near them (the blimp's
+/// behaviour there changed), and only near them: a region with no new
+/// experience keeps what it learned.
+#[test]
+fn new_returns_supersede_old_samples_near_them_and_only_there() {
+    let learn = LearnConfig::default();
+    // The learner models returns relative to -|d| times this (see `GpQ`).
+    let per_m = blimp_learn::gp_q::discount_sum(&learn);
+    let fill = |forget_after_s: f64| {
+        let config = GpQConfig {
+            forget_after_s,
+            // No fits: the length-scales the radius is measured in stay put.
+            first_refit_returns: 100_000,
+            refit_every_returns: 100_000,
+            ..GpQConfig::default()
+        };
+        let mut q = GpQ::new(config, FitMode::Deterministic, &learn).expect("valid");
+        let mut state = 11u64;
+        let mut uniform = move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut near_target = |t_s: f64, value: f64, q: &mut GpQ, u: &mut dyn FnMut() -> f64| {
+            let (d, v, a) = (0.2 * u() - 0.1, 0.04 * u() - 0.02, 0.2 * u() - 0.1);
+            q.update(&Return {
+                state: [d, v],
+                action: a,
+                value: value - per_m * d.abs(),
+                t_s,
+                bootstrap: None,
+            });
+        };
+        for i in 0..40 {
+            let t = f64::from(i);
+            near_target(t, -1.0, &mut q, &mut uniform);
+            // Far away, never revisited.
+            let (d, a) = (1.5 + 0.1 * uniform(), 0.2 * uniform() - 0.5);
+            q.update(&Return {
+                state: [d, 0.0],
+                action: a,
+                value: -5.0,
+                t_s: t,
+                bootstrap: None,
+            });
+        }
+        for i in 0..40 {
+            near_target(200.0 + f64::from(i), -3.0, &mut q, &mut uniform);
+        }
+        q
+    };
+    let baseline = |d: f64| -per_m * f64::abs(d);
+    let remembering = fill(0.0);
+    let forgetting = fill(100.0);
+    assert_eq!(remembering.forgotten(), 0);
+    assert!(
+        (30..=40).contains(&forgetting.forgotten()),
+        "forgot {} of the 40 old samples near the target",
+        forgetting.forgotten()
+    );
+    let near = |q: &GpQ| q.value(0.0, 0.0, 0.0).expect("finite") - baseline(0.0);
+    assert!(
+        (near(&forgetting) + 3.0).abs() < 0.3,
+        "{}",
+        near(&forgetting)
+    );
+    assert!(
+        near(&remembering) > -2.6,
+        "the average of old and new: {}",
+        near(&remembering)
+    );
+    // The far region keeps its value either way.
+    let d = 1.55;
+    let far = forgetting.value(d, 0.0, -0.4).expect("finite");
+    let far_kept = remembering.value(d, 0.0, -0.4).expect("finite");
+    assert!((far - far_kept).abs() < 0.05, "{far} vs {far_kept}");
+}

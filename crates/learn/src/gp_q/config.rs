@@ -50,6 +50,14 @@ pub struct GpQConfig {
     /// re-estimating every stored target from the current Q-function before
     /// each refit. Each round shrinks the targets' error by `gamma^n`.
     pub bootstrap_sweeps: usize,
+    /// Forgetting for adaptation, seconds (0 = never forget): a new return
+    /// removes samples older than this within `forget_radius` of it (see
+    /// `gp_q/forgetting.rs`), so that where the blimp has fresh experience,
+    /// experience from before a change of payload or lift stops counting.
+    pub forget_after_s: f64,
+    /// How near a new return must be to supersede an old sample, in units
+    /// of the current length-scales.
+    pub forget_radius: f64,
 }
 
 impl GpQConfig {
@@ -118,6 +126,18 @@ impl GpQConfig {
             self.bootstrap_sweeps as f64,
             self.bootstrap_sweeps <= 100,
             "must be at most 100",
+        )?;
+        fields.require(
+            "forget_after_s",
+            self.forget_after_s,
+            self.forget_after_s.is_finite() && self.forget_after_s >= 0.0,
+            "must be a number of seconds >= 0 (0 = never forget)",
+        )?;
+        fields.require(
+            "forget_radius",
+            self.forget_radius,
+            self.forget_radius > 0.0 && self.forget_radius <= 10.0,
+            "must be in (0, 10] length-scales",
         )
     }
 }
@@ -138,6 +158,8 @@ impl Default for GpQConfig {
             refit_every_returns: 100,
             fit_max_iterations: 50,
             bootstrap_sweeps: 5,
+            forget_after_s: 0.0,
+            forget_radius: 0.5,
         }
     }
 }

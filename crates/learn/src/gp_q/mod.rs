@@ -28,6 +28,7 @@ use crate::returns::Return;
 
 mod bootstrap;
 mod config;
+mod forgetting;
 mod greedy;
 mod model_file;
 
@@ -79,6 +80,11 @@ pub struct GpQ {
     baseline_per_m: f64,
     /// The tails of bootstrapped returns; `None` for Monte Carlo returns.
     bootstrap: Option<bootstrap::Targets>,
+    /// Old samples superseded by new ones; `None` keeps every sample until
+    /// the budget evicts it.
+    forgetting: Option<forgetting::Forgetting>,
+    /// Samples removed as superseded.
+    forgotten: u64,
 }
 
 /// What a refit produced: re-estimated targets by sample id (bootstrapped
@@ -93,6 +99,11 @@ struct Refit {
 pub fn discount_sum(learn: &crate::LearnConfig) -> f64 {
     let p = crate::returns::horizon(learn.gamma, learn.theta);
     (0..=p).map(|i| learn.gamma.powi(i as i32)).sum()
+}
+
+fn forgetting_of(config: &GpQConfig) -> Option<forgetting::Forgetting> {
+    (config.forget_after_s > 0.0)
+        .then(|| forgetting::Forgetting::new(config.forget_after_s, config.forget_radius))
 }
 
 fn bootstrap_targets(config: &GpQConfig, learn: &crate::LearnConfig) -> Option<bootstrap::Targets> {
@@ -154,6 +165,8 @@ impl GpQ {
             next_refit: config.first_refit_returns.max(1),
             interval: config.first_refit_returns.max(1),
             bootstrap: bootstrap_targets(&config, learn),
+            forgetting: forgetting_of(&config),
+            forgotten: 0,
             config,
             mode,
             returns: 0,
@@ -176,6 +189,8 @@ impl GpQ {
             next_refit: u64::MAX,
             interval: config.refit_every_returns,
             bootstrap: bootstrap_targets(&config, learn),
+            forgetting: forgetting_of(&config),
+            forgotten: 0,
             config,
             mode: FitMode::Deterministic,
             returns: 0,
@@ -295,6 +310,33 @@ impl GpQ {
         }
     }
 
+    /// Samples removed because newer returns near them superseded them.
+    pub fn forgotten(&self) -> u64 {
+        self.forgotten
+    }
+
+    /// Remove the samples a return at `x` arriving at `t_s` supersedes.
+    fn forget_superseded(&mut self, x: &[f64], t_s: f64) {
+        let Some(forgetting) = self.forgetting.as_mut() else {
+            return;
+        };
+        let mut stale = forgetting.superseded(&self.gp, x, t_s);
+        // Highest index first, so the others keep their positions.
+        stale.sort_unstable_by(|a, b| b.cmp(a));
+        for index in stale {
+            let Some(&id) = self.gp.ids().get(index) else {
+                continue;
+            };
+            if self.gp.remove(index).is_ok() {
+                forgetting.forget(id);
+                if let Some(targets) = self.bootstrap.as_mut() {
+                    targets.forget(id);
+                }
+                self.forgotten += 1;
+            }
+        }
+    }
+
     /// Samples whose targets are bootstrapped (0 with Monte Carlo returns).
     pub fn bootstrapped_samples(&self) -> usize {
         self.bootstrap.as_ref().map_or(0, bootstrap::Targets::len)
@@ -345,20 +387,29 @@ impl QFunction for GpQ {
             (Some(targets), Some(tail)) => targets.target(&self.gp, d, tail),
             _ => ret.value - self.baseline(d),
         };
-        match self.gp.insert(&[d, ret.state[1], ret.action], target) {
+        let x = [d, ret.state[1], ret.action];
+        self.forget_superseded(&x, ret.t_s);
+        match self.gp.insert(&x, target) {
             Ok(insertion) => {
                 self.returns += 1;
-                if let (Some(targets), Some(tail)) = (self.bootstrap.as_mut(), tail) {
-                    let index = match insertion {
-                        Insertion::Added { index } | Insertion::Merged { index, .. } => index,
-                        Insertion::AddedEvicting { index, evicted_id } => {
+                let index = match insertion {
+                    Insertion::Added { index } | Insertion::Merged { index, .. } => index,
+                    Insertion::AddedEvicting { index, evicted_id } => {
+                        if let Some(targets) = self.bootstrap.as_mut() {
                             targets.forget(evicted_id);
-                            index
                         }
-                    };
-                    if let Some(id) = self.gp.ids().get(index) {
-                        targets.record(*id, tail);
+                        if let Some(forgetting) = self.forgetting.as_mut() {
+                            forgetting.forget(evicted_id);
+                        }
+                        index
                     }
+                };
+                let id = self.gp.ids().get(index).copied();
+                if let (Some(targets), Some(tail), Some(id)) = (self.bootstrap.as_mut(), tail, id) {
+                    targets.record(id, tail);
+                }
+                if let (Some(forgetting), Some(id)) = (self.forgetting.as_mut(), id) {
+                    forgetting.touched(id, ret.t_s);
                 }
             }
             Err(_) => self.insert_failures += 1,
