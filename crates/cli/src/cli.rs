@@ -127,6 +127,8 @@ pub enum ExperimentName {
     Parity,
     /// The default learner on the variant blimps of presets/blimps/.
     Variants,
+    /// Learning on through a payload step and a lift drift after 300 s, vs PD^2-T_2.
+    Adapt,
     /// All of them, and report.md.
     All,
 }
@@ -152,6 +154,11 @@ pub struct ExperimentArgs {
     /// TOML file whose settings override the defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// TOML file whose [learn], [gp] and [epsilon] are the learner beyond the
+    /// paper (parity, variants, adaptation and the report's side by side);
+    /// default: the default learner of `blimp learn`.
+    #[arg(long)]
+    pub learner: Option<PathBuf>,
     /// First seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,

@@ -1,27 +1,33 @@
 //! Experiments the paper does not have: how soon each learner reaches
-//! PD^2-T_2's hold (time to parity), and the default learner on variant
+//! PD^2-T_2's hold (time to parity); the learner under test on variant
 //! blimps no default was tuned for, against PD^2-T_2 at its default gains
-//! and re-tuned for each blimp.
+//! and re-tuned for each blimp; and learning on through a change of payload
+//! or lift (adaptation).
 
 use std::sync::Arc;
 
+use blimp_control::Pd2T2;
 use blimp_flight::config::Config;
 use blimp_flight::controllers::dp_policy;
+use blimp_flight::controllers::thrust_model;
 use blimp_flight::presets::{self, Preset};
-use blimp_flight::tuning::{tune_pd2t2, TUNING_ITERATIONS};
+use blimp_flight::tuning::{fly_scored, tune_pd2t2, TUNING_ITERATIONS};
 use blimp_learn::gp_q::{FitMode, GpQ};
 use blimp_learn::mc::{MonteCarloLearner, QFunction};
 use blimp_learn::tabular::TabularQ;
-use blimp_online::{dp_hold, hold_against_pd2t2, learn_online, pd2t2_hold, Holds, Schedule};
-use blimp_plot::{curves_with_bands, Band};
+use blimp_online::{
+    dp_hold, hold_against_pd2t2, learn_online, pd2t2_hold, Holds, Schedule, TruthLog,
+};
+use blimp_plot::{curves_with_bands, time_series_with_panel, Band, Series};
 use rayon::prelude::*;
 
 use crate::order::{median, percentile};
+use crate::outputs::{command_series, height_series};
 use crate::paper::{Context, Outcome};
 use crate::progress::SharedBar;
 use crate::results::{
-    FigureData, FigureResult, ParityCell, ParityRow, ParitySummary, VariantFigures, VariantRow,
-    VariantsSummary,
+    AdaptCase, AdaptRow, AdaptSummary, FigureData, FigureResult, ParityCell, ParityRow,
+    ParitySummary, VariantFigures, VariantRow, VariantsSummary,
 };
 
 /// Learning times of the parity experiment, seconds (the grid: the
@@ -51,22 +57,17 @@ const LEARNERS: [Learner; 3] = [Learner::GpDefault, Learner::GpPaper, Learner::T
 impl Learner {
     fn label(self) -> &'static str {
         match self {
-            Learner::GpDefault => "GP Monte Carlo, default learner",
+            Learner::GpDefault => "GP Monte Carlo, learner under test",
             Learner::GpPaper => "GP Monte Carlo, paper preset",
             Learner::Tabular => "tabular Monte Carlo, paper preset",
         }
     }
 
     /// The blimp and task of `base` with this learner's settings.
-    fn config(self, base: &Config, paper: &Config) -> Config {
+    fn config(self, ctx: &Context, paper: &Config) -> Config {
         match self {
-            Learner::GpDefault => presets::with_default_learner(base),
-            Learner::GpPaper | Learner::Tabular => Config {
-                learn: paper.learn.clone(),
-                gp: paper.gp.clone(),
-                epsilon: paper.epsilon.clone(),
-                ..base.clone()
-            },
+            Learner::GpDefault => presets::with_learner_of(ctx.config, ctx.learner),
+            Learner::GpPaper | Learner::Tabular => presets::with_learner_of(ctx.config, paper),
         }
     }
 }
@@ -142,10 +143,7 @@ pub fn parity(ctx: &Context) -> anyhow::Result<Outcome> {
         .collect();
     times.push(longest);
     let paper = presets::PAPER.config()?;
-    let configs: Vec<Config> = LEARNERS
-        .iter()
-        .map(|l| l.config(ctx.config, &paper))
-        .collect();
+    let configs: Vec<Config> = LEARNERS.iter().map(|l| l.config(ctx, &paper)).collect();
     let seeds = ctx.seeds();
     let jobs: Vec<(usize, usize, u64)> = (0..LEARNERS.len())
         .flat_map(|l| {
@@ -319,10 +317,13 @@ fn one_variant(
     // The variant's blimp; everything else (the DP grid, PD^2-T_2's default
     // gains, the task) as configured, and the default learner.
     let variant = preset.config()?;
-    let config = presets::with_default_learner(&Config {
-        sim: variant.sim,
-        ..ctx.config.clone()
-    });
+    let config = presets::with_learner_of(
+        &Config {
+            sim: variant.sim,
+            ..ctx.config.clone()
+        },
+        ctx.learner,
+    );
     config.validate(preset.name)?;
     let tuned = tune_pd2t2(&config, config.pd2t2, TUNING_ITERATIONS)?.gains;
     let dp = Arc::new(dp_policy(&config, ctx.cache)?);
@@ -375,4 +376,269 @@ fn one_variant(
         collisions: rows.iter().map(|r| r.collisions).sum(),
     };
     Ok((rows, figures))
+}
+
+/// Learning time before the change in the adaptation experiment (the
+/// paper's 300 s: learning has settled).
+const CHANGE_AT_S: f64 = 300.0;
+/// The scored window after the change, seconds.
+const SCORED_AFTER_S: f64 = 120.0;
+/// Flown after the change, seconds: room to find the recovery.
+const FLOWN_AFTER_S: f64 = 240.0;
+/// The rolling window of the recovery time, seconds.
+const RECOVERY_WINDOW_S: f64 = 30.0;
+/// Recovered: the rolling RMS error within this factor of the one before.
+const RECOVERED_WITHIN: f64 = 1.2;
+/// The payload picked up, newtons (0.4 g: more than the default trim).
+const PAYLOAD_STEP_N: f64 = -0.004;
+/// The lift drift, newtons per second: -3 mN over the scored 120 s.
+const LIFT_DRIFT_N_PER_S: f64 = -25e-6;
+
+/// The changes of the adaptation experiment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Change {
+    Payload,
+    Drift,
+}
+
+impl Change {
+    fn describe(self) -> String {
+        match self {
+            Change::Payload => {
+                format!("a payload step of {PAYLOAD_STEP_N} N at {CHANGE_AT_S:.0} s")
+            }
+            Change::Drift => format!(
+                "a lift drift of {:.0} uN/s from {CHANGE_AT_S:.0} s (in 1 s steps)",
+                LIFT_DRIFT_N_PER_S * 1e6
+            ),
+        }
+    }
+
+    /// `config` with this change added to its scenario.
+    fn applied(self, config: &Config) -> Config {
+        let mut changed = config.clone();
+        let steps = &mut changed.sim.scenario.payload_steps;
+        match self {
+            Change::Payload => steps.push(blimp_sim::config::PayloadStep {
+                t_s: CHANGE_AT_S,
+                delta_lift_n: PAYLOAD_STEP_N,
+            }),
+            Change::Drift => {
+                steps.extend(
+                    (0..FLOWN_AFTER_S as u32).map(|k| blimp_sim::config::PayloadStep {
+                        t_s: CHANGE_AT_S + f64::from(k),
+                        delta_lift_n: LIFT_DRIFT_N_PER_S,
+                    }),
+                )
+            }
+        }
+        changed
+    }
+}
+
+/// Height errors over time of a flight's log.
+fn errors(log: &TruthLog, target_m: f64) -> (Vec<f64>, Vec<f64>) {
+    let (t, h) = log.heights();
+    (t, h.iter().map(|h| h - target_m).collect())
+}
+
+/// RMS of the errors with `from <= t < to` (NaN if none).
+fn rms_between(t: &[f64], e: &[f64], from: f64, to: f64) -> f64 {
+    let window: Vec<f64> = t
+        .iter()
+        .zip(e)
+        .filter(|(t, _)| **t >= from && **t < to)
+        .map(|(_, e)| e * e)
+        .collect();
+    if window.is_empty() {
+        return f64::NAN;
+    }
+    (window.iter().sum::<f64>() / window.len() as f64).sqrt()
+}
+
+/// Seconds from the change until the first rolling window wholly after it
+/// whose RMS error is within [`RECOVERED_WITHIN`] of `before_rms`.
+fn recovery_s(t: &[f64], e: &[f64], before_rms: f64) -> Option<f64> {
+    // Prefix sums of e^2 make every window O(1).
+    let mut prefix = Vec::with_capacity(e.len() + 1);
+    prefix.push(0.0);
+    for x in e {
+        prefix.push(prefix.last().copied().unwrap_or(0.0) + x * x);
+    }
+    let start = t.iter().position(|t| *t >= CHANGE_AT_S)?;
+    let mut first = start;
+    for last in start..t.len() {
+        while t[last] - t[first] >= RECOVERY_WINDOW_S {
+            first += 1;
+        }
+        let full = t[last] - CHANGE_AT_S >= RECOVERY_WINDOW_S;
+        let n = (last + 1 - first) as f64;
+        let rms = ((prefix[last + 1] - prefix[first]) / n).sqrt();
+        if full && rms <= RECOVERED_WITHIN * before_rms {
+            return Some(t[last] - CHANGE_AT_S);
+        }
+    }
+    None
+}
+
+/// Adaptation: the learner under test learns for 300 s, then the blimp picks
+/// up a payload of 0.004 N (or, separately, starts losing lift at 25 uN/s)
+/// and it learns on through the change, no longer exploring; PD^2-T_2 flies the same flight on the
+/// same disturbances. Scored over the 120 s after the change, with the
+/// recovery time of each.
+pub fn adapt(ctx: &Context) -> anyhow::Result<Outcome> {
+    let seeds = ctx.seeds();
+    let changes = [Change::Payload, Change::Drift];
+    let seconds = CHANGE_AT_S + FLOWN_AFTER_S;
+    let bar = ctx.bar(
+        "adapt",
+        (changes.len() * seeds.len()) as u64 * seconds as u64,
+    );
+    let base = presets::with_learner_of(ctx.config, ctx.learner);
+    let target = base.flight.target_m;
+    let jobs: Vec<(usize, u64)> = (0..changes.len())
+        .flat_map(|c| seeds.iter().map(move |s| (c, *s)))
+        .collect();
+    let flown: Vec<(AdaptRow, TruthLog, TruthLog)> = jobs
+        .par_iter()
+        .map(|&(case, seed)| -> anyhow::Result<_> {
+            // Exploring stops at the change: what is scored after it is the
+            // greedy policy, learning on from its own experience.
+            let mut config = changes[case].applied(&base);
+            config.epsilon.explore_until_s = CHANGE_AT_S;
+            let q = GpQ::new(config.gp.clone(), FitMode::Deterministic, &config.learn)?;
+            let mc = MonteCarloLearner::new(q, config.learn.clone(), config.epsilon.clone(), seed)?;
+            let mut progress = SharedBar(bar.clone());
+            let schedule = Schedule {
+                seconds,
+                seed,
+                checkpoints: &[],
+                keep_truth: true,
+            };
+            let run = learn_online(&config, mc, ctx.reference, schedule, &mut [&mut progress])?;
+            let learned_log = run.truth.unwrap_or_default();
+            let mut pd = Pd2T2::new(
+                config.pd2t2,
+                thrust_model(&config),
+                1.0 / config.sim.sensor.rate_hz,
+            );
+            let mut pd_log = TruthLog::default();
+            fly_scored(&config, &mut pd, seconds, seed, &mut [&mut pd_log])?;
+            let (t, e) = errors(&learned_log, target);
+            let (pt, pe) = errors(&pd_log, target);
+            let before = rms_between(&t, &e, CHANGE_AT_S - RECOVERY_WINDOW_S, CHANGE_AT_S);
+            let pd_before = rms_between(&pt, &pe, CHANGE_AT_S - RECOVERY_WINDOW_S, CHANGE_AT_S);
+            let after = rms_between(&t, &e, CHANGE_AT_S, CHANGE_AT_S + SCORED_AFTER_S);
+            let pd_after = rms_between(&pt, &pe, CHANGE_AT_S, CHANGE_AT_S + SCORED_AFTER_S);
+            let row = AdaptRow {
+                case,
+                seed,
+                learned_before_rms_m: before,
+                learned_after_rms_m: after,
+                pd2t2_after_rms_m: pd_after,
+                ratio_after: after / pd_after,
+                learned_recovery_s: recovery_s(&t, &e, before),
+                pd2t2_recovery_s: recovery_s(&pt, &pe, pd_before),
+                collisions: run.collisions,
+            };
+            Ok((row, learned_log, pd_log))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    bar.finish();
+    let rows: Vec<AdaptRow> = flown.iter().map(|(r, _, _)| *r).collect();
+    let cases: Vec<AdaptCase> = changes
+        .iter()
+        .enumerate()
+        .map(|(c, change)| {
+            let of: Vec<&AdaptRow> = rows.iter().filter(|r| r.case == c).collect();
+            let ratios: Vec<f64> = of.iter().map(|r| r.ratio_after).collect();
+            let recoveries: Vec<f64> = of.iter().filter_map(|r| r.learned_recovery_s).collect();
+            AdaptCase {
+                change: change.describe(),
+                median_ratio_after: median(&ratios),
+                worst_ratio_after: ratios
+                    .iter()
+                    .copied()
+                    .max_by(f64::total_cmp)
+                    .unwrap_or(f64::NAN),
+                recovered: recoveries.len(),
+                median_recovery_s: (!recoveries.is_empty()).then(|| median(&recoveries)),
+                collisions: of.iter().map(|r| r.collisions).sum(),
+            }
+        })
+        .collect();
+    // Draw the payload case's median run around the change.
+    let payload: Vec<usize> = (0..flown.len()).filter(|i| flown[*i].0.case == 0).collect();
+    let mut by_ratio = payload.clone();
+    by_ratio.sort_by(|a, b| flown[*a].0.ratio_after.total_cmp(&flown[*b].0.ratio_after));
+    if let Some(&shown) = by_ratio.get(by_ratio.len().saturating_sub(1) / 2) {
+        let (row, learned, pd) = &flown[shown];
+        let from = CHANGE_AT_S - 60.0;
+        let window = |s: Series| {
+            let (t_s, values) = s
+                .t_s
+                .iter()
+                .zip(&s.values)
+                .filter(|(t, _)| **t >= from)
+                .map(|(t, v)| (*t, *v))
+                .unzip();
+            Series {
+                label: s.label,
+                t_s,
+                values,
+            }
+        };
+        let heights = [
+            window(height_series(learned, "learning on")),
+            window(height_series(pd, "PD^2-T_2")),
+        ];
+        let commands = [
+            window(command_series(learned, "learning on")),
+            window(command_series(pd, "PD^2-T_2")),
+        ];
+        let title = format!(
+            "{} (seed {}, the median of {} runs): learning on vs PD^2-T_2",
+            changes[0].describe(),
+            row.seed,
+            payload.len()
+        );
+        crate::figures::both_formats(ctx, "adapt", |p| {
+            time_series_with_panel(
+                p,
+                &title,
+                ("height (m)", &heights, Some(target)),
+                ("command", &commands),
+            )
+        })?;
+    }
+    let finding = cases
+        .iter()
+        .map(|c| {
+            format!(
+                "{}: median ratio to PD^2-T_2 over the next {SCORED_AFTER_S:.0} s {:.2} (worst {:.2}; target <= 1.3), recovered in {}/{} runs{}, {} collisions",
+                c.change,
+                c.median_ratio_after,
+                c.worst_ratio_after,
+                c.recovered,
+                seeds.len(),
+                c.median_recovery_s
+                    .map_or(String::new(), |s| format!(" (median {s:.0} s)")),
+                c.collisions
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("; ");
+    let summary = AdaptSummary {
+        runs: seeds.len(),
+        seeds,
+        change_at_s: CHANGE_AT_S,
+        flown_after_s: FLOWN_AFTER_S,
+        cases,
+    };
+    Ok(Outcome {
+        name: "adapt",
+        result: FigureResult::Adapt(FigureData { rows, summary }),
+        claim: "(Sec. I) The blimp adapts its behaviour to the current properties of the environment and its own dynamics, such as the amount of helium in the envelope; the paper relearns from scratch, here the learner learns on through the change.",
+        finding,
+    })
 }

@@ -37,6 +37,8 @@ pub enum Figure {
     Parity,
     /// The default learner on variant blimps (not in the paper).
     Variants,
+    /// Learning on through a change of payload or lift (not in the paper).
+    Adapt,
 }
 
 /// Confidence level of the bands and intervals.

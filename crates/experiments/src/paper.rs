@@ -38,6 +38,10 @@ pub struct Outcome {
 pub struct Context<'a> {
     /// The configuration (defaults overridden by `--config`).
     pub config: &'a Config,
+    /// The learner beyond the paper (its `[learn]`, `[gp]` and `[epsilon]`;
+    /// the rest is ignored): what the parity, variant and adaptation
+    /// experiments test and the report shows beside the paper's.
+    pub learner: &'a Config,
     /// The DP policy the policy error is measured against.
     pub dp: &'a DpPolicy,
     /// The DP's actions on the policy-error grid.
@@ -157,6 +161,11 @@ pub struct ExperimentSettings {
     /// Whether the configuration came from `--config` (the report then
     /// repeats the flag).
     pub config_file: Option<PathBuf>,
+    /// The learner beyond the paper: the defaults, or `--learner FILE`'s
+    /// `[learn]`, `[gp]` and `[epsilon]`.
+    pub learner: Config,
+    /// Where that learner came from, for the report.
+    pub learner_name: String,
     /// No progress bars or findings on stderr.
     pub quiet: bool,
 }
@@ -170,7 +179,7 @@ pub struct Done {
 }
 
 /// Every figure in [`Figure`] order, for `all`.
-pub const ALL: [Figure; 7] = [
+pub const ALL: [Figure; 8] = [
     Figure::Fig2,
     Figure::Fig3,
     Figure::Fig4,
@@ -178,6 +187,7 @@ pub const ALL: [Figure; 7] = [
     Figure::Fig6,
     Figure::Parity,
     Figure::Variants,
+    Figure::Adapt,
 ];
 
 /// The figures `experiment all` also shows for the default learner.
@@ -199,6 +209,7 @@ fn run_figures(
     let reference = dp_reference(&dp);
     let context = Context {
         config,
+        learner: &settings.learner,
         dp: &dp,
         reference: &reference,
         runs: settings.runs,
@@ -234,6 +245,7 @@ fn run_figures(
             Figure::Fig6 => figures::fig6(&context)?,
             Figure::Parity => beyond::parity(&context)?,
             Figure::Variants => beyond::variants(&context)?,
+            Figure::Adapt => beyond::adapt(&context)?,
         };
         let wall_s = wall.elapsed().as_secs_f64();
         write_outcome(out, &outcome, wall_s)?;
@@ -287,7 +299,7 @@ pub fn run(config: &Config, settings: &ExperimentSettings) -> anyhow::Result<Vec
     if settings.figures == ALL {
         // The same blimp with the default learner, for the report's side by
         // side of what the paper's method gives and what the default does.
-        let default_learner = blimp_flight::presets::with_default_learner(config);
+        let default_learner = blimp_flight::presets::with_learner_of(config, &settings.learner);
         let beside = pool.install(|| {
             run_figures(
                 &default_learner,

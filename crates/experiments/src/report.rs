@@ -30,6 +30,10 @@ const TITLES: &[(&str, &str)] = &[
         "variants",
         "Variant blimps no default was tuned for (not in the paper)",
     ),
+    (
+        "adapt",
+        "Adaptation: learning on through a change of payload or lift (not in the paper)",
+    ),
 ];
 
 fn title(name: &str) -> &str {
@@ -66,8 +70,8 @@ pub fn write(
     )?;
     writeln!(
         md,
-        "The learner of Fig. 2-6 is `{}`; the section [The paper's learner beside the default learner](#the-papers-learner-beside-the-default-learner) repeats Fig. 2, 3 and 6 with the default learner of `blimp learn` on the same blimp and seeds.\n",
-        args.config_name
+        "The learner of Fig. 2-6 is `{}`; the section [The paper's learner beside the default learner](#the-papers-learner-beside-the-default-learner) repeats Fig. 2, 3 and 6 with {} on the same blimp and seeds, and the experiments beyond the paper test it.\n",
+        args.config_name, args.learner_name
     )?;
     writeln!(md, "| figure | the paper | we measured | wall time |")?;
     writeln!(md, "|---|---|---|---|")?;
@@ -104,8 +108,8 @@ pub fn write(
     writeln!(md, "## The paper's learner beside the default learner\n")?;
     writeln!(
         md,
-        "Left: `{}`; right: the default learner (`[learn]`, `[gp]` and `[epsilon]` at the defaults of `blimp config`), same blimp, seeds and runs; its files are in [{DEFAULT_LEARNER_DIR}/]({DEFAULT_LEARNER_DIR}/).\n",
-        args.config_name
+        "Left: `{}`; right: {} (its `[learn]`, `[gp]` and `[epsilon]`), same blimp, seeds and runs; its files are in [{DEFAULT_LEARNER_DIR}/]({DEFAULT_LEARNER_DIR}/).\n",
+        args.config_name, args.learner_name
     )?;
     for Done { outcome: d, .. } in beside {
         let Some(Done { outcome: p, .. }) = done.iter().find(|x| x.outcome.name == d.name) else {

@@ -496,6 +496,92 @@ pub struct VariantsSummary {
     pub variants: Vec<VariantFigures>,
 }
 
+/// One run of the adaptation experiment: learning on through a change of
+/// payload or lift, against PD^2-T_2 through the same change.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AdaptRow {
+    /// The change, an index into the summary's `cases`.
+    pub case: usize,
+    /// The seed.
+    pub seed: u64,
+    /// The learner's RMS error over the 30 s before the change, metres.
+    pub learned_before_rms_m: f64,
+    /// The learner's RMS error over the 120 s after it, metres.
+    pub learned_after_rms_m: f64,
+    /// PD^2-T_2's over the same 120 s, metres.
+    pub pd2t2_after_rms_m: f64,
+    /// Their ratio.
+    pub ratio_after: f64,
+    /// Seconds from the change until a 30 s window wholly after it has an
+    /// RMS error within 1.2x of the learner's before it (none: not within
+    /// the flight).
+    pub learned_recovery_s: Option<f64>,
+    /// The same for PD^2-T_2, against its own error before the change.
+    pub pd2t2_recovery_s: Option<f64>,
+    /// Contacts over the learner's whole flight.
+    pub collisions: u32,
+}
+
+impl FigureRow for AdaptRow {
+    const COLUMNS: &'static [&'static str] = &[
+        "case",
+        "seed",
+        "learned_before_rms_m",
+        "learned_after_rms_m",
+        "pd2t2_after_rms_m",
+        "ratio_after",
+        "learned_recovery_s",
+        "pd2t2_recovery_s",
+        "collisions",
+    ];
+
+    fn values(&self) -> Vec<f64> {
+        vec![
+            self.case as f64,
+            self.seed as f64,
+            self.learned_before_rms_m,
+            self.learned_after_rms_m,
+            self.pd2t2_after_rms_m,
+            self.ratio_after,
+            self.learned_recovery_s.unwrap_or(f64::NAN),
+            self.pd2t2_recovery_s.unwrap_or(f64::NAN),
+            f64::from(self.collisions),
+        ]
+    }
+}
+
+/// One change's figures over its runs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AdaptCase {
+    /// What changed, in words.
+    pub change: String,
+    /// Median ratio to PD^2-T_2 over the 120 s after the change.
+    pub median_ratio_after: f64,
+    /// Worst ratio.
+    pub worst_ratio_after: f64,
+    /// Runs whose learner recovered within the flight.
+    pub recovered: usize,
+    /// Median recovery time of those that did, seconds.
+    pub median_recovery_s: Option<f64>,
+    /// Collisions over all runs.
+    pub collisions: u32,
+}
+
+/// The adaptation experiment's summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AdaptSummary {
+    /// Runs per change.
+    pub runs: usize,
+    /// Their seeds.
+    pub seeds: Vec<u64>,
+    /// Learning seconds before the change.
+    pub change_at_s: f64,
+    /// Seconds flown after it.
+    pub flown_after_s: f64,
+    /// Per change, in `case` index order.
+    pub cases: Vec<AdaptCase>,
+}
+
 /// One figure's rows and summary.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FigureData<R, S> {
@@ -523,6 +609,8 @@ pub enum FigureResult {
     Parity(FigureData<ParityRow, ParitySummary>),
     /// The default learner on variant blimps.
     Variants(FigureData<VariantRow, VariantsSummary>),
+    /// Learning on through a change of payload or lift.
+    Adapt(FigureData<AdaptRow, AdaptSummary>),
 }
 
 fn table<R: FigureRow>(rows: &[R]) -> (Vec<String>, Vec<Vec<f64>>) {
@@ -543,6 +631,7 @@ impl FigureResult {
             FigureResult::Fig6(f) => table(&f.rows),
             FigureResult::Parity(f) => table(&f.rows),
             FigureResult::Variants(f) => table(&f.rows),
+            FigureResult::Adapt(f) => table(&f.rows),
         }
     }
 
@@ -556,6 +645,7 @@ impl FigureResult {
             FigureResult::Fig6(f) => serde_json::to_value(&f.summary),
             FigureResult::Parity(f) => serde_json::to_value(&f.summary),
             FigureResult::Variants(f) => serde_json::to_value(&f.summary),
+            FigureResult::Adapt(f) => serde_json::to_value(&f.summary),
         }
     }
 }
@@ -630,6 +720,19 @@ mod tests {
         };
         assert_eq!(parity.values()[4], 7.0);
         same_width(parity);
+        let adapt = AdaptRow {
+            case: 1,
+            seed: 3,
+            learned_before_rms_m: 0.05,
+            learned_after_rms_m: 0.1,
+            pd2t2_after_rms_m: 0.05,
+            ratio_after: 2.0,
+            learned_recovery_s: None,
+            pd2t2_recovery_s: Some(31.0),
+            collisions: 0,
+        };
+        assert!(adapt.values()[6].is_nan());
+        same_width(adapt);
         same_width(VariantRow {
             variant: 2,
             seed: 600,

@@ -45,15 +45,20 @@ impl Preset {
 }
 
 /// `config` with the learner's sections (`[learn]`, `[gp]`, `[epsilon]`)
-/// at their defaults: the default learner on the same blimp and task.
-pub fn with_default_learner(config: &Config) -> Config {
-    let defaults = Config::default();
+/// taken from `learner`: that learner on the same blimp and task.
+pub fn with_learner_of(config: &Config, learner: &Config) -> Config {
     Config {
-        learn: defaults.learn,
-        gp: defaults.gp,
-        epsilon: defaults.epsilon,
+        learn: learner.learn.clone(),
+        gp: learner.gp.clone(),
+        epsilon: learner.epsilon.clone(),
         ..config.clone()
     }
+}
+
+/// `config` with the learner's sections at their defaults: the default
+/// learner on the same blimp and task.
+pub fn with_default_learner(config: &Config) -> Config {
+    with_learner_of(config, &Config::default())
 }
 
 #[cfg(test)]

@@ -57,6 +57,10 @@ pub struct EpsilonSchedule {
     /// Default 0.7 (a random action lasts ~3 s on average), chosen on
     /// development seeds (BENCHMARKS.md).
     pub persistence: f64,
+    /// Exploration stops at this learning time, seconds (epsilon 0 from
+    /// then on; learning goes on from the greedy policy's own experience);
+    /// 0 = explore for ever at the floor.
+    pub explore_until_s: f64,
 }
 
 impl Default for EpsilonSchedule {
@@ -66,6 +70,7 @@ impl Default for EpsilonSchedule {
             floor: 0.05,
             decay_s: 100.0,
             persistence: 0.7,
+            explore_until_s: 0.0,
         }
     }
 }
@@ -85,11 +90,20 @@ impl EpsilonSchedule {
             unit(self.persistence),
             "must be in [0, 1]",
         )?;
+        fields.require(
+            "explore_until_s",
+            self.explore_until_s,
+            self.explore_until_s.is_finite() && self.explore_until_s >= 0.0,
+            "must be a number of seconds >= 0 (0 = always explore)",
+        )?;
         fields.require("decay_s", self.decay_s, self.decay_s > 0.0, "must be > 0")
     }
 
     /// Epsilon at time `t_s`.
     pub fn at(&self, t_s: f64) -> f64 {
+        if self.explore_until_s > 0.0 && t_s >= self.explore_until_s {
+            return 0.0;
+        }
         self.floor + (self.start - self.floor) * (-t_s.max(0.0) / self.decay_s).exp()
     }
 }

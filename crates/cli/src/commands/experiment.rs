@@ -20,6 +20,10 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
             format!("{} (built in)", presets::PAPER.name),
         ),
     };
+    let (learner, learner_name) = match &args.learner {
+        Some(path) => (Config::load(path)?, path.display().to_string()),
+        None => (Config::default(), "the default learner".to_string()),
+    };
     let figures = match args.name {
         ExperimentName::All => ALL.to_vec(),
         ExperimentName::Fig2 => vec![Figure::Fig2],
@@ -29,6 +33,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
         ExperimentName::Fig6 => vec![Figure::Fig6],
         ExperimentName::Parity => vec![Figure::Parity],
         ExperimentName::Variants => vec![Figure::Variants],
+        ExperimentName::Adapt => vec![Figure::Adapt],
     };
     let out = args
         .out
@@ -45,6 +50,8 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
         cache: args.cache.clone(),
         config_name,
         config_file: args.config.clone(),
+        learner,
+        learner_name,
         quiet: args.quiet,
     };
     let started = Instant::now();
