@@ -208,7 +208,7 @@ fn new_returns_supersede_old_samples_near_them_and_only_there() {
                 .wrapping_add(1442695040888963407);
             (state >> 11) as f64 / (1u64 << 53) as f64
         };
-        let mut near_target = |t_s: f64, value: f64, q: &mut GpQ, u: &mut dyn FnMut() -> f64| {
+        let near_target = |t_s: f64, value: f64, q: &mut GpQ, u: &mut dyn FnMut() -> f64| {
             let (d, v, a) = (0.2 * u() - 0.1, 0.04 * u() - 0.02, 0.2 * u() - 0.1);
             q.update(&Return {
                 state: [d, v],
