@@ -530,6 +530,39 @@ impl<K: Kernel> Gp<K> {
         Ok(())
     }
 
+    /// `sum_i k(x_c, x_i)` over the samples at the grid points of
+    /// [`Gp::predict_mean_on_grid`]: how much data lies near each point, in
+    /// O(N) like the mean (an exact variance costs O(N^2) per point).
+    pub fn kernel_mass_on_grid(
+        &self,
+        x: &[f64],
+        axis: usize,
+        start: f64,
+        step: f64,
+        out: &mut [f64],
+    ) -> Result<(), GpError> {
+        self.check_point(x)?;
+        check_finite("grid start", &[start, step])?;
+        if axis >= self.samples.dim {
+            return Err(GpError::Dimension {
+                expected: self.samples.dim,
+                got: axis + 1,
+            });
+        }
+        out.fill(0.0);
+        let ones = vec![1.0; self.len()];
+        self.hyper.kernel.weighted_sum_on_grid(
+            &self.samples.inputs,
+            x,
+            axis,
+            start,
+            step,
+            &ones,
+            out,
+        );
+        Ok(())
+    }
+
     /// Predictive mean and variances at `x` (O(N^2): one triangular solve).
     pub fn predict(&self, x: &[f64]) -> Result<Prediction, GpError> {
         self.check_point(x)?;

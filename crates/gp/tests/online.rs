@@ -421,6 +421,15 @@ proptest! {
             let scale = gp.alpha().iter().map(|a| a.abs()).sum::<f64>() * 2.0 + 3.0;
             prop_assert!((g - direct).abs() <= 1e-11 * scale, "c = {c}: grid {g} vs direct {direct}");
         }
+        // The kernel mass on the grid is the plain sum of covariances.
+        let mut mass = vec![0.0; count];
+        gp.kernel_mass_on_grid(&state, axis, start, step, &mut mass).expect("sums");
+        for (c, m) in mass.iter().enumerate() {
+            let mut p = state;
+            p[axis] = start + c as f64 * step;
+            let direct: f64 = x.chunks(3).map(|t| h.kernel.eval(t, &p)).sum();
+            prop_assert!((m - direct).abs() <= 1e-11 * (n as f64) * 2.0, "c = {c}: {m} vs {direct}");
+        }
     }
 }
 

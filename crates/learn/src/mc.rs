@@ -21,6 +21,14 @@ pub trait QFunction {
     /// The greedy action at `(d, v)` within the `allowed` interval.
     fn greedy(&self, d: f64, v: f64, allowed: (f64, f64)) -> f64;
 
+    /// The action that maximises the value plus `bonus` times its
+    /// uncertainty, for exploring; the greedy action for a representation
+    /// that knows no uncertainty (the default).
+    fn optimistic(&self, d: f64, v: f64, allowed: (f64, f64), bonus: f64) -> f64 {
+        let _ = bonus;
+        self.greedy(d, v, allowed)
+    }
+
     /// How much the function has learned (samples, or visited cells).
     fn samples(&self) -> usize;
 
@@ -61,6 +69,12 @@ pub struct EpsilonSchedule {
     /// then on; learning goes on from the greedy policy's own experience);
     /// 0 = explore for ever at the floor.
     pub explore_until_s: f64,
+    /// Optimism while learning: the non-random action maximises `Q +
+    /// optimism * epsilon(t) * sigma`, with `sigma` the GP's (approximate)
+    /// posterior standard deviation, so exploration goes where the learner
+    /// knows least and fades with the schedule. 0 = plain epsilon-greedy
+    /// (the paper).
+    pub optimism: f64,
 }
 
 impl Default for EpsilonSchedule {
@@ -71,6 +85,7 @@ impl Default for EpsilonSchedule {
             decay_s: 100.0,
             persistence: 0.7,
             explore_until_s: 0.0,
+            optimism: 0.0,
         }
     }
 }
@@ -95,6 +110,12 @@ impl EpsilonSchedule {
             self.explore_until_s,
             self.explore_until_s.is_finite() && self.explore_until_s >= 0.0,
             "must be a number of seconds >= 0 (0 = always explore)",
+        )?;
+        fields.require(
+            "optimism",
+            self.optimism,
+            self.optimism.is_finite() && (0.0..=100.0).contains(&self.optimism),
+            "must be in [0, 100] (0 = epsilon-greedy)",
         )?;
         fields.require("decay_s", self.decay_s, self.decay_s > 0.0, "must be > 0")
     }
@@ -248,6 +269,9 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
             };
             self.last_random = Some(a);
             a
+        } else if self.learning && self.schedule.optimism > 0.0 {
+            self.q
+                .optimistic(d, v, allowed, self.schedule.optimism * epsilon)
         } else {
             self.q.greedy(d, v, allowed)
         };

@@ -114,7 +114,7 @@ proptest! {
         let mut learner = MonteCarloLearner::new(
             GpQ::new(GpQConfig { first_refit_returns: 40, ..GpQConfig::default() }, FitMode::Deterministic, &LearnConfig::default()).expect("valid"),
             LearnConfig::default(),
-            EpsilonSchedule { start: 1.0, floor: 0.3, decay_s: 50.0, persistence: 0.0, explore_until_s: 0.0 },
+            EpsilonSchedule { start: 1.0, floor: 0.3, decay_s: 50.0, persistence: 0.0, explore_until_s: 0.0, optimism: 0.0 },
             seed,
         ).expect("valid");
         let mut x = seed as f64 * 0.618;
@@ -261,4 +261,41 @@ fn new_returns_supersede_old_samples_near_them_and_only_there() {
     let far = forgetting.value(d, 0.0, -0.4).expect("finite");
     let far_kept = remembering.value(d, 0.0, -0.4).expect("finite");
     assert!((far - far_kept).abs() < 0.05, "{far} vs {far_kept}");
+}
+
+/// Optimism: with a large enough bonus the exploring action goes where the
+/// GP has no data, however good the explored actions look; with none it is
+/// the greedy action.
+#[test]
+fn an_optimistic_choice_goes_where_the_data_is_not() {
+    let learn = LearnConfig::default();
+    let config = GpQConfig {
+        first_refit_returns: 100_000,
+        refit_every_returns: 100_000,
+        ..GpQConfig::default()
+    };
+    let mut q = GpQ::new(config, FitMode::Deterministic, &learn).expect("valid");
+    // Only negative actions tried at this state, and they look good.
+    for i in 0..30 {
+        let a = -0.8 + 0.02 * f64::from(i);
+        q.update(&Return {
+            state: [0.0, 0.0],
+            action: a,
+            value: 2.0,
+            t_s: f64::from(i),
+            bootstrap: None,
+        });
+    }
+    let allowed = (-0.8, 0.8);
+    let greedy = q.greedy(0.0, 0.0, allowed);
+    assert!(greedy < 0.0, "greedy stays with the good actions: {greedy}");
+    assert_eq!(
+        q.optimistic(0.0, 0.0, allowed, 0.0).signum(),
+        greedy.signum()
+    );
+    let bold = q.optimistic(0.0, 0.0, allowed, 10.0);
+    assert!(bold > 0.5, "optimism tries the untried side: {bold}");
+    // Within the allowed interval only.
+    let a = q.optimistic(0.0, 0.0, (-0.8, -0.4), 10.0);
+    assert!((-0.8..=-0.4).contains(&a));
 }

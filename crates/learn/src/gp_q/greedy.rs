@@ -82,3 +82,51 @@ pub(crate) fn best(
         (best.1, best.0)
     }
 }
+
+/// The grid action in `allowed` with the highest `mean + bonus * std`,
+/// where `std` approximates the posterior standard deviation from how much
+/// data lies near each candidate: `n` samples at one point leave a variance
+/// of `sf2 sn2 / (sn2 + n sf2)`, and the kernel mass `sum_i k(x, x_i)`
+/// stands for `n sf2`. Optimism in the face of uncertainty, for exploring;
+/// the exact variance would cost O(N^2) per candidate.
+pub(crate) fn optimistic(
+    gp: &Gp<SquaredExponentialArd>,
+    d: f64,
+    v: f64,
+    allowed: (f64, f64),
+    candidates: usize,
+    bonus: f64,
+) -> f64 {
+    let (lo, hi) = allowed;
+    if gp.is_empty() {
+        return 0.0f64.clamp(lo, hi);
+    }
+    let count = candidates.max(3);
+    let step = (blimp_core::COMMAND_MAX - blimp_core::COMMAND_MIN) / (count - 1) as f64;
+    let (mut means, mut mass) = (vec![0.0; count], vec![0.0; count]);
+    let x = [d, v, 0.0];
+    if gp
+        .predict_mean_on_grid(&x, 2, blimp_core::COMMAND_MIN, step, &mut means)
+        .is_err()
+        || gp
+            .kernel_mass_on_grid(&x, 2, blimp_core::COMMAND_MIN, step, &mut mass)
+            .is_err()
+    {
+        return argmax(gp, d, v, allowed, candidates);
+    }
+    let h = gp.hyperparameters();
+    let (sf2, sn2) = (h.kernel.signal_variance, h.noise_variance);
+    let mut best: Option<(f64, f64)> = None;
+    for k in 0..count {
+        let a = blimp_core::COMMAND_MIN + k as f64 * step;
+        if a < lo || a > hi {
+            continue;
+        }
+        let std = (sf2 * sn2 / (sn2 + mass[k].max(0.0))).sqrt();
+        let score = means[k] + bonus * std;
+        if best.is_none_or(|(s, _)| score > s) {
+            best = Some((score, a));
+        }
+    }
+    best.map_or_else(|| argmax(gp, d, v, allowed, candidates), |(_, a)| a)
+}

@@ -425,6 +425,10 @@ impl QFunction for GpQ {
         greedy::argmax(&self.gp, d, v, allowed, self.config.candidates)
     }
 
+    fn optimistic(&self, d: f64, v: f64, allowed: (f64, f64), bonus: f64) -> f64 {
+        greedy::optimistic(&self.gp, d, v, allowed, self.config.candidates, bonus)
+    }
+
     fn samples(&self) -> usize {
         self.gp.len()
     }
