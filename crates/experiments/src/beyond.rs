@@ -254,7 +254,8 @@ pub fn parity(ctx: &Context) -> anyhow::Result<Outcome> {
 }
 
 /// The variant blimps: the `[sim]` of each preset in `presets/blimps/` on
-/// the configured task, learned with the default learner for 300 s (or `--seconds`), held against
+/// the configured task, learned by the learner under test for 300 s (or
+/// `--seconds`), held against
 /// PD^2-T_2 at its default gains and re-tuned for that blimp (the same
 /// tuning as `blimp baseline tune-pd2t2 --config FILE`), and against the DP
 /// solved for that blimp.

@@ -506,24 +506,7 @@ impl<K: Kernel> Gp<K> {
         step: f64,
         out: &mut [f64],
     ) -> Result<(), GpError> {
-        self.check_point(x)?;
-        check_finite("grid start", &[start, step])?;
-        if axis >= self.samples.dim {
-            return Err(GpError::Dimension {
-                expected: self.samples.dim,
-                got: axis + 1,
-            });
-        }
-        out.fill(0.0);
-        self.hyper.kernel.weighted_sum_on_grid(
-            &self.samples.inputs,
-            x,
-            axis,
-            start,
-            step,
-            self.alpha(),
-            out,
-        );
+        self.grid_sum(x, axis, start, step, self.alpha(), out)?;
         for o in out.iter_mut() {
             *o += self.hyper.mean;
         }
@@ -541,6 +524,19 @@ impl<K: Kernel> Gp<K> {
         step: f64,
         out: &mut [f64],
     ) -> Result<(), GpError> {
+        self.grid_sum(x, axis, start, step, &vec![1.0; self.len()], out)
+    }
+
+    /// `out[c] = sum_i weights_i k(x_c, x_i)` on the grid, checked.
+    fn grid_sum(
+        &self,
+        x: &[f64],
+        axis: usize,
+        start: f64,
+        step: f64,
+        weights: &[f64],
+        out: &mut [f64],
+    ) -> Result<(), GpError> {
         self.check_point(x)?;
         check_finite("grid start", &[start, step])?;
         if axis >= self.samples.dim {
@@ -550,14 +546,13 @@ impl<K: Kernel> Gp<K> {
             });
         }
         out.fill(0.0);
-        let ones = vec![1.0; self.len()];
         self.hyper.kernel.weighted_sum_on_grid(
             &self.samples.inputs,
             x,
             axis,
             start,
             step,
-            &ones,
+            weights,
             out,
         );
         Ok(())

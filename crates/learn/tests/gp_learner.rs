@@ -13,17 +13,23 @@ fn synthetic_return(d: f64, v: f64, a: f64) -> f64 {
     -6.0 * d.abs() - 2.0 * (d + 2.0 * v) * a
 }
 
-fn trained(seed: u64, returns: usize, mode: FitMode) -> GpQ {
-    let mut q = GpQ::new(GpQConfig::default(), mode, &LearnConfig::default()).expect("valid");
+/// Uniform numbers in [0, 1) from a seed (a small LCG: the tests need no
+/// statistical quality, only the same numbers every time).
+fn uniform_stream(seed: u64) -> impl FnMut() -> f64 {
     let mut state = seed
         .wrapping_mul(6364136223846793005)
         .wrapping_add(1442695040888963407);
-    let mut uniform = move || {
+    move || {
         state = state
             .wrapping_mul(6364136223846793005)
             .wrapping_add(1442695040888963407);
         (state >> 11) as f64 / (1u64 << 53) as f64
-    };
+    }
+}
+
+fn trained(seed: u64, returns: usize, mode: FitMode) -> GpQ {
+    let mut q = GpQ::new(GpQConfig::default(), mode, &LearnConfig::default()).expect("valid");
+    let mut uniform = uniform_stream(seed);
     for i in 0..returns {
         let (d, v, a) = (
             4.0 * uniform() - 2.0,
@@ -147,13 +153,7 @@ fn bootstrapped_targets_reach_the_fixed_point_of_the_observed_transitions() {
     let mut q = GpQ::new(config, FitMode::Deterministic, &learn).expect("valid");
     // Whatever the action, the blimp closes 10% of its offset per step and
     // earns -|d|: Q(d) = -|d| / (1 - 0.8 * 0.9) = -3.571 |d|.
-    let mut state = 7u64;
-    let mut uniform = move || {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut uniform = uniform_stream(7);
     for i in 0..400 {
         let (d, v, a) = (
             2.0 * uniform() - 1.0,
@@ -201,13 +201,7 @@ fn new_returns_supersede_old_samples_near_them_and_only_there() {
             ..GpQConfig::default()
         };
         let mut q = GpQ::new(config, FitMode::Deterministic, &learn).expect("valid");
-        let mut state = 11u64;
-        let mut uniform = move || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut uniform = uniform_stream(11);
         let near_target = |t_s: f64, value: f64, q: &mut GpQ, u: &mut dyn FnMut() -> f64| {
             let (d, v, a) = (0.2 * u() - 0.1, 0.04 * u() - 0.02, 0.2 * u() - 0.1);
             q.update(&Return {

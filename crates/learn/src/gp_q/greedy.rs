@@ -6,6 +6,14 @@
 
 use blimp_gp::{Gp, SquaredExponentialArd};
 
+/// The candidate grid over `[-0.8, 0.8]`: how many points (at least 3) and
+/// their spacing.
+fn grid(candidates: usize) -> (usize, f64) {
+    let count = candidates.max(3);
+    let step = (blimp_core::COMMAND_MAX - blimp_core::COMMAND_MIN) / (count - 1) as f64;
+    (count, step)
+}
+
 /// The action in `allowed` with the highest GP mean at `(d, v)`, searched on
 /// `candidates` grid points over `[-0.8, 0.8]` and refined; 0 (clamped into
 /// `allowed`) for an empty GP or a failed prediction.
@@ -33,8 +41,7 @@ pub(crate) fn best(
     if gp.is_empty() {
         return fallback;
     }
-    let count = candidates.max(3);
-    let step = (blimp_core::COMMAND_MAX - blimp_core::COMMAND_MIN) / (count - 1) as f64;
+    let (count, step) = grid(candidates);
     let mut means = vec![0.0; count];
     if gp
         .predict_mean_on_grid(&[d, v, 0.0], 2, blimp_core::COMMAND_MIN, step, &mut means)
@@ -101,8 +108,7 @@ pub(crate) fn optimistic(
     if gp.is_empty() {
         return 0.0f64.clamp(lo, hi);
     }
-    let count = candidates.max(3);
-    let step = (blimp_core::COMMAND_MAX - blimp_core::COMMAND_MIN) / (count - 1) as f64;
+    let (count, step) = grid(candidates);
     let (mut means, mut mass) = (vec![0.0; count], vec![0.0; count]);
     let x = [d, v, 0.0];
     if gp
