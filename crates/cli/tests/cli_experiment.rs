@@ -78,6 +78,8 @@ fn every_experiment_writes_consistent_outputs_reproducibly() {
             assert!(size > 0, "{} missing or empty", file.display());
         }
         let summary = json(&out.join(format!("{name}.json")));
+        assert_eq!(summary["format"], "blimp-rl experiment", "{name}");
+        assert_eq!(summary["version"], 1, "{name}");
         let (header, rows) = csv_rows(&out.join(format!("{name}.csv")));
         let columns: Vec<String> = summary["columns"]
             .as_array()
@@ -190,6 +192,20 @@ fn every_experiment_writes_consistent_outputs_reproducibly() {
         );
     }
     assert!(report.contains("commit"), "report names the commit");
+    assert!(!report.contains("NaN"), "no NaN in the report");
+    assert!(
+        !report.contains("after 180 s"),
+        "no checkpoint past the 120 s runs in the report"
+    );
+    // Policy errors cannot be negative, nor their bands.
+    for (name, columns) in [("fig2", [2usize, 5]), ("fig3", [2, 2])] {
+        let (_, rows) = csv_rows(&out.join(format!("{name}.csv")));
+        for r in &rows {
+            for c in columns {
+                assert!(r[c].expect("a lower bound") >= 0.0, "{name}: {r:?}");
+            }
+        }
+    }
     assert!(report.contains("[gp]"), "report includes the configuration");
 }
 

@@ -123,6 +123,9 @@ fn errors(run_curve: &[CurvePoint]) -> Vec<f64> {
     run_curve.iter().map(|p| p.policy_error).collect()
 }
 
+/// The mean of the policy errors at each abscissa with its t-interval,
+/// clipped at 0 below: a policy error is a sum of squares, and a symmetric
+/// interval of a few skewed runs can reach below zero (the report says so).
 fn band(label: &str, x: &[f64], per_run: &[Vec<f64>]) -> (Band, Vec<f64>) {
     let cis: Vec<_> = (0..x.len())
         .map(|i| {
@@ -135,7 +138,7 @@ fn band(label: &str, x: &[f64], per_run: &[Vec<f64>]) -> (Band, Vec<f64>) {
             label: label.into(),
             x: x.to_vec(),
             mean: cis.iter().map(|c| c.mean).collect(),
-            lower: cis.iter().map(|c| c.lower).collect(),
+            lower: cis.iter().map(|c| c.lower.max(0.0)).collect(),
             upper: cis.iter().map(|c| c.upper).collect(),
         },
         cis.iter().map(|c| c.mean).collect(),
@@ -337,10 +340,14 @@ pub fn fig3(ctx: &Context) -> anyhow::Result<Outcome> {
     };
     let start = means.first().copied().unwrap_or(f64::NAN);
     let end = means.last().copied().unwrap_or(f64::NAN);
+    // Only the marks the run reached, in order, then its end.
+    let marks: String = [60.0, 180.0]
+        .iter()
+        .filter(|t| **t < seconds)
+        .map(|t| format!("{:.1} after {t:.0} s, ", at(*t)))
+        .collect();
     let finding = format!(
-        "mean policy error {start:.1} at switch-on, {:.1} after 60 s, {:.1} after 180 s, {end:.1} after {seconds:.0} s ({:.0}% of the start)",
-        at(60.0),
-        at(180.0),
+        "mean policy error {start:.1} at switch-on, {marks}{end:.1} after {seconds:.0} s ({:.0}% of the start)",
         100.0 * end / start
     );
     let summary = Fig3Summary {

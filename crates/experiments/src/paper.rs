@@ -99,6 +99,11 @@ fn json_number(v: f64) -> Value {
     serde_json::Number::from_f64(v).map_or(Value::Null, Value::Number)
 }
 
+/// What NAME.json says it is, so that a reader can refuse a file it does not know.
+pub const EXPERIMENT_FORMAT: &str = "blimp-rl experiment";
+/// Raised when a field of NAME.json changes meaning or goes away.
+pub const EXPERIMENT_VERSION: u32 = 1;
+
 /// Write NAME.csv and NAME.json (the figures are drawn by each experiment).
 fn write_outcome(out: &Path, outcome: &Outcome, wall_s: f64) -> anyhow::Result<()> {
     let (columns, rows) = outcome.result.table();
@@ -111,6 +116,8 @@ fn write_outcome(out: &Path, outcome: &Outcome, wall_s: f64) -> anyhow::Result<(
     }
     csv.flush()?;
     let mut json = Map::new();
+    json.insert("format".into(), EXPERIMENT_FORMAT.into());
+    json.insert("version".into(), EXPERIMENT_VERSION.into());
     json.insert("experiment".into(), outcome.name.into());
     json.insert("paper_claim".into(), outcome.claim.into());
     json.insert("finding".into(), outcome.finding.clone().into());
@@ -166,6 +173,8 @@ pub struct ExperimentSettings {
     pub learner: Config,
     /// Where that learner came from, for the report.
     pub learner_name: String,
+    /// The `--learner` file, if one was given (the report repeats the flag).
+    pub learner_file: Option<PathBuf>,
     /// No progress bars or findings on stderr.
     pub quiet: bool,
 }

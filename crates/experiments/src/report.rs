@@ -43,6 +43,18 @@ fn title(name: &str) -> &str {
         .map_or(name, |(_, t)| t)
 }
 
+/// A wall time for people: tenths below 10 s (a quick run's figures take
+/// well under a second), whole seconds up to 10 minutes, then minutes.
+fn seconds(s: f64) -> String {
+    if s < 10.0 {
+        format!("{s:.1} s")
+    } else if s < 600.0 {
+        format!("{s:.0} s")
+    } else {
+        format!("{:.0} min", s / 60.0)
+    }
+}
+
 /// Write `report.md` into the settings' output folder.
 pub fn write(
     config: &Config,
@@ -60,13 +72,18 @@ pub fn write(
     )?;
     writeln!(
         md,
-        "Produced by `blimp experiment all --runs {} --seed {}{}{}` from commit `{COMMIT}` in {wall_s:.0} s wall time. Every run uses the deterministic fit mode, so the same command reproduces these numbers. The policy error is the sum of squared differences between the greedy action and the DP policy's over the fixed grid of 31 x 13 states d in [-1.5, 1.5] m (step 0.1), v in [-0.3, 0.3] m/s (step 0.05).\n",
+        "Produced by `blimp experiment all --runs {} --seed {}{}{}` from commit `{COMMIT}` in {} wall time. Every run uses the deterministic fit mode, so the same command reproduces these numbers. The policy error is the sum of squared differences between the greedy action and the DP policy's over the fixed grid of 31 x 13 states d in [-1.5, 1.5] m (step 0.1), v in [-0.3, 0.3] m/s (step 0.05); its bands are 95% t-intervals of the mean over runs, clipped at 0 (an error cannot be negative).\n",
         args.runs,
         args.seed,
         args.seconds.map_or(String::new(), |s| format!(" --seconds {s}")),
         args.config_file
             .as_ref()
-            .map_or(String::new(), |c| format!(" --config {}", c.display())),
+            .map_or(String::new(), |c| format!(" --config {}", c.display()))
+            + &args
+                .learner_file
+                .as_ref()
+                .map_or(String::new(), |c| format!(" --learner {}", c.display())),
+        seconds(wall_s),
     )?;
     writeln!(
         md,
@@ -82,8 +99,11 @@ pub fn write(
     {
         writeln!(
             md,
-            "| {} | {} | {} | {w:.0} s |",
-            o.name, o.claim, o.finding
+            "| {} | {} | {} | {} |",
+            o.name,
+            o.claim,
+            o.finding,
+            seconds(*w)
         )?;
     }
     writeln!(md)?;

@@ -52,6 +52,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
         config_file: args.config.clone(),
         learner,
         learner_name,
+        learner_file: args.learner.clone(),
         quiet: args.quiet,
     };
     let started = Instant::now();
