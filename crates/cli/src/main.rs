@@ -9,12 +9,29 @@ mod cli;
 mod commands;
 
 fn main() -> ExitCode {
+    end_quietly_on_a_closed_pipe();
     match run() {
         Ok(code) => code,
         Err(error) => {
             eprintln!("error: {error:#}");
             ExitCode::from(2)
         }
+    }
+}
+
+/// `blimp eval | head -3`: once the reader has gone, the next write ends the
+/// program without a word, as Unix tools do. Rust starts programs with
+/// SIGPIPE ignored, which turns that write into an error and `println!`
+/// into a panic with a stack trace; the default disposition restores the
+/// Unix behaviour (the shell sees 141, 128 + SIGPIPE). UDP and serial
+/// links never raise SIGPIPE.
+fn end_quietly_on_a_closed_pipe() {
+    #[cfg(unix)]
+    {
+        use nix::sys::signal::{signal, SigHandler, Signal};
+        // SAFETY: sets the default disposition of one signal, at the start
+        // of main, before any other thread exists or any handler is installed.
+        let _ = unsafe { signal(Signal::SIGPIPE, SigHandler::SigDfl) };
     }
 }
 
