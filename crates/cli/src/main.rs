@@ -3,10 +3,11 @@
 
 use std::process::ExitCode;
 
-use clap::Parser;
+use clap::Parser as _;
 
 mod cli;
 mod commands;
+mod exit;
 
 fn main() -> ExitCode {
     end_quietly_on_a_closed_pipe();
@@ -14,7 +15,7 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(error) => {
             eprintln!("error: {error:#}");
-            ExitCode::from(2)
+            exit::exit_code_for(&error)
         }
     }
 }
@@ -36,7 +37,18 @@ fn end_quietly_on_a_closed_pipe() {
 }
 
 fn run() -> anyhow::Result<ExitCode> {
-    let args = cli::Cli::parse();
+    let args = match cli::Cli::try_parse() {
+        Ok(args) => args,
+        // --help and --version are answers, not errors.
+        Err(e) if !e.use_stderr() => {
+            e.print()?;
+            return Ok(ExitCode::from(exit::OK));
+        }
+        Err(e) => {
+            e.print()?;
+            return Ok(ExitCode::from(exit::USAGE));
+        }
+    };
     match args.command {
         cli::Command::Learn(a) => commands::learn::run(&a),
         cli::Command::Sim(a) => commands::sim::run(&a),

@@ -403,7 +403,11 @@ fn sigterm_stops_a_flight_cleanly() {
     let status = child.wait().expect("fly ends");
     std::thread::sleep(Duration::from_millis(100));
     terminate(srv);
-    assert!(status.success(), "a signal is a clean stop");
+    assert_eq!(
+        status.code(),
+        Some(143),
+        "a clean stop, reported as 128 + SIGTERM"
+    );
     let summary = json(&out.join("summary.json"));
     assert_eq!(summary["stopped_by_signal"], true, "{summary}");
     let flown = summary["seconds_flown"].as_f64().unwrap_or(0.0);

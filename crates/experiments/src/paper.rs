@@ -269,33 +269,43 @@ fn run_figures(
     Ok(done)
 }
 
+/// Settings that cannot work (`--runs 0`, a seed range past the largest
+/// seed), named by the flag that sets them.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct SettingsError(pub String);
+
+fn refuse(message: String) -> anyhow::Result<Vec<Done>> {
+    Err(SettingsError(message).into())
+}
+
 /// Run the experiments of `settings` into `settings.out`.
 pub fn run(config: &Config, settings: &ExperimentSettings) -> anyhow::Result<Vec<Done>> {
     if settings.runs == 0 {
-        anyhow::bail!("--runs must be at least 1");
+        return refuse("--runs must be at least 1".into());
     }
     if settings
         .seed
         .checked_add(settings.runs as u64 - 1)
         .is_none()
     {
-        anyhow::bail!(
+        return refuse(format!(
             "--seed {} with --runs {} runs past the largest seed, {}",
             settings.seed,
             settings.runs,
             u64::MAX
-        );
+        ));
     }
     if let Some(s) = settings.seconds {
         if !(1.0..=blimp_flight::LONGEST_FLIGHT_S).contains(&s) {
-            anyhow::bail!(
+            return refuse(format!(
                 "--seconds must be a number in [1, {}], not {s}",
                 blimp_flight::LONGEST_FLIGHT_S
-            );
+            ));
         }
     }
     if settings.fig2_refit_every == 0 {
-        anyhow::bail!("--fig2-refit-every must be at least 1");
+        return refuse("--fig2-refit-every must be at least 1".into());
     }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(settings.jobs.unwrap_or(0))

@@ -3,7 +3,6 @@
 
 use std::process::ExitCode;
 
-use anyhow::{bail, Context};
 use blimp_experiments::bench::{measure, CANDIDATES};
 
 use crate::cli::BenchArgs;
@@ -13,22 +12,24 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         .sizes
         .split(',')
         .map(|s| {
-            s.trim()
-                .parse::<usize>()
-                .with_context(|| format!("--sizes: `{s}` is not a whole number"))
+            s.trim().parse::<usize>().map_err(|_| {
+                crate::exit::UsageError(format!("--sizes: `{s}` is not a whole number")).into()
+            })
         })
         .collect::<anyhow::Result<_>>()?;
     // 10,000 samples make an 800 MB covariance factor, a third of a small
     // machine's memory; the learner's budget is 2,000.
     const LARGEST: usize = 10_000;
     if let Some(n) = sizes.iter().find(|n| !(2..=LARGEST).contains(*n)) {
-        bail!("--sizes: {n} is not between 2 and {LARGEST} samples");
+        return crate::exit::usage(format!(
+            "--sizes: {n} is not between 2 and {LARGEST} samples"
+        ));
     }
     if !(10..=1_000_000).contains(&args.repeats) {
-        bail!(
+        return crate::exit::usage(format!(
             "--repeats {} must be between 10 (for a p99 to mean anything) and 1000000",
             args.repeats
-        );
+        ));
     }
     let mut results = Vec::new();
     for n in sizes {

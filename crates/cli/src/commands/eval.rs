@@ -2,7 +2,6 @@
 
 use std::process::ExitCode;
 
-use anyhow::{bail, Context};
 use blimp_flight::config::Config;
 use blimp_flight::controllers::{BuildContext, ControllerSpec};
 use blimp_flight::metrics::EvalReport;
@@ -18,16 +17,21 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
     config.sim.start_height_m = args.start;
     config
         .validate("the command line (--start/--target)")
-        .context("invalid --start or --target")?;
+        .map_err(|e| {
+            crate::exit::UsageError(format!(
+                "invalid --start or --target: {:#}",
+                anyhow::Error::from(e)
+            ))
+        })?;
     if args.seeds == 0 {
-        bail!("--seeds must be at least 1");
+        return crate::exit::usage("--seeds must be at least 1");
     }
     if !(args.seconds > 0.0 && args.seconds <= blimp_flight::LONGEST_FLIGHT_S) {
-        bail!(
+        return crate::exit::usage(format!(
             "--seconds must be a number in (0, {}], not {}",
             blimp_flight::LONGEST_FLIGHT_S,
             args.seconds
-        );
+        ));
     }
     let spec: ControllerSpec = args.controller.parse()?;
     let mut controller = spec.build(BuildContext {

@@ -102,7 +102,9 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         ),
     ] {
         if !(least..=most).contains(&value) {
-            anyhow::bail!("{name} must be a number in [{least}, {most}], not {value}");
+            return crate::exit::usage(format!(
+                "{name} must be a number in [{least}, {most}], not {value}"
+            ));
         }
     }
     let resumed = match args.resume.as_deref() {
@@ -288,5 +290,5 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         policy_error,
         out.display()
     );
-    Ok(ExitCode::SUCCESS)
+    Ok(super::signals::exit_code())
 }

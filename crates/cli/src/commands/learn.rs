@@ -18,28 +18,28 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
     let config = Config::load_or_default(args.config.as_deref())?;
     const LONGEST_S: f64 = blimp_flight::LONGEST_FLIGHT_S;
     if !(args.seconds > 0.0 && args.seconds <= LONGEST_S) {
-        anyhow::bail!(
+        return crate::exit::usage(format!(
             "--seconds must be a number in (0, {LONGEST_S}], not {}",
             args.seconds
-        );
+        ));
     }
     // The hold is what a run is scored by: it needs at least a second.
     if !(1.0..=LONGEST_S).contains(&args.hold_seconds) {
-        anyhow::bail!(
+        return crate::exit::usage(format!(
             "--hold-seconds must be a number in [1, {LONGEST_S}], not {}",
             args.hold_seconds
-        );
+        ));
     }
     if args.seeds == 0 {
-        anyhow::bail!("--seeds must be at least 1");
+        return crate::exit::usage("--seeds must be at least 1");
     }
     let Some(last_seed) = args.seed.checked_add(args.seeds - 1) else {
-        anyhow::bail!(
+        return crate::exit::usage(format!(
             "--seed {} with --seeds {} runs past the largest seed, {}",
             args.seed,
             args.seeds,
             u64::MAX
-        );
+        ));
     };
     let out = args
         .out

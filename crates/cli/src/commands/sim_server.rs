@@ -42,5 +42,5 @@ pub fn run(args: &SimServerArgs) -> anyhow::Result<ExitCode> {
     );
     let report = serve(config.sim.clone(), &options, &stop)?;
     println!("{}", serde_json::to_string_pretty(&report)?);
-    Ok(ExitCode::SUCCESS)
+    Ok(super::signals::exit_code())
 }

@@ -1,0 +1,169 @@
+//! Each class of failure ends `blimp` with its own documented exit code
+//! (sysexits.h, and 128 + N after signal N), as scripts and service
+//! managers expect; the README lists them.
+
+mod common;
+
+use std::net::UdpSocket;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use common::{blimp, fresh_dir};
+
+fn code(args: &[&str]) -> (Option<i32>, String) {
+    let o = blimp(args);
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+fn expect(args: &[&str], want: i32, mentions: &str) {
+    let (got, stderr) = code(args);
+    assert_eq!(got, Some(want), "{args:?}: {stderr}");
+    assert!(
+        stderr.contains(mentions),
+        "{args:?} should mention `{mentions}`: {stderr}"
+    );
+}
+
+#[test]
+fn usage_errors_exit_64_and_help_exits_0() {
+    expect(&["learn", "--no-such-flag"], 64, "--no-such-flag");
+    expect(&["learn", "--seeds", "0"], 64, "--seeds");
+    expect(
+        &["eval", "--controller", "pd2t2", "--seeds", "0"],
+        64,
+        "--seeds",
+    );
+    expect(&["experiment", "fig3", "--runs", "0"], 64, "--runs");
+    expect(&["bench", "--sizes", "ten"], 64, "--sizes");
+    assert_eq!(code(&["--help"]).0, Some(0));
+    assert_eq!(code(&["learn", "--help"]).0, Some(0));
+}
+
+#[test]
+fn bad_data_exits_65_and_a_missing_input_66() {
+    let dir = fresh_dir("exit-data");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[learn]\ngamma = 2.0\n").expect("write");
+    expect(
+        &["config", "--config", bad.to_str().expect("utf-8")],
+        65,
+        "gamma",
+    );
+    let model = dir.join("model.json");
+    std::fs::write(&model, "{ not a model").expect("write");
+    let spec = format!("model:{}", model.display());
+    expect(
+        &[
+            "eval",
+            "--controller",
+            &spec,
+            "--seconds",
+            "5",
+            "--seeds",
+            "1",
+        ],
+        65,
+        "model",
+    );
+    let missing = dir.join("missing.toml");
+    expect(
+        &["config", "--config", missing.to_str().expect("utf-8")],
+        66,
+        "missing.toml",
+    );
+    let spec = format!("model:{}", dir.join("missing.json").display());
+    expect(
+        &[
+            "eval",
+            "--controller",
+            &spec,
+            "--seconds",
+            "5",
+            "--seeds",
+            "1",
+        ],
+        66,
+        "missing.json",
+    );
+}
+
+#[test]
+fn an_output_that_cannot_be_written_exits_74() {
+    // A folder cannot be made under a regular file.
+    let dir = fresh_dir("exit-io");
+    let file = dir.join("a-file");
+    std::fs::write(&file, "x").expect("write");
+    let out = file.join("run");
+    expect(
+        &[
+            "sim",
+            "--controller",
+            "constant:0.3",
+            "--seconds",
+            "2",
+            "--out",
+            out.to_str().expect("utf-8"),
+        ],
+        74,
+        "a-file",
+    );
+}
+
+#[test]
+fn an_unreachable_gondola_exits_69() {
+    // A port nobody listens on (bound, then released).
+    let port = UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .map(|a| a.port())
+        .expect("a free port");
+    let dir = fresh_dir("exit-link");
+    let link = format!("udp://127.0.0.1:{port}");
+    let out = dir.join("fly");
+    expect(
+        &[
+            "fly",
+            "--link",
+            &link,
+            "--seconds",
+            "5",
+            "--link-timeout",
+            "1",
+            "--quiet",
+            "--out",
+            out.to_str().expect("utf-8"),
+        ],
+        69,
+        "gondola",
+    );
+}
+
+#[test]
+fn a_clean_stop_by_signal_exits_128_plus_the_signal() {
+    use nix::sys::signal::{kill, Signal};
+    use nix::unistd::Pid;
+    let dir = fresh_dir("exit-signal");
+    for (signal, want) in [(Signal::SIGINT, 130), (Signal::SIGTERM, 143)] {
+        let child = Command::new(env!("CARGO_BIN_EXE_blimp"))
+            .args([
+                "sim-server",
+                "--listen",
+                "127.0.0.1:0",
+                "--seconds",
+                "600",
+                "--truth",
+            ])
+            .arg(dir.join(format!("truth-{want}.csv")))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("sim-server starts");
+        std::thread::sleep(Duration::from_millis(500));
+        let pid = Pid::from_raw(i32::try_from(child.id()).expect("a pid fits i32"));
+        kill(pid, signal).expect("signal sent");
+        let output = child.wait_with_output().expect("it ends");
+        assert_eq!(output.status.code(), Some(want), "after {signal}");
+    }
+}
