@@ -81,9 +81,13 @@ pub struct FlyArgs {
     /// Continue from the checkpoint in this folder (its samples, hyperparameters, schedule).
     #[arg(long)]
     pub resume: Option<PathBuf>,
-    /// Output folder (default: the --resume folder, else runs/fly-<unix time>).
+    /// Output folder (default: a new runs/fly-<unix time>; a resumed flight
+    /// writes a new folder too, and its summary names the one it resumed from).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write into an --out folder that already holds files (they may be overwritten).
+    #[arg(long)]
+    pub force: bool,
     /// Times real time (against a sim-server running at the same speed).
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
@@ -148,9 +152,12 @@ pub struct ExperimentArgs {
     /// Runs in parallel (default: all cores).
     #[arg(long)]
     pub jobs: Option<usize>,
-    /// Output folder (default runs/experiment-<unix time>).
+    /// Output folder (default: a new runs/experiment-<unix time>).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write into an --out folder that already holds files (they may be overwritten).
+    #[arg(long)]
+    pub force: bool,
     /// TOML file whose settings override the defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -217,9 +224,12 @@ pub enum BaselineCommand {
 /// `blimp baseline dp`.
 #[derive(Debug, Args)]
 pub struct DpArgs {
-    /// Output folder.
-    #[arg(long, default_value = "runs/dp")]
-    pub out: PathBuf,
+    /// Output folder (default: a new runs/dp-<unix time>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Write into an --out folder that already holds files (they may be overwritten).
+    #[arg(long)]
+    pub force: bool,
     /// TOML file whose settings override the defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -254,9 +264,12 @@ pub struct SimArgs {
     /// Seed of every random stream (gusts, sensor noise).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Folder for trace.csv and summary.json (created if missing).
-    #[arg(long, default_value = "runs/sim")]
-    pub out: PathBuf,
+    /// Folder for trace.csv and summary.json (default: a new runs/sim-<unix time>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Write into an --out folder that already holds files (they may be overwritten).
+    #[arg(long)]
+    pub force: bool,
     /// TOML file whose settings override the defaults (see `blimp config`).
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -297,9 +310,12 @@ pub struct LearnArgs {
     /// DIR/seed-N) and report per-seed figures and medians in DIR/seeds.json.
     #[arg(long, default_value_t = 1)]
     pub seeds: u64,
-    /// Output folder (default runs/learn-<unix time>).
+    /// Output folder (default: a new runs/learn-<unix time>).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write into an --out folder that already holds files (they may be overwritten).
+    #[arg(long)]
+    pub force: bool,
     /// TOML file whose settings override the defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,

@@ -233,18 +233,32 @@ fn a_killed_server_means_failsafe_and_a_checkpoint_and_resume_continues() {
         .map_or(0, |a| a.len() / 3);
     assert!(saved > 20, "samples learned before the kill: {saved}");
 
-    // A restarted server, and fly --resume: the same samples to start with.
+    // A restarted server, and fly --resume: the same samples to start with,
+    // written to a new folder (the first flight's files stay as they were)
+    // whose summary names the one it resumed from.
+    let first_trace = std::fs::read(out.join("trace.csv")).expect("first trace");
     let mut srv = server(port, &dir.join("truth-2.csv"), "1000");
+    let again = dir.join("resumed");
     let o = fly(
         port,
-        &out,
+        &again,
         &cache,
         &["--resume", out.to_str().expect("utf-8"), "--seconds", "30"],
     );
     let _ = srv.kill();
     let _ = srv.wait();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let resumed = json(&out.join("summary.json"));
+    assert_eq!(
+        std::fs::read(out.join("trace.csv")).expect("first trace"),
+        first_trace,
+        "the resumed flight leaves the first one's files alone"
+    );
+    let resumed = json(&again.join("summary.json"));
+    assert_eq!(
+        resumed["resumed_from"]["dir"].as_str(),
+        out.to_str(),
+        "{resumed}"
+    );
     assert_eq!(
         resumed["resumed_from"]["samples"].as_u64(),
         Some(saved as u64)

@@ -14,7 +14,8 @@ pub fn dp(args: &DpArgs) -> anyhow::Result<ExitCode> {
     let config = Config::load_or_default(args.config.as_deref())?;
     let policy = dp_policy(&config, &args.cache)?;
     let (sweeps, change) = policy.convergence();
-    let (csv_path, png) = write_dp_policy(&args.out, &policy, &config)?;
+    let out = super::output_folder("dp", args.out.as_deref(), args.force)?;
+    let (csv_path, png) = write_dp_policy(&out, &policy, &config)?;
     println!(
         "DP policy: {sweeps} sweeps, last change {change:.1e}, Bellman residual {:.1e}; wrote {} and {}",
         policy.bellman_residual(),

@@ -35,10 +35,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
         ExperimentName::Variants => vec![Figure::Variants],
         ExperimentName::Adapt => vec![Figure::Adapt],
     };
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| super::timestamped_out("experiment"));
+    let out = super::output_folder("experiment", args.out.as_deref(), args.force)?;
     let settings = ExperimentSettings {
         figures,
         runs: args.runs,

@@ -115,12 +115,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         }
         None => None,
     };
-    let out = args
-        .out
-        .clone()
-        .or_else(|| args.resume.clone())
-        .unwrap_or_else(|| super::timestamped_out("fly"));
-    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    let out = super::output_folder("fly", args.out.as_deref(), args.force)?;
 
     let (learner, seed, epsilon, resumed_from, earlier_s) = match resumed {
         Some((dir, c, learner)) => {

@@ -4,7 +4,6 @@
 
 use std::process::ExitCode;
 
-use anyhow::Context;
 use blimp_baseline::dp_reference;
 use blimp_experiments::learn_run::{run_one, study, LearnSettings, LearnSummary};
 use blimp_experiments::progress::DetailedBar;
@@ -41,11 +40,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
             u64::MAX
         ));
     };
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| super::timestamped_out("learn"));
-    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    let out = super::output_folder("learn", args.out.as_deref(), args.force)?;
     if !args.quiet {
         eprintln!(
             "DP baseline (the learning curve's yardstick; solved once, then cached in {})",

@@ -43,9 +43,8 @@ pub fn run(args: &SimArgs) -> anyhow::Result<ExitCode> {
     })?;
     let mut env = SimEnv::new(config.sim.clone())?;
     let mut filter = KalmanFilter::new(config.filter.clone())?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create output folder {}", args.out.display()))?;
-    let trace_path = args.out.join("trace.csv");
+    let out = super::output_folder("sim", args.out.as_deref(), args.force)?;
+    let trace_path = out.join("trace.csv");
     let file = File::create(&trace_path)
         .with_context(|| format!("cannot create {}", trace_path.display()))?;
     let mut trace = CsvTrace::new(BufWriter::new(file));
@@ -78,7 +77,7 @@ pub fn run(args: &SimArgs) -> anyhow::Result<ExitCode> {
         decisions: outcome.decisions,
         final_height_m: env.true_state().map(|t| t.height_m),
     };
-    let summary_path = args.out.join("summary.json");
+    let summary_path = out.join("summary.json");
     let text = serde_json::to_string_pretty(&summary)?;
     std::fs::write(&summary_path, text + "\n")
         .with_context(|| format!("cannot write {}", summary_path.display()))?;
@@ -90,7 +89,7 @@ pub fn run(args: &SimArgs) -> anyhow::Result<ExitCode> {
         summary.collisions,
         summary.est_height_rmse_m,
         summary.est_velocity_rmse_mps,
-        args.out.display()
+        out.display()
     );
     Ok(ExitCode::SUCCESS)
 }
