@@ -192,9 +192,12 @@ pub struct EvalArgs {
     /// Seconds per flight.
     #[arg(long, default_value_t = 180.0)]
     pub seconds: f64,
-    /// Flights with seeds 0, 1, ..., K-1 (the same disturbances for every controller).
+    /// Flights with seeds S, S+1, ..., S+K-1 (the same disturbances for every controller).
     #[arg(long, default_value_t = 10)]
     pub seeds: u64,
+    /// First seed: flights with seeds S, S+1, ..., S+K-1.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,

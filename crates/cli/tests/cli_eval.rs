@@ -63,6 +63,47 @@ fn eval_prints_the_documented_json() {
     ]);
     let c: serde_json::Value = serde_json::from_slice(&constant.stdout).expect("json");
     assert!(c["mean"]["rms_error_m"].as_f64() > v["mean"]["rms_error_m"].as_f64());
+    // Settling: the count that settled and the mean over those, even when
+    // some never do (a constant command never settles).
+    assert_eq!(v["mean"]["settled_flights"], 2);
+    assert!(v["mean"]["settling_time_s"].as_f64().is_some());
+    assert_eq!(c["mean"]["settled_flights"], 0);
+    assert!(c["mean"]["settling_time_s"].is_null());
+}
+
+#[test]
+fn eval_scores_any_seed_range_and_speaks_to_people_without_json() {
+    let run = |extra: &[&str]| {
+        let mut args = vec!["eval", "--controller", "pd2t2", "--seconds", "30"];
+        args.extend_from_slice(extra);
+        blimp(&args)
+    };
+    let shifted = run(&["--seed", "5", "--seeds", "2", "--json"]);
+    assert!(
+        shifted.status.success(),
+        "{}",
+        String::from_utf8_lossy(&shifted.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&shifted.stdout).expect("one JSON document");
+    let seeds: Vec<u64> = v["per_seed"]
+        .as_array()
+        .expect("flights")
+        .iter()
+        .filter_map(|s| s["seed"].as_u64())
+        .collect();
+    assert_eq!(seeds, [5, 6]);
+    let text = run(&["--seed", "5", "--seeds", "2"]);
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(
+        text.contains("RMS error") && text.contains("seed 6"),
+        "{text}"
+    );
+    assert!(
+        serde_json::from_str::<serde_json::Value>(&text).is_err(),
+        "a summary, not JSON"
+    );
+    let past = run(&["--seed", "18446744073709551615", "--seeds", "2"]);
+    assert_eq!(past.status.code(), Some(64));
 }
 
 #[test]

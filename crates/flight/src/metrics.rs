@@ -127,8 +127,11 @@ pub struct MeanHold {
     pub rms_error_m: f64,
     /// Mean settled RMS error, metres.
     pub rms_error_settled_m: f64,
-    /// Mean settling time, seconds; `None` if any flight never settled.
+    /// Mean settling time of the flights that settled, seconds (`None`
+    /// if none did).
     pub settling_time_s: Option<f64>,
+    /// How many flights settled (into +-0.1 m and stayed).
+    pub settled_flights: usize,
 }
 
 /// `blimp eval`'s report: one controller over seeds from one start.
@@ -158,6 +161,10 @@ impl EvalReport {
         target_m: f64,
     ) -> EvalReport {
         let n = flights.len() as f64;
+        let settled: Vec<f64> = flights
+            .iter()
+            .filter_map(|x| x.summary.settling_time_s)
+            .collect();
         let mean =
             |f: fn(&HoldSummary) -> f64| flights.iter().map(|x| f(&x.summary)).sum::<f64>() / n;
         EvalReport {
@@ -168,11 +175,9 @@ impl EvalReport {
                 overshoot_m: mean(|s| s.overshoot_m),
                 rms_error_m: mean(|s| s.rms_error_m),
                 rms_error_settled_m: mean(|s| s.rms_error_settled_m),
-                settling_time_s: flights
-                    .iter()
-                    .map(|x| x.summary.settling_time_s)
-                    .sum::<Option<f64>>()
-                    .map(|s| s / n),
+                settling_time_s: (!settled.is_empty())
+                    .then(|| settled.iter().sum::<f64>() / settled.len() as f64),
+                settled_flights: settled.len(),
             },
             per_seed: flights
                 .iter()
