@@ -313,6 +313,9 @@ pub struct LearnArgs {
     /// DIR/seed-N) and report per-seed figures and medians in DIR/seeds.json.
     #[arg(long, default_value_t = 1)]
     pub seeds: u64,
+    /// Print summary.json (or, with --seeds, seeds.json) on stdout instead of a summary.
+    #[arg(long)]
+    pub json: bool,
     /// Output folder (default: a new runs/learn-<unix time>).
     #[arg(long)]
     pub out: Option<PathBuf>,

@@ -185,5 +185,38 @@ fn a_seed_study_reports_medians_the_worst_and_the_count_within_1_2x() {
         // A 20 s hold has no settled part (it starts after 60 s): null, not 0.
         assert!(s["hold_settled_rms_error_m"].is_null(), "{s}");
     }
+    // A summary for people on stdout; with --json, seeds.json itself.
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("median") && text.contains("seed 4"), "{text}");
+    let again = dir.join("again");
+    let o = blimp(&[
+        "learn",
+        "--seconds",
+        "40",
+        "--hold-seconds",
+        "20",
+        "--seed",
+        "3",
+        "--seeds",
+        "3",
+        "--quiet",
+        "--json",
+        "--out",
+        again.to_str().expect("utf-8"),
+        "--cache",
+        dir.join("cache").to_str().expect("utf-8"),
+        "--config",
+        dir.join("quick.toml").to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let printed: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON document");
+    let written: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(again.join("seeds.json")).expect("seeds.json"))
+            .expect("json");
+    assert_eq!(printed, written, "stdout is seeds.json");
+    assert_eq!(
+        printed["median_hold_ratio_to_pd2t2"], study["median_hold_ratio_to_pd2t2"],
+        "the same seeds, the same figures"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -5,7 +5,7 @@
 use std::process::ExitCode;
 
 use blimp_baseline::dp_reference;
-use blimp_experiments::learn_run::{run_one, study, LearnSettings, LearnSummary};
+use blimp_experiments::learn_run::{run_one, study, LearnSettings, LearnSummary, SeedStudy};
 use blimp_experiments::progress::DetailedBar;
 use blimp_flight::config::Config;
 use blimp_flight::controllers::dp_policy;
@@ -57,7 +57,11 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
     if args.seeds > 1 {
         let seeds: Vec<u64> = (args.seed..=last_seed).collect();
         let report = study(&config, &dp, &reference, settings, &seeds, &out)?;
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&report)?);
+        } else {
+            print_study(&report, &out);
+        }
         return Ok(ExitCode::SUCCESS);
     }
     let summary = if args.quiet {
@@ -84,8 +88,44 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
         bar.finish();
         summary
     };
-    print_summary(&summary, &out);
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        print_summary(&summary, &out);
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// A seed study for people: the medians, then a line per seed.
+fn print_study(report: &SeedStudy, out: &std::path::Path) {
+    let n = report.per_seed.len();
+    println!(
+        "learned {:.0} s on {n} seeds: hold ratio to PD^2-T_2 median {:.2} (worst {:.2}, {}/{n} within 1.2x), to the DP median {:.2}; hold RMS median {:.3} m, {:.3} m after 60 s (PD^2-T_2 {:.3} / {:.3} m); {} collisions learning, {} holding; wrote {}",
+        report.seconds,
+        report.median_hold_ratio_to_pd2t2,
+        report.worst_hold_ratio_to_pd2t2,
+        report.seeds_within_1_2x,
+        report.median_hold_ratio_to_dp,
+        report.median_hold_rms_error_m,
+        report.median_hold_settled_rms_error_m,
+        report.median_pd2t2_hold_rms_error_m,
+        report.median_pd2t2_hold_settled_rms_error_m,
+        report.collisions_learning,
+        report.collisions_hold,
+        out.join("seeds.json").display()
+    );
+    for s in &report.per_seed {
+        println!(
+            "  seed {}: ratio {:.2} to PD^2-T_2, {:.2} to the DP; hold RMS {:.3} m ({:.3} m after 60 s); {} + {} collisions",
+            s.seed,
+            s.hold_ratio_to_pd2t2,
+            s.hold_ratio_to_dp,
+            s.hold_rms_error_m,
+            s.hold_settled_rms_error_m,
+            s.collisions,
+            s.hold_collisions
+        );
+    }
 }
 
 fn print_summary(summary: &LearnSummary, out: &std::path::Path) {
