@@ -1,9 +1,12 @@
 //! What `blimp bench` measures: can this computer run the learner at 1 Hz?
 //!
 //! For each model size N it builds a GP over synthetic Q-samples in the
-//! learner's input space (d, v, a), then times what one decision costs (the
-//! greedy search's batch of candidate actions plus adding the new return) and
-//! what a warm hyperparameter refit costs.
+//! learner's input space (d, v, a), then times what one decision of the
+//! learner costs (its GP Q-function with the default settings and a budget
+//! of N: the completed return goes in, evicting the least recently updated
+//! sample as at the full budget, then the greedy search scores the
+//! candidate actions and refines the best) and what a warm hyperparameter
+//! refit costs.
 
 use std::time::Instant;
 
@@ -14,18 +17,20 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use serde::Serialize;
 
-use crate::order::percentile;
+use blimp_core::{COMMAND_MAX, COMMAND_MIN};
+use blimp_learn::gp_q::{GpQ, GpQConfig};
+use blimp_learn::mc::QFunction;
+use blimp_learn::returns::Return;
+use blimp_learn::LearnConfig;
 
-/// Candidate actions scored per decision: 101 covers [-0.8, 0.8] in steps of
-/// 0.016, the upper end of what the learner asks for.
-pub const CANDIDATES: usize = 101;
+use crate::order::percentile;
 
 /// What one model size costs.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SizeResult {
     /// Samples in the GP.
     pub n: usize,
-    /// Median decision (add a return, score the candidates), milliseconds.
+    /// Median decision (take in a return, choose the greedy action), milliseconds.
     pub decision_p50_ms: f64,
     /// 99th percentile decision, milliseconds.
     pub decision_p99_ms: f64,
@@ -76,24 +81,33 @@ pub fn measure(n: usize, repeats: usize) -> anyhow::Result<SizeResult> {
     gp.fit(&FitOptions::default())?;
     let mut decisions = Vec::with_capacity(repeats);
     let mut adds = Vec::with_capacity(repeats);
-    let mut q = vec![0.0; CANDIDATES];
-    let step = 1.6 / (CANDIDATES - 1) as f64;
-    for _ in 0..repeats {
-        // A learner's second: the return that just completed goes in, then the
-        // candidate actions of the new state are scored (which brings the
-        // weights up to date after the edit).
+    // The learner's own Q-function over these samples, full at N: every
+    // return in evicts one, as in a long flight.
+    let learn = LearnConfig::default();
+    let config = GpQConfig {
+        budget: n,
+        ..GpQConfig::default()
+    };
+    let mut learner_q = GpQ::from_state(gp.state(), config, &learn)?;
+    for i in 0..repeats {
+        // A learner's second: the return that just completed goes in, then
+        // the greedy action of the new state is chosen.
         let (x, y) = q_sample(&mut rng);
         let (state, _) = q_sample(&mut rng);
+        let ret = Return {
+            state: [x[0], x[1]],
+            action: x[2],
+            value: y,
+            t_s: i as f64,
+            bootstrap: None,
+        };
         let start = Instant::now();
-        gp.add(&x, y)?;
+        learner_q.update(&ret);
         let add_end = Instant::now();
-        gp.predict_mean_on_grid(&state, 2, -0.8, step, &mut q)?;
+        std::hint::black_box(learner_q.greedy(state[0], state[1], (COMMAND_MIN, COMMAND_MAX)));
         let end = Instant::now();
         decisions.push((end - start).as_secs_f64() * 1e3);
         adds.push((add_end - start).as_secs_f64() * 1e3);
-        // Keep N fixed: drop the oldest sample (not timed, like the budget's
-        // eviction, which only starts once the store is full).
-        gp.remove(0)?;
     }
     // A warm refit after 2% new samples, as between two rounds of learning.
     for _ in 0..(n / 50).max(1) {
