@@ -40,6 +40,9 @@ pub enum Command {
 /// `blimp sim-server`.
 #[derive(Debug, Args)]
 pub struct SimServerArgs {
+    /// Print the results as one JSON document instead of a summary.
+    #[arg(long)]
+    pub json: bool,
     /// Address to listen on, such as 127.0.0.1:9000.
     #[arg(long)]
     pub listen: String,
@@ -140,6 +143,9 @@ pub enum ExperimentName {
 /// `blimp experiment`.
 #[derive(Debug, Args)]
 pub struct ExperimentArgs {
+    /// Print the results as one JSON document instead of a summary.
+    #[arg(long)]
+    pub json: bool,
     /// The experiment.
     #[arg(value_enum)]
     pub name: ExperimentName,
@@ -227,6 +233,9 @@ pub enum BaselineCommand {
 /// `blimp baseline dp`.
 #[derive(Debug, Args)]
 pub struct DpArgs {
+    /// Print the results as one JSON document instead of a summary.
+    #[arg(long)]
+    pub json: bool,
     /// Output folder (default: a new runs/dp-<unix time>).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -255,6 +264,9 @@ pub struct TuneArgs {
 /// `blimp sim`.
 #[derive(Debug, Args)]
 pub struct SimArgs {
+    /// Print the results as one JSON document instead of a summary.
+    #[arg(long)]
+    pub json: bool,
     /// Controller: `constant:U` with U in [-0.8, 0.8], `pd2t2` or `dp`.
     #[arg(long, default_value = "constant:0.3")]
     pub controller: String,

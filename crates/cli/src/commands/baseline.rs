@@ -16,6 +16,19 @@ pub fn dp(args: &DpArgs) -> anyhow::Result<ExitCode> {
     let (sweeps, change) = policy.convergence();
     let out = super::output_folder("dp", args.out.as_deref(), args.force)?;
     let (csv_path, png) = write_dp_policy(&out, &policy, &config)?;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({
+                "sweeps": sweeps,
+                "last_change": change,
+                "bellman_residual": policy.bellman_residual(),
+                "policy_csv": csv_path,
+                "policy_png": png,
+            }))?
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
     println!(
         "DP policy: {sweeps} sweeps, last change {change:.1e}, Bellman residual {:.1e}; wrote {} and {}",
         policy.bellman_residual(),

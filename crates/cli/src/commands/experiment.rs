@@ -54,6 +54,27 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
     };
     let started = Instant::now();
     let done = run_experiments(&config, &settings)?;
+    if args.json {
+        let experiments: Vec<serde_json::Value> = done
+            .iter()
+            .map(|d| {
+                serde_json::json!({
+                    "experiment": d.outcome.name,
+                    "finding": d.outcome.finding,
+                    "wall_seconds": d.wall_s,
+                    "json": out.join(format!("{}.json", d.outcome.name)),
+                })
+            })
+            .collect();
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({
+                "out": out,
+                "experiments": experiments,
+            }))?
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
     println!(
         "wrote {} experiment(s) to {} in {:.0} s",
         done.len(),

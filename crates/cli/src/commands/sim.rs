@@ -79,8 +79,12 @@ pub fn run(args: &SimArgs) -> anyhow::Result<ExitCode> {
     };
     let summary_path = out.join("summary.json");
     let text = serde_json::to_string_pretty(&summary)?;
-    std::fs::write(&summary_path, text + "\n")
+    std::fs::write(&summary_path, text.clone() + "\n")
         .with_context(|| format!("cannot write {}", summary_path.display()))?;
+    if args.json {
+        println!("{text}");
+        return Ok(ExitCode::SUCCESS);
+    }
     println!(
         "flew {} for {:.1} s (seed {}): {} collisions, height estimate RMS {:.3} m, velocity {:.3} m/s; wrote {}",
         summary.controller,

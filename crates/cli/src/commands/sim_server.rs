@@ -41,6 +41,24 @@ pub fn run(args: &SimServerArgs) -> anyhow::Result<ExitCode> {
         args.truth.display()
     );
     let report = serve(config.sim.clone(), &options, &stop)?;
-    println!("{}", serde_json::to_string_pretty(&report)?);
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!(
+            "served {:.0} s: {} commands applied, {} hello(s), {} failsafe entries ({:.1} s in failsafe), {} collisions; link: {} lines accepted, {} malformed, {} checksum failures, {} duplicates, {} out of order, {} lost",
+            report.seconds,
+            report.commands,
+            report.hellos,
+            report.failsafe_entries,
+            report.failsafe_seconds,
+            report.collisions,
+            report.counters.accepted,
+            report.counters.malformed,
+            report.counters.checksum_failures,
+            report.counters.duplicates,
+            report.counters.out_of_order,
+            report.counters.lost,
+        );
+    }
     Ok(super::signals::exit_code())
 }
