@@ -81,7 +81,7 @@ pub struct FlyArgs {
     /// Seconds of flying the frozen greedy policy after learning.
     #[arg(long, default_value_t = 0.0)]
     pub hold_seconds: f64,
-    /// Continue from the checkpoint in this folder (its samples, hyperparameters, schedule).
+    /// Continue from the checkpoint in this folder (its samples, hyperparameters, schedule), or from the model.json of a `blimp learn` folder (learned on the simulator, say).
     #[arg(long)]
     pub resume: Option<PathBuf>,
     /// Output folder (default: a new runs/fly-<unix time>; a resumed flight

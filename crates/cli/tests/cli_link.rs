@@ -456,3 +456,64 @@ fn no_gondola_is_a_clear_error() {
         "nothing learned, nothing saved"
     );
 }
+
+/// Sim-to-real: a policy learned by `blimp learn` (on the simulator) is the
+/// start of a flight over the link, which learns on from its samples.
+#[test]
+fn a_flight_resumes_from_a_model_learned_on_the_simulator() {
+    let dir = fresh_dir("link-from-learn");
+    common::write_quick_config(&dir);
+    let learned = dir.join("learned");
+    let cache = dir.join("cache");
+    let o = blimp(&[
+        "learn",
+        "--seconds",
+        "60",
+        "--hold-seconds",
+        "10",
+        "--quiet",
+        "--out",
+        learned.to_str().expect("utf-8"),
+        "--cache",
+        cache.to_str().expect("utf-8"),
+        "--config",
+        dir.join("quick.toml").to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let model = json(&learned.join("model.json"));
+    let samples = model["gp"]["inputs"].as_array().map_or(0, |a| a.len() / 3);
+    assert!(samples > 10, "{samples}");
+
+    let port = free_port();
+    let mut srv = server(port, &dir.join("truth.csv"), "1000");
+    let out = dir.join("fly");
+    let o = fly(
+        port,
+        &out,
+        &cache,
+        &[
+            "--resume",
+            learned.to_str().expect("utf-8"),
+            "--seconds",
+            "30",
+        ],
+    );
+    let _ = srv.kill();
+    let _ = srv.wait();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = json(&out.join("summary.json"));
+    assert_eq!(
+        summary["resumed_from"]["samples"].as_u64(),
+        Some(samples as u64),
+        "{summary}"
+    );
+    assert_eq!(
+        summary["resumed_from"]["learning_s"].as_f64(),
+        Some(60.0),
+        "{summary}"
+    );
+    assert!(
+        summary["samples"].as_u64() >= Some(samples as u64),
+        "{summary}"
+    );
+}

@@ -137,6 +137,35 @@ pub struct Checkpoint {
 }
 
 impl Checkpoint {
+    /// A starting point from a learned model (`model.json` of `blimp learn`,
+    /// say on the simulator) that has learned for `learning_s` seconds: a
+    /// flight resumed from it goes on learning from its samples and
+    /// hyperparameters, exploring from that point of `epsilon`'s schedule.
+    pub fn of_learned_model(
+        model: ModelFile,
+        learning_s: f64,
+        seed: u64,
+        epsilon: EpsilonSchedule,
+    ) -> Checkpoint {
+        Checkpoint {
+            format: CHECKPOINT_FORMAT.into(),
+            version: CHECKPOINT_VERSION,
+            learning_s: learning_s.max(0.0),
+            returns: 0,
+            seed,
+            model,
+            epsilon,
+            filter: StateEstimate {
+                t_s: 0.0,
+                height_m: 0.0,
+                velocity_mps: 0.0,
+                initialised: false,
+            },
+            link: None,
+            written_unix_s: unix_now_s(),
+        }
+    }
+
     /// The checkpoint in `dir/checkpoint.json`, checked: format, version and
     /// learning settings. Reading never changes the file.
     pub fn load(dir: &Path) -> Result<Checkpoint, CheckpointError> {

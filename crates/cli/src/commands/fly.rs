@@ -3,6 +3,7 @@
 //! paused and resumed, checkpoints) is `blimp_online::Pilot`; this opens the
 //! link, flies the pilot through the flight loop, and writes the outputs.
 
+use std::path::Path;
 use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
@@ -79,6 +80,40 @@ struct Summary {
     wall_seconds: f64,
 }
 
+/// Where `--resume DIR` starts: the checkpoint of a `blimp fly` in DIR, or
+/// else the model of a `blimp learn` in DIR (learned on the simulator, say),
+/// which learns on from its samples, exploring from the point of the
+/// schedule its learning time (DIR/summary.json `seconds`) reached.
+fn resume_point(dir: &Path, config: &Config, seed: u64) -> anyhow::Result<Checkpoint> {
+    if dir.join("checkpoint.json").exists() {
+        return Ok(Checkpoint::load(dir)?);
+    }
+    let model_path = dir.join("model.json");
+    if !model_path.exists() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::NotFound,
+            format!(
+                "--resume {}: neither checkpoint.json (of a fly) nor model.json (of a learn) is there",
+                dir.display()
+            ),
+        )
+        .into());
+    }
+    let (model, _) = ModelFile::load(&model_path)?;
+    let learned_s = std::fs::read(dir.join("summary.json"))
+        .ok()
+        .and_then(|bytes| serde_json::from_slice::<serde_json::Value>(&bytes).ok())
+        .and_then(|summary| summary["seconds"].as_f64())
+        .filter(|s| s.is_finite() && *s >= 0.0)
+        .unwrap_or(0.0);
+    Ok(Checkpoint::of_learned_model(
+        model,
+        learned_s,
+        seed,
+        config.epsilon.clone(),
+    ))
+}
+
 pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     let wall = Instant::now();
     let config = Config::load_or_default(args.config.as_deref())?;
@@ -109,7 +144,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     }
     let resumed = match args.resume.as_deref() {
         Some(dir) => {
-            let checkpoint = Checkpoint::load(dir)?;
+            let checkpoint = resume_point(dir, &config, args.seed)?;
             let learner = checkpoint.learner(dir, FitMode::Background)?;
             Some((dir, checkpoint, learner))
         }
