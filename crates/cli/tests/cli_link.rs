@@ -153,11 +153,32 @@ fn a_served_blimp_is_flown_and_learns_over_udp() {
         "model.json",
         "checkpoint.json",
         "trace.csv",
+        "readings.csv",
         "policy.png",
         "altitude.png",
     ] {
         assert!(out.join(file).exists(), "{file}");
     }
+    // Every reading the link delivered is in readings.csv, in whole rows.
+    let mut readings = csv::Reader::from_path(out.join("readings.csv")).expect("readings.csv");
+    assert_eq!(
+        readings
+            .headers()
+            .expect("header")
+            .iter()
+            .collect::<Vec<_>>(),
+        ["vehicle_t_s", "flight_t_s", "range_m", "echo", "outcome"]
+    );
+    let rows: Vec<csv::StringRecord> = readings
+        .records()
+        .map(|r| r.expect("a whole row"))
+        .collect();
+    assert_eq!(
+        rows.len() as u64,
+        summary["link_health"]["readings"].as_u64().unwrap_or(0),
+        "one row per reading the link delivered"
+    );
+    assert!(rows.iter().any(|r| &r[4] == "accepted"));
     // The server's own record. Over a live link the flight is not
     // reproducible (background fits finish at wall-clock times, late ticks
     // move readings), so the learner's quality is measured by

@@ -75,6 +75,39 @@ fn what_was_done(d: &Decision) -> [String; 4] {
     ]
 }
 
+/// `readings.csv`: every reading of a flight as it arrived, so that a flight
+/// can be replayed and analysed: `vehicle_t_s` (when the echo was taken, on
+/// the vehicle's clock), `flight_t_s` (the end of the tick it arrived in),
+/// `range_m` (empty without an echo), `echo` (1 or 0) and `outcome` (what
+/// the filter did with it: accepted, gated, invalid, missing, initialised).
+pub fn write_readings(path: &Path, ticks: &TruthLog) -> anyhow::Result<()> {
+    use blimp_estimate::ReadingOutcome as O;
+    let file = File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+    let mut csv = csv::Writer::from_writer(BufWriter::new(file));
+    csv.write_record(["vehicle_t_s", "flight_t_s", "range_m", "echo", "outcome"])?;
+    for tick in &ticks.ticks {
+        for (reading, outcome) in &tick.readings {
+            let outcome = match outcome {
+                O::Accepted => "accepted",
+                O::Gated => "gated",
+                O::Invalid => "invalid",
+                O::Missing => "missing",
+                O::Initialised => "initialised",
+            };
+            csv.write_record([
+                reading.t_s.to_string(),
+                tick.t_s.to_string(),
+                field(reading.range_m),
+                u8::from(reading.range_m.is_some()).to_string(),
+                outcome.to_string(),
+            ])?;
+        }
+    }
+    csv.flush()
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
 /// `trace.csv` of a learning flight on the simulator: one row per decision,
 /// with the true and estimated state at the tick that ended when it was taken.
 pub fn write_trace(path: &Path, decisions: &[Decision], truth: &TruthLog) -> anyhow::Result<()> {

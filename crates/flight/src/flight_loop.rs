@@ -35,6 +35,9 @@ pub struct TickRecord {
     pub reading: Option<RangeReading>,
     /// What the filter did with that reading.
     pub reading_outcome: Option<ReadingOutcome>,
+    /// Every reading of the tick, oldest first, with what the filter did
+    /// with it (a link may deliver several in one tick, or none).
+    pub readings: Vec<(RangeReading, ReadingOutcome)>,
     /// The filter's estimate after the tick's readings.
     pub estimate: StateEstimate,
     /// The command that was applied during the tick.
@@ -220,10 +223,13 @@ pub fn fly<E: Env + GroundTruth>(
     )?;
     for tick in 1..=total_ticks {
         let step = env.step(command)?;
-        let mut last = None;
-        for reading in &step.observation.readings {
-            last = Some((*reading, filter.process(reading)));
-        }
+        let readings: Vec<(RangeReading, ReadingOutcome)> = step
+            .observation
+            .readings
+            .iter()
+            .map(|reading| (*reading, filter.process(reading)))
+            .collect();
+        let last = readings.last().copied();
         let t_s = tick as f64 * spec.tick_s;
         // A tick in which nothing arrived (a lossy link) still moves the estimate on.
         filter.predict_to(t_s);
@@ -233,6 +239,7 @@ pub fn fly<E: Env + GroundTruth>(
             truth: env.true_state(),
             reading: last.map(|(r, _)| r),
             reading_outcome: last.map(|(_, o)| o),
+            readings,
             estimate: filter.estimate(),
             command: command.value(),
             target_m: plan.target_m,

@@ -15,7 +15,7 @@ use blimp_core::{Controller, Env, MotorCommand};
 use blimp_estimate::KalmanFilter;
 use blimp_experiments::order::percentile;
 use blimp_experiments::outputs::{
-    estimated_altitude_plot, write_decisions, write_policy, HyperparameterSummary,
+    estimated_altitude_plot, write_decisions, write_policy, write_readings, HyperparameterSummary,
 };
 use blimp_flight::config::Config;
 use blimp_flight::controllers::dp_policy;
@@ -269,6 +269,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     let target_m = config.flight.target_m;
     ModelFile::of(learner.q(), learner.config()).save(&out.join("model.json"))?;
     write_decisions(&out.join("trace.csv"), &decisions.decisions)?;
+    write_readings(&out.join("readings.csv"), &ticks)?;
     write_policy(&out, learner, &dp, config.flight.target_m)?;
     let title = format!("Flying {address} (estimated height; learning, then hold)");
     let altitude = out.join("altitude.png");
