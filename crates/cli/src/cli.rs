@@ -75,6 +75,14 @@ pub struct FlyArgs {
     /// The gondola: udp://HOST:PORT or serial:///dev/ttyUSB0?baud=115200.
     #[arg(long)]
     pub link: String,
+    /// What flies: `learner` (the GP learner, learning online), or a fixed
+    /// controller: `pd2t2`, `dp`, `constant:U`, `model:PATH` (a model.json
+    /// learned by `blimp learn`, flown without learning).
+    #[arg(long, default_value = "learner")]
+    pub controller: String,
+    /// Print summary.json instead of a summary.
+    #[arg(long)]
+    pub json: bool,
     /// Seconds of online learning in this flight.
     #[arg(long, default_value_t = 300.0)]
     pub seconds: f64,

@@ -538,3 +538,78 @@ fn a_flight_resumes_from_a_model_learned_on_the_simulator() {
         "{summary}"
     );
 }
+
+/// A fixed controller flies the gondola: PD^2-T_2, and a model learned on
+/// the simulator, flown without learning. The server's record shows the
+/// blimp held near the target under the controller's commands.
+#[test]
+fn fixed_controllers_fly_the_gondola() {
+    let dir = fresh_dir("link-fixed");
+    common::write_quick_config(&dir);
+    let cache = dir.join("cache");
+    let learned = dir.join("learned");
+    let o = blimp(&[
+        "learn",
+        "--seconds",
+        "120",
+        "--hold-seconds",
+        "10",
+        "--quiet",
+        "--out",
+        learned.to_str().expect("utf-8"),
+        "--cache",
+        cache.to_str().expect("utf-8"),
+        "--config",
+        dir.join("quick.toml").to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let model = format!("model:{}", learned.join("model.json").display());
+    for (name, controller, bound_m) in [("pd2t2", "pd2t2", 0.15), ("model", model.as_str(), 0.6)] {
+        let port = free_port();
+        let truth_path = dir.join(format!("truth-{name}.csv"));
+        let srv = server(port, &truth_path, "1000");
+        let out = dir.join(name);
+        let o = fly(
+            port,
+            &out,
+            &cache,
+            &["--controller", controller, "--seconds", "90"],
+        );
+        terminate(srv);
+        assert!(
+            o.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let summary = json(&out.join("summary.json"));
+        assert_eq!(summary["controller"], controller, "{summary}");
+        assert!(out.join("readings.csv").exists());
+        let rows = truth(&truth_path);
+        let late: Vec<&TruthRow> = rows
+            .iter()
+            .filter(|r| r.t_s > 60.0 && !r.failsafe)
+            .collect();
+        assert!(
+            late.len() > 100,
+            "{name}: commanded rows after 60 s: {}",
+            late.len()
+        );
+        let rms = (late.iter().map(|r| (r.height_m - 2.0).powi(2)).sum::<f64>()
+            / late.len() as f64)
+            .sqrt();
+        assert!(rms < bound_m, "{name}: true RMS after 60 s {rms} m");
+    }
+    // --resume continues learning: not with a fixed controller.
+    let o = fly(
+        free_port(),
+        &dir.join("bad"),
+        &cache,
+        &[
+            "--controller",
+            "pd2t2",
+            "--resume",
+            learned.to_str().expect("utf-8"),
+        ],
+    );
+    assert_eq!(o.status.code(), Some(64));
+}

@@ -12,6 +12,8 @@
 //! * [`hold`]: the frozen policy and PD^2-T_2 flown from the same start on
 //!   the same disturbances ([`hold_against_pd2t2`]), and the DP policy's
 //!   hold, the yardstick at the learner's control period ([`dp_hold`]).
+//! * [`guard`]: a fixed controller (PD^2-T_2, a model, a constant) on a
+//!   gondola, behind the same link failsafe as the pilot's.
 //! * [`pilot`]: the supervisor that flies the learner on a gondola: failsafe
 //!   while the link is down, learning paused and resumed, checkpoints, and
 //!   resuming from one ([`Pilot`], [`Checkpoint`]).
@@ -39,11 +41,13 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod guard;
 pub mod hold;
 pub mod observers;
 pub mod online;
 pub mod pilot;
 
+pub use guard::Guarded;
 pub use hold::{dp_hold, hold_against_pd2t2, pd2t2_hold, Holds};
 pub use observers::{CurvePoint, DecisionLog, LearningCurve, TruthLog};
 pub use online::{learn_online, OnlineError, OnlineRun, Schedule};

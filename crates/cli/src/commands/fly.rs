@@ -18,12 +18,14 @@ use blimp_experiments::outputs::{
     estimated_altitude_plot, write_decisions, write_policy, write_readings, HyperparameterSummary,
 };
 use blimp_flight::config::Config;
-use blimp_flight::controllers::dp_policy;
+use blimp_flight::controllers::{dp_policy, BuildContext, ControllerSpec};
 use blimp_flight::{fly, DecisionEvent, FlightObserver, FlightPlan, ObserverError, TickRecord};
 use blimp_learn::gp_q::{FitMode, GpQ, ModelFile};
 use blimp_learn::mc::{MonteCarloLearner, QFunction};
 use blimp_link::{GondolaEnv, LinkAddress, LinkConfig, LinkHealth};
-use blimp_online::{Checkpoint, DecisionLog, Pilot, PilotSettings, TruthLog, FAILSAFE_COMMAND};
+use blimp_online::{
+    Checkpoint, DecisionLog, Guarded, Pilot, PilotSettings, TruthLog, FAILSAFE_COMMAND,
+};
 use serde::Serialize;
 
 use super::signals::stop_flag;
@@ -78,6 +80,131 @@ struct Summary {
     hold_rms_error_estimated_m: Option<f64>,
     hyperparameters: HyperparameterSummary,
     wall_seconds: f64,
+}
+
+/// `--controller`'s default: the GP learner, learning online.
+const LEARNER: &str = "learner";
+
+/// What a flight of a fixed controller leaves in `summary.json`.
+#[derive(Serialize)]
+struct FixedSummary {
+    link: String,
+    controller: String,
+    speed: f64,
+    seconds_flown: f64,
+    stopped_by_signal: bool,
+    link_health: LinkHealth,
+    events: Vec<(f64, String)>,
+    /// RMS of the estimated height's error over the flight after the first
+    /// 60 s (the settled hold; hardware has no true height), metres.
+    settled_rms_error_estimated_m: Option<f64>,
+    wall_seconds: f64,
+}
+
+/// Fly a fixed controller (PD^2-T_2, a model learned on the simulator, a
+/// constant) on the gondola for `--seconds` plus `--hold-seconds`, behind
+/// the link failsafe; write readings.csv, summary.json and altitude.png.
+fn fly_fixed(
+    args: &FlyArgs,
+    config: &Config,
+    address: &LinkAddress,
+    spec: &ControllerSpec,
+    wall: Instant,
+) -> anyhow::Result<ExitCode> {
+    let inner = spec.build(BuildContext {
+        config,
+        cache_dir: &args.cache,
+    })?;
+    let mut controller = Guarded::new(inner);
+    let out = super::output_folder("fly", args.out.as_deref(), args.force)?;
+    let stop = stop_flag()?;
+    let transport = blimp_link::transport::open(address)?;
+    let link_config = LinkConfig {
+        speed: args.speed,
+        link_timeout_s: args.link_timeout,
+        max_height_m: config.sim.hall.ceiling_m,
+        ..LinkConfig::default()
+    };
+    let mut env = GondolaEnv::new(transport, link_config, Arc::clone(&stop))?;
+    let mut filter = KalmanFilter::new(config.filter.clone())?;
+    let plan = FlightPlan {
+        seconds: args.seconds + args.hold_seconds,
+        seed: args.seed,
+        target_m: config.flight.target_m,
+    };
+    if !args.quiet {
+        eprintln!(
+            "flying {} with {} at {}x real time for {} s",
+            address, args.controller, args.speed, plan.seconds
+        );
+    }
+    let mut ticks = TruthLog::default();
+    let mut lines = EventLines { printed: 0 };
+    let flown = {
+        let mut observers: Vec<&mut dyn FlightObserver> = vec![&mut ticks];
+        if !args.quiet {
+            observers.push(&mut lines);
+        }
+        fly(
+            &mut env,
+            &mut filter,
+            &mut controller,
+            &plan,
+            &mut observers,
+        )
+    };
+    let (failsafe, _) = MotorCommand::clamped(FAILSAFE_COMMAND);
+    if let Err(e) = env.send_command(failsafe) {
+        eprintln!("warning: the final failsafe command could not be sent: {e}");
+    }
+    let flown = flown.map_err(|e| anyhow::Error::new(e).context("the flight stopped"))?;
+    let stopped = stop.load(Ordering::Relaxed);
+    let seconds_flown = flown.ticks as f64 * env.spec().tick_s;
+    let target_m = config.flight.target_m;
+    write_readings(&out.join("readings.csv"), &ticks)?;
+    let title = format!(
+        "Flying {address} with {} (estimated height)",
+        args.controller
+    );
+    estimated_altitude_plot(&out.join("altitude.png"), &title, &ticks, &[], target_m)?;
+    let settled: Vec<f64> = ticks
+        .ticks
+        .iter()
+        .filter(|t| t.t_s > 60.0 && t.estimate.initialised)
+        .map(|t| (t.estimate.height_m - target_m).powi(2))
+        .collect();
+    let summary = FixedSummary {
+        link: address.to_string(),
+        controller: args.controller.clone(),
+        speed: args.speed,
+        seconds_flown,
+        stopped_by_signal: stopped,
+        link_health: env.link_health().clone(),
+        events: controller.events().to_vec(),
+        settled_rms_error_estimated_m: (!settled.is_empty())
+            .then(|| (settled.iter().sum::<f64>() / settled.len() as f64).sqrt()),
+        wall_seconds: wall.elapsed().as_secs_f64(),
+    };
+    let text = serde_json::to_string_pretty(&summary)?;
+    let path = out.join("summary.json");
+    std::fs::write(&path, text.clone() + "\n")
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    if args.json {
+        println!("{text}");
+    } else {
+        println!(
+            "flew {} for {seconds_flown:.0} s{}: {} outages ({:.1} s lost), settled estimated RMS {}; wrote {}",
+            args.controller,
+            if stopped { " (stopped by signal)" } else { "" },
+            summary.link_health.outages,
+            summary.link_health.seconds_lost,
+            summary
+                .settled_rms_error_estimated_m
+                .map_or("none (60 s or less)".to_string(), |m| format!("{m:.3} m")),
+            out.display()
+        );
+    }
+    Ok(super::signals::exit_code())
 }
 
 /// Where `--resume DIR` starts: the checkpoint of a `blimp fly` in DIR, or
@@ -141,6 +268,15 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
                 "{name} must be a number in [{least}, {most}], not {value}"
             ));
         }
+    }
+    if args.controller != LEARNER {
+        if args.resume.is_some() {
+            return crate::exit::usage(
+                "--resume continues learning: it goes with --controller learner only",
+            );
+        }
+        let spec: ControllerSpec = args.controller.parse()?;
+        return fly_fixed(args, &config, &address, &spec, wall);
     }
     let resumed = match args.resume.as_deref() {
         Some(dir) => {
@@ -310,6 +446,10 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     let path = out.join("summary.json");
     std::fs::write(&path, serde_json::to_string_pretty(&summary)? + "\n")
         .with_context(|| format!("cannot write {}", path.display()))?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+        return Ok(super::signals::exit_code());
+    }
     println!(
         "flew {:.0} s{}: {} samples, {} outages ({:.1} s lost), {} deadline misses, policy error vs DP {:.1}; wrote {}",
         seconds_flown,
