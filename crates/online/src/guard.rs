@@ -102,7 +102,7 @@ mod tests {
     #[test]
     fn the_failsafe_holds_while_the_link_is_down_and_before_the_first_reading() {
         let mut g = Guarded::new(Box::new(Constant::new(0.4)));
-        let mut decide = |g: &mut Guarded, t_s, initialised| {
+        let decide = |g: &mut Guarded, t_s, initialised| {
             g.decide(&estimate(t_s, initialised), 2.0)
                 .expect("a command")
         };
