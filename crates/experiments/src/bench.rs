@@ -36,6 +36,11 @@ pub struct SizeResult {
     pub decision_p99_ms: f64,
     /// Median cost of adding one sample, milliseconds.
     pub add_sample_ms: f64,
+    /// Median of the greedy choice alone (what the flight's decision time
+    /// measures: the return goes in after the command is out), milliseconds.
+    pub choose_p50_ms: f64,
+    /// 99th percentile of the greedy choice alone, milliseconds.
+    pub choose_p99_ms: f64,
     /// One warm hyperparameter refit, milliseconds.
     pub refit_ms: f64,
     /// Likelihood evaluations of that refit.
@@ -81,6 +86,7 @@ pub fn measure(n: usize, repeats: usize) -> anyhow::Result<SizeResult> {
     gp.fit(&FitOptions::default())?;
     let mut decisions = Vec::with_capacity(repeats);
     let mut adds = Vec::with_capacity(repeats);
+    let mut choices = Vec::with_capacity(repeats);
     // The learner's own Q-function over these samples, full at N: every
     // return in evicts one, as in a long flight.
     let learn = LearnConfig::default();
@@ -108,6 +114,7 @@ pub fn measure(n: usize, repeats: usize) -> anyhow::Result<SizeResult> {
         let end = Instant::now();
         decisions.push((end - start).as_secs_f64() * 1e3);
         adds.push((add_end - start).as_secs_f64() * 1e3);
+        choices.push((end - add_end).as_secs_f64() * 1e3);
     }
     // A warm refit after 2% new samples, as between two rounds of learning.
     for _ in 0..(n / 50).max(1) {
@@ -123,6 +130,8 @@ pub fn measure(n: usize, repeats: usize) -> anyhow::Result<SizeResult> {
         decision_p50_ms: percentile(&decisions, 0.5),
         decision_p99_ms: percentile(&decisions, 0.99),
         add_sample_ms: percentile(&adds, 0.5),
+        choose_p50_ms: percentile(&choices, 0.5),
+        choose_p99_ms: percentile(&choices, 0.99),
         refit_ms,
         refit_evaluations: outcome.report.evaluations,
     })
