@@ -483,24 +483,8 @@ fn no_gondola_is_a_clear_error() {
 #[test]
 fn a_flight_resumes_from_a_model_learned_on_the_simulator() {
     let dir = fresh_dir("link-from-learn");
-    common::write_quick_config(&dir);
-    let learned = dir.join("learned");
     let cache = dir.join("cache");
-    let o = blimp(&[
-        "learn",
-        "--seconds",
-        "60",
-        "--hold-seconds",
-        "10",
-        "--quiet",
-        "--out",
-        learned.to_str().expect("utf-8"),
-        "--cache",
-        cache.to_str().expect("utf-8"),
-        "--config",
-        dir.join("quick.toml").to_str().expect("utf-8"),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let learned = learned_on_the_simulator(&dir, &cache, "60");
     let model = json(&learned.join("model.json"));
     let samples = model["gp"]["inputs"].as_array().map_or(0, |a| a.len() / 3);
     assert!(samples > 10, "{samples}");
@@ -545,24 +529,8 @@ fn a_flight_resumes_from_a_model_learned_on_the_simulator() {
 #[test]
 fn fixed_controllers_fly_the_gondola() {
     let dir = fresh_dir("link-fixed");
-    common::write_quick_config(&dir);
     let cache = dir.join("cache");
-    let learned = dir.join("learned");
-    let o = blimp(&[
-        "learn",
-        "--seconds",
-        "120",
-        "--hold-seconds",
-        "10",
-        "--quiet",
-        "--out",
-        learned.to_str().expect("utf-8"),
-        "--cache",
-        cache.to_str().expect("utf-8"),
-        "--config",
-        dir.join("quick.toml").to_str().expect("utf-8"),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let learned = learned_on_the_simulator(&dir, &cache, "120");
     let model = format!("model:{}", learned.join("model.json").display());
     for (name, controller, bound_m) in [("pd2t2", "pd2t2", 0.15), ("model", model.as_str(), 0.6)] {
         let port = free_port();
@@ -612,4 +580,27 @@ fn fixed_controllers_fly_the_gondola() {
         ],
     );
     assert_eq!(o.status.code(), Some(64));
+}
+
+/// `blimp learn` for `seconds` on the simulator into `dir/learned` (quick
+/// DP grid): a model to fly or go on learning from over the link.
+fn learned_on_the_simulator(dir: &Path, cache: &Path, seconds: &str) -> std::path::PathBuf {
+    common::write_quick_config(dir);
+    let learned = dir.join("learned");
+    let o = blimp(&[
+        "learn",
+        "--seconds",
+        seconds,
+        "--hold-seconds",
+        "10",
+        "--quiet",
+        "--out",
+        learned.to_str().expect("utf-8"),
+        "--cache",
+        cache.to_str().expect("utf-8"),
+        "--config",
+        dir.join("quick.toml").to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    learned
 }

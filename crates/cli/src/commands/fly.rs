@@ -82,6 +82,26 @@ struct Summary {
     wall_seconds: f64,
 }
 
+/// The stop flag, the gondola behind its link, and a fresh filter: what
+/// every flight over a link starts with.
+fn open_gondola(
+    args: &FlyArgs,
+    config: &Config,
+    address: &LinkAddress,
+) -> anyhow::Result<(Arc<std::sync::atomic::AtomicBool>, GondolaEnv, KalmanFilter)> {
+    let stop = stop_flag()?;
+    let transport = blimp_link::transport::open(address)?;
+    let link_config = LinkConfig {
+        speed: args.speed,
+        link_timeout_s: args.link_timeout,
+        max_height_m: config.sim.hall.ceiling_m,
+        ..LinkConfig::default()
+    };
+    let env = GondolaEnv::new(transport, link_config, Arc::clone(&stop))?;
+    let filter = KalmanFilter::new(config.filter.clone())?;
+    Ok((stop, env, filter))
+}
+
 /// `--controller`'s default: the GP learner, learning online.
 const LEARNER: &str = "learner";
 
@@ -117,16 +137,7 @@ fn fly_fixed(
     })?;
     let mut controller = Guarded::new(inner);
     let out = super::output_folder("fly", args.out.as_deref(), args.force)?;
-    let stop = stop_flag()?;
-    let transport = blimp_link::transport::open(address)?;
-    let link_config = LinkConfig {
-        speed: args.speed,
-        link_timeout_s: args.link_timeout,
-        max_height_m: config.sim.hall.ceiling_m,
-        ..LinkConfig::default()
-    };
-    let mut env = GondolaEnv::new(transport, link_config, Arc::clone(&stop))?;
-    let mut filter = KalmanFilter::new(config.filter.clone())?;
+    let (stop, mut env, mut filter) = open_gondola(args, config, address)?;
     let plan = FlightPlan {
         seconds: args.seconds + args.hold_seconds,
         seed: args.seed,
@@ -314,16 +325,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         }
     };
 
-    let stop = stop_flag()?;
-    let transport = blimp_link::transport::open(&address)?;
-    let link_config = LinkConfig {
-        speed: args.speed,
-        link_timeout_s: args.link_timeout,
-        max_height_m: config.sim.hall.ceiling_m,
-        ..LinkConfig::default()
-    };
-    let mut env = GondolaEnv::new(transport, link_config, Arc::clone(&stop))?;
-    let mut filter = KalmanFilter::new(config.filter.clone())?;
+    let (stop, mut env, mut filter) = open_gondola(args, &config, &address)?;
     let mut pilot = Pilot::new(
         learner,
         PilotSettings {
