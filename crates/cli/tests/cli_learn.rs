@@ -140,25 +140,33 @@ fn a_seed_study_reports_medians_the_worst_and_the_count_within_1_2x() {
     let dir = fresh_dir("learn-seeds");
     write_quick_config(&dir);
     let out = dir.join("study");
-    let o = blimp(&[
-        "learn",
-        "--seconds",
-        "40",
-        "--hold-seconds",
-        "20",
-        "--seed",
-        "3",
-        "--seeds",
-        "3",
-        "--quiet",
-        "--out",
-        out.to_str().expect("utf-8"),
-        "--cache",
-        dir.join("cache").to_str().expect("utf-8"),
-        "--config",
-        dir.join("quick.toml").to_str().expect("utf-8"),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // Seeds 3, 4, 5 into `out`, with `extra` flags.
+    let study_of = |out: &std::path::Path, extra: &[&str]| {
+        let (cache, quick) = (dir.join("cache"), dir.join("quick.toml"));
+        let mut args = vec![
+            "learn",
+            "--seconds",
+            "40",
+            "--hold-seconds",
+            "20",
+            "--seed",
+            "3",
+            "--seeds",
+            "3",
+            "--quiet",
+            "--out",
+            out.to_str().expect("utf-8"),
+            "--cache",
+            cache.to_str().expect("utf-8"),
+            "--config",
+            quick.to_str().expect("utf-8"),
+        ];
+        args.extend_from_slice(extra);
+        let o = blimp(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        o
+    };
+    let o = study_of(&out, &[]);
     let study: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("seeds.json")).expect("seeds.json"))
             .expect("json");
@@ -189,26 +197,7 @@ fn a_seed_study_reports_medians_the_worst_and_the_count_within_1_2x() {
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("median") && text.contains("seed 4"), "{text}");
     let again = dir.join("again");
-    let o = blimp(&[
-        "learn",
-        "--seconds",
-        "40",
-        "--hold-seconds",
-        "20",
-        "--seed",
-        "3",
-        "--seeds",
-        "3",
-        "--quiet",
-        "--json",
-        "--out",
-        again.to_str().expect("utf-8"),
-        "--cache",
-        dir.join("cache").to_str().expect("utf-8"),
-        "--config",
-        dir.join("quick.toml").to_str().expect("utf-8"),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = study_of(&again, &["--json"]);
     let printed: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON document");
     let written: serde_json::Value =
         serde_json::from_slice(&std::fs::read(again.join("seeds.json")).expect("seeds.json"))
