@@ -19,7 +19,7 @@ use std::thread::JoinHandle;
 
 use blimp_gp::{
     FitOptions, FitOutcome, FitReport, FitStatus, Gp, GpError, GpState, Hyperparameters, Insertion,
-    MeanTuning, ParamTuning, SquaredExponentialArd, StoreOptions, Tuning,
+    MeanTuning, ParamTuning, Snapshot, SquaredExponentialArd, StoreOptions, Tuning,
 };
 use serde::{Deserialize, Serialize};
 
@@ -287,26 +287,34 @@ impl GpQ {
         }
         self.interval = (self.interval * 2).min(self.config.refit_every_returns.max(1));
         self.next_refit = self.returns + self.interval;
+        let job = self.refit_job();
         match self.mode {
             FitMode::Deterministic => {
-                let refit = refit(
-                    self.gp.clone(),
-                    self.bootstrap.clone(),
-                    self.config.bootstrap_sweeps,
-                    &self.options(),
-                );
+                let refit = job.run();
                 self.adopt(self.returns, refit);
             }
             FitMode::Background => {
                 if self.pending.is_none() {
-                    let gp = self.gp.clone();
-                    let targets = self.bootstrap.clone();
-                    let sweeps = self.config.bootstrap_sweeps;
-                    let options = self.options();
-                    let handle = std::thread::spawn(move || refit(gp, targets, sweeps, &options));
+                    let handle = std::thread::spawn(move || job.run());
                     self.pending = Some((self.returns, handle));
                 }
             }
+        }
+    }
+
+    /// What the next refit works on: the samples alone (a snapshot, no
+    /// factor) for Monte Carlo returns; the whole model with its factor,
+    /// which the sweeps predict from, for bootstrapped ones.
+    fn refit_job(&self) -> RefitJob {
+        let options = self.options();
+        match &self.bootstrap {
+            None => RefitJob::Fit(self.gp.snapshot(), options),
+            Some(targets) => RefitJob::SweepThenFit {
+                gp: self.gp.clone(),
+                targets: targets.clone(),
+                sweeps: self.config.bootstrap_sweeps,
+                options,
+            },
         }
     }
 
@@ -355,26 +363,47 @@ impl GpQ {
     }
 }
 
-/// Re-estimate the targets of `gp` (bootstrapped returns), then fit the
-/// hyperparameters on them. Runs on a copy, in place or on a thread alike.
-fn refit(
-    mut gp: Gp<SquaredExponentialArd>,
-    bootstrap: Option<bootstrap::Targets>,
-    sweeps: usize,
-    options: &FitOptions,
-) -> Refit {
-    let targets = match bootstrap {
-        Some(b) if b.sweep(&mut gp, sweeps).is_ok() => gp
-            .ids()
-            .iter()
-            .copied()
-            .zip(gp.targets().iter().copied())
-            .collect(),
-        _ => Vec::new(),
-    };
-    Refit {
-        targets,
-        outcome: gp.snapshot().fit(options),
+/// A refit's work, owned, so that it runs in place or on a thread alike.
+enum RefitJob {
+    /// Fit the hyperparameters on the samples as they are.
+    Fit(Snapshot<SquaredExponentialArd>, FitOptions),
+    /// Re-estimate the bootstrapped targets, then fit on them.
+    SweepThenFit {
+        gp: Gp<SquaredExponentialArd>,
+        targets: bootstrap::Targets,
+        sweeps: usize,
+        options: FitOptions,
+    },
+}
+
+impl RefitJob {
+    fn run(self) -> Refit {
+        match self {
+            RefitJob::Fit(snapshot, options) => Refit {
+                targets: Vec::new(),
+                outcome: snapshot.fit(&options),
+            },
+            RefitJob::SweepThenFit {
+                mut gp,
+                targets,
+                sweeps,
+                options,
+            } => {
+                let swept = match targets.sweep(&mut gp, sweeps) {
+                    Ok(()) => gp
+                        .ids()
+                        .iter()
+                        .copied()
+                        .zip(gp.targets().iter().copied())
+                        .collect(),
+                    Err(_) => Vec::new(),
+                };
+                Refit {
+                    targets: swept,
+                    outcome: gp.snapshot().fit(&options),
+                }
+            }
+        }
     }
 }
 
