@@ -31,10 +31,6 @@ pub struct TickRecord {
     pub t_s: f64,
     /// The true state at the end of the tick, if the environment knows it.
     pub truth: Option<TrueState>,
-    /// The last reading that arrived in the tick, if any did.
-    pub reading: Option<RangeReading>,
-    /// What the filter did with that reading.
-    pub reading_outcome: Option<ReadingOutcome>,
     /// Every reading of the tick, oldest first, with what the filter did
     /// with it (a link may deliver several in one tick, or none).
     pub readings: Vec<(RangeReading, ReadingOutcome)>,
@@ -46,6 +42,18 @@ pub struct TickRecord {
     pub target_m: f64,
     /// The environment's health at the end of the tick, if it reports one.
     pub health: Option<EnvHealth>,
+}
+
+impl TickRecord {
+    /// The last reading that arrived in the tick, if any did.
+    pub fn reading(&self) -> Option<RangeReading> {
+        self.readings.last().map(|(r, _)| *r)
+    }
+
+    /// What the filter did with that reading.
+    pub fn reading_outcome(&self) -> Option<ReadingOutcome> {
+        self.readings.last().map(|(_, o)| *o)
+    }
 }
 
 /// One decision of the controller, handed to every observer right after it
@@ -229,7 +237,6 @@ pub fn fly<E: Env + GroundTruth>(
             .iter()
             .map(|reading| (*reading, filter.process(reading)))
             .collect();
-        let last = readings.last().copied();
         let t_s = tick as f64 * spec.tick_s;
         // A tick in which nothing arrived (a lossy link) still moves the estimate on.
         filter.predict_to(t_s);
@@ -237,8 +244,6 @@ pub fn fly<E: Env + GroundTruth>(
             tick,
             t_s,
             truth: env.true_state(),
-            reading: last.map(|(r, _)| r),
-            reading_outcome: last.map(|(_, o)| o),
             readings,
             estimate: filter.estimate(),
             command: command.value(),

@@ -62,7 +62,7 @@ impl ErrorStats {
 impl FlightObserver for ErrorStats {
     fn observe(&mut self, record: &TickRecord) -> Result<(), ObserverError> {
         self.ticks += 1;
-        match record.reading_outcome {
+        match record.reading_outcome() {
             Some(ReadingOutcome::Gated | ReadingOutcome::Invalid) => self.rejected += 1,
             Some(ReadingOutcome::Missing) | None => self.missing_readings += 1,
             _ => {}
@@ -71,7 +71,7 @@ impl FlightObserver for ErrorStats {
             return Ok(());
         };
         self.collisions = truth.collisions;
-        if let Some(z) = record.reading.and_then(|r| r.range_m) {
+        if let Some(z) = record.reading().and_then(|r| r.range_m) {
             self.reading_sq_m2 += (z - truth.height_m).powi(2);
             self.readings += 1;
         }

@@ -45,7 +45,7 @@ fn failed(e: impl std::error::Error + Send + Sync + 'static) -> ObserverError {
 impl<W: Write> FlightObserver for CsvTrace<W> {
     fn observe(&mut self, r: &TickRecord) -> Result<(), ObserverError> {
         use blimp_estimate::ReadingOutcome as O;
-        let outcome = match r.reading_outcome {
+        let outcome = match r.reading_outcome() {
             None => "none",
             Some(O::Accepted) => "accepted",
             Some(O::Gated) => "gated",
@@ -58,7 +58,7 @@ impl<W: Write> FlightObserver for CsvTrace<W> {
                 t_s: r.t_s,
                 true_height_m: r.truth.map(|t| t.height_m),
                 true_velocity_mps: r.truth.map(|t| t.velocity_mps),
-                reading_m: r.reading.and_then(|x| x.range_m),
+                reading_m: r.reading().and_then(|x| x.range_m),
                 reading_outcome: outcome,
                 est_height_m: r.estimate.height_m,
                 est_velocity_mps: r.estimate.velocity_mps,
