@@ -1,17 +1,75 @@
-//! A fixed controller over a link (PD^2-T_2, a learned model flown without
-//! learning, a constant command): the pilot's failsafe without its learner.
-//! Whenever the link is down, or no reading has come yet, the motors get the
-//! failsafe command; the changes are noted as events, like the pilot's.
+//! The link failsafe every flight over a link obeys ([`LinkFailsafe`]): the
+//! motors get the failsafe command whenever the link is down or no reading
+//! has come yet. The pilot applies it to the learner; [`Guarded`] to a fixed
+//! controller (PD^2-T_2, a learned model flown without learning, a constant
+//! command), noting the changes as events like the pilot's.
 
 use blimp_core::{Controller, ControllerError, Decision, EnvHealth, StateEstimate};
 
 use crate::pilot::FAILSAFE_COMMAND;
 
+/// A change of the link at a decision.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Change {
+    /// It went down: the failsafe command from now on.
+    Lost,
+    /// It came back.
+    Back,
+}
+
+/// What the link failsafe says at one decision.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Gate {
+    /// What changed since the last decision, if anything.
+    pub(crate) change: Option<Change>,
+    /// Whether the controller may fly: the link is up and a reading has
+    /// come; otherwise the failsafe command is held.
+    pub(crate) fly: bool,
+}
+
+/// The link's last reported health, and whether the failsafe is held.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct LinkFailsafe {
+    health: Option<EnvHealth>,
+    in_failsafe: bool,
+}
+
+impl LinkFailsafe {
+    /// The flight loop's report, before the decision.
+    pub(crate) fn observe(&mut self, health: &EnvHealth) {
+        self.health = Some(health.clone());
+    }
+
+    /// The last report.
+    pub(crate) fn health(&self) -> Option<&EnvHealth> {
+        self.health.as_ref()
+    }
+
+    /// Whether the failsafe command is held now.
+    pub(crate) fn in_failsafe(&self) -> bool {
+        self.in_failsafe
+    }
+
+    /// What may happen at a decision on `estimate`.
+    pub(crate) fn gate(&mut self, estimate: &StateEstimate) -> Gate {
+        let up = self.health.as_ref().is_none_or(|h| h.up);
+        if !up {
+            let change = (!self.in_failsafe).then_some(Change::Lost);
+            self.in_failsafe = true;
+            return Gate { change, fly: false };
+        }
+        let change = std::mem::take(&mut self.in_failsafe).then_some(Change::Back);
+        Gate {
+            change,
+            fly: estimate.initialised,
+        }
+    }
+}
+
 /// `inner` behind the link failsafe.
 pub struct Guarded {
     inner: Box<dyn Controller>,
-    health: Option<EnvHealth>,
-    in_failsafe: bool,
+    link: LinkFailsafe,
     events: Vec<(f64, String)>,
 }
 
@@ -20,15 +78,14 @@ impl Guarded {
     pub fn new(inner: Box<dyn Controller>) -> Guarded {
         Guarded {
             inner,
-            health: None,
-            in_failsafe: false,
+            link: LinkFailsafe::default(),
             events: Vec::new(),
         }
     }
 
     /// Whether the failsafe command is held now.
     pub fn in_failsafe(&self) -> bool {
-        self.in_failsafe
+        self.link.in_failsafe()
     }
 }
 
@@ -42,27 +99,22 @@ impl Controller for Guarded {
     }
 
     fn observe_env_health(&mut self, health: &EnvHealth) {
-        self.health = Some(health.clone());
+        self.link.observe(health);
         self.inner.observe_env_health(health);
     }
 
     fn decide(&mut self, estimate: &StateEstimate, target_m: f64) -> Result<f64, ControllerError> {
-        let t_s = estimate.t_s;
-        let up = self.health.as_ref().is_none_or(|h| h.up);
-        if !up {
-            if !self.in_failsafe {
-                self.in_failsafe = true;
-                self.events
-                    .push((t_s, "link lost: failsafe (motors off)".into()));
-            }
-            return Ok(FAILSAFE_COMMAND);
+        let gate = self.link.gate(estimate);
+        match gate.change {
+            Some(Change::Lost) => self
+                .events
+                .push((estimate.t_s, "link lost: failsafe (motors off)".into())),
+            Some(Change::Back) => self
+                .events
+                .push((estimate.t_s, "link back: controller resumed".into())),
+            None => {}
         }
-        if self.in_failsafe {
-            self.in_failsafe = false;
-            self.events
-                .push((t_s, "link back: controller resumed".into()));
-        }
-        if !estimate.initialised {
+        if !gate.fly {
             return Ok(FAILSAFE_COMMAND);
         }
         self.inner.decide(estimate, target_m)

@@ -17,6 +17,8 @@ use blimp_learn::gp_q::{FitMode, GpQ, ModelFile};
 use blimp_learn::mc::{EpsilonSchedule, MonteCarloLearner, QFunction};
 use serde::{Deserialize, Serialize};
 
+use crate::guard::{Change, LinkFailsafe};
+
 /// Format name of `checkpoint.json`.
 pub const CHECKPOINT_FORMAT: &str = "blimp-rl fly checkpoint";
 /// Format version of `checkpoint.json`. The `link` field holds the link's
@@ -277,8 +279,7 @@ pub struct PilotSettings {
 pub struct Pilot {
     learner: MonteCarloLearner<GpQ>,
     settings: PilotSettings,
-    health: Option<EnvHealth>,
-    in_failsafe: bool,
+    link: LinkFailsafe,
     events: Vec<(f64, String)>,
     reported: Option<Decision>,
     next_checkpoint_s: f64,
@@ -312,8 +313,7 @@ impl Pilot {
             learner,
             next_checkpoint_s: settings.checkpoint_every_s,
             settings,
-            health: None,
-            in_failsafe: false,
+            link: LinkFailsafe::default(),
             events: Vec::new(),
             reported: None,
             checkpoints_written: 0,
@@ -330,7 +330,7 @@ impl Pilot {
 
     /// Whether the pilot is holding the failsafe command now.
     pub fn in_failsafe(&self) -> bool {
-        self.in_failsafe
+        self.link.in_failsafe()
     }
 
     /// Checkpoints written so far.
@@ -385,7 +385,7 @@ impl Pilot {
                 velocity_mps: 0.0,
                 initialised: false,
             }),
-            link: self.health.clone(),
+            link: self.link.health().cloned(),
             written_unix_s: unix_now_s(),
         };
         match checkpoint.save(&self.settings.checkpoint_path) {
@@ -414,30 +414,26 @@ impl Controller for Pilot {
     }
 
     fn observe_env_health(&mut self, health: &EnvHealth) {
-        self.health = Some(health.clone());
+        self.link.observe(health);
     }
 
     fn decide(&mut self, estimate: &StateEstimate, target_m: f64) -> Result<f64, ControllerError> {
         self.reported = None;
         let t_s = estimate.t_s;
-        let up = self.health.as_ref().is_none_or(|h| h.up);
-        if !up {
-            if !self.in_failsafe {
-                self.in_failsafe = true;
+        let gate = self.link.gate(estimate);
+        match gate.change {
+            Some(Change::Lost) => {
                 self.learner.interrupt();
                 self.note(
                     t_s,
                     "link lost: failsafe (motors off), learning paused".into(),
                 );
             }
-            return Ok(FAILSAFE_COMMAND);
+            Some(Change::Back) => self.note(t_s, "link back: learning resumed".into()),
+            None => {}
         }
-        if self.in_failsafe {
-            self.in_failsafe = false;
-            self.note(t_s, "link back: learning resumed".into());
-        }
-        if !estimate.initialised {
-            // No reading yet: nothing to act on.
+        if !gate.fly {
+            // The link is down, or no reading yet: nothing to act on.
             return Ok(FAILSAFE_COMMAND);
         }
         self.last_estimate = Some(*estimate);
