@@ -92,13 +92,9 @@ pub struct FlyArgs {
     /// Continue from the checkpoint in this folder (its samples, hyperparameters, schedule), or from the model.json of a `blimp learn` folder (learned on the simulator, say).
     #[arg(long)]
     pub resume: Option<PathBuf>,
-    /// Output folder (default: a new runs/fly-<unix time>; a resumed flight
-    /// writes a new folder too, and its summary names the one it resumed from).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Write into an --out folder that already holds files (they may be overwritten).
-    #[arg(long)]
-    pub force: bool,
+    /// Where the outputs go.
+    #[command(flatten)]
+    pub output: OutputArgs,
     /// Times real time (against a sim-server running at the same speed).
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
@@ -166,12 +162,9 @@ pub struct ExperimentArgs {
     /// Runs in parallel (default: all cores).
     #[arg(long)]
     pub jobs: Option<usize>,
-    /// Output folder (default: a new runs/experiment-<unix time>).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Write into an --out folder that already holds files (they may be overwritten).
-    #[arg(long)]
-    pub force: bool,
+    /// Where the outputs go.
+    #[command(flatten)]
+    pub output: OutputArgs,
     /// TOML file whose settings override the defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -238,18 +231,28 @@ pub enum BaselineCommand {
     TunePd2t2(TuneArgs),
 }
 
+/// `--out DIR [--force]`, shared by every command that writes a folder.
+#[derive(Debug, Args)]
+pub struct OutputArgs {
+    /// Output folder (default: a new runs/<command>-<unix time>, with -2,
+    /// -3, ... for runs started in the same second). A resumed fly writes a
+    /// new folder too, and its summary names the one it resumed from.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Write into an --out folder that already holds files (they may be overwritten).
+    #[arg(long)]
+    pub force: bool,
+}
+
 /// `blimp baseline dp`.
 #[derive(Debug, Args)]
 pub struct DpArgs {
     /// Print the results as one JSON document instead of a summary.
     #[arg(long)]
     pub json: bool,
-    /// Output folder (default: a new runs/dp-<unix time>).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Write into an --out folder that already holds files (they may be overwritten).
-    #[arg(long)]
-    pub force: bool,
+    /// Where the outputs go.
+    #[command(flatten)]
+    pub output: OutputArgs,
     /// TOML file whose settings override the defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -287,12 +290,9 @@ pub struct SimArgs {
     /// Seed of every random stream (gusts, sensor noise).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Folder for trace.csv and summary.json (default: a new runs/sim-<unix time>).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Write into an --out folder that already holds files (they may be overwritten).
-    #[arg(long)]
-    pub force: bool,
+    /// Where the outputs go.
+    #[command(flatten)]
+    pub output: OutputArgs,
     /// TOML file whose settings override the defaults (see `blimp config`).
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -336,12 +336,9 @@ pub struct LearnArgs {
     /// Print summary.json (or, with --seeds, seeds.json) on stdout instead of a summary.
     #[arg(long)]
     pub json: bool,
-    /// Output folder (default: a new runs/learn-<unix time>).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Write into an --out folder that already holds files (they may be overwritten).
-    #[arg(long)]
-    pub force: bool,
+    /// Where the outputs go.
+    #[command(flatten)]
+    pub output: OutputArgs,
     /// TOML file whose settings override the defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,

@@ -54,9 +54,10 @@ fn bad_data_exits_65_and_a_missing_input_66() {
     );
     let model = dir.join("model.json");
     std::fs::write(&model, "{ not a model").expect("write");
-    let spec = format!("model:{}", model.display());
-    expect(
-        &[
+    // `blimp eval` of the model in `path`.
+    let eval_model = |path: &std::path::Path, want: i32, mentions: &str| {
+        let spec = format!("model:{}", path.display());
+        let args = [
             "eval",
             "--controller",
             &spec,
@@ -64,30 +65,17 @@ fn bad_data_exits_65_and_a_missing_input_66() {
             "5",
             "--seeds",
             "1",
-        ],
-        65,
-        "model",
-    );
+        ];
+        expect(&args, want, mentions);
+    };
+    eval_model(&model, 65, "model");
     let missing = dir.join("missing.toml");
     expect(
         &["config", "--config", missing.to_str().expect("utf-8")],
         66,
         "missing.toml",
     );
-    let spec = format!("model:{}", dir.join("missing.json").display());
-    expect(
-        &[
-            "eval",
-            "--controller",
-            &spec,
-            "--seconds",
-            "5",
-            "--seeds",
-            "1",
-        ],
-        66,
-        "missing.json",
-    );
+    eval_model(&dir.join("missing.json"), 66, "missing.json");
 }
 
 #[test]

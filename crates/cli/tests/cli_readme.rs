@@ -47,7 +47,7 @@ fn the_readme_lists_every_flag_of_every_command() {
             .trim_matches('`');
         let words: Vec<&str> = cell.split_whitespace().collect();
         // `blimp baseline dp`, `blimp learn`: the subcommand path is the words
-        // before the first flag or argument placeholder.
+        // before the first flag or argument such as `constant:U`.
         let path: Vec<&str> = words[1..]
             .iter()
             .take_while(|w| {

@@ -14,7 +14,7 @@ pub fn dp(args: &DpArgs) -> anyhow::Result<ExitCode> {
     let config = Config::load_or_default(args.config.as_deref())?;
     let policy = dp_policy(&config, &args.cache)?;
     let (sweeps, change) = policy.convergence();
-    let out = super::output_folder("dp", args.out.as_deref(), args.force)?;
+    let out = super::output_folder("dp", &args.output)?;
     let (csv_path, png) = write_dp_policy(&out, &policy, &config)?;
     if args.json {
         println!(

@@ -35,7 +35,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
         ExperimentName::Variants => vec![Figure::Variants],
         ExperimentName::Adapt => vec![Figure::Adapt],
     };
-    let out = super::output_folder("experiment", args.out.as_deref(), args.force)?;
+    let out = super::output_folder("experiment", &args.output)?;
     let settings = ExperimentSettings {
         figures,
         runs: args.runs,

@@ -136,7 +136,7 @@ fn fly_fixed(
         cache_dir: &args.cache,
     })?;
     let mut controller = Guarded::new(inner);
-    let out = super::output_folder("fly", args.out.as_deref(), args.force)?;
+    let out = super::output_folder("fly", &args.output)?;
     let (stop, mut env, mut filter) = open_gondola(args, config, address)?;
     let plan = FlightPlan {
         seconds: args.seconds + args.hold_seconds,
@@ -297,7 +297,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         }
         None => None,
     };
-    let out = super::output_folder("fly", args.out.as_deref(), args.force)?;
+    let out = super::output_folder("fly", &args.output)?;
 
     let (learner, seed, epsilon, resumed_from, earlier_s) = match resumed {
         Some((dir, c, learner)) => {

@@ -40,7 +40,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
             u64::MAX
         ));
     };
-    let out = super::output_folder("learn", args.out.as_deref(), args.force)?;
+    let out = super::output_folder("learn", &args.output)?;
     if !args.quiet {
         eprintln!(
             "DP baseline (the learning curve's yardstick; solved once, then cached in {})",

@@ -18,13 +18,14 @@ use anyhow::Context as _;
 /// Most existing names listed when an `--out` folder is refused.
 const LISTED: usize = 5;
 
-/// The folder a command writes to, created: `out` if given, refused if it
-/// already holds anything unless `force` (which then lets its files be
+/// The folder a command writes to, created: `--out` if given, refused if
+/// it already holds anything unless `--force` (which then lets its files be
 /// overwritten); else a new `runs/<prefix>-<unix time>` (with `-2`, `-3`,
 /// ... when that exists), made with one `create_dir`, which fails if the
 /// folder exists: two runs started in the same second get two folders.
-pub fn output_folder(prefix: &str, out: Option<&Path>, force: bool) -> anyhow::Result<PathBuf> {
-    if let Some(dir) = out {
+pub fn output_folder(prefix: &str, output: &crate::cli::OutputArgs) -> anyhow::Result<PathBuf> {
+    let force = output.force;
+    if let Some(dir) = output.out.as_deref() {
         let held: Vec<String> = match std::fs::read_dir(dir) {
             Ok(entries) => entries
                 .filter_map(Result::ok)

@@ -43,7 +43,7 @@ pub fn run(args: &SimArgs) -> anyhow::Result<ExitCode> {
     })?;
     let mut env = SimEnv::new(config.sim.clone())?;
     let mut filter = KalmanFilter::new(config.filter.clone())?;
-    let out = super::output_folder("sim", args.out.as_deref(), args.force)?;
+    let out = super::output_folder("sim", &args.output)?;
     let trace_path = out.join("trace.csv");
     let file = File::create(&trace_path)
         .with_context(|| format!("cannot create {}", trace_path.display()))?;
