@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use blimp_plot::Resolution;
 use clap::{Args, Parser, Subcommand};
 
 /// Learn blimp altitude control online with Gaussian-process Monte Carlo RL.
@@ -95,6 +96,9 @@ pub struct FlyArgs {
     /// Where the outputs go.
     #[command(flatten)]
     pub output: OutputArgs,
+    /// Figure resolution.
+    #[command(flatten)]
+    pub figures: FigureArgs,
     /// Times real time (against a sim-server running at the same speed).
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
@@ -165,6 +169,9 @@ pub struct ExperimentArgs {
     /// Where the outputs go.
     #[command(flatten)]
     pub output: OutputArgs,
+    /// Figure resolution.
+    #[command(flatten)]
+    pub figures: FigureArgs,
     /// TOML file whose settings override the defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -244,6 +251,28 @@ pub struct OutputArgs {
     pub force: bool,
 }
 
+/// `--dpi N`, shared by every command that draws figures.
+#[derive(Debug, Args)]
+pub struct FigureArgs {
+    /// Resolution of the PNG figures, dots per inch: 100 gives 900 x 560
+    /// pixels for a 9 x 5.6 in time series, 300 is print quality (each
+    /// figure is written as SVG too).
+    #[arg(
+        long,
+        default_value_t = Resolution::SCREEN.dpi(),
+        value_parser = clap::value_parser!(u32)
+            .range(i64::from(Resolution::MIN_DPI)..=i64::from(Resolution::MAX_DPI))
+    )]
+    pub dpi: u32,
+}
+
+impl FigureArgs {
+    /// The checked resolution.
+    pub fn resolution(&self) -> anyhow::Result<Resolution> {
+        Ok(Resolution::from_dpi(self.dpi)?)
+    }
+}
+
 /// `blimp baseline dp`.
 #[derive(Debug, Args)]
 pub struct DpArgs {
@@ -253,6 +282,9 @@ pub struct DpArgs {
     /// Where the outputs go.
     #[command(flatten)]
     pub output: OutputArgs,
+    /// Figure resolution.
+    #[command(flatten)]
+    pub figures: FigureArgs,
     /// TOML file whose settings override the defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -339,6 +371,9 @@ pub struct LearnArgs {
     /// Where the outputs go.
     #[command(flatten)]
     pub output: OutputArgs,
+    /// Figure resolution.
+    #[command(flatten)]
+    pub figures: FigureArgs,
     /// TOML file whose settings override the defaults.
     #[arg(long)]
     pub config: Option<PathBuf>,

@@ -18,11 +18,11 @@ use blimp_learn::tabular::TabularQ;
 use blimp_online::{
     dp_hold, hold_against_pd2t2, learn_online, pd2t2_hold, Holds, Schedule, TruthLog,
 };
-use blimp_plot::{curves_with_bands, time_series_with_panel, Band, Series};
+use blimp_plot::{curves_with_bands, time_series_with_panel, Band, BandAxes, Panel, Series};
 use rayon::prelude::*;
 
 use crate::order::{median, percentile};
-use crate::outputs::{command_series, height_series};
+use crate::outputs::{commands_beside_pd2t2, height_series, PD2T2_FIGURE_LABEL};
 use crate::paper::{Context, Outcome};
 use crate::progress::SharedBar;
 use crate::results::{
@@ -189,19 +189,22 @@ pub fn parity(ctx: &Context) -> anyhow::Result<Outcome> {
         })
         .collect();
     let title = format!(
-        "Time to parity: hold RMS / PD^2-T_2's after learning, {} runs",
+        "Time to parity: hold RMS / {PD2T2_FIGURE_LABEL}'s after learning, median and quartiles over {} runs",
         seeds.len()
     );
-    crate::figures::both_formats(ctx, "parity", |p| {
+    let y_label = format!("hold RMS ratio to {PD2T2_FIGURE_LABEL}");
+    crate::figures::both_formats(ctx, "parity", |p, r| {
         curves_with_bands(
             p,
+            r,
             &title,
-            (
-                "learning time before the hold (s)",
-                "hold RMS ratio to PD^2-T_2",
-            ),
+            BandAxes {
+                x_label: "learning time before the hold (s)",
+                y_label: &y_label,
+                log_x: false,
+                reference: Some((1.0, "parity")),
+            },
             &bands,
-            false,
         )
     })?;
     let describe = |l: usize| {
@@ -583,32 +586,37 @@ pub fn adapt(ctx: &Context) -> anyhow::Result<Outcome> {
                 .filter(|(t, _)| **t >= from)
                 .map(|(t, v)| (*t, *v))
                 .unzip();
-            Series {
-                label: s.label,
-                t_s,
-                values,
-            }
+            Series { t_s, values, ..s }
         };
         let heights = [
             window(height_series(learned, "learning on")),
-            window(height_series(pd, "PD^2-T_2")),
+            window(height_series(pd, PD2T2_FIGURE_LABEL)),
         ];
-        let commands = [
-            window(command_series(learned, "learning on")),
-            window(command_series(pd, "PD^2-T_2")),
-        ];
+        let commands: Vec<Series> = commands_beside_pd2t2(learned, "learning on", pd)
+            .into_iter()
+            .map(window)
+            .collect();
         let title = format!(
-            "{} (seed {}, the median of {} runs): learning on vs PD^2-T_2",
+            "{} (seed {}, the median of {} runs): learning on vs {PD2T2_FIGURE_LABEL}",
             changes[0].describe(),
             row.seed,
             payload.len()
         );
-        crate::figures::both_formats(ctx, "adapt", |p| {
+        crate::figures::both_formats(ctx, "adapt", |p, r| {
             time_series_with_panel(
                 p,
+                r,
                 &title,
-                ("height (m)", &heights, Some(target)),
-                ("command", &commands),
+                Panel {
+                    y_label: "height (m)",
+                    series: &heights,
+                    reference: Some((target, "target")),
+                },
+                Panel {
+                    y_label: "command",
+                    series: &commands,
+                    reference: None,
+                },
             )
         })?;
     }

@@ -5,13 +5,18 @@ use blimp_flight::metrics::HoldSummary;
 use blimp_learn::gp_q::{FitMode, GpQ};
 use blimp_learn::mc::MonteCarloLearner;
 use blimp_learn::tabular::TabularQ;
-use blimp_plot::{curves_with_bands, policy_heatmaps, time_series_with_panel, Band, Heatmap};
+use blimp_plot::{
+    curves_with_bands, png_and_svg, policy_heatmaps, time_series_with_panel, Band, BandAxes,
+    Heatmap, Panel, Resolution,
+};
 use rayon::prelude::*;
 
 use blimp_online::{hold_against_pd2t2, learn_online, CurvePoint, Holds, OnlineRun, Schedule};
 
 use crate::order::median;
-use crate::outputs::{command_series, epsilon_series, height_series, policy_grid};
+use crate::outputs::{
+    commands_beside_pd2t2, epsilon_series, height_series, policy_grid, PD2T2_FIGURE_LABEL,
+};
 use crate::paper::{Context, Outcome};
 use crate::progress::SharedBar;
 use crate::results::{
@@ -145,14 +150,13 @@ fn band(label: &str, x: &[f64], per_run: &[Vec<f64>]) -> (Band, Vec<f64>) {
     )
 }
 
+/// NAME.png at the context's resolution and NAME.svg in its output folder.
 pub(crate) fn both_formats(
     ctx: &Context,
     name: &str,
-    draw: impl Fn(&std::path::Path) -> Result<(), blimp_plot::PlotError>,
+    draw: impl Fn(&std::path::Path, Resolution) -> Result<(), blimp_plot::PlotError>,
 ) -> anyhow::Result<()> {
-    for ext in ["png", "svg"] {
-        draw(&ctx.out.join(format!("{name}.{ext}")))?;
-    }
+    png_and_svg(&ctx.out.join(name), ctx.resolution, draw)?;
     Ok(())
 }
 
@@ -226,13 +230,18 @@ pub fn fig2(ctx: &Context) -> anyhow::Result<Outcome> {
     );
     let curves_drawn = [gp_band.clone(), tab_band.clone()];
     let log_x = checkpoints.first().is_some_and(|c| *c > 0.0);
-    both_formats(ctx, "fig2", |p| {
+    both_formats(ctx, "fig2", |p, r| {
         curves_with_bands(
             p,
+            r,
             &title,
-            ("learning time (s)", "sum of squared action differences"),
+            BandAxes {
+                x_label: "learning time (s)",
+                y_label: "sum of squared action differences",
+                log_x,
+                reference: None,
+            },
             &curves_drawn,
-            log_x,
         )
     })?;
     let below_everywhere = gp_mean.iter().zip(&tab_mean).all(|(g, t)| g < t);
@@ -323,13 +332,18 @@ pub fn fig3(ctx: &Context) -> anyhow::Result<Outcome> {
         seeds.len()
     );
     let drawn = [curve.clone()];
-    both_formats(ctx, "fig3", |p| {
+    both_formats(ctx, "fig3", |p, r| {
         curves_with_bands(
             p,
+            r,
             &title,
-            ("time since switch-on (s)", "policy error vs DP"),
+            BandAxes {
+                x_label: "time since switch-on (s)",
+                y_label: "policy error vs DP",
+                log_x: false,
+                reference: None,
+            },
             &drawn,
-            false,
         )
     })?;
     let at = |t: f64| {
@@ -420,15 +434,24 @@ pub fn fig4(ctx: &Context, single: &SingleRun) -> anyhow::Result<Outcome> {
     }
     let series = [height_series(truth, "height")];
     let epsilon = [epsilon_series(&single.run.decisions)];
-    both_formats(ctx, "fig4", |p| {
+    both_formats(ctx, "fig4", |p, r| {
         time_series_with_panel(
             p,
+            r,
             &format!(
                 "Learning to hold {target} m from switch-on, seed {} (paper, Fig. 4)",
                 single.seed
             ),
-            ("height (m)", &series, Some(target)),
-            ("epsilon", &epsilon),
+            Panel {
+                y_label: "height (m)",
+                series: &series,
+                reference: Some((target, "target")),
+            },
+            Panel {
+                y_label: "epsilon",
+                series: &epsilon,
+                reference: None,
+            },
         )
     })?;
     let last_minute: Vec<f64> = rows
@@ -492,9 +515,10 @@ pub fn fig5(ctx: &Context, single: &SingleRun) -> anyhow::Result<Outcome> {
             actions: optimal.clone(),
         },
     ];
-    both_formats(ctx, "fig5", |p| {
+    both_formats(ctx, "fig5", |p, r| {
         policy_heatmaps(
             p,
+            r,
             "Greedy policy beside the DP policy (paper, Fig. 5)",
             &panels,
         )
@@ -595,21 +619,30 @@ pub fn fig6(ctx: &Context) -> anyhow::Result<Outcome> {
     let target = ctx.config.flight.target_m;
     let series = [
         height_series(&holds.learned_log, &describe("learned", &holds.learned)),
-        height_series(&holds.pd2t2_log, &describe("PD^2-T_2", &holds.pd2t2)),
+        height_series(
+            &holds.pd2t2_log,
+            &describe(PD2T2_FIGURE_LABEL, &holds.pd2t2),
+        ),
     ];
-    let panel = [
-        command_series(&holds.learned_log, "learned"),
-        command_series(&holds.pd2t2_log, "PD^2-T_2"),
-    ];
-    both_formats(ctx, "fig6", |p| {
+    let panel = commands_beside_pd2t2(&holds.learned_log, "learned", &holds.pd2t2_log);
+    both_formats(ctx, "fig6", |p, r| {
         time_series_with_panel(
             p,
+            r,
             &format!(
-                "Learned ({seconds:.0} s online) vs PD^2-T_2 from {HOLD_START_M} m, seed {seed}, the median of {} runs (paper, Fig. 6)",
+                "Learned ({seconds:.0} s online) vs {PD2T2_FIGURE_LABEL} from {HOLD_START_M} m, seed {seed}, the median of {} runs (paper, Fig. 6)",
                 rows.len()
             ),
-            ("height (m)", &series, Some(target)),
-            ("command", &panel),
+            Panel {
+                y_label: "height (m)",
+                series: &series,
+                reference: Some((target, "target")),
+            },
+            Panel {
+                y_label: "command",
+                series: &panel,
+                reference: None,
+            },
         )
     })?;
     let collisions: u32 = rows.iter().map(|r| r.collisions).sum();

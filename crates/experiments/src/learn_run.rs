@@ -15,14 +15,14 @@ use blimp_flight::FlightObserver;
 use blimp_learn::gp_q::{FitMode, FitRecord, GpQ, ModelFile};
 use blimp_learn::mc::{MonteCarloLearner, QFunction};
 use blimp_online::{dp_hold, hold_against_pd2t2, learn_online, Holds, OnlineRun, Schedule};
-use blimp_plot::time_series_with_panel;
+use blimp_plot::{png_and_svg, time_series_with_panel, Panel, Resolution};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::order::{median, percentile};
 use crate::outputs::{
-    command_series, epsilon_series, height_series, latency_by_samples, write_policy, write_trace,
-    HyperparameterSummary, LatencyBand,
+    commands_beside_pd2t2, epsilon_series, height_series, latency_by_samples, write_policy,
+    write_trace, HyperparameterSummary, LatencyBand, PD2T2_FIGURE_LABEL,
 };
 
 /// How often the learning curve (policy error vs DP) is recorded, seconds.
@@ -38,6 +38,8 @@ pub struct LearnSettings {
     pub hold_seconds: f64,
     /// Start height of the hold (and of its PD^2-T_2 comparison), metres.
     pub hold_start_m: f64,
+    /// Resolution of the PNG figures (each is written as SVG too).
+    pub resolution: Resolution,
 }
 
 /// `summary.json` of one learning run.
@@ -175,35 +177,65 @@ pub fn run_one(
     }
     curve.flush()?;
     ModelFile::of(learner.q(), learner.config()).save(&out.join("model.json"))?;
-    write_policy(out, &learner, dp, config.flight.target_m)?;
-    time_series_with_panel(
-        &out.join("altitude.png"),
-        "Learning online from switch-on (paper, Fig. 4)",
-        (
-            "height (m)",
-            &[height_series(&truth, "height, learning")],
-            Some(config.flight.target_m),
-        ),
-        ("epsilon", &[epsilon_series(&decisions)]),
+    write_policy(
+        out,
+        settings.resolution,
+        &learner,
+        dp,
+        config.flight.target_m,
     )?;
-    time_series_with_panel(
-        &out.join("hold.png"),
-        "Hold: frozen learned policy vs PD^2-T_2, same disturbances (paper, Fig. 6)",
-        (
-            "height (m)",
-            &[
-                height_series(&hold_log, "learned"),
-                height_series(&pd_log, "PD^2-T_2"),
-            ],
-            Some(config.flight.target_m),
-        ),
-        (
-            "command",
-            &[
-                command_series(&hold_log, "learned"),
-                command_series(&pd_log, "PD^2-T_2"),
-            ],
-        ),
+    let target = Some((config.flight.target_m, "target"));
+    let heights = [height_series(&truth, "height, learning")];
+    let epsilon = [epsilon_series(&decisions)];
+    png_and_svg(
+        &out.join("altitude"),
+        settings.resolution,
+        |path, resolution| {
+            time_series_with_panel(
+                path,
+                resolution,
+                "Learning online from switch-on (paper, Fig. 4)",
+                Panel {
+                    y_label: "height (m)",
+                    series: &heights,
+                    reference: target,
+                },
+                Panel {
+                    y_label: "epsilon",
+                    series: &epsilon,
+                    reference: None,
+                },
+            )
+        },
+    )?;
+    let hold_heights = [
+        height_series(&hold_log, "learned"),
+        height_series(&pd_log, PD2T2_FIGURE_LABEL),
+    ];
+    let hold_commands = commands_beside_pd2t2(&hold_log, "learned", &pd_log);
+    let hold_title = format!(
+        "Hold: frozen learned policy vs {PD2T2_FIGURE_LABEL}, same disturbances (paper, Fig. 6)"
+    );
+    png_and_svg(
+        &out.join("hold"),
+        settings.resolution,
+        |path, resolution| {
+            time_series_with_panel(
+                path,
+                resolution,
+                &hold_title,
+                Panel {
+                    y_label: "height (m)",
+                    series: &hold_heights,
+                    reference: target,
+                },
+                Panel {
+                    y_label: "command",
+                    series: &hold_commands,
+                    reference: None,
+                },
+            )
+        },
     )?;
 
     let summary = LearnSummary {

@@ -12,7 +12,9 @@ use blimp_core::Decision;
 use blimp_learn::gp_q::GpQ;
 use blimp_learn::mc::MonteCarloLearner;
 use blimp_online::TruthLog;
-use blimp_plot::{policy_heatmaps, Heatmap, Series};
+use blimp_plot::{
+    png_and_svg, policy_heatmaps, time_series_with_panel, Heatmap, Panel, Resolution, Series,
+};
 use serde::{Deserialize, Serialize};
 
 use crate::order::percentile;
@@ -173,9 +175,11 @@ pub fn policy_grid() -> (Vec<f64>, Vec<f64>) {
     (d, v)
 }
 
-/// `policy.csv` and `policy.png`: the learner's greedy policy beside the DP's.
+/// `policy.csv`, `policy.png` and `policy.svg`: the learner's greedy policy
+/// beside the DP's.
 pub fn write_policy(
     out: &Path,
+    resolution: Resolution,
     learner: &MonteCarloLearner<GpQ>,
     dp: &DpPolicy,
     target_m: f64,
@@ -202,54 +206,70 @@ pub fn write_policy(
         }
     }
     csv.flush()?;
-    policy_heatmaps(
-        &out.join("policy.png"),
-        &format!("Greedy policy after learning (target {target_m} m) beside the DP policy"),
-        &[
-            Heatmap {
-                title: "learned (GP Monte Carlo)".into(),
-                d_m: d.clone(),
-                v_mps: v.clone(),
-                actions: learned,
-            },
-            Heatmap {
-                title: "DP (optimal, noise-free)".into(),
-                d_m: d,
-                v_mps: v,
-                actions: optimal,
-            },
-        ],
-    )?;
+    let panels = [
+        Heatmap {
+            title: "learned (GP Monte Carlo)".into(),
+            d_m: d.clone(),
+            v_mps: v.clone(),
+            actions: learned,
+        },
+        Heatmap {
+            title: "DP (optimal, noise-free)".into(),
+            d_m: d,
+            v_mps: v,
+            actions: optimal,
+        },
+    ];
+    let title = format!("Greedy policy after learning (target {target_m} m) beside the DP policy");
+    png_and_svg(&out.join("policy"), resolution, |path, resolution| {
+        policy_heatmaps(path, resolution, &title, &panels)
+    })?;
     Ok(())
 }
+
+/// PD^2-T_2 as the figures print it (the bundled font has the glyphs).
+pub const PD2T2_FIGURE_LABEL: &str = "PD²-T₂";
 
 /// True height over time as a plot series.
 pub fn height_series(log: &TruthLog, label: &str) -> Series {
     let (t_s, values) = log.heights();
-    Series {
-        label: label.into(),
-        t_s,
-        values,
-    }
+    Series::new(label, t_s, values)
 }
 
 /// The command over time as a plot series.
 pub fn command_series(log: &TruthLog, label: &str) -> Series {
     let (t_s, values) = log.commands();
-    Series {
-        label: label.into(),
-        t_s,
-        values,
-    }
+    Series::new(label, t_s, values)
+}
+
+/// The command panel of a hold beside PD^2-T_2's: the learned policy's
+/// command (colour 0; it changes once a control period), and PD^2-T_2's
+/// virtual PWM (colour 1) as its mean over each second over its pulses,
+/// drawn faint: the pulses alone fill the panel and hide the thrust they
+/// average to.
+pub fn commands_beside_pd2t2(
+    learned: &TruthLog,
+    learned_label: &str,
+    pd2t2: &TruthLog,
+) -> Vec<Series> {
+    let pulses = command_series(pd2t2, &format!("{PD2T2_FIGURE_LABEL} pulses"))
+        .with_colour(1)
+        .faint();
+    let mean = pulses.means_over(1.0, format!("{PD2T2_FIGURE_LABEL}, mean over 1 s"));
+    vec![
+        command_series(learned, learned_label).with_colour(0),
+        mean,
+        pulses,
+    ]
 }
 
 /// Epsilon at each decision as a plot series.
 pub fn epsilon_series(decisions: &[Decision]) -> Series {
-    Series {
-        label: "epsilon".into(),
-        t_s: decisions.iter().map(|d| d.t_s).collect(),
-        values: decisions.iter().map(|d| d.epsilon).collect(),
-    }
+    Series::new(
+        "epsilon",
+        decisions.iter().map(|d| d.t_s).collect(),
+        decisions.iter().map(|d| d.epsilon).collect(),
+    )
 }
 
 /// The hyperparameters of a GP Q-function, as summaries show them.
@@ -278,11 +298,12 @@ impl HyperparameterSummary {
     }
 }
 
-/// `policy.csv` and `policy.png` of the DP policy alone, on a fine grid over
-/// the whole hall (`d` every 0.05 m, `v` every 0.02 m/s from -0.4 to 0.4);
-/// returns the two paths.
+/// `policy.csv`, `policy.png` and `policy.svg` of the DP policy alone, on a
+/// fine grid over the whole hall (`d` every 0.05 m, `v` every 0.02 m/s from
+/// -0.4 to 0.4); returns the CSV's and the PNG's paths.
 pub fn write_dp_policy(
     out: &Path,
+    resolution: Resolution,
     policy: &DpPolicy,
     config: &blimp_flight::config::Config,
 ) -> anyhow::Result<(std::path::PathBuf, std::path::PathBuf)> {
@@ -307,45 +328,63 @@ pub fn write_dp_policy(
         }
     }
     csv.flush()?;
-    let png = out.join("policy.png");
-    policy_heatmaps(
-        &png,
-        "DP policy (optimal for the noise-free simulator)",
-        &[Heatmap {
-            title: format!(
-                "target {} m, gamma {}",
-                config.flight.target_m, config.learn.gamma
-            ),
-            d_m: d,
-            v_mps: v,
-            actions,
-        }],
-    )?;
+    let panels = [Heatmap {
+        title: format!(
+            "target {} m, gamma {}",
+            config.flight.target_m, config.learn.gamma
+        ),
+        d_m: d,
+        v_mps: v,
+        actions,
+    }];
+    let [png, _svg] = png_and_svg(&out.join("policy"), resolution, |path, resolution| {
+        policy_heatmaps(
+            path,
+            resolution,
+            "DP policy (optimal for the noise-free simulator)",
+            &panels,
+        )
+    })?;
     Ok((csv_path, png))
 }
 
 /// A flight's altitude plot from the estimated height (hardware has no true
-/// state), epsilon beneath; nothing is drawn for a flight without decisions.
+/// state), epsilon beneath, as `STEM.png` and `STEM.svg`; nothing is drawn
+/// for a flight without decisions.
 pub fn estimated_altitude_plot(
-    path: &Path,
+    stem: &Path,
+    resolution: Resolution,
     title: &str,
     ticks: &TruthLog,
     decisions: &[Decision],
     target_m: f64,
 ) -> anyhow::Result<()> {
-    let heights = Series {
-        label: "estimated height".into(),
-        t_s: ticks.ticks.iter().map(|t| t.t_s).collect(),
-        values: ticks.ticks.iter().map(|t| t.estimate.height_m).collect(),
-    };
+    let heights = Series::new(
+        "estimated height",
+        ticks.ticks.iter().map(|t| t.t_s).collect(),
+        ticks.ticks.iter().map(|t| t.estimate.height_m).collect(),
+    );
     if heights.t_s.is_empty() || decisions.is_empty() {
         return Ok(());
     }
-    blimp_plot::time_series_with_panel(
-        path,
-        title,
-        ("height (m)", &[heights], Some(target_m)),
-        ("epsilon", &[epsilon_series(decisions)]),
-    )?;
+    let heights = [heights];
+    let epsilon = [epsilon_series(decisions)];
+    png_and_svg(stem, resolution, |path, resolution| {
+        time_series_with_panel(
+            path,
+            resolution,
+            title,
+            Panel {
+                y_label: "height (m)",
+                series: &heights,
+                reference: Some((target_m, "target")),
+            },
+            Panel {
+                y_label: "epsilon",
+                series: &epsilon,
+                reference: None,
+            },
+        )
+    })?;
     Ok(())
 }

@@ -13,6 +13,7 @@ use anyhow::Context as _;
 use blimp_baseline::{dp_reference, DpPolicy};
 use blimp_flight::config::Config;
 use blimp_flight::controllers::dp_policy;
+use blimp_plot::Resolution;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde_json::{Map, Value};
 
@@ -56,6 +57,8 @@ pub struct Context<'a> {
     pub fig2_refit_every: u64,
     /// Output folder.
     pub out: &'a Path,
+    /// Resolution of the PNG figures.
+    pub resolution: Resolution,
     /// Folder where solved DP policies are cached (for the variant blimps').
     pub cache: &'a Path,
     /// Progress bars.
@@ -160,6 +163,8 @@ pub struct ExperimentSettings {
     pub fig2_refit_every: u64,
     /// Output folder.
     pub out: PathBuf,
+    /// Resolution of the PNG figures.
+    pub resolution: Resolution,
     /// Folder where solved DP policies are cached.
     pub cache: PathBuf,
     /// Where the configuration came from, for the report: a file given
@@ -226,6 +231,7 @@ fn run_figures(
         seconds: settings.seconds,
         fig2_refit_every: settings.fig2_refit_every,
         out,
+        resolution: settings.resolution,
         cache: &settings.cache,
         bars,
         quiet: settings.quiet,

@@ -9,6 +9,12 @@ use crate::{FlightObserver, ObserverError, TickRecord};
 pub const SETTLED_AFTER_S: f64 = 60.0;
 /// Half-width of the band a settled blimp stays in, metres.
 pub const SETTLING_BAND_M: f64 = 0.1;
+/// How long a blimp must stay in the band, up to the end of the flight, to
+/// count as settled, seconds: one that entered it in the last seconds of a
+/// hold has not shown that it stays (the hold figure read "settling 180 s"
+/// for a 180 s hold that never settled). 30 s is also the window `experiment
+/// adapt` scores recovery over.
+pub const SETTLING_DWELL_S: f64 = 30.0;
 
 /// Accumulates hold figures from the true state.
 #[derive(Debug, Clone, Default)]
@@ -32,8 +38,9 @@ pub struct HoldSummary {
     pub rms_error_m: f64,
     /// The same after the first 60 s, metres.
     pub rms_error_settled_m: f64,
-    /// First time after which the blimp stays within +-0.1 m of the target,
-    /// seconds; `None` if it is outside at the end.
+    /// First time after which the blimp stays within +-0.1 m of the target
+    /// to the end of the flight, seconds; `None` if it is outside at the
+    /// end or has been inside for less than [`SETTLING_DWELL_S`].
     pub settling_time_s: Option<f64>,
     /// Largest excursion past the target on the far side from the start, metres.
     pub overshoot_m: f64,
@@ -49,10 +56,9 @@ impl HoldMetrics {
         HoldSummary {
             rms_error_m: rms(self.sum_sq, self.ticks),
             rms_error_settled_m: rms(self.settled_sum_sq, self.settled_ticks),
-            settling_time_s: match self.last_outside_s {
-                None => Some(0.0),
-                Some(t) if t < self.last_t_s => Some(t),
-                Some(_) => None,
+            settling_time_s: {
+                let since = self.last_outside_s.unwrap_or(0.0);
+                (self.ticks > 0 && self.last_t_s - since >= SETTLING_DWELL_S).then_some(since)
             },
             overshoot_m: self.overshoot_m,
             collisions: self.collisions,
@@ -195,5 +201,71 @@ impl EvalReport {
             start_m,
             target_m,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use blimp_core::{StateEstimate, TrueState};
+
+    use super::*;
+
+    /// Score a flight of 0.1 s ticks whose height is `height(t)`.
+    fn score(seconds: f64, height: impl Fn(f64) -> f64) -> HoldSummary {
+        let mut metrics = HoldMetrics::default();
+        let ticks = (seconds / 0.1).round() as u64;
+        for k in 1..=ticks {
+            let t_s = k as f64 * 0.1;
+            let record = TickRecord {
+                tick: k,
+                t_s,
+                truth: Some(TrueState {
+                    t_s,
+                    height_m: height(t_s),
+                    velocity_mps: 0.0,
+                    collisions: 0,
+                }),
+                readings: Vec::new(),
+                estimate: StateEstimate {
+                    t_s,
+                    height_m: height(t_s),
+                    velocity_mps: 0.0,
+                    initialised: true,
+                },
+                command: 0.0,
+                target_m: 2.0,
+                health: None,
+            };
+            metrics.observe(&record).expect("a true state");
+        }
+        metrics.summary()
+    }
+
+    #[test]
+    fn settling_is_the_last_exit_from_the_band_when_the_blimp_stays_in() {
+        // Rises to the target by 20 s, then holds it.
+        let s = score(180.0, |t| if t < 20.0 { 0.5 + 0.075 * t } else { 2.0 });
+        let settled = s.settling_time_s.expect("settled");
+        assert!((settled - 18.6).abs() < 0.11, "{settled}");
+    }
+
+    #[test]
+    fn a_blimp_that_enters_the_band_just_before_the_end_has_not_settled() {
+        // Outside until 175 s of a 180 s hold: the figure once read
+        // "settling 180 s" for such a hold.
+        let s = score(180.0, |t| if t < 175.0 { 1.5 } else { 2.0 });
+        assert_eq!(s.settling_time_s, None);
+        // Outside at the very end.
+        let s = score(180.0, |t| if t < 179.95 { 2.0 } else { 1.5 });
+        assert_eq!(s.settling_time_s, None);
+        // In the band for a little more than the dwell: settled.
+        let s = score(180.0, |t| if t < 145.0 { 1.5 } else { 2.0 });
+        assert!(s.settling_time_s.is_some_and(|t| (t - 145.0).abs() < 0.11), "{s:?}");
+    }
+
+    #[test]
+    fn a_flight_shorter_than_the_dwell_never_counts_as_settled() {
+        assert_eq!(score(20.0, |_| 2.0).settling_time_s, None);
+        assert_eq!(score(40.0, |_| 2.0).settling_time_s, Some(0.0));
     }
 }

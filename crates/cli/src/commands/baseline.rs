@@ -15,7 +15,7 @@ pub fn dp(args: &DpArgs) -> anyhow::Result<ExitCode> {
     let policy = dp_policy(&config, &args.cache)?;
     let (sweeps, change) = policy.convergence();
     let out = super::output_folder("dp", &args.output)?;
-    let (csv_path, png) = write_dp_policy(&out, &policy, &config)?;
+    let (csv_path, png) = write_dp_policy(&out, args.figures.resolution()?, &policy, &config)?;
     if args.json {
         println!(
             "{}",

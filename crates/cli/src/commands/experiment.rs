@@ -44,6 +44,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
         jobs: args.jobs,
         fig2_refit_every: args.fig2_refit_every,
         out: out.clone(),
+        resolution: args.figures.resolution()?,
         cache: args.cache.clone(),
         config_name,
         config_file: args.config.clone(),

@@ -123,7 +123,7 @@ struct FixedSummary {
 
 /// Fly a fixed controller (PD^2-T_2, a model learned on the simulator, a
 /// constant) on the gondola for `--seconds` plus `--hold-seconds`, behind
-/// the link failsafe; write readings.csv, summary.json and altitude.png.
+/// the link failsafe; write readings.csv, summary.json and altitude.png / .svg.
 fn fly_fixed(
     args: &FlyArgs,
     config: &Config,
@@ -136,6 +136,7 @@ fn fly_fixed(
         cache_dir: &args.cache,
     })?;
     let mut controller = Guarded::new(inner);
+    let resolution = args.figures.resolution()?;
     let out = super::output_folder("fly", &args.output)?;
     let (stop, mut env, mut filter) = open_gondola(args, config, address)?;
     let plan = FlightPlan {
@@ -177,7 +178,14 @@ fn fly_fixed(
         "Flying {address} with {} (estimated height)",
         args.controller
     );
-    estimated_altitude_plot(&out.join("altitude.png"), &title, &ticks, &[], target_m)?;
+    estimated_altitude_plot(
+        &out.join("altitude"),
+        resolution,
+        &title,
+        &ticks,
+        &[],
+        target_m,
+    )?;
     let settled: Vec<f64> = ticks
         .ticks
         .iter()
@@ -297,6 +305,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         }
         None => None,
     };
+    let resolution = args.figures.resolution()?;
     let out = super::output_folder("fly", &args.output)?;
 
     let (learner, seed, epsilon, resumed_from, earlier_s) = match resumed {
@@ -408,10 +417,16 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     ModelFile::of(learner.q(), learner.config()).save(&out.join("model.json"))?;
     write_decisions(&out.join("trace.csv"), &decisions.decisions)?;
     write_readings(&out.join("readings.csv"), &ticks)?;
-    write_policy(&out, learner, &dp, config.flight.target_m)?;
+    write_policy(&out, resolution, learner, &dp, config.flight.target_m)?;
     let title = format!("Flying {address} (estimated height; learning, then hold)");
-    let altitude = out.join("altitude.png");
-    estimated_altitude_plot(&altitude, &title, &ticks, &decisions.decisions, target_m)?;
+    estimated_altitude_plot(
+        &out.join("altitude"),
+        resolution,
+        &title,
+        &ticks,
+        &decisions.decisions,
+        target_m,
+    )?;
     let hold: Vec<f64> = ticks
         .ticks
         .iter()

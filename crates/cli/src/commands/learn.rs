@@ -53,6 +53,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
         seconds: args.seconds,
         hold_seconds: args.hold_seconds,
         hold_start_m: args.hold_start,
+        resolution: args.figures.resolution()?,
     };
     if args.seeds > 1 {
         let seeds: Vec<u64> = (args.seed..=last_seed).collect();
