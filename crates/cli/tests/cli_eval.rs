@@ -169,3 +169,59 @@ fn baseline_dp_writes_policy_csv_and_png_and_dp_flies() {
     assert_eq!(v["per_seed"][0]["collisions"], 0);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Width and height of a PNG, from its IHDR chunk.
+fn png_size(path: &std::path::Path) -> (u32, u32) {
+    let bytes = std::fs::read(path).expect("png");
+    assert_eq!(&bytes[1..4], b"PNG", "{} is not a PNG", path.display());
+    let word =
+        |at: usize| u32::from_be_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]]);
+    (word(16), word(20))
+}
+
+#[test]
+fn figures_come_at_print_resolution_with_an_svg_beside_and_a_bad_dpi_is_refused() {
+    let dir = fresh_dir("dpi");
+    let config = dir.join("coarse.toml");
+    std::fs::write(
+        &config,
+        "[dp]\nd_step_m = 0.2\nv_step_mps = 0.05\naction_count = 17\n",
+    )
+    .expect("write");
+    let cache = dir.join("cache");
+    let dp = |out: &std::path::Path, dpi: &str| {
+        blimp(&[
+            "baseline",
+            "dp",
+            "--dpi",
+            dpi,
+            "--out",
+            out.to_str().expect("utf-8"),
+            "--cache",
+            cache.to_str().expect("utf-8"),
+            "--config",
+            config.to_str().expect("utf-8"),
+        ])
+    };
+    let (screen, print) = (dir.join("screen"), dir.join("print"));
+    for (out, dpi) in [(&screen, "100"), (&print, "300")] {
+        let o = dp(out, dpi);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let svg = std::fs::read_to_string(out.join("policy.svg")).expect("svg beside the png");
+        assert!(svg.contains("<svg"), "policy.svg is not an SVG");
+    }
+    let (w, h) = png_size(&screen.join("policy.png"));
+    assert_eq!(png_size(&print.join("policy.png")), (3 * w, 3 * h));
+    for bad in ["20", "1000", "x"] {
+        let o = dp(&dir.join(format!("bad-{bad}")), bad);
+        assert_eq!(o.status.code(), Some(64), "--dpi {bad}");
+        assert!(
+            String::from_utf8_lossy(&o.stderr).contains("--dpi"),
+            "--dpi {bad}"
+        );
+        assert!(
+            !dir.join(format!("bad-{bad}")).exists(),
+            "--dpi {bad} wrote a folder"
+        );
+    }
+}

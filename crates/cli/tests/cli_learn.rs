@@ -42,6 +42,9 @@ fn learn_writes_everything_reproducibly_and_its_model_flies() {
         "altitude.png",
         "policy.png",
         "hold.png",
+        "altitude.svg",
+        "policy.svg",
+        "hold.svg",
     ] {
         assert!(dir.join("a").join(file).exists(), "{file} missing");
     }

@@ -557,10 +557,10 @@ pub fn fig5(ctx: &Context, single: &SingleRun) -> anyhow::Result<Outcome> {
 
 fn describe(label: &str, h: &HoldSummary) -> String {
     format!(
-        "{label}: RMS {:.3} m, settling {}, overshoot {:.2} m",
+        "{label}: RMS {:.3} m, {}, overshoot {:.2} m",
         h.rms_error_m,
         h.settling_time_s
-            .map_or("never".to_string(), |s| format!("{s:.0} s")),
+            .map_or("never settled".to_string(), |s| format!("settled at {s:.0} s")),
         h.overshoot_m
     )
 }

@@ -260,7 +260,10 @@ mod tests {
         assert_eq!(s.settling_time_s, None);
         // In the band for a little more than the dwell: settled.
         let s = score(180.0, |t| if t < 145.0 { 1.5 } else { 2.0 });
-        assert!(s.settling_time_s.is_some_and(|t| (t - 145.0).abs() < 0.11), "{s:?}");
+        assert!(
+            s.settling_time_s.is_some_and(|t| (t - 145.0).abs() < 0.11),
+            "{s:?}"
+        );
     }
 
     #[test]

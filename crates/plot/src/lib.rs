@@ -217,9 +217,13 @@ mod tests {
             Path::new("x.png"),
             Resolution::SCREEN,
             "t",
-            ("x", "y"),
+            BandAxes {
+                x_label: "x",
+                y_label: "y",
+                log_x: true,
+                reference: None,
+            },
             &[band],
-            true,
         )
         .expect_err("log of 0");
         assert!(e.to_string().contains("positive abscissae"), "{e}");
