@@ -551,7 +551,10 @@ fn fixed_controllers_fly_the_gondola() {
         );
         let summary = json(&out.join("summary.json"));
         assert_eq!(summary["controller"], controller, "{summary}");
-        assert!(out.join("readings.csv").exists());
+        // A fixed controller's flight is plotted too (height, command beneath).
+        for file in ["readings.csv", "altitude.png", "altitude.svg"] {
+            assert!(out.join(file).exists(), "{name}: {file} missing");
+        }
         let rows = truth(&truth_path);
         let late: Vec<&TruthRow> = rows
             .iter()

@@ -560,7 +560,9 @@ fn describe(label: &str, h: &HoldSummary) -> String {
         "{label}: RMS {:.3} m, {}, overshoot {:.2} m",
         h.rms_error_m,
         h.settling_time_s
-            .map_or("never settled".to_string(), |s| format!("settled at {s:.0} s")),
+            .map_or("never settled".to_string(), |s| format!(
+                "settled at {s:.0} s"
+            )),
         h.overshoot_m
     )
 }

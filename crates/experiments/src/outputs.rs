@@ -348,9 +348,11 @@ pub fn write_dp_policy(
     Ok((csv_path, png))
 }
 
-/// A flight's altitude plot from the estimated height (hardware has no true
-/// state), epsilon beneath, as `STEM.png` and `STEM.svg`; nothing is drawn
-/// for a flight without decisions.
+/// A flight's altitude plot from the estimated height once the filter is
+/// initialised (hardware has no true state), as `STEM.png` and `STEM.svg`:
+/// epsilon beneath for a learning flight, the command (its mean over each
+/// second over its pulses) for a fixed controller; nothing is drawn for a
+/// flight without an estimate.
 pub fn estimated_altitude_plot(
     stem: &Path,
     resolution: Resolution,
@@ -359,16 +361,29 @@ pub fn estimated_altitude_plot(
     decisions: &[Decision],
     target_m: f64,
 ) -> anyhow::Result<()> {
+    let estimated = || ticks.ticks.iter().filter(|t| t.estimate.initialised);
     let heights = Series::new(
         "estimated height",
-        ticks.ticks.iter().map(|t| t.t_s).collect(),
-        ticks.ticks.iter().map(|t| t.estimate.height_m).collect(),
+        estimated().map(|t| t.t_s).collect(),
+        estimated().map(|t| t.estimate.height_m).collect(),
     );
-    if heights.t_s.is_empty() || decisions.is_empty() {
+    if heights.t_s.is_empty() {
         return Ok(());
     }
     let heights = [heights];
-    let epsilon = [epsilon_series(decisions)];
+    let (bottom_label, bottom) = if decisions.is_empty() {
+        let pulses = Series::new(
+            "command",
+            ticks.ticks.iter().map(|t| t.t_s).collect(),
+            ticks.ticks.iter().map(|t| t.command).collect(),
+        )
+        .with_colour(1)
+        .faint();
+        let mean = pulses.means_over(1.0, "command, mean over 1 s");
+        ("command", vec![mean, pulses])
+    } else {
+        ("epsilon", vec![epsilon_series(decisions)])
+    };
     png_and_svg(stem, resolution, |path, resolution| {
         time_series_with_panel(
             path,
@@ -380,8 +395,8 @@ pub fn estimated_altitude_plot(
                 reference: Some((target_m, "target")),
             },
             Panel {
-                y_label: "epsilon",
-                series: &epsilon,
+                y_label: bottom_label,
+                series: &bottom,
                 reference: None,
             },
         )

@@ -178,6 +178,11 @@ pub(crate) fn logarithmic(lo: f64, hi: f64, target: usize) -> Ticks {
         .map(inside)
         .find(|t| t.len() <= target.max(2))
         .unwrap_or_else(|| inside(&[1.0]));
+    // Less than a decade (100-120 s, say): 1-2-5 marks leave it almost
+    // unlabelled, and linear steps read better there.
+    if bold.len() < 3 {
+        return linear(lo, hi, 5);
+    }
     Ticks {
         bold,
         light: inside(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]),
@@ -276,6 +281,10 @@ mod tests {
         assert_eq!(wide.bold.len(), 12);
         assert_eq!(wide.label(0.01), "0.01");
         assert_eq!(wide.label(1e9), "1,000,000,000");
+        // Within one decade: linear steps, still labelled at both ends.
+        let short = logarithmic(100.0, 120.0, 12);
+        let labels: Vec<String> = short.bold.iter().map(|v| short.label(*v)).collect();
+        assert_eq!(labels, ["100", "105", "110", "115", "120"]);
     }
 
     #[test]

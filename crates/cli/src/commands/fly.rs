@@ -174,10 +174,13 @@ fn fly_fixed(
     let seconds_flown = flown.ticks as f64 * env.spec().tick_s;
     let target_m = config.flight.target_m;
     write_readings(&out.join("readings.csv"), &ticks)?;
-    let title = format!(
-        "Flying {address} with {} (estimated height)",
-        args.controller
-    );
+    // The figure writes PD^2-T_2 with its glyphs, as every figure does.
+    let shown = if args.controller == "pd2t2" {
+        blimp_experiments::outputs::PD2T2_FIGURE_LABEL
+    } else {
+        args.controller.as_str()
+    };
+    let title = format!("Flying {address} with {shown} (estimated height)");
     estimated_altitude_plot(
         &out.join("altitude"),
         resolution,
