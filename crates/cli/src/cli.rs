@@ -36,6 +36,33 @@ pub enum Command {
     SimServer(SimServerArgs),
     /// Learn online on a real (or served) gondola over a link, in real time.
     Fly(FlyArgs),
+    /// Write a new link key for `fly` and the gondola (protocol version 2).
+    Keygen(KeygenArgs),
+}
+
+/// `--key-file FILE | --insecure`, shared by both ends of a link.
+#[derive(Debug, Args)]
+pub struct KeyArgs {
+    /// The link key shared with the other end (64 hex digits, readable by
+    /// its owner alone; `blimp keygen` writes one). Without it the key is
+    /// read from $BLIMP_LINK_KEY.
+    #[arg(long, conflicts_with = "insecure")]
+    pub key_file: Option<PathBuf>,
+    /// Speak the unauthenticated protocol version 1: anyone who can send to
+    /// the gondola can steer the blimp. For old gondolas only.
+    #[arg(long)]
+    pub insecure: bool,
+}
+
+/// `blimp keygen`.
+#[derive(Debug, Args)]
+pub struct KeygenArgs {
+    /// The new key file (never overwritten; created readable by you alone).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Print the result as one JSON document instead of a sentence.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `blimp sim-server`.
@@ -68,6 +95,9 @@ pub struct SimServerArgs {
     /// The failsafe motor command (0: motors off).
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     pub failsafe_command: f64,
+    /// Who may fly the served blimp.
+    #[command(flatten)]
+    pub key: KeyArgs,
 }
 
 /// `blimp fly`.
@@ -81,6 +111,9 @@ pub struct FlyArgs {
     /// learned by `blimp learn`, flown without learning).
     #[arg(long, default_value = "learner")]
     pub controller: String,
+    /// The link's key.
+    #[command(flatten)]
+    pub key: KeyArgs,
     /// Print summary.json instead of a summary.
     #[arg(long)]
     pub json: bool,

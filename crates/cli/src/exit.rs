@@ -73,6 +73,17 @@ pub fn code_for(error: &anyhow::Error) -> u8 {
         }
         // A file that could not be read decides by its I/O error (next in
         // the chain); any other complaint about a file's content is bad data.
+        // A key that is not one, or is open to others, is bad data; one that
+        // could not be read decides by its I/O error, next in the chain.
+        if let Some(e) = cause.downcast_ref::<blimp_link::auth::KeyError>() {
+            if matches!(
+                e,
+                blimp_link::auth::KeyError::Format { .. }
+                    | blimp_link::auth::KeyError::Permissions { .. }
+            ) {
+                return DATA;
+            }
+        }
         if let Some(e) = cause.downcast_ref::<ConfigError>() {
             if !matches!(e, ConfigError::Read { .. }) {
                 return DATA;

@@ -60,5 +60,6 @@ fn run() -> anyhow::Result<ExitCode> {
         cli::Command::Experiment(a) => commands::experiment::run(&a),
         cli::Command::SimServer(a) => commands::sim_server::run(&a),
         cli::Command::Fly(a) => commands::fly::run(&a),
+        cli::Command::Keygen(a) => commands::keys::keygen(&a),
     }
 }

@@ -122,6 +122,7 @@ fn an_unreachable_gondola_exits_69() {
             "--quiet",
             "--out",
             out.to_str().expect("utf-8"),
+            "--insecure",
         ],
         69,
         "gondola",
@@ -141,6 +142,7 @@ fn a_clean_stop_by_signal_exits_128_plus_the_signal() {
                 "127.0.0.1:0",
                 "--seconds",
                 "600",
+                "--insecure",
                 "--truth",
             ])
             .arg(dir.join(format!("truth-{want}.csv")))

@@ -119,6 +119,7 @@ fn results_are_one_json_document_with_json_and_a_summary_without() {
         "5",
         "--speed",
         "100",
+        "--insecure",
     ];
     let (a, b) = (out("truth-a.csv"), out("truth-b.csv"));
     not_json(&[&server[..], &["--truth", &a]].concat());

@@ -12,9 +12,15 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use common::{blimp, fresh_dir};
+use common::{blimp, fresh_dir, write_key};
 
 const SPEED: &str = "20";
+
+/// The link key both ends of every flight here share.
+fn key() -> &'static str {
+    static KEY: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    KEY.get_or_init(|| write_key(&fresh_dir("link-key")))
+}
 
 fn free_port() -> u16 {
     UdpSocket::bind("127.0.0.1:0")
@@ -37,6 +43,8 @@ fn server(port: u16, truth: &Path, seconds: &str) -> Child {
             seconds,
             "--truth",
             truth.to_str().expect("utf-8"),
+            "--key-file",
+            key(),
         ])
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
@@ -59,6 +67,8 @@ fn fly(port: u16, out: &Path, cache: &Path, extra: &[&str]) -> std::process::Out
         cache.to_str().expect("utf-8"),
         "--out",
         out.to_str().expect("utf-8"),
+        "--key-file",
+        key(),
     ];
     args.extend_from_slice(extra);
     blimp(&args)
@@ -428,6 +438,8 @@ fn sigterm_stops_a_flight_cleanly() {
             dir.join("cache").to_str().expect("utf-8"),
             "--out",
             out.to_str().expect("utf-8"),
+            "--key-file",
+            key(),
         ])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())

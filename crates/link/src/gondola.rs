@@ -19,7 +19,9 @@ use blimp_core::{
 };
 use serde::{Deserialize, Serialize};
 
-use crate::protocol::{encode, Frame, LinkCounters, Message, Receiver, VERSION};
+use crate::auth::LinkKey;
+use crate::protocol::{LinkCounters, Message};
+use crate::session::ControllerSession;
 use crate::transport::Transport;
 
 /// The slowest a link may run against real time: 100 times slower. A tick
@@ -111,8 +113,9 @@ pub struct LinkHealth {
 pub struct GondolaEnv {
     transport: Box<dyn Transport>,
     config: LinkConfig,
-    receiver: Receiver,
-    seq: u64,
+    session: ControllerSession,
+    /// Greeting again after an outage (the first hello of it was fresh).
+    regreeting: bool,
     tick_s: f64,
     started: Option<Instant>,
     tick: u64,
@@ -130,11 +133,13 @@ fn link_err(e: std::io::Error) -> EnvError {
 }
 
 impl GondolaEnv {
-    /// A gondola on `transport`. `stop` ends the flight at the next tick
-    /// (Ctrl-C).
+    /// A gondola on `transport`, speaking protocol version 2 with `key`, or
+    /// version 1 without (`None`: `--insecure`). `stop` ends the flight at
+    /// the next tick (Ctrl-C).
     pub fn new(
         transport: Box<dyn Transport>,
         config: LinkConfig,
+        key: Option<LinkKey>,
         stop: Arc<AtomicBool>,
     ) -> Result<GondolaEnv, EnvError> {
         if !speed_is_valid(config.speed) {
@@ -152,8 +157,8 @@ impl GondolaEnv {
         Ok(GondolaEnv {
             transport,
             config,
-            receiver: Receiver::default(),
-            seq: 0,
+            session: ControllerSession::new(key),
+            regreeting: false,
             tick_s: 0.1,
             started: None,
             tick: 0,
@@ -184,15 +189,28 @@ impl GondolaEnv {
         f(&mut self.health);
     }
 
+    /// Send `message` in the session; before a session is agreed nothing
+    /// the gondola would act on can be sent, and nothing is.
     fn send(&mut self, message: Message) -> Result<(), EnvError> {
-        let line = encode(&Frame {
-            seq: self.seq,
-            message,
-        });
-        self.seq += 1;
+        let Some(line) = self.session.seal(message) else {
+            return Ok(());
+        };
+        self.send_line(&line)
+    }
+
+    fn send_line(&mut self, line: &str) -> Result<(), EnvError> {
         self.transport.send(line.as_bytes()).map_err(link_err)?;
-        self.update_health(|h| h.sent += 1);
+        self.update_health(|h| h.sent = h.sent.saturating_add(1));
         Ok(())
+    }
+
+    /// Say hello: a new handshake if `fresh`, else the one under way again.
+    fn greet(&mut self, fresh: bool) -> Result<(), EnvError> {
+        let line = self
+            .session
+            .hello(fresh)
+            .map_err(|e| EnvError::Link(format!("cannot start a session: {e}")))?;
+        self.send_line(&line)
     }
 
     fn wall(&self, flight_s: f64) -> Duration {
@@ -203,7 +221,7 @@ impl GondolaEnv {
     fn absorb(&mut self, now_s: f64, readings: &mut Vec<RangeReading>) {
         let lines = std::mem::take(&mut self.lines);
         for line in &lines {
-            let Some(message) = self.receiver.accept(line) else {
+            let Some(message) = self.session.accept(line) else {
                 continue;
             };
             match message {
@@ -212,7 +230,9 @@ impl GondolaEnv {
                     sensor_rate_hz,
                     failsafe_timeout_ms,
                     failsafe_command,
-                } if version == VERSION => {
+                    ..
+                } if version == self.session.version() => {
+                    self.regreeting = false;
                     // A (re)started gondola: its clock starts anew.
                     self.clock_offset_s = None;
                     self.update_health(|h| {
@@ -270,6 +290,7 @@ impl LinkHealth {
             ("duplicates", c.duplicates as f64),
             ("out of order", c.out_of_order as f64),
             ("lost", c.lost as f64),
+            ("unauthenticated", c.unauthenticated as f64),
             ("too long", self.too_long as f64),
         ];
         let battery = self
@@ -307,9 +328,11 @@ impl Env for GondolaEnv {
     fn reset(&mut self, _seed: u64) -> Result<Observation, EnvError> {
         let deadline =
             Instant::now() + Duration::from_secs_f64(self.config.handshake_timeout_s.max(0.1));
-        self.receiver.restart();
+        self.session.begin();
+        let mut fresh = true;
         loop {
-            self.send(Message::ControllerHello { version: VERSION })?;
+            self.greet(fresh)?;
+            fresh = false;
             let retry = Instant::now() + Duration::from_millis(200);
             while Instant::now() < retry {
                 let mut lines = std::mem::take(&mut self.lines);
@@ -318,16 +341,19 @@ impl Env for GondolaEnv {
                     .map_err(link_err)?;
                 let arrived: Vec<Vec<u8>> = std::mem::take(&mut lines);
                 for line in arrived {
-                    match self.receiver.accept(&line) {
+                    match self.session.accept(&line) {
                         Some(Message::GondolaHello {
                             version,
                             sensor_rate_hz,
                             failsafe_timeout_ms,
                             failsafe_command,
+                            ..
                         }) => {
-                            if version != VERSION {
+                            let speaks = self.session.version();
+                            if version != speaks {
                                 return Err(EnvError::Link(format!(
-                                    "the gondola speaks protocol version {version}; this controller speaks {VERSION}"
+                                    "the gondola speaks protocol version {version}; this controller speaks {speaks}{}",
+                                    if version < speaks { " (version 1 is unauthenticated: --insecure speaks it)" } else { "" }
                                 )));
                             }
                             self.tick_s = 1.0 / sensor_rate_hz;
@@ -351,9 +377,19 @@ impl Env for GondolaEnv {
                 self.lines = lines;
             }
             if Instant::now() >= deadline {
-                self.health.counters = self.receiver.counters;
+                self.health.counters = self.session.counters();
+                let why = if self.session.insecure_hellos() > 0 {
+                    " It answered in protocol version 1, which is unauthenticated: give both sides --insecure to fly it anyway, or update the gondola.".to_string()
+                } else if self.health.counters.unauthenticated > 0 {
+                    format!(
+                        " {} of its lines failed authentication: do both sides hold the same link key?",
+                        self.health.counters.unauthenticated
+                    )
+                } else {
+                    String::new()
+                };
                 return Err(EnvError::Link(format!(
-                    "no hello from the gondola within {} s (is it powered, and the address right?)",
+                    "no hello from the gondola within {} s (is it powered, and the address right?).{why}",
                     self.config.handshake_timeout_s
                 )));
             }
@@ -383,7 +419,7 @@ impl Env for GondolaEnv {
         let silent_for = now_s - self.last_heard_gondola_s.unwrap_or(0.0);
         let up = silent_for <= self.config.link_timeout_s;
         let too_long = self.transport.too_long();
-        let counters = self.receiver.counters;
+        let counters = self.session.counters();
         let tick_s = self.tick_s;
         self.update_health(|h| {
             if h.up && !up {
@@ -398,7 +434,9 @@ impl Env for GondolaEnv {
             h.readings += readings.len() as u64;
             h.deadline_misses += u64::from(late);
         });
-        if !up {
+        if up {
+            self.regreeting = false;
+        } else {
             // The gondola's clock may have restarted meanwhile, and a
             // restarted gondola streams only to a controller that greets it.
             self.clock_offset_s = None;
@@ -406,7 +444,12 @@ impl Env for GondolaEnv {
                 .tick
                 .is_multiple_of((0.5 / self.tick_s).round().max(1.0) as u64)
             {
-                self.send(Message::ControllerHello { version: VERSION })?;
+                // A new handshake at the first hello of an outage (a
+                // restarted gondola remembers no session), then that one
+                // again, so a slow answer still counts.
+                let fresh = !self.regreeting;
+                self.regreeting = true;
+                self.greet(fresh)?;
             }
         }
         Ok(Step {

@@ -9,9 +9,11 @@
 //! side, for tests and for rehearsing a flight.
 #![deny(missing_docs)]
 
+pub mod auth;
 pub mod gondola;
 pub mod protocol;
 pub mod server;
+pub mod session;
 pub mod transport;
 
 pub use gondola::{

@@ -1,19 +1,31 @@
 //! The wire protocol between the controller and the gondola (docs/protocol.md).
 //!
 //! One message per line of printable ASCII, NMEA style:
-//! `$<TYPE>,<SEQ>[,<FIELD>...]*<CK>\n`, where `CK` is two hex digits, the
-//! XOR of every byte between `$` and `*`. Text because a hobbyist can read
-//! it on a serial monitor and write the gondola side with `Serial.print` and
-//! a ten-line checksum; the checksum because ultrasound boards are noisy and
-//! a corrupted motor command must not fly.
+//! `$<TYPE>,<SEQ>[,<FIELD>...]<SEAL>\n`. Text because a hobbyist can read
+//! it on a serial monitor and write the gondola side with `Serial.print`.
+//! The seal is, in protocol version 2, `#` and the line's MAC (32 hex
+//! digits, [`crate::auth`]): only the holder of the link key can write a
+//! line the other side acts on. Version 1's seal, `*` and two hex digits of
+//! the bytes' XOR, only catches noise (ultrasound boards are electrically
+//! noisy and a corrupted motor command must not fly); anyone on the network
+//! can forge it, so version 1 is spoken only when asked for (`--insecure`).
+//!
+//! This module frames and parses lines; [`crate::session`] decides which
+//! lines are authentic and fresh.
 
 use std::fmt::Write as _;
 
-/// Protocol version this build speaks.
-pub const VERSION: u32 = 1;
+use crate::auth::{MacKey, Nonce, TAG_BYTES};
 
-/// Longest line accepted, bytes including `$`, `*CK` and the newline (NMEA: 82).
-pub const MAX_LINE: usize = 96;
+/// Protocol version this build speaks: authenticated sessions.
+pub const VERSION: u32 = 2;
+/// The unauthenticated version, spoken only with `--insecure`.
+pub const INSECURE_VERSION: u32 = 1;
+
+/// Longest line accepted, bytes including `$`, the seal and the newline.
+/// The longest version 2 line, a gondola hello with two nonces and a MAC,
+/// is 164 bytes with every number at its widest; version 1 lines fit in 96.
+pub const MAX_LINE: usize = 192;
 
 /// A message, either direction.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -29,6 +41,8 @@ pub enum Message {
         failsafe_timeout_ms: u64,
         /// The failsafe motor command, in [-0.8, 0.8].
         failsafe_command: f64,
+        /// Version 2: the controller's nonce it answers, and its own.
+        nonces: Option<(Nonce, Nonce)>,
     },
     /// One ultrasound reading: gondola time, range (None: no echo).
     Range {
@@ -52,6 +66,8 @@ pub enum Message {
     ControllerHello {
         /// Protocol version.
         version: u32,
+        /// Version 2: the controller's fresh nonce for the session.
+        nonce: Option<Nonce>,
     },
     /// Motor command, in [-0.8, 0.8] (the gondola clamps anything else).
     Command {
@@ -78,8 +94,8 @@ pub enum ParseError {
     /// Too long (a lost newline, or garbage).
     #[error("line longer than {MAX_LINE} bytes")]
     TooLong,
-    /// No `$` at the start, or no `*CK` at the end.
-    #[error("not framed as $...*CK: {0}")]
+    /// No `$` at the start, or no `*CK` or `#MAC` at the end.
+    #[error("not framed as $...*CK or $...#MAC: {0}")]
     Framing(String),
     /// The checksum does not match.
     #[error("checksum {got:02X}, computed {want:02X}")]
@@ -117,20 +133,66 @@ fn number(v: f64) -> String {
     }
 }
 
-/// The line for `frame`, newline included.
+/// What closes a line: the version 1 checksum, or a version 2 MAC.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Seal {
+    /// `*` and the XOR of the body's bytes.
+    Checksum(u8),
+    /// `#` and the body's truncated HMAC.
+    Mac([u8; TAG_BYTES]),
+}
+
+/// A line split into its body (between `$` and the seal) and its seal,
+/// before anything in the body is believed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Sealed<'a> {
+    /// The bytes between `$` and the seal.
+    pub body: &'a [u8],
+    /// The seal.
+    pub seal: Seal,
+}
+
+/// The version 1 line for `frame` (checksum seal), newline included.
 pub fn encode(frame: &Frame) -> String {
+    let body = encode_body(frame);
+    let mut line = String::with_capacity(body.len() + 6);
+    let _ = writeln!(line, "${body}*{:02X}", checksum(body.as_bytes()));
+    line
+}
+
+/// The version 2 line for `frame`, sealed with `key`'s MAC, newline included.
+pub fn encode_sealed(frame: &Frame, key: &MacKey) -> String {
+    let body = encode_body(frame);
+    let tag = key.tag(body.as_bytes());
+    let mut line = String::with_capacity(body.len() + 2 * TAG_BYTES + 4);
+    let _ = write!(line, "${body}#");
+    for b in tag {
+        let _ = write!(line, "{b:02x}");
+    }
+    line.push('\n');
+    line
+}
+
+fn encode_body(frame: &Frame) -> String {
     let seq = frame.seq;
-    let body = match frame.message {
+    match frame.message {
         Message::GondolaHello {
             version,
             sensor_rate_hz,
             failsafe_timeout_ms,
             failsafe_command,
-        } => format!(
-            "HI,{seq},{version},{},{failsafe_timeout_ms},{}",
-            number(sensor_rate_hz),
-            number(failsafe_command)
-        ),
+            nonces,
+        } => {
+            let mut body = format!(
+                "HI,{seq},{version},{},{failsafe_timeout_ms},{}",
+                number(sensor_rate_hz),
+                number(failsafe_command)
+            );
+            if let Some((controller, gondola)) = nonces {
+                let _ = write!(body, ",{},{}", controller.to_hex(), gondola.to_hex());
+            }
+            body
+        }
         Message::Range { t_ms, range_mm } => match range_mm {
             Some(mm) => format!("RG,{seq},{t_ms},{mm}"),
             None => format!("RG,{seq},{t_ms},NONE"),
@@ -145,13 +207,13 @@ pub fn encode(frame: &Frame) -> String {
             number(command),
             u8::from(failsafe)
         ),
-        Message::ControllerHello { version } => format!("CH,{seq},{version}"),
+        Message::ControllerHello { version, nonce } => match nonce {
+            Some(n) => format!("CH,{seq},{version},{}", n.to_hex()),
+            None => format!("CH,{seq},{version}"),
+        },
         Message::Command { command } => format!("CM,{seq},{}", number(command)),
         Message::Heartbeat => format!("HB,{seq}"),
-    };
-    let mut line = String::with_capacity(body.len() + 6);
-    let _ = writeln!(line, "${body}*{:02X}", checksum(body.as_bytes()));
-    line
+    }
 }
 
 fn field<T: std::str::FromStr>(
@@ -193,8 +255,9 @@ fn arity(kind: &'static str, fields: &[&str], want: usize) -> Result<(), ParseEr
     }
 }
 
-/// Parse one line (with or without its newline). Never panics.
-pub fn parse(line: &[u8]) -> Result<Frame, ParseError> {
+/// Split a line (with or without its newline) into body and seal. Never
+/// panics; believes nothing in the body.
+pub fn unseal(line: &[u8]) -> Result<Sealed<'_>, ParseError> {
     if line.len() > MAX_LINE {
         return Err(ParseError::TooLong);
     }
@@ -204,20 +267,56 @@ pub fn parse(line: &[u8]) -> Result<Frame, ParseError> {
     let inner = line
         .strip_prefix(b"$")
         .ok_or_else(|| ParseError::Framing(shown()))?;
-    let star = inner
+    let at = inner
         .iter()
-        .rposition(|b| *b == b'*')
+        .rposition(|b| *b == b'*' || *b == b'#')
         .ok_or_else(|| ParseError::Framing(shown()))?;
-    let (body, tail) = (&inner[..star], &inner[star + 1..]);
-    let got = std::str::from_utf8(tail)
-        .ok()
-        .filter(|t| t.len() == 2)
-        .and_then(|t| u8::from_str_radix(t, 16).ok())
-        .ok_or_else(|| ParseError::Framing(shown()))?;
-    let want = checksum(body);
-    if got != want {
-        return Err(ParseError::Checksum { got, want });
+    let (body, tail) = (&inner[..at], &inner[at + 1..]);
+    let hex_bytes = |want: usize| -> Option<Vec<u8>> {
+        let text = std::str::from_utf8(tail).ok()?;
+        // Digits only: from_str_radix would also take a sign.
+        if text.len() != 2 * want || !text.bytes().all(|b| b.is_ascii_hexdigit()) {
+            return None;
+        }
+        (0..want)
+            .map(|k| u8::from_str_radix(text.get(2 * k..2 * k + 2)?, 16).ok())
+            .collect()
+    };
+    let seal = if inner[at] == b'*' {
+        Seal::Checksum(hex_bytes(1).ok_or_else(|| ParseError::Framing(shown()))?[0])
+    } else {
+        let bytes = hex_bytes(TAG_BYTES).ok_or_else(|| ParseError::Framing(shown()))?;
+        let mut tag = [0u8; TAG_BYTES];
+        tag.copy_from_slice(&bytes);
+        Seal::Mac(tag)
+    };
+    Ok(Sealed { body, seal })
+}
+
+/// Parse a version 1 line (with or without its newline): its checksum must
+/// hold. Never panics.
+pub fn parse(line: &[u8]) -> Result<Frame, ParseError> {
+    let sealed = unseal(line)?;
+    match sealed.seal {
+        Seal::Checksum(got) => {
+            let want = checksum(sealed.body);
+            if got != want {
+                return Err(ParseError::Checksum { got, want });
+            }
+            parse_body(sealed.body)
+        }
+        Seal::Mac(_) => Err(ParseError::Framing(
+            "a version 2 line (#MAC) needs its session to be checked".into(),
+        )),
     }
+}
+
+/// Parse a body whose seal has been checked. Never panics.
+pub fn parse_body(body: &[u8]) -> Result<Frame, ParseError> {
+    if body.len() > MAX_LINE {
+        return Err(ParseError::TooLong);
+    }
+    let shown = || String::from_utf8_lossy(body).into_owned();
     let body = std::str::from_utf8(body).map_err(|_| ParseError::Framing(shown()))?;
     if !body.bytes().all(|b| b.is_ascii_graphic()) {
         return Err(ParseError::Framing(shown()));
@@ -226,15 +325,24 @@ pub fn parse(line: &[u8]) -> Result<Frame, ParseError> {
     let kind = fields[0];
     let seq_text = fields.get(1).copied().unwrap_or("");
     let (name, want_fields): (&'static str, usize) = match kind {
+        // Hellos carry nonces in version 2.
+        "HI" if fields.len() == 8 => ("HI", 8),
         "HI" => ("HI", 6),
         "RG" => ("RG", 4),
         "ST" => ("ST", 6),
+        "CH" if fields.len() == 4 => ("CH", 4),
         "CH" => ("CH", 3),
         "CM" => ("CM", 3),
         "HB" => ("HB", 2),
         other => return Err(ParseError::UnknownType(other.chars().take(8).collect())),
     };
     arity(name, &fields, want_fields)?;
+    let nonce = |text: &str| {
+        Nonce::from_hex(text).ok_or_else(|| ParseError::Field {
+            kind: name,
+            reason: format!("nonce `{text}` is not 32 hex digits"),
+        })
+    };
     let seq: u64 = field(name, "sequence number", seq_text)?;
     let command_range = (blimp_core::COMMAND_MIN, blimp_core::COMMAND_MAX);
     let message = match name {
@@ -243,6 +351,11 @@ pub fn parse(line: &[u8]) -> Result<Frame, ParseError> {
             sensor_rate_hz: finite(name, "sensor rate", fields[3], (0.1, 1000.0))?,
             failsafe_timeout_ms: field(name, "failsafe timeout", fields[4])?,
             failsafe_command: finite(name, "failsafe command", fields[5], command_range)?,
+            nonces: if want_fields == 8 {
+                Some((nonce(fields[6])?, nonce(fields[7])?))
+            } else {
+                None
+            },
         },
         "RG" => Message::Range {
             t_ms: field(name, "time", fields[2])?,
@@ -270,6 +383,11 @@ pub fn parse(line: &[u8]) -> Result<Frame, ParseError> {
         },
         "CH" => Message::ControllerHello {
             version: field(name, "version", fields[2])?,
+            nonce: if want_fields == 4 {
+                Some(nonce(fields[3])?)
+            } else {
+                None
+            },
         },
         "CM" => Message::Command {
             command: finite(name, "command", fields[2], (-1e6, 1e6))?,
@@ -305,6 +423,12 @@ pub struct LinkCounters {
     pub out_of_order: u64,
     /// Sequence numbers skipped (frames that never arrived, or arrive late).
     pub lost: u64,
+    /// Lines without a valid MAC of the session or its handshake (version
+    /// 2): a stranger's, a replay of another session's, or corrupted. They
+    /// are dropped before anything in them is believed, so they move no
+    /// sequence number.
+    #[serde(default)]
+    pub unauthenticated: u64,
 }
 
 /// Tracks one sender's sequence numbers and counts what was dropped.
@@ -323,7 +447,8 @@ impl Receiver {
         self.recent.clear();
     }
 
-    /// Parse a line and decide whether to act on it; `None` when it was dropped (and counted).
+    /// Parse a version 1 line and decide whether to act on it; `None` when
+    /// it was dropped (and counted).
     pub fn accept(&mut self, line: &[u8]) -> Option<Message> {
         match parse(line) {
             Ok(frame) => {
@@ -335,27 +460,37 @@ impl Receiver {
                 {
                     self.restart();
                 }
-                match self.order(frame.seq) {
-                    Order::Fresh => {
-                        self.counters.accepted += 1;
-                        Some(frame.message)
-                    }
-                    Order::Duplicate => {
-                        self.counters.duplicates += 1;
-                        None
-                    }
-                    Order::Late => {
-                        self.counters.out_of_order += 1;
-                        None
-                    }
-                }
+                self.admit(frame)
             }
-            Err(ParseError::Checksum { .. }) => {
-                self.counters.checksum_failures += 1;
+            Err(e) => {
+                self.count_refused(&e);
                 None
             }
-            Err(_) => {
-                self.counters.malformed += 1;
+        }
+    }
+
+    /// Count a line that was not a message.
+    pub fn count_refused(&mut self, error: &ParseError) {
+        counters_bump(match error {
+            ParseError::Checksum { .. } => &mut self.counters.checksum_failures,
+            _ => &mut self.counters.malformed,
+        });
+    }
+
+    /// Decide on an authentic frame by its sequence number: `Some` when it
+    /// is the newest yet, `None` (counted) when seen before or older.
+    pub fn admit(&mut self, frame: Frame) -> Option<Message> {
+        match self.order(frame.seq) {
+            Order::Fresh => {
+                counters_bump(&mut self.counters.accepted);
+                Some(frame.message)
+            }
+            Order::Duplicate => {
+                counters_bump(&mut self.counters.duplicates);
+                None
+            }
+            Order::Late => {
+                counters_bump(&mut self.counters.out_of_order);
                 None
             }
         }
@@ -366,7 +501,7 @@ impl Receiver {
         let order = match self.newest {
             None => Order::Fresh,
             Some(n) if seq > n => {
-                self.counters.lost += seq - n - 1;
+                self.counters.lost = self.counters.lost.saturating_add(seq - n - 1);
                 Order::Fresh
             }
             Some(_) if self.recent.contains(&seq) => Order::Duplicate,
@@ -381,6 +516,10 @@ impl Receiver {
         }
         order
     }
+}
+
+fn counters_bump(counter: &mut u64) {
+    *counter = counter.saturating_add(1);
 }
 
 /// Splits a byte stream (serial) or datagrams (UDP) into lines, dropping
@@ -436,6 +575,14 @@ mod tests {
                 sensor_rate_hz: 10.0,
                 failsafe_timeout_ms: 2000,
                 failsafe_command: 0.0,
+                nonces: None,
+            },
+            Message::GondolaHello {
+                version: 2,
+                sensor_rate_hz: 1000.0,
+                failsafe_timeout_ms: u64::MAX,
+                failsafe_command: -0.8,
+                nonces: Some((Nonce([0xab; 16]), Nonce([0x01; 16]))),
             },
             Message::Range {
                 t_ms: 123_456,
@@ -451,7 +598,14 @@ mod tests {
                 command: -0.25,
                 failsafe: true,
             },
-            Message::ControllerHello { version: 1 },
+            Message::ControllerHello {
+                version: 1,
+                nonce: None,
+            },
+            Message::ControllerHello {
+                version: 2,
+                nonce: Some(Nonce([0xfe; 16])),
+            },
             Message::Command { command: 0.8 },
             Message::Heartbeat,
         ]
@@ -459,14 +613,23 @@ mod tests {
 
     #[test]
     fn every_message_round_trips() {
-        for (seq, message) in all_messages().into_iter().enumerate() {
-            let frame = Frame {
-                seq: seq as u64,
-                message,
-            };
+        let key = crate::auth::LinkKey::from_bytes([3; 32]).hello_key(crate::auth::Direction::ToGondola);
+        for (k, message) in all_messages().into_iter().enumerate() {
+            // The widest sequence number makes the longest lines.
+            let seq = if k % 2 == 0 { u64::MAX } else { k as u64 };
+            let frame = Frame { seq, message };
             let line = encode(&frame);
             assert!(line.len() <= MAX_LINE, "{line}");
             assert_eq!(parse(line.as_bytes()), Ok(frame), "{line}");
+            let sealed = encode_sealed(&frame, &key);
+            assert!(sealed.len() <= MAX_LINE, "{} bytes: {sealed}", sealed.len());
+            let parts = unseal(sealed.as_bytes()).expect("framed");
+            let Seal::Mac(tag) = parts.seal else {
+                panic!("a version 2 line has a MAC seal: {sealed}");
+            };
+            assert!(key.verify(parts.body, &tag), "{sealed}");
+            assert_eq!(parse_body(parts.body), Ok(frame), "{sealed}");
+            assert!(parse(sealed.as_bytes()).is_err(), "no checksum path for a MAC line");
         }
     }
 

@@ -15,7 +15,9 @@ use blimp_core::{Env, GroundTruth, MotorCommand, COMMAND_MAX, COMMAND_MIN};
 use blimp_sim::{SimConfig, SimEnv};
 use serde::{Deserialize, Serialize};
 
-use crate::protocol::{encode, Frame, LineBuffer, LinkCounters, Message, Receiver, VERSION};
+use crate::auth::LinkKey;
+use crate::protocol::{LineBuffer, LinkCounters, Message};
+use crate::session::{GondolaFacts, GondolaSessions, Heard};
 
 /// How the server runs.
 #[derive(Debug, Clone)]
@@ -37,6 +39,9 @@ pub struct ServerOptions {
     pub seconds: Option<f64>,
     /// CSV of the true state at every tick.
     pub truth_log: Option<PathBuf>,
+    /// The link key (protocol version 2), or `None` for the unauthenticated
+    /// version 1 (`--insecure`).
+    pub key: Option<LinkKey>,
 }
 
 impl ServerOptions {
@@ -83,8 +88,11 @@ pub struct ServerReport {
     pub commands: u64,
     /// What the receiver accepted and dropped.
     pub counters: LinkCounters,
-    /// Controllers that said hello.
+    /// Controller hellos answered (authentic ones; in version 1, any).
     pub hellos: u64,
+    /// Controller sessions bound (the first confirmed command of each).
+    #[serde(default)]
+    pub sessions: u64,
 }
 
 /// Why the server stopped with an error.
@@ -129,21 +137,26 @@ pub fn serve(
         None => None,
     };
     let mut report = ServerReport::default();
-    let mut peer: Option<SocketAddr> = None;
-    let mut receiver = Receiver::default();
+    let mut sessions: GondolaSessions<SocketAddr> = GondolaSessions::new(
+        options.key.clone(),
+        GondolaFacts {
+            sensor_rate_hz: rate_hz,
+            failsafe_timeout_ms: (options.failsafe_timeout_s * 1000.0).round() as u64,
+            failsafe_command: options.failsafe_command,
+        },
+    );
     let mut lines = LineBuffer::default();
-    let mut seq = 0u64;
     let mut command = options.failsafe_command;
     let mut last_command_s = f64::NEG_INFINITY;
     let mut failsafe = true;
     let mut buffer = vec![0u8; 2048];
     let mut complete = Vec::new();
     let started = Instant::now();
-    let mut send = |socket: &UdpSocket, to: SocketAddr, message: Message| {
-        let line = encode(&Frame { seq, message });
-        seq += 1;
-        // A controller that went away makes sends fail: the gondola carries on.
-        let _ = socket.send_to(line.as_bytes(), to);
+    // A controller that went away makes sends fail: the gondola carries on.
+    let send = |socket: &UdpSocket, to: SocketAddr, line: Option<String>| {
+        if let Some(line) = line {
+            let _ = socket.send_to(line.as_bytes(), to);
+        }
     };
     for tick in 1u64.. {
         let sim_s = tick as f64 * spec.tick_s;
@@ -165,32 +178,18 @@ pub fn serve(
             };
             lines.push_datagram(&buffer[..n], &mut complete);
             for line in complete.drain(..) {
-                match receiver.accept(&line) {
-                    Some(Message::ControllerHello { version }) => {
+                match sessions.accept(&line, from) {
+                    Heard::Hello { reply } => {
                         report.hellos += 1;
-                        peer = Some(from);
-                        if version == VERSION {
-                            send(
-                                &socket,
-                                from,
-                                Message::GondolaHello {
-                                    version: VERSION,
-                                    sensor_rate_hz: rate_hz,
-                                    failsafe_timeout_ms: (options.failsafe_timeout_s * 1000.0)
-                                        .round()
-                                        as u64,
-                                    failsafe_command: options.failsafe_command,
-                                },
-                            );
-                        }
+                        send(&socket, from, Some(reply));
                     }
-                    Some(Message::Command { command: c }) if Some(from) == peer => {
+                    Heard::Controller(Message::Command { command: c }) => {
                         command = c.clamp(COMMAND_MIN, COMMAND_MAX);
                         last_command_s = sim_s;
                         report.commands += 1;
                     }
-                    Some(Message::Heartbeat) if Some(from) == peer => last_command_s = sim_s,
-                    _ => {}
+                    Heard::Controller(Message::Heartbeat) => last_command_s = sim_s,
+                    Heard::Controller(_) | Heard::Nothing => {}
                 }
             }
         }
@@ -207,31 +206,25 @@ pub fn serve(
         };
         let (motor, _) = MotorCommand::clamped(applied);
         let step = env.step(motor)?;
-        if let Some(to) = peer {
+        if let Some(to) = sessions.peer() {
             for reading in &step.observation.readings {
-                send(
-                    &socket,
-                    to,
-                    Message::Range {
-                        t_ms: (reading.t_s * 1000.0).round() as u64,
-                        range_mm: reading
-                            .range_m
-                            .map(|m| (m * 1000.0).round().max(0.0) as u32),
-                    },
-                );
+                let line = sessions.seal(Message::Range {
+                    t_ms: (reading.t_s * 1000.0).round() as u64,
+                    range_mm: reading
+                        .range_m
+                        .map(|m| (m * 1000.0).round().max(0.0) as u32),
+                });
+                send(&socket, to, line);
             }
             if tick.is_multiple_of((1.0 / spec.tick_s).round().max(1.0) as u64) {
-                send(
-                    &socket,
-                    to,
-                    Message::Status {
-                        t_ms: (sim_s * 1000.0).round() as u64,
-                        // The simulator has no battery: a nominal LiPo cell.
-                        battery_mv: 3700,
-                        command: applied,
-                        failsafe,
-                    },
-                );
+                let line = sessions.seal(Message::Status {
+                    t_ms: (sim_s * 1000.0).round() as u64,
+                    // The simulator has no battery: a nominal LiPo cell.
+                    battery_mv: 3700,
+                    command: applied,
+                    failsafe,
+                });
+                send(&socket, to, line);
             }
         }
         let truth = env.true_state();
@@ -253,6 +246,7 @@ pub fn serve(
     if let Some(mut file) = log {
         file.flush()?;
     }
-    report.counters = receiver.counters;
+    report.counters = sessions.counters();
+    report.sessions = sessions.sessions();
     Ok(report)
 }

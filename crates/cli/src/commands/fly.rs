@@ -22,6 +22,7 @@ use blimp_flight::controllers::{dp_policy, BuildContext, ControllerSpec};
 use blimp_flight::{fly, DecisionEvent, FlightObserver, FlightPlan, ObserverError, TickRecord};
 use blimp_learn::gp_q::{FitMode, GpQ, ModelFile};
 use blimp_learn::mc::{MonteCarloLearner, QFunction};
+use blimp_link::auth::LinkKey;
 use blimp_link::{GondolaEnv, LinkAddress, LinkConfig, LinkHealth};
 use blimp_online::{
     Checkpoint, DecisionLog, Guarded, Pilot, PilotSettings, TruthLog, FAILSAFE_COMMAND,
@@ -88,6 +89,7 @@ fn open_gondola(
     args: &FlyArgs,
     config: &Config,
     address: &LinkAddress,
+    key: Option<LinkKey>,
 ) -> anyhow::Result<(Arc<std::sync::atomic::AtomicBool>, GondolaEnv, KalmanFilter)> {
     let stop = stop_flag()?;
     let transport = blimp_link::transport::open(address)?;
@@ -97,7 +99,7 @@ fn open_gondola(
         max_height_m: config.sim.hall.ceiling_m,
         ..LinkConfig::default()
     };
-    let env = GondolaEnv::new(transport, link_config, Arc::clone(&stop))?;
+    let env = GondolaEnv::new(transport, link_config, key, Arc::clone(&stop))?;
     let filter = KalmanFilter::new(config.filter.clone())?;
     Ok((stop, env, filter))
 }
@@ -137,8 +139,9 @@ fn fly_fixed(
     })?;
     let mut controller = Guarded::new(inner);
     let resolution = args.figures.resolution()?;
+    let key = super::keys::link_key(&args.key, "fly")?;
     let out = super::output_folder("fly", &args.output)?;
-    let (stop, mut env, mut filter) = open_gondola(args, config, address)?;
+    let (stop, mut env, mut filter) = open_gondola(args, config, address, key)?;
     let plan = FlightPlan {
         seconds: args.seconds + args.hold_seconds,
         seed: args.seed,
@@ -309,6 +312,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         None => None,
     };
     let resolution = args.figures.resolution()?;
+    let key = super::keys::link_key(&args.key, "fly")?;
     let out = super::output_folder("fly", &args.output)?;
 
     let (learner, seed, epsilon, resumed_from, earlier_s) = match resumed {
@@ -337,7 +341,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         }
     };
 
-    let (stop, mut env, mut filter) = open_gondola(args, &config, &address)?;
+    let (stop, mut env, mut filter) = open_gondola(args, &config, &address, key)?;
     let mut pilot = Pilot::new(
         learner,
         PilotSettings {

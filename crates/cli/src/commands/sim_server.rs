@@ -18,7 +18,7 @@ pub fn run(args: &SimServerArgs) -> anyhow::Result<ExitCode> {
         .with_context(|| format!("--listen `{}` is not HOST:PORT", args.listen))?
         .next()
         .with_context(|| format!("--listen `{}` resolves to no address", args.listen))?;
-    let options = ServerOptions {
+    let mut options = ServerOptions {
         listen,
         speed: args.speed,
         seed: args.seed,
@@ -26,9 +26,11 @@ pub fn run(args: &SimServerArgs) -> anyhow::Result<ExitCode> {
         failsafe_command: args.failsafe_command,
         seconds: args.seconds,
         truth_log: Some(args.truth.clone()),
+        key: None,
     };
     // Before any file is created.
     options.validate()?;
+    options.key = super::keys::link_key(&args.key, "sim-server")?;
     if let Some(parent) = args.truth.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent)
             .with_context(|| format!("cannot create {}", parent.display()))?;
@@ -45,14 +47,16 @@ pub fn run(args: &SimServerArgs) -> anyhow::Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         println!(
-            "served {:.0} s: {} commands applied, {} hello(s), {} failsafe entries ({:.1} s in failsafe), {} collisions; link: {} lines accepted, {} malformed, {} checksum failures, {} duplicates, {} out of order, {} lost",
+            "served {:.0} s: {} commands applied, {} hello(s), {} session(s), {} failsafe entries ({:.1} s in failsafe), {} collisions; link: {} lines accepted, {} unauthenticated, {} malformed, {} checksum failures, {} duplicates, {} out of order, {} lost",
             report.seconds,
             report.commands,
             report.hellos,
+            report.sessions,
             report.failsafe_entries,
             report.failsafe_seconds,
             report.collisions,
             report.counters.accepted,
+            report.counters.unauthenticated,
             report.counters.malformed,
             report.counters.checksum_failures,
             report.counters.duplicates,

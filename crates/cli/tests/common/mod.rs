@@ -30,3 +30,15 @@ pub fn write_quick_config(dir: &std::path::Path) {
     )
     .expect("write quick.toml");
 }
+
+/// A new link key in `dir/link.key` (by `blimp keygen`), for both ends of
+/// a loopback link; returns its path as text.
+#[allow(dead_code)] // not every test file needs one
+pub fn write_key(dir: &std::path::Path) -> String {
+    let path = dir.join("link.key");
+    if !path.exists() {
+        let o = blimp(&["keygen", "--out", path.to_str().expect("utf-8")]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    path.to_str().expect("utf-8").to_string()
+}
