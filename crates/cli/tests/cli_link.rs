@@ -619,3 +619,143 @@ fn learned_on_the_simulator(dir: &Path, cache: &Path, seconds: &str) -> std::pat
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     learned
 }
+
+/// Stop a server as Ctrl-C would and return what it printed.
+fn terminate_with_output(mut child: Child) -> String {
+    if child.try_wait().ok().flatten().is_none() {
+        sigterm(&child);
+    }
+    let output = child.wait_with_output().expect("the server ends");
+    String::from_utf8_lossy(&output.stdout).into_owned()
+}
+
+/// The count before `what` in the server's summary line ("12 unauthenticated").
+fn count_before(summary: &str, what: &str) -> u64 {
+    let at = summary
+        .find(what)
+        .unwrap_or_else(|| panic!("no `{what}` in {summary}"));
+    summary[..at]
+        .split_whitespace()
+        .last()
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no count before `{what}` in {summary}"))
+}
+
+/// A stranger on the network: from a socket of its own, `lines` to the
+/// gondola every 20 ms of wall time until `stop`; returns how many it sent.
+fn stranger(
+    gondola: SocketAddr,
+    lines: Vec<Vec<u8>>,
+    stop: Arc<AtomicBool>,
+) -> std::thread::JoinHandle<u64> {
+    std::thread::spawn(move || {
+        let socket = UdpSocket::bind("127.0.0.1:0").expect("stranger socket");
+        let mut sent = 0u64;
+        // Once the controller has a session (1 s of wall time, 20 s of flight).
+        std::thread::sleep(Duration::from_millis(1000));
+        while !stop.load(Ordering::Relaxed) {
+            for line in &lines {
+                if socket.send_to(line, gondola).is_ok() {
+                    sent += 1;
+                }
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        sent
+    })
+}
+
+/// Fly PD^2-T_2 for 90 s while `lines` come from a stranger; check that the
+/// controller kept control: no outage, the gondola never in failsafe or on
+/// the floor once flying, the stranger's command never applied, and every
+/// stranger's line counted as unauthenticated by the gondola.
+fn keeps_control_against(name: &str, lines: Vec<Vec<u8>>, forbidden_command: Option<f64>) {
+    let dir = fresh_dir(name);
+    let port = free_port();
+    let truth_path = dir.join("truth.csv");
+    let srv = server(port, &truth_path, "1000");
+    let stop = Arc::new(AtomicBool::new(false));
+    let attacker = stranger(([127, 0, 0, 1], port).into(), lines, Arc::clone(&stop));
+    let out = dir.join("run");
+    let o = fly(
+        port,
+        &out,
+        &dir.join("cache"),
+        &["--controller", "pd2t2", "--seconds", "90"],
+    );
+    stop.store(true, Ordering::Relaxed);
+    let sent = attacker.join().expect("the stranger ends");
+    let served = terminate_with_output(srv);
+    assert!(
+        o.status.success(),
+        "{name}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(sent > 100, "{name}: the stranger sent only {sent} lines");
+    let summary = json(&out.join("summary.json"));
+    assert_eq!(summary["link_health"]["outages"], 0, "{name}: {summary}");
+    let rows = truth(&truth_path);
+    let flying: Vec<&TruthRow> = rows
+        .iter()
+        .filter(|r| r.t_s > 10.0 && r.t_s < 85.0)
+        .collect();
+    assert!(flying.len() > 500, "{name}: {} rows", flying.len());
+    let failsafe = flying.iter().filter(|r| r.failsafe).count();
+    assert_eq!(
+        failsafe, 0,
+        "{name}: {failsafe} ticks in failsafe while commanded"
+    );
+    assert_eq!(
+        rows.last().map_or(0, |r| r.collisions),
+        0,
+        "{name}: collisions"
+    );
+    if let Some(bad) = forbidden_command {
+        assert!(
+            rows.iter().all(|r| (r.command - bad).abs() > 1e-9),
+            "{name}: the stranger's command {bad} was applied"
+        );
+    }
+    let refused = count_before(&served, "unauthenticated");
+    assert!(
+        refused >= sent,
+        "{name}: {refused} unauthenticated of {sent} sent: {served}"
+    );
+    assert_eq!(count_before(&served, "session(s)"), 1, "{name}: {served}");
+}
+
+/// The landed v1 server kept one sequence counter for every sender: one
+/// datagram numbered 2^64 - 1 made it drop the controller's lines for the
+/// rest of the flight (2,084 of 2,527 ticks in failsafe, 25 floor contacts).
+#[test]
+fn one_forged_datagram_no_longer_locks_the_controller_out() {
+    keeps_control_against(
+        "attack-lockout",
+        vec![b"$HB,18446744073709551615*27\n".to_vec()],
+        None,
+    );
+}
+
+/// The landed v1 server obeyed whoever said hello last: a stranger's `CH`
+/// and then `CM` lines with high numbers steered the blimp (-0.555 applied
+/// for 319 ticks) and the real controller never regained control.
+#[test]
+fn a_stranger_can_no_longer_take_control() {
+    use blimp_link::auth::{Direction, LinkKey};
+    use blimp_link::protocol::{encode, encode_sealed, Frame, Message};
+    let hijack = Message::Command { command: -0.555 };
+    let mut lines = vec![b"$CH,0,1*0A\n".to_vec()];
+    for k in 0..5u64 {
+        let frame = Frame {
+            seq: 1_000_000 + k,
+            message: hijack,
+        };
+        // Valid v1 checksums, and v2 lines sealed with a guessed key.
+        lines.push(encode(&frame).into_bytes());
+        let guess = LinkKey::from_bytes([k as u8; 32]).hello_key(Direction::ToGondola);
+        lines.push(encode_sealed(&frame, &guess).into_bytes());
+    }
+    // Valid-checksum garbage.
+    lines.push(b"$ZZ,1,2,3*1B\n".to_vec());
+    keeps_control_against("attack-hijack", lines, Some(-0.555));
+}

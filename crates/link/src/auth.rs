@@ -134,8 +134,7 @@ impl LinkKey {
             )));
         }
         let mut bytes = [0u8; KEY_BYTES];
-        hex::decode_to_slice(text, &mut bytes)
-            .map_err(|e| bad(format!("not hexadecimal: {e}")))?;
+        hex::decode_to_slice(text, &mut bytes).map_err(|e| bad(format!("not hexadecimal: {e}")))?;
         Ok(LinkKey(bytes))
     }
 
@@ -364,14 +363,20 @@ mod tests {
         let mode = std::fs::metadata(&path).expect("meta").permissions().mode() & 0o777;
         assert_eq!(mode, 0o600);
         assert_eq!(LinkKey::load(&path).expect("read"), key);
-        assert!(key.save_new(&path).is_err(), "an existing key is never replaced");
+        assert!(
+            key.save_new(&path).is_err(),
+            "an existing key is never replaced"
+        );
         std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o644)).expect("chmod");
         let open = LinkKey::load(&path).expect_err("readable by others");
         assert!(open.to_string().contains("chmod 600"), "{open}");
         let big = dir.join("big.key");
         std::fs::write(&big, vec![b'a'; 5000]).expect("write");
         std::fs::set_permissions(&big, std::fs::Permissions::from_mode(0o600)).expect("chmod");
-        assert!(LinkKey::load(&big).expect_err("big").to_string().contains("longer than"));
+        assert!(LinkKey::load(&big)
+            .expect_err("big")
+            .to_string()
+            .contains("longer than"));
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -89,7 +89,8 @@ pub struct GondolaInfo {
 /// Link quality and state, for supervisors, summaries and live views.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct LinkHealth {
-    /// Readings are arriving.
+    /// Readings are arriving and the gondola applies commands (it does not
+    /// report its own failsafe).
     pub up: bool,
     /// Times the link was lost.
     pub outages: u64,
@@ -417,7 +418,11 @@ impl Env for GondolaEnv {
             self.absorb(now_s, &mut readings);
         }
         let silent_for = now_s - self.last_heard_gondola_s.unwrap_or(0.0);
-        let up = silent_for <= self.config.link_timeout_s;
+        let hearing = silent_for <= self.config.link_timeout_s;
+        // A gondola in its own failsafe does not apply our commands: the
+        // link is down for flying (an outage, learning paused) until it
+        // says it applies them again.
+        let up = hearing && !self.health.gondola.gondola_failsafe;
         let too_long = self.transport.too_long();
         let counters = self.session.counters();
         let tick_s = self.tick_s;
@@ -438,8 +443,12 @@ impl Env for GondolaEnv {
             self.regreeting = false;
         } else {
             // The gondola's clock may have restarted meanwhile, and a
-            // restarted gondola streams only to a controller that greets it.
-            self.clock_offset_s = None;
+            // restarted gondola streams only to a controller that greets it;
+            // one that hears us but applies nothing may have lost our
+            // session: a new one is offered either way.
+            if !hearing {
+                self.clock_offset_s = None;
+            }
             if self
                 .tick
                 .is_multiple_of((0.5 / self.tick_s).round().max(1.0) as u64)

@@ -613,7 +613,8 @@ mod tests {
 
     #[test]
     fn every_message_round_trips() {
-        let key = crate::auth::LinkKey::from_bytes([3; 32]).hello_key(crate::auth::Direction::ToGondola);
+        let key =
+            crate::auth::LinkKey::from_bytes([3; 32]).hello_key(crate::auth::Direction::ToGondola);
         for (k, message) in all_messages().into_iter().enumerate() {
             // The widest sequence number makes the longest lines.
             let seq = if k % 2 == 0 { u64::MAX } else { k as u64 };
@@ -629,7 +630,10 @@ mod tests {
             };
             assert!(key.verify(parts.body, &tag), "{sealed}");
             assert_eq!(parse_body(parts.body), Ok(frame), "{sealed}");
-            assert!(parse(sealed.as_bytes()).is_err(), "no checksum path for a MAC line");
+            assert!(
+                parse(sealed.as_bytes()).is_err(),
+                "no checksum path for a MAC line"
+            );
         }
     }
 

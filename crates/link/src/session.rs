@@ -221,9 +221,8 @@ impl ControllerSession {
                 return match parse_body(body) {
                     Ok(frame) if !is_hello(&frame.message) => self.receiver.admit(frame),
                     Ok(_) => {
-                        self.receiver.count_refused(&ParseError::Framing(
-                            "a hello inside a session".into(),
-                        ));
+                        self.receiver
+                            .count_refused(&ParseError::Framing("a hello inside a session".into()));
                         None
                     }
                     Err(e) => {
@@ -404,16 +403,20 @@ impl<P: PartialEq + Copy> GondolaSessions<P> {
         };
         // The bound session's controller, from its address.
         if let Some(b) = &mut self.bound {
-            if b.keys.as_ref().is_some_and(|k| k.to_gondola.verify(body, &tag)) {
+            if b.keys
+                .as_ref()
+                .is_some_and(|k| k.to_gondola.verify(body, &tag))
+            {
                 if b.peer != from {
                     // Its line, from elsewhere: replayed by someone else.
                     bump(&mut self.stray.counters.unauthenticated);
                     return Heard::Nothing;
                 }
                 return match parse_body(body) {
-                    Ok(frame) if !is_hello(&frame.message) => {
-                        b.receiver.admit(frame).map_or(Heard::Nothing, Heard::Controller)
-                    }
+                    Ok(frame) if !is_hello(&frame.message) => b
+                        .receiver
+                        .admit(frame)
+                        .map_or(Heard::Nothing, Heard::Controller),
                     Ok(_) => {
                         b.receiver
                             .count_refused(&ParseError::Framing("a hello inside a session".into()));
@@ -546,7 +549,9 @@ impl<P: PartialEq + Copy> GondolaSessions<P> {
 fn add(total: &mut LinkCounters, more: &LinkCounters) {
     total.accepted = total.accepted.saturating_add(more.accepted);
     total.malformed = total.malformed.saturating_add(more.malformed);
-    total.checksum_failures = total.checksum_failures.saturating_add(more.checksum_failures);
+    total.checksum_failures = total
+        .checksum_failures
+        .saturating_add(more.checksum_failures);
     total.duplicates = total.duplicates.saturating_add(more.duplicates);
     total.out_of_order = total.out_of_order.saturating_add(more.out_of_order);
     total.lost = total.lost.saturating_add(more.lost);
@@ -579,11 +584,16 @@ mod tests {
         };
         assert!(matches!(
             c.accept(reply.as_bytes()),
-            Some(Message::GondolaHello { version: VERSION, .. })
+            Some(Message::GondolaHello {
+                version: VERSION,
+                ..
+            })
         ));
         assert!(c.established());
         assert_eq!(g.peer(), None, "not bound before the first command");
-        let cm = c.seal(Message::Command { command: 0.3 }).expect("a session");
+        let cm = c
+            .seal(Message::Command { command: 0.3 })
+            .expect("a session");
         assert_eq!(
             g.accept(cm.as_bytes(), CONTROLLER),
             Heard::Controller(Message::Command { command: 0.3 })
@@ -619,7 +629,10 @@ mod tests {
         // The landed v1 server kept one sequence counter for every sender:
         // `$HB,18446744073709551615*27` made it drop the controller's lines.
         let (mut c, mut g) = pair();
-        assert_eq!(g.accept(b"$HB,18446744073709551615*27\n", STRANGER), Heard::Nothing);
+        assert_eq!(
+            g.accept(b"$HB,18446744073709551615*27\n", STRANGER),
+            Heard::Nothing
+        );
         let forged = encode_sealed(
             &Frame {
                 seq: u64::MAX,
@@ -628,7 +641,11 @@ mod tests {
             &LinkKey::from_bytes([1; 32]).hello_key(Direction::ToGondola),
         );
         assert_eq!(g.accept(forged.as_bytes(), STRANGER), Heard::Nothing);
-        assert_eq!(g.accept(forged.as_bytes(), CONTROLLER), Heard::Nothing, "even from its address");
+        assert_eq!(
+            g.accept(forged.as_bytes(), CONTROLLER),
+            Heard::Nothing,
+            "even from its address"
+        );
         assert_eq!(
             command(&mut c, &mut g, 0.1),
             Heard::Controller(Message::Command { command: 0.1 })
@@ -657,13 +674,23 @@ mod tests {
         ));
         assert_eq!(g.peer(), Some(CONTROLLER));
         // The controller's own lines, replayed, from anywhere.
-        let line = c.seal(Message::Command { command: 0.2 }).expect("a session");
+        let line = c
+            .seal(Message::Command { command: 0.2 })
+            .expect("a session");
         assert_eq!(
             g.accept(line.as_bytes(), CONTROLLER),
             Heard::Controller(Message::Command { command: 0.2 })
         );
-        assert_eq!(g.accept(line.as_bytes(), CONTROLLER), Heard::Nothing, "a replay");
-        assert_eq!(g.accept(line.as_bytes(), STRANGER), Heard::Nothing, "a replay from elsewhere");
+        assert_eq!(
+            g.accept(line.as_bytes(), CONTROLLER),
+            Heard::Nothing,
+            "a replay"
+        );
+        assert_eq!(
+            g.accept(line.as_bytes(), STRANGER),
+            Heard::Nothing,
+            "a replay from elsewhere"
+        );
         assert_eq!(
             command(&mut c, &mut g, 0.25),
             Heard::Controller(Message::Command { command: 0.25 })
@@ -770,7 +797,10 @@ mod tests {
             Heard::Controller(Message::Command { command: 0.3 })
         );
         // Still: another sender's lines leave the bound sender's numbering alone.
-        assert_eq!(g.accept(b"$HB,18446744073709551615*27\n", STRANGER), Heard::Nothing);
+        assert_eq!(
+            g.accept(b"$HB,18446744073709551615*27\n", STRANGER),
+            Heard::Nothing
+        );
         assert_eq!(
             command(&mut c, &mut g, 0.2),
             Heard::Controller(Message::Command { command: 0.2 })

@@ -50,6 +50,16 @@ impl LinkFailsafe {
         self.in_failsafe
     }
 
+    /// Why the link counts as down, for events: readings stopped, or the
+    /// vehicle says it is in its own failsafe (it does not apply commands).
+    pub(crate) fn why_down(&self) -> &'static str {
+        if self.health.as_ref().is_some_and(|h| h.vehicle_failsafe) {
+            "the gondola is in its own failsafe (it does not apply our commands)"
+        } else {
+            "link lost"
+        }
+    }
+
     /// What may happen at a decision on `estimate`.
     pub(crate) fn gate(&mut self, estimate: &StateEstimate) -> Gate {
         let up = self.health.as_ref().is_none_or(|h| h.up);
@@ -106,9 +116,10 @@ impl Controller for Guarded {
     fn decide(&mut self, estimate: &StateEstimate, target_m: f64) -> Result<f64, ControllerError> {
         let gate = self.link.gate(estimate);
         match gate.change {
-            Some(Change::Lost) => self
-                .events
-                .push((estimate.t_s, "link lost: failsafe (motors off)".into())),
+            Some(Change::Lost) => self.events.push((
+                estimate.t_s,
+                format!("{}: failsafe (motors off)", self.link.why_down()),
+            )),
             Some(Change::Back) => self
                 .events
                 .push((estimate.t_s, "link back: controller resumed".into())),
@@ -176,5 +187,22 @@ mod tests {
         });
         assert_eq!(decide(&mut g, 0.3, true), 0.4, "link back");
         assert_eq!(g.events().len(), 2, "{:?}", g.events());
+    }
+
+    #[test]
+    fn a_vehicle_in_its_own_failsafe_is_said_to_be() {
+        let mut g = Guarded::new(Box::new(Constant::new(0.4)));
+        assert_eq!(g.decide(&estimate(0.1, true), 2.0).expect("a command"), 0.4);
+        g.observe_env_health(&EnvHealth {
+            up: false,
+            vehicle_failsafe: true,
+            ..EnvHealth::default()
+        });
+        assert_eq!(
+            g.decide(&estimate(0.2, true), 2.0).expect("a command"),
+            FAILSAFE_COMMAND
+        );
+        let (_, said) = &g.events()[0];
+        assert!(said.contains("gondola is in its own failsafe"), "{said}");
     }
 }

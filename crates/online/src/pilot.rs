@@ -424,9 +424,10 @@ impl Controller for Pilot {
         match gate.change {
             Some(Change::Lost) => {
                 self.learner.interrupt();
+                let why = self.link.why_down();
                 self.note(
                     t_s,
-                    "link lost: failsafe (motors off), learning paused".into(),
+                    format!("{why}: failsafe (motors off), learning paused"),
                 );
             }
             Some(Change::Back) => self.note(t_s, "link back: learning resumed".into()),
