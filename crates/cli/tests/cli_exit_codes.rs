@@ -157,3 +157,71 @@ fn a_clean_stop_by_signal_exits_128_plus_the_signal() {
         assert_eq!(output.status.code(), Some(want), "after {signal}");
     }
 }
+
+#[test]
+fn a_link_needs_a_key_that_is_one() {
+    let dir = fresh_dir("exit-key");
+    let link = [
+        "fly",
+        "--link",
+        "udp://127.0.0.1:9",
+        "--seconds",
+        "5",
+        "--quiet",
+        "--out",
+    ];
+    let out = dir.join("fly");
+    let out = out.to_str().expect("utf-8");
+    // No key, no --insecure: say how to get one, and write nothing.
+    expect(&[&link[..], &[out]].concat(), 64, "blimp keygen");
+    assert!(
+        !dir.join("fly").exists(),
+        "a folder was made for a flight that cannot start"
+    );
+    // A file that is not a key, one others can read, one that is missing.
+    let bad = dir.join("bad.key");
+    std::fs::write(&bad, "not a key\n").expect("write");
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt as _;
+        std::fs::set_permissions(&bad, std::fs::Permissions::from_mode(0o600)).expect("chmod");
+    }
+    let bad = bad.to_str().expect("utf-8");
+    expect(
+        &[&link[..], &[out, "--key-file", bad]].concat(),
+        65,
+        "not a link key",
+    );
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt as _;
+        let open = dir.join("open.key");
+        std::fs::write(&open, format!("{}\n", "ab".repeat(32))).expect("write");
+        std::fs::set_permissions(&open, std::fs::Permissions::from_mode(0o644)).expect("chmod");
+        let open = open.to_str().expect("utf-8");
+        expect(
+            &[&link[..], &[out, "--key-file", open]].concat(),
+            65,
+            "chmod 600",
+        );
+    }
+    let missing = dir.join("missing.key");
+    let missing = missing.to_str().expect("utf-8");
+    expect(
+        &[&link[..], &[out, "--key-file", missing]].concat(),
+        66,
+        "missing.key",
+    );
+    // A key and --insecure together are a contradiction.
+    expect(
+        &[&link[..], &[out, "--key-file", missing, "--insecure"]].concat(),
+        64,
+        "--insecure",
+    );
+    // keygen never overwrites.
+    let key = dir.join("k.key");
+    let key = key.to_str().expect("utf-8");
+    let o = blimp(&["keygen", "--out", key]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    expect(&["keygen", "--out", key], 64, "never overwritten");
+}

@@ -742,20 +742,62 @@ fn one_forged_datagram_no_longer_locks_the_controller_out() {
 #[test]
 fn a_stranger_can_no_longer_take_control() {
     use blimp_link::auth::{Direction, LinkKey};
-    use blimp_link::protocol::{encode, encode_sealed, Frame, Message};
-    let hijack = Message::Command { command: -0.555 };
+    use blimp_link::protocol::checksum;
+    // Four decimals: the controller sends three, so a command of -0.5555 in
+    // the truth log can only be the stranger's.
     let mut lines = vec![b"$CH,0,1*0A\n".to_vec()];
     for k in 0..5u64 {
-        let frame = Frame {
-            seq: 1_000_000 + k,
-            message: hijack,
-        };
-        // Valid v1 checksums, and v2 lines sealed with a guessed key.
-        lines.push(encode(&frame).into_bytes());
+        let body = format!("CM,{},-0.5555", 1_000_000 + k);
+        // A valid v1 checksum, and a v2 seal under a guessed key.
+        lines.push(format!("${body}*{:02X}\n", checksum(body.as_bytes())).into_bytes());
         let guess = LinkKey::from_bytes([k as u8; 32]).hello_key(Direction::ToGondola);
-        lines.push(encode_sealed(&frame, &guess).into_bytes());
+        let tag: String = guess
+            .tag(body.as_bytes())
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect();
+        lines.push(format!("${body}#{tag}\n").into_bytes());
     }
     // Valid-checksum garbage.
-    lines.push(b"$ZZ,1,2,3*1B\n".to_vec());
-    keeps_control_against("attack-hijack", lines, Some(-0.555));
+    lines.push(b"$ZZ,1,2,3*1C\n".to_vec());
+    keeps_control_against("attack-hijack", lines, Some(-0.5555));
+}
+
+/// A controller with another key is not answered, and says what to check.
+#[test]
+fn a_controller_with_another_key_is_not_answered() {
+    let dir = fresh_dir("link-wrong-key");
+    let port = free_port();
+    let srv = server(port, &dir.join("truth.csv"), "1000");
+    let other = write_key(&dir);
+    let link = format!("udp://127.0.0.1:{port}");
+    let run = dir.join("run");
+    let o = blimp(&[
+        "fly",
+        "--link",
+        &link,
+        "--speed",
+        SPEED,
+        "--seconds",
+        "5",
+        "--quiet",
+        "--out",
+        run.to_str().expect("utf-8"),
+        "--key-file",
+        &other,
+    ]);
+    let served = terminate_with_output(srv);
+    assert_eq!(
+        o.status.code(),
+        Some(69),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("no hello from the gondola"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(count_before(&served, "unauthenticated") >= 10, "{served}");
+    assert_eq!(count_before(&served, "session(s)"), 0, "{served}");
 }

@@ -53,7 +53,7 @@ impl Transport for ReportingGondola {
             t_ms: self.t_ms,
             range_mm: Some(2000),
         });
-        if self.t_ms % 1000 == 0 {
+        if self.t_ms.is_multiple_of(1000) {
             say(Message::Status {
                 t_ms: self.t_ms,
                 battery_mv: 3700,
