@@ -119,10 +119,27 @@ pub enum ReadingOutcome {
     Gated,
     /// Rejected: NaN, infinite or negative.
     Invalid,
+    /// Rejected: a range no sensor in this hall can read (beyond the
+    /// ceiling, or below the floor), whatever the filter expects.
+    Implausible,
     /// No echo: predict-only.
     Missing,
     /// Accepted as a fresh start, after too many rejections (or as the first reading).
     Initialised,
+}
+
+impl ReadingOutcome {
+    /// The outcome as trace files and readings.csv write it.
+    pub fn name(self) -> &'static str {
+        match self {
+            ReadingOutcome::Accepted => "accepted",
+            ReadingOutcome::Gated => "gated",
+            ReadingOutcome::Invalid => "invalid",
+            ReadingOutcome::Implausible => "implausible",
+            ReadingOutcome::Missing => "missing",
+            ReadingOutcome::Initialised => "initialised",
+        }
+    }
 }
 
 /// Counts of what happened to the readings.
@@ -138,14 +155,30 @@ pub struct FilterStats {
     pub missing: u64,
     /// Times the filter (re-)initialised at a reading.
     pub initialisations: u64,
+    /// Readings outside the plausible range (the hall), rejected.
+    #[serde(default)]
+    pub implausible: u64,
+    /// Times the estimate drifted out of the hall between readings and
+    /// the filter started over.
+    #[serde(default)]
+    pub left_the_hall: u64,
 }
 
 impl FilterStats {
-    /// Readings rejected for any reason (gated or invalid).
+    /// Readings rejected for any reason (gated, invalid or implausible).
     pub fn rejected(&self) -> u64 {
-        self.gated + self.invalid
+        self.gated
+            .saturating_add(self.invalid)
+            .saturating_add(self.implausible)
     }
 }
+
+/// How far outside the plausible range an estimate may drift between
+/// readings before the filter starts over, metres: a tenth of the paper's
+/// 5 m hall, while a prediction through a few missing echoes near the floor
+/// or ceiling moves by centimetres (velocity x a few tenths of a second), so
+/// only a diverged filter is thrown away.
+pub const ESTIMATE_MARGIN_M: f64 = 0.5;
 
 /// The filter's state between readings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -159,6 +192,9 @@ pub struct KalmanFilter {
     initialised: bool,
     consecutive_rejections: u32,
     stats: FilterStats,
+    /// Readings outside `[lo, hi]` metres are implausible (`None`: no bounds).
+    #[serde(default)]
+    plausible_m: Option<(f64, f64)>,
 }
 
 impl KalmanFilter {
@@ -173,7 +209,19 @@ impl KalmanFilter {
             initialised: false,
             consecutive_rejections: 0,
             stats: FilterStats::default(),
+            plausible_m: None,
         })
+    }
+
+    /// Bound the readings to what a sensor can read in a hall from
+    /// `floor_m` to `ceiling_m`: a reading outside is rejected without
+    /// touching the state (not even towards a restart after many gated
+    /// ones), and an estimate drifting more than [`ESTIMATE_MARGIN_M`]
+    /// outside starts the filter over. Kept across [`reset`](Self::reset).
+    /// Bounds that are not finite and ordered are ignored.
+    pub fn set_plausible_range(&mut self, floor_m: f64, ceiling_m: f64) {
+        self.plausible_m = (floor_m.is_finite() && ceiling_m.is_finite() && floor_m < ceiling_m)
+            .then_some((floor_m, ceiling_m));
     }
 
     /// Forget everything, as at switch-on.
@@ -225,6 +273,13 @@ impl KalmanFilter {
         let p01 = p[0][1] + dt * p[1][1] + q * dt * dt / 2.0;
         let p11 = p[1][1] + q * dt;
         self.p = [[p00, p01], [p01, p11]];
+        if let Some((lo, hi)) = self.plausible_m {
+            if !(lo - ESTIMATE_MARGIN_M..=hi + ESTIMATE_MARGIN_M).contains(&self.x[0]) {
+                // Diverged: nothing may act on it; the next reading restarts.
+                self.initialised = false;
+                self.stats.left_the_hall = self.stats.left_the_hall.saturating_add(1);
+            }
+        }
     }
 
     fn initialise(&mut self, z: f64) {
@@ -248,6 +303,12 @@ impl KalmanFilter {
         if !z.is_finite() || z < 0.0 {
             self.stats.invalid += 1;
             return ReadingOutcome::Invalid;
+        }
+        if let Some((lo, hi)) = self.plausible_m {
+            if !(lo..=hi).contains(&z) {
+                self.stats.implausible = self.stats.implausible.saturating_add(1);
+                return ReadingOutcome::Implausible;
+            }
         }
         if !self.initialised {
             self.initialise(z);

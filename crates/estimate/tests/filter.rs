@@ -108,6 +108,69 @@ struct Flight {
 }
 
 /// A 120 s default flight with a command profile that climbs, hovers and sinks.
+/// The landed fly fused a gondola's 4294967295 mm (and, after five of them,
+/// restarted the filter there, putting d = 4.29e6 m into the GP); a 6 m
+/// reading in a 5 m hall was fused too.
+#[test]
+fn readings_no_sensor_in_the_hall_can_give_never_reach_the_estimate() {
+    let mut filter = KalmanFilter::new(FilterConfig::default()).expect("valid");
+    filter.set_plausible_range(0.0, 5.0);
+    assert_eq!(
+        filter.process(&reading(0.0, 2.0)),
+        ReadingOutcome::Initialised
+    );
+    for k in 1..=20 {
+        let t = 0.1 * f64::from(k);
+        for impossible in [4_294_967.295, 6.0] {
+            let outcome = filter.process(&reading(t, impossible));
+            assert_eq!(
+                outcome,
+                ReadingOutcome::Implausible,
+                "{impossible} m at {t} s"
+            );
+        }
+    }
+    let e = filter.estimate();
+    assert!(e.initialised && (e.height_m - 2.0).abs() < 0.05, "{e:?}");
+    assert_eq!(filter.stats().implausible, 40);
+    assert_eq!(
+        filter.stats().initialisations,
+        1,
+        "no restart at an impossible reading"
+    );
+    // The bounds stay across a reset, as a flight's start resets the filter.
+    filter.reset();
+    assert_eq!(
+        filter.process(&reading(0.0, 7.0)),
+        ReadingOutcome::Implausible
+    );
+}
+
+#[test]
+fn an_estimate_that_drifts_out_of_the_hall_is_not_trusted_until_a_reading_restarts_it() {
+    let mut filter = KalmanFilter::new(FilterConfig::default()).expect("valid");
+    filter.set_plausible_range(0.0, 5.0);
+    // Rising at 1 m/s to 4.9 m, then no echoes for 2 s.
+    for k in 0..=10 {
+        let t = 0.1 * f64::from(k);
+        filter.process(&reading(t, 3.9 + t));
+    }
+    assert!(filter.estimate().initialised);
+    filter.predict_to(3.0);
+    let e = filter.estimate();
+    assert!(
+        !e.initialised,
+        "{e:?} is {} m above the ceiling",
+        e.height_m - 5.0
+    );
+    assert_eq!(filter.stats().left_the_hall, 1);
+    assert_eq!(
+        filter.process(&reading(3.1, 4.8)),
+        ReadingOutcome::Initialised
+    );
+    assert!(filter.estimate().initialised);
+}
+
 fn default_flight(seed: u64) -> Flight {
     let mut env = SimEnv::new(SimConfig::default()).expect("valid");
     let mut flight = Flight {

@@ -83,19 +83,12 @@ fn what_was_done(d: &Decision) -> [String; 4] {
 /// `range_m` (empty without an echo), `echo` (1 or 0) and `outcome` (what
 /// the filter did with it: accepted, gated, invalid, missing, initialised).
 pub fn write_readings(path: &Path, ticks: &TruthLog) -> anyhow::Result<()> {
-    use blimp_estimate::ReadingOutcome as O;
     let file = File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
     let mut csv = csv::Writer::from_writer(BufWriter::new(file));
     csv.write_record(["vehicle_t_s", "flight_t_s", "range_m", "echo", "outcome"])?;
     for tick in &ticks.ticks {
         for (reading, outcome) in &tick.readings {
-            let outcome = match outcome {
-                O::Accepted => "accepted",
-                O::Gated => "gated",
-                O::Invalid => "invalid",
-                O::Missing => "missing",
-                O::Initialised => "initialised",
-            };
+            let outcome = outcome.name();
             csv.write_record([
                 reading.t_s.to_string(),
                 tick.t_s.to_string(),

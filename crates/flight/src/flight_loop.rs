@@ -209,6 +209,8 @@ pub fn fly<E: Env + GroundTruth>(
     let total_ticks = (plan.seconds / spec.tick_s).round() as u64;
 
     filter.reset();
+    // Readings no sensor in this hall can give never reach the estimate.
+    filter.set_plausible_range(spec.floor_m, spec.max_height_m);
     controller.reset();
     let first = env.reset(plan.seed)?;
     for reading in &first.readings {

@@ -44,15 +44,7 @@ fn failed(e: impl std::error::Error + Send + Sync + 'static) -> ObserverError {
 
 impl<W: Write> FlightObserver for CsvTrace<W> {
     fn observe(&mut self, r: &TickRecord) -> Result<(), ObserverError> {
-        use blimp_estimate::ReadingOutcome as O;
-        let outcome = match r.reading_outcome() {
-            None => "none",
-            Some(O::Accepted) => "accepted",
-            Some(O::Gated) => "gated",
-            Some(O::Invalid) => "invalid",
-            Some(O::Missing) => "missing",
-            Some(O::Initialised) => "initialised",
-        };
+        let outcome = r.reading_outcome().map_or("none", |o| o.name());
         self.writer
             .serialize(Row {
                 t_s: r.t_s,

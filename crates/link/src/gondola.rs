@@ -127,6 +127,8 @@ pub struct GondolaEnv {
     health: LinkHealth,
     stop: Arc<AtomicBool>,
     lines: Vec<Vec<u8>>,
+    /// A sensor rate announced mid-flight that differs from the flight's.
+    rate_changed_to: Option<f64>,
 }
 
 fn link_err(e: std::io::Error) -> EnvError {
@@ -169,6 +171,7 @@ impl GondolaEnv {
             health: LinkHealth::default(),
             stop,
             lines: Vec::new(),
+            rate_changed_to: None,
         })
     }
 
@@ -234,6 +237,11 @@ impl GondolaEnv {
                     ..
                 } if version == self.session.version() => {
                     self.regreeting = false;
+                    if (sensor_rate_hz * self.tick_s - 1.0).abs() > 1e-6 {
+                        // The tick is one sensor period: a new rate would
+                        // need another plan for the whole flight.
+                        self.rate_changed_to = Some(sensor_rate_hz);
+                    }
                     // A (re)started gondola: its clock starts anew.
                     self.clock_offset_s = None;
                     self.update_health(|h| {
@@ -416,6 +424,12 @@ impl Env for GondolaEnv {
             self.transport.receive(left, &mut lines).map_err(link_err)?;
             self.lines = lines;
             self.absorb(now_s, &mut readings);
+        }
+        if let Some(rate) = self.rate_changed_to {
+            return Err(EnvError::Link(format!(
+                "the gondola now reads {rate} times a second, not the {} this flight was planned for (one tick per reading): the flight stops; start it again to fly at the new rate",
+                1.0 / self.tick_s
+            )));
         }
         let silent_for = now_s - self.last_heard_gondola_s.unwrap_or(0.0);
         let hearing = silent_for <= self.config.link_timeout_s;

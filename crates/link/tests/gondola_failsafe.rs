@@ -125,3 +125,102 @@ fn a_gondola_in_its_own_failsafe_is_an_outage_until_it_applies_commands_again() 
     let health_as_the_loop_sees_it = env.health().expect("a link reports health");
     assert!(health_as_the_loop_sees_it.up);
 }
+
+/// A gondola that restarts (silent from 3 s) at another sensor rate.
+struct RestartingGondola {
+    key: LinkKey,
+    gondola: GondolaSessions<()>,
+    outbox: Vec<Vec<u8>>,
+    next_reading: Instant,
+    t_ms: u64,
+    restarted: bool,
+}
+
+impl Transport for RestartingGondola {
+    fn send(&mut self, line: &[u8]) -> std::io::Result<()> {
+        if let Heard::Hello { reply } = self.gondola.accept(line, ()) {
+            self.outbox.push(reply.into_bytes());
+        }
+        Ok(())
+    }
+
+    fn receive(&mut self, timeout: Duration, out: &mut Vec<Vec<u8>>) -> std::io::Result<()> {
+        out.append(&mut self.outbox);
+        let now = Instant::now();
+        if now < self.next_reading {
+            std::thread::sleep(timeout.min(self.next_reading - now));
+            return Ok(());
+        }
+        self.next_reading += Duration::from_secs_f64(0.1 / SPEED);
+        self.t_ms += 100;
+        if self.t_ms == 3000 && !self.restarted {
+            // Power-cycled with a new firmware: 5 readings a second.
+            self.restarted = true;
+            self.gondola = GondolaSessions::new(
+                Some(self.key.clone()),
+                GondolaFacts {
+                    sensor_rate_hz: 5.0,
+                    failsafe_timeout_ms: 2000,
+                    failsafe_command: 0.0,
+                },
+            );
+        }
+        if let Some(line) = self.gondola.seal(Message::Range {
+            t_ms: self.t_ms,
+            range_mm: Some(2000),
+        }) {
+            out.push(line.into_bytes());
+        }
+        Ok(())
+    }
+
+    fn too_long(&self) -> u64 {
+        0
+    }
+}
+
+#[test]
+fn a_gondola_back_at_another_sensor_rate_stops_the_flight_with_a_message() {
+    let key = LinkKey::from_bytes([0x44; 32]);
+    let transport = RestartingGondola {
+        key: key.clone(),
+        gondola: GondolaSessions::new(
+            Some(key.clone()),
+            GondolaFacts {
+                sensor_rate_hz: 10.0,
+                failsafe_timeout_ms: 2000,
+                failsafe_command: 0.0,
+            },
+        ),
+        outbox: Vec::new(),
+        next_reading: Instant::now(),
+        t_ms: 0,
+        restarted: false,
+    };
+    let config = LinkConfig {
+        speed: SPEED,
+        ..LinkConfig::default()
+    };
+    let mut env = GondolaEnv::new(
+        Box::new(transport),
+        config,
+        Some(key),
+        Arc::new(AtomicBool::new(false)),
+    )
+    .expect("valid settings");
+    env.reset(0).expect("the handshake succeeds");
+    let (hover, _) = MotorCommand::clamped(0.0);
+    let mut stopped = None;
+    for tick in 1..=300u32 {
+        if let Err(e) = env.step(hover) {
+            stopped = Some((tick, e.to_string()));
+            break;
+        }
+    }
+    let (tick, message) = stopped.expect("the flight stops");
+    assert!(tick > 30, "stopped at tick {tick}, before the restart");
+    assert!(
+        message.contains("5 times a second, not the 10"),
+        "{message}"
+    );
+}

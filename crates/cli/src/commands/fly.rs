@@ -12,6 +12,7 @@ use std::time::Instant;
 use anyhow::Context as _;
 use blimp_baseline::{dp_reference, policy_error_against};
 use blimp_core::{Controller, Env, MotorCommand};
+use blimp_estimate::FilterStats;
 use blimp_estimate::KalmanFilter;
 use blimp_experiments::order::percentile;
 use blimp_experiments::outputs::{
@@ -73,6 +74,9 @@ struct Summary {
     returns: u64,
     stopped_by_signal: bool,
     link_health: LinkHealth,
+    /// What the filter did with the readings: fused, gated as spikes,
+    /// rejected as impossible in the hall, restarts.
+    filter: FilterStats,
     events: Vec<(f64, String)>,
     checkpoints_written: u64,
     checkpoint_errors: Vec<String>,
@@ -116,6 +120,8 @@ struct FixedSummary {
     seconds_flown: f64,
     stopped_by_signal: bool,
     link_health: LinkHealth,
+    /// What the filter did with the readings.
+    filter: FilterStats,
     events: Vec<(f64, String)>,
     /// RMS of the estimated height's error over the flight after the first
     /// 60 s (the settled hold; hardware has no true height), metres.
@@ -205,6 +211,7 @@ fn fly_fixed(
         seconds_flown,
         stopped_by_signal: stopped,
         link_health: env.link_health().clone(),
+        filter: filter.stats(),
         events: controller.events().to_vec(),
         settled_rms_error_estimated_m: (!settled.is_empty())
             .then(|| (settled.iter().sum::<f64>() / settled.len() as f64).sqrt()),
@@ -457,6 +464,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         returns: learner.q().returns(),
         stopped_by_signal: stopped,
         link_health: env.link_health().clone(),
+        filter: filter.stats(),
         events: pilot.events().to_vec(),
         checkpoints_written: pilot.checkpoints_written(),
         checkpoint_errors: pilot.checkpoint_errors().to_vec(),
