@@ -113,7 +113,57 @@ pub enum DpError {
     },
 }
 
+/// The most transitions the value iteration precomputes (states x actions
+/// x previous actions), 2 x 10^7: 320 MB of successors, about 12 times the
+/// default grid's 1.6 x 10^6 (a 5 m hall at 0.1 m x 0.025 m/s x 33 actions).
+pub const MAX_TRANSITIONS: f64 = 2e7;
+/// The most sweeps allowed (the default converges in a few hundred).
+pub const MAX_SWEEPS: usize = 100_000;
+/// The most transition evaluations a solve may take (transitions x
+/// sweeps), 10^11: minutes on two cores, 12 times the default's bound of
+/// 1.6 x 10^6 x 5000.
+pub const MAX_SWEEP_WORK: f64 = 1e11;
+/// The shortest transition substep, seconds: 10,000 RK4 steps per 1 s
+/// control period; shorter only makes the solve slower.
+pub const MIN_SUBSTEP_S: f64 = 1e-4;
+
+/// Transitions a grid over a hall up to `max_height_m` with the target at
+/// `target_m` precomputes (what [`MAX_TRANSITIONS`] bounds).
+pub fn transitions(dp: &DpConfig, max_height_m: f64, target_m: f64) -> f64 {
+    let count = |lo: f64, hi: f64, step: f64| ((hi - lo) / step).ceil().max(0.0) + 1.0;
+    let nd = count(-target_m, max_height_m - target_m, dp.d_step_m);
+    let nv = count(dp.v_min_mps, dp.v_max_mps, dp.v_step_mps);
+    let na = dp.action_count as f64;
+    nd * nv * na * na
+}
+
 impl DpConfig {
+    /// Check the grid against the hall it spans: its transitions at most
+    /// [`MAX_TRANSITIONS`] (the memory and time of the solve).
+    pub fn validate_for(&self, max_height_m: f64, target_m: f64) -> Result<(), DpError> {
+        self.validate()?;
+        let n = transitions(self, max_height_m, target_m);
+        if n.is_nan() || n > MAX_TRANSITIONS {
+            return Err(Fields::section("dp")
+                .invalid(
+                    "d_step_m",
+                    self.d_step_m,
+                    "with the v grid (v_min_mps to v_max_mps by v_step_mps), action_count and the hall's height gives more than 2e7 transitions to precompute (320 MB); make the steps coarser, the ranges narrower or the actions fewer",
+                )
+                .into());
+        }
+        if n * self.max_sweeps as f64 > MAX_SWEEP_WORK {
+            return Err(Fields::section("dp")
+                .invalid(
+                    "max_sweeps",
+                    self.max_sweeps as f64,
+                    "times the grid's transitions exceeds 1e11 evaluations (a solve of hours); lower it or coarsen the grid",
+                )
+                .into());
+        }
+        Ok(())
+    }
+
     /// Check every field.
     pub fn validate(&self) -> Result<(), DpError> {
         let fail = |field, value, requirement| {
@@ -137,15 +187,22 @@ impl DpConfig {
                 "must be > 0 and below the v range",
             );
         }
-        if self.action_count < 3 {
+        if !(3..=1001).contains(&self.action_count) {
             return fail(
                 "action_count",
                 self.action_count as f64,
-                "must be at least 3",
+                "must be in [3, 1001]",
             );
         }
-        if !(self.substep_s > 0.0 && self.substep_s <= 0.25) {
-            return fail("substep_s", self.substep_s, "must be in (0, 0.25]");
+        if !(self.substep_s >= MIN_SUBSTEP_S && self.substep_s <= 0.25) {
+            return fail("substep_s", self.substep_s, "must be in [1e-4, 0.25]");
+        }
+        if !(1..=MAX_SWEEPS).contains(&self.max_sweeps) {
+            return fail(
+                "max_sweeps",
+                self.max_sweeps as f64,
+                "must be in [1, 100000]",
+            );
         }
         if !(self.tolerance > 0.0 && self.tolerance.is_finite()) {
             return fail("tolerance", self.tolerance, "must be > 0");
@@ -245,7 +302,8 @@ fn transition(
 impl DpPolicy {
     /// Solve the DP for a simulator, target and learning constants.
     pub fn solve(key: DpKey) -> Result<DpPolicy, DpError> {
-        key.dp.validate()?;
+        let plant = Plant::from_config(&key.sim);
+        key.dp.validate_for(plant.max_height_m(), key.target_m)?;
         let mut policy = DpPolicy::empty(key);
         policy.iterate()?;
         Ok(policy)

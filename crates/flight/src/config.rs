@@ -151,9 +151,17 @@ impl Config {
 
     /// Load a (partial) TOML file over the defaults and validate it.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        let read_err = |source| ConfigError::Read {
             path: path.display().to_string(),
             source,
+        };
+        let bytes = blimp_learn::files::read_capped(path, blimp_learn::files::MAX_CONFIG_BYTES)
+            .map_err(read_err)?;
+        let text = String::from_utf8(bytes).map_err(|_| {
+            read_err(std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                "not UTF-8 text",
+            ))
         })?;
         Config::from_toml_str(&text, &path.display().to_string())
     }
@@ -186,10 +194,13 @@ impl Config {
             origin: origin.to_owned(),
             source,
         })?;
-        self.dp.validate().map_err(|source| ConfigError::Dp {
-            origin: origin.to_owned(),
-            source,
-        })?;
+        let highest = blimp_sim::plant::Plant::from_config(&self.sim).max_height_m();
+        self.dp
+            .validate_for(highest, self.flight.target_m)
+            .map_err(|source| ConfigError::Dp {
+                origin: origin.to_owned(),
+                source,
+            })?;
         let field = |source| ConfigError::Field {
             origin: origin.to_owned(),
             source,

@@ -25,7 +25,11 @@ pub const CHECKPOINT_FORMAT: &str = "blimp-rl fly checkpoint";
 /// health as the flight loop reports it ([`EnvHealth`]); files written before
 /// the loop carried it hold the link's own counters there, which read as an
 /// `EnvHealth` with its `up` flag (the field is for inspection only).
-pub const CHECKPOINT_VERSION: u32 = 1;
+/// Version 2 carries a SHA-256 of its content, which must match; version 1
+/// files (before digests) are still resumed.
+pub const CHECKPOINT_VERSION: u32 = 2;
+/// The version before content digests, still resumed.
+pub const CHECKPOINT_VERSION_UNCHECKED: u32 = 1;
 /// The command sent while the link is silent and when a flight ends: motors
 /// off, as the gondola's own failsafe (docs/protocol.md).
 pub const FAILSAFE_COMMAND: f64 = 0.0;
@@ -53,8 +57,14 @@ pub enum CheckpointError {
         #[source]
         source: serde_json::Error,
     },
+    /// The file changed since it was written (its content digest fails).
+    #[error("checkpoint {path} is damaged: its content does not match its SHA-256 (a changed byte, or a cut); nothing was resumed")]
+    Tampered {
+        /// The file.
+        path: PathBuf,
+    },
     /// The file is of another format or version.
-    #[error("checkpoint {path} is `{format}` version {version}; this build resumes `{CHECKPOINT_FORMAT}` version {CHECKPOINT_VERSION}")]
+    #[error("checkpoint {path} is `{format}` version {version}; this build resumes `{CHECKPOINT_FORMAT}` versions {CHECKPOINT_VERSION_UNCHECKED} and {CHECKPOINT_VERSION}")]
     Version {
         /// The file.
         path: PathBuf,
@@ -172,23 +182,40 @@ impl Checkpoint {
     /// learning settings. Reading never changes the file.
     pub fn load(dir: &Path) -> Result<Checkpoint, CheckpointError> {
         let path = dir.join("checkpoint.json");
-        let bytes = std::fs::read(&path).map_err(|source| CheckpointError::Read {
-            path: path.clone(),
-            source,
-        })?;
+        let bytes = blimp_learn::files::read_capped(&path, blimp_learn::files::MAX_MODEL_BYTES)
+            .map_err(|source| CheckpointError::Read {
+                path: path.clone(),
+                source,
+            })?;
+        Checkpoint::from_bytes(&bytes, &path)
+    }
+
+    /// Check the bytes of a checkpoint file (`path` names it in errors).
+    /// Never panics, whatever the bytes.
+    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Checkpoint, CheckpointError> {
+        let path = path.to_path_buf();
         let damaged = |source| CheckpointError::Damaged {
             path: path.clone(),
             source,
         };
-        let value: serde_json::Value = serde_json::from_slice(&bytes).map_err(damaged)?;
+        let (digest, covered) = blimp_learn::files::split_digest(bytes);
+        let value: serde_json::Value = serde_json::from_slice(&covered).map_err(damaged)?;
         let format = value.get("format").and_then(|f| f.as_str()).unwrap_or("");
         let version = value.get("version").and_then(|v| v.as_u64()).unwrap_or(0);
-        if format != CHECKPOINT_FORMAT || version != u64::from(CHECKPOINT_VERSION) {
+        let known = [CHECKPOINT_VERSION, CHECKPOINT_VERSION_UNCHECKED].map(u64::from);
+        if format != CHECKPOINT_FORMAT || !known.contains(&version) {
             return Err(CheckpointError::Version {
                 path,
                 format: format.to_owned(),
                 version,
             });
+        }
+        use blimp_learn::files::DigestCheck;
+        let unchecked = version == u64::from(CHECKPOINT_VERSION_UNCHECKED);
+        match digest {
+            DigestCheck::Valid if !unchecked => {}
+            DigestCheck::Missing if unchecked => {}
+            _ => return Err(CheckpointError::Tampered { path }),
         }
         let checkpoint: Checkpoint = serde_json::from_value(value).map_err(damaged)?;
         let settings = |source: blimp_core::FieldError| CheckpointError::Settings {
@@ -218,10 +245,11 @@ impl Checkpoint {
     /// Write the checkpoint to `path` atomically: a reader sees the previous
     /// checkpoint or this one, never a part of either.
     pub fn save(&self, path: &Path) -> Result<(), CheckpointError> {
-        let bytes = serde_json::to_vec(self).map_err(|source| CheckpointError::Encode {
+        let value = serde_json::to_value(self).map_err(|source| CheckpointError::Encode {
             path: path.to_path_buf(),
             source,
         })?;
+        let bytes = blimp_learn::files::with_digest(&value);
         write_atomically(path, &bytes).map_err(|source| CheckpointError::Write {
             path: path.to_path_buf(),
             source,

@@ -282,25 +282,38 @@ fn a_damaged_checkpoint_is_refused_and_left_untouched() {
     bad_candidates["model"]["gp_q"]["candidates"] = serde_json::json!(1_000_000_000u64);
     let mut other_version: serde_json::Value = serde_json::from_slice(&good).expect("json");
     other_version["version"] = serde_json::json!(99);
+    // Edited and sealed again (a digest of the edit), so that the checks
+    // behind the digest are what refuses them.
+    let sealed = |value: &serde_json::Value| {
+        let mut value = value.clone();
+        if let Some(object) = value.as_object_mut() {
+            object.remove(blimp_learn::files::DIGEST_FIELD);
+        }
+        blimp_learn::files::with_digest(&value)
+    };
     type Expected = fn(&CheckpointError) -> bool;
     let cases: Vec<(Vec<u8>, Expected)> = vec![
         (truncated.to_vec(), |e| {
             matches!(e, CheckpointError::Damaged { .. })
         }),
-        (serde_json::to_vec(&bad_settings).expect("json"), |e| {
+        (sealed(&bad_settings), |e| {
             matches!(e, CheckpointError::ModelSettings { .. })
         }),
-        (serde_json::to_vec(&bad_epsilon).expect("json"), |e| {
+        (sealed(&bad_epsilon), |e| {
             matches!(e, CheckpointError::Settings { .. })
         }),
-        (serde_json::to_vec(&bad_time).expect("json"), |e| {
+        (sealed(&bad_time), |e| {
             matches!(e, CheckpointError::Settings { .. })
         }),
-        (serde_json::to_vec(&bad_candidates).expect("json"), |e| {
+        (sealed(&bad_candidates), |e| {
             matches!(e, CheckpointError::ModelSettings { .. })
         }),
-        (serde_json::to_vec(&other_version).expect("json"), |e| {
+        (sealed(&other_version), |e| {
             matches!(e, CheckpointError::Version { version: 99, .. })
+        }),
+        // Edited and not sealed again: the digest fails.
+        (serde_json::to_vec(&bad_time).expect("json"), |e| {
+            matches!(e, CheckpointError::Tampered { .. })
         }),
     ];
     for (bytes, expected) in cases {
@@ -315,4 +328,28 @@ fn a_damaged_checkpoint_is_refused_and_left_untouched() {
         Checkpoint::load(&missing),
         Err(CheckpointError::Read { .. })
     ));
+}
+
+#[test]
+fn every_flipped_bit_of_a_checkpoint_is_refused() {
+    let config = Config::default();
+    let dir = fresh_dir("bitflips");
+    let mut env = ScriptedGondola::new(None);
+    let mut pilot = pilot(&config, &dir, 1000.0);
+    fly_pilot(&mut pilot, &mut env, &config, 12.0);
+    pilot.finish(12.0);
+    let path = dir.join("checkpoint.json");
+    let good = std::fs::read(&path).expect("written");
+    assert!(Checkpoint::from_bytes(&good, &path).is_ok());
+    for i in 0..good.len() {
+        for bit in 0..8 {
+            let mut flipped = good.clone();
+            flipped[i] ^= 1 << bit;
+            assert!(
+                Checkpoint::from_bytes(&flipped, &path).is_err(),
+                "bit {bit} of byte {i} of {} flipped and still resumed",
+                good.len()
+            );
+        }
+    }
 }

@@ -264,16 +264,42 @@ fn check(
     Ok(Fields::section("sim").require(field, value, ok, requirement)?)
 }
 
+/// The largest blimp modelled, metres of envelope length (a small airship;
+/// the paper's is 1.8 m): beyond it the added-mass and drag models of a
+/// small prolate envelope indoors are not what this simulates.
+pub const MAX_HULL_LENGTH_M: f64 = 50.0;
+/// The smallest envelope diameter, metres: below a decimetre the envelope
+/// lifts less than any gondola weighs.
+pub const MIN_HULL_DIAMETER_M: f64 = 0.1;
+/// The highest hall, metres (an airship hangar; the paper's hall: 5 m). The
+/// DP and tabular grids span the hall, so this also bounds their memory.
+pub const MAX_CEILING_M: f64 = 100.0;
+/// The most motors modelled (the paper's gondola: 2).
+pub const MAX_MOTORS: u32 = 16;
+/// Sensor rates accepted, readings a second: at least one per second (the
+/// paper's control period) and at most 1000 (a 1 ms tick, below what a
+/// link's round trip allows).
+pub const SENSOR_RATE_HZ: (f64, f64) = (1.0, 1000.0);
+/// The shortest integration step, seconds: 100 us is 1000 steps per reading
+/// at 10 Hz; a shorter step only makes a flight slower (at 1e-9 s a 300 s
+/// flight never ends).
+pub const MIN_INTEGRATION_STEP_S: f64 = 1e-4;
+
 impl SimConfig {
     /// Check every field for physical sense; the first bad field is reported.
     pub fn validate(&self) -> Result<(), SimConfigError> {
         let h = &self.hull;
-        check("hull.length_m", h.length_m, h.length_m > 0.0, "must be > 0")?;
+        check(
+            "hull.length_m",
+            h.length_m,
+            h.length_m > 0.0 && h.length_m <= MAX_HULL_LENGTH_M,
+            "must be in (0, 50] m",
+        )?;
         check(
             "hull.diameter_m",
             h.diameter_m,
-            h.diameter_m > 0.0 && h.diameter_m <= h.length_m,
-            "must be > 0 and at most hull.length_m (a prolate envelope)",
+            h.diameter_m >= MIN_HULL_DIAMETER_M && h.diameter_m <= h.length_m,
+            "must be at least 0.1 m and at most hull.length_m (a prolate envelope)",
         )?;
         check(
             "hull.gondola_drop_m",
@@ -315,8 +341,8 @@ impl SimConfig {
         check(
             "motors.count",
             f64::from(m.count),
-            m.count >= 1,
-            "must be at least 1",
+            (1..=MAX_MOTORS).contains(&m.count),
+            "must be in [1, 16]",
         )?;
         check(
             "motors.max_thrust_per_motor_n",
@@ -374,11 +400,16 @@ impl SimConfig {
         check(
             "hall.ceiling_m",
             self.hall.ceiling_m,
-            self.hall.ceiling_m > hull_height,
-            "must be above the floor by more than the blimp is tall (hull.diameter_m + hull.gondola_drop_m)",
+            self.hall.ceiling_m > hull_height && self.hall.ceiling_m <= MAX_CEILING_M,
+            "must be above the floor by more than the blimp is tall (hull.diameter_m + hull.gondola_drop_m), and at most 100 m",
         )?;
         let s = &self.sensor;
-        check("sensor.rate_hz", s.rate_hz, s.rate_hz > 0.0, "must be > 0")?;
+        check(
+            "sensor.rate_hz",
+            s.rate_hz,
+            (SENSOR_RATE_HZ.0..=SENSOR_RATE_HZ.1).contains(&s.rate_hz),
+            "must be in [1, 1000] readings a second",
+        )?;
         check(
             "sensor.noise_std_m",
             s.noise_std_m,
@@ -420,8 +451,14 @@ impl SimConfig {
         check(
             "integration_step_s",
             self.integration_step_s,
-            self.integration_step_s > 0.0 && self.integration_step_s <= period,
-            "must be > 0 and at most one sensor period (1 / sensor.rate_hz)",
+            self.integration_step_s >= MIN_INTEGRATION_STEP_S && self.integration_step_s <= period,
+            "must be at least 1e-4 s and at most one sensor period (1 / sensor.rate_hz)",
+        )?;
+        check(
+            "motors.lag_s",
+            self.motors.lag_s,
+            self.motors.lag_s >= self.integration_step_s,
+            "must be at least one integration step (integration_step_s), or the rotor integration is unstable",
         )?;
         check(
             "start_height_m",

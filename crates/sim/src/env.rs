@@ -165,6 +165,18 @@ impl Env for SimEnv {
                 terminated |= self.config.terminate_on_collision;
             }
         }
+        let state = run.state;
+        if !(state.height_m.is_finite()
+            && state.velocity_mps.is_finite()
+            && state.rotor_speed.is_finite())
+        {
+            // Stiff settings (huge drag or damping for the step) blow the
+            // integration up; no NaN may leave the simulator.
+            return Err(EnvError::Invalid(format!(
+                "the simulated state is no longer finite at t = {:.3} s (height {}, velocity {}): these settings make the integration unstable; try a smaller sim.integration_step_s or milder hull, motor or gust values",
+                run.t_s, state.height_m, state.velocity_mps
+            )));
+        }
         run.ticks += 1;
         // Re-derive time from the tick count so it does not drift by rounding.
         run.t_s = run.ticks as f64 * self.tick_s;

@@ -33,7 +33,7 @@ mod greedy;
 mod model_file;
 
 pub use config::GpQConfig;
-pub use model_file::{ModelError, ModelFile, MODEL_VERSION};
+pub use model_file::{ModelError, ModelFile, MODEL_VERSION, MODEL_VERSION_UNCHECKED};
 
 /// Where hyperparameter fits run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -6,8 +6,11 @@ use serde::{Deserialize, Serialize};
 
 use super::{GpQ, GpQConfig};
 
-/// Format version of [`ModelFile`].
-pub const MODEL_VERSION: u32 = 1;
+/// Format version of [`ModelFile`] written: 2 carries a SHA-256 of its
+/// content ([`crate::files::DIGEST_FIELD`]), which must match.
+pub const MODEL_VERSION: u32 = 2;
+/// The version before content digests, still read.
+pub const MODEL_VERSION_UNCHECKED: u32 = 1;
 
 /// A learned policy on disk (`model.json`): the GP's samples and
 /// hyperparameters and the settings needed to act like the learner did.
@@ -47,8 +50,14 @@ pub enum ModelError {
         /// What the parser said.
         source: serde_json::Error,
     },
+    /// The file changed since it was written (its content digest fails).
+    #[error("model file {path} is damaged: its content does not match its SHA-256 (a changed byte, or a cut)")]
+    Damaged {
+        /// The file.
+        path: String,
+    },
     /// The file is a model file of another format or version.
-    #[error("model file {path} is `{format}` version {version}; this build reads `{MODEL_FORMAT}` version {MODEL_VERSION}")]
+    #[error("model file {path} is `{format}` version {version}; this build reads `{MODEL_FORMAT}` versions {MODEL_VERSION_UNCHECKED} and {MODEL_VERSION}")]
     Version {
         /// The file.
         path: String,
@@ -111,11 +120,11 @@ impl ModelFile {
             path: path.display().to_string(),
             source,
         };
-        let text = serde_json::to_string(self).map_err(|source| ModelError::Json {
+        let value = serde_json::to_value(self).map_err(|source| ModelError::Json {
             path: path.display().to_string(),
             source,
         })?;
-        crate::files::write_atomically(path, text.as_bytes()).map_err(io)
+        crate::files::write_atomically(path, &crate::files::with_digest(&value)).map_err(io)
     }
 
     /// Check the settings the file carries (named `shown` in errors): the
@@ -148,21 +157,39 @@ impl ModelFile {
     /// Read and check a model file, and rebuild its Q-function.
     pub fn load(path: &std::path::Path) -> Result<(ModelFile, GpQ), ModelError> {
         let shown = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|source| ModelError::Io {
+        let bytes =
+            crate::files::read_capped(path, crate::files::MAX_MODEL_BYTES).map_err(|source| {
+                ModelError::Io {
+                    path: shown.clone(),
+                    source,
+                }
+            })?;
+        ModelFile::from_bytes(&bytes, &shown)
+    }
+
+    /// Check the bytes of a model file (named `shown` in errors) and
+    /// rebuild its Q-function. Never panics, whatever the bytes.
+    pub fn from_bytes(bytes: &[u8], shown: &str) -> Result<(ModelFile, GpQ), ModelError> {
+        let shown = shown.to_owned();
+        let json = |source| ModelError::Json {
             path: shown.clone(),
             source,
-        })?;
-        let file: ModelFile =
-            serde_json::from_slice(&bytes).map_err(|source| ModelError::Json {
-                path: shown.clone(),
-                source,
-            })?;
-        if file.format != MODEL_FORMAT || file.version != MODEL_VERSION {
+        };
+        let (digest, covered) = crate::files::split_digest(bytes);
+        let file: ModelFile = serde_json::from_slice(&covered).map_err(json)?;
+        let known = file.version == MODEL_VERSION || file.version == MODEL_VERSION_UNCHECKED;
+        if file.format != MODEL_FORMAT || !known {
             return Err(ModelError::Version {
                 path: shown,
                 format: file.format,
                 version: file.version,
             });
+        }
+        use crate::files::DigestCheck;
+        match (digest, file.version) {
+            (DigestCheck::Valid, MODEL_VERSION)
+            | (DigestCheck::Missing, MODEL_VERSION_UNCHECKED) => {}
+            _ => return Err(ModelError::Damaged { path: shown }),
         }
         file.check(&shown)?;
         let q =
@@ -216,5 +243,97 @@ mod tests {
             }
         ));
         assert!(error.to_string().contains("m.json"), "{error}");
+    }
+
+    /// A model with a few samples, as written by `save`.
+    fn saved_bytes() -> Vec<u8> {
+        use crate::mc::QFunction as _;
+        let learn = LearnConfig::default();
+        let mut q = GpQ::new(GpQConfig::default(), FitMode::Deterministic, &learn).expect("q");
+        for k in 0..6 {
+            let x = f64::from(k);
+            q.update(&crate::returns::Return {
+                state: [0.3 * x - 0.8, 0.05 * x - 0.1],
+                action: 0.2 * x - 0.5,
+                value: -0.4 * x,
+                t_s: x,
+                bootstrap: None,
+            });
+        }
+        let dir = tempfile::tempdir().expect("a temporary folder");
+        let path = dir.path().join("model.json");
+        ModelFile::of(&q, &learn).save(&path).expect("saved");
+        std::fs::read(&path).expect("read")
+    }
+
+    #[test]
+    fn every_flipped_bit_of_a_model_file_is_refused() {
+        let bytes = saved_bytes();
+        let (file, _) = ModelFile::from_bytes(&bytes, "m.json").expect("the file as written loads");
+        assert_eq!(file.gp.targets.len(), 6);
+        let mut refused = 0;
+        for i in 0..bytes.len() {
+            for bit in 0..8 {
+                let mut flipped = bytes.clone();
+                flipped[i] ^= 1 << bit;
+                assert!(
+                    ModelFile::from_bytes(&flipped, "m.json").is_err(),
+                    "bit {bit} of byte {i} ({:?} in `{}`) flipped and still loaded",
+                    bytes[i] as char,
+                    String::from_utf8_lossy(
+                        &bytes[i.saturating_sub(30)..(i + 10).min(bytes.len())]
+                    )
+                );
+                refused += 1;
+            }
+        }
+        assert_eq!(refused, 8 * bytes.len());
+        // A cut file, too.
+        assert!(ModelFile::from_bytes(&bytes[..bytes.len() - 1], "m.json").is_err());
+    }
+
+    #[test]
+    fn a_damaged_model_says_so_and_names_the_file() {
+        let mut bytes = saved_bytes();
+        // A digit of a sample's target changed, the JSON still valid.
+        let text = String::from_utf8(bytes.clone()).expect("text");
+        let at = text.find("\"targets\":[").expect("targets") + 11;
+        let digit = text[at..]
+            .find(|c: char| c.is_ascii_digit() && c != '0')
+            .expect("a digit")
+            + at;
+        bytes[digit] = if bytes[digit] == b'9' {
+            b'8'
+        } else {
+            bytes[digit] + 1
+        };
+        let e = ModelFile::from_bytes(&bytes, "runs/x/model.json").expect_err("damaged");
+        assert!(matches!(e, ModelError::Damaged { .. }), "{e}");
+        assert!(e.to_string().contains("runs/x/model.json"), "{e}");
+    }
+
+    #[test]
+    fn a_model_from_before_digests_still_loads() {
+        let bytes = saved_bytes();
+        let mut value: serde_json::Value = serde_json::from_slice(&bytes).expect("json");
+        let object = value.as_object_mut().expect("object");
+        object.remove(crate::files::DIGEST_FIELD);
+        object.insert("version".into(), MODEL_VERSION_UNCHECKED.into());
+        let old = serde_json::to_vec(&value).expect("json");
+        assert!(ModelFile::from_bytes(&old, "old.json").is_ok());
+        // But a current file without its digest is refused.
+        object_without_digest_at_version(&bytes, MODEL_VERSION);
+    }
+
+    fn object_without_digest_at_version(bytes: &[u8], version: u32) {
+        let mut value: serde_json::Value = serde_json::from_slice(bytes).expect("json");
+        let object = value.as_object_mut().expect("object");
+        object.remove(crate::files::DIGEST_FIELD);
+        object.insert("version".into(), version.into());
+        let stripped = serde_json::to_vec(&value).expect("json");
+        assert!(matches!(
+            ModelFile::from_bytes(&stripped, "new.json"),
+            Err(ModelError::Damaged { .. })
+        ));
     }
 }

@@ -1,0 +1,149 @@
+//! Every field of the configuration set to extreme values (0, -1, 1e308,
+//! NaN, +-inf, 1e-300, 1e6, 1e-9; for counts 0, 2^63 - 1, 10^9, 10^5): the
+//! loader refuses it with a message naming the field, or the configuration
+//! flies, and then PD^2-T_2 and the GP learner fly it for a few seconds
+//! without a panic, without NaN (a clear error instead), and within a
+//! bounded time. The landed main had 7 panics, 7 aborts (allocations of
+//! 100 GB) and 8 hangs over such values.
+
+use std::sync::mpsc;
+use std::time::Duration;
+
+use blimp_flight::config::Config;
+use blimp_flight::controllers::{BuildContext, ControllerSpec};
+use blimp_flight::tuning::fly_scored;
+use blimp_learn::gp_q::{FitMode, GpQ};
+use blimp_learn::mc::MonteCarloLearner;
+
+/// Every scalar leaf of the configuration, by dotted path.
+fn leaves(prefix: &str, value: &toml::Value, out: &mut Vec<(String, toml::Value)>) {
+    match value {
+        toml::Value::Table(t) => {
+            for (k, v) in t {
+                let path = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                leaves(&path, v, out);
+            }
+        }
+        other => out.push((prefix.to_string(), other.clone())),
+    }
+}
+
+/// Fly PD^2-T_2 and the learner for a few seconds: `Err` with the reason
+/// when a flight produced a non-finite figure without saying why.
+fn smoke(config: &Config) -> Result<(), String> {
+    let seconds = 5.0;
+    let spec: ControllerSpec = "pd2t2".parse().map_err(|e| format!("{e}"))?;
+    let cache = std::env::temp_dir().join("blimp-config-mutations");
+    let finite = |name: &str, r: Result<blimp_flight::metrics::HoldSummary, _>| match r {
+        Ok(s) if !s.rms_error_m.is_finite() => Err(format!("{name}: RMS {}", s.rms_error_m)),
+        // A clear error (an unstable integration, say) is an answer.
+        Ok(_) | Err(_) => Ok(()),
+    };
+    if let Ok(mut pd) = spec.build(BuildContext {
+        config,
+        cache_dir: &cache,
+    }) {
+        finite(
+            "pd2t2",
+            fly_scored(config, pd.as_mut(), seconds, 1, &mut []),
+        )?;
+    }
+    if let Ok(q) = GpQ::new(config.gp.clone(), FitMode::Deterministic, &config.learn) {
+        if let Ok(mut learner) =
+            MonteCarloLearner::new(q, config.learn.clone(), config.epsilon.clone(), 1)
+        {
+            finite(
+                "learner",
+                fly_scored(config, &mut learner, seconds, 1, &mut []),
+            )?;
+        }
+    }
+    Ok(())
+}
+
+#[test]
+fn every_field_at_every_extreme_is_refused_by_name_or_flies() {
+    let value = toml::Value::try_from(Config::default()).expect("the defaults serialise");
+    let mut all = Vec::new();
+    leaves("", &value, &mut all);
+    let floats = [
+        "0.0", "-1.0", "1e308", "nan", "inf", "-inf", "1e-300", "1e6", "1e-9",
+    ];
+    let counts = ["0", "9223372036854775807", "1000000000", "100000"];
+    let (mut refused, mut flown, mut failures) = (0, 0, Vec::new());
+    let started = std::time::Instant::now();
+    for (path, default) in &all {
+        let Some((section, field)) = path.rsplit_once('.') else {
+            continue;
+        };
+        let values: &[&str] = match default {
+            toml::Value::Float(_) => &floats,
+            toml::Value::Integer(_) => &counts,
+            _ => &[],
+        };
+        for v in values {
+            let text = format!("[{section}]\n{field} = {v}\n");
+            let loaded = std::panic::catch_unwind(|| Config::from_toml_str(&text, "mutation"));
+            let config = match loaded {
+                Err(_) => {
+                    failures.push(format!("{path} = {v}: the loader panicked"));
+                    continue;
+                }
+                Ok(Err(e)) => {
+                    let mut message = e.to_string();
+                    let mut cause = std::error::Error::source(&e);
+                    while let Some(c) = cause {
+                        message.push_str(&format!(": {c}"));
+                        cause = c.source();
+                    }
+                    // A field of its own, or (a cross-field rule) of its section.
+                    let named = message.contains(field)
+                        || message.contains(&format!(
+                            "{}.",
+                            section.split('.').next().unwrap_or(section)
+                        ))
+                        || message.contains("TOML");
+                    if !named {
+                        failures.push(format!(
+                            "{path} = {v}: refused without naming it: {message}"
+                        ));
+                    }
+                    refused += 1;
+                    continue;
+                }
+                Ok(Ok(config)) => config,
+            };
+            flown += 1;
+            let (tx, rx) = mpsc::channel();
+            std::thread::spawn(move || {
+                let _ = tx.send(std::panic::catch_unwind(|| smoke(&config)));
+            });
+            // Generous for a debug build on a busy machine; a hang is hours.
+            match rx.recv_timeout(Duration::from_secs(60)) {
+                Ok(Ok(Ok(()))) => {}
+                Ok(Ok(Err(why))) => failures.push(format!("{path} = {v}: {why}")),
+                Ok(Err(_)) => failures.push(format!("{path} = {v}: a flight panicked")),
+                Err(_) => failures.push(format!("{path} = {v}: a 5 s flight took over a minute")),
+            }
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "{} of {} mutations failed:\n{}",
+        failures.len(),
+        refused + flown,
+        failures.join("\n")
+    );
+    assert!(
+        refused > 300 && flown > 100,
+        "{refused} refused, {flown} flown"
+    );
+    eprintln!(
+        "{refused} refused by name, {flown} flown, in {:.1} s",
+        started.elapsed().as_secs_f64()
+    );
+}
