@@ -225,3 +225,75 @@ fn a_link_needs_a_key_that_is_one() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     expect(&["keygen", "--out", key], 64, "never overwritten");
 }
+
+/// The landed `blimp learn` saved nothing on Ctrl-C. Now it stops learning,
+/// writes the model, trace and policy with a summary marked interrupted (no
+/// hold is flown), and exits 130.
+#[test]
+fn learn_stopped_by_ctrl_c_writes_what_it_learned() {
+    use nix::sys::signal::{kill, Signal};
+    use nix::unistd::Pid;
+    let dir = fresh_dir("exit-learn-signal");
+    common::write_quick_config(&dir);
+    let out = dir.join("run");
+    let child = Command::new(env!("CARGO_BIN_EXE_blimp"))
+        .args([
+            "learn",
+            "--seconds",
+            "20000",
+            "--quiet",
+            "--json",
+            "--config",
+        ])
+        .arg(dir.join("quick.toml"))
+        .arg("--cache")
+        .arg(dir.join("cache"))
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("learn starts");
+    // Past the DP solve (a coarse grid: well under a second), into learning.
+    std::thread::sleep(Duration::from_millis(3000));
+    let pid = Pid::from_raw(i32::try_from(child.id()).expect("a pid fits i32"));
+    kill(pid, Signal::SIGINT).expect("SIGINT sent");
+    let output = child.wait_with_output().expect("it ends");
+    assert_eq!(
+        output.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).expect("summary"))
+            .expect("json");
+    assert_eq!(summary["interrupted"], true, "{summary}");
+    let learned = summary["seconds"].as_f64().expect("seconds");
+    assert!(learned > 0.0 && learned < 20000.0, "{learned}");
+    assert!(
+        summary["hold_rms_error_m"].is_null(),
+        "no hold was flown: {summary}"
+    );
+    assert_eq!(summary["hold_seconds"], 0.0);
+    for file in [
+        "model.json",
+        "trace.csv",
+        "learning_curve.csv",
+        "policy.csv",
+    ] {
+        assert!(out.join(file).exists(), "{file} missing");
+    }
+    // The model it wrote flies.
+    let model = format!("model:{}", out.join("model.json").display());
+    let o = blimp(&[
+        "eval",
+        "--controller",
+        &model,
+        "--seconds",
+        "20",
+        "--seeds",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}

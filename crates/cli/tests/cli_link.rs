@@ -245,6 +245,10 @@ fn a_killed_server_means_failsafe_and_a_checkpoint_and_resume_continues() {
     std::thread::sleep(Duration::from_millis(3300));
     srv.kill().expect("kill");
     let _ = srv.wait();
+    // Killed mid-flight, its truth log still ends in a whole line (the
+    // landed server left a torn one); `truth` parses every row.
+    let rows = truth(&dir.join("truth-1.csv"));
+    assert!(rows.len() > 300, "{} rows before the kill", rows.len());
     let o = flight.join().expect("fly thread");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let summary = json(&out.join("summary.json"));
@@ -800,4 +804,54 @@ fn a_controller_with_another_key_is_not_answered() {
     );
     assert!(count_before(&served, "unauthenticated") >= 10, "{served}");
     assert_eq!(count_before(&served, "session(s)"), 0, "{served}");
+}
+
+/// A full disk at the end of a flight: the landed fly lost everything (no
+/// summary, no trace) when one file could not be written. Now each file is
+/// tried, the summary names the one that failed, and the exit code is 74.
+/// The disk is "full" for one file: `trace.csv` is a link to /dev/full,
+/// where every write fails with ENOSPC.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_full_disk_loses_only_the_file_that_could_not_be_written() {
+    let dir = fresh_dir("link-full");
+    let port = free_port();
+    let srv = server(port, &dir.join("truth.csv"), "1000");
+    let out = dir.join("run");
+    std::fs::create_dir_all(&out).expect("out");
+    std::os::unix::fs::symlink("/dev/full", out.join("trace.csv")).expect("symlink");
+    let o = fly(
+        port,
+        &out,
+        &dir.join("cache"),
+        &["--seconds", "30", "--force"],
+    );
+    terminate(srv);
+    assert_eq!(
+        o.status.code(),
+        Some(74),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("trace.csv") && err.contains("No space left"),
+        "{err}"
+    );
+    for written in [
+        "model.json",
+        "checkpoint.json",
+        "readings.csv",
+        "summary.json",
+        "policy.csv",
+    ] {
+        assert!(out.join(written).exists(), "{written} was not written");
+    }
+    let summary = json(&out.join("summary.json"));
+    let missing = summary["outputs_not_written"].as_array().expect("a list");
+    assert_eq!(missing.len(), 1, "{summary}");
+    assert!(
+        missing[0].as_str().unwrap_or("").starts_with("trace.csv"),
+        "{summary}"
+    );
 }

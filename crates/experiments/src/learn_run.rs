@@ -4,6 +4,7 @@
 //! same over many seeds with their medians.
 
 use std::path::Path;
+use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -14,7 +15,7 @@ use blimp_flight::metrics::HoldSummary;
 use blimp_flight::FlightObserver;
 use blimp_learn::gp_q::{FitMode, FitRecord, GpQ, ModelFile};
 use blimp_learn::mc::{MonteCarloLearner, QFunction};
-use blimp_online::{dp_hold, hold_against_pd2t2, learn_online, Holds, OnlineRun, Schedule};
+use blimp_online::{dp_hold, hold_against_pd2t2, learn_online_until, OnlineRun, Schedule};
 use blimp_plot::{png_and_svg, time_series_with_panel, Panel, Resolution};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -30,7 +31,7 @@ pub const CURVE_EVERY_S: f64 = 30.0;
 
 /// What a learning run is asked to do (checked by the caller: positive,
 /// finite times; a start height the configuration accepts).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct LearnSettings {
     /// Simulated seconds of online learning.
     pub seconds: f64,
@@ -40,6 +41,9 @@ pub struct LearnSettings {
     pub hold_start_m: f64,
     /// Resolution of the PNG figures (each is written as SVG too).
     pub resolution: Resolution,
+    /// Set (by Ctrl-C or SIGTERM) to end the learning early: the run then
+    /// writes what it learned, without the hold, marked interrupted.
+    pub stop: Option<Arc<AtomicBool>>,
 }
 
 /// `summary.json` of one learning run.
@@ -97,6 +101,10 @@ pub struct LearnSummary {
     pub fits: Vec<FitRecord>,
     /// Wall time of the run, seconds.
     pub wall_seconds: f64,
+    /// Whether learning was stopped early (Ctrl-C, SIGTERM): `seconds` is
+    /// then the time learned and no hold was flown (its figures are null).
+    #[serde(default)]
+    pub interrupted: bool,
 }
 
 /// One learning run and its hold; writes `trace.csv`, `learning_curve.csv`,
@@ -106,7 +114,7 @@ pub fn run_one(
     config: &Config,
     dp: &Arc<DpPolicy>,
     reference: &[f64],
-    settings: LearnSettings,
+    settings: &LearnSettings,
     seed: u64,
     out: &Path,
     watchers: &mut [&mut dyn FlightObserver],
@@ -118,7 +126,7 @@ pub fn run_one(
         .map(|k| f64::from(k) * CURVE_EVERY_S)
         .take_while(|t| *t < settings.seconds)
         .collect();
-    let run = learn_online(
+    let run = learn_online_until(
         config,
         learner,
         reference,
@@ -129,6 +137,10 @@ pub fn run_one(
             keep_truth: true,
         },
         watchers,
+        settings
+            .stop
+            .clone()
+            .unwrap_or_else(|| Arc::new(AtomicBool::new(false))),
     )?;
     let OnlineRun {
         mut learner,
@@ -136,32 +148,42 @@ pub fn run_one(
         curve: curve_points,
         truth,
         collisions,
+        learned_s,
+        interrupted,
     } = run;
     let truth = truth.unwrap_or_default();
     let final_error = curve_points.last().map_or(f64::NAN, |p| p.policy_error);
     let decision_ms: Vec<f64> = decisions.iter().map(|d| d.choose_s * 1e3).collect();
     learner.freeze();
-    let holds = hold_against_pd2t2(
-        config,
-        &mut learner,
-        settings.hold_start_m,
-        settings.hold_seconds,
-        seed,
-    )?;
-    let ratio = holds.ratio();
-    let dp_summary = dp_hold(
-        config,
-        dp,
-        settings.hold_start_m,
-        settings.hold_seconds,
-        seed,
-    )?;
-    let Holds {
-        learned: hold_summary,
-        learned_log: hold_log,
-        pd2t2: pd_summary,
-        pd2t2_log: pd_log,
-    } = holds;
+    // A stopped run flies no hold: what was learned is written at once.
+    let holds = if interrupted {
+        None
+    } else {
+        let holds = hold_against_pd2t2(
+            config,
+            &mut learner,
+            settings.hold_start_m,
+            settings.hold_seconds,
+            seed,
+        )?;
+        let dp_summary = dp_hold(
+            config,
+            dp,
+            settings.hold_start_m,
+            settings.hold_seconds,
+            seed,
+        )?;
+        Some((holds, dp_summary))
+    };
+    let ratio = holds.as_ref().map_or(f64::NAN, |(h, _)| h.ratio());
+    let (hold_summary, pd_summary, dp_summary) = holds.as_ref().map_or(
+        (
+            HoldSummary::not_flown(),
+            HoldSummary::not_flown(),
+            HoldSummary::not_flown(),
+        ),
+        |(h, dp)| (h.learned, h.pd2t2, *dp),
+    );
 
     write_trace(&out.join("trace.csv"), &decisions, &truth)?;
     let curve_path = out.join("learning_curve.csv");
@@ -208,43 +230,49 @@ pub fn run_one(
             )
         },
     )?;
-    let hold_heights = [
-        height_series(&hold_log, "learned"),
-        height_series(&pd_log, PD2T2_FIGURE_LABEL),
-    ];
-    let hold_commands = commands_beside_pd2t2(&hold_log, "learned", &pd_log);
-    let hold_title = format!(
+    if let Some((holds, _)) = &holds {
+        let hold_heights = [
+            height_series(&holds.learned_log, "learned"),
+            height_series(&holds.pd2t2_log, PD2T2_FIGURE_LABEL),
+        ];
+        let hold_commands = commands_beside_pd2t2(&holds.learned_log, "learned", &holds.pd2t2_log);
+        let hold_title = format!(
         "Hold: frozen learned policy vs {PD2T2_FIGURE_LABEL}, same disturbances (paper, Fig. 6)"
     );
-    png_and_svg(
-        &out.join("hold"),
-        settings.resolution,
-        |path, resolution| {
-            time_series_with_panel(
-                path,
-                resolution,
-                &hold_title,
-                Panel {
-                    y_label: "height (m)",
-                    series: &hold_heights,
-                    reference: target,
-                },
-                Panel {
-                    y_label: "command",
-                    series: &hold_commands,
-                    reference: None,
-                },
-            )
-        },
-    )?;
+        png_and_svg(
+            &out.join("hold"),
+            settings.resolution,
+            |path, resolution| {
+                time_series_with_panel(
+                    path,
+                    resolution,
+                    &hold_title,
+                    Panel {
+                        y_label: "height (m)",
+                        series: &hold_heights,
+                        reference: target,
+                    },
+                    Panel {
+                        y_label: "command",
+                        series: &hold_commands,
+                        reference: None,
+                    },
+                )
+            },
+        )?;
+    }
 
     let summary = LearnSummary {
-        seconds: settings.seconds,
+        seconds: learned_s,
         seed,
         samples: learner.q().samples(),
         returns: learner.returns(),
         collisions,
-        hold_seconds: settings.hold_seconds,
+        hold_seconds: if interrupted {
+            0.0
+        } else {
+            settings.hold_seconds
+        },
         hold_start_m: settings.hold_start_m,
         hold_rms_error_m: hold_summary.rms_error_m,
         hold_collisions: hold_summary.collisions,
@@ -264,6 +292,7 @@ pub fn run_one(
         hyperparameters: HyperparameterSummary::of(&learner),
         fits: learner.q().fits().to_vec(),
         wall_seconds: wall.elapsed().as_secs_f64(),
+        interrupted,
     };
     let path = out.join("summary.json");
     std::fs::write(&path, serde_json::to_string_pretty(&summary)? + "\n")
@@ -344,7 +373,7 @@ pub fn study(
     config: &Config,
     dp: &Arc<DpPolicy>,
     reference: &[f64],
-    settings: LearnSettings,
+    settings: &LearnSettings,
     seeds: &[u64],
     out: &Path,
 ) -> anyhow::Result<SeedStudy> {

@@ -31,6 +31,7 @@
 pub mod config;
 pub mod controllers;
 mod flight_loop;
+pub mod interrupt;
 pub mod metrics;
 pub mod presets;
 pub mod stats;

@@ -50,6 +50,21 @@ pub struct HoldSummary {
     pub mean_abs_action: f64,
 }
 
+impl HoldSummary {
+    /// The figures of a hold that was not flown (the run was stopped
+    /// first): every RMS and mean not a number (null in JSON), no contact.
+    pub fn not_flown() -> HoldSummary {
+        HoldSummary {
+            rms_error_m: f64::NAN,
+            rms_error_settled_m: f64::NAN,
+            settling_time_s: None,
+            overshoot_m: f64::NAN,
+            collisions: 0,
+            mean_abs_action: f64::NAN,
+        }
+    }
+}
+
 impl HoldMetrics {
     /// The figures so far.
     pub fn summary(&self) -> HoldSummary {

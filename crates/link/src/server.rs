@@ -127,7 +127,9 @@ pub fn serve(
     env.reset(options.seed)?;
     let mut log = match &options.truth_log {
         Some(path) => {
-            let mut file = std::io::BufWriter::new(std::fs::File::create(path)?);
+            // One write per line: a kill -9 (or a power cut) leaves whole
+            // lines, never a torn last one.
+            let mut file = std::io::LineWriter::new(std::fs::File::create(path)?);
             writeln!(
                 file,
                 "t_s,height_m,velocity_mps,command,failsafe,collisions"

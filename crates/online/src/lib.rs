@@ -50,5 +50,5 @@ pub mod pilot;
 pub use guard::Guarded;
 pub use hold::{dp_hold, hold_against_pd2t2, pd2t2_hold, Holds};
 pub use observers::{CurvePoint, DecisionLog, LearningCurve, TruthLog};
-pub use online::{learn_online, OnlineError, OnlineRun, Schedule};
+pub use online::{learn_online, learn_online_until, OnlineError, OnlineRun, Schedule};
 pub use pilot::{Checkpoint, CheckpointError, Pilot, PilotSettings, FAILSAFE_COMMAND};

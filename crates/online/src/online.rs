@@ -3,9 +3,13 @@
 //! learner flies the simulator through the flight loop while observers record
 //! its decisions, its policy error at checkpoints and (optionally) every tick.
 
-use blimp_core::GroundTruth;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+use blimp_core::{Env as _, GroundTruth};
 use blimp_estimate::{FilterConfigError, KalmanFilter};
 use blimp_flight::config::Config;
+use blimp_flight::interrupt::Interruptible;
 use blimp_flight::{fly, Fanout, FlightError, FlightObserver, FlightPlan};
 use blimp_learn::mc::{Decision, MonteCarloLearner, QFunction};
 use blimp_sim::{SimConfigError, SimEnv};
@@ -42,6 +46,10 @@ pub struct OnlineRun<Q> {
     pub truth: Option<TruthLog>,
     /// Floor or ceiling contacts after lift-off.
     pub collisions: u32,
+    /// Seconds learned: the schedule's, or fewer if it was stopped.
+    pub learned_s: f64,
+    /// Whether it was stopped before the schedule's end.
+    pub interrupted: bool,
 }
 
 /// What one learning flight is asked to do.
@@ -65,10 +73,24 @@ pub struct Schedule<'a> {
 /// observe the flight beside the recorders.
 pub fn learn_online<Q: QFunction>(
     config: &Config,
+    learner: MonteCarloLearner<Q>,
+    reference: &[f64],
+    schedule: Schedule,
+    watchers: &mut [&mut dyn FlightObserver],
+) -> Result<OnlineRun<Q>, OnlineError> {
+    let never = Arc::new(AtomicBool::new(false));
+    learn_online_until(config, learner, reference, schedule, watchers, never)
+}
+
+/// [`learn_online`], ended early once `stop` is set (Ctrl-C): the run then
+/// holds what was learned until then, its `seconds` the time learned.
+pub fn learn_online_until<Q: QFunction>(
+    config: &Config,
     mut learner: MonteCarloLearner<Q>,
     reference: &[f64],
     schedule: Schedule,
     watchers: &mut [&mut dyn FlightObserver],
+    stop: Arc<AtomicBool>,
 ) -> Result<OnlineRun<Q>, OnlineError> {
     let Schedule {
         seconds,
@@ -84,7 +106,7 @@ pub fn learn_online<Q: QFunction>(
     let mut curve = LearningCurve::new(reference, &marks);
     let mut decisions = DecisionLog::default();
     let mut truth = TruthLog::default();
-    let mut env = SimEnv::new(config.sim.clone())?;
+    let mut env = Interruptible::new(SimEnv::new(config.sim.clone())?, stop);
     let mut filter = KalmanFilter::new(config.filter.clone())?;
     let plan = FlightPlan {
         seconds,
@@ -97,9 +119,19 @@ pub fn learn_online<Q: QFunction>(
         observers.push(&mut truth);
     }
     observers.push(&mut watchers);
-    fly(&mut env, &mut filter, &mut learner, &plan, &mut observers)?;
+    let flown = fly(&mut env, &mut filter, &mut learner, &plan, &mut observers)?;
     learner.q_mut().settle();
-    let last = curve.point(seconds, learner.q().samples(), |d, v| learner.greedy(d, v));
+    let interrupted = env.stopped();
+    // An interrupted run ends where it stopped.
+    let learned_s = if interrupted {
+        // Ticks over the rate: 10801 / 10 is 1080.1, where 10801 x 0.1 is not.
+        flown.ticks as f64 / env.spec().tick_s.recip()
+    } else {
+        seconds
+    };
+    let last = curve.point(learned_s, learner.q().samples(), |d, v| {
+        learner.greedy(d, v)
+    });
     let mut points = curve.points;
     points.push(last);
     Ok(OnlineRun {
@@ -108,5 +140,7 @@ pub fn learn_online<Q: QFunction>(
         decisions: decisions.decisions,
         curve: points,
         truth: keep_truth.then_some(truth),
+        learned_s,
+        interrupted,
     })
 }

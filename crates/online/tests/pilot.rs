@@ -353,3 +353,50 @@ fn every_flipped_bit_of_a_checkpoint_is_refused() {
         }
     }
 }
+
+/// A checkpoint of a short flight, made once for the fuzz cases.
+fn checkpoint_bytes() -> &'static [u8] {
+    static BYTES: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+    BYTES.get_or_init(|| {
+        let config = Config::default();
+        let dir = fresh_dir("fuzz");
+        let mut env = ScriptedGondola::new(None);
+        let mut pilot = pilot(&config, &dir, 1000.0);
+        fly_pilot(&mut pilot, &mut env, &config, 12.0);
+        pilot.finish(12.0);
+        std::fs::read(dir.join("checkpoint.json")).expect("written")
+    })
+}
+
+proptest::proptest! {
+    /// Fuzzing the checkpoint loader: arbitrary bytes are answered, and a
+    /// real checkpoint with bytes changed, inserted or cut off is refused.
+    /// `PROPTEST_CASES=N` runs it longer.
+    #[test]
+    fn an_edited_or_arbitrary_checkpoint_is_refused(
+        noise in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..2048),
+        edits in proptest::collection::vec(
+            (proptest::prelude::any::<proptest::sample::Index>(), proptest::prelude::any::<u8>(), 0u8..3),
+            1..5,
+        ),
+    ) {
+        let path = std::path::Path::new("fuzz/checkpoint.json");
+        let _ = Checkpoint::from_bytes(&noise, path);
+        let good = checkpoint_bytes();
+        let mut bytes = good.to_vec();
+        for (at, byte, kind) in &edits {
+            let i = at.index(bytes.len().max(1));
+            match kind {
+                0 if i < bytes.len() => bytes[i] = *byte,
+                1 => bytes.insert(i.min(bytes.len()), *byte),
+                _ => bytes.truncate(i),
+            }
+        }
+        let answer = Checkpoint::from_bytes(&bytes, path);
+        if bytes == good {
+            proptest::prop_assert!(answer.is_ok());
+        } else {
+            proptest::prop_assert!(answer.is_err(), "an edited checkpoint resumed: {:?}", edits);
+        }
+    }
+}

@@ -78,6 +78,8 @@ struct Summary {
     /// rejected as impossible in the hall, restarts.
     filter: FilterStats,
     events: Vec<(f64, String)>,
+    /// Files that could not be written, and why (a full disk, say).
+    outputs_not_written: Vec<String>,
     checkpoints_written: u64,
     checkpoint_errors: Vec<String>,
     decision_p99_ms: f64,
@@ -108,6 +110,45 @@ fn open_gondola(
     Ok((stop, env, filter))
 }
 
+/// The files a flight writes at its end, each tried whatever happened to
+/// the others: on a full disk the model (written first) may still land,
+/// and the summary says which files did not.
+#[derive(Default)]
+struct Outputs {
+    failed: Vec<(String, anyhow::Error)>,
+}
+
+impl Outputs {
+    fn write(&mut self, name: &str, write: impl FnOnce() -> anyhow::Result<()>) {
+        if let Err(e) = write() {
+            self.failed.push((name.to_string(), e));
+        }
+    }
+
+    /// `name: why` for each file not written, for the summary.
+    fn not_written(&self) -> Vec<String> {
+        self.failed
+            .iter()
+            .map(|(name, e)| format!("{name}: {e:#}"))
+            .collect()
+    }
+
+    /// `Err` naming every file not written (its cause an I/O error, so the
+    /// exit code says so), or `Ok`.
+    fn finish(mut self, out: &Path) -> anyhow::Result<()> {
+        if self.failed.is_empty() {
+            return Ok(());
+        }
+        let names: Vec<String> = self.failed.iter().map(|(n, _)| n.clone()).collect();
+        let (_, first) = self.failed.remove(0);
+        Err(first.context(format!(
+            "the flight ended but {} could not be written in {} (the rest was)",
+            names.join(", "),
+            out.display()
+        )))
+    }
+}
+
 /// `--controller`'s default: the GP learner, learning online.
 const LEARNER: &str = "learner";
 
@@ -123,6 +164,8 @@ struct FixedSummary {
     /// What the filter did with the readings.
     filter: FilterStats,
     events: Vec<(f64, String)>,
+    /// Files that could not be written, and why (a full disk, say).
+    outputs_not_written: Vec<String>,
     /// RMS of the estimated height's error over the flight after the first
     /// 60 s (the settled hold; hardware has no true height), metres.
     settled_rms_error_estimated_m: Option<f64>,
@@ -182,7 +225,10 @@ fn fly_fixed(
     let stopped = stop.load(Ordering::Relaxed);
     let seconds_flown = flown.ticks as f64 * env.spec().tick_s;
     let target_m = config.flight.target_m;
-    write_readings(&out.join("readings.csv"), &ticks)?;
+    let mut outputs = Outputs::default();
+    outputs.write("readings.csv", || {
+        write_readings(&out.join("readings.csv"), &ticks)
+    });
     // The figure writes PD^2-T_2 with its glyphs, as every figure does.
     let shown = if args.controller == "pd2t2" {
         blimp_experiments::outputs::PD2T2_FIGURE_LABEL
@@ -190,14 +236,16 @@ fn fly_fixed(
         args.controller.as_str()
     };
     let title = format!("Flying {address} with {shown} (estimated height)");
-    estimated_altitude_plot(
-        &out.join("altitude"),
-        resolution,
-        &title,
-        &ticks,
-        &[],
-        target_m,
-    )?;
+    outputs.write("altitude.png/.svg", || {
+        estimated_altitude_plot(
+            &out.join("altitude"),
+            resolution,
+            &title,
+            &ticks,
+            &[],
+            target_m,
+        )
+    });
     let settled: Vec<f64> = ticks
         .ticks
         .iter()
@@ -213,14 +261,18 @@ fn fly_fixed(
         link_health: env.link_health().clone(),
         filter: filter.stats(),
         events: controller.events().to_vec(),
+        outputs_not_written: outputs.not_written(),
         settled_rms_error_estimated_m: (!settled.is_empty())
             .then(|| (settled.iter().sum::<f64>() / settled.len() as f64).sqrt()),
         wall_seconds: wall.elapsed().as_secs_f64(),
     };
     let text = serde_json::to_string_pretty(&summary)?;
     let path = out.join("summary.json");
-    std::fs::write(&path, text.clone() + "\n")
-        .with_context(|| format!("cannot write {}", path.display()))?;
+    outputs.write("summary.json", || {
+        std::fs::write(&path, text.clone() + "\n")
+            .with_context(|| format!("cannot write {}", path.display()))
+    });
+    outputs.finish(&out)?;
     if args.json {
         println!("{text}");
     } else {
@@ -428,19 +480,31 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         policy_error_against(&dp_reference(&dp), |d, v| pilot.learner().greedy(d, v));
     let learner = pilot.learner();
     let target_m = config.flight.target_m;
-    ModelFile::of(learner.q(), learner.config()).save(&out.join("model.json"))?;
-    write_decisions(&out.join("trace.csv"), &decisions.decisions)?;
-    write_readings(&out.join("readings.csv"), &ticks)?;
-    write_policy(&out, resolution, learner, &dp, config.flight.target_m)?;
+    // What was learned first: it is what a full disk must not take.
+    let mut outputs = Outputs::default();
+    outputs.write("model.json", || {
+        Ok(ModelFile::of(learner.q(), learner.config()).save(&out.join("model.json"))?)
+    });
+    outputs.write("trace.csv", || {
+        write_decisions(&out.join("trace.csv"), &decisions.decisions)
+    });
+    outputs.write("readings.csv", || {
+        write_readings(&out.join("readings.csv"), &ticks)
+    });
+    outputs.write("policy.csv/.png/.svg", || {
+        write_policy(&out, resolution, learner, &dp, config.flight.target_m)
+    });
     let title = format!("Flying {address} (estimated height; learning, then hold)");
-    estimated_altitude_plot(
-        &out.join("altitude"),
-        resolution,
-        &title,
-        &ticks,
-        &decisions.decisions,
-        target_m,
-    )?;
+    outputs.write("altitude.png/.svg", || {
+        estimated_altitude_plot(
+            &out.join("altitude"),
+            resolution,
+            &title,
+            &ticks,
+            &decisions.decisions,
+            target_m,
+        )
+    });
     let hold: Vec<f64> = ticks
         .ticks
         .iter()
@@ -466,6 +530,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         link_health: env.link_health().clone(),
         filter: filter.stats(),
         events: pilot.events().to_vec(),
+        outputs_not_written: outputs.not_written(),
         checkpoints_written: pilot.checkpoints_written(),
         checkpoint_errors: pilot.checkpoint_errors().to_vec(),
         decision_p99_ms: percentile(&decision_ms, 0.99),
@@ -476,10 +541,14 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         wall_seconds: wall.elapsed().as_secs_f64(),
     };
     let path = out.join("summary.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&summary)? + "\n")
-        .with_context(|| format!("cannot write {}", path.display()))?;
+    let text = serde_json::to_string_pretty(&summary)?;
+    outputs.write("summary.json", || {
+        std::fs::write(&path, text.clone() + "\n")
+            .with_context(|| format!("cannot write {}", path.display()))
+    });
+    outputs.finish(&out)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
+        println!("{text}");
         return Ok(super::signals::exit_code());
     }
     println!(

@@ -54,25 +54,35 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
         hold_seconds: args.hold_seconds,
         hold_start_m: args.hold_start,
         resolution: args.figures.resolution()?,
+        // Ctrl-C or SIGTERM ends the learning early; what was learned is written.
+        stop: Some(super::signals::stop_flag()?),
     };
     if args.seeds > 1 {
         let seeds: Vec<u64> = (args.seed..=last_seed).collect();
-        let report = study(&config, &dp, &reference, settings, &seeds, &out)?;
+        let report = study(&config, &dp, &reference, &settings, &seeds, &out)?;
         if args.json {
             println!("{}", serde_json::to_string_pretty(&report)?);
         } else {
             print_study(&report, &out);
         }
-        return Ok(ExitCode::SUCCESS);
+        return Ok(super::signals::exit_code());
     }
     let summary = if args.quiet {
-        run_one(&config, &dp, &reference, settings, args.seed, &out, &mut [])?
+        run_one(
+            &config,
+            &dp,
+            &reference,
+            &settings,
+            args.seed,
+            &out,
+            &mut [],
+        )?
     } else if args.tui {
         let title = format!("blimp learn, seed {}", args.seed);
         let mut view = blimp_view::LiveView::start(title, config.flight.target_m)?;
         let watchers: &mut [&mut dyn FlightObserver] = &mut [&mut view];
         run_one(
-            &config, &dp, &reference, settings, args.seed, &out, watchers,
+            &config, &dp, &reference, &settings, args.seed, &out, watchers,
         )?
         // The view leaves the terminal when dropped, before the summary is printed.
     } else {
@@ -81,7 +91,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
             &config,
             &dp,
             &reference,
-            settings,
+            &settings,
             args.seed,
             &out,
             &mut [&mut bar],
@@ -94,7 +104,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
     } else {
         print_summary(&summary, &out);
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(super::signals::exit_code())
 }
 
 /// A seed study for people: the medians, then a line per seed.
@@ -130,6 +140,18 @@ fn print_study(report: &SeedStudy, out: &std::path::Path) {
 }
 
 fn print_summary(summary: &LearnSummary, out: &std::path::Path) {
+    if summary.interrupted {
+        println!(
+            "stopped after learning {:.0} s (seed {}): {} samples, {} collisions, policy error vs DP {:.1}; no hold flown; wrote the model, trace and policy to {}",
+            summary.seconds,
+            summary.seed,
+            summary.samples,
+            summary.collisions,
+            summary.policy_error_vs_dp,
+            out.display()
+        );
+        return;
+    }
     println!(
         "learned {:.0} s (seed {}): {} samples, {} collisions, policy error vs DP {:.1}; hold RMS {:.3} m vs PD^2-T_2 {:.3} m ({:.2}x) and DP {:.3} m ({:.2}x), {} hold collisions; decision p99 {:.2} ms; wrote {}",
         summary.seconds,
