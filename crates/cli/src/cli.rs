@@ -177,6 +177,9 @@ pub enum ExperimentName {
     Variants,
     /// Learning on through a payload step and a lift drift after 300 s, vs PD^2-T_2.
     Adapt,
+    /// The fault campaign: learning and holding through sensor faults, a
+    /// payload step, a lift drift and 3x gusts (`--runs 1000` for the full one).
+    Faults,
     /// All of them, and report.md.
     All,
 }

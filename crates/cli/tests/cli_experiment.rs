@@ -8,9 +8,11 @@ use std::path::Path;
 
 use common::{blimp, fresh_dir, write_quick_config};
 
-const FIGURES: [&str; 7] = ["fig2", "fig3", "fig4", "fig5", "fig6", "parity", "variants"];
+const FIGURES: [&str; 8] = [
+    "fig2", "fig3", "fig4", "fig5", "fig6", "parity", "variants", "faults",
+];
 /// Experiments with a table but no drawing.
-const UNDRAWN: [&str; 1] = ["variants"];
+const UNDRAWN: [&str; 2] = ["variants", "faults"];
 
 fn quick(dir: &Path, name: &str) {
     let o = blimp(&[

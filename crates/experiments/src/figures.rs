@@ -44,6 +44,9 @@ pub enum Figure {
     Variants,
     /// Learning on through a change of payload or lift (not in the paper).
     Adapt,
+    /// Learning and holding through sensor faults, a payload step, a lift
+    /// drift and strong gusts (not in the paper).
+    Faults,
 }
 
 /// Confidence level of the bands and intervals.

@@ -29,6 +29,7 @@
 
 pub mod bench;
 pub mod beyond;
+pub mod faults;
 pub mod figures;
 pub mod learn_run;
 pub mod order;

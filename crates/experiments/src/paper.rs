@@ -193,7 +193,7 @@ pub struct Done {
 }
 
 /// Every figure in [`Figure`] order, for `all`.
-pub const ALL: [Figure; 8] = [
+pub const ALL: [Figure; 9] = [
     Figure::Fig2,
     Figure::Fig3,
     Figure::Fig4,
@@ -202,6 +202,7 @@ pub const ALL: [Figure; 8] = [
     Figure::Parity,
     Figure::Variants,
     Figure::Adapt,
+    Figure::Faults,
 ];
 
 /// The figures `experiment all` also shows for the default learner.
@@ -261,6 +262,7 @@ fn run_figures(
             Figure::Parity => beyond::parity(&context)?,
             Figure::Variants => beyond::variants(&context)?,
             Figure::Adapt => beyond::adapt(&context)?,
+            Figure::Faults => crate::faults::faults(&context)?,
         };
         let wall_s = wall.elapsed().as_secs_f64();
         write_outcome(out, &outcome, wall_s)?;

@@ -34,6 +34,10 @@ const TITLES: &[(&str, &str)] = &[
         "adapt",
         "Adaptation: learning on through a change of payload or lift (not in the paper)",
     ),
+    (
+        "faults",
+        "The fault campaign: sensor faults, a payload step, a drift and 3x gusts at once (not in the paper)",
+    ),
 ];
 
 fn title(name: &str) -> &str {

@@ -611,6 +611,91 @@ pub enum FigureResult {
     Variants(FigureData<VariantRow, VariantsSummary>),
     /// Learning on through a change of payload or lift.
     Adapt(FigureData<AdaptRow, AdaptSummary>),
+    /// Learning and holding through faults.
+    Faults(FigureData<FaultRow, FaultsSummary>),
+}
+
+/// One run of the fault campaign.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FaultRow {
+    /// The seed (of the disturbances, the exploration and the fault plan).
+    pub seed: u64,
+    /// Sensor faults injected.
+    pub sensor_faults: usize,
+    /// Contacts with floor or ceiling while learning.
+    pub collisions_learning: u32,
+    /// Contacts in the learned hold.
+    pub collisions_hold: u32,
+    /// Contacts in PD^2-T_2's hold.
+    pub pd2t2_collisions_hold: u32,
+    /// RMS error of the learned hold, metres.
+    pub learned_rms_m: f64,
+    /// RMS error of PD^2-T_2's hold through the same faults, metres.
+    pub pd2t2_rms_m: f64,
+    /// Their ratio.
+    pub ratio_to_pd2t2: f64,
+    /// Whether any decision, learning-curve point or hold figure was not a
+    /// number.
+    pub nan_found: bool,
+}
+
+impl FigureRow for FaultRow {
+    const COLUMNS: &'static [&'static str] = &[
+        "seed",
+        "sensor_faults",
+        "collisions_learning",
+        "collisions_hold",
+        "pd2t2_collisions_hold",
+        "learned_rms_m",
+        "pd2t2_rms_m",
+        "ratio_to_pd2t2",
+        "nan_found",
+    ];
+
+    fn values(&self) -> Vec<f64> {
+        vec![
+            self.seed as f64,
+            self.sensor_faults as f64,
+            f64::from(self.collisions_learning),
+            f64::from(self.collisions_hold),
+            f64::from(self.pd2t2_collisions_hold),
+            self.learned_rms_m,
+            self.pd2t2_rms_m,
+            self.ratio_to_pd2t2,
+            f64::from(u8::from(self.nan_found)),
+        ]
+    }
+}
+
+/// The fault campaign's summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FaultsSummary {
+    /// Runs.
+    pub runs: usize,
+    /// Their seeds.
+    pub seeds: Vec<u64>,
+    /// Learning seconds per run.
+    pub learn_seconds: f64,
+    /// Hold seconds.
+    pub hold_seconds: f64,
+    /// Start of the holds, metres.
+    pub hold_start_m: f64,
+    /// Contacts while learning, over all runs.
+    pub collisions_learning: u32,
+    /// Contacts in the learned holds.
+    pub collisions_hold: u32,
+    /// Contacts in PD^2-T_2's holds.
+    pub pd2t2_collisions_hold: u32,
+    /// Runs in which anything was not a number.
+    pub runs_with_nan: usize,
+    /// Runs whose hold was within 1.2x of PD^2-T_2's.
+    pub runs_within_1_2x: usize,
+    /// Runs whose hold was within 1.5x.
+    pub runs_within_1_5x: usize,
+    /// Median hold ratio to PD^2-T_2.
+    pub median_ratio_to_pd2t2: f64,
+    /// Worst hold ratio (an unscored hold counts as the worst).
+    pub worst_ratio_to_pd2t2: f64,
 }
 
 fn table<R: FigureRow>(rows: &[R]) -> (Vec<String>, Vec<Vec<f64>>) {
@@ -632,6 +717,7 @@ impl FigureResult {
             FigureResult::Parity(f) => table(&f.rows),
             FigureResult::Variants(f) => table(&f.rows),
             FigureResult::Adapt(f) => table(&f.rows),
+            FigureResult::Faults(f) => table(&f.rows),
         }
     }
 
@@ -646,6 +732,7 @@ impl FigureResult {
             FigureResult::Parity(f) => serde_json::to_value(&f.summary),
             FigureResult::Variants(f) => serde_json::to_value(&f.summary),
             FigureResult::Adapt(f) => serde_json::to_value(&f.summary),
+            FigureResult::Faults(f) => serde_json::to_value(&f.summary),
         }
     }
 }

@@ -185,7 +185,39 @@ pub struct PayloadStep {
     pub delta_lift_n: f64,
 }
 
-/// Slow changes of the static lift over a flight.
+/// What goes wrong with the range sensor during a [`SensorFault`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SensorFaultKind {
+    /// Every reading is a spike anywhere in the sensor's range (a burst of
+    /// multipath echoes off a moving object).
+    Spikes,
+    /// No echo at all (the sensor blinded, or its cable loose).
+    Dropout,
+    /// The last reading before the fault, repeated (a hung sensor board).
+    Stuck,
+}
+
+/// A sensor fault over a stretch of a flight (the fault campaign's).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorFault {
+    /// When it starts, seconds since reset.
+    pub t_s: f64,
+    /// How long it lasts, seconds.
+    pub duration_s: f64,
+    /// What happens.
+    pub kind: SensorFaultKind,
+}
+
+impl SensorFault {
+    /// Whether it is under way at `t_s`.
+    pub fn active_at(&self, t_s: f64) -> bool {
+        t_s >= self.t_s && t_s < self.t_s + self.duration_s
+    }
+}
+
+/// Slow changes of the static lift over a flight, and injected faults.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
 pub struct ScenarioConfig {
@@ -194,6 +226,9 @@ pub struct ScenarioConfig {
     pub lift_drift_n_per_s: f64,
     /// Step changes of payload. None by default.
     pub payload_steps: Vec<PayloadStep>,
+    /// Sensor faults (spike bursts, dropouts, a stuck reading) by time. None
+    /// by default; `blimp experiment faults` injects them.
+    pub sensor_faults: Vec<SensorFault>,
 }
 
 /// The flight space.
@@ -394,6 +429,20 @@ impl SimConfig {
                 step.delta_lift_n,
                 true,
                 "must be finite",
+            )?;
+        }
+        for fault in &self.scenario.sensor_faults {
+            check(
+                "scenario.sensor_faults.t_s",
+                fault.t_s,
+                fault.t_s >= 0.0,
+                "must be >= 0",
+            )?;
+            check(
+                "scenario.sensor_faults.duration_s",
+                fault.duration_s,
+                fault.duration_s > 0.0 && fault.duration_s <= 600.0,
+                "must be in (0, 600] s",
             )?;
         }
         let hull_height = h.diameter_m + h.gondola_drop_m;

@@ -106,6 +106,7 @@ mod tests {
                 t_s: 10.0,
                 delta_lift_n: -0.002,
             }],
+            sensor_faults: Vec::new(),
         };
         assert_eq!(net_lift_n(0.001, &scenario, 0.0), 0.001);
         assert!((net_lift_n(0.001, &scenario, 20.0) - (0.001 - 2e-4 - 0.002)).abs() < 1e-15);

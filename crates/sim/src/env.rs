@@ -5,7 +5,7 @@ use blimp_core::{
 };
 use rand_pcg::Pcg64;
 
-use crate::config::SimConfig;
+use crate::config::{SensorFaultKind, SimConfig};
 use crate::disturbance::{net_lift_n, Gust};
 use crate::plant::{Collision, ExternalForces, Plant, PlantState, LIFT_OFF_HEIGHT_M};
 use crate::sensor::Ultrasound;
@@ -15,6 +15,7 @@ use crate::SimConfigError;
 /// source (say a higher spike rate) leaves the others' draws as they were.
 const GUST_STREAM: u128 = 1;
 const SENSOR_STREAM: u128 = 2;
+const FAULT_STREAM: u128 = 3;
 
 fn stream(seed: u64, id: u128) -> Pcg64 {
     // PCG streams differ by their increment; the state is the seed spread over 128 bits.
@@ -53,6 +54,11 @@ struct Run {
     lifted_off: bool,
     collisions: Vec<Collision>,
     last_command: f64,
+    /// Draws of injected spike bursts (their own stream: a fault schedule
+    /// leaves the sensor's own noise as it was).
+    fault_rng: Pcg64,
+    /// The last reading the sensor gave, for a stuck fault to repeat.
+    last_range_m: Option<f64>,
 }
 
 impl SimEnv {
@@ -117,6 +123,7 @@ impl Env for SimEnv {
             t_s: 0.0,
             range_m: sensor.measure(height_m),
         };
+        let last_range_m = first.range_m;
         self.run = Some(Run {
             t_s: 0.0,
             ticks: 0,
@@ -130,6 +137,8 @@ impl Env for SimEnv {
             lifted_off: height_m > LIFT_OFF_HEIGHT_M,
             collisions: Vec::new(),
             last_command: 0.0,
+            fault_rng: stream(seed, FAULT_STREAM),
+            last_range_m,
         });
         Ok(Observation {
             readings: vec![first],
@@ -180,9 +189,30 @@ impl Env for SimEnv {
         run.ticks += 1;
         // Re-derive time from the tick count so it does not drift by rounding.
         run.t_s = run.ticks as f64 * self.tick_s;
+        let measured = run.sensor.measure(run.state.height_m);
+        let fault = self
+            .config
+            .scenario
+            .sensor_faults
+            .iter()
+            .find(|f| f.active_at(run.t_s))
+            .map(|f| f.kind);
+        let range_m = match fault {
+            None => {
+                run.last_range_m = measured;
+                measured
+            }
+            Some(SensorFaultKind::Dropout) => None,
+            Some(SensorFaultKind::Stuck) => run.last_range_m,
+            Some(SensorFaultKind::Spikes) => {
+                let s = &self.config.sensor;
+                let at: f64 = rand::Rng::gen(&mut run.fault_rng);
+                Some(s.min_range_m + at * (s.max_range_m - s.min_range_m))
+            }
+        };
         let reading = RangeReading {
             t_s: run.t_s,
-            range_m: run.sensor.measure(run.state.height_m),
+            range_m,
         };
         Ok(Step {
             observation: Observation {

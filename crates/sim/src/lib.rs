@@ -36,5 +36,5 @@ pub mod motor;
 pub mod plant;
 pub mod sensor;
 
-pub use config::{SimConfig, SimConfigError};
+pub use config::{SensorFault, SensorFaultKind, SimConfig, SimConfigError};
 pub use env::SimEnv;

@@ -34,6 +34,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
         ExperimentName::Parity => vec![Figure::Parity],
         ExperimentName::Variants => vec![Figure::Variants],
         ExperimentName::Adapt => vec![Figure::Adapt],
+        ExperimentName::Faults => vec![Figure::Faults],
     };
     let out = super::output_folder("experiment", &args.output)?;
     let settings = ExperimentSettings {
