@@ -22,6 +22,14 @@ pub struct FilterConfig {
     pub gate_sigma: f64,
     /// After this many consecutive rejections the filter re-initialises at the reading.
     pub reinit_after_rejections: u32,
+    /// Rejected readings count towards a restart only while each is within
+    /// this speed (times the time since the one before, plus 4 standard
+    /// deviations of the range noise) of the one before, m/s: a real jump
+    /// of the floor (a table under the blimp) gives such a run, a burst of
+    /// spikes (readings anywhere in the sensor's range) does not, and the
+    /// filter must not restart at a spike. 1.5 m/s is several times the
+    /// blimp's fastest vertical speed.
+    pub reinit_max_speed_mps: f64,
     /// Velocity uncertainty at initialisation, m/s (the blimp may be drifting).
     pub initial_velocity_std_mps: f64,
 }
@@ -34,6 +42,7 @@ impl Default for FilterConfig {
             range_resolution_m: 0.01,
             gate_sigma: 4.0,
             reinit_after_rejections: 5,
+            reinit_max_speed_mps: 1.5,
             initial_velocity_std_mps: 0.3,
         }
     }
@@ -51,7 +60,7 @@ pub enum FilterConfigError {
 impl FilterConfig {
     /// Check every field.
     pub fn validate(&self) -> Result<(), FilterConfigError> {
-        let checks: [(&'static str, f64, bool, &'static str); 6] = [
+        let checks: [(&'static str, f64, bool, &'static str); 7] = [
             (
                 "accel_noise_psd_m2_s3",
                 self.accel_noise_psd_m2_s3,
@@ -86,6 +95,12 @@ impl FilterConfig {
                 "initial_velocity_std_mps",
                 self.initial_velocity_std_mps,
                 self.initial_velocity_std_mps > 0.0,
+                "must be > 0",
+            ),
+            (
+                "reinit_max_speed_mps",
+                self.reinit_max_speed_mps,
+                self.reinit_max_speed_mps > 0.0,
                 "must be > 0",
             ),
         ];
@@ -191,6 +206,10 @@ pub struct KalmanFilter {
     t_s: f64,
     initialised: bool,
     consecutive_rejections: u32,
+    /// The last rejected reading of the run `consecutive_rejections` counts
+    /// (time, range), to tell a consistent jump from scattered spikes.
+    #[serde(default)]
+    last_rejected: Option<(f64, f64)>,
     stats: FilterStats,
     /// Readings outside `[lo, hi]` metres are implausible (`None`: no bounds).
     #[serde(default)]
@@ -208,6 +227,7 @@ impl KalmanFilter {
             t_s: 0.0,
             initialised: false,
             consecutive_rejections: 0,
+            last_rejected: None,
             stats: FilterStats::default(),
             plausible_m: None,
         })
@@ -231,6 +251,7 @@ impl KalmanFilter {
         self.t_s = 0.0;
         self.initialised = false;
         self.consecutive_rejections = 0;
+        self.last_rejected = None;
         self.stats = FilterStats::default();
     }
 
@@ -290,6 +311,7 @@ impl KalmanFilter {
         ];
         self.initialised = true;
         self.consecutive_rejections = 0;
+        self.last_rejected = None;
         self.stats.initialisations += 1;
     }
 
@@ -318,7 +340,20 @@ impl KalmanFilter {
         let innovation = z - self.x[0];
         let s = self.p[0][0] + r;
         if innovation * innovation > self.config.gate_sigma.powi(2) * s {
-            self.consecutive_rejections += 1;
+            // A run of rejections restarts the filter only if its readings
+            // agree with each other, as a real jump's do; a reading that
+            // does not continue the run starts a new one.
+            let continues = self.last_rejected.is_some_and(|(t, z0)| {
+                let allowed =
+                    self.config.reinit_max_speed_mps * (reading.t_s - t).abs() + 4.0 * r.sqrt();
+                (z - z0).abs() <= allowed
+            });
+            self.consecutive_rejections = if continues {
+                self.consecutive_rejections.saturating_add(1)
+            } else {
+                1
+            };
+            self.last_rejected = Some((reading.t_s, z));
             if self.consecutive_rejections >= self.config.reinit_after_rejections {
                 self.initialise(z);
                 return ReadingOutcome::Initialised;
@@ -327,6 +362,7 @@ impl KalmanFilter {
             return ReadingOutcome::Gated;
         }
         self.consecutive_rejections = 0;
+        self.last_rejected = None;
         let k = [self.p[0][0] / s, self.p[1][0] / s];
         self.x = [self.x[0] + k[0] * innovation, self.x[1] + k[1] * innovation];
         // Joseph form keeps P symmetric positive definite under rounding.

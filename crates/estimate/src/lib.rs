@@ -11,10 +11,15 @@
 //! * a reading whose innovation exceeds `gate_sigma` standard deviations is a
 //!   spike and is rejected (innovation gating);
 //! * a missing echo gives a predict-only step;
-//! * NaN, infinite and negative readings are rejected;
-//! * after `reinit_after_rejections` consecutive gated readings the filter
-//!   concludes that it, not the sensor, is wrong and re-initialises at the
-//!   reading (a real jump, say after a long dropout, is otherwise never accepted).
+//! * NaN, infinite and negative readings are rejected, and, once the hall is
+//!   known ([`KalmanFilter::set_plausible_range`]), readings outside it;
+//! * after `reinit_after_rejections` consecutive gated readings that agree
+//!   with each other (within `reinit_max_speed_mps`) the filter concludes
+//!   that it, not the sensor, is wrong and re-initialises at the reading (a
+//!   real jump, say after a long dropout, is otherwise never accepted); a
+//!   burst of scattered spikes never restarts it;
+//! * an estimate that drifts out of the hall between readings is not
+//!   trusted until a reading restarts the filter.
 //!
 //! ```
 //! use blimp_core::RangeReading;

@@ -171,6 +171,33 @@ fn an_estimate_that_drifts_out_of_the_hall_is_not_trusted_until_a_reading_restar
     assert!(filter.estimate().initialised);
 }
 
+/// A burst of spikes (readings anywhere in the sensor's range, as multipath
+/// gives) is rejected reading by reading; the landed filter restarted at the
+/// fifth spike, and the learner then acted on a height metres off (the fault
+/// campaign's collisions).
+#[test]
+fn a_burst_of_spikes_never_restarts_the_filter() {
+    let mut filter = KalmanFilter::new(FilterConfig::default()).expect("valid");
+    for k in 0..=20 {
+        filter.process(&reading(0.1 * f64::from(k), 2.0));
+    }
+    let spikes = [4.1, 0.3, 5.5, 1.2, 3.3, 0.05, 4.8, 2.9, 0.7, 5.9, 3.8, 0.2];
+    for (k, z) in spikes.iter().enumerate() {
+        let outcome = filter.process(&reading(2.1 + 0.1 * k as f64, *z));
+        assert_ne!(
+            outcome,
+            ReadingOutcome::Initialised,
+            "restarted at the spike {z}"
+        );
+    }
+    assert!(
+        (filter.estimate().height_m - 2.0).abs() < 0.1,
+        "{:?}",
+        filter.estimate()
+    );
+    assert_eq!(filter.stats().initialisations, 1);
+}
+
 fn default_flight(seed: u64) -> Flight {
     let mut env = SimEnv::new(SimConfig::default()).expect("valid");
     let mut flight = Flight {

@@ -2,8 +2,9 @@
 //! through what goes wrong on a real blimp at once (sensor spike bursts,
 //! dropouts and a stuck reading, a payload step, a lift drift, gusts three
 //! times the default), each followed by a hold against PD^2-T_2 through the
-//! same faults. It counts collisions, any NaN in what the runs produced, and
-//! how many runs learned a hold within the usual bounds.
+//! same faults. It counts collisions, any value that is not a number in what
+//! the runs produced, and how many runs learned a hold within the usual
+//! bounds.
 
 use blimp_flight::config::Config;
 use blimp_flight::presets;
@@ -176,7 +177,7 @@ pub fn faults(ctx: &Context) -> anyhow::Result<Outcome> {
             .unwrap_or(f64::NAN),
     };
     let finding = format!(
-        "{} runs through spike bursts, dropouts, a stuck reading, a payload step, a lift drift and 3x gusts: {} collisions while learning, {} in the learned holds ({} in PD^2-T_2's); {} runs with a NaN; {} within 1.2x and {} within 1.5x of PD^2-T_2 (median {:.2}, worst {:.2})",
+        "{} runs through spike bursts, dropouts, a stuck reading, a payload step, a lift drift and 3x gusts: {} collisions while learning, {} in the learned holds ({} in PD^2-T_2's); {} runs with a value that is not a number; {} within 1.2x and {} within 1.5x of PD^2-T_2 (median {:.2}, worst {:.2})",
         summary.runs,
         summary.collisions_learning,
         summary.collisions_hold,
@@ -190,7 +191,7 @@ pub fn faults(ctx: &Context) -> anyhow::Result<Outcome> {
     Ok(Outcome {
         name: "faults",
         result: FigureResult::Faults(FigureData { rows, summary }),
-        claim: "(not in the paper) A controller that never flies its users into the ceiling: through sensor faults, a payload step, a lift drift and strong gusts at once, no collision and no NaN, and most runs still learn a hold within the usual bounds.",
+        claim: "(not in the paper) A controller that never flies its users into the ceiling: through sensor faults, a payload step, a lift drift and strong gusts at once, no collision and no value that is not a number, and most runs still learn a hold within the usual bounds.",
         finding,
     })
 }
