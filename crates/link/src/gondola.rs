@@ -442,7 +442,7 @@ impl Env for GondolaEnv {
         let tick_s = self.tick_s;
         self.update_health(|h| {
             if h.up && !up {
-                h.outages += 1;
+                h.outages = h.outages.saturating_add(1);
             }
             if !up {
                 h.seconds_lost += tick_s;
@@ -450,8 +450,8 @@ impl Env for GondolaEnv {
             h.up = up;
             h.counters = counters;
             h.too_long = too_long;
-            h.readings += readings.len() as u64;
-            h.deadline_misses += u64::from(late);
+            h.readings = h.readings.saturating_add(readings.len() as u64);
+            h.deadline_misses = h.deadline_misses.saturating_add(u64::from(late));
         });
         if up {
             self.regreeting = false;

@@ -546,7 +546,7 @@ impl LineBuffer {
         for &b in bytes {
             if b == b'\n' {
                 if self.overflowing {
-                    self.too_long += 1;
+                    self.too_long = self.too_long.saturating_add(1);
                 } else {
                     self.pending.push(b);
                     out.push(std::mem::take(&mut self.pending));

@@ -182,13 +182,13 @@ pub fn serve(
             for line in complete.drain(..) {
                 match sessions.accept(&line, from) {
                     Heard::Hello { reply } => {
-                        report.hellos += 1;
+                        report.hellos = report.hellos.saturating_add(1);
                         send(&socket, from, Some(reply));
                     }
                     Heard::Controller(Message::Command { command: c }) => {
                         command = c.clamp(COMMAND_MIN, COMMAND_MAX);
                         last_command_s = sim_s;
-                        report.commands += 1;
+                        report.commands = report.commands.saturating_add(1);
                     }
                     Heard::Controller(Message::Heartbeat) => last_command_s = sim_s,
                     Heard::Controller(_) | Heard::Nothing => {}
@@ -197,7 +197,7 @@ pub fn serve(
         }
         let now_failsafe = sim_s - last_command_s > options.failsafe_timeout_s;
         if now_failsafe && !failsafe && last_command_s.is_finite() {
-            report.failsafe_entries += 1;
+            report.failsafe_entries = report.failsafe_entries.saturating_add(1);
         }
         failsafe = now_failsafe;
         let applied = if failsafe {
