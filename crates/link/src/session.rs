@@ -379,6 +379,18 @@ impl<P: PartialEq + Copy> GondolaSessions<P> {
         }
     }
 
+    /// The gondola hello answering a controller's, sealed with the gondola
+    /// hello key.
+    fn answer(&mut self, key: &LinkKey, nonces: Option<(Nonce, Nonce)>) -> Heard {
+        let message = self.hello(VERSION, nonces);
+        let seq = self.next_seq();
+        let reply = encode_sealed(
+            &Frame { seq, message },
+            &key.hello_key(Direction::ToController),
+        );
+        Heard::Hello { reply }
+    }
+
     /// Bind to a new session (its first confirmed line came from `peer`).
     fn bind(&mut self, keys: Option<SessionKeys>, peer: P) {
         if let Some(old) = self.bound.take() {
@@ -468,16 +480,7 @@ impl<P: PartialEq + Copy> GondolaSessions<P> {
                 bump(&mut self.stray.counters.accepted);
                 if version != VERSION {
                     // Say which version this gondola speaks, so the controller can name both.
-                    let hello = self.hello(VERSION, None);
-                    let seq = self.next_seq();
-                    let reply = encode_sealed(
-                        &Frame {
-                            seq,
-                            message: hello,
-                        },
-                        &key.hello_key(Direction::ToController),
-                    );
-                    return Heard::Hello { reply };
+                    return self.answer(&key, None);
                 }
                 let Ok(gondola) = Nonce::generate() else {
                     // No randomness, no session: the controller retries.
@@ -488,16 +491,7 @@ impl<P: PartialEq + Copy> GondolaSessions<P> {
                 while self.pending.len() > MAX_PENDING {
                     self.pending.pop_front();
                 }
-                let hello = self.hello(VERSION, Some((controller, gondola)));
-                let seq = self.next_seq();
-                let reply = encode_sealed(
-                    &Frame {
-                        seq,
-                        message: hello,
-                    },
-                    &key.hello_key(Direction::ToController),
-                );
-                return Heard::Hello { reply };
+                return self.answer(&key, Some((controller, gondola)));
             }
             self.stray.count_refused(&ParseError::Framing(
                 "a controller hello without a nonce".into(),

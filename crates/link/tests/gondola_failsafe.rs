@@ -2,101 +2,68 @@
 //! in its own failsafe (it applies its failsafe command, not ours) is an
 //! outage, counted and ended when it applies our commands again. The landed
 //! fly recorded `gondola_failsafe: true` and flew on, learning from
-//! commands that were never applied.
+//! commands that were never applied. And a gondola that comes back at
+//! another sensor rate stops the flight with a message.
+
+mod common;
 
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
-use std::time::{Duration, Instant};
 
 use blimp_core::{Env, MotorCommand};
 use blimp_link::auth::LinkKey;
 use blimp_link::protocol::Message;
-use blimp_link::session::{GondolaFacts, GondolaSessions, Heard};
-use blimp_link::{GondolaEnv, LinkConfig, Transport};
+use blimp_link::session::{GondolaFacts, GondolaSessions};
+use blimp_link::{GondolaEnv, LinkConfig};
+use common::{sealed, Script, ScriptedGondola, FACTS, SPEED};
 
-const SPEED: f64 = 50.0;
-
-/// A gondola that streams readings and, once a second of its time, a
-/// status that says failsafe during `failsafe_s`.
-struct ReportingGondola {
-    gondola: GondolaSessions<()>,
-    outbox: Vec<Vec<u8>>,
-    next_reading: Instant,
-    t_ms: u64,
-    failsafe_s: (f64, f64),
+/// A flight's env on a scripted gondola.
+fn env(key: &LinkKey, script: Script) -> GondolaEnv {
+    let config = LinkConfig {
+        speed: SPEED,
+        ..LinkConfig::default()
+    };
+    GondolaEnv::new(
+        Box::new(ScriptedGondola::new(key, script)),
+        config,
+        Some(key.clone()),
+        Arc::new(AtomicBool::new(false)),
+    )
+    .expect("valid settings")
 }
 
-impl Transport for ReportingGondola {
-    fn send(&mut self, line: &[u8]) -> std::io::Result<()> {
-        if let Heard::Hello { reply } = self.gondola.accept(line, ()) {
-            self.outbox.push(reply.into_bytes());
-        }
-        Ok(())
-    }
-
-    fn receive(&mut self, timeout: Duration, out: &mut Vec<Vec<u8>>) -> std::io::Result<()> {
-        out.append(&mut self.outbox);
-        let now = Instant::now();
-        if now < self.next_reading {
-            std::thread::sleep(timeout.min(self.next_reading - now));
-            return Ok(());
-        }
-        self.next_reading += Duration::from_secs_f64(0.1 / SPEED);
-        self.t_ms += 100;
-        let t_s = self.t_ms as f64 / 1000.0;
-        let mut say = |m| {
-            if let Some(line) = self.gondola.seal(m) {
-                out.push(line.into_bytes());
-            }
-        };
-        say(Message::Range {
-            t_ms: self.t_ms,
+/// A reading at 2 m every period.
+fn reading(t_ms: u64, gondola: &mut GondolaSessions<()>) -> Vec<Vec<u8>> {
+    sealed(
+        gondola,
+        Message::Range {
+            t_ms,
             range_mm: Some(2000),
-        });
-        if self.t_ms.is_multiple_of(1000) {
-            say(Message::Status {
-                t_ms: self.t_ms,
-                battery_mv: 3700,
-                command: 0.0,
-                failsafe: t_s >= self.failsafe_s.0 && t_s < self.failsafe_s.1,
-            });
-        }
-        Ok(())
-    }
-
-    fn too_long(&self) -> u64 {
-        0
-    }
+        },
+    )
 }
 
 #[test]
 fn a_gondola_in_its_own_failsafe_is_an_outage_until_it_applies_commands_again() {
     let key = LinkKey::from_bytes([0x33; 32]);
-    let transport = ReportingGondola {
-        gondola: GondolaSessions::new(
-            Some(key.clone()),
-            GondolaFacts {
-                sensor_rate_hz: 10.0,
-                failsafe_timeout_ms: 2000,
-                failsafe_command: 0.0,
-            },
-        ),
-        outbox: Vec::new(),
-        next_reading: Instant::now(),
-        t_ms: 0,
-        failsafe_s: (4.0, 8.0),
-    };
-    let config = LinkConfig {
-        speed: SPEED,
-        ..LinkConfig::default()
-    };
-    let mut env = GondolaEnv::new(
-        Box::new(transport),
-        config,
-        Some(key),
-        Arc::new(AtomicBool::new(false)),
-    )
-    .expect("valid settings");
+    // Readings throughout; once a second a status, in failsafe from 4 to 8 s.
+    let script = Box::new(|t_ms: u64, gondola: &mut GondolaSessions<()>| {
+        let mut lines = reading(t_ms, gondola);
+        if t_ms.is_multiple_of(1000) {
+            let t_s = t_ms as f64 / 1000.0;
+            lines.extend(sealed(
+                gondola,
+                Message::Status {
+                    t_ms,
+                    battery_mv: 3700,
+                    command: 0.0,
+                    failsafe: (4.0..8.0).contains(&t_s),
+                },
+            ));
+        }
+        lines
+    });
+    let mut env = env(&key, script);
     env.reset(0).expect("the handshake succeeds");
     let (hover, _) = MotorCommand::clamped(0.0);
     let mut up_at = Vec::new();
@@ -106,8 +73,8 @@ fn a_gondola_in_its_own_failsafe_is_an_outage_until_it_applies_commands_again() 
     }
     let health = env.link_health();
     assert_eq!(health.outages, 1, "{health:?}");
-    // Down from the first failsafe status (4 s, give or take a tick of
-    // scheduling) to the first status that says commands apply again (8 s).
+    // Down from the first failsafe status (4 s) to the first that says
+    // commands apply again (8 s), give or take a tick of scheduling.
     assert!((3.5..=4.6).contains(&health.seconds_lost), "{health:?}");
     let down_then: Vec<bool> = up_at
         .iter()
@@ -126,88 +93,25 @@ fn a_gondola_in_its_own_failsafe_is_an_outage_until_it_applies_commands_again() 
     assert!(health_as_the_loop_sees_it.up);
 }
 
-/// A gondola that restarts (silent from 3 s) at another sensor rate.
-struct RestartingGondola {
-    key: LinkKey,
-    gondola: GondolaSessions<()>,
-    outbox: Vec<Vec<u8>>,
-    next_reading: Instant,
-    t_ms: u64,
-    restarted: bool,
-}
-
-impl Transport for RestartingGondola {
-    fn send(&mut self, line: &[u8]) -> std::io::Result<()> {
-        if let Heard::Hello { reply } = self.gondola.accept(line, ()) {
-            self.outbox.push(reply.into_bytes());
-        }
-        Ok(())
-    }
-
-    fn receive(&mut self, timeout: Duration, out: &mut Vec<Vec<u8>>) -> std::io::Result<()> {
-        out.append(&mut self.outbox);
-        let now = Instant::now();
-        if now < self.next_reading {
-            std::thread::sleep(timeout.min(self.next_reading - now));
-            return Ok(());
-        }
-        self.next_reading += Duration::from_secs_f64(0.1 / SPEED);
-        self.t_ms += 100;
-        if self.t_ms == 3000 && !self.restarted {
-            // Power-cycled with a new firmware: 5 readings a second.
-            self.restarted = true;
-            self.gondola = GondolaSessions::new(
-                Some(self.key.clone()),
-                GondolaFacts {
-                    sensor_rate_hz: 5.0,
-                    failsafe_timeout_ms: 2000,
-                    failsafe_command: 0.0,
-                },
-            );
-        }
-        if let Some(line) = self.gondola.seal(Message::Range {
-            t_ms: self.t_ms,
-            range_mm: Some(2000),
-        }) {
-            out.push(line.into_bytes());
-        }
-        Ok(())
-    }
-
-    fn too_long(&self) -> u64 {
-        0
-    }
-}
-
 #[test]
 fn a_gondola_back_at_another_sensor_rate_stops_the_flight_with_a_message() {
     let key = LinkKey::from_bytes([0x44; 32]);
-    let transport = RestartingGondola {
-        key: key.clone(),
-        gondola: GondolaSessions::new(
-            Some(key.clone()),
-            GondolaFacts {
-                sensor_rate_hz: 10.0,
-                failsafe_timeout_ms: 2000,
-                failsafe_command: 0.0,
-            },
-        ),
-        outbox: Vec::new(),
-        next_reading: Instant::now(),
-        t_ms: 0,
-        restarted: false,
-    };
-    let config = LinkConfig {
-        speed: SPEED,
-        ..LinkConfig::default()
-    };
-    let mut env = GondolaEnv::new(
-        Box::new(transport),
-        config,
-        Some(key),
-        Arc::new(AtomicBool::new(false)),
-    )
-    .expect("valid settings");
+    let restart_key = key.clone();
+    // Power-cycled at 3 s with new firmware: 5 readings a second, and no
+    // session until the controller greets it again.
+    let script = Box::new(move |t_ms: u64, gondola: &mut GondolaSessions<()>| {
+        if t_ms == 3000 {
+            *gondola = GondolaSessions::new(
+                Some(restart_key.clone()),
+                GondolaFacts {
+                    sensor_rate_hz: 5.0,
+                    ..FACTS
+                },
+            );
+        }
+        reading(t_ms, gondola)
+    });
+    let mut env = env(&key, script);
     env.reset(0).expect("the handshake succeeds");
     let (hover, _) = MotorCommand::clamped(0.0);
     let mut stopped = None;
