@@ -147,3 +147,77 @@ fn every_field_at_every_extreme_is_refused_by_name_or_flies() {
         started.elapsed().as_secs_f64()
     );
 }
+
+/// A float as TOML writes it (TOML spells the special values `nan`, `inf`).
+fn toml_float(v: f64) -> String {
+    if v.is_nan() {
+        "nan".into()
+    } else if v.is_infinite() {
+        if v > 0.0 { "inf" } else { "-inf" }.into()
+    } else {
+        format!("{v:?}")
+    }
+}
+
+proptest::proptest! {
+    /// Arbitrary values in up to three fields at once (any f64 or i64, or
+    /// the default scaled by 10^-4 to 10^4, or negated): refused with a
+    /// message, or flown without a panic or a silent NaN.
+    #[test]
+    fn arbitrary_values_in_any_fields_are_refused_or_fly(
+        picks in proptest::collection::vec(
+            (
+                proptest::prelude::any::<proptest::sample::Index>(),
+                proptest::prelude::any::<f64>(),
+                proptest::prelude::any::<i64>(),
+                0u8..3,
+                -4.0f64..4.0,
+            ),
+            1..4,
+        ),
+    ) {
+        let value = toml::Value::try_from(Config::default()).expect("the defaults serialise");
+        let mut all = Vec::new();
+        leaves("", &value, &mut all);
+        let scalars: Vec<&(String, toml::Value)> = all
+            .iter()
+            .filter(|(_, v)| matches!(v, toml::Value::Float(_) | toml::Value::Integer(_)))
+            .collect();
+        let mut sections: std::collections::BTreeMap<String, Vec<String>> = Default::default();
+        for (at, x, n, mode, exponent) in &picks {
+            let (path, default) = scalars[at.index(scalars.len())];
+            let Some((section, field)) = path.rsplit_once('.') else { continue };
+            let scale = 10f64.powf(*exponent);
+            let text = match (default, mode) {
+                (toml::Value::Float(_), 0) => toml_float(*x),
+                (toml::Value::Float(d), 1) => toml_float(d * scale),
+                (toml::Value::Float(d), _) => toml_float(-d),
+                (toml::Value::Integer(_), 0) => n.to_string(),
+                (toml::Value::Integer(d), 1) => ((*d as f64 * scale).round() as i64).to_string(),
+                (toml::Value::Integer(d), _) => (-d).to_string(),
+                _ => continue,
+            };
+            sections.entry(section.to_string()).or_default().push(format!("{field} = {text}"));
+        }
+        let text: String = sections
+            .iter()
+            .map(|(section, lines)| {
+                let mut seen = std::collections::BTreeSet::new();
+                let lines: Vec<&String> = lines
+                    .iter()
+                    .filter(|l| seen.insert(l.split(" = ").next().unwrap_or("").to_string()))
+                    .collect();
+                format!("[{section}]\n{}\n", lines.iter().map(|l| l.as_str()).collect::<Vec<_>>().join("\n"))
+            })
+            .collect();
+        let loaded = std::panic::catch_unwind(|| Config::from_toml_str(&text, "arbitrary"));
+        proptest::prop_assert!(loaded.is_ok(), "the loader panicked on\n{text}");
+        if let Ok(Ok(config)) = loaded {
+            let flown = std::panic::catch_unwind(|| smoke(&config));
+            proptest::prop_assert!(flown.is_ok(), "a flight panicked on\n{text}");
+            if let Ok(Err(why)) = flown {
+                proptest::prop_assert!(false, "{why} on\n{text}");
+            }
+        }
+    }
+}
