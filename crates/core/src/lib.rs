@@ -25,6 +25,7 @@
 mod action;
 mod controller;
 mod env;
+pub mod files;
 mod state;
 mod validation;
 

@@ -2,7 +2,7 @@
 //! checkpoints), safely when several processes write the same file at once;
 //! and reading them back with a bound on their size.
 
-use std::io::{Read, Write};
+use std::io::Write;
 use std::path::Path;
 
 /// The longest configuration file read, bytes: the whole documented
@@ -80,22 +80,7 @@ pub fn split_digest(bytes: &[u8]) -> (DigestCheck, std::borrow::Cow<'_, [u8]>) {
     (check, covered.into())
 }
 
-/// Read a whole file of at most `max_bytes`: a longer one (or `/dev/zero`)
-/// is refused with `InvalidData` after reading one byte past the bound,
-/// instead of filling the memory.
-pub fn read_capped(path: &Path, max_bytes: u64) -> std::io::Result<Vec<u8>> {
-    let file = std::fs::File::open(path)?;
-    let mut bytes = Vec::new();
-    file.take(max_bytes.saturating_add(1))
-        .read_to_end(&mut bytes)?;
-    if bytes.len() as u64 > max_bytes {
-        return Err(std::io::Error::new(
-            std::io::ErrorKind::InvalidData,
-            format!("longer than {max_bytes} bytes, more than such a file can be"),
-        ));
-    }
-    Ok(bytes)
-}
+pub use blimp_core::files::read_capped;
 
 /// Write `bytes` to `path` so that a reader never sees a half-written file
 /// and concurrent writers never clash: write a temporary file with a unique

@@ -17,7 +17,6 @@
 //!   nonce)`, one per direction: both sides contribute a fresh 128-bit
 //!   nonce, so neither can be made to reuse an old session.
 
-use std::io::Read as _;
 use std::path::{Path, PathBuf};
 
 use hmac::{Hmac, Mac as _};
@@ -145,11 +144,14 @@ impl LinkKey {
             path: path.to_path_buf(),
             source,
         };
-        let file = std::fs::File::open(path).map_err(read_err)?;
         #[cfg(unix)]
         {
             use std::os::unix::fs::PermissionsExt as _;
-            let mode = file.metadata().map_err(read_err)?.permissions().mode() & 0o777;
+            let mode = std::fs::metadata(path)
+                .map_err(read_err)?
+                .permissions()
+                .mode()
+                & 0o777;
             if mode & 0o077 != 0 {
                 return Err(KeyError::Permissions {
                     path: path.to_path_buf(),
@@ -157,16 +159,22 @@ impl LinkKey {
                 });
             }
         }
-        let mut text = String::new();
-        file.take(KEY_FILE_MAX_BYTES + 1)
-            .read_to_string(&mut text)
-            .map_err(read_err)?;
-        if text.len() as u64 > KEY_FILE_MAX_BYTES {
-            return Err(KeyError::Format {
-                source_name: path.display().to_string(),
-                reason: format!("longer than {KEY_FILE_MAX_BYTES} bytes"),
-            });
-        }
+        let bytes = match blimp_core::files::read_capped(path, KEY_FILE_MAX_BYTES) {
+            Ok(bytes) => bytes,
+            Err(e) if e.kind() == std::io::ErrorKind::InvalidData => {
+                return Err(KeyError::Format {
+                    source_name: path.display().to_string(),
+                    reason: format!("longer than {KEY_FILE_MAX_BYTES} bytes"),
+                })
+            }
+            Err(e) => return Err(read_err(e)),
+        };
+        let text = String::from_utf8(bytes).map_err(|_| {
+            read_err(std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                "not UTF-8 text",
+            ))
+        })?;
         LinkKey::from_hex(&text, &path.display().to_string())
     }
 

@@ -28,8 +28,8 @@ use std::collections::VecDeque;
 
 use crate::auth::{Direction, KeyError, LinkKey, MacKey, Nonce};
 use crate::protocol::{
-    encode, encode_sealed, parse_body, unseal, Frame, LinkCounters, Message, ParseError, Receiver,
-    Seal, INSECURE_VERSION, VERSION,
+    checksum, encode, encode_sealed, parse_body, unseal, Frame, LinkCounters, Message, ParseError,
+    Receiver, Seal, Sealed, INSECURE_VERSION, VERSION,
 };
 
 /// Unconfirmed handshakes a gondola remembers: a controller that retries
@@ -53,24 +53,48 @@ impl SessionKeys {
     }
 }
 
+/// The link key and the hello keys derived from it, once: every line that
+/// is not of the session is checked against a hello key, and deriving it
+/// is an HMAC of its own.
+#[derive(Debug, Clone)]
+struct LinkKeys {
+    link: LinkKey,
+    hello_to_gondola: MacKey,
+    hello_to_controller: MacKey,
+}
+
+impl LinkKeys {
+    fn new(link: LinkKey) -> LinkKeys {
+        LinkKeys {
+            hello_to_gondola: link.hello_key(Direction::ToGondola),
+            hello_to_controller: link.hello_key(Direction::ToController),
+            link,
+        }
+    }
+}
+
 fn bump(counter: &mut u64) {
     *counter = counter.saturating_add(1);
 }
 
-/// The sealed body of a line, or why there is none (counted in `counters`).
-fn mac_body<'a>(line: &'a [u8], counters: &mut Receiver) -> Option<(&'a [u8], [u8; 16])> {
+/// The body and MAC of a version 2 line. A checksummed line (anyone can
+/// compute a checksum) is counted as unauthenticated and handed back as
+/// `Err(Some(..))`; a line that is not framed is counted and `Err(None)`.
+fn mac_body<'a>(
+    line: &'a [u8],
+    counters: &mut Receiver,
+) -> Result<(&'a [u8], [u8; 16]), Option<Sealed<'a>>> {
     match unseal(line) {
         Ok(sealed) => match sealed.seal {
-            Seal::Mac(tag) => Some((sealed.body, tag)),
-            // A checksum anyone can compute.
+            Seal::Mac(tag) => Ok((sealed.body, tag)),
             Seal::Checksum(_) => {
                 bump(&mut counters.counters.unauthenticated);
-                None
+                Err(Some(sealed))
             }
         },
         Err(e) => {
             counters.count_refused(&e);
-            None
+            Err(None)
         }
     }
 }
@@ -85,7 +109,7 @@ fn is_hello(message: &Message) -> bool {
 /// The controller's side of the link (`blimp fly`).
 #[derive(Debug)]
 pub struct ControllerSession {
-    key: Option<LinkKey>,
+    keys: Option<LinkKeys>,
     /// The nonce of the hello being answered, if a handshake is under way.
     handshake: Option<Nonce>,
     /// The agreed session: its keys and the controller's nonce in it.
@@ -101,7 +125,7 @@ impl ControllerSession {
     /// Version 2 with `key`, or version 1 (`None`: `--insecure`).
     pub fn new(key: Option<LinkKey>) -> ControllerSession {
         ControllerSession {
-            key,
+            keys: key.map(LinkKeys::new),
             handshake: None,
             session: None,
             insecure_greeted: false,
@@ -113,7 +137,7 @@ impl ControllerSession {
 
     /// The protocol version spoken.
     pub fn version(&self) -> u32 {
-        if self.key.is_some() {
+        if self.keys.is_some() {
             VERSION
         } else {
             INSECURE_VERSION
@@ -156,7 +180,7 @@ impl ControllerSession {
     /// to the new hello arrives.
     pub fn hello(&mut self, fresh: bool) -> Result<String, KeyError> {
         let seq = self.next_seq();
-        let Some(key) = &self.key else {
+        let Some(keys) = &self.keys else {
             return Ok(encode(&Frame {
                 seq,
                 message: Message::ControllerHello {
@@ -177,13 +201,13 @@ impl ControllerSession {
                 nonce: Some(nonce),
             },
         };
-        Ok(encode_sealed(&frame, &key.hello_key(Direction::ToGondola)))
+        Ok(encode_sealed(&frame, &keys.hello_to_gondola))
     }
 
     /// The line carrying `message` in the agreed session; `None` before a
     /// session is agreed (nothing the gondola would act on can be sent).
     pub fn seal(&mut self, message: Message) -> Option<String> {
-        if self.key.is_none() {
+        if self.keys.is_none() {
             let seq = self.next_seq();
             return Some(encode(&Frame { seq, message }));
         }
@@ -197,25 +221,33 @@ impl ControllerSession {
     /// is then agreed), or a reading or status of the session. Everything
     /// else is counted and dropped.
     pub fn accept(&mut self, line: &[u8]) -> Option<Message> {
-        let Some(key) = &self.key else {
+        let Some(keys) = &self.keys else {
             let message = self.receiver.accept(line)?;
             if matches!(message, Message::GondolaHello { .. }) {
                 self.insecure_greeted = true;
             }
             return Some(message);
         };
-        if matches!(unseal(line), Ok(s) if matches!(s.seal, Seal::Checksum(_)))
-            && matches!(
-                crate::protocol::parse(line),
-                Ok(Frame {
-                    message: Message::GondolaHello { .. },
-                    ..
-                })
-            )
-        {
-            self.insecure_hellos = self.insecure_hellos.saturating_add(1);
-        }
-        let (body, tag) = mac_body(line, &mut self.receiver)?;
+        let (body, tag) = match mac_body(line, &mut self.receiver) {
+            Ok(sealed) => sealed,
+            Err(Some(v1)) => {
+                // Remembered so that a handshake that times out can say the
+                // gondola needs --insecure.
+                let hello = matches!(v1.seal, Seal::Checksum(c) if c == checksum(v1.body))
+                    && matches!(
+                        parse_body(v1.body),
+                        Ok(Frame {
+                            message: Message::GondolaHello { .. },
+                            ..
+                        })
+                    );
+                if hello {
+                    self.insecure_hellos = self.insecure_hellos.saturating_add(1);
+                }
+                return None;
+            }
+            Err(None) => return None,
+        };
         if let Some((keys, _)) = &self.session {
             if keys.to_controller.verify(body, &tag) {
                 return match parse_body(body) {
@@ -232,7 +264,7 @@ impl ControllerSession {
                 };
             }
         }
-        if key.hello_key(Direction::ToController).verify(body, &tag) {
+        if keys.hello_to_controller.verify(body, &tag) {
             let frame = match parse_body(body) {
                 Ok(frame) => frame,
                 Err(e) => {
@@ -246,8 +278,8 @@ impl ControllerSession {
             } = frame.message
             {
                 if Some(echoed) == self.handshake {
-                    let keys = SessionKeys::derive(key, &echoed, &gondola);
-                    self.session = Some((keys, echoed));
+                    let session = SessionKeys::derive(&keys.link, &echoed, &gondola);
+                    self.session = Some((session, echoed));
                     self.handshake = None;
                     // The gondola numbers its lines anew for each session.
                     self.receiver.restart();
@@ -309,7 +341,7 @@ struct Bound<P> {
 /// `()` on a serial line).
 #[derive(Debug)]
 pub struct GondolaSessions<P> {
-    key: Option<LinkKey>,
+    keys: Option<LinkKeys>,
     facts: GondolaFacts,
     bound: Option<Bound<P>>,
     pending: VecDeque<SessionKeys>,
@@ -323,7 +355,7 @@ impl<P: PartialEq + Copy> GondolaSessions<P> {
     /// Version 2 with `key`, or version 1 (`None`: `--insecure`).
     pub fn new(key: Option<LinkKey>, facts: GondolaFacts) -> GondolaSessions<P> {
         GondolaSessions {
-            key,
+            keys: key.map(LinkKeys::new),
             facts,
             bound: None,
             pending: VecDeque::new(),
@@ -381,13 +413,10 @@ impl<P: PartialEq + Copy> GondolaSessions<P> {
 
     /// The gondola hello answering a controller's, sealed with the gondola
     /// hello key.
-    fn answer(&mut self, key: &LinkKey, nonces: Option<(Nonce, Nonce)>) -> Heard {
+    fn answer(&mut self, hello_key: &MacKey, nonces: Option<(Nonce, Nonce)>) -> Heard {
         let message = self.hello(VERSION, nonces);
         let seq = self.next_seq();
-        let reply = encode_sealed(
-            &Frame { seq, message },
-            &key.hello_key(Direction::ToController),
-        );
+        let reply = encode_sealed(&Frame { seq, message }, hello_key);
         Heard::Hello { reply }
     }
 
@@ -407,10 +436,10 @@ impl<P: PartialEq + Copy> GondolaSessions<P> {
 
     /// Decide on a line from `from`.
     pub fn accept(&mut self, line: &[u8], from: P) -> Heard {
-        if self.key.is_none() {
+        if self.keys.is_none() {
             return self.accept_insecure(line, from);
         }
-        let Some((body, tag)) = mac_body(line, &mut self.stray) else {
+        let Ok((body, tag)) = mac_body(line, &mut self.stray) else {
             return Heard::Nothing;
         };
         // The bound session's controller, from its address.
@@ -464,10 +493,12 @@ impl<P: PartialEq + Copy> GondolaSessions<P> {
                 }
             };
         }
-        let Some(key) = self.key.clone() else {
+        let Some(keys) = &self.keys else {
             return Heard::Nothing;
         };
-        if key.hello_key(Direction::ToGondola).verify(body, &tag) {
+        if keys.hello_to_gondola.verify(body, &tag) {
+            // Rare (a handshake): the keys are copied out of `self`.
+            let keys = keys.clone();
             if let Ok(Frame {
                 message:
                     Message::ControllerHello {
@@ -480,18 +511,18 @@ impl<P: PartialEq + Copy> GondolaSessions<P> {
                 bump(&mut self.stray.counters.accepted);
                 if version != VERSION {
                     // Say which version this gondola speaks, so the controller can name both.
-                    return self.answer(&key, None);
+                    return self.answer(&keys.hello_to_controller, None);
                 }
                 let Ok(gondola) = Nonce::generate() else {
                     // No randomness, no session: the controller retries.
                     return Heard::Nothing;
                 };
                 self.pending
-                    .push_back(SessionKeys::derive(&key, &controller, &gondola));
+                    .push_back(SessionKeys::derive(&keys.link, &controller, &gondola));
                 while self.pending.len() > MAX_PENDING {
                     self.pending.pop_front();
                 }
-                return self.answer(&key, Some((controller, gondola)));
+                return self.answer(&keys.hello_to_controller, Some((controller, gondola)));
             }
             self.stray.count_refused(&ParseError::Framing(
                 "a controller hello without a nonce".into(),
