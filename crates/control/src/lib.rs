@@ -12,7 +12,7 @@
 //! use blimp_core::{Controller, StateEstimate};
 //!
 //! let mut hold = Constant::new(0.3);
-//! let estimate = StateEstimate { t_s: 0.0, height_m: 1.0, velocity_mps: 0.0, initialised: true };
+//! let estimate = StateEstimate { t_s: 0.0, height_m: 1.0, velocity_mps: 0.0, initialised: true, reading_age_s: 0.0 };
 //! assert_eq!(hold.decide(&estimate, 2.0).unwrap(), 0.3);
 //! ```
 #![deny(missing_docs)]

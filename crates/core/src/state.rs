@@ -13,6 +13,11 @@ pub struct StateEstimate {
     pub velocity_mps: f64,
     /// Whether the filter has seen enough readings to be trusted.
     pub initialised: bool,
+    /// Seconds since the last reading the filter fused (0 at a fresh one;
+    /// it grows through a dropout, a stuck sensor or a burst of spikes):
+    /// how far the estimate is a prediction rather than a measurement.
+    #[serde(default)]
+    pub reading_age_s: f64,
 }
 
 impl StateEstimate {

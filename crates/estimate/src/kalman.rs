@@ -20,7 +20,13 @@ pub struct FilterConfig {
     /// Innovations beyond this many standard deviations are rejected as spikes.
     /// 4 sigma rejects 6e-5 of good readings under Gaussian noise.
     pub gate_sigma: f64,
-    /// After this many consecutive rejections the filter re-initialises at the reading.
+    /// After this many consecutive rejections the filter re-initialises at
+    /// the reading, if the run holds at least two different readings: a
+    /// sensor stuck at one value (a hung board repeating its last range)
+    /// gives a run of identical ones, a real jump of the floor gives noisy
+    /// ones (1 cm noise at 1 cm resolution repeats a value five times in a
+    /// row about once in 100 runs, and the run then waits for a sixth), and a filter restarted at a stuck value
+    /// believes the blimp stands still while it falls.
     pub reinit_after_rejections: u32,
     /// Rejected readings count towards a restart only while each is within
     /// this speed (times the time since the one before, plus 4 standard
@@ -210,6 +216,12 @@ pub struct KalmanFilter {
     /// (time, range), to tell a consistent jump from scattered spikes.
     #[serde(default)]
     last_rejected: Option<(f64, f64)>,
+    /// Whether that run holds two different readings (a stuck sensor's does not).
+    #[serde(default)]
+    run_has_distinct: bool,
+    /// Time of the last reading fused (or initialised at), seconds.
+    #[serde(default)]
+    last_fused_t_s: Option<f64>,
     stats: FilterStats,
     /// Readings outside `[lo, hi]` metres are implausible (`None`: no bounds).
     #[serde(default)]
@@ -228,6 +240,8 @@ impl KalmanFilter {
             initialised: false,
             consecutive_rejections: 0,
             last_rejected: None,
+            run_has_distinct: false,
+            last_fused_t_s: None,
             stats: FilterStats::default(),
             plausible_m: None,
         })
@@ -252,6 +266,8 @@ impl KalmanFilter {
         self.initialised = false;
         self.consecutive_rejections = 0;
         self.last_rejected = None;
+        self.run_has_distinct = false;
+        self.last_fused_t_s = None;
         self.stats = FilterStats::default();
     }
 
@@ -267,6 +283,9 @@ impl KalmanFilter {
             height_m: self.x[0],
             velocity_mps: self.x[1],
             initialised: self.initialised,
+            reading_age_s: self
+                .last_fused_t_s
+                .map_or(0.0, |t| (self.t_s - t).max(0.0)),
         }
     }
 
@@ -312,6 +331,8 @@ impl KalmanFilter {
         self.initialised = true;
         self.consecutive_rejections = 0;
         self.last_rejected = None;
+        self.run_has_distinct = false;
+        self.last_fused_t_s = Some(self.t_s);
         self.stats.initialisations += 1;
     }
 
@@ -348,13 +369,17 @@ impl KalmanFilter {
                     self.config.reinit_max_speed_mps * (reading.t_s - t).abs() + 4.0 * r.sqrt();
                 (z - z0).abs() <= allowed
             });
-            self.consecutive_rejections = if continues {
-                self.consecutive_rejections.saturating_add(1)
+            if continues {
+                self.consecutive_rejections = self.consecutive_rejections.saturating_add(1);
+                self.run_has_distinct |= self.last_rejected.is_some_and(|(_, z0)| z0 != z);
             } else {
-                1
-            };
+                self.consecutive_rejections = 1;
+                self.run_has_distinct = false;
+            }
             self.last_rejected = Some((reading.t_s, z));
-            if self.consecutive_rejections >= self.config.reinit_after_rejections {
+            if self.consecutive_rejections >= self.config.reinit_after_rejections
+                && self.run_has_distinct
+            {
                 self.initialise(z);
                 return ReadingOutcome::Initialised;
             }
@@ -363,6 +388,8 @@ impl KalmanFilter {
         }
         self.consecutive_rejections = 0;
         self.last_rejected = None;
+        self.run_has_distinct = false;
+        self.last_fused_t_s = Some(self.t_s);
         let k = [self.p[0][0] / s, self.p[1][0] / s];
         self.x = [self.x[0] + k[0] * innovation, self.x[1] + k[1] * innovation];
         // Joseph form keeps P symmetric positive definite under rounding.

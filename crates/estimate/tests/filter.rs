@@ -91,15 +91,72 @@ fn a_real_jump_is_accepted_after_consecutive_rejections() {
     for k in 0..50 {
         filter.process(&reading(0.1 * f64::from(k), 1.0));
     }
+    // A table under the blimp: readings of it carry the sensor's noise.
+    let table = [3.0, 3.01, 2.99, 3.0, 3.01, 3.0, 2.99];
     let mut outcomes = vec![];
     for k in 0..limit {
-        outcomes.push(filter.process(&reading(5.0 + 0.1 * f64::from(k), 3.0)));
+        outcomes.push(filter.process(&reading(5.0 + 0.1 * f64::from(k), table[k as usize])));
     }
     assert!(outcomes[..outcomes.len() - 1]
         .iter()
         .all(|o| *o == ReadingOutcome::Gated));
     assert_eq!(outcomes.last(), Some(&ReadingOutcome::Initialised));
-    assert!((filter.estimate().height_m - 3.0).abs() < 1e-12);
+    assert!((filter.estimate().height_m - table[limit as usize - 1]).abs() < 1e-12);
+}
+
+/// A hung sensor board repeats its last range. The landed filter restarted
+/// at the repeated value after five of them and reported the blimp at rest
+/// while it fell at 0.37 m/s (a fault campaign's floor contact); now it
+/// keeps predicting from its last fused state, and says how stale that is.
+#[test]
+fn a_stuck_reading_never_restarts_the_filter_and_the_estimate_ages() {
+    let mut filter = KalmanFilter::new(FilterConfig::default()).expect("valid");
+    // Falling at 0.3 m/s from 3 m.
+    for k in 0..=30 {
+        let t = 0.1 * f64::from(k);
+        filter.process(&reading(t, ((3.0 - 0.3 * t) * 100.0).round() / 100.0));
+        assert!(filter.estimate().reading_age_s.abs() < 1e-12);
+    }
+    // The sensor sticks at the first value after 3 s for 2 s.
+    for k in 1..=20 {
+        let t = 3.0 + 0.1 * f64::from(k);
+        let outcome = filter.process(&reading(t, 2.1));
+        assert_ne!(outcome, ReadingOutcome::Initialised, "restarted at {t} s");
+    }
+    let e = filter.estimate();
+    assert_eq!(filter.stats().initialisations, 1);
+    assert!(e.velocity_mps < -0.25, "still falling: {e:?}");
+    // Near the true 1.5 m (the first stuck readings still pulled it a
+    // little), not at the stuck 2.1 m.
+    assert!((e.height_m - (3.0 - 0.3 * 5.0)).abs() < 0.15, "{e:?}");
+    // Blind since the last fused reading, which the stuck run began with
+    // (2.1 m was where the blimp was at 3.0-3.2 s).
+    assert!((1.7..=2.0 + 1e-9).contains(&e.reading_age_s), "{e:?}");
+    // A good reading is fused again (the gate has widened) and the age is 0.
+    assert_eq!(
+        filter.process(&reading(5.1, 1.47)),
+        ReadingOutcome::Accepted
+    );
+    assert!(filter.estimate().reading_age_s.abs() < 1e-12);
+}
+
+/// Through a dropout the estimate is a prediction, and its age says so.
+#[test]
+fn the_estimate_ages_through_a_dropout() {
+    let mut filter = KalmanFilter::new(FilterConfig::default()).expect("valid");
+    for k in 0..=10 {
+        filter.process(&reading(0.1 * f64::from(k), 2.0));
+    }
+    for k in 1..=15 {
+        filter.process(&RangeReading {
+            t_s: 1.0 + 0.1 * f64::from(k),
+            range_m: None,
+        });
+    }
+    filter.predict_to(2.75);
+    assert!((filter.estimate().reading_age_s - 1.75).abs() < 1e-9);
+    filter.reset();
+    assert_eq!(filter.estimate().reading_age_s, 0.0);
 }
 
 struct Flight {

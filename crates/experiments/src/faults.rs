@@ -6,6 +6,7 @@
 //! the runs produced, and how many runs learned a hold within the usual
 //! bounds.
 
+use anyhow::Context as _;
 use blimp_flight::config::Config;
 use blimp_flight::presets;
 use blimp_learn::gp_q::{FitMode, GpQ};
@@ -154,6 +155,7 @@ pub fn faults(ctx: &Context) -> anyhow::Result<Outcome> {
         .map(|&seed| one_run(ctx, seed, seconds, &bar))
         .collect::<anyhow::Result<_>>()?;
     bar.finish();
+    let replays = write_replays(ctx, &rows, seconds)?;
     let ratios: Vec<f64> = rows.iter().map(|r| r.ratio_to_pd2t2).collect();
     let within = |bound: f64| ratios.iter().filter(|r| **r <= bound).count();
     let summary = FaultsSummary {
@@ -188,12 +190,40 @@ pub fn faults(ctx: &Context) -> anyhow::Result<Outcome> {
         summary.median_ratio_to_pd2t2,
         summary.worst_ratio_to_pd2t2,
     );
+    let finding = if replays.is_empty() {
+        finding
+    } else {
+        format!(
+            "{finding}; to replay a run that touched, `blimp learn --config FILE --seed S --seconds {seconds}` with {}",
+            replays.join(", ")
+        )
+    };
     Ok(Outcome {
         name: "faults",
         result: FigureResult::Faults(FigureData { rows, summary }),
         claim: "(not in the paper) A controller that never flies its users into the ceiling: through sensor faults, a payload step, a lift drift and strong gusts at once, no collision and no value that is not a number, and most runs still learn a hold within the usual bounds.",
         finding,
     })
+}
+
+/// For every run that touched the hall or produced a value that is not a
+/// number, its whole configuration (faults included) as
+/// `faults-seed-S.toml` in the output folder, so that `blimp learn --config
+/// FILE --seed S` flies the same run again with every trace and figure.
+/// Returns the files written.
+fn write_replays(ctx: &Context, rows: &[FaultRow], seconds: f64) -> anyhow::Result<Vec<String>> {
+    let mut written = Vec::new();
+    for row in rows.iter().filter(|r| {
+        r.collisions_learning > 0 || r.collisions_hold > 0 || r.nan_found
+    }) {
+        let name = format!("faults-seed-{}.toml", row.seed);
+        let path = ctx.out.join(&name);
+        let text = faulted(ctx, row.seed, seconds).documented_toml()?;
+        std::fs::write(&path, text)
+            .with_context(|| format!("writing the replay configuration {}", path.display()))?;
+        written.push(name);
+    }
+    Ok(written)
 }
 
 #[cfg(test)]

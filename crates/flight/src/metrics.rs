@@ -246,6 +246,7 @@ mod tests {
                     height_m: height(t_s),
                     velocity_mps: 0.0,
                     initialised: true,
+                    reading_age_s: 0.0,
                 },
                 command: 0.0,
                 target_m: 2.0,

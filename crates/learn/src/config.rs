@@ -28,6 +28,14 @@ pub struct LearnConfig {
     /// Smallest inward command when the look-ahead triggers (0 = the paper's
     /// rule). 0.8, full thrust: at 0.4 the blimp needs ~3 m to stop.
     pub safety_min_command: f64,
+    /// While the estimate is a prediction (no reading fused for `age`
+    /// seconds: a dropout, a stuck sensor, a spike burst), the blimp may have
+    /// sped up by this much per second in either direction unseen, m/s^2;
+    /// the look-ahead is then applied to the worst such state (offset `d -+
+    /// a age^2 / 2`, velocity `v -+ a age`). 0.1: the filter's bound on the
+    /// blimp's accelerations (`[filter] accel_noise_psd_m2_s3`), above the
+    /// ~0.085 m/s^2 of full thrust. 0 = trust a stale estimate as a fresh one.
+    pub safety_blind_accel_mps2: f64,
     /// Seconds between two decisions (paper, Sec. VI: best at 1 s).
     pub control_period_s: f64,
     /// Seconds of observed rewards in each return before the rest is
@@ -47,6 +55,7 @@ impl Default for LearnConfig {
             safety_distance_m: 1.5,
             safety_lookahead_s: 2.0,
             safety_min_command: 0.8,
+            safety_blind_accel_mps2: 0.1,
             control_period_s: 1.0,
             bootstrap_s: 0.0,
         }
@@ -72,6 +81,7 @@ impl LearnConfig {
             distance_m: self.safety_distance_m,
             lookahead_s: self.safety_lookahead_s,
             min_command: self.safety_min_command,
+            blind_accel_mps2: self.safety_blind_accel_mps2,
         }
     }
 
@@ -121,6 +131,15 @@ impl LearnConfig {
                 "safety_min_command",
                 self.safety_min_command,
                 "must be in [0, 0.8]",
+            );
+        }
+        if !(self.safety_blind_accel_mps2.is_finite()
+            && (0.0..=10.0).contains(&self.safety_blind_accel_mps2))
+        {
+            return fail(
+                "safety_blind_accel_mps2",
+                self.safety_blind_accel_mps2,
+                "must be in [0, 10] m/s^2 (0 = trust a stale estimate)",
             );
         }
         if !(self.control_period_s > 0.0 && self.control_period_s <= 10.0) {

@@ -10,7 +10,7 @@ use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 
 use crate::returns::{Return, ReturnWindow, Transition};
-use crate::safety::{allowed_actions, enforce};
+use crate::safety::{allowed_actions, allowed_actions_at_age, enforce, enforce_at_age};
 use crate::{LearnConfig, LearnConfigError};
 
 /// A Q-function a Monte Carlo learner can train and act on.
@@ -243,12 +243,20 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
         self.returns
     }
 
-    /// Choose the action at time `t_s` in state `(d, v)`, learning from the
-    /// window first. The safety rule holds for random and greedy actions alike.
+    /// Choose the action at time `t_s` in state `(d, v)` from a fresh
+    /// estimate, learning from the window first. The safety rule holds for
+    /// random and greedy actions alike.
     pub fn step(&mut self, t_s: f64, d: f64, v: f64) -> Decision {
+        self.step_at_age(t_s, d, v, 0.0)
+    }
+
+    /// [`step`](Self::step) from an estimate `reading_age_s` seconds after
+    /// the last reading it fused: the safety rule then guards the worst
+    /// state the blimp may be in unseen.
+    pub fn step_at_age(&mut self, t_s: f64, d: f64, v: f64, reading_age_s: f64) -> Decision {
         let started = std::time::Instant::now();
         let rule = self.config.safety();
-        let allowed = allowed_actions(d, v, &rule);
+        let allowed = allowed_actions_at_age(d, v, reading_age_s, &rule);
         let epsilon = if self.learning {
             self.schedule.at(self.earlier_s + t_s)
         } else {
@@ -275,7 +283,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
         } else {
             self.q.greedy(d, v, allowed)
         };
-        let action = enforce(d, v, raw, &rule);
+        let action = enforce_at_age(d, v, reading_age_s, raw, &rule);
         let choose_s = started.elapsed().as_secs_f64();
         if self.learning {
             if let Some(ret) = self.window.push(Transition {
@@ -313,10 +321,11 @@ impl<Q: QFunction> Controller for MonteCarloLearner<Q> {
 
     fn decide(&mut self, estimate: &StateEstimate, target_m: f64) -> Result<f64, ControllerError> {
         Ok(self
-            .step(
+            .step_at_age(
                 estimate.t_s,
                 estimate.height_m - target_m,
                 estimate.velocity_mps,
+                estimate.reading_age_s,
             )
             .action)
     }

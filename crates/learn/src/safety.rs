@@ -14,6 +14,15 @@
 //! coming back), the paper's rule applies as it is. With `lookahead_s = 0`
 //! and `min_command = 0` the rule is exactly the paper's. Either way
 //! `d * a < 0` holds whenever `|d| > safety distance`.
+//!
+//! A third gap is blindness: through a dropout or a stuck sensor the
+//! filter only predicts, at the velocity it last saw, while the blimp keeps
+//! accelerating (a 3 s dropout at full downward thrust ended on the floor
+//! with the estimate 0.2 m and 0.12 m/s off). So the look-ahead is applied
+//! to the worst state the blimp can have reached unseen: with the estimate
+//! `age` seconds old, the offset `d -+ a age^2 / 2` and the velocity
+//! `v -+ a age` for the blind acceleration bound `a`. With a fresh estimate
+//! (age 0) the rule is the one above.
 
 use blimp_core::{COMMAND_MAX, COMMAND_MIN};
 use serde::{Deserialize, Serialize};
@@ -27,23 +36,46 @@ pub struct SafetyRule {
     pub lookahead_s: f64,
     /// Smallest inward command allowed when the rule applies.
     pub min_command: f64,
+    /// The blimp's largest unseen acceleration while the estimate is stale, m/s^2.
+    pub blind_accel_mps2: f64,
 }
 
 /// The smallest command magnitude that counts as "pointing back" under the
 /// paper's rule (`d * a < 0` is strict).
 const STRICT: f64 = 1e-9;
 
-/// The interval of allowed actions at offset `d_m = h - h*` and velocity `v_mps`.
+/// The interval of allowed actions at offset `d_m = h - h*` and velocity
+/// `v_mps` from a fresh estimate.
 pub fn allowed_actions(d_m: f64, v_mps: f64, rule: &SafetyRule) -> (f64, f64) {
-    let predicted = d_m + v_mps * rule.lookahead_s;
+    allowed_actions_at_age(d_m, v_mps, 0.0, rule)
+}
+
+/// The interval of allowed actions at `(d_m, v_mps)` from an estimate
+/// `age_s` seconds after the last reading it fused.
+pub fn allowed_actions_at_age(d_m: f64, v_mps: f64, age_s: f64, rule: &SafetyRule) -> (f64, f64) {
+    // `max` also maps a NaN age to a fresh estimate.
+    let age_s = age_s.max(0.0);
+    let unseen_v = rule.blind_accel_mps2 * age_s;
+    let unseen_d = 0.5 * unseen_v * age_s;
+    // The offsets predicted from the highest and the lowest state the blimp
+    // may be in (the same one when the estimate is fresh).
+    let predicted_high = d_m + unseen_d + (v_mps + unseen_v) * rule.lookahead_s;
+    let predicted_low = d_m - unseen_d + (v_mps - unseen_v) * rule.lookahead_s;
     let hard = rule.min_command.clamp(STRICT, COMMAND_MAX);
     let above = d_m > rule.distance_m;
     let below = d_m < -rule.distance_m;
+    let beyond_ceiling_side = predicted_high - rule.distance_m;
+    let beyond_floor_side = -rule.distance_m - predicted_low;
+    let heading_up = beyond_ceiling_side > 0.0 && !below;
+    let heading_down = beyond_floor_side > 0.0 && !above;
     // Heading out of the band: push back hard. The current offset wins if
-    // the prediction points the other way (cannot happen at real speeds).
-    if predicted > rule.distance_m && !below {
+    // the prediction points the other way (cannot happen at real speeds);
+    // an estimate so stale that both sides are in reach pushes away from
+    // the side reached further.
+    let push_down = heading_up && (!heading_down || beyond_ceiling_side >= beyond_floor_side);
+    if push_down {
         (COMMAND_MIN, -hard)
-    } else if predicted < -rule.distance_m && !above {
+    } else if heading_down {
         (hard, COMMAND_MAX)
     } else if above {
         (COMMAND_MIN, -STRICT)
@@ -62,19 +94,26 @@ pub fn is_allowed(d_m: f64, v_mps: f64, action: f64, rule: &SafetyRule) -> bool 
 
 /// `action` moved into the allowed interval (the nearest allowed action).
 pub fn enforce(d_m: f64, v_mps: f64, action: f64, rule: &SafetyRule) -> f64 {
-    let (lo, hi) = allowed_actions(d_m, v_mps, rule);
+    enforce_at_age(d_m, v_mps, 0.0, action, rule)
+}
+
+/// [`enforce`] from an estimate `age_s` seconds old.
+pub fn enforce_at_age(d_m: f64, v_mps: f64, age_s: f64, action: f64, rule: &SafetyRule) -> f64 {
+    let (lo, hi) = allowed_actions_at_age(d_m, v_mps, age_s, rule);
     action.clamp(lo, hi)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::LearnConfig;
     use proptest::prelude::*;
 
     const PAPER: SafetyRule = SafetyRule {
         distance_m: 1.5,
         lookahead_s: 0.0,
         min_command: 0.0,
+        blind_accel_mps2: 0.0,
     };
 
     proptest! {
@@ -85,17 +124,52 @@ mod tests {
             a in -0.8f64..0.8,
             lookahead in 0.0f64..4.0,
             min_command in 0.0f64..0.8,
+            blind_accel in 0.0f64..0.5,
+            age in 0.0f64..10.0,
         ) {
-            let rule = SafetyRule { distance_m: 1.5, lookahead_s: lookahead, min_command };
+            let rule = SafetyRule {
+                distance_m: 1.5,
+                lookahead_s: lookahead,
+                min_command,
+                blind_accel_mps2: blind_accel,
+            };
             let safe = enforce(d, v, a, &rule);
             prop_assert!(is_allowed(d, v, safe, &rule));
+            let stale = enforce_at_age(d, v, age, a, &rule);
+            let (lo, hi) = allowed_actions_at_age(d, v, age, &rule);
+            prop_assert!(lo <= hi && (lo..=hi).contains(&stale));
             if d.abs() > 1.5 {
                 prop_assert!(d * safe < 0.0, "d {} a {}", d, safe);
+                prop_assert!(d * stale < 0.0, "d {} a {} at age {}", d, stale, age);
             }
             let paper = enforce(d, v, a, &PAPER);
             if d.abs() <= 1.5 {
                 prop_assert_eq!(paper, a);
             }
         }
+    }
+
+    /// A fault campaign's floor contact: a 3 s dropout began at d = -0.7 m
+    /// falling at 0.17 m/s under full downward thrust; 1.5 s into it the
+    /// stale estimate (-0.88 m, -0.17 m/s) looked safe while the blimp was
+    /// at -1.0 m and -0.26 m/s, and reached the floor.
+    #[test]
+    fn a_stale_estimate_is_steered_by_the_worst_state_it_hides() {
+        let rule = LearnConfig::default().safety();
+        let (d, v) = (-0.88, -0.168);
+        assert_eq!(allowed_actions(d, v, &rule), (COMMAND_MIN, COMMAND_MAX));
+        assert_eq!(allowed_actions_at_age(d, v, 0.1, &rule), (COMMAND_MIN, COMMAND_MAX));
+        assert_eq!(allowed_actions_at_age(d, v, 1.5, &rule), (0.8, COMMAND_MAX));
+        // The same on the ceiling's side.
+        assert_eq!(allowed_actions_at_age(-d, -v, 1.5, &rule), (COMMAND_MIN, -0.8));
+        // At the target and at rest, a short dropout leaves every action.
+        assert_eq!(allowed_actions_at_age(0.0, 0.0, 2.0, &rule), (COMMAND_MIN, COMMAND_MAX));
+        // Blind for so long that either side is in reach: away from the
+        // side reached further (here the floor's, the blimp was sinking).
+        assert_eq!(allowed_actions_at_age(0.0, -0.05, 8.0, &rule), (0.8, COMMAND_MAX));
+        // A NaN age is a fresh estimate; no blind bound is the fresh rule.
+        assert_eq!(allowed_actions_at_age(d, v, f64::NAN, &rule), allowed_actions(d, v, &rule));
+        let trusting = SafetyRule { blind_accel_mps2: 0.0, ..rule };
+        assert_eq!(allowed_actions_at_age(d, v, 1.5, &trusting), allowed_actions(d, v, &rule));
     }
 }

@@ -159,6 +159,7 @@ mod tests {
             height_m: 2.0,
             velocity_mps: 0.0,
             initialised,
+            reading_age_s: 0.0,
         }
     }
 
