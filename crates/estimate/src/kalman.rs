@@ -38,6 +38,15 @@ pub struct FilterConfig {
     pub reinit_max_speed_mps: f64,
     /// Velocity uncertainty at initialisation, m/s (the blimp may be drifting).
     pub initial_velocity_std_mps: f64,
+    /// A reading equal to every one since the run of that value began is a
+    /// stuck sensor's (rejected, not fused) once the estimated velocity
+    /// would have moved the blimp this far over the run, metres; 0 = never.
+    /// A hung board repeats its last range, and fusing the repeats tells the
+    /// filter the blimp stopped while it falls. 0.04 m, four 1 cm steps: a
+    /// blimp that moved that far reads the same range twice under 1 cm noise
+    /// about 3% of the time, and a reading rejected so costs little; one at
+    /// rest never trips it.
+    pub repeat_motion_m: f64,
 }
 
 impl Default for FilterConfig {
@@ -50,6 +59,7 @@ impl Default for FilterConfig {
             reinit_after_rejections: 5,
             reinit_max_speed_mps: 1.5,
             initial_velocity_std_mps: 0.3,
+            repeat_motion_m: 0.04,
         }
     }
 }
@@ -66,7 +76,7 @@ pub enum FilterConfigError {
 impl FilterConfig {
     /// Check every field.
     pub fn validate(&self) -> Result<(), FilterConfigError> {
-        let checks: [(&'static str, f64, bool, &'static str); 7] = [
+        let checks: [(&'static str, f64, bool, &'static str); 8] = [
             (
                 "accel_noise_psd_m2_s3",
                 self.accel_noise_psd_m2_s3,
@@ -109,6 +119,12 @@ impl FilterConfig {
                 self.reinit_max_speed_mps > 0.0,
                 "must be > 0",
             ),
+            (
+                "repeat_motion_m",
+                self.repeat_motion_m,
+                (0.0..=10.0).contains(&self.repeat_motion_m),
+                "must be in [0, 10] metres (0 = never reject a repeated reading)",
+            ),
         ];
         let fields = Fields::section("filter");
         for (field, value, ok, requirement) in checks {
@@ -145,6 +161,9 @@ pub enum ReadingOutcome {
     Implausible,
     /// No echo: predict-only.
     Missing,
+    /// Rejected: the same range as every reading since its value first came
+    /// while the estimate says the blimp moved (a stuck sensor).
+    Repeated,
     /// Accepted as a fresh start, after too many rejections (or as the first reading).
     Initialised,
 }
@@ -158,6 +177,7 @@ impl ReadingOutcome {
             ReadingOutcome::Invalid => "invalid",
             ReadingOutcome::Implausible => "implausible",
             ReadingOutcome::Missing => "missing",
+            ReadingOutcome::Repeated => "repeated",
             ReadingOutcome::Initialised => "initialised",
         }
     }
@@ -183,14 +203,18 @@ pub struct FilterStats {
     /// the filter started over.
     #[serde(default)]
     pub left_the_hall: u64,
+    /// Readings rejected as a stuck sensor's repeats.
+    #[serde(default)]
+    pub repeated: u64,
 }
 
 impl FilterStats {
-    /// Readings rejected for any reason (gated, invalid or implausible).
+    /// Readings rejected for any reason (gated, invalid, implausible or repeated).
     pub fn rejected(&self) -> u64 {
         self.gated
             .saturating_add(self.invalid)
             .saturating_add(self.implausible)
+            .saturating_add(self.repeated)
     }
 }
 
@@ -219,6 +243,10 @@ pub struct KalmanFilter {
     /// Whether that run holds two different readings (a stuck sensor's does not).
     #[serde(default)]
     run_has_distinct: bool,
+    /// When the current value of the readings first came, and the value
+    /// (however each reading of it was judged).
+    #[serde(default)]
+    repeat_run: Option<(f64, f64)>,
     /// Time of the last reading fused (or initialised at), seconds.
     #[serde(default)]
     last_fused_t_s: Option<f64>,
@@ -241,6 +269,7 @@ impl KalmanFilter {
             consecutive_rejections: 0,
             last_rejected: None,
             run_has_distinct: false,
+            repeat_run: None,
             last_fused_t_s: None,
             stats: FilterStats::default(),
             plausible_m: None,
@@ -267,6 +296,7 @@ impl KalmanFilter {
         self.consecutive_rejections = 0;
         self.last_rejected = None;
         self.run_has_distinct = false;
+        self.repeat_run = None;
         self.last_fused_t_s = None;
         self.stats = FilterStats::default();
     }
@@ -283,9 +313,7 @@ impl KalmanFilter {
             height_m: self.x[0],
             velocity_mps: self.x[1],
             initialised: self.initialised,
-            reading_age_s: self
-                .last_fused_t_s
-                .map_or(0.0, |t| (self.t_s - t).max(0.0)),
+            reading_age_s: self.last_fused_t_s.map_or(0.0, |t| (self.t_s - t).max(0.0)),
         }
     }
 
@@ -336,6 +364,22 @@ impl KalmanFilter {
         self.stats.initialisations += 1;
     }
 
+    /// Whether `z` at `t_s` repeats the run of one value while the estimate
+    /// moved [`FilterConfig::repeat_motion_m`] or more over it; a new value
+    /// starts a new run.
+    fn is_stuck_repeat(&mut self, t_s: f64, z: f64) -> bool {
+        match self.repeat_run {
+            Some((since_s, value)) if value == z => {
+                let moved_m = self.x[1].abs() * (t_s - since_s);
+                self.config.repeat_motion_m > 0.0 && moved_m >= self.config.repeat_motion_m
+            }
+            _ => {
+                self.repeat_run = Some((t_s, z));
+                false
+            }
+        }
+    }
+
     /// Predict to the reading's time and fuse it.
     pub fn process(&mut self, reading: &RangeReading) -> ReadingOutcome {
         self.predict_to(reading.t_s);
@@ -354,8 +398,13 @@ impl KalmanFilter {
             }
         }
         if !self.initialised {
+            self.repeat_run = Some((reading.t_s, z));
             self.initialise(z);
             return ReadingOutcome::Initialised;
+        }
+        if self.is_stuck_repeat(reading.t_s, z) {
+            self.stats.repeated = self.stats.repeated.saturating_add(1);
+            return ReadingOutcome::Repeated;
         }
         let r = self.config.measurement_variance_m2();
         let innovation = z - self.x[0];

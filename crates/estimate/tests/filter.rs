@@ -125,18 +125,36 @@ fn a_stuck_reading_never_restarts_the_filter_and_the_estimate_ages() {
     }
     let e = filter.estimate();
     assert_eq!(filter.stats().initialisations, 1);
-    assert!(e.velocity_mps < -0.25, "still falling: {e:?}");
-    // Near the true 1.5 m (the first stuck readings still pulled it a
-    // little), not at the stuck 2.1 m.
-    assert!((e.height_m - (3.0 - 0.3 * 5.0)).abs() < 0.15, "{e:?}");
-    // Blind since the last fused reading, which the stuck run began with
-    // (2.1 m was where the blimp was at 3.0-3.2 s).
-    assert!((1.7..=2.0 + 1e-9).contains(&e.reading_age_s), "{e:?}");
+    assert!(e.velocity_mps < -0.28, "still falling: {e:?}");
+    // Near the true 1.5 m, not at the stuck 2.1 m.
+    assert!((e.height_m - (3.0 - 0.3 * 5.0)).abs() < 0.05, "{e:?}");
+    // The repeats are rejected once the estimate has moved 4 cm since 2.1 m
+    // first came (at 3.0 s, where the blimp was): from the second on.
+    assert_eq!(filter.stats().repeated, 19);
+    assert!((e.reading_age_s - 1.9).abs() < 1e-9, "{e:?}");
     // A good reading is fused again (the gate has widened) and the age is 0.
     assert_eq!(
         filter.process(&reading(5.1, 1.47)),
         ReadingOutcome::Accepted
     );
+    assert!(filter.estimate().reading_age_s.abs() < 1e-12);
+}
+
+/// A blimp at rest reads the same range again and again: every reading is fused.
+#[test]
+fn repeated_readings_at_rest_are_fused() {
+    let mut filter = KalmanFilter::new(FilterConfig::default()).expect("valid");
+    for k in 0..600 {
+        let outcome = filter.process(&reading(0.1 * f64::from(k), 1.23));
+        assert!(
+            matches!(
+                outcome,
+                ReadingOutcome::Accepted | ReadingOutcome::Initialised
+            ),
+            "{outcome:?} at {k}"
+        );
+    }
+    assert_eq!(filter.stats().repeated, 0);
     assert!(filter.estimate().reading_age_s.abs() < 1e-12);
 }
 

@@ -213,9 +213,10 @@ pub fn faults(ctx: &Context) -> anyhow::Result<Outcome> {
 /// Returns the files written.
 fn write_replays(ctx: &Context, rows: &[FaultRow], seconds: f64) -> anyhow::Result<Vec<String>> {
     let mut written = Vec::new();
-    for row in rows.iter().filter(|r| {
-        r.collisions_learning > 0 || r.collisions_hold > 0 || r.nan_found
-    }) {
+    for row in rows
+        .iter()
+        .filter(|r| r.collisions_learning > 0 || r.collisions_hold > 0 || r.nan_found)
+    {
         let name = format!("faults-seed-{}.toml", row.seed);
         let path = ctx.out.join(&name);
         let text = faulted(ctx, row.seed, seconds).documented_toml()?;

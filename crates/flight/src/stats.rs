@@ -63,7 +63,9 @@ impl FlightObserver for ErrorStats {
     fn observe(&mut self, record: &TickRecord) -> Result<(), ObserverError> {
         self.ticks += 1;
         match record.reading_outcome() {
-            Some(ReadingOutcome::Gated | ReadingOutcome::Invalid) => self.rejected += 1,
+            Some(ReadingOutcome::Gated | ReadingOutcome::Invalid | ReadingOutcome::Repeated) => {
+                self.rejected += 1
+            }
             Some(ReadingOutcome::Missing) | None => self.missing_readings += 1,
             _ => {}
         }

@@ -32,9 +32,12 @@ pub struct LearnConfig {
     /// seconds: a dropout, a stuck sensor, a spike burst), the blimp may have
     /// sped up by this much per second in either direction unseen, m/s^2;
     /// the look-ahead is then applied to the worst such state (offset `d -+
-    /// a age^2 / 2`, velocity `v -+ a age`). 0.1: the filter's bound on the
-    /// blimp's accelerations (`[filter] accel_noise_psd_m2_s3`), above the
-    /// ~0.085 m/s^2 of full thrust. 0 = trust a stale estimate as a fresh one.
+    /// a age^2 / 2`, velocity `v -+ a age`). 0.2: twice the blimp's
+    /// accelerations under its own thrust (~0.085 m/s^2 at full, the
+    /// filter's ~0.1 bound), for gusts and a payload change on top, chosen
+    /// on the fault campaign's development seeds 40000-42999 (0.1 left 2
+    /// contacts in 3,000 runs, 0.2 none, and learning on the default blimp
+    /// as good). 0 = trust a stale estimate as a fresh one.
     pub safety_blind_accel_mps2: f64,
     /// Seconds between two decisions (paper, Sec. VI: best at 1 s).
     pub control_period_s: f64,
@@ -55,7 +58,7 @@ impl Default for LearnConfig {
             safety_distance_m: 1.5,
             safety_lookahead_s: 2.0,
             safety_min_command: 0.8,
-            safety_blind_accel_mps2: 0.1,
+            safety_blind_accel_mps2: 0.2,
             control_period_s: 1.0,
             bootstrap_s: 0.0,
         }

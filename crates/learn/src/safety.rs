@@ -64,16 +64,16 @@ pub fn allowed_actions_at_age(d_m: f64, v_mps: f64, age_s: f64, rule: &SafetyRul
     let hard = rule.min_command.clamp(STRICT, COMMAND_MAX);
     let above = d_m > rule.distance_m;
     let below = d_m < -rule.distance_m;
-    let beyond_ceiling_side = predicted_high - rule.distance_m;
-    let beyond_floor_side = -rule.distance_m - predicted_low;
-    let heading_up = beyond_ceiling_side > 0.0 && !below;
-    let heading_down = beyond_floor_side > 0.0 && !above;
+    let heading_up = predicted_high > rule.distance_m && !below;
+    let heading_down = predicted_low < -rule.distance_m && !above;
     // Heading out of the band: push back hard. The current offset wins if
-    // the prediction points the other way (cannot happen at real speeds);
-    // an estimate so stale that both sides are in reach pushes away from
-    // the side reached further.
-    let push_down = heading_up && (!heading_down || beyond_ceiling_side >= beyond_floor_side);
-    if push_down {
+    // the prediction points the other way (cannot happen at real speeds).
+    // An estimate so stale that both sides are in reach says nothing about
+    // which way to push: the motors stop, as in a link outage (a push
+    // towards one side may be towards the hall's end the blimp nears).
+    if heading_up && heading_down {
+        (0.0, 0.0)
+    } else if heading_up {
         (COMMAND_MIN, -hard)
     } else if heading_down {
         (hard, COMMAND_MAX)
@@ -138,6 +138,7 @@ mod tests {
             let stale = enforce_at_age(d, v, age, a, &rule);
             let (lo, hi) = allowed_actions_at_age(d, v, age, &rule);
             prop_assert!(lo <= hi && (lo..=hi).contains(&stale));
+            prop_assert!((COMMAND_MIN..=COMMAND_MAX).contains(&stale));
             if d.abs() > 1.5 {
                 prop_assert!(d * safe < 0.0, "d {} a {}", d, safe);
                 prop_assert!(d * stale < 0.0, "d {} a {} at age {}", d, stale, age);
@@ -158,18 +159,44 @@ mod tests {
         let rule = LearnConfig::default().safety();
         let (d, v) = (-0.88, -0.168);
         assert_eq!(allowed_actions(d, v, &rule), (COMMAND_MIN, COMMAND_MAX));
-        assert_eq!(allowed_actions_at_age(d, v, 0.1, &rule), (COMMAND_MIN, COMMAND_MAX));
+        assert_eq!(
+            allowed_actions_at_age(d, v, 0.1, &rule),
+            (COMMAND_MIN, COMMAND_MAX)
+        );
         assert_eq!(allowed_actions_at_age(d, v, 1.5, &rule), (0.8, COMMAND_MAX));
         // The same on the ceiling's side.
-        assert_eq!(allowed_actions_at_age(-d, -v, 1.5, &rule), (COMMAND_MIN, -0.8));
+        assert_eq!(
+            allowed_actions_at_age(-d, -v, 1.5, &rule),
+            (COMMAND_MIN, -0.8)
+        );
         // At the target and at rest, a short dropout leaves every action.
-        assert_eq!(allowed_actions_at_age(0.0, 0.0, 2.0, &rule), (COMMAND_MIN, COMMAND_MAX));
-        // Blind for so long that either side is in reach: away from the
-        // side reached further (here the floor's, the blimp was sinking).
-        assert_eq!(allowed_actions_at_age(0.0, -0.05, 8.0, &rule), (0.8, COMMAND_MAX));
+        assert_eq!(
+            allowed_actions_at_age(0.0, 0.0, 2.0, &rule),
+            (COMMAND_MIN, COMMAND_MAX)
+        );
+        // Blind for so long that either side is in reach: motors off,
+        // unless the blimp is beyond the band already (the paper's rule).
+        assert_eq!(allowed_actions_at_age(0.0, -0.05, 8.0, &rule), (0.0, 0.0));
+        assert_eq!(
+            allowed_actions_at_age(-1.6, 0.0, 8.0, &rule),
+            (0.8, COMMAND_MAX)
+        );
+        assert_eq!(
+            allowed_actions_at_age(1.6, 0.0, 8.0, &rule),
+            (COMMAND_MIN, -0.8)
+        );
         // A NaN age is a fresh estimate; no blind bound is the fresh rule.
-        assert_eq!(allowed_actions_at_age(d, v, f64::NAN, &rule), allowed_actions(d, v, &rule));
-        let trusting = SafetyRule { blind_accel_mps2: 0.0, ..rule };
-        assert_eq!(allowed_actions_at_age(d, v, 1.5, &trusting), allowed_actions(d, v, &rule));
+        assert_eq!(
+            allowed_actions_at_age(d, v, f64::NAN, &rule),
+            allowed_actions(d, v, &rule)
+        );
+        let trusting = SafetyRule {
+            blind_accel_mps2: 0.0,
+            ..rule
+        };
+        assert_eq!(
+            allowed_actions_at_age(d, v, 1.5, &trusting),
+            allowed_actions(d, v, &rule)
+        );
     }
 }

@@ -30,6 +30,11 @@ pub const CHECKPOINT_FORMAT: &str = "blimp-rl fly checkpoint";
 pub const CHECKPOINT_VERSION: u32 = 2;
 /// The version before content digests, still resumed.
 pub const CHECKPOINT_VERSION_UNCHECKED: u32 = 1;
+/// Flight seconds before a checkpoint that could not be written is tried
+/// again (if sooner than the next on the schedule): a full disk or a
+/// network share comes back within seconds to minutes, and learning done
+/// meanwhile is what a crash would lose.
+pub const CHECKPOINT_RETRY_S: f64 = 5.0;
 /// The command sent while the link is silent and when a flight ends: motors
 /// off, as the gondola's own failsafe (docs/protocol.md).
 pub const FAILSAFE_COMMAND: f64 = 0.0;
@@ -395,8 +400,9 @@ impl Pilot {
     }
 
     /// Write a checkpoint now (at flight time `t_s`); a failure is noted as
-    /// an event and counted, never fatal: the flight goes on.
-    pub fn checkpoint(&mut self, t_s: f64) {
+    /// an event and counted, never fatal: the flight goes on. Whether it
+    /// was written.
+    pub fn checkpoint(&mut self, t_s: f64) -> bool {
         self.learner.q_mut().poll();
         let checkpoint = Checkpoint {
             format: CHECKPOINT_FORMAT.into(),
@@ -419,11 +425,20 @@ impl Pilot {
             written_unix_s: unix_now_s(),
         };
         match checkpoint.save(&self.settings.checkpoint_path) {
-            Ok(()) => self.checkpoints_written += 1,
+            Ok(()) => {
+                self.checkpoints_written += 1;
+                true
+            }
             Err(e) => {
                 let message = chain(&e);
-                self.note(t_s, message.clone());
+                self.note(
+                    t_s,
+                    format!(
+                        "{message}; the previous one is kept, retrying in {CHECKPOINT_RETRY_S} s"
+                    ),
+                );
                 self.checkpoint_errors.push(message);
+                false
             }
         }
     }
@@ -477,8 +492,13 @@ impl Controller for Pilot {
         self.reported = self.learner.last_decision();
         self.last_decision_t_s = Some(t_s);
         if self.learner.is_learning() && t_s >= self.next_checkpoint_s {
-            self.checkpoint(t_s);
-            self.next_checkpoint_s += self.settings.checkpoint_every_s;
+            let every = self.settings.checkpoint_every_s;
+            self.next_checkpoint_s = if self.checkpoint(t_s) {
+                // The next on the schedule, however late this one was.
+                ((t_s / every).floor() + 1.0) * every
+            } else {
+                t_s + CHECKPOINT_RETRY_S.min(every)
+            };
         }
         Ok(action)
     }

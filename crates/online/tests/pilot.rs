@@ -30,6 +30,8 @@ struct ScriptedGondola {
     last_reading_s: f64,
     /// Every command the gondola was sent, with the flight time it arrived.
     commands: Vec<(f64, f64)>,
+    /// A folder made at a flight time (the disk that comes back).
+    make_dir: Option<(f64, PathBuf)>,
 }
 
 impl ScriptedGondola {
@@ -41,6 +43,7 @@ impl ScriptedGondola {
             velocity_mps: 0.0,
             last_reading_s: 0.0,
             commands: Vec::new(),
+            make_dir: None,
         }
     }
 
@@ -74,7 +77,10 @@ impl Env for ScriptedGondola {
     }
 
     fn reset(&mut self, _seed: u64) -> Result<Observation, EnvError> {
-        *self = ScriptedGondola::new(self.silent);
+        *self = ScriptedGondola {
+            make_dir: self.make_dir.take(),
+            ..ScriptedGondola::new(self.silent)
+        };
         Ok(Observation::default())
     }
 
@@ -87,6 +93,11 @@ impl Env for ScriptedGondola {
             self.velocity_mps = 0.0;
         }
         self.t_s += TICK_S;
+        if let Some((at_s, dir)) = &self.make_dir {
+            if self.t_s >= *at_s {
+                std::fs::create_dir_all(dir).expect("make the folder");
+            }
+        }
         let mut observation = Observation::default();
         if !self.is_silent(self.t_s) {
             self.last_reading_s = self.t_s;
@@ -107,6 +118,46 @@ fn fresh_dir(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("temp dir");
     dir
+}
+
+/// A checkpoint that cannot be written is tried again within
+/// CHECKPOINT_RETRY_S, not at the next on the schedule (20 s later here),
+/// and the schedule goes on after it.
+#[test]
+fn a_failed_checkpoint_is_retried_soon() {
+    let config = Config::default();
+    // The checkpoint's folder is missing at the 20 s checkpoint and made at 22 s.
+    let flown = |name: &str, seconds: f64| {
+        let later = fresh_dir(name).join("later");
+        let mut env = ScriptedGondola::new(None);
+        env.make_dir = Some((22.0, later.clone()));
+        let mut pilot = pilot(&config, &later, 1000.0);
+        fly_pilot(&mut pilot, &mut env, &config, seconds);
+        let saved = Checkpoint::load(&later).map(|c| c.learning_s);
+        (pilot, saved)
+    };
+    let (pilot, saved) = flown("retry", 30.0);
+    assert_eq!(pilot.checkpoint_errors().len(), 1, "{:?}", pilot.events());
+    assert_eq!(pilot.checkpoints_written(), 1, "{:?}", pilot.events());
+    let retry = pilot
+        .events()
+        .iter()
+        .find(|(_, e)| e.contains("retrying in"))
+        .expect("the failure is an event");
+    assert!((20.0..21.0 + 1e-9).contains(&retry.0), "{retry:?}");
+    let saved = saved.expect("the retried checkpoint");
+    assert!(
+        (25.0 - 1e-9..=26.0 + 1e-9).contains(&saved),
+        "written at {saved} s"
+    );
+    // Then back on the schedule: 40 s next, not 45 s.
+    let (pilot, saved) = flown("retry-then", 45.0);
+    assert_eq!(pilot.checkpoints_written(), 2, "{:?}", pilot.events());
+    let saved = saved.expect("the scheduled checkpoint");
+    assert!(
+        (40.0 - 1e-9..=41.0 + 1e-9).contains(&saved),
+        "written at {saved} s"
+    );
 }
 
 fn pilot(config: &Config, dir: &std::path::Path, learn_seconds: f64) -> Pilot {
