@@ -1,8 +1,8 @@
 //! The flight loop and the observer contract.
 
 use blimp_core::{
-    Controller, ControllerError, Decision, Env, EnvError, EnvHealth, GroundTruth, MotorCommand,
-    RangeReading, StateEstimate, TrueState,
+    Controller, ControllerError, Decision, Env, EnvError, EnvHealth, EnvSpec, GroundTruth,
+    MotorCommand, RangeReading, StateEstimate, TrueState,
 };
 use blimp_estimate::{KalmanFilter, ReadingOutcome};
 
@@ -208,14 +208,8 @@ pub fn fly<E: Env + GroundTruth>(
     let ticks_per_decision = ((period_s / spec.tick_s).round() as u64).max(1);
     let total_ticks = (plan.seconds / spec.tick_s).round() as u64;
 
-    filter.reset();
-    // Readings no sensor in this hall can give never reach the estimate.
-    filter.set_plausible_range(spec.floor_m, spec.max_height_m);
     controller.reset();
-    let first = env.reset(plan.seed)?;
-    for reading in &first.readings {
-        filter.process(reading);
-    }
+    let (mut ticker, first) = Ticker::start(env, filter, plan.seed)?;
     let mut outcome = FlightOutcome {
         ticks: 0,
         decisions: 0,
@@ -224,7 +218,7 @@ pub fn fly<E: Env + GroundTruth>(
     };
     let mut command = decide(
         controller,
-        &filter.estimate(),
+        &first,
         env.health().as_ref(),
         0,
         plan,
@@ -232,28 +226,10 @@ pub fn fly<E: Env + GroundTruth>(
         observers,
     )?;
     for tick in 1..=total_ticks {
-        let step = env.step(command)?;
-        let readings: Vec<(RangeReading, ReadingOutcome)> = step
-            .observation
-            .readings
-            .iter()
-            .map(|reading| (*reading, filter.process(reading)))
-            .collect();
-        let t_s = tick as f64 * spec.tick_s;
-        // A tick in which nothing arrived (a lossy link) still moves the estimate on.
-        filter.predict_to(t_s);
-        let record = TickRecord {
-            tick,
-            t_s,
-            truth: env.true_state(),
-            readings,
-            estimate: filter.estimate(),
-            command: command.value(),
-            target_m: plan.target_m,
-            health: env.health(),
-        };
+        let step = ticker.tick(env, filter, command, plan.target_m)?;
+        let record = &step.record;
         for observer in observers.iter_mut() {
-            observer.observe(&record)?;
+            observer.observe(record)?;
         }
         outcome.ticks = tick;
         if step.terminated || step.truncated {
@@ -276,6 +252,93 @@ pub fn fly<E: Env + GroundTruth>(
         observer.finish()?;
     }
     Ok(outcome)
+}
+
+/// One tick flown by a [`Ticker`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct TickStep {
+    /// What happened in it.
+    pub record: TickRecord,
+    /// The environment reached a terminal state.
+    pub terminated: bool,
+    /// The environment cut the flight off.
+    pub truncated: bool,
+}
+
+/// The loop's work of one tick apart from any controller: the command to
+/// the environment, its readings through the filter, the estimate moved on
+/// to the tick's end. [`fly`] drives it with a controller; a caller that
+/// decides elsewhere (the Python package's Gymnasium environment) drives it
+/// tick by tick, and flies exactly what `fly` would for the same commands.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ticker {
+    spec: EnvSpec,
+    tick: u64,
+}
+
+impl Ticker {
+    /// Reset `env` on `seed` and `filter` with it (bounded to the hall),
+    /// fuse the first readings; the estimate to take the first decision on.
+    pub fn start<E: Env + ?Sized>(
+        env: &mut E,
+        filter: &mut KalmanFilter,
+        seed: u64,
+    ) -> Result<(Ticker, StateEstimate), FlightError> {
+        let spec = env.spec();
+        filter.reset();
+        // Readings no sensor in this hall can give never reach the estimate.
+        filter.set_plausible_range(spec.floor_m, spec.max_height_m);
+        let first = env.reset(seed)?;
+        for reading in &first.readings {
+            filter.process(reading);
+        }
+        Ok((Ticker { spec, tick: 0 }, filter.estimate()))
+    }
+
+    /// Hold `command` for one tick.
+    pub fn tick<E: Env + GroundTruth + ?Sized>(
+        &mut self,
+        env: &mut E,
+        filter: &mut KalmanFilter,
+        command: MotorCommand,
+        target_m: f64,
+    ) -> Result<TickStep, FlightError> {
+        let step = env.step(command)?;
+        let readings: Vec<(RangeReading, ReadingOutcome)> = step
+            .observation
+            .readings
+            .iter()
+            .map(|reading| (*reading, filter.process(reading)))
+            .collect();
+        self.tick += 1;
+        let t_s = self.tick as f64 * self.spec.tick_s;
+        // A tick in which nothing arrived (a lossy link) still moves the estimate on.
+        filter.predict_to(t_s);
+        Ok(TickStep {
+            record: TickRecord {
+                tick: self.tick,
+                t_s,
+                truth: env.true_state(),
+                readings,
+                estimate: filter.estimate(),
+                command: command.value(),
+                target_m,
+                health: env.health(),
+            },
+            terminated: step.terminated,
+            truncated: step.truncated,
+        })
+    }
+
+    /// Ticks flown since the start.
+    pub fn ticks(&self) -> u64 {
+        self.tick
+    }
+
+    /// The environment's static facts.
+    pub fn spec(&self) -> EnvSpec {
+        self.spec
+    }
 }
 
 /// One decision: the env's health (as read for the tick just flown) to the

@@ -40,5 +40,5 @@ pub mod tuning;
 
 pub use flight_loop::{
     fly, DecisionEvent, Fanout, FlightError, FlightObserver, FlightOutcome, FlightPlan,
-    ObserverError, TickRecord, LONGEST_FLIGHT_S,
+    ObserverError, TickRecord, TickStep, Ticker, LONGEST_FLIGHT_S,
 };

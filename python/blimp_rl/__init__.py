@@ -1,0 +1,36 @@
+"""blimp-rl from Python: model-free altitude control of an indoor blimp.
+
+The simulator and Kalman filter behind the Gymnasium API
+(:class:`BlimpAltitudeEnv`, registered as ``blimp_rl/BlimpAltitude-v0``) and
+a scikit-learn-style Gaussian process (:class:`GaussianProcessRegressor`),
+both backed by the same Rust crates the ``blimp`` command line uses.
+"""
+
+from blimp_rl._native import __version__
+from blimp_rl.env import BlimpAltitudeEnv
+from blimp_rl.gp import GaussianProcessRegressor
+from blimp_rl.config import default_config_toml, check_config
+
+__all__ = [
+    "BlimpAltitudeEnv",
+    "GaussianProcessRegressor",
+    "check_config",
+    "default_config_toml",
+    "__version__",
+]
+
+
+def _register() -> None:
+    import gymnasium
+
+    env_id = "blimp_rl/BlimpAltitude-v0"
+    if env_id not in gymnasium.registry:
+        gymnasium.register(
+            id=env_id,
+            entry_point="blimp_rl.env:BlimpAltitudeEnv",
+            # The hold of `blimp learn`: 180 s at the 1 s control period.
+            max_episode_steps=180,
+        )
+
+
+_register()

@@ -1,0 +1,21 @@
+//! The `blimp_rl._native` extension module: the library crates behind
+//! Python classes, with no logic of their own beyond converting arguments,
+//! arrays and errors. The Python package (`python/blimp_rl`) wraps them
+//! into a Gymnasium environment, a scikit-learn-style regressor and the
+//! GP Monte Carlo learner.
+
+use pyo3::prelude::*;
+
+mod config;
+mod gp;
+mod sim;
+
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<gp::GaussianProcess>()?;
+    m.add_class::<sim::Simulation>()?;
+    m.add_function(wrap_pyfunction!(config::default_config_toml, m)?)?;
+    m.add_function(wrap_pyfunction!(config::check_config, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

@@ -1,0 +1,182 @@
+//! `Simulation`: the configured simulator and Kalman filter flown one
+//! control period at a time through the flight loop's own tick
+//! ([`blimp_flight::Ticker`]), so that a Python agent flies exactly what
+//! `blimp sim` flies for the same commands and seed.
+
+use blimp_core::{Env, MotorCommand};
+use blimp_estimate::KalmanFilter;
+use blimp_flight::config::Config;
+use blimp_flight::Ticker;
+use blimp_sim::SimEnv;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::config::{chain, load, source};
+
+/// What one control period ended with.
+#[pyclass(module = "blimp_rl._native", get_all, frozen)]
+pub(crate) struct Period {
+    /// Flight time at its end, seconds.
+    t_s: f64,
+    /// The filter's `d = h - h*`, metres.
+    offset_m: f64,
+    /// The filter's vertical velocity, m/s.
+    velocity_mps: f64,
+    /// Whether the filter's estimate is trusted (initialised).
+    estimate_ok: bool,
+    /// Seconds since the filter last fused a reading.
+    reading_age_s: f64,
+    /// True height of the sensor above the floor, metres.
+    true_height_m: f64,
+    /// True vertical velocity, m/s.
+    true_velocity_mps: f64,
+    /// Floor or ceiling contacts so far (after the first lift-off).
+    collisions: u32,
+    /// The command applied (after clamping into [-0.8, 0.8]).
+    command: f64,
+    /// The simulator reached a terminal state (only when configured to end on a collision).
+    terminated: bool,
+}
+
+/// The simulator, its filter and the flight loop's tick.
+#[pyclass(module = "blimp_rl._native")]
+pub(crate) struct Simulation {
+    config: Config,
+    env: SimEnv,
+    filter: KalmanFilter,
+    ticker: Option<Ticker>,
+    ticks_per_period: u64,
+    last: Option<Period>,
+}
+
+fn runtime(error: &dyn std::error::Error) -> PyErr {
+    PyRuntimeError::new_err(chain(error))
+}
+
+impl Simulation {
+    fn period(
+        &self,
+        estimate: blimp_core::StateEstimate,
+        command: f64,
+        terminated: bool,
+    ) -> Period {
+        let truth = blimp_core::GroundTruth::true_state(&self.env);
+        Period {
+            t_s: estimate.t_s,
+            offset_m: estimate.height_m - self.config.flight.target_m,
+            velocity_mps: estimate.velocity_mps,
+            estimate_ok: estimate.initialised,
+            reading_age_s: estimate.reading_age_s,
+            true_height_m: truth.map_or(f64::NAN, |t| t.height_m),
+            true_velocity_mps: truth.map_or(f64::NAN, |t| t.velocity_mps),
+            collisions: truth.map_or(0, |t| t.collisions),
+            command,
+            terminated,
+        }
+    }
+}
+
+#[pymethods]
+impl Simulation {
+    /// The simulator of a configuration: a TOML file's `path`, or a dict
+    /// passed as `json`, over the defaults (none: the defaults); a bad
+    /// field raises `ValueError` naming it.
+    #[new]
+    #[pyo3(signature = (path=None, json=None))]
+    fn new(path: Option<&str>, json: Option<&str>) -> PyResult<Simulation> {
+        let config = load(source(path, json)?)?;
+        let env = SimEnv::new(config.sim.clone()).map_err(|e| PyValueError::new_err(chain(&e)))?;
+        let filter = KalmanFilter::new(config.filter.clone())
+            .map_err(|e| PyValueError::new_err(chain(&e)))?;
+        let tick_s = env.spec().tick_s;
+        // As the flight loop rounds a controller's period to whole ticks.
+        let ticks_per_period = ((config.learn.control_period_s / tick_s).round() as u64).max(1);
+        Ok(Simulation {
+            config,
+            env,
+            filter,
+            ticker: None,
+            ticks_per_period,
+            last: None,
+        })
+    }
+
+    /// Start a flight on `seed` (every random stream of the simulator).
+    fn reset(&mut self, seed: u64) -> PyResult<Period> {
+        let (ticker, first) =
+            Ticker::start(&mut self.env, &mut self.filter, seed).map_err(|e| runtime(&e))?;
+        self.ticker = Some(ticker);
+        let period = self.period(first, 0.0, false);
+        self.last = None;
+        Ok(period)
+    }
+
+    /// Hold `command` (clamped into [-0.8, 0.8]) for one control period.
+    fn step(&mut self, command: f64) -> PyResult<Period> {
+        if !command.is_finite() {
+            return Err(PyValueError::new_err(format!(
+                "command {command} is not a number in [-0.8, 0.8]"
+            )));
+        }
+        let Some(ticker) = self.ticker.as_mut() else {
+            return Err(PyRuntimeError::new_err("call reset() before step()"));
+        };
+        let (command, _clamped) = MotorCommand::clamped(command);
+        let target_m = self.config.flight.target_m;
+        let mut terminated = false;
+        let mut estimate = self.filter.estimate();
+        for _ in 0..self.ticks_per_period {
+            let step = ticker
+                .tick(&mut self.env, &mut self.filter, command, target_m)
+                .map_err(|e| runtime(&e))?;
+            estimate = step.record.estimate;
+            if step.terminated {
+                terminated = true;
+                break;
+            }
+        }
+        Ok(self.period(estimate, command.value(), terminated))
+    }
+
+    /// The filter's counts so far (accepted, gated, missing, ...).
+    fn filter_stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let stats = self.filter.stats();
+        let dict = PyDict::new(py);
+        dict.set_item("accepted", stats.accepted)?;
+        dict.set_item("gated", stats.gated)?;
+        dict.set_item("invalid", stats.invalid)?;
+        dict.set_item("missing", stats.missing)?;
+        dict.set_item("implausible", stats.implausible)?;
+        dict.set_item("repeated", stats.repeated)?;
+        dict.set_item("initialisations", stats.initialisations)?;
+        dict.set_item("left_the_hall", stats.left_the_hall)?;
+        Ok(dict)
+    }
+
+    /// Seconds between two decisions (`[learn] control_period_s`, in whole sensor ticks).
+    #[getter]
+    fn control_period_s(&self) -> f64 {
+        self.ticks_per_period as f64 * self.env.spec().tick_s
+    }
+
+    /// Target altitude, metres (`[flight] target_m`).
+    #[getter]
+    fn target_m(&self) -> f64 {
+        self.config.flight.target_m
+    }
+
+    /// Lowest and highest sensor height the hull allows, metres.
+    #[getter]
+    fn height_range_m(&self) -> (f64, f64) {
+        let spec = self.env.spec();
+        (spec.floor_m, spec.max_height_m)
+    }
+
+    /// The whole configuration as documented TOML.
+    fn config_toml(&self) -> PyResult<String> {
+        self.config
+            .documented_toml()
+            .map_err(|e| PyValueError::new_err(chain(&e)))
+    }
+}

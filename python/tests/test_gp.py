@@ -1,0 +1,110 @@
+"""blimp_rl.GaussianProcessRegressor against scikit-learn's on the same data."""
+
+import numpy as np
+import pytest
+from sklearn.gaussian_process import GaussianProcessRegressor as SkGP
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+
+from blimp_rl import GaussianProcessRegressor
+
+
+def data(seed, n=60, d=3):
+    rng = np.random.default_rng(seed)
+    X = rng.uniform(-1.5, 1.5, size=(n, d))
+    y = np.sin(2.0 * X[:, 0]) - 0.5 * X[:, 1] ** 2 + 0.3 * X[:, 2] + rng.normal(0, 0.1, n)
+    X_test = rng.uniform(-2.0, 2.0, size=(40, d))
+    return X, y, X_test
+
+
+def sklearn_model(signal, scales, noise, optimizer):
+    kernel = ConstantKernel(signal) * RBF(length_scale=scales) + WhiteKernel(noise)
+    return SkGP(kernel=kernel, optimizer=optimizer, normalize_y=False)
+
+
+def sklearn_hyperparameters(model):
+    k = model.kernel_
+    return k.k1.k1.constant_value, np.atleast_1d(k.k1.k2.length_scale), k.k2.noise_level
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_predictions_std_and_likelihood_match_sklearn_at_fixed_hyperparameters(seed):
+    X, y, X_test = data(seed)
+    signal, scales, noise = 1.7, [0.6, 0.9, 1.4], 0.02
+    theirs = sklearn_model(signal, scales, noise, optimizer=None).fit(X, y)
+    ours = GaussianProcessRegressor(
+        length_scale=scales, signal_variance=signal, noise_variance=noise, optimizer=None
+    ).fit(X, y)
+    mean, std = ours.predict(X_test, return_std=True)
+    their_mean, their_std = theirs.predict(X_test, return_std=True)
+    np.testing.assert_allclose(mean, their_mean, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(std, their_std, rtol=1e-6)
+    # sklearn adds alpha = 1e-10 to the covariance's diagonal: 1e-9 of the likelihood.
+    assert ours.log_marginal_likelihood() == pytest.approx(
+        theirs.log_marginal_likelihood_value_, rel=1e-8
+    )
+
+
+@pytest.mark.parametrize("seed", [4, 5, 6])
+def test_a_fit_reaches_sklearns_likelihood_and_predicts_as_sklearn_at_its_optimum(seed):
+    X, y, X_test = data(seed)
+    start = dict(signal=1.0, scales=[1.0, 1.0, 1.0], noise=0.1)
+    theirs = sklearn_model(start["signal"], start["scales"], start["noise"], "fmin_l_bfgs_b")
+    theirs.fit(X, y)
+    ours = GaussianProcessRegressor(
+        length_scale=start["scales"],
+        signal_variance=start["signal"],
+        noise_variance=start["noise"],
+    ).fit(X, y)
+    # The same optimum, reached by another L-BFGS (ours stops at a relative
+    # change of 1e-6 of the likelihood).
+    assert ours.log_marginal_likelihood() == pytest.approx(
+        theirs.log_marginal_likelihood_value_, rel=1e-4
+    )
+    signal, scales, noise = sklearn_hyperparameters(theirs)
+    np.testing.assert_allclose(ours.length_scales_, scales, rtol=0.05)
+    np.testing.assert_allclose(ours.noise_variance_, noise, rtol=0.05)
+    # At sklearn's fitted hyperparameters the predictions agree to 1e-6.
+    at_theirs = GaussianProcessRegressor(
+        length_scale=scales, signal_variance=signal, noise_variance=noise, optimizer=None
+    ).fit(X, y)
+    mean, std = at_theirs.predict(X_test, return_std=True)
+    their_mean, their_std = theirs.predict(X_test, return_std=True)
+    np.testing.assert_allclose(mean, their_mean, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(std, their_std, rtol=1e-6)
+
+
+def test_online_add_and_remove_match_a_model_built_from_scratch():
+    X, y, X_test = data(7, n=30)
+    fixed = dict(length_scale=[0.7, 0.8, 1.1], signal_variance=1.2, noise_variance=0.05, optimizer=None)
+    online = GaussianProcessRegressor(**fixed).fit(X[:20], y[:20])
+    for row, target in zip(X[20:], y[20:]):
+        online.add(row, target)
+    full = GaussianProcessRegressor(**fixed).fit(X, y)
+    np.testing.assert_allclose(online.predict(X_test), full.predict(X_test), rtol=1e-9, atol=1e-12)
+    assert online.n_samples_ == 30
+    online.remove(3)
+    rest = GaussianProcessRegressor(**fixed).fit(np.delete(X, 3, axis=0), np.delete(y, 3))
+    np.testing.assert_allclose(online.predict(X_test), rest.predict(X_test), rtol=1e-9, atol=1e-12)
+    with pytest.raises(IndexError):
+        online.remove(29)
+
+
+def test_bad_input_is_refused_with_a_message():
+    gp = GaussianProcessRegressor(optimizer=None)
+    with pytest.raises(AttributeError, match="not fitted"):
+        gp.predict([[0.0, 0.0, 0.0]])
+    with pytest.raises(ValueError, match="2-D"):
+        gp.fit([1.0, 2.0], [1.0, 2.0])
+    with pytest.raises(ValueError, match="not finite"):
+        gp.fit([[np.nan, 0.0]], [1.0])
+    with pytest.raises(ValueError, match="rows"):
+        gp.fit([[0.0], [1.0]], [1.0])
+    with pytest.raises(ValueError, match="mean"):
+        GaussianProcessRegressor(mean="median").fit([[0.0], [1.0]], [0.0, 1.0])
+    with pytest.raises(ValueError, match="length_scale_bounds"):
+        GaussianProcessRegressor(length_scale_bounds=(1.0, 0.5)).fit([[0.0], [1.0]], [0.0, 1.0])
+    gp.fit([[0.0, 0.0], [1.0, 1.0]], [0.0, 1.0])
+    with pytest.raises(ValueError, match="columns"):
+        gp.predict([[0.0, 0.0, 0.0]])
+    with pytest.raises(ValueError, match="unknown parameter"):
+        gp.set_params(kernel="rbf")
