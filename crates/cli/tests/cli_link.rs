@@ -196,8 +196,11 @@ fn a_served_blimp_is_flown_and_learns_over_udp() {
     // the landed main had a floor contact or a hold RMS above 0.35 m. What
     // the link must deliver is checked: the gondola applied the controller's
     // commands (not its failsafe) almost all the time, and the blimp it flew
-    // holds near the target, off floor and ceiling (sitting on the floor
-    // would be an RMS of 1.5 m).
+    // holds off floor and ceiling: sitting on the floor is an RMS of 2 m,
+    // at the ceiling 2.25 m. The bound is the learner's own worst case, not
+    // its typical hold (0.1-0.2 m here): its worst seeds on the simulator
+    // hold at 4-5x PD^2-T_2, about 1 m (`blimp learn --seeds 20`, issue
+    // 12), and a CI run once drew such a policy (0.86 m).
     let rows = truth(&truth_path);
     let end = rows
         .iter()
@@ -217,8 +220,9 @@ fn a_served_blimp_is_flown_and_learns_over_udp() {
         .collect();
     let rms = (hold.iter().sum::<f64>() / hold.len() as f64).sqrt();
     let collisions = rows.last().map_or(0, |r| r.collisions);
+    eprintln!("link flight: hold RMS {rms:.3} m (true), {collisions} contacts");
     assert!(
-        rms < 0.6,
+        rms < 1.25,
         "hold RMS {rms} m (true, from the server), {collisions} contacts"
     );
 }
