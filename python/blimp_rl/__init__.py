@@ -2,18 +2,20 @@
 
 The simulator and Kalman filter behind the Gymnasium API
 (:class:`BlimpAltitudeEnv`, registered as ``blimp_rl/BlimpAltitude-v0``) and
-a scikit-learn-style Gaussian process (:class:`GaussianProcessRegressor`),
-both backed by the same Rust crates the ``blimp`` command line uses.
+a scikit-learn-style Gaussian process (:class:`GaussianProcessRegressor`)
+and the GP Monte Carlo learner of ``blimp learn`` (:class:`GpMonteCarlo`), all backed by the same Rust crates the ``blimp`` command line uses.
 """
 
 from blimp_rl._native import __version__
 from blimp_rl.env import BlimpAltitudeEnv
 from blimp_rl.gp import GaussianProcessRegressor
+from blimp_rl.learner import GpMonteCarlo
 from blimp_rl.config import default_config_toml, check_config
 
 __all__ = [
     "BlimpAltitudeEnv",
     "GaussianProcessRegressor",
+    "GpMonteCarlo",
     "check_config",
     "default_config_toml",
     "__version__",

@@ -96,6 +96,9 @@ class BlimpAltitudeEnv(gym.Env):
     def _info(self, period: Any) -> Dict[str, Any]:
         return {
             "t_s": period.t_s,
+            # The observation in full precision (it is float32).
+            "offset_m": period.offset_m,
+            "velocity_mps": period.velocity_mps,
             "true_height_m": period.true_height_m,
             "true_velocity_mps": period.true_velocity_mps,
             "true_offset_m": period.true_height_m - self.target_m,

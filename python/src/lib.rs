@@ -8,12 +8,15 @@ use pyo3::prelude::*;
 
 mod config;
 mod gp;
+mod learner;
 mod sim;
 
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<gp::GaussianProcess>()?;
     m.add_class::<sim::Simulation>()?;
+    m.add_class::<sim::Period>()?;
+    m.add_class::<learner::Learner>()?;
     m.add_function(wrap_pyfunction!(config::default_config_toml, m)?)?;
     m.add_function(wrap_pyfunction!(config::check_config, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
