@@ -10,6 +10,7 @@ from blimp_rl._native import __version__
 from blimp_rl.env import BlimpAltitudeEnv
 from blimp_rl.gp import GaussianProcessRegressor
 from blimp_rl.learner import GpMonteCarlo
+from blimp_rl.hold import hold, pd2t2_hold
 from blimp_rl.config import default_config_toml, check_config
 
 __all__ = [
@@ -17,6 +18,8 @@ __all__ = [
     "GaussianProcessRegressor",
     "GpMonteCarlo",
     "check_config",
+    "hold",
+    "pd2t2_hold",
     "default_config_toml",
     "__version__",
 ]

@@ -1,6 +1,6 @@
 """Type stubs of the Rust extension module ``blimp_rl._native``."""
 
-from typing import Dict, List, Optional, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 import numpy.typing as npt
@@ -9,6 +9,13 @@ __version__: str
 
 def default_config_toml() -> str: ...
 def check_config(path: Optional[str] = None, json: Optional[str] = None) -> str: ...
+def pd2t2_hold(
+    seed: int,
+    seconds: float = 180.0,
+    start_m: float = 0.5,
+    path: Optional[str] = None,
+    json: Optional[str] = None,
+) -> Dict[str, Any]: ...
 
 class GaussianProcess:
     @staticmethod
@@ -67,6 +74,7 @@ class Simulation:
     def reset(self, seed: int) -> Period: ...
     def step(self, command: float) -> Period: ...
     def filter_stats(self) -> Dict[str, int]: ...
+    def hold_summary(self) -> Dict[str, Any]: ...
     @property
     def control_period_s(self) -> float: ...
     @property

@@ -138,6 +138,13 @@ class BlimpAltitudeEnv(gym.Env):
         self._last = period
         return self._observation(period), float(reward), terminated, False, self._info(period)
 
+    def hold_summary(self) -> Dict[str, Any]:
+        """The flight since the last reset scored as ``blimp learn`` scores
+        its hold, over every sensor tick's true offset: ``rms_error_m``,
+        ``rms_error_settled_m`` (after 60 s), ``settling_time_s``,
+        ``overshoot_m``, ``collisions``, ``mean_abs_action``."""
+        return self._sim.hold_summary()
+
     def render(self) -> Any:
         if self.render_mode is None or self._last is None:
             return None

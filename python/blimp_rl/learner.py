@@ -77,12 +77,16 @@ class GpMonteCarlo:
         """Stop exploring and learning: the greedy policy from now on."""
         self._native.freeze()
 
-    def act(self, observation: Any, info: Optional[Dict[str, Any]] = None) -> np.ndarray:
+    def act(
+        self, observation: Any, info: Optional[Dict[str, Any]] = None, dtype: Any = np.float32
+    ) -> np.ndarray:
         """The action for ``observation`` (``[d, v]``), learning first from
         the returns completed so far. With ``info`` from
         ``BlimpAltitudeEnv`` its flight time, full-precision state and the
         estimate's age are used; otherwise time advances one control period
-        per call after the first."""
+        per call after the first. The action is a float32 array, as the
+        action space's; ``dtype=np.float64`` gives the learner's exact
+        command (what the CLI applies: float32 moves a command by up to 3e-8)."""
         if info is not None and "t_s" in info:
             t_s = float(info["t_s"]) + self._t_offset_s
             d = float(info.get("offset_m", observation[0]))
@@ -94,7 +98,7 @@ class GpMonteCarlo:
         self._t_s = t_s
         self._decided = True
         action, _epsilon, _random = self._native.act(t_s, d, v, age)
-        return np.array([action], dtype=np.float32)
+        return np.array([action], dtype=dtype)
 
     def observe(self, reward: float) -> None:
         """Record the environment's reward for the last action (statistics only)."""
@@ -137,7 +141,8 @@ class GpMonteCarlo:
         self._native.reset()
         self._t_offset_s = 0.0
         self._decided = False
-        action = self.act(observation, info)
+        # The exact commands, so that the flight is the CLI's to the bit.
+        action = self.act(observation, info, dtype=np.float64)
         collisions, episodes, total = 0, 1, 0.0
         for _ in range(steps):
             observation, reward, terminated, truncated, info = env.step(action)
@@ -149,7 +154,7 @@ class GpMonteCarlo:
                 self._native.interrupt()
                 observation, info = env.reset()
                 episodes += 1
-            action = self.act(observation, info)
+            action = self.act(observation, info, dtype=np.float64)
         collisions += int(info.get("collisions", 0))
         return {
             "seconds": steps * self.control_period_s,

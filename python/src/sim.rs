@@ -6,7 +6,8 @@
 use blimp_core::{Env, MotorCommand};
 use blimp_estimate::KalmanFilter;
 use blimp_flight::config::Config;
-use blimp_flight::Ticker;
+use blimp_flight::metrics::{HoldMetrics, HoldSummary};
+use blimp_flight::{FlightObserver, Ticker};
 use blimp_sim::SimEnv;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -48,6 +49,8 @@ pub(crate) struct Simulation {
     ticker: Option<Ticker>,
     ticks_per_period: u64,
     last: Option<Period>,
+    /// The hold figures of the flight since the last reset (`blimp learn`'s score).
+    hold: HoldMetrics,
 }
 
 fn runtime(error: &dyn std::error::Error) -> PyErr {
@@ -99,6 +102,7 @@ impl Simulation {
             ticker: None,
             ticks_per_period,
             last: None,
+            hold: HoldMetrics::default(),
         })
     }
 
@@ -109,6 +113,7 @@ impl Simulation {
         self.ticker = Some(ticker);
         let period = self.period(first, 0.0, false);
         self.last = None;
+        self.hold = HoldMetrics::default();
         Ok(period)
     }
 
@@ -131,12 +136,21 @@ impl Simulation {
                 .tick(&mut self.env, &mut self.filter, command, target_m)
                 .map_err(|e| runtime(&e))?;
             estimate = step.record.estimate;
+            self.hold.observe(&step.record).map_err(|e| runtime(&e))?;
             if step.terminated {
                 terminated = true;
                 break;
             }
         }
         Ok(self.period(estimate, command.value(), terminated))
+    }
+
+    /// The flight since the last reset scored as `blimp learn` scores a
+    /// hold (every tick's true offset): `rms_error_m`, `rms_error_settled_m`
+    /// (after 60 s), `settling_time_s`, `overshoot_m`, `collisions`,
+    /// `mean_abs_action`.
+    fn hold_summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        summary_dict(py, &self.hold.summary())
     }
 
     /// The filter's counts so far (accepted, gated, missing, ...).
@@ -179,4 +193,41 @@ impl Simulation {
             .documented_toml()
             .map_err(|e| PyValueError::new_err(chain(&e)))
     }
+}
+
+/// A hold's figures as a dict.
+fn summary_dict<'py>(py: Python<'py>, summary: &HoldSummary) -> PyResult<Bound<'py, PyDict>> {
+    let dict = PyDict::new(py);
+    dict.set_item("rms_error_m", summary.rms_error_m)?;
+    dict.set_item("rms_error_settled_m", summary.rms_error_settled_m)?;
+    dict.set_item("settling_time_s", summary.settling_time_s)?;
+    dict.set_item("overshoot_m", summary.overshoot_m)?;
+    dict.set_item("collisions", summary.collisions)?;
+    dict.set_item("mean_abs_action", summary.mean_abs_action)?;
+    Ok(dict)
+}
+
+/// PD^2-T_2 (the configuration's gains) flown for `seconds` from `start_m`
+/// metres on `seed`, scored as `blimp learn` scores its hold: the yardstick
+/// of a hold flown with the same configuration, start and seed.
+#[pyfunction]
+#[pyo3(signature = (seed, seconds=180.0, start_m=0.5, path=None, json=None))]
+pub(crate) fn pd2t2_hold<'py>(
+    py: Python<'py>,
+    seed: u64,
+    seconds: f64,
+    start_m: f64,
+    path: Option<&str>,
+    json: Option<&str>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let config = load(source(path, json)?)?;
+    if !(seconds.is_finite() && seconds > 0.0 && seconds <= blimp_flight::LONGEST_FLIGHT_S) {
+        return Err(PyValueError::new_err(format!(
+            "seconds = {seconds}: must be in (0, {}]",
+            blimp_flight::LONGEST_FLIGHT_S
+        )));
+    }
+    let summary = blimp_online::pd2t2_hold(&config, config.pd2t2, start_m, seconds, seed)
+        .map_err(|e| PyValueError::new_err(chain(&e)))?;
+    summary_dict(py, &summary)
 }

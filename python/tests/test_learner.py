@@ -69,3 +69,20 @@ def test_step_wise_use_and_bad_input():
         GpMonteCarlo(config={"learn": {"gamma": 2.0}})
     with pytest.raises(ValueError, match="model"):
         GpMonteCarlo.load("/dev/null")
+
+
+def test_a_hold_in_python_scores_as_blimp_learn_scores_it(blimp_binary, tmp_path):
+    from blimp_rl import hold
+
+    seed, seconds = 3, 120
+    learner = GpMonteCarlo(seed=seed)
+    learner.learn(BlimpAltitudeEnv(), seconds=seconds)
+    learner.freeze()
+    # The learner's exact commands (float64), as the CLI applies them.
+    scored = hold(lambda observation, info: learner.act(observation, info, np.float64), seed)
+    run(blimp_binary, "learn", "--seed", seed, "--seconds", seconds, "--out", tmp_path)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert scored["rms_error_m"] == pytest.approx(summary["hold_rms_error_m"], rel=1e-12)
+    assert scored["pd2t2"]["rms_error_m"] == pytest.approx(summary["pd2t2_hold_rms_error_m"], rel=1e-12)
+    assert scored["ratio"] == pytest.approx(summary["hold_ratio_to_pd2t2"], rel=1e-12)
+    assert scored["collisions"] == summary["hold_collisions"]

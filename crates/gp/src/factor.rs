@@ -143,6 +143,19 @@ impl Factor {
         );
     }
 
+    /// `X <- L^-1 X` for the `columns` column-major columns of `x` at once:
+    /// a blocked solve that reads `L` once for all of them, where a solve
+    /// per column reads it per column (predictions with variances at many
+    /// points: 9x faster than column by column at N = 2000, BENCHMARKS.md).
+    pub(crate) fn solve_lower_columns(&self, x: &mut [f64], columns: usize) {
+        let n = self.n;
+        solve_lower_triangular_in_place(
+            self.l(),
+            MatMut::from_column_major_slice_mut(x, n, columns),
+            factor_par(n),
+        );
+    }
+
     /// `x <- L^-T x`.
     pub(crate) fn solve_upper(&self, x: &mut [f64]) {
         let n = self.n;

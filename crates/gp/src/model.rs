@@ -573,11 +573,63 @@ impl<K: Kernel> Gp<K> {
         })
     }
 
-    /// [`Gp::predict`] at every row of `xs`.
+    /// [`Gp::predict`] at every row of `xs` (row-major, `dim` values per
+    /// point), the triangular solves done for a block of points at a time.
     pub fn predict_batch(&self, xs: &[f64]) -> Result<Vec<Prediction>, GpError> {
-        xs.chunks(self.samples.dim)
-            .map(|x| self.predict(x))
-            .collect()
+        let dim = self.samples.dim;
+        if xs.len() % dim != 0 {
+            return Err(GpError::Dimension {
+                expected: dim,
+                got: xs.len() % dim,
+            });
+        }
+        for x in xs.chunks(dim) {
+            self.check_point(x)?;
+        }
+        let n = self.len();
+        let mut predictions = Vec::with_capacity(xs.len() / dim);
+        // Points per block: the block of cross-covariances is n x BLOCK
+        // (4 MB at n = 2000), enough for the blocked solve to pay off.
+        const BLOCK: usize = 256;
+        let mut k = Vec::new();
+        for block in xs.chunks(dim * BLOCK) {
+            let points = block.len() / dim;
+            k.clear();
+            k.resize(n * points, 0.0);
+            if n > 0 {
+                for (x, column) in block.chunks(dim).zip(k.chunks_mut(n)) {
+                    self.hyper.kernel.cross(&self.samples.inputs, x, column);
+                }
+            }
+            let means: Vec<f64> = if n == 0 {
+                vec![self.hyper.mean; points]
+            } else {
+                k.chunks(n)
+                    .map(|column| {
+                        let weights = self.alpha();
+                        self.hyper.mean
+                            + column.iter().zip(weights).map(|(a, b)| a * b).sum::<f64>()
+                    })
+                    .collect()
+            };
+            if n > 0 {
+                self.factor.solve_lower_columns(&mut k, points);
+            }
+            for (p, x) in block.chunks(dim).enumerate() {
+                let explained = if n > 0 {
+                    k[p * n..(p + 1) * n].iter().map(|v| v * v).sum::<f64>()
+                } else {
+                    0.0
+                };
+                let variance = (self.hyper.kernel.diag(x) - explained).max(0.0);
+                predictions.push(Prediction {
+                    mean: means[p],
+                    variance,
+                    variance_with_noise: variance + self.hyper.noise_variance,
+                });
+            }
+        }
+        Ok(predictions)
     }
 
     /// The log marginal likelihood of the samples under the current hyperparameters.

@@ -494,3 +494,42 @@ fn a_fit_that_meets_nan_keeps_the_previous_hyperparameters_and_says_why() {
     assert_eq!(gp.hyperparameters().kernel.0, h.kernel.0);
     assert_eq!(gp.predict_mean(&[0.1, 0.2, 0.3]).expect("predicts"), before);
 }
+
+/// The blocked batch prediction gives what one point at a time gives
+/// (more points than one block, a model with and without samples), and
+/// refuses a point of the wrong width or not finite.
+#[test]
+fn a_batch_prediction_is_the_pointwise_one() {
+    use blimp_gp::{Gp, Hyperparameters, SquaredExponentialArd, StoreOptions, Tuning};
+    let hyper = Hyperparameters {
+        kernel: SquaredExponentialArd::new(1.3, vec![0.7, 0.4, 0.9]),
+        noise_variance: 0.02,
+        mean: -0.5,
+    };
+    let tuning = Tuning::all_fixed(&hyper.kernel);
+    let store = StoreOptions {
+        merge_distance: 0.0,
+        ..StoreOptions::default()
+    };
+    let coordinate =
+        |k: usize, salt: usize| ((k * 7919 + salt * 104_729) % 1000) as f64 / 500.0 - 1.0;
+    let inputs: Vec<f64> = (0..3 * 300).map(|k| coordinate(k, 1)).collect();
+    let targets: Vec<f64> = (0..300).map(|k| coordinate(k, 2)).collect();
+    let points: Vec<f64> = (0..3 * 600).map(|k| coordinate(k, 3) * 1.5).collect();
+    let empty = Gp::new(hyper.clone(), tuning.clone(), store.clone()).expect("empty");
+    let full = Gp::with_samples(hyper, tuning, store, &inputs, &targets).expect("factorises");
+    for gp in [&empty, &full] {
+        let batch = gp.predict_batch(&points).expect("batch");
+        assert_eq!(batch.len(), 600);
+        for (x, b) in points.chunks(3).zip(&batch) {
+            let p = gp.predict(x).expect("point");
+            assert!((p.mean - b.mean).abs() < 1e-12, "{p:?} vs {b:?}");
+            assert!((p.variance - b.variance).abs() < 1e-12, "{p:?} vs {b:?}");
+            assert!((p.variance_with_noise - b.variance_with_noise).abs() < 1e-12);
+        }
+        assert!(gp.predict_batch(&points[..7]).is_err());
+        let mut bad = points.clone();
+        bad[400] = f64::NAN;
+        assert!(gp.predict_batch(&bad).is_err());
+    }
+}

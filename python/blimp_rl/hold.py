@@ -1,0 +1,74 @@
+"""The hold: a frozen policy flown 180 s from 0.5 m to the target, scored
+against PD^2-T_2 on the same disturbances (what ``blimp learn`` reports as
+its hold ratio)."""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Dict, Mapping, Optional
+
+import numpy as np
+
+from blimp_rl import _native
+from blimp_rl.config import ConfigLike, config_arguments
+from blimp_rl.env import BlimpAltitudeEnv
+
+#: The hold of ``blimp learn``: 180 s from 0.5 m.
+HOLD_SECONDS = 180.0
+HOLD_START_M = 0.5
+
+Policy = Callable[[np.ndarray, Dict[str, Any]], Any]
+
+
+def _with_start(config: ConfigLike, start_m: float) -> Dict[str, Any]:
+    """``config`` as a dict with the simulator's start height set."""
+    path, text = config_arguments(config)
+    if path is not None:
+        import tomllib  # Python >= 3.11; a dict config works on older ones
+
+        with open(path, "rb") as f:
+            base = tomllib.load(f)
+    elif text is not None:
+        import json
+
+        base = json.loads(text)
+    else:
+        base = {}
+    sim = dict(base.get("sim", {}))
+    sim["start_height_m"] = float(start_m)
+    return {**base, "sim": sim}
+
+
+def pd2t2_hold(
+    seed: int,
+    config: ConfigLike = None,
+    seconds: float = HOLD_SECONDS,
+    start_m: float = HOLD_START_M,
+) -> Dict[str, Any]:
+    """PD^2-T_2's hold on ``seed`` (its figures: ``rms_error_m``, ...)."""
+    path, text = config_arguments(config)
+    return _native.pd2t2_hold(int(seed), float(seconds), float(start_m), path=path, json=text)
+
+
+def hold(
+    policy: Policy,
+    seed: int,
+    config: ConfigLike = None,
+    seconds: float = HOLD_SECONDS,
+    start_m: float = HOLD_START_M,
+) -> Dict[str, Any]:
+    """Fly ``policy(observation, info) -> action`` for ``seconds`` from
+    ``start_m`` on ``seed`` and PD^2-T_2 on the same disturbances; the
+    policy's figures, PD^2-T_2's and ``ratio`` (RMS over PD^2-T_2's)."""
+    env = BlimpAltitudeEnv(config=_with_start(config, start_m))
+    observation, info = env.reset(seed=int(seed))
+    for _ in range(int(round(seconds / env.control_period_s))):
+        observation, _, terminated, _, info = env.step(policy(observation, info))
+        if terminated:
+            break
+    flown = env.hold_summary()
+    reference = pd2t2_hold(seed, config, seconds, start_m)
+    return {
+        **flown,
+        "pd2t2": reference,
+        "ratio": flown["rms_error_m"] / reference["rms_error_m"],
+    }
