@@ -577,7 +577,7 @@ impl<K: Kernel> Gp<K> {
     /// point), the triangular solves done for a block of points at a time.
     pub fn predict_batch(&self, xs: &[f64]) -> Result<Vec<Prediction>, GpError> {
         let dim = self.samples.dim;
-        if xs.len() % dim != 0 {
+        if !xs.len().is_multiple_of(dim) {
             return Err(GpError::Dimension {
                 expected: dim,
                 got: xs.len() % dim,
