@@ -1,0 +1,126 @@
+"""GP Monte Carlo against Stable-Baselines3's SAC and PPO on
+``BlimpAltitudeEnv`` (not run in CI; needs ``stable-baselines3`` and torch,
+and matplotlib for the figure).
+
+    pip install ./python stable-baselines3 matplotlib
+    python python/benchmarks/compare_sb3.py --seeds 0 1 2 3 4 --out runs/compare-sb3
+
+Each method learns online on the default simulator from switch-on (SB3's
+agents with their default hyperparameters; GP Monte Carlo with
+``blimp learn``'s defaults). After 120, 300, 1,000, 3,000 and 10,000 s of
+simulated flight (steps of the 1 s control period) its frozen policy flies
+the hold of ``blimp learn`` (180 s from 0.5 m, on the run's seed) and is
+scored against PD^2-T_2 on the same disturbances. GP Monte Carlo learns
+each budget from scratch (as ``blimp learn --seconds T`` does); SAC and PPO
+learn on through the budgets. Writes ``results.json``, ``table.md`` and
+``ratio.png`` to ``--out``.
+"""
+
+import argparse
+import json
+import pathlib
+import time
+
+import numpy as np
+
+from blimp_rl import BlimpAltitudeEnv, GpMonteCarlo, hold
+
+BUDGETS_S = [120, 300, 1000, 3000, 10000]
+
+
+def gp_monte_carlo(seed, budgets):
+    rows, wall = [], 0.0
+    for budget in budgets:
+        start = time.perf_counter()
+        learner = GpMonteCarlo(seed=seed)
+        learner.learn(BlimpAltitudeEnv(), seconds=budget)
+        learner.freeze()
+        wall_budget = time.perf_counter() - start
+        scored = hold(lambda o, i: learner.act(o, i, np.float64), seed)
+        rows.append(dict(budget_s=budget, steps_seen=budget, ratio=scored["ratio"],
+                         rms_m=scored["rms_error_m"], collisions=scored["collisions"],
+                         learn_wall_s=wall_budget))
+        wall += wall_budget
+    return rows, wall
+
+
+def sb3_agent(name, seed, budgets):
+    from stable_baselines3 import PPO, SAC
+
+    algorithm = {"sac": SAC, "ppo": PPO}[name]
+    env = BlimpAltitudeEnv()
+    model = algorithm("MlpPolicy", env, seed=seed, verbose=0, device="cpu")
+    rows, wall = [], 0.0
+    for budget in budgets:
+        start = time.perf_counter()
+        if model.num_timesteps < budget:
+            model.learn(total_timesteps=budget - model.num_timesteps, reset_num_timesteps=False)
+        wall += time.perf_counter() - start
+        scored = hold(lambda o, i: model.predict(o, deterministic=True)[0], seed)
+        # PPO collects whole rollouts (2,048 steps by default) before it
+        # stops, so it may have seen more flight than the budget.
+        rows.append(dict(budget_s=budget, steps_seen=int(model.num_timesteps), ratio=scored["ratio"],
+                         rms_m=scored["rms_error_m"], collisions=scored["collisions"],
+                         learn_wall_s=wall))
+    return rows, wall
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    parser.add_argument("--budgets", type=int, nargs="+", default=BUDGETS_S)
+    parser.add_argument("--methods", nargs="+", default=["gp-mc", "sac", "ppo"])
+    parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/compare-sb3"))
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    results = {}
+    for method in args.methods:
+        for seed in args.seeds:
+            if method == "gp-mc":
+                rows, wall = gp_monte_carlo(seed, args.budgets)
+            else:
+                rows, wall = sb3_agent(method, seed, args.budgets)
+            results.setdefault(method, []).append(dict(seed=seed, rows=rows, wall_s=wall))
+            print(method, seed, [round(r["ratio"], 2) for r in rows], f"{wall:.0f} s", flush=True)
+            (args.out / "results.json").write_text(json.dumps(results, indent=1))
+    lines = ["| method | " + " | ".join(f"{b:,} s" for b in args.budgets) + " | contacts in holds | learning wall time (all budgets, per seed) |",
+             "|---|" + "---|" * len(args.budgets) + "---|---|"]
+    for method, runs in results.items():
+        cells = []
+        for k in range(len(args.budgets)):
+            ratios = [run["rows"][k]["ratio"] for run in runs]
+            cells.append(f"{np.median(ratios):.2f} ({min(ratios):.2f}-{max(ratios):.2f})")
+        contacts = sum(r["collisions"] for run in runs for r in run["rows"])
+        wall = np.median([run["wall_s"] for run in runs])
+        lines.append(f"| {method} | " + " | ".join(cells) + f" | {contacts} | {wall:.0f} s |")
+        seen = [max(run["rows"][k]["steps_seen"] for run in runs) for k in range(len(args.budgets))]
+        if seen != list(args.budgets):
+            lines.append(f"| {method}: steps learned from | " + " | ".join(f"{s:,}" for s in seen) + " | | |")
+    (args.out / "table.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)
+        for method, runs in results.items():
+            ratios = np.array([[r["ratio"] for r in run["rows"]] for run in runs])
+            ax.plot(args.budgets, np.median(ratios, axis=0), marker="o", label=method)
+            ax.fill_between(args.budgets, ratios.min(axis=0), ratios.max(axis=0), alpha=0.15)
+        ax.axhline(1.0, color="grey", lw=0.8, ls="--", label="PD$^2$-T$_2$ (parity)")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("simulated flight learned from (s)")
+        ax.set_ylabel("hold RMS / PD$^2$-T$_2$'s")
+        ax.set_title("Hold after learning: median and range over seeds")
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(args.out / "ratio.png")
+    except ImportError:
+        print("matplotlib not installed: no figure")
+
+
+if __name__ == "__main__":
+    main()
