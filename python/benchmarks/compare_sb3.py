@@ -71,10 +71,16 @@ def main():
     parser.add_argument("--budgets", type=int, nargs="+", default=BUDGETS_S)
     parser.add_argument("--methods", nargs="+", default=["gp-mc", "sac", "ppo"])
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/compare-sb3"))
+    parser.add_argument("--merge", type=pathlib.Path, nargs="+", default=[],
+                        help="instead of learning, merge the results.json of these folders "
+                             "(runs split by method or seed) into one table and figure")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     results = {}
-    for method in args.methods:
+    for folder in args.merge:
+        for method, runs in json.loads((folder / "results.json").read_text()).items():
+            results.setdefault(method, []).extend(runs)
+    for method in [] if args.merge else args.methods:
         for seed in args.seeds:
             if method == "gp-mc":
                 rows, wall = gp_monte_carlo(seed, args.budgets)
@@ -83,7 +89,9 @@ def main():
             results.setdefault(method, []).append(dict(seed=seed, rows=rows, wall_s=wall))
             print(method, seed, [round(r["ratio"], 2) for r in rows], f"{wall:.0f} s", flush=True)
             (args.out / "results.json").write_text(json.dumps(results, indent=1))
-    lines = ["| method | " + " | ".join(f"{b:,} s" for b in args.budgets) + " | contacts in holds | learning wall time (all budgets, per seed) |",
+    if args.merge:
+        (args.out / "results.json").write_text(json.dumps(results, indent=1))
+    lines = ["| method (seeds) | " + " | ".join(f"{b:,} s" for b in args.budgets) + " | contacts in holds | learning wall time (all budgets, per seed) |",
              "|---|" + "---|" * len(args.budgets) + "---|---|"]
     for method, runs in results.items():
         cells = []
@@ -92,7 +100,8 @@ def main():
             cells.append(f"{np.median(ratios):.2f} ({min(ratios):.2f}-{max(ratios):.2f})")
         contacts = sum(r["collisions"] for run in runs for r in run["rows"])
         wall = np.median([run["wall_s"] for run in runs])
-        lines.append(f"| {method} | " + " | ".join(cells) + f" | {contacts} | {wall:.0f} s |")
+        seeds = ", ".join(str(run["seed"]) for run in runs)
+        lines.append(f"| {method} ({seeds}) | " + " | ".join(cells) + f" | {contacts} | {wall:.0f} s |")
         seen = [max(run["rows"][k]["steps_seen"] for run in runs) for k in range(len(args.budgets))]
         if seen != list(args.budgets):
             lines.append(f"| {method}: steps learned from | " + " | ".join(f"{s:,}" for s in seen) + " | | |")
@@ -103,6 +112,7 @@ def main():
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
+        import matplotlib.ticker
 
         fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)
         for method, runs in results.items():
@@ -112,6 +122,11 @@ def main():
         ax.axhline(1.0, color="grey", lw=0.8, ls="--", label="PD$^2$-T$_2$ (parity)")
         ax.set_xscale("log")
         ax.set_yscale("log")
+        ax.set_xticks(args.budgets, [f"{b:,}" for b in args.budgets])
+        ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+        ticks = [1, 1.5, 2, 3, 5, 10]
+        ax.set_yticks(ticks, [f"{t:g}" for t in ticks])
+        ax.yaxis.set_minor_locator(matplotlib.ticker.NullLocator())
         ax.set_xlabel("simulated flight learned from (s)")
         ax.set_ylabel("hold RMS / PD$^2$-T$_2$'s")
         ax.set_title("Hold after learning: median and range over seeds")
