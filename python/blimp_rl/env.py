@@ -50,7 +50,8 @@ class BlimpAltitudeEnv(gym.Env):
     ``reset(seed=S)`` starts the simulator's random streams from ``S``: the
     same seed and commands fly exactly what ``blimp sim --seed S`` flies.
     ``config`` is a TOML file's path or a dict over the defaults, checked
-    by the same rules as the CLI (``ValueError`` naming a bad field).
+    by the same rules as the CLI (``ValueError`` naming a bad field);
+    ``start_height_m`` overrides its start height (the hold starts at 0.5 m).
     """
 
     metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
@@ -60,13 +61,14 @@ class BlimpAltitudeEnv(gym.Env):
         config: ConfigLike = None,
         render_mode: Optional[str] = None,
         terminate_on_collision: bool = False,
+        start_height_m: Optional[float] = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode {render_mode!r}: must be one of {self.metadata['render_modes']}"
             )
         path, text = config_arguments(config)
-        self._sim = _native.Simulation(path=path, json=text)
+        self._sim = _native.Simulation(path=path, json=text, start_height_m=start_height_m)
         self.render_mode = render_mode
         self.terminate_on_collision = bool(terminate_on_collision)
         self.control_period_s = self._sim.control_period_s

@@ -4,7 +4,7 @@ its hold ratio)."""
 
 from __future__ import annotations
 
-from typing import Any, Callable, Dict, Mapping, Optional
+from typing import Any, Callable, Dict
 
 import numpy as np
 
@@ -17,25 +17,6 @@ HOLD_SECONDS = 180.0
 HOLD_START_M = 0.5
 
 Policy = Callable[[np.ndarray, Dict[str, Any]], Any]
-
-
-def _with_start(config: ConfigLike, start_m: float) -> Dict[str, Any]:
-    """``config`` as a dict with the simulator's start height set."""
-    path, text = config_arguments(config)
-    if path is not None:
-        import tomllib  # Python >= 3.11; a dict config works on older ones
-
-        with open(path, "rb") as f:
-            base = tomllib.load(f)
-    elif text is not None:
-        import json
-
-        base = json.loads(text)
-    else:
-        base = {}
-    sim = dict(base.get("sim", {}))
-    sim["start_height_m"] = float(start_m)
-    return {**base, "sim": sim}
 
 
 def pd2t2_hold(
@@ -59,7 +40,7 @@ def hold(
     """Fly ``policy(observation, info) -> action`` for ``seconds`` from
     ``start_m`` on ``seed`` and PD^2-T_2 on the same disturbances; the
     policy's figures, PD^2-T_2's and ``ratio`` (RMS over PD^2-T_2's)."""
-    env = BlimpAltitudeEnv(config=_with_start(config, start_m))
+    env = BlimpAltitudeEnv(config=config, start_height_m=start_m)
     observation, info = env.reset(seed=int(seed))
     for _ in range(int(round(seconds / env.control_period_s))):
         observation, _, terminated, _, info = env.step(policy(observation, info))

@@ -32,8 +32,11 @@ class GpMonteCarlo:
 
     def __init__(self, config: ConfigLike = None, seed: int = 0) -> None:
         path, text = config_arguments(config)
-        self._native = _native.Learner(int(seed), path=path, json=text)
-        self.seed = int(seed)
+        self._start(_native.Learner(int(seed), path=path, json=text), int(seed))
+
+    def _start(self, native: "_native.Learner", seed: int) -> None:
+        self._native = native
+        self.seed = seed
         self._t_s = 0.0
         self._decided = False
         self._t_offset_s = 0.0
@@ -43,12 +46,7 @@ class GpMonteCarlo:
     def load(cls, path: "os.PathLike[str] | str") -> "GpMonteCarlo":
         """A frozen learner from a ``model.json`` (of ``blimp learn`` or ``save``)."""
         learner = cls.__new__(cls)
-        learner._native = _native.Learner.load(os.fspath(path))
-        learner.seed = 0
-        learner._t_s = 0.0
-        learner._decided = False
-        learner._t_offset_s = 0.0
-        learner.rewards = []
+        learner._start(_native.Learner.load(os.fspath(path)), 0)
         return learner
 
     def save(self, path: "os.PathLike[str] | str") -> None:

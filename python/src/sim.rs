@@ -85,10 +85,21 @@ impl Simulation {
     /// The simulator of a configuration: a TOML file's `path`, or a dict
     /// passed as `json`, over the defaults (none: the defaults); a bad
     /// field raises `ValueError` naming it.
+    /// `start_height_m` overrides `[sim] start_height_m` (the hold starts at 0.5 m).
     #[new]
-    #[pyo3(signature = (path=None, json=None))]
-    fn new(path: Option<&str>, json: Option<&str>) -> PyResult<Simulation> {
-        let config = load(source(path, json)?)?;
+    #[pyo3(signature = (path=None, json=None, start_height_m=None))]
+    fn new(
+        path: Option<&str>,
+        json: Option<&str>,
+        start_height_m: Option<f64>,
+    ) -> PyResult<Simulation> {
+        let mut config = load(source(path, json)?)?;
+        if let Some(start) = start_height_m {
+            config.sim.start_height_m = start;
+            config
+                .validate("start_height_m")
+                .map_err(|e| PyValueError::new_err(chain(&e)))?;
+        }
         let env = SimEnv::new(config.sim.clone()).map_err(|e| PyValueError::new_err(chain(&e)))?;
         let filter = KalmanFilter::new(config.filter.clone())
             .map_err(|e| PyValueError::new_err(chain(&e)))?;

@@ -604,9 +604,9 @@ impl<K: Kernel> Gp<K> {
             let means: Vec<f64> = if n == 0 {
                 vec![self.hyper.mean; points]
             } else {
+                let weights = self.alpha();
                 k.chunks(n)
                     .map(|column| {
-                        let weights = self.alpha();
                         self.hyper.mean
                             + column.iter().zip(weights).map(|(a, b)| a * b).sum::<f64>()
                     })
