@@ -44,12 +44,26 @@ def gp_monte_carlo(seed, budgets):
     return rows, wall
 
 
+# One tuning per agent, chosen before the report seeds were run (on
+# development seed 100, at 1,000 and 3,000 s) from what the task is: its
+# reward looks a few seconds ahead (the paper discounts by 0.8 per 1 s
+# step), so SB3's default discount of 0.99 (a 100-step horizon) is long;
+# and PPO's default rollout of 2,048 steps means no update at all within
+# 2,000 s of flight.
+TUNED = {
+    "sac-tuned": ("sac", dict(gamma=0.9, learning_rate=1e-3, policy_kwargs=dict(net_arch=[64, 64]))),
+    "ppo-tuned": ("ppo", dict(gamma=0.9, gae_lambda=0.9, n_steps=128, batch_size=32,
+                               learning_rate=1e-3, policy_kwargs=dict(net_arch=[64, 64]))),
+}
+
+
 def sb3_agent(name, seed, budgets):
     from stable_baselines3 import PPO, SAC
 
-    algorithm = {"sac": SAC, "ppo": PPO}[name]
+    base, hyperparameters = TUNED.get(name, (name, {}))
+    algorithm = {"sac": SAC, "ppo": PPO}[base]
     env = BlimpAltitudeEnv()
-    model = algorithm("MlpPolicy", env, seed=seed, verbose=0, device="cpu")
+    model = algorithm("MlpPolicy", env, seed=seed, verbose=0, device="cpu", **hyperparameters)
     rows, wall = [], 0.0
     for budget in budgets:
         start = time.perf_counter()
@@ -65,21 +79,48 @@ def sb3_agent(name, seed, budgets):
     return rows, wall
 
 
+def merged(folders, budgets):
+    """The runs of several results.json, one per method and seed, with the
+    rows of each budget in ``budgets`` (a budget measured twice keeps the
+    later folder's row); a run missing a budget is an error naming it."""
+    runs = {}
+    for folder in folders:
+        for method, method_runs in json.loads((folder / "results.json").read_text()).items():
+            for run in method_runs:
+                slot = runs.setdefault((method, run["seed"]), dict(rows={}, wall_s=0.0))
+                for row in run["rows"]:
+                    slot["rows"][row["budget_s"]] = row
+                slot["wall_s"] = max(slot["wall_s"], run["wall_s"])
+    results = {}
+    for (method, seed), slot in runs.items():
+        missing = [b for b in budgets if b not in slot["rows"]]
+        if missing:
+            raise SystemExit(f"{method} seed {seed} has no row for budget(s) {missing}")
+        # GP Monte Carlo learns every budget from scratch: its wall time is
+        # the sum; SB3's agents learn on, and the last budget's is the total.
+        wall = (sum(slot["rows"][b]["learn_wall_s"] for b in budgets) if method == "gp-mc"
+                else slot["rows"][budgets[-1]]["learn_wall_s"])
+        results.setdefault(method, []).append(
+            dict(seed=seed, rows=[slot["rows"][b] for b in budgets], wall_s=wall))
+    return results
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--budgets", type=int, nargs="+", default=BUDGETS_S)
-    parser.add_argument("--methods", nargs="+", default=["gp-mc", "sac", "ppo"])
+    parser.add_argument("--methods", nargs="+", default=["gp-mc", "sac", "ppo", *TUNED],
+                        choices=["gp-mc", "sac", "ppo", *TUNED])
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/compare-sb3"))
     parser.add_argument("--merge", type=pathlib.Path, nargs="+", default=[],
                         help="instead of learning, merge the results.json of these folders "
-                             "(runs split by method or seed) into one table and figure")
+                             "(runs split by method, seed or budget) into one table and figure "
+                             "over --budgets")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     results = {}
-    for folder in args.merge:
-        for method, runs in json.loads((folder / "results.json").read_text()).items():
-            results.setdefault(method, []).extend(runs)
+    if args.merge:
+        results = merged(args.merge, args.budgets)
     for method in [] if args.merge else args.methods:
         for seed in args.seeds:
             if method == "gp-mc":

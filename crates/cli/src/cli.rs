@@ -182,6 +182,9 @@ pub enum ExperimentName {
     Faults,
     /// All of them, and report.md.
     All,
+    /// Put the slices of experiments (or of a `blimp learn --seeds` study)
+    /// run with `--shard K/N` back together: `experiment merge DIR... --out DIR`.
+    Merge,
 }
 
 /// `blimp experiment`.
@@ -193,6 +196,13 @@ pub struct ExperimentArgs {
     /// The experiment.
     #[arg(value_enum)]
     pub name: ExperimentName,
+    /// For `merge`: the --out folders of the slices.
+    #[arg(value_name = "SHARD_DIR")]
+    pub shard_dirs: Vec<PathBuf>,
+    /// Run only the K-th of N slices of the runs (K from 1; run i is in
+    /// slice i mod N + 1), writing NAME.shard.json for `experiment merge`.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<blimp_experiments::shard::Shard>,
     /// Independent runs (seeds seed, seed+1, ...).
     #[arg(long, default_value_t = 10)]
     pub runs: usize,
@@ -401,6 +411,11 @@ pub struct LearnArgs {
     /// DIR/seed-N) and report per-seed figures and medians in DIR/seeds.json.
     #[arg(long, default_value_t = 1)]
     pub seeds: u64,
+    /// With --seeds: learn only the K-th of N slices of the seeds (K from
+    /// 1; the i-th seed is in slice i mod N + 1), writing seeds.shard.json
+    /// for `blimp experiment merge`.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<blimp_experiments::shard::Shard>,
     /// Print summary.json (or, with --seeds, seeds.json) on stdout instead of a summary.
     #[arg(long)]
     pub json: bool,

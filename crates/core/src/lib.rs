@@ -26,6 +26,7 @@ mod action;
 mod controller;
 mod env;
 pub mod files;
+pub mod nan_as_null;
 mod state;
 mod validation;
 

@@ -22,7 +22,7 @@ use blimp_plot::{curves_with_bands, time_series_with_panel, Band, BandAxes, Pane
 use rayon::prelude::*;
 
 use crate::order::{median, percentile};
-use crate::outputs::{commands_beside_pd2t2, height_series, PD2T2_FIGURE_LABEL};
+use crate::outputs::{commands_beside_pd2t2, height_series, DrawnFlight, PD2T2_FIGURE_LABEL};
 use crate::paper::{Context, Outcome};
 use crate::progress::SharedBar;
 use crate::results::{
@@ -80,7 +80,7 @@ fn learn_and_hold(
     learner: Learner,
     seconds: f64,
     seed: u64,
-    bar: &indicatif::ProgressBar,
+    bar: &crate::progress::Progress,
 ) -> anyhow::Result<(f64, u32)> {
     let schedule = Schedule {
         seconds,
@@ -107,7 +107,7 @@ fn learn_then_hold<Q: QFunction>(
     config: &Config,
     q: Q,
     schedule: Schedule,
-    bar: &indicatif::ProgressBar,
+    bar: &crate::progress::Progress,
 ) -> anyhow::Result<(Holds, u32)> {
     let seed = schedule.seed;
     let mc = MonteCarloLearner::new(q, config.learn.clone(), config.epsilon.clone(), seed)?;
@@ -316,7 +316,7 @@ fn one_variant(
     preset: &Preset,
     seconds: f64,
     seeds: &[u64],
-    bar: &indicatif::ProgressBar,
+    bar: &crate::progress::Progress,
 ) -> anyhow::Result<(Vec<VariantRow>, VariantFigures)> {
     // The variant's blimp; everything else (the DP grid, PD^2-T_2's default
     // gains, the task) as configured, and the default learner.
@@ -588,11 +588,12 @@ pub fn adapt(ctx: &Context) -> anyhow::Result<Outcome> {
                 .unzip();
             Series { t_s, values, ..s }
         };
+        let (learned, pd) = (DrawnFlight::of(learned), DrawnFlight::of(pd));
         let heights = [
-            window(height_series(learned, "learning on")),
-            window(height_series(pd, PD2T2_FIGURE_LABEL)),
+            window(height_series(&learned, "learning on")),
+            window(height_series(&pd, PD2T2_FIGURE_LABEL)),
         ];
-        let commands: Vec<Series> = commands_beside_pd2t2(learned, "learning on", pd)
+        let commands: Vec<Series> = commands_beside_pd2t2(&learned, "learning on", &pd)
             .into_iter()
             .map(window)
             .collect();

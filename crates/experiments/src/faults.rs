@@ -101,7 +101,7 @@ fn one_run(
     ctx: &Context,
     seed: u64,
     seconds: f64,
-    bar: &indicatif::ProgressBar,
+    bar: &crate::progress::Progress,
 ) -> anyhow::Result<FaultRow> {
     let config = faulted(ctx, seed, seconds);
     config.validate("the fault campaign")?;

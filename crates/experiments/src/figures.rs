@@ -9,13 +9,14 @@ use blimp_plot::{
     curves_with_bands, png_and_svg, policy_heatmaps, time_series_with_panel, Band, BandAxes,
     Heatmap, Panel, Resolution,
 };
-use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 
-use blimp_online::{hold_against_pd2t2, learn_online, CurvePoint, Holds, OnlineRun, Schedule};
+use blimp_online::{hold_against_pd2t2, learn_online, CurvePoint, OnlineRun, Schedule};
 
 use crate::order::median;
 use crate::outputs::{
-    commands_beside_pd2t2, epsilon_series, height_series, policy_grid, PD2T2_FIGURE_LABEL,
+    commands_beside_pd2t2, epsilon_series, height_series, policy_grid, DrawnFlight,
+    PD2T2_FIGURE_LABEL,
 };
 use crate::paper::{Context, Outcome};
 use crate::progress::SharedBar;
@@ -47,6 +48,23 @@ pub enum Figure {
     /// Learning and holding through sensor faults, a payload step, a lift
     /// drift and strong gusts (not in the paper).
     Faults,
+}
+
+impl Figure {
+    /// The experiment's name, as in its files (`fig2.json`) and the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Figure::Fig2 => "fig2",
+            Figure::Fig3 => "fig3",
+            Figure::Fig4 => "fig4",
+            Figure::Fig5 => "fig5",
+            Figure::Fig6 => "fig6",
+            Figure::Parity => "parity",
+            Figure::Variants => "variants",
+            Figure::Adapt => "adapt",
+            Figure::Faults => "faults",
+        }
+    }
 }
 
 /// Confidence level of the bands and intervals.
@@ -87,7 +105,7 @@ fn gp_learner(
 fn learn_gp(
     ctx: &Context,
     schedule: Schedule,
-    bar: &indicatif::ProgressBar,
+    bar: &crate::progress::Progress,
 ) -> anyhow::Result<OnlineRun<GpQ>> {
     let learner = gp_learner(ctx, schedule.seed, None)?;
     let mut progress = SharedBar(bar.clone());
@@ -163,44 +181,52 @@ pub(crate) fn both_formats(
     Ok(())
 }
 
-/// Fig. 2: GP Monte Carlo vs tabular Monte Carlo over long runs.
-pub fn fig2(ctx: &Context) -> anyhow::Result<Outcome> {
+/// One seed of Fig. 2: the policy error of each learner at the checkpoints.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Fig2Run {
+    gp: Vec<f64>,
+    tabular: Vec<f64>,
+}
+
+/// Fig. 2: GP Monte Carlo vs tabular Monte Carlo over long runs (`None` in
+/// a shard: its runs are written for the merge).
+pub fn fig2(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     let seconds = ctx.seconds.unwrap_or(FIG2_SECONDS);
     let checkpoints = fig2_checkpoints(seconds);
     let seeds = ctx.seeds();
-    let bar = ctx.bar("fig2", 2 * seeds.len() as u64 * seconds as u64);
-    let jobs: Vec<(u64, bool)> = seeds
-        .iter()
-        .flat_map(|s| [(*s, true), (*s, false)])
-        .collect();
-    let curves: Vec<(u64, bool, Vec<f64>)> = jobs
-        .par_iter()
-        .map(|&(seed, gp)| -> anyhow::Result<(u64, bool, Vec<f64>)> {
-            let schedule = Schedule {
-                seconds,
-                seed,
-                checkpoints: &checkpoints,
-                keep_truth: false,
-            };
-            let mut progress = SharedBar(bar.clone());
-            let watchers: &mut [&mut dyn blimp_flight::FlightObserver] = &mut [&mut progress];
-            let curve = if gp {
-                let learner = gp_learner(ctx, seed, Some(ctx.fig2_refit_every))?;
-                learn_online(ctx.config, learner, ctx.reference, schedule, watchers)?.curve
-            } else {
-                let learner = tabular_learner(ctx, seed)?;
-                learn_online(ctx.config, learner, ctx.reference, schedule, watchers)?.curve
-            };
-            Ok((seed, gp, errors(&curve)))
+    let bar = ctx.bar("fig2", 2 * ctx.flown() as u64 * seconds as u64);
+    let fly = |seed: u64, gp: bool| -> anyhow::Result<Vec<f64>> {
+        let schedule = Schedule {
+            seconds,
+            seed,
+            checkpoints: &checkpoints,
+            keep_truth: false,
+        };
+        let mut progress = SharedBar(bar.clone());
+        let watchers: &mut [&mut dyn blimp_flight::FlightObserver] = &mut [&mut progress];
+        let curve = if gp {
+            let learner = gp_learner(ctx, seed, Some(ctx.fig2_refit_every))?;
+            learn_online(ctx.config, learner, ctx.reference, schedule, watchers)?.curve
+        } else {
+            let learner = tabular_learner(ctx, seed)?;
+            learn_online(ctx.config, learner, ctx.reference, schedule, watchers)?.curve
+        };
+        Ok(errors(&curve))
+    };
+    let runs = ctx.each_run("fig2", &bar, |seed| {
+        // The two learners of a seed are independent: fly them side by side.
+        let (gp, tabular) = rayon::join(|| fly(seed, true), || fly(seed, false));
+        Ok(Fig2Run {
+            gp: gp?,
+            tabular: tabular?,
         })
-        .collect::<anyhow::Result<_>>()?;
+    })?;
     bar.finish();
-    let gp_runs: Vec<Vec<f64>> = curves.iter().filter(|c| c.1).map(|c| c.2.clone()).collect();
-    let tab_runs: Vec<Vec<f64>> = curves
-        .iter()
-        .filter(|c| !c.1)
-        .map(|c| c.2.clone())
-        .collect();
+    let Some(runs) = runs else {
+        return Ok(None);
+    };
+    let gp_runs: Vec<Vec<f64>> = runs.iter().map(|r| r.gp.clone()).collect();
+    let tab_runs: Vec<Vec<f64>> = runs.into_iter().map(|r| r.tabular).collect();
     let (gp_band, gp_mean) = band("GP Monte Carlo", &checkpoints, &gp_runs);
     let (tab_band, tab_mean) = band("tabular Monte Carlo", &checkpoints, &tab_runs);
     let p_values: Vec<Option<f64>> = (0..checkpoints.len())
@@ -285,40 +311,41 @@ pub fn fig2(ctx: &Context) -> anyhow::Result<Outcome> {
         gp_errors_per_run: gp_runs,
         tabular_errors_per_run: tab_runs,
     };
-    Ok(Outcome {
+    Ok(Some(Outcome {
         name: "fig2",
         result: FigureResult::Fig2(FigureData { rows, summary }),
         claim: "GP-MC converges significantly (alpha = 0.05) faster and gives a significantly better policy up to 50,000 s; the tabular error never falls below GP's up to 1,000,000 s.",
         finding,
-    })
+    }))
 }
 
-/// Fig. 3: the online learning curve over the first minutes.
-pub fn fig3(ctx: &Context) -> anyhow::Result<Outcome> {
+/// Fig. 3: the online learning curve over the first minutes (`None` in a
+/// shard).
+pub fn fig3(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     let seconds = ctx.seconds.unwrap_or(FIG3_SECONDS);
     let checkpoints: Vec<f64> = (0..)
         .map(|k| f64::from(k) * FIG3_EVERY_S)
         .take_while(|t| *t < seconds)
         .collect();
     let seeds = ctx.seeds();
-    let bar = ctx.bar("fig3", seeds.len() as u64 * seconds as u64);
-    let runs: Vec<Vec<f64>> = seeds
-        .par_iter()
-        .map(|&seed| -> anyhow::Result<Vec<f64>> {
-            let run = learn_gp(
-                ctx,
-                Schedule {
-                    seconds,
-                    seed,
-                    checkpoints: &checkpoints,
-                    keep_truth: false,
-                },
-                &bar,
-            )?;
-            Ok(errors(&run.curve))
-        })
-        .collect::<anyhow::Result<_>>()?;
+    let bar = ctx.bar("fig3", ctx.flown() as u64 * seconds as u64);
+    let runs = ctx.each_run("fig3", &bar, |seed| -> anyhow::Result<Vec<f64>> {
+        let run = learn_gp(
+            ctx,
+            Schedule {
+                seconds,
+                seed,
+                checkpoints: &checkpoints,
+                keep_truth: false,
+            },
+            &bar,
+        )?;
+        Ok(errors(&run.curve))
+    })?;
     bar.finish();
+    let Some(runs) = runs else {
+        return Ok(None);
+    };
     let mut times = checkpoints.clone();
     times.push(seconds);
     let (curve, means) = band("GP Monte Carlo, online", &times, &runs);
@@ -373,12 +400,12 @@ pub fn fig3(ctx: &Context) -> anyhow::Result<Outcome> {
         seconds,
         errors_per_run: runs,
     };
-    Ok(Outcome {
+    Ok(Some(Outcome {
         name: "fig3",
         result: FigureResult::Fig3(FigureData { rows, summary }),
         claim: "A good policy is learned after only a few states have been visited; unstable at first, the learning rate stabilises and converges quickly close to the base-line policy.",
         finding,
-    })
+    }))
 }
 
 /// The one learning run figures 4 and 5 show.
@@ -435,7 +462,7 @@ pub fn fig4(ctx: &Context, single: &SingleRun) -> anyhow::Result<Outcome> {
             random: d.random,
         });
     }
-    let series = [height_series(truth, "height")];
+    let series = [height_series(&DrawnFlight::of(truth), "height")];
     let epsilon = [epsilon_series(&single.run.decisions)];
     both_formats(ctx, "fig4", |p, r| {
         time_series_with_panel(
@@ -570,35 +597,54 @@ fn describe(label: &str, h: &HoldSummary) -> String {
     )
 }
 
-/// Fig. 6: the learned policy and PD^2-T_2 from the same start.
-pub fn fig6(ctx: &Context) -> anyhow::Result<Outcome> {
+/// One seed of Fig. 6: both holds' figures and what the plot draws of them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Fig6Run {
+    seed: u64,
+    learned: HoldSummary,
+    pd2t2: HoldSummary,
+    learned_flight: DrawnFlight,
+    pd2t2_flight: DrawnFlight,
+    /// Contacts while learning.
+    collisions: u32,
+}
+
+/// Fig. 6: the learned policy and PD^2-T_2 from the same start (`None` in
+/// a shard).
+pub fn fig6(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     let seconds = ctx.seconds.unwrap_or(SHORT_SECONDS);
     let seeds = ctx.seeds();
-    let bar = ctx.bar("fig6", seeds.len() as u64 * seconds as u64);
-    let mut results: Vec<(u64, Holds, u32)> = seeds
-        .par_iter()
-        .map(|&seed| -> anyhow::Result<_> {
-            let run = learn_gp(
-                ctx,
-                Schedule {
-                    seconds,
-                    seed,
-                    checkpoints: &[],
-                    keep_truth: false,
-                },
-                &bar,
-            )?;
-            let mut learner = run.learner;
-            learner.freeze();
-            let holds =
-                hold_against_pd2t2(ctx.config, &mut learner, HOLD_START_M, HOLD_SECONDS, seed)?;
-            Ok((seed, holds, run.collisions))
+    let bar = ctx.bar("fig6", ctx.flown() as u64 * seconds as u64);
+    let runs = ctx.each_run("fig6", &bar, |seed| -> anyhow::Result<Fig6Run> {
+        let run = learn_gp(
+            ctx,
+            Schedule {
+                seconds,
+                seed,
+                checkpoints: &[],
+                keep_truth: false,
+            },
+            &bar,
+        )?;
+        let mut learner = run.learner;
+        learner.freeze();
+        let holds = hold_against_pd2t2(ctx.config, &mut learner, HOLD_START_M, HOLD_SECONDS, seed)?;
+        Ok(Fig6Run {
+            seed,
+            learned: holds.learned,
+            pd2t2: holds.pd2t2,
+            learned_flight: DrawnFlight::of(&holds.learned_log),
+            pd2t2_flight: DrawnFlight::of(&holds.pd2t2_log),
+            collisions: run.collisions,
         })
-        .collect::<anyhow::Result<_>>()?;
+    })?;
     bar.finish();
+    let Some(mut results) = runs else {
+        return Ok(None);
+    };
     let ratios: Vec<f64> = results
         .iter()
-        .map(|(_, h, _)| h.learned.rms_error_m / h.pd2t2.rms_error_m)
+        .map(|r| r.learned.rms_error_m / r.pd2t2.rms_error_m)
         .collect();
     let median_ratio = median(&ratios);
     // Plot the run whose ratio is the (lower) median: typical, not the best.
@@ -608,28 +654,29 @@ pub fn fig6(ctx: &Context) -> anyhow::Result<Outcome> {
     let rows: Vec<Fig6Row> = results
         .iter()
         .zip(&ratios)
-        .map(|((seed, h, collisions), ratio)| Fig6Row {
-            seed: *seed,
-            learned_rms_m: h.learned.rms_error_m,
-            pd2t2_rms_m: h.pd2t2.rms_error_m,
+        .map(|(r, ratio)| Fig6Row {
+            seed: r.seed,
+            learned_rms_m: r.learned.rms_error_m,
+            pd2t2_rms_m: r.pd2t2.rms_error_m,
             rms_ratio: *ratio,
-            learned_settling_s: h.learned.settling_time_s,
-            pd2t2_settling_s: h.pd2t2.settling_time_s,
-            learned_overshoot_m: h.learned.overshoot_m,
-            pd2t2_overshoot_m: h.pd2t2.overshoot_m,
-            collisions: *collisions + h.learned.collisions,
+            learned_settling_s: r.learned.settling_time_s,
+            pd2t2_settling_s: r.pd2t2.settling_time_s,
+            learned_overshoot_m: r.learned.overshoot_m,
+            pd2t2_overshoot_m: r.pd2t2.overshoot_m,
+            collisions: r.collisions + r.learned.collisions,
         })
         .collect();
-    let (seed, holds, _) = results.swap_remove(shown);
+    let shown = results.swap_remove(shown);
+    let seed = shown.seed;
     let target = ctx.config.flight.target_m;
     let series = [
-        height_series(&holds.learned_log, &describe("learned", &holds.learned)),
+        height_series(&shown.learned_flight, &describe("learned", &shown.learned)),
         height_series(
-            &holds.pd2t2_log,
-            &describe(PD2T2_FIGURE_LABEL, &holds.pd2t2),
+            &shown.pd2t2_flight,
+            &describe(PD2T2_FIGURE_LABEL, &shown.pd2t2),
         ),
     ];
-    let panel = commands_beside_pd2t2(&holds.learned_log, "learned", &holds.pd2t2_log);
+    let panel = commands_beside_pd2t2(&shown.learned_flight, "learned", &shown.pd2t2_flight);
     both_formats(ctx, "fig6", |p, r| {
         time_series_with_panel(
             p,
@@ -664,13 +711,13 @@ pub fn fig6(ctx: &Context) -> anyhow::Result<Outcome> {
         hold_start_m: HOLD_START_M,
         median_rms_ratio: median_ratio,
         shown_seed: seed,
-        shown_learned: ShownHold::from(&holds.learned),
-        shown_pd2t2: ShownHold::from(&holds.pd2t2),
+        shown_learned: ShownHold::from(&shown.learned),
+        shown_pd2t2: ShownHold::from(&shown.pd2t2),
     };
-    Ok(Outcome {
+    Ok(Some(Outcome {
         name: "fig6",
         result: FigureResult::Fig6(FigureData { rows, summary }),
         claim: "The policy learned online stabilises the blimp as efficiently as the PD^2-T_2 controller, with a similar behaviour (it is not penalised for overshooting).",
         finding,
-    })
+    }))
 }

@@ -21,9 +21,11 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::order::{median, percentile};
+use crate::progress::{Progress, SharedBar};
+use crate::shard::{self, Merged, Shard, ShardFile};
 use crate::outputs::{
     commands_beside_pd2t2, epsilon_series, height_series, latency_by_samples, write_policy,
-    write_trace, HyperparameterSummary, LatencyBand, PD2T2_FIGURE_LABEL,
+    write_trace, DrawnFlight, HyperparameterSummary, LatencyBand, PD2T2_FIGURE_LABEL,
 };
 
 /// How often the learning curve (policy error vs DP) is recorded, seconds.
@@ -64,21 +66,28 @@ pub struct LearnSummary {
     /// Start height of the hold, metres.
     pub hold_start_m: f64,
     /// RMS error of the learned hold, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub hold_rms_error_m: f64,
     /// Contacts during the learned hold.
     pub hold_collisions: u32,
     /// RMS error of PD^2-T_2's hold, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub pd2t2_hold_rms_error_m: f64,
     /// The learned hold's RMS over PD^2-T_2's.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub hold_ratio_to_pd2t2: f64,
     /// RMS error of the learned hold after its first 60 s, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub hold_settled_rms_error_m: f64,
     /// The same for PD^2-T_2, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub pd2t2_hold_settled_rms_error_m: f64,
     /// RMS error of the DP policy's hold (same period, start, disturbances), metres.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub dp_hold_rms_error_m: f64,
     /// The learned hold's RMS over the DP's: the learner's quality apart
     /// from what the control period allows.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub hold_ratio_to_dp: f64,
     /// The learned hold's figures.
     pub hold: HoldSummary,
@@ -87,10 +96,13 @@ pub struct LearnSummary {
     /// The DP policy's.
     pub dp_hold: HoldSummary,
     /// Policy error vs DP at the end of learning.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub policy_error_vs_dp: f64,
     /// Median decision time, milliseconds.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub decision_p50_ms: f64,
     /// 99th percentile decision time, milliseconds.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub decision_p99_ms: f64,
     /// Decision times by how many samples the GP held, so the cost at the
     /// budget is visible apart from the cheap early decisions.
@@ -207,7 +219,7 @@ pub fn run_one(
         config.flight.target_m,
     )?;
     let target = Some((config.flight.target_m, "target"));
-    let heights = [height_series(&truth, "height, learning")];
+    let heights = [height_series(&DrawnFlight::of(&truth), "height, learning")];
     let epsilon = [epsilon_series(&decisions)];
     png_and_svg(
         &out.join("altitude"),
@@ -231,11 +243,15 @@ pub fn run_one(
         },
     )?;
     if let Some((holds, _)) = &holds {
+        let (learned, pd2t2) = (
+            DrawnFlight::of(&holds.learned_log),
+            DrawnFlight::of(&holds.pd2t2_log),
+        );
         let hold_heights = [
-            height_series(&holds.learned_log, "learned"),
-            height_series(&holds.pd2t2_log, PD2T2_FIGURE_LABEL),
+            height_series(&learned, "learned"),
+            height_series(&pd2t2, PD2T2_FIGURE_LABEL),
         ];
-        let hold_commands = commands_beside_pd2t2(&holds.learned_log, "learned", &holds.pd2t2_log);
+        let hold_commands = commands_beside_pd2t2(&learned, "learned", &pd2t2);
         let hold_title = format!(
         "Hold: frozen learned policy vs {PD2T2_FIGURE_LABEL}, same disturbances (paper, Fig. 6)"
     );
@@ -306,26 +322,35 @@ pub struct SeedFigures {
     /// The seed.
     pub seed: u64,
     /// RMS error of the learned hold, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub hold_rms_error_m: f64,
     /// RMS error of PD^2-T_2's hold, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub pd2t2_hold_rms_error_m: f64,
     /// Their ratio.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub hold_ratio_to_pd2t2: f64,
     /// RMS error of the learned hold after its first 60 s, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub hold_settled_rms_error_m: f64,
     /// The same for PD^2-T_2, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub pd2t2_hold_settled_rms_error_m: f64,
     /// RMS error of the DP policy's hold, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub dp_hold_rms_error_m: f64,
     /// The learned hold's RMS over the DP's.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub hold_ratio_to_dp: f64,
     /// Contacts while learning.
     pub collisions: u32,
     /// Contacts during the learned hold.
     pub hold_collisions: u32,
     /// Policy error vs DP after learning.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub policy_error_vs_dp: f64,
     /// 99th percentile decision time, milliseconds.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub decision_p99_ms: f64,
     /// Samples in the GP at the end.
     pub samples: usize,
@@ -367,8 +392,27 @@ pub struct SeedStudy {
     pub per_seed: Vec<SeedFigures>,
 }
 
+/// The experiment name of a study's shard file (`seeds.shard.json`).
+pub const STUDY_SHARD: &str = "seeds";
+
+/// What every slice of a study shares: the settings besides the seed.
+fn study_settings(config: &Config, settings: &LearnSettings, seeds: &[u64]) -> anyhow::Result<serde_json::Value> {
+    Ok(serde_json::json!({
+        "seconds": settings.seconds,
+        "hold_seconds": settings.hold_seconds,
+        "hold_start_m": settings.hold_start_m,
+        "seed": seeds.first(),
+        "runs": seeds.len(),
+        "config": serde_json::to_value(config)?,
+    }))
+}
+
 /// Learn with every seed of `seeds` in parallel, each into `out/seed-N`,
-/// and write their figures and medians to `out/seeds.json`.
+/// and write their figures and medians to `out/seeds.json`. With `shard`,
+/// only that slice of the seeds is learned and `out/seeds.shard.json`
+/// written for [`merge_study`] (and `None` returned). `progress` counts
+/// the simulated seconds and the seeds done.
+#[allow(clippy::too_many_arguments)] // the run's inputs, then where its work goes
 pub fn study(
     config: &Config,
     dp: &Arc<DpPolicy>,
@@ -376,16 +420,95 @@ pub fn study(
     settings: &LearnSettings,
     seeds: &[u64],
     out: &Path,
-) -> anyhow::Result<SeedStudy> {
-    let summaries: Vec<LearnSummary> = seeds
+    shard: Option<Shard>,
+    progress: &Progress,
+) -> anyhow::Result<Option<SeedStudy>> {
+    let mine: Vec<(usize, u64)> = seeds
+        .iter()
+        .copied()
+        .enumerate()
+        .filter(|(i, _)| shard.is_none_or(|s| s.holds(*i)))
+        .collect();
+    progress.expect_runs(mine.len());
+    let summaries: Vec<LearnSummary> = mine
         .par_iter()
-        .map(|&seed| {
+        .map(|&(_, seed)| {
             let dir = out.join(format!("seed-{seed}"));
             std::fs::create_dir_all(&dir)
                 .with_context(|| format!("cannot create {}", dir.display()))?;
-            run_one(config, dp, reference, settings, seed, &dir, &mut [])
+            let mut bar = SharedBar(progress.clone());
+            let summary = run_one(config, dp, reference, settings, seed, &dir, &mut [&mut bar]);
+            progress.run_done();
+            summary
         })
         .collect::<anyhow::Result<_>>()?;
+    progress.finish();
+    let Some(shard) = shard else {
+        return Ok(Some(write_study(settings.seconds, seeds, &summaries, out)?));
+    };
+    let runs = mine
+        .iter()
+        .zip(&summaries)
+        .map(|(&(index, seed), summary)| shard::encode(STUDY_SHARD, index, seed, summary))
+        .collect::<Result<_, _>>()?;
+    shard::write(
+        out,
+        &ShardFile {
+            format: shard::SHARD_FORMAT.into(),
+            version: shard::SHARD_VERSION,
+            experiment: STUDY_SHARD.into(),
+            shard,
+            commit: shard::COMMIT.into(),
+            settings: study_settings(config, settings, seeds)?,
+            labels: serde_json::Value::Null,
+            runs,
+        },
+    )?;
+    Ok(None)
+}
+
+/// Put a study's slices back together into `out`: `seeds.json` as the
+/// unsharded study writes it, and every seed's folder copied from its slice.
+pub fn merge_study(merged: &Merged, out: &Path) -> anyhow::Result<SeedStudy> {
+    let summaries: Vec<LearnSummary> = shard::decode(merged)?;
+    let seconds = merged.settings["seconds"]
+        .as_f64()
+        .ok_or_else(|| anyhow::anyhow!("the study's shards do not say how long each seed learned"))?;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    for run in &merged.runs {
+        let name = format!("seed-{}", run.seed);
+        let slice = &merged.files[run.index % merged.shards];
+        let from = slice.parent().unwrap_or(Path::new(".")).join(&name);
+        copy_folder(&from, &out.join(&name))
+            .with_context(|| format!("cannot copy {} into {}", from.display(), out.display()))?;
+    }
+    let seeds: Vec<u64> = merged.runs.iter().map(|r| r.seed).collect();
+    write_study(seconds, &seeds, &summaries, out)
+}
+
+/// Copy a folder of files (a seed's outputs: no links, one level of
+/// subfolders at most) by hand: a crate for this is more than it needs.
+fn copy_folder(from: &Path, to: &Path) -> std::io::Result<()> {
+    std::fs::create_dir_all(to)?;
+    for entry in std::fs::read_dir(from)? {
+        let entry = entry?;
+        let target = to.join(entry.file_name());
+        if entry.file_type()?.is_dir() {
+            copy_folder(&entry.path(), &target)?;
+        } else {
+            std::fs::copy(entry.path(), target)?;
+        }
+    }
+    Ok(())
+}
+
+/// The study's medians over `summaries`, written to `out/seeds.json`.
+fn write_study(
+    seconds: f64,
+    seeds: &[u64],
+    summaries: &[LearnSummary],
+    out: &Path,
+) -> anyhow::Result<SeedStudy> {
     let field = |f: fn(&LearnSummary) -> f64| median(&summaries.iter().map(f).collect::<Vec<_>>());
     // NaN-aware: a NaN ratio (a hold that could not be scored) is the worst.
     let worst = |f: fn(&LearnSummary) -> f64| {
@@ -396,7 +519,7 @@ pub fn study(
             .unwrap_or(f64::NAN)
     };
     let report = SeedStudy {
-        seconds: settings.seconds,
+        seconds,
         seeds: seeds.to_vec(),
         median_hold_rms_error_m: field(|s| s.hold_rms_error_m),
         median_pd2t2_hold_rms_error_m: field(|s| s.pd2t2_hold_rms_error_m),

@@ -16,6 +16,8 @@
 //!   PD^2-T_2 per learner, and the default learner on variant blimps.
 //! * [`outputs`]: the files a learning flight leaves behind (trace, policy).
 //! * [`progress`]: progress bars as observers of the flight loop.
+//! * [`shard`]: an experiment's runs cut into slices over processes or
+//!   machines (`--shard K/N`) and merged back.
 //! * [`bench`]: what one decision and one refit cost at a given GP size.
 //! * [`order`]: percentiles and medians.
 //!
@@ -38,4 +40,5 @@ pub mod paper;
 pub mod progress;
 pub mod report;
 pub mod results;
+pub mod shard;
 pub mod stats;

@@ -223,16 +223,40 @@ pub fn write_policy(
 /// PD^2-T_2 as the figures print it (the bundled font has the glyphs).
 pub const PD2T2_FIGURE_LABEL: &str = "PD²-T₂";
 
+/// What a figure draws of a flight: the true height and the command at
+/// every tick. Kept apart from the tick log so that a shard can carry it
+/// to the merge that draws the figure.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DrawnFlight {
+    /// End of each tick, seconds since reset.
+    pub t_s: Vec<f64>,
+    /// True height at the end of each tick, metres.
+    pub height_m: Vec<f64>,
+    /// The command applied during each tick.
+    pub command: Vec<f64>,
+}
+
+impl DrawnFlight {
+    /// The heights and commands of `log`.
+    pub fn of(log: &TruthLog) -> DrawnFlight {
+        let (t_s, height_m) = log.heights();
+        let (_, command) = log.commands();
+        DrawnFlight {
+            t_s,
+            height_m,
+            command,
+        }
+    }
+}
+
 /// True height over time as a plot series.
-pub fn height_series(log: &TruthLog, label: &str) -> Series {
-    let (t_s, values) = log.heights();
-    Series::new(label, t_s, values)
+pub fn height_series(flight: &DrawnFlight, label: &str) -> Series {
+    Series::new(label, flight.t_s.clone(), flight.height_m.clone())
 }
 
 /// The command over time as a plot series.
-pub fn command_series(log: &TruthLog, label: &str) -> Series {
-    let (t_s, values) = log.commands();
-    Series::new(label, t_s, values)
+pub fn command_series(flight: &DrawnFlight, label: &str) -> Series {
+    Series::new(label, flight.t_s.clone(), flight.command.clone())
 }
 
 /// The command panel of a hold beside PD^2-T_2's: the learned policy's
@@ -241,9 +265,9 @@ pub fn command_series(log: &TruthLog, label: &str) -> Series {
 /// drawn faint: the pulses alone fill the panel and hide the thrust they
 /// average to.
 pub fn commands_beside_pd2t2(
-    learned: &TruthLog,
+    learned: &DrawnFlight,
     learned_label: &str,
-    pd2t2: &TruthLog,
+    pd2t2: &DrawnFlight,
 ) -> Vec<Series> {
     let pulses = command_series(pd2t2, &format!("{PD2T2_FIGURE_LABEL} pulses"))
         .with_colour(1)

@@ -6,6 +6,7 @@
 //! place at fixed sample counts), so the same command gives the same
 //! numbers; the background mode differs only in where the fit runs.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -14,13 +15,18 @@ use blimp_baseline::{dp_reference, DpPolicy};
 use blimp_flight::config::Config;
 use blimp_flight::controllers::dp_policy;
 use blimp_plot::Resolution;
-use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use indicatif::MultiProgress;
+use rayon::prelude::*;
+use serde::de::DeserializeOwned;
+use serde::Serialize;
 use serde_json::{Map, Value};
 
 use crate::beyond;
 use crate::figures::{self, Figure};
+use crate::progress::{say, Progress};
 use crate::report;
 use crate::results::FigureResult;
+use crate::shard::{self, Merged, Shard, ShardFile};
 
 /// What one experiment produced.
 #[derive(Debug, Clone, PartialEq)]
@@ -65,28 +71,116 @@ pub struct Context<'a> {
     pub bars: &'a MultiProgress,
     /// Whether to draw bars.
     pub quiet: bool,
+    /// All runs, a slice of them, or the runs of merged slices.
+    pub plan: &'a Plan<'a>,
+}
+
+/// Where an experiment's runs come from.
+pub enum Plan<'a> {
+    /// Fly every run.
+    Whole,
+    /// Fly one slice and write its records to `NAME.shard.json`.
+    Shard {
+        /// Which slice.
+        shard: Shard,
+        /// What every slice of the experiment shares (see [`ShardFile`]).
+        settings: Value,
+        /// Where the configuration came from, for the report.
+        labels: Value,
+    },
+    /// Take every run from slices flown before, by experiment.
+    Merge(&'a BTreeMap<String, Merged>),
 }
 
 impl Context<'_> {
-    /// A bar over `total` simulated seconds for one experiment.
-    pub fn bar(&self, name: &str, total: u64) -> ProgressBar {
-        if self.quiet {
-            return ProgressBar::hidden();
+    /// Progress over `total` simulated seconds for one experiment.
+    pub fn bar(&self, name: &str, total: u64) -> Progress {
+        if self.quiet || matches!(self.plan, Plan::Merge(_)) {
+            return Progress::hidden();
         }
-        let bar = self.bars.add(ProgressBar::new(total));
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{prefix:>5} {bar:30} {percent:>3}% {elapsed:>4} eta {eta}",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        bar.set_prefix(name.to_string());
-        bar
+        Progress::new(self.bars, name, total)
     }
 
     /// The seeds of the runs.
     pub fn seeds(&self) -> Vec<u64> {
         (0..self.runs as u64).map(|k| self.seed + k).collect()
+    }
+
+    /// How many runs this process flies (for the bars): all, a slice's, or
+    /// none when merging.
+    pub fn flown(&self) -> usize {
+        match self.plan {
+            Plan::Whole => self.runs,
+            Plan::Shard { shard, .. } => (0..self.runs).filter(|i| shard.holds(*i)).count(),
+            Plan::Merge(_) => 0,
+        }
+    }
+
+    /// Every run's record in seed order: flown here by `fly` (in parallel)
+    /// or taken from merged slices. In a shard the slice's runs are flown,
+    /// written to `NAME.shard.json`, and `None` is returned: the experiment's
+    /// tables and figures wait for the merge.
+    pub fn each_run<R>(
+        &self,
+        experiment: &str,
+        progress: &Progress,
+        fly: impl Fn(u64) -> anyhow::Result<R> + Sync,
+    ) -> anyhow::Result<Option<Vec<R>>>
+    where
+        R: Serialize + DeserializeOwned + Send,
+    {
+        progress.expect_runs(self.flown());
+        let fly = |seed| {
+            let record = fly(seed);
+            progress.run_done();
+            record
+        };
+        match self.plan {
+            Plan::Whole => Ok(Some(
+                self.seeds()
+                    .par_iter()
+                    .map(|seed| fly(*seed))
+                    .collect::<anyhow::Result<_>>()?,
+            )),
+            Plan::Shard {
+                shard,
+                settings,
+                labels,
+            } => {
+                let mine: Vec<(usize, u64)> = self
+                    .seeds()
+                    .into_iter()
+                    .enumerate()
+                    .filter(|(i, _)| shard.holds(*i))
+                    .collect();
+                let runs = mine
+                    .par_iter()
+                    .map(|&(index, seed)| -> anyhow::Result<shard::RunRecord> {
+                        Ok(shard::encode(experiment, index, seed, &fly(seed)?)?)
+                    })
+                    .collect::<anyhow::Result<_>>()?;
+                shard::write(
+                    self.out,
+                    &ShardFile {
+                        format: shard::SHARD_FORMAT.into(),
+                        version: shard::SHARD_VERSION,
+                        experiment: experiment.into(),
+                        shard: *shard,
+                        commit: shard::COMMIT.into(),
+                        settings: settings.clone(),
+                        labels: labels.clone(),
+                        runs,
+                    },
+                )?;
+                Ok(None)
+            }
+            Plan::Merge(merged) => {
+                let runs = merged.get(experiment).ok_or_else(|| {
+                    anyhow::anyhow!("the shards hold no runs of {experiment}: pass the shards' folders of every experiment to merge")
+                })?;
+                Ok(Some(shard::decode(runs)?))
+            }
+        }
     }
 }
 
@@ -182,6 +276,9 @@ pub struct ExperimentSettings {
     pub learner_file: Option<PathBuf>,
     /// No progress bars or findings on stderr.
     pub quiet: bool,
+    /// Fly only this slice of the runs and write `NAME.shard.json`
+    /// (merged by [`merge`]).
+    pub shard: Option<Shard>,
 }
 
 /// One figure done: what it found and how long it took.
@@ -211,17 +308,56 @@ pub const SIDE_BY_SIDE: [Figure; 3] = [Figure::Fig2, Figure::Fig3, Figure::Fig6]
 /// Subfolder of `experiment all`'s output with the default learner's figures.
 pub const DEFAULT_LEARNER_DIR: &str = "default-learner";
 
-/// Run `figures` with `config` into `out`, in order.
+/// The experiments that can be cut into slices: each a set of independent
+/// runs whose records survive JSON. Figures 4 and 5 are one run; parity,
+/// variants, adaptation and the fault campaign are not cut yet.
+pub const SHARDABLE: [Figure; 3] = [Figure::Fig2, Figure::Fig3, Figure::Fig6];
+
+/// What every slice of an experiment run with `config` shares: the
+/// settings besides the seed that decide its runs.
+fn shared_settings(config: &Config, settings: &ExperimentSettings) -> anyhow::Result<Value> {
+    Ok(serde_json::json!({
+        "runs": settings.runs,
+        "seed": settings.seed,
+        "seconds": settings.seconds,
+        "fig2_refit_every": settings.fig2_refit_every,
+        "config": serde_json::to_value(config)?,
+        "learner": serde_json::to_value(&settings.learner)?,
+    }))
+}
+
+/// Where the configuration came from, for the report of a merge.
+fn labels(settings: &ExperimentSettings) -> Value {
+    serde_json::json!({
+        "config_name": settings.config_name,
+        "config_file": settings.config_file,
+        "learner_name": settings.learner_name,
+        "learner_file": settings.learner_file,
+    })
+}
+
+/// Run `figures` with `config` into `out`, in order: all their runs, the
+/// slice of `shard`, or the runs of `merged`.
 fn run_figures(
     config: &Config,
     settings: &ExperimentSettings,
     figures: &[Figure],
     out: &Path,
     bars: &MultiProgress,
+    merged: Option<&BTreeMap<String, Merged>>,
 ) -> anyhow::Result<Vec<Done>> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let dp = dp_policy(config, &settings.cache)?;
     let reference = dp_reference(&dp);
+    let plan = match (merged, settings.shard) {
+        (Some(merged), _) => Plan::Merge(merged),
+        (None, Some(shard)) => Plan::Shard {
+            shard,
+            settings: shared_settings(config, settings)?,
+            labels: labels(settings),
+        },
+        (None, None) => Plan::Whole,
+    };
     let context = Context {
         config,
         learner: &settings.learner,
@@ -236,6 +372,7 @@ fn run_figures(
         cache: &settings.cache,
         bars,
         quiet: settings.quiet,
+        plan: &plan,
     };
     let mut done = Vec::new();
     // Figures 4 and 5 show the same run (as in the paper).
@@ -256,21 +393,35 @@ fn run_figures(
                     figures::fig5(&context, &run)?
                 };
                 single = Some(run);
-                outcome
+                Some(outcome)
             }
             Figure::Fig6 => figures::fig6(&context)?,
-            Figure::Parity => beyond::parity(&context)?,
-            Figure::Variants => beyond::variants(&context)?,
-            Figure::Adapt => beyond::adapt(&context)?,
-            Figure::Faults => crate::faults::faults(&context)?,
+            Figure::Parity => Some(beyond::parity(&context)?),
+            Figure::Variants => Some(beyond::variants(&context)?),
+            Figure::Adapt => Some(beyond::adapt(&context)?),
+            Figure::Faults => Some(crate::faults::faults(&context)?),
         };
         let wall_s = wall.elapsed().as_secs_f64();
+        let Some(outcome) = outcome else {
+            if !settings.quiet {
+                say(
+                    bars,
+                    format!(
+                        "{}: shard {} of its runs written to {} ({wall_s:.0} s)",
+                        name.name(),
+                        settings.shard.map_or_else(String::new, |s| s.to_string()),
+                        out.display()
+                    ),
+                );
+            }
+            continue;
+        };
         write_outcome(out, &outcome, wall_s)?;
         if !settings.quiet {
-            bars.println(format!(
-                "{}: {} ({:.0} s)",
-                outcome.name, outcome.finding, wall_s
-            ))?;
+            say(
+                bars,
+                format!("{}: {} ({:.0} s)", outcome.name, outcome.finding, wall_s),
+            );
         }
         done.push(Done { outcome, wall_s });
     }
@@ -315,14 +466,31 @@ pub fn run(config: &Config, settings: &ExperimentSettings) -> anyhow::Result<Vec
     if settings.fig2_refit_every == 0 {
         return refuse("--fig2-refit-every must be at least 1".into());
     }
+    if let Some(shard) = settings.shard {
+        if let Some(whole) = settings.figures.iter().find(|f| !SHARDABLE.contains(f)) {
+            return refuse(format!(
+                "--shard {shard}: {} cannot be cut into slices (only {}, and `blimp learn --seeds`); run it without --shard",
+                whole.name(),
+                SHARDABLE.map(Figure::name).join(", ")
+            ));
+        }
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(settings.jobs.unwrap_or(0))
         .build()
         .context("cannot start the worker threads")?;
     let started = Instant::now();
     let bars = MultiProgress::new();
-    let done =
-        pool.install(|| run_figures(config, settings, &settings.figures, &settings.out, &bars))?;
+    let done = pool.install(|| {
+        run_figures(
+            config,
+            settings,
+            &settings.figures,
+            &settings.out,
+            &bars,
+            None,
+        )
+    })?;
     if settings.figures == ALL {
         // The same blimp with the default learner, for the report's side by
         // side of what the paper's method gives and what the default does.
@@ -334,6 +502,7 @@ pub fn run(config: &Config, settings: &ExperimentSettings) -> anyhow::Result<Vec
                 &SIDE_BY_SIDE,
                 &settings.out.join(DEFAULT_LEARNER_DIR),
                 &bars,
+                None,
             )
         })?;
         report::write(
@@ -345,4 +514,96 @@ pub fn run(config: &Config, settings: &ExperimentSettings) -> anyhow::Result<Vec
         )?;
     }
     Ok(done)
+}
+
+/// How `blimp experiment merge` writes what it merges.
+#[derive(Debug, Clone)]
+pub struct MergeSettings {
+    /// Output folder.
+    pub out: PathBuf,
+    /// Resolution of the PNG figures.
+    pub resolution: Resolution,
+    /// Folder where solved DP policies are cached.
+    pub cache: PathBuf,
+    /// Threads.
+    pub jobs: Option<usize>,
+    /// No findings on stderr.
+    pub quiet: bool,
+}
+
+/// Write the outputs the unsharded experiments write from the runs of
+/// their merged slices ([`shard::merge`]): every figure found, in [`ALL`]'s order.
+pub fn merge(merged: &BTreeMap<String, Merged>, merge: &MergeSettings) -> anyhow::Result<Vec<Done>> {
+    let figures: Vec<Figure> = ALL
+        .into_iter()
+        .filter(|f| merged.contains_key(f.name()))
+        .collect();
+    if let Some(stray) = merged
+        .keys()
+        .find(|name| !figures.iter().any(|f| f.name() == name.as_str()))
+    {
+        anyhow::bail!(
+            "the shards hold runs of `{stray}`, which is not an experiment this blimp knows"
+        );
+    }
+    // Every experiment of one merge must come from one command: the same
+    // settings (the per-experiment check already compared the slices).
+    let first = &merged[figures[0].name()];
+    for f in &figures[1..] {
+        let other = &merged[f.name()];
+        if let Some(what) = shard::first_difference("settings", &first.settings, &other.settings) {
+            anyhow::bail!(
+                "{} and {} were run with different settings ({what}): merge them separately",
+                figures[0].name(),
+                f.name()
+            );
+        }
+    }
+    let decode = |key: &str| -> anyhow::Result<Config> {
+        let config: Config = serde_json::from_value(first.settings[key].clone())
+            .with_context(|| format!("the shards' {key} configuration does not read"))?;
+        config.validate(&format!("the shards' {key} configuration"))?;
+        Ok(config)
+    };
+    let label = |key: &str| first.labels[key].as_str().unwrap_or_default().to_owned();
+    let file = |key: &str| first.labels[key].as_str().map(PathBuf::from);
+    let config = decode("config")?;
+    let number = |key: &str| {
+        first.settings[key]
+            .as_u64()
+            .ok_or_else(|| anyhow::anyhow!("the shards' settings lack `{key}`"))
+    };
+    let settings = ExperimentSettings {
+        figures: figures.clone(),
+        runs: usize::try_from(number("runs")?)?,
+        seed: number("seed")?,
+        seconds: first.settings["seconds"].as_f64(),
+        jobs: merge.jobs,
+        fig2_refit_every: number("fig2_refit_every")?,
+        out: merge.out.clone(),
+        resolution: merge.resolution,
+        cache: merge.cache.clone(),
+        config_name: label("config_name"),
+        config_file: file("config_file"),
+        learner: decode("learner")?,
+        learner_name: label("learner_name"),
+        learner_file: file("learner_file"),
+        quiet: merge.quiet,
+        shard: None,
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(merge.jobs.unwrap_or(0))
+        .build()
+        .context("cannot start the worker threads")?;
+    let bars = MultiProgress::new();
+    pool.install(|| {
+        run_figures(
+            &config,
+            &settings,
+            &figures,
+            &merge.out,
+            &bars,
+            Some(merged),
+        )
+    })
 }

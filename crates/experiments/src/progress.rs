@@ -1,13 +1,197 @@
-//! Progress bars as observers of the flight loop: they read the decisions
-//! the loop carries and never touch the learner.
+//! Progress as observers of the flight loop: they read the decisions the
+//! loop carries and never touch the learner. On a terminal, bars; in a
+//! batch log (stderr not a terminal, where a bar draws nothing), a line
+//! every [`LOG_EVERY_S`] seconds or [`LOG_EVERY_PERCENT`] percent.
 
 use std::collections::VecDeque;
+use std::io::IsTerminal;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
 use blimp_flight::{DecisionEvent, FlightObserver, ObserverError, TickRecord};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 
-/// Advances a bar shared by many runs by the simulated seconds of every decision.
-pub struct SharedBar(pub ProgressBar);
+/// Longest silence of a batch log while work goes on, seconds (often
+/// enough to see a job is alive, rare enough to keep a day's log short).
+pub const LOG_EVERY_S: u64 = 30;
+/// A batch log line also at every this many percent of the work.
+pub const LOG_EVERY_PERCENT: u64 = 10;
+
+/// Whether progress goes to a person (bars) or to a log (lines).
+pub fn stderr_is_terminal() -> bool {
+    std::io::stderr().is_terminal()
+}
+
+/// Print a line above the bars on a terminal, or as a log line.
+pub fn say(bars: &MultiProgress, line: String) {
+    if stderr_is_terminal() {
+        // A terminal that went away takes the line with it: nothing to do.
+        let _ = bars.println(line);
+    } else {
+        eprintln!("{line}");
+    }
+}
+
+/// What a batch log's lines are made of.
+#[derive(Debug)]
+struct LogLines {
+    name: String,
+    started: Instant,
+    runs: AtomicUsize,
+    runs_done: AtomicUsize,
+    /// When the last line was printed and the percent it showed.
+    last: Mutex<(Instant, u64)>,
+}
+
+impl LogLines {
+    fn line(&self, position: u64, length: u64) -> String {
+        let elapsed = self.started.elapsed();
+        let share = if length == 0 {
+            1.0
+        } else {
+            position.min(length) as f64 / length as f64
+        };
+        let left = if share > 0.0 {
+            format!(
+                "about {} left",
+                clock(elapsed.as_secs_f64() * (1.0 - share) / share)
+            )
+        } else {
+            "time left unknown".to_string()
+        };
+        let runs = match self.runs.load(Ordering::Relaxed) {
+            0 => String::new(),
+            total => format!(
+                "{}/{total} runs done, ",
+                self.runs_done.load(Ordering::Relaxed)
+            ),
+        };
+        format!(
+            "{}: {runs}{:.0}% of {length} simulated s, {} elapsed, {left}",
+            self.name,
+            100.0 * share,
+            clock(elapsed.as_secs_f64())
+        )
+    }
+
+    fn maybe_print(&self, position: u64, length: u64, force: bool) {
+        let percent = (position.min(length) * 100)
+            .checked_div(length)
+            .unwrap_or(100);
+        // Every decision of every run passes here: a run that finds the
+        // lock taken skips (another is printing), only the last line waits.
+        let last = if force {
+            self.last.lock().ok()
+        } else {
+            self.last.try_lock().ok()
+        };
+        let Some(mut last) = last else {
+            return;
+        };
+        let due = last.0.elapsed() >= Duration::from_secs(LOG_EVERY_S)
+            || percent >= last.1 + LOG_EVERY_PERCENT;
+        if force || due {
+            eprintln!("{}", self.line(position, length));
+            *last = (Instant::now(), percent - percent % LOG_EVERY_PERCENT);
+        }
+    }
+}
+
+/// `1 h 02 m`, `3 m 05 s`, `12 s`.
+fn clock(seconds: f64) -> String {
+    let s = seconds.max(0.0).round() as u64;
+    match s {
+        0..60 => format!("{s} s"),
+        60..3600 => format!("{} m {:02} s", s / 60, s % 60),
+        _ => format!("{} h {:02} m", s / 3600, (s % 3600) / 60),
+    }
+}
+
+/// Progress of one experiment over many runs, in simulated seconds: a
+/// bar on a terminal, log lines otherwise, nothing when quiet. Clones
+/// share the count.
+#[derive(Debug, Clone)]
+pub struct Progress {
+    bar: ProgressBar,
+    log: Option<Arc<LogLines>>,
+}
+
+impl Progress {
+    /// Nothing shown.
+    pub fn hidden() -> Progress {
+        Progress {
+            bar: ProgressBar::hidden(),
+            log: None,
+        }
+    }
+
+    /// Progress over `total` simulated seconds named `name`: a bar in
+    /// `bars` on a terminal, or log lines.
+    pub fn new(bars: &MultiProgress, name: &str, total: u64) -> Progress {
+        if !stderr_is_terminal() {
+            let bar = ProgressBar::hidden();
+            bar.set_length(total);
+            return Progress {
+                bar,
+                log: Some(Arc::new(LogLines {
+                    name: name.to_owned(),
+                    started: Instant::now(),
+                    runs: AtomicUsize::new(0),
+                    runs_done: AtomicUsize::new(0),
+                    last: Mutex::new((Instant::now(), 0)),
+                })),
+            };
+        }
+        let bar = bars.add(ProgressBar::new(total));
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{prefix:>5} {bar:30} {percent:>3}% {elapsed:>4} eta {eta}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar.set_prefix(name.to_string());
+        Progress { bar, log: None }
+    }
+
+    /// Progress of its own, not drawn beside other bars.
+    pub fn single(name: &str, total: u64) -> Progress {
+        Progress::new(&MultiProgress::new(), name, total)
+    }
+
+    /// `seconds` more simulated.
+    pub fn inc(&self, seconds: u64) {
+        self.bar.inc(seconds);
+        if let Some(log) = &self.log {
+            log.maybe_print(self.bar.position(), self.bar.length().unwrap_or(0), false);
+        }
+    }
+
+    /// The log lines count `runs` runs from now on.
+    pub fn expect_runs(&self, runs: usize) {
+        if let Some(log) = &self.log {
+            log.runs.store(runs, Ordering::Relaxed);
+        }
+    }
+
+    /// One run finished.
+    pub fn run_done(&self) {
+        if let Some(log) = &self.log {
+            log.runs_done.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// The work is done: the bar stays at its end, the log says so.
+    pub fn finish(&self) {
+        self.bar.finish();
+        if let Some(log) = &self.log {
+            log.maybe_print(self.bar.position(), self.bar.length().unwrap_or(0), true);
+        }
+    }
+}
+
+/// Advances progress shared by many runs by the simulated seconds of every decision.
+pub struct SharedBar(pub Progress);
 
 impl FlightObserver for SharedBar {
     fn observe(&mut self, _record: &TickRecord) -> Result<(), ObserverError> {
@@ -28,6 +212,8 @@ impl FlightObserver for SharedBar {
 pub struct DetailedBar {
     bar: ProgressBar,
     recent_sq: VecDeque<f64>,
+    /// In a batch log: when learning started and the last line was printed.
+    log: Option<(Instant, Instant)>,
 }
 
 impl DetailedBar {
@@ -38,15 +224,30 @@ impl DetailedBar {
             ProgressStyle::with_template("{bar:30} {pos:>5}/{len} s  {msg}")
                 .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
+        let log = (!stderr_is_terminal()).then(|| (Instant::now(), Instant::now()));
         DetailedBar {
             bar,
             recent_sq: VecDeque::new(),
+            log,
         }
     }
 
-    /// Leave the bar at its last state.
+    /// Leave the bar at its last state (a log says where it ended).
     pub fn finish(&self) {
         self.bar.finish();
+        if let Some((started, _)) = self.log {
+            eprintln!("{}", self.log_line(started));
+        }
+    }
+
+    fn log_line(&self, started: Instant) -> String {
+        format!(
+            "learn: {}/{} s simulated, {} elapsed, {}",
+            self.bar.position(),
+            self.bar.length().unwrap_or(0),
+            clock(started.elapsed().as_secs_f64()),
+            self.bar.message()
+        )
     }
 }
 
@@ -73,6 +274,12 @@ impl FlightObserver for DetailedBar {
             offset.abs(),
             rms
         ));
+        if let Some((started, last)) = self.log {
+            if last.elapsed() >= Duration::from_secs(LOG_EVERY_S) {
+                self.log = Some((started, Instant::now()));
+                eprintln!("{}", self.log_line(started));
+            }
+        }
         Ok(())
     }
 }

@@ -35,18 +35,22 @@ pub struct HoldMetrics {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct HoldSummary {
     /// RMS of true `h - h*` over the whole flight, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub rms_error_m: f64,
     /// The same after the first 60 s, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub rms_error_settled_m: f64,
     /// First time after which the blimp stays within +-0.1 m of the target
     /// to the end of the flight, seconds; `None` if it is outside at the
     /// end or has been inside for less than [`SETTLING_DWELL_S`].
     pub settling_time_s: Option<f64>,
     /// Largest excursion past the target on the far side from the start, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub overshoot_m: f64,
     /// Collisions with floor or ceiling.
     pub collisions: u32,
     /// Mean |command|.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub mean_abs_action: f64,
 }
 
@@ -122,12 +126,16 @@ pub struct SeedHold {
     /// Collisions with floor or ceiling.
     pub collisions: u32,
     /// Mean |command|.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub mean_abs_action: f64,
     /// Largest excursion past the target, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub overshoot_m: f64,
     /// RMS of true `h - h*`, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub rms_error_m: f64,
     /// The same after the first 60 s, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub rms_error_settled_m: f64,
     /// The seed of the disturbances.
     pub seed: u64,
@@ -141,12 +149,16 @@ pub struct MeanHold {
     /// Mean collisions per flight.
     pub collisions: f64,
     /// Mean |command|.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub mean_abs_action: f64,
     /// Mean overshoot, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub overshoot_m: f64,
     /// Mean RMS error, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub rms_error_m: f64,
     /// Mean settled RMS error, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub rms_error_settled_m: f64,
     /// Mean settling time of the flights that settled, seconds (`None`
     /// if none did).

@@ -5,13 +5,26 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use blimp_experiments::figures::Figure;
-use blimp_experiments::paper::{run as run_experiments, ExperimentSettings, ALL};
+use blimp_experiments::learn_run::{merge_study, STUDY_SHARD};
+use blimp_experiments::paper::{
+    merge as merge_experiments, run as run_experiments, ExperimentSettings, MergeSettings, ALL,
+};
+use blimp_experiments::shard;
 use blimp_flight::config::Config;
 use blimp_flight::presets;
 
 use crate::cli::{ExperimentArgs, ExperimentName};
 
 pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
+    if args.name == ExperimentName::Merge {
+        return merge(args);
+    }
+    if !args.shard_dirs.is_empty() {
+        return crate::exit::usage(format!(
+            "only `blimp experiment merge` takes folders; `{}` is not an experiment",
+            args.shard_dirs[0].display()
+        ));
+    }
     // The paper's experiments reproduce the paper's learner unless told otherwise.
     let (config, config_name) = match &args.config {
         Some(path) => (Config::load(path)?, path.display().to_string()),
@@ -35,6 +48,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
         ExperimentName::Variants => vec![Figure::Variants],
         ExperimentName::Adapt => vec![Figure::Adapt],
         ExperimentName::Faults => vec![Figure::Faults],
+        ExperimentName::Merge => unreachable!("merge returned above"),
     };
     let out = super::output_folder("experiment", &args.output)?;
     let settings = ExperimentSettings {
@@ -53,10 +67,75 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
         learner_name,
         learner_file: args.learner.clone(),
         quiet: args.quiet,
+        shard: args.shard,
     };
     let started = Instant::now();
     let done = run_experiments(&config, &settings)?;
-    if args.json {
+    if let Some(shard) = args.shard {
+        println!(
+            "wrote slice {shard} of {} to {} in {:.0} s; put the slices together with `blimp experiment merge DIR... --out DIR`",
+            settings.figures.iter().map(|f| f.name()).collect::<Vec<_>>().join(", "),
+            out.display(),
+            started.elapsed().as_secs_f64()
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    print_done(args.json, &out, &done, started)
+}
+
+/// `blimp experiment merge DIR... --out DIR`: experiments' slices into their
+/// figures, or a study's into seeds.json.
+fn merge(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
+    if args.shard_dirs.is_empty() {
+        return crate::exit::usage(
+            "`blimp experiment merge` wants the --out folders of the slices: experiment merge DIR... --out DIR",
+        );
+    }
+    if let Some(shard) = args.shard {
+        return crate::exit::usage(format!("--shard {shard} runs a slice; a merge takes every slice"));
+    }
+    let out = super::output_folder("merge", &args.output)?;
+    let started = Instant::now();
+    let merged = shard::merge(&args.shard_dirs)?;
+    if let Some(study) = merged.get(STUDY_SHARD) {
+        if merged.len() > 1 {
+            return crate::exit::usage("the folders hold the slices of a `blimp learn --seeds` study and of experiments: merge them separately");
+        }
+        let report = merge_study(study, &out)?;
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&report)?);
+        } else {
+            println!(
+                "merged {} slices of a study over {} seeds: hold ratio to PD^2-T_2 median {:.2} (worst {:.2}); wrote {}",
+                study.shards,
+                report.seeds.len(),
+                report.median_hold_ratio_to_pd2t2,
+                report.worst_hold_ratio_to_pd2t2,
+                out.join("seeds.json").display()
+            );
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    let done = merge_experiments(
+        &merged,
+        &MergeSettings {
+            out: out.clone(),
+            resolution: args.figures.resolution()?,
+            cache: args.cache.clone(),
+            jobs: args.jobs,
+            quiet: args.quiet,
+        },
+    )?;
+    print_done(args.json, &out, &done, started)
+}
+
+fn print_done(
+    json: bool,
+    out: &std::path::Path,
+    done: &[blimp_experiments::paper::Done],
+    started: Instant,
+) -> anyhow::Result<ExitCode> {
+    if json {
         let experiments: Vec<serde_json::Value> = done
             .iter()
             .map(|d| {

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use blimp_baseline::dp_reference;
 use blimp_experiments::learn_run::{run_one, study, LearnSettings, LearnSummary, SeedStudy};
-use blimp_experiments::progress::DetailedBar;
+use blimp_experiments::progress::{DetailedBar, Progress};
 use blimp_flight::config::Config;
 use blimp_flight::controllers::dp_policy;
 use blimp_flight::FlightObserver;
@@ -31,6 +31,11 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
     }
     if args.seeds == 0 {
         return crate::exit::usage("--seeds must be at least 1");
+    }
+    if let (Some(shard), 1) = (args.shard, args.seeds) {
+        return crate::exit::usage(format!(
+            "--shard {shard} cuts a study over seeds into slices: give --seeds K (K > 1) too"
+        ));
     }
     let Some(last_seed) = args.seed.checked_add(args.seeds - 1) else {
         return crate::exit::usage(format!(
@@ -59,7 +64,35 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
     };
     if args.seeds > 1 {
         let seeds: Vec<u64> = (args.seed..=last_seed).collect();
-        let report = study(&config, &dp, &reference, &settings, &seeds, &out)?;
+        let learned = seeds
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| args.shard.is_none_or(|s| s.holds(*i)))
+            .count();
+        let progress = if args.quiet {
+            Progress::hidden()
+        } else {
+            Progress::single("learn", learned as u64 * args.seconds.ceil() as u64)
+        };
+        let studied = study(
+            &config,
+            &dp,
+            &reference,
+            &settings,
+            &seeds,
+            &out,
+            args.shard,
+            &progress,
+        )?;
+        let Some(report) = studied else {
+            let shard = args.shard.map(|s| s.to_string()).unwrap_or_default();
+            println!(
+                "learned slice {shard} of the {} seeds into {}; put the slices together with `blimp experiment merge DIR... --out DIR`",
+                seeds.len(),
+                out.display()
+            );
+            return Ok(super::signals::exit_code());
+        };
         if args.json {
             println!("{}", serde_json::to_string_pretty(&report)?);
         } else {
