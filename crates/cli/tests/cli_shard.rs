@@ -17,16 +17,18 @@ fn json(path: &Path) -> serde_json::Value {
 }
 
 /// `blimp experiment NAME --runs 3 --seconds 120 --config quick.toml` into
-/// `out`, with `more` flags (a `--seconds` or `--config` among them
-/// replaces the default's).
+/// `out`, with `more` flags (a `--runs`, `--seconds` or `--config` among
+/// them replaces the default's).
 fn experiment(dir: &Path, name: &str, out: &Path, more: &[&str]) -> std::process::Output {
     let quick = text(&dir.join("quick.toml"));
-    let defaults = [("--seconds", "120"), ("--config", quick.as_str())];
+    let defaults = [
+        ("--runs", "3"),
+        ("--seconds", "120"),
+        ("--config", quick.as_str()),
+    ];
     let mut args = vec![
         "experiment".to_string(),
         name.into(),
-        "--runs".into(),
-        "3".into(),
         "--jobs".into(),
         "2".into(),
         "--quiet".into(),
@@ -59,7 +61,12 @@ fn refused(o: &std::process::Output, says: &str) {
 fn merge(dirs: &[&PathBuf], out: &Path) -> std::process::Output {
     let mut args = vec!["experiment".to_string(), "merge".into()];
     args.extend(dirs.iter().map(|d| text(d)));
-    args.extend(["--quiet".into(), "--force".into(), "--out".into(), text(out)]);
+    args.extend([
+        "--quiet".into(),
+        "--force".into(),
+        "--out".into(),
+        text(out),
+    ]);
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     blimp(&args)
 }
@@ -99,7 +106,10 @@ fn three_slices_of_fig2_fig3_and_fig6_merge_to_the_unsharded_outputs() {
             "{name}.csv"
         );
         for ending in ["png", "svg"] {
-            assert!(merged.join(format!("{name}.{ending}")).exists(), "{name}.{ending}");
+            assert!(
+                merged.join(format!("{name}.{ending}")).exists(),
+                "{name}.{ending}"
+            );
         }
     }
 
@@ -123,12 +133,20 @@ fn three_slices_of_fig2_fig3_and_fig6_merge_to_the_unsharded_outputs() {
     );
     // A slice given twice.
     refused(
-        &merge(&[&slices[0], &slices[0], &slices[1], &slices[2]], &dir.join("m2")),
+        &merge(
+            &[&slices[0], &slices[0], &slices[1], &slices[2]],
+            &dir.join("m2"),
+        ),
         "given twice",
     );
     // A slice of other settings: the differing setting is named.
     let other = dir.join("other-seconds");
-    ok(&experiment(&dir, "fig3", &other, &["--shard", "1/3", "--seconds", "60"]));
+    ok(&experiment(
+        &dir,
+        "fig3",
+        &other,
+        &["--shard", "1/3", "--seconds", "60"],
+    ));
     refused(
         &merge(&[&other, &slices[1], &slices[2]], &dir.join("m3")),
         "settings.seconds: 60.0 vs 120.0",
@@ -175,15 +193,21 @@ fn three_slices_of_fig2_fig3_and_fig6_merge_to_the_unsharded_outputs() {
         "run(s) 1 (seeds 1) are given twice",
     );
     // A file that is not a shard, and a folder without one.
-    std::fs::write(tampered.join("fig3.shard.json"), "{\"format\": \"something else\"}")
-        .expect("write");
+    std::fs::write(
+        tampered.join("fig3.shard.json"),
+        "{\"format\": \"something else\"}",
+    )
+    .expect("write");
     refused(
         &merge(&[&slices[0], &tampered, &slices[2]], &dir.join("m8")),
         "is `something else` version 0",
     );
     let empty = dir.join("empty");
     std::fs::create_dir_all(&empty).expect("dir");
-    refused(&merge(&[&empty], &dir.join("m9")), "no *.shard.json file in");
+    refused(
+        &merge(&[&empty], &dir.join("m9")),
+        "no *.shard.json file in",
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -225,7 +249,9 @@ fn a_study_over_seeds_merges_from_its_slices() {
     // Timing is the only thing two runs of a seed do not share.
     let untimed = |mut v: serde_json::Value| {
         for seed in v["per_seed"].as_array_mut().expect("per_seed") {
-            seed.as_object_mut().expect("seed").remove("decision_p99_ms");
+            seed.as_object_mut()
+                .expect("seed")
+                .remove("decision_p99_ms");
         }
         v
     };
@@ -236,7 +262,10 @@ fn a_study_over_seeds_merges_from_its_slices() {
     for seed in 5..8 {
         assert!(merged.join(format!("seed-{seed}/summary.json")).exists());
     }
-    refused(&merge(&[&slices[1]], &dir.join("m1")), "shard(s) 1/2 missing");
+    refused(
+        &merge(&[&slices[1]], &dir.join("m1")),
+        "shard(s) 1/2 missing",
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -246,12 +275,6 @@ fn shards_that_cannot_work_are_refused_with_a_reason() {
         let o = blimp(&["experiment", "fig3", "--shard", bad]);
         refused(&o, "--shard wants K/N with 1 <= K <= N");
     }
-    let dir = fresh_dir("shard-refused");
-    refused(
-        &blimp(&["experiment", "fig4", "--shard", "1/2", "--out", &text(&dir.join("out"))]),
-        "fig4 cannot be cut into slices",
-    );
-    let _ = std::fs::remove_dir_all(&dir);
     refused(
         &blimp(&["learn", "--shard", "1/2"]),
         "give --seeds K (K > 1) too",
@@ -261,4 +284,93 @@ fn shards_that_cannot_work_are_refused_with_a_reason() {
         &blimp(&["experiment", "fig3", "somewhere"]),
         "only `blimp experiment merge` takes folders",
     );
+}
+
+/// Every JSON and CSV file of `dir` and its `default-learner` folder.
+fn outputs(dir: &Path) -> Vec<PathBuf> {
+    let mut found = Vec::new();
+    for sub in [dir.to_path_buf(), dir.join("default-learner")] {
+        for entry in std::fs::read_dir(&sub).expect("folder") {
+            let path = entry.expect("entry").path();
+            let name = path
+                .file_name()
+                .expect("name")
+                .to_string_lossy()
+                .into_owned();
+            if (name.ends_with(".json") || name.ends_with(".csv")) && !name.contains(".shard.") {
+                found.push(path.strip_prefix(dir).expect("inside").to_path_buf());
+            }
+        }
+    }
+    found.sort();
+    found
+}
+
+#[test]
+fn every_experiment_of_all_merges_from_two_slices_with_its_report() {
+    let dir = fresh_dir("shard-all");
+    write_quick_config(&dir);
+    let all = |out: &Path, shard: Option<&str>| {
+        let mut more = vec!["--runs", "2"];
+        if let Some(s) = shard {
+            more.extend(["--shard", s]);
+        }
+        experiment(&dir, "all", out, &more)
+    };
+    let whole = dir.join("whole");
+    ok(&all(&whole, None));
+    let slices: Vec<PathBuf> = (1..=2).map(|k| dir.join(format!("slice-{k}"))).collect();
+    ok(&all(&slices[0], Some("1/2")));
+    ok(&all(&slices[1], Some("2/2")));
+    assert!(
+        !slices[0].join("report.md").exists(),
+        "a slice has no report"
+    );
+    let merged = dir.join("merged");
+    let mut args = vec!["experiment".to_string(), "merge".into()];
+    args.extend(slices.iter().map(|d| text(d)));
+    args.extend(
+        [
+            "--quiet",
+            "--out",
+            &text(&merged),
+            "--cache",
+            &text(&dir.join("cache")),
+        ]
+        .map(String::from),
+    );
+    ok(&blimp(&args.iter().map(String::as_str).collect::<Vec<_>>()));
+    let files = outputs(&whole);
+    assert_eq!(files, outputs(&merged));
+    assert!(files.len() >= 20, "{files:?}");
+    for file in &files {
+        let (a, b) = (whole.join(file), merged.join(file));
+        if file.extension().is_some_and(|e| e == "json") {
+            assert_eq!(
+                without_wall_time(json(&a)),
+                without_wall_time(json(&b)),
+                "{file:?}"
+            );
+        } else {
+            assert_eq!(
+                std::fs::read(&a).expect("csv"),
+                std::fs::read(&b).expect("csv"),
+                "{file:?}"
+            );
+        }
+    }
+    // The report says the same but for wall times.
+    let untimed = |path: PathBuf| -> Vec<String> {
+        std::fs::read_to_string(path)
+            .expect("report.md")
+            .lines()
+            .filter(|l| !l.contains("wall time") && !l.starts_with('|'))
+            .map(String::from)
+            .collect()
+    };
+    assert_eq!(
+        untimed(whole.join("report.md")),
+        untimed(merged.join("report.md"))
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -6,7 +6,8 @@
 
 use std::sync::Arc;
 
-use blimp_control::Pd2T2;
+use blimp_baseline::DpPolicy;
+use blimp_control::{Pd2T2, Pd2T2Gains};
 use blimp_flight::config::Config;
 use blimp_flight::controllers::dp_policy;
 use blimp_flight::controllers::thrust_model;
@@ -134,7 +135,7 @@ fn cell(ratios: &[f64]) -> ParityCell {
 /// tabular MC. A run of T seconds is the first T seconds of the same seeded
 /// flight (the fits run in place at fixed points), so each point is that
 /// flight frozen at T.
-pub fn parity(ctx: &Context) -> anyhow::Result<Outcome> {
+pub fn parity(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     let longest = ctx.seconds.unwrap_or(300.0);
     let mut times: Vec<f64> = PARITY_TIMES_S
         .iter()
@@ -145,25 +146,30 @@ pub fn parity(ctx: &Context) -> anyhow::Result<Outcome> {
     let paper = presets::PAPER.config()?;
     let configs: Vec<Config> = LEARNERS.iter().map(|l| l.config(ctx, &paper)).collect();
     let seeds = ctx.seeds();
-    let jobs: Vec<(usize, usize, u64)> = (0..LEARNERS.len())
-        .flat_map(|l| {
-            let seeds = &seeds;
-            (0..times.len()).flat_map(move |t| seeds.iter().map(move |s| (l, t, *s)))
-        })
+    // A seed's flights: every learner after every learning time.
+    let cells: Vec<(usize, usize)> = (0..LEARNERS.len())
+        .flat_map(|l| (0..times.len()).map(move |t| (l, t)))
         .collect();
-    let total: f64 = times.iter().sum::<f64>() * (LEARNERS.len() * seeds.len()) as f64;
+    let total: f64 = times.iter().sum::<f64>() * (LEARNERS.len() * ctx.flown()) as f64;
     let bar = ctx.bar("parity", total as u64);
-    let outcomes: Vec<(f64, u32)> = jobs
-        .par_iter()
-        .map(|&(l, t, seed)| learn_and_hold(ctx, &configs[l], LEARNERS[l], times[t], seed, &bar))
-        .collect::<anyhow::Result<_>>()?;
+    let runs = ctx.each_run("parity", &bar, |seed| -> anyhow::Result<Vec<(f64, u32)>> {
+        cells
+            .par_iter()
+            .map(|&(l, t)| learn_and_hold(ctx, &configs[l], LEARNERS[l], times[t], seed, &bar))
+            .collect()
+    })?;
     bar.finish();
-    // ratios[learner][time][run], in the jobs' order.
+    let Some(runs) = runs else {
+        return Ok(None);
+    };
+    // ratios[learner][time][run], in seed order.
     let mut ratios = vec![vec![Vec::with_capacity(seeds.len()); times.len()]; LEARNERS.len()];
     let mut collisions = vec![0u32; LEARNERS.len()];
-    for (&(l, t, _), (ratio, c)) in jobs.iter().zip(&outcomes) {
-        ratios[l][t].push(*ratio);
-        collisions[l] += c;
+    for outcomes in &runs {
+        for (&(l, t), (ratio, c)) in cells.iter().zip(outcomes) {
+            ratios[l][t].push(*ratio);
+            collisions[l] += c;
+        }
     }
     let rows: Vec<ParityRow> = times
         .iter()
@@ -248,12 +254,12 @@ pub fn parity(ctx: &Context) -> anyhow::Result<Outcome> {
         ratios,
         collisions,
     };
-    Ok(Outcome {
+    Ok(Some(Outcome {
         name: "parity",
         result: FigureResult::Parity(FigureData { rows, summary }),
         claim: "(not in the paper) After 300 s the learned policy is as efficient as PD^2-T_2 (Sec. VI-C); how soon each learner gets there.",
         finding,
-    })
+    }))
 }
 
 /// The variant blimps: the `[sim]` of each preset in `presets/blimps/` on
@@ -262,21 +268,44 @@ pub fn parity(ctx: &Context) -> anyhow::Result<Outcome> {
 /// PD^2-T_2 at its default gains and re-tuned for that blimp (the same
 /// tuning as `blimp baseline tune-pd2t2 --config FILE`), and against the DP
 /// solved for that blimp.
-pub fn variants(ctx: &Context) -> anyhow::Result<Outcome> {
+pub fn variants(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     let seconds = ctx.seconds.unwrap_or(VARIANT_SECONDS);
     let seeds = ctx.seeds();
     let bar = ctx.bar(
         "variants",
-        (presets::BLIMPS.len() * seeds.len()) as u64 * seconds as u64,
+        (presets::BLIMPS.len() * ctx.flown()) as u64 * seconds as u64,
     );
+    // Set up only where runs are flown: a merge reads the tuned gains from them.
+    let setups: Vec<VariantSetup> = if ctx.flown() > 0 {
+        presets::BLIMPS
+            .iter()
+            .map(|preset| VariantSetup::new(ctx, preset))
+            .collect::<anyhow::Result<_>>()?
+    } else {
+        Vec::new()
+    };
+    let runs = ctx.each_run("variants", &bar, |seed| {
+        setups
+            .iter()
+            .enumerate()
+            .map(|(index, setup)| setup.fly(ctx, index, seconds, seed, &bar))
+            .collect::<anyhow::Result<Vec<(VariantRow, Pd2T2Gains)>>>()
+    })?;
+    bar.finish();
+    let Some(runs) = runs else {
+        return Ok(None);
+    };
     let mut rows = Vec::new();
     let mut figures = Vec::new();
     for (index, preset) in presets::BLIMPS.iter().enumerate() {
-        let (variant_rows, variant) = one_variant(ctx, index, preset, seconds, &seeds, &bar)?;
+        let variant_rows: Vec<VariantRow> = runs.iter().map(|r| r[index].0).collect();
+        let tuned = runs
+            .first()
+            .map(|r| r[index].1)
+            .ok_or_else(|| anyhow::anyhow!("the variants experiment has no runs"))?;
+        figures.push(variant_figures(preset, tuned, &variant_rows));
         rows.extend(variant_rows);
-        figures.push(variant);
     }
-    bar.finish();
     let finding = figures
         .iter()
         .map(|v| {
@@ -302,64 +331,81 @@ pub fn variants(ctx: &Context) -> anyhow::Result<Outcome> {
         hold_start_m: HOLD_START_M,
         variants: figures,
     };
-    Ok(Outcome {
+    Ok(Some(Outcome {
         name: "variants",
         result: FigureResult::Variants(FigureData { rows, summary }),
         claim: "(not in the paper) Model-free is the paper's whole claim: the learner is not tuned to one hull, so it learns on blimps no default was tuned for (target: median <= 1.2, worst <= 2.0 after 300 s, against PD^2-T_2 at default and re-tuned gains).",
         finding,
-    })
+    }))
 }
 
-fn one_variant(
-    ctx: &Context,
-    index: usize,
-    preset: &Preset,
-    seconds: f64,
-    seeds: &[u64],
-    bar: &crate::progress::Progress,
-) -> anyhow::Result<(Vec<VariantRow>, VariantFigures)> {
-    // The variant's blimp; everything else (the DP grid, PD^2-T_2's default
-    // gains, the task) as configured, and the default learner.
-    let variant = preset.config()?;
-    let config = presets::with_learner_of(
-        &Config {
-            sim: variant.sim,
-            ..ctx.config.clone()
-        },
-        ctx.learner,
-    );
-    config.validate(preset.name)?;
-    let tuned = tune_pd2t2(&config, config.pd2t2, TUNING_ITERATIONS)?.gains;
-    let dp = Arc::new(dp_policy(&config, ctx.cache)?);
-    let rows: Vec<VariantRow> = seeds
-        .par_iter()
-        .map(|&seed| -> anyhow::Result<VariantRow> {
-            let q = GpQ::new(config.gp.clone(), FitMode::Deterministic, &config.learn)?;
-            let schedule = Schedule {
-                seconds,
-                seed,
-                checkpoints: &[],
-                keep_truth: false,
-            };
-            let (holds, collisions) = learn_then_hold(ctx, &config, q, schedule, bar)?;
-            let tuned_hold = pd2t2_hold(&config, tuned, HOLD_START_M, HOLD_SECONDS, seed)?;
-            let dp_summary = dp_hold(&config, &dp, HOLD_START_M, HOLD_SECONDS, seed)?;
-            let learned = holds.learned.rms_error_m;
-            Ok(VariantRow {
-                variant: index,
-                seed,
-                learned_rms_m: learned,
-                pd2t2_default_rms_m: holds.pd2t2.rms_error_m,
-                pd2t2_tuned_rms_m: tuned_hold.rms_error_m,
-                dp_rms_m: dp_summary.rms_error_m,
-                ratio_to_default_pd2t2: learned / holds.pd2t2.rms_error_m,
-                ratio_to_tuned_pd2t2: learned / tuned_hold.rms_error_m,
-                ratio_to_dp: learned / dp_summary.rms_error_m,
-                learned_settled_rms_m: holds.learned.rms_error_settled_m,
-                collisions: collisions + holds.learned.collisions,
-            })
-        })
-        .collect::<anyhow::Result<_>>()?;
+/// A variant blimp ready to fly: its configuration, PD^2-T_2 re-tuned for
+/// it and the DP solved for it.
+struct VariantSetup {
+    config: Config,
+    tuned: Pd2T2Gains,
+    dp: Arc<DpPolicy>,
+}
+
+impl VariantSetup {
+    fn new(ctx: &Context, preset: &Preset) -> anyhow::Result<VariantSetup> {
+        // The variant's blimp; everything else (the DP grid, PD^2-T_2's
+        // default gains, the task) as configured, and the default learner.
+        let variant = preset.config()?;
+        let config = presets::with_learner_of(
+            &Config {
+                sim: variant.sim,
+                ..ctx.config.clone()
+            },
+            ctx.learner,
+        );
+        config.validate(preset.name)?;
+        let tuned = tune_pd2t2(&config, config.pd2t2, TUNING_ITERATIONS)?.gains;
+        let dp = Arc::new(dp_policy(&config, ctx.cache)?);
+        Ok(VariantSetup { config, tuned, dp })
+    }
+
+    /// Learn on this blimp with `seed`, hold against PD^2-T_2 at both
+    /// gains and the DP: the run's row, and the tuned gains it was held against.
+    fn fly(
+        &self,
+        ctx: &Context,
+        index: usize,
+        seconds: f64,
+        seed: u64,
+        bar: &crate::progress::Progress,
+    ) -> anyhow::Result<(VariantRow, Pd2T2Gains)> {
+        let config = &self.config;
+        let q = GpQ::new(config.gp.clone(), FitMode::Deterministic, &config.learn)?;
+        let schedule = Schedule {
+            seconds,
+            seed,
+            checkpoints: &[],
+            keep_truth: false,
+        };
+        let (holds, collisions) = learn_then_hold(ctx, config, q, schedule, bar)?;
+        let tuned_hold = pd2t2_hold(config, self.tuned, HOLD_START_M, HOLD_SECONDS, seed)?;
+        let dp_summary = dp_hold(config, &self.dp, HOLD_START_M, HOLD_SECONDS, seed)?;
+        let learned = holds.learned.rms_error_m;
+        let row = VariantRow {
+            variant: index,
+            seed,
+            learned_rms_m: learned,
+            pd2t2_default_rms_m: holds.pd2t2.rms_error_m,
+            pd2t2_tuned_rms_m: tuned_hold.rms_error_m,
+            dp_rms_m: dp_summary.rms_error_m,
+            ratio_to_default_pd2t2: learned / holds.pd2t2.rms_error_m,
+            ratio_to_tuned_pd2t2: learned / tuned_hold.rms_error_m,
+            ratio_to_dp: learned / dp_summary.rms_error_m,
+            learned_settled_rms_m: holds.learned.rms_error_settled_m,
+            collisions: collisions + holds.learned.collisions,
+        };
+        Ok((row, self.tuned))
+    }
+}
+
+/// One variant's medians and worst cases over its runs.
+fn variant_figures(preset: &Preset, tuned: Pd2T2Gains, rows: &[VariantRow]) -> VariantFigures {
     let column = |f: fn(&VariantRow) -> f64| rows.iter().map(f).collect::<Vec<_>>();
     // NaN-aware: an unscored hold counts as the worst.
     let worst = |f: fn(&VariantRow) -> f64| {
@@ -368,7 +414,7 @@ fn one_variant(
             .max_by(f64::total_cmp)
             .unwrap_or(f64::NAN)
     };
-    let figures = VariantFigures {
+    VariantFigures {
         preset: preset.name.to_string(),
         tuned_gains: tuned,
         median_ratio_to_default_pd2t2: median(&column(|r| r.ratio_to_default_pd2t2)),
@@ -378,8 +424,7 @@ fn one_variant(
         median_ratio_to_dp: median(&column(|r| r.ratio_to_dp)),
         median_settled_rms_m: median(&column(|r| r.learned_settled_rms_m)),
         collisions: rows.iter().map(|r| r.collisions).sum(),
-    };
-    Ok((rows, figures))
+    }
 }
 
 /// Learning time before the change in the adaptation experiment (the
@@ -490,22 +535,18 @@ fn recovery_s(t: &[f64], e: &[f64], before_rms: f64) -> Option<f64> {
 /// and it learns on through the change, no longer exploring; PD^2-T_2 flies the same flight on the
 /// same disturbances. Scored over the 120 s after the change, with the
 /// recovery time of each.
-pub fn adapt(ctx: &Context) -> anyhow::Result<Outcome> {
+pub fn adapt(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     let seeds = ctx.seeds();
     let changes = [Change::Payload, Change::Drift];
     let seconds = CHANGE_AT_S + FLOWN_AFTER_S;
     let bar = ctx.bar(
         "adapt",
-        (changes.len() * seeds.len()) as u64 * seconds as u64,
+        (changes.len() * ctx.flown()) as u64 * seconds as u64,
     );
     let base = presets::with_learner_of(ctx.config, ctx.learner);
     let target = base.flight.target_m;
-    let jobs: Vec<(usize, u64)> = (0..changes.len())
-        .flat_map(|c| seeds.iter().map(move |s| (c, *s)))
-        .collect();
-    let flown: Vec<(AdaptRow, TruthLog, TruthLog)> = jobs
-        .par_iter()
-        .map(|&(case, seed)| -> anyhow::Result<_> {
+    let fly_case =
+        |case: usize, seed: u64| -> anyhow::Result<(AdaptRow, DrawnFlight, DrawnFlight)> {
             // Exploring stops at the change: what is scored after it is the
             // greedy policy, learning on from its own experience.
             let mut config = changes[case].applied(&base);
@@ -545,10 +586,22 @@ pub fn adapt(ctx: &Context) -> anyhow::Result<Outcome> {
                 pd2t2_recovery_s: recovery_s(&pt, &pe, pd_before),
                 collisions: run.collisions,
             };
-            Ok((row, learned_log, pd_log))
-        })
-        .collect::<anyhow::Result<_>>()?;
+            Ok((row, DrawnFlight::of(&learned_log), DrawnFlight::of(&pd_log)))
+        };
+    let runs = ctx.each_run("adapt", &bar, |seed| {
+        (0..changes.len())
+            .into_par_iter()
+            .map(|case| fly_case(case, seed))
+            .collect::<anyhow::Result<Vec<_>>>()
+    })?;
     bar.finish();
+    let Some(runs) = runs else {
+        return Ok(None);
+    };
+    // Case by case, each over the seeds.
+    let flown: Vec<(AdaptRow, DrawnFlight, DrawnFlight)> = (0..changes.len())
+        .flat_map(|case| runs.iter().map(move |run| run[case].clone()))
+        .collect();
     let rows: Vec<AdaptRow> = flown.iter().map(|(r, _, _)| *r).collect();
     let cases: Vec<AdaptCase> = changes
         .iter()
@@ -588,12 +641,11 @@ pub fn adapt(ctx: &Context) -> anyhow::Result<Outcome> {
                 .unzip();
             Series { t_s, values, ..s }
         };
-        let (learned, pd) = (DrawnFlight::of(learned), DrawnFlight::of(pd));
         let heights = [
-            window(height_series(&learned, "learning on")),
-            window(height_series(&pd, PD2T2_FIGURE_LABEL)),
+            window(height_series(learned, "learning on")),
+            window(height_series(pd, PD2T2_FIGURE_LABEL)),
         ];
-        let commands: Vec<Series> = commands_beside_pd2t2(&learned, "learning on", &pd)
+        let commands: Vec<Series> = commands_beside_pd2t2(learned, "learning on", pd)
             .into_iter()
             .map(window)
             .collect();
@@ -645,10 +697,10 @@ pub fn adapt(ctx: &Context) -> anyhow::Result<Outcome> {
         flown_after_s: FLOWN_AFTER_S,
         cases,
     };
-    Ok(Outcome {
+    Ok(Some(Outcome {
         name: "adapt",
         result: FigureResult::Adapt(FigureData { rows, summary }),
         claim: "(Sec. I) The blimp adapts its behaviour to the current properties of the environment and its own dynamics, such as the amount of helium in the envelope; the paper relearns from scratch, here the learner learns on through the change.",
         finding,
-    })
+    }))
 }

@@ -16,7 +16,6 @@ use blimp_sim::config::PayloadStep;
 use blimp_sim::{SensorFault, SensorFaultKind};
 use rand::Rng;
 use rand_pcg::Pcg64;
-use rayon::prelude::*;
 
 use crate::order::median;
 use crate::paper::{Context, Outcome};
@@ -146,15 +145,15 @@ fn one_run(
 }
 
 /// The campaign over `ctx.runs` seeded runs.
-pub fn faults(ctx: &Context) -> anyhow::Result<Outcome> {
+pub fn faults(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     let seconds = ctx.seconds.unwrap_or(FAULT_SECONDS);
     let seeds = ctx.seeds();
-    let bar = ctx.bar("faults", seeds.len() as u64 * seconds as u64);
-    let rows: Vec<FaultRow> = seeds
-        .par_iter()
-        .map(|&seed| one_run(ctx, seed, seconds, &bar))
-        .collect::<anyhow::Result<_>>()?;
+    let bar = ctx.bar("faults", ctx.flown() as u64 * seconds as u64);
+    let rows = ctx.each_run("faults", &bar, |seed| one_run(ctx, seed, seconds, &bar))?;
     bar.finish();
+    let Some(rows) = rows else {
+        return Ok(None);
+    };
     let replays = write_replays(ctx, &rows, seconds)?;
     let ratios: Vec<f64> = rows.iter().map(|r| r.ratio_to_pd2t2).collect();
     let within = |bound: f64| ratios.iter().filter(|r| **r <= bound).count();
@@ -198,12 +197,12 @@ pub fn faults(ctx: &Context) -> anyhow::Result<Outcome> {
             replays.join(", ")
         )
     };
-    Ok(Outcome {
+    Ok(Some(Outcome {
         name: "faults",
         result: FigureResult::Faults(FigureData { rows, summary }),
         claim: "(not in the paper) A controller that never flies its users into the ceiling: through sensor faults, a payload step, a lift drift and strong gusts at once, no collision and no value that is not a number, and most runs still learn a hold within the usual bounds.",
         finding,
-    })
+    }))
 }
 
 /// For every run that touched the hall or produced a value that is not a

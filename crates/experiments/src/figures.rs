@@ -7,7 +7,7 @@ use blimp_learn::mc::MonteCarloLearner;
 use blimp_learn::tabular::TabularQ;
 use blimp_plot::{
     curves_with_bands, png_and_svg, policy_heatmaps, time_series_with_panel, Band, BandAxes,
-    Heatmap, Panel, Resolution,
+    Heatmap, Panel, Resolution, Series,
 };
 use serde::{Deserialize, Serialize};
 
@@ -15,8 +15,7 @@ use blimp_online::{hold_against_pd2t2, learn_online, CurvePoint, OnlineRun, Sche
 
 use crate::order::median;
 use crate::outputs::{
-    commands_beside_pd2t2, epsilon_series, height_series, policy_grid, DrawnFlight,
-    PD2T2_FIGURE_LABEL,
+    commands_beside_pd2t2, height_series, policy_grid, DrawnFlight, PD2T2_FIGURE_LABEL,
 };
 use crate::paper::{Context, Outcome};
 use crate::progress::SharedBar;
@@ -63,6 +62,14 @@ impl Figure {
             Figure::Variants => "variants",
             Figure::Adapt => "adapt",
             Figure::Faults => "faults",
+        }
+    }
+
+    /// The name of its runs in a shard: figures 4 and 5 share one run.
+    pub fn shard_name(self) -> &'static str {
+        match self {
+            Figure::Fig4 | Figure::Fig5 => SINGLE_RUN,
+            other => other.name(),
         }
     }
 }
@@ -408,62 +415,92 @@ pub fn fig3(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     }))
 }
 
-/// The one learning run figures 4 and 5 show.
+/// The one learning run figures 4 and 5 show, as they show it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SingleRun {
-    run: OnlineRun<GpQ>,
-    seconds: f64,
     seed: u64,
+    seconds: f64,
+    /// Fig. 4's rows: every decision with the true height at its time.
+    decisions: Vec<Fig4Row>,
+    /// The true height at every tick.
+    flight: DrawnFlight,
+    /// Contacts while learning.
+    collisions: u32,
+    /// The greedy action over [`policy_grid`] (d outer, v inner).
+    greedy: Vec<f64>,
+    /// Policy error vs DP at the end of learning.
+    #[serde(with = "blimp_core::nan_as_null")]
+    policy_error: f64,
 }
 
-/// Learn once (seed = the first seed) for figures 4 and 5.
-pub fn single_run(ctx: &Context) -> anyhow::Result<SingleRun> {
+/// The name of figures 4 and 5's shared run in a shard.
+const SINGLE_RUN: &str = "fig4-fig5";
+
+/// Learn once (seed = the first seed) for figures 4 and 5 (`None` in a shard).
+pub fn single_run(ctx: &Context) -> anyhow::Result<Option<SingleRun>> {
     let seconds = ctx.seconds.unwrap_or(SHORT_SECONDS);
     let bar = ctx.bar("fig4/5", seconds as u64);
-    let run = learn_gp(
-        ctx,
-        Schedule {
+    let runs = ctx.each_run_of(SINGLE_RUN, &[ctx.seed], &bar, |seed| {
+        let run = learn_gp(
+            ctx,
+            Schedule {
+                seconds,
+                seed,
+                checkpoints: &[],
+                keep_truth: true,
+            },
+            &bar,
+        )?;
+        let truth = run
+            .truth
+            .as_ref()
+            .ok_or_else(|| anyhow::anyhow!("the fig4 run kept no ticks"))?;
+        let target = ctx.config.flight.target_m;
+        let mut ticks = truth.ticks.iter().peekable();
+        let mut decisions = Vec::with_capacity(run.decisions.len());
+        for d in &run.decisions {
+            let mut at = None;
+            while let Some(t) = ticks.next_if(|t| t.t_s <= d.t_s + 1e-9) {
+                at = Some(t);
+            }
+            let height = at.and_then(|t| t.truth).map_or(f64::NAN, |x| x.height_m);
+            decisions.push(Fig4Row {
+                t_s: d.t_s,
+                true_height_m: height,
+                est_height_m: d.state[0] + target,
+                action: d.action,
+                epsilon: d.epsilon,
+                random: d.random,
+            });
+        }
+        let (d, v) = policy_grid();
+        Ok(SingleRun {
+            seed,
             seconds,
-            seed: ctx.seed,
-            checkpoints: &[],
-            keep_truth: true,
-        },
-        &bar,
-    )?;
+            decisions,
+            flight: DrawnFlight::of(truth),
+            collisions: run.collisions,
+            greedy: d
+                .iter()
+                .flat_map(|di| v.iter().map(|vj| run.learner.greedy(*di, *vj)))
+                .collect(),
+            policy_error: run.curve.last().map_or(f64::NAN, |p| p.policy_error),
+        })
+    })?;
     bar.finish();
-    Ok(SingleRun {
-        run,
-        seconds,
-        seed: ctx.seed,
-    })
+    Ok(runs.and_then(|mut runs| runs.pop()))
 }
 
 /// Fig. 4: altitude of one learning run, epsilon beneath.
 pub fn fig4(ctx: &Context, single: &SingleRun) -> anyhow::Result<Outcome> {
-    let truth = single
-        .run
-        .truth
-        .as_ref()
-        .ok_or_else(|| anyhow::anyhow!("the fig4 run kept no ticks"))?;
     let target = ctx.config.flight.target_m;
-    let mut ticks = truth.ticks.iter().peekable();
-    let mut rows = Vec::with_capacity(single.run.decisions.len());
-    for d in &single.run.decisions {
-        let mut at = None;
-        while let Some(t) = ticks.next_if(|t| t.t_s <= d.t_s + 1e-9) {
-            at = Some(t);
-        }
-        let height = at.and_then(|t| t.truth).map_or(f64::NAN, |x| x.height_m);
-        rows.push(Fig4Row {
-            t_s: d.t_s,
-            true_height_m: height,
-            est_height_m: d.state[0] + target,
-            action: d.action,
-            epsilon: d.epsilon,
-            random: d.random,
-        });
-    }
-    let series = [height_series(&DrawnFlight::of(truth), "height")];
-    let epsilon = [epsilon_series(&single.run.decisions)];
+    let rows = single.decisions.clone();
+    let series = [height_series(&single.flight, "height")];
+    let epsilon = [Series::new(
+        "epsilon",
+        rows.iter().map(|r| r.t_s).collect(),
+        rows.iter().map(|r| r.epsilon).collect(),
+    )];
     both_formats(ctx, "fig4", |p, r| {
         time_series_with_panel(
             p,
@@ -495,14 +532,14 @@ pub fn fig4(ctx: &Context, single: &SingleRun) -> anyhow::Result<Outcome> {
     let finding = format!(
         "seed {}: {} collisions in {:.0} s; height RMS error over the last 60 s {rms_last_minute:.3} m; {:.0}% of actions random",
         single.seed,
-        single.run.collisions,
+        single.collisions,
         single.seconds,
         100.0 * random_share
     );
     let summary = Fig4Summary {
         seed: single.seed,
         seconds: single.seconds,
-        collisions: single.run.collisions,
+        collisions: single.collisions,
         rms_error_last_60s_m: rms_last_minute,
         random_action_share: random_share,
     };
@@ -517,14 +554,14 @@ pub fn fig4(ctx: &Context, single: &SingleRun) -> anyhow::Result<Outcome> {
 /// Fig. 5: the learned policy of the fig4 run beside the DP policy.
 pub fn fig5(ctx: &Context, single: &SingleRun) -> anyhow::Result<Outcome> {
     let (d, v) = policy_grid();
-    let learner = &single.run.learner;
+    let mut greedy = single.greedy.iter();
     let mut rows = Vec::with_capacity(d.len() * v.len());
     for di in &d {
         for vj in &v {
             rows.push(Fig5Row {
                 d_m: *di,
                 v_mps: *vj,
-                learned_action: learner.greedy(*di, *vj),
+                learned_action: greedy.next().copied().unwrap_or(f64::NAN),
                 dp_action: ctx.dp.action_dv(*di, *vj),
             });
         }
@@ -553,7 +590,7 @@ pub fn fig5(ctx: &Context, single: &SingleRun) -> anyhow::Result<Outcome> {
             &panels,
         )
     })?;
-    let error = single.run.curve.last().map_or(f64::NAN, |p| p.policy_error);
+    let error = single.policy_error;
     // Agreement in direction where the DP commands clearly (|a| > 0.1).
     let decided: Vec<(f64, f64)> = learned
         .iter()

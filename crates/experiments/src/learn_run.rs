@@ -21,12 +21,12 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::order::{median, percentile};
-use crate::progress::{Progress, SharedBar};
-use crate::shard::{self, Merged, Shard, ShardFile};
 use crate::outputs::{
     commands_beside_pd2t2, epsilon_series, height_series, latency_by_samples, write_policy,
     write_trace, DrawnFlight, HyperparameterSummary, LatencyBand, PD2T2_FIGURE_LABEL,
 };
+use crate::progress::{Progress, SharedBar};
+use crate::shard::{self, Merged, Shard, ShardFile};
 
 /// How often the learning curve (policy error vs DP) is recorded, seconds.
 pub const CURVE_EVERY_S: f64 = 30.0;
@@ -396,13 +396,11 @@ pub struct SeedStudy {
 pub const STUDY_SHARD: &str = "seeds";
 
 /// What every slice of a study shares: the settings besides the seed.
-fn study_settings(config: &Config, settings: &LearnSettings, seeds: &[u64]) -> anyhow::Result<serde_json::Value> {
+fn study_settings(config: &Config, settings: &LearnSettings) -> anyhow::Result<serde_json::Value> {
     Ok(serde_json::json!({
         "seconds": settings.seconds,
         "hold_seconds": settings.hold_seconds,
         "hold_start_m": settings.hold_start_m,
-        "seed": seeds.first(),
-        "runs": seeds.len(),
         "config": serde_json::to_value(config)?,
     }))
 }
@@ -430,6 +428,7 @@ pub fn study(
         .filter(|(i, _)| shard.is_none_or(|s| s.holds(*i)))
         .collect();
     progress.expect_runs(mine.len());
+    let started = Instant::now();
     let summaries: Vec<LearnSummary> = mine
         .par_iter()
         .map(|&(_, seed)| {
@@ -459,8 +458,10 @@ pub fn study(
             experiment: STUDY_SHARD.into(),
             shard,
             commit: shard::COMMIT.into(),
-            settings: study_settings(config, settings, seeds)?,
+            seeds: seeds.to_vec(),
+            settings: study_settings(config, settings)?,
             labels: serde_json::Value::Null,
+            wall_seconds: started.elapsed().as_secs_f64(),
             runs,
         },
     )?;
@@ -471,9 +472,9 @@ pub fn study(
 /// unsharded study writes it, and every seed's folder copied from its slice.
 pub fn merge_study(merged: &Merged, out: &Path) -> anyhow::Result<SeedStudy> {
     let summaries: Vec<LearnSummary> = shard::decode(merged)?;
-    let seconds = merged.settings["seconds"]
-        .as_f64()
-        .ok_or_else(|| anyhow::anyhow!("the study's shards do not say how long each seed learned"))?;
+    let seconds = merged.settings["seconds"].as_f64().ok_or_else(|| {
+        anyhow::anyhow!("the study's shards do not say how long each seed learned")
+    })?;
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     for run in &merged.runs {
         let name = format!("seed-{}", run.seed);
@@ -482,8 +483,7 @@ pub fn merge_study(merged: &Merged, out: &Path) -> anyhow::Result<SeedStudy> {
         copy_folder(&from, &out.join(&name))
             .with_context(|| format!("cannot copy {} into {}", from.display(), out.display()))?;
     }
-    let seeds: Vec<u64> = merged.runs.iter().map(|r| r.seed).collect();
-    write_study(seconds, &seeds, &summaries, out)
+    write_study(seconds, &merged.seeds, &summaries, out)
 }
 
 /// Copy a folder of files (a seed's outputs: no links, one level of

@@ -73,6 +73,9 @@ pub struct Context<'a> {
     pub quiet: bool,
     /// All runs, a slice of them, or the runs of merged slices.
     pub plan: &'a Plan<'a>,
+    /// When the present experiment started (a slice's wall time counts its
+    /// setup too: a PD^2-T_2 tuning, a DP solved).
+    pub experiment_started: std::sync::Mutex<Instant>,
 }
 
 /// Where an experiment's runs come from.
@@ -106,12 +109,17 @@ impl Context<'_> {
         (0..self.runs as u64).map(|k| self.seed + k).collect()
     }
 
-    /// How many runs this process flies (for the bars): all, a slice's, or
-    /// none when merging.
+    /// How many of the experiment's runs this process flies (for the bars):
+    /// all, a slice's, or none when merging.
     pub fn flown(&self) -> usize {
+        self.flown_of(self.runs)
+    }
+
+    /// How many of `runs` runs this process flies.
+    fn flown_of(&self, runs: usize) -> usize {
         match self.plan {
-            Plan::Whole => self.runs,
-            Plan::Shard { shard, .. } => (0..self.runs).filter(|i| shard.holds(*i)).count(),
+            Plan::Whole => runs,
+            Plan::Shard { shard, .. } => (0..runs).filter(|i| shard.holds(*i)).count(),
             Plan::Merge(_) => 0,
         }
     }
@@ -129,7 +137,22 @@ impl Context<'_> {
     where
         R: Serialize + DeserializeOwned + Send,
     {
-        progress.expect_runs(self.flown());
+        self.each_run_of(experiment, &self.seeds(), progress, fly)
+    }
+
+    /// [`Context::each_run`] over the runs of `seeds` (one for figures 4
+    /// and 5, which show one run).
+    pub fn each_run_of<R>(
+        &self,
+        experiment: &str,
+        seeds: &[u64],
+        progress: &Progress,
+        fly: impl Fn(u64) -> anyhow::Result<R> + Sync,
+    ) -> anyhow::Result<Option<Vec<R>>>
+    where
+        R: Serialize + DeserializeOwned + Send,
+    {
+        progress.expect_runs(self.flown_of(seeds.len()));
         let fly = |seed| {
             let record = fly(seed);
             progress.run_done();
@@ -137,7 +160,7 @@ impl Context<'_> {
         };
         match self.plan {
             Plan::Whole => Ok(Some(
-                self.seeds()
+                seeds
                     .par_iter()
                     .map(|seed| fly(*seed))
                     .collect::<anyhow::Result<_>>()?,
@@ -147,9 +170,9 @@ impl Context<'_> {
                 settings,
                 labels,
             } => {
-                let mine: Vec<(usize, u64)> = self
-                    .seeds()
-                    .into_iter()
+                let mine: Vec<(usize, u64)> = seeds
+                    .iter()
+                    .copied()
                     .enumerate()
                     .filter(|(i, _)| shard.holds(*i))
                     .collect();
@@ -167,8 +190,13 @@ impl Context<'_> {
                         experiment: experiment.into(),
                         shard: *shard,
                         commit: shard::COMMIT.into(),
+                        seeds: seeds.to_vec(),
                         settings: settings.clone(),
                         labels: labels.clone(),
+                        wall_seconds: self
+                            .experiment_started
+                            .lock()
+                            .map_or(0.0, |t| t.elapsed().as_secs_f64()),
                         runs,
                     },
                 )?;
@@ -178,6 +206,12 @@ impl Context<'_> {
                 let runs = merged.get(experiment).ok_or_else(|| {
                     anyhow::anyhow!("the shards hold no runs of {experiment}: pass the shards' folders of every experiment to merge")
                 })?;
+                if runs.seeds != seeds {
+                    anyhow::bail!(
+                        "the shards of {experiment} hold the runs of seeds {:?}, its settings ask for {seeds:?}",
+                        runs.seeds
+                    );
+                }
                 Ok(Some(shard::decode(runs)?))
             }
         }
@@ -308,11 +342,6 @@ pub const SIDE_BY_SIDE: [Figure; 3] = [Figure::Fig2, Figure::Fig3, Figure::Fig6]
 /// Subfolder of `experiment all`'s output with the default learner's figures.
 pub const DEFAULT_LEARNER_DIR: &str = "default-learner";
 
-/// The experiments that can be cut into slices: each a set of independent
-/// runs whose records survive JSON. Figures 4 and 5 are one run; parity,
-/// variants, adaptation and the fault campaign are not cut yet.
-pub const SHARDABLE: [Figure; 3] = [Figure::Fig2, Figure::Fig3, Figure::Fig6];
-
 /// What every slice of an experiment run with `config` shares: the
 /// settings besides the seed that decide its runs.
 fn shared_settings(config: &Config, settings: &ExperimentSettings) -> anyhow::Result<Value> {
@@ -373,35 +402,41 @@ fn run_figures(
         bars,
         quiet: settings.quiet,
         plan: &plan,
+        experiment_started: std::sync::Mutex::new(Instant::now()),
     };
     let mut done = Vec::new();
     // Figures 4 and 5 show the same run (as in the paper).
     let mut single = None;
     for name in figures {
         let wall = Instant::now();
+        if let Ok(mut started) = context.experiment_started.lock() {
+            *started = wall;
+        }
         let outcome = match name {
             Figure::Fig2 => figures::fig2(&context)?,
             Figure::Fig3 => figures::fig3(&context)?,
             Figure::Fig4 | Figure::Fig5 => {
-                let run = match single.take() {
-                    Some(run) => run,
-                    None => figures::single_run(&context)?,
-                };
-                let outcome = if *name == Figure::Fig4 {
-                    figures::fig4(&context, &run)?
-                } else {
-                    figures::fig5(&context, &run)?
-                };
-                single = Some(run);
-                Some(outcome)
+                if single.is_none() {
+                    // Flown (or merged) once for both; None in a shard.
+                    single = Some(figures::single_run(&context)?);
+                }
+                match single.as_ref().and_then(Option::as_ref) {
+                    Some(run) if *name == Figure::Fig4 => Some(figures::fig4(&context, run)?),
+                    Some(run) => Some(figures::fig5(&context, run)?),
+                    None => None,
+                }
             }
             Figure::Fig6 => figures::fig6(&context)?,
-            Figure::Parity => Some(beyond::parity(&context)?),
-            Figure::Variants => Some(beyond::variants(&context)?),
-            Figure::Adapt => Some(beyond::adapt(&context)?),
-            Figure::Faults => Some(crate::faults::faults(&context)?),
+            Figure::Parity => beyond::parity(&context)?,
+            Figure::Variants => beyond::variants(&context)?,
+            Figure::Adapt => beyond::adapt(&context)?,
+            Figure::Faults => crate::faults::faults(&context)?,
         };
-        let wall_s = wall.elapsed().as_secs_f64();
+        // A merge's figure took the slices' time, not the merge's.
+        let wall_s = match merged.and_then(|m| m.get(name.shard_name())) {
+            Some(runs) => runs.wall_seconds,
+            None => wall.elapsed().as_secs_f64(),
+        };
         let Some(outcome) = outcome else {
             if !settings.quiet {
                 say(
@@ -466,15 +501,6 @@ pub fn run(config: &Config, settings: &ExperimentSettings) -> anyhow::Result<Vec
     if settings.fig2_refit_every == 0 {
         return refuse("--fig2-refit-every must be at least 1".into());
     }
-    if let Some(shard) = settings.shard {
-        if let Some(whole) = settings.figures.iter().find(|f| !SHARDABLE.contains(f)) {
-            return refuse(format!(
-                "--shard {shard}: {} cannot be cut into slices (only {}, and `blimp learn --seeds`); run it without --shard",
-                whole.name(),
-                SHARDABLE.map(Figure::name).join(", ")
-            ));
-        }
-    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(settings.jobs.unwrap_or(0))
         .build()
@@ -505,13 +531,16 @@ pub fn run(config: &Config, settings: &ExperimentSettings) -> anyhow::Result<Vec
                 None,
             )
         })?;
-        report::write(
-            config,
-            settings,
-            &done,
-            &beside,
-            started.elapsed().as_secs_f64(),
-        )?;
+        // A slice has no figures to report on: the merge writes the report.
+        if settings.shard.is_none() {
+            report::write(
+                config,
+                settings,
+                &done,
+                &beside,
+                started.elapsed().as_secs_f64(),
+            )?;
+        }
     }
     Ok(done)
 }
@@ -533,14 +562,21 @@ pub struct MergeSettings {
 
 /// Write the outputs the unsharded experiments write from the runs of
 /// their merged slices ([`shard::merge`]): every figure found, in [`ALL`]'s order.
-pub fn merge(merged: &BTreeMap<String, Merged>, merge: &MergeSettings) -> anyhow::Result<Vec<Done>> {
+/// With every experiment of `all` merged, the default learner's figures
+/// are merged from the slices' `default-learner` folders and `report.md`
+/// is written, as `blimp experiment all` does.
+pub fn merge(
+    merged: &BTreeMap<String, Merged>,
+    dirs: &[PathBuf],
+    merge: &MergeSettings,
+) -> anyhow::Result<Vec<Done>> {
     let figures: Vec<Figure> = ALL
         .into_iter()
-        .filter(|f| merged.contains_key(f.name()))
+        .filter(|f| merged.contains_key(f.shard_name()))
         .collect();
     if let Some(stray) = merged
         .keys()
-        .find(|name| !figures.iter().any(|f| f.name() == name.as_str()))
+        .find(|name| !figures.iter().any(|f| f.shard_name() == name.as_str()))
     {
         anyhow::bail!(
             "the shards hold runs of `{stray}`, which is not an experiment this blimp knows"
@@ -548,9 +584,9 @@ pub fn merge(merged: &BTreeMap<String, Merged>, merge: &MergeSettings) -> anyhow
     }
     // Every experiment of one merge must come from one command: the same
     // settings (the per-experiment check already compared the slices).
-    let first = &merged[figures[0].name()];
+    let first = &merged[figures[0].shard_name()];
     for f in &figures[1..] {
-        let other = &merged[f.name()];
+        let other = &merged[f.shard_name()];
         if let Some(what) = shard::first_difference("settings", &first.settings, &other.settings) {
             anyhow::bail!(
                 "{} and {} were run with different settings ({what}): merge them separately",
@@ -596,7 +632,7 @@ pub fn merge(merged: &BTreeMap<String, Merged>, merge: &MergeSettings) -> anyhow
         .build()
         .context("cannot start the worker threads")?;
     let bars = MultiProgress::new();
-    pool.install(|| {
+    let done = pool.install(|| {
         run_figures(
             &config,
             &settings,
@@ -605,5 +641,24 @@ pub fn merge(merged: &BTreeMap<String, Merged>, merge: &MergeSettings) -> anyhow
             &bars,
             Some(merged),
         )
-    })
+    })?;
+    if figures == ALL {
+        let beside_dirs: Vec<PathBuf> = dirs.iter().map(|d| d.join(DEFAULT_LEARNER_DIR)).collect();
+        let beside_runs = shard::merge(&beside_dirs)
+            .context("the slices of `experiment all` hold the default learner's runs in their default-learner folders")?;
+        let default_learner = blimp_flight::presets::with_learner_of(&config, &settings.learner);
+        let beside = pool.install(|| {
+            run_figures(
+                &default_learner,
+                &settings,
+                &SIDE_BY_SIDE,
+                &merge.out.join(DEFAULT_LEARNER_DIR),
+                &bars,
+                Some(&beside_runs),
+            )
+        })?;
+        let wall_s = done.iter().chain(&beside).map(|d| d.wall_s).sum();
+        report::write(&config, &settings, &done, &beside, wall_s)?;
+    }
+    Ok(done)
 }

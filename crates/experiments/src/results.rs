@@ -142,6 +142,7 @@ pub struct Fig4Row {
     /// Time, seconds.
     pub t_s: f64,
     /// True height, metres (NaN if unknown).
+    #[serde(with = "blimp_core::nan_as_null")]
     pub true_height_m: f64,
     /// Estimated height, metres.
     pub est_height_m: f64,
@@ -629,10 +630,13 @@ pub struct FaultRow {
     /// Contacts in PD^2-T_2's hold.
     pub pd2t2_collisions_hold: u32,
     /// RMS error of the learned hold, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub learned_rms_m: f64,
     /// RMS error of PD^2-T_2's hold through the same faults, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub pd2t2_rms_m: f64,
     /// Their ratio.
+    #[serde(with = "blimp_core::nan_as_null")]
     pub ratio_to_pd2t2: f64,
     /// Whether any decision, learning-curve point or hold figure was not a
     /// number.

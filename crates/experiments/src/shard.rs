@@ -98,11 +98,15 @@ pub struct ShardFile {
     pub shard: Shard,
     /// The commit the runs were flown with.
     pub commit: String,
+    /// The seed of every run of the whole experiment, by run index.
+    pub seeds: Vec<u64>,
     /// Everything besides the seed that decides a run: every shard of one
     /// experiment holds the same.
     pub settings: Value,
     /// For the reports only (where the configuration came from), not compared.
     pub labels: Value,
+    /// Wall time of flying the slice's runs, seconds.
+    pub wall_seconds: f64,
     /// Runs in index order.
     pub runs: Vec<RunRecord>,
 }
@@ -252,6 +256,8 @@ pub struct Merged {
     pub experiment: String,
     /// How many slices it was cut into.
     pub shards: usize,
+    /// The seed of every run, by run index.
+    pub seeds: Vec<u64>,
     /// The settings every shard shares.
     pub settings: Value,
     /// The first slice's labels.
@@ -260,6 +266,8 @@ pub struct Merged {
     pub runs: Vec<RunRecord>,
     /// The shard files, in slice order.
     pub files: Vec<PathBuf>,
+    /// Wall time of all slices together, seconds (the work, not the span).
+    pub wall_seconds: f64,
 }
 
 /// The shard files directly in `dir/sub` (or `dir`), by experiment.
@@ -347,6 +355,18 @@ pub fn first_difference(path: &str, a: &Value, b: &Value) -> Option<String> {
     }
 }
 
+/// `7 seeds from 10`, or the seeds themselves when few or not consecutive.
+fn seed_range(seeds: &[u64]) -> String {
+    let consecutive = seeds.windows(2).all(|w| w[0].checked_add(1) == Some(w[1]));
+    match seeds {
+        [] => "no runs".into(),
+        [first, ..] if consecutive && seeds.len() > 3 => {
+            format!("{} seeds from {first}", seeds.len())
+        }
+        _ => format!("seeds {seeds:?}"),
+    }
+}
+
 /// Runs listed compactly: `3, 5 (seeds 13, 15)`.
 fn listed(runs: &[(usize, u64)]) -> String {
     const SHOWN: usize = 10;
@@ -365,16 +385,8 @@ fn listed(runs: &[(usize, u64)]) -> String {
     )
 }
 
-/// The seeds of an experiment's runs: its settings' `runs` seeds from `seed` on.
-fn seeds_of(settings: &Value) -> Option<Vec<u64>> {
-    let runs = settings.get("runs")?.as_u64()?;
-    let seed = settings.get("seed")?.as_u64()?;
-    (0..runs).map(|k| seed.checked_add(k)).collect()
-}
-
 /// Read every shard file directly in `dirs`, group them by experiment and
-/// check that each group is one whole experiment (its settings say how
-/// many runs it has, `runs`, and the first seed, `seed`).
+/// check that each group is one whole experiment.
 pub fn merge(dirs: &[PathBuf]) -> Result<BTreeMap<String, Merged>, ShardError> {
     let mut by_experiment: BTreeMap<String, Vec<(PathBuf, ShardFile)>> = BTreeMap::new();
     for dir in dirs {
@@ -414,6 +426,13 @@ pub fn merge(dirs: &[PathBuf]) -> Result<BTreeMap<String, Merged>, ShardError> {
                     first.shard.count, file.shard.count
                 )));
             }
+            if file.seeds != first.seeds {
+                return Err(mismatch(format!(
+                    "the runs' seeds: {} vs {}",
+                    seed_range(&first.seeds),
+                    seed_range(&file.seeds)
+                )));
+            }
             if let Some(what) = first_difference("settings", &first.settings, &file.settings) {
                 return Err(mismatch(what));
             }
@@ -445,15 +464,14 @@ pub fn merge(dirs: &[PathBuf]) -> Result<BTreeMap<String, Merged>, ShardError> {
                 seen.len()
             )));
         }
-        let seeds = seeds_of(&first.settings).ok_or_else(|| {
-            incomplete("its settings do not say how many runs it has".to_string())
-        })?;
+        let seeds = &first.seeds;
         let mut runs: BTreeMap<usize, RunRecord> = BTreeMap::new();
         let mut duplicated = Vec::new();
         let mut stray = Vec::new();
         for (_, file) in &files {
             for run in &file.runs {
-                let belongs = seeds.get(run.index) == Some(&run.seed) && file.shard.holds(run.index);
+                let belongs =
+                    seeds.get(run.index) == Some(&run.seed) && file.shard.holds(run.index);
                 if !belongs {
                     stray.push((run.index, run.seed));
                 } else if runs.insert(run.index, run.clone()).is_some() {
@@ -491,10 +509,12 @@ pub fn merge(dirs: &[PathBuf]) -> Result<BTreeMap<String, Merged>, ShardError> {
             Merged {
                 experiment,
                 shards: count,
+                seeds: seeds.clone(),
                 settings: first.settings.clone(),
                 labels: first.labels.clone(),
                 runs: runs.into_values().collect(),
                 files: files.iter().map(|(p, _)| p.clone()).collect(),
+                wall_seconds: files.iter().map(|(_, f)| f.wall_seconds).sum(),
             },
         );
     }
@@ -524,13 +544,7 @@ mod tests {
         let count = 4;
         for run in 0..23 {
             let holders = (1..=count)
-                .filter(|k| {
-                    Shard {
-                        index: *k,
-                        count,
-                    }
-                    .holds(run)
-                })
+                .filter(|k| Shard { index: *k, count }.holds(run))
                 .count();
             assert_eq!(holders, 1, "run {run}");
         }

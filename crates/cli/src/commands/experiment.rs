@@ -92,7 +92,9 @@ fn merge(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
         );
     }
     if let Some(shard) = args.shard {
-        return crate::exit::usage(format!("--shard {shard} runs a slice; a merge takes every slice"));
+        return crate::exit::usage(format!(
+            "--shard {shard} runs a slice; a merge takes every slice"
+        ));
     }
     let out = super::output_folder("merge", &args.output)?;
     let started = Instant::now();
@@ -118,6 +120,7 @@ fn merge(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
     }
     let done = merge_experiments(
         &merged,
+        &args.shard_dirs,
         &MergeSettings {
             out: out.clone(),
             resolution: args.figures.resolution()?,

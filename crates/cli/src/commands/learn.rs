@@ -75,14 +75,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
             Progress::single("learn", learned as u64 * args.seconds.ceil() as u64)
         };
         let studied = study(
-            &config,
-            &dp,
-            &reference,
-            &settings,
-            &seeds,
-            &out,
-            args.shard,
-            &progress,
+            &config, &dp, &reference, &settings, &seeds, &out, args.shard, &progress,
         )?;
         let Some(report) = studied else {
             let shard = args.shard.map(|s| s.to_string()).unwrap_or_default();
