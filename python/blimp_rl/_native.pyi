@@ -16,6 +16,31 @@ def pd2t2_hold(
     path: Optional[str] = None,
     json: Optional[str] = None,
 ) -> Dict[str, Any]: ...
+def run_experiment(
+    name: str,
+    out: str,
+    *,
+    runs: int = 10,
+    seed: int = 0,
+    seconds: Optional[float] = None,
+    shard: Optional[Tuple[int, int]] = None,
+    config: Optional[str] = None,
+    learner: Optional[str] = None,
+    fig2_refit_every: int = 2000,
+    cache: str = "runs/cache",
+    jobs: Optional[int] = None,
+    dpi: int = 100,
+    config_as: Optional[str] = None,
+    learner_as: Optional[str] = None,
+) -> List[Tuple[str, str, float]]: ...
+def merge_experiments(
+    shard_dirs: List[str],
+    out: str,
+    *,
+    cache: str = "runs/cache",
+    jobs: Optional[int] = None,
+    dpi: int = 100,
+) -> List[Tuple[str, str, float]]: ...
 
 class GaussianProcess:
     @staticmethod

@@ -7,6 +7,7 @@
 use pyo3::prelude::*;
 
 mod config;
+mod experiments;
 mod gp;
 mod learner;
 mod sim;
@@ -20,6 +21,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(config::default_config_toml, m)?)?;
     m.add_function(wrap_pyfunction!(config::check_config, m)?)?;
     m.add_function(wrap_pyfunction!(sim::pd2t2_hold, m)?)?;
+    m.add_function(wrap_pyfunction!(experiments::run_experiment, m)?)?;
+    m.add_function(wrap_pyfunction!(experiments::merge_experiments, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -336,6 +336,40 @@ pub const ALL: [Figure; 9] = [
     Figure::Faults,
 ];
 
+/// The figures an experiment's name stands for: `all`, or one of [`ALL`]'s
+/// names (`fig2`, ..., `faults`).
+pub fn figures_named(name: &str) -> Option<Vec<Figure>> {
+    if name == "all" {
+        return Some(ALL.to_vec());
+    }
+    ALL.into_iter().find(|f| f.name() == name).map(|f| vec![f])
+}
+
+/// A configuration and the name the report gives it.
+pub type Named = (Config, String);
+
+/// What the paper's experiments run with: the configuration (`config`, or
+/// the paper preset: they reproduce the paper's learner unless told
+/// otherwise) and the learner beside the paper's (`learner`'s `[learn]`,
+/// `[gp]` and `[epsilon]`, or the default learner).
+pub fn configurations(
+    config: Option<&Path>,
+    learner: Option<&Path>,
+) -> anyhow::Result<(Named, Named)> {
+    let config = match config {
+        Some(path) => (Config::load(path)?, path.display().to_string()),
+        None => (
+            blimp_flight::presets::PAPER.config()?,
+            format!("{} (built in)", blimp_flight::presets::PAPER.name),
+        ),
+    };
+    let learner = match learner {
+        Some(path) => (Config::load(path)?, path.display().to_string()),
+        None => (Config::default(), "the default learner".to_string()),
+    };
+    Ok((config, learner))
+}
+
 /// The figures `experiment all` also shows for the default learner.
 pub const SIDE_BY_SIDE: [Figure; 3] = [Figure::Fig2, Figure::Fig3, Figure::Fig6];
 
@@ -558,6 +592,41 @@ pub struct MergeSettings {
     pub jobs: Option<usize>,
     /// No findings on stderr.
     pub quiet: bool,
+}
+
+/// What a merge put together.
+pub enum MergeOutcome {
+    /// The slices of a `blimp learn --seeds` study: its `seeds.json`.
+    Study {
+        /// The study.
+        study: crate::learn_run::SeedStudy,
+        /// How many slices it came in.
+        shards: usize,
+    },
+    /// The slices of experiments: their figures.
+    Experiments(Vec<Done>),
+}
+
+/// `blimp experiment merge DIR... --out DIR`: the slices in `dirs`, of
+/// experiments or of a study over seeds, into the outputs the unsharded
+/// command writes.
+pub fn merge_folders(dirs: &[PathBuf], merge: &MergeSettings) -> anyhow::Result<MergeOutcome> {
+    let merged = shard::merge(dirs)?;
+    if let Some(study) = merged.get(crate::learn_run::STUDY_SHARD) {
+        if merged.len() > 1 {
+            return Err(SettingsError(
+                "the folders hold the slices of a `blimp learn --seeds` study and of experiments: merge them separately".into(),
+            )
+            .into());
+        }
+        return Ok(MergeOutcome::Study {
+            study: crate::learn_run::merge_study(study, &merge.out)?,
+            shards: study.shards,
+        });
+    }
+    Ok(MergeOutcome::Experiments(self::merge(
+        &merged, dirs, merge,
+    )?))
 }
 
 /// Write the outputs the unsharded experiments write from the runs of

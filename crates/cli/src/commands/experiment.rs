@@ -4,14 +4,11 @@
 use std::process::ExitCode;
 use std::time::Instant;
 
-use blimp_experiments::figures::Figure;
-use blimp_experiments::learn_run::{merge_study, STUDY_SHARD};
 use blimp_experiments::paper::{
-    merge as merge_experiments, run as run_experiments, ExperimentSettings, MergeSettings, ALL,
+    configurations, figures_named, merge_folders, run as run_experiments, ExperimentSettings,
+    MergeOutcome, MergeSettings,
 };
-use blimp_experiments::shard;
-use blimp_flight::config::Config;
-use blimp_flight::presets;
+use clap::ValueEnum;
 
 use crate::cli::{ExperimentArgs, ExperimentName};
 
@@ -25,30 +22,15 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
             args.shard_dirs[0].display()
         ));
     }
-    // The paper's experiments reproduce the paper's learner unless told otherwise.
-    let (config, config_name) = match &args.config {
-        Some(path) => (Config::load(path)?, path.display().to_string()),
-        None => (
-            presets::PAPER.config()?,
-            format!("{} (built in)", presets::PAPER.name),
-        ),
-    };
-    let (learner, learner_name) = match &args.learner {
-        Some(path) => (Config::load(path)?, path.display().to_string()),
-        None => (Config::default(), "the default learner".to_string()),
-    };
-    let figures = match args.name {
-        ExperimentName::All => ALL.to_vec(),
-        ExperimentName::Fig2 => vec![Figure::Fig2],
-        ExperimentName::Fig3 => vec![Figure::Fig3],
-        ExperimentName::Fig4 => vec![Figure::Fig4],
-        ExperimentName::Fig5 => vec![Figure::Fig5],
-        ExperimentName::Fig6 => vec![Figure::Fig6],
-        ExperimentName::Parity => vec![Figure::Parity],
-        ExperimentName::Variants => vec![Figure::Variants],
-        ExperimentName::Adapt => vec![Figure::Adapt],
-        ExperimentName::Faults => vec![Figure::Faults],
-        ExperimentName::Merge => unreachable!("merge returned above"),
+    let ((config, config_name), (learner, learner_name)) =
+        configurations(args.config.as_deref(), args.learner.as_deref())?;
+    let name = args
+        .name
+        .to_possible_value()
+        .map(|v| v.get_name().to_owned())
+        .unwrap_or_default();
+    let Some(figures) = figures_named(&name) else {
+        anyhow::bail!("`{name}` names no experiment");
     };
     let out = super::output_folder("experiment", &args.output)?;
     let settings = ExperimentSettings {
@@ -98,28 +80,7 @@ fn merge(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
     }
     let out = super::output_folder("merge", &args.output)?;
     let started = Instant::now();
-    let merged = shard::merge(&args.shard_dirs)?;
-    if let Some(study) = merged.get(STUDY_SHARD) {
-        if merged.len() > 1 {
-            return crate::exit::usage("the folders hold the slices of a `blimp learn --seeds` study and of experiments: merge them separately");
-        }
-        let report = merge_study(study, &out)?;
-        if args.json {
-            println!("{}", serde_json::to_string_pretty(&report)?);
-        } else {
-            println!(
-                "merged {} slices of a study over {} seeds: hold ratio to PD^2-T_2 median {:.2} (worst {:.2}); wrote {}",
-                study.shards,
-                report.seeds.len(),
-                report.median_hold_ratio_to_pd2t2,
-                report.worst_hold_ratio_to_pd2t2,
-                out.join("seeds.json").display()
-            );
-        }
-        return Ok(ExitCode::SUCCESS);
-    }
-    let done = merge_experiments(
-        &merged,
+    let merged = merge_folders(
         &args.shard_dirs,
         &MergeSettings {
             out: out.clone(),
@@ -129,6 +90,23 @@ fn merge(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
             quiet: args.quiet,
         },
     )?;
+    let done = match merged {
+        MergeOutcome::Experiments(done) => done,
+        MergeOutcome::Study { study, shards } => {
+            if args.json {
+                println!("{}", serde_json::to_string_pretty(&study)?);
+            } else {
+                println!(
+                    "merged {shards} slices of a study over {} seeds: hold ratio to PD^2-T_2 median {:.2} (worst {:.2}); wrote {}",
+                    study.seeds.len(),
+                    study.median_hold_ratio_to_pd2t2,
+                    study.worst_hold_ratio_to_pd2t2,
+                    out.join("seeds.json").display()
+                );
+            }
+            return Ok(ExitCode::SUCCESS);
+        }
+    };
     print_done(args.json, &out, &done, started)
 }
 

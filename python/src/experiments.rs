@@ -1,0 +1,156 @@
+//! `blimp experiment` from Python: an experiment or one slice of it, and
+//! the merge of slices, by the same library calls the CLI makes (the Ray
+//! runner in `blimp_rl.sweep` fans the slices out as tasks).
+
+use std::path::PathBuf;
+
+use blimp_experiments::paper::{
+    configurations, figures_named, merge_folders, run, ExperimentSettings, MergeOutcome,
+    MergeSettings,
+};
+use blimp_experiments::shard::Shard;
+use blimp_plot::Resolution;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+
+/// An error of the runner as a Python exception: settings that cannot work
+/// (and files that do not read) are the caller's `ValueError`, the rest a
+/// `RuntimeError`; both carry the whole chain of causes.
+fn to_python(error: anyhow::Error) -> PyErr {
+    let message = format!("{error:#}");
+    let is_input = error
+        .downcast_ref::<blimp_experiments::paper::SettingsError>()
+        .is_some()
+        || error
+            .downcast_ref::<blimp_experiments::shard::ShardError>()
+            .is_some()
+        || error
+            .downcast_ref::<blimp_flight::config::ConfigError>()
+            .is_some();
+    if is_input {
+        PyValueError::new_err(message)
+    } else {
+        PyRuntimeError::new_err(message)
+    }
+}
+
+/// One experiment's result: its name, finding and wall time (seconds).
+type Finding = (String, String, f64);
+
+/// Run experiment `name` (`all`, `fig2`, ..., `faults`) into `out` as
+/// `blimp experiment NAME` does; with `shard=(k, n)` only the k-th of n
+/// slices of its runs, written as NAME.shard.json. `config_as` and
+/// `learner_as` are the names the report gives the two files (when they
+/// are copies of the user's). Returns each finished experiment's (name,
+/// finding, wall seconds); none for a slice.
+#[pyfunction]
+#[pyo3(signature = (name, out, *, runs=10, seed=0, seconds=None, shard=None, config=None, learner=None, fig2_refit_every=2000, cache=PathBuf::from("runs/cache"), jobs=None, dpi=100, config_as=None, learner_as=None))]
+#[allow(clippy::too_many_arguments)] // the command line's flags, one argument each
+pub fn run_experiment(
+    py: Python<'_>,
+    name: &str,
+    out: PathBuf,
+    runs: usize,
+    seed: u64,
+    seconds: Option<f64>,
+    shard: Option<(usize, usize)>,
+    config: Option<PathBuf>,
+    learner: Option<PathBuf>,
+    fig2_refit_every: u64,
+    cache: PathBuf,
+    jobs: Option<usize>,
+    dpi: u32,
+    config_as: Option<String>,
+    learner_as: Option<String>,
+) -> PyResult<Vec<Finding>> {
+    let figures = figures_named(name).ok_or_else(|| {
+        PyValueError::new_err(format!(
+            "`{name}` names no experiment: all, fig2, fig3, fig4, fig5, fig6, parity, variants, adapt, faults"
+        ))
+    })?;
+    let shard = shard
+        .map(|(k, n)| format!("{k}/{n}").parse::<Shard>())
+        .transpose()
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let resolution = Resolution::from_dpi(dpi).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let (config_path, learner_path) = (config, learner);
+    py.detach(move || {
+        let ((config, config_name), (learner, learner_name)) =
+            configurations(config_path.as_deref(), learner_path.as_deref())?;
+        // The report names the user's files, not the copies run here.
+        let config_name = config_as.clone().unwrap_or(config_name);
+        let learner_name = learner_as.clone().unwrap_or(learner_name);
+        let config_file = config_as.map(PathBuf::from).or(config_path);
+        let learner_file = learner_as.map(PathBuf::from).or(learner_path);
+        std::fs::create_dir_all(&out)?;
+        let settings = ExperimentSettings {
+            figures,
+            runs,
+            seed,
+            seconds,
+            jobs,
+            fig2_refit_every,
+            out,
+            resolution,
+            cache,
+            config_name,
+            config_file,
+            learner,
+            learner_name,
+            learner_file,
+            quiet: true,
+            shard,
+        };
+        let done = run(&config, &settings)?;
+        Ok(done
+            .into_iter()
+            .map(|d| (d.outcome.name.to_owned(), d.outcome.finding, d.wall_s))
+            .collect())
+    })
+    .map_err(to_python)
+}
+
+/// Merge the slices in `shard_dirs` into `out` as `blimp experiment merge`
+/// does. Returns each experiment's (name, finding, wall seconds), or for a
+/// study over seeds one row ("seeds", a summary, 0.0).
+#[pyfunction]
+#[pyo3(signature = (shard_dirs, out, *, cache=PathBuf::from("runs/cache"), jobs=None, dpi=100))]
+pub fn merge_experiments(
+    py: Python<'_>,
+    shard_dirs: Vec<PathBuf>,
+    out: PathBuf,
+    cache: PathBuf,
+    jobs: Option<usize>,
+    dpi: u32,
+) -> PyResult<Vec<Finding>> {
+    let resolution = Resolution::from_dpi(dpi).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    py.detach(move || {
+        std::fs::create_dir_all(&out)?;
+        let merged = merge_folders(
+            &shard_dirs,
+            &MergeSettings {
+                out,
+                resolution,
+                cache,
+                jobs,
+                quiet: true,
+            },
+        )?;
+        Ok(match merged {
+            MergeOutcome::Experiments(done) => done
+                .into_iter()
+                .map(|d| (d.outcome.name.to_owned(), d.outcome.finding, d.wall_s))
+                .collect(),
+            MergeOutcome::Study { study, shards } => vec![(
+                "seeds".to_owned(),
+                format!(
+                    "{shards} slices, {} seeds: hold ratio to PD^2-T_2 median {:.2}",
+                    study.seeds.len(),
+                    study.median_hold_ratio_to_pd2t2
+                ),
+                0.0,
+            )],
+        })
+    })
+    .map_err(to_python)
+}
