@@ -222,3 +222,37 @@ fn bad_arguments_are_refused_with_a_reason() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("--seconds"));
 }
+
+/// Into a batch log (stderr not a terminal, as here) progress comes as
+/// lines: runs done, share, elapsed, time left, and the finding at the end.
+#[test]
+fn progress_into_a_log_is_lines_with_runs_done_and_time_left() {
+    let dir = fresh_dir("experiment-log");
+    write_quick_config(&dir);
+    let o = blimp(&[
+        "experiment",
+        "fig3",
+        "--runs",
+        "2",
+        "--seconds",
+        "120",
+        "--out",
+        dir.join("out").to_str().expect("utf-8"),
+        "--cache",
+        dir.join("cache").to_str().expect("utf-8"),
+        "--config",
+        dir.join("quick.toml").to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let log = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        log.lines()
+            .any(|l| l.starts_with("fig3: 2/2 runs done, 100% of 240 simulated s, ")
+                && l.contains(" elapsed, about ")),
+        "{log}"
+    );
+    assert!(log.contains("fig3: mean policy error"), "{log}");
+    // No bar drawing reaches the log.
+    assert!(!log.contains('\u{1b}'), "{log}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

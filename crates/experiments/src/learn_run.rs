@@ -356,9 +356,20 @@ pub struct SeedFigures {
     pub samples: usize,
 }
 
+/// What `seeds.json` says it is, so that a reader can refuse a file it does not know.
+pub const STUDY_FORMAT: &str = "blimp-rl seed study";
+/// Raised when a field of `seeds.json` changes meaning or goes away.
+pub const STUDY_VERSION: u32 = 1;
+
 /// `seeds.json`: a study over seeds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SeedStudy {
+    /// [`STUDY_FORMAT`] (empty in files written before it was recorded).
+    #[serde(default)]
+    pub format: String,
+    /// [`STUDY_VERSION`] (0 in files written before it was recorded).
+    #[serde(default)]
+    pub version: u32,
     /// Seconds learned per seed.
     pub seconds: f64,
     /// The seeds.
@@ -519,6 +530,8 @@ fn write_study(
             .unwrap_or(f64::NAN)
     };
     let report = SeedStudy {
+        format: STUDY_FORMAT.into(),
+        version: STUDY_VERSION,
         seconds,
         seeds: seeds.to_vec(),
         median_hold_rms_error_m: field(|s| s.hold_rms_error_m),

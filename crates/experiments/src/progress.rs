@@ -283,3 +283,38 @@ impl FlightObserver for DetailedBar {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn durations_read_as_a_clock() {
+        assert_eq!(clock(0.4), "0 s");
+        assert_eq!(clock(59.4), "59 s");
+        assert_eq!(clock(185.0), "3 m 05 s");
+        assert_eq!(clock(3_725.0), "1 h 02 m");
+        assert_eq!(clock(-3.0), "0 s");
+    }
+
+    #[test]
+    fn a_log_line_says_runs_done_share_elapsed_and_time_left() {
+        let log = LogLines {
+            name: "fig2".into(),
+            started: Instant::now(),
+            runs: AtomicUsize::new(10),
+            runs_done: AtomicUsize::new(3),
+            last: Mutex::new((Instant::now(), 0)),
+        };
+        let line = log.line(250, 1000);
+        assert!(
+            line.starts_with("fig2: 3/10 runs done, 25% of 1000 simulated s, 0 s elapsed, about "),
+            "{line}"
+        );
+        assert!(log.line(0, 1000).ends_with("time left unknown"));
+        // Without a run count (an experiment that does not count runs) the
+        // line leaves it out.
+        log.runs.store(0, Ordering::Relaxed);
+        assert!(log.line(1000, 1000).starts_with("fig2: 100% of 1000 simulated s"));
+    }
+}
