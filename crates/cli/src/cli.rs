@@ -182,8 +182,8 @@ pub enum ExperimentName {
     Faults,
     /// All of them, and report.md.
     All,
-    /// Put the slices of experiments (or of a `blimp learn --seeds` study)
-    /// run with `--shard K/N` back together: `experiment merge DIR... --out DIR`.
+    /// Put the slices of experiments (or of a `blimp learn` study over
+    /// seeds) run with `--shard K/N` back together: `experiment merge DIR... --out DIR`.
     Merge,
 }
 

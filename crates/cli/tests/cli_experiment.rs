@@ -246,9 +246,10 @@ fn progress_into_a_log_is_lines_with_runs_done_and_time_left() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let log = String::from_utf8_lossy(&o.stderr);
     assert!(
-        log.lines()
-            .any(|l| l.starts_with("fig3: 2/2 runs done, 100% of 240 simulated s, ")
-                && l.contains(" elapsed, about ")),
+        log.lines().any(
+            |l| l.starts_with("fig3: 2/2 runs done, 100% of 240 simulated s, ")
+                && l.contains(" elapsed, about ")
+        ),
         "{log}"
     );
     assert!(log.contains("fig3: mean policy error"), "{log}");

@@ -315,6 +315,8 @@ mod tests {
         // Without a run count (an experiment that does not count runs) the
         // line leaves it out.
         log.runs.store(0, Ordering::Relaxed);
-        assert!(log.line(1000, 1000).starts_with("fig2: 100% of 1000 simulated s"));
+        assert!(log
+            .line(1000, 1000)
+            .starts_with("fig2: 100% of 1000 simulated s"));
     }
 }
