@@ -94,6 +94,15 @@ pub fn code_for(error: &anyhow::Error) -> u8 {
                 return DATA;
             }
         }
+        if let Some(e) = cause.downcast_ref::<blimp_experiments::shard::ShardError>() {
+            if !matches!(
+                e,
+                blimp_experiments::shard::ShardError::Read { .. }
+                    | blimp_experiments::shard::ShardError::Write { .. }
+            ) {
+                return DATA;
+            }
+        }
         if let Some(e) = cause.downcast_ref::<CheckpointError>() {
             if !matches!(e, CheckpointError::Read { .. }) {
                 return DATA;

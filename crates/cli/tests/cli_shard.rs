@@ -126,11 +126,10 @@ fn three_slices_of_fig2_fig3_and_fig6_merge_to_the_unsharded_outputs() {
         })
         .collect();
     ok(&merge(&slices.iter().collect::<Vec<_>>(), &dir.join("m0")));
-    // An incomplete set: the missing slice is named.
-    refused(
-        &merge(&[&slices[0], &slices[1]], &dir.join("m1")),
-        "shard(s) 3/3 missing",
-    );
+    // An incomplete set: the missing slice is named; bad input data exits 65.
+    let o = merge(&[&slices[0], &slices[1]], &dir.join("m1"));
+    refused(&o, "shard(s) 3/3 missing");
+    assert_eq!(o.status.code(), Some(65));
     // A slice given twice.
     refused(
         &merge(

@@ -54,12 +54,25 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
     let started = Instant::now();
     let done = run_experiments(&config, &settings)?;
     if let Some(shard) = args.shard {
-        println!(
-            "wrote slice {shard} of {} to {} in {:.0} s; put the slices together with `blimp experiment merge DIR... --out DIR`",
-            settings.figures.iter().map(|f| f.name()).collect::<Vec<_>>().join(", "),
-            out.display(),
-            started.elapsed().as_secs_f64()
-        );
+        let names: Vec<&str> = settings.figures.iter().map(|f| f.name()).collect();
+        if args.json {
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&serde_json::json!({
+                    "out": out,
+                    "shard": shard.to_string(),
+                    "experiments": names,
+                    "wall_seconds": started.elapsed().as_secs_f64(),
+                }))?
+            );
+        } else {
+            println!(
+                "wrote slice {shard} of {} to {} in {:.0} s; put the slices together with `blimp experiment merge DIR... --out DIR`",
+                names.join(", "),
+                out.display(),
+                started.elapsed().as_secs_f64()
+            );
+        }
         return Ok(ExitCode::SUCCESS);
     }
     print_done(args.json, &out, &done, started)

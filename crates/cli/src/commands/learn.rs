@@ -79,11 +79,22 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
         )?;
         let Some(report) = studied else {
             let shard = args.shard.map(|s| s.to_string()).unwrap_or_default();
-            println!(
-                "learned slice {shard} of the {} seeds into {}; put the slices together with `blimp experiment merge DIR... --out DIR`",
-                seeds.len(),
-                out.display()
-            );
+            if args.json {
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&serde_json::json!({
+                        "out": out,
+                        "shard": shard,
+                        "seeds_learned": learned,
+                    }))?
+                );
+            } else {
+                println!(
+                    "learned slice {shard} ({learned} of the {} seeds) into {}; put the slices together with `blimp experiment merge DIR... --out DIR`",
+                    seeds.len(),
+                    out.display()
+                );
+            }
             return Ok(super::signals::exit_code());
         };
         if args.json {
