@@ -6,7 +6,8 @@ and matplotlib for the figure).
     python python/benchmarks/compare_sb3.py --seeds 0 1 2 3 4 --out runs/compare-sb3
 
 Each method learns online on the default simulator from switch-on (SB3's
-agents with their default hyperparameters; GP Monte Carlo with
+agents with their default hyperparameters, and ``sac-tuned`` and
+``ppo-tuned`` with the one tuning in ``TUNED``; GP Monte Carlo with
 ``blimp learn``'s defaults). After 120, 300, 1,000, 3,000 and 10,000 s of
 simulated flight (steps of the 1 s control period) its frozen policy flies
 the hold of ``blimp learn`` (180 s from 0.5 m, on the run's seed) and is

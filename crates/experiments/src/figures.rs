@@ -439,7 +439,7 @@ const SINGLE_RUN: &str = "fig4-fig5";
 /// Learn once (seed = the first seed) for figures 4 and 5 (`None` in a shard).
 pub fn single_run(ctx: &Context) -> anyhow::Result<Option<SingleRun>> {
     let seconds = ctx.seconds.unwrap_or(SHORT_SECONDS);
-    let bar = ctx.bar("fig4/5", seconds as u64);
+    let bar = ctx.bar("fig4/5", ctx.flown_of(1) as u64 * seconds as u64);
     let runs = ctx.each_run_of(SINGLE_RUN, &[ctx.seed], &bar, |seed| {
         let run = learn_gp(
             ctx,

@@ -116,7 +116,7 @@ impl Context<'_> {
     }
 
     /// How many of `runs` runs this process flies.
-    fn flown_of(&self, runs: usize) -> usize {
+    pub(crate) fn flown_of(&self, runs: usize) -> usize {
         match self.plan {
             Plan::Whole => runs,
             Plan::Shard { shard, .. } => (0..runs).filter(|i| shard.holds(*i)).count(),
