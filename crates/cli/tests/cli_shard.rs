@@ -191,6 +191,14 @@ fn three_slices_of_fig2_fig3_and_fig6_merge_to_the_unsharded_outputs() {
         &merge(&[&slices[0], &tampered, &slices[2]], &dir.join("m7")),
         "run(s) 1 (seeds 1) are given twice",
     );
+    // A slice built from another commit.
+    let mut file = json(&slices[1].join("fig3.shard.json"));
+    file["commit"] = serde_json::json!("0123456789ab");
+    std::fs::write(tampered.join("fig3.shard.json"), file.to_string()).expect("write");
+    refused(
+        &merge(&[&slices[0], &tampered, &slices[2]], &dir.join("m7b")),
+        "vs `0123456789ab`",
+    );
     // A file that is not a shard, and a folder without one.
     std::fs::write(
         tampered.join("fig3.shard.json"),

@@ -463,18 +463,15 @@ pub fn study(
         .collect::<Result<_, _>>()?;
     shard::write(
         out,
-        &ShardFile {
-            format: shard::SHARD_FORMAT.into(),
-            version: shard::SHARD_VERSION,
-            experiment: STUDY_SHARD.into(),
+        &ShardFile::of_this_build(
+            STUDY_SHARD,
             shard,
-            commit: shard::COMMIT.into(),
-            seeds: seeds.to_vec(),
-            settings: study_settings(config, settings)?,
-            labels: serde_json::Value::Null,
-            wall_seconds: started.elapsed().as_secs_f64(),
+            seeds,
+            study_settings(config, settings)?,
+            serde_json::Value::Null,
+            started.elapsed().as_secs_f64(),
             runs,
-        },
+        ),
     )?;
     Ok(None)
 }

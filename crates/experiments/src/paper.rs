@@ -182,23 +182,21 @@ impl Context<'_> {
                         Ok(shard::encode(experiment, index, seed, &fly(seed)?)?)
                     })
                     .collect::<anyhow::Result<_>>()?;
+                let wall_seconds = self
+                    .experiment_started
+                    .lock()
+                    .map_or(0.0, |t| t.elapsed().as_secs_f64());
                 shard::write(
                     self.out,
-                    &ShardFile {
-                        format: shard::SHARD_FORMAT.into(),
-                        version: shard::SHARD_VERSION,
-                        experiment: experiment.into(),
-                        shard: *shard,
-                        commit: shard::COMMIT.into(),
-                        seeds: seeds.to_vec(),
-                        settings: settings.clone(),
-                        labels: labels.clone(),
-                        wall_seconds: self
-                            .experiment_started
-                            .lock()
-                            .map_or(0.0, |t| t.elapsed().as_secs_f64()),
+                    &ShardFile::of_this_build(
+                        experiment,
+                        *shard,
+                        seeds,
+                        settings.clone(),
+                        labels.clone(),
+                        wall_seconds,
                         runs,
-                    },
+                    ),
                 )?;
                 Ok(None)
             }

@@ -111,6 +111,32 @@ pub struct ShardFile {
     pub runs: Vec<RunRecord>,
 }
 
+impl ShardFile {
+    /// A slice of `experiment` flown by this build (its format, version and commit).
+    pub fn of_this_build(
+        experiment: &str,
+        shard: Shard,
+        seeds: &[u64],
+        settings: Value,
+        labels: Value,
+        wall_seconds: f64,
+        runs: Vec<RunRecord>,
+    ) -> ShardFile {
+        ShardFile {
+            format: SHARD_FORMAT.into(),
+            version: SHARD_VERSION,
+            experiment: experiment.into(),
+            shard,
+            commit: COMMIT.into(),
+            seeds: seeds.to_vec(),
+            settings,
+            labels,
+            wall_seconds,
+            runs,
+        }
+    }
+}
+
 /// Why the shards cannot be merged, or a shard not written.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
