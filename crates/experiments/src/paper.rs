@@ -119,7 +119,7 @@ impl Context<'_> {
     pub(crate) fn flown_of(&self, runs: usize) -> usize {
         match self.plan {
             Plan::Whole => runs,
-            Plan::Shard { shard, .. } => (0..runs).filter(|i| shard.holds(*i)).count(),
+            Plan::Shard { shard, .. } => shard.runs_in(runs),
             Plan::Merge(_) => 0,
         }
     }

@@ -71,6 +71,11 @@ impl Shard {
     pub fn holds(&self, run: usize) -> bool {
         run % self.count == self.index - 1
     }
+
+    /// How many of `runs` runs (indices `0..runs`) are in this slice.
+    pub fn runs_in(&self, runs: usize) -> usize {
+        (runs + self.count - self.index) / self.count
+    }
 }
 
 /// One run of a shard: its index in the whole experiment, its seed, and
@@ -573,6 +578,13 @@ mod tests {
                 .filter(|k| Shard { index: *k, count }.holds(run))
                 .count();
             assert_eq!(holders, 1, "run {run}");
+        }
+        for runs in 0..23 {
+            for index in 1..=count {
+                let shard = Shard { index, count };
+                let held = (0..runs).filter(|i| shard.holds(*i)).count();
+                assert_eq!(shard.runs_in(runs), held, "{shard} of {runs}");
+            }
         }
     }
 

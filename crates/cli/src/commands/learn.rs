@@ -64,11 +64,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
     };
     if args.seeds > 1 {
         let seeds: Vec<u64> = (args.seed..=last_seed).collect();
-        let learned = seeds
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| args.shard.is_none_or(|s| s.holds(*i)))
-            .count();
+        let learned = args.shard.map_or(seeds.len(), |s| s.runs_in(seeds.len()));
         let progress = if args.quiet {
             Progress::hidden()
         } else {
