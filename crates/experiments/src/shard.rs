@@ -27,8 +27,10 @@ pub const SHARD_VERSION: u32 = 1;
 pub const COMMIT: &str = env!("BLIMP_COMMIT");
 /// The ending of a shard file's name: `fig2.shard.json`.
 pub const SHARD_SUFFIX: &str = ".shard.json";
-/// Largest shard file a merge reads: fig6's holds carry two traces of
-/// 3,600 ticks per run, about 0.2 MB; a thousand runs stay well below.
+/// Largest shard file a merge reads. The largest records are the ones
+/// whose flights a figure draws: about 0.2 MB per run for fig6's two holds,
+/// 1 MB for adapt's four 540 s flights; a slice of a few hundred such runs
+/// stays below, and a file past it (or `/dev/zero`) is refused unread.
 const MAX_SHARD_BYTES: u64 = 1 << 30;
 
 /// The K-th of N slices of the runs, K from 1.
