@@ -112,7 +112,7 @@ fn learn_then_hold<Q: QFunction>(
 ) -> anyhow::Result<(Holds, u32)> {
     let seed = schedule.seed;
     let mc = MonteCarloLearner::new(q, config.learn.clone(), config.epsilon.clone(), seed)?;
-    let mut progress = SharedBar(bar.clone());
+    let mut progress = SharedBar::new(bar.clone());
     let run = learn_online(config, mc, ctx.reference, schedule, &mut [&mut progress])?;
     let mut frozen = run.learner;
     frozen.freeze();
@@ -553,7 +553,7 @@ pub fn adapt(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
             config.epsilon.explore_until_s = CHANGE_AT_S;
             let q = GpQ::new(config.gp.clone(), FitMode::Deterministic, &config.learn)?;
             let mc = MonteCarloLearner::new(q, config.learn.clone(), config.epsilon.clone(), seed)?;
-            let mut progress = SharedBar(bar.clone());
+            let mut progress = SharedBar::new(bar.clone());
             let schedule = Schedule {
                 seconds,
                 seed,

@@ -106,7 +106,7 @@ fn one_run(
     config.validate("the fault campaign")?;
     let q = GpQ::new(config.gp.clone(), FitMode::Deterministic, &config.learn)?;
     let learner = MonteCarloLearner::new(q, config.learn.clone(), config.epsilon.clone(), seed)?;
-    let mut progress = SharedBar(bar.clone());
+    let mut progress = SharedBar::new(bar.clone());
     let schedule = Schedule {
         seconds,
         seed,

@@ -115,7 +115,7 @@ fn learn_gp(
     bar: &crate::progress::Progress,
 ) -> anyhow::Result<OnlineRun<GpQ>> {
     let learner = gp_learner(ctx, schedule.seed, None)?;
-    let mut progress = SharedBar(bar.clone());
+    let mut progress = SharedBar::new(bar.clone());
     Ok(learn_online(
         ctx.config,
         learner,
@@ -209,7 +209,7 @@ pub fn fig2(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
             checkpoints: &checkpoints,
             keep_truth: false,
         };
-        let mut progress = SharedBar(bar.clone());
+        let mut progress = SharedBar::new(bar.clone());
         let watchers: &mut [&mut dyn blimp_flight::FlightObserver] = &mut [&mut progress];
         let curve = if gp {
             let learner = gp_learner(ctx, seed, Some(ctx.fig2_refit_every))?;

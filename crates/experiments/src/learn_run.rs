@@ -446,7 +446,7 @@ pub fn study(
             let dir = out.join(format!("seed-{seed}"));
             std::fs::create_dir_all(&dir)
                 .with_context(|| format!("cannot create {}", dir.display()))?;
-            let mut bar = SharedBar(progress.clone());
+            let mut bar = SharedBar::new(progress.clone());
             let summary = run_one(config, dp, reference, settings, seed, &dir, &mut [&mut bar]);
             progress.run_done();
             summary

@@ -190,8 +190,31 @@ impl Progress {
     }
 }
 
-/// Advances progress shared by many runs by the simulated seconds of every decision.
-pub struct SharedBar(pub Progress);
+/// Advances progress shared by many runs by the simulated seconds of every
+/// decision: whole seconds, the fractions of a period below 1 s carried over
+/// (a 0.5 s period advances a second every two decisions).
+pub struct SharedBar {
+    progress: Progress,
+    carried_s: f64,
+}
+
+impl SharedBar {
+    /// One run's view of `progress`.
+    pub fn new(progress: Progress) -> SharedBar {
+        SharedBar {
+            progress,
+            carried_s: 0.0,
+        }
+    }
+
+    /// `period_s` more simulated; returns the whole seconds counted.
+    fn advance(&mut self, period_s: f64) -> u64 {
+        self.carried_s += period_s.max(0.0);
+        let whole = self.carried_s.floor();
+        self.carried_s -= whole;
+        whole as u64
+    }
+}
 
 impl FlightObserver for SharedBar {
     fn observe(&mut self, _record: &TickRecord) -> Result<(), ObserverError> {
@@ -200,8 +223,10 @@ impl FlightObserver for SharedBar {
 
     fn decided(&mut self, event: &DecisionEvent<'_>) -> Result<(), ObserverError> {
         if event.decision.is_some() {
-            self.0
-                .inc(event.controller.period_s().round().max(1.0) as u64);
+            let seconds = self.advance(event.controller.period_s());
+            if seconds > 0 {
+                self.progress.inc(seconds);
+            }
         }
         Ok(())
     }
@@ -287,6 +312,18 @@ impl FlightObserver for DetailedBar {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_shared_bar_counts_simulated_seconds_of_any_period() {
+        let mut half = SharedBar::new(Progress::hidden());
+        let counted: u64 = (0..600).map(|_| half.advance(0.5)).sum();
+        assert_eq!(counted, 300, "600 decisions of 0.5 s");
+        let mut paper = SharedBar::new(Progress::hidden());
+        let counted: u64 = (0..300).map(|_| paper.advance(1.0)).sum();
+        assert_eq!(counted, 300);
+        let mut slow = SharedBar::new(Progress::hidden());
+        assert_eq!(slow.advance(2.5) + slow.advance(2.5), 5);
+    }
 
     #[test]
     fn durations_read_as_a_clock() {
