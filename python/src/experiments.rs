@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use blimp_experiments::paper::{
     configurations, figures_named, merge_folders, run, ExperimentSettings, MergeOutcome,
-    MergeSettings,
+    MergeSettings, ALL,
 };
 use blimp_experiments::shard::Shard;
 use blimp_plot::Resolution;
@@ -65,11 +65,12 @@ pub fn run_experiment(
 ) -> PyResult<Vec<Finding>> {
     let figures = figures_named(name).ok_or_else(|| {
         PyValueError::new_err(format!(
-            "`{name}` names no experiment: all, fig2, fig3, fig4, fig5, fig6, parity, variants, adapt, faults"
+            "`{name}` names no experiment: all, {}",
+            ALL.map(|f| f.name()).join(", ")
         ))
     })?;
     let shard = shard
-        .map(|(k, n)| format!("{k}/{n}").parse::<Shard>())
+        .map(|(k, n)| Shard::new(k, n))
         .transpose()
         .map_err(|e| PyValueError::new_err(e.to_string()))?;
     let resolution = Resolution::from_dpi(dpi).map_err(|e| PyValueError::new_err(e.to_string()))?;

@@ -598,10 +598,17 @@ pub fn adapt(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     let Some(runs) = runs else {
         return Ok(None);
     };
-    // Case by case, each over the seeds.
-    let flown: Vec<(AdaptRow, DrawnFlight, DrawnFlight)> = (0..changes.len())
-        .flat_map(|case| runs.iter().map(move |run| run[case].clone()))
+    // Case by case, each over the seeds (the flights move, not copied).
+    let mut by_case: Vec<Vec<(AdaptRow, DrawnFlight, DrawnFlight)>> = changes
+        .iter()
+        .map(|_| Vec::with_capacity(runs.len()))
         .collect();
+    for run in runs {
+        for (case, flight) in run.into_iter().enumerate() {
+            by_case[case].push(flight);
+        }
+    }
+    let flown: Vec<(AdaptRow, DrawnFlight, DrawnFlight)> = by_case.into_iter().flatten().collect();
     let rows: Vec<AdaptRow> = flown.iter().map(|(r, _, _)| *r).collect();
     let cases: Vec<AdaptCase> = changes
         .iter()

@@ -232,8 +232,8 @@ pub fn fig2(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     let Some(runs) = runs else {
         return Ok(None);
     };
-    let gp_runs: Vec<Vec<f64>> = runs.iter().map(|r| r.gp.clone()).collect();
-    let tab_runs: Vec<Vec<f64>> = runs.into_iter().map(|r| r.tabular).collect();
+    let (gp_runs, tab_runs): (Vec<Vec<f64>>, Vec<Vec<f64>>) =
+        runs.into_iter().map(|r| (r.gp, r.tabular)).unzip();
     let (gp_band, gp_mean) = band("GP Monte Carlo", &checkpoints, &gp_runs);
     let (tab_band, tab_mean) = band("tabular Monte Carlo", &checkpoints, &tab_runs);
     let p_values: Vec<Option<f64>> = (0..checkpoints.len())

@@ -55,10 +55,7 @@ impl FromStr for Shard {
         let (k, n) = text.split_once('/').ok_or_else(refuse)?;
         let index: usize = k.trim().parse().map_err(|_| refuse())?;
         let count: usize = n.trim().parse().map_err(|_| refuse())?;
-        if index == 0 || index > count {
-            return Err(refuse());
-        }
-        Ok(Shard { index, count })
+        Shard::new(index, count)
     }
 }
 
@@ -69,6 +66,14 @@ impl fmt::Display for Shard {
 }
 
 impl Shard {
+    /// The `index`-th of `count` slices, if `1 <= index <= count`.
+    pub fn new(index: usize, count: usize) -> Result<Shard, ShardParseError> {
+        if index == 0 || index > count {
+            return Err(ShardParseError(format!("{index}/{count}")));
+        }
+        Ok(Shard { index, count })
+    }
+
     /// Whether run `run` (from 0) is in this slice.
     pub fn holds(&self, run: usize) -> bool {
         run % self.count == self.index - 1
@@ -239,7 +244,7 @@ pub fn encode<R: Serialize + DeserializeOwned>(
         problem,
     };
     let value = serde_json::to_value(record).map_err(|e| problem(e.to_string()))?;
-    let back: R = serde_json::from_value(value.clone()).map_err(|e| {
+    let back = R::deserialize(&value).map_err(|e| {
         problem(format!(
             "its record does not survive JSON ({e}): a value that is not a number cannot be sharded; run this experiment whole"
         ))
@@ -260,7 +265,7 @@ pub fn decode<R: DeserializeOwned>(merged: &Merged) -> Result<Vec<R>, ShardError
         .runs
         .iter()
         .map(|run| {
-            serde_json::from_value(run.record.clone()).map_err(|e| ShardError::Record {
+            R::deserialize(&run.record).map_err(|e| ShardError::Record {
                 experiment: merged.experiment.clone(),
                 index: run.index,
                 seed: run.seed,
@@ -303,7 +308,7 @@ pub struct Merged {
     pub wall_seconds: f64,
 }
 
-/// The shard files directly in `dir/sub` (or `dir`), by experiment.
+/// The shard files directly in `dir`, by name.
 fn shard_files(dir: &Path) -> Result<Vec<PathBuf>, ShardError> {
     let entries = std::fs::read_dir(dir).map_err(|source| ShardError::Read {
         path: dir.to_path_buf(),
@@ -355,12 +360,13 @@ fn read_one(path: &Path) -> Result<ShardFile, ShardError> {
 /// Where two JSON values first differ, as `a.b[2]: X vs Y` (values cut short).
 pub fn first_difference(path: &str, a: &Value, b: &Value) -> Option<String> {
     let shown = |v: &Value| {
-        let mut text = v.to_string();
-        if text.len() > 60 {
-            text.truncate(57);
-            text.push_str("...");
+        // Cut by characters: a configuration's text may hold any UTF-8.
+        let text = v.to_string();
+        if text.chars().count() > 60 {
+            text.chars().take(57).chain("...".chars()).collect()
+        } else {
+            text
         }
-        text
     };
     match (a, b) {
         (Value::Object(x), Value::Object(y)) => {
@@ -497,18 +503,20 @@ pub fn merge(dirs: &[PathBuf]) -> Result<BTreeMap<String, Merged>, ShardError> {
                 seen.len()
             )));
         }
-        let seeds = &first.seeds;
+        let seeds = first.seeds.clone();
         let mut runs: BTreeMap<usize, RunRecord> = BTreeMap::new();
         let mut duplicated = Vec::new();
         let mut stray = Vec::new();
-        for (_, file) in &files {
-            for run in &file.runs {
-                let belongs =
-                    seeds.get(run.index) == Some(&run.seed) && file.shard.holds(run.index);
+        // The records move into the merge (a slice of drawn flights is megabytes).
+        for (_, file) in &mut files {
+            let shard = file.shard;
+            for run in std::mem::take(&mut file.runs) {
+                let (index, seed) = (run.index, run.seed);
+                let belongs = seeds.get(index) == Some(&seed) && shard.holds(index);
                 if !belongs {
-                    stray.push((run.index, run.seed));
-                } else if runs.insert(run.index, run.clone()).is_some() {
-                    duplicated.push((run.index, run.seed));
+                    stray.push((index, seed));
+                } else if runs.insert(index, run).is_some() {
+                    duplicated.push((index, seed));
                 }
             }
         }
@@ -542,9 +550,9 @@ pub fn merge(dirs: &[PathBuf]) -> Result<BTreeMap<String, Merged>, ShardError> {
             Merged {
                 experiment,
                 shards: count,
-                seeds: seeds.clone(),
-                settings: first.settings.clone(),
-                labels: first.labels.clone(),
+                seeds,
+                settings: std::mem::take(&mut files[0].1.settings),
+                labels: std::mem::take(&mut files[0].1.labels),
                 runs: runs.into_values().collect(),
                 files: files.iter().map(|(p, _)| p.clone()).collect(),
                 wall_seconds: files.iter().map(|(_, f)| f.wall_seconds).sum(),
@@ -606,5 +614,9 @@ mod tests {
             Some("settings.config.sim.mass_kg: 0.1 vs 0.2")
         );
         assert_eq!(first_difference("settings", &a, &a), None);
+        // A long value of multi-byte characters is cut between characters.
+        let long = |c: &str| serde_json::json!({ "name": c.repeat(80) });
+        let what = first_difference("labels", &long("²"), &long("₂")).expect("differs");
+        assert!(what.ends_with("..."), "{what}");
     }
 }
