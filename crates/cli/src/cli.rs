@@ -65,6 +65,15 @@ pub struct KeygenArgs {
     pub json: bool,
 }
 
+/// The protocol `blimp sim-server` speaks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ServedProtocol {
+    /// The gondola's line protocol.
+    Text,
+    /// MAVLink 2, as a flight controller.
+    Mavlink,
+}
+
 /// `blimp sim-server`.
 #[derive(Debug, Args)]
 pub struct SimServerArgs {
@@ -74,6 +83,11 @@ pub struct SimServerArgs {
     /// Address to listen on, such as 127.0.0.1:9000.
     #[arg(long)]
     pub listen: String,
+    /// What the served blimp speaks: `text`, the gondola's line protocol
+    /// (docs/protocol.md), or `mavlink`, as an ArduPilot Blimp in MANUAL
+    /// mode would (docs/mavlink.md; `fly --link mavlink+udp://HOST:PORT`).
+    #[arg(long, value_enum, default_value_t = ServedProtocol::Text)]
+    pub protocol: ServedProtocol,
     /// Times real time.
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
@@ -103,7 +117,9 @@ pub struct SimServerArgs {
 /// `blimp fly`.
 #[derive(Debug, Args)]
 pub struct FlyArgs {
-    /// The gondola: udp://HOST:PORT or serial:///dev/ttyUSB0?baud=115200.
+    /// The blimp: a gondola at udp://HOST:PORT or serial:///dev/ttyUSB0?baud=115200,
+    /// or a MAVLink flight controller at mavlink+udp://HOST:PORT,
+    /// mavlink+udpin://HOST:PORT or mavlink+serial://PATH?baud=N (docs/mavlink.md).
     #[arg(long)]
     pub link: String,
     /// What flies: `learner` (the GP learner, learning online), or a fixed

@@ -112,6 +112,13 @@ impl LinkKey {
         LinkKey(bytes)
     }
 
+    /// The 32 bytes a MAVLink 2 link signs with (`mavlink+` links): the
+    /// same key file serves both protocols, and MAVLink's secret key is 32
+    /// bytes as ours is, so it is the key itself.
+    pub fn mavlink_secret(&self) -> [u8; KEY_BYTES] {
+        self.0
+    }
+
     /// The key as 64 hex digits, as key files and the environment hold it.
     pub fn to_hex(&self) -> String {
         hex::encode(self.0)

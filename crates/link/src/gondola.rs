@@ -106,8 +106,15 @@ pub struct LinkHealth {
     pub deadline_misses: u64,
     /// Messages sent.
     pub sent: u64,
-    /// Gondola facts.
+    /// Gondola facts (over MAVLink: the planned sensor rate and whether the
+    /// vehicle reports a failsafe).
     pub gondola: GondolaInfo,
+    /// MAVLink links: the frames accepted and dropped, by reason.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mavlink: Option<crate::mav::FrameCounters>,
+    /// MAVLink links: the vehicle as its last HEARTBEAT described it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vehicle: Option<crate::mav::VehicleStatus>,
 }
 
 /// The gondola as an [`Env`].
@@ -306,12 +313,22 @@ impl LinkHealth {
             .gondola
             .battery_mv
             .map(|mv| ("battery mV", f64::from(mv)));
+        let mavlink = self.mavlink.iter().flat_map(|m| {
+            [
+                ("junk bytes", m.junk_bytes as f64),
+                ("unknown messages", m.unknown_messages as f64),
+                ("unsigned", m.unsigned as f64),
+                ("bad signatures", m.bad_signatures as f64),
+                ("other systems", m.other_systems as f64),
+            ]
+        });
         EnvHealth {
             up: self.up,
             vehicle_failsafe: self.gondola.gondola_failsafe,
             counters: counters
                 .into_iter()
                 .chain(battery)
+                .chain(mavlink)
                 .map(|(name, value)| (name.into(), value))
                 .collect(),
         }

@@ -6,11 +6,15 @@
 //! ([`transport`]). [`gondola::GondolaEnv`] puts the gondola behind the same
 //! `Env` trait as the simulator, so the flight loop and the learner do not
 //! know which they fly; [`server`] is the simulator speaking the gondola's
-//! side, for tests and for rehearsing a flight.
+//! side, for tests and for rehearsing a flight. [`mav`] does the same for
+//! flight controllers that speak MAVLink 2 (docs/mavlink.md), and
+//! [`link_env::LinkEnv`] is either, chosen by the address.
 #![deny(missing_docs)]
 
 pub mod auth;
 pub mod gondola;
+pub mod link_env;
+pub mod mav;
 pub mod protocol;
 pub mod server;
 pub mod session;
@@ -20,6 +24,7 @@ pub use gondola::{
     speed_is_valid, GondolaEnv, GondolaInfo, LinkConfig, LinkHealth, SPEED_MAX, SPEED_MIN,
     TIMEOUT_MAX_S,
 };
+pub use link_env::{AnyAddress, LinkEnv, LinkEnvError};
 pub use protocol::{LinkCounters, Message};
 pub use server::{serve, ServerOptions, ServerReport};
 pub use transport::{LinkAddress, LinkError, Transport};

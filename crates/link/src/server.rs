@@ -93,6 +93,10 @@ pub struct ServerReport {
     /// Controller sessions bound (the first confirmed command of each).
     #[serde(default)]
     pub sessions: u64,
+    /// MAVLink vehicle (`--protocol mavlink`): frames accepted and dropped,
+    /// by reason.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mavlink: Option<crate::mav::FrameCounters>,
 }
 
 /// Why the server stopped with an error.

@@ -24,7 +24,8 @@ use blimp_flight::{fly, DecisionEvent, FlightObserver, FlightPlan, ObserverError
 use blimp_learn::gp_q::{FitMode, GpQ, ModelFile};
 use blimp_learn::mc::{MonteCarloLearner, QFunction};
 use blimp_link::auth::LinkKey;
-use blimp_link::{GondolaEnv, LinkAddress, LinkConfig, LinkHealth};
+use blimp_link::mav::{GroundStation, Severity};
+use blimp_link::{AnyAddress, LinkConfig, LinkEnv, LinkHealth};
 use blimp_online::{
     Checkpoint, DecisionLog, Guarded, Pilot, PilotSettings, TruthLog, FAILSAFE_COMMAND,
 };
@@ -89,25 +90,64 @@ struct Summary {
     wall_seconds: f64,
 }
 
-/// The stop flag, the gondola behind its link, and a fresh filter: what
-/// every flight over a link starts with.
+/// The stop flag, the blimp behind its link (a gondola or a MAVLink
+/// vehicle), and a fresh filter: what every flight over a link starts with.
 fn open_gondola(
     args: &FlyArgs,
     config: &Config,
-    address: &LinkAddress,
+    address: &AnyAddress,
     key: Option<LinkKey>,
-) -> anyhow::Result<(Arc<std::sync::atomic::AtomicBool>, GondolaEnv, KalmanFilter)> {
+) -> anyhow::Result<(Arc<std::sync::atomic::AtomicBool>, LinkEnv, KalmanFilter)> {
     let stop = stop_flag()?;
-    let transport = blimp_link::transport::open(address)?;
     let link_config = LinkConfig {
         speed: args.speed,
         link_timeout_s: args.link_timeout,
         max_height_m: config.sim.hall.ceiling_m,
         ..LinkConfig::default()
     };
-    let env = GondolaEnv::new(transport, link_config, key, Arc::clone(&stop))?;
+    let env = LinkEnv::open(address, link_config, key, Arc::clone(&stop))?;
     let filter = KalmanFilter::new(config.filter.clone())?;
     Ok((stop, env, filter))
+}
+
+/// What the learner is doing, for a MAVLink ground station (MAVProxy shows
+/// NAMED_VALUE_FLOAT and STATUSTEXT): at every decision its exploration
+/// rate, samples, distance to the target and action; each pilot event
+/// (failsafe, resume, checkpoint) as a text.
+struct GroundStationReports {
+    ground: GroundStation,
+    printed: usize,
+}
+
+impl FlightObserver for GroundStationReports {
+    fn observe(&mut self, _record: &TickRecord) -> Result<(), ObserverError> {
+        Ok(())
+    }
+
+    fn decided(&mut self, event: &DecisionEvent<'_>) -> Result<(), ObserverError> {
+        if let Some(decision) = &event.decision {
+            self.ground.value("epsilon", decision.epsilon);
+            self.ground.value("samples", decision.samples as f64);
+            self.ground.value("d", decision.state[0]);
+            self.ground.value("action", decision.action);
+        }
+        for (_, what) in &event.controller.events()[self.printed..] {
+            let severity = if what.contains("failsafe") || what.contains("lost") {
+                Severity::Warning
+            } else {
+                Severity::Notice
+            };
+            self.ground.text(severity, format!("blimp-rl: {what}"));
+        }
+        self.printed = event.controller.events().len();
+        Ok(())
+    }
+}
+
+/// The ground-station observer of a MAVLink flight, if this is one.
+fn ground_reports(env: &LinkEnv) -> Option<GroundStationReports> {
+    env.ground_station()
+        .map(|ground| GroundStationReports { ground, printed: 0 })
 }
 
 /// The files a flight writes at its end, each tried whatever happened to
@@ -149,6 +189,17 @@ impl Outputs {
     }
 }
 
+/// Why a flight's commanding ends, for the vehicle's ground station.
+fn stop_reason<T, E>(flown: &Result<T, E>) -> &'static str {
+    if flown.is_err() {
+        "failed"
+    } else if super::signals::stop_requested() {
+        "stopped by a signal"
+    } else {
+        "finished"
+    }
+}
+
 /// `--controller`'s default: the GP learner, learning online.
 const LEARNER: &str = "learner";
 
@@ -178,7 +229,7 @@ struct FixedSummary {
 fn fly_fixed(
     args: &FlyArgs,
     config: &Config,
-    address: &LinkAddress,
+    address: &AnyAddress,
     spec: &ControllerSpec,
     wall: Instant,
 ) -> anyhow::Result<ExitCode> {
@@ -204,10 +255,14 @@ fn fly_fixed(
     }
     let mut ticks = TruthLog::default();
     let mut lines = EventLines { printed: 0 };
+    let mut ground = ground_reports(&env);
     let flown = {
         let mut observers: Vec<&mut dyn FlightObserver> = vec![&mut ticks];
         if !args.quiet {
             observers.push(&mut lines);
+        }
+        if let Some(ground) = ground.as_mut() {
+            observers.push(ground);
         }
         fly(
             &mut env,
@@ -218,7 +273,7 @@ fn fly_fixed(
         )
     };
     let (failsafe, _) = MotorCommand::clamped(FAILSAFE_COMMAND);
-    if let Err(e) = env.send_command(failsafe) {
+    if let Err(e) = env.stop_commanding(failsafe, stop_reason(&flown)) {
         eprintln!("warning: the final failsafe command could not be sent: {e}");
     }
     let flown = flown.map_err(|e| anyhow::Error::new(e).context("the flight stopped"))?;
@@ -328,7 +383,7 @@ fn resume_point(dir: &Path, config: &Config, seed: u64) -> anyhow::Result<Checkp
 pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     let wall = Instant::now();
     let config = Config::load_or_default(args.config.as_deref())?;
-    let address: LinkAddress = args.link.parse()?;
+    let address: AnyAddress = args.link.parse()?;
     const LONGEST_S: f64 = blimp_flight::LONGEST_FLIGHT_S;
     for (name, value, least, most) in [
         ("--seconds", args.seconds, 0.0, LONGEST_S),
@@ -434,6 +489,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     let mut ticks = TruthLog::default();
     let mut decisions = DecisionLog::default();
     let mut lines = EventLines { printed: 0 };
+    let mut ground = ground_reports(&env);
     let mut view = if args.tui {
         let title = format!("blimp fly {address}");
         Some(blimp_view::LiveView::start(title, config.flight.target_m)?)
@@ -447,11 +503,15 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
             None if !args.quiet => observers.push(&mut lines),
             None => {}
         }
+        if let Some(ground) = ground.as_mut() {
+            observers.push(ground);
+        }
         fly(&mut env, &mut filter, &mut pilot, &plan, &mut observers)
     };
-    // Whatever happened, the motors go to failsafe first.
+    // Whatever happened, the motors go to failsafe first (a MAVLink
+    // vehicle's override is released to its own failsafe).
     let (failsafe, _) = MotorCommand::clamped(FAILSAFE_COMMAND);
-    let failsafe_sent = env.send_command(failsafe);
+    let failsafe_sent = env.stop_commanding(failsafe, stop_reason(&flown));
     // Leave the live view before anything is printed.
     drop(view);
     if let Err(e) = failsafe_sent {

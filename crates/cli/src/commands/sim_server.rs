@@ -1,4 +1,5 @@
-//! `blimp sim-server`: the simulated blimp as a gondola on UDP.
+//! `blimp sim-server`: the simulated blimp as a gondola on UDP, or as a
+//! MAVLink vehicle (`--protocol mavlink`).
 
 use std::net::ToSocketAddrs;
 use std::process::ExitCode;
@@ -6,6 +7,8 @@ use std::process::ExitCode;
 use anyhow::Context;
 use blimp_flight::config::Config;
 use blimp_link::{serve, ServerOptions};
+
+use crate::cli::ServedProtocol;
 
 use super::signals::stop_flag;
 use crate::cli::SimServerArgs;
@@ -36,15 +39,42 @@ pub fn run(args: &SimServerArgs) -> anyhow::Result<ExitCode> {
             .with_context(|| format!("cannot create {}", parent.display()))?;
     }
     let stop = stop_flag()?;
+    let scheme = match args.protocol {
+        ServedProtocol::Text => "udp",
+        ServedProtocol::Mavlink => "mavlink+udp",
+    };
     eprintln!(
-        "sim-server on udp://{listen}, {}x real time, seed {}; true state to {}",
+        "sim-server on {scheme}://{listen}, {}x real time, seed {}; true state to {}",
         args.speed,
         args.seed,
         args.truth.display()
     );
-    let report = serve(config.sim.clone(), &options, &stop)?;
+    let report = match args.protocol {
+        ServedProtocol::Text => serve(config.sim.clone(), &options, &stop)?,
+        ServedProtocol::Mavlink => {
+            blimp_link::mav::serve_mavlink(config.sim.clone(), &options, &stop)?
+        }
+    };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
+    } else if let Some(frames) = &report.mavlink {
+        println!(
+            "served {:.0} s: {} overrides applied, {} heartbeat(s) heard, {} failsafe entries ({:.1} s in failsafe), {} collisions; MAVLink: {} frames accepted, {} unsigned, {} bad signatures, {} malformed, {} checksum failures, {} unknown messages, {} from other systems, {} junk bytes",
+            report.seconds,
+            report.commands,
+            report.hellos,
+            report.failsafe_entries,
+            report.failsafe_seconds,
+            report.collisions,
+            frames.accepted,
+            frames.unsigned,
+            frames.bad_signatures,
+            frames.malformed,
+            frames.checksum_failures,
+            frames.unknown_messages,
+            frames.other_systems,
+            frames.junk_bytes,
+        );
     } else {
         println!(
             "served {:.0} s: {} commands applied, {} hello(s), {} session(s), {} failsafe entries ({:.1} s in failsafe), {} collisions; link: {} lines accepted, {} unauthenticated, {} malformed, {} checksum failures, {} duplicates, {} out of order, {} lost",

@@ -1,0 +1,187 @@
+//! Byte carriers for MAVLink frames: UDP out (to a listening vehicle), UDP
+//! in (listening; replies go to the last sender whose frames passed the
+//! checks) and serial.
+
+use std::io::{Read, Write};
+use std::net::{SocketAddr, UdpSocket};
+use std::time::Duration;
+
+use super::address::MavCarrier;
+use super::frames::{Frame, FrameReader, MAX_FRAME};
+use crate::transport::{at_least_a_tick, quiet, LinkError};
+
+/// Carries frames to the vehicle and back.
+pub trait MavPort: Send {
+    /// Send one frame. With nobody to send to yet (UDP in, before the
+    /// vehicle spoke) it is dropped: MAVLink resends everything it needs.
+    fn send(&mut self, frame: &[u8]) -> std::io::Result<()>;
+
+    /// Wait up to `timeout` for bytes and append the frames they complete
+    /// to `out`. Returning with nothing is not an error.
+    fn receive(
+        &mut self,
+        timeout: Duration,
+        reader: &mut FrameReader,
+        out: &mut Vec<Frame>,
+    ) -> std::io::Result<()>;
+}
+
+/// A UDP datagram holds whole frames; 2 KiB holds several of the largest.
+const DATAGRAM_BYTES: usize = 2048;
+
+/// UDP to one peer (`mavlink+udp://`).
+struct UdpOut {
+    socket: UdpSocket,
+    buffer: Vec<u8>,
+}
+
+impl MavPort for UdpOut {
+    fn send(&mut self, frame: &[u8]) -> std::io::Result<()> {
+        match self.socket.send(frame) {
+            Err(e) if !quiet(e.kind()) => Err(e),
+            _ => Ok(()),
+        }
+    }
+
+    fn receive(
+        &mut self,
+        timeout: Duration,
+        reader: &mut FrameReader,
+        out: &mut Vec<Frame>,
+    ) -> std::io::Result<()> {
+        self.socket.set_read_timeout(Some(at_least_a_tick(timeout)))?;
+        match self.socket.recv(&mut self.buffer) {
+            Ok(n) => {
+                reader.push_datagram(&self.buffer[..n], out);
+                Ok(())
+            }
+            Err(e) if quiet(e.kind()) => Ok(()),
+            Err(e) => Err(e),
+        }
+    }
+}
+
+/// UDP listening (`mavlink+udpin://`).
+struct UdpIn {
+    socket: UdpSocket,
+    peer: Option<SocketAddr>,
+    buffer: Vec<u8>,
+}
+
+impl MavPort for UdpIn {
+    fn send(&mut self, frame: &[u8]) -> std::io::Result<()> {
+        let Some(peer) = self.peer else {
+            return Ok(());
+        };
+        match self.socket.send_to(frame, peer) {
+            Err(e) if !quiet(e.kind()) => Err(e),
+            _ => Ok(()),
+        }
+    }
+
+    fn receive(
+        &mut self,
+        timeout: Duration,
+        reader: &mut FrameReader,
+        out: &mut Vec<Frame>,
+    ) -> std::io::Result<()> {
+        self.socket.set_read_timeout(Some(at_least_a_tick(timeout)))?;
+        match self.socket.recv_from(&mut self.buffer) {
+            Ok((n, from)) => {
+                let before = out.len();
+                reader.push_datagram(&self.buffer[..n], out);
+                // Only a sender whose frames passed (signed ones, with a
+                // key) is answered: noise cannot turn the replies away.
+                if out.len() > before {
+                    self.peer = Some(from);
+                }
+                Ok(())
+            }
+            Err(e) if quiet(e.kind()) => Ok(()),
+            Err(e) => Err(e),
+        }
+    }
+}
+
+/// A serial line: a byte stream.
+struct Serial {
+    port: Box<dyn serialport::SerialPort>,
+    buffer: Vec<u8>,
+}
+
+impl MavPort for Serial {
+    fn send(&mut self, frame: &[u8]) -> std::io::Result<()> {
+        self.port.write_all(frame)?;
+        self.port.flush()
+    }
+
+    fn receive(
+        &mut self,
+        timeout: Duration,
+        reader: &mut FrameReader,
+        out: &mut Vec<Frame>,
+    ) -> std::io::Result<()> {
+        self.port
+            .set_timeout(at_least_a_tick(timeout))
+            .map_err(std::io::Error::other)?;
+        match self.port.read(&mut self.buffer) {
+            Ok(n) => {
+                reader.push(&self.buffer[..n], out);
+                Ok(())
+            }
+            Err(e) if quiet(e.kind()) => Ok(()),
+            Err(e) => Err(e),
+        }
+    }
+}
+
+/// Open the carrier.
+pub fn open(carrier: &MavCarrier) -> Result<Box<dyn MavPort>, LinkError> {
+    let io = |address: String| move |source| LinkError::Io { address, source };
+    Ok(match carrier {
+        MavCarrier::Udp(peer) => {
+            let local: SocketAddr = if peer.is_ipv4() {
+                ([0, 0, 0, 0], 0).into()
+            } else {
+                (std::net::Ipv6Addr::UNSPECIFIED, 0).into()
+            };
+            let name = format!("mavlink+udp://{peer}");
+            let socket = UdpSocket::bind(local).map_err(io(name.clone()))?;
+            socket.connect(peer).map_err(io(name))?;
+            Box::new(UdpOut {
+                socket,
+                buffer: vec![0; DATAGRAM_BYTES],
+            })
+        }
+        MavCarrier::UdpIn(listen) => {
+            let socket =
+                UdpSocket::bind(listen).map_err(io(format!("mavlink+udpin://{listen}")))?;
+            Box::new(UdpIn {
+                socket,
+                peer: None,
+                buffer: vec![0; DATAGRAM_BYTES],
+            })
+        }
+        MavCarrier::Serial { path, baud } => {
+            let port = serialport::new(path, *baud)
+                .timeout(Duration::from_millis(10))
+                .open()
+                .map_err(|source| LinkError::Serial {
+                    path: path.clone(),
+                    source,
+                })?;
+            Box::new(Serial {
+                port,
+                buffer: vec![0; MAX_FRAME],
+            })
+        }
+    })
+}
+
+/// A serial port already open (a pty in tests).
+pub fn from_serial_port(port: Box<dyn serialport::SerialPort>) -> Box<dyn MavPort> {
+    Box::new(Serial {
+        port,
+        buffer: vec![0; MAX_FRAME],
+    })
+}

@@ -1,0 +1,250 @@
+//! The simulated blimp as a MAVLink vehicle on UDP, shaped after ArduPilot
+//! Blimp in MANUAL mode: it runs on its own clock (`speed` times real
+//! time), sends HEARTBEAT once a second (and at once when its state
+//! changes), DISTANCE_SENSOR at the sensor rate and RC_CHANNELS once a
+//! second to whoever last sent it a frame that passed the checks, applies
+//! the throttle channel of RC_CHANNELS_OVERRIDE from the ground station's
+//! system, and goes to its failsafe command when the override is released
+//! or stops for the failsafe timeout (ArduPilot's `RC_OVERRIDE_TIME`, with
+//! no RC radio behind it). It never waits for the controller. Its true
+//! state goes to the same CSV as the text protocol's server.
+
+use std::io::Write as _;
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use blimp_core::{Env, GroundTruth, MotorCommand, COMMAND_MAX, COMMAND_MIN};
+use blimp_sim::{SimConfig, SimEnv};
+use mavlink::dialects::ardupilotmega::{
+    MavAutopilot, MavDistanceSensor, MavMessage, MavModeFlag, MavSensorOrientation, MavState,
+    MavType, DISTANCE_SENSOR_DATA, HEARTBEAT_DATA, RC_CHANNELS_DATA,
+};
+
+use super::address::MavOptions;
+use super::frames::{Frame, FrameReader, FrameWriter};
+use super::vehicle::ARDUPILOT_BLIMP_MANUAL;
+use crate::server::{ServerError, ServerOptions, ServerReport};
+use crate::transport::{at_least_a_tick, quiet};
+
+/// The served vehicle's system id: ArduPilot's `MAV_SYSID` default.
+pub const VEHICLE_SYSTEM_ID: u8 = 1;
+/// Its component: MAV_COMP_ID_AUTOPILOT1.
+pub const VEHICLE_COMPONENT_ID: u8 = 1;
+/// The only system whose RC overrides it obeys: ArduPilot's
+/// `MAV_GCS_SYSID` default (blimp-rl's default system id).
+pub const GROUND_SYSTEM_ID: u8 = 255;
+/// Seconds between HEARTBEATs and RC_CHANNELS reports.
+const REPORT_PERIOD_S: f64 = 1.0;
+/// DISTANCE_SENSOR's covariance field, cm^2: the simulated sensor's 1 cm
+/// noise.
+const RANGE_COVARIANCE_CM2: u8 = 1;
+
+fn heartbeat(state: MavState) -> MavMessage {
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: ARDUPILOT_BLIMP_MANUAL,
+        mavtype: MavType::MAV_TYPE_AIRSHIP,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+        // What ArduPilot Blimp reports armed (GCS_MAVLink_Blimp.cpp).
+        base_mode: MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED
+            | MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+            | MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED
+            | MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+        system_status: state,
+        mavlink_version: 3,
+    })
+}
+
+/// Run the simulated MAVLink vehicle until `stop` is set or
+/// `options.seconds` have been simulated.
+pub fn serve_mavlink(
+    config: SimConfig,
+    options: &ServerOptions,
+    stop: &Arc<AtomicBool>,
+) -> Result<ServerReport, ServerError> {
+    options.validate()?;
+    let socket = UdpSocket::bind(options.listen)?;
+    let min_cm = (config.sensor.min_range_m * 100.0).round().clamp(0.0, 65534.0) as u16;
+    let max_cm = (config.sensor.max_range_m * 100.0).round().clamp(1.0, 65533.0) as u16;
+    let mut env = SimEnv::new(config)?;
+    let spec = env.spec();
+    env.reset(options.seed)?;
+    let mut log = match &options.truth_log {
+        Some(path) => {
+            // One write per line: a kill leaves whole lines.
+            let mut file = std::io::LineWriter::new(std::fs::File::create(path)?);
+            writeln!(file, "t_s,height_m,velocity_mps,command,failsafe,collisions")?;
+            Some(file)
+        }
+        None => None,
+    };
+    let secret = options.key.as_ref().map(crate::auth::LinkKey::mavlink_secret);
+    let mut reader = FrameReader::new(secret);
+    let mut writer = FrameWriter::new(VEHICLE_SYSTEM_ID, VEHICLE_COMPONENT_ID, secret);
+    let pwm = MavOptions::default();
+    let mut report = ServerReport::default();
+    let mut peer: Option<SocketAddr> = None;
+    let mut command = options.failsafe_command;
+    let mut last_command_s = f64::NEG_INFINITY;
+    let mut released = false;
+    let mut failsafe = true;
+    let mut announced: Option<MavState> = None;
+    let mut buffer = vec![0u8; 2048];
+    let mut frames: Vec<Frame> = Vec::new();
+    let started = Instant::now();
+    let send = |socket: &UdpSocket, peer: Option<SocketAddr>, writer: &mut FrameWriter, m: &MavMessage| {
+        if let Some(to) = peer {
+            // A controller that went away makes sends fail: the vehicle
+            // carries on.
+            let _ = socket.send_to(&writer.encode(m), to);
+        }
+    };
+    let ticks_per_report = (REPORT_PERIOD_S / spec.tick_s).round().max(1.0) as u64;
+    for tick in 1u64.. {
+        let sim_s = tick as f64 * spec.tick_s;
+        if stop.load(Ordering::Relaxed) || options.seconds.is_some_and(|s| sim_s > s + 1e-9) {
+            break;
+        }
+        let deadline = started + Duration::from_secs_f64(sim_s / options.speed);
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                break;
+            }
+            socket.set_read_timeout(Some(at_least_a_tick(left)))?;
+            let (n, from) = match socket.recv_from(&mut buffer) {
+                Ok(x) => x,
+                Err(e) if quiet(e.kind()) => continue,
+                Err(e) => return Err(e.into()),
+            };
+            reader.push_datagram(&buffer[..n], &mut frames);
+            if !frames.is_empty() {
+                peer = Some(from);
+            }
+            for frame in frames.drain(..) {
+                let system = frame.header.system_id as u8;
+                match frame.message {
+                    MavMessage::HEARTBEAT(_) => {
+                        report.hellos = report.hellos.saturating_add(1);
+                    }
+                    MavMessage::RC_CHANNELS_OVERRIDE(o) => {
+                        if system != GROUND_SYSTEM_ID
+                            || o.target_system != VEHICLE_SYSTEM_ID
+                            || !matches!(o.target_component, 0 | VEHICLE_COMPONENT_ID)
+                        {
+                            reader.count_other_system();
+                            continue;
+                        }
+                        match o.chan3_raw {
+                            // Released to the RC radio, which this vehicle
+                            // does not have: its radio failsafe, at once.
+                            0 => released = true,
+                            u16::MAX => {}
+                            raw => {
+                                command = pwm.command_of(raw).clamp(COMMAND_MIN, COMMAND_MAX);
+                                last_command_s = sim_s;
+                                released = false;
+                                report.commands = report.commands.saturating_add(1);
+                            }
+                        }
+                    }
+                    _ => {}
+                }
+            }
+        }
+        let now_failsafe = released || sim_s - last_command_s > options.failsafe_timeout_s;
+        if now_failsafe && !failsafe && last_command_s.is_finite() {
+            report.failsafe_entries = report.failsafe_entries.saturating_add(1);
+        }
+        failsafe = now_failsafe;
+        let applied = if failsafe {
+            report.failsafe_seconds += spec.tick_s;
+            options.failsafe_command
+        } else {
+            command
+        };
+        let (motor, _) = MotorCommand::clamped(applied);
+        let step = env.step(motor)?;
+        // Standby until first commanded; critical (ArduPilot's state in any
+        // failsafe) once a controller has flown it and stopped.
+        let state = match (failsafe, last_command_s.is_finite()) {
+            (false, _) => MavState::MAV_STATE_ACTIVE,
+            (true, false) => MavState::MAV_STATE_STANDBY,
+            (true, true) => MavState::MAV_STATE_CRITICAL,
+        };
+        if announced != Some(state) || tick.is_multiple_of(ticks_per_report) {
+            send(&socket, peer, &mut writer, &heartbeat(state));
+            announced = Some(state);
+        }
+        for reading in &step.observation.readings {
+            let current = reading
+                .range_m
+                .map_or(max_cm.saturating_add(1), |m| (m * 100.0).round().clamp(0.0, 65534.0) as u16);
+            let message = MavMessage::DISTANCE_SENSOR(DISTANCE_SENSOR_DATA {
+                time_boot_ms: (reading.t_s * 1000.0).round() as u32,
+                min_distance: min_cm,
+                max_distance: max_cm,
+                current_distance: current,
+                mavtype: MavDistanceSensor::MAV_DISTANCE_SENSOR_ULTRASOUND,
+                id: 0,
+                orientation: MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270,
+                covariance: RANGE_COVARIANCE_CM2,
+            });
+            send(&socket, peer, &mut writer, &message);
+        }
+        if tick.is_multiple_of(ticks_per_report) {
+            let throttle = if failsafe { 0 } else { pwm.pwm_of(applied) };
+            let unused = u16::MAX;
+            let message = MavMessage::RC_CHANNELS(RC_CHANNELS_DATA {
+                time_boot_ms: (sim_s * 1000.0).round() as u32,
+                chan1_raw: unused,
+                chan2_raw: unused,
+                chan3_raw: throttle,
+                chan4_raw: unused,
+                chan5_raw: unused,
+                chan6_raw: unused,
+                chan7_raw: unused,
+                chan8_raw: unused,
+                chan9_raw: unused,
+                chan10_raw: unused,
+                chan11_raw: unused,
+                chan12_raw: unused,
+                chan13_raw: unused,
+                chan14_raw: unused,
+                chan15_raw: unused,
+                chan16_raw: unused,
+                chan17_raw: unused,
+                chan18_raw: unused,
+                chancount: 3,
+                rssi: u8::MAX,
+            });
+            send(&socket, peer, &mut writer, &message);
+        }
+        let truth = env.true_state();
+        if let (Some(file), Some(t)) = (log.as_mut(), truth) {
+            writeln!(
+                file,
+                "{},{},{},{},{},{}",
+                t.t_s,
+                t.height_m,
+                t.velocity_mps,
+                applied,
+                u8::from(failsafe),
+                t.collisions
+            )?;
+        }
+        report.seconds = sim_s;
+        report.collisions = truth.map_or(0, |t| t.collisions);
+    }
+    if let Some(mut file) = log {
+        file.flush()?;
+    }
+    let c = reader.counters();
+    report.counters.accepted = c.accepted;
+    report.counters.malformed = c.malformed.saturating_add(c.unknown_messages);
+    report.counters.checksum_failures = c.checksum_failures;
+    report.counters.unauthenticated = c.unsigned.saturating_add(c.bad_signatures);
+    report.mavlink = Some(c);
+    Ok(report)
+}

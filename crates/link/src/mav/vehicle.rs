@@ -1,0 +1,680 @@
+//! A MAVLink flight controller (ArduPilot Blimp, or the simulator serving
+//! as one) behind the [`Env`] trait, so the learner, the pilot, the
+//! failsafes, checkpoints and the live view fly it as they fly the text
+//! protocol's gondola.
+//!
+//! One `step` is one sensor period of wall time (divided by the speed-up):
+//! the held command goes out at its start as an RC_CHANNELS_OVERRIDE of the
+//! throttle channel, and the DISTANCE_SENSOR (or RANGEFINDER) readings that
+//! arrive until its deadline come back. blimp-rl announces itself with a
+//! HEARTBEAT once a second as a companion computer and watches the
+//! vehicle's: without it for [`VEHICLE_TIMEOUT_S`], the override is
+//! released so the flight controller's own failsafe has the blimp.
+//! Everything dropped is counted in [`LinkHealth`]. The messages and
+//! parameters are in docs/mavlink.md.
+
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use blimp_core::{
+    Env, EnvError, EnvHealth, EnvSpec, GroundTruth, MotorCommand, Observation, RangeReading, Step,
+    TrueState,
+};
+use mavlink::dialects::ardupilotmega::{
+    MavAutopilot, MavMessage, MavModeFlag, MavSensorOrientation, MavSeverity, MavState, MavType,
+    DISTANCE_SENSOR_DATA, HEARTBEAT_DATA, NAMED_VALUE_FLOAT_DATA, RC_CHANNELS_OVERRIDE_DATA,
+    STATUSTEXT_DATA,
+};
+use serde::{Deserialize, Serialize};
+
+use super::address::{MavAddress, MavOptions};
+use super::frames::{Frame, FrameReader, FrameWriter, SequenceGaps};
+use super::port::MavPort;
+use crate::auth::LinkKey;
+use crate::gondola::{speed_is_valid, LinkConfig, LinkHealth, SPEED_MAX, SPEED_MIN, TIMEOUT_MAX_S};
+
+/// Seconds between our HEARTBEATs: MAVLink's heartbeat microservice rate.
+pub const HEARTBEAT_PERIOD_S: f64 = 1.0;
+/// Flight seconds without the vehicle's HEARTBEAT after which it counts as
+/// gone and the override is released: three missed heartbeats, the usual
+/// MAVLink rule for a lost connection.
+pub const VEHICLE_TIMEOUT_S: f64 = 3.0;
+/// A release (and the STATUSTEXT saying so) goes out this many times when
+/// blimp-rl stops: over UDP one datagram may be lost.
+const RELEASE_REPEATS: usize = 3;
+/// ArduPilot Blimp's MANUAL mode number (Blimp/mode.h, `Mode::Number`):
+/// the one mode in which the throttle stick is a thrust.
+pub const ARDUPILOT_BLIMP_MANUAL: u32 = 1;
+/// Ground station reports queued at most (a stalled link must not grow it).
+const GROUND_QUEUE: usize = 64;
+/// STATUSTEXT carries 50 characters; a longer event is sent in up to this
+/// many pieces.
+const STATUSTEXT_PIECES: usize = 3;
+const STATUSTEXT_CHARS: usize = 50;
+
+/// How serious a ground-station text is (MAVLink's MAV_SEVERITY, in part).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Severity {
+    /// A state change worth attention (failsafe).
+    Warning,
+    /// Normal but significant (resume, checkpoint).
+    Notice,
+    /// Information.
+    Info,
+}
+
+#[derive(Debug, Clone)]
+enum Report {
+    Value(&'static str, f32),
+    Text(Severity, String),
+}
+
+/// What the learner tells the ground station, queued here by an observer
+/// and sent by the link at its next tick: NAMED_VALUE_FLOAT values and
+/// STATUSTEXT events, so MAVProxy shows what the learner is doing.
+#[derive(Debug, Clone, Default)]
+pub struct GroundStation {
+    queue: Arc<Mutex<VecDeque<Report>>>,
+}
+
+impl GroundStation {
+    fn push(&self, report: Report) {
+        // A poisoned lock means a panicking observer: reports are lost, the
+        // flight is not.
+        if let Ok(mut queue) = self.queue.lock() {
+            if queue.len() >= GROUND_QUEUE {
+                queue.pop_front();
+            }
+            queue.push_back(report);
+        }
+    }
+
+    /// A named value (NAMED_VALUE_FLOAT; the name is cut to 10 bytes).
+    pub fn value(&self, name: &'static str, value: f64) {
+        self.push(Report::Value(name, value as f32));
+    }
+
+    /// An event (STATUSTEXT).
+    pub fn text(&self, severity: Severity, text: impl Into<String>) {
+        self.push(Report::Text(severity, text.into()));
+    }
+
+    fn take(&self) -> Vec<Report> {
+        self.queue
+            .lock()
+            .map(|mut q| q.drain(..).collect())
+            .unwrap_or_default()
+    }
+}
+
+/// The vehicle as its HEARTBEAT describes it.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct VehicleStatus {
+    /// Its system id.
+    pub system_id: u8,
+    /// Its autopilot's component id.
+    pub component_id: u8,
+    /// MAV_TYPE, by name.
+    pub kind: String,
+    /// MAV_AUTOPILOT, by name.
+    pub autopilot: String,
+    /// The autopilot's own mode number.
+    pub custom_mode: u32,
+    /// The mode by name where known (ArduPilot Blimp), else its number.
+    pub mode: String,
+    /// Whether it says its motors are armed.
+    pub armed: bool,
+    /// MAV_STATE, by name.
+    pub system_status: String,
+    /// Whether it says it is in a failsafe (MAV_STATE_CRITICAL or EMERGENCY).
+    pub failsafe: bool,
+    /// HEARTBEATs heard from it.
+    pub heartbeats: u64,
+}
+
+fn is_ardupilot_blimp(h: &HEARTBEAT_DATA) -> bool {
+    h.autopilot == MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA && h.mavtype == MavType::MAV_TYPE_AIRSHIP
+}
+
+/// Blimp's mode names (Blimp/mode.h).
+fn mode_name(h: &HEARTBEAT_DATA) -> String {
+    if is_ardupilot_blimp(h) {
+        match h.custom_mode {
+            0 => return "LAND".into(),
+            1 => return "MANUAL".into(),
+            2 => return "VELOCITY".into(),
+            3 => return "LOITER".into(),
+            4 => return "RTL".into(),
+            _ => {}
+        }
+    }
+    format!("custom mode {}", h.custom_mode)
+}
+
+impl VehicleStatus {
+    fn update(&mut self, h: &HEARTBEAT_DATA) {
+        self.kind = format!("{:?}", h.mavtype);
+        self.autopilot = format!("{:?}", h.autopilot);
+        self.custom_mode = h.custom_mode;
+        self.mode = mode_name(h);
+        self.armed = h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+        self.system_status = format!("{:?}", h.system_status);
+        self.failsafe = matches!(
+            h.system_status,
+            MavState::MAV_STATE_CRITICAL | MavState::MAV_STATE_EMERGENCY
+        );
+        self.heartbeats = self.heartbeats.saturating_add(1);
+    }
+
+    /// Why the vehicle cannot be flown by the override now, if it cannot.
+    fn not_flyable(&self, ardupilot_blimp: bool) -> Option<String> {
+        if !self.armed {
+            Some("the vehicle is disarmed".into())
+        } else if self.failsafe {
+            Some(format!("the vehicle reports {}", self.system_status))
+        } else if ardupilot_blimp && self.custom_mode != ARDUPILOT_BLIMP_MANUAL {
+            Some(format!(
+                "the vehicle is in {}, not MANUAL: the throttle stick is not a thrust there",
+                self.mode
+            ))
+        } else {
+            None
+        }
+    }
+}
+
+/// A HEARTBEAT of a flight controller (not a ground station, a companion
+/// or another component): MAVLink marks the others MAV_AUTOPILOT_INVALID.
+fn is_autopilot(h: &HEARTBEAT_DATA) -> bool {
+    h.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID
+        && !matches!(
+            h.mavtype,
+            MavType::MAV_TYPE_GCS | MavType::MAV_TYPE_ONBOARD_CONTROLLER
+        )
+}
+
+/// The MAVLink vehicle as an [`Env`].
+pub struct MavlinkEnv {
+    port: Box<dyn MavPort>,
+    reader: FrameReader,
+    writer: FrameWriter,
+    options: MavOptions,
+    config: LinkConfig,
+    signed: bool,
+    stop: Arc<AtomicBool>,
+    ground: GroundStation,
+    /// The vehicle's system and autopilot component, once heard.
+    vehicle: Option<(u8, u8)>,
+    ardupilot_blimp: bool,
+    status: VehicleStatus,
+    vehicle_sequence: SequenceGaps,
+    last_vehicle_heartbeat_s: f64,
+    last_heartbeat_sent_s: f64,
+    /// Whether our override is in force (sent since the last release).
+    overriding: bool,
+    /// DISTANCE_SENSOR seen: ArduPilot sends RANGEFINDER too, which is
+    /// then ignored (the same reading twice would count double).
+    distance_sensor_seen: bool,
+    tick_s: f64,
+    started: Option<Instant>,
+    tick: u64,
+    /// Flight time minus vehicle boot time, from the first timed reading.
+    clock_offset_s: Option<f64>,
+    last_boot_ms: Option<u32>,
+    last_reading_t_s: f64,
+    last_reading_heard_s: f64,
+    /// Why the vehicle could not be flown at the last tick (said once).
+    not_flyable: Option<String>,
+    health: LinkHealth,
+    frames: Vec<Frame>,
+}
+
+impl MavlinkEnv {
+    /// A vehicle on `port` as `address` describes; frames are signed with
+    /// `key` and only signed ones accepted, or (`None`: `--insecure`)
+    /// neither. `stop` ends the flight at the next tick.
+    pub fn new(
+        port: Box<dyn MavPort>,
+        address: &MavAddress,
+        config: LinkConfig,
+        key: Option<LinkKey>,
+        stop: Arc<AtomicBool>,
+    ) -> Result<MavlinkEnv, EnvError> {
+        if !speed_is_valid(config.speed) {
+            return Err(EnvError::Invalid(format!(
+                "link speed {} must be in [{SPEED_MIN}, {SPEED_MAX}] times real time",
+                config.speed
+            )));
+        }
+        if !(config.link_timeout_s > 0.0 && config.link_timeout_s <= TIMEOUT_MAX_S) {
+            return Err(EnvError::Invalid(format!(
+                "link_timeout_s {} must be in (0, {TIMEOUT_MAX_S}] seconds",
+                config.link_timeout_s
+            )));
+        }
+        let secret = key.as_ref().map(LinkKey::mavlink_secret);
+        let options = address.options.clone();
+        let mut health = LinkHealth::default();
+        health.gondola.sensor_rate_hz = options.sensor_rate_hz;
+        Ok(MavlinkEnv {
+            port,
+            reader: FrameReader::new(secret),
+            writer: FrameWriter::new(options.system_id, options.component_id, secret),
+            tick_s: 1.0 / options.sensor_rate_hz,
+            options,
+            config,
+            signed: secret.is_some(),
+            stop,
+            ground: GroundStation::default(),
+            vehicle: None,
+            ardupilot_blimp: false,
+            status: VehicleStatus::default(),
+            vehicle_sequence: SequenceGaps::default(),
+            last_vehicle_heartbeat_s: 0.0,
+            last_heartbeat_sent_s: f64::NEG_INFINITY,
+            overriding: false,
+            distance_sensor_seen: false,
+            started: None,
+            tick: 0,
+            clock_offset_s: None,
+            last_boot_ms: None,
+            last_reading_t_s: 0.0,
+            last_reading_heard_s: 0.0,
+            not_flyable: None,
+            health,
+            frames: Vec::new(),
+        })
+    }
+
+    /// Where the learner's reports for the ground station go.
+    pub fn ground_station(&self) -> GroundStation {
+        self.ground.clone()
+    }
+
+    /// The link's health in full.
+    pub fn link_health(&self) -> &LinkHealth {
+        &self.health
+    }
+
+    fn send(&mut self, message: &MavMessage) -> Result<(), EnvError> {
+        let frame = self.writer.encode(message);
+        self.port.send(&frame).map_err(EnvError::LinkIo)?;
+        self.health.sent = self.health.sent.saturating_add(1);
+        Ok(())
+    }
+
+    fn heartbeat(&mut self) -> Result<(), EnvError> {
+        self.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+            base_mode: MavModeFlag::empty(),
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        }))
+    }
+
+    /// The override of the throttle channel at `pwm` (0: released to the
+    /// RC radio); the other channels are left alone (UINT16_MAX).
+    fn override_throttle(&mut self, pwm: u16) -> Result<(), EnvError> {
+        let (target_system, target_component) = self.vehicle.unwrap_or((0, 0));
+        let mut channels = [u16::MAX; 8];
+        channels[usize::from(self.options.throttle_channel - 1)] = pwm;
+        self.send(&MavMessage::RC_CHANNELS_OVERRIDE(RC_CHANNELS_OVERRIDE_DATA {
+            chan1_raw: channels[0],
+            chan2_raw: channels[1],
+            chan3_raw: channels[2],
+            chan4_raw: channels[3],
+            chan5_raw: channels[4],
+            chan6_raw: channels[5],
+            chan7_raw: channels[6],
+            chan8_raw: channels[7],
+            target_system,
+            target_component,
+        }))
+    }
+
+    fn status_text(&mut self, severity: Severity, text: &str) -> Result<(), EnvError> {
+        let severity = match severity {
+            Severity::Warning => MavSeverity::MAV_SEVERITY_WARNING,
+            Severity::Notice => MavSeverity::MAV_SEVERITY_NOTICE,
+            Severity::Info => MavSeverity::MAV_SEVERITY_INFO,
+        };
+        let chars: Vec<char> = text.chars().collect();
+        for piece in chars.chunks(STATUSTEXT_CHARS).take(STATUSTEXT_PIECES) {
+            let mut piece: String = piece.iter().collect();
+            // At most 50 bytes: a multi-byte character is cut whole.
+            while piece.len() > STATUSTEXT_CHARS {
+                piece.pop();
+            }
+            self.send(&MavMessage::STATUSTEXT(STATUSTEXT_DATA {
+                severity,
+                text: piece.as_str().into(),
+            }))?;
+        }
+        Ok(())
+    }
+
+    fn send_reports(&mut self) -> Result<(), EnvError> {
+        let boot_ms = self.flight_ms();
+        for report in self.ground.take() {
+            match report {
+                Report::Value(name, value) => {
+                    self.send(&MavMessage::NAMED_VALUE_FLOAT(NAMED_VALUE_FLOAT_DATA {
+                        time_boot_ms: boot_ms,
+                        value,
+                        name: name.into(),
+                    }))?;
+                }
+                Report::Text(severity, text) => self.status_text(severity, &text)?,
+            }
+        }
+        Ok(())
+    }
+
+    fn flight_ms(&self) -> u32 {
+        (self.tick as f64 * self.tick_s * 1000.0).round() as u32
+    }
+
+    /// Release the override and say so, now: when blimp-rl stops (the
+    /// flight's end, a signal, an error) the flight controller's own RC
+    /// input and failsafe take the blimp back at once instead of after its
+    /// override timeout.
+    pub fn release(&mut self, why: &str) -> Result<(), EnvError> {
+        for _ in 0..RELEASE_REPEATS {
+            self.override_throttle(0)?;
+        }
+        self.overriding = false;
+        let text = format!("blimp-rl {why}: RC override released");
+        self.status_text(Severity::Warning, &text)
+    }
+
+    /// Take in what arrived; readings go to `readings`.
+    fn absorb(&mut self, now_s: f64, readings: &mut Vec<RangeReading>) {
+        let frames = std::mem::take(&mut self.frames);
+        for frame in &frames {
+            let system = frame.header.system_id as u8;
+            let component = frame.header.component_id;
+            if (system, component) == (self.options.system_id, self.options.component_id) {
+                // Our own frames, echoed by a router or a broadcast.
+                continue;
+            }
+            let Some((vehicle_system, vehicle_component)) = self.vehicle else {
+                continue;
+            };
+            if system != vehicle_system {
+                self.reader.count_other_system();
+                continue;
+            }
+            if component == vehicle_component {
+                let lost = self.vehicle_sequence.skipped(frame.header.sequence);
+                self.reader.count_lost(lost);
+            }
+            match &frame.message {
+                MavMessage::HEARTBEAT(h) if component == vehicle_component => {
+                    self.status.update(h);
+                    self.ardupilot_blimp = is_ardupilot_blimp(h);
+                    self.last_vehicle_heartbeat_s = now_s;
+                }
+                MavMessage::DISTANCE_SENSOR(d)
+                    if d.orientation == MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270 =>
+                {
+                    self.distance_sensor_seen = true;
+                    let t_s = self.stamp(d, now_s);
+                    readings.push(RangeReading {
+                        t_s,
+                        range_m: range_of(d),
+                    });
+                    self.last_reading_heard_s = now_s;
+                }
+                MavMessage::RANGEFINDER(r) if !self.distance_sensor_seen => {
+                    let t_s = now_s.max(self.last_reading_t_s);
+                    self.last_reading_t_s = t_s;
+                    let distance = f64::from(r.distance);
+                    readings.push(RangeReading {
+                        t_s,
+                        range_m: (distance.is_finite() && distance > 0.0).then_some(distance),
+                    });
+                    self.last_reading_heard_s = now_s;
+                }
+                _ => {}
+            }
+        }
+        self.frames = frames;
+        self.frames.clear();
+    }
+
+    /// A DISTANCE_SENSOR reading's time on the flight clock, by the
+    /// vehicle's boot clock: kept in order and never in the future (the
+    /// filter needs both); a boot clock that went back (a reboot) starts
+    /// the mapping anew.
+    fn stamp(&mut self, d: &DISTANCE_SENSOR_DATA, now_s: f64) -> f64 {
+        if self
+            .last_boot_ms
+            .is_some_and(|last| d.time_boot_ms.saturating_add(1000) < last)
+        {
+            self.clock_offset_s = None;
+        }
+        self.last_boot_ms = Some(d.time_boot_ms);
+        let vehicle_s = f64::from(d.time_boot_ms) / 1000.0;
+        let offset = *self.clock_offset_s.get_or_insert(now_s - vehicle_s);
+        let t_s = (vehicle_s + offset).clamp(self.last_reading_t_s, now_s);
+        self.last_reading_t_s = t_s;
+        t_s
+    }
+
+    fn receive_until(&mut self, deadline: Instant, now_s: f64, readings: &mut Vec<RangeReading>) -> Result<(), EnvError> {
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Ok(());
+            }
+            let mut frames = std::mem::take(&mut self.frames);
+            self.port
+                .receive(left, &mut self.reader, &mut frames)
+                .map_err(EnvError::LinkIo)?;
+            self.frames = frames;
+            self.absorb(now_s, readings);
+        }
+    }
+
+    fn refresh_counters(&mut self) {
+        let c = self.reader.counters();
+        let counters = &mut self.health.counters;
+        counters.accepted = c.accepted;
+        counters.malformed = c.malformed.saturating_add(c.unknown_messages);
+        counters.checksum_failures = c.checksum_failures;
+        counters.lost = c.lost;
+        counters.unauthenticated = c.unsigned.saturating_add(c.bad_signatures);
+        self.health.mavlink = Some(c);
+        self.health.vehicle = self.vehicle.map(|_| self.status.clone());
+        self.health.gondola.gondola_failsafe = self.status.failsafe;
+    }
+
+    /// Accept the first flight controller's HEARTBEAT (of the configured
+    /// system, if one is).
+    fn vehicle_heard(&mut self) -> bool {
+        let frames = std::mem::take(&mut self.frames);
+        for frame in &frames {
+            let MavMessage::HEARTBEAT(h) = &frame.message else {
+                continue;
+            };
+            let system = frame.header.system_id as u8;
+            let ours = (system, frame.header.component_id)
+                == (self.options.system_id, self.options.component_id);
+            if ours
+                || !is_autopilot(h)
+                || self.options.target_system.is_some_and(|t| t != system)
+            {
+                continue;
+            }
+            self.vehicle = Some((system, frame.header.component_id));
+            self.status = VehicleStatus {
+                system_id: system,
+                component_id: frame.header.component_id,
+                ..VehicleStatus::default()
+            };
+            self.status.update(h);
+            self.ardupilot_blimp = is_ardupilot_blimp(h);
+            self.vehicle_sequence.skipped(frame.header.sequence);
+            break;
+        }
+        self.frames = frames;
+        self.frames.clear();
+        self.vehicle.is_some()
+    }
+}
+
+/// A DISTANCE_SENSOR's range in metres, or `None` (no echo) when it says
+/// the reading is outside the sensor's own limits (ArduPilot sends
+/// max_distance + 1 then) or unknown (UINT16_MAX).
+fn range_of(d: &DISTANCE_SENSOR_DATA) -> Option<f64> {
+    let cm = d.current_distance;
+    (cm != u16::MAX && cm >= d.min_distance && cm <= d.max_distance && cm > 0)
+        .then(|| f64::from(cm) / 100.0)
+}
+
+impl Env for MavlinkEnv {
+    fn health(&self) -> Option<EnvHealth> {
+        Some(self.health.as_env_health())
+    }
+
+    fn spec(&self) -> EnvSpec {
+        EnvSpec {
+            tick_s: self.tick_s,
+            sensor_period_s: self.tick_s,
+            floor_m: 0.0,
+            max_height_m: self.config.max_height_m,
+        }
+    }
+
+    /// Wait for the vehicle's HEARTBEAT, announcing ourselves once a second
+    /// (of flight time), then start the flight clock. The seed is unused.
+    fn reset(&mut self, _seed: u64) -> Result<Observation, EnvError> {
+        let begun = Instant::now();
+        let deadline = begun + Duration::from_secs_f64(self.config.handshake_timeout_s.max(0.1));
+        let period = Duration::from_secs_f64(HEARTBEAT_PERIOD_S / self.config.speed);
+        self.vehicle = None;
+        loop {
+            self.heartbeat()?;
+            let next = (Instant::now() + period).min(deadline);
+            while Instant::now() < next {
+                let left = next.saturating_duration_since(Instant::now());
+                let mut frames = std::mem::take(&mut self.frames);
+                self.port
+                    .receive(left, &mut self.reader, &mut frames)
+                    .map_err(EnvError::LinkIo)?;
+                self.frames = frames;
+                if self.vehicle_heard() {
+                    self.started = Some(Instant::now());
+                    self.tick = 0;
+                    self.clock_offset_s = None;
+                    self.last_boot_ms = None;
+                    self.last_reading_t_s = 0.0;
+                    self.last_reading_heard_s = 0.0;
+                    self.last_vehicle_heartbeat_s = 0.0;
+                    self.last_heartbeat_sent_s = 0.0;
+                    self.health.up = true;
+                    self.refresh_counters();
+                    let hello = format!(
+                        "blimp-rl connected to {} {}",
+                        self.status.kind.trim_start_matches("MAV_TYPE_"),
+                        self.status.system_id
+                    );
+                    self.status_text(Severity::Info, &hello)?;
+                    return Ok(Observation::default());
+                }
+            }
+            if Instant::now() >= deadline {
+                self.refresh_counters();
+                let c = self.reader.counters();
+                let why = if c.unsigned > 0 && self.signed {
+                    format!(" {} unsigned frame(s) arrived and were dropped: is signing set up on the vehicle with this key (docs/mavlink.md)?", c.unsigned)
+                } else if c.bad_signatures > 0 {
+                    format!(" {} frame(s) were signed with another key.", c.bad_signatures)
+                } else if c.accepted > 0 {
+                    format!(
+                        " {} frame(s) arrived, none a flight controller's HEARTBEAT{}.",
+                        c.accepted,
+                        self.options
+                            .target_system
+                            .map_or(String::new(), |t| format!(" of system {t}"))
+                    )
+                } else {
+                    String::new()
+                };
+                return Err(EnvError::Link(format!(
+                    "no HEARTBEAT from a flight controller within {} s (is it powered, MAVLink on that port, the address right?).{why}",
+                    self.config.handshake_timeout_s
+                )));
+            }
+        }
+    }
+
+    fn step(&mut self, command: MotorCommand) -> Result<Step, EnvError> {
+        let started = self.started.ok_or(EnvError::NotReset)?;
+        self.tick += 1;
+        let now_s = self.tick as f64 * self.tick_s;
+        let deadline = started + Duration::from_secs_f64(now_s / self.config.speed);
+        let late = Instant::now() > deadline;
+        let vehicle_heard = now_s - self.last_vehicle_heartbeat_s <= VEHICLE_TIMEOUT_S;
+        if vehicle_heard {
+            let pwm = self.options.pwm_of(command.value());
+            self.override_throttle(pwm)?;
+            self.overriding = true;
+        } else if self.overriding {
+            // The vehicle is gone: whatever comes back first must be its
+            // own RC input and failsafe, not our last command.
+            self.override_throttle(0)?;
+            self.overriding = false;
+        }
+        if now_s - self.last_heartbeat_sent_s >= HEARTBEAT_PERIOD_S - 1e-9 {
+            self.heartbeat()?;
+            self.last_heartbeat_sent_s = now_s;
+        }
+        self.send_reports()?;
+        let mut readings = Vec::new();
+        self.receive_until(deadline, now_s, &mut readings)?;
+        let hearing = now_s - self.last_reading_heard_s <= self.config.link_timeout_s;
+        let vehicle_heard = now_s - self.last_vehicle_heartbeat_s <= VEHICLE_TIMEOUT_S;
+        let not_flyable = if !vehicle_heard {
+            Some(format!("no HEARTBEAT from the vehicle for {VEHICLE_TIMEOUT_S} s"))
+        } else {
+            self.status.not_flyable(self.ardupilot_blimp)
+        };
+        if not_flyable != self.not_flyable {
+            if let Some(why) = &not_flyable {
+                let text = format!("blimp-rl paused: {why}");
+                self.status_text(Severity::Warning, &text)?;
+            }
+            self.not_flyable = not_flyable;
+        }
+        let up = hearing && self.not_flyable.is_none();
+        let tick_s = self.tick_s;
+        let h = &mut self.health;
+        if h.up && !up {
+            h.outages = h.outages.saturating_add(1);
+        }
+        if !up {
+            h.seconds_lost += tick_s;
+        }
+        h.up = up;
+        h.readings = h.readings.saturating_add(readings.len() as u64);
+        h.deadline_misses = h.deadline_misses.saturating_add(u64::from(late));
+        self.refresh_counters();
+        Ok(Step {
+            observation: Observation { readings },
+            terminated: false,
+            truncated: self.stop.load(Ordering::Relaxed),
+        })
+    }
+}
+
+impl GroundTruth for MavlinkEnv {
+    /// A real vehicle does not know its true state.
+    fn true_state(&self) -> Option<TrueState> {
+        None
+    }
+}
