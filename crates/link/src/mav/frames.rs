@@ -133,20 +133,23 @@ impl FrameReader {
     /// Bytes of a stream (a serial line): frames may continue in the next call.
     pub fn push(&mut self, bytes: &[u8], out: &mut Vec<Frame>) {
         self.pending.extend_from_slice(bytes);
-        self.scan(out);
+        self.scan(out, false);
     }
 
     /// One datagram: frames never span datagrams, so a frame it leaves
-    /// unfinished is malformed.
+    /// unfinished is malformed, and the bytes after its start byte are
+    /// searched again (a noise byte that looked like a start must not hide
+    /// the frames behind it).
     pub fn push_datagram(&mut self, datagram: &[u8], out: &mut Vec<Frame>) {
-        self.push(datagram, out);
-        if !self.pending.is_empty() {
-            self.counters.malformed = self.counters.malformed.saturating_add(1);
-            self.pending.clear();
-        }
+        self.pending.clear();
+        self.pending.extend_from_slice(datagram);
+        self.scan(out, true);
+        self.pending.clear();
     }
 
-    fn scan(&mut self, out: &mut Vec<Frame>) {
+    /// Take every frame out of `pending`; at the end of a datagram
+    /// (`whole`) nothing can complete later.
+    fn scan(&mut self, out: &mut Vec<Frame>, whole: bool) {
         let mut at = 0;
         while at < self.pending.len() {
             let rest = &self.pending[at..];
@@ -161,13 +164,16 @@ impl FrameReader {
             self.counters.junk_bytes = self.counters.junk_bytes.saturating_add(start as u64);
             at += start;
             let rest = &self.pending[at..];
-            let Some(length) = frame_length(rest) else {
-                // Not enough bytes yet to know the frame's length.
-                break;
+            let length = frame_length(rest).filter(|length| rest.len() >= *length);
+            let Some(length) = length else {
+                if !whole {
+                    // The frame may complete with the next bytes.
+                    break;
+                }
+                self.counters.malformed = self.counters.malformed.saturating_add(1);
+                at += 1;
+                continue;
             };
-            if rest.len() < length {
-                break;
-            }
             match check(&rest[..length], self.signing.as_ref()) {
                 Ok(frame) => {
                     self.counters.accepted = self.counters.accepted.saturating_add(1);

@@ -17,3 +17,7 @@ pub use address::{MavAddress, MavCarrier, MavOptions};
 pub use frames::{FrameCounters, FrameReader, FrameWriter};
 pub use server::serve_mavlink;
 pub use vehicle::{GroundStation, MavlinkEnv, Severity, VehicleStatus};
+
+/// The MAVLink messages and enums this link speaks (ArduPilot's dialect,
+/// which includes `common`), for tools and tests that build their own.
+pub use mavlink::dialects::ardupilotmega as dialect;

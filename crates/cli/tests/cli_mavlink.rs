@@ -1,0 +1,264 @@
+//! `blimp sim-server --protocol mavlink` and `blimp fly --link mavlink+...`
+//! end to end over UDP on 127.0.0.1 at 20x real time: a whole learning
+//! flight with signing on while strangers send to the vehicle, the override
+//! released when fly stops, and the errors a user meets first.
+
+mod common;
+
+use std::net::UdpSocket;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use blimp_link::mav::dialect::{MavMessage, RC_CHANNELS_OVERRIDE_DATA};
+use blimp_link::mav::FrameWriter;
+use common::{blimp, fresh_dir, write_key};
+
+const SPEED: &str = "20";
+
+fn free_port() -> u16 {
+    UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .map(|a| a.port())
+        .expect("a free port")
+}
+
+fn vehicle(port: u16, truth: &Path, seconds: &str, key: &str, failsafe_timeout: &str) -> Child {
+    let child = Command::new(env!("CARGO_BIN_EXE_blimp"))
+        .args([
+            "sim-server",
+            "--protocol",
+            "mavlink",
+            "--listen",
+            &format!("127.0.0.1:{port}"),
+            "--speed",
+            SPEED,
+            "--seed",
+            "3",
+            "--seconds",
+            seconds,
+            "--truth",
+            truth.to_str().expect("utf-8"),
+            "--failsafe-timeout",
+            failsafe_timeout,
+            "--key-file",
+            key,
+            "--json",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("sim-server starts");
+    std::thread::sleep(Duration::from_millis(300));
+    child
+}
+
+fn json(bytes: &[u8]) -> serde_json::Value {
+    serde_json::from_slice(bytes).expect("json")
+}
+
+/// Rows of the server's truth log: (t_s, height_m, failsafe, collisions).
+fn truth(path: &Path) -> Vec<(f64, f64, bool, u64)> {
+    let mut reader = csv::Reader::from_path(path).expect("truth log");
+    reader
+        .records()
+        .map(|r| {
+            let r = r.expect("row");
+            let num = |i: usize| r[i].parse::<f64>().expect("number");
+            (num(0), num(1), &r[4] == "1", num(5) as u64)
+        })
+        .collect()
+}
+
+fn override_of(pwm: u16) -> MavMessage {
+    MavMessage::RC_CHANNELS_OVERRIDE(RC_CHANNELS_OVERRIDE_DATA {
+        chan1_raw: u16::MAX,
+        chan2_raw: u16::MAX,
+        chan3_raw: pwm,
+        chan4_raw: u16::MAX,
+        chan5_raw: u16::MAX,
+        chan6_raw: u16::MAX,
+        chan7_raw: u16::MAX,
+        chan8_raw: u16::MAX,
+        target_system: 1,
+        target_component: 1,
+    })
+}
+
+/// Strangers at the vehicle every 20 ms of wall time until `stop`: an
+/// unsigned override, one signed with another key, one signed with the
+/// right key from another system id (a second ground station), and noise.
+/// Returns how many rounds were sent.
+fn strangers(port: u16, key_hex: String, stop: Arc<AtomicBool>) -> Arc<AtomicU64> {
+    let rounds = Arc::new(AtomicU64::new(0));
+    let counted = Arc::clone(&rounds);
+    std::thread::spawn(move || {
+        let socket = UdpSocket::bind("127.0.0.1:0").expect("bind");
+        let mut unsigned = FrameWriter::new(255, 190, None);
+        let mut wrong_key = FrameWriter::new(255, 190, Some([0x5a; 32]));
+        let key: [u8; 32] = hex_key(&key_hex);
+        let mut other_system = FrameWriter::new(42, 190, Some(key));
+        while !stop.load(Ordering::Relaxed) {
+            for frame in [
+                unsigned.encode(&override_of(1100)),
+                wrong_key.encode(&override_of(1100)),
+                other_system.encode(&override_of(1100)),
+                b"\xfd\x09garbage that is not a frame".to_vec(),
+            ] {
+                let _ = socket.send_to(&frame, ("127.0.0.1", port));
+            }
+            counted.fetch_add(1, Ordering::Relaxed);
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    });
+    rounds
+}
+
+fn hex_key(text: &str) -> [u8; 32] {
+    let text = text.trim();
+    let mut key = [0u8; 32];
+    for (i, byte) in key.iter_mut().enumerate() {
+        *byte = u8::from_str_radix(&text[2 * i..2 * i + 2], 16).expect("hex");
+    }
+    key
+}
+
+#[test]
+fn a_mavlink_vehicle_is_flown_and_learns_while_strangers_are_dropped() {
+    let dir = fresh_dir("mavlink-flight");
+    let key = write_key(&dir);
+    let port = free_port();
+    let truth_path = dir.join("truth.csv");
+    // 300 s of learning and a 60 s hold at 20x (18 s of wall time); the
+    // vehicle runs 20 s longer. Its override timeout is 30 s, so only
+    // fly's release can put it in failsafe before it stops.
+    let server = vehicle(port, &truth_path, "380", &key, "30");
+    let stop = Arc::new(AtomicBool::new(false));
+    let rounds = strangers(
+        port,
+        std::fs::read_to_string(&key).expect("key"),
+        Arc::clone(&stop),
+    );
+    let out = dir.join("run");
+    let link = format!("mavlink+udp://127.0.0.1:{port}");
+    let o = blimp(&[
+        "fly",
+        "--link",
+        &link,
+        "--speed",
+        SPEED,
+        "--quiet",
+        "--cache",
+        dir.join("cache").to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+        "--key-file",
+        &key,
+        "--seconds",
+        "300",
+        "--hold-seconds",
+        "60",
+        // As over the text protocol: 5 flight seconds (250 ms of wall
+        // time) so a busy test machine does not fake an outage.
+        "--link-timeout",
+        "5",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let server = server.wait_with_output().expect("the server ends");
+    stop.store(true, Ordering::Relaxed);
+    let report = json(&server.stdout);
+    let summary = json(&std::fs::read(out.join("summary.json")).expect("summary"));
+    // What the text protocol's flight must deliver (cli_link.rs), the same bounds.
+    let health = &summary["link_health"];
+    assert!(
+        health["outages"].as_u64().unwrap_or(u64::MAX) <= 1
+            && health["seconds_lost"].as_f64().unwrap_or(f64::MAX) < 10.0,
+        "{summary}"
+    );
+    assert!(summary["samples"].as_u64().unwrap_or(0) > 200, "{summary}");
+    assert!(health["readings"].as_u64().unwrap_or(0) > 3000, "{summary}");
+    assert_eq!(health["vehicle"]["mode"], "MANUAL", "{summary}");
+    assert_eq!(health["mavlink"]["unsigned"], 0, "{summary}");
+    for file in [
+        "model.json",
+        "checkpoint.json",
+        "trace.csv",
+        "readings.csv",
+        "policy.png",
+        "altitude.png",
+    ] {
+        assert!(out.join(file).exists(), "{file}");
+    }
+    let rows = truth(&truth_path);
+    let end = rows.iter().rposition(|r| !r.2).expect("commanded rows");
+    let commanded = rows[..=end].iter().filter(|r| !r.2).count();
+    assert!(
+        commanded as f64 >= 0.95 * (end + 1) as f64,
+        "only {commanded} of {} ticks commanded",
+        end + 1
+    );
+    let t_end = rows[end].0;
+    assert!(
+        (355.0..375.0).contains(&t_end),
+        "the override was released at {t_end} s, not when fly stopped (360 s): without the release the 30 s timeout would have held it to the end"
+    );
+    let hold: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.0 > t_end - 60.0 && r.0 <= t_end)
+        .map(|r| (r.1 - 2.0).powi(2))
+        .collect();
+    let rms = (hold.iter().sum::<f64>() / hold.len() as f64).sqrt();
+    let collisions = rows[end].3;
+    eprintln!("mavlink flight: hold RMS {rms:.3} m (true), {collisions} contacts");
+    assert!(rms < 1.25, "hold RMS {rms} m (true, from the server)");
+    assert_eq!(collisions, 0, "contacts in the server's truth log");
+    // The strangers: every kind counted and dropped, none obeyed (the
+    // vehicle applied fly's overrides only: one per tick at most).
+    let sent = rounds.load(Ordering::Relaxed);
+    let frames = &report["mavlink"];
+    assert!(sent > 100, "{sent} stranger rounds");
+    let at_least = |name: &str| frames[name].as_u64().unwrap_or(0) as f64 >= 0.5 * sent as f64;
+    for name in ["unsigned", "bad_signatures", "other_systems", "malformed"] {
+        assert!(at_least(name), "{name}: {frames} after {sent} rounds");
+    }
+    assert!(
+        report["commands"].as_u64().unwrap_or(u64::MAX) <= 3601,
+        "{report}"
+    );
+}
+
+#[test]
+fn no_vehicle_is_a_clear_error_and_a_bad_address_names_itself() {
+    let dir = fresh_dir("mavlink-none");
+    let key = write_key(&dir);
+    let port = free_port();
+    let link = format!("mavlink+udp://127.0.0.1:{port}");
+    let o = blimp(&[
+        "fly",
+        "--link",
+        &link,
+        "--quiet",
+        "--key-file",
+        &key,
+        "--out",
+        dir.join("run").to_str().expect("utf-8"),
+    ]);
+    assert!(!o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("no HEARTBEAT from a flight controller"), "{stderr}");
+    let o = blimp(&[
+        "fly",
+        "--link",
+        "mavlink+udp://127.0.0.1:1?channel=12",
+        "--key-file",
+        &key,
+    ]);
+    assert!(!o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("channel `12` must be an RC channel 1-8"),
+        "{stderr}"
+    );
+}
