@@ -247,7 +247,10 @@ fn no_vehicle_is_a_clear_error_and_a_bad_address_names_itself() {
     ]);
     assert!(!o.status.success());
     let stderr = String::from_utf8_lossy(&o.stderr);
-    assert!(stderr.contains("no HEARTBEAT from a flight controller"), "{stderr}");
+    assert!(
+        stderr.contains("no HEARTBEAT from a flight controller"),
+        "{stderr}"
+    );
     let o = blimp(&[
         "fly",
         "--link",

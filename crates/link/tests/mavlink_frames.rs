@@ -13,34 +13,43 @@ use proptest::prelude::*;
 
 fn message() -> impl Strategy<Value = MavMessage> {
     prop_oneof![
-        (any::<u32>(), any::<u16>(), any::<u16>(), any::<u16>(), any::<u8>()).prop_map(
-            |(time_boot_ms, min_distance, max_distance, current_distance, covariance)| {
-                MavMessage::DISTANCE_SENSOR(DISTANCE_SENSOR_DATA {
-                    time_boot_ms,
-                    min_distance,
-                    max_distance,
-                    current_distance,
-                    mavtype: MavDistanceSensor::MAV_DISTANCE_SENSOR_ULTRASOUND,
-                    id: 0,
-                    orientation: MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270,
-                    covariance,
+        (
+            any::<u32>(),
+            any::<u16>(),
+            any::<u16>(),
+            any::<u16>(),
+            any::<u8>()
+        )
+            .prop_map(
+                |(time_boot_ms, min_distance, max_distance, current_distance, covariance)| {
+                    MavMessage::DISTANCE_SENSOR(DISTANCE_SENSOR_DATA {
+                        time_boot_ms,
+                        min_distance,
+                        max_distance,
+                        current_distance,
+                        mavtype: MavDistanceSensor::MAV_DISTANCE_SENSOR_ULTRASOUND,
+                        id: 0,
+                        orientation: MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270,
+                        covariance,
+                    })
+                }
+            ),
+        (any::<[u16; 8]>(), any::<u8>(), any::<u8>()).prop_map(
+            |(c, target_system, target_component)| {
+                MavMessage::RC_CHANNELS_OVERRIDE(RC_CHANNELS_OVERRIDE_DATA {
+                    chan1_raw: c[0],
+                    chan2_raw: c[1],
+                    chan3_raw: c[2],
+                    chan4_raw: c[3],
+                    chan5_raw: c[4],
+                    chan6_raw: c[5],
+                    chan7_raw: c[6],
+                    chan8_raw: c[7],
+                    target_system,
+                    target_component,
                 })
             }
         ),
-        (any::<[u16; 8]>(), any::<u8>(), any::<u8>()).prop_map(|(c, target_system, target_component)| {
-            MavMessage::RC_CHANNELS_OVERRIDE(RC_CHANNELS_OVERRIDE_DATA {
-                chan1_raw: c[0],
-                chan2_raw: c[1],
-                chan3_raw: c[2],
-                chan4_raw: c[3],
-                chan5_raw: c[4],
-                chan6_raw: c[5],
-                chan7_raw: c[6],
-                chan8_raw: c[7],
-                target_system,
-                target_component,
-            })
-        }),
     ]
 }
 

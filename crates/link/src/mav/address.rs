@@ -155,8 +155,13 @@ impl std::str::FromStr for MavAddress {
                         Some(number(key, value, "in 1-255", |v| *v >= 1, &bad)?);
                 }
                 "channel" => {
-                    options.throttle_channel =
-                        number(key, value, "an RC channel 1-8", |v| (1..=8).contains(v), &bad)?;
+                    options.throttle_channel = number(
+                        key,
+                        value,
+                        "an RC channel 1-8",
+                        |v| (1..=8).contains(v),
+                        &bad,
+                    )?;
                 }
                 "rate" => {
                     options.sensor_rate_hz = number(
@@ -168,21 +173,31 @@ impl std::str::FromStr for MavAddress {
                     )?;
                 }
                 "trim" => {
-                    options.trim_us =
-                        number(key, value, "microseconds in 800-2200", |v| (800..=2200).contains(v), &bad)?;
+                    options.trim_us = number(
+                        key,
+                        value,
+                        "microseconds in 800-2200",
+                        |v| (800..=2200).contains(v),
+                        &bad,
+                    )?;
                 }
                 "range" => {
-                    options.half_range_us =
-                        number(key, value, "microseconds in 100-1000", |v| (100..=1000).contains(v), &bad)?;
+                    options.half_range_us = number(
+                        key,
+                        value,
+                        "microseconds in 100-1000",
+                        |v| (100..=1000).contains(v),
+                        &bad,
+                    )?;
                 }
                 "baud" if scheme == "serial" => {
                     baud = Some(number(key, value, "a positive integer", |v| *v > 0, &bad)?);
                 }
                 _ => {
                     return Err(bad(&format!(
-                        "unknown option `{key}` (sysid, compid, target, channel, rate, trim, range{})",
-                        if scheme == "serial" { ", baud" } else { "" }
-                    )))
+                    "unknown option `{key}` (sysid, compid, target, channel, rate, trim, range{})",
+                    if scheme == "serial" { ", baud" } else { "" }
+                )))
                 }
             }
         }

@@ -154,10 +154,8 @@ impl FrameReader {
         while at < self.pending.len() {
             let rest = &self.pending[at..];
             let Some(start) = rest.iter().position(|b| *b == STX_V1 || *b == STX_V2) else {
-                self.counters.junk_bytes = self
-                    .counters
-                    .junk_bytes
-                    .saturating_add(rest.len() as u64);
+                self.counters.junk_bytes =
+                    self.counters.junk_bytes.saturating_add(rest.len() as u64);
                 at = self.pending.len();
                 break;
             };
@@ -208,9 +206,9 @@ impl FrameReader {
 /// The whole length of the frame `bytes` starts (with its start byte), once
 /// enough of its header is there to tell.
 fn frame_length(bytes: &[u8]) -> Option<usize> {
-    match bytes.first()? {
-        &STX_V1 => Some(V1_HEADER + usize::from(*bytes.get(1)?) + CRC_BYTES),
-        &STX_V2 => {
+    match *bytes.first()? {
+        STX_V1 => Some(V1_HEADER + usize::from(*bytes.get(1)?) + CRC_BYTES),
+        STX_V2 => {
             let payload = usize::from(*bytes.get(1)?);
             let signed = bytes.get(2)? & IFLAG_SIGNED != 0;
             Some(V2_HEADER + payload + CRC_BYTES + if signed { SIGNATURE_BYTES } else { 0 })
@@ -335,7 +333,9 @@ impl SequenceGaps {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mavlink::dialects::ardupilotmega::{MavAutopilot, MavModeFlag, MavState, MavType, HEARTBEAT_DATA};
+    use mavlink::dialects::ardupilotmega::{
+        MavAutopilot, MavModeFlag, MavState, MavType, HEARTBEAT_DATA,
+    };
 
     fn heartbeat() -> MavMessage {
         MavMessage::HEARTBEAT(HEARTBEAT_DATA {

@@ -49,7 +49,8 @@ impl MavPort for UdpOut {
         reader: &mut FrameReader,
         out: &mut Vec<Frame>,
     ) -> std::io::Result<()> {
-        self.socket.set_read_timeout(Some(at_least_a_tick(timeout)))?;
+        self.socket
+            .set_read_timeout(Some(at_least_a_tick(timeout)))?;
         match self.socket.recv(&mut self.buffer) {
             Ok(n) => {
                 reader.push_datagram(&self.buffer[..n], out);
@@ -85,7 +86,8 @@ impl MavPort for UdpIn {
         reader: &mut FrameReader,
         out: &mut Vec<Frame>,
     ) -> std::io::Result<()> {
-        self.socket.set_read_timeout(Some(at_least_a_tick(timeout)))?;
+        self.socket
+            .set_read_timeout(Some(at_least_a_tick(timeout)))?;
         match self.socket.recv_from(&mut self.buffer) {
             Ok((n, from)) => {
                 let before = out.len();
@@ -184,4 +186,88 @@ pub fn from_serial_port(port: Box<dyn serialport::SerialPort>) -> Box<dyn MavPor
         port,
         buffer: vec![0; MAX_FRAME],
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mav::dialect::{MavMessage, RANGEFINDER_DATA};
+    use crate::mav::FrameWriter;
+
+    #[test]
+    fn serial_carries_frames_over_a_pty_pair() {
+        let (a, b) = serialport::TTYPort::pair().expect("a pty pair");
+        let mut left = from_serial_port(Box::new(a));
+        let mut right = from_serial_port(Box::new(b));
+        let mut writer = FrameWriter::new(1, 1, None);
+        for metres in [1.0, 2.0, 3.0] {
+            let frame = writer.encode(&MavMessage::RANGEFINDER(RANGEFINDER_DATA {
+                distance: metres,
+                voltage: 0.0,
+            }));
+            // Split mid-frame, as a serial line may deliver it.
+            left.send(&frame[..5]).expect("send");
+            left.send(&frame[5..]).expect("send");
+        }
+        let mut reader = FrameReader::new(None);
+        let mut frames = Vec::new();
+        for _ in 0..50 {
+            right
+                .receive(Duration::from_millis(20), &mut reader, &mut frames)
+                .expect("receive");
+            if frames.len() == 3 {
+                break;
+            }
+        }
+        let distances: Vec<f32> = frames
+            .iter()
+            .filter_map(|f| match &f.message {
+                MavMessage::RANGEFINDER(r) => Some(r.distance),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(distances, [1.0, 2.0, 3.0]);
+    }
+
+    #[test]
+    fn udp_in_answers_only_a_sender_whose_frames_passed() {
+        let free = UdpSocket::bind("127.0.0.1:0").expect("bind");
+        let listen = free.local_addr().expect("addr");
+        drop(free);
+        let mut port = open(&MavCarrier::UdpIn(listen)).expect("bind the freed port");
+        let stranger = UdpSocket::bind("127.0.0.1:0").expect("bind");
+        let vehicle = UdpSocket::bind("127.0.0.1:0").expect("bind");
+        for s in [&stranger, &vehicle] {
+            s.set_read_timeout(Some(Duration::from_millis(200)))
+                .expect("timeout");
+        }
+        let mut reader = FrameReader::new(None);
+        let mut frames = Vec::new();
+        let mut buf = [0u8; 512];
+        stranger.send_to(b"\xfd\x01noise", listen).expect("send");
+        port.receive(Duration::from_secs(1), &mut reader, &mut frames)
+            .expect("receive");
+        assert!(frames.is_empty());
+        port.send(b"to nobody yet").expect("send");
+        assert!(stranger.recv(&mut buf).is_err(), "noise earned no reply");
+        let frame =
+            FrameWriter::new(1, 1, None).encode(&MavMessage::RANGEFINDER(RANGEFINDER_DATA {
+                distance: 1.0,
+                voltage: 0.0,
+            }));
+        vehicle.send_to(&frame, listen).expect("send");
+        port.receive(Duration::from_secs(1), &mut reader, &mut frames)
+            .expect("receive");
+        assert_eq!(frames.len(), 1);
+        stranger.send_to(b"\xfd\x01noise", listen).expect("send");
+        port.receive(Duration::from_secs(1), &mut reader, &mut frames)
+            .expect("receive");
+        port.send(b"reply").expect("send");
+        assert_eq!(
+            vehicle.recv(&mut buf).ok(),
+            Some(5),
+            "the vehicle is answered"
+        );
+        assert!(stranger.recv(&mut buf).is_err());
+    }
 }

@@ -65,8 +65,12 @@ pub fn serve_mavlink(
 ) -> Result<ServerReport, ServerError> {
     options.validate()?;
     let socket = UdpSocket::bind(options.listen)?;
-    let min_cm = (config.sensor.min_range_m * 100.0).round().clamp(0.0, 65534.0) as u16;
-    let max_cm = (config.sensor.max_range_m * 100.0).round().clamp(1.0, 65533.0) as u16;
+    let min_cm = (config.sensor.min_range_m * 100.0)
+        .round()
+        .clamp(0.0, 65534.0) as u16;
+    let max_cm = (config.sensor.max_range_m * 100.0)
+        .round()
+        .clamp(1.0, 65533.0) as u16;
     let mut env = SimEnv::new(config)?;
     let spec = env.spec();
     env.reset(options.seed)?;
@@ -74,12 +78,18 @@ pub fn serve_mavlink(
         Some(path) => {
             // One write per line: a kill leaves whole lines.
             let mut file = std::io::LineWriter::new(std::fs::File::create(path)?);
-            writeln!(file, "t_s,height_m,velocity_mps,command,failsafe,collisions")?;
+            writeln!(
+                file,
+                "t_s,height_m,velocity_mps,command,failsafe,collisions"
+            )?;
             Some(file)
         }
         None => None,
     };
-    let secret = options.key.as_ref().map(crate::auth::LinkKey::mavlink_secret);
+    let secret = options
+        .key
+        .as_ref()
+        .map(crate::auth::LinkKey::mavlink_secret);
     let mut reader = FrameReader::new(secret);
     let mut writer = FrameWriter::new(VEHICLE_SYSTEM_ID, VEHICLE_COMPONENT_ID, secret);
     let pwm = MavOptions::default();
@@ -93,13 +103,14 @@ pub fn serve_mavlink(
     let mut buffer = vec![0u8; 2048];
     let mut frames: Vec<Frame> = Vec::new();
     let started = Instant::now();
-    let send = |socket: &UdpSocket, peer: Option<SocketAddr>, writer: &mut FrameWriter, m: &MavMessage| {
-        if let Some(to) = peer {
-            // A controller that went away makes sends fail: the vehicle
-            // carries on.
-            let _ = socket.send_to(&writer.encode(m), to);
-        }
-    };
+    let send =
+        |socket: &UdpSocket, peer: Option<SocketAddr>, writer: &mut FrameWriter, m: &MavMessage| {
+            if let Some(to) = peer {
+                // A controller that went away makes sends fail: the vehicle
+                // carries on.
+                let _ = socket.send_to(&writer.encode(m), to);
+            }
+        };
     let ticks_per_report = (REPORT_PERIOD_S / spec.tick_s).round().max(1.0) as u64;
     for tick in 1u64.. {
         let sim_s = tick as f64 * spec.tick_s;
@@ -178,9 +189,9 @@ pub fn serve_mavlink(
             announced = Some(state);
         }
         for reading in &step.observation.readings {
-            let current = reading
-                .range_m
-                .map_or(max_cm.saturating_add(1), |m| (m * 100.0).round().clamp(0.0, 65534.0) as u16);
+            let current = reading.range_m.map_or(max_cm.saturating_add(1), |m| {
+                (m * 100.0).round().clamp(0.0, 65534.0) as u16
+            });
             let message = MavMessage::DISTANCE_SENSOR(DISTANCE_SENSOR_DATA {
                 time_boot_ms: (reading.t_s * 1000.0).round() as u32,
                 min_distance: min_cm,

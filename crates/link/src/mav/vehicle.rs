@@ -135,7 +135,8 @@ pub struct VehicleStatus {
 }
 
 fn is_ardupilot_blimp(h: &HEARTBEAT_DATA) -> bool {
-    h.autopilot == MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA && h.mavtype == MavType::MAV_TYPE_AIRSHIP
+    h.autopilot == MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA
+        && h.mavtype == MavType::MAV_TYPE_AIRSHIP
 }
 
 /// Blimp's mode names (Blimp/mode.h).
@@ -159,7 +160,9 @@ impl VehicleStatus {
         self.autopilot = format!("{:?}", h.autopilot);
         self.custom_mode = h.custom_mode;
         self.mode = mode_name(h);
-        self.armed = h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+        self.armed = h
+            .base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
         self.system_status = format!("{:?}", h.system_status);
         self.failsafe = matches!(
             h.system_status,
@@ -322,18 +325,20 @@ impl MavlinkEnv {
         let (target_system, target_component) = self.vehicle.unwrap_or((0, 0));
         let mut channels = [u16::MAX; 8];
         channels[usize::from(self.options.throttle_channel - 1)] = pwm;
-        self.send(&MavMessage::RC_CHANNELS_OVERRIDE(RC_CHANNELS_OVERRIDE_DATA {
-            chan1_raw: channels[0],
-            chan2_raw: channels[1],
-            chan3_raw: channels[2],
-            chan4_raw: channels[3],
-            chan5_raw: channels[4],
-            chan6_raw: channels[5],
-            chan7_raw: channels[6],
-            chan8_raw: channels[7],
-            target_system,
-            target_component,
-        }))
+        self.send(&MavMessage::RC_CHANNELS_OVERRIDE(
+            RC_CHANNELS_OVERRIDE_DATA {
+                chan1_raw: channels[0],
+                chan2_raw: channels[1],
+                chan3_raw: channels[2],
+                chan4_raw: channels[3],
+                chan5_raw: channels[4],
+                chan6_raw: channels[5],
+                chan7_raw: channels[6],
+                chan8_raw: channels[7],
+                target_system,
+                target_component,
+            },
+        ))
     }
 
     fn status_text(&mut self, severity: Severity, text: &str) -> Result<(), EnvError> {
@@ -465,18 +470,25 @@ impl MavlinkEnv {
         t_s
     }
 
-    fn receive_until(&mut self, deadline: Instant, now_s: f64, readings: &mut Vec<RangeReading>) -> Result<(), EnvError> {
+    fn receive_until(
+        &mut self,
+        deadline: Instant,
+        now_s: f64,
+        readings: &mut Vec<RangeReading>,
+    ) -> Result<(), EnvError> {
         loop {
+            // At least one look per tick, even a late one: what waits in
+            // the socket is read now, not a tick later.
             let left = deadline.saturating_duration_since(Instant::now());
-            if left.is_zero() {
-                return Ok(());
-            }
             let mut frames = std::mem::take(&mut self.frames);
             self.port
                 .receive(left, &mut self.reader, &mut frames)
                 .map_err(EnvError::LinkIo)?;
             self.frames = frames;
             self.absorb(now_s, readings);
+            if Instant::now() >= deadline {
+                return Ok(());
+            }
         }
     }
 
@@ -504,10 +516,7 @@ impl MavlinkEnv {
             let system = frame.header.system_id as u8;
             let ours = (system, frame.header.component_id)
                 == (self.options.system_id, self.options.component_id);
-            if ours
-                || !is_autopilot(h)
-                || self.options.target_system.is_some_and(|t| t != system)
-            {
+            if ours || !is_autopilot(h) || self.options.target_system.is_some_and(|t| t != system) {
                 continue;
             }
             self.vehicle = Some((system, frame.header.component_id));
@@ -593,7 +602,10 @@ impl Env for MavlinkEnv {
                 let why = if c.unsigned > 0 && self.signed {
                     format!(" {} unsigned frame(s) arrived and were dropped: is signing set up on the vehicle with this key (docs/mavlink.md)?", c.unsigned)
                 } else if c.bad_signatures > 0 {
-                    format!(" {} frame(s) were signed with another key.", c.bad_signatures)
+                    format!(
+                        " {} frame(s) were signed with another key.",
+                        c.bad_signatures
+                    )
                 } else if c.accepted > 0 {
                     format!(
                         " {} frame(s) arrived, none a flight controller's HEARTBEAT{}.",
@@ -640,7 +652,9 @@ impl Env for MavlinkEnv {
         let hearing = now_s - self.last_reading_heard_s <= self.config.link_timeout_s;
         let vehicle_heard = now_s - self.last_vehicle_heartbeat_s <= VEHICLE_TIMEOUT_S;
         let not_flyable = if !vehicle_heard {
-            Some(format!("no HEARTBEAT from the vehicle for {VEHICLE_TIMEOUT_S} s"))
+            Some(format!(
+                "no HEARTBEAT from the vehicle for {VEHICLE_TIMEOUT_S} s"
+            ))
         } else {
             self.status.not_flyable(self.ardupilot_blimp)
         };
@@ -676,5 +690,262 @@ impl GroundTruth for MavlinkEnv {
     /// A real vehicle does not know its true state.
     fn true_state(&self) -> Option<TrueState> {
         None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mav::dialect::RANGEFINDER_DATA;
+    use mavlink::dialects::ardupilotmega::MavDistanceSensor;
+
+    type Queue = Arc<Mutex<VecDeque<Vec<u8>>>>;
+
+    /// A port in memory: the test queues the vehicle's datagrams and reads
+    /// what the env sent.
+    struct FakePort {
+        inbox: Queue,
+        sent: Arc<Mutex<Vec<Vec<u8>>>>,
+    }
+
+    impl MavPort for FakePort {
+        fn send(&mut self, frame: &[u8]) -> std::io::Result<()> {
+            self.sent.lock().expect("lock").push(frame.to_vec());
+            Ok(())
+        }
+
+        fn receive(
+            &mut self,
+            timeout: Duration,
+            reader: &mut FrameReader,
+            out: &mut Vec<Frame>,
+        ) -> std::io::Result<()> {
+            let queued: Vec<Vec<u8>> = self.inbox.lock().expect("lock").drain(..).collect();
+            if queued.is_empty() {
+                std::thread::sleep(timeout.min(Duration::from_micros(200)));
+            }
+            for datagram in &queued {
+                reader.push_datagram(datagram, out);
+            }
+            Ok(())
+        }
+    }
+
+    struct Bench {
+        env: MavlinkEnv,
+        inbox: Queue,
+        sent: Arc<Mutex<Vec<Vec<u8>>>>,
+        vehicle: FrameWriter,
+        stranger: FrameWriter,
+    }
+
+    fn heartbeat(custom_mode: u32, state: MavState) -> MavMessage {
+        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode,
+            mavtype: MavType::MAV_TYPE_AIRSHIP,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+            base_mode: MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED,
+            system_status: state,
+            mavlink_version: 3,
+        })
+    }
+
+    fn distance(t_ms: u32, cm: u16) -> MavMessage {
+        MavMessage::DISTANCE_SENSOR(DISTANCE_SENSOR_DATA {
+            time_boot_ms: t_ms,
+            min_distance: 3,
+            max_distance: 600,
+            current_distance: cm,
+            mavtype: MavDistanceSensor::MAV_DISTANCE_SENSOR_ULTRASOUND,
+            id: 0,
+            orientation: MavSensorOrientation::MAV_SENSOR_ROTATION_PITCH_270,
+            covariance: 1,
+        })
+    }
+
+    impl Bench {
+        /// An env at 100x (a 1 ms tick), reset against a vehicle that has
+        /// said its first HEARTBEAT; what is queued before a step arrives
+        /// in it.
+        fn new() -> Bench {
+            let inbox: Queue = Arc::default();
+            let sent = Arc::new(Mutex::new(Vec::new()));
+            let port = FakePort {
+                inbox: Arc::clone(&inbox),
+                sent: Arc::clone(&sent),
+            };
+            let address: MavAddress = "mavlink+udp://127.0.0.1:9".parse().expect("address");
+            let config = LinkConfig {
+                speed: 100.0,
+                link_timeout_s: 1.0,
+                ..LinkConfig::default()
+            };
+            let env = MavlinkEnv::new(
+                Box::new(port),
+                &address,
+                config,
+                None,
+                Arc::new(AtomicBool::new(false)),
+            )
+            .expect("env");
+            let mut bench = Bench {
+                env,
+                inbox,
+                sent,
+                vehicle: FrameWriter::new(1, 1, None),
+                stranger: FrameWriter::new(9, 1, None),
+            };
+            bench.vehicle_says(&heartbeat(1, MavState::MAV_STATE_ACTIVE));
+            bench.env.reset(0).expect("reset");
+            bench
+        }
+
+        fn vehicle_says(&mut self, m: &MavMessage) {
+            let frame = self.vehicle.encode(m);
+            self.inbox.lock().expect("lock").push_back(frame);
+        }
+
+        fn stranger_says(&mut self, m: &MavMessage) {
+            let frame = self.stranger.encode(m);
+            self.inbox.lock().expect("lock").push_back(frame);
+        }
+
+        fn step(&mut self, command: f64) -> Step {
+            let (command, _) = MotorCommand::clamped(command);
+            self.env.step(command).expect("step")
+        }
+
+        /// The throttle PWMs of the overrides sent since the last call.
+        fn overrides(&mut self) -> Vec<u16> {
+            let frames: Vec<Vec<u8>> = std::mem::take(&mut *self.sent.lock().expect("lock"));
+            let mut reader = FrameReader::new(None);
+            let mut out = Vec::new();
+            for f in &frames {
+                reader.push_datagram(f, &mut out);
+            }
+            out.iter()
+                .filter_map(|f| match &f.message {
+                    MavMessage::RC_CHANNELS_OVERRIDE(o) => Some(o.chan3_raw),
+                    _ => None,
+                })
+                .collect()
+        }
+    }
+
+    #[test]
+    fn readings_arrive_stamped_and_out_of_range_ones_read_as_no_echo() {
+        let mut b = Bench::new();
+        b.vehicle_says(&distance(5_000, 150));
+        b.vehicle_says(&distance(5_100, 601));
+        b.vehicle_says(&distance(5_200, u16::MAX));
+        let mut readings = Vec::new();
+        for _ in 0..5 {
+            readings.extend(b.step(0.3).observation.readings);
+        }
+        let ranges: Vec<Option<f64>> = readings.iter().map(|r| r.range_m).collect();
+        assert_eq!(ranges, [Some(1.5), None, None]);
+        assert!(readings.windows(2).all(|w| w[0].t_s <= w[1].t_s));
+        assert_eq!(b.overrides(), [1620; 5], "0.3 is 1500 + 0.3 x 400 us");
+    }
+
+    #[test]
+    fn rangefinder_counts_until_a_distance_sensor_speaks() {
+        let mut b = Bench::new();
+        b.vehicle_says(&MavMessage::RANGEFINDER(RANGEFINDER_DATA {
+            distance: 1.25,
+            voltage: 0.0,
+        }));
+        b.vehicle_says(&distance(1_000, 140));
+        b.vehicle_says(&MavMessage::RANGEFINDER(RANGEFINDER_DATA {
+            distance: 1.26,
+            voltage: 0.0,
+        }));
+        let mut ranges = Vec::new();
+        for _ in 0..5 {
+            ranges.extend(b.step(0.0).observation.readings.iter().map(|r| r.range_m));
+        }
+        assert_eq!(ranges, [Some(1.25), Some(1.4)]);
+    }
+
+    #[test]
+    fn other_systems_are_counted_and_never_read() {
+        let mut b = Bench::new();
+        b.stranger_says(&distance(1_000, 300));
+        b.stranger_says(&heartbeat(1, MavState::MAV_STATE_ACTIVE));
+        let mut readings = 0;
+        for _ in 0..5 {
+            readings += b.step(0.0).observation.readings.len();
+        }
+        assert_eq!(readings, 0);
+        assert_eq!(
+            b.env.link_health().mavlink.map(|m| m.other_systems),
+            Some(2)
+        );
+    }
+
+    #[test]
+    fn a_mode_other_than_manual_or_a_failsafe_pauses_flying() {
+        let mut b = Bench::new();
+        b.vehicle_says(&distance(1_000, 150));
+        b.step(0.0);
+        assert!(b.env.link_health().up);
+        b.vehicle_says(&heartbeat(3, MavState::MAV_STATE_ACTIVE));
+        b.vehicle_says(&distance(1_100, 150));
+        b.step(0.0);
+        assert!(!b.env.link_health().up, "LOITER is not MANUAL");
+        assert_eq!(b.env.link_health().outages, 1);
+        b.vehicle_says(&heartbeat(1, MavState::MAV_STATE_CRITICAL));
+        b.vehicle_says(&distance(1_200, 150));
+        b.step(0.0);
+        let health = b.env.link_health();
+        assert!(!health.up && health.gondola.gondola_failsafe);
+        b.vehicle_says(&heartbeat(1, MavState::MAV_STATE_ACTIVE));
+        b.vehicle_says(&distance(1_300, 150));
+        b.step(0.0);
+        assert!(b.env.link_health().up);
+    }
+
+    #[test]
+    fn a_silent_vehicle_gets_its_override_released_and_no_more() {
+        let mut b = Bench::new();
+        b.step(0.5);
+        assert_eq!(b.overrides(), [1700]);
+        // 3 s of flight without a HEARTBEAT: 30 ticks, then the release.
+        for _ in 0..30 {
+            b.step(0.5);
+        }
+        assert_eq!(
+            b.overrides(),
+            [1700; 29].iter().copied().chain([0]).collect::<Vec<_>>()
+        );
+        for _ in 0..20 {
+            b.step(0.5);
+        }
+        assert!(
+            b.overrides().is_empty(),
+            "nothing while the vehicle is silent"
+        );
+        // It speaks again: overrides resume.
+        b.vehicle_says(&heartbeat(1, MavState::MAV_STATE_ACTIVE));
+        b.step(0.5);
+        b.step(0.5);
+        assert_eq!(b.overrides(), [1700]);
+    }
+
+    #[test]
+    fn release_sends_a_zero_override_and_says_so() {
+        let mut b = Bench::new();
+        b.step(0.2);
+        b.overrides();
+        b.env.release("stopped").expect("release");
+        let sent: Vec<Vec<u8>> = b.sent.lock().expect("lock").clone();
+        assert_eq!(b.overrides(), [0; RELEASE_REPEATS]);
+        let mut reader = FrameReader::new(None);
+        let mut out = Vec::new();
+        for f in &sent {
+            reader.push_datagram(f, &mut out);
+        }
+        assert!(out.iter().any(|f| matches!(&f.message,
+            MavMessage::STATUSTEXT(t) if t.text.to_str().is_ok_and(|s| s.contains("RC override released")))));
     }
 }
