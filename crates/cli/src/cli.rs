@@ -85,7 +85,7 @@ pub struct SimServerArgs {
     pub listen: String,
     /// What the served blimp speaks: `text`, the gondola's line protocol
     /// (docs/protocol.md), or `mavlink`, as an ArduPilot Blimp in MANUAL
-    /// mode would (docs/mavlink.md; `fly --link mavlink+udp://HOST:PORT`).
+    /// mode would (docs/mavlink.md; fly it with a mavlink+udp:// link).
     #[arg(long, value_enum, default_value_t = ServedProtocol::Text)]
     pub protocol: ServedProtocol,
     /// Times real time.

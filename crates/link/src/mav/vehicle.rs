@@ -23,10 +23,11 @@ use blimp_core::{
     TrueState,
 };
 use mavlink::dialects::ardupilotmega::{
-    MavAutopilot, MavMessage, MavModeFlag, MavSensorOrientation, MavSeverity, MavState, MavType,
-    DISTANCE_SENSOR_DATA, HEARTBEAT_DATA, NAMED_VALUE_FLOAT_DATA, RC_CHANNELS_OVERRIDE_DATA,
-    STATUSTEXT_DATA,
+    MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavSensorOrientation, MavSeverity, MavState,
+    MavType, COMMAND_LONG_DATA, DISTANCE_SENSOR_DATA, HEARTBEAT_DATA, NAMED_VALUE_FLOAT_DATA,
+    RC_CHANNELS_OVERRIDE_DATA, STATUSTEXT_DATA,
 };
+use mavlink::MessageData as _;
 use serde::{Deserialize, Serialize};
 
 use super::address::{MavAddress, MavOptions};
@@ -341,6 +342,27 @@ impl MavlinkEnv {
         ))
     }
 
+    /// Ask the vehicle for DISTANCE_SENSOR at the planned rate
+    /// (MAV_CMD_SET_MESSAGE_INTERVAL): a vehicle whose telemetry streams
+    /// send it slower, or not at all, then sends it at one reading a tick.
+    fn request_readings(&mut self) -> Result<(), EnvError> {
+        let (target_system, target_component) = self.vehicle.unwrap_or((0, 0));
+        self.send(&MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            // DISTANCE_SENSOR's message id, and its interval in microseconds.
+            param1: DISTANCE_SENSOR_DATA::ID as f32,
+            param2: (1e6 / self.options.sensor_rate_hz) as f32,
+            param3: 0.0,
+            param4: 0.0,
+            param5: 0.0,
+            param6: 0.0,
+            param7: 0.0,
+            command: MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            target_system,
+            target_component,
+            confirmation: 0,
+        }))
+    }
+
     fn status_text(&mut self, severity: Severity, text: &str) -> Result<(), EnvError> {
         let severity = match severity {
             Severity::Warning => MavSeverity::MAV_SEVERITY_WARNING,
@@ -593,6 +615,7 @@ impl Env for MavlinkEnv {
                         self.status.system_id
                     );
                     self.status_text(Severity::Info, &hello)?;
+                    self.request_readings()?;
                     return Ok(Observation::default());
                 }
             }
