@@ -427,6 +427,8 @@ impl Pilot {
         match checkpoint.save(&self.settings.checkpoint_path) {
             Ok(()) => {
                 self.checkpoints_written += 1;
+                let samples = self.learner.q().samples();
+                self.note(t_s, format!("checkpoint written: {samples} samples"));
                 true
             }
             Err(e) => {

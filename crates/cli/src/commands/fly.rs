@@ -490,6 +490,15 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     let mut decisions = DecisionLog::default();
     let mut lines = EventLines { printed: 0 };
     let mut ground = ground_reports(&env);
+    if let (Some(ground), Some(from)) = (ground.as_ref(), resumed_from.as_ref()) {
+        ground.ground.text(
+            Severity::Notice,
+            format!(
+                "blimp-rl resumed: {} samples, {:.0} s learned",
+                from.samples, from.learning_s
+            ),
+        );
+    }
     let mut view = if args.tui {
         let title = format!("blimp fly {address}");
         Some(blimp_view::LiveView::start(title, config.flight.target_m)?)
