@@ -132,9 +132,9 @@ fn a_mavlink_vehicle_is_flown_and_learns_while_strangers_are_dropped() {
     let port = free_port();
     let truth_path = dir.join("truth.csv");
     // 300 s of learning and a 60 s hold at 20x (18 s of wall time); the
-    // vehicle runs 20 s longer. Its override timeout is 30 s, so only
+    // vehicle runs 40 s longer. Its override timeout is 60 s, so only
     // fly's release can put it in failsafe before it stops.
-    let server = vehicle(port, &truth_path, "380", &key, "30");
+    let server = vehicle(port, &truth_path, "400", &key, "60");
     let stop = Arc::new(AtomicBool::new(false));
     let rounds = strangers(
         port,
@@ -200,9 +200,11 @@ fn a_mavlink_vehicle_is_flown_and_learns_while_strangers_are_dropped() {
         end + 1
     );
     let t_end = rows[end].0;
+    // fly's flight clock lags the vehicle's by its start-up and by late
+    // ticks on a busy machine: a few seconds of flight time.
     assert!(
-        (355.0..375.0).contains(&t_end),
-        "the override was released at {t_end} s, not when fly stopped (360 s): without the release the 30 s timeout would have held it to the end"
+        t_end >= 355.0 && rows.last().is_some_and(|r| r.2 && r.0 > t_end),
+        "commanded until {t_end} s, then failsafe to the end: the release, since the 60 s timeout would have held the last command past the vehicle's 400 s"
     );
     let hold: Vec<f64> = rows
         .iter()
@@ -263,5 +265,80 @@ fn no_vehicle_is_a_clear_error_and_a_bad_address_names_itself() {
     assert!(
         stderr.contains("channel `12` must be an RC channel 1-8"),
         "{stderr}"
+    );
+}
+
+#[test]
+fn a_vehicle_that_dies_and_comes_back_is_an_outage_then_flown_again() {
+    let dir = fresh_dir("mavlink-kill");
+    let key = write_key(&dir);
+    let port = free_port();
+    let mut first = vehicle(port, &dir.join("truth-1.csv"), "1000", &key, "2");
+    let out = dir.join("run");
+    let flight = {
+        let (out, cache, key) = (out.clone(), dir.join("cache"), key.clone());
+        std::thread::spawn(move || {
+            let link = format!("mavlink+udp://127.0.0.1:{port}");
+            blimp(&[
+                "fly",
+                "--link",
+                &link,
+                "--speed",
+                SPEED,
+                "--quiet",
+                "--cache",
+                cache.to_str().expect("utf-8"),
+                "--out",
+                out.to_str().expect("utf-8"),
+                "--key-file",
+                &key,
+                "--seconds",
+                "140",
+            ])
+        })
+    };
+    // Killed about 40 s (flight time) in, without a word; back about 30 s
+    // later: a new vehicle, its boot clock started anew.
+    std::thread::sleep(Duration::from_millis(2300));
+    first.kill().expect("kill");
+    let _ = first.wait();
+    std::thread::sleep(Duration::from_millis(1500));
+    // It outlives the flight (which ends 140 s in) by a little.
+    let second = vehicle(port, &dir.join("truth-2.csv"), "100", &key, "2");
+    let o = flight.join().expect("fly thread");
+    let _ = second.wait_with_output();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = json(&std::fs::read(out.join("summary.json")).expect("summary"));
+    let health = &summary["link_health"];
+    assert!(health["outages"].as_u64() >= Some(1), "{summary}");
+    assert!(health["seconds_lost"].as_f64() > Some(15.0), "{summary}");
+    let events = summary["events"].to_string();
+    assert!(events.contains("link lost"), "{events}");
+    assert!(events.contains("link back"), "{events}");
+    // Learning went on after the vehicle came back.
+    let mut trace = csv::Reader::from_path(out.join("trace.csv")).expect("trace");
+    let samples: Vec<(f64, f64)> = trace
+        .records()
+        .map(|r| {
+            let r = r.expect("row");
+            (r[0].parse().expect("t"), r[6].parse().expect("samples"))
+        })
+        .collect();
+    let at = |t: f64| {
+        samples
+            .iter()
+            .rev()
+            .find(|(s, _)| *s <= t)
+            .map_or(0.0, |(_, n)| *n)
+    };
+    assert!(
+        at(139.0) > at(80.0),
+        "no samples after the vehicle came back"
+    );
+    // And the second vehicle was commanded by fly (not left in failsafe).
+    let rows = truth(&dir.join("truth-2.csv"));
+    assert!(
+        rows.iter().filter(|r| !r.2).count() > 200,
+        "second vehicle hardly commanded"
     );
 }
