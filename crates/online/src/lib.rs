@@ -6,7 +6,8 @@
 //! * [`observers`]: what a learning flight records, as observers of the one
 //!   flight loop: every [`Decision`](blimp_core::Decision) ([`DecisionLog`]),
 //!   the policy error against the DP at checkpoints ([`LearningCurve`]), and
-//!   every tick ([`TruthLog`]).
+//!   every tick ([`TruthLog`]); what a MAVLink ground station is told
+//!   ([`GroundStationReports`]).
 //! * [`online`]: one learning flight from switch-on on the simulator
 //!   ([`learn_online`]).
 //! * [`hold`]: the frozen policy and PD^2-T_2 flown from the same start on
@@ -49,6 +50,6 @@ pub mod pilot;
 
 pub use guard::Guarded;
 pub use hold::{dp_hold, hold_against_pd2t2, pd2t2_hold, Holds};
-pub use observers::{CurvePoint, DecisionLog, LearningCurve, TruthLog};
+pub use observers::{CurvePoint, DecisionLog, GroundStationReports, LearningCurve, TruthLog};
 pub use online::{learn_online, learn_online_until, OnlineError, OnlineRun, Schedule};
 pub use pilot::{Checkpoint, CheckpointError, Pilot, PilotSettings, FAILSAFE_COMMAND};

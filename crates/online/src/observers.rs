@@ -1,8 +1,10 @@
-//! What a learning flight records, as observers of the flight loop.
+//! What a learning flight records, as observers of the flight loop, and
+//! what it tells a MAVLink ground station.
 
 use blimp_baseline::policy_error_against;
 use blimp_core::Decision;
 use blimp_flight::{DecisionEvent, FlightObserver, ObserverError, TickRecord};
+use blimp_link::mav::{GroundStation, Severity};
 
 /// One point of a learning curve.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -121,6 +123,58 @@ impl FlightObserver for LearningCurve<'_> {
             });
             self.points.push(point);
         }
+        Ok(())
+    }
+}
+
+/// What the learner is doing, for a MAVLink ground station (MAVProxy shows
+/// NAMED_VALUE_FLOAT and STATUSTEXT): at every decision the exploration
+/// rate, samples, distance to the target and action; each of the
+/// controller's events (link lost and back, checkpoints, learning done) as a
+/// text, a warning when it says the link is lost or a failsafe is on.
+#[derive(Debug, Clone)]
+pub struct GroundStationReports {
+    ground: GroundStation,
+    sent_events: usize,
+}
+
+impl GroundStationReports {
+    /// Reports queued on `ground` (the link sends them at its next tick).
+    pub fn new(ground: GroundStation) -> GroundStationReports {
+        GroundStationReports {
+            ground,
+            sent_events: 0,
+        }
+    }
+
+    /// A text of this flight's own (a resume, say).
+    pub fn text(&self, severity: Severity, text: impl Into<String>) {
+        self.ground.text(severity, text);
+    }
+}
+
+impl FlightObserver for GroundStationReports {
+    fn observe(&mut self, _record: &TickRecord) -> Result<(), ObserverError> {
+        Ok(())
+    }
+
+    fn decided(&mut self, event: &DecisionEvent<'_>) -> Result<(), ObserverError> {
+        if let Some(decision) = &event.decision {
+            self.ground.value("epsilon", decision.epsilon);
+            self.ground.value("samples", decision.samples as f64);
+            self.ground.value("d", decision.state[0]);
+            self.ground.value("action", decision.action);
+        }
+        let events = event.controller.events();
+        for (_, what) in events.get(self.sent_events..).unwrap_or_default() {
+            let severity = if what.starts_with("link lost") || what.contains("failsafe") {
+                Severity::Warning
+            } else {
+                Severity::Notice
+            };
+            self.ground.text(severity, format!("blimp-rl: {what}"));
+        }
+        self.sent_events = events.len();
         Ok(())
     }
 }

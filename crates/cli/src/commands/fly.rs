@@ -24,10 +24,11 @@ use blimp_flight::{fly, DecisionEvent, FlightObserver, FlightPlan, ObserverError
 use blimp_learn::gp_q::{FitMode, GpQ, ModelFile};
 use blimp_learn::mc::{MonteCarloLearner, QFunction};
 use blimp_link::auth::LinkKey;
-use blimp_link::mav::{GroundStation, Severity};
+use blimp_link::mav::Severity;
 use blimp_link::{AnyAddress, LinkConfig, LinkEnv, LinkHealth};
 use blimp_online::{
-    Checkpoint, DecisionLog, Guarded, Pilot, PilotSettings, TruthLog, FAILSAFE_COMMAND,
+    Checkpoint, DecisionLog, GroundStationReports, Guarded, Pilot, PilotSettings, TruthLog,
+    FAILSAFE_COMMAND,
 };
 use serde::Serialize;
 
@@ -110,44 +111,9 @@ fn open_gondola(
     Ok((stop, env, filter))
 }
 
-/// What the learner is doing, for a MAVLink ground station (MAVProxy shows
-/// NAMED_VALUE_FLOAT and STATUSTEXT): at every decision its exploration
-/// rate, samples, distance to the target and action; each pilot event
-/// (failsafe, resume, checkpoint) as a text.
-struct GroundStationReports {
-    ground: GroundStation,
-    printed: usize,
-}
-
-impl FlightObserver for GroundStationReports {
-    fn observe(&mut self, _record: &TickRecord) -> Result<(), ObserverError> {
-        Ok(())
-    }
-
-    fn decided(&mut self, event: &DecisionEvent<'_>) -> Result<(), ObserverError> {
-        if let Some(decision) = &event.decision {
-            self.ground.value("epsilon", decision.epsilon);
-            self.ground.value("samples", decision.samples as f64);
-            self.ground.value("d", decision.state[0]);
-            self.ground.value("action", decision.action);
-        }
-        for (_, what) in &event.controller.events()[self.printed..] {
-            let severity = if what.contains("failsafe") || what.contains("lost") {
-                Severity::Warning
-            } else {
-                Severity::Notice
-            };
-            self.ground.text(severity, format!("blimp-rl: {what}"));
-        }
-        self.printed = event.controller.events().len();
-        Ok(())
-    }
-}
-
 /// The ground-station observer of a MAVLink flight, if this is one.
 fn ground_reports(env: &LinkEnv) -> Option<GroundStationReports> {
-    env.ground_station()
-        .map(|ground| GroundStationReports { ground, printed: 0 })
+    env.ground_station().map(GroundStationReports::new)
 }
 
 /// The files a flight writes at its end, each tried whatever happened to
@@ -491,7 +457,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     let mut lines = EventLines { printed: 0 };
     let mut ground = ground_reports(&env);
     if let (Some(ground), Some(from)) = (ground.as_ref(), resumed_from.as_ref()) {
-        ground.ground.text(
+        ground.text(
             Severity::Notice,
             format!(
                 "blimp-rl resumed: {} samples, {:.0} s learned",
