@@ -2,8 +2,8 @@
 # Fly the same learning flight over the text protocol and over MAVLink
 # against the simulator served on 127.0.0.1, for each seed given, and print
 # what the server saw: the true hold RMS over the last 60 s before fly
-# stopped, contacts with floor or ceiling, ticks commanded, and fly's
-# outages. Both links are signed with one fresh key.
+# stopped, contacts with floor or ceiling until then, ticks commanded, and
+# fly's outages. Both links are signed with one fresh key.
 #
 #   scripts/link-compare.sh 0 1 2 3 4        # 300 s learning + 60 s hold at 20x
 #   SECONDS_LEARN=120 SPEED=10 scripts/link-compare.sh 7
@@ -40,7 +40,9 @@ commanded = [r for r in rows if r["failsafe"] == "0"]
 end = float(commanded[-1]["t_s"])
 hold = [float(r["height_m"]) for r in rows if end - 60 < float(r["t_s"]) <= end]
 rms = math.sqrt(sum((h - 2.0) ** 2 for h in hold) / len(hold))
-contacts = int(rows[-1]["collisions"])
+# Contacts while fly commanded (after it stops, the vehicle's failsafe
+# has the blimp, motors off).
+contacts = int(commanded[-1]["collisions"])
 outages = json.load(open(f"{folder}/fly/summary.json"))["link_health"]["outages"]
 print(f"{link:<8} {seed:<5} {rms:12.3f} {contacts:9d} {len(commanded):10d} {outages:8d}")
 EOF

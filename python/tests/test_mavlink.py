@@ -234,13 +234,21 @@ def start_fly(tmp_path, blimp_binary, port, key_path, name):
     )
 
 
-def test_fly_commands_in_range_and_releases_the_override_when_it_stops(tmp_path, key, blimp_binary):
+def flying(tmp_path, blimp_binary, key, name):
+    """A scripted vehicle, and fly started against it and overriding."""
     key_path, secret = key
     port = free_port()
     vehicle = ScriptedVehicle(port, secret)
-    fly = start_fly(tmp_path, blimp_binary, port, key_path, "signal")
+    fly = start_fly(tmp_path, blimp_binary, port, key_path, name)
+    if not vehicle.run(10.0, until=lambda: len(vehicle.overrides) > 100):
+        fly.kill()
+        pytest.fail(f"fly sent no overrides: {fly.communicate(timeout=10)[1].decode()}")
+    return vehicle, fly
+
+
+def test_fly_commands_in_range_and_releases_the_override_when_it_stops(tmp_path, key, blimp_binary):
+    vehicle, fly = flying(tmp_path, blimp_binary, key, "signal")
     try:
-        assert vehicle.run(10.0, until=lambda: len(vehicle.overrides) > 100), "fly sent no overrides"
         # Frames fly must count and drop: noise, and readings (absurd ones)
         # from another system id.
         vehicle.conn.write(b"\xfd\x05\x00not a frame at all\xfe\x02")
@@ -274,12 +282,8 @@ def test_fly_commands_in_range_and_releases_the_override_when_it_stops(tmp_path,
 
 
 def test_fly_releases_the_override_when_the_vehicle_stops_heartbeating(tmp_path, key, blimp_binary):
-    key_path, secret = key
-    port = free_port()
-    vehicle = ScriptedVehicle(port, secret)
-    fly = start_fly(tmp_path, blimp_binary, port, key_path, "silent")
+    vehicle, fly = flying(tmp_path, blimp_binary, key, "silent")
     try:
-        assert vehicle.run(10.0, until=lambda: len(vehicle.overrides) > 100), "fly sent no overrides"
         vehicle.heartbeating = False
         silent = time.monotonic()
         # The stated time: VEHICLE_TIMEOUT_S of flight time after the last

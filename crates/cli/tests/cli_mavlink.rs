@@ -55,6 +55,27 @@ fn vehicle(port: u16, truth: &Path, seconds: &str, key: &str, failsafe_timeout: 
     child
 }
 
+/// `blimp fly` over MAVLink to the vehicle on `port`, at SPEED, quietly.
+fn fly(port: u16, out: &Path, cache: &Path, key: &str, extra: &[&str]) -> std::process::Output {
+    let link = format!("mavlink+udp://127.0.0.1:{port}");
+    let mut args = vec![
+        "fly",
+        "--link",
+        &link,
+        "--speed",
+        SPEED,
+        "--quiet",
+        "--cache",
+        cache.to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+        "--key-file",
+        key,
+    ];
+    args.extend_from_slice(extra);
+    blimp(&args)
+}
+
 fn json(bytes: &[u8]) -> serde_json::Value {
     serde_json::from_slice(bytes).expect("json")
 }
@@ -142,29 +163,22 @@ fn a_mavlink_vehicle_is_flown_and_learns_while_strangers_are_dropped() {
         Arc::clone(&stop),
     );
     let out = dir.join("run");
-    let link = format!("mavlink+udp://127.0.0.1:{port}");
-    let o = blimp(&[
-        "fly",
-        "--link",
-        &link,
-        "--speed",
-        SPEED,
-        "--quiet",
-        "--cache",
-        dir.join("cache").to_str().expect("utf-8"),
-        "--out",
-        out.to_str().expect("utf-8"),
-        "--key-file",
+    let o = fly(
+        port,
+        &out,
+        &dir.join("cache"),
         &key,
-        "--seconds",
-        "300",
-        "--hold-seconds",
-        "60",
         // As over the text protocol: 5 flight seconds (250 ms of wall
         // time) so a busy test machine does not fake an outage.
-        "--link-timeout",
-        "5",
-    ]);
+        &[
+            "--seconds",
+            "300",
+            "--hold-seconds",
+            "60",
+            "--link-timeout",
+            "5",
+        ],
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let server = server.wait_with_output().expect("the server ends");
     stop.store(true, Ordering::Relaxed);
@@ -277,25 +291,7 @@ fn a_vehicle_that_dies_and_comes_back_is_an_outage_then_flown_again() {
     let out = dir.join("run");
     let flight = {
         let (out, cache, key) = (out.clone(), dir.join("cache"), key.clone());
-        std::thread::spawn(move || {
-            let link = format!("mavlink+udp://127.0.0.1:{port}");
-            blimp(&[
-                "fly",
-                "--link",
-                &link,
-                "--speed",
-                SPEED,
-                "--quiet",
-                "--cache",
-                cache.to_str().expect("utf-8"),
-                "--out",
-                out.to_str().expect("utf-8"),
-                "--key-file",
-                &key,
-                "--seconds",
-                "140",
-            ])
-        })
+        std::thread::spawn(move || fly(port, &out, &cache, &key, &["--seconds", "140"]))
     };
     // Killed about 40 s (flight time) in, without a word; back about 30 s
     // later: a new vehicle, its boot clock started anew.

@@ -69,6 +69,25 @@ impl Default for LinkConfig {
     }
 }
 
+impl LinkConfig {
+    /// Check the speed-up and the link timeout (either link's `new` does).
+    pub fn validate(&self) -> Result<(), EnvError> {
+        if !speed_is_valid(self.speed) {
+            return Err(EnvError::Invalid(format!(
+                "link speed {} must be in [{SPEED_MIN}, {SPEED_MAX}] times real time",
+                self.speed
+            )));
+        }
+        if !(self.link_timeout_s > 0.0 && self.link_timeout_s <= TIMEOUT_MAX_S) {
+            return Err(EnvError::Invalid(format!(
+                "link_timeout_s {} must be in (0, {TIMEOUT_MAX_S}] seconds",
+                self.link_timeout_s
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// What the gondola said about itself in its hello and status messages.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct GondolaInfo {
@@ -152,18 +171,7 @@ impl GondolaEnv {
         key: Option<LinkKey>,
         stop: Arc<AtomicBool>,
     ) -> Result<GondolaEnv, EnvError> {
-        if !speed_is_valid(config.speed) {
-            return Err(EnvError::Invalid(format!(
-                "link speed {} must be in [{SPEED_MIN}, {SPEED_MAX}] times real time",
-                config.speed
-            )));
-        }
-        if !(config.link_timeout_s > 0.0 && config.link_timeout_s <= TIMEOUT_MAX_S) {
-            return Err(EnvError::Invalid(format!(
-                "link_timeout_s {} must be in (0, {TIMEOUT_MAX_S}] seconds",
-                config.link_timeout_s
-            )));
-        }
+        config.validate()?;
         Ok(GondolaEnv {
             transport,
             config,

@@ -117,6 +117,57 @@ pub enum ServerError {
     Env(#[from] blimp_core::EnvError),
 }
 
+/// A served blimp's true state, one CSV line per tick (both protocols'
+/// servers write it).
+pub(crate) struct TruthCsv(Option<std::io::LineWriter<std::fs::File>>);
+
+impl TruthCsv {
+    /// A new log at `path` with its header, or none.
+    pub(crate) fn create(path: Option<&std::path::Path>) -> std::io::Result<TruthCsv> {
+        let Some(path) = path else {
+            return Ok(TruthCsv(None));
+        };
+        // One write per line: a kill -9 (or a power cut) leaves whole
+        // lines, never a torn last one.
+        let mut file = std::io::LineWriter::new(std::fs::File::create(path)?);
+        writeln!(
+            file,
+            "t_s,height_m,velocity_mps,command,failsafe,collisions"
+        )?;
+        Ok(TruthCsv(Some(file)))
+    }
+
+    /// The tick's line: the true state, the command applied, whether in failsafe.
+    pub(crate) fn write(
+        &mut self,
+        truth: Option<blimp_core::TrueState>,
+        applied: f64,
+        failsafe: bool,
+    ) -> std::io::Result<()> {
+        let (Some(file), Some(t)) = (self.0.as_mut(), truth) else {
+            return Ok(());
+        };
+        writeln!(
+            file,
+            "{},{},{},{},{},{}",
+            t.t_s,
+            t.height_m,
+            t.velocity_mps,
+            applied,
+            u8::from(failsafe),
+            t.collisions
+        )
+    }
+
+    /// Flush what is left.
+    pub(crate) fn finish(self) -> std::io::Result<()> {
+        match self.0 {
+            Some(mut file) => file.flush(),
+            None => Ok(()),
+        }
+    }
+}
+
 /// Run until `stop` is set or `options.seconds` have been simulated.
 pub fn serve(
     config: SimConfig,
@@ -129,19 +180,7 @@ pub fn serve(
     let spec = env.spec();
     let rate_hz = 1.0 / spec.sensor_period_s;
     env.reset(options.seed)?;
-    let mut log = match &options.truth_log {
-        Some(path) => {
-            // One write per line: a kill -9 (or a power cut) leaves whole
-            // lines, never a torn last one.
-            let mut file = std::io::LineWriter::new(std::fs::File::create(path)?);
-            writeln!(
-                file,
-                "t_s,height_m,velocity_mps,command,failsafe,collisions"
-            )?;
-            Some(file)
-        }
-        None => None,
-    };
+    let mut log = TruthCsv::create(options.truth_log.as_deref())?;
     let mut report = ServerReport::default();
     let mut sessions: GondolaSessions<SocketAddr> = GondolaSessions::new(
         options.key.clone(),
@@ -234,24 +273,11 @@ pub fn serve(
             }
         }
         let truth = env.true_state();
-        if let (Some(file), Some(t)) = (log.as_mut(), truth) {
-            writeln!(
-                file,
-                "{},{},{},{},{},{}",
-                t.t_s,
-                t.height_m,
-                t.velocity_mps,
-                applied,
-                u8::from(failsafe),
-                t.collisions
-            )?;
-        }
+        log.write(truth, applied, failsafe)?;
         report.seconds = sim_s;
         report.collisions = truth.map_or(0, |t| t.collisions);
     }
-    if let Some(mut file) = log {
-        file.flush()?;
-    }
+    log.finish()?;
     report.counters = sessions.counters();
     report.sessions = sessions.sessions();
     Ok(report)

@@ -29,52 +29,24 @@ pub trait MavPort: Send {
 /// A UDP datagram holds whole frames; 2 KiB holds several of the largest.
 const DATAGRAM_BYTES: usize = 2048;
 
-/// UDP to one peer (`mavlink+udp://`).
-struct UdpOut {
+/// UDP, to one peer (`mavlink+udp://`: a connected socket, so the system
+/// drops anyone else's datagrams) or listening (`mavlink+udpin://`).
+struct Udp {
     socket: UdpSocket,
-    buffer: Vec<u8>,
-}
-
-impl MavPort for UdpOut {
-    fn send(&mut self, frame: &[u8]) -> std::io::Result<()> {
-        match self.socket.send(frame) {
-            Err(e) if !quiet(e.kind()) => Err(e),
-            _ => Ok(()),
-        }
-    }
-
-    fn receive(
-        &mut self,
-        timeout: Duration,
-        reader: &mut FrameReader,
-        out: &mut Vec<Frame>,
-    ) -> std::io::Result<()> {
-        self.socket
-            .set_read_timeout(Some(at_least_a_tick(timeout)))?;
-        match self.socket.recv(&mut self.buffer) {
-            Ok(n) => {
-                reader.push_datagram(&self.buffer[..n], out);
-                Ok(())
-            }
-            Err(e) if quiet(e.kind()) => Ok(()),
-            Err(e) => Err(e),
-        }
-    }
-}
-
-/// UDP listening (`mavlink+udpin://`).
-struct UdpIn {
-    socket: UdpSocket,
+    /// Listening: replies go to the last sender whose frames passed.
+    listening: bool,
     peer: Option<SocketAddr>,
     buffer: Vec<u8>,
 }
 
-impl MavPort for UdpIn {
+impl MavPort for Udp {
     fn send(&mut self, frame: &[u8]) -> std::io::Result<()> {
-        let Some(peer) = self.peer else {
-            return Ok(());
+        let sent = match (self.listening, self.peer) {
+            (false, _) => self.socket.send(frame),
+            (true, Some(peer)) => self.socket.send_to(frame, peer),
+            (true, None) => return Ok(()),
         };
-        match self.socket.send_to(frame, peer) {
+        match sent {
             Err(e) if !quiet(e.kind()) => Err(e),
             _ => Ok(()),
         }
@@ -94,7 +66,7 @@ impl MavPort for UdpIn {
                 reader.push_datagram(&self.buffer[..n], out);
                 // Only a sender whose frames passed (signed ones, with a
                 // key) is answered: noise cannot turn the replies away.
-                if out.len() > before {
+                if self.listening && out.len() > before {
                     self.peer = Some(from);
                 }
                 Ok(())
@@ -150,16 +122,19 @@ pub fn open(carrier: &MavCarrier) -> Result<Box<dyn MavPort>, LinkError> {
             let name = format!("mavlink+udp://{peer}");
             let socket = UdpSocket::bind(local).map_err(io(name.clone()))?;
             socket.connect(peer).map_err(io(name))?;
-            Box::new(UdpOut {
+            Box::new(Udp {
                 socket,
+                listening: false,
+                peer: Some(*peer),
                 buffer: vec![0; DATAGRAM_BYTES],
             })
         }
         MavCarrier::UdpIn(listen) => {
             let socket =
                 UdpSocket::bind(listen).map_err(io(format!("mavlink+udpin://{listen}")))?;
-            Box::new(UdpIn {
+            Box::new(Udp {
                 socket,
+                listening: true,
                 peer: None,
                 buffer: vec![0; DATAGRAM_BYTES],
             })

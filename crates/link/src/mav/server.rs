@@ -9,7 +9,6 @@
 //! no RC radio behind it). It never waits for the controller. Its true
 //! state goes to the same CSV as the text protocol's server.
 
-use std::io::Write as _;
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -25,7 +24,7 @@ use mavlink::dialects::ardupilotmega::{
 use super::address::MavOptions;
 use super::frames::{Frame, FrameReader, FrameWriter};
 use super::vehicle::ARDUPILOT_BLIMP_MANUAL;
-use crate::server::{ServerError, ServerOptions, ServerReport};
+use crate::server::{ServerError, ServerOptions, ServerReport, TruthCsv};
 use crate::transport::{at_least_a_tick, quiet};
 
 /// The served vehicle's system id: ArduPilot's `MAV_SYSID` default.
@@ -74,18 +73,7 @@ pub fn serve_mavlink(
     let mut env = SimEnv::new(config)?;
     let spec = env.spec();
     env.reset(options.seed)?;
-    let mut log = match &options.truth_log {
-        Some(path) => {
-            // One write per line: a kill leaves whole lines.
-            let mut file = std::io::LineWriter::new(std::fs::File::create(path)?);
-            writeln!(
-                file,
-                "t_s,height_m,velocity_mps,command,failsafe,collisions"
-            )?;
-            Some(file)
-        }
-        None => None,
-    };
+    let mut log = TruthCsv::create(options.truth_log.as_deref())?;
     let secret = options
         .key
         .as_ref()
@@ -233,24 +221,11 @@ pub fn serve_mavlink(
             send(&socket, peer, &mut writer, &message);
         }
         let truth = env.true_state();
-        if let (Some(file), Some(t)) = (log.as_mut(), truth) {
-            writeln!(
-                file,
-                "{},{},{},{},{},{}",
-                t.t_s,
-                t.height_m,
-                t.velocity_mps,
-                applied,
-                u8::from(failsafe),
-                t.collisions
-            )?;
-        }
+        log.write(truth, applied, failsafe)?;
         report.seconds = sim_s;
         report.collisions = truth.map_or(0, |t| t.collisions);
     }
-    if let Some(mut file) = log {
-        file.flush()?;
-    }
+    log.finish()?;
     let c = reader.counters();
     report.counters.accepted = c.accepted;
     report.counters.malformed = c.malformed.saturating_add(c.unknown_messages);

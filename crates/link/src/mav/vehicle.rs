@@ -34,7 +34,7 @@ use super::address::{MavAddress, MavOptions};
 use super::frames::{Frame, FrameReader, FrameWriter, SequenceGaps};
 use super::port::MavPort;
 use crate::auth::LinkKey;
-use crate::gondola::{speed_is_valid, LinkConfig, LinkHealth, SPEED_MAX, SPEED_MIN, TIMEOUT_MAX_S};
+use crate::gondola::{LinkConfig, LinkHealth};
 
 /// Seconds between our HEARTBEATs: MAVLink's heartbeat microservice rate.
 pub const HEARTBEAT_PERIOD_S: f64 = 1.0;
@@ -246,18 +246,7 @@ impl MavlinkEnv {
         key: Option<LinkKey>,
         stop: Arc<AtomicBool>,
     ) -> Result<MavlinkEnv, EnvError> {
-        if !speed_is_valid(config.speed) {
-            return Err(EnvError::Invalid(format!(
-                "link speed {} must be in [{SPEED_MIN}, {SPEED_MAX}] times real time",
-                config.speed
-            )));
-        }
-        if !(config.link_timeout_s > 0.0 && config.link_timeout_s <= TIMEOUT_MAX_S) {
-            return Err(EnvError::Invalid(format!(
-                "link_timeout_s {} must be in (0, {TIMEOUT_MAX_S}] seconds",
-                config.link_timeout_s
-            )));
-        }
+        config.validate()?;
         let secret = key.as_ref().map(LinkKey::mavlink_secret);
         let options = address.options.clone();
         let mut health = LinkHealth::default();
