@@ -205,7 +205,7 @@ fn fly_fixed(
     })?;
     let mut controller = Guarded::new(inner);
     let resolution = args.figures.resolution()?;
-    let key = super::keys::link_key(&args.key, "fly")?;
+    let key = super::keys::link_key(&args.key, "fly", matches!(address, AnyAddress::Mavlink(_)))?;
     let out = super::output_folder("fly", &args.output)?;
     let (stop, mut env, mut filter) = open_gondola(args, config, address, key)?;
     let plan = FlightPlan {
@@ -392,7 +392,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         None => None,
     };
     let resolution = args.figures.resolution()?;
-    let key = super::keys::link_key(&args.key, "fly")?;
+    let key = super::keys::link_key(&args.key, "fly", matches!(address, AnyAddress::Mavlink(_)))?;
     let out = super::output_folder("fly", &args.output)?;
 
     let (learner, seed, epsilon, resumed_from, earlier_s) = match resumed {

@@ -34,12 +34,19 @@ pub fn keygen(args: &KeygenArgs) -> anyhow::Result<ExitCode> {
 
 /// The key `--key-file` or `$BLIMP_LINK_KEY` gives, or `None` with
 /// `--insecure` (said loudly); no key and no `--insecure` is a usage error.
-/// `side` names the command in the messages.
-pub fn link_key(args: &KeyArgs, side: &str) -> anyhow::Result<Option<LinkKey>> {
+/// `side` names the command in the messages; `mavlink` says which
+/// protocol the key is for (the warning differs).
+pub fn link_key(args: &KeyArgs, side: &str, mavlink: bool) -> anyhow::Result<Option<LinkKey>> {
     if args.insecure {
-        eprintln!(
-            "WARNING: {side} --insecure speaks protocol version 1, which is unauthenticated: anyone who can send to the gondola can steer the blimp, and anyone who can send to this controller can feed it readings. Use it only with a gondola that cannot speak version 2, on a network you control."
-        );
+        if mavlink {
+            eprintln!(
+                "WARNING: {side} --insecure sends and accepts unsigned MAVLink: anyone who can reach the vehicle's link can steer the blimp with RC overrides, and anyone who can send to this side can feed it readings. Use it only on a network you control."
+            );
+        } else {
+            eprintln!(
+                "WARNING: {side} --insecure speaks protocol version 1, which is unauthenticated: anyone who can send to the gondola can steer the blimp, and anyone who can send to this controller can feed it readings. Use it only with a gondola that cannot speak version 2, on a network you control."
+            );
+        }
         return Ok(None);
     }
     if let Some(path) = &args.key_file {

@@ -33,7 +33,11 @@ pub fn run(args: &SimServerArgs) -> anyhow::Result<ExitCode> {
     };
     // Before any file is created.
     options.validate()?;
-    options.key = super::keys::link_key(&args.key, "sim-server")?;
+    options.key = super::keys::link_key(
+        &args.key,
+        "sim-server",
+        args.protocol == ServedProtocol::Mavlink,
+    )?;
     if let Some(parent) = args.truth.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent)
             .with_context(|| format!("cannot create {}", parent.display()))?;
