@@ -10,6 +10,7 @@ use mavlink::dialects::ardupilotmega::{
     RC_CHANNELS_OVERRIDE_DATA,
 };
 use proptest::prelude::*;
+use proptest::test_runner::TestCaseError;
 
 fn message() -> impl Strategy<Value = MavMessage> {
     prop_oneof![
@@ -84,8 +85,11 @@ fn pieces(bytes: &[u8], cuts: &[u16]) -> Vec<Vec<u8>> {
 
 /// The wire bytes, the sequence numbers of the intact frames, and how many
 /// were corrupted.
-fn wire(traffic: &[(Vec<u8>, MavMessage, Option<usize>)]) -> (Vec<u8>, Vec<u8>, usize) {
-    let mut writer = FrameWriter::new(1, 1, None);
+fn wire(
+    traffic: &[(Vec<u8>, MavMessage, Option<usize>)],
+    key: Option<[u8; 32]>,
+) -> (Vec<u8>, Vec<u8>, usize) {
+    let mut writer = FrameWriter::new(1, 1, key);
     let mut bytes = Vec::new();
     let mut intact = Vec::new();
     let mut corrupted = 0;
@@ -93,8 +97,9 @@ fn wire(traffic: &[(Vec<u8>, MavMessage, Option<usize>)]) -> (Vec<u8>, Vec<u8>, 
         bytes.extend_from_slice(junk);
         let mut frame = writer.encode(message);
         match flip {
-            // A bit past the header (payload or CRC): the CRC catches
-            // every single-bit error there.
+            // A bit past the header (payload, CRC or signature): the CRC
+            // catches every single-bit error in what it covers, the
+            // signature the rest.
             Some(bit) if frame.len() > 10 => {
                 let bits = (frame.len() - 10) * 8;
                 let bit = 80 + bit % bits;
@@ -112,6 +117,51 @@ fn wire(traffic: &[(Vec<u8>, MavMessage, Option<usize>)]) -> (Vec<u8>, Vec<u8>, 
 fn is_subsequence(small: &[u8], big: &[u8]) -> bool {
     let mut big = big.iter();
     small.iter().all(|s| big.any(|b| b == s))
+}
+
+/// The frames that came out split into the real ones (sequence numbers of
+/// frames sent intact, with their message) and how many others: bytes of
+/// junk or of a corrupted frame whose 16-bit CRC matched by chance (1 in
+/// 65,536 per false start byte), which MAVLink cannot tell from a frame.
+fn real_and_false(
+    out: &[blimp_link::mav::frames::Frame],
+    traffic: &[(Vec<u8>, MavMessage, Option<usize>)],
+) -> (Vec<u8>, usize) {
+    let mut real = Vec::new();
+    let mut chance = 0;
+    for frame in out {
+        let sequence = frame.header.sequence;
+        match traffic.get(usize::from(sequence)) {
+            Some((_, message, None))
+                if frame.header.system_id == 1 && &frame.message == message =>
+            {
+                real.push(sequence);
+            }
+            _ => chance += 1,
+        }
+    }
+    (real, chance)
+}
+
+/// What must hold of one reading of the wire: the real frames in order,
+/// and, unless a chance CRC match swallowed some bytes, every intact one.
+fn check_reading(
+    out: &[blimp_link::mav::frames::Frame],
+    traffic: &[(Vec<u8>, MavMessage, Option<usize>)],
+    intact: &[u8],
+    chance_drops: u64,
+) -> Result<(), TestCaseError> {
+    let (real, chance) = real_and_false(out, traffic);
+    prop_assert!(
+        is_subsequence(&real, intact),
+        "{:?} out of order against {:?}",
+        real,
+        intact
+    );
+    if chance == 0 && chance_drops == 0 {
+        prop_assert_eq!(&real, &intact.to_vec());
+    }
+    Ok(())
 }
 
 proptest! {
@@ -139,33 +189,29 @@ proptest! {
     fn frames_among_junk_and_corruption_all_come_out_in_order(
         traffic in traffic(),
         cuts in proptest::collection::vec(any::<u16>(), 0..8),
+        key in proptest::option::of(any::<[u8; 32]>()),
     ) {
-        let (bytes, intact, corrupted) = wire(&traffic);
-        // One datagram.
-        let mut reader = FrameReader::new(None);
+        let (bytes, intact, corrupted) = wire(&traffic, key);
+        // One datagram. With a key, a good CRC without our signature is a
+        // chance match too (counted, and skipped whole).
+        let mut reader = FrameReader::new(key);
         let mut out = Vec::new();
         reader.push_datagram(&bytes, &mut out);
-        let got: Vec<u8> = out.iter().map(|f| f.header.sequence).collect();
-        prop_assert!(is_subsequence(&intact, &got), "{:?} not all in {:?}", intact, got);
-        // A corrupted frame yields nothing real; a false frame inside one
-        // would need a 16-bit CRC to match by chance.
-        prop_assert!(got.len() <= intact.len() + corrupted);
-        for frame in &out {
-            if let Some((_, message, None)) = traffic.get(usize::from(frame.header.sequence)) {
-                prop_assert_eq!(&frame.message, message);
-            }
-        }
+        let c = reader.counters();
+        check_reading(&out, &traffic, &intact, c.unsigned + c.bad_signatures)?;
+        // A flipped bit fails the CRC, or (in a signed frame's last 13
+        // bytes) the signature.
+        prop_assert!(c.checksum_failures + c.bad_signatures >= corrupted as u64);
         // A stream in pieces, with quiet bytes after it so that a start
         // byte in the junk near the end cannot keep the last frames waiting.
-        let mut reader = FrameReader::new(None);
+        let mut reader = FrameReader::new(key);
         let mut out = Vec::new();
         for piece in pieces(&bytes, &cuts) {
             reader.push(&piece, &mut out);
         }
         reader.push(&[0u8; 300], &mut out);
-        let got: Vec<u8> = out.iter().map(|f| f.header.sequence).collect();
-        prop_assert!(is_subsequence(&intact, &got), "{:?} not all in {:?}", intact, got);
-        prop_assert!(reader.counters().checksum_failures >= corrupted as u64);
+        let c = reader.counters();
+        check_reading(&out, &traffic, &intact, c.unsigned + c.bad_signatures)?;
     }
 
     #[test]

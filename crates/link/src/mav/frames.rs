@@ -189,12 +189,17 @@ impl FrameReader {
                     };
                     *counter = counter.saturating_add(1);
                     at += match why {
-                        // The frame was whole and authentic as a frame:
-                        // it is skipped whole.
-                        Drop::Unsigned | Drop::BadSignature | Drop::Undecodable => length,
+                        // A frame with a good CRC is a real frame (MAVLink's
+                        // readers consume it whole too): skipped whole.
+                        Drop::Unsigned | Drop::BadSignature => length,
                         // The start byte may have been noise and a real
                         // frame may begin inside: look again one byte on.
-                        Drop::Checksum | Drop::Unknown | Drop::UnknownFlags => 1,
+                        // A good CRC over a payload that does not decode is
+                        // likelier a chance match (1 in 65,536) than a real
+                        // frame, so it is searched too.
+                        Drop::Checksum | Drop::Unknown | Drop::UnknownFlags | Drop::Undecodable => {
+                            1
+                        }
                     };
                 }
             }
