@@ -145,12 +145,13 @@ fn real_and_false(
 
 /// What must hold of one reading of the wire: the real frames in order,
 /// and, unless a chance CRC match swallowed some bytes, every intact one.
+/// Returns whether there was no chance match (then the counts are exact).
 fn check_reading(
     out: &[blimp_link::mav::frames::Frame],
     traffic: &[(Vec<u8>, MavMessage, Option<usize>)],
     intact: &[u8],
     chance_drops: u64,
-) -> Result<(), TestCaseError> {
+) -> Result<bool, TestCaseError> {
     let (real, chance) = real_and_false(out, traffic);
     prop_assert!(
         is_subsequence(&real, intact),
@@ -158,10 +159,11 @@ fn check_reading(
         real,
         intact
     );
-    if chance == 0 && chance_drops == 0 {
+    let clean = chance == 0 && chance_drops == 0;
+    if clean {
         prop_assert_eq!(&real, &intact.to_vec());
     }
-    Ok(())
+    Ok(clean)
 }
 
 proptest! {
@@ -198,10 +200,11 @@ proptest! {
         let mut out = Vec::new();
         reader.push_datagram(&bytes, &mut out);
         let c = reader.counters();
-        check_reading(&out, &traffic, &intact, c.unsigned + c.bad_signatures)?;
-        // A flipped bit fails the CRC, or (in a signed frame's last 13
-        // bytes) the signature.
-        prop_assert!(c.checksum_failures + c.bad_signatures >= corrupted as u64);
+        if check_reading(&out, &traffic, &intact, c.unsigned + c.bad_signatures)? {
+            // A flipped bit fails the CRC, or (in a signed frame's last 13
+            // bytes) the signature.
+            prop_assert!(c.checksum_failures + c.bad_signatures >= corrupted as u64);
+        }
         // A stream in pieces, with quiet bytes after it so that a start
         // byte in the junk near the end cannot keep the last frames waiting.
         let mut reader = FrameReader::new(key);
@@ -211,7 +214,7 @@ proptest! {
         }
         reader.push(&[0u8; 300], &mut out);
         let c = reader.counters();
-        check_reading(&out, &traffic, &intact, c.unsigned + c.bad_signatures)?;
+        let _exact_counts = check_reading(&out, &traffic, &intact, c.unsigned + c.bad_signatures)?;
     }
 
     #[test]
