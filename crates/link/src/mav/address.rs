@@ -148,7 +148,15 @@ impl std::str::FromStr for MavAddress {
                     options.system_id = number(key, value, "in 1-255", |v| *v >= 1, &bad)?;
                 }
                 "compid" => {
-                    options.component_id = number(key, value, "in 1-255", |v| *v >= 1, &bad)?;
+                    // 1 is MAV_COMP_ID_AUTOPILOT1: a flight controller's own
+                    // component, whose frames would be taken for our echo.
+                    options.component_id = number(
+                        key,
+                        value,
+                        "in 2-255 (1 is a flight controller's autopilot)",
+                        |v| *v >= 2,
+                        &bad,
+                    )?;
                 }
                 "target" => {
                     options.target_system =
@@ -200,9 +208,6 @@ impl std::str::FromStr for MavAddress {
                 )))
                 }
             }
-        }
-        if options.system_id == 255 && options.component_id == 1 {
-            return Err(bad("compid=1 on system 255 would pose as an autopilot"));
         }
         let carrier = match scheme {
             "udp" => MavCarrier::Udp(resolve(place, &bad)?),
@@ -275,6 +280,7 @@ mod tests {
             "mavlink+udp://127.0.0.1:1?sysid=0",
             "mavlink+udp://127.0.0.1:1?baud=9600",
             "mavlink+udp://127.0.0.1:1?colour",
+            "mavlink+udp://127.0.0.1:1?compid=0",
             "mavlink+udp://127.0.0.1:1?compid=1",
             "mavlink:udp",
         ] {
