@@ -24,6 +24,10 @@ pub trait MavPort: Send {
         reader: &mut FrameReader,
         out: &mut Vec<Frame>,
     ) -> std::io::Result<()>;
+
+    /// From now on answer only `system` (the vehicle, once chosen): a
+    /// listening port then follows its address alone.
+    fn follow(&mut self, _system: u8) {}
 }
 
 /// A UDP datagram holds whole frames; 2 KiB holds several of the largest.
@@ -33,9 +37,11 @@ const DATAGRAM_BYTES: usize = 2048;
 /// drops anyone else's datagrams) or listening (`mavlink+udpin://`).
 struct Udp {
     socket: UdpSocket,
-    /// Listening: replies go to the last sender whose frames passed.
+    /// Listening: replies go to the last sender whose frames passed (of
+    /// the followed system, once there is one).
     listening: bool,
     peer: Option<SocketAddr>,
+    following: Option<u8>,
     buffer: Vec<u8>,
 }
 
@@ -65,8 +71,13 @@ impl MavPort for Udp {
                 let before = out.len();
                 reader.push_datagram(&self.buffer[..n], out);
                 // Only a sender whose frames passed (signed ones, with a
-                // key) is answered: noise cannot turn the replies away.
-                if self.listening && out.len() > before {
+                // key), of the vehicle once it is known, is answered: noise
+                // or another system cannot turn the replies away.
+                let answerable = out[before..].iter().any(|f| {
+                    self.following
+                        .is_none_or(|system| f.header.system_id == u32::from(system))
+                });
+                if self.listening && answerable {
                     self.peer = Some(from);
                 }
                 Ok(())
@@ -74,6 +85,10 @@ impl MavPort for Udp {
             Err(e) if quiet(e.kind()) => Ok(()),
             Err(e) => Err(e),
         }
+    }
+
+    fn follow(&mut self, system: u8) {
+        self.following = Some(system);
     }
 }
 
@@ -126,6 +141,7 @@ pub fn open(carrier: &MavCarrier) -> Result<Box<dyn MavPort>, LinkError> {
                 socket,
                 listening: false,
                 peer: Some(*peer),
+                following: None,
                 buffer: vec![0; DATAGRAM_BYTES],
             })
         }
@@ -136,6 +152,7 @@ pub fn open(carrier: &MavCarrier) -> Result<Box<dyn MavPort>, LinkError> {
                 socket,
                 listening: true,
                 peer: None,
+                following: None,
                 buffer: vec![0; DATAGRAM_BYTES],
             })
         }
@@ -243,6 +260,21 @@ mod tests {
             Some(5),
             "the vehicle is answered"
         );
+        assert!(stranger.recv(&mut buf).is_err());
+        // Once the vehicle (system 1) is followed, valid frames of another
+        // system do not take the replies either.
+        port.follow(1);
+        let other =
+            FrameWriter::new(9, 1, None).encode(&MavMessage::RANGEFINDER(RANGEFINDER_DATA {
+                distance: 2.0,
+                voltage: 0.0,
+            }));
+        stranger.send_to(&other, listen).expect("send");
+        port.receive(Duration::from_secs(1), &mut reader, &mut frames)
+            .expect("receive");
+        assert_eq!(frames.len(), 2, "the frame passes the checks");
+        port.send(b"again").expect("send");
+        assert_eq!(vehicle.recv(&mut buf).ok(), Some(5), "still the vehicle");
         assert!(stranger.recv(&mut buf).is_err());
     }
 }

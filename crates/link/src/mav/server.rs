@@ -2,7 +2,7 @@
 //! Blimp in MANUAL mode: it runs on its own clock (`speed` times real
 //! time), sends HEARTBEAT once a second (and at once when its state
 //! changes), DISTANCE_SENSOR at the sensor rate and RC_CHANNELS once a
-//! second to whoever last sent it a frame that passed the checks, applies
+//! second to wherever its ground station's system last sent from, applies
 //! the throttle channel of RC_CHANNELS_OVERRIDE from the ground station's
 //! system, and goes to its failsafe command when the override is released
 //! or stops for the failsafe timeout (ArduPilot's `RC_OVERRIDE_TIME`, with
@@ -118,7 +118,12 @@ pub fn serve_mavlink(
                 Err(e) => return Err(e.into()),
             };
             reader.push_datagram(&buffer[..n], &mut frames);
-            if !frames.is_empty() {
+            // The ground station is streamed to: the last address its
+            // system's frames came from (signed ones, with a key).
+            if frames
+                .iter()
+                .any(|f| f.header.system_id == u32::from(GROUND_SYSTEM_ID))
+            {
                 peer = Some(from);
             }
             for frame in frames.drain(..) {

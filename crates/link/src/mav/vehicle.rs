@@ -531,6 +531,7 @@ impl MavlinkEnv {
                 continue;
             }
             self.vehicle = Some((system, frame.header.component_id));
+            self.port.follow(system);
             self.status = VehicleStatus {
                 system_id: system,
                 component_id: frame.header.component_id,
