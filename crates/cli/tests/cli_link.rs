@@ -12,7 +12,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use common::{blimp, fresh_dir, write_key};
+use common::{blimp, fly_over, free_port, fresh_dir, sim_server, truth, write_key, TruthRow};
 
 const SPEED: &str = "20";
 
@@ -22,87 +22,23 @@ fn key() -> &'static str {
     KEY.get_or_init(|| write_key(&fresh_dir("link-key")))
 }
 
-fn free_port() -> u16 {
-    UdpSocket::bind("127.0.0.1:0")
-        .and_then(|s| s.local_addr())
-        .map(|a| a.port())
-        .expect("a free port")
-}
-
 fn server(port: u16, truth: &Path, seconds: &str) -> Child {
-    let child = Command::new(env!("CARGO_BIN_EXE_blimp"))
-        .args([
-            "sim-server",
-            "--listen",
-            &format!("127.0.0.1:{port}"),
-            "--speed",
-            SPEED,
-            "--seed",
-            "3",
-            "--seconds",
-            seconds,
-            "--truth",
-            truth.to_str().expect("utf-8"),
-            "--key-file",
-            key(),
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("sim-server starts");
-    std::thread::sleep(Duration::from_millis(300));
-    child
+    sim_server(port, SPEED, truth, seconds, key(), &[])
 }
 
 fn fly(port: u16, out: &Path, cache: &Path, extra: &[&str]) -> std::process::Output {
-    let link = format!("udp://127.0.0.1:{port}");
-    let mut args = vec![
-        "fly",
-        "--link",
-        &link,
-        "--speed",
+    fly_over(
+        &format!("udp://127.0.0.1:{port}"),
         SPEED,
-        "--quiet",
-        "--cache",
-        cache.to_str().expect("utf-8"),
-        "--out",
-        out.to_str().expect("utf-8"),
-        "--key-file",
+        out,
+        cache,
         key(),
-    ];
-    args.extend_from_slice(extra);
-    blimp(&args)
+        extra,
+    )
 }
 
 fn json(path: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(path).expect("read")).expect("json")
-}
-
-/// One row of the server's truth log.
-struct TruthRow {
-    t_s: f64,
-    height_m: f64,
-    command: f64,
-    failsafe: bool,
-    collisions: u64,
-}
-
-fn truth(path: &Path) -> Vec<TruthRow> {
-    let mut reader = csv::Reader::from_path(path).expect("truth log");
-    reader
-        .records()
-        .map(|r| {
-            let r = r.expect("row");
-            let num = |i: usize| r[i].parse::<f64>().expect("number");
-            TruthRow {
-                t_s: num(0),
-                height_m: num(1),
-                command: num(3),
-                failsafe: &r[4] == "1",
-                collisions: num(5) as u64,
-            }
-        })
-        .collect()
 }
 
 /// Send SIGTERM, as a service manager or Ctrl-C would.

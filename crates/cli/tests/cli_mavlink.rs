@@ -7,90 +7,43 @@ mod common;
 
 use std::net::UdpSocket;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::Child;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
+use blimp_link::auth::LinkKey;
 use blimp_link::mav::dialect::{MavMessage, RC_CHANNELS_OVERRIDE_DATA};
 use blimp_link::mav::FrameWriter;
-use common::{blimp, fresh_dir, write_key};
+use common::{blimp, fly_over, free_port, fresh_dir, sim_server, truth, write_key};
 
 const SPEED: &str = "20";
 
-fn free_port() -> u16 {
-    UdpSocket::bind("127.0.0.1:0")
-        .and_then(|s| s.local_addr())
-        .map(|a| a.port())
-        .expect("a free port")
-}
-
 fn vehicle(port: u16, truth: &Path, seconds: &str, key: &str, failsafe_timeout: &str) -> Child {
-    let child = Command::new(env!("CARGO_BIN_EXE_blimp"))
-        .args([
-            "sim-server",
-            "--protocol",
-            "mavlink",
-            "--listen",
-            &format!("127.0.0.1:{port}"),
-            "--speed",
-            SPEED,
-            "--seed",
-            "3",
-            "--seconds",
-            seconds,
-            "--truth",
-            truth.to_str().expect("utf-8"),
-            "--failsafe-timeout",
-            failsafe_timeout,
-            "--key-file",
-            key,
-            "--json",
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("sim-server starts");
-    std::thread::sleep(Duration::from_millis(300));
-    child
+    let extra = [
+        "--protocol",
+        "mavlink",
+        "--failsafe-timeout",
+        failsafe_timeout,
+        "--json",
+    ];
+    sim_server(port, SPEED, truth, seconds, key, &extra)
 }
 
 /// `blimp fly` over MAVLink to the vehicle on `port`, at SPEED, quietly.
 fn fly(port: u16, out: &Path, cache: &Path, key: &str, extra: &[&str]) -> std::process::Output {
-    let link = format!("mavlink+udp://127.0.0.1:{port}");
-    let mut args = vec![
-        "fly",
-        "--link",
-        &link,
-        "--speed",
+    fly_over(
+        &format!("mavlink+udp://127.0.0.1:{port}"),
         SPEED,
-        "--quiet",
-        "--cache",
-        cache.to_str().expect("utf-8"),
-        "--out",
-        out.to_str().expect("utf-8"),
-        "--key-file",
+        out,
+        cache,
         key,
-    ];
-    args.extend_from_slice(extra);
-    blimp(&args)
+        extra,
+    )
 }
 
 fn json(bytes: &[u8]) -> serde_json::Value {
     serde_json::from_slice(bytes).expect("json")
-}
-
-/// Rows of the server's truth log: (t_s, height_m, failsafe, collisions).
-fn truth(path: &Path) -> Vec<(f64, f64, bool, u64)> {
-    let mut reader = csv::Reader::from_path(path).expect("truth log");
-    reader
-        .records()
-        .map(|r| {
-            let r = r.expect("row");
-            let num = |i: usize| r[i].parse::<f64>().expect("number");
-            (num(0), num(1), &r[4] == "1", num(5) as u64)
-        })
-        .collect()
 }
 
 fn override_of(pwm: u16) -> MavMessage {
@@ -112,14 +65,13 @@ fn override_of(pwm: u16) -> MavMessage {
 /// unsigned override, one signed with another key, one signed with the
 /// right key from another system id (a second ground station), and noise.
 /// Returns how many rounds were sent.
-fn strangers(port: u16, key_hex: String, stop: Arc<AtomicBool>) -> Arc<AtomicU64> {
+fn strangers(port: u16, key: [u8; 32], stop: Arc<AtomicBool>) -> Arc<AtomicU64> {
     let rounds = Arc::new(AtomicU64::new(0));
     let counted = Arc::clone(&rounds);
     std::thread::spawn(move || {
         let socket = UdpSocket::bind("127.0.0.1:0").expect("bind");
         let mut unsigned = FrameWriter::new(255, 190, None);
         let mut wrong_key = FrameWriter::new(255, 190, Some([0x5a; 32]));
-        let key: [u8; 32] = hex_key(&key_hex);
         let mut other_system = FrameWriter::new(42, 190, Some(key));
         while !stop.load(Ordering::Relaxed) {
             for frame in [
@@ -137,15 +89,6 @@ fn strangers(port: u16, key_hex: String, stop: Arc<AtomicBool>) -> Arc<AtomicU64
     rounds
 }
 
-fn hex_key(text: &str) -> [u8; 32] {
-    let text = text.trim();
-    let mut key = [0u8; 32];
-    for (i, byte) in key.iter_mut().enumerate() {
-        *byte = u8::from_str_radix(&text[2 * i..2 * i + 2], 16).expect("hex");
-    }
-    key
-}
-
 #[test]
 fn a_mavlink_vehicle_is_flown_and_learns_while_strangers_are_dropped() {
     let dir = fresh_dir("mavlink-flight");
@@ -157,11 +100,10 @@ fn a_mavlink_vehicle_is_flown_and_learns_while_strangers_are_dropped() {
     // fly's release can put it in failsafe before it stops.
     let server = vehicle(port, &truth_path, "400", &key, "60");
     let stop = Arc::new(AtomicBool::new(false));
-    let rounds = strangers(
-        port,
-        std::fs::read_to_string(&key).expect("key"),
-        Arc::clone(&stop),
-    );
+    let secret = LinkKey::load(Path::new(&key))
+        .expect("the key")
+        .mavlink_secret();
+    let rounds = strangers(port, secret, Arc::clone(&stop));
     let out = dir.join("run");
     let o = fly(
         port,
@@ -206,27 +148,30 @@ fn a_mavlink_vehicle_is_flown_and_learns_while_strangers_are_dropped() {
         assert!(out.join(file).exists(), "{file}");
     }
     let rows = truth(&truth_path);
-    let end = rows.iter().rposition(|r| !r.2).expect("commanded rows");
-    let commanded = rows[..=end].iter().filter(|r| !r.2).count();
+    let end = rows
+        .iter()
+        .rposition(|r| !r.failsafe)
+        .expect("commanded rows");
+    let commanded = rows[..=end].iter().filter(|r| !r.failsafe).count();
     assert!(
         commanded as f64 >= 0.95 * (end + 1) as f64,
         "only {commanded} of {} ticks commanded",
         end + 1
     );
-    let t_end = rows[end].0;
+    let t_end = rows[end].t_s;
     // fly's flight clock lags the vehicle's by its start-up and by late
     // ticks on a busy machine: a few seconds of flight time.
     assert!(
-        t_end >= 355.0 && rows.last().is_some_and(|r| r.2 && r.0 > t_end),
+        t_end >= 355.0 && rows.last().is_some_and(|r| r.failsafe && r.t_s > t_end),
         "commanded until {t_end} s, then failsafe to the end: the release, since the 60 s timeout would have held the last command past the vehicle's 400 s"
     );
     let hold: Vec<f64> = rows
         .iter()
-        .filter(|r| r.0 > t_end - 60.0 && r.0 <= t_end)
-        .map(|r| (r.1 - 2.0).powi(2))
+        .filter(|r| r.t_s > t_end - 60.0 && r.t_s <= t_end)
+        .map(|r| (r.height_m - 2.0).powi(2))
         .collect();
     let rms = (hold.iter().sum::<f64>() / hold.len() as f64).sqrt();
-    let collisions = rows[end].3;
+    let collisions = rows[end].collisions;
     eprintln!("mavlink flight: hold RMS {rms:.3} m (true), {collisions} contacts");
     assert!(rms < 1.25, "hold RMS {rms} m (true, from the server)");
     assert_eq!(collisions, 0, "contacts in the server's truth log");
@@ -334,7 +279,7 @@ fn a_vehicle_that_dies_and_comes_back_is_an_outage_then_flown_again() {
     // And the second vehicle was commanded by fly (not left in failsafe).
     let rows = truth(&dir.join("truth-2.csv"));
     assert!(
-        rows.iter().filter(|r| !r.2).count() > 200,
+        rows.iter().filter(|r| !r.failsafe).count() > 200,
         "second vehicle hardly commanded"
     );
 }

@@ -86,6 +86,17 @@ impl LinkConfig {
         }
         Ok(())
     }
+
+    /// A link's spec at `tick_s` (one tick per reading): the hall from the
+    /// floor to this config's highest safe height.
+    pub fn spec(&self, tick_s: f64) -> EnvSpec {
+        EnvSpec {
+            tick_s,
+            sensor_period_s: tick_s,
+            floor_m: 0.0,
+            max_height_m: self.max_height_m,
+        }
+    }
 }
 
 /// What the gondola said about itself in its hello and status messages.
@@ -349,12 +360,7 @@ impl Env for GondolaEnv {
     }
 
     fn spec(&self) -> EnvSpec {
-        EnvSpec {
-            tick_s: self.tick_s,
-            sensor_period_s: self.tick_s,
-            floor_m: 0.0,
-            max_height_m: self.config.max_height_m,
-        }
+        self.config.spec(self.tick_s)
     }
 
     /// Handshake: say hello until the gondola answers with its own, then

@@ -168,6 +168,99 @@ impl TruthCsv {
     }
 }
 
+/// What a served blimp applies, for both protocols' servers: the last
+/// command, until none (nor a sign of life) has come for the failsafe
+/// timeout or it was released; then the failsafe command. Entries into
+/// failsafe and the seconds spent there go to the report.
+pub(crate) struct CommandHold {
+    command: f64,
+    last_command_s: f64,
+    released: bool,
+    failsafe: bool,
+    timeout_s: f64,
+    failsafe_command: f64,
+}
+
+impl CommandHold {
+    /// In failsafe until the first command.
+    pub(crate) fn new(options: &ServerOptions) -> CommandHold {
+        CommandHold {
+            command: options.failsafe_command,
+            last_command_s: f64::NEG_INFINITY,
+            released: false,
+            failsafe: true,
+            timeout_s: options.failsafe_timeout_s,
+            failsafe_command: options.failsafe_command,
+        }
+    }
+
+    /// A command at `sim_s`, clamped into range and counted.
+    pub(crate) fn command(&mut self, command: f64, sim_s: f64, report: &mut ServerReport) {
+        self.command = command.clamp(COMMAND_MIN, COMMAND_MAX);
+        self.last_command_s = sim_s;
+        self.released = false;
+        report.commands = report.commands.saturating_add(1);
+    }
+
+    /// A sign of life that keeps the held command (a heartbeat).
+    pub(crate) fn keep_alive(&mut self, sim_s: f64) {
+        self.last_command_s = sim_s;
+    }
+
+    /// The controller gave the command up: failsafe at once.
+    pub(crate) fn release(&mut self) {
+        self.released = true;
+    }
+
+    /// Whether a controller has commanded it yet.
+    pub(crate) fn ever_commanded(&self) -> bool {
+        self.last_command_s.is_finite()
+    }
+
+    /// The command to apply in the tick ending at `sim_s`, and whether it
+    /// is the failsafe's.
+    pub(crate) fn applied(
+        &mut self,
+        sim_s: f64,
+        tick_s: f64,
+        report: &mut ServerReport,
+    ) -> (f64, bool) {
+        let failsafe = self.released || sim_s - self.last_command_s > self.timeout_s;
+        if failsafe && !self.failsafe && self.ever_commanded() {
+            report.failsafe_entries = report.failsafe_entries.saturating_add(1);
+        }
+        self.failsafe = failsafe;
+        if failsafe {
+            report.failsafe_seconds += tick_s;
+            (self.failsafe_command, true)
+        } else {
+            (self.command, false)
+        }
+    }
+}
+
+/// Receive datagrams on `socket` until `deadline`, handing each on with
+/// its sender. The server never waits for a controller beyond that.
+pub(crate) fn listen_until(
+    socket: &UdpSocket,
+    deadline: Instant,
+    buffer: &mut [u8],
+    mut datagram: impl FnMut(&[u8], SocketAddr),
+) -> Result<(), ServerError> {
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return Ok(());
+        }
+        socket.set_read_timeout(Some(crate::transport::at_least_a_tick(left)))?;
+        match socket.recv_from(buffer) {
+            Ok((n, from)) => datagram(&buffer[..n], from),
+            Err(e) if crate::transport::quiet(e.kind()) => {}
+            Err(e) => return Err(e.into()),
+        }
+    }
+}
+
 /// Run until `stop` is set or `options.seconds` have been simulated.
 pub fn serve(
     config: SimConfig,
@@ -191,9 +284,7 @@ pub fn serve(
         },
     );
     let mut lines = LineBuffer::default();
-    let mut command = options.failsafe_command;
-    let mut last_command_s = f64::NEG_INFINITY;
-    let mut failsafe = true;
+    let mut hold = CommandHold::new(options);
     let mut buffer = vec![0u8; 2048];
     let mut complete = Vec::new();
     let started = Instant::now();
@@ -209,46 +300,23 @@ pub fn serve(
             break;
         }
         let deadline = started + Duration::from_secs_f64(sim_s / options.speed);
-        // Listen until this tick is due.
-        loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            if left.is_zero() {
-                break;
-            }
-            socket.set_read_timeout(Some(crate::transport::at_least_a_tick(left)))?;
-            let (n, from) = match socket.recv_from(&mut buffer) {
-                Ok(x) => x,
-                Err(e) if crate::transport::quiet(e.kind()) => continue,
-                Err(e) => return Err(e.into()),
-            };
-            lines.push_datagram(&buffer[..n], &mut complete);
+        listen_until(&socket, deadline, &mut buffer, |datagram, from| {
+            lines.push_datagram(datagram, &mut complete);
             for line in complete.drain(..) {
                 match sessions.accept(&line, from) {
                     Heard::Hello { reply } => {
                         report.hellos = report.hellos.saturating_add(1);
                         send(&socket, from, Some(reply));
                     }
-                    Heard::Controller(Message::Command { command: c }) => {
-                        command = c.clamp(COMMAND_MIN, COMMAND_MAX);
-                        last_command_s = sim_s;
-                        report.commands = report.commands.saturating_add(1);
+                    Heard::Controller(Message::Command { command }) => {
+                        hold.command(command, sim_s, &mut report);
                     }
-                    Heard::Controller(Message::Heartbeat) => last_command_s = sim_s,
+                    Heard::Controller(Message::Heartbeat) => hold.keep_alive(sim_s),
                     Heard::Controller(_) | Heard::Nothing => {}
                 }
             }
-        }
-        let now_failsafe = sim_s - last_command_s > options.failsafe_timeout_s;
-        if now_failsafe && !failsafe && last_command_s.is_finite() {
-            report.failsafe_entries = report.failsafe_entries.saturating_add(1);
-        }
-        failsafe = now_failsafe;
-        let applied = if failsafe {
-            report.failsafe_seconds += spec.tick_s;
-            options.failsafe_command
-        } else {
-            command
-        };
+        })?;
+        let (applied, failsafe) = hold.applied(sim_s, spec.tick_s, &mut report);
         let (motor, _) = MotorCommand::clamped(applied);
         let step = env.step(motor)?;
         if let Some(to) = sessions.peer() {

@@ -42,3 +42,98 @@ pub fn write_key(dir: &std::path::Path) -> String {
     }
     path.to_str().expect("utf-8").to_string()
 }
+
+/// A free UDP port on 127.0.0.1, for loopback link tests.
+#[allow(dead_code)] // not every test file needs one
+pub fn free_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .map(|a| a.port())
+        .expect("a free port")
+}
+
+/// `blimp sim-server` on 127.0.0.1:`port` at `speed` times real time,
+/// seed 3, for `seconds`, its true state to `truth`, keyed by `key`, with
+/// `extra` flags (`--protocol mavlink`, say); its stdout piped, and 300 ms
+/// to bind before the test goes on.
+#[allow(dead_code)] // not every test file needs one
+pub fn sim_server(
+    port: u16,
+    speed: &str,
+    truth: &std::path::Path,
+    seconds: &str,
+    key: &str,
+    extra: &[&str],
+) -> std::process::Child {
+    let listen = format!("127.0.0.1:{port}");
+    let child = Command::new(env!("CARGO_BIN_EXE_blimp"))
+        .args(["sim-server", "--listen", &listen, "--speed", speed])
+        .args(["--seed", "3", "--seconds", seconds])
+        .args(["--truth", truth.to_str().expect("utf-8"), "--key-file", key])
+        .args(extra)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("sim-server starts");
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    child
+}
+
+/// `blimp fly` over `link` at `speed`, quietly, keyed by `key`, its DP
+/// cache in `cache` and its outputs in `out`, with `extra` flags.
+#[allow(dead_code)] // not every test file needs one
+pub fn fly_over(
+    link: &str,
+    speed: &str,
+    out: &std::path::Path,
+    cache: &std::path::Path,
+    key: &str,
+    extra: &[&str],
+) -> Output {
+    let mut args = vec![
+        "fly",
+        "--link",
+        link,
+        "--speed",
+        speed,
+        "--quiet",
+        "--cache",
+        cache.to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+        "--key-file",
+        key,
+    ];
+    args.extend_from_slice(extra);
+    blimp(&args)
+}
+
+/// One row of a served blimp's truth log.
+#[allow(dead_code)] // not every test reads every field
+pub struct TruthRow {
+    pub t_s: f64,
+    pub height_m: f64,
+    pub command: f64,
+    pub failsafe: bool,
+    pub collisions: u64,
+}
+
+/// Every row of the truth log at `path` (both protocols' servers write it).
+#[allow(dead_code)] // not every test file needs one
+pub fn truth(path: &std::path::Path) -> Vec<TruthRow> {
+    let mut reader = csv::Reader::from_path(path).expect("truth log");
+    reader
+        .records()
+        .map(|r| {
+            let r = r.expect("row");
+            let num = |i: usize| r[i].parse::<f64>().expect("number");
+            TruthRow {
+                t_s: num(0),
+                height_m: num(1),
+                command: num(3),
+                failsafe: &r[4] == "1",
+                collisions: num(5) as u64,
+            }
+        })
+        .collect()
+}

@@ -186,6 +186,14 @@ mod tests {
     use crate::mav::dialect::{MavMessage, RANGEFINDER_DATA};
     use crate::mav::FrameWriter;
 
+    /// A RANGEFINDER frame from `system`, unsigned.
+    fn rangefinder(system: u8, metres: f32) -> Vec<u8> {
+        FrameWriter::new(system, 1, None).encode(&MavMessage::RANGEFINDER(RANGEFINDER_DATA {
+            distance: metres,
+            voltage: 0.0,
+        }))
+    }
+
     #[test]
     fn serial_carries_frames_over_a_pty_pair() {
         let (a, b) = serialport::TTYPort::pair().expect("a pty pair");
@@ -242,11 +250,7 @@ mod tests {
         assert!(frames.is_empty());
         port.send(b"to nobody yet").expect("send");
         assert!(stranger.recv(&mut buf).is_err(), "noise earned no reply");
-        let frame =
-            FrameWriter::new(1, 1, None).encode(&MavMessage::RANGEFINDER(RANGEFINDER_DATA {
-                distance: 1.0,
-                voltage: 0.0,
-            }));
+        let frame = rangefinder(1, 1.0);
         vehicle.send_to(&frame, listen).expect("send");
         port.receive(Duration::from_secs(1), &mut reader, &mut frames)
             .expect("receive");
@@ -264,11 +268,7 @@ mod tests {
         // Once the vehicle (system 1) is followed, valid frames of another
         // system do not take the replies either.
         port.follow(1);
-        let other =
-            FrameWriter::new(9, 1, None).encode(&MavMessage::RANGEFINDER(RANGEFINDER_DATA {
-                distance: 2.0,
-                voltage: 0.0,
-            }));
+        let other = rangefinder(9, 2.0);
         stranger.send_to(&other, listen).expect("send");
         port.receive(Duration::from_secs(1), &mut reader, &mut frames)
             .expect("receive");

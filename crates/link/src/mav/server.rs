@@ -14,7 +14,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use blimp_core::{Env, GroundTruth, MotorCommand, COMMAND_MAX, COMMAND_MIN};
+use blimp_core::{Env, GroundTruth, MotorCommand};
 use blimp_sim::{SimConfig, SimEnv};
 use mavlink::dialects::ardupilotmega::{
     MavAutopilot, MavDistanceSensor, MavMessage, MavModeFlag, MavSensorOrientation, MavState,
@@ -24,8 +24,9 @@ use mavlink::dialects::ardupilotmega::{
 use super::address::MavOptions;
 use super::frames::{Frame, FrameReader, FrameWriter};
 use super::vehicle::ARDUPILOT_BLIMP_MANUAL;
-use crate::server::{ServerError, ServerOptions, ServerReport, TruthCsv};
-use crate::transport::{at_least_a_tick, quiet};
+use crate::server::{
+    listen_until, CommandHold, ServerError, ServerOptions, ServerReport, TruthCsv,
+};
 
 /// The served vehicle's system id: ArduPilot's `MAV_SYSID` default.
 pub const VEHICLE_SYSTEM_ID: u8 = 1;
@@ -83,10 +84,7 @@ pub fn serve_mavlink(
     let pwm = MavOptions::default();
     let mut report = ServerReport::default();
     let mut peer: Option<SocketAddr> = None;
-    let mut command = options.failsafe_command;
-    let mut last_command_s = f64::NEG_INFINITY;
-    let mut released = false;
-    let mut failsafe = true;
+    let mut hold = CommandHold::new(options);
     let mut announced: Option<MavState> = None;
     let mut buffer = vec![0u8; 2048];
     let mut frames: Vec<Frame> = Vec::new();
@@ -106,18 +104,8 @@ pub fn serve_mavlink(
             break;
         }
         let deadline = started + Duration::from_secs_f64(sim_s / options.speed);
-        loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            if left.is_zero() {
-                break;
-            }
-            socket.set_read_timeout(Some(at_least_a_tick(left)))?;
-            let (n, from) = match socket.recv_from(&mut buffer) {
-                Ok(x) => x,
-                Err(e) if quiet(e.kind()) => continue,
-                Err(e) => return Err(e.into()),
-            };
-            reader.push_datagram(&buffer[..n], &mut frames);
+        listen_until(&socket, deadline, &mut buffer, |datagram, from| {
+            reader.push_datagram(datagram, &mut frames);
             // The ground station is streamed to: the last address its
             // system's frames came from (signed ones, with a key).
             if frames
@@ -143,36 +131,21 @@ pub fn serve_mavlink(
                         match o.chan3_raw {
                             // Released to the RC radio, which this vehicle
                             // does not have: its radio failsafe, at once.
-                            0 => released = true,
+                            0 => hold.release(),
                             u16::MAX => {}
-                            raw => {
-                                command = pwm.command_of(raw).clamp(COMMAND_MIN, COMMAND_MAX);
-                                last_command_s = sim_s;
-                                released = false;
-                                report.commands = report.commands.saturating_add(1);
-                            }
+                            raw => hold.command(pwm.command_of(raw), sim_s, &mut report),
                         }
                     }
                     _ => {}
                 }
             }
-        }
-        let now_failsafe = released || sim_s - last_command_s > options.failsafe_timeout_s;
-        if now_failsafe && !failsafe && last_command_s.is_finite() {
-            report.failsafe_entries = report.failsafe_entries.saturating_add(1);
-        }
-        failsafe = now_failsafe;
-        let applied = if failsafe {
-            report.failsafe_seconds += spec.tick_s;
-            options.failsafe_command
-        } else {
-            command
-        };
+        })?;
+        let (applied, failsafe) = hold.applied(sim_s, spec.tick_s, &mut report);
         let (motor, _) = MotorCommand::clamped(applied);
         let step = env.step(motor)?;
         // Standby until first commanded; critical (ArduPilot's state in any
         // failsafe) once a controller has flown it and stopped.
-        let state = match (failsafe, last_command_s.is_finite()) {
+        let state = match (failsafe, hold.ever_commanded()) {
             (false, _) => MavState::MAV_STATE_ACTIVE,
             (true, false) => MavState::MAV_STATE_STANDBY,
             (true, true) => MavState::MAV_STATE_CRITICAL,

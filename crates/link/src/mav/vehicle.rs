@@ -407,10 +407,29 @@ impl MavlinkEnv {
         self.status_text(Severity::Warning, &text)
     }
 
+    /// Wait up to `timeout` for frames, into the link's reusable buffer
+    /// (given back with `self.frames = frames` once read).
+    fn receive(&mut self, timeout: Duration) -> Result<Vec<Frame>, EnvError> {
+        let mut frames = std::mem::take(&mut self.frames);
+        frames.clear();
+        self.port
+            .receive(timeout, &mut self.reader, &mut frames)
+            .map_err(EnvError::LinkIo)?;
+        Ok(frames)
+    }
+
+    /// The vehicle's HEARTBEAT: its state, and the health's copy of it
+    /// (refreshed here, once a second, not at every tick).
+    fn heard_heartbeat(&mut self, h: &HEARTBEAT_DATA) {
+        self.status.update(h);
+        self.ardupilot_blimp = is_ardupilot_blimp(h);
+        self.health.vehicle = Some(self.status.clone());
+        self.health.gondola.gondola_failsafe = self.status.failsafe;
+    }
+
     /// Take in what arrived; readings go to `readings`.
-    fn absorb(&mut self, now_s: f64, readings: &mut Vec<RangeReading>) {
-        let frames = std::mem::take(&mut self.frames);
-        for frame in &frames {
+    fn absorb(&mut self, frames: &[Frame], now_s: f64, readings: &mut Vec<RangeReading>) {
+        for frame in frames {
             let system = frame.header.system_id as u8;
             let component = frame.header.component_id;
             if (system, component) == (self.options.system_id, self.options.component_id) {
@@ -430,8 +449,7 @@ impl MavlinkEnv {
             }
             match &frame.message {
                 MavMessage::HEARTBEAT(h) if component == vehicle_component => {
-                    self.status.update(h);
-                    self.ardupilot_blimp = is_ardupilot_blimp(h);
+                    self.heard_heartbeat(h);
                     self.last_vehicle_heartbeat_s = now_s;
                 }
                 MavMessage::DISTANCE_SENSOR(d)
@@ -458,8 +476,6 @@ impl MavlinkEnv {
                 _ => {}
             }
         }
-        self.frames = frames;
-        self.frames.clear();
     }
 
     /// A DISTANCE_SENSOR reading's time on the flight clock, by the
@@ -490,13 +506,9 @@ impl MavlinkEnv {
         loop {
             // At least one look per tick, even a late one: what waits in
             // the socket is read now, not a tick later.
-            let left = deadline.saturating_duration_since(Instant::now());
-            let mut frames = std::mem::take(&mut self.frames);
-            self.port
-                .receive(left, &mut self.reader, &mut frames)
-                .map_err(EnvError::LinkIo)?;
+            let frames = self.receive(deadline.saturating_duration_since(Instant::now()))?;
+            self.absorb(&frames, now_s, readings);
             self.frames = frames;
-            self.absorb(now_s, readings);
             if Instant::now() >= deadline {
                 return Ok(());
             }
@@ -512,15 +524,12 @@ impl MavlinkEnv {
         counters.lost = c.lost;
         counters.unauthenticated = c.unsigned.saturating_add(c.bad_signatures);
         self.health.mavlink = Some(c);
-        self.health.vehicle = self.vehicle.map(|_| self.status.clone());
-        self.health.gondola.gondola_failsafe = self.status.failsafe;
     }
 
     /// Accept the first flight controller's HEARTBEAT (of the configured
     /// system, if one is).
-    fn vehicle_heard(&mut self) -> bool {
-        let frames = std::mem::take(&mut self.frames);
-        for frame in &frames {
+    fn vehicle_heard(&mut self, frames: &[Frame]) -> bool {
+        for frame in frames {
             let MavMessage::HEARTBEAT(h) = &frame.message else {
                 continue;
             };
@@ -537,13 +546,10 @@ impl MavlinkEnv {
                 component_id: frame.header.component_id,
                 ..VehicleStatus::default()
             };
-            self.status.update(h);
-            self.ardupilot_blimp = is_ardupilot_blimp(h);
+            self.heard_heartbeat(h);
             self.vehicle_sequence.skipped(frame.header.sequence);
             break;
         }
-        self.frames = frames;
-        self.frames.clear();
         self.vehicle.is_some()
     }
 }
@@ -563,12 +569,7 @@ impl Env for MavlinkEnv {
     }
 
     fn spec(&self) -> EnvSpec {
-        EnvSpec {
-            tick_s: self.tick_s,
-            sensor_period_s: self.tick_s,
-            floor_m: 0.0,
-            max_height_m: self.config.max_height_m,
-        }
+        self.config.spec(self.tick_s)
     }
 
     /// Wait for the vehicle's HEARTBEAT, announcing ourselves once a second
@@ -582,13 +583,10 @@ impl Env for MavlinkEnv {
             self.heartbeat()?;
             let next = (Instant::now() + period).min(deadline);
             while Instant::now() < next {
-                let left = next.saturating_duration_since(Instant::now());
-                let mut frames = std::mem::take(&mut self.frames);
-                self.port
-                    .receive(left, &mut self.reader, &mut frames)
-                    .map_err(EnvError::LinkIo)?;
+                let frames = self.receive(next.saturating_duration_since(Instant::now()))?;
+                let heard = self.vehicle_heard(&frames);
                 self.frames = frames;
-                if self.vehicle_heard() {
+                if heard {
                     self.started = Some(Instant::now());
                     self.tick = 0;
                     self.clock_offset_s = None;
