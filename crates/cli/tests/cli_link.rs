@@ -12,7 +12,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use common::{blimp, fly_over, free_port, fresh_dir, sim_server, truth, write_key, TruthRow};
+use common::{
+    blimp, fly_over, free_port, fresh_dir, sim_server, truth, write_key, Commanded, TruthRow,
+};
 
 const SPEED: &str = "20";
 
@@ -138,23 +140,16 @@ fn a_served_blimp_is_flown_and_learns_over_udp() {
     // hold at 4-5x PD^2-T_2, about 1 m (`blimp learn --seeds 20`, issue
     // 12), and a CI run once drew such a policy (0.86 m).
     let rows = truth(&truth_path);
-    let end = rows
-        .iter()
-        .rposition(|r| !r.failsafe)
-        .expect("commanded rows");
-    let commanded = rows[..=end].iter().filter(|r| !r.failsafe).count();
+    let Commanded {
+        end,
+        commanded,
+        hold_rms_m: rms,
+    } = common::commanded(&rows);
     assert!(
         commanded as f64 >= 0.95 * (end + 1) as f64,
         "only {commanded} of {} ticks commanded",
         end + 1
     );
-    let t_end = rows[end].t_s;
-    let hold: Vec<f64> = rows
-        .iter()
-        .filter(|r| r.t_s > t_end - 60.0 && r.t_s <= t_end)
-        .map(|r| (r.height_m - 2.0).powi(2))
-        .collect();
-    let rms = (hold.iter().sum::<f64>() / hold.len() as f64).sqrt();
     let collisions = rows.last().map_or(0, |r| r.collisions);
     eprintln!("link flight: hold RMS {rms:.3} m (true), {collisions} contacts");
     assert!(

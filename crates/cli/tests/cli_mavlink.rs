@@ -15,7 +15,7 @@ use std::time::Duration;
 use blimp_link::auth::LinkKey;
 use blimp_link::mav::dialect::{MavMessage, RC_CHANNELS_OVERRIDE_DATA};
 use blimp_link::mav::FrameWriter;
-use common::{blimp, fly_over, free_port, fresh_dir, sim_server, truth, write_key};
+use common::{blimp, fly_over, free_port, fresh_dir, sim_server, truth, write_key, Commanded};
 
 const SPEED: &str = "20";
 
@@ -148,11 +148,11 @@ fn a_mavlink_vehicle_is_flown_and_learns_while_strangers_are_dropped() {
         assert!(out.join(file).exists(), "{file}");
     }
     let rows = truth(&truth_path);
-    let end = rows
-        .iter()
-        .rposition(|r| !r.failsafe)
-        .expect("commanded rows");
-    let commanded = rows[..=end].iter().filter(|r| !r.failsafe).count();
+    let Commanded {
+        end,
+        commanded,
+        hold_rms_m: rms,
+    } = common::commanded(&rows);
     assert!(
         commanded as f64 >= 0.95 * (end + 1) as f64,
         "only {commanded} of {} ticks commanded",
@@ -165,12 +165,6 @@ fn a_mavlink_vehicle_is_flown_and_learns_while_strangers_are_dropped() {
         t_end >= 355.0 && rows.last().is_some_and(|r| r.failsafe && r.t_s > t_end),
         "commanded until {t_end} s, then failsafe to the end: the release, since the 60 s timeout would have held the last command past the vehicle's 400 s"
     );
-    let hold: Vec<f64> = rows
-        .iter()
-        .filter(|r| r.t_s > t_end - 60.0 && r.t_s <= t_end)
-        .map(|r| (r.height_m - 2.0).powi(2))
-        .collect();
-    let rms = (hold.iter().sum::<f64>() / hold.len() as f64).sqrt();
     let collisions = rows[end].collisions;
     eprintln!("mavlink flight: hold RMS {rms:.3} m (true), {collisions} contacts");
     assert!(rms < 1.25, "hold RMS {rms} m (true, from the server)");

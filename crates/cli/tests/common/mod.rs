@@ -137,3 +137,35 @@ pub fn truth(path: &std::path::Path) -> Vec<TruthRow> {
         })
         .collect()
 }
+
+/// What a served flight did while a controller commanded it.
+#[allow(dead_code)] // not every test file needs one
+pub struct Commanded {
+    /// Index of the last row not in failsafe.
+    pub end: usize,
+    /// Rows up to it that were not in failsafe.
+    pub commanded: usize,
+    /// True RMS distance from the 2 m target over the 60 s up to it, metres.
+    pub hold_rms_m: f64,
+}
+
+/// [`Commanded`] of a truth log (panics if no row was ever commanded).
+#[allow(dead_code)] // not every test file needs one
+pub fn commanded(rows: &[TruthRow]) -> Commanded {
+    let end = rows
+        .iter()
+        .rposition(|r| !r.failsafe)
+        .expect("commanded rows");
+    let commanded = rows[..=end].iter().filter(|r| !r.failsafe).count();
+    let t_end = rows[end].t_s;
+    let hold: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.t_s > t_end - 60.0 && r.t_s <= t_end)
+        .map(|r| (r.height_m - 2.0).powi(2))
+        .collect();
+    Commanded {
+        end,
+        commanded,
+        hold_rms_m: (hold.iter().sum::<f64>() / hold.len() as f64).sqrt(),
+    }
+}
