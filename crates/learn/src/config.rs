@@ -9,10 +9,15 @@ use serde::{Deserialize, Serialize};
 #[serde(default, deny_unknown_fields)]
 pub struct LearnConfig {
     /// Discount factor gamma, shared by the Monte Carlo learners and the DP
-    /// baseline. 0.8 with theta = 0.1 gives episodes of p = 11 steps (11 s at
-    /// the paper's 1 s period): long enough to see the blimp arrive at the
-    /// target from the 1.5 m safety band at its ~0.35 m/s top speed, short
-    /// enough that one episode completes every second after the first 11 s.
+    /// baseline. Default 0.7 (the paper: 0.8, kept in `presets/paper.toml`):
+    /// with theta = 0.1 episodes of p = 7 steps (7 s at the 1 s period), still
+    /// long enough to see the blimp arrive at the target from the 1.5 m
+    /// safety band at its ~0.35 m/s top speed (~4.3 s), but each return sums
+    /// 7 rewards of the exploring policy instead of 11, so it varies less
+    /// with what exploration did after the action. Chosen on development
+    /// seeds 100-219 (BENCHMARKS.md, "Levers tried for PD^2-T_2 parity"):
+    /// more seeds within 1.2x of PD^2-T_2 after 300 s on each of three sets,
+    /// and the median after 120 s from 1.59 to 1.21.
     pub gamma: f64,
     /// An episode ends when gamma^p drops below this (paper, Sec. V: 0.1).
     pub theta: f64,
@@ -53,7 +58,7 @@ pub struct LearnConfig {
 impl Default for LearnConfig {
     fn default() -> Self {
         LearnConfig {
-            gamma: 0.8,
+            gamma: 0.7,
             theta: 0.1,
             safety_distance_m: 1.5,
             safety_lookahead_s: 2.0,
