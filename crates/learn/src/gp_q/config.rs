@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
 pub struct GpQConfig {
-    /// Initial signal variance, in squared return units (returns over 11
+    /// Initial signal variance, in squared return units (returns over 7-11
     /// steps of -|d| span ~0 to -20).
     pub signal_variance: f64,
     /// Initial length-scales of `d` (m), `v` (m/s), `a`.
