@@ -300,6 +300,10 @@ pub struct HyperparameterSummary {
     pub noise_variance: f64,
     /// Signal variance.
     pub signal_variance: f64,
+    /// Weights of the trend under the GP, of `[1, d, v, d v, a, a d, a v,
+    /// a^2]` (`[gp] trend`); absent without one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trend: Option<Vec<f64>>,
 }
 
 impl HyperparameterSummary {
@@ -311,6 +315,7 @@ impl HyperparameterSummary {
             mean: h.mean,
             noise_variance: h.noise_variance,
             signal_variance: h.kernel.signal_variance,
+            trend: learner.q().trend().map(|t| t.weights.to_vec()),
         }
     }
 }

@@ -6,7 +6,7 @@ use crate::config::{Config, ConfigError};
 
 /// The paper's learner (`presets/paper.toml`): 1 s, plain epsilon-greedy,
 /// gamma 0.8, theta 0.1, merge distance 0.01, a refit every 100 returns, the
-/// paper's safety rule.
+/// paper's safety rule, the GP with no trend under it.
 pub const PAPER: Preset = Preset {
     name: "presets/paper.toml",
     toml: include_str!("../../../presets/paper.toml"),
@@ -80,6 +80,10 @@ mod tests {
         );
         assert_eq!(paper.epsilon.persistence, 0.0, "plain epsilon-greedy");
         assert_eq!(paper.gp.merge_distance, 0.01, "Sec. VI-A");
+        assert!(
+            !paper.gp.trend,
+            "Sec. IV-B: the GP alone, no trend under it"
+        );
         assert_eq!(
             (paper.gp.first_refit_returns, paper.gp.refit_every_returns),
             (100, 100),

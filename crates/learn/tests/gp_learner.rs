@@ -293,3 +293,69 @@ fn an_optimistic_choice_goes_where_the_data_is_not() {
     let a = q.optimistic(0.0, 0.0, (-0.8, -0.4), 10.0);
     assert!((-0.8..=-0.4).contains(&a));
 }
+
+/// Returns from a band near the target only, as after a few minutes of
+/// learning, handed to a Q-function with the given settings.
+fn trained_near_the_target(config: GpQConfig, returns: usize) -> GpQ {
+    let mut q = GpQ::new(config, FitMode::Deterministic, &LearnConfig::default()).expect("valid");
+    let mut uniform = uniform_stream(11);
+    for i in 0..returns {
+        let (d, v, a) = (
+            uniform() - 0.5,
+            0.4 * uniform() - 0.2,
+            1.6 * uniform() - 0.8,
+        );
+        q.update(&Return {
+            state: [d, v],
+            action: a,
+            value: synthetic_return(d, v, a),
+            t_s: i as f64,
+            bootstrap: None,
+        });
+    }
+    q
+}
+
+#[test]
+fn the_trend_changes_no_stored_return_and_carries_the_action_effect_beyond_the_samples() {
+    let exact = |trend| GpQConfig {
+        trend,
+        merge_distance: 0.0,
+        ..GpQConfig::default()
+    };
+    let with = trained_near_the_target(exact(true), 250);
+    let without = trained_near_the_target(exact(false), 250);
+    let trend = *with.trend().expect("a trend");
+    assert!(trend.weights.iter().any(|w| *w != 0.0), "refitted");
+    assert!(without.trend().is_none());
+    // Every stored target is the same return, less the trend.
+    let dim = with.gp().dim();
+    for (i, (y_with, y_without)) in with
+        .gp()
+        .targets()
+        .iter()
+        .zip(without.gp().targets())
+        .enumerate()
+    {
+        let x = &with.gp().inputs()[i * dim..(i + 1) * dim];
+        assert!(
+            (y_with + trend.value(x) - y_without).abs() < 1e-9,
+            "sample {i}"
+        );
+    }
+    // The surface pushes towards the target far from where the samples are
+    // (they lie within 0.5 m of it).
+    assert!(with.greedy(-1.5, 0.0, (-0.8, 0.8)) > 0.5);
+    assert!(with.greedy(1.5, 0.0, (-0.8, 0.8)) < -0.5);
+    // Q is the GP, the baseline and the trend together.
+    let q_without_trend =
+        with.value(-1.5, 0.0, 0.8).expect("finite") - trend.value(&[-1.5, 0.0, 0.8]);
+    let gp_mean = with.gp().predict_mean(&[-1.5, 0.0, 0.8]).expect("finite");
+    assert!(
+        (q_without_trend
+            - gp_mean
+            - (-1.5f64).abs() * -blimp_learn::gp_q::discount_sum(&LearnConfig::default()))
+        .abs()
+            < 1e-9
+    );
+}

@@ -281,7 +281,8 @@ impl Checkpoint {
         .map_err(|source| CheckpointError::Model {
             path: path.clone(),
             source,
-        })?;
+        })?
+        .with_trend(self.model.trend);
         let mut learner = MonteCarloLearner::new(
             q,
             self.model.learn.clone(),

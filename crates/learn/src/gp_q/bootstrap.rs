@@ -17,7 +17,7 @@ use blimp_gp::{Gp, GpError, SquaredExponentialArd};
 use crate::returns::Bootstrap;
 use crate::safety::{allowed_actions, SafetyRule};
 
-use super::greedy;
+use super::{greedy, Trend};
 
 /// Tails kept per sample: a sample merged from more returns keeps the
 /// latest ones (merges are rare at the paper's 0.01 merge distance).
@@ -67,26 +67,51 @@ impl Targets {
     }
 
     /// The value of the greedy policy at `(d, v)` under the safety rule:
-    /// `max_a Q(d, v, a)` over the allowed actions, baseline included.
-    pub(crate) fn state_value(&self, gp: &Gp<SquaredExponentialArd>, state: [f64; 2]) -> f64 {
+    /// `max_a Q(d, v, a)` over the allowed actions, baseline and trend included.
+    pub(crate) fn state_value(
+        &self,
+        gp: &Gp<SquaredExponentialArd>,
+        trend: Option<&Trend>,
+        state: [f64; 2],
+    ) -> f64 {
         let [d, v] = state;
         let allowed = allowed_actions(d, v, &self.safety);
         let mean = if gp.is_empty() {
             gp.hyperparameters().mean
         } else {
-            greedy::best(gp, d, v, allowed, self.candidates).1
+            greedy::best(
+                &greedy::Surface { gp, trend },
+                d,
+                v,
+                allowed,
+                self.candidates,
+            )
+            .1
         };
         mean + self.baseline(d)
     }
 
-    /// The GP target (baseline removed) of a return starting at `d` with this tail.
-    pub(crate) fn target(&self, gp: &Gp<SquaredExponentialArd>, d: f64, tail: &Bootstrap) -> f64 {
-        tail.partial + tail.discount * self.state_value(gp, tail.successor) - self.baseline(d)
+    /// The GP target (baseline and trend removed) of a return starting at
+    /// `x = (d, v, a)` with this tail.
+    pub(crate) fn target(
+        &self,
+        gp: &Gp<SquaredExponentialArd>,
+        trend: Option<&Trend>,
+        x: &[f64],
+        tail: &Bootstrap,
+    ) -> f64 {
+        tail.partial + tail.discount * self.state_value(gp, trend, tail.successor)
+            - self.baseline(x[0])
+            - trend.map_or(0.0, |t| t.value(x))
     }
 
     /// Every sample's target re-estimated from `gp` (samples without a tail
     /// keep theirs), by id.
-    pub(crate) fn retargeted(&self, gp: &Gp<SquaredExponentialArd>) -> Vec<(u64, f64)> {
+    pub(crate) fn retargeted(
+        &self,
+        gp: &Gp<SquaredExponentialArd>,
+        trend: Option<&Trend>,
+    ) -> Vec<(u64, f64)> {
         let dim = gp.dim();
         gp.ids()
             .iter()
@@ -94,8 +119,11 @@ impl Targets {
             .map(|(i, id)| {
                 let y = match self.tails.get(id) {
                     Some(tails) if !tails.is_empty() => {
-                        let d = gp.inputs()[i * dim];
-                        tails.iter().map(|t| self.target(gp, d, t)).sum::<f64>()
+                        let x = &gp.inputs()[i * dim..(i + 1) * dim];
+                        tails
+                            .iter()
+                            .map(|t| self.target(gp, trend, x, t))
+                            .sum::<f64>()
                             / tails.len() as f64
                     }
                     _ => gp.targets()[i],
@@ -110,10 +138,11 @@ impl Targets {
     pub(crate) fn sweep(
         &self,
         gp: &mut Gp<SquaredExponentialArd>,
+        trend: Option<&Trend>,
         sweeps: usize,
     ) -> Result<(), GpError> {
         for _ in 0..sweeps {
-            let targets = self.retargeted(gp);
+            let targets = self.retargeted(gp, trend);
             apply(gp, &targets)?;
         }
         Ok(())

@@ -58,6 +58,18 @@ pub struct GpQConfig {
     /// How near a new return must be to supersede an old sample, in units
     /// of the current length-scales.
     pub forget_radius: f64,
+    /// Fit a trend under the GP (see `gp_q/trend.rs`): least squares of the
+    /// returns on `[1, d, v, d v, a, a d, a v, a^2]` before every
+    /// hyperparameter fit, the GP modelling what it leaves, so that where
+    /// there are no samples the action's effect seen elsewhere still
+    /// decides. Default on (the paper: off, a constant prior mean), chosen
+    /// on development seeds (BENCHMARKS.md, "Levers tried for PD^2-T_2
+    /// parity").
+    pub trend: bool,
+    /// Ridge of the trend's least squares, in squared feature units (a
+    /// feature is of order 1 over the hall): 10, chosen on development seeds
+    /// among 1, 10, 30 and 100.
+    pub trend_ridge: f64,
 }
 
 impl GpQConfig {
@@ -138,6 +150,12 @@ impl GpQConfig {
             self.forget_radius,
             self.forget_radius > 0.0 && self.forget_radius <= 10.0,
             "must be in (0, 10] length-scales",
+        )?;
+        fields.require(
+            "trend_ridge",
+            self.trend_ridge,
+            self.trend_ridge > 0.0 && self.trend_ridge <= 1e6,
+            "must be in (0, 1e6]",
         )
     }
 }
@@ -160,6 +178,8 @@ impl Default for GpQConfig {
             bootstrap_sweeps: 5,
             forget_after_s: 0.0,
             forget_radius: 0.5,
+            trend: true,
+            trend_ridge: 10.0,
         }
     }
 }

@@ -1,10 +1,33 @@
-//! The greedy action: the GP mean's maximum over the allowed actions at a
-//! state. A dense grid of candidates (one separable grid prediction over `a`)
+//! The greedy action: the maximum of the GP mean (plus the trend under it,
+//! if any) over the allowed actions at a state. A dense grid of candidates (one separable grid prediction over `a`)
 //! finds the best region; golden-section search refines it. Written by hand:
 //! the grid prediction shares the kernel's `(d, v)` factor across all
 //! candidates, which a generic optimiser would not.
 
 use blimp_gp::{Gp, SquaredExponentialArd};
+
+use super::Trend;
+
+/// The Q-function up to the state-only baseline: the GP's mean plus the
+/// trend under it.
+#[derive(Clone, Copy)]
+pub(crate) struct Surface<'a> {
+    pub(crate) gp: &'a Gp<SquaredExponentialArd>,
+    pub(crate) trend: Option<&'a Trend>,
+}
+
+impl Surface<'_> {
+    fn trend_at(&self, d: f64, v: f64, a: f64) -> f64 {
+        self.trend.map_or(0.0, |t| t.value(&[d, v, a]))
+    }
+
+    /// The mean at one action (minus infinity on a failed prediction).
+    fn at(&self, d: f64, v: f64, a: f64) -> f64 {
+        self.gp
+            .predict_mean(&[d, v, a])
+            .map_or(f64::NEG_INFINITY, |m| m + self.trend_at(d, v, a))
+    }
+}
 
 /// The candidate grid over `[-0.8, 0.8]`: how many points (at least 3) and
 /// their spacing.
@@ -18,25 +41,26 @@ fn grid(candidates: usize) -> (usize, f64) {
 /// `candidates` grid points over `[-0.8, 0.8]` and refined; 0 (clamped into
 /// `allowed`) for an empty GP or a failed prediction.
 pub(crate) fn argmax(
-    gp: &Gp<SquaredExponentialArd>,
+    q: &Surface<'_>,
     d: f64,
     v: f64,
     allowed: (f64, f64),
     candidates: usize,
 ) -> f64 {
-    best(gp, d, v, allowed, candidates).0
+    best(q, d, v, allowed, candidates).0
 }
 
-/// The best action as [`argmax`] finds it, and the GP mean there (the prior
+/// The best action as [`argmax`] finds it, and the mean there (the prior
 /// mean for an empty GP, minus infinity for a failed prediction).
 pub(crate) fn best(
-    gp: &Gp<SquaredExponentialArd>,
+    surface: &Surface<'_>,
     d: f64,
     v: f64,
     allowed: (f64, f64),
     candidates: usize,
 ) -> (f64, f64) {
     let (lo, hi) = allowed;
+    let gp = surface.gp;
     let fallback = (0.0f64.clamp(lo, hi), gp.hyperparameters().mean);
     if gp.is_empty() {
         return fallback;
@@ -49,7 +73,7 @@ pub(crate) fn best(
     {
         return (fallback.0, f64::NEG_INFINITY);
     }
-    let q = |a: f64| gp.predict_mean(&[d, v, a]).unwrap_or(f64::NEG_INFINITY);
+    let q = |a: f64| surface.at(d, v, a);
     // Best allowed grid point; the interval's ends are candidates too.
     let mut best = (q(lo), lo);
     let high = q(hi);
@@ -58,8 +82,9 @@ pub(crate) fn best(
     }
     for (k, m) in means.iter().enumerate() {
         let a = blimp_core::COMMAND_MIN + k as f64 * step;
-        if a >= lo && a <= hi && *m > best.0 {
-            best = (*m, a);
+        let m = m + surface.trend_at(d, v, a);
+        if a >= lo && a <= hi && m > best.0 {
+            best = (m, a);
         }
     }
     // Golden-section search on the bracket around it.
@@ -97,7 +122,7 @@ pub(crate) fn best(
 /// stands for `n sf2`. Optimism in the face of uncertainty, for exploring;
 /// the exact variance would cost O(N^2) per candidate.
 pub(crate) fn optimistic(
-    gp: &Gp<SquaredExponentialArd>,
+    surface: &Surface<'_>,
     d: f64,
     v: f64,
     allowed: (f64, f64),
@@ -105,6 +130,7 @@ pub(crate) fn optimistic(
     bonus: f64,
 ) -> f64 {
     let (lo, hi) = allowed;
+    let gp = surface.gp;
     if gp.is_empty() {
         return 0.0f64.clamp(lo, hi);
     }
@@ -118,7 +144,7 @@ pub(crate) fn optimistic(
             .kernel_mass_on_grid(&x, 2, blimp_core::COMMAND_MIN, step, &mut mass)
             .is_err()
     {
-        return argmax(gp, d, v, allowed, candidates);
+        return argmax(surface, d, v, allowed, candidates);
     }
     let h = gp.hyperparameters();
     let (sf2, sn2) = (h.kernel.signal_variance, h.noise_variance);
@@ -129,10 +155,10 @@ pub(crate) fn optimistic(
             continue;
         }
         let std = (sf2 * sn2 / (sn2 + mass[k].max(0.0))).sqrt();
-        let score = means[k] + bonus * std;
+        let score = means[k] + surface.trend_at(d, v, a) + bonus * std;
         if best.is_none_or(|(s, _)| score > s) {
             best = Some((score, a));
         }
     }
-    best.map_or_else(|| argmax(gp, d, v, allowed, candidates), |(_, a)| a)
+    best.map_or_else(|| argmax(surface, d, v, allowed, candidates), |(_, a)| a)
 }

@@ -13,7 +13,9 @@
 //! Both go through the same snapshot -> fit -> adopt path. With bootstrapped
 //! returns (`[learn] bootstrap_s > 0`, see [`bootstrap`]) every refit first
 //! re-estimates the stored targets from the current Q-function, on the same
-//! path.
+//! path. With a trend (`[gp] trend`, see [`trend`]) the GP models the returns
+//! less a least-squares trend in `(d, v, a)`, refitted before every
+//! hyperparameter fit.
 
 use std::thread::JoinHandle;
 
@@ -31,9 +33,11 @@ mod config;
 mod forgetting;
 mod greedy;
 mod model_file;
+mod trend;
 
 pub use config::GpQConfig;
 pub use model_file::{ModelError, ModelFile, MODEL_VERSION, MODEL_VERSION_UNCHECKED};
+pub use trend::{features as trend_features, Trend, TREND_FEATURES};
 
 /// Where hyperparameter fits run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -85,6 +89,9 @@ pub struct GpQ {
     forgetting: Option<forgetting::Forgetting>,
     /// Samples removed as superseded.
     forgotten: u64,
+    /// The trend under the GP: every stored target is a return less
+    /// `baseline(d) + trend(x)`. `None` = no trend (the paper).
+    trend: Option<Trend>,
 }
 
 /// What a refit produced: re-estimated targets by sample id (bootstrapped
@@ -167,6 +174,7 @@ impl GpQ {
             bootstrap: bootstrap_targets(&config, learn),
             forgetting: forgetting_of(&config),
             forgotten: 0,
+            trend: config.trend.then(Trend::zero),
             config,
             mode,
             returns: 0,
@@ -191,6 +199,7 @@ impl GpQ {
             bootstrap: bootstrap_targets(&config, learn),
             forgetting: forgetting_of(&config),
             forgotten: 0,
+            trend: config.trend.then(Trend::zero),
             config,
             mode: FitMode::Deterministic,
             returns: 0,
@@ -199,6 +208,19 @@ impl GpQ {
             insert_failures: 0,
             baseline_per_m: discount_sum(learn),
         })
+    }
+
+    /// The same Q-function over a GP whose targets are residuals of `trend`
+    /// (a model file's); with `None`, a zero trend if the settings ask for
+    /// one (a file written before trends).
+    pub fn with_trend(mut self, trend: Option<Trend>) -> GpQ {
+        self.trend = trend.or(self.config.trend.then(Trend::zero));
+        self
+    }
+
+    /// The trend under the GP, if any.
+    pub fn trend(&self) -> Option<&Trend> {
+        self.trend.as_ref()
     }
 
     /// Continue learning from a saved GP state that has seen `returns`
@@ -287,6 +309,11 @@ impl GpQ {
         }
         self.interval = (self.interval * 2).min(self.config.refit_every_returns.max(1));
         self.next_refit = self.returns + self.interval;
+        // A running fit was made on the present targets, so they change only
+        // between fits.
+        if self.pending.is_none() {
+            self.refit_trend();
+        }
         let job = self.refit_job();
         match self.mode {
             FitMode::Deterministic => {
@@ -311,11 +338,45 @@ impl GpQ {
             None => RefitJob::Fit(self.gp.snapshot(), options),
             Some(targets) => RefitJob::SweepThenFit {
                 gp: self.gp.clone(),
+                trend: self.trend,
                 targets: targets.clone(),
                 sweeps: self.config.bootstrap_sweeps,
                 options,
             },
         }
+    }
+
+    /// Refit the trend on the returns the targets stand for (target plus the
+    /// present trend) and make the targets residuals of the new one: one
+    /// O(N) pass and one O(N^2) refresh of the weights. Kept as it was if
+    /// the fit fails.
+    fn refit_trend(&mut self) {
+        if !self.config.trend {
+            return;
+        }
+        let Some(old) = self.trend else { return };
+        let dim = self.gp.dim();
+        let inputs = self.gp.inputs();
+        let returns: Vec<f64> = inputs
+            .chunks_exact(dim)
+            .zip(self.gp.targets())
+            .map(|(x, y)| y + old.value(x))
+            .collect();
+        let Some(new) = Trend::fit(inputs, &returns, self.config.trend_ridge) else {
+            return;
+        };
+        let residuals: Vec<f64> = inputs
+            .chunks_exact(dim)
+            .zip(&returns)
+            .map(|(x, y)| y - new.value(x))
+            .collect();
+        if self.gp.set_targets(&residuals).is_ok() {
+            self.trend = Some(new);
+        }
+    }
+
+    fn trend_at(&self, x: &[f64]) -> f64 {
+        self.trend.map_or(0.0, |t| t.value(x))
     }
 
     /// Samples removed because newer returns near them superseded them.
@@ -350,12 +411,22 @@ impl GpQ {
         self.bootstrap.as_ref().map_or(0, bootstrap::Targets::len)
     }
 
-    /// The Q-value at one state-action pair: GP mean plus baseline (`None` on bad input).
+    /// The Q-value at one state-action pair: GP mean plus baseline plus
+    /// trend (`None` on bad input).
     pub fn value(&self, d: f64, v: f64, a: f64) -> Option<f64> {
+        let x = [d, v, a];
         self.gp
-            .predict_mean(&[d, v, a])
+            .predict_mean(&x)
             .ok()
-            .map(|m| m + self.baseline(d))
+            .map(|m| m + self.baseline(d) + self.trend_at(&x))
+    }
+
+    /// What the action search maximises: the GP and the trend.
+    fn q_surface(&self) -> greedy::Surface<'_> {
+        greedy::Surface {
+            gp: &self.gp,
+            trend: self.trend.as_ref(),
+        }
     }
 
     fn baseline(&self, d: f64) -> f64 {
@@ -370,6 +441,7 @@ enum RefitJob {
     /// Re-estimate the bootstrapped targets, then fit on them.
     SweepThenFit {
         gp: Gp<SquaredExponentialArd>,
+        trend: Option<Trend>,
         targets: bootstrap::Targets,
         sweeps: usize,
         options: FitOptions,
@@ -385,11 +457,12 @@ impl RefitJob {
             },
             RefitJob::SweepThenFit {
                 mut gp,
+                trend,
                 targets,
                 sweeps,
                 options,
             } => {
-                let swept = match targets.sweep(&mut gp, sweeps) {
+                let swept = match targets.sweep(&mut gp, trend.as_ref(), sweeps) {
                     Ok(()) => gp
                         .ids()
                         .iter()
@@ -411,12 +484,12 @@ impl QFunction for GpQ {
     fn update(&mut self, ret: &Return) {
         self.poll();
         let d = ret.state[0];
+        let x = [d, ret.state[1], ret.action];
         let tail = ret.bootstrap.filter(|_| self.bootstrap.is_some());
         let target = match (&self.bootstrap, &tail) {
-            (Some(targets), Some(tail)) => targets.target(&self.gp, d, tail),
-            _ => ret.value - self.baseline(d),
+            (Some(targets), Some(tail)) => targets.target(&self.gp, self.trend.as_ref(), &x, tail),
+            _ => ret.value - self.baseline(d) - self.trend_at(&x),
         };
-        let x = [d, ret.state[1], ret.action];
         self.forget_superseded(&x, ret.t_s);
         match self.gp.insert(&x, target) {
             Ok(insertion) => {
@@ -451,11 +524,18 @@ impl QFunction for GpQ {
     }
 
     fn greedy(&self, d: f64, v: f64, allowed: (f64, f64)) -> f64 {
-        greedy::argmax(&self.gp, d, v, allowed, self.config.candidates)
+        greedy::argmax(&self.q_surface(), d, v, allowed, self.config.candidates)
     }
 
     fn optimistic(&self, d: f64, v: f64, allowed: (f64, f64), bonus: f64) -> f64 {
-        greedy::optimistic(&self.gp, d, v, allowed, self.config.candidates, bonus)
+        greedy::optimistic(
+            &self.q_surface(),
+            d,
+            v,
+            allowed,
+            self.config.candidates,
+            bonus,
+        )
     }
 
     fn samples(&self) -> usize {

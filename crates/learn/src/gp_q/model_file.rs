@@ -26,6 +26,10 @@ pub struct ModelFile {
     pub gp_q: GpQConfig,
     /// The GP.
     pub gp: GpState<SquaredExponentialArd>,
+    /// The trend under the GP (its targets are residuals of it); absent in
+    /// files written without one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trend: Option<super::Trend>,
 }
 
 const MODEL_FORMAT: &str = "blimp-rl GP Q-function";
@@ -92,6 +96,12 @@ pub enum ModelError {
         /// Its `gp_q.budget`.
         budget: usize,
     },
+    /// Its trend has a weight that is not a finite number.
+    #[error("model file {path}: a trend weight is not a finite number")]
+    Trend {
+        /// The file.
+        path: String,
+    },
     /// The GP in it is invalid.
     #[error("model file {path}: the GP cannot be rebuilt")]
     Gp {
@@ -111,6 +121,7 @@ impl ModelFile {
             learn: learn.clone(),
             gp_q: q.config.clone(),
             gp: q.gp.state(),
+            trend: q.trend,
         }
     }
 
@@ -143,6 +154,11 @@ impl ModelFile {
                 path: shown.to_owned(),
                 source,
             })?;
+        if self.trend.is_some_and(|t| !t.is_finite()) {
+            return Err(ModelError::Trend {
+                path: shown.to_owned(),
+            });
+        }
         let samples = self.gp.targets.len();
         if samples > self.gp_q.budget {
             return Err(ModelError::OverBudget {
@@ -199,6 +215,7 @@ impl ModelFile {
                     source,
                 }
             })?;
+        let q = q.with_trend(file.trend);
         Ok((file, q))
     }
 }
@@ -213,6 +230,25 @@ mod tests {
         let learn = LearnConfig::default();
         let q = GpQ::new(GpQConfig::default(), FitMode::Deterministic, &learn).expect("q");
         ModelFile::of(&q, &learn)
+    }
+
+    #[test]
+    fn a_file_without_a_trend_loads_with_a_zero_one_and_a_bad_trend_is_refused() {
+        let mut value = serde_json::to_value(file()).expect("json");
+        assert!(
+            value.get("trend").is_some(),
+            "the default learner has a trend"
+        );
+        value.as_object_mut().expect("object").remove("trend");
+        let bytes = crate::files::with_digest(&value);
+        let (loaded, q) = ModelFile::from_bytes(&bytes, "m.json").expect("loads");
+        assert_eq!(loaded.trend, None);
+        assert_eq!(q.trend(), Some(&super::super::Trend::zero()));
+        let mut f = file();
+        f.trend = Some(super::super::Trend {
+            weights: [0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        });
+        assert!(matches!(f.check("m.json"), Err(ModelError::Trend { .. })));
     }
 
     #[test]
