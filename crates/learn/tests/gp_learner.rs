@@ -327,6 +327,10 @@ fn the_trend_changes_no_stored_return_and_carries_the_action_effect_beyond_the_s
     let without = trained_near_the_target(exact(false), 250);
     let trend = *with.trend().expect("a trend");
     assert!(trend.weights.iter().any(|w| *w != 0.0), "refitted");
+    // Not fitted before `trend_after_returns` (100): the refits at 25 and 75
+    // returns leave it at zero.
+    let early = trained_near_the_target(exact(true), 150);
+    assert_eq!(early.trend(), Some(&blimp_learn::gp_q::Trend::zero()));
     assert!(without.trend().is_none());
     // Every stored target is the same return, less the trend.
     let dim = with.gp().dim();

@@ -70,6 +70,13 @@ pub struct GpQConfig {
     /// feature is of order 1 over the hall): 10, chosen on development seeds
     /// among 1, 10, 30 and 100.
     pub trend_ridge: f64,
+    /// The trend is first fitted at the first refit after at least this
+    /// many returns (until then it is zero). Fitted on the first minute's
+    /// few returns of mostly random actions, its weights follow their noise
+    /// and can point the wrong way where there are no samples: in the fault
+    /// campaign one run in 3,000 pushed down 1.3 m under the target and
+    /// touched the floor with it fitted from 25 returns on.
+    pub trend_after_returns: u64,
 }
 
 impl GpQConfig {
@@ -152,6 +159,12 @@ impl GpQConfig {
             "must be in (0, 10] length-scales",
         )?;
         fields.require(
+            "trend_after_returns",
+            count(self.trend_after_returns),
+            self.trend_after_returns <= 1_000_000,
+            "must be at most 1000000",
+        )?;
+        fields.require(
             "trend_ridge",
             self.trend_ridge,
             self.trend_ridge > 0.0 && self.trend_ridge <= 1e6,
@@ -180,6 +193,7 @@ impl Default for GpQConfig {
             forget_radius: 0.5,
             trend: true,
             trend_ridge: 10.0,
+            trend_after_returns: 100,
         }
     }
 }

@@ -37,7 +37,7 @@ mod trend;
 
 pub use config::GpQConfig;
 pub use model_file::{ModelError, ModelFile, MODEL_VERSION, MODEL_VERSION_UNCHECKED};
-pub use trend::{features as trend_features, Trend, TREND_FEATURES};
+pub use trend::{Trend, TREND_FEATURES};
 
 /// Where hyperparameter fits run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -351,7 +351,7 @@ impl GpQ {
     /// O(N) pass and one O(N^2) refresh of the weights. Kept as it was if
     /// the fit fails.
     fn refit_trend(&mut self) {
-        if !self.config.trend {
+        if !self.config.trend || self.returns < self.config.trend_after_returns {
             return;
         }
         let Some(old) = self.trend else { return };
