@@ -1,6 +1,7 @@
 //! The greedy action: the maximum of the GP mean (plus the trend under it,
-//! if any) over the allowed actions at a state. A dense grid of candidates (one separable grid prediction over `a`)
-//! finds the best region; golden-section search refines it. Written by hand:
+//! if any) over the allowed actions at a state. A dense grid of candidates
+//! (one separable grid prediction over `a`) finds the best region;
+//! golden-section search refines it. Written by hand:
 //! the grid prediction shares the kernel's `(d, v)` factor across all
 //! candidates, which a generic optimiser would not.
 
@@ -41,13 +42,13 @@ fn grid(candidates: usize) -> (usize, f64) {
 /// `candidates` grid points over `[-0.8, 0.8]` and refined; 0 (clamped into
 /// `allowed`) for an empty GP or a failed prediction.
 pub(crate) fn argmax(
-    q: &Surface<'_>,
+    surface: &Surface<'_>,
     d: f64,
     v: f64,
     allowed: (f64, f64),
     candidates: usize,
 ) -> f64 {
-    best(q, d, v, allowed, candidates).0
+    best(surface, d, v, allowed, candidates).0
 }
 
 /// The best action as [`argmax`] finds it, and the mean there (the prior

@@ -2,7 +2,7 @@
 //!
 //! Returns go into a [`blimp_gp::Gp`] with the paper's sample merging
 //! (distance 0.01 in raw units, Sec. VI-A) and a budget. The greedy action
-//! is the GP mean's maximum over the allowed interval: a dense grid of
+//! is the maximum of the GP mean (and trend) over the allowed interval: a grid of
 //! candidates (one separable grid prediction) refined by golden-section
 //! search around the best one. Hyperparameters are refitted by marginal
 //! likelihood at fixed numbers of returns: first early (when they change
