@@ -27,13 +27,15 @@ fn uniform_stream(seed: u64) -> impl FnMut() -> f64 {
     }
 }
 
-fn trained(seed: u64, returns: usize, mode: FitMode) -> GpQ {
-    let mut q = GpQ::new(GpQConfig::default(), mode, &LearnConfig::default()).expect("valid");
+/// Hand `q` `returns` returns of the synthetic surface at uniformly drawn
+/// states within `d_half_m` of the target and `v_half_mps` of rest, and
+/// every action.
+fn feed(q: &mut GpQ, seed: u64, returns: usize, d_half_m: f64, v_half_mps: f64) {
     let mut uniform = uniform_stream(seed);
     for i in 0..returns {
         let (d, v, a) = (
-            4.0 * uniform() - 2.0,
-            0.8 * uniform() - 0.4,
+            d_half_m * (2.0 * uniform() - 1.0),
+            v_half_mps * (2.0 * uniform() - 1.0),
             1.6 * uniform() - 0.8,
         );
         q.update(&Return {
@@ -44,6 +46,11 @@ fn trained(seed: u64, returns: usize, mode: FitMode) -> GpQ {
             bootstrap: None,
         });
     }
+}
+
+fn trained(seed: u64, returns: usize, mode: FitMode) -> GpQ {
+    let mut q = GpQ::new(GpQConfig::default(), mode, &LearnConfig::default()).expect("valid");
+    feed(&mut q, seed, returns, 2.0, 0.4);
     q.finish_fits();
     q
 }
@@ -298,21 +305,7 @@ fn an_optimistic_choice_goes_where_the_data_is_not() {
 /// learning, handed to a Q-function with the given settings.
 fn trained_near_the_target(config: GpQConfig, returns: usize) -> GpQ {
     let mut q = GpQ::new(config, FitMode::Deterministic, &LearnConfig::default()).expect("valid");
-    let mut uniform = uniform_stream(11);
-    for i in 0..returns {
-        let (d, v, a) = (
-            uniform() - 0.5,
-            0.4 * uniform() - 0.2,
-            1.6 * uniform() - 0.8,
-        );
-        q.update(&Return {
-            state: [d, v],
-            action: a,
-            value: synthetic_return(d, v, a),
-            t_s: i as f64,
-            bootstrap: None,
-        });
-    }
+    feed(&mut q, 11, returns, 0.5, 0.2);
     q
 }
 
