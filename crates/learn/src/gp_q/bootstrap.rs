@@ -102,7 +102,7 @@ impl Targets {
     ) -> f64 {
         tail.partial + tail.discount * self.state_value(gp, trend, tail.successor)
             - self.baseline(x[0])
-            - trend.map_or(0.0, |t| t.value(x))
+            - super::trend::value_of(trend, x)
     }
 
     /// Every sample's target re-estimated from `gp` (samples without a tail

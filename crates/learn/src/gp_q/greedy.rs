@@ -19,14 +19,20 @@ pub(crate) struct Surface<'a> {
 
 impl Surface<'_> {
     fn trend_at(&self, d: f64, v: f64, a: f64) -> f64 {
-        self.trend.map_or(0.0, |t| t.value(&[d, v, a]))
+        super::trend::value_of(self.trend, &[d, v, a])
+    }
+
+    /// The mean at one state-action pair (`None` on a failed prediction).
+    pub(crate) fn mean(&self, d: f64, v: f64, a: f64) -> Option<f64> {
+        self.gp
+            .predict_mean(&[d, v, a])
+            .ok()
+            .map(|m| m + self.trend_at(d, v, a))
     }
 
     /// The mean at one action (minus infinity on a failed prediction).
     fn at(&self, d: f64, v: f64, a: f64) -> f64 {
-        self.gp
-            .predict_mean(&[d, v, a])
-            .map_or(f64::NEG_INFINITY, |m| m + self.trend_at(d, v, a))
+        self.mean(d, v, a).unwrap_or(f64::NEG_INFINITY)
     }
 }
 

@@ -113,6 +113,11 @@ fn forgetting_of(config: &GpQConfig) -> Option<forgetting::Forgetting> {
         .then(|| forgetting::Forgetting::new(config.forget_after_s, config.forget_radius))
 }
 
+/// A zero trend to start from, if the settings ask for one.
+fn trend_of(config: &GpQConfig) -> Option<Trend> {
+    config.trend.then(Trend::zero)
+}
+
 fn bootstrap_targets(config: &GpQConfig, learn: &crate::LearnConfig) -> Option<bootstrap::Targets> {
     learn
         .bootstrap_steps()
@@ -174,7 +179,7 @@ impl GpQ {
             bootstrap: bootstrap_targets(&config, learn),
             forgetting: forgetting_of(&config),
             forgotten: 0,
-            trend: config.trend.then(Trend::zero),
+            trend: trend_of(&config),
             config,
             mode,
             returns: 0,
@@ -199,7 +204,7 @@ impl GpQ {
             bootstrap: bootstrap_targets(&config, learn),
             forgetting: forgetting_of(&config),
             forgotten: 0,
-            trend: config.trend.then(Trend::zero),
+            trend: trend_of(&config),
             config,
             mode: FitMode::Deterministic,
             returns: 0,
@@ -214,7 +219,7 @@ impl GpQ {
     /// (a model file's); with `None`, a zero trend if the settings ask for
     /// one (a file written before trends).
     pub fn with_trend(mut self, trend: Option<Trend>) -> GpQ {
-        self.trend = trend.or(self.config.trend.then(Trend::zero));
+        self.trend = trend.or(trend_of(&self.config));
         self
     }
 
@@ -375,10 +380,6 @@ impl GpQ {
         }
     }
 
-    fn trend_at(&self, x: &[f64]) -> f64 {
-        self.trend.map_or(0.0, |t| t.value(x))
-    }
-
     /// Samples removed because newer returns near them superseded them.
     pub fn forgotten(&self) -> u64 {
         self.forgotten
@@ -414,11 +415,7 @@ impl GpQ {
     /// The Q-value at one state-action pair: GP mean plus baseline plus
     /// trend (`None` on bad input).
     pub fn value(&self, d: f64, v: f64, a: f64) -> Option<f64> {
-        let x = [d, v, a];
-        self.gp
-            .predict_mean(&x)
-            .ok()
-            .map(|m| m + self.baseline(d) + self.trend_at(&x))
+        self.q_surface().mean(d, v, a).map(|m| m + self.baseline(d))
     }
 
     /// What the action search maximises: the GP and the trend.
@@ -488,7 +485,7 @@ impl QFunction for GpQ {
         let tail = ret.bootstrap.filter(|_| self.bootstrap.is_some());
         let target = match (&self.bootstrap, &tail) {
             (Some(targets), Some(tail)) => targets.target(&self.gp, self.trend.as_ref(), &x, tail),
-            _ => ret.value - self.baseline(d) - self.trend_at(&x),
+            _ => ret.value - self.baseline(d) - trend::value_of(self.trend.as_ref(), &x),
         };
         self.forget_superseded(&x, ret.t_s);
         match self.gp.insert(&x, target) {

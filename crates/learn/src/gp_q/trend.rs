@@ -92,6 +92,11 @@ impl Trend {
     }
 }
 
+/// The trend at `x = (d, v, a)`, or 0 without one.
+pub(crate) fn value_of(trend: Option<&Trend>, x: &[f64]) -> f64 {
+    trend.map_or(0.0, |t| t.value(x))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
