@@ -612,7 +612,21 @@ fn keeps_control_against(name: &str, lines: Vec<Vec<u8>>, forbidden_command: Opt
     let dir = fresh_dir(name);
     let port = free_port();
     let truth_path = dir.join("truth.csv");
-    let srv = server(port, &truth_path, "1000");
+    // Both ends wait 5 flight seconds (250 ms of wall time at 20x) before
+    // calling the link down: a test machine busy with other tests can stall
+    // a process for tens of milliseconds, which is not the stranger's doing
+    // (a CI run lost the readings for 1 flight second here, 50 ms of wall
+    // time, from a stall alone). The attacks these
+    // flights guard against lock the controller out or steer the blimp for
+    // the rest of the flight, far beyond 5 s.
+    let srv = sim_server(
+        port,
+        SPEED,
+        &truth_path,
+        "1000",
+        key(),
+        &["--failsafe-timeout", "5"],
+    );
     let stop = Arc::new(AtomicBool::new(false));
     let attacker = stranger(([127, 0, 0, 1], port).into(), lines, Arc::clone(&stop));
     let out = dir.join("run");
@@ -620,7 +634,14 @@ fn keeps_control_against(name: &str, lines: Vec<Vec<u8>>, forbidden_command: Opt
         port,
         &out,
         &dir.join("cache"),
-        &["--controller", "pd2t2", "--seconds", "90"],
+        &[
+            "--controller",
+            "pd2t2",
+            "--seconds",
+            "90",
+            "--link-timeout",
+            "5",
+        ],
     );
     stop.store(true, Ordering::Relaxed);
     let sent = attacker.join().expect("the stranger ends");

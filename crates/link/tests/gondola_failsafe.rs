@@ -17,10 +17,12 @@ use blimp_link::session::{GondolaFacts, GondolaSessions};
 use blimp_link::{GondolaEnv, LinkConfig};
 use common::{sealed, Script, ScriptedGondola, FACTS, SPEED};
 
-/// A flight's env on a scripted gondola.
-fn env(key: &LinkKey, script: Script) -> GondolaEnv {
+/// A flight's env on a scripted gondola, calling the link lost after
+/// `link_timeout_s` of gondola time without a reading.
+fn env(key: &LinkKey, script: Script, link_timeout_s: f64) -> GondolaEnv {
     let config = LinkConfig {
         speed: SPEED,
+        link_timeout_s,
         ..LinkConfig::default()
     };
     GondolaEnv::new(
@@ -63,7 +65,11 @@ fn a_gondola_in_its_own_failsafe_is_an_outage_until_it_applies_commands_again() 
         }
         lines
     });
-    let mut env = env(&key, script);
+    // Readings never stop here, so the only outage is the gondola's own
+    // failsafe. A link timeout of 10 s (200 ms of wall time at 50x) keeps a
+    // test machine's stall from adding one: at the default 1 s (20 ms of
+    // wall time) a loaded CI machine counted 2.
+    let mut env = env(&key, script, 10.0);
     env.reset(0).expect("the handshake succeeds");
     let (hover, _) = MotorCommand::clamped(0.0);
     let mut up_at = Vec::new();
@@ -111,7 +117,7 @@ fn a_gondola_back_at_another_sensor_rate_stops_the_flight_with_a_message() {
         }
         reading(t_ms, gondola)
     });
-    let mut env = env(&key, script);
+    let mut env = env(&key, script, LinkConfig::default().link_timeout_s);
     env.reset(0).expect("the handshake succeeds");
     let (hover, _) = MotorCommand::clamped(0.0);
     let mut stopped = None;
