@@ -546,11 +546,13 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 }
 
 /// The DP policy flown as a controller: one decision per control period,
-/// remembering its previous command (part of the DP's state).
+/// remembering its previous command (part of the DP's state), or, as
+/// [`DpController::of_d_and_v`], blind to it.
 #[derive(Debug, Clone)]
 pub struct DpController {
     policy: Arc<DpPolicy>,
     previous: f64,
+    sees_previous: bool,
 }
 
 impl DpController {
@@ -559,13 +561,25 @@ impl DpController {
         DpController {
             policy,
             previous: 0.0,
+            sees_previous: true,
+        }
+    }
+
+    /// The policy of `(d, v)` alone ([`DpPolicy::action_dv`]), the one the
+    /// learners' policy error is measured against: flown, it shows about
+    /// the best a controller can do that, like the learners, does not see
+    /// its previous command while the rotors are still answering it.
+    pub fn of_d_and_v(policy: Arc<DpPolicy>) -> DpController {
+        DpController {
+            sees_previous: false,
+            ..DpController::new(policy)
         }
     }
 }
 
 impl Controller for DpController {
     fn name(&self) -> String {
-        "dp".into()
+        if self.sees_previous { "dp" } else { "dp-dv" }.into()
     }
 
     fn period_s(&self) -> f64 {
@@ -573,11 +587,12 @@ impl Controller for DpController {
     }
 
     fn decide(&mut self, estimate: &StateEstimate, target_m: f64) -> Result<f64, ControllerError> {
-        let action = self.policy.action(
-            estimate.height_m - target_m,
-            estimate.velocity_mps,
-            self.previous,
-        );
+        let (d, v) = (estimate.height_m - target_m, estimate.velocity_mps);
+        let action = if self.sees_previous {
+            self.policy.action(d, v, self.previous)
+        } else {
+            self.policy.action_dv(d, v)
+        };
         self.previous = action;
         Ok(action)
     }

@@ -123,7 +123,7 @@ pub struct FlyArgs {
     #[arg(long)]
     pub link: String,
     /// What flies: `learner` (the GP learner, learning online), or a fixed
-    /// controller: `pd2t2`, `dp`, `constant:U`, `model:PATH` (a model.json
+    /// controller: `pd2t2`, `dp`, `dp-dv`, `constant:U`, `model:PATH` (a model.json
     /// learned by `blimp learn`, flown without learning).
     #[arg(long, default_value = "learner")]
     pub controller: String,
@@ -262,7 +262,9 @@ pub struct ExperimentArgs {
 /// `blimp eval`.
 #[derive(Debug, Args)]
 pub struct EvalArgs {
-    /// `pd2t2`, `dp` or `constant:U`.
+    /// `pd2t2`, `dp`, `dp-dv` (the DP policy of `(d, v)` alone, blind to
+    /// its previous command as the learners are), `constant:U` or
+    /// `model:PATH`.
     #[arg(long)]
     pub controller: String,
     /// Seconds per flight.

@@ -1,7 +1,7 @@
 //! What `blimp bench` measures: can this computer run the learner at 1 Hz?
 //!
 //! For each model size N it builds a GP over synthetic Q-samples in the
-//! learner's input space (d, v, a), then times what one decision of the
+//! learner's input space (d, v, a_prev, a), then times what one decision of the
 //! learner costs (its GP Q-function with the default settings and a budget
 //! of N: the completed return goes in, evicting the least recently updated
 //! sample as at the full budget, then the greedy search scores the
@@ -19,7 +19,7 @@ use serde::Serialize;
 
 use blimp_core::{COMMAND_MAX, COMMAND_MIN};
 use blimp_learn::gp_q::{GpQ, GpQConfig};
-use blimp_learn::mc::QFunction;
+use blimp_learn::mc::{LearnerState, QFunction};
 use blimp_learn::returns::Return;
 use blimp_learn::LearnConfig;
 
@@ -47,20 +47,23 @@ pub struct SizeResult {
     pub refit_evaluations: u64,
 }
 
-fn q_sample(rng: &mut Pcg64) -> ([f64; 3], f64) {
+/// A sample `(d, v, a_prev, a)` of the default learner's inputs and its return.
+fn q_sample(rng: &mut Pcg64) -> ([f64; 4], f64) {
     let d: f64 = rng.gen_range(-2.0..2.3);
     let v: f64 = rng.gen_range(-0.4..0.4);
+    let previous: f64 = rng.gen_range(-0.8..0.8);
     let a: f64 = rng.gen_range(-0.8..0.8);
     // A plausible return surface: worse far from the target and when the
     // action pushes further away; magnitudes like 10-step discounted -|d| sums.
-    let q = -6.0 * d.abs() - 2.0 * (d + 2.0 * v) * a + 0.1 * rng.gen_range(-1.0..1.0);
-    ([d, v, a], q)
+    let q = -6.0 * d.abs() - 2.0 * (d + 2.0 * v) * (a + 0.3 * previous)
+        + 0.1 * rng.gen_range(-1.0..1.0);
+    ([d, v, previous, a], q)
 }
 
 fn model(n: usize, seed: u64) -> anyhow::Result<Gp<SquaredExponentialArd>> {
     let mut rng = Pcg64::seed_from_u64(seed);
     let hyper = Hyperparameters {
-        kernel: SquaredExponentialArd::new(10.0, vec![0.5, 0.2, 0.4]),
+        kernel: SquaredExponentialArd::new(10.0, vec![0.5, 0.2, 0.5, 0.4]),
         noise_variance: 0.05,
         mean: -6.0,
     };
@@ -69,7 +72,7 @@ fn model(n: usize, seed: u64) -> anyhow::Result<Gp<SquaredExponentialArd>> {
         merge_distance: 0.0,
         ..StoreOptions::default()
     };
-    let (mut inputs, mut targets) = (Vec::with_capacity(3 * n), Vec::with_capacity(n));
+    let (mut inputs, mut targets) = (Vec::with_capacity(4 * n), Vec::with_capacity(n));
     for _ in 0..n {
         let (x, q) = q_sample(&mut rng);
         inputs.extend_from_slice(&x);
@@ -102,15 +105,21 @@ pub fn measure(n: usize, repeats: usize) -> anyhow::Result<SizeResult> {
         let (state, _) = q_sample(&mut rng);
         let ret = Return {
             state: [x[0], x[1]],
-            action: x[2],
+            action: x[3],
+            previous_action: x[2],
             value: y,
             t_s: i as f64,
             bootstrap: None,
         };
+        let now = LearnerState {
+            d_m: state[0],
+            v_mps: state[1],
+            previous_action: state[2],
+        };
         let start = Instant::now();
         learner_q.update(&ret);
         let add_end = Instant::now();
-        std::hint::black_box(learner_q.greedy(state[0], state[1], (COMMAND_MIN, COMMAND_MAX)));
+        std::hint::black_box(learner_q.greedy(&now, (COMMAND_MIN, COMMAND_MAX)));
         let end = Instant::now();
         decisions.push((end - start).as_secs_f64() * 1e3);
         adds.push((add_end - start).as_secs_f64() * 1e3);

@@ -292,7 +292,8 @@ pub fn epsilon_series(decisions: &[Decision]) -> Series {
 /// The hyperparameters of a GP Q-function, as summaries show them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HyperparameterSummary {
-    /// Length-scales of `(d, v, a)`.
+    /// Length-scales of `(d, v, a)`, or of `(d, v, a_prev, a)` when the
+    /// previous command is an input.
     pub length_scales: Vec<f64>,
     /// Constant prior mean of the returns.
     pub mean: f64,

@@ -26,6 +26,9 @@ pub enum ControllerSpec {
     Pd2T2,
     /// `dp`: the DP policy for the configured simulator (cached).
     Dp,
+    /// `dp-dv`: the same policy as a function of `(d, v)` alone, blind to
+    /// its previous command as the learners are.
+    DpDv,
     /// `model:PATH`: a learned GP policy saved by `blimp learn`, flown frozen.
     Model(std::path::PathBuf),
 }
@@ -65,7 +68,7 @@ pub fn dp_policy(config: &Config, cache_dir: &Path) -> Result<DpPolicy, DpError>
 #[non_exhaustive]
 pub enum ControllerSpecError {
     /// Unknown controller name.
-    #[error("unknown controller `{0}`; known: constant:U (U a command in [-0.8, 0.8]), pd2t2, dp, model:PATH")]
+    #[error("unknown controller `{0}`; known: constant:U (U a command in [-0.8, 0.8]), pd2t2, dp, dp-dv, model:PATH")]
     Unknown(String),
     /// The parameter of a controller is not a number.
     #[error("controller `{spec}`: `{parameter}` is not a number; write e.g. constant:0.3")]
@@ -136,6 +139,7 @@ impl FromStr for ControllerSpec {
             }
             "pd2t2" if parameter.is_empty() => Ok(ControllerSpec::Pd2T2),
             "dp" if parameter.is_empty() => Ok(ControllerSpec::Dp),
+            "dp-dv" if parameter.is_empty() => Ok(ControllerSpec::DpDv),
             "model" if !parameter.is_empty() => Ok(ControllerSpec::Model(parameter.into())),
             _ => Err(ControllerSpecError::Unknown(s.to_owned())),
         }
@@ -157,6 +161,10 @@ impl ControllerSpec {
                 1.0 / config.sim.sensor.rate_hz,
             ))),
             ControllerSpec::Dp => Ok(Box::new(DpController::new(Arc::new(dp_policy(
+                config,
+                context.cache_dir,
+            )?)))),
+            ControllerSpec::DpDv => Ok(Box::new(DpController::of_d_and_v(Arc::new(dp_policy(
                 config,
                 context.cache_dir,
             )?)))),
@@ -195,6 +203,7 @@ mod tests {
         ));
         assert_eq!("pd2t2".parse(), Ok(ControllerSpec::Pd2T2));
         assert_eq!("dp".parse(), Ok(ControllerSpec::Dp));
+        assert_eq!("dp-dv".parse(), Ok(ControllerSpec::DpDv));
         assert!(matches!(
             "warp".parse::<ControllerSpec>(),
             Err(ControllerSpecError::Unknown(_))

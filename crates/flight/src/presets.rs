@@ -84,6 +84,10 @@ mod tests {
             !paper.gp.trend,
             "Sec. IV-B: the GP alone, no trend under it"
         );
+        assert!(
+            !paper.gp.previous_action,
+            "Sec. V: the Q-function of (d, v, a), not of the previous command"
+        );
         assert_eq!(
             (paper.gp.first_refit_returns, paper.gp.refit_every_returns),
             (100, 100),

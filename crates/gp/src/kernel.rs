@@ -117,6 +117,30 @@ impl SquaredExponentialArd {
         }
         inv
     }
+
+    /// [`Kernel::cross`] for `D` inputs known at compile time.
+    fn cross_unrolled<const D: usize>(&self, train: &[f64], x: &[f64], out: &mut [f64]) {
+        let inv = self.inverse_length_scales::<D>();
+        for (o, t) in out.iter_mut().zip(train.chunks_exact(D)) {
+            *o = self.signal_variance * (-0.5 * scaled_sq(t, x, &inv)).exp();
+        }
+    }
+
+    /// [`Kernel::weighted_sum`] for `D` inputs known at compile time.
+    fn weighted_sum_unrolled<const D: usize>(
+        &self,
+        train: &[f64],
+        x: &[f64],
+        weights: &[f64],
+    ) -> f64 {
+        let inv = self.inverse_length_scales::<D>();
+        let s: f64 = train
+            .chunks_exact(D)
+            .zip(weights)
+            .map(|(t, w)| w * (-0.5 * scaled_sq(t, x, &inv)).exp())
+            .sum();
+        self.signal_variance * s
+    }
 }
 
 /// Below this a term of the grid recurrence is dropped: well above the
@@ -213,14 +237,14 @@ impl Kernel for SquaredExponentialArd {
         self.signal_variance
     }
 
-    // The hot loops of prediction: written out for the learner's three inputs
-    // (d, v, a) so the distance unrolls; measured in `benches/gp.rs`.
+    // The hot loops of prediction: written out for the learner's three or
+    // four inputs ((d, v, a), (d, v, a_prev, a)) so the distance unrolls;
+    // measured in `benches/gp.rs`.
     fn cross(&self, train: &[f64], x: &[f64], out: &mut [f64]) {
         if self.length_scales.len() == 3 {
-            let inv = self.inverse_length_scales::<3>();
-            for (o, t) in out.iter_mut().zip(train.chunks_exact(3)) {
-                *o = self.signal_variance * (-0.5 * scaled_sq(t, x, &inv)).exp();
-            }
+            self.cross_unrolled::<3>(train, x, out);
+        } else if self.length_scales.len() == 4 {
+            self.cross_unrolled::<4>(train, x, out);
         } else {
             let d = self.input_dim();
             for (o, t) in out.iter_mut().zip(train.chunks_exact(d)) {
@@ -303,13 +327,9 @@ impl Kernel for SquaredExponentialArd {
 
     fn weighted_sum(&self, train: &[f64], x: &[f64], weights: &[f64]) -> f64 {
         if self.length_scales.len() == 3 {
-            let inv = self.inverse_length_scales::<3>();
-            let s: f64 = train
-                .chunks_exact(3)
-                .zip(weights)
-                .map(|(t, w)| w * (-0.5 * scaled_sq(t, x, &inv)).exp())
-                .sum();
-            self.signal_variance * s
+            self.weighted_sum_unrolled::<3>(train, x, weights)
+        } else if self.length_scales.len() == 4 {
+            self.weighted_sum_unrolled::<4>(train, x, weights)
         } else {
             let d = self.input_dim();
             train
@@ -317,6 +337,36 @@ impl Kernel for SquaredExponentialArd {
                 .zip(weights)
                 .map(|(t, w)| w * self.eval(t, x))
                 .sum()
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The unrolled loops for three and four inputs give what the kernel
+    /// gives point by point, as the generic loop does for other sizes.
+    #[test]
+    fn cross_and_weighted_sums_match_the_kernel_point_by_point() {
+        for dim in 2..=5usize {
+            let scales: Vec<f64> = (0..dim).map(|j| 0.3 + 0.2 * j as f64).collect();
+            let kernel = SquaredExponentialArd::new(2.5, scales);
+            let train: Vec<f64> = (0..7 * dim)
+                .map(|i| ((i * 37) % 11) as f64 * 0.1 - 0.5)
+                .collect();
+            let weights: Vec<f64> = (0..7).map(|i| f64::from(i) - 3.0).collect();
+            let x: Vec<f64> = (0..dim).map(|j| 0.1 * j as f64 - 0.2).collect();
+            let mut out = vec![0.0; 7];
+            kernel.cross(&train, &x, &mut out);
+            let mut sum = 0.0;
+            for (i, t) in train.chunks_exact(dim).enumerate() {
+                let k = kernel.eval(t, &x);
+                assert!((out[i] - k).abs() < 1e-14, "dim {dim}: {} vs {k}", out[i]);
+                sum += weights[i] * k;
+            }
+            let fast = kernel.weighted_sum(&train, &x, &weights);
+            assert!((fast - sum).abs() < 1e-12, "dim {dim}: {fast} vs {sum}");
         }
     }
 }

@@ -13,20 +13,38 @@ use crate::returns::{Return, ReturnWindow, Transition};
 use crate::safety::{allowed_actions, allowed_actions_at_age, enforce, enforce_at_age};
 use crate::{LearnConfig, LearnConfigError};
 
+/// What the learner knows when it chooses an action.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LearnerState {
+    /// `d = h - h*`, metres.
+    pub d_m: f64,
+    /// Vertical velocity, m/s.
+    pub v_mps: f64,
+    /// The command still in force (the one chosen a period before): the
+    /// rotors are still answering it.
+    pub previous_action: f64,
+}
+
 /// A Q-function a Monte Carlo learner can train and act on.
 pub trait QFunction {
     /// Take in one completed return.
     fn update(&mut self, ret: &Return);
 
-    /// The greedy action at `(d, v)` within the `allowed` interval.
-    fn greedy(&self, d: f64, v: f64, allowed: (f64, f64)) -> f64;
+    /// The greedy action in state `s` within the `allowed` interval.
+    fn greedy(&self, s: &LearnerState, allowed: (f64, f64)) -> f64;
 
     /// The action that maximises the value plus `bonus` times its
     /// uncertainty, for exploring; the greedy action for a representation
     /// that knows no uncertainty (the default).
-    fn optimistic(&self, d: f64, v: f64, allowed: (f64, f64), bonus: f64) -> f64 {
+    fn optimistic(&self, s: &LearnerState, allowed: (f64, f64), bonus: f64) -> f64 {
         let _ = bonus;
-        self.greedy(d, v, allowed)
+        self.greedy(s, allowed)
+    }
+
+    /// Whether the choice depends on the previous command (the tabular Q
+    /// and the paper's GP: no).
+    fn sees_previous_action(&self) -> bool {
+        false
     }
 
     /// How much the function has learned (samples, or visited cells).
@@ -141,6 +159,9 @@ pub struct MonteCarloLearner<Q> {
     learning: bool,
     last: Option<Decision>,
     last_random: Option<f64>,
+    /// The command in force: the last one chosen (0 at switch-on and after
+    /// a gap in experience, when the pilot's failsafe turned the motors off).
+    previous_action: f64,
     returns: u64,
     /// Learning time before this flight (a resumed run), seconds: the
     /// exploration schedule continues from it.
@@ -171,6 +192,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
             learning: true,
             last: None,
             last_random: None,
+            previous_action: 0.0,
             returns: 0,
             earlier_s: 0.0,
         })
@@ -193,6 +215,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
     pub fn interrupt(&mut self) {
         self.window.clear();
         self.last_random = None;
+        self.previous_action = 0.0;
     }
 
     /// Whether the learner still explores and learns (not frozen).
@@ -215,16 +238,35 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
         &self.config
     }
 
-    /// The greedy action at `(d, v)` under the safety rule (no exploration,
-    /// no learning): the frozen policy.
-    pub fn greedy(&self, d: f64, v: f64) -> f64 {
+    /// The greedy action at `(d, v)` with `previous` the command in force,
+    /// under the safety rule (no exploration, no learning).
+    pub fn greedy_after(&self, d: f64, v: f64, previous: f64) -> f64 {
         let rule = self.config.safety();
-        enforce(
-            d,
-            v,
-            self.q.greedy(d, v, allowed_actions(d, v, &rule)),
-            &rule,
-        )
+        let s = LearnerState {
+            d_m: d,
+            v_mps: v,
+            previous_action: previous,
+        };
+        enforce(d, v, self.q.greedy(&s, allowed_actions(d, v, &rule)), &rule)
+    }
+
+    /// The frozen policy as a function of `(d, v)` alone (policy maps, the
+    /// policy error against the DP): for a Q-function that sees the
+    /// previous command, the action it keeps choosing there, the fixed
+    /// point of `a = pi(d, v, a)`, as for the DP's policy of `(d, v)`
+    /// (iterated from 0 at most 8 times; a cycle ends at its last action).
+    pub fn greedy(&self, d: f64, v: f64) -> f64 {
+        let mut a = self.greedy_after(d, v, 0.0);
+        if self.q.sees_previous_action() {
+            for _ in 0..8 {
+                let next = self.greedy_after(d, v, a);
+                if next == a {
+                    break;
+                }
+                a = next;
+            }
+        }
+        a
     }
 
     /// Stop exploring and learning (epsilon 0, no updates): the frozen greedy policy.
@@ -262,6 +304,11 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
         } else {
             0.0
         };
+        let s = LearnerState {
+            d_m: d,
+            v_mps: v,
+            previous_action: self.previous_action,
+        };
         let random = self.learning && self.rng.gen::<f64>() < epsilon;
         let raw = if random {
             let draw: f64 = self.rng.gen();
@@ -279,9 +326,9 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
             a
         } else if self.learning && self.schedule.optimism > 0.0 {
             self.q
-                .optimistic(d, v, allowed, self.schedule.optimism * epsilon)
+                .optimistic(&s, allowed, self.schedule.optimism * epsilon)
         } else {
-            self.q.greedy(d, v, allowed)
+            self.q.greedy(&s, allowed)
         };
         let action = enforce_at_age(d, v, reading_age_s, raw, &rule);
         let choose_s = started.elapsed().as_secs_f64();
@@ -289,6 +336,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
             if let Some(ret) = self.window.push(Transition {
                 state: [d, v],
                 action,
+                previous_action: self.previous_action,
                 offset_m: d,
                 t_s,
             }) {
@@ -296,6 +344,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
                 self.returns += 1;
             }
         }
+        self.previous_action = action;
         let decision = Decision {
             t_s,
             state: [d, v],
@@ -334,6 +383,7 @@ impl<Q: QFunction> Controller for MonteCarloLearner<Q> {
         self.window.clear();
         self.rng = Pcg64::seed_from_u64(self.seed);
         self.last = None;
+        self.previous_action = 0.0;
     }
 
     fn last_decision(&self) -> Option<Decision> {
@@ -346,5 +396,80 @@ impl<Q: QFunction> Controller for MonteCarloLearner<Q> {
 
     fn fitted_numbers(&self) -> Vec<(&'static str, f64)> {
         self.q.fitted_numbers()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A Q-function whose greedy action is 0.5 after a command above 0.25
+    /// and 0.3 otherwise; it records the returns it is given.
+    #[derive(Default)]
+    struct AfterPrevious {
+        returns: Vec<Return>,
+    }
+
+    impl QFunction for AfterPrevious {
+        fn update(&mut self, ret: &Return) {
+            self.returns.push(*ret);
+        }
+        fn greedy(&self, s: &LearnerState, allowed: (f64, f64)) -> f64 {
+            let a: f64 = if s.previous_action > 0.25 { 0.5 } else { 0.3 };
+            a.clamp(allowed.0, allowed.1)
+        }
+        fn samples(&self) -> usize {
+            self.returns.len()
+        }
+        fn sees_previous_action(&self) -> bool {
+            true
+        }
+    }
+
+    fn greedy_learner() -> MonteCarloLearner<AfterPrevious> {
+        let never_explore = EpsilonSchedule {
+            start: 0.0,
+            floor: 0.0,
+            ..EpsilonSchedule::default()
+        };
+        MonteCarloLearner::new(
+            AfterPrevious::default(),
+            LearnConfig::default(),
+            never_explore,
+            1,
+        )
+        .expect("valid")
+    }
+
+    #[test]
+    fn every_return_carries_the_command_before_its_action() {
+        let mut learner = greedy_learner();
+        let actions: Vec<f64> = (0..40)
+            .map(|t| learner.step(f64::from(t), 0.1, 0.0).action)
+            .collect();
+        // From switch-on (previous 0): 0.3, then 0.5 for ever.
+        assert_eq!(&actions[..3], &[0.3, 0.5, 0.5]);
+        let returns = &learner.q().returns;
+        assert!(!returns.is_empty());
+        for ret in returns {
+            let k = ret.t_s as usize;
+            assert_eq!(ret.action, actions[k]);
+            let before = if k == 0 { 0.0 } else { actions[k - 1] };
+            assert_eq!(ret.previous_action, before, "return at {k}");
+        }
+        // After a gap the motors were off: the next choice starts from 0.
+        learner.interrupt();
+        assert_eq!(learner.step(40.0, 0.1, 0.0).action, 0.3);
+    }
+
+    #[test]
+    fn the_policy_of_d_and_v_is_the_action_the_learner_keeps_choosing() {
+        let learner = greedy_learner();
+        assert_eq!(learner.greedy_after(0.1, 0.0, 0.0), 0.3);
+        assert_eq!(learner.greedy_after(0.1, 0.0, 0.4), 0.5);
+        // 0 -> 0.3 -> 0.5 -> 0.5.
+        assert_eq!(learner.greedy(0.1, 0.0), 0.5);
+        // The safety rule still applies: far below, up at least.
+        assert!(learner.greedy(-2.0, 0.0) > 0.0);
     }
 }

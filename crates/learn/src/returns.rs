@@ -25,6 +25,10 @@ pub struct Transition {
     pub state: [f64; 2],
     /// The action taken.
     pub action: f64,
+    /// The command before it, still in force while the rotors spin up to
+    /// the new one (0 in checkpoints written before it was recorded).
+    #[serde(default)]
+    pub previous_action: f64,
     /// `d = h - h*` of that state, metres (the reward is `-|d|`).
     pub offset_m: f64,
     /// When, seconds.
@@ -41,6 +45,10 @@ pub struct Bootstrap {
     pub discount: f64,
     /// The state `(d, v)` at `t + n` (metres, m/s).
     pub successor: [f64; 2],
+    /// The command in force when the successor was seen (the one chosen at
+    /// `t + n - 1`).
+    #[serde(default)]
+    pub successor_previous_action: f64,
 }
 
 /// A completed return.
@@ -50,6 +58,9 @@ pub struct Return {
     pub state: [f64; 2],
     /// The action taken there.
     pub action: f64,
+    /// The command before it ([`Transition::previous_action`]).
+    #[serde(default)]
+    pub previous_action: f64,
     /// The discounted return.
     pub value: f64,
     /// When the state was visited, seconds.
@@ -141,6 +152,7 @@ impl ReturnWindow {
                     partial: value,
                     discount,
                     successor: t.state,
+                    successor_previous_action: t.previous_action,
                 });
             }
             value += discount * reward(t.offset_m);
@@ -150,6 +162,7 @@ impl ReturnWindow {
         Some(Return {
             state: first.state,
             action: first.action,
+            previous_action: first.previous_action,
             value,
             t_s: first.t_s,
             bootstrap,
@@ -177,6 +190,7 @@ mod tests {
             out.extend(w.push(Transition {
                 state: [*d, 0.0],
                 action: 0.0,
+                previous_action: 0.0,
                 offset_m: *d,
                 t_s: t as f64,
             }));
@@ -206,7 +220,8 @@ mod tests {
         for (t, d) in offsets.iter().enumerate() {
             out.extend(w.push(Transition {
                 state: [*d, -f64::from(t as u32)],
-                action: 0.0,
+                action: 0.1 * t as f64,
+                previous_action: 0.1 * t.saturating_sub(1) as f64,
                 offset_m: *d,
                 t_s: t as f64,
             }));
@@ -219,6 +234,12 @@ mod tests {
             assert!((b.partial - partial).abs() < 1e-12);
             assert!((b.discount - 0.512).abs() < 1e-12);
             assert_eq!(b.successor, [offsets[k + 3], -((k + 3) as f64)]);
+            // The successor's previous command is the one chosen just before it.
+            assert_eq!(b.successor_previous_action, 0.1 * (k + 2) as f64);
+            assert_eq!(
+                (r.action, r.previous_action),
+                (0.1 * k as f64, 0.1 * k.saturating_sub(1) as f64)
+            );
         }
         // Steps beyond the horizon are clamped to it.
         let w = ReturnWindow::new(0.8, 0.1)

@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::mc::QFunction;
+use crate::mc::{LearnerState, QFunction};
 use crate::returns::Return;
 use documented::DocumentedFields;
 
@@ -160,7 +160,8 @@ impl QFunction for TabularQ {
     /// Unvisited cells count as 0, above every real return (all are
     /// negative): optimistic initialisation, so the greedy policy tries them.
     /// Ties go to the smallest |a|.
-    fn greedy(&self, d: f64, v: f64, allowed: (f64, f64)) -> f64 {
+    fn greedy(&self, s: &LearnerState, allowed: (f64, f64)) -> f64 {
+        let (d, v) = (s.d_m, s.v_mps);
         let mut best: Option<(f64, f64)> = None;
         for k in 0..self.config.actions {
             let a = self.action(k);

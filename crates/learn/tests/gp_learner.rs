@@ -2,7 +2,7 @@
 //! model gives the same greedy actions.
 
 use blimp_learn::gp_q::{FitMode, GpQ, GpQConfig, ModelFile};
-use blimp_learn::mc::{EpsilonSchedule, MonteCarloLearner, QFunction};
+use blimp_learn::mc::{EpsilonSchedule, LearnerState, MonteCarloLearner, QFunction};
 use blimp_learn::returns::Return;
 use blimp_learn::LearnConfig;
 use proptest::prelude::*;
@@ -15,6 +15,15 @@ fn synthetic_return(d: f64, v: f64, a: f64) -> f64 {
 
 /// Uniform numbers in [0, 1) from a seed (a small LCG: the tests need no
 /// statistical quality, only the same numbers every time).
+/// The state `(d, v)` after a command of 0.
+fn at(d_m: f64, v_mps: f64) -> LearnerState {
+    LearnerState {
+        d_m,
+        v_mps,
+        previous_action: 0.0,
+    }
+}
+
 fn uniform_stream(seed: u64) -> impl FnMut() -> f64 {
     let mut state = seed
         .wrapping_mul(6364136223846793005)
@@ -41,6 +50,7 @@ fn feed(q: &mut GpQ, seed: u64, returns: usize, d_half_m: f64, v_half_mps: f64) 
         q.update(&Return {
             state: [d, v],
             action: a,
+            previous_action: 0.0,
             value: synthetic_return(d, v, a),
             t_s: i as f64,
             bootstrap: None,
@@ -60,11 +70,11 @@ fn the_greedy_action_follows_the_learned_surface() {
     let q = trained(1, 300, FitMode::Deterministic);
     assert!(!q.fits().is_empty(), "refits happened");
     // dQ/da = -2 (d + 2 v): push down when above or rising, up when below or sinking.
-    assert!(q.greedy(1.0, 0.0, (-0.8, 0.8)) < -0.5);
-    assert!(q.greedy(-1.0, 0.0, (-0.8, 0.8)) > 0.5);
-    assert!(q.greedy(0.0, -0.2, (-0.8, 0.8)) > 0.5);
+    assert!(q.greedy(&at(1.0, 0.0), (-0.8, 0.8)) < -0.5);
+    assert!(q.greedy(&at(-1.0, 0.0), (-0.8, 0.8)) > 0.5);
+    assert!(q.greedy(&at(0.0, -0.2), (-0.8, 0.8)) > 0.5);
     // Inside the allowed interval only.
-    let a = q.greedy(1.0, 0.0, (0.1, 0.8));
+    let a = q.greedy(&at(1.0, 0.0), (0.1, 0.8));
     assert!((0.1..=0.8).contains(&a));
 }
 
@@ -94,8 +104,8 @@ fn a_saved_model_reloads_and_gives_the_same_greedy_actions() {
         for j in 0..13 {
             let (d, v) = (-1.5 + 0.1 * f64::from(i), -0.3 + 0.05 * f64::from(j));
             let (x, y) = (
-                q.greedy(d, v, (-0.8, 0.8)),
-                loaded.greedy(d, v, (-0.8, 0.8)),
+                q.greedy(&at(d, v), (-0.8, 0.8)),
+                loaded.greedy(&at(d, v), (-0.8, 0.8)),
             );
             total += 1;
             // Predictions agree to ~1e-12; a greedy action may differ only
@@ -104,8 +114,8 @@ fn a_saved_model_reloads_and_gives_the_same_greedy_actions() {
                 same += 1;
             } else {
                 let (qx, qy) = (
-                    loaded.value(d, v, x).expect("finite"),
-                    loaded.value(d, v, y).expect("finite"),
+                    loaded.value(d, v, 0.0, x).expect("finite"),
+                    loaded.value(d, v, 0.0, y).expect("finite"),
                 );
                 assert!((qx - qy).abs() < 1e-9, "({d}, {v}): {x} vs {y}");
             }
@@ -170,19 +180,21 @@ fn bootstrapped_targets_reach_the_fixed_point_of_the_observed_transitions() {
         q.update(&Return {
             state: [d, v],
             action: a,
+            previous_action: 0.0,
             value: -d.abs(),
             t_s: i as f64,
             bootstrap: Some(Bootstrap {
                 partial: -d.abs(),
                 discount: 0.8,
                 successor: [0.9 * d, v],
+                successor_previous_action: a,
             }),
         });
     }
     q.finish_fits();
     assert!(q.bootstrapped_samples() > 300);
     for d in [-0.6, 0.5] {
-        let value = q.value(d, 0.0, 0.0).expect("finite");
+        let value = q.value(d, 0.0, 0.0, 0.0).expect("finite");
         let fixed_point = -3.571 * f64::abs(d);
         assert!(
             (value - fixed_point).abs() < 0.25,
@@ -214,6 +226,7 @@ fn new_returns_supersede_old_samples_near_them_and_only_there() {
             q.update(&Return {
                 state: [d, v],
                 action: a,
+                previous_action: 0.0,
                 value: value - per_m * d.abs(),
                 t_s,
                 bootstrap: None,
@@ -227,6 +240,7 @@ fn new_returns_supersede_old_samples_near_them_and_only_there() {
             q.update(&Return {
                 state: [d, 0.0],
                 action: a,
+                previous_action: 0.0,
                 value: -5.0,
                 t_s: t,
                 bootstrap: None,
@@ -246,7 +260,7 @@ fn new_returns_supersede_old_samples_near_them_and_only_there() {
         "forgot {} of the 40 old samples near the target",
         forgetting.forgotten()
     );
-    let near = |q: &GpQ| q.value(0.0, 0.0, 0.0).expect("finite") - baseline(0.0);
+    let near = |q: &GpQ| q.value(0.0, 0.0, 0.0, 0.0).expect("finite") - baseline(0.0);
     assert!(
         (near(&forgetting) + 3.0).abs() < 0.3,
         "{}",
@@ -259,8 +273,8 @@ fn new_returns_supersede_old_samples_near_them_and_only_there() {
     );
     // The far region keeps its value either way.
     let d = 1.55;
-    let far = forgetting.value(d, 0.0, -0.4).expect("finite");
-    let far_kept = remembering.value(d, 0.0, -0.4).expect("finite");
+    let far = forgetting.value(d, 0.0, 0.0, -0.4).expect("finite");
+    let far_kept = remembering.value(d, 0.0, 0.0, -0.4).expect("finite");
     assert!((far - far_kept).abs() < 0.05, "{far} vs {far_kept}");
 }
 
@@ -282,22 +296,23 @@ fn an_optimistic_choice_goes_where_the_data_is_not() {
         q.update(&Return {
             state: [0.0, 0.0],
             action: a,
+            previous_action: 0.0,
             value: 2.0,
             t_s: f64::from(i),
             bootstrap: None,
         });
     }
     let allowed = (-0.8, 0.8);
-    let greedy = q.greedy(0.0, 0.0, allowed);
+    let greedy = q.greedy(&at(0.0, 0.0), allowed);
     assert!(greedy < 0.0, "greedy stays with the good actions: {greedy}");
     assert_eq!(
-        q.optimistic(0.0, 0.0, allowed, 0.0).signum(),
+        q.optimistic(&at(0.0, 0.0), allowed, 0.0).signum(),
         greedy.signum()
     );
-    let bold = q.optimistic(0.0, 0.0, allowed, 10.0);
+    let bold = q.optimistic(&at(0.0, 0.0), allowed, 10.0);
     assert!(bold > 0.5, "optimism tries the untried side: {bold}");
     // Within the allowed interval only.
-    let a = q.optimistic(0.0, 0.0, (-0.8, -0.4), 10.0);
+    let a = q.optimistic(&at(0.0, 0.0), (-0.8, -0.4), 10.0);
     assert!((-0.8..=-0.4).contains(&a));
 }
 
@@ -342,12 +357,16 @@ fn the_trend_changes_no_stored_return_and_carries_the_action_effect_beyond_the_s
     }
     // The surface pushes towards the target far from where the samples are
     // (they lie within 0.5 m of it).
-    assert!(with.greedy(-1.5, 0.0, (-0.8, 0.8)) > 0.5);
-    assert!(with.greedy(1.5, 0.0, (-0.8, 0.8)) < -0.5);
+    assert!(with.greedy(&at(-1.5, 0.0), (-0.8, 0.8)) > 0.5);
+    assert!(with.greedy(&at(1.5, 0.0), (-0.8, 0.8)) < -0.5);
     // Q is the GP, the baseline and the trend together.
     let q_without_trend =
-        with.value(-1.5, 0.0, 0.8).expect("finite") - trend.value(&[-1.5, 0.0, 0.8]);
-    let gp_mean = with.gp().predict_mean(&[-1.5, 0.0, 0.8]).expect("finite");
+        with.value(-1.5, 0.0, 0.0, 0.8).expect("finite") - trend.value(&[-1.5, 0.0, 0.8]);
+    // The default GP's inputs are (d, v, a_prev, a).
+    let gp_mean = with
+        .gp()
+        .predict_mean(&[-1.5, 0.0, 0.0, 0.8])
+        .expect("finite");
     assert!(
         (q_without_trend
             - gp_mean
@@ -355,4 +374,59 @@ fn the_trend_changes_no_stored_return_and_carries_the_action_effect_beyond_the_s
         .abs()
             < 1e-9
     );
+}
+
+/// With the previous command as an input, the greedy action follows it
+/// where the returns do (here the best action undoes half of the previous
+/// command); without it, one action serves every previous command.
+#[test]
+fn the_greedy_action_follows_the_previous_command_when_it_is_an_input() {
+    let learn = LearnConfig::default();
+    let train = |previous_action: bool| {
+        let config = GpQConfig {
+            previous_action,
+            trend: false,
+            ..GpQConfig::default()
+        };
+        let mut q = GpQ::new(config, FitMode::Deterministic, &learn).expect("valid");
+        let mut uniform = uniform_stream(5);
+        for i in 0..300 {
+            let (d, v, p, a) = (
+                0.4 * uniform() - 0.2,
+                0.1 * uniform() - 0.05,
+                1.6 * uniform() - 0.8,
+                1.6 * uniform() - 0.8,
+            );
+            q.update(&Return {
+                state: [d, v],
+                action: a,
+                previous_action: p,
+                value: -4.0 * (a + 0.5 * p).powi(2),
+                t_s: f64::from(i),
+                bootstrap: None,
+            });
+        }
+        q.finish_fits();
+        q
+    };
+    let after = |q: &GpQ, p: f64| {
+        q.greedy(
+            &LearnerState {
+                d_m: 0.0,
+                v_mps: 0.0,
+                previous_action: p,
+            },
+            (-0.8, 0.8),
+        )
+    };
+    let with = train(true);
+    assert!(with.sees_previous_action());
+    assert_eq!(with.gp().dim(), 4);
+    for p in [-0.6, 0.0, 0.6] {
+        let a = after(&with, p);
+        assert!((a + 0.5 * p).abs() < 0.1, "after {p}: {a}");
+    }
+    let without = train(false);
+    assert!(!without.sees_previous_action());
+    assert_eq!(after(&without, -0.6), after(&without, 0.6));
 }

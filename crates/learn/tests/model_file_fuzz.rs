@@ -19,6 +19,7 @@ fn model_bytes() -> Vec<u8> {
         q.update(&Return {
             state: [0.2 * x - 0.8, 0.03 * x - 0.1],
             action: 0.1 * x - 0.4,
+            previous_action: 0.0,
             value: -0.3 * x,
             t_s: x,
             bootstrap: None,

@@ -73,14 +73,21 @@ impl Targets {
         gp: &Gp<SquaredExponentialArd>,
         trend: Option<&Trend>,
         state: [f64; 2],
+        previous: f64,
     ) -> f64 {
         let [d, v] = state;
         let allowed = allowed_actions(d, v, &self.safety);
         let mean = if gp.is_empty() {
             gp.hyperparameters().mean
         } else {
+            // The previous command counts where the GP takes it as input.
+            let previous = (gp.dim() == super::INPUTS_WITH_PREVIOUS).then_some(previous);
             greedy::best(
-                &greedy::Surface { gp, trend },
+                &greedy::Surface {
+                    gp,
+                    trend,
+                    previous,
+                },
                 d,
                 v,
                 allowed,
@@ -92,7 +99,7 @@ impl Targets {
     }
 
     /// The GP target (baseline and trend removed) of a return starting at
-    /// `x = (d, v, a)` with this tail.
+    /// `x = (d, v, a)` (or `(d, v, a_prev, a)`) with this tail.
     pub(crate) fn target(
         &self,
         gp: &Gp<SquaredExponentialArd>,
@@ -100,7 +107,9 @@ impl Targets {
         x: &[f64],
         tail: &Bootstrap,
     ) -> f64 {
-        tail.partial + tail.discount * self.state_value(gp, trend, tail.successor)
+        tail.partial
+            + tail.discount
+                * self.state_value(gp, trend, tail.successor, tail.successor_previous_action)
             - self.baseline(x[0])
             - super::trend::value_of(trend, x)
     }

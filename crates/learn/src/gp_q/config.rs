@@ -77,6 +77,22 @@ pub struct GpQConfig {
     /// campaign one run in 3,000 pushed down 1.3 m under the target and
     /// touched the floor with it fitted from 25 returns on.
     pub trend_after_returns: u64,
+    /// Take the previous command as a fourth input, `(d, v, a_prev, a)`.
+    /// The rotors lag the command (0.3 s on the default blimp), so the
+    /// thrust during a step depends on the command before it, and `(d, v)`
+    /// alone is not the whole state; the DP base-line policy has it for the
+    /// same reason. Flown as a policy of `(d, v)` alone, the DP holds 1.06x
+    /// PD^2-T_2 at 1 s (settled 0.077 m) where with it it holds 1.04x
+    /// (0.064 m) (`blimp eval --controller dp-dv` / `dp`). Model-free: the
+    /// learner's own last command. Default on (the paper: off), chosen on
+    /// development seeds (BENCHMARKS.md, "Levers tried for PD^2-T_2 parity").
+    pub previous_action: bool,
+    /// Initial length-scale of the previous command.
+    pub previous_action_length_scale: f64,
+    /// Smallest and largest length-scale a fit may choose for the previous
+    /// command: [0.05, 10], as measured on development seeds (10 lets the
+    /// fit switch the input off where it does not matter).
+    pub previous_action_length_scale_bounds: [f64; 2],
 }
 
 impl GpQConfig {
@@ -165,6 +181,20 @@ impl GpQConfig {
             "must be at most 1000000",
         )?;
         fields.require(
+            "previous_action_length_scale",
+            self.previous_action_length_scale,
+            self.previous_action_length_scale > 0.0
+                && self.previous_action_length_scale.is_finite(),
+            "must be > 0",
+        )?;
+        let [low, high] = self.previous_action_length_scale_bounds;
+        fields.require(
+            "previous_action_length_scale_bounds",
+            low,
+            low > 0.0 && high.is_finite() && low <= high,
+            "must be [low, high] with 0 < low <= high",
+        )?;
+        fields.require(
             "trend_ridge",
             self.trend_ridge,
             self.trend_ridge > 0.0 && self.trend_ridge <= 1e6,
@@ -194,6 +224,9 @@ impl Default for GpQConfig {
             trend: true,
             trend_ridge: 10.0,
             trend_after_returns: 100,
+            previous_action: true,
+            previous_action_length_scale: 0.5,
+            previous_action_length_scale_bounds: [0.05, 10.0],
         }
     }
 }

@@ -9,15 +9,48 @@ use blimp_gp::{Gp, SquaredExponentialArd};
 
 use super::Trend;
 
-/// The Q-function up to the state-only baseline: the GP's mean plus the
-/// trend under it.
+/// The Q-function up to the state-only baseline at one previous command:
+/// the GP's mean plus the trend under it.
 #[derive(Clone, Copy)]
 pub(crate) struct Surface<'a> {
     pub(crate) gp: &'a Gp<SquaredExponentialArd>,
     pub(crate) trend: Option<&'a Trend>,
+    /// The command in force, when the GP takes it as an input.
+    pub(crate) previous: Option<f64>,
+}
+
+/// A GP input: `(d, v, a)`, or `(d, v, a_prev, a)`; the action is last.
+#[derive(Clone, Copy)]
+struct Input {
+    x: [f64; 4],
+    len: usize,
+}
+
+impl Input {
+    fn as_slice(&self) -> &[f64] {
+        &self.x[..self.len]
+    }
+
+    /// The index of the action, the axis of the candidate grid.
+    fn action_axis(&self) -> usize {
+        self.len - 1
+    }
 }
 
 impl Surface<'_> {
+    fn input(&self, d: f64, v: f64, a: f64) -> Input {
+        match self.previous {
+            Some(p) => Input {
+                x: [d, v, p, a],
+                len: 4,
+            },
+            None => Input {
+                x: [d, v, a, 0.0],
+                len: 3,
+            },
+        }
+    }
+
     fn trend_at(&self, d: f64, v: f64, a: f64) -> f64 {
         super::trend::value_of(self.trend, &[d, v, a])
     }
@@ -25,7 +58,7 @@ impl Surface<'_> {
     /// The mean at one state-action pair (`None` on a failed prediction).
     pub(crate) fn mean(&self, d: f64, v: f64, a: f64) -> Option<f64> {
         self.gp
-            .predict_mean(&[d, v, a])
+            .predict_mean(self.input(d, v, a).as_slice())
             .ok()
             .map(|m| m + self.trend_at(d, v, a))
     }
@@ -74,8 +107,15 @@ pub(crate) fn best(
     }
     let (count, step) = grid(candidates);
     let mut means = vec![0.0; count];
+    let x = surface.input(d, v, 0.0);
     if gp
-        .predict_mean_on_grid(&[d, v, 0.0], 2, blimp_core::COMMAND_MIN, step, &mut means)
+        .predict_mean_on_grid(
+            x.as_slice(),
+            x.action_axis(),
+            blimp_core::COMMAND_MIN,
+            step,
+            &mut means,
+        )
         .is_err()
     {
         return (fallback.0, f64::NEG_INFINITY);
@@ -143,12 +183,13 @@ pub(crate) fn optimistic(
     }
     let (count, step) = grid(candidates);
     let (mut means, mut mass) = (vec![0.0; count], vec![0.0; count]);
-    let x = [d, v, 0.0];
+    let x = surface.input(d, v, 0.0);
+    let (x, axis) = (x.as_slice(), x.action_axis());
     if gp
-        .predict_mean_on_grid(&x, 2, blimp_core::COMMAND_MIN, step, &mut means)
+        .predict_mean_on_grid(x, axis, blimp_core::COMMAND_MIN, step, &mut means)
         .is_err()
         || gp
-            .kernel_mass_on_grid(&x, 2, blimp_core::COMMAND_MIN, step, &mut mass)
+            .kernel_mass_on_grid(x, axis, blimp_core::COMMAND_MIN, step, &mut mass)
             .is_err()
     {
         return argmax(surface, d, v, allowed, candidates);

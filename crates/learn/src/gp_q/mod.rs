@@ -25,8 +25,11 @@ use blimp_gp::{
 };
 use serde::{Deserialize, Serialize};
 
-use crate::mc::QFunction;
+use crate::mc::{LearnerState, QFunction};
 use crate::returns::Return;
+
+/// GP inputs with the previous command: `(d, v, a_prev, a)`.
+const INPUTS_WITH_PREVIOUS: usize = 4;
 
 mod bootstrap;
 mod config;
@@ -145,25 +148,35 @@ impl GpQ {
         mode: FitMode,
         learn: &crate::LearnConfig,
     ) -> Result<GpQ, GpError> {
+        // Inputs (d, v, a), or (d, v, a_prev, a): the action is last, the
+        // axis of the greedy search's candidate grid.
+        let [ld, lv, la] = config.length_scales;
+        let [lo, hi] = [config.min_length_scales, config.max_length_scales];
+        let fitted = |lower, upper| ParamTuning::Fitted { lower, upper };
+        let (length_scales, length_scale_bounds) = if config.previous_action {
+            let [pl, ph] = config.previous_action_length_scale_bounds;
+            (
+                vec![ld, lv, config.previous_action_length_scale, la],
+                vec![(lo[0], hi[0]), (lo[1], hi[1]), (pl, ph), (lo[2], hi[2])],
+            )
+        } else {
+            (
+                vec![ld, lv, la],
+                vec![(lo[0], hi[0]), (lo[1], hi[1]), (lo[2], hi[2])],
+            )
+        };
         let hyper = Hyperparameters {
-            kernel: SquaredExponentialArd::new(
-                config.signal_variance,
-                config.length_scales.to_vec(),
-            ),
+            kernel: SquaredExponentialArd::new(config.signal_variance, length_scales),
             noise_variance: config.noise_variance,
             // Zero until the first fit sets it to the mean return: every
             // return is negative, so untried actions look good at first,
             // which is what early exploration wants.
             mean: 0.0,
         };
-        let fitted = |lower, upper| ParamTuning::Fitted { lower, upper };
         let tuning = Tuning {
-            kernel: vec![
-                fitted(1e-2, 1e4),
-                fitted(config.min_length_scales[0], config.max_length_scales[0]),
-                fitted(config.min_length_scales[1], config.max_length_scales[1]),
-                fitted(config.min_length_scales[2], config.max_length_scales[2]),
-            ],
+            kernel: std::iter::once(fitted(1e-2, 1e4))
+                .chain(length_scale_bounds.into_iter().map(|(l, h)| fitted(l, h)))
+                .collect(),
             noise: fitted(config.noise_floor, 1e3),
             mean: MeanTuning::TargetMean,
         };
@@ -197,6 +210,12 @@ impl GpQ {
         learn: &crate::LearnConfig,
     ) -> Result<GpQ, GpError> {
         let gp = Gp::from_state(state)?;
+        // The saved GP's inputs decide (a file from before the previous
+        // command was an input has three).
+        let config = GpQConfig {
+            previous_action: gp.dim() == INPUTS_WITH_PREVIOUS,
+            ..config
+        };
         Ok(GpQ {
             gp,
             next_refit: u64::MAX,
@@ -367,7 +386,7 @@ impl GpQ {
             .zip(self.gp.targets())
             .map(|(x, y)| y + old.value(x))
             .collect();
-        let Some(new) = Trend::fit(inputs, &returns, self.config.trend_ridge) else {
+        let Some(new) = Trend::fit(inputs, dim, &returns, self.config.trend_ridge) else {
             return;
         };
         let residuals: Vec<f64> = inputs
@@ -412,17 +431,36 @@ impl GpQ {
         self.bootstrap.as_ref().map_or(0, bootstrap::Targets::len)
     }
 
-    /// The Q-value at one state-action pair: GP mean plus baseline plus
-    /// trend (`None` on bad input).
-    pub fn value(&self, d: f64, v: f64, a: f64) -> Option<f64> {
-        self.q_surface().mean(d, v, a).map(|m| m + self.baseline(d))
+    /// The Q-value of action `a` in state `(d, v)` with `previous` the
+    /// command in force: GP mean plus baseline plus trend (`None` on bad
+    /// input). `previous` counts only if the GP takes it as an input.
+    pub fn value(&self, d: f64, v: f64, previous: f64, a: f64) -> Option<f64> {
+        self.q_surface(previous)
+            .mean(d, v, a)
+            .map(|m| m + self.baseline(d))
     }
 
-    /// What the action search maximises: the GP and the trend.
-    fn q_surface(&self) -> greedy::Surface<'_> {
+    /// Whether the previous command is one of the GP's inputs.
+    pub fn sees_previous_action(&self) -> bool {
+        self.gp.dim() == INPUTS_WITH_PREVIOUS
+    }
+
+    /// What the action search maximises: the GP and the trend, at the
+    /// command in force `previous`.
+    fn q_surface(&self, previous: f64) -> greedy::Surface<'_> {
         greedy::Surface {
             gp: &self.gp,
             trend: self.trend.as_ref(),
+            previous: self.sees_previous_action().then_some(previous),
+        }
+    }
+
+    /// The GP input of action `a` after `previous` in state `(d, v)`.
+    fn input(&self, d: f64, v: f64, previous: f64, a: f64) -> Vec<f64> {
+        if self.sees_previous_action() {
+            vec![d, v, previous, a]
+        } else {
+            vec![d, v, a]
         }
     }
 
@@ -481,14 +519,15 @@ impl QFunction for GpQ {
     fn update(&mut self, ret: &Return) {
         self.poll();
         let d = ret.state[0];
-        let x = [d, ret.state[1], ret.action];
+        let x = self.input(d, ret.state[1], ret.previous_action, ret.action);
+        let x = x.as_slice();
         let tail = ret.bootstrap.filter(|_| self.bootstrap.is_some());
         let target = match (&self.bootstrap, &tail) {
-            (Some(targets), Some(tail)) => targets.target(&self.gp, self.trend.as_ref(), &x, tail),
-            _ => ret.value - self.baseline(d) - trend::value_of(self.trend.as_ref(), &x),
+            (Some(targets), Some(tail)) => targets.target(&self.gp, self.trend.as_ref(), x, tail),
+            _ => ret.value - self.baseline(d) - trend::value_of(self.trend.as_ref(), x),
         };
-        self.forget_superseded(&x, ret.t_s);
-        match self.gp.insert(&x, target) {
+        self.forget_superseded(x, ret.t_s);
+        match self.gp.insert(x, target) {
             Ok(insertion) => {
                 self.returns += 1;
                 let index = match insertion {
@@ -520,19 +559,29 @@ impl QFunction for GpQ {
         self.gp.alpha();
     }
 
-    fn greedy(&self, d: f64, v: f64, allowed: (f64, f64)) -> f64 {
-        greedy::argmax(&self.q_surface(), d, v, allowed, self.config.candidates)
+    fn greedy(&self, s: &LearnerState, allowed: (f64, f64)) -> f64 {
+        greedy::argmax(
+            &self.q_surface(s.previous_action),
+            s.d_m,
+            s.v_mps,
+            allowed,
+            self.config.candidates,
+        )
     }
 
-    fn optimistic(&self, d: f64, v: f64, allowed: (f64, f64), bonus: f64) -> f64 {
+    fn optimistic(&self, s: &LearnerState, allowed: (f64, f64), bonus: f64) -> f64 {
         greedy::optimistic(
-            &self.q_surface(),
-            d,
-            v,
+            &self.q_surface(s.previous_action),
+            s.d_m,
+            s.v_mps,
             allowed,
             self.config.candidates,
             bonus,
         )
+    }
+
+    fn sees_previous_action(&self) -> bool {
+        GpQ::sees_previous_action(self)
     }
 
     fn samples(&self) -> usize {
@@ -547,12 +596,16 @@ impl QFunction for GpQ {
         let h = self.gp.hyperparameters();
         let ls = &h.kernel.length_scales;
         let at = |i: usize| ls.get(i).copied().unwrap_or(f64::NAN);
-        vec![
-            ("l_d", at(0)),
-            ("l_v", at(1)),
-            ("l_a", at(2)),
+        // The action is the last input.
+        let mut numbers = vec![("l_d", at(0)), ("l_v", at(1))];
+        if self.sees_previous_action() {
+            numbers.push(("l_a_prev", at(2)));
+        }
+        numbers.extend([
+            ("l_a", at(ls.len().saturating_sub(1))),
             ("sf2", h.kernel.signal_variance),
             ("sn2", h.noise_variance),
-        ]
+        ]);
+        numbers
     }
 }

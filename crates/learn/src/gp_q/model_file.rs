@@ -102,6 +102,14 @@ pub enum ModelError {
         /// The file.
         path: String,
     },
+    /// The GP's inputs are neither `(d, v, a)` nor `(d, v, a_prev, a)`.
+    #[error("model file {path}: the GP has {inputs} inputs; a learner's has 3 (d, v, a) or 4 (d, v, a_prev, a)")]
+    Inputs {
+        /// The file.
+        path: String,
+        /// How many length-scales its kernel has.
+        inputs: usize,
+    },
     /// The GP in it is invalid.
     #[error("model file {path}: the GP cannot be rebuilt")]
     Gp {
@@ -157,6 +165,13 @@ impl ModelFile {
         if self.trend.is_some_and(|t| !t.is_finite()) {
             return Err(ModelError::Trend {
                 path: shown.to_owned(),
+            });
+        }
+        let inputs = self.gp.hyperparameters.kernel.length_scales.len();
+        if !(3..=4).contains(&inputs) {
+            return Err(ModelError::Inputs {
+                path: shown.to_owned(),
+                inputs,
             });
         }
         let samples = self.gp.targets.len();
@@ -232,6 +247,39 @@ mod tests {
         ModelFile::of(&q, &learn)
     }
 
+    /// A file of a learner without the previous command as input (every
+    /// file written before it was one) loads as such under the default
+    /// settings; a GP of any other size is refused with a message.
+    #[test]
+    fn a_three_input_model_loads_as_one_and_other_sizes_are_refused() {
+        let learn = LearnConfig::default();
+        let config = GpQConfig {
+            previous_action: false,
+            ..GpQConfig::default()
+        };
+        let q = GpQ::new(config, FitMode::Deterministic, &learn).expect("q");
+        let mut value = serde_json::to_value(ModelFile::of(&q, &learn)).expect("json");
+        // As an older file has it: no such setting, so the default (on) applies.
+        value["gp_q"]
+            .as_object_mut()
+            .expect("object")
+            .remove("previous_action");
+        let bytes = crate::files::with_digest(&value);
+        let (_, loaded) = ModelFile::from_bytes(&bytes, "m.json").expect("loads");
+        assert!(!loaded.sees_previous_action());
+        assert!(!loaded.config().previous_action);
+        assert!(file().gp.hyperparameters.kernel.length_scales.len() == 4);
+        let mut two = file();
+        two.gp.hyperparameters.kernel.length_scales.truncate(2);
+        let bytes = crate::files::with_digest(&serde_json::to_value(&two).expect("json"));
+        let error = ModelFile::from_bytes(&bytes, "m.json").expect_err("refused");
+        assert!(
+            matches!(error, ModelError::Inputs { inputs: 2, .. }),
+            "{error}"
+        );
+        assert!(error.to_string().contains("2 inputs"), "{error}");
+    }
+
     #[test]
     fn a_file_without_a_trend_loads_with_a_zero_one_and_a_bad_trend_is_refused() {
         let mut value = serde_json::to_value(file()).expect("json");
@@ -291,6 +339,7 @@ mod tests {
             q.update(&crate::returns::Return {
                 state: [0.3 * x - 0.8, 0.05 * x - 0.1],
                 action: 0.2 * x - 0.5,
+                previous_action: 0.0,
                 value: -0.4 * x,
                 t_s: x,
                 bootstrap: None,

@@ -24,10 +24,11 @@ use serde::{Deserialize, Serialize};
 /// How many features [`features`] gives.
 pub const TREND_FEATURES: usize = 8;
 
-/// The features of a state-action pair `x = (d, v, a)`:
+/// The features of a state-action pair `x = (d, v, a)` (or `(d, v, a_prev,
+/// a)`: the action is last; the previous command is not a feature):
 /// `[1, d, v, d v, a, a d, a v, a^2]`.
 pub fn features(x: &[f64]) -> [f64; TREND_FEATURES] {
-    let (d, v, a) = (x[0], x[1], x[2]);
+    let (d, v, a) = (x[0], x[1], x[x.len() - 1]);
     [1.0, d, v, d * v, a, a * d, a * v, a * a]
 }
 
@@ -51,7 +52,7 @@ impl Trend {
         self.weights.iter().all(|w| w.is_finite())
     }
 
-    /// The trend at `x = (d, v, a)`.
+    /// The trend at `x = (d, v, a)` (or `(d, v, a_prev, a)`).
     pub fn value(&self, x: &[f64]) -> f64 {
         features(x)
             .iter()
@@ -61,17 +62,18 @@ impl Trend {
     }
 
     /// The weights minimising `sum_i (y_i - w . f(x_i))^2 + ridge |w|^2` over
-    /// `inputs` (rows of `(d, v, a)`) and `targets`; `None` if there are no
-    /// samples, the ridge is not positive, or the solve fails.
-    pub fn fit(inputs: &[f64], targets: &[f64], ridge: f64) -> Option<Trend> {
-        if targets.is_empty() || !(ridge > 0.0 && ridge.is_finite()) {
+    /// `inputs` (rows of `dim` numbers, `(d, v, a)` or `(d, v, a_prev, a)`)
+    /// and `targets`; `None` if there are no samples, the rows are not of
+    /// 3 or 4 numbers, the ridge is not positive, or the solve fails.
+    pub fn fit(inputs: &[f64], dim: usize, targets: &[f64], ridge: f64) -> Option<Trend> {
+        if targets.is_empty() || !(3..=4).contains(&dim) || !(ridge > 0.0 && ridge.is_finite()) {
             return None;
         }
         let n = TREND_FEATURES;
         // The normal equations, accumulated over the samples: N x 8 x 8 work.
         let mut gram = Mat::<f64>::zeros(n, n);
         let mut moment = Mat::<f64>::zeros(n, 1);
-        for (x, y) in inputs.chunks_exact(3).zip(targets) {
+        for (x, y) in inputs.chunks_exact(dim).zip(targets) {
             let f = features(x);
             for i in 0..n {
                 moment[(i, 0)] += f[i] * y;
@@ -121,10 +123,30 @@ mod tests {
             weights: [0.3, -1.0, 0.5, 0.2, 0.4, -2.0, -3.0, -0.7],
         };
         let (inputs, targets) = samples(&truth);
-        let fitted = Trend::fit(&inputs, &targets, 1e-9).expect("fits");
+        let fitted = Trend::fit(&inputs, 3, &targets, 1e-9).expect("fits");
         for (w, t) in fitted.weights.iter().zip(&truth.weights) {
             assert!((w - t).abs() < 1e-6, "{:?}", fitted.weights);
         }
+    }
+
+    #[test]
+    fn rows_with_the_previous_command_fit_the_same_trend() {
+        let truth = Trend {
+            weights: [0.3, -1.0, 0.5, 0.2, 0.4, -2.0, -3.0, -0.7],
+        };
+        let (inputs, targets) = samples(&truth);
+        let with_previous: Vec<f64> = inputs
+            .chunks_exact(3)
+            .enumerate()
+            .flat_map(|(i, x)| [x[0], x[1], (i % 5) as f64 * 0.3 - 0.6, x[2]])
+            .collect();
+        let three = Trend::fit(&inputs, 3, &targets, 1.0).expect("fits");
+        let four = Trend::fit(&with_previous, 4, &targets, 1.0).expect("fits");
+        assert_eq!(three, four);
+        assert_eq!(
+            four.value(&[0.1, 0.2, 0.7, -0.3]),
+            three.value(&[0.1, 0.2, -0.3])
+        );
     }
 
     #[test]
@@ -134,8 +156,8 @@ mod tests {
         };
         let (inputs, targets) = samples(&truth);
         let norm = |t: &Trend| t.weights.iter().map(|w| w * w).sum::<f64>();
-        let light = Trend::fit(&inputs, &targets, 1.0).expect("fits");
-        let heavy = Trend::fit(&inputs, &targets, 100.0).expect("fits");
+        let light = Trend::fit(&inputs, 3, &targets, 1.0).expect("fits");
+        let heavy = Trend::fit(&inputs, 3, &targets, 100.0).expect("fits");
         assert!(norm(&heavy) < norm(&light) && norm(&light) < norm(&truth));
         // Normal equations: F^T (y - F w) = ridge w.
         for (k, w) in heavy.weights.iter().enumerate() {
@@ -154,10 +176,11 @@ mod tests {
 
     #[test]
     fn refuses_no_samples_a_bad_ridge_and_bad_numbers() {
-        assert_eq!(Trend::fit(&[], &[], 1.0), None);
-        assert_eq!(Trend::fit(&[0.0, 0.0, 0.0], &[1.0], 0.0), None);
-        assert_eq!(Trend::fit(&[0.0, 0.0, 0.0], &[1.0], f64::NAN), None);
-        assert_eq!(Trend::fit(&[0.0, 0.0, 0.0], &[f64::NAN], 1.0), None);
+        assert_eq!(Trend::fit(&[], 3, &[], 1.0), None);
+        assert_eq!(Trend::fit(&[0.0, 0.0, 0.0], 3, &[1.0], 0.0), None);
+        assert_eq!(Trend::fit(&[0.0, 0.0, 0.0], 3, &[1.0], f64::NAN), None);
+        assert_eq!(Trend::fit(&[0.0, 0.0, 0.0], 3, &[f64::NAN], 1.0), None);
+        assert_eq!(Trend::fit(&[0.0, 0.0], 2, &[1.0], 1.0), None);
         assert!(Trend::zero().is_finite());
         assert_eq!(Trend::zero().value(&[1.0, 2.0, 3.0]), 0.0);
     }
