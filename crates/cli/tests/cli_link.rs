@@ -198,9 +198,10 @@ fn a_killed_server_means_failsafe_and_a_checkpoint_and_resume_continues() {
     let events = summary["events"].to_string();
     assert!(events.contains("link lost"), "{events}");
     let checkpoint = json(&out.join("checkpoint.json"));
-    let saved = checkpoint["model"]["gp"]["inputs"]
+    // One target per sample (each has 3 or 4 inputs).
+    let saved = checkpoint["model"]["gp"]["targets"]
         .as_array()
-        .map_or(0, |a| a.len() / 3);
+        .map_or(0, |a| a.len());
     assert!(saved > 20, "samples learned before the kill: {saved}");
 
     // A restarted server, and fly --resume: the same samples to start with,
@@ -437,7 +438,7 @@ fn a_flight_resumes_from_a_model_learned_on_the_simulator() {
     let cache = dir.join("cache");
     let learned = learned_on_the_simulator(&dir, &cache, "60");
     let model = json(&learned.join("model.json"));
-    let samples = model["gp"]["inputs"].as_array().map_or(0, |a| a.len() / 3);
+    let samples = model["gp"]["targets"].as_array().map_or(0, |a| a.len());
     assert!(samples > 10, "{samples}");
 
     let port = free_port();

@@ -9,8 +9,8 @@
 //! * [`mc`]: epsilon-greedy on-policy Monte Carlo control over any
 //!   [`mc::QFunction`], the learner the flight loop drives.
 //! * [`gp_q`]: the paper's Q-function, a Gaussian process (Sec. IV-B),
-//!   optionally over a least-squares trend in `(d, v, a)`, and its
-//!   `model.json` form.
+//!   optionally with the previous command as an input and over a
+//!   least-squares trend in `(d, v, a)`, and its `model.json` form.
 //! * [`tabular`]: standard Monte Carlo control on a grid (Sec. VI-A).
 //!
 //! The DP "base-line policy" and the policy-error metric live in

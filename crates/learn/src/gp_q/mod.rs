@@ -1,4 +1,7 @@
-//! The paper's Q-function: a Gaussian process over `(d, v, a)` (Sec. IV-B).
+//! The paper's Q-function: a Gaussian process over `(d, v, a)` (Sec. IV-B),
+//! or by default over `(d, v, a_prev, a)` with the learner's previous
+//! command (`[gp] previous_action`: the rotors lag the command, so the
+//! thrust of a step depends on the command before it).
 //!
 //! Returns go into a [`blimp_gp::Gp`] with the paper's sample merging
 //! (distance 0.01 in raw units, Sec. VI-A) and a budget. The greedy action
