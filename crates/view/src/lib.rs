@@ -275,7 +275,16 @@ pub struct LiveView {
     /// The numbers.
     pub state: LiveState,
     accepted: Option<(Instant, f64)>,
+    /// When the policy map was last computed.
+    policy_at: Option<Instant>,
 }
+
+/// How often the policy map is recomputed. It costs a greedy search per
+/// cell, up to 9 for a learner that sees its previous command (its `(d, v)`
+/// policy is a fixed point): 110-135 ms at 2000 samples (BENCHMARKS.md), on
+/// the flight loop's thread. Every 5 s keeps that off most decisions; the
+/// rest of the view is redrawn at every one.
+const POLICY_EVERY: Duration = Duration::from_secs(5);
 
 impl LiveView {
     /// Take over the terminal.
@@ -288,11 +297,13 @@ impl LiveView {
                 ..LiveState::default()
             },
             accepted: None,
+            policy_at: None,
         })
     }
 
     /// Take in one decision, and redraw if due (computing the policy grid
-    /// from the controller's greedy policy only then).
+    /// from the controller's greedy policy only then, and at most every
+    /// [`POLICY_EVERY`]).
     fn update(&mut self, event: &DecisionEvent<'_>) -> std::io::Result<()> {
         let controller = event.controller;
         if let Some((t_s, what)) = controller.events().last() {
@@ -324,12 +335,15 @@ impl LiveView {
         s.link = event.health.cloned();
         if self.live.due() {
             s.hyper = controller.fitted_numbers();
-            s.policy = (0..POLICY_ROWS * POLICY_COLS)
-                .map(|k| {
-                    let (d, v) = policy_cell(k / POLICY_COLS, k % POLICY_COLS);
-                    controller.greedy_action(d, v).unwrap_or(0.0)
-                })
-                .collect();
+            if self.policy_at.is_none_or(|t| t.elapsed() >= POLICY_EVERY) {
+                s.policy = (0..POLICY_ROWS * POLICY_COLS)
+                    .map(|k| {
+                        let (d, v) = policy_cell(k / POLICY_COLS, k % POLICY_COLS);
+                        controller.greedy_action(d, v).unwrap_or(0.0)
+                    })
+                    .collect();
+                self.policy_at = Some(Instant::now());
+            }
             self.live.show(&self.state)?;
         }
         Ok(())
