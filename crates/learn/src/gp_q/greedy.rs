@@ -21,13 +21,13 @@ pub(crate) struct Surface<'a> {
 
 /// A GP input: `(d, v, a)`, or `(d, v, a_prev, a)`; the action is last.
 #[derive(Clone, Copy)]
-struct Input {
+pub(crate) struct Input {
     x: [f64; 4],
     len: usize,
 }
 
 impl Input {
-    fn as_slice(&self) -> &[f64] {
+    pub(crate) fn as_slice(&self) -> &[f64] {
         &self.x[..self.len]
     }
 
@@ -38,7 +38,7 @@ impl Input {
 }
 
 impl Surface<'_> {
-    fn input(&self, d: f64, v: f64, a: f64) -> Input {
+    pub(crate) fn input(&self, d: f64, v: f64, a: f64) -> Input {
         match self.previous {
             Some(p) => Input {
                 x: [d, v, p, a],

@@ -458,15 +458,6 @@ impl GpQ {
         }
     }
 
-    /// The GP input of action `a` after `previous` in state `(d, v)`.
-    fn input(&self, d: f64, v: f64, previous: f64, a: f64) -> Vec<f64> {
-        if self.sees_previous_action() {
-            vec![d, v, previous, a]
-        } else {
-            vec![d, v, a]
-        }
-    }
-
     fn baseline(&self, d: f64) -> f64 {
         -d.abs() * self.baseline_per_m
     }
@@ -522,7 +513,10 @@ impl QFunction for GpQ {
     fn update(&mut self, ret: &Return) {
         self.poll();
         let d = ret.state[0];
-        let x = self.input(d, ret.state[1], ret.previous_action, ret.action);
+        // The same input layout the greedy search reads, on the stack.
+        let x = self
+            .q_surface(ret.previous_action)
+            .input(d, ret.state[1], ret.action);
         let x = x.as_slice();
         let tail = ret.bootstrap.filter(|_| self.bootstrap.is_some());
         let target = match (&self.bootstrap, &tail) {
