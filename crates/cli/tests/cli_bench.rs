@@ -21,12 +21,17 @@ fn bench_json_has_the_documented_fields_per_size() {
             "decision_p50_ms",
             "decision_p99_ms",
             "add_sample_ms",
+            "choose_p50_ms",
+            "choose_p99_ms",
+            "policy_dv_p50_ms",
+            "policy_dv_p99_ms",
             "refit_ms",
         ] {
             let v = entry[key].as_f64().unwrap_or(f64::NAN);
             assert!(v.is_finite() && v >= 0.0, "{key} = {v}");
         }
         assert!(entry["decision_p99_ms"].as_f64() >= entry["decision_p50_ms"].as_f64());
+        assert!(entry["policy_dv_p99_ms"].as_f64() >= entry["policy_dv_p50_ms"].as_f64());
     }
 }
 

@@ -5,8 +5,10 @@
 //! learner costs (its GP Q-function with the default settings and a budget
 //! of N: the completed return goes in, evicting the least recently updated
 //! sample as at the full budget, then the greedy search scores the
-//! candidate actions and refines the best) and what a warm hyperparameter
-//! refit costs.
+//! candidate actions and refines the best), what the learner's policy of
+//! `(d, v)` alone costs per state (its fixed point `a = pi(d, v, a)`, up to 9
+//! greedy searches: what policy maps, the policy error and the live view's
+//! heatmap pay per cell) and what a warm hyperparameter refit costs.
 
 use std::time::Instant;
 
@@ -19,7 +21,7 @@ use serde::Serialize;
 
 use blimp_core::{COMMAND_MAX, COMMAND_MIN};
 use blimp_learn::gp_q::{GpQ, GpQConfig};
-use blimp_learn::mc::{LearnerState, QFunction};
+use blimp_learn::mc::{EpsilonSchedule, LearnerState, MonteCarloLearner, QFunction};
 use blimp_learn::returns::Return;
 use blimp_learn::LearnConfig;
 
@@ -41,6 +43,11 @@ pub struct SizeResult {
     pub choose_p50_ms: f64,
     /// 99th percentile of the greedy choice alone, milliseconds.
     pub choose_p99_ms: f64,
+    /// Median greedy action of `(d, v)` alone (the fixed point over the
+    /// previous command), milliseconds.
+    pub policy_dv_p50_ms: f64,
+    /// 99th percentile of that, milliseconds.
+    pub policy_dv_p99_ms: f64,
     /// One warm hyperparameter refit, milliseconds.
     pub refit_ms: f64,
     /// Likelihood evaluations of that refit.
@@ -125,6 +132,17 @@ pub fn measure(n: usize, repeats: usize) -> anyhow::Result<SizeResult> {
         adds.push((add_end - start).as_secs_f64() * 1e3);
         choices.push((end - add_end).as_secs_f64() * 1e3);
     }
+    // The same Q-function as a frozen learner's policy of (d, v) alone.
+    let mut learner = MonteCarloLearner::new(learner_q, learn, EpsilonSchedule::default(), 0)?;
+    learner.freeze();
+    let policy_dv: Vec<f64> = (0..repeats)
+        .map(|_| {
+            let (state, _) = q_sample(&mut rng);
+            let start = Instant::now();
+            std::hint::black_box(learner.greedy(state[0], state[1]));
+            start.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
     // A warm refit after 2% new samples, as between two rounds of learning.
     for _ in 0..(n / 50).max(1) {
         let (x, y) = q_sample(&mut rng);
@@ -141,6 +159,8 @@ pub fn measure(n: usize, repeats: usize) -> anyhow::Result<SizeResult> {
         add_sample_ms: percentile(&adds, 0.5),
         choose_p50_ms: percentile(&choices, 0.5),
         choose_p99_ms: percentile(&choices, 0.99),
+        policy_dv_p50_ms: percentile(&policy_dv, 0.5),
+        policy_dv_p99_ms: percentile(&policy_dv, 0.99),
         refit_ms,
         refit_evaluations: outcome.report.evaluations,
     })

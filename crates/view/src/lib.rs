@@ -275,16 +275,44 @@ pub struct LiveView {
     /// The numbers.
     pub state: LiveState,
     accepted: Option<(Instant, f64)>,
-    /// When the policy map was last computed.
-    policy_at: Option<Instant>,
+    /// The next heatmap cell to recompute.
+    policy_next: usize,
 }
 
-/// How often the policy map is recomputed. It costs a greedy search per
-/// cell, up to 9 for a learner that sees its previous command (its `(d, v)`
-/// policy is a fixed point): 110-135 ms at 2000 samples (BENCHMARKS.md), on
-/// the flight loop's thread. Every 5 s keeps that off most decisions; the
-/// rest of the view is redrawn at every one.
-const POLICY_EVERY: Duration = Duration::from_secs(5);
+/// Heatmap cells recomputed per redraw, one row. A cell costs a greedy
+/// search, up to 9 for a learner that sees its previous command (its `(d,
+/// v)` policy is a fixed point): the whole 91-cell map takes 110-135 ms at
+/// 2000 samples (BENCHMARKS.md), on the flight loop's thread, so the map is
+/// refreshed a row per redraw (about 20 ms), all of it every 7 decisions.
+pub const POLICY_CELLS_PER_REDRAW: usize = POLICY_COLS;
+
+/// Bring `policy` (row-major, `POLICY_ROWS` x `POLICY_COLS`) up to date from
+/// `greedy`, at most `cells` of it from `next` on, and return where the next
+/// refresh starts. An empty or mis-sized map is filled whole: the first
+/// redraw shows a complete policy (early in a flight, when the GP is small
+/// and the searches cheap).
+pub fn refresh_policy(
+    policy: &mut Vec<f64>,
+    next: usize,
+    cells: usize,
+    mut greedy: impl FnMut(f64, f64) -> Option<f64>,
+) -> usize {
+    let total = POLICY_ROWS * POLICY_COLS;
+    let mut at = |k: usize| {
+        let (d, v) = policy_cell(k / POLICY_COLS, k % POLICY_COLS);
+        greedy(d, v).unwrap_or(0.0)
+    };
+    if policy.len() != total {
+        *policy = (0..total).map(&mut at).collect();
+        return 0;
+    }
+    let mut k = next % total;
+    for _ in 0..cells.min(total) {
+        policy[k] = at(k);
+        k = (k + 1) % total;
+    }
+    k
+}
 
 impl LiveView {
     /// Take over the terminal.
@@ -297,13 +325,13 @@ impl LiveView {
                 ..LiveState::default()
             },
             accepted: None,
-            policy_at: None,
+            policy_next: 0,
         })
     }
 
-    /// Take in one decision, and redraw if due (computing the policy grid
-    /// from the controller's greedy policy only then, and at most every
-    /// [`POLICY_EVERY`]).
+    /// Take in one decision, and redraw if due (refreshing
+    /// [`POLICY_CELLS_PER_REDRAW`] cells of the policy grid from the
+    /// controller's greedy policy only then).
     fn update(&mut self, event: &DecisionEvent<'_>) -> std::io::Result<()> {
         let controller = event.controller;
         if let Some((t_s, what)) = controller.events().last() {
@@ -335,15 +363,12 @@ impl LiveView {
         s.link = event.health.cloned();
         if self.live.due() {
             s.hyper = controller.fitted_numbers();
-            if self.policy_at.is_none_or(|t| t.elapsed() >= POLICY_EVERY) {
-                s.policy = (0..POLICY_ROWS * POLICY_COLS)
-                    .map(|k| {
-                        let (d, v) = policy_cell(k / POLICY_COLS, k % POLICY_COLS);
-                        controller.greedy_action(d, v).unwrap_or(0.0)
-                    })
-                    .collect();
-                self.policy_at = Some(Instant::now());
-            }
+            self.policy_next = refresh_policy(
+                &mut s.policy,
+                self.policy_next,
+                POLICY_CELLS_PER_REDRAW,
+                |d, v| controller.greedy_action(d, v),
+            );
             self.live.show(&self.state)?;
         }
         Ok(())
@@ -528,6 +553,51 @@ mod tests {
         assert_eq!(colours.len(), POLICY_ROWS * POLICY_COLS * 2);
         assert!(colours.contains(&Color::Rgb(255, 0, 0)));
         assert!(colours.contains(&Color::Rgb(0, 0, 255)));
+    }
+
+    #[test]
+    fn the_policy_map_is_filled_whole_then_refreshed_a_row_at_a_time() {
+        let total = POLICY_ROWS * POLICY_COLS;
+        let mut calls = 0;
+        let mut policy = Vec::new();
+        // The first refresh fills the map whatever the budget.
+        let next = refresh_policy(&mut policy, 0, POLICY_CELLS_PER_REDRAW, |d, _| {
+            calls += 1;
+            Some(-d)
+        });
+        assert_eq!((next, calls, policy.len()), (0, total, total));
+        for (k, a) in policy.iter().enumerate() {
+            assert_eq!(*a, -policy_cell(k / POLICY_COLS, k % POLICY_COLS).0);
+        }
+        // The policy changes: each refresh searches one row's cells, in
+        // order, and the map is the new policy after a full cycle.
+        let new_policy = |d: f64, v: f64| Some(0.5 * d - v);
+        let (mut next, mut refreshes) = (0, 0);
+        loop {
+            let mut searched = 0;
+            let before = policy.clone();
+            next = refresh_policy(&mut policy, next, POLICY_CELLS_PER_REDRAW, |d, v| {
+                searched += 1;
+                new_policy(d, v)
+            });
+            refreshes += 1;
+            assert_eq!(searched, POLICY_CELLS_PER_REDRAW);
+            let changed = before.iter().zip(&policy).filter(|(a, b)| a != b).count();
+            assert!(changed <= POLICY_CELLS_PER_REDRAW);
+            if next == 0 {
+                break;
+            }
+            assert!(refreshes < total, "the cursor wraps");
+        }
+        assert_eq!(refreshes, POLICY_ROWS);
+        for (k, a) in policy.iter().enumerate() {
+            let (d, v) = policy_cell(k / POLICY_COLS, k % POLICY_COLS);
+            assert_eq!(Some(*a), new_policy(d, v));
+        }
+        // A failed search shows as 0; a budget past the grid wraps once.
+        let next = refresh_policy(&mut policy, 5, 10 * total, |_, _| None);
+        assert_eq!(next, 5);
+        assert!(policy.iter().all(|a| *a == 0.0));
     }
 
     #[test]
