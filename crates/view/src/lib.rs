@@ -283,7 +283,8 @@ pub struct LiveView {
 /// search, up to 9 for a learner that sees its previous command (its `(d,
 /// v)` policy is a fixed point): the whole 91-cell map takes 110-135 ms at
 /// 2000 samples (BENCHMARKS.md), on the flight loop's thread, so the map is
-/// refreshed a row per redraw (about 20 ms), all of it every 7 decisions.
+/// refreshed a row per redraw (about 20 ms), all of it every 7 redraws (at
+/// most one per decision).
 pub const POLICY_CELLS_PER_REDRAW: usize = POLICY_COLS;
 
 /// Bring `policy` (row-major, `POLICY_ROWS` x `POLICY_COLS`) up to date from
