@@ -89,6 +89,10 @@ mod tests {
             "Sec. V: the Q-function of (d, v, a), not of the previous command"
         );
         assert_eq!(
+            paper.gp.evict_among_oldest, 1,
+            "a sliding store: the least recently updated sample goes"
+        );
+        assert_eq!(
             (paper.gp.first_refit_returns, paper.gp.refit_every_returns),
             (100, 100),
             "Sec. IV-B: after each round of 100 episodes"

@@ -446,11 +446,9 @@ impl<K: Kernel> Gp<K> {
         }
         let evicted = match self.store.budget {
             Some(budget) if self.len() >= budget => {
-                let oldest = (0..self.len())
-                    .min_by_key(|&i| self.samples.stamps[i])
-                    .expect("budget >= 1, so a full store is not empty");
-                let id = self.samples.ids[oldest];
-                self.remove(oldest)?;
+                let victim = self.eviction_victim();
+                let id = self.samples.ids[victim];
+                self.remove(victim)?;
                 self.diagnostics.evictions += 1;
                 Some(id)
             }
@@ -461,6 +459,44 @@ impl<K: Kernel> Gp<K> {
             Some(evicted_id) => Insertion::AddedEvicting { index, evicted_id },
             None => Insertion::Added { index },
         })
+    }
+
+    /// The sample an eviction removes (see [`StoreOptions::evict_among`]):
+    /// O(N) to find the k least recently updated, then O(k N) kernel
+    /// evaluations for their best-correlated neighbours. Ties go to the
+    /// less recently updated. The store must not be empty.
+    fn eviction_victim(&self) -> usize {
+        let n = self.len();
+        let stamps = &self.samples.stamps;
+        let k = self.store.evict_among.clamp(1, n);
+        let mut order: Vec<usize> = (0..n).collect();
+        if k < n {
+            order.select_nth_unstable_by_key(k - 1, |&i| (stamps[i], i));
+        }
+        let mut oldest = order[..k].to_vec();
+        oldest.sort_unstable_by_key(|&i| (stamps[i], i));
+        if k == 1 || n < 2 {
+            return oldest[0];
+        }
+        let dim = self.samples.dim;
+        let inputs = &self.samples.inputs;
+        let x = |i: usize| &inputs[i * dim..(i + 1) * dim];
+        let kernel = &self.hyper.kernel;
+        let correlation = |i: usize| {
+            let own = kernel.diag(x(i));
+            (0..n)
+                .filter(|&j| j != i)
+                .map(|j| kernel.eval(x(i), x(j)) / (own * kernel.diag(x(j))).sqrt())
+                .fold(f64::NEG_INFINITY, f64::max)
+        };
+        let mut best = (oldest[0], correlation(oldest[0]));
+        for &i in &oldest[1..] {
+            let c = correlation(i);
+            if c > best.1 {
+                best = (i, c);
+            }
+        }
+        best.0
     }
 
     /// Predictive mean at `x` (O(N)).

@@ -156,6 +156,19 @@ pub struct StoreOptions {
     /// return was earned by the oldest policy, so it says least about the
     /// current one. `None` keeps every sample.
     pub budget: Option<usize>,
+    /// How many of the least recently updated samples an eviction chooses
+    /// among. 1 evicts the least recently updated one. With k > 1 it evicts,
+    /// of the k least recently updated, the one the kernel correlates most
+    /// with some other sample: the one best covered by others, so that the
+    /// only samples of a rarely visited state (a long flight's first climb)
+    /// outlive the many near where the blimp usually is. Files written
+    /// before this option load with 1.
+    #[serde(default = "one")]
+    pub evict_among: usize,
+}
+
+fn one() -> usize {
+    1
 }
 
 impl Default for StoreOptions {
@@ -164,6 +177,7 @@ impl Default for StoreOptions {
             merge_distance: 0.01,
             input_scale: Vec::new(),
             budget: None,
+            evict_among: 1,
         }
     }
 }
@@ -194,6 +208,13 @@ impl StoreOptions {
                 name: "input_scale",
                 value: *s,
                 reason: "every scale must be positive and finite",
+            });
+        }
+        if self.evict_among == 0 {
+            return Err(GpError::Option {
+                name: "evict_among",
+                value: 0.0,
+                reason: "must be at least 1 sample",
             });
         }
         if self.budget == Some(0) {

@@ -183,6 +183,74 @@ fn the_budget_bounds_the_store_and_evicts_the_least_recently_updated() {
 }
 
 #[test]
+fn evicting_among_the_oldest_keeps_the_only_sample_of_a_rare_state() {
+    let h = hyper();
+    // Oldest first: a lone sample far out, then two close together.
+    let points = [[3.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.05, 0.0, 0.0]];
+    let newcomer = [0.5, 0.2, 0.1];
+    let fill = |evict_among| {
+        let store = StoreOptions {
+            budget: Some(3),
+            merge_distance: 0.0,
+            evict_among,
+            ..StoreOptions::default()
+        };
+        let mut gp = Gp::new(h.clone(), fixed(&h), store).expect("valid");
+        for (p, t) in points.iter().zip([-3.0, 0.0, -0.05]) {
+            gp.insert(p, t).expect("inserts");
+        }
+        let what = gp.insert(&newcomer, -0.5).expect("inserts");
+        (gp, what)
+    };
+    // The paper's sliding store: the least recently updated goes.
+    let (gp, what) = fill(1);
+    assert_eq!(
+        what,
+        Insertion::AddedEvicting {
+            index: 2,
+            evicted_id: 0
+        }
+    );
+    assert_eq!(gp.inputs()[..3], points[1]);
+    // Among the 3 oldest, the better covered of the close pair goes (of
+    // two equally covered, the less recently updated), the lone one stays.
+    let (gp, what) = fill(3);
+    assert_eq!(
+        what,
+        Insertion::AddedEvicting {
+            index: 2,
+            evicted_id: 1
+        }
+    );
+    assert_eq!(gp.inputs()[..3], points[0]);
+    let kept = Gp::with_samples(
+        h.clone(),
+        fixed(&h),
+        no_merge(),
+        &[points[0], points[2], newcomer].concat(),
+        &[-3.0, -0.05, -0.5],
+    )
+    .expect("valid");
+    assert_same_predictions(&gp, &kept, 1e-9);
+    // Among the 2 oldest (the lone one and the first of the pair), the
+    // lone one still stays: its neighbour is far, the pair's is near.
+    let (_, what) = fill(2);
+    assert_eq!(
+        what,
+        Insertion::AddedEvicting {
+            index: 2,
+            evicted_id: 1
+        }
+    );
+    // 0 is refused: there would be nothing to choose from.
+    let bad = StoreOptions {
+        evict_among: 0,
+        ..StoreOptions::default()
+    };
+    assert!(Gp::new(h.clone(), fixed(&h), bad).is_err());
+}
+
+#[test]
 fn a_saved_model_reloads_and_predicts_identically() {
     let h = hyper();
     let (x, y) = data(80, 4);

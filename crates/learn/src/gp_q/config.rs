@@ -35,6 +35,18 @@ pub struct GpQConfig {
     /// Most samples kept (least recently updated evicted): ~2000 keeps a
     /// decision near 2 ms on a small computer (BENCHMARKS.md).
     pub budget: usize,
+    /// At the full budget, the sample evicted is, of this many least
+    /// recently updated, the one the kernel correlates most with another
+    /// (1 = the least recently updated, a sliding store, kept in
+    /// `presets/paper.toml`). Default 32: the budget fills after about
+    /// 2000 s of learning, and from then on a sliding store drops the only
+    /// samples of the states the blimp rarely visits (the climb from below)
+    /// while keeping hundreds near the target. After 5000 s on development
+    /// seeds 100-109: hold ratio median 1.066 and worst 1.12 against 1.164
+    /// and 2.20 with 1, policy error vs DP 38.7 against 56.7
+    /// (BENCHMARKS.md). Costs 32 N kernel evaluations per eviction (about 1
+    /// ms at 2000 samples), after the command is out.
+    pub evict_among_oldest: usize,
     /// Merge distance (paper: 0.01), raw units.
     pub merge_distance: f64,
     /// Candidate actions on the grid over [-0.8, 0.8] before refinement.
@@ -133,6 +145,12 @@ impl GpQConfig {
             "must be between 1 and 10000 (10000 samples make an 800 MB factor)",
         )?;
         fields.require(
+            "evict_among_oldest",
+            self.evict_among_oldest as f64,
+            (1..=10_000).contains(&self.evict_among_oldest),
+            "must be between 1 and 10000",
+        )?;
+        fields.require(
             "merge_distance",
             self.merge_distance,
             self.merge_distance >= 0.0,
@@ -213,6 +231,7 @@ impl Default for GpQConfig {
             max_length_scales: [20.0, 10.0, 1.6],
             noise_floor: 0.03,
             budget: 2000,
+            evict_among_oldest: 32,
             merge_distance: 0.01,
             candidates: 65,
             first_refit_returns: 25,

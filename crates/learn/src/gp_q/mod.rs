@@ -187,6 +187,7 @@ impl GpQ {
             merge_distance: config.merge_distance,
             input_scale: Vec::new(),
             budget: Some(config.budget.max(1)),
+            evict_among: config.evict_among_oldest.max(1),
         };
         Ok(GpQ {
             gp: Gp::new(hyper, tuning, store)?,
