@@ -3,8 +3,9 @@
 //! For each model size N it builds a GP over synthetic Q-samples in the
 //! learner's input space (d, v, a_prev, a), then times what one decision of the
 //! learner costs (its GP Q-function with the default settings and a budget
-//! of N: the completed return goes in, evicting the least recently updated
-//! sample as at the full budget, then the greedy search scores the
+//! of N: the completed return goes in, evicting one sample as at the full
+//! budget (by the default rule: the best covered of the 32 least recently
+//! updated), then the greedy search scores the
 //! candidate actions and refines the best), what the learner's policy of
 //! `(d, v)` alone costs per state (its fixed point `a = pi(d, v, a)`, up to 9
 //! greedy searches: what policy maps, the policy error and the live view's

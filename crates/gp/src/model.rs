@@ -28,7 +28,7 @@ pub enum Insertion {
         /// Index of the new sample.
         index: usize,
     },
-    /// Added after evicting the least recently updated sample (the budget was full).
+    /// Added after evicting a sample (the budget was full; see `StoreOptions::evict_among`).
     AddedEvicting {
         /// Index of the new sample.
         index: usize,

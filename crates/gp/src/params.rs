@@ -151,10 +151,11 @@ pub struct StoreOptions {
     /// means 1 for every coordinate, i.e. the paper's plain Euclidean distance
     /// in the inputs' own units.
     pub input_scale: Vec<f64>,
-    /// Most samples kept. When full, the least recently updated sample (added
-    /// or merged into longest ago) is evicted: under on-policy Monte Carlo its
-    /// return was earned by the oldest policy, so it says least about the
-    /// current one. `None` keeps every sample.
+    /// Most samples kept. When full, a sample among the least recently
+    /// updated (added or merged into longest ago; see `evict_among`) is
+    /// evicted: under on-policy Monte Carlo their returns were earned by the
+    /// oldest policies, so they say least about the current one. `None`
+    /// keeps every sample.
     pub budget: Option<usize>,
     /// How many of the least recently updated samples an eviction chooses
     /// among. 1 evicts the least recently updated one. With k > 1 it evicts,

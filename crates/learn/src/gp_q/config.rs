@@ -32,7 +32,7 @@ pub struct GpQConfig {
     /// deviation of 0.17 against returns spanning ~20 (see
     /// `min_length_scales` for the measurement behind it).
     pub noise_floor: f64,
-    /// Most samples kept (least recently updated evicted): ~2000 keeps a
+    /// Most samples kept (see `evict_among_oldest`): ~2000 keeps a
     /// decision near 2 ms on a small computer (BENCHMARKS.md).
     pub budget: usize,
     /// At the full budget, the sample evicted is, of this many least
