@@ -462,38 +462,42 @@ impl<K: Kernel> Gp<K> {
     }
 
     /// The sample an eviction removes (see [`StoreOptions::evict_among`]):
-    /// O(N) to find the k least recently updated, then O(k N) kernel
-    /// evaluations for their best-correlated neighbours. Ties go to the
-    /// less recently updated. The store must not be empty.
+    /// O(N) to find the k least recently updated, then k rows of the
+    /// kernel's `cross` (its unrolled loop) for their best-correlated
+    /// neighbours. Ties go to the less recently updated. The store must not
+    /// be empty.
     fn eviction_victim(&self) -> usize {
         let n = self.len();
         let stamps = &self.samples.stamps;
+        let by_age = |&i: &usize| (stamps[i], i);
         let k = self.store.evict_among.clamp(1, n);
-        let mut order: Vec<usize> = (0..n).collect();
-        if k < n {
-            order.select_nth_unstable_by_key(k - 1, |&i| (stamps[i], i));
-        }
-        let mut oldest = order[..k].to_vec();
-        oldest.sort_unstable_by_key(|&i| (stamps[i], i));
         if k == 1 || n < 2 {
-            return oldest[0];
+            // The sliding store: no scan beyond the stamps.
+            return (0..n).min_by_key(by_age).unwrap_or(0);
         }
+        let mut oldest: Vec<usize> = (0..n).collect();
+        if k < n {
+            oldest.select_nth_unstable_by_key(k - 1, by_age);
+            oldest.truncate(k);
+        }
+        oldest.sort_unstable_by_key(by_age);
         let dim = self.samples.dim;
         let inputs = &self.samples.inputs;
-        let x = |i: usize| &inputs[i * dim..(i + 1) * dim];
         let kernel = &self.hyper.kernel;
-        let correlation = |i: usize| {
-            let own = kernel.diag(x(i));
-            (0..n)
+        let scale: Vec<f64> = inputs
+            .chunks_exact(dim)
+            .map(|x| kernel.diag(x).sqrt())
+            .collect();
+        let mut row = vec![0.0; n];
+        let mut best = (oldest[0], f64::NEG_INFINITY);
+        for &i in &oldest {
+            kernel.cross(inputs, &inputs[i * dim..(i + 1) * dim], &mut row);
+            let correlation = (0..n)
                 .filter(|&j| j != i)
-                .map(|j| kernel.eval(x(i), x(j)) / (own * kernel.diag(x(j))).sqrt())
-                .fold(f64::NEG_INFINITY, f64::max)
-        };
-        let mut best = (oldest[0], correlation(oldest[0]));
-        for &i in &oldest[1..] {
-            let c = correlation(i);
-            if c > best.1 {
-                best = (i, c);
+                .map(|j| row[j] / (scale[i] * scale[j]))
+                .fold(f64::NEG_INFINITY, f64::max);
+            if correlation > best.1 {
+                best = (i, correlation);
             }
         }
         best.0
