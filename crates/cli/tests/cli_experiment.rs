@@ -176,6 +176,30 @@ fn every_experiment_writes_consistent_outputs_reproducibly() {
     }
     let variants = json(&out.join("variants.json"));
     assert_eq!(variants["variants"].as_array().map(Vec::len), Some(3));
+    // adapt: one row per change and run, before and after the change each
+    // against PD^2-T_2 over the same window.
+    let (header, rows) = csv_rows(&out.join("adapt.csv"));
+    assert_eq!(
+        header[2..7],
+        [
+            "learned_before_rms_m",
+            "pd2t2_before_rms_m",
+            "ratio_before",
+            "learned_after_rms_m",
+            "pd2t2_after_rms_m"
+        ]
+    );
+    assert_eq!(rows.len(), 2 * 2);
+    for r in &rows {
+        let before = r[2].expect("rms") / r[3].expect("rms");
+        let after = r[5].expect("rms") / r[6].expect("rms");
+        assert!((before - r[4].expect("ratio")).abs() < 1e-9);
+        assert!((after - r[7].expect("ratio")).abs() < 1e-9);
+    }
+    let adapt = json(&out.join("adapt.json"));
+    for case in adapt["cases"].as_array().expect("cases") {
+        assert!(case["median_ratio_before"].as_f64().expect("ratio") > 0.0);
+    }
     let report = std::fs::read_to_string(out.join("report.md")).expect("report");
     for name in ["fig2", "fig3", "fig6"] {
         assert!(

@@ -579,6 +579,8 @@ pub fn adapt(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
                 case,
                 seed,
                 learned_before_rms_m: before,
+                pd2t2_before_rms_m: pd_before,
+                ratio_before: before / pd_before,
                 learned_after_rms_m: after,
                 pd2t2_after_rms_m: pd_after,
                 ratio_after: after / pd_after,
@@ -616,9 +618,11 @@ pub fn adapt(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
         .map(|(c, change)| {
             let of: Vec<&AdaptRow> = rows.iter().filter(|r| r.case == c).collect();
             let ratios: Vec<f64> = of.iter().map(|r| r.ratio_after).collect();
+            let before: Vec<f64> = of.iter().map(|r| r.ratio_before).collect();
             let recoveries: Vec<f64> = of.iter().filter_map(|r| r.learned_recovery_s).collect();
             AdaptCase {
                 change: change.describe(),
+                median_ratio_before: median(&before),
                 median_ratio_after: median(&ratios),
                 worst_ratio_after: ratios
                     .iter()
@@ -684,10 +688,11 @@ pub fn adapt(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
         .iter()
         .map(|c| {
             format!(
-                "{}: median ratio to PD^2-T_2 over the next {SCORED_AFTER_S:.0} s {:.2} (worst {:.2}; target <= 1.3), recovered in {}/{} runs{}, {} collisions",
+                "{}: median ratio to PD^2-T_2 over the next {SCORED_AFTER_S:.0} s {:.2} (worst {:.2}; target <= 1.3; over the {RECOVERY_WINDOW_S:.0} s before the change {:.2}), recovered in {}/{} runs{}, {} collisions",
                 c.change,
                 c.median_ratio_after,
                 c.worst_ratio_after,
+                c.median_ratio_before,
                 c.recovered,
                 seeds.len(),
                 c.median_recovery_s

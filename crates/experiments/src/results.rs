@@ -507,6 +507,11 @@ pub struct AdaptRow {
     pub seed: u64,
     /// The learner's RMS error over the 30 s before the change, metres.
     pub learned_before_rms_m: f64,
+    /// PD^2-T_2's over the same 30 s, metres.
+    pub pd2t2_before_rms_m: f64,
+    /// Their ratio: how far from PD^2-T_2 the learner held before anything
+    /// changed, so the ratio after shows what the change added.
+    pub ratio_before: f64,
     /// The learner's RMS error over the 120 s after it, metres.
     pub learned_after_rms_m: f64,
     /// PD^2-T_2's over the same 120 s, metres.
@@ -528,6 +533,8 @@ impl FigureRow for AdaptRow {
         "case",
         "seed",
         "learned_before_rms_m",
+        "pd2t2_before_rms_m",
+        "ratio_before",
         "learned_after_rms_m",
         "pd2t2_after_rms_m",
         "ratio_after",
@@ -541,6 +548,8 @@ impl FigureRow for AdaptRow {
             self.case as f64,
             self.seed as f64,
             self.learned_before_rms_m,
+            self.pd2t2_before_rms_m,
+            self.ratio_before,
             self.learned_after_rms_m,
             self.pd2t2_after_rms_m,
             self.ratio_after,
@@ -556,6 +565,8 @@ impl FigureRow for AdaptRow {
 pub struct AdaptCase {
     /// What changed, in words.
     pub change: String,
+    /// Median ratio to PD^2-T_2 over the 30 s before the change.
+    pub median_ratio_before: f64,
     /// Median ratio to PD^2-T_2 over the 120 s after the change.
     pub median_ratio_after: f64,
     /// Worst ratio.
@@ -815,6 +826,8 @@ mod tests {
             case: 1,
             seed: 3,
             learned_before_rms_m: 0.05,
+            pd2t2_before_rms_m: 0.02,
+            ratio_before: 2.5,
             learned_after_rms_m: 0.1,
             pd2t2_after_rms_m: 0.05,
             ratio_after: 2.0,
@@ -822,7 +835,7 @@ mod tests {
             pd2t2_recovery_s: Some(31.0),
             collisions: 0,
         };
-        assert!(adapt.values()[6].is_nan());
+        assert!(adapt.values()[8].is_nan());
         same_width(adapt);
         same_width(VariantRow {
             variant: 2,
