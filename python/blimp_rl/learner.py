@@ -112,7 +112,12 @@ class GpMonteCarlo:
         """Stable-Baselines3's ``predict``: the greedy action(s) under the
         safety rule for one observation or a batch (rows ``[d, v]``), and no
         recurrent state. The greedy policy never explores, whatever
-        ``deterministic`` says."""
+        ``deterministic`` says. The default learner's Q-function also takes
+        the command in force as an input; an observation has none, so this
+        is its policy of ``(d, v)`` alone, the command it keeps choosing
+        there (the fixed point ``policy_grid`` and the policy error use). To
+        fly the policy as ``blimp learn``'s hold does, with each decision
+        after the command before it, ``freeze`` and call ``act``."""
         obs = np.asarray(observation, dtype=np.float64)
         batch = obs.reshape(-1, 2)
         actions = np.array(
