@@ -510,7 +510,9 @@ pub struct AdaptRow {
     /// PD^2-T_2's over the same 30 s, metres.
     pub pd2t2_before_rms_m: f64,
     /// Their ratio: how far from PD^2-T_2 the learner held before anything
-    /// changed, so the ratio after shows what the change added.
+    /// changed (still exploring then, at epsilon about 0.1 after 300 s: the
+    /// same window the recovery time is measured against), beside the
+    /// greedy ratio after the change.
     pub ratio_before: f64,
     /// The learner's RMS error over the 120 s after it, metres.
     pub learned_after_rms_m: f64,
