@@ -6,7 +6,7 @@
 //!
 //! `cargo run --release -p blimp-learn --example probe -- MODEL.json [V_MPS]`
 
-use std::error::Error;
+use anyhow::Context as _;
 use std::path::Path;
 
 use blimp_learn::gp_q::ModelFile;
@@ -17,32 +17,16 @@ const OFFSETS_M: [f64; 10] = [-1.0, -0.6, -0.4, -0.3, -0.2, -0.1, 0.0, 0.1, 0.2,
 /// Previous commands: both ends, the motors' 0.15 dead zone, between.
 const PREVIOUS: [f64; 7] = [-0.8, -0.4, 0.0, 0.15, 0.3, 0.5, 0.8];
 
-fn main() -> std::process::ExitCode {
-    match run() {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            // The error and its causes, as `blimp` prints them.
-            let mut message = format!("error: {e}");
-            let mut cause = e.source();
-            while let Some(c) = cause {
-                message += &format!(": {c}");
-                cause = c.source();
-            }
-            eprintln!("{message}");
-            std::process::ExitCode::FAILURE
-        }
-    }
-}
-
-fn run() -> Result<(), Box<dyn Error>> {
+// anyhow at the edge, as the `blimp` binary: the error and its causes on stderr, exit 1.
+fn main() -> anyhow::Result<()> {
     let mut args = std::env::args().skip(1);
     let path = args
         .next()
-        .ok_or("usage: probe MODEL.json [V_MPS] (the model.json of a `blimp learn`)")?;
+        .context("usage: probe MODEL.json [V_MPS] (the model.json of a `blimp learn`)")?;
     let v_mps: f64 = match args.next() {
         Some(v) => v
             .parse()
-            .map_err(|e| format!("V_MPS {v:?} is not a number: {e}"))?,
+            .with_context(|| format!("V_MPS {v:?} is not a number"))?,
         None => 0.0,
     };
     let (_, q) = ModelFile::load(Path::new(&path))?;
