@@ -92,6 +92,7 @@ impl GaussianProcess {
                     .collect(),
                 noise: bounded(noise_bounds),
                 mean: mean_tuning,
+                shared_noise: blimp_gp::ParamTuning::Fixed,
             }
         } else {
             Tuning {
@@ -116,6 +117,7 @@ impl GaussianProcess {
             } else {
                 target_mean
             },
+            shared_noise: None,
         };
         let store = StoreOptions {
             merge_distance: 0.0,

@@ -74,6 +74,7 @@ fn model(n: usize, seed: u64) -> anyhow::Result<Gp<SquaredExponentialArd>> {
         kernel: SquaredExponentialArd::new(10.0, vec![0.5, 0.2, 0.5, 0.4]),
         noise_variance: 0.05,
         mean: -6.0,
+        shared_noise: None,
     };
     let tuning = Tuning::all_fitted(&hyper.kernel, 1e-3, 1e3, 1e-4, MeanTuning::TargetMean);
     let store = StoreOptions {

@@ -43,6 +43,7 @@ fn hyper() -> Hyperparameters<SquaredExponentialArd> {
         kernel: SquaredExponentialArd::new(10.0, vec![0.5, 0.2, 0.4]),
         noise_variance: 0.05,
         mean: -6.0,
+        shared_noise: None,
     }
 }
 

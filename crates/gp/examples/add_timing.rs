@@ -16,6 +16,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         kernel: SquaredExponentialArd::new(1.0, vec![0.5, 0.2, 0.4]),
         noise_variance: 0.05,
         mean: 0.0,
+        shared_noise: None,
     };
     let store = StoreOptions {
         merge_distance: 0.0,

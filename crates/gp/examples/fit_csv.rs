@@ -38,6 +38,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             kernel: SquaredExponentialArd::new(10.0, vec![0.5, 0.2, 0.4]),
             noise_variance: 0.05,
             mean: 0.0,
+            shared_noise: None,
         };
         let bounds = ParamTuning::Fitted {
             lower: 1e-3,
@@ -50,6 +51,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 upper: 1e3,
             },
             mean: MeanTuning::TargetMean,
+            shared_noise: blimp_gp::ParamTuning::Fixed,
         };
         let store = StoreOptions {
             merge_distance: 0.0,

@@ -1,4 +1,5 @@
-//! The Cholesky factor `L L' = K + (sigma_n^2 + jitter) I` and its O(N^2) edits.
+//! The Cholesky factor `L L' = K + S + (sigma_n^2 + jitter) I` and its O(N^2)
+//! edits (`S` the noise samples share, [`crate::SharedNoise`], if any).
 //!
 //! Full factorisations and triangular solves are faer's. Growing the factor by
 //! a row, and removing a row and column (a rank-one update of the trailing
@@ -16,6 +17,7 @@ use faer::linalg::triangular_solve::{
 };
 use faer::{Mat, MatMut, MatRef, Par};
 
+use crate::shared_noise::Shared;
 use crate::{GpError, Kernel};
 
 /// Relative jitters tried, in order, when a factorisation fails: multiples of
@@ -56,7 +58,13 @@ pub(crate) fn inverse_par(n: usize) -> Par {
 /// faster on one thread than on rayon's.
 pub(crate) const PARALLEL_LOOP_MIN: usize = 256;
 
-fn fill_covariance<K: Kernel>(out: MatMut<'_, f64>, kernel: &K, inputs: &[f64], diagonal_add: f64) {
+fn fill_covariance<K: Kernel>(
+    mut out: MatMut<'_, f64>,
+    kernel: &K,
+    inputs: &[f64],
+    diagonal_add: f64,
+    shared: Option<Shared<'_>>,
+) {
     let d = kernel.input_dim();
     let n = out.nrows();
     let fill = |j: usize, mut col: faer::ColMut<'_, f64>| {
@@ -71,8 +79,15 @@ fn fill_covariance<K: Kernel>(out: MatMut<'_, f64>, kernel: &K, inputs: &[f64], 
     // Sequential on purpose: filling columns on rayon's pool while faer's
     // parallel factorisation wanted the same two cores made the whole
     // evaluation slower (measured with examples/profile_fit.rs).
-    for (j, col) in out.col_iter_mut().enumerate() {
+    for (j, col) in out.as_mut().col_iter_mut().enumerate() {
         fill(j, col);
+    }
+    if let Some(shared) = shared {
+        let variance = shared.noise.variance;
+        for i in 0..n {
+            out[(i, i)] += variance * shared.diagonal(i);
+        }
+        shared.for_each_correlated_pair(|i, j, rho| out[(i, j)] += variance * rho);
     }
 }
 
@@ -89,6 +104,7 @@ impl Factor {
     pub(crate) fn build<K: Kernel>(
         kernel: &K,
         noise_variance: f64,
+        shared: Option<Shared<'_>>,
         inputs: &[f64],
         min_jitter: f64,
     ) -> Result<Factor, GpError> {
@@ -108,7 +124,13 @@ impl Factor {
             }
             tried = jitter;
             let mut block = storage.as_mut().submatrix_mut(0, 0, n, n);
-            fill_covariance(block.as_mut(), kernel, inputs, noise_variance + jitter);
+            fill_covariance(
+                block.as_mut(),
+                kernel,
+                inputs,
+                noise_variance + jitter,
+                shared,
+            );
             let ok = cholesky_in_place(
                 block,
                 Default::default(),

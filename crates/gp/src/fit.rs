@@ -21,8 +21,9 @@ use argmin::solver::linesearch::MoreThuenteLineSearch;
 use argmin::solver::quasinewton::LBFGS;
 use serde::{Deserialize, Serialize};
 
-use crate::likelihood::{log_marginal_likelihood_with_gradient, profiled_mean_for, MeanMode};
-use crate::{Gp, GpError, Hyperparameters, Kernel, MeanTuning, ParamTuning};
+use crate::likelihood::{lml_with_gradient, profiled_mean_for, MeanMode};
+use crate::shared_noise::Shared;
+use crate::{Gp, GpError, Hyperparameters, Kernel, MeanTuning, ParamTuning, SharedNoise};
 
 /// Settings of one fit.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -120,6 +121,8 @@ struct Objective<'a, K: Kernel> {
     mean: MeanMode,
     inputs: &'a [f64],
     targets: &'a [f64],
+    /// Each sample's step, for the shared noise.
+    times: &'a [i64],
     free: Vec<Free>,
     log_params: Vec<f64>,
     /// Evaluations so far and the best point seen (kept in case argmin fails later).
@@ -137,13 +140,28 @@ struct Record {
 }
 
 impl<K: Kernel> Objective<'_, K> {
-    fn hyper_at(&self, u: &[f64]) -> (K, f64) {
+    fn hyper_at(&self, u: &[f64]) -> (K, f64, Option<SharedNoise>) {
         let mut p = self.log_params.clone();
         for (f, ui) in self.free.iter().zip(u) {
             p[f.index] = f.log_lower + (f.log_upper - f.log_lower) * sigmoid(*ui);
         }
-        let k = p.len() - 1;
-        (self.base.kernel.with_log_params(&p[..k]), p[k].exp())
+        let k = self.base.kernel.log_params().len();
+        let shared = self.base.shared_noise.map(|s| SharedNoise {
+            variance: p[k + 1].exp(),
+            ..s
+        });
+        (
+            self.base.kernel.with_log_params(&p[..k]),
+            p[k].exp(),
+            shared,
+        )
+    }
+
+    fn shared<'s>(&'s self, noise: &'s Option<SharedNoise>) -> Option<Shared<'s>> {
+        noise.as_ref().map(|noise| Shared {
+            noise,
+            times: self.times,
+        })
     }
 
     fn evaluate(&self, u: &[f64]) -> Result<(f64, Vec<f64>), argmin::core::Error> {
@@ -157,10 +175,11 @@ impl<K: Kernel> Objective<'_, K> {
             }
         }
         record.evaluations += 1;
-        let (kernel, noise) = self.hyper_at(u);
-        let lml = log_marginal_likelihood_with_gradient(
+        let (kernel, noise, shared) = self.hyper_at(u);
+        let lml = lml_with_gradient(
             &kernel,
             noise,
+            self.shared(&shared),
             self.mean,
             self.inputs,
             self.targets,
@@ -222,6 +241,19 @@ pub fn fit_hyperparameters<K: Kernel>(
     targets: &[f64],
     options: &FitOptions,
 ) -> FitReport<K> {
+    let untimed = vec![-1; targets.len()];
+    fit_timed(base, tuning, inputs, targets, &untimed, options)
+}
+
+/// [`fit_hyperparameters`] with each sample's step for the shared noise.
+fn fit_timed<K: Kernel>(
+    base: &Hyperparameters<K>,
+    tuning: &crate::Tuning,
+    inputs: &[f64],
+    targets: &[f64],
+    times: &[i64],
+    options: &FitOptions,
+) -> FitReport<K> {
     let start = Instant::now();
     let previous = base.clone();
     let mut base = base.clone();
@@ -235,10 +267,18 @@ pub fn fit_hyperparameters<K: Kernel>(
     };
     let mut log_params = base.kernel.log_params();
     log_params.push(base.noise_variance.ln());
+    let shared_tuning = match &base.shared_noise {
+        Some(shared) => {
+            log_params.push(shared.variance.ln());
+            Some(&tuning.shared_noise)
+        }
+        None => None,
+    };
     let free: Vec<Free> = tuning
         .kernel
         .iter()
         .chain(std::iter::once(&tuning.noise))
+        .chain(shared_tuning)
         .enumerate()
         .filter_map(|(index, t)| match *t {
             ParamTuning::Fixed => None,
@@ -264,6 +304,7 @@ pub fn fit_hyperparameters<K: Kernel>(
         mean,
         inputs,
         targets,
+        times,
         free: free.clone(),
         log_params: log_params.clone(),
         record: Mutex::new(Record::default()),
@@ -297,7 +338,10 @@ pub fn fit_hyperparameters<K: Kernel>(
     if free.is_empty() || targets.len() < 2 {
         let mut kept = base.clone();
         if let MeanMode::Profiled = mean {
-            if let Ok(m) = profiled_mean_for(&base.kernel, base.noise_variance, inputs, targets) {
+            let shared = objective.shared(&base.shared_noise);
+            if let Ok(m) =
+                profiled_mean_for(&base.kernel, base.noise_variance, shared, inputs, targets)
+            {
                 kept.mean = m;
             }
         }
@@ -352,11 +396,12 @@ pub fn fit_hyperparameters<K: Kernel>(
             iterations,
         );
     }
-    let (kernel, noise_variance) = objective.hyper_at(&u_best);
+    let (kernel, noise_variance, shared_noise) = objective.hyper_at(&u_best);
     let fitted_mean = match mean {
         MeanMode::Given(m) => m,
         MeanMode::Profiled => {
-            profiled_mean_for(&kernel, noise_variance, inputs, targets).unwrap_or(base.mean)
+            let shared = objective.shared(&shared_noise);
+            profiled_mean_for(&kernel, noise_variance, shared, inputs, targets).unwrap_or(base.mean)
         }
     };
     report(
@@ -365,6 +410,7 @@ pub fn fit_hyperparameters<K: Kernel>(
             kernel,
             noise_variance,
             mean: fitted_mean,
+            shared_noise,
         },
         before,
         after,
@@ -387,11 +433,12 @@ impl<K: Kernel> Snapshot<K> {
     /// Fit the hyperparameters and factorise the snapshot's samples with them.
     /// Runs anywhere (it owns its data); the live model is not touched.
     pub fn fit(&self, options: &FitOptions) -> FitOutcome<K> {
-        let mut report = fit_hyperparameters(
+        let mut report = fit_timed(
             &self.data.hyper,
             &self.data.tuning,
             &self.data.samples.inputs,
             &self.data.samples.targets,
+            &self.data.samples.times,
             options,
         );
         let model = match self.data.rebuilt_with(report.hyperparameters.clone()) {

@@ -8,7 +8,9 @@
 //! * [`Kernel`]: the covariance behind a small trait; [`SquaredExponentialArd`] (eq. 5).
 //! * [`Hyperparameters`], [`Tuning`]: hyperparameters as data; each fixed or
 //!   fitted within bounds; a constant prior mean, fixed, set to the targets'
-//!   mean or fitted.
+//!   mean or fitted; optionally [`SharedNoise`], observation noise that
+//!   samples close in time share (overlapping Monte Carlo returns), with
+//!   [`Gp::add_at`] / [`Gp::insert_at`] taking each sample's step.
 //! * [`Gp`]: exact inference by Cholesky (faer), with O(N^2) online edits:
 //!   [`Gp::add`] (extend the factor by a row), [`Gp::set_target`],
 //!   [`Gp::remove`] (rank-one update); [`Gp::insert`] merges near samples
@@ -24,7 +26,7 @@
 //! use blimp_gp::{FitOptions, Gp, Hyperparameters, MeanTuning, SquaredExponentialArd, StoreOptions, Tuning};
 //!
 //! let kernel = SquaredExponentialArd::new(1.0, vec![1.0, 1.0]);
-//! let hyper = Hyperparameters { kernel, noise_variance: 0.1, mean: 0.0 };
+//! let hyper = Hyperparameters { kernel, noise_variance: 0.1, mean: 0.0, shared_noise: None };
 //! let tuning = Tuning::all_fitted(&hyper.kernel, 1e-3, 1e3, 1e-6, MeanTuning::Fitted);
 //! let mut gp = Gp::new(hyper, tuning, StoreOptions::default())?;
 //! for i in 0..40 {
@@ -47,6 +49,7 @@ mod likelihood;
 mod model;
 mod params;
 mod samples;
+mod shared_noise;
 mod state;
 
 pub use error::GpError;
@@ -57,4 +60,5 @@ pub use likelihood::{
 };
 pub use model::{Diagnostics, Gp, Insertion, Prediction};
 pub use params::{Hyperparameters, MeanTuning, ParamTuning, StoreOptions, Tuning};
+pub use shared_noise::SharedNoise;
 pub use state::GpState;

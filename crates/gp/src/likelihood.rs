@@ -10,7 +10,9 @@
 //! ```
 //!
 //! The gradient is taken with respect to the log-hyperparameters (kernel
-//! first, then `ln sigma_n^2`), where `dK_y / d ln sigma_n^2 = sigma_n^2 I`.
+//! first, then `ln sigma_n^2`, then `ln sigma_s^2` if the samples share
+//! noise), where `dK_y / d ln sigma_n^2 = sigma_n^2 I` and, with the shared
+//! noise `S = sigma_s^2 P` of [`crate::SharedNoise`], `dK_y / d ln sigma_s^2 = S`.
 //! A profiled mean (`m = 1' K_y^-1 y / 1' K_y^-1 1`) maximises the likelihood
 //! over `m` exactly, so by the envelope theorem the same formula is the
 //! gradient of the profiled likelihood.
@@ -20,6 +22,7 @@ use faer::linalg::cholesky::llt::inverse::{inverse, inverse_scratch};
 use faer::Mat;
 
 use crate::factor::{inverse_par, Factor, PARALLEL_LOOP_MIN};
+use crate::shared_noise::Shared;
 use crate::{GpError, Kernel};
 
 /// The prior mean used in an evaluation.
@@ -36,7 +39,8 @@ pub enum MeanMode {
 pub struct LmlGradient {
     /// `ln p(y | X, theta)`.
     pub value: f64,
-    /// Gradient with respect to `[kernel log-params..., ln sigma_n^2]`.
+    /// Gradient with respect to `[kernel log-params..., ln sigma_n^2]`, and
+    /// `ln sigma_s^2` last where the samples share noise.
     pub gradient: Vec<f64>,
     /// The mean that was used.
     pub mean: f64,
@@ -51,10 +55,11 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 pub(crate) fn profiled_mean_for<K: Kernel>(
     kernel: &K,
     noise_variance: f64,
+    shared: Option<Shared<'_>>,
     inputs: &[f64],
     targets: &[f64],
 ) -> Result<f64, GpError> {
-    let factor = Factor::build(kernel, noise_variance, inputs, 0.0)?;
+    let factor = Factor::build(kernel, noise_variance, shared, inputs, 0.0)?;
     Ok(profiled_mean(&factor, targets))
 }
 
@@ -81,7 +86,7 @@ pub fn log_marginal_likelihood<K: Kernel>(
     inputs: &[f64],
     targets: &[f64],
 ) -> Result<f64, GpError> {
-    let factor = Factor::build(kernel, noise_variance, inputs, 0.0)?;
+    let factor = Factor::build(kernel, noise_variance, None, inputs, 0.0)?;
     Ok(value_with(&factor, mean, targets).0)
 }
 
@@ -109,6 +114,18 @@ pub fn log_marginal_likelihood_with_gradient<K: Kernel>(
     inputs: &[f64],
     targets: &[f64],
 ) -> Result<LmlGradient, GpError> {
+    lml_with_gradient(kernel, noise_variance, None, mean, inputs, targets)
+}
+
+/// [`log_marginal_likelihood_with_gradient`] with the noise the samples share, if any.
+pub(crate) fn lml_with_gradient<K: Kernel>(
+    kernel: &K,
+    noise_variance: f64,
+    shared: Option<Shared<'_>>,
+    mean: MeanMode,
+    inputs: &[f64],
+    targets: &[f64],
+) -> Result<LmlGradient, GpError> {
     let d = kernel.input_dim();
     let n = targets.len();
     if inputs.len() != n * d {
@@ -117,7 +134,7 @@ pub fn log_marginal_likelihood_with_gradient<K: Kernel>(
             got: inputs.len(),
         });
     }
-    let factor = Factor::build(kernel, noise_variance, inputs, 0.0)?;
+    let factor = Factor::build(kernel, noise_variance, shared, inputs, 0.0)?;
     let (value, m, alpha) = value_with(&factor, mean, targets);
     let par = inverse_par(n);
     let mut k_inv = Mat::<f64>::zeros(n, n);
@@ -168,6 +185,13 @@ pub fn log_marginal_likelihood_with_gradient<K: Kernel>(
         }
     }
     gradient[p] *= 0.5 * noise_variance;
+    if let Some(shared) = shared {
+        // tr((alpha alpha' - K_y^-1) S) / 2 over S's band, both triangles.
+        let w = |i: usize, j: usize| alpha[i] * alpha[j] - k_inv.col_as_slice(j)[i];
+        let mut trace: f64 = (0..n).map(|i| 0.5 * w(i, i) * shared.diagonal(i)).sum();
+        shared.for_each_correlated_pair(|i, j, rho| trace += w(i, j) * rho);
+        gradient.push(trace * shared.noise.variance);
+    }
     Ok(LmlGradient {
         value,
         gradient,

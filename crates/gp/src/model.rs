@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use crate::factor::Factor;
 use crate::likelihood::profiled_mean;
 use crate::samples::Samples;
+use crate::shared_noise::Shared;
 use crate::{GpError, Hyperparameters, Kernel, MeanTuning, StoreOptions, Tuning};
 
 /// A prediction at one point.
@@ -66,7 +67,7 @@ pub struct Diagnostics {
 /// use blimp_gp::{Gp, Hyperparameters, SquaredExponentialArd, StoreOptions, Tuning};
 ///
 /// let kernel = SquaredExponentialArd::new(1.0, vec![0.5]);
-/// let hyper = Hyperparameters { kernel, noise_variance: 1e-4, mean: 0.0 };
+/// let hyper = Hyperparameters { kernel, noise_variance: 1e-4, mean: 0.0, shared_noise: None };
 /// let tuning = Tuning::all_fixed(&hyper.kernel);
 /// let mut gp = Gp::new(hyper, tuning, StoreOptions::default())?;
 /// for i in 0..20 {
@@ -141,7 +142,27 @@ impl<K: Kernel> Gp<K> {
         inputs: &[f64],
         targets: &[f64],
     ) -> Result<Self, GpError> {
+        let untimed = vec![-1; targets.len()];
+        Gp::with_timed_samples(hyper, tuning, store, inputs, targets, &untimed)
+    }
+
+    /// [`Gp::with_samples`] with each sample's step for the noise that
+    /// samples close in time share ([`crate::SharedNoise`]; negative = none).
+    pub fn with_timed_samples(
+        hyper: Hyperparameters<K>,
+        tuning: Tuning,
+        store: StoreOptions,
+        inputs: &[f64],
+        targets: &[f64],
+        times: &[i64],
+    ) -> Result<Self, GpError> {
         let mut gp = Gp::new(hyper, tuning, store)?;
+        if times.len() != targets.len() {
+            return Err(GpError::Dimension {
+                expected: targets.len(),
+                got: times.len(),
+            });
+        }
         if inputs.len() != targets.len() * gp.samples.dim {
             return Err(GpError::Dimension {
                 expected: targets.len() * gp.samples.dim,
@@ -158,6 +179,7 @@ impl<K: Kernel> Gp<K> {
             counts: vec![1; targets.len()],
             stamps: ids.clone(),
             ids,
+            times: times.to_vec(),
         };
         gp.next_id = targets.len() as u64;
         gp.clock = gp.next_id;
@@ -268,12 +290,26 @@ impl<K: Kernel> Gp<K> {
         self.factor = Factor::build(
             &self.hyper.kernel,
             self.hyper.noise_variance,
+            self.shared(),
             &self.samples.inputs,
             min_jitter,
         )?;
         self.diagnostics.factorisations += 1;
         self.recompute_weights();
         Ok(())
+    }
+
+    /// The shared noise of the stored samples, if the model has one.
+    fn shared(&self) -> Option<Shared<'_>> {
+        self.hyper.shared_noise.as_ref().map(|noise| Shared {
+            noise,
+            times: &self.samples.times,
+        })
+    }
+
+    /// The variance of a new observation's noise (independent and shared).
+    fn observation_noise(&self) -> f64 {
+        self.hyper.noise_variance + self.hyper.shared_noise.map_or(0.0, |s| s.variance)
     }
 
     fn recompute_weights(&mut self) {
@@ -289,12 +325,18 @@ impl<K: Kernel> Gp<K> {
 
     /// Add a sample as a new row of the factor (O(N^2)), with no merging and no budget.
     pub fn add(&mut self, x: &[f64], y: f64) -> Result<usize, GpError> {
+        self.add_at(x, y, -1)
+    }
+
+    /// [`Gp::add`] of a sample observed at step `time` (negative = no time):
+    /// its noise is correlated with that of samples a few steps from it.
+    pub fn add_at(&mut self, x: &[f64], y: f64, time: i64) -> Result<usize, GpError> {
         self.check_point(x)?;
         check_finite("target", &[y])?;
         let id = self.next_id;
         self.next_id += 1;
         self.clock += 1;
-        self.push_sample(x, y, 1, id, self.clock)
+        self.push_sample(x, y, 1, id, self.clock, time)
     }
 
     fn push_sample(
@@ -304,14 +346,23 @@ impl<K: Kernel> Gp<K> {
         count: u32,
         id: u64,
         stamp: u64,
+        time: i64,
     ) -> Result<usize, GpError> {
         let n = self.len();
         let mut l = vec![0.0; n];
         self.hyper.kernel.cross(&self.samples.inputs, x, &mut l);
+        let mut diag = self.hyper.kernel.diag(x) + self.hyper.noise_variance + self.factor.jitter;
+        if let Some(shared) = &self.hyper.shared_noise {
+            if time >= 0 {
+                diag += shared.variance;
+                for (li, &ti) in l.iter_mut().zip(&self.samples.times) {
+                    *li += shared.covariance(ti, time);
+                }
+            }
+        }
         self.factor.solve_lower(&mut l);
-        let diag = self.hyper.kernel.diag(x) + self.hyper.noise_variance + self.factor.jitter;
         let schur = diag - l.iter().map(|v| v * v).sum::<f64>();
-        self.samples.push(x, y, count, id, stamp);
+        self.samples.push(x, y, count, id, stamp, time);
         // A Schur complement this small means the new point is numerically a
         // duplicate: growing the factor would lose definiteness, so rebuild it
         // with more jitter instead.
@@ -426,6 +477,12 @@ impl<K: Kernel> Gp<K> {
     /// (count-weighted mean of targets), or added, evicting the least recently
     /// updated sample when the budget is full.
     pub fn insert(&mut self, x: &[f64], y: f64) -> Result<Insertion, GpError> {
+        self.insert_at(x, y, -1)
+    }
+
+    /// [`Gp::insert`] of a sample observed at step `time` (see [`Gp::add_at`]);
+    /// a merged sample keeps the step it had.
+    pub fn insert_at(&mut self, x: &[f64], y: f64, time: i64) -> Result<Insertion, GpError> {
         self.check_point(x)?;
         check_finite("target", &[y])?;
         if let Some((index, distance)) = self.nearest(x) {
@@ -454,7 +511,7 @@ impl<K: Kernel> Gp<K> {
             }
             _ => None,
         };
-        let index = self.add(x, y)?;
+        let index = self.add_at(x, y, time)?;
         Ok(match evicted {
             Some(evicted_id) => Insertion::AddedEvicting { index, evicted_id },
             None => Insertion::Added { index },
@@ -609,7 +666,7 @@ impl<K: Kernel> Gp<K> {
         Ok(Prediction {
             mean,
             variance,
-            variance_with_noise: variance + self.hyper.noise_variance,
+            variance_with_noise: variance + self.observation_noise(),
         })
     }
 
@@ -665,7 +722,7 @@ impl<K: Kernel> Gp<K> {
                 predictions.push(Prediction {
                     mean: means[p],
                     variance,
-                    variance_with_noise: variance + self.hyper.noise_variance,
+                    variance_with_noise: variance + self.observation_noise(),
                 });
             }
         }
@@ -760,6 +817,7 @@ impl<K: Kernel> Gp<K> {
                         self.samples.counts[i],
                         id,
                         self.samples.stamps[i],
+                        self.samples.times[i],
                     )?;
                 }
             }

@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::{GpError, Kernel};
+use crate::{GpError, Kernel, SharedNoise};
 
 /// The values that, with the samples, define the GP.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -17,6 +17,10 @@ pub struct Hyperparameters<K> {
     /// negative, so a zero mean would pull predictions far from the data up
     /// towards 0, i.e. towards untried actions: the learner sets it from its data.
     pub mean: f64,
+    /// Noise that samples close in time share (see [`SharedNoise`]); `None`
+    /// for independent noise alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shared_noise: Option<SharedNoise>,
 }
 
 impl<K: Kernel> Hyperparameters<K> {
@@ -37,14 +41,18 @@ impl<K: Kernel> Hyperparameters<K> {
                 reason: "must be finite",
             });
         }
+        if let Some(shared) = &self.shared_noise {
+            shared.validate()?;
+        }
         Ok(())
     }
 }
 
 /// Whether a fit may change one hyperparameter, and within which bounds.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub enum ParamTuning {
     /// Kept at its current value.
+    #[default]
     Fixed,
     /// Fitted by maximum marginal likelihood within `[lower, upper]` (natural units, > 0).
     Fitted {
@@ -76,6 +84,9 @@ pub struct Tuning {
     /// The noise variance. Its lower bound is the noise floor that keeps the
     /// covariance well conditioned.
     pub noise: ParamTuning,
+    /// The variance of the shared noise, if the hyperparameters have one.
+    #[serde(default)]
+    pub shared_noise: ParamTuning,
     /// The prior mean.
     pub mean: MeanTuning,
 }
@@ -96,6 +107,7 @@ impl Tuning {
                 lower: noise_floor,
                 upper,
             },
+            shared_noise: ParamTuning::Fixed,
             mean,
         }
     }
@@ -105,6 +117,7 @@ impl Tuning {
         Tuning {
             kernel: vec![ParamTuning::Fixed; kernel.log_params().len()],
             noise: ParamTuning::Fixed,
+            shared_noise: ParamTuning::Fixed,
             mean: MeanTuning::Fixed,
         }
     }
@@ -124,6 +137,10 @@ impl Tuning {
             .iter()
             .zip(names)
             .chain(std::iter::once((&self.noise, "noise_variance".to_owned())))
+            .chain(std::iter::once((
+                &self.shared_noise,
+                "shared_noise.variance".to_owned(),
+            )))
         {
             if let ParamTuning::Fitted { lower, upper } = *t {
                 if !(lower > 0.0 && upper > lower && upper.is_finite()) {

@@ -17,6 +17,9 @@ pub(crate) struct Samples {
     pub(crate) ids: Vec<u64>,
     /// Update clock at the last change of each sample (for eviction).
     pub(crate) stamps: Vec<u64>,
+    /// Step of each sample for the noise it shares with its neighbours in
+    /// time ([`crate::SharedNoise`]); negative for none.
+    pub(crate) times: Vec<i64>,
 }
 
 impl Samples {
@@ -44,12 +47,13 @@ impl Samples {
     }
 
     /// Append one sample.
-    pub(crate) fn push(&mut self, x: &[f64], y: f64, count: u32, id: u64, stamp: u64) {
+    pub(crate) fn push(&mut self, x: &[f64], y: f64, count: u32, id: u64, stamp: u64, time: i64) {
         self.inputs.extend_from_slice(x);
         self.targets.push(y);
         self.counts.push(count);
         self.ids.push(id);
         self.stamps.push(stamp);
+        self.times.push(time);
     }
 
     /// Keep the first `n` samples.
@@ -59,6 +63,7 @@ impl Samples {
         self.counts.truncate(n);
         self.ids.truncate(n);
         self.stamps.truncate(n);
+        self.times.truncate(n);
     }
 
     /// Remove sample `index` (which must exist).
@@ -69,5 +74,6 @@ impl Samples {
         self.counts.remove(index);
         self.ids.remove(index);
         self.stamps.remove(index);
+        self.times.remove(index);
     }
 }

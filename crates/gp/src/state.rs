@@ -28,6 +28,10 @@ pub struct GpState<K> {
     pub ids: Vec<u64>,
     /// Update stamps (for the budget's eviction order).
     pub stamps: Vec<u64>,
+    /// Each sample's step for the noise samples close in time share
+    /// (negative = none); absent (files written before it) = none for all.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub times: Vec<i64>,
     /// Next id to assign.
     pub next_id: u64,
     /// Update clock.
@@ -47,6 +51,11 @@ impl<K: Kernel> Gp<K> {
             counts: self.samples.counts.clone(),
             ids: self.samples.ids.clone(),
             stamps: self.samples.stamps.clone(),
+            times: if self.samples.times.iter().all(|t| *t < 0) {
+                Vec::new()
+            } else {
+                self.samples.times.clone()
+            },
             next_id: self.next_id,
             clock: self.clock,
         }
@@ -66,13 +75,15 @@ impl<K: Kernel> Gp<K> {
             || state.counts.len() != n
             || state.ids.len() != n
             || state.stamps.len() != n
+            || !(state.times.is_empty() || state.times.len() == n)
         {
             return Err(GpError::InvalidState(format!(
-                "{n} targets but {} input values ({dim} per sample), {} counts, {} ids, {} stamps",
+                "{n} targets but {} input values ({dim} per sample), {} counts, {} ids, {} stamps, {} times",
                 state.inputs.len(),
                 state.counts.len(),
                 state.ids.len(),
-                state.stamps.len()
+                state.stamps.len(),
+                state.times.len()
             )));
         }
         if state.counts.contains(&0) {
@@ -81,12 +92,18 @@ impl<K: Kernel> Gp<K> {
         if state.ids.iter().any(|id| *id >= state.next_id) {
             return Err(GpError::InvalidState("an id is not below next_id".into()));
         }
-        let mut gp = Gp::with_samples(
+        let times = if state.times.is_empty() {
+            vec![-1; n]
+        } else {
+            state.times
+        };
+        let mut gp = Gp::with_timed_samples(
             state.hyperparameters,
             state.tuning,
             state.store,
             &state.inputs,
             &state.targets,
+            &times,
         )?;
         gp.samples.counts = state.counts;
         gp.samples.ids = state.ids;

@@ -18,6 +18,7 @@ fn hyper() -> Hyperparameters<Se> {
         kernel: Se::new(0.8, vec![0.6, 0.9, 0.4]),
         noise_variance: 0.01,
         mean: -1.0,
+        shared_noise: None,
     }
 }
 
@@ -369,6 +370,7 @@ fn duplicate_points_with_tiny_noise_escalate_jitter_instead_of_failing() {
         kernel: Se::new(1.0, vec![1.0, 1.0, 1.0]),
         noise_variance: 1e-14,
         mean: 0.0,
+        shared_noise: None,
     };
     let mut gp = Gp::new(h.clone(), fixed(&h), no_merge()).expect("valid");
     for i in 0..20 {
@@ -476,6 +478,7 @@ proptest! {
             kernel: Se::new(2.0, log_ls.iter().map(|l| l.exp()).collect()),
             noise_variance: 0.01,
             mean: -3.0,
+            shared_noise: None,
         };
         let (x, y) = data(n, seed);
         let gp = Gp::with_samples(h.clone(), fixed(&h), no_merge(), &x, &y).expect("valid");
@@ -546,6 +549,7 @@ fn a_fit_that_meets_nan_keeps_the_previous_hyperparameters_and_says_why() {
         kernel: BrokenAwayFromStart(hyper().kernel),
         noise_variance: 0.01,
         mean: -1.0,
+        shared_noise: None,
     };
     let tuning = Tuning::all_fitted(&h.kernel, 1e-3, 1e3, 1e-6, MeanTuning::Fixed);
     let (x, y) = data(40, 10);
@@ -573,6 +577,7 @@ fn a_batch_prediction_is_the_pointwise_one() {
         kernel: SquaredExponentialArd::new(1.3, vec![0.7, 0.4, 0.9]),
         noise_variance: 0.02,
         mean: -0.5,
+        shared_noise: None,
     };
     let tuning = Tuning::all_fixed(&hyper.kernel);
     let store = StoreOptions {

@@ -43,6 +43,7 @@ fn hyper(case: &Case) -> Hyperparameters<SquaredExponentialArd> {
         noise_variance: case.noise_variance,
         // sklearn's GaussianProcessRegressor with normalize_y=False has a zero prior mean.
         mean: 0.0,
+        shared_noise: None,
     }
 }
 
@@ -102,6 +103,7 @@ fn our_fit_is_at_least_as_likely_as_sklearns() {
             kernel: vec![bounds; 4],
             noise: bounds,
             mean: MeanTuning::Fixed,
+            shared_noise: blimp_gp::ParamTuning::Fixed,
         };
         let inputs: Vec<f64> = case.x.concat();
         let report = fit_hyperparameters(&h, &tuning, &inputs, &case.y, &FitOptions::default());

@@ -127,6 +127,61 @@ fn a_saved_model_reloads_and_gives_the_same_greedy_actions() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+#[test]
+fn shared_return_noise_numbers_returns_by_step_and_survives_a_reload() {
+    let config = GpQConfig {
+        shared_return_noise: true,
+        ..GpQConfig::default()
+    };
+    let learn = LearnConfig::default();
+    let mut q = GpQ::new(config, FitMode::Deterministic, &learn).expect("valid");
+    let mut uniform = uniform_stream(5);
+    // Two flights: 120 returns one period apart, then 80 more after a pause.
+    for i in 0..200 {
+        let t_s = if i < 120 { i as f64 } else { 500.0 + i as f64 };
+        let (d, v, a) = (
+            2.0 * uniform() - 1.0,
+            0.4 * uniform() - 0.2,
+            1.6 * uniform() - 0.8,
+        );
+        q.update(&Return {
+            state: [d, v],
+            action: a,
+            previous_action: 0.0,
+            value: synthetic_return(d, v, a),
+            t_s,
+            bootstrap: None,
+        });
+    }
+    q.finish_fits();
+    let state = q.gp().state();
+    let shared = state
+        .hyperparameters
+        .shared_noise
+        .expect("the model shares noise");
+    // gamma 0.7, theta 0.1: 8 rewards per return.
+    assert_eq!((shared.discount, shared.window), (learn.gamma, 8));
+    assert!(shared.variance > 0.0 && shared.variance <= 1e3);
+    let steps: Vec<i64> = state.times.clone();
+    assert_eq!(steps.len(), q.gp().len());
+    let jumps: Vec<i64> = steps.windows(2).map(|w| w[1] - w[0]).collect();
+    // One step between returns of a flight (merges may skip one), and more
+    // than a window at the pause, so the flights share no noise.
+    assert_eq!(jumps.iter().filter(|&&j| j > 8).count(), 1, "{jumps:?}");
+    assert!(jumps.iter().all(|&j| j >= 1), "{jumps:?}");
+    let dir = std::env::temp_dir().join(format!("blimp-shared-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let path = dir.join("model.json");
+    ModelFile::of(&q, &learn).save(&path).expect("saves");
+    let (_, loaded) = ModelFile::load(&path).expect("loads");
+    assert_eq!(loaded.gp().state().times, steps);
+    assert_eq!(
+        loaded.gp().log_marginal_likelihood(),
+        q.gp().log_marginal_likelihood()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(16))]
 

@@ -58,6 +58,15 @@ pub struct GpQConfig {
     pub refit_every_returns: u64,
     /// Most L-BFGS iterations per refit.
     pub fit_max_iterations: u64,
+    /// Whether the noise of returns whose windows overlap is modelled as
+    /// shared (Engel, Mannor and Meir's Monte Carlo GPTD; `blimp_gp::SharedNoise`):
+    /// successive returns share all but one reward. Off: worse on development
+    /// seeds (BENCHMARKS.md, "Levers tried for PD^2-T_2 parity").
+    pub shared_return_noise: bool,
+    /// Initial variance of the shared noise, squared return units.
+    pub shared_noise_variance: f64,
+    /// Whether fits choose the shared noise's variance (else it stays as set).
+    pub shared_noise_fitted: bool,
     /// With bootstrapped returns (`[learn] bootstrap_s > 0`): rounds of
     /// re-estimating every stored target from the current Q-function before
     /// each refit. Each round shrinks the targets' error by `gamma^n`.
@@ -175,6 +184,12 @@ impl GpQConfig {
             "must be at most 10000",
         )?;
         fields.require(
+            "shared_noise_variance",
+            self.shared_noise_variance,
+            self.shared_noise_variance > 1e-4 && self.shared_noise_variance < 1e3,
+            "must be in (1e-4, 1000)",
+        )?;
+        fields.require(
             "bootstrap_sweeps",
             self.bootstrap_sweeps as f64,
             self.bootstrap_sweeps <= 100,
@@ -237,6 +252,9 @@ impl Default for GpQConfig {
             first_refit_returns: 25,
             refit_every_returns: 100,
             fit_max_iterations: 50,
+            shared_return_noise: false,
+            shared_noise_variance: 0.5,
+            shared_noise_fitted: true,
             bootstrap_sweeps: 5,
             forget_after_s: 0.0,
             forget_radius: 0.5,

@@ -24,7 +24,7 @@ use std::thread::JoinHandle;
 
 use blimp_gp::{
     FitOptions, FitOutcome, FitReport, FitStatus, Gp, GpError, GpState, Hyperparameters, Insertion,
-    MeanTuning, ParamTuning, Snapshot, SquaredExponentialArd, StoreOptions, Tuning,
+    MeanTuning, ParamTuning, SharedNoise, Snapshot, SquaredExponentialArd, StoreOptions, Tuning,
 };
 use serde::{Deserialize, Serialize};
 
@@ -98,6 +98,42 @@ pub struct GpQ {
     /// The trend under the GP: every stored target is a return less
     /// `baseline(d) + trend(x)`. `None` = no trend (the paper).
     trend: Option<Trend>,
+    /// Steps of the returns for the noise they share: one per control
+    /// period, with a gap of more than a window where returns stop following
+    /// each other (a new flight).
+    return_clock: ReturnClock,
+}
+
+/// Numbers the returns by control step, for the noise overlapping returns
+/// share ([`SharedNoise`]).
+#[derive(Debug, Clone, Copy)]
+struct ReturnClock {
+    period_s: f64,
+    window: i64,
+    step: i64,
+    last_t_s: Option<f64>,
+}
+
+impl ReturnClock {
+    fn new(learn: &crate::LearnConfig, after_step: i64) -> ReturnClock {
+        ReturnClock {
+            period_s: learn.control_period_s,
+            window: i64::from(return_window(learn)),
+            step: after_step,
+            last_t_s: None,
+        }
+    }
+
+    /// The step of a return from a state visited at `t_s`: the next one if
+    /// it follows the last return by one period, else past the window.
+    fn step_at(&mut self, t_s: f64) -> i64 {
+        let follows = self
+            .last_t_s
+            .is_some_and(|last| (t_s - last - self.period_s).abs() < 0.5 * self.period_s);
+        self.step += if follows { 1 } else { self.window + 1 };
+        self.last_t_s = Some(t_s);
+        self.step
+    }
 }
 
 /// What a refit produced: re-estimated targets by sample id (bootstrapped
@@ -107,6 +143,16 @@ struct Refit {
     targets: Vec<(u64, f64)>,
     outcome: FitOutcome<SquaredExponentialArd>,
 }
+
+/// Rewards in one return (the window the shared noise spans).
+fn return_window(learn: &crate::LearnConfig) -> u32 {
+    (crate::returns::horizon(learn.gamma, learn.theta) + 1).min(10_000) as u32
+}
+
+/// The smallest shared noise variance a fit may choose: the white noise's
+/// floor keeps the covariance well conditioned, so this one may go to
+/// practically nothing where the returns do not share errors.
+const SHARED_NOISE_FLOOR: f64 = 1e-4;
 
 /// `sum_{i=0..p} gamma^i` for the episode length `p` of `gamma` and `theta`.
 pub fn discount_sum(learn: &crate::LearnConfig) -> f64 {
@@ -144,6 +190,56 @@ fn record(at_returns: u64, report: &FitReport<SquaredExponentialArd>) -> FitReco
     }
 }
 
+/// The hyperparameters a new model starts from, and how each is fitted.
+fn initial_hyperparameters(
+    config: &GpQConfig,
+    learn: &crate::LearnConfig,
+) -> (Hyperparameters<SquaredExponentialArd>, Tuning) {
+    // Inputs (d, v, a), or (d, v, a_prev, a): the action is last, the
+    // axis of the greedy search's candidate grid.
+    let [ld, lv, la] = config.length_scales;
+    let [lo, hi] = [config.min_length_scales, config.max_length_scales];
+    let fitted = |lower, upper| ParamTuning::Fitted { lower, upper };
+    let (length_scales, length_scale_bounds) = if config.previous_action {
+        let [pl, ph] = config.previous_action_length_scale_bounds;
+        (
+            vec![ld, lv, config.previous_action_length_scale, la],
+            vec![(lo[0], hi[0]), (lo[1], hi[1]), (pl, ph), (lo[2], hi[2])],
+        )
+    } else {
+        (
+            vec![ld, lv, la],
+            vec![(lo[0], hi[0]), (lo[1], hi[1]), (lo[2], hi[2])],
+        )
+    };
+    let hyper = Hyperparameters {
+        kernel: SquaredExponentialArd::new(config.signal_variance, length_scales),
+        noise_variance: config.noise_variance,
+        // Zero until the first fit sets it to the mean return: every
+        // return is negative, so untried actions look good at first,
+        // which is what early exploration wants.
+        mean: 0.0,
+        shared_noise: config.shared_return_noise.then(|| SharedNoise {
+            variance: config.shared_noise_variance,
+            discount: learn.gamma,
+            window: return_window(learn),
+        }),
+    };
+    let tuning = Tuning {
+        kernel: std::iter::once(fitted(1e-2, 1e4))
+            .chain(length_scale_bounds.into_iter().map(|(l, h)| fitted(l, h)))
+            .collect(),
+        noise: fitted(config.noise_floor, 1e3),
+        shared_noise: if config.shared_noise_fitted {
+            fitted(SHARED_NOISE_FLOOR, 1e3)
+        } else {
+            ParamTuning::Fixed
+        },
+        mean: MeanTuning::TargetMean,
+    };
+    (hyper, tuning)
+}
+
 impl GpQ {
     /// An empty GP Q-function.
     pub fn new(
@@ -151,38 +247,7 @@ impl GpQ {
         mode: FitMode,
         learn: &crate::LearnConfig,
     ) -> Result<GpQ, GpError> {
-        // Inputs (d, v, a), or (d, v, a_prev, a): the action is last, the
-        // axis of the greedy search's candidate grid.
-        let [ld, lv, la] = config.length_scales;
-        let [lo, hi] = [config.min_length_scales, config.max_length_scales];
-        let fitted = |lower, upper| ParamTuning::Fitted { lower, upper };
-        let (length_scales, length_scale_bounds) = if config.previous_action {
-            let [pl, ph] = config.previous_action_length_scale_bounds;
-            (
-                vec![ld, lv, config.previous_action_length_scale, la],
-                vec![(lo[0], hi[0]), (lo[1], hi[1]), (pl, ph), (lo[2], hi[2])],
-            )
-        } else {
-            (
-                vec![ld, lv, la],
-                vec![(lo[0], hi[0]), (lo[1], hi[1]), (lo[2], hi[2])],
-            )
-        };
-        let hyper = Hyperparameters {
-            kernel: SquaredExponentialArd::new(config.signal_variance, length_scales),
-            noise_variance: config.noise_variance,
-            // Zero until the first fit sets it to the mean return: every
-            // return is negative, so untried actions look good at first,
-            // which is what early exploration wants.
-            mean: 0.0,
-        };
-        let tuning = Tuning {
-            kernel: std::iter::once(fitted(1e-2, 1e4))
-                .chain(length_scale_bounds.into_iter().map(|(l, h)| fitted(l, h)))
-                .collect(),
-            noise: fitted(config.noise_floor, 1e3),
-            mean: MeanTuning::TargetMean,
-        };
+        let (hyper, tuning) = initial_hyperparameters(&config, learn);
         let store = StoreOptions {
             merge_distance: config.merge_distance,
             input_scale: Vec::new(),
@@ -204,6 +269,7 @@ impl GpQ {
             fits: Vec::new(),
             insert_failures: 0,
             baseline_per_m: discount_sum(learn),
+            return_clock: ReturnClock::new(learn, 0),
         })
     }
 
@@ -213,11 +279,13 @@ impl GpQ {
         config: GpQConfig,
         learn: &crate::LearnConfig,
     ) -> Result<GpQ, GpError> {
+        let after_step = state.times.iter().copied().max().unwrap_or(0).max(0);
         let gp = Gp::from_state(state)?;
         // The saved GP's inputs decide (a file from before the previous
         // command was an input has three).
         let config = GpQConfig {
             previous_action: gp.dim() == INPUTS_WITH_PREVIOUS,
+            shared_return_noise: gp.hyperparameters().shared_noise.is_some(),
             ..config
         };
         Ok(GpQ {
@@ -228,13 +296,14 @@ impl GpQ {
             forgetting: forgetting_of(&config),
             forgotten: 0,
             trend: trend_of(&config),
-            config,
             mode: FitMode::Deterministic,
             returns: 0,
             pending: None,
             fits: Vec::new(),
             insert_failures: 0,
             baseline_per_m: discount_sum(learn),
+            return_clock: ReturnClock::new(learn, after_step),
+            config,
         })
     }
 
@@ -525,7 +594,13 @@ impl QFunction for GpQ {
             _ => ret.value - self.baseline(d) - trend::value_of(self.trend.as_ref(), x),
         };
         self.forget_superseded(x, ret.t_s);
-        match self.gp.insert(x, target) {
+        let step = self.return_clock.step_at(ret.t_s);
+        let time = if self.gp.hyperparameters().shared_noise.is_some() {
+            step
+        } else {
+            -1
+        };
+        match self.gp.insert_at(x, target, time) {
             Ok(insertion) => {
                 self.returns += 1;
                 let index = match insertion {
