@@ -1,6 +1,7 @@
 //! The samples a GP stores: inputs, targets and the bookkeeping the online
-//! edits need (merge counts, stable ids, last-update stamps), one entry per
-//! sample in every column, so that no edit can leave them out of step.
+//! edits need (merge counts, stable ids, last-update stamps, steps for the
+//! shared noise), one entry per sample in every column, so that no edit can
+//! leave them out of step.
 
 /// The stored samples, column by column.
 #[derive(Debug, Clone, Default, PartialEq)]

@@ -130,7 +130,10 @@ impl ReturnClock {
         let follows = self
             .last_t_s
             .is_some_and(|last| (t_s - last - self.period_s).abs() < 0.5 * self.period_s);
-        self.step += if follows { 1 } else { self.window + 1 };
+        // Saturating: a model file may hold any step.
+        self.step = self
+            .step
+            .saturating_add(if follows { 1 } else { self.window + 1 });
         self.last_t_s = Some(t_s);
         self.step
     }
@@ -680,5 +683,27 @@ impl QFunction for GpQ {
             ("sn2", h.noise_variance),
         ]);
         numbers
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_return_clock_counts_periods_and_jumps_past_the_window_between_flights() {
+        let learn = crate::LearnConfig::default();
+        let window = i64::from(return_window(&learn));
+        let mut clock = ReturnClock::new(&learn, 0);
+        let steps: Vec<i64> = [0.0, 1.0, 2.0, 2.98, 40.0, 41.0]
+            .into_iter()
+            .map(|t_s| clock.step_at(t_s))
+            .collect();
+        let w = window + 1;
+        assert_eq!(steps, vec![w, w + 1, w + 2, w + 3, 2 * w + 3, 2 * w + 4]);
+        // A model file may hold any step: counting on from the largest saturates.
+        let mut late = ReturnClock::new(&learn, i64::MAX - 1);
+        assert_eq!(late.step_at(0.0), i64::MAX);
+        assert_eq!(late.step_at(1.0), i64::MAX);
     }
 }
