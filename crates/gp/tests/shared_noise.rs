@@ -95,19 +95,17 @@ fn explicit_lml(h: &Hyperparameters<Se>, x: &[f64], y: &[f64], t: &[i64]) -> f64
         - 0.5 * n as f64 * (2.0 * std::f64::consts::PI).ln()
 }
 
+/// A model of the samples at their steps, nothing fitted.
+fn fixed_model(h: &Hyperparameters<Se>, x: &[f64], y: &[f64], t: &[i64]) -> Gp<Se> {
+    Gp::with_timed_samples(h.clone(), Tuning::all_fixed(&h.kernel), no_merge(), x, y, t)
+        .expect("factorises")
+}
+
 #[test]
 fn the_likelihood_is_that_of_the_covariance_written_out() {
     let (x, y, t) = walk(60, 1);
     let h = hyper(Some(shared()));
-    let gp = Gp::with_timed_samples(
-        h.clone(),
-        Tuning::all_fixed(&h.kernel),
-        no_merge(),
-        &x,
-        &y,
-        &t,
-    )
-    .expect("factorises");
+    let gp = fixed_model(&h, &x, &y, &t);
     let expected = explicit_lml(&h, &x, &y, &t);
     assert!(
         (gp.log_marginal_likelihood() - expected).abs() < 1e-9 * expected.abs(),
@@ -173,15 +171,7 @@ fn timed_samples_added_one_by_one_equal_a_full_factorisation() {
 fn a_saved_model_keeps_its_steps_and_an_old_file_has_none() {
     let (x, y, t) = walk(30, 3);
     let h = hyper(Some(shared()));
-    let gp = Gp::with_timed_samples(
-        h.clone(),
-        Tuning::all_fixed(&h.kernel),
-        no_merge(),
-        &x,
-        &y,
-        &t,
-    )
-    .expect("factorises");
+    let gp = fixed_model(&h, &x, &y, &t);
     let json = serde_json::to_string(&gp.state()).expect("serialises");
     let back: GpState<Se> = serde_json::from_str(&json).expect("parses");
     assert_eq!(back.times, t);

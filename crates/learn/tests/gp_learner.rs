@@ -40,6 +40,18 @@ fn uniform_stream(seed: u64) -> impl FnMut() -> f64 {
 /// states within `d_half_m` of the target and `v_half_mps` of rest, and
 /// every action.
 fn feed(q: &mut GpQ, seed: u64, returns: usize, d_half_m: f64, v_half_mps: f64) {
+    feed_at(q, seed, returns, d_half_m, v_half_mps, |i| i as f64);
+}
+
+/// [`feed`] with the `i`-th return's state visited at `t_s(i)`.
+fn feed_at(
+    q: &mut GpQ,
+    seed: u64,
+    returns: usize,
+    d_half_m: f64,
+    v_half_mps: f64,
+    t_s: impl Fn(usize) -> f64,
+) {
     let mut uniform = uniform_stream(seed);
     for i in 0..returns {
         let (d, v, a) = (
@@ -52,7 +64,7 @@ fn feed(q: &mut GpQ, seed: u64, returns: usize, d_half_m: f64, v_half_mps: f64) 
             action: a,
             previous_action: 0.0,
             value: synthetic_return(d, v, a),
-            t_s: i as f64,
+            t_s: t_s(i),
             bootstrap: None,
         });
     }
@@ -135,24 +147,14 @@ fn shared_return_noise_numbers_returns_by_step_and_survives_a_reload() {
     };
     let learn = LearnConfig::default();
     let mut q = GpQ::new(config, FitMode::Deterministic, &learn).expect("valid");
-    let mut uniform = uniform_stream(5);
     // Two flights: 120 returns one period apart, then 80 more after a pause.
-    for i in 0..200 {
-        let t_s = if i < 120 { i as f64 } else { 500.0 + i as f64 };
-        let (d, v, a) = (
-            2.0 * uniform() - 1.0,
-            0.4 * uniform() - 0.2,
-            1.6 * uniform() - 0.8,
-        );
-        q.update(&Return {
-            state: [d, v],
-            action: a,
-            previous_action: 0.0,
-            value: synthetic_return(d, v, a),
-            t_s,
-            bootstrap: None,
-        });
-    }
+    feed_at(&mut q, 5, 200, 1.0, 0.2, |i| {
+        if i < 120 {
+            i as f64
+        } else {
+            500.0 + i as f64
+        }
+    });
     q.finish_fits();
     let state = q.gp().state();
     let shared = state
@@ -175,9 +177,14 @@ fn shared_return_noise_numbers_returns_by_step_and_survives_a_reload() {
     ModelFile::of(&q, &learn).save(&path).expect("saves");
     let (_, loaded) = ModelFile::load(&path).expect("loads");
     assert_eq!(loaded.gp().state().times, steps);
-    assert_eq!(
+    // Rebuilt by one factorisation, grown row by row before: equal to rounding.
+    let (reloaded, live) = (
         loaded.gp().log_marginal_likelihood(),
-        q.gp().log_marginal_likelihood()
+        q.gp().log_marginal_likelihood(),
+    );
+    assert!(
+        (reloaded - live).abs() < 1e-9 * live.abs(),
+        "{reloaded} vs {live}"
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
