@@ -24,9 +24,11 @@ pub struct GpQConfig {
     /// the action range; chosen on development seeds (BENCHMARKS.md, "How
     /// the learner's defaults were chosen").
     pub min_length_scales: [f64; 3],
-    /// Largest length-scales a fit may choose. For `a` at most the width of
-    /// the action interval (1.6): a longer one makes Q linear in `a`, so every
-    /// greedy action sits at an end of the interval.
+    /// Largest length-scales a fit may choose. For `a`, the width of the
+    /// action interval (1.6), where every fit looked at ends; with the
+    /// trend's `a^2` term Q stays curved in `a` beyond it, and a bound of 8
+    /// measured better tails on development seeds (BENCHMARKS.md, "Levers
+    /// tried for PD^2-T_2 parity"), not yet made the default.
     pub max_length_scales: [f64; 3],
     /// Noise floor for fitting, squared return units: 0.03, a standard
     /// deviation of 0.17 against returns spanning ~20 (see
