@@ -24,11 +24,11 @@ pub struct GpQConfig {
     /// the action range; chosen on development seeds (BENCHMARKS.md, "How
     /// the learner's defaults were chosen").
     pub min_length_scales: [f64; 3],
-    /// Largest length-scales a fit may choose. For `a`, the width of the
-    /// action interval (1.6), where every fit looked at ends; with the
-    /// trend's `a^2` term Q stays curved in `a` beyond it, and a bound of 8
-    /// measured better tails on development seeds (BENCHMARKS.md, "Levers
-    /// tried for PD^2-T_2 parity"), not yet made the default.
+    /// Largest length-scales a fit may choose. For `a`, 8: five times the
+    /// action interval's width. At the width (1.6, the default before) every
+    /// fit looked at ended on the bound; with the trend's `a^2` term Q stays
+    /// curved in `a` beyond it, and 8 gave better tails on three development
+    /// sets (BENCHMARKS.md, "Levers tried for PD^2-T_2 parity").
     pub max_length_scales: [f64; 3],
     /// Noise floor for fitting, squared return units: 0.03, a standard
     /// deviation of 0.17 against returns spanning ~20 (see
@@ -245,7 +245,7 @@ impl Default for GpQConfig {
             length_scales: [0.5, 0.2, 0.4],
             noise_variance: 0.5,
             min_length_scales: [0.2, 0.05, 0.2],
-            max_length_scales: [20.0, 10.0, 1.6],
+            max_length_scales: [20.0, 10.0, 8.0],
             noise_floor: 0.03,
             budget: 2000,
             evict_among_oldest: 32,
