@@ -27,8 +27,10 @@ pub struct GpQConfig {
     /// Largest length-scales a fit may choose. For `a`, 8: five times the
     /// action interval's width. At the width (1.6, the default before) every
     /// fit looked at ended on the bound; with the trend's `a^2` term Q stays
-    /// curved in `a` beyond it, and 8 gave better tails on three development
-    /// sets (BENCHMARKS.md, "Levers tried for PD^2-T_2 parity").
+    /// curved in `a` beyond it, and 8 gave better tails on the development
+    /// seeds of the default hull and of the three variant blimps (2.5 and 4
+    /// give a better median on large-heavy, but a seed over 3x on another
+    /// hull; BENCHMARKS.md, "Levers tried for PD^2-T_2 parity").
     pub max_length_scales: [f64; 3],
     /// Noise floor for fitting, squared return units: 0.03, a standard
     /// deviation of 0.17 against returns spanning ~20 (see
