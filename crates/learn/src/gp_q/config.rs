@@ -93,13 +93,14 @@ pub struct GpQConfig {
     pub trend: bool,
     /// Ridge of the trend's least squares, in squared feature units (a
     /// feature is of order 1 over the hall): 100. It shrinks the trend's
-    /// action weights to about half or less (their features' sums of
-    /// squares over a few hundred samples are 30-60), so that near the
-    /// target the GP decides instead of the trend's quadratic in `a`, whose
-    /// argmax is a proportional rule with an offset on a hull that needs a
-    /// large bias command. Chosen on development seeds of the default hull
-    /// and of the three variant blimps, against 10 (the default before) and
-    /// 1, 3 and 30 (BENCHMARKS.md, "Levers tried for PD^2-T_2 parity").
+    /// action weights to about half or less (the sums of squares of `a`,
+    /// `a d` and `a^2` over the ~290 samples after 300 s are 25-130), so that
+    /// near the target the GP decides instead of the trend's quadratic in
+    /// `a`, whose argmax is a proportional rule, with an offset on a hull
+    /// that needs a large bias command. Chosen on development seeds of the
+    /// default hull and of the three variant blimps against 10 (the default
+    /// before), and on large-heavy's against 1, 3 and 30 (BENCHMARKS.md,
+    /// "Levers tried for PD^2-T_2 parity").
     pub trend_ridge: f64,
     /// The trend is first fitted at the first refit after at least this
     /// many returns (until then it is zero). Fitted on the first minute's
