@@ -281,3 +281,89 @@ fn progress_into_a_log_is_lines_with_runs_done_and_time_left() {
     assert!(!log.contains('\u{1b}'), "{log}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The fault campaign keeps the configuration of its worst holds, and
+/// `blimp learn` with one of them flies that very run again: the same hold
+/// ratio as the campaign's row.
+#[test]
+fn a_fault_campaign_replay_flies_its_worst_run_again() {
+    let dir = fresh_dir("faults-replay");
+    write_quick_config(&dir);
+    let cache = dir.join("cache");
+    let out = dir.join("campaign");
+    let o = blimp(&[
+        "experiment",
+        "faults",
+        "--runs",
+        "4",
+        "--seed",
+        "20",
+        "--seconds",
+        "60",
+        "--quiet",
+        "--out",
+        out.to_str().expect("utf-8"),
+        "--cache",
+        cache.to_str().expect("utf-8"),
+        "--config",
+        dir.join("quick.toml").to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let faults = json(&out.join("faults.json"));
+    let columns: Vec<&str> = faults["columns"]
+        .as_array()
+        .expect("columns")
+        .iter()
+        .map(|c| c.as_str().expect("a name"))
+        .collect();
+    let at = |name: &str| columns.iter().position(|c| *c == name).expect(name);
+    let (seed_at, ratio_at) = (at("seed"), at("ratio_to_pd2t2"));
+    let mut runs: Vec<(u64, f64)> = faults["rows"]
+        .as_array()
+        .expect("rows")
+        .iter()
+        .map(|r| {
+            (
+                r[seed_at].as_f64().expect("a seed") as u64,
+                r[ratio_at].as_f64().expect("a ratio"),
+            )
+        })
+        .collect();
+    runs.sort_by(|a, b| b.1.total_cmp(&a.1));
+    // The three worst are kept, the best is not.
+    for (seed, _) in &runs[..3] {
+        assert!(
+            out.join(format!("faults-seed-{seed}.toml")).exists(),
+            "{seed}"
+        );
+    }
+    let (best, _) = runs[3];
+    assert!(!out.join(format!("faults-seed-{best}.toml")).exists());
+    let (worst, ratio) = runs[0];
+    let seed = worst.to_string();
+    let replay = dir.join("replay");
+    let o = blimp(&[
+        "learn",
+        "--config",
+        out.join(format!("faults-seed-{worst}.toml"))
+            .to_str()
+            .expect("utf-8"),
+        "--seed",
+        &seed,
+        "--seconds",
+        "60",
+        "--quiet",
+        "--out",
+        replay.to_str().expect("utf-8"),
+        "--cache",
+        cache.to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary = json(&replay.join("summary.json"));
+    let replayed = summary["hold_ratio_to_pd2t2"].as_f64().expect("a ratio");
+    assert!(
+        (replayed - ratio).abs() <= 1e-9 * ratio,
+        "the campaign's run {worst} held {ratio}, its replay {replayed}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

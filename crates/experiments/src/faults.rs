@@ -43,6 +43,10 @@ const STUCK_S: f64 = 2.0;
 /// The usual hold bounds: within 1.2x of PD^2-T_2 (the paper's "as
 /// efficient"), and the learner issue's worst case, 1.5x.
 const WITHIN: [f64; 2] = [1.2, 1.5];
+/// The worst holds whose configurations the campaign keeps beside those of
+/// the runs that touched: enough to look into a campaign's tail (one run in
+/// a thousand at 2-5x) without writing a file per run.
+const WORST_REPLAYS: usize = 3;
 
 /// The stream of fault draws, apart from the simulator's and the learner's.
 const FAULT_PLAN_STREAM: u128 = 0xfa17;
@@ -193,7 +197,7 @@ pub fn faults(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
         finding
     } else {
         format!(
-            "{finding}; to replay a run that touched, `blimp learn --config FILE --seed S --seconds {seconds}` with {}",
+            "{finding}; to replay a run that touched or one of the {WORST_REPLAYS} worst holds, `blimp learn --config FILE --seed S --seconds {seconds}` with {}",
             replays.join(", ")
         )
     };
@@ -206,19 +210,29 @@ pub fn faults(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
 }
 
 /// For every run that touched the hall or produced a value that is not a
-/// number, its whole configuration (faults included) as
-/// `faults-seed-S.toml` in the output folder, so that `blimp learn --config
-/// FILE --seed S` flies the same run again with every trace and figure.
-/// Returns the files written.
+/// number, and for the [`WORST_REPLAYS`] runs with the worst holds, its
+/// whole configuration (faults included) as `faults-seed-S.toml` in the
+/// output folder, so that `blimp learn --config FILE --seed S` flies the
+/// same run again with every trace and figure. Returns the files written,
+/// the touched runs' first.
 fn write_replays(ctx: &Context, rows: &[FaultRow], seconds: f64) -> anyhow::Result<Vec<String>> {
-    let mut written = Vec::new();
-    for row in rows
+    let touched = rows
         .iter()
-        .filter(|r| r.collisions_learning > 0 || r.collisions_hold > 0 || r.nan_found)
-    {
-        let name = format!("faults-seed-{}.toml", row.seed);
+        .filter(|r| r.collisions_learning > 0 || r.collisions_hold > 0 || r.nan_found);
+    let mut by_ratio: Vec<&FaultRow> = rows.iter().collect();
+    // Worst first; a NaN ratio (an unscored hold) sorts as the worst.
+    by_ratio.sort_by(|a, b| b.ratio_to_pd2t2.total_cmp(&a.ratio_to_pd2t2));
+    let mut seeds: Vec<u64> = Vec::new();
+    for row in touched.chain(by_ratio.into_iter().take(WORST_REPLAYS)) {
+        if !seeds.contains(&row.seed) {
+            seeds.push(row.seed);
+        }
+    }
+    let mut written = Vec::new();
+    for seed in seeds {
+        let name = format!("faults-seed-{seed}.toml");
         let path = ctx.out.join(&name);
-        let text = faulted(ctx, row.seed, seconds).documented_toml()?;
+        let text = faulted(ctx, seed, seconds).documented_toml()?;
         std::fs::write(&path, text)
             .with_context(|| format!("writing the replay configuration {}", path.display()))?;
         written.push(name);
