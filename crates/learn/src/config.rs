@@ -53,6 +53,15 @@ pub struct LearnConfig {
     /// 0 = the paper's Monte Carlo returns. The GP learner uses it; tabular
     /// Monte Carlo keeps the paper's returns.
     pub bootstrap_s: f64,
+    /// Cut each return at the first random action after its own (Watkins's
+    /// Q(lambda), Sutton and Barto, "Reinforcement Learning", 2nd ed.,
+    /// Sec. 12.10): the rewards up to that step are observed and the rest is
+    /// estimated as `max_a Q` there, re-estimated at every refit. A Monte
+    /// Carlo return values an action by the random actions that happened to
+    /// follow it, so early in learning (epsilon near 1) it estimates the
+    /// exploring policy's value instead of the greedy one's. Off: the
+    /// paper's returns (BENCHMARKS.md, "Levers tried for PD^2-T_2 parity").
+    pub cut_returns_at_exploration: bool,
 }
 
 impl Default for LearnConfig {
@@ -66,6 +75,7 @@ impl Default for LearnConfig {
             safety_blind_accel_mps2: 0.2,
             control_period_s: 1.0,
             bootstrap_s: 0.0,
+            cut_returns_at_exploration: false,
         }
     }
 }
@@ -99,6 +109,13 @@ impl LearnConfig {
             let p = crate::returns::horizon(self.gamma, self.theta);
             ((self.bootstrap_s / self.control_period_s).round() as usize).clamp(1, p.max(1))
         })
+    }
+
+    /// Whether any return is completed from the Q-function (a fixed
+    /// bootstrap, or the cut at exploration), so its target is re-estimated
+    /// at every refit.
+    pub fn bootstraps(&self) -> bool {
+        self.bootstrap_steps().is_some() || self.cut_returns_at_exploration
     }
 
     /// Check every field.

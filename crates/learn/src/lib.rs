@@ -23,7 +23,7 @@
 //! assert_eq!(window.horizon(), 2);
 //! let mut done = vec![];
 //! for (t, d) in [1.0, 0.5, 0.25, 0.0].into_iter().enumerate() {
-//!     done.extend(window.push(Transition { state: [d, 0.0], action: 0.1, previous_action: 0.1, offset_m: d, t_s: t as f64 }));
+//!     done.extend(window.push(Transition { state: [d, 0.0], action: 0.1, previous_action: 0.1, offset_m: d, t_s: t as f64, random: false }));
 //! }
 //! // The first return: -(1.0 + 0.5 * 0.5 + 0.25 * 0.25).
 //! assert_eq!(done[0].value, -1.3125);

@@ -179,10 +179,15 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
         config.validate()?;
         schedule.validate()?;
         let window = ReturnWindow::new(config.gamma, config.theta)?;
+        let window = match config.bootstrap_steps() {
+            Some(steps) => window.with_bootstrap(steps),
+            None => window,
+        };
         Ok(MonteCarloLearner {
-            window: match config.bootstrap_steps() {
-                Some(steps) => window.with_bootstrap(steps),
-                None => window,
+            window: if config.cut_returns_at_exploration {
+                window.cut_at_exploration()
+            } else {
+                window
             },
             q,
             config,
@@ -339,6 +344,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
                 previous_action: self.previous_action,
                 offset_m: d,
                 t_s,
+                random,
             }) {
                 self.q.update(&ret);
                 self.returns += 1;

@@ -33,6 +33,10 @@ pub struct Transition {
     pub offset_m: f64,
     /// When, seconds.
     pub t_s: f64,
+    /// Whether the action was a random one (exploring), not the greedy
+    /// choice (false in checkpoints written before it was recorded).
+    #[serde(default)]
+    pub random: bool,
 }
 
 /// The first rewards of a return and where they led: the return with its
@@ -93,6 +97,10 @@ pub struct ReturnWindow {
     p: usize,
     /// Rewards before the bootstrap state, `1..=p`, if returns carry one.
     bootstrap_steps: Option<usize>,
+    /// Whether a return is also cut at the first random action after its
+    /// own (see [`ReturnWindow::cut_at_exploration`]).
+    #[serde(default)]
+    cut_at_exploration: bool,
     window: VecDeque<Transition>,
 }
 
@@ -115,6 +123,7 @@ impl ReturnWindow {
             gamma,
             p,
             bootstrap_steps: None,
+            cut_at_exploration: false,
             window: VecDeque::with_capacity(p + 1),
         })
     }
@@ -123,6 +132,16 @@ impl ReturnWindow {
     /// them (clamped to `1..=p`).
     pub fn with_bootstrap(mut self, steps: usize) -> ReturnWindow {
         self.bootstrap_steps = Some(steps.clamp(1, self.p.max(1)));
+        self
+    }
+
+    /// Returns whose successors include a random action carry their rewards
+    /// up to the first such step and the state there (earlier than the
+    /// fixed bootstrap, if any); the others are complete Monte Carlo
+    /// returns. From the state where an exploring action was taken on, the
+    /// observed rewards are the exploring policy's, not the greedy one's.
+    pub fn cut_at_exploration(mut self) -> ReturnWindow {
+        self.cut_at_exploration = true;
         self
     }
 
@@ -146,8 +165,19 @@ impl ReturnWindow {
         let mut value = 0.0;
         let mut discount = 1.0;
         let mut bootstrap = None;
+        // The first successor chosen at random, if returns are cut there.
+        let cut = self
+            .window
+            .iter()
+            .skip(1)
+            .position(|t| self.cut_at_exploration && t.random)
+            .map(|i| i + 1);
+        let tail_at = match (cut, self.bootstrap_steps) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        };
         for (i, t) in self.window.iter().enumerate() {
-            if Some(i) == self.bootstrap_steps {
+            if Some(i) == tail_at {
                 bootstrap = Some(Bootstrap {
                     partial: value,
                     discount,
@@ -193,6 +223,7 @@ mod tests {
                 previous_action: 0.0,
                 offset_m: *d,
                 t_s: t as f64,
+                random: false,
             }));
         }
         assert_eq!(out.len(), 20 - 11);
@@ -224,6 +255,7 @@ mod tests {
                 previous_action: 0.1 * t.saturating_sub(1) as f64,
                 offset_m: *d,
                 t_s: t as f64,
+                random: false,
             }));
         }
         for (k, r) in out.iter().enumerate() {
@@ -246,5 +278,70 @@ mod tests {
             .expect("valid")
             .with_bootstrap(50);
         assert_eq!(w.bootstrap_steps, Some(11));
+    }
+
+    #[test]
+    fn a_return_is_cut_at_the_first_random_action_after_its_own() {
+        // gamma 0.5, theta 0.1: p = 4 successors per return.
+        let mut w = ReturnWindow::new(0.5, 0.1)
+            .expect("valid")
+            .cut_at_exploration();
+        let random = [
+            true, false, false, true, false, false, false, false, false, false,
+        ];
+        let offsets: Vec<f64> = (0..random.len()).map(|i| 0.1 * i as f64 - 0.5).collect();
+        let mut out = vec![];
+        for (t, (d, r)) in offsets.iter().zip(random).enumerate() {
+            out.extend(w.push(Transition {
+                state: [*d, 0.01 * t as f64],
+                action: 0.0,
+                previous_action: 0.0,
+                offset_m: *d,
+                t_s: t as f64,
+                random: r,
+            }));
+        }
+        let reward = |i: usize| -offsets[i].abs();
+        // Return 0 starts with a random action (its own is the one valued) and
+        // is cut at step 3, the next random one.
+        let b = out[0].bootstrap.expect("cut at step 3");
+        let partial = reward(0) + 0.5 * reward(1) + 0.25 * reward(2);
+        assert!((b.partial - partial).abs() < 1e-12, "{b:?}");
+        assert!((b.discount - 0.125).abs() < 1e-12);
+        assert_eq!(b.successor, [offsets[3], 0.03]);
+        // Returns 1 and 2 are cut there too, at steps 2 and 1.
+        assert!((out[1].bootstrap.expect("cut").discount - 0.25).abs() < 1e-12);
+        assert!((out[2].bootstrap.expect("cut").discount - 0.5).abs() < 1e-12);
+        // Return 3's own action is the random one, and nothing random follows
+        // it: a whole Monte Carlo return, as are the later ones.
+        for r in &out[3..] {
+            assert_eq!(r.bootstrap, None, "{r:?}");
+        }
+        let whole: f64 = (0..=4)
+            .map(|i| 0.5f64.powi(i) * reward(3 + i as usize))
+            .sum();
+        assert!((out[3].value - whole).abs() < 1e-12);
+        // The value of a cut return is still its whole observed return.
+        let seen: f64 = (0..=4).map(|i| 0.5f64.powi(i) * reward(i as usize)).sum();
+        assert!((out[0].value - seen).abs() < 1e-12);
+
+        // With a fixed bootstrap too, the earlier of the two steps wins.
+        let mut w = ReturnWindow::new(0.5, 0.1)
+            .expect("valid")
+            .with_bootstrap(2)
+            .cut_at_exploration();
+        let mut out = vec![];
+        for t in 0..6 {
+            out.extend(w.push(Transition {
+                state: [0.0, 0.0],
+                action: 0.0,
+                previous_action: 0.0,
+                offset_m: 0.1,
+                t_s: t as f64,
+                random: t == 1,
+            }));
+        }
+        assert!((out[0].bootstrap.expect("cut").discount - 0.5).abs() < 1e-12);
+        assert!((out[1].bootstrap.expect("fixed").discount - 0.25).abs() < 1e-12);
     }
 }

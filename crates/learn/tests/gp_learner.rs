@@ -492,3 +492,43 @@ fn the_greedy_action_follows_the_previous_command_when_it_is_an_input() {
     assert!(!without.sees_previous_action());
     assert_eq!(after(&without, -0.6), after(&without, 0.6));
 }
+
+/// Cut at exploration: a learner that explores a tenth of the time completes the
+/// returns followed by a random action from its Q-function (re-estimated at
+/// every refit) and keeps the others as Monte Carlo returns; without the cut
+/// every return is a Monte Carlo one.
+#[test]
+fn returns_are_cut_at_exploration_only_when_asked_and_only_where_it_happened() {
+    let fly = |cut: bool| {
+        let learn = LearnConfig {
+            cut_returns_at_exploration: cut,
+            ..LearnConfig::default()
+        };
+        let q = GpQ::new(GpQConfig::default(), FitMode::Deterministic, &learn).expect("valid");
+        let schedule = EpsilonSchedule {
+            start: 0.1,
+            floor: 0.1,
+            persistence: 0.0,
+            ..EpsilonSchedule::default()
+        };
+        let mut learner = MonteCarloLearner::new(q, learn, schedule, 11).expect("valid");
+        // A blimp that closes a tenth of its offset per step and moves with
+        // the command: enough for returns, no simulator needed.
+        let (mut d, mut v) = (-1.0_f64, 0.0_f64);
+        for t in 0..200 {
+            let a = learner.step(t as f64, d, v).action;
+            v = 0.8 * v + 0.05 * a;
+            d = 0.9 * d + v;
+        }
+        let q = learner.q();
+        (q.bootstrapped_samples(), q.samples())
+    };
+    let (cut, samples) = fly(true);
+    // With epsilon 0.1 and 7 successors per return, about half the returns
+    // (1 - 0.9^7 = 0.52) have a random successor.
+    assert!(
+        cut > samples / 4 && cut < 3 * samples / 4,
+        "{cut} of {samples}"
+    );
+    assert_eq!(fly(false).0, 0);
+}

@@ -175,8 +175,8 @@ fn trend_of(config: &GpQConfig) -> Option<Trend> {
 
 fn bootstrap_targets(config: &GpQConfig, learn: &crate::LearnConfig) -> Option<bootstrap::Targets> {
     learn
-        .bootstrap_steps()
-        .map(|_| bootstrap::Targets::new(learn.safety(), config.candidates, discount_sum(learn)))
+        .bootstraps()
+        .then(|| bootstrap::Targets::new(learn.safety(), config.candidates, discount_sum(learn)))
 }
 
 fn record(at_returns: u64, report: &FitReport<SquaredExponentialArd>) -> FitRecord {
