@@ -79,6 +79,10 @@ mod tests {
             (1.5, 0.0, 0.0)
         );
         assert_eq!(paper.epsilon.persistence, 0.0, "plain epsilon-greedy");
+        assert_eq!(
+            paper.epsilon.decay_s, 100.0,
+            "Fig. 4: epsilon falls over the 300 s"
+        );
         assert_eq!(paper.gp.merge_distance, 0.01, "Sec. VI-A");
         assert!(
             !paper.gp.trend,
