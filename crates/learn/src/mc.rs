@@ -178,17 +178,15 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
     ) -> Result<Self, LearnConfigError> {
         config.validate()?;
         schedule.validate()?;
-        let window = ReturnWindow::new(config.gamma, config.theta)?;
-        let window = match config.bootstrap_steps() {
-            Some(steps) => window.with_bootstrap(steps),
-            None => window,
-        };
+        let mut window = ReturnWindow::new(config.gamma, config.theta)?;
+        if let Some(steps) = config.bootstrap_steps() {
+            window = window.with_bootstrap(steps);
+        }
+        if config.cut_returns_at_exploration {
+            window = window.cut_at_exploration();
+        }
         Ok(MonteCarloLearner {
-            window: if config.cut_returns_at_exploration {
-                window.cut_at_exploration()
-            } else {
-                window
-            },
+            window,
             q,
             config,
             schedule,

@@ -165,17 +165,18 @@ impl ReturnWindow {
         let mut value = 0.0;
         let mut discount = 1.0;
         let mut bootstrap = None;
-        // The first successor chosen at random, if returns are cut there.
-        let cut = self
-            .window
-            .iter()
-            .skip(1)
-            .position(|t| self.cut_at_exploration && t.random)
-            .map(|i| i + 1);
-        let tail_at = match (cut, self.bootstrap_steps) {
-            (Some(a), Some(b)) => Some(a.min(b)),
-            (a, b) => a.or(b),
+        // The first successor chosen at random, if returns are cut there
+        // (the window is scanned only then: this runs at every decision).
+        let cut = if self.cut_at_exploration {
+            self.window
+                .iter()
+                .skip(1)
+                .position(|t| t.random)
+                .map(|i| i + 1)
+        } else {
+            None
         };
+        let tail_at = cut.into_iter().chain(self.bootstrap_steps).min();
         for (i, t) in self.window.iter().enumerate() {
             if Some(i) == tail_at {
                 bootstrap = Some(Bootstrap {
