@@ -42,7 +42,11 @@ pub struct FilterConfig {
     /// stuck sensor's (rejected, not fused) once the estimated velocity
     /// would have moved the blimp this far over the run, metres; 0 = never.
     /// A hung board repeats its last range, and fusing the repeats tells the
-    /// filter the blimp stopped while it falls. 0.04 m, four 1 cm steps: a
+    /// filter the blimp stopped while it falls. The velocity is the larger of
+    /// the current one and the one when the run began: the repeats fused
+    /// before the test trips pull the current one towards 0, and at 0.09 m/s
+    /// it never tripped (fault campaign run 70386 climbed blind into the
+    /// ceiling while the filter said it had stopped). 0.04 m, four 1 cm steps: a
     /// blimp that moved that far reads the same range twice under 1 cm noise
     /// about 3% of the time, and a reading rejected so costs little; one at
     /// rest never trips it.
@@ -247,6 +251,9 @@ pub struct KalmanFilter {
     /// (however each reading of it was judged).
     #[serde(default)]
     repeat_run: Option<(f64, f64)>,
+    /// The velocity estimate when that run began, m/s.
+    #[serde(default)]
+    repeat_run_velocity_mps: f64,
     /// Time of the last reading fused (or initialised at), seconds.
     #[serde(default)]
     last_fused_t_s: Option<f64>,
@@ -270,6 +277,7 @@ impl KalmanFilter {
             last_rejected: None,
             run_has_distinct: false,
             repeat_run: None,
+            repeat_run_velocity_mps: 0.0,
             last_fused_t_s: None,
             stats: FilterStats::default(),
             plausible_m: None,
@@ -297,6 +305,7 @@ impl KalmanFilter {
         self.last_rejected = None;
         self.run_has_distinct = false;
         self.repeat_run = None;
+        self.repeat_run_velocity_mps = 0.0;
         self.last_fused_t_s = None;
         self.stats = FilterStats::default();
     }
@@ -370,14 +379,20 @@ impl KalmanFilter {
     fn is_stuck_repeat(&mut self, t_s: f64, z: f64) -> bool {
         match self.repeat_run {
             Some((since_s, value)) if value == z => {
-                let moved_m = self.x[1].abs() * (t_s - since_s);
+                let speed_mps = self.x[1].abs().max(self.repeat_run_velocity_mps.abs());
+                let moved_m = speed_mps * (t_s - since_s);
                 self.config.repeat_motion_m > 0.0 && moved_m >= self.config.repeat_motion_m
             }
             _ => {
-                self.repeat_run = Some((t_s, z));
+                self.start_repeat_run(t_s, z);
                 false
             }
         }
+    }
+
+    fn start_repeat_run(&mut self, t_s: f64, z: f64) {
+        self.repeat_run = Some((t_s, z));
+        self.repeat_run_velocity_mps = self.x[1];
     }
 
     /// Predict to the reading's time and fuse it.
@@ -398,8 +413,8 @@ impl KalmanFilter {
             }
         }
         if !self.initialised {
-            self.repeat_run = Some((reading.t_s, z));
             self.initialise(z);
+            self.start_repeat_run(reading.t_s, z);
             return ReadingOutcome::Initialised;
         }
         if self.is_stuck_repeat(reading.t_s, z) {

@@ -140,6 +140,36 @@ fn a_stuck_reading_never_restarts_the_filter_and_the_estimate_ages() {
     assert!(filter.estimate().reading_age_s.abs() < 1e-12);
 }
 
+/// A slow climb hides a stuck sensor from a test on the current velocity:
+/// the first repeats are fused (the blimp has not yet moved 4 cm) and pull
+/// the estimate to rest, so the test never trips and the filter reports the
+/// blimp stopped while it climbs (fault campaign run 70386 reached the
+/// ceiling so at 0.09 m/s). Judged by the velocity when the run began, the
+/// repeats are rejected after 0.4 s and the estimate climbs on, and ages.
+#[test]
+fn a_stuck_reading_during_a_slow_climb_is_rejected() {
+    let mut filter = KalmanFilter::new(FilterConfig::default()).expect("valid");
+    let speed_mps = 0.1;
+    let height = |t: f64| ((2.0 + speed_mps * t) * 100.0).round() / 100.0;
+    for k in 0..=100 {
+        filter.process(&reading(0.1 * f64::from(k), height(0.1 * f64::from(k))));
+    }
+    let before = filter.estimate();
+    assert!((before.velocity_mps - speed_mps).abs() < 0.02, "{before:?}");
+    // The sensor repeats the reading at 10 s (3 m) for 2 s.
+    for k in 1..=20 {
+        filter.process(&reading(10.0 + 0.1 * f64::from(k), height(10.0)));
+    }
+    let e = filter.estimate();
+    assert!(e.velocity_mps > 0.05, "still climbing: {e:?}");
+    assert!((e.height_m - (2.0 + speed_mps * 12.0)).abs() < 0.1, "{e:?}");
+    // Fused while the estimate has moved less than 4 cm since 10 s (the
+    // first four repeats), rejected after; before, none was rejected, and the
+    // estimate stopped at 3.0 m with the velocity at 0 and the age at 0.
+    assert_eq!(filter.stats().repeated, 16);
+    assert!(e.reading_age_s > 1.5, "{e:?}");
+}
+
 /// A blimp at rest reads the same range again and again: every reading is fused.
 #[test]
 fn repeated_readings_at_rest_are_fused() {
