@@ -367,3 +367,68 @@ fn a_fault_campaign_replay_flies_its_worst_run_again() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The experiments beyond the paper fly `--learner`'s learner on
+/// `--config`'s blimp: a lever passed through `--config` is dropped, and
+/// the command says so (a fault campaign once came back as the default's,
+/// run for run, without a word).
+#[test]
+fn a_learner_passed_to_a_campaign_through_config_is_named_as_unread() {
+    let dir = fresh_dir("faults-unread-learner");
+    write_quick_config(&dir);
+    let quick = dir.join("quick.toml");
+    let lever = dir.join("lever.toml");
+    let mut text = std::fs::read_to_string(&quick).expect("read quick.toml");
+    text.push_str("[epsilon]\ndecay_s = 50.0\n");
+    std::fs::write(&lever, text).expect("write lever.toml");
+    let cache = dir.join("cache");
+    let campaign = |name: &str, extra: &[&str]| {
+        let out = dir.join(name);
+        let mut args = vec![
+            "experiment",
+            "faults",
+            "--runs",
+            "1",
+            "--seed",
+            "20",
+            "--seconds",
+            "30",
+            "--quiet",
+            "--out",
+            out.to_str().expect("utf-8"),
+            "--cache",
+            cache.to_str().expect("utf-8"),
+        ];
+        args.extend_from_slice(extra);
+        let o = blimp(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let faults = json(&out.join("faults.json"));
+        (
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+            faults["rows"].clone(),
+        )
+    };
+    let (warned, dropped) = campaign(
+        "through-config",
+        &["--config", lever.to_str().expect("utf-8")],
+    );
+    assert!(
+        warned.contains("warning: [epsilon] of") && warned.contains("--learner"),
+        "{warned}"
+    );
+    let (quiet, default) = campaign("default", &["--config", quick.to_str().expect("utf-8")]);
+    assert!(!quiet.contains("warning"), "{quiet}");
+    assert_eq!(dropped, default, "the lever was not flown");
+    let (quiet, flown) = campaign(
+        "through-learner",
+        &[
+            "--config",
+            quick.to_str().expect("utf-8"),
+            "--learner",
+            lever.to_str().expect("utf-8"),
+        ],
+    );
+    assert!(!quiet.contains("warning"), "{quiet}");
+    assert_ne!(flown, default, "the lever was flown");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -65,6 +65,16 @@ impl Figure {
         }
     }
 
+    /// Whether its learner is the configuration's own (`--config`'s
+    /// `[learn]`, `[gp]` and `[epsilon]`): the paper's figures. The others
+    /// fly the learner beyond the paper (`--learner`) on the configured blimp.
+    pub fn flies_the_configured_learner(self) -> bool {
+        matches!(
+            self,
+            Figure::Fig2 | Figure::Fig3 | Figure::Fig4 | Figure::Fig5 | Figure::Fig6
+        )
+    }
+
     /// The name of its runs in a shard: figures 4 and 5 share one run.
     pub fn shard_name(self) -> &'static str {
         match self {

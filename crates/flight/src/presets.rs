@@ -55,6 +55,28 @@ pub fn with_learner_of(config: &Config, learner: &Config) -> Config {
     }
 }
 
+/// The learner's sections (`"learn"`, `"gp"`, `"epsilon"`) that the
+/// configuration file `config_toml` sets and in which its `config` differs
+/// from `learner`: what [`with_learner_of`] drops of what the file asked for.
+/// A file that does not parse sets nothing.
+pub fn learner_sections_dropped(
+    config_toml: &str,
+    config: &Config,
+    learner: &Config,
+) -> Vec<&'static str> {
+    let Ok(table) = config_toml.parse::<toml::Table>() else {
+        return Vec::new();
+    };
+    [
+        ("learn", config.learn != learner.learn),
+        ("gp", config.gp != learner.gp),
+        ("epsilon", config.epsilon != learner.epsilon),
+    ]
+    .into_iter()
+    .filter_map(|(name, differs)| (differs && table.contains_key(name)).then_some(name))
+    .collect()
+}
+
 /// `config` with the learner's sections at their defaults: the default
 /// learner on the same blimp and task.
 pub fn with_default_learner(config: &Config) -> Config {
@@ -123,5 +145,30 @@ mod tests {
             assert_eq!(c.pd2t2, defaults.pd2t2, "{}", preset.name);
             assert_eq!(c.flight, defaults.flight, "{}", preset.name);
         }
+    }
+
+    #[test]
+    fn the_dropped_learner_sections_are_the_ones_the_file_sets_differently() {
+        let defaults = Config::default();
+        let file = "[dp]\nd_step_m = 0.2\n[epsilon]\ndecay_s = 77.0\n";
+        let config = Config::from_toml_str(file, "test").expect("valid");
+        assert_eq!(
+            learner_sections_dropped(file, &config, &defaults),
+            ["epsilon"]
+        );
+        // Flown with its own learner, nothing is dropped.
+        assert!(learner_sections_dropped(file, &config, &config).is_empty());
+        // Sections the file does not set are not its to lose.
+        let mut other = defaults.clone();
+        other.gp.trend_ridge *= 2.0;
+        assert_eq!(learner_sections_dropped(file, &config, &other), ["epsilon"]);
+        // The paper preset sets all three, each unlike the default learner's.
+        let paper = PAPER.config().expect("the preset is valid");
+        assert_eq!(
+            learner_sections_dropped(PAPER.toml, &paper, &defaults),
+            ["learn", "gp", "epsilon"]
+        );
+        assert!(learner_sections_dropped(PAPER.toml, &paper, &paper).is_empty());
+        assert!(learner_sections_dropped("not = [toml", &config, &defaults).is_empty());
     }
 }
