@@ -379,7 +379,7 @@ fn a_learner_passed_to_a_campaign_through_config_is_named_as_unread() {
     let quick = dir.join("quick.toml");
     let lever = dir.join("lever.toml");
     let mut text = std::fs::read_to_string(&quick).expect("read quick.toml");
-    text.push_str("[epsilon]\ndecay_s = 50.0\n");
+    text.push_str("[epsilon]\ndecay_s = 77.0\n");
     std::fs::write(&lever, text).expect("write lever.toml");
     let cache = dir.join("cache");
     let campaign = |name: &str, extra: &[&str]| {

@@ -26,9 +26,13 @@ pub struct LearnConfig {
     pub safety_distance_m: f64,
     /// When `d + v * lookahead` is beyond the distance the blimp must push
     /// back with at least `safety_min_command`, seconds (0 = the paper's
-    /// rule). 2 s: from 0.35 m/s this triggers ~0.7 m before the band edge,
-    /// and the ~0.75 m stopping distance at full thrust then ends inside the
-    /// hall (see `safety.rs`).
+    /// rule). 2.5 s: from 0.35 m/s this triggers ~0.9 m before the band
+    /// edge, and the ~0.75 m stopping distance at full thrust then ends
+    /// inside the hall (see `safety.rs`) on the heavier hulls too: at 2 s,
+    /// with exploration falling off in 50 s, large-heavy's report seed 605
+    /// climbed greedily at full thrust through the target, the rule took
+    /// over at 3.3 m and the hull stopped at the ceiling (BENCHMARKS.md,
+    /// "Levers tried for PD^2-T_2 parity").
     pub safety_lookahead_s: f64,
     /// Smallest inward command when the look-ahead triggers (0 = the paper's
     /// rule). 0.8, full thrust: at 0.4 the blimp needs ~3 m to stop.
@@ -70,7 +74,7 @@ impl Default for LearnConfig {
             gamma: 0.7,
             theta: 0.1,
             safety_distance_m: 1.5,
-            safety_lookahead_s: 2.0,
+            safety_lookahead_s: 2.5,
             safety_min_command: 0.8,
             safety_blind_accel_mps2: 0.2,
             control_period_s: 1.0,
