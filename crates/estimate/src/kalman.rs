@@ -4,7 +4,8 @@ use blimp_core::{FieldError, Fields, RangeReading, StateEstimate};
 use documented::DocumentedFields;
 use serde::{Deserialize, Serialize};
 
-/// Tuning of the filter. None of it describes the blimp.
+/// Tuning of the filter. None of it describes the blimp but a bound on how
+/// hard it can brake (`repeat_braking_mps2`), for the stuck-sensor test.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
 pub struct FilterConfig {
@@ -42,15 +43,27 @@ pub struct FilterConfig {
     /// stuck sensor's (rejected, not fused) once the estimated velocity
     /// would have moved the blimp this far over the run, metres; 0 = never.
     /// A hung board repeats its last range, and fusing the repeats tells the
-    /// filter the blimp stopped while it falls. The velocity is the larger of
-    /// the current one and the one when the run began: the repeats fused
-    /// before the test trips pull the current one towards 0, and at 0.09 m/s
-    /// it never tripped (fault campaign run 70386 climbed blind into the
-    /// ceiling while the filter said it had stopped). 0.04 m, four 1 cm steps: a
+    /// filter the blimp stopped while it falls. The motion is the larger of
+    /// the current velocity's over the run and the least a blimp moving at
+    /// the velocity when the run began covers braking at
+    /// [`repeat_braking_mps2`](Self::repeat_braking_mps2): the repeats fused
+    /// before the test trips pull the current velocity towards 0, and judged
+    /// by it alone the test never tripped at 0.09 m/s (fault campaign run
+    /// 70386 climbed blind into the ceiling while the filter said it had
+    /// stopped). 0.04 m, four 1 cm steps: a
     /// blimp that moved that far reads the same range twice under 1 cm noise
     /// about 3% of the time, and a reading rejected so costs little; one at
     /// rest never trips it.
     pub repeat_motion_m: f64,
+    /// The hardest a blimp can brake, m/s^2, for the stuck-sensor test
+    /// ([`repeat_motion_m`](Self::repeat_motion_m)): a blimp that was moving
+    /// when a run of one reading began has gone on at least as far as
+    /// braking this hard takes it, so only readings that stop it faster are
+    /// a stuck sensor's. 0.08: the default blimp at full thrust stops from
+    /// 0.35 m/s in about 0.75 m (`LearnConfig::safety_lookahead_s`). Without
+    /// the bound, a blimp that slowed to rest and read one value on and on
+    /// was judged stuck for good, blind while it hovered.
+    pub repeat_braking_mps2: f64,
 }
 
 impl Default for FilterConfig {
@@ -64,6 +77,7 @@ impl Default for FilterConfig {
             reinit_max_speed_mps: 1.5,
             initial_velocity_std_mps: 0.3,
             repeat_motion_m: 0.04,
+            repeat_braking_mps2: 0.08,
         }
     }
 }
@@ -80,7 +94,7 @@ pub enum FilterConfigError {
 impl FilterConfig {
     /// Check every field.
     pub fn validate(&self) -> Result<(), FilterConfigError> {
-        let checks: [(&'static str, f64, bool, &'static str); 8] = [
+        let checks: [(&'static str, f64, bool, &'static str); 9] = [
             (
                 "accel_noise_psd_m2_s3",
                 self.accel_noise_psd_m2_s3,
@@ -128,6 +142,12 @@ impl FilterConfig {
                 self.repeat_motion_m,
                 (0.0..=10.0).contains(&self.repeat_motion_m),
                 "must be in [0, 10] metres (0 = never reject a repeated reading)",
+            ),
+            (
+                "repeat_braking_mps2",
+                self.repeat_braking_mps2,
+                self.repeat_braking_mps2 > 0.0 && self.repeat_braking_mps2.is_finite(),
+                "must be > 0 m/s^2 and finite",
             ),
         ];
         let fields = Fields::section("filter");
@@ -229,6 +249,15 @@ impl FilterStats {
 /// only a diverged filter is thrown away.
 pub const ESTIMATE_MARGIN_M: f64 = 0.5;
 
+/// The estimate before the first repeat of a run of one reading was fused:
+/// what the filter goes back to once the run is judged a stuck sensor's.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+struct BeforeRepeats {
+    x: [f64; 2],
+    p: [[f64; 2]; 2],
+    t_s: f64,
+}
+
 /// The filter's state between readings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct KalmanFilter {
@@ -254,6 +283,13 @@ pub struct KalmanFilter {
     /// The velocity estimate when that run began, m/s.
     #[serde(default)]
     repeat_run_velocity_mps: f64,
+    /// Whether a repeat of the run has come (and been judged).
+    #[serde(default)]
+    repeat_run_repeated: bool,
+    /// The estimate before the run's first repeat, until the run is judged
+    /// stuck (and the estimate goes back to it) or ends.
+    #[serde(default)]
+    before_repeats: Option<BeforeRepeats>,
     /// Time of the last reading fused (or initialised at), seconds.
     #[serde(default)]
     last_fused_t_s: Option<f64>,
@@ -278,6 +314,8 @@ impl KalmanFilter {
             run_has_distinct: false,
             repeat_run: None,
             repeat_run_velocity_mps: 0.0,
+            repeat_run_repeated: false,
+            before_repeats: None,
             last_fused_t_s: None,
             stats: FilterStats::default(),
             plausible_m: None,
@@ -306,6 +344,8 @@ impl KalmanFilter {
         self.run_has_distinct = false;
         self.repeat_run = None;
         self.repeat_run_velocity_mps = 0.0;
+        self.repeat_run_repeated = false;
+        self.before_repeats = None;
         self.last_fused_t_s = None;
         self.stats = FilterStats::default();
     }
@@ -375,24 +415,47 @@ impl KalmanFilter {
 
     /// Whether `z` at `t_s` repeats the run of one value while the estimate
     /// moved [`FilterConfig::repeat_motion_m`] or more over it; a new value
-    /// starts a new run.
+    /// starts a new run. The first time a run is so judged, the repeats
+    /// fused before are undone: the estimate goes back to before the first
+    /// of them and is predicted on to `t_s`, so the velocity they pulled
+    /// towards 0 is the one from before the sensor stuck.
     fn is_stuck_repeat(&mut self, t_s: f64, z: f64) -> bool {
-        match self.repeat_run {
-            Some((since_s, value)) if value == z => {
-                let speed_mps = self.x[1].abs().max(self.repeat_run_velocity_mps.abs());
-                let moved_m = speed_mps * (t_s - since_s);
-                self.config.repeat_motion_m > 0.0 && moved_m >= self.config.repeat_motion_m
-            }
-            _ => {
-                self.start_repeat_run(t_s, z);
-                false
+        let Some((since_s, _)) = self.repeat_run.filter(|&(_, value)| value == z) else {
+            self.start_repeat_run(t_s, z);
+            return false;
+        };
+        if !self.repeat_run_repeated {
+            self.repeat_run_repeated = true;
+            self.before_repeats = Some(BeforeRepeats {
+                x: self.x,
+                p: self.p,
+                t_s: self.t_s,
+            });
+        }
+        let run_s = t_s - since_s;
+        let moved_m = (self.x[1].abs() * run_s).max(least_braking_distance_m(
+            self.repeat_run_velocity_mps.abs(),
+            self.config.repeat_braking_mps2,
+            run_s,
+        ));
+        let stuck = self.config.repeat_motion_m > 0.0 && moved_m >= self.config.repeat_motion_m;
+        if stuck {
+            if let Some(before) = self.before_repeats.take() {
+                self.x = before.x;
+                self.p = before.p;
+                self.t_s = before.t_s;
+                self.last_fused_t_s = Some(since_s.min(before.t_s));
+                self.predict_to(t_s);
             }
         }
+        stuck
     }
 
     fn start_repeat_run(&mut self, t_s: f64, z: f64) {
         self.repeat_run = Some((t_s, z));
         self.repeat_run_velocity_mps = self.x[1];
+        self.repeat_run_repeated = false;
+        self.before_repeats = None;
     }
 
     /// Predict to the reading's time and fuse it.
@@ -472,6 +535,15 @@ impl KalmanFilter {
         self.stats.accepted += 1;
         ReadingOutcome::Accepted
     }
+}
+
+/// The least distance, metres, that a body moving at `speed_mps` covers in
+/// `t_s` seconds braking at no more than `braking_mps2`: it brakes at that
+/// rate until it stops.
+fn least_braking_distance_m(speed_mps: f64, braking_mps2: f64, t_s: f64) -> f64 {
+    let stop_s = speed_mps / braking_mps2;
+    let t = t_s.clamp(0.0, stop_s);
+    speed_mps * t - 0.5 * braking_mps2 * t * t
 }
 
 blimp_core::field_docs_from_doc_comments!(FilterConfig);

@@ -129,9 +129,10 @@ fn a_stuck_reading_never_restarts_the_filter_and_the_estimate_ages() {
     // Near the true 1.5 m, not at the stuck 2.1 m.
     assert!((e.height_m - (3.0 - 0.3 * 5.0)).abs() < 0.05, "{e:?}");
     // The repeats are rejected once the estimate has moved 4 cm since 2.1 m
-    // first came (at 3.0 s, where the blimp was): from the second on.
+    // first came (at 3.0 s, where the blimp was): from the second on; the
+    // first, fused, is undone then, so the last reading fused is 3.0 s's.
     assert_eq!(filter.stats().repeated, 19);
-    assert!((e.reading_age_s - 1.9).abs() < 1e-9, "{e:?}");
+    assert!((e.reading_age_s - 2.0).abs() < 1e-9, "{e:?}");
     // A good reading is fused again (the gate has widened) and the age is 0.
     assert_eq!(
         filter.process(&reading(5.1, 1.47)),
@@ -144,8 +145,10 @@ fn a_stuck_reading_never_restarts_the_filter_and_the_estimate_ages() {
 /// the first repeats are fused (the blimp has not yet moved 4 cm) and pull
 /// the estimate to rest, so the test never trips and the filter reports the
 /// blimp stopped while it climbs (fault campaign run 70386 reached the
-/// ceiling so at 0.09 m/s). Judged by the velocity when the run began, the
-/// repeats are rejected after 0.4 s and the estimate climbs on, and ages.
+/// ceiling so at 0.09 m/s). Judged by how far the blimp must have gone from
+/// the velocity when the run began, braking at most at 0.08 m/s^2, the
+/// repeats are rejected after 0.5 s, the ones fused before are undone, and
+/// the estimate climbs on at its speed from before, and ages.
 #[test]
 fn a_stuck_reading_during_a_slow_climb_is_rejected() {
     let mut filter = KalmanFilter::new(FilterConfig::default()).expect("valid");
@@ -161,13 +164,48 @@ fn a_stuck_reading_during_a_slow_climb_is_rejected() {
         filter.process(&reading(10.0 + 0.1 * f64::from(k), height(10.0)));
     }
     let e = filter.estimate();
-    assert!(e.velocity_mps > 0.05, "still climbing: {e:?}");
-    assert!((e.height_m - (2.0 + speed_mps * 12.0)).abs() < 0.1, "{e:?}");
-    // Fused while the estimate has moved less than 4 cm since 10 s (the
-    // first four repeats), rejected after; before, none was rejected, and the
-    // estimate stopped at 3.0 m with the velocity at 0 and the age at 0.
-    assert_eq!(filter.stats().repeated, 16);
-    assert!(e.reading_age_s > 1.5, "{e:?}");
+    assert!(
+        (e.velocity_mps - speed_mps).abs() < 0.02,
+        "still climbing: {e:?}"
+    );
+    assert!(
+        (e.height_m - (2.0 + speed_mps * 12.0)).abs() < 0.03,
+        "{e:?}"
+    );
+    // The first five repeats are judged before the blimp braking its
+    // hardest would have gone 4 cm, the other 15 after; before, none was
+    // rejected, and the estimate stopped at 3.0 m with the velocity at 0
+    // and the age at 0. The last reading fused is 10 s's.
+    assert_eq!(filter.stats().repeated, 15);
+    assert!((e.reading_age_s - 2.0).abs() < 1e-9, "{e:?}");
+}
+
+/// A blimp that slows to rest (as one does, under bounded thrust) and then
+/// reads one range on and on, with no noise to vary it, is at rest, not
+/// stuck: the run of that value begins once the blimp is nearly stopped,
+/// so the velocity it is judged by is small, and its readings are fused.
+#[test]
+fn a_blimp_slowing_to_rest_on_noiseless_readings_is_not_judged_stuck() {
+    let mut filter = KalmanFilter::new(FilterConfig::default()).expect("valid");
+    // Climbing at 0.1 m/s for 10 s from 2 m, then braking at 0.05 m/s^2
+    // (full thrust on the default blimp brakes at about 0.08) for 2 s.
+    let height = |t: f64| {
+        let h = if t <= 10.0 {
+            2.0 + 0.1 * t
+        } else {
+            let b = (t - 10.0).min(2.0);
+            3.0 + 0.1 * b - 0.025 * b * b
+        };
+        (h * 100.0).round() / 100.0
+    };
+    for k in 0..=400 {
+        let t = 0.1 * f64::from(k);
+        filter.process(&reading(t, height(t)));
+    }
+    let e = filter.estimate();
+    assert!((e.height_m - height(40.0)).abs() < 0.02, "{e:?}");
+    assert!(e.velocity_mps.abs() < 0.01, "{e:?}");
+    assert!(e.reading_age_s < 0.5, "{e:?}");
 }
 
 /// A blimp at rest reads the same range again and again: every reading is fused.
