@@ -508,6 +508,9 @@ impl KalmanFilter {
                 && self.run_has_distinct
             {
                 self.initialise(z);
+                // A run of repeats goes on from here, judged (and undone) from
+                // the new estimate, not one from before the restart.
+                self.start_repeat_run(reading.t_s, z);
                 return ReadingOutcome::Initialised;
             }
             self.stats.gated += 1;
