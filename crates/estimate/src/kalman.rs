@@ -444,7 +444,9 @@ impl KalmanFilter {
                 self.x = before.x;
                 self.p = before.p;
                 self.t_s = before.t_s;
-                self.last_fused_t_s = Some(since_s.min(before.t_s));
+                // The run's first reading, fused before any repeat, is the
+                // last one the sensor gave.
+                self.last_fused_t_s = Some(since_s);
                 self.predict_to(t_s);
             }
         }
