@@ -82,6 +82,13 @@ pub struct EpsilonSchedule {
     pub start: f64,
     /// Epsilon never falls below this.
     pub floor: f64,
+    /// A second floor that holds from `late_floor_from_s` on: more
+    /// exploration late in a long flight without more in its first minutes
+    /// (a learner stopped before `late_floor_from_s` flies as without it).
+    /// 0 = off.
+    pub late_floor: f64,
+    /// When `late_floor` starts to hold, seconds of learning.
+    pub late_floor_from_s: f64,
     /// Time constant of the decay, seconds.
     pub decay_s: f64,
     /// Probability that a random action repeats the previous random action
@@ -108,6 +115,8 @@ impl Default for EpsilonSchedule {
         EpsilonSchedule {
             start: 1.0,
             floor: 0.05,
+            late_floor: 0.0,
+            late_floor_from_s: 120.0,
             decay_s: 50.0,
             persistence: 0.7,
             explore_until_s: 0.0,
@@ -125,6 +134,18 @@ impl EpsilonSchedule {
         let unit = |x: f64| (0.0..=1.0).contains(&x);
         fields.require("start", self.start, unit(self.start), "must be in [0, 1]")?;
         fields.require("floor", self.floor, unit(self.floor), "must be in [0, 1]")?;
+        fields.require(
+            "late_floor",
+            self.late_floor,
+            unit(self.late_floor),
+            "must be in [0, 1] (0 = off)",
+        )?;
+        fields.require(
+            "late_floor_from_s",
+            self.late_floor_from_s,
+            self.late_floor_from_s.is_finite() && self.late_floor_from_s >= 0.0,
+            "must be a number of seconds >= 0",
+        )?;
         fields.require(
             "persistence",
             self.persistence,
@@ -151,7 +172,12 @@ impl EpsilonSchedule {
         if self.explore_until_s > 0.0 && t_s >= self.explore_until_s {
             return 0.0;
         }
-        self.floor + (self.start - self.floor) * (-t_s.max(0.0) / self.decay_s).exp()
+        let decayed = self.floor + (self.start - self.floor) * (-t_s.max(0.0) / self.decay_s).exp();
+        if t_s >= self.late_floor_from_s {
+            decayed.max(self.late_floor)
+        } else {
+            decayed
+        }
     }
 }
 
@@ -436,6 +462,41 @@ mod tests {
         fn sees_previous_action(&self) -> bool {
             true
         }
+    }
+
+    /// The late floor leaves the schedule as it was before its start time
+    /// and holds epsilon at or above it from then on; where the decay is
+    /// still above it, the decay decides.
+    #[test]
+    fn the_late_floor_holds_only_from_its_start() {
+        let plain = EpsilonSchedule::default();
+        let late = EpsilonSchedule {
+            late_floor: 0.12,
+            late_floor_from_s: 120.0,
+            ..EpsilonSchedule::default()
+        };
+        for t_s in [0.0, 30.0, 90.0, 119.9] {
+            assert_eq!(late.at(t_s), plain.at(t_s), "at {t_s} s");
+        }
+        // 0.05 + 0.95 exp(-100 / 50) = 0.1786: above the late floor.
+        assert!((late.at(100.0) - 0.178_567).abs() < 1e-5);
+        // exp(-120 / 50) leaves 0.136 at the start: the decay still decides.
+        assert_eq!(late.at(120.0), plain.at(120.0));
+        assert!(plain.at(200.0) < 0.12);
+        assert_eq!(late.at(200.0), 0.12);
+        assert_eq!(late.at(1e6), 0.12);
+        assert!(EpsilonSchedule {
+            late_floor: 1.5,
+            ..late.clone()
+        }
+        .validate()
+        .is_err());
+        assert!(EpsilonSchedule {
+            late_floor_from_s: -1.0,
+            ..late
+        }
+        .validate()
+        .is_err());
     }
 
     fn greedy_learner() -> MonteCarloLearner<AfterPrevious> {

@@ -199,7 +199,7 @@ proptest! {
         let mut learner = MonteCarloLearner::new(
             GpQ::new(GpQConfig { first_refit_returns: 40, ..GpQConfig::default() }, FitMode::Deterministic, &LearnConfig::default()).expect("valid"),
             LearnConfig::default(),
-            EpsilonSchedule { start: 1.0, floor: 0.3, decay_s: 50.0, persistence: 0.0, explore_until_s: 0.0, optimism: 0.0 },
+            EpsilonSchedule { start: 1.0, floor: 0.3, decay_s: 50.0, persistence: 0.0, ..EpsilonSchedule::default() },
             seed,
         ).expect("valid");
         let mut x = seed as f64 * 0.618;

@@ -78,8 +78,7 @@ fn tabular_monte_carlo_converges_to_the_exact_q_of_its_policy() {
         floor: 1.0,
         decay_s: 1.0,
         persistence: 0.0,
-        explore_until_s: 0.0,
-        optimism: 0.0,
+        ..EpsilonSchedule::default()
     };
     let mut learner = MonteCarloLearner::new(table, config.clone(), explore, 3).expect("valid");
     let mut k = 0;
