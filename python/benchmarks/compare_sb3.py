@@ -9,7 +9,7 @@ Each method learns online on the default simulator from switch-on (SB3's
 agents with their default hyperparameters, and ``sac-tuned`` and
 ``ppo-tuned`` with the one tuning in ``TUNED``; GP Monte Carlo with
 ``blimp learn``'s defaults). After 120, 300, 1,000, 3,000 and 10,000 s of
-simulated flight (steps of the 1 s control period) its frozen policy flies
+simulated flight (steps of the default control period, 0.5 s) its frozen policy flies
 the hold of ``blimp learn`` (180 s from 0.5 m, on the run's seed) and is
 scored against PD^2-T_2 on the same disturbances. GP Monte Carlo learns
 each budget from scratch (as ``blimp learn --seconds T`` does); SAC and PPO
@@ -38,7 +38,8 @@ def gp_monte_carlo(seed, budgets):
         learner.freeze()
         wall_budget = time.perf_counter() - start
         scored = hold(lambda o, i: learner.act(o, i, np.float64), seed)
-        rows.append(dict(budget_s=budget, steps_seen=budget, ratio=scored["ratio"],
+        steps = int(round(budget / BlimpAltitudeEnv().control_period_s))
+        rows.append(dict(budget_s=budget, steps_seen=steps, ratio=scored["ratio"],
                          rms_m=scored["rms_error_m"], collisions=scored["collisions"],
                          learn_wall_s=wall_budget))
         wall += wall_budget
@@ -50,7 +51,9 @@ def gp_monte_carlo(seed, budgets):
 # reward looks a few seconds ahead (the paper discounts by 0.8 per 1 s
 # step), so SB3's default discount of 0.99 (a 100-step horizon) is long;
 # and PPO's default rollout of 2,048 steps means no update at all within
-# 2,000 s of flight.
+# 2,000 s of flight. Chosen, and the results in docs/ taken, when the
+# default period was 1 s; at the 0.5 s default a step is half as long, so
+# the same gamma looks half as far ahead (not re-run since).
 TUNED = {
     "sac-tuned": ("sac", dict(gamma=0.9, learning_rate=1e-3, policy_kwargs=dict(net_arch=[64, 64]))),
     "ppo-tuned": ("ppo", dict(gamma=0.9, gae_lambda=0.9, n_steps=128, batch_size=32,
@@ -68,8 +71,9 @@ def sb3_agent(name, seed, budgets):
     rows, wall = [], 0.0
     for budget in budgets:
         start = time.perf_counter()
-        if model.num_timesteps < budget:
-            model.learn(total_timesteps=budget - model.num_timesteps, reset_num_timesteps=False)
+        steps = int(round(budget / env.control_period_s))
+        if model.num_timesteps < steps:
+            model.learn(total_timesteps=steps - model.num_timesteps, reset_num_timesteps=False)
         wall += time.perf_counter() - start
         scored = hold(lambda o, i: model.predict(o, deterministic=True)[0], seed)
         # PPO collects whole rollouts (2,048 steps by default) before it

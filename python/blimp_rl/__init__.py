@@ -11,7 +11,7 @@ from blimp_rl.env import BlimpAltitudeEnv
 from blimp_rl.gp import GaussianProcessRegressor
 from blimp_rl.learner import GpMonteCarlo
 from blimp_rl.hold import hold, pd2t2_hold
-from blimp_rl.config import default_config_toml, check_config
+from blimp_rl.config import default_config_toml, default_control_period_s, check_config
 
 __all__ = [
     "BlimpAltitudeEnv",
@@ -21,6 +21,7 @@ __all__ = [
     "hold",
     "pd2t2_hold",
     "default_config_toml",
+    "default_control_period_s",
     "__version__",
 ]
 
@@ -28,13 +29,17 @@ __all__ = [
 def _register() -> None:
     import gymnasium
 
+    from blimp_rl.hold import HOLD_SECONDS
+
     env_id = "blimp_rl/BlimpAltitude-v0"
     if env_id not in gymnasium.registry:
         gymnasium.register(
             id=env_id,
             entry_point="blimp_rl.env:BlimpAltitudeEnv",
-            # The hold of `blimp learn`: 180 s at the 1 s control period.
-            max_episode_steps=180,
+            # The hold of `blimp learn`: 180 s at the default control period
+            # (360 steps of 0.5 s). An environment made with another period
+            # keeps this step count; pass `max_episode_steps` to `make` then.
+            max_episode_steps=int(round(HOLD_SECONDS / default_control_period_s())),
         )
 
 

@@ -34,3 +34,8 @@ def check_config(config: ConfigLike) -> str:
 def default_config_toml() -> str:
     """The default configuration as documented TOML (``blimp config``)."""
     return _native.default_config_toml()
+
+
+def default_control_period_s() -> float:
+    """Seconds between two decisions by default (``[learn] control_period_s``)."""
+    return _native.default_control_period_s()

@@ -36,7 +36,7 @@ class BlimpAltitudeEnv(gym.Env):
     the blimp knows from its 1 cm range readings, never the true state.
 
     Action (``Box([-0.8], [0.8])``): the motor command, held for one
-    control period (``[learn] control_period_s``, 1 s by default).
+    control period (``[learn] control_period_s``, 0.5 s by default).
 
     Reward: ``-|d|`` per step, with the filter's ``d`` (the paper's reward,
     as the learner sees it); ``info["true_offset_m"]`` has the true one.
@@ -44,8 +44,8 @@ class BlimpAltitudeEnv(gym.Env):
     ``terminated`` is set on a floor or ceiling contact only with
     ``terminate_on_collision=True`` (online learning flies through them, as
     ``blimp learn`` does); ``truncated`` comes from Gymnasium's
-    ``TimeLimit`` (180 steps for ``blimp_rl/BlimpAltitude-v0``, the hold of
-    ``blimp learn``).
+    ``TimeLimit`` (for ``blimp_rl/BlimpAltitude-v0``, 180 s of the default
+    control period, 360 steps: the hold of ``blimp learn``).
 
     ``reset(seed=S)`` starts the simulator's random streams from ``S``: the
     same seed and commands fly exactly what ``blimp sim --seed S`` flies.

@@ -62,6 +62,14 @@ pub(crate) fn default_config_toml() -> PyResult<String> {
         .map_err(|e| PyValueError::new_err(chain(&e)))
 }
 
+/// Seconds between two decisions in the default configuration (`[learn]
+/// control_period_s`): what the registered environment's step limit is
+/// counted in.
+#[pyfunction]
+pub(crate) fn default_control_period_s() -> f64 {
+    Config::default().learn.control_period_s
+}
+
 /// Validate a configuration (a TOML file's path or a dict as JSON) and
 /// return it in full as documented TOML; raises `ValueError` naming a bad field.
 #[pyfunction]

@@ -19,6 +19,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<sim::Period>()?;
     m.add_class::<learner::Learner>()?;
     m.add_function(wrap_pyfunction!(config::default_config_toml, m)?)?;
+    m.add_function(wrap_pyfunction!(config::default_control_period_s, m)?)?;
     m.add_function(wrap_pyfunction!(config::check_config, m)?)?;
     m.add_function(wrap_pyfunction!(sim::pd2t2_hold, m)?)?;
     m.add_function(wrap_pyfunction!(experiments::run_experiment, m)?)?;

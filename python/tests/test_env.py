@@ -30,7 +30,8 @@ def test_make_gives_the_registered_environment_with_the_holds_time_limit():
         assert not terminated
         assert reward == pytest.approx(-abs(float(observation[0])), abs=1e-6)
         steps += 1
-    assert steps == 180
+    # The hold of `blimp learn`: 180 s at the default period, whatever it is.
+    assert steps * blimp_rl.default_control_period_s() == pytest.approx(180.0)
     assert info["t_s"] == pytest.approx(180.0)
 
 

@@ -69,7 +69,15 @@ fn learn_writes_everything_reproducibly_and_its_model_flies() {
     ] {
         assert!(header.iter().any(|h| h == column), "trace lacks {column}");
     }
-    assert_eq!(reader.records().count(), 81, "one row per 1 s decision");
+    // 80 s of learning: a row at every decision time of the default
+    // period, from 0 to 80 s.
+    let period_s = blimp_learn::LearnConfig::default().control_period_s;
+    let decisions = (80.0 / period_s).round() as usize;
+    assert_eq!(
+        reader.records().count(),
+        decisions + 1,
+        "one row per {period_s} s decision"
+    );
 
     let summary: serde_json::Value = serde_json::from_slice(
         &std::fs::read(dir.join("a").join("summary.json")).expect("summary"),

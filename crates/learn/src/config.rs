@@ -8,16 +8,20 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
 pub struct LearnConfig {
-    /// Discount factor gamma, shared by the Monte Carlo learners and the DP
-    /// baseline. Default 0.7 (the paper: 0.8, kept in `presets/paper.toml`):
-    /// with theta = 0.1 episodes of p = 7 steps (7 s at the 1 s period), still
-    /// long enough to see the blimp arrive at the target from the 1.5 m
-    /// safety band at its ~0.35 m/s top speed (~4.3 s), but each return sums
-    /// 7 rewards of the exploring policy instead of 11, so it varies less
-    /// with what exploration did after the action. Chosen on development
-    /// seeds 100-219 (BENCHMARKS.md, "Levers tried for PD^2-T_2 parity"):
-    /// more seeds within 1.2x of PD^2-T_2 after 300 s on each of three sets,
-    /// and the median after 120 s from 1.59 to 1.21.
+    /// Discount factor gamma per decision, shared by the Monte Carlo
+    /// learners and the DP baseline (the paper: 0.8 at 1 s, kept in
+    /// `presets/paper.toml`). Default 0.7746 at the 0.5 s period: 0.6 per
+    /// second (0.7746^2), so with theta = 0.1 episodes of p = 10 steps, 5 s,
+    /// still long enough to see the blimp arrive at the target from the
+    /// 1.5 m safety band at its ~0.35 m/s top speed (~4.3 s). Chosen on
+    /// development seeds 100-219 at 0.5 s (BENCHMARKS.md, "Levers tried for
+    /// PD^2-T_2 parity"): 0.7 per second (0.8367, 6.5 s) left a few seeds per
+    /// set whose climb from 0.5 m stalls (worst 4.06x), 0.5 per second
+    /// (0.7071, 3.5 s, too short to see the arrival) held 1.18-1.22x, 0.6
+    /// per second 120 of 120 within 1.2x, 0.65 per second (0.8062) as well
+    /// on the default hull but one leaky-payload seed at 6.3x (0.6: every
+    /// variant's worst under 2.0x). A period of 1 s wants 0.7 (7 s;
+    /// at 1 s, 0.6 held 1.16x): change the two together.
     pub gamma: f64,
     /// An episode ends when gamma^p drops below this (paper, Sec. V: 0.1).
     pub theta: f64,
@@ -48,7 +52,14 @@ pub struct LearnConfig {
     /// contacts in 3,000 runs, 0.2 none, and learning on the default blimp
     /// as good). 0 = trust a stale estimate as a fresh one.
     pub safety_blind_accel_mps2: f64,
-    /// Seconds between two decisions (paper, Sec. VI: best at 1 s).
+    /// Seconds between two decisions. Default 0.5 (the paper, Sec. VI:
+    /// best at 1 s, kept in `presets/paper.toml`): at 1 s even the
+    /// DP-optimal policy limit-cycles about +-0.1 m around the target (0.064
+    /// m RMS settled) where at 0.5 s it settles at 0.021 m; with `gamma`
+    /// at 0.6 per second the learner at 0.5 s holds better than at 1 s
+    /// after 120 s and after 300 s on every development set (BENCHMARKS.md).
+    /// `gamma` and `[epsilon] persistence` are per decision: change them
+    /// with the period.
     pub control_period_s: f64,
     /// Seconds of observed rewards in each return before the rest is
     /// estimated from the learned Q-function (`R = sum_{i<n} gamma^i r +
@@ -71,13 +82,13 @@ pub struct LearnConfig {
 impl Default for LearnConfig {
     fn default() -> Self {
         LearnConfig {
-            gamma: 0.7,
+            gamma: 0.7746,
             theta: 0.1,
             safety_distance_m: 1.5,
             safety_lookahead_s: 2.5,
             safety_min_command: 0.8,
             safety_blind_accel_mps2: 0.2,
-            control_period_s: 1.0,
+            control_period_s: 0.5,
             bootstrap_s: 0.0,
             cut_returns_at_exploration: false,
         }

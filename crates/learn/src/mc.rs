@@ -92,11 +92,13 @@ pub struct EpsilonSchedule {
     /// Time constant of the decay, seconds.
     pub decay_s: f64,
     /// Probability that a random action repeats the previous random action
-    /// (when it is still allowed) instead of drawing a new one. Independent
-    /// draws every second average out before the slow blimp responds, so
-    /// exploration stays near where the blimp is; repeated ones move it.
-    /// Default 0.7 (a random action lasts ~3 s on average), chosen on
-    /// development seeds (BENCHMARKS.md).
+    /// (when it is still allowed) instead of drawing a new one, per
+    /// decision. Independent draws every decision average out before the
+    /// slow blimp responds, so exploration stays near where the blimp is;
+    /// repeated ones move it. Default 0.837 at the 0.5 s period, 0.7 per
+    /// second (0.837^2), so a random action lasts ~3 s on average as with
+    /// 0.7 at 1 s, which was chosen on development seeds (BENCHMARKS.md); at
+    /// 0.5 s, 0.7 per decision (a random action of ~1.7 s) held worse.
     pub persistence: f64,
     /// Exploration stops at this learning time, seconds (epsilon 0 from
     /// then on; learning goes on from the greedy policy's own experience);
@@ -118,7 +120,7 @@ impl Default for EpsilonSchedule {
             late_floor: 0.0,
             late_floor_from_s: 120.0,
             decay_s: 50.0,
-            persistence: 0.7,
+            persistence: 0.837,
             explore_until_s: 0.0,
             optimism: 0.0,
         }

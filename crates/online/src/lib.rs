@@ -36,7 +36,8 @@
 //! let reference = vec![0.0; blimp_baseline::policy_error_grid().len()];
 //! let schedule = Schedule { seconds: 30.0, seed: 7, checkpoints: &[10.0], keep_truth: false };
 //! let run = learn_online(&config, learner, &reference, schedule, &mut [])?;
-//! assert_eq!(run.decisions.len(), 31); // at reset and once a second
+//! // At reset and once a control period (0.5 s by default).
+//! assert_eq!(run.decisions.len(), 61);
 //! assert_eq!(run.curve.len(), 2); // the checkpoint at 10 s and the end
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```

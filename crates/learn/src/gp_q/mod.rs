@@ -692,7 +692,11 @@ mod tests {
 
     #[test]
     fn the_return_clock_counts_periods_and_jumps_past_the_window_between_flights() {
-        let learn = crate::LearnConfig::default();
+        // Decisions every second, so the times below are step numbers.
+        let learn = crate::LearnConfig {
+            control_period_s: 1.0,
+            ..crate::LearnConfig::default()
+        };
         let window = i64::from(return_window(&learn));
         let mut clock = ReturnClock::new(&learn, 0);
         let steps: Vec<i64> = [0.0, 1.0, 2.0, 2.98, 40.0, 41.0]
