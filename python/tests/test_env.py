@@ -45,7 +45,9 @@ def rollout(env, seed, actions):
 
 
 def test_a_seed_gives_one_trajectory():
-    actions = np.linspace(-0.8, 0.8, 40) ** 3
+    # 40 s of flight from the floor, long enough for the late climb to lift off.
+    steps = int(round(40.0 / BlimpAltitudeEnv().control_period_s))
+    actions = np.linspace(-0.8, 0.8, steps) ** 3
     a = rollout(BlimpAltitudeEnv(), 11, actions)
     b = rollout(BlimpAltitudeEnv(), 11, actions)
     c = rollout(BlimpAltitudeEnv(), 12, actions)
@@ -67,14 +69,15 @@ def test_the_same_seed_and_commands_fly_what_blimp_sim_flies(blimp_binary, tmp_p
         rows = {round(float(r["t_s"]), 6): r for r in csv.DictReader(f)}
     env = BlimpAltitudeEnv()
     env.reset(seed=seed)
+    steps = int(round(seconds / env.control_period_s))
     compared = 0
-    for _ in range(seconds):
+    for _ in range(steps):
         observation, _, _, _, info = env.step([command])
         row = rows[round(info["t_s"], 6)]
         assert info["true_height_m"] == pytest.approx(float(row["true_height_m"]), abs=1e-12)
         assert observation[1] == pytest.approx(float(row["est_velocity_mps"]), abs=1e-6)
         compared += 1
-    assert compared == seconds
+    assert compared == steps
     assert info["true_height_m"] > 1.0, "the blimp lifted off"
 
 
@@ -83,14 +86,16 @@ def test_a_config_from_a_dict_or_a_file_is_validated_by_name(tmp_path):
         BlimpAltitudeEnv(config={"sim": {"sensor": {"rate_hz": 0}}})
     with pytest.raises(ValueError, match="no_such_field"):
         BlimpAltitudeEnv(config={"flight": {"no_such_field": 1}})
-    path = tmp_path / "fast.toml"
-    path.write_text("[learn]\ncontrol_period_s = 0.5\n")
+    path = tmp_path / "period.toml"
+    # The paper's period, not the default's, so that the file is seen to count.
+    assert blimp_rl.default_control_period_s() != pytest.approx(1.0)
+    path.write_text("[learn]\ncontrol_period_s = 1.0\n")
     env = BlimpAltitudeEnv(config=str(path))
-    assert env.control_period_s == pytest.approx(0.5)
+    assert env.control_period_s == pytest.approx(1.0)
     env.reset(seed=0)
     _, _, _, _, info = env.step([0.0])
-    assert info["t_s"] == pytest.approx(0.5)
-    assert "control_period_s = 0.5" in blimp_rl.check_config(path)
+    assert info["t_s"] == pytest.approx(1.0)
+    assert "control_period_s = 1.0" in blimp_rl.check_config(path)
     with pytest.raises(ValueError, match="gamma"):
         blimp_rl.check_config({"learn": {"gamma": 1.5}})
 
