@@ -38,7 +38,7 @@ def gp_monte_carlo(seed, budgets):
         learner.freeze()
         wall_budget = time.perf_counter() - start
         scored = hold(lambda o, i: learner.act(o, i, np.float64), seed)
-        steps = int(round(budget / BlimpAltitudeEnv().control_period_s))
+        steps = int(round(budget / learner.control_period_s))
         rows.append(dict(budget_s=budget, steps_seen=steps, ratio=scored["ratio"],
                          rms_m=scored["rms_error_m"], collisions=scored["collisions"],
                          learn_wall_s=wall_budget))

@@ -46,7 +46,7 @@ def rollout(env, seed, actions):
 
 def test_a_seed_gives_one_trajectory():
     # 40 s of flight from the floor, long enough for the late climb to lift off.
-    steps = int(round(40.0 / BlimpAltitudeEnv().control_period_s))
+    steps = int(round(40.0 / blimp_rl.default_control_period_s()))
     actions = np.linspace(-0.8, 0.8, steps) ** 3
     a = rollout(BlimpAltitudeEnv(), 11, actions)
     b = rollout(BlimpAltitudeEnv(), 11, actions)
