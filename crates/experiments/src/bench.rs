@@ -1,4 +1,5 @@
-//! What `blimp bench` measures: can this computer run the learner at 1 Hz?
+//! What `blimp bench` measures: can this computer run the learner at its
+//! control rate (2 Hz by default)?
 //!
 //! For each model size N it builds a GP over synthetic Q-samples in the
 //! learner's input space (d, v, a_prev, a), then times what one decision of the

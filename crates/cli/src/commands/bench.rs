@@ -1,5 +1,5 @@
-//! `blimp bench`: can this computer run the learner at 1 Hz? (The timing
-//! itself is `blimp_experiments::bench`.)
+//! `blimp bench`: can this computer run the learner at its control rate
+//! (2 Hz by default)? (The timing itself is `blimp_experiments::bench`.)
 
 use std::process::ExitCode;
 
