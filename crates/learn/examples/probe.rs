@@ -7,6 +7,8 @@
 //! `cargo run --release -p blimp-learn --example probe -- MODEL.json [V_MPS]`
 
 use anyhow::Context as _;
+use std::fmt::Write as _;
+use std::io::Write as _;
 use std::path::Path;
 
 use blimp_learn::gp_q::ModelFile;
@@ -30,17 +32,23 @@ fn main() -> anyhow::Result<()> {
         None => 0.0,
     };
     let (_, q) = ModelFile::load(Path::new(&path))?;
+    // The table is built first and written once, so that a reader that
+    // stops early (`| head`) ends the output instead of a panic in `print!`.
+    let mut out = String::new();
     for (name, value) in q.fitted_numbers() {
-        print!("{name} {value:.4}  ");
+        write!(out, "{name} {value:.4}  ")?;
     }
-    println!("\ngreedy action at v = {v_mps} m/s; rows d (m), columns the command in force");
-    print!("{:>8}", "d \\ a_prev");
+    writeln!(
+        out,
+        "\ngreedy action at v = {v_mps} m/s; rows d (m), columns the command in force"
+    )?;
+    write!(out, "{:>8}", "d \\ a_prev")?;
     for p in PREVIOUS {
-        print!(" {p:6.2}");
+        write!(out, " {p:6.2}")?;
     }
-    println!();
+    writeln!(out)?;
     for d in OFFSETS_M {
-        print!("{d:>10.2}");
+        write!(out, "{d:>10.2}")?;
         for previous_action in PREVIOUS {
             let state = LearnerState {
                 d_m: d,
@@ -49,9 +57,14 @@ fn main() -> anyhow::Result<()> {
             };
             // The whole command range: the safety rule is the learner's, not the model's.
             let a = q.greedy(&state, (blimp_core::COMMAND_MIN, blimp_core::COMMAND_MAX));
-            print!(" {a:6.2}");
+            write!(out, " {a:6.2}")?;
         }
-        println!();
+        writeln!(out)?;
     }
-    Ok(())
+    match std::io::stdout().write_all(out.as_bytes()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(e).context("writing the table to standard output")
+        }
+        _ => Ok(()),
+    }
 }
