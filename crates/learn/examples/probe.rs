@@ -7,8 +7,6 @@
 //! `cargo run --release -p blimp-learn --example probe -- MODEL.json [V_MPS]`
 
 use anyhow::Context as _;
-use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::Path;
 
 use blimp_learn::gp_q::ModelFile;
@@ -19,8 +17,23 @@ const OFFSETS_M: [f64; 10] = [-1.0, -0.6, -0.4, -0.3, -0.2, -0.1, 0.0, 0.1, 0.2,
 /// Previous commands: both ends, the motors' 0.15 dead zone, between.
 const PREVIOUS: [f64; 7] = [-0.8, -0.4, 0.0, 0.15, 0.3, 0.5, 0.8];
 
+/// `probe ... | head`: once the reader has gone, the next write ends the
+/// program without a word, as in the `blimp` binary (`crates/cli/src/main.rs`,
+/// whose comment says why): Rust starts with SIGPIPE ignored, and `print!`
+/// then panics.
+fn end_quietly_on_a_closed_pipe() {
+    #[cfg(unix)]
+    {
+        use nix::sys::signal::{signal, SigHandler, Signal};
+        // SAFETY: sets the default disposition of one signal, at the start
+        // of main, before any other thread exists or any handler is installed.
+        let _ = unsafe { signal(Signal::SIGPIPE, SigHandler::SigDfl) };
+    }
+}
+
 // anyhow at the edge, as the `blimp` binary: the error and its causes on stderr, exit 1.
 fn main() -> anyhow::Result<()> {
+    end_quietly_on_a_closed_pipe();
     let mut args = std::env::args().skip(1);
     let path = args
         .next()
@@ -32,23 +45,17 @@ fn main() -> anyhow::Result<()> {
         None => 0.0,
     };
     let (_, q) = ModelFile::load(Path::new(&path))?;
-    // The table is built first and written once, so that a reader that
-    // stops early (`| head`) ends the output instead of a panic in `print!`.
-    let mut out = String::new();
     for (name, value) in q.fitted_numbers() {
-        write!(out, "{name} {value:.4}  ")?;
+        print!("{name} {value:.4}  ");
     }
-    writeln!(
-        out,
-        "\ngreedy action at v = {v_mps} m/s; rows d (m), columns the command in force"
-    )?;
-    write!(out, "{:>8}", "d \\ a_prev")?;
+    println!("\ngreedy action at v = {v_mps} m/s; rows d (m), columns the command in force");
+    print!("{:>8}", "d \\ a_prev");
     for p in PREVIOUS {
-        write!(out, " {p:6.2}")?;
+        print!(" {p:6.2}");
     }
-    writeln!(out)?;
+    println!();
     for d in OFFSETS_M {
-        write!(out, "{d:>10.2}")?;
+        print!("{d:>10.2}");
         for previous_action in PREVIOUS {
             let state = LearnerState {
                 d_m: d,
@@ -57,14 +64,9 @@ fn main() -> anyhow::Result<()> {
             };
             // The whole command range: the safety rule is the learner's, not the model's.
             let a = q.greedy(&state, (blimp_core::COMMAND_MIN, blimp_core::COMMAND_MAX));
-            write!(out, " {a:6.2}")?;
+            print!(" {a:6.2}");
         }
-        writeln!(out)?;
+        println!();
     }
-    match std::io::stdout().write_all(out.as_bytes()) {
-        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
-            Err(e).context("writing the table to standard output")
-        }
-        _ => Ok(()),
-    }
+    Ok(())
 }
