@@ -34,6 +34,7 @@ use blimp_sim::SimConfig;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use blimp_learn::in_force::CommandInForce;
 use blimp_learn::returns::reward;
 use blimp_learn::safety::is_allowed;
 use blimp_learn::LearnConfig;
@@ -545,13 +546,15 @@ fn fnv1a(bytes: &[u8]) -> u64 {
     })
 }
 
-/// The DP policy flown as a controller: one decision per control period,
-/// remembering its previous command (part of the DP's state), or, as
+/// The DP policy flown as a controller, the way the learners' frozen
+/// policies are: a decision every `[learn] hold_decision_period_s`, seeing
+/// as its previous command (part of the DP's state) the mean command over
+/// the last control period ([`CommandInForce`]), or, as
 /// [`DpController::of_d_and_v`], blind to it.
 #[derive(Debug, Clone)]
 pub struct DpController {
     policy: Arc<DpPolicy>,
-    previous: f64,
+    in_force: CommandInForce,
     sees_previous: bool,
 }
 
@@ -559,8 +562,8 @@ impl DpController {
     /// A controller for a solved policy.
     pub fn new(policy: Arc<DpPolicy>) -> DpController {
         DpController {
+            in_force: CommandInForce::new(policy.key.learn.control_period_s),
             policy,
-            previous: 0.0,
             sees_previous: true,
         }
     }
@@ -583,22 +586,23 @@ impl Controller for DpController {
     }
 
     fn period_s(&self) -> f64 {
-        self.policy.key.learn.control_period_s
+        self.policy.key.learn.hold_decision_period_s
     }
 
     fn decide(&mut self, estimate: &StateEstimate, target_m: f64) -> Result<f64, ControllerError> {
         let (d, v) = (estimate.height_m - target_m, estimate.velocity_mps);
         let action = if self.sees_previous {
-            self.policy.action(d, v, self.previous)
+            self.policy
+                .action(d, v, self.in_force.mean_at(estimate.t_s))
         } else {
             self.policy.action_dv(d, v)
         };
-        self.previous = action;
+        self.in_force.record(estimate.t_s, action);
         Ok(action)
     }
 
     fn reset(&mut self) {
-        self.previous = 0.0;
+        self.in_force.reset();
     }
 }
 

@@ -92,6 +92,10 @@ mod tests {
         let paper = PAPER.config().expect("the preset is valid");
         let l = &paper.learn;
         assert_eq!(l.control_period_s, 1.0, "Sec. VI: 1 s");
+        assert_eq!(
+            l.hold_decision_period_s, 1.0,
+            "the paper flies its learned policy at its control period"
+        );
         assert_eq!((l.gamma, l.theta), (0.8, 0.1), "Sec. V: theta 0.1");
         assert_eq!(l.bootstrap_s, 0.0, "Table I: Monte Carlo returns");
         // The paper's safety rule and nothing more.

@@ -61,6 +61,18 @@ pub struct LearnConfig {
     /// `gamma` and `[epsilon] persistence` are per decision: change them
     /// with the period.
     pub control_period_s: f64,
+    /// Seconds between two decisions of the frozen greedy policy (the hold,
+    /// and any flight of a saved model), at most the control period. It
+    /// learned what holding a command one control period is worth; deciding
+    /// again sooner re-plans with what the sensor has shown since, and the
+    /// previous command it sees is the mean command over the last control
+    /// period (`in_force.rs`). Default 0.1, the sensor's 10 Hz period
+    /// (deciding faster sees no new reading): on development seeds 100-139
+    /// the same learned models hold 0.024 m RMS settled against 0.039 m when
+    /// re-deciding only every 0.5 s (BENCHMARKS.md, "Re-deciding the frozen
+    /// policy"). The learning flight decides every `control_period_s`
+    /// whatever this is; `presets/paper.toml` sets both to the paper's 1 s.
+    pub hold_decision_period_s: f64,
     /// Seconds of observed rewards in each return before the rest is
     /// estimated from the learned Q-function (`R = sum_{i<n} gamma^i r +
     /// gamma^n max_a Q(s_{t+n}, a)`, n = this / the control period, at
@@ -89,6 +101,7 @@ impl Default for LearnConfig {
             safety_min_command: 0.8,
             safety_blind_accel_mps2: 0.2,
             control_period_s: 0.5,
+            hold_decision_period_s: 0.1,
             bootstrap_s: 0.0,
             cut_returns_at_exploration: false,
         }
@@ -189,6 +202,15 @@ impl LearnConfig {
                 "must be in (0, 10] seconds (the paper's best is 1 s; at 10 s the blimp crosses the hall between two decisions)",
             );
         }
+        if !(self.hold_decision_period_s > 0.0
+            && self.hold_decision_period_s <= self.control_period_s)
+        {
+            return fail(
+                "hold_decision_period_s",
+                self.hold_decision_period_s,
+                "must be in (0, control_period_s]: the frozen policy decides at least once per control period",
+            );
+        }
         if !(self.bootstrap_s.is_finite() && (0.0..=1e4).contains(&self.bootstrap_s)) {
             return fail(
                 "bootstrap_s",
@@ -201,3 +223,28 @@ impl LearnConfig {
 }
 
 blimp_core::field_docs_from_doc_comments!(LearnConfig);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The frozen policy may re-decide more often than the learner, never
+    /// less, and the error names the field.
+    #[test]
+    fn the_hold_decides_at_least_once_per_control_period() {
+        assert!(LearnConfig::default().validate().is_ok());
+        for bad in [0.0, -0.1, 0.6, f64::NAN, f64::INFINITY] {
+            let config = LearnConfig {
+                hold_decision_period_s: bad,
+                ..LearnConfig::default()
+            };
+            let message = config.validate().expect_err("out of range").to_string();
+            assert!(message.contains("hold_decision_period_s"), "{message}");
+        }
+        let same = LearnConfig {
+            hold_decision_period_s: 0.5,
+            ..LearnConfig::default()
+        };
+        assert!(same.validate().is_ok());
+    }
+}

@@ -12,6 +12,8 @@
 //!   optionally with the previous command as an input and over a
 //!   least-squares trend in `(d, v, a)`, and its `model.json` form.
 //! * [`tabular`]: standard Monte Carlo control on a grid (Sec. VI-A).
+//! * [`in_force`]: the previous command a Q-function sees, the mean over the
+//!   last control period when the frozen policy decides more often.
 //!
 //! The DP "base-line policy" and the policy-error metric live in
 //! `blimp-baseline`: they need the plant, and this crate must not.
@@ -34,6 +36,7 @@
 pub mod config;
 pub mod files;
 pub mod gp_q;
+pub mod in_force;
 pub mod mc;
 pub mod returns;
 pub mod safety;

@@ -9,6 +9,7 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 
+use crate::in_force::CommandInForce;
 use crate::returns::{Return, ReturnWindow, Transition};
 use crate::safety::{allowed_actions, allowed_actions_at_age, enforce, enforce_at_age};
 use crate::{LearnConfig, LearnConfigError};
@@ -195,9 +196,10 @@ pub struct MonteCarloLearner<Q> {
     learning: bool,
     last: Option<Decision>,
     last_random: Option<f64>,
-    /// The command in force: the last one chosen (0 at switch-on and after
-    /// a gap in experience, when the pilot's failsafe turned the motors off).
-    previous_action: f64,
+    /// The commands in force: the last one chosen while learning, their mean
+    /// over the last control period when frozen (0 at switch-on and after a
+    /// gap in experience, when the pilot's failsafe turned the motors off).
+    in_force: CommandInForce,
     returns: u64,
     /// Learning time before this flight (a resumed run), seconds: the
     /// exploration schedule continues from it.
@@ -221,6 +223,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
         if config.cut_returns_at_exploration {
             window = window.cut_at_exploration();
         }
+        let period_s = config.control_period_s;
         Ok(MonteCarloLearner {
             window,
             q,
@@ -231,7 +234,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
             learning: true,
             last: None,
             last_random: None,
-            previous_action: 0.0,
+            in_force: CommandInForce::new(period_s),
             returns: 0,
             earlier_s: 0.0,
         })
@@ -254,7 +257,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
     pub fn interrupt(&mut self) {
         self.window.clear();
         self.last_random = None;
-        self.previous_action = 0.0;
+        self.in_force.reset();
     }
 
     /// Whether the learner still explores and learns (not frozen).
@@ -343,10 +346,17 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
         } else {
             0.0
         };
+        // Learning decides once per control period, so the last command is
+        // the period's; frozen, the policy may decide more often.
+        let previous_action = if self.learning {
+            self.in_force.last()
+        } else {
+            self.in_force.mean_at(t_s)
+        };
         let s = LearnerState {
             d_m: d,
             v_mps: v,
-            previous_action: self.previous_action,
+            previous_action,
         };
         let random = self.learning && self.rng.gen::<f64>() < epsilon;
         let raw = if random {
@@ -375,7 +385,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
             if let Some(ret) = self.window.push(Transition {
                 state: [d, v],
                 action,
-                previous_action: self.previous_action,
+                previous_action,
                 offset_m: d,
                 t_s,
                 random,
@@ -384,7 +394,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
                 self.returns += 1;
             }
         }
-        self.previous_action = action;
+        self.in_force.record(t_s, action);
         let decision = Decision {
             t_s,
             state: [d, v],
@@ -404,8 +414,13 @@ impl<Q: QFunction> Controller for MonteCarloLearner<Q> {
         "monte-carlo".into()
     }
 
+    /// The control period while learning; frozen, the hold's decision period.
     fn period_s(&self) -> f64 {
-        self.config.control_period_s
+        if self.learning {
+            self.config.control_period_s
+        } else {
+            self.config.hold_decision_period_s
+        }
     }
 
     fn decide(&mut self, estimate: &StateEstimate, target_m: f64) -> Result<f64, ControllerError> {
@@ -423,7 +438,7 @@ impl<Q: QFunction> Controller for MonteCarloLearner<Q> {
         self.window.clear();
         self.rng = Pcg64::seed_from_u64(self.seed);
         self.last = None;
-        self.previous_action = 0.0;
+        self.in_force.reset();
     }
 
     fn last_decision(&self) -> Option<Decision> {
@@ -535,6 +550,31 @@ mod tests {
         // After a gap the motors were off: the next choice starts from 0.
         learner.interrupt();
         assert_eq!(learner.step(40.0, 0.1, 0.0).action, 0.3);
+    }
+
+    /// Frozen, the learner decides every hold decision period and sees the
+    /// mean command of the last control period; learning, every control
+    /// period, seeing the last command.
+    #[test]
+    fn the_frozen_policy_re_decides_on_the_mean_of_the_last_period() {
+        let mut learner = greedy_learner();
+        let config = LearnConfig::default();
+        assert_eq!(learner.period_s(), config.control_period_s);
+        learner.freeze();
+        assert_eq!(learner.period_s(), config.hold_decision_period_s);
+        assert!(config.hold_decision_period_s < config.control_period_s);
+        // Decisions every 0.1 s (5 per 0.5 s period). From switch-on the
+        // mean climbs from 0 as the 0.3s fill the period: it passes 0.25
+        // only once all five are 0.3 (0.3 * 5/5 = 0.3; 4/5 gives 0.24).
+        let actions: Vec<f64> = (0..8)
+            .map(|k| learner.step(f64::from(k) * 0.1, 0.1, 0.0).action)
+            .collect();
+        assert_eq!(actions, [0.3, 0.3, 0.3, 0.3, 0.3, 0.5, 0.5, 0.5]);
+        // The frozen learner learns nothing.
+        assert!(learner.q().returns.is_empty());
+        // A new flight starts from the motors off again.
+        Controller::reset(&mut learner);
+        assert_eq!(learner.step(0.0, 0.1, 0.0).action, 0.3);
     }
 
     #[test]
