@@ -36,7 +36,10 @@ class BlimpAltitudeEnv(gym.Env):
     the blimp knows from its 1 cm range readings, never the true state.
 
     Action (``Box([-0.8], [0.8])``): the motor command, held for one
-    control period (``[learn] control_period_s``, 0.5 s by default).
+    control period (``[learn] control_period_s``, 0.5 s by default), or
+    for ``decision_period_s`` seconds when that is given (``hold`` flies
+    ``[learn] hold_decision_period_s``, 0.1 s, as ``blimp learn``'s hold
+    does).
 
     Reward: ``-|d|`` per step, with the filter's ``d`` (the paper's reward,
     as the learner sees it); ``info["true_offset_m"]`` has the true one.
@@ -62,16 +65,23 @@ class BlimpAltitudeEnv(gym.Env):
         render_mode: Optional[str] = None,
         terminate_on_collision: bool = False,
         start_height_m: Optional[float] = None,
+        decision_period_s: Optional[float] = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode {render_mode!r}: must be one of {self.metadata['render_modes']}"
             )
         path, text = config_arguments(config)
-        self._sim = _native.Simulation(path=path, json=text, start_height_m=start_height_m)
+        self._sim = _native.Simulation(
+            path=path,
+            json=text,
+            start_height_m=start_height_m,
+            decision_period_s=decision_period_s,
+        )
         self.render_mode = render_mode
         self.terminate_on_collision = bool(terminate_on_collision)
         self.control_period_s = self._sim.control_period_s
+        self.hold_decision_period_s = self._sim.hold_decision_period_s
         self.target_m = self._sim.target_m
         floor_m, ceiling_m = self._sim.height_range_m
         self.height_range_m = (floor_m, ceiling_m)

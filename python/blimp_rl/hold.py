@@ -4,7 +4,7 @@ its hold ratio)."""
 
 from __future__ import annotations
 
-from typing import Any, Callable, Dict
+from typing import Any, Callable, Dict, Optional
 
 import numpy as np
 
@@ -36,11 +36,20 @@ def hold(
     config: ConfigLike = None,
     seconds: float = HOLD_SECONDS,
     start_m: float = HOLD_START_M,
+    decision_period_s: Optional[float] = None,
 ) -> Dict[str, Any]:
     """Fly ``policy(observation, info) -> action`` for ``seconds`` from
     ``start_m`` on ``seed`` and PD^2-T_2 on the same disturbances; the
-    policy's figures, PD^2-T_2's and ``ratio`` (RMS over PD^2-T_2's)."""
-    env = BlimpAltitudeEnv(config=config, start_height_m=start_m)
+    policy's figures, PD^2-T_2's and ``ratio`` (RMS over PD^2-T_2's).
+
+    The policy decides every ``decision_period_s`` seconds; by default
+    ``[learn] hold_decision_period_s`` (0.1 s), as in ``blimp learn``'s
+    hold. Pass the control period to fly it as it learned."""
+    if decision_period_s is None:
+        decision_period_s = BlimpAltitudeEnv(config=config).hold_decision_period_s
+    env = BlimpAltitudeEnv(
+        config=config, start_height_m=start_m, decision_period_s=decision_period_s
+    )
     observation, info = env.reset(seed=int(seed))
     for _ in range(int(round(seconds / env.control_period_s))):
         observation, _, terminated, _, info = env.step(policy(observation, info))

@@ -86,12 +86,15 @@ impl Simulation {
     /// passed as `json`, over the defaults (none: the defaults); a bad
     /// field raises `ValueError` naming it.
     /// `start_height_m` overrides `[sim] start_height_m` (the hold starts at 0.5 m).
+    /// `decision_period_s` is the seconds a step lasts, if not `[learn]
+    /// control_period_s` (a hold flies `[learn] hold_decision_period_s`).
     #[new]
-    #[pyo3(signature = (path=None, json=None, start_height_m=None))]
+    #[pyo3(signature = (path=None, json=None, start_height_m=None, decision_period_s=None))]
     fn new(
         path: Option<&str>,
         json: Option<&str>,
         start_height_m: Option<f64>,
+        decision_period_s: Option<f64>,
     ) -> PyResult<Simulation> {
         let mut config = load(source(path, json)?)?;
         if let Some(start) = start_height_m {
@@ -104,8 +107,14 @@ impl Simulation {
         let filter = KalmanFilter::new(config.filter.clone())
             .map_err(|e| PyValueError::new_err(chain(&e)))?;
         let tick_s = env.spec().tick_s;
+        let period_s = decision_period_s.unwrap_or(config.learn.control_period_s);
+        if !(period_s.is_finite() && period_s > 0.0 && period_s <= 10.0) {
+            return Err(PyValueError::new_err(format!(
+                "decision_period_s = {period_s}: must be in (0, 10] seconds"
+            )));
+        }
         // As the flight loop rounds a controller's period to whole ticks.
-        let ticks_per_period = ((config.learn.control_period_s / tick_s).round() as u64).max(1);
+        let ticks_per_period = ((period_s / tick_s).round() as u64).max(1);
         Ok(Simulation {
             config,
             env,
@@ -128,7 +137,7 @@ impl Simulation {
         Ok(period)
     }
 
-    /// Hold `command` (clamped into [-0.8, 0.8]) for one control period.
+    /// Hold `command` (clamped into [-0.8, 0.8]) for one step (`control_period_s`).
     fn step(&mut self, command: f64) -> PyResult<Period> {
         if !command.is_finite() {
             return Err(PyValueError::new_err(format!(
@@ -179,10 +188,18 @@ impl Simulation {
         Ok(dict)
     }
 
-    /// Seconds between two decisions (`[learn] control_period_s`, in whole sensor ticks).
+    /// Seconds between two decisions, a step (`[learn] control_period_s`
+    /// or the `decision_period_s` given, in whole sensor ticks).
     #[getter]
     fn control_period_s(&self) -> f64 {
         self.ticks_per_period as f64 * self.env.spec().tick_s
+    }
+
+    /// Seconds between two decisions of a frozen policy in `blimp learn`'s
+    /// hold (`[learn] hold_decision_period_s`).
+    #[getter]
+    fn hold_decision_period_s(&self) -> f64 {
+        self.config.learn.hold_decision_period_s
     }
 
     /// Target altitude, metres (`[flight] target_m`).

@@ -35,6 +35,21 @@ def test_make_gives_the_registered_environment_with_the_holds_time_limit():
     assert info["t_s"] == pytest.approx(180.0)
 
 
+def test_a_step_lasts_the_decision_period_given_and_a_bad_one_is_named():
+    default = BlimpAltitudeEnv()
+    assert default.control_period_s == pytest.approx(blimp_rl.default_control_period_s())
+    # The hold decides more often than learning does, at most once a reading.
+    assert default.hold_decision_period_s < default.control_period_s
+    fast = BlimpAltitudeEnv(decision_period_s=default.hold_decision_period_s)
+    assert fast.control_period_s == pytest.approx(default.hold_decision_period_s)
+    _, info = fast.reset(seed=1)
+    _, _, _, _, info = fast.step(np.array([0.3], dtype=np.float32))
+    assert info["t_s"] == pytest.approx(default.hold_decision_period_s)
+    for bad in (0.0, -1.0, float("nan"), 11.0):
+        with pytest.raises(ValueError, match="decision_period_s"):
+            BlimpAltitudeEnv(decision_period_s=bad)
+
+
 def rollout(env, seed, actions):
     observation, _ = env.reset(seed=seed)
     trajectory = [observation]
