@@ -102,6 +102,11 @@ fn learn_writes_everything_reproducibly_and_its_model_flies() {
     }
     let number = |key: &str| summary[key].as_f64().expect(key);
     assert!(number("dp_hold_rms_error_m") > 0.0);
+    assert_eq!(
+        number("hold_decision_period_s"),
+        blimp_learn::LearnConfig::default().hold_decision_period_s,
+        "the hold's decision period is reported"
+    );
     assert!(
         (number("hold_ratio_to_dp") - number("hold_rms_error_m") / number("dp_hold_rms_error_m"))
             .abs()

@@ -65,6 +65,11 @@ pub struct LearnSummary {
     pub hold_seconds: f64,
     /// Start height of the hold, metres.
     pub hold_start_m: f64,
+    /// Seconds between the learned hold's decisions (`[learn]
+    /// hold_decision_period_s`; absent in summaries from before it existed,
+    /// whose holds decided once per control period).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hold_decision_period_s: Option<f64>,
     /// RMS error of the learned hold, metres.
     #[serde(with = "blimp_core::nan_as_null")]
     pub hold_rms_error_m: f64,
@@ -290,6 +295,7 @@ pub fn run_one(
             settings.hold_seconds
         },
         hold_start_m: settings.hold_start_m,
+        hold_decision_period_s: Some(learner.config().hold_decision_period_s),
         hold_rms_error_m: hold_summary.rms_error_m,
         hold_collisions: hold_summary.collisions,
         pd2t2_hold_rms_error_m: pd_summary.rms_error_m,
