@@ -182,8 +182,9 @@ pub struct FlightOutcome {
 /// Fly `controller` on `env` for `plan.seconds`, filtering readings with `filter`.
 ///
 /// The controller decides at reset and then every `controller.period_s()`
-/// (rounded to whole ticks, at least one); its command is clamped into range
-/// (and counted) and held until the next decision.
+/// (rounded to whole ticks, at least one; read again after every decision,
+/// so a learner may decide more often once it stops exploring); its command
+/// is clamped into range (and counted) and held until the next decision.
 pub fn fly<E: Env + GroundTruth>(
     env: &mut E,
     filter: &mut KalmanFilter,
@@ -198,14 +199,17 @@ pub fn fly<E: Env + GroundTruth>(
             plan.seconds
         )));
     }
-    let period_s = controller.period_s();
-    if period_s.is_nan() || period_s <= 0.0 || period_s.is_infinite() {
-        return Err(FlightError::Plan(format!(
-            "controller {} has period {period_s} s; it must be > 0",
-            controller.name()
-        )));
-    }
-    let ticks_per_decision = ((period_s / spec.tick_s).round() as u64).max(1);
+    let ticks_per_decision = |controller: &dyn Controller| {
+        let period_s = controller.period_s();
+        if period_s.is_nan() || period_s <= 0.0 || period_s.is_infinite() {
+            return Err(FlightError::Plan(format!(
+                "controller {} has period {period_s} s; it must be > 0",
+                controller.name()
+            )));
+        }
+        Ok(((period_s / spec.tick_s).round() as u64).max(1))
+    };
+    ticks_per_decision(controller)?;
     let total_ticks = (plan.seconds / spec.tick_s).round() as u64;
 
     controller.reset();
@@ -225,6 +229,7 @@ pub fn fly<E: Env + GroundTruth>(
         &mut outcome,
         observers,
     )?;
+    let mut next_decision = ticks_per_decision(controller)?;
     for tick in 1..=total_ticks {
         let step = ticker.tick(env, filter, command, plan.target_m)?;
         let record = &step.record;
@@ -236,7 +241,7 @@ pub fn fly<E: Env + GroundTruth>(
             outcome.terminated = step.terminated;
             break;
         }
-        if tick % ticks_per_decision == 0 {
+        if tick >= next_decision {
             command = decide(
                 controller,
                 &record.estimate,
@@ -246,6 +251,7 @@ pub fn fly<E: Env + GroundTruth>(
                 &mut outcome,
                 observers,
             )?;
+            next_decision = tick + ticks_per_decision(controller)?;
         }
     }
     for observer in observers.iter_mut() {

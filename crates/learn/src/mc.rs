@@ -200,11 +200,25 @@ pub struct MonteCarloLearner<Q> {
     /// over the last control period when frozen (0 at switch-on and after a
     /// gap in experience, when the pilot's failsafe turned the motors off).
     in_force: CommandInForce,
+    /// Learning on without exploring any more (`explore_until_s` passed),
+    /// it decides as its frozen policy does, every hold decision period,
+    /// and learns from the control periods' mean commands.
+    redeciding: bool,
+    /// While re-deciding: the transition of the last control-period
+    /// boundary, whose action (the mean command over the period after it)
+    /// is known at the next one.
+    pending: Option<Transition>,
+    /// When the last control period began (its first decision), seconds.
+    period_began_s: Option<f64>,
     returns: u64,
     /// Learning time before this flight (a resumed run), seconds: the
     /// exploration schedule continues from it.
     earlier_s: f64,
 }
+
+/// Two decision times this close to a control period apart (seconds) are a
+/// period apart: flight times are sums of ticks.
+const PERIOD_TOLERANCE_S: f64 = 1e-9;
 
 impl<Q: QFunction> MonteCarloLearner<Q> {
     /// A learner starting from `q`, exploring with its own random stream from `seed`.
@@ -235,6 +249,9 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
             last: None,
             last_random: None,
             in_force: CommandInForce::new(period_s),
+            redeciding: false,
+            pending: None,
+            period_began_s: None,
             returns: 0,
             earlier_s: 0.0,
         })
@@ -258,6 +275,8 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
         self.window.clear();
         self.last_random = None;
         self.in_force.reset();
+        self.pending = None;
+        self.period_began_s = None;
     }
 
     /// Whether the learner still explores and learns (not frozen).
@@ -314,6 +333,8 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
     /// Stop exploring and learning (epsilon 0, no updates): the frozen greedy policy.
     pub fn freeze(&mut self) {
         self.learning = false;
+        self.redeciding = false;
+        self.pending = None;
         self.window.clear();
     }
 
@@ -346,9 +367,19 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
         } else {
             0.0
         };
+        let explored_out = self.schedule.explore_until_s > 0.0
+            && self.earlier_s + t_s >= self.schedule.explore_until_s;
+        self.redeciding = self.learning
+            && explored_out
+            && self.config.hold_decision_period_s < self.config.control_period_s;
+        // A new control period begins (every decision while exploring).
+        let period_begins = !self.redeciding
+            || self.period_began_s.is_none_or(|began| {
+                t_s - began >= self.config.control_period_s - PERIOD_TOLERANCE_S
+            });
         // Learning decides once per control period, so the last command is
-        // the period's; frozen, the policy may decide more often.
-        let previous_action = if self.learning {
+        // the period's; frozen or re-deciding, the policy decides more often.
+        let previous_action = if self.learning && !self.redeciding {
             self.in_force.last()
         } else {
             self.in_force.mean_at(t_s)
@@ -358,7 +389,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
             v_mps: v,
             previous_action,
         };
-        let random = self.learning && self.rng.gen::<f64>() < epsilon;
+        let random = self.learning && !self.redeciding && self.rng.gen::<f64>() < epsilon;
         let raw = if random {
             let draw: f64 = self.rng.gen();
             let fresh: f64 = self.rng.gen_range(allowed.0..=allowed.1);
@@ -381,18 +412,34 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
         };
         let action = enforce_at_age(d, v, reading_age_s, raw, &rule);
         let choose_s = started.elapsed().as_secs_f64();
-        if self.learning {
-            if let Some(ret) = self.window.push(Transition {
+        if self.learning && period_begins {
+            let here = Transition {
                 state: [d, v],
                 action,
                 previous_action,
                 offset_m: d,
                 t_s,
                 random,
-            }) {
+            };
+            // Re-deciding, the action of the period that just ended is the
+            // mean of its commands, the one of the period that begins is
+            // not known yet.
+            let completed = if self.redeciding {
+                let ended = self.pending.take().map(|mut t| {
+                    t.action = previous_action;
+                    t
+                });
+                self.pending = Some(here);
+                ended
+            } else {
+                self.pending = None;
+                Some(here)
+            };
+            if let Some(ret) = completed.and_then(|t| self.window.push(t)) {
                 self.q.update(&ret);
                 self.returns += 1;
             }
+            self.period_began_s = Some(t_s);
         }
         self.in_force.record(t_s, action);
         let decision = Decision {
@@ -414,9 +461,10 @@ impl<Q: QFunction> Controller for MonteCarloLearner<Q> {
         "monte-carlo".into()
     }
 
-    /// The control period while learning; frozen, the hold's decision period.
+    /// The control period while exploring; frozen, or learning on once
+    /// exploring has ended, the hold's decision period.
     fn period_s(&self) -> f64 {
-        if self.learning {
+        if self.learning && !self.redeciding {
             self.config.control_period_s
         } else {
             self.config.hold_decision_period_s
@@ -439,6 +487,9 @@ impl<Q: QFunction> Controller for MonteCarloLearner<Q> {
         self.rng = Pcg64::seed_from_u64(self.seed);
         self.last = None;
         self.in_force.reset();
+        self.pending = None;
+        self.period_began_s = None;
+        self.redeciding = false;
     }
 
     fn last_decision(&self) -> Option<Decision> {
@@ -575,6 +626,92 @@ mod tests {
         // A new flight starts from the motors off again.
         Controller::reset(&mut learner);
         assert_eq!(learner.step(0.0, 0.1, 0.0).action, 0.3);
+    }
+
+    /// A Q-function whose greedy action is the offset itself; it records
+    /// the returns it is given.
+    #[derive(Default)]
+    struct FollowsOffset {
+        returns: Vec<Return>,
+    }
+
+    impl QFunction for FollowsOffset {
+        fn update(&mut self, ret: &Return) {
+            self.returns.push(*ret);
+        }
+        fn greedy(&self, s: &LearnerState, allowed: (f64, f64)) -> f64 {
+            s.d_m.clamp(allowed.0, allowed.1)
+        }
+        fn samples(&self) -> usize {
+            self.returns.len()
+        }
+        fn sees_previous_action(&self) -> bool {
+            true
+        }
+    }
+
+    /// Once exploring has ended for good, the learner learning on decides
+    /// every hold decision period and learns one transition per control
+    /// period, its action the mean command of that period and its previous
+    /// command the mean of the one before.
+    #[test]
+    fn learning_on_after_exploring_re_decides_and_learns_per_period() {
+        let config = LearnConfig::default();
+        let (period, fast) = (config.control_period_s, config.hold_decision_period_s);
+        let schedule = EpsilonSchedule {
+            start: 0.0,
+            floor: 0.0,
+            explore_until_s: 1.0,
+            ..EpsilonSchedule::default()
+        };
+        let mut learner =
+            MonteCarloLearner::new(FollowsOffset::default(), config, schedule, 1).expect("valid");
+        let offset = |k: u32| 0.3 * (f64::from(k) * 0.7).sin();
+        // Exploring time (epsilon 0 here): a decision per control period.
+        learner.step(0.0, offset(0), 0.0);
+        assert_eq!(learner.period_s(), period);
+        learner.step(0.5, offset(1), 0.0);
+        assert_eq!(learner.period_s(), period);
+        // From 1 s on: every 0.1 s, for 12 s.
+        let per_period = (period / fast).round() as u32;
+        let mut commands = vec![offset(0), offset(1)];
+        for k in 0..120 {
+            let t = 1.0 + f64::from(k) * fast;
+            let decision = learner.step(t, offset(k + 2), 0.0);
+            assert_eq!(decision.action, offset(k + 2));
+            assert!(!decision.random);
+            assert_eq!(learner.period_s(), fast);
+            commands.push(decision.action);
+        }
+        let returns = &learner.q().returns;
+        assert!(returns.len() > 10, "{} returns", returns.len());
+        let mean = |from: usize| {
+            commands[from..from + per_period as usize]
+                .iter()
+                .sum::<f64>()
+                / f64::from(per_period)
+        };
+        for ret in returns.iter().filter(|r| r.t_s >= 1.0) {
+            // Periods begin at 1.0, 1.5, ...: commands 2.., 7.., ...
+            let index = ((ret.t_s - 1.0) / period).round() as usize;
+            assert!((ret.t_s - (1.0 + index as f64 * period)).abs() < 1e-9);
+            let first = 2 + index * per_period as usize;
+            assert!((ret.action - mean(first)).abs() < 1e-12, "at {} s", ret.t_s);
+            let before = if index == 0 {
+                commands[1]
+            } else {
+                mean(first - per_period as usize)
+            };
+            assert!(
+                (ret.previous_action - before).abs() < 1e-12,
+                "at {} s",
+                ret.t_s
+            );
+        }
+        // The two exploring-time transitions were learned as they were.
+        assert_eq!(returns[0].t_s, 0.0);
+        assert_eq!(returns[0].action, offset(0));
+        assert_eq!(returns[1].action, offset(1));
     }
 
     #[test]
