@@ -70,8 +70,11 @@ pub struct LearnConfig {
     /// (deciding faster sees no new reading): on development seeds 100-139
     /// the same learned models hold 0.024 m RMS settled against 0.039 m when
     /// re-deciding only every 0.5 s (BENCHMARKS.md, "Re-deciding the frozen
-    /// policy"). The learning flight decides every `control_period_s`
-    /// whatever this is; `presets/paper.toml` sets both to the paper's 1 s.
+    /// policy"). A learning flight decides every `control_period_s` while
+    /// it explores; once exploring has ended (`[epsilon] explore_until_s`)
+    /// it decides every this many seconds too, learning one transition per
+    /// control period from that period's mean command (`mc.rs`).
+    /// `presets/paper.toml` sets both to the paper's 1 s.
     pub hold_decision_period_s: f64,
     /// Seconds of observed rewards in each return before the rest is
     /// estimated from the learned Q-function (`R = sum_{i<n} gamma^i r +

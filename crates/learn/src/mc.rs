@@ -102,8 +102,9 @@ pub struct EpsilonSchedule {
     /// 0.5 s, 0.7 per decision (a random action of ~1.7 s) held worse.
     pub persistence: f64,
     /// Exploration stops at this learning time, seconds (epsilon 0 from
-    /// then on; learning goes on from the greedy policy's own experience);
-    /// 0 = explore for ever at the floor.
+    /// then on; learning goes on from the greedy policy's own experience,
+    /// deciding every `[learn] hold_decision_period_s` as the frozen policy
+    /// does); 0 = explore for ever at the floor.
     pub explore_until_s: f64,
     /// Optimism while learning: the non-random action maximises `Q +
     /// optimism * epsilon(t) * sigma`, with `sigma` the GP's (approximate)
