@@ -510,26 +510,43 @@ impl<Q: QFunction> Controller for MonteCarloLearner<Q> {
 mod tests {
     use super::*;
 
-    /// A Q-function whose greedy action is 0.5 after a command above 0.25
-    /// and 0.3 otherwise; it records the returns it is given.
-    #[derive(Default)]
-    struct AfterPrevious {
+    /// A Q-function whose greedy action is `policy` of the state; it
+    /// records the returns it is given.
+    struct Scripted {
+        policy: fn(&LearnerState) -> f64,
         returns: Vec<Return>,
     }
 
-    impl QFunction for AfterPrevious {
+    impl Scripted {
+        fn new(policy: fn(&LearnerState) -> f64) -> Scripted {
+            Scripted {
+                policy,
+                returns: Vec::new(),
+            }
+        }
+    }
+
+    impl QFunction for Scripted {
         fn update(&mut self, ret: &Return) {
             self.returns.push(*ret);
         }
         fn greedy(&self, s: &LearnerState, allowed: (f64, f64)) -> f64 {
-            let a: f64 = if s.previous_action > 0.25 { 0.5 } else { 0.3 };
-            a.clamp(allowed.0, allowed.1)
+            (self.policy)(s).clamp(allowed.0, allowed.1)
         }
         fn samples(&self) -> usize {
             self.returns.len()
         }
         fn sees_previous_action(&self) -> bool {
             true
+        }
+    }
+
+    /// 0.5 after a command above 0.25, 0.3 otherwise.
+    fn after_previous(s: &LearnerState) -> f64 {
+        if s.previous_action > 0.25 {
+            0.5
+        } else {
+            0.3
         }
     }
 
@@ -568,14 +585,14 @@ mod tests {
         .is_err());
     }
 
-    fn greedy_learner() -> MonteCarloLearner<AfterPrevious> {
+    fn greedy_learner() -> MonteCarloLearner<Scripted> {
         let never_explore = EpsilonSchedule {
             start: 0.0,
             floor: 0.0,
             ..EpsilonSchedule::default()
         };
         MonteCarloLearner::new(
-            AfterPrevious::default(),
+            Scripted::new(after_previous),
             LearnConfig::default(),
             never_explore,
             1,
@@ -629,28 +646,6 @@ mod tests {
         assert_eq!(learner.step(0.0, 0.1, 0.0).action, 0.3);
     }
 
-    /// A Q-function whose greedy action is the offset itself; it records
-    /// the returns it is given.
-    #[derive(Default)]
-    struct FollowsOffset {
-        returns: Vec<Return>,
-    }
-
-    impl QFunction for FollowsOffset {
-        fn update(&mut self, ret: &Return) {
-            self.returns.push(*ret);
-        }
-        fn greedy(&self, s: &LearnerState, allowed: (f64, f64)) -> f64 {
-            s.d_m.clamp(allowed.0, allowed.1)
-        }
-        fn samples(&self) -> usize {
-            self.returns.len()
-        }
-        fn sees_previous_action(&self) -> bool {
-            true
-        }
-    }
-
     /// Once exploring has ended for good, the learner learning on decides
     /// every hold decision period and learns one transition per control
     /// period, its action the mean command of that period and its previous
@@ -666,7 +661,7 @@ mod tests {
             ..EpsilonSchedule::default()
         };
         let mut learner =
-            MonteCarloLearner::new(FollowsOffset::default(), config, schedule, 1).expect("valid");
+            MonteCarloLearner::new(Scripted::new(|s| s.d_m), config, schedule, 1).expect("valid");
         let offset = |k: u32| 0.3 * (f64::from(k) * 0.7).sin();
         // Exploring time (epsilon 0 here): a decision per control period.
         learner.step(0.0, offset(0), 0.0);
