@@ -22,10 +22,11 @@ pub struct CommandInForce {
     history: VecDeque<(f64, f64)>,
 }
 
-/// Two decision times this close (seconds) count as one control period
-/// apart: flight times are sums of ticks, and rounding must not let the
-/// command before the last one into the mean with a weight of 1e-16.
-const SAME_TIME_S: f64 = 1e-9;
+/// Two decision times this close (seconds) count as the same time (a
+/// control period apart, say): flight times are sums of ticks, and rounding
+/// must not let the command before the last one into the mean with a
+/// weight of 1e-16.
+pub const SAME_TIME_S: f64 = 1e-9;
 
 impl CommandInForce {
     /// Motors off (command 0) since ever, averaged over `period_s` seconds.

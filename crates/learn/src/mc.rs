@@ -9,7 +9,7 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 
-use crate::in_force::CommandInForce;
+use crate::in_force::{CommandInForce, SAME_TIME_S};
 use crate::returns::{Return, ReturnWindow, Transition};
 use crate::safety::{allowed_actions, allowed_actions_at_age, enforce, enforce_at_age};
 use crate::{LearnConfig, LearnConfigError};
@@ -197,8 +197,8 @@ pub struct MonteCarloLearner<Q> {
     learning: bool,
     last: Option<Decision>,
     last_random: Option<f64>,
-    /// The commands in force: the last one chosen while learning, their mean
-    /// over the last control period when frozen (0 at switch-on and after a
+    /// The commands in force: the last one chosen while exploring, their
+    /// mean over the last control period when frozen or re-deciding (0 at switch-on and after a
     /// gap in experience, when the pilot's failsafe turned the motors off).
     in_force: CommandInForce,
     /// Learning on without exploring any more (`explore_until_s` passed),
@@ -216,10 +216,6 @@ pub struct MonteCarloLearner<Q> {
     /// exploration schedule continues from it.
     earlier_s: f64,
 }
-
-/// Two decision times this close to a control period apart (seconds) are a
-/// period apart: flight times are sums of ticks.
-const PERIOD_TOLERANCE_S: f64 = 1e-9;
 
 impl<Q: QFunction> MonteCarloLearner<Q> {
     /// A learner starting from `q`, exploring with its own random stream from `seed`.
@@ -375,9 +371,9 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
             && self.config.hold_decision_period_s < self.config.control_period_s;
         // A new control period begins (every decision while exploring).
         let period_begins = !self.redeciding
-            || self.period_began_s.is_none_or(|began| {
-                t_s - began >= self.config.control_period_s - PERIOD_TOLERANCE_S
-            });
+            || self
+                .period_began_s
+                .is_none_or(|began| t_s - began >= self.config.control_period_s - SAME_TIME_S);
         // Learning decides once per control period, so the last command is
         // the period's; frozen or re-deciding, the policy decides more often.
         let previous_action = if self.learning && !self.redeciding {
