@@ -7,7 +7,7 @@ use blimp_core::{Env, MotorCommand};
 use blimp_estimate::KalmanFilter;
 use blimp_flight::config::Config;
 use blimp_flight::metrics::{HoldMetrics, HoldSummary};
-use blimp_flight::{FlightObserver, Ticker};
+use blimp_flight::{ticks_in, FlightObserver, Ticker};
 use blimp_sim::SimEnv;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -108,13 +108,14 @@ impl Simulation {
             .map_err(|e| PyValueError::new_err(chain(&e)))?;
         let tick_s = env.spec().tick_s;
         let period_s = decision_period_s.unwrap_or(config.learn.control_period_s);
-        if !(period_s.is_finite() && period_s > 0.0 && period_s <= 10.0) {
-            return Err(PyValueError::new_err(format!(
-                "decision_period_s = {period_s}: must be in (0, 10] seconds"
-            )));
-        }
-        // As the flight loop rounds a controller's period to whole ticks.
-        let ticks_per_period = ((period_s / tick_s).round() as u64).max(1);
+        // In whole ticks, as the flight loop spaces a controller's decisions.
+        let ticks_per_period = ticks_in(period_s, tick_s)
+            .filter(|_| period_s <= 10.0)
+            .ok_or_else(|| {
+                PyValueError::new_err(format!(
+                    "decision_period_s = {period_s}: must be in (0, 10] seconds"
+                ))
+            })?;
         Ok(Simulation {
             config,
             env,

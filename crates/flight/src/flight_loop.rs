@@ -179,6 +179,13 @@ pub struct FlightOutcome {
     pub terminated: bool,
 }
 
+/// A period in whole ticks of `tick_s`, rounded, at least one; `None` for a
+/// period that is not a finite number of seconds above 0. How the flight
+/// loop spaces a controller's decisions, and any stepper that must match it.
+pub fn ticks_in(period_s: f64, tick_s: f64) -> Option<u64> {
+    (period_s.is_finite() && period_s > 0.0).then(|| ((period_s / tick_s).round() as u64).max(1))
+}
+
 /// Fly `controller` on `env` for `plan.seconds`, filtering readings with `filter`.
 ///
 /// The controller decides at reset and then every `controller.period_s()`
@@ -201,13 +208,12 @@ pub fn fly<E: Env + GroundTruth>(
     }
     let ticks_per_decision = |controller: &dyn Controller| {
         let period_s = controller.period_s();
-        if period_s.is_nan() || period_s <= 0.0 || period_s.is_infinite() {
-            return Err(FlightError::Plan(format!(
+        ticks_in(period_s, spec.tick_s).ok_or_else(|| {
+            FlightError::Plan(format!(
                 "controller {} has period {period_s} s; it must be > 0",
                 controller.name()
-            )));
-        }
-        Ok(((period_s / spec.tick_s).round() as u64).max(1))
+            ))
+        })
     };
     ticks_per_decision(controller)?;
     let total_ticks = (plan.seconds / spec.tick_s).round() as u64;
@@ -380,4 +386,22 @@ fn decide(
         observer.decided(&event)?;
     }
     Ok(command)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ticks_in;
+
+    /// Periods round to whole ticks, never fewer than one; a period that is
+    /// not a positive number of seconds has none.
+    #[test]
+    fn a_period_is_a_whole_number_of_ticks() {
+        assert_eq!(ticks_in(0.5, 0.1), Some(5));
+        assert_eq!(ticks_in(0.1, 0.1), Some(1));
+        assert_eq!(ticks_in(0.26, 0.1), Some(3));
+        assert_eq!(ticks_in(0.01, 0.1), Some(1));
+        for bad in [0.0, -0.5, f64::NAN, f64::INFINITY] {
+            assert_eq!(ticks_in(bad, 0.1), None, "{bad}");
+        }
+    }
 }

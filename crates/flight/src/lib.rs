@@ -39,6 +39,6 @@ pub mod trace;
 pub mod tuning;
 
 pub use flight_loop::{
-    fly, DecisionEvent, Fanout, FlightError, FlightObserver, FlightOutcome, FlightPlan,
+    fly, ticks_in, DecisionEvent, Fanout, FlightError, FlightObserver, FlightOutcome, FlightPlan,
     ObserverError, TickRecord, TickStep, Ticker, LONGEST_FLIGHT_S,
 };

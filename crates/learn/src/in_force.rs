@@ -39,8 +39,7 @@ impl CommandInForce {
 
     /// Back to motors off since ever (a new flight, a gap in experience).
     pub fn reset(&mut self) {
-        self.history.clear();
-        self.history.push_back((f64::NEG_INFINITY, 0.0));
+        *self = CommandInForce::new(self.period_s);
     }
 
     /// The last command given.

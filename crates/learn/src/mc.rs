@@ -234,8 +234,8 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
         if config.cut_returns_at_exploration {
             window = window.cut_at_exploration();
         }
-        let period_s = config.control_period_s;
         Ok(MonteCarloLearner {
+            in_force: CommandInForce::new(config.control_period_s),
             window,
             q,
             config,
@@ -245,7 +245,6 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
             learning: true,
             last: None,
             last_random: None,
-            in_force: CommandInForce::new(period_s),
             redeciding: false,
             pending: None,
             period_began_s: None,
