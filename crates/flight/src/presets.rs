@@ -98,6 +98,7 @@ mod tests {
         );
         assert_eq!((l.gamma, l.theta), (0.8, 0.1), "Sec. V: theta 0.1");
         assert_eq!(l.bootstrap_s, 0.0, "Table I: Monte Carlo returns");
+        assert_eq!(l.target_trim(), None, "the greedy action alone, no trim");
         // The paper's safety rule and nothing more.
         let rule = l.safety();
         assert_eq!(

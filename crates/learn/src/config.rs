@@ -92,6 +92,19 @@ pub struct LearnConfig {
     /// exploring policy's value instead of the greedy one's. Off: the
     /// paper's returns (BENCHMARKS.md, "Levers tried for PD^2-T_2 parity").
     pub cut_returns_at_exploration: bool,
+    /// Integral action around the greedy policy (`target_trim.rs`): while
+    /// the policy decides greedily (the frozen hold, and learning on once
+    /// exploring has ended), the offset it leaves inside
+    /// `target_trim_band_m` of the target is integrated with this time
+    /// constant, seconds, and the Q-function is asked about `d - trim`.
+    /// 0 = off (the paper's policy). Default 5 s, the best of 2-10 s on
+    /// development seeds; see `target_trim.rs` for why.
+    pub target_trim_time_s: f64,
+    /// The trim integrates only while the blimp is within this many metres
+    /// of the target, so a climb from the floor winds nothing up.
+    pub target_trim_band_m: f64,
+    /// The trim stays within this many metres either way.
+    pub target_trim_limit_m: f64,
 }
 
 impl Default for LearnConfig {
@@ -107,6 +120,10 @@ impl Default for LearnConfig {
             hold_decision_period_s: 0.1,
             bootstrap_s: 0.0,
             cut_returns_at_exploration: false,
+            // 5 s: BENCHMARKS.md, "Integral action around the greedy policy".
+            target_trim_time_s: 5.0,
+            target_trim_band_m: 0.1,
+            target_trim_limit_m: 0.1,
         }
     }
 }
@@ -221,7 +238,39 @@ impl LearnConfig {
                 "must be in [0, 10000] seconds (0 = Monte Carlo returns)",
             );
         }
+        if !(self.target_trim_time_s.is_finite() && (0.0..=1e4).contains(&self.target_trim_time_s))
+        {
+            return fail(
+                "target_trim_time_s",
+                self.target_trim_time_s,
+                "must be in [0, 10000] seconds (0 = no trim)",
+            );
+        }
+        if !(self.target_trim_band_m > 0.0 && self.target_trim_band_m <= self.safety_distance_m) {
+            return fail(
+                "target_trim_band_m",
+                self.target_trim_band_m,
+                "must be in (0, safety_distance_m] metres",
+            );
+        }
+        if !(self.target_trim_limit_m >= 0.0 && self.target_trim_limit_m <= 1.0) {
+            return fail(
+                "target_trim_limit_m",
+                self.target_trim_limit_m,
+                "must be in [0, 1] metres",
+            );
+        }
         Ok(())
+    }
+
+    /// The trim these settings describe, if any.
+    pub fn target_trim(&self) -> Option<crate::target_trim::TrimConstants> {
+        (self.target_trim_time_s > 0.0).then_some(crate::target_trim::TrimConstants {
+            time_s: self.target_trim_time_s,
+            band_m: self.target_trim_band_m,
+            limit_m: self.target_trim_limit_m,
+            max_step_s: self.control_period_s,
+        })
     }
 }
 
@@ -249,5 +298,47 @@ mod tests {
             ..LearnConfig::default()
         };
         assert!(same.validate().is_ok());
+    }
+
+    /// Each trim setting out of range is refused by name; 0 turns it off.
+    #[test]
+    fn the_trims_settings_are_checked_by_name() {
+        let off = LearnConfig {
+            target_trim_time_s: 0.0,
+            ..LearnConfig::default()
+        };
+        assert_eq!(off.target_trim(), None);
+        let on = LearnConfig::default().target_trim().expect("on by default");
+        assert_eq!(on.max_step_s, LearnConfig::default().control_period_s);
+        let cases = [
+            LearnConfig {
+                target_trim_time_s: -1.0,
+                ..LearnConfig::default()
+            },
+            LearnConfig {
+                target_trim_time_s: f64::NAN,
+                ..LearnConfig::default()
+            },
+        ];
+        for config in cases {
+            let message = config.validate().expect_err("refused").to_string();
+            assert!(message.contains("target_trim_time_s"), "{message}");
+        }
+        for band in [0.0, 2.0, f64::NAN] {
+            let config = LearnConfig {
+                target_trim_band_m: band,
+                ..LearnConfig::default()
+            };
+            let message = config.validate().expect_err("refused").to_string();
+            assert!(message.contains("target_trim_band_m"), "{message}");
+        }
+        for limit in [-0.1, 1.5, f64::NAN] {
+            let config = LearnConfig {
+                target_trim_limit_m: limit,
+                ..LearnConfig::default()
+            };
+            let message = config.validate().expect_err("refused").to_string();
+            assert!(message.contains("target_trim_limit_m"), "{message}");
+        }
     }
 }

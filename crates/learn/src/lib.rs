@@ -14,6 +14,8 @@
 //! * [`tabular`]: standard Monte Carlo control on a grid (Sec. VI-A).
 //! * [`in_force`]: the previous command a Q-function sees, the mean over the
 //!   last control period when the frozen policy decides more often.
+//! * [`target_trim`]: integral action around the greedy policy, the target
+//!   it is asked to hold moved by the offset it leaves.
 //!
 //! The DP "base-line policy" and the policy-error metric live in
 //! `blimp-baseline`: they need the plant, and this crate must not.
@@ -41,5 +43,6 @@ pub mod mc;
 pub mod returns;
 pub mod safety;
 pub mod tabular;
+pub mod target_trim;
 
 pub use config::{LearnConfig, LearnConfigError};

@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use crate::in_force::{CommandInForce, SAME_TIME_S};
 use crate::returns::{Return, ReturnWindow, Transition};
 use crate::safety::{allowed_actions, allowed_actions_at_age, enforce, enforce_at_age};
+use crate::target_trim::TargetTrim;
 use crate::{LearnConfig, LearnConfigError};
 
 /// What the learner knows when it chooses an action.
@@ -211,6 +212,10 @@ pub struct MonteCarloLearner<Q> {
     pending: Option<Transition>,
     /// When the last control period began (its first decision), seconds.
     period_began_s: Option<f64>,
+    /// Integral action around the greedy policy, if configured
+    /// (`target_trim.rs`): it runs while the policy decides greedily at the
+    /// hold's period (frozen, or learning on after exploring).
+    trim: Option<TargetTrim>,
     returns: u64,
     /// Learning time before this flight (a resumed run), seconds: the
     /// exploration schedule continues from it.
@@ -234,6 +239,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
         if config.cut_returns_at_exploration {
             window = window.cut_at_exploration();
         }
+        let trim_constants = config.target_trim();
         Ok(MonteCarloLearner {
             in_force: CommandInForce::new(config.control_period_s),
             window,
@@ -248,6 +254,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
             redeciding: false,
             pending: None,
             period_began_s: None,
+            trim: trim_constants.map(TargetTrim::new),
             returns: 0,
             earlier_s: 0.0,
         })
@@ -380,8 +387,15 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
         } else {
             self.in_force.mean_at(t_s)
         };
+        // Frozen or re-deciding, the greedy policy is asked about the
+        // trimmed offset; the safety rule and the learning data keep the true one.
+        let greedy_phase = !self.learning || self.redeciding;
+        let asked_d = match self.trim.as_mut() {
+            Some(trim) if greedy_phase => trim.update(t_s, d),
+            _ => d,
+        };
         let s = LearnerState {
-            d_m: d,
+            d_m: asked_d,
             v_mps: v,
             previous_action,
         };
@@ -486,6 +500,9 @@ impl<Q: QFunction> Controller for MonteCarloLearner<Q> {
         self.pending = None;
         self.period_began_s = None;
         self.redeciding = false;
+        if let Some(trim) = self.trim.as_mut() {
+            trim.reset();
+        }
     }
 
     fn last_decision(&self) -> Option<Decision> {
@@ -655,8 +672,13 @@ mod tests {
             explore_until_s: 1.0,
             ..EpsilonSchedule::default()
         };
-        let mut learner =
-            MonteCarloLearner::new(Scripted::new(|s| s.d_m), config, schedule, 1).expect("valid");
+        // Without the trim, so the asked-about offset is the true one.
+        let untrimmed = LearnConfig {
+            target_trim_time_s: 0.0,
+            ..config
+        };
+        let mut learner = MonteCarloLearner::new(Scripted::new(|s| s.d_m), untrimmed, schedule, 1)
+            .expect("valid");
         let offset = |k: u32| 0.3 * (f64::from(k) * 0.7).sin();
         // Exploring time (epsilon 0 here): a decision per control period.
         learner.step(0.0, offset(0), 0.0);
@@ -703,6 +725,45 @@ mod tests {
         assert_eq!(returns[0].t_s, 0.0);
         assert_eq!(returns[0].action, offset(0));
         assert_eq!(returns[1].action, offset(1));
+    }
+
+    /// Frozen, the policy is asked about the offset less the trim it has
+    /// integrated; learning while exploring, about the true offset; the
+    /// safety rule always sees the true one.
+    #[test]
+    fn the_trim_moves_only_the_greedy_policys_target() {
+        let config = LearnConfig {
+            target_trim_time_s: 5.0,
+            ..LearnConfig::default()
+        };
+        let fast = config.hold_decision_period_s;
+        let schedule = EpsilonSchedule {
+            start: 0.0,
+            floor: 0.0,
+            ..EpsilonSchedule::default()
+        };
+        let mut learner =
+            MonteCarloLearner::new(Scripted::new(|s| s.d_m), config, schedule, 1).expect("valid");
+        // Learning and still in the exploring schedule: no trim.
+        for k in 0..20 {
+            let t = f64::from(k) * 0.5;
+            assert_eq!(learner.step(t, -0.02, 0.0).action, -0.02);
+        }
+        learner.freeze();
+        Controller::reset(&mut learner);
+        // 2 cm low for 5 s (one time constant): the trim rises by 2 cm, so
+        // the policy is asked about 4 cm low.
+        let mut last = 0.0;
+        for k in 0..=50 {
+            last = learner.step(f64::from(k) * fast, -0.02, 0.0).action;
+        }
+        assert!((last - (-0.04)).abs() < 1e-9, "{last}");
+        // Far below, the safety rule acts on the true offset: up, whatever
+        // the trimmed policy would say.
+        assert!(learner.step(5.1, -2.0, 0.0).action > 0.0);
+        // A new flight starts untrimmed.
+        Controller::reset(&mut learner);
+        assert_eq!(learner.step(0.0, -0.02, 0.0).action, -0.02);
     }
 
     #[test]
