@@ -107,6 +107,11 @@ fn learn_writes_everything_reproducibly_and_its_model_flies() {
         blimp_learn::LearnConfig::default().hold_decision_period_s,
         "the hold's decision period is reported"
     );
+    assert_eq!(
+        number("target_trim_time_s"),
+        blimp_learn::LearnConfig::default().target_trim_time_s,
+        "the trim's time constant is reported"
+    );
     assert!(
         (number("hold_ratio_to_dp") - number("hold_rms_error_m") / number("dp_hold_rms_error_m"))
             .abs()

@@ -70,6 +70,11 @@ pub struct LearnSummary {
     /// whose holds decided once per control period).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hold_decision_period_s: Option<f64>,
+    /// Time constant of the integral action around the greedy policy,
+    /// seconds (`[learn] target_trim_time_s`, 0 = none; absent in summaries
+    /// from before it existed, which had none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_trim_time_s: Option<f64>,
     /// RMS error of the learned hold, metres.
     #[serde(with = "blimp_core::nan_as_null")]
     pub hold_rms_error_m: f64,
@@ -296,6 +301,7 @@ pub fn run_one(
         },
         hold_start_m: settings.hold_start_m,
         hold_decision_period_s: Some(learner.config().hold_decision_period_s),
+        target_trim_time_s: Some(learner.config().target_trim_time_s),
         hold_rms_error_m: hold_summary.rms_error_m,
         hold_collisions: hold_summary.collisions,
         pd2t2_hold_rms_error_m: pd_summary.rms_error_m,
