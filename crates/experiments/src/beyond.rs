@@ -427,9 +427,15 @@ fn variant_figures(preset: &Preset, tuned: Pd2T2Gains, rows: &[VariantRow]) -> V
     }
 }
 
-/// Learning time before the change in the adaptation experiment (the
-/// paper's 300 s: learning has settled).
-const CHANGE_AT_S: f64 = 300.0;
+/// Exploring time of the adaptation experiment (the paper's 300 s of
+/// learning), after which the greedy policy learns on.
+const EXPLORE_UNTIL_S: f64 = 300.0;
+/// Learning on greedily before the change, seconds: the error before it
+/// (the recovery's yardstick) is the settled greedy policy's, not the
+/// exploring one's, and it fills the 30 s window twice.
+const SETTLE_S: f64 = 60.0;
+/// When the blimp changes, seconds after switch-on.
+const CHANGE_AT_S: f64 = EXPLORE_UNTIL_S + SETTLE_S;
 /// The scored window after the change, seconds.
 const SCORED_AFTER_S: f64 = 120.0;
 /// Flown after the change, seconds: room to find the recovery.
@@ -530,11 +536,11 @@ fn recovery_s(t: &[f64], e: &[f64], before_rms: f64) -> Option<f64> {
     None
 }
 
-/// Adaptation: the learner under test learns for 300 s, then the blimp picks
-/// up a payload of 0.004 N (or, separately, starts losing lift at 25 uN/s)
-/// and it learns on through the change, no longer exploring; PD^2-T_2 flies the same flight on the
-/// same disturbances. Scored over the 120 s after the change, with the
-/// recovery time of each.
+/// Adaptation: the learner under test learns for 300 s, learns on greedily
+/// for a minute, then the blimp picks up a payload of 0.004 N (or,
+/// separately, starts losing lift at 25 uN/s) and it learns on through the
+/// change; PD^2-T_2 flies the same flight on the same disturbances. Scored
+/// over the 120 s after the change, with the recovery time of each.
 pub fn adapt(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     let seeds = ctx.seeds();
     let changes = [Change::Payload, Change::Drift];
@@ -547,10 +553,11 @@ pub fn adapt(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     let target = base.flight.target_m;
     let fly_case =
         |case: usize, seed: u64| -> anyhow::Result<(AdaptRow, DrawnFlight, DrawnFlight)> {
-            // Exploring stops at the change: what is scored after it is the
-            // greedy policy, learning on from its own experience.
+            // Exploring stops a minute before the change: what is scored
+            // before and after it is the greedy policy, learning on from its
+            // own experience.
             let mut config = changes[case].applied(&base);
-            config.epsilon.explore_until_s = CHANGE_AT_S;
+            config.epsilon.explore_until_s = EXPLORE_UNTIL_S;
             let q = GpQ::new(config.gp.clone(), FitMode::Deterministic, &config.learn)?;
             let mc = MonteCarloLearner::new(q, config.learn.clone(), config.epsilon.clone(), seed)?;
             let mut progress = SharedBar::new(bar.clone());
@@ -705,6 +712,7 @@ pub fn adapt(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     let summary = AdaptSummary {
         runs: seeds.len(),
         seeds,
+        explored_until_s: Some(EXPLORE_UNTIL_S),
         change_at_s: CHANGE_AT_S,
         flown_after_s: FLOWN_AFTER_S,
         cases,

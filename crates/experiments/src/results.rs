@@ -588,6 +588,11 @@ pub struct AdaptSummary {
     pub runs: usize,
     /// Their seeds.
     pub seeds: Vec<u64>,
+    /// Exploring ended here, seconds; the greedy policy learned on from
+    /// then (absent in results from before the settling minute, which
+    /// explored until the change).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub explored_until_s: Option<f64>,
     /// Learning seconds before the change.
     pub change_at_s: f64,
     /// Seconds flown after it.
