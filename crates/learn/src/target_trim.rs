@@ -123,6 +123,6 @@ mod tests {
         assert!((gap.trim_m() - (-0.08 * 0.5 / 10.0)).abs() < 1e-15);
         gap.reset();
         assert_eq!(gap.trim_m(), 0.0);
-        assert_eq!(gap.update(1.0, f64::NAN).is_nan(), true);
+        assert!(gap.update(1.0, f64::NAN).is_nan());
     }
 }
