@@ -122,6 +122,10 @@ impl Default for LearnConfig {
             cut_returns_at_exploration: false,
             // 5 s: BENCHMARKS.md, "Integral action around the greedy policy".
             target_trim_time_s: 5.0,
+            // 0.1 m each, not tuned: four times the 2.4 cm offset seen on
+            // development seeds (BENCHMARKS.md), so a payload's offset fits
+            // inside, and small beside the hold's 1.5 m climb, which must
+            // wind nothing up.
             target_trim_band_m: 0.1,
             target_trim_limit_m: 0.1,
         }
