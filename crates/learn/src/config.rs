@@ -4,6 +4,8 @@ use blimp_core::{FieldError, Fields};
 use documented::DocumentedFields;
 use serde::{Deserialize, Serialize};
 
+use crate::target_trim::TrimConstants;
+
 /// The task's reinforcement-learning constants.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
@@ -268,8 +270,8 @@ impl LearnConfig {
     }
 
     /// The trim these settings describe, if any.
-    pub fn target_trim(&self) -> Option<crate::target_trim::TrimConstants> {
-        (self.target_trim_time_s > 0.0).then_some(crate::target_trim::TrimConstants {
+    pub fn target_trim(&self) -> Option<TrimConstants> {
+        (self.target_trim_time_s > 0.0).then_some(TrimConstants {
             time_s: self.target_trim_time_s,
             band_m: self.target_trim_band_m,
             limit_m: self.target_trim_limit_m,

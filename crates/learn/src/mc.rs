@@ -239,7 +239,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
         if config.cut_returns_at_exploration {
             window = window.cut_at_exploration();
         }
-        let trim_constants = config.target_trim();
+        let trim = config.target_trim().map(TargetTrim::new);
         Ok(MonteCarloLearner {
             in_force: CommandInForce::new(config.control_period_s),
             window,
@@ -254,7 +254,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
             redeciding: false,
             pending: None,
             period_began_s: None,
-            trim: trim_constants.map(TargetTrim::new),
+            trim,
             returns: 0,
             earlier_s: 0.0,
         })

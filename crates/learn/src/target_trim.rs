@@ -53,7 +53,8 @@ impl TargetTrim {
         }
     }
 
-    /// Start over (a new flight, or after a gap in experience).
+    /// Start over for a new flight. A pause within a flight needs no reset:
+    /// the gap counts at most `max_step_s`.
     pub fn reset(&mut self) {
         *self = TargetTrim::new(self.constants);
     }
