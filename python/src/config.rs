@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use blimp_flight::config::Config;
+use blimp_session::config::Config;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 

@@ -10,27 +10,22 @@ use blimp_experiments::paper::{
 };
 use blimp_experiments::shard::Shard;
 use blimp_plot::Resolution;
+use blimp_session::ErrorClass;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
-/// An error of the runner as a Python exception: settings that cannot work
-/// (and files that do not read) are the caller's `ValueError`, the rest a
+/// An error of the runner as a Python exception, by the class the CLI's exit
+/// codes follow too: settings that cannot work, files that cannot work and
+/// files that are not there are the caller's `ValueError`, the rest a
 /// `RuntimeError`; both carry the whole chain of causes.
 fn to_python(error: anyhow::Error) -> PyErr {
     let message = format!("{error:#}");
-    let is_input = error
-        .downcast_ref::<blimp_experiments::paper::SettingsError>()
-        .is_some()
-        || error
-            .downcast_ref::<blimp_experiments::shard::ShardError>()
-            .is_some()
-        || error
-            .downcast_ref::<blimp_flight::config::ConfigError>()
-            .is_some();
-    if is_input {
-        PyValueError::new_err(message)
-    } else {
-        PyRuntimeError::new_err(message)
+    let root: &(dyn std::error::Error + 'static) = error.as_ref();
+    match blimp_experiments::classify(root) {
+        Some(ErrorClass::Usage | ErrorClass::Data | ErrorClass::NoInput) => {
+            PyValueError::new_err(message)
+        }
+        _ => PyRuntimeError::new_err(message),
     }
 }
 

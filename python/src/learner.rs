@@ -5,9 +5,9 @@
 use std::path::Path;
 
 use blimp_core::Controller;
-use blimp_flight::config::Config;
 use blimp_learn::gp_q::{FitMode, GpQ, ModelFile};
 use blimp_learn::mc::{MonteCarloLearner, QFunction};
+use blimp_session::config::Config;
 use numpy::{PyArray2, PyReadonlyArray1};
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
@@ -34,9 +34,8 @@ impl Learner {
     #[pyo3(signature = (seed, path=None, json=None))]
     fn new(seed: u64, path: Option<&str>, json: Option<&str>) -> PyResult<Learner> {
         let config: Config = load(source(path, json)?)?;
-        let q = GpQ::new(config.gp.clone(), FitMode::Deterministic, &config.learn)
-            .map_err(|e| value_error(&e))?;
-        let learner = MonteCarloLearner::new(q, config.learn, config.epsilon, seed)
+        let learner = config
+            .learner(seed, FitMode::Deterministic)
             .map_err(|e| value_error(&e))?;
         Ok(Learner { learner })
     }
@@ -46,9 +45,8 @@ impl Learner {
     #[staticmethod]
     fn load(path: &str) -> PyResult<Learner> {
         let (file, q) = ModelFile::load(Path::new(path)).map_err(|e| value_error(&e))?;
-        let mut learner = MonteCarloLearner::new(q, file.learn, Config::default().epsilon, 0)
+        let learner = blimp_session::learner::frozen(file, q, Config::default().epsilon)
             .map_err(|e| value_error(&e))?;
-        learner.freeze();
         Ok(Learner { learner })
     }
 

@@ -5,9 +5,10 @@
 
 use blimp_core::{Env, MotorCommand};
 use blimp_estimate::KalmanFilter;
-use blimp_flight::config::Config;
 use blimp_flight::metrics::{HoldMetrics, HoldSummary};
 use blimp_flight::{ticks_in, FlightObserver, Ticker};
+use blimp_session::config::Config;
+use blimp_session::HoldProtocol;
 use blimp_sim::SimEnv;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -240,7 +241,7 @@ fn summary_dict<'py>(py: Python<'py>, summary: &HoldSummary) -> PyResult<Bound<'
 /// metres on `seed`, scored as `blimp learn` scores its hold: the yardstick
 /// of a hold flown with the same configuration, start and seed.
 #[pyfunction]
-#[pyo3(signature = (seed, seconds=180.0, start_m=0.5, path=None, json=None))]
+#[pyo3(signature = (seed, seconds=HoldProtocol::PAPER.seconds, start_m=HoldProtocol::PAPER.start_m, path=None, json=None))]
 pub(crate) fn pd2t2_hold<'py>(
     py: Python<'py>,
     seed: u64,
@@ -256,7 +257,8 @@ pub(crate) fn pd2t2_hold<'py>(
             blimp_flight::LONGEST_FLIGHT_S
         )));
     }
-    let summary = blimp_online::pd2t2_hold(&config, config.pd2t2, start_m, seconds, seed)
+    let protocol = HoldProtocol { seconds, start_m };
+    let summary = blimp_session::pd2t2_hold(&config, config.pd2t2, protocol, seed)
         .map_err(|e| PyValueError::new_err(chain(&e)))?;
     summary_dict(py, &summary)
 }

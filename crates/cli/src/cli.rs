@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use blimp_plot::Resolution;
+use blimp_session::HoldProtocol;
 use clap::{Args, Parser, Subcommand};
 
 /// Learn blimp altitude control online with Gaussian-process Monte Carlo RL.
@@ -267,8 +268,8 @@ pub struct EvalArgs {
     /// `model:PATH`.
     #[arg(long)]
     pub controller: String,
-    /// Seconds per flight.
-    #[arg(long, default_value_t = 180.0)]
+    /// Seconds per flight (the hold's).
+    #[arg(long, default_value_t = HoldProtocol::PAPER.seconds)]
     pub seconds: f64,
     /// Flights with seeds S, S+1, ..., S+K-1 (the same disturbances for every controller).
     #[arg(long, default_value_t = 10)]
@@ -279,8 +280,8 @@ pub struct EvalArgs {
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
-    /// Start height of the sensor above the floor, metres.
-    #[arg(long, default_value_t = 0.5)]
+    /// Start height of the sensor above the floor, metres (the hold's).
+    #[arg(long, default_value_t = HoldProtocol::PAPER.start_m)]
     pub start: f64,
     /// Target altitude, metres (default: the configuration's).
     #[arg(long)]
@@ -361,7 +362,7 @@ pub struct DpArgs {
 #[derive(Debug, Args)]
 pub struct TuneArgs {
     /// Most Nelder-Mead iterations.
-    #[arg(long, default_value_t = blimp_flight::tuning::TUNING_ITERATIONS)]
+    #[arg(long, default_value_t = blimp_session::tuning::TUNING_ITERATIONS)]
     pub iterations: u64,
     /// TOML file whose settings override the defaults (its [pd2t2] is the start).
     #[arg(long)]
@@ -450,10 +451,10 @@ pub struct LearnArgs {
     #[arg(long, default_value = "runs/cache")]
     pub cache: PathBuf,
     /// Seconds of the evaluation hold after learning.
-    #[arg(long, default_value_t = 180.0)]
+    #[arg(long, default_value_t = HoldProtocol::PAPER.seconds)]
     pub hold_seconds: f64,
     /// Start height of the hold (and of its PD^2-T_2 comparison), metres.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = HoldProtocol::PAPER.start_m)]
     pub hold_start: f64,
     /// No progress bar.
     #[arg(long)]

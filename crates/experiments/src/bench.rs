@@ -27,7 +27,7 @@ use blimp_learn::mc::{EpsilonSchedule, LearnerState, MonteCarloLearner, QFunctio
 use blimp_learn::returns::Return;
 use blimp_learn::LearnConfig;
 
-use crate::order::percentile;
+use blimp_session::order::percentile;
 
 /// What one model size costs.
 #[derive(Debug, Clone, PartialEq, Serialize)]

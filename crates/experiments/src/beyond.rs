@@ -8,27 +8,28 @@ use std::sync::Arc;
 
 use blimp_baseline::DpPolicy;
 use blimp_control::{Pd2T2, Pd2T2Gains};
-use blimp_flight::config::Config;
-use blimp_flight::controllers::dp_policy;
-use blimp_flight::controllers::thrust_model;
-use blimp_flight::presets::{self, Preset};
-use blimp_flight::tuning::{fly_scored, tune_pd2t2, TUNING_ITERATIONS};
-use blimp_learn::gp_q::{FitMode, GpQ};
+use blimp_learn::gp_q::FitMode;
 use blimp_learn::mc::{MonteCarloLearner, QFunction};
-use blimp_learn::tabular::TabularQ;
-use blimp_online::{
-    dp_hold, hold_against_pd2t2, learn_online, pd2t2_hold, Holds, Schedule, TruthLog,
-};
 use blimp_plot::{curves_with_bands, time_series_with_panel, Band, BandAxes, Panel, Series};
+use blimp_session::config::Config;
+use blimp_session::controllers::dp_policy;
+use blimp_session::controllers::thrust_model;
+use blimp_session::presets::{self, Preset};
+use blimp_session::tuning::{fly_scored, tune_pd2t2, TUNING_ITERATIONS};
+use blimp_session::{
+    dp_hold, hold_against_pd2t2, learn_online, pd2t2_hold, HoldProtocol, Holds, Schedule, TruthLog,
+};
 use rayon::prelude::*;
 
-use crate::order::{median, percentile};
-use crate::outputs::{commands_beside_pd2t2, height_series, DrawnFlight, PD2T2_FIGURE_LABEL};
 use crate::paper::{Context, Outcome};
 use crate::progress::SharedBar;
 use crate::results::{
     AdaptCase, AdaptRow, AdaptSummary, FigureData, FigureResult, ParityCell, ParityRow,
     ParitySummary, VariantFigures, VariantRow, VariantsSummary,
+};
+use blimp_session::order::{median, percentile};
+use blimp_session::outputs::{
+    commands_beside_pd2t2, height_series, DrawnFlight, PD2T2_FIGURE_LABEL,
 };
 
 /// Learning times of the parity experiment, seconds (the grid: the
@@ -36,9 +37,6 @@ use crate::results::{
 const PARITY_TIMES_S: [f64; 6] = [30.0, 60.0, 90.0, 120.0, 180.0, 300.0];
 /// Learning time of the variant runs (the paper's 300 s).
 const VARIANT_SECONDS: f64 = 300.0;
-/// The hold of `blimp learn` and Fig. 6: 180 s from 0.5 m.
-const HOLD_SECONDS: f64 = 180.0;
-const HOLD_START_M: f64 = 0.5;
 /// "Within" means a hold ratio of at most this (the paper's "as efficient").
 const WITHIN: f64 = 1.2;
 
@@ -91,32 +89,31 @@ fn learn_and_hold(
     };
     let (holds, collisions) = match learner {
         Learner::GpDefault | Learner::GpPaper => {
-            let q = GpQ::new(config.gp.clone(), FitMode::Deterministic, &config.learn)?;
-            learn_then_hold(ctx, config, q, schedule, bar)?
+            let learner = config.learner(seed, FitMode::Deterministic)?;
+            learn_then_hold(ctx, config, learner, schedule, bar)?
         }
         Learner::Tabular => {
-            let q = TabularQ::new(config.tabular.clone());
-            learn_then_hold(ctx, config, q, schedule, bar)?
+            let learner = config.tabular_learner(seed)?;
+            learn_then_hold(ctx, config, learner, schedule, bar)?
         }
     };
     Ok((holds.ratio(), collisions + holds.learned.collisions))
 }
 
-/// One learning flight with `q`, then the frozen policy's hold against PD^2-T_2.
+/// One learning flight of `mc`, then the frozen policy's hold against PD^2-T_2.
 fn learn_then_hold<Q: QFunction>(
     ctx: &Context,
     config: &Config,
-    q: Q,
+    mc: MonteCarloLearner<Q>,
     schedule: Schedule,
     bar: &crate::progress::Progress,
 ) -> anyhow::Result<(Holds, u32)> {
     let seed = schedule.seed;
-    let mc = MonteCarloLearner::new(q, config.learn.clone(), config.epsilon.clone(), seed)?;
     let mut progress = SharedBar::new(bar.clone());
     let run = learn_online(config, mc, ctx.reference, schedule, &mut [&mut progress])?;
     let mut frozen = run.learner;
     frozen.freeze();
-    let holds = hold_against_pd2t2(config, &mut frozen, HOLD_START_M, HOLD_SECONDS, seed)?;
+    let holds = hold_against_pd2t2(config, &mut frozen, HoldProtocol::PAPER, seed)?;
     Ok((holds, run.collisions))
 }
 
@@ -249,8 +246,8 @@ pub fn parity(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
         runs: seeds.len(),
         seeds,
         learners: LEARNERS.iter().map(|l| l.label().to_string()).collect(),
-        hold_seconds: HOLD_SECONDS,
-        hold_start_m: HOLD_START_M,
+        hold_seconds: HoldProtocol::PAPER.seconds,
+        hold_start_m: HoldProtocol::PAPER.start_m,
         ratios,
         collisions,
     };
@@ -327,8 +324,8 @@ pub fn variants(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
         runs: seeds.len(),
         seeds,
         learn_seconds: seconds,
-        hold_seconds: HOLD_SECONDS,
-        hold_start_m: HOLD_START_M,
+        hold_seconds: HoldProtocol::PAPER.seconds,
+        hold_start_m: HoldProtocol::PAPER.start_m,
         variants: figures,
     };
     Ok(Some(Outcome {
@@ -376,16 +373,16 @@ impl VariantSetup {
         bar: &crate::progress::Progress,
     ) -> anyhow::Result<(VariantRow, Pd2T2Gains)> {
         let config = &self.config;
-        let q = GpQ::new(config.gp.clone(), FitMode::Deterministic, &config.learn)?;
+        let learner = config.learner(seed, FitMode::Deterministic)?;
         let schedule = Schedule {
             seconds,
             seed,
             checkpoints: &[],
             keep_truth: false,
         };
-        let (holds, collisions) = learn_then_hold(ctx, config, q, schedule, bar)?;
-        let tuned_hold = pd2t2_hold(config, self.tuned, HOLD_START_M, HOLD_SECONDS, seed)?;
-        let dp_summary = dp_hold(config, &self.dp, HOLD_START_M, HOLD_SECONDS, seed)?;
+        let (holds, collisions) = learn_then_hold(ctx, config, learner, schedule, bar)?;
+        let tuned_hold = pd2t2_hold(config, self.tuned, HoldProtocol::PAPER, seed)?;
+        let dp_summary = dp_hold(config, &self.dp, HoldProtocol::PAPER, seed)?;
         let learned = holds.learned.rms_error_m;
         let row = VariantRow {
             variant: index,
@@ -558,8 +555,7 @@ pub fn adapt(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
             // own experience.
             let mut config = changes[case].applied(&base);
             config.epsilon.explore_until_s = EXPLORE_UNTIL_S;
-            let q = GpQ::new(config.gp.clone(), FitMode::Deterministic, &config.learn)?;
-            let mc = MonteCarloLearner::new(q, config.learn.clone(), config.epsilon.clone(), seed)?;
+            let mc = config.learner(seed, FitMode::Deterministic)?;
             let mut progress = SharedBar::new(bar.clone());
             let schedule = Schedule {
                 seconds,

@@ -7,26 +7,22 @@
 //! bounds.
 
 use anyhow::Context as _;
-use blimp_flight::config::Config;
-use blimp_flight::presets;
-use blimp_learn::gp_q::{FitMode, GpQ};
-use blimp_learn::mc::MonteCarloLearner;
-use blimp_online::{hold_against_pd2t2, learn_online, Schedule};
+use blimp_learn::gp_q::FitMode;
+use blimp_session::config::Config;
+use blimp_session::presets;
+use blimp_session::{hold_against_pd2t2, learn_online, HoldProtocol, Schedule};
 use blimp_sim::config::PayloadStep;
 use blimp_sim::{SensorFault, SensorFaultKind};
 use rand::Rng;
 use rand_pcg::Pcg64;
 
-use crate::order::median;
 use crate::paper::{Context, Outcome};
 use crate::progress::SharedBar;
 use crate::results::{FaultRow, FaultsSummary, FigureData, FigureResult};
+use blimp_session::order::median;
 
 /// Learning time of a run (the paper's 300 s).
 const FAULT_SECONDS: f64 = 300.0;
-/// The hold of `blimp learn`: 180 s from 0.5 m.
-const HOLD_SECONDS: f64 = 180.0;
-const HOLD_START_M: f64 = 0.5;
 /// The payload step and the lift drift of `experiment adapt`: 4 g picked up
 /// (-0.004 N) and -25 uN/s (helium loss), both felt within the flight.
 const PAYLOAD_STEP_N: f64 = -0.004;
@@ -108,8 +104,7 @@ fn one_run(
 ) -> anyhow::Result<FaultRow> {
     let config = faulted(ctx, seed, seconds);
     config.validate("the fault campaign")?;
-    let q = GpQ::new(config.gp.clone(), FitMode::Deterministic, &config.learn)?;
-    let learner = MonteCarloLearner::new(q, config.learn.clone(), config.epsilon.clone(), seed)?;
+    let learner = config.learner(seed, FitMode::Deterministic)?;
     let mut progress = SharedBar::new(bar.clone());
     let schedule = Schedule {
         seconds,
@@ -130,7 +125,7 @@ fn one_run(
     let finite_curve = run.curve.iter().all(|p| p.policy_error.is_finite());
     let mut frozen = run.learner;
     frozen.freeze();
-    let holds = hold_against_pd2t2(&config, &mut frozen, HOLD_START_M, HOLD_SECONDS, seed)?;
+    let holds = hold_against_pd2t2(&config, &mut frozen, HoldProtocol::PAPER, seed)?;
     let ratio = holds.ratio();
     let finite_holds = [holds.learned.rms_error_m, holds.pd2t2.rms_error_m, ratio]
         .iter()
@@ -165,8 +160,8 @@ pub fn faults(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
         runs: rows.len(),
         seeds,
         learn_seconds: seconds,
-        hold_seconds: HOLD_SECONDS,
-        hold_start_m: HOLD_START_M,
+        hold_seconds: HoldProtocol::PAPER.seconds,
+        hold_start_m: HoldProtocol::PAPER.start_m,
         collisions_learning: rows.iter().map(|r| r.collisions_learning).sum(),
         collisions_hold: rows.iter().map(|r| r.collisions_hold).sum(),
         pd2t2_collisions_hold: rows.iter().map(|r| r.pd2t2_collisions_hold).sum(),

@@ -11,12 +11,10 @@ use blimp_plot::{
 };
 use serde::{Deserialize, Serialize};
 
-use blimp_online::{hold_against_pd2t2, learn_online, CurvePoint, OnlineRun, Schedule};
-
-use crate::order::median;
-use crate::outputs::{
-    commands_beside_pd2t2, height_series, policy_grid, DrawnFlight, PD2T2_FIGURE_LABEL,
+use blimp_session::{
+    hold_against_pd2t2, learn_online, CurvePoint, HoldProtocol, OnlineRun, Schedule,
 };
+
 use crate::paper::{Context, Outcome};
 use crate::progress::SharedBar;
 use crate::results::{
@@ -24,6 +22,10 @@ use crate::results::{
     Fig6Row, Fig6Summary, FigureData, FigureResult, ShownHold,
 };
 use crate::stats::{mean_ci, welch_less};
+use blimp_session::order::median;
+use blimp_session::outputs::{
+    commands_beside_pd2t2, height_series, policy_grid, DrawnFlight, PD2T2_FIGURE_LABEL,
+};
 
 /// One concrete experiment.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -96,9 +98,6 @@ const FIG3_SECONDS: f64 = 600.0;
 const SHORT_SECONDS: f64 = 300.0;
 /// fig3's checkpoint spacing, seconds.
 const FIG3_EVERY_S: f64 = 15.0;
-/// fig6's hold: three minutes (paper) from the start height of `blimp learn`.
-const HOLD_SECONDS: f64 = 180.0;
-const HOLD_START_M: f64 = 0.5;
 
 fn gp_learner(
     ctx: &Context,
@@ -110,12 +109,7 @@ fn gp_learner(
         gp.refit_every_returns = every;
     }
     let q = GpQ::new(gp, FitMode::Deterministic, &ctx.config.learn)?;
-    Ok(MonteCarloLearner::new(
-        q,
-        ctx.config.learn.clone(),
-        ctx.config.epsilon.clone(),
-        seed,
-    )?)
+    Ok(ctx.config.learner_over(q, seed)?)
 }
 
 /// One GP learning run with the configured learner, seeded by the schedule.
@@ -136,12 +130,7 @@ fn learn_gp(
 }
 
 fn tabular_learner(ctx: &Context, seed: u64) -> anyhow::Result<MonteCarloLearner<TabularQ>> {
-    Ok(MonteCarloLearner::new(
-        TabularQ::new(ctx.config.tabular.clone()),
-        ctx.config.learn.clone(),
-        ctx.config.epsilon.clone(),
-        seed,
-    )?)
+    Ok(ctx.config.tabular_learner(seed)?)
 }
 
 /// 1-2-5 steps from 100 s, then every 10,000 s, up to and including `seconds`.
@@ -675,7 +664,7 @@ pub fn fig6(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
         )?;
         let mut learner = run.learner;
         learner.freeze();
-        let holds = hold_against_pd2t2(ctx.config, &mut learner, HOLD_START_M, HOLD_SECONDS, seed)?;
+        let holds = hold_against_pd2t2(ctx.config, &mut learner, HoldProtocol::PAPER, seed)?;
         Ok(Fig6Run {
             seed,
             learned: holds.learned,
@@ -729,7 +718,8 @@ pub fn fig6(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
             p,
             r,
             &format!(
-                "Learned ({seconds:.0} s online) vs {PD2T2_FIGURE_LABEL} from {HOLD_START_M} m, seed {seed}, the median of {} runs (paper, Fig. 6)",
+                "Learned ({seconds:.0} s online) vs {PD2T2_FIGURE_LABEL} from {} m, seed {seed}, the median of {} runs (paper, Fig. 6)",
+                HoldProtocol::PAPER.start_m,
                 rows.len()
             ),
             Panel {
@@ -754,8 +744,8 @@ pub fn fig6(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
         runs: seeds.len(),
         seeds,
         learn_seconds: seconds,
-        hold_seconds: HOLD_SECONDS,
-        hold_start_m: HOLD_START_M,
+        hold_seconds: HoldProtocol::PAPER.seconds,
+        hold_start_m: HoldProtocol::PAPER.start_m,
         median_rms_ratio: median_ratio,
         shown_seed: seed,
         shown_learned: ShownHold::from(&shown.learned),

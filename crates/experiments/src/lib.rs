@@ -2,43 +2,59 @@
 //!
 //! The experiment runner: everything between a parsed command line and the
 //! files a run leaves behind. It calls the library rooms (the online flight
-//! and the hold in `blimp-online`, the DP yardstick in `blimp-baseline`) and
+//! and the hold in `blimp-session`, the DP yardstick in `blimp-baseline`) and
 //! returns typed results; the binary only parses, calls and prints. As the
 //! runner at the edge it reports errors with `anyhow`.
 //!
-//! * [`learn_run`]: one learning run and its hold, with every output file
-//!   (`blimp learn`), and a study over seeds (`blimp learn --seeds`).
+//! * [`study`]: learning over many seeds (`blimp learn --seeds`), each a
+//!   `blimp_session::learn` run, with their medians, sliced and merged.
 //! * [`paper`]: the paper's Fig. 2-6 from independent seeded runs in
 //!   parallel, with [`stats`] (confidence intervals, Welch's test) and the
 //!   [`report`]; one function per figure in [`figures`], each returning the
 //!   typed rows and summary of [`results`].
 //! * [`beyond`]: what the paper does not have: time to parity with
 //!   PD^2-T_2 per learner, and the default learner on variant blimps.
-//! * [`outputs`]: the files a learning flight leaves behind (trace, policy).
 //! * [`progress`]: progress bars as observers of the flight loop.
 //! * [`shard`]: an experiment's runs cut into slices over processes or
 //!   machines (`--shard K/N`) and merged back.
 //! * [`bench`]: what one decision and one refit cost at a given GP size.
-//! * [`order`]: percentiles and medians.
+//! * [`classify`]: the class of any failure (for exit codes and exceptions).
 //!
 //! ```
-//! use blimp_experiments::order::{median, percentile};
+//! use blimp_experiments::classify;
+//! use blimp_session::{ErrorClass, SettingsError};
 //!
-//! assert_eq!(median(&[3.0, 1.0, 2.0, 10.0]), 2.5);
-//! assert_eq!(percentile(&[1.0, 2.0, 3.0], 1.0), 3.0);
+//! let refused = SettingsError::new("--runs must be at least 1");
+//! assert_eq!(classify(&refused), Some(ErrorClass::Usage));
 //! ```
 #![deny(missing_docs)]
+
+use blimp_session::ErrorClass;
 
 pub mod bench;
 pub mod beyond;
 pub mod faults;
 pub mod figures;
-pub mod learn_run;
-pub mod order;
-pub mod outputs;
 pub mod paper;
 pub mod progress;
 pub mod report;
 pub mod results;
 pub mod shard;
 pub mod stats;
+pub mod study;
+
+/// The class of a failure of any room, this one's included: what the CLI's
+/// exit codes and Python's exceptions follow (see
+/// [`blimp_session::errors`]). `None`: no class fits.
+pub fn classify(error: &(dyn std::error::Error + 'static)) -> Option<ErrorClass> {
+    blimp_session::errors::classify_with(error, &|cause| {
+        let shard = cause.downcast_ref::<shard::ShardError>()?;
+        // A slice that could not be read or written decides by its I/O
+        // error, next in the chain; any other complaint is bad data.
+        (!matches!(
+            shard,
+            shard::ShardError::Read { .. } | shard::ShardError::Write { .. }
+        ))
+        .then_some(ErrorClass::Data)
+    })
+}

@@ -12,9 +12,9 @@ use std::time::Instant;
 
 use anyhow::Context as _;
 use blimp_baseline::{dp_reference, DpPolicy};
-use blimp_flight::config::Config;
-use blimp_flight::controllers::dp_policy;
 use blimp_plot::Resolution;
+use blimp_session::config::Config;
+use blimp_session::controllers::dp_policy;
 use indicatif::MultiProgress;
 use rayon::prelude::*;
 use serde::de::DeserializeOwned;
@@ -357,8 +357,8 @@ pub fn configurations(
     let config = match config {
         Some(path) => (Config::load(path)?, path.display().to_string()),
         None => (
-            blimp_flight::presets::PAPER.config()?,
-            format!("{} (built in)", blimp_flight::presets::PAPER.name),
+            blimp_session::presets::PAPER.config()?,
+            format!("{} (built in)", blimp_session::presets::PAPER.name),
         ),
     };
     let learner = match learner {
@@ -495,11 +495,7 @@ fn run_figures(
     Ok(done)
 }
 
-/// Settings that cannot work (`--runs 0`, a seed range past the largest
-/// seed), named by the flag that sets them.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct SettingsError(pub String);
+pub use blimp_session::SettingsError;
 
 fn refuse(message: String) -> anyhow::Result<Vec<Done>> {
     Err(SettingsError(message).into())
@@ -552,7 +548,7 @@ pub fn run(config: &Config, settings: &ExperimentSettings) -> anyhow::Result<Vec
     if settings.figures == ALL {
         // The same blimp with the default learner, for the report's side by
         // side of what the paper's method gives and what the default does.
-        let default_learner = blimp_flight::presets::with_learner_of(config, &settings.learner);
+        let default_learner = blimp_session::presets::with_learner_of(config, &settings.learner);
         let beside = pool.install(|| {
             run_figures(
                 &default_learner,
@@ -597,7 +593,7 @@ pub enum MergeOutcome {
     /// The slices of a `blimp learn --seeds` study: its `seeds.json`.
     Study {
         /// The study.
-        study: crate::learn_run::SeedStudy,
+        study: crate::study::SeedStudy,
         /// How many slices it came in.
         shards: usize,
     },
@@ -610,7 +606,7 @@ pub enum MergeOutcome {
 /// command writes.
 pub fn merge_folders(dirs: &[PathBuf], merge: &MergeSettings) -> anyhow::Result<MergeOutcome> {
     let merged = shard::merge(dirs)?;
-    if let Some(study) = merged.get(crate::learn_run::STUDY_SHARD) {
+    if let Some(study) = merged.get(crate::study::STUDY_SHARD) {
         if merged.len() > 1 {
             return Err(SettingsError(
                 "the folders hold the slices of a `blimp learn --seeds` study and of experiments: merge them separately".into(),
@@ -618,7 +614,7 @@ pub fn merge_folders(dirs: &[PathBuf], merge: &MergeSettings) -> anyhow::Result<
             .into());
         }
         return Ok(MergeOutcome::Study {
-            study: crate::learn_run::merge_study(study, &merge.out)?,
+            study: crate::study::merge_study(study, &merge.out)?,
             shards: study.shards,
         });
     }
@@ -713,7 +709,7 @@ pub fn merge(
         let beside_dirs: Vec<PathBuf> = dirs.iter().map(|d| d.join(DEFAULT_LEARNER_DIR)).collect();
         let beside_runs = shard::merge(&beside_dirs)
             .context("the slices of `experiment all` hold the default learner's runs in their default-learner folders")?;
-        let default_learner = blimp_flight::presets::with_learner_of(&config, &settings.learner);
+        let default_learner = blimp_session::presets::with_learner_of(&config, &settings.learner);
         let beside = pool.install(|| {
             run_figures(
                 &default_learner,

@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use anyhow::Context as _;
-use blimp_flight::config::Config;
+use blimp_session::config::Config;
 
 use crate::paper::{Done, ExperimentSettings, DEFAULT_LEARNER_DIR};
 

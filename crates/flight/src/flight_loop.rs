@@ -155,15 +155,6 @@ pub enum FlightError {
     /// The plan cannot be flown.
     #[error("invalid flight plan: {0}")]
     Plan(String),
-    /// The simulator cannot be built from its configuration.
-    #[error("the simulator cannot be built")]
-    Sim(#[from] blimp_sim::SimConfigError),
-    /// The filter cannot be built from its configuration.
-    #[error("the Kalman filter cannot be built")]
-    Filter(#[from] blimp_estimate::FilterConfigError),
-    /// The optimiser that tunes PD^2-T_2 failed.
-    #[error("the PD^2-T_2 tuner failed")]
-    Tuning(#[source] Box<dyn std::error::Error + Send + Sync>),
 }
 
 /// How a flight ended.

@@ -7,36 +7,32 @@
 //! limit; everything else, the CSV trace, the error statistics, progress bars
 //! and plots, observes it through [`FlightObserver`].
 //!
-//! [`config`] holds the whole validated configuration (`[sim]`, `[filter]`,
-//! `[flight]`) and its documented TOML form; [`controllers`] turns a name like
-//! `constant:0.3` into a controller.
+//! It knows no plant and no learner: any [`Env`](blimp_core::Env) (the
+//! simulator, a gondola over a link), the filter, and any
+//! [`Controller`](blimp_core::Controller). A flight is put together (the
+//! configuration, a controller by name, the learner, the hold) in
+//! `blimp-session`.
 //!
 //! ```
-//! use blimp_flight::{config::Config, controllers::ControllerSpec, fly, FlightPlan, stats::ErrorStats};
+//! use blimp_flight::{fly, FlightPlan, stats::ErrorStats};
 //!
-//! let config = Config::default();
-//! let mut env = blimp_sim::SimEnv::new(config.sim.clone())?;
-//! let mut filter = blimp_estimate::KalmanFilter::new(config.filter.clone())?;
-//! let context = blimp_flight::controllers::BuildContext { config: &config, cache_dir: std::path::Path::new("runs/cache") };
-//! let mut controller = "constant:0.5".parse::<ControllerSpec>()?.build(context)?;
+//! let mut env = blimp_sim::SimEnv::new(blimp_sim::SimConfig::default())?;
+//! let mut filter = blimp_estimate::KalmanFilter::new(blimp_estimate::FilterConfig::default())?;
+//! let mut controller = blimp_control::Constant::new(0.5);
 //! let mut stats = ErrorStats::default();
-//! let plan = FlightPlan { seconds: 20.0, seed: 1, target_m: config.flight.target_m };
-//! let outcome = fly(&mut env, &mut filter, controller.as_mut(), &plan, &mut [&mut stats])?;
+//! let plan = FlightPlan { seconds: 20.0, seed: 1, target_m: 2.0 };
+//! let outcome = fly(&mut env, &mut filter, &mut controller, &plan, &mut [&mut stats])?;
 //! assert_eq!(outcome.ticks, 200);
 //! assert!(stats.summary().est_height_rmse_m < 0.05);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 #![deny(missing_docs)]
 
-pub mod config;
-pub mod controllers;
 mod flight_loop;
 pub mod interrupt;
 pub mod metrics;
-pub mod presets;
 pub mod stats;
 pub mod trace;
-pub mod tuning;
 
 pub use flight_loop::{
     fly, ticks_in, DecisionEvent, Fanout, FlightError, FlightObserver, FlightOutcome, FlightPlan,

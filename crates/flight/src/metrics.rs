@@ -16,6 +16,17 @@ pub const SETTLING_BAND_M: f64 = 0.1;
 /// adapt` scores recovery over.
 pub const SETTLING_DWELL_S: f64 = 30.0;
 
+/// One scored flight.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ScoredFlight {
+    /// Seed of the disturbances.
+    pub seed: u64,
+    /// Start height, metres.
+    pub start_m: f64,
+    /// The figures.
+    pub summary: HoldSummary,
+}
+
 /// Accumulates hold figures from the true state.
 #[derive(Debug, Clone, Default)]
 pub struct HoldMetrics {
@@ -188,7 +199,7 @@ impl EvalReport {
     /// The report of `flights` (at least one) of `controller`.
     pub fn new(
         controller: String,
-        flights: &[crate::tuning::ScoredFlight],
+        flights: &[ScoredFlight],
         seconds: f64,
         start_m: f64,
         target_m: f64,

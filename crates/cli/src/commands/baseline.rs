@@ -3,10 +3,10 @@
 use std::io::Write;
 use std::process::ExitCode;
 
-use blimp_experiments::outputs::write_dp_policy;
-use blimp_flight::config::Config;
-use blimp_flight::controllers::dp_policy;
-use blimp_flight::tuning::{tune_pd2t2, TUNING_SECONDS, TUNING_SEEDS, TUNING_STARTS_M};
+use blimp_session::config::Config;
+use blimp_session::controllers::dp_policy;
+use blimp_session::outputs::write_dp_policy;
+use blimp_session::tuning::{tune_pd2t2, TUNING_SECONDS, TUNING_SEEDS, TUNING_STARTS_M};
 
 use crate::cli::{DpArgs, TuneArgs};
 

@@ -13,7 +13,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         .split(',')
         .map(|s| {
             s.trim().parse::<usize>().map_err(|_| {
-                crate::exit::UsageError(format!("--sizes: `{s}` is not a whole number")).into()
+                blimp_session::SettingsError(format!("--sizes: `{s}` is not a whole number")).into()
             })
         })
         .collect::<anyhow::Result<_>>()?;

@@ -2,7 +2,7 @@
 
 use std::process::ExitCode;
 
-use blimp_flight::config::Config;
+use blimp_session::config::Config;
 
 use crate::cli::ConfigArgs;
 

@@ -2,10 +2,10 @@
 
 use std::process::ExitCode;
 
-use blimp_flight::config::Config;
-use blimp_flight::controllers::{BuildContext, ControllerSpec};
 use blimp_flight::metrics::EvalReport;
-use blimp_flight::tuning::score;
+use blimp_session::config::Config;
+use blimp_session::controllers::{BuildContext, ControllerSpec};
+use blimp_session::tuning::score;
 
 use crate::cli::EvalArgs;
 
@@ -18,7 +18,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
     config
         .validate("the command line (--start/--target)")
         .map_err(|e| {
-            crate::exit::UsageError(format!(
+            blimp_session::SettingsError(format!(
                 "invalid --start or --target: {:#}",
                 anyhow::Error::from(e)
             ))

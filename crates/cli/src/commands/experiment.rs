@@ -10,7 +10,7 @@ use blimp_experiments::paper::{
     configurations, figures_named, merge_folders, run as run_experiments, ExperimentSettings,
     MergeOutcome, MergeSettings,
 };
-use blimp_flight::config::Config;
+use blimp_session::config::Config;
 use clap::ValueEnum;
 
 use crate::cli::{ExperimentArgs, ExperimentName};
@@ -31,7 +31,7 @@ fn warn_of_unread_learner(
     }
     // The file loaded a moment ago; unreadable now, it sets nothing to warn of.
     let text = std::fs::read_to_string(file).unwrap_or_default();
-    let dropped = blimp_flight::presets::learner_sections_dropped(&text, config, learner);
+    let dropped = blimp_session::presets::learner_sections_dropped(&text, config, learner);
     if dropped.is_empty() {
         return;
     }

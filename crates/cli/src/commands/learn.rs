@@ -1,15 +1,17 @@
-//! `blimp learn`: the main job. The run itself is
-//! `blimp_experiments::learn_run`; this checks the flags, picks the progress
-//! display and prints the summary.
+//! `blimp learn`: the main job. The run itself is `blimp_session::learn`
+//! (one seed) or `blimp_experiments::study` (many); this checks the flags,
+//! picks the progress display and prints the summary.
 
 use std::process::ExitCode;
 
 use blimp_baseline::dp_reference;
-use blimp_experiments::learn_run::{run_one, study, LearnSettings, LearnSummary, SeedStudy};
 use blimp_experiments::progress::{DetailedBar, Progress};
-use blimp_flight::config::Config;
-use blimp_flight::controllers::dp_policy;
+use blimp_experiments::study::{study, SeedStudy};
 use blimp_flight::FlightObserver;
+use blimp_session::config::Config;
+use blimp_session::controllers::dp_policy;
+use blimp_session::learn::{learn, LearnSettings, LearnSummary};
+use blimp_session::HoldProtocol;
 
 use crate::cli::LearnArgs;
 
@@ -56,8 +58,10 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
     let reference = dp_reference(&dp);
     let settings = LearnSettings {
         seconds: args.seconds,
-        hold_seconds: args.hold_seconds,
-        hold_start_m: args.hold_start,
+        hold: HoldProtocol {
+            seconds: args.hold_seconds,
+            start_m: args.hold_start,
+        },
         resolution: args.figures.resolution()?,
         // Ctrl-C or SIGTERM ends the learning early; what was learned is written.
         stop: Some(super::signals::stop_flag()?),
@@ -101,7 +105,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
         return Ok(super::signals::exit_code());
     }
     let summary = if args.quiet {
-        run_one(
+        learn(
             &config,
             &dp,
             &reference,
@@ -114,13 +118,13 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
         let title = format!("blimp learn, seed {}", args.seed);
         let mut view = blimp_view::LiveView::start(title, config.flight.target_m)?;
         let watchers: &mut [&mut dyn FlightObserver] = &mut [&mut view];
-        run_one(
+        learn(
             &config, &dp, &reference, &settings, args.seed, &out, watchers,
         )?
         // The view leaves the terminal when dropped, before the summary is printed.
     } else {
         let mut bar = DetailedBar::new(args.seconds);
-        let summary = run_one(
+        let summary = learn(
             &config,
             &dp,
             &reference,

@@ -38,11 +38,6 @@ pub fn stop_flag() -> anyhow::Result<Arc<AtomicBool>> {
     Ok(flag)
 }
 
-/// Whether SIGINT or SIGTERM has come.
-pub fn stop_requested() -> bool {
-    SIGNAL.load(Ordering::Relaxed) != 0
-}
-
 /// The exit code after a clean stop: 130 after SIGINT, 143 after SIGTERM,
 /// 0 if no signal came.
 pub fn exit_code() -> std::process::ExitCode {

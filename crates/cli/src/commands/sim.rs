@@ -7,11 +7,11 @@ use std::process::ExitCode;
 use anyhow::Context;
 use blimp_core::GroundTruth;
 use blimp_estimate::KalmanFilter;
-use blimp_flight::config::Config;
-use blimp_flight::controllers::ControllerSpec;
 use blimp_flight::stats::ErrorStats;
 use blimp_flight::trace::CsvTrace;
 use blimp_flight::{fly, FlightPlan};
+use blimp_session::config::Config;
+use blimp_session::controllers::ControllerSpec;
 use blimp_sim::SimEnv;
 use serde::Serialize;
 
@@ -37,7 +37,7 @@ struct Summary {
 pub fn run(args: &SimArgs) -> anyhow::Result<ExitCode> {
     let config = Config::load_or_default(args.config.as_deref())?;
     let spec: ControllerSpec = args.controller.parse()?;
-    let mut controller = spec.build(blimp_flight::controllers::BuildContext {
+    let mut controller = spec.build(blimp_session::controllers::BuildContext {
         config: &config,
         cache_dir: &args.cache,
     })?;

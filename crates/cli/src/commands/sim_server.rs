@@ -5,8 +5,8 @@ use std::net::ToSocketAddrs;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use blimp_flight::config::Config;
 use blimp_link::{serve, ServerOptions};
+use blimp_session::config::Config;
 
 use crate::cli::ServedProtocol;
 

@@ -7,13 +7,39 @@ use std::sync::Arc;
 use blimp_baseline::{DpController, DpPolicy};
 use blimp_control::{Pd2T2, Pd2T2Gains};
 use blimp_core::Controller;
-use blimp_flight::config::Config;
-use blimp_flight::controllers::thrust_model;
 use blimp_flight::metrics::HoldSummary;
-use blimp_flight::tuning::fly_scored;
 
+use crate::config::Config;
+use crate::controllers::thrust_model;
 use crate::observers::TruthLog;
-use crate::online::OnlineError;
+use crate::tuning::fly_scored;
+use crate::SessionError;
+
+/// How a hold is flown: for how long, from which height. The target and the
+/// disturbances are the run's own (its configuration and seed).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HoldProtocol {
+    /// Length of the hold, seconds.
+    pub seconds: f64,
+    /// Height the hold starts from, metres.
+    pub start_m: f64,
+}
+
+impl HoldProtocol {
+    /// The hold every learning run is scored by: 180 s (the paper's Fig. 6
+    /// shows "a time period of three minutes", Sec. VI-C) from 0.5 m, near
+    /// the floor as Fig. 6 starts, to the target.
+    pub const PAPER: HoldProtocol = HoldProtocol {
+        seconds: 180.0,
+        start_m: 0.5,
+    };
+}
+
+impl Default for HoldProtocol {
+    fn default() -> HoldProtocol {
+        HoldProtocol::PAPER
+    }
+}
 
 /// The frozen policy's hold and PD^2-T_2's, from the same start on the same seed.
 #[derive(Debug, Clone)]
@@ -35,15 +61,14 @@ impl Holds {
     }
 }
 
-/// Fly `learner` (freeze it first) and PD^2-T_2 for `seconds` from `start_m`
-/// metres on `seed`.
+/// Fly `learner` (freeze it first) and PD^2-T_2 by `protocol` on `seed`.
 pub fn hold_against_pd2t2(
     config: &Config,
     learner: &mut dyn Controller,
-    start_m: f64,
-    seconds: f64,
+    protocol: HoldProtocol,
     seed: u64,
-) -> Result<Holds, OnlineError> {
+) -> Result<Holds, SessionError> {
+    let HoldProtocol { seconds, start_m } = protocol;
     let hold_config = starting_at(config, start_m)?;
     let (learned, learned_log) = hold(&hold_config, learner, seconds, seed)?;
     let (pd2t2, pd2t2_log) = hold(
@@ -71,16 +96,16 @@ fn pd2t2_of(config: &Config, gains: Pd2T2Gains) -> Pd2T2 {
 pub fn pd2t2_hold(
     config: &Config,
     gains: Pd2T2Gains,
-    start_m: f64,
-    seconds: f64,
+    protocol: HoldProtocol,
     seed: u64,
-) -> Result<HoldSummary, OnlineError> {
+) -> Result<HoldSummary, SessionError> {
+    let HoldProtocol { seconds, start_m } = protocol;
     let hold_config = starting_at(config, start_m)?;
     Ok(hold(&hold_config, &mut pd2t2_of(config, gains), seconds, seed)?.0)
 }
 
 /// `config` with the simulator starting at `start_m` metres, checked.
-fn starting_at(config: &Config, start_m: f64) -> Result<Config, OnlineError> {
+fn starting_at(config: &Config, start_m: f64) -> Result<Config, SessionError> {
     let mut hold_config = config.clone();
     hold_config.sim.start_height_m = start_m;
     hold_config.validate("--hold-start")?;
@@ -92,7 +117,7 @@ fn hold(
     controller: &mut dyn Controller,
     seconds: f64,
     seed: u64,
-) -> Result<(HoldSummary, TruthLog), OnlineError> {
+) -> Result<(HoldSummary, TruthLog), SessionError> {
     let mut log = TruthLog::default();
     let summary = fly_scored(config, controller, seconds, seed, &mut [&mut log])?;
     Ok((summary, log))
@@ -104,10 +129,10 @@ fn hold(
 pub fn dp_hold(
     config: &Config,
     dp: &Arc<DpPolicy>,
-    start_m: f64,
-    seconds: f64,
+    protocol: HoldProtocol,
     seed: u64,
-) -> Result<HoldSummary, OnlineError> {
+) -> Result<HoldSummary, SessionError> {
+    let HoldProtocol { seconds, start_m } = protocol;
     let hold_config = starting_at(config, start_m)?;
     let mut controller = DpController::new(Arc::clone(dp));
     Ok(hold(&hold_config, &mut controller, seconds, seed)?.0)

@@ -9,11 +9,11 @@
 use std::sync::mpsc;
 use std::time::Duration;
 
-use blimp_flight::config::Config;
-use blimp_flight::controllers::{BuildContext, ControllerSpec};
-use blimp_flight::tuning::fly_scored;
 use blimp_learn::gp_q::{FitMode, GpQ};
 use blimp_learn::mc::MonteCarloLearner;
+use blimp_session::config::Config;
+use blimp_session::controllers::{BuildContext, ControllerSpec};
+use blimp_session::tuning::fly_scored;
 
 /// Every scalar leaf of the configuration, by dotted path.
 fn leaves(prefix: &str, value: &toml::Value, out: &mut Vec<(String, toml::Value)>) {

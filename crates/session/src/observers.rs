@@ -54,6 +54,20 @@ impl TruthLog {
         (t, h)
     }
 
+    /// RMS of the estimated height's error from `target_m` over the ticks
+    /// after `after_s` with an initialised estimate, metres; `None` if no
+    /// tick is (hardware has no true height: this is what a flight over a
+    /// link is scored by).
+    pub fn estimated_rms_after(&self, after_s: f64, target_m: f64) -> Option<f64> {
+        let squares: Vec<f64> = self
+            .ticks
+            .iter()
+            .filter(|t| t.t_s > after_s && t.estimate.initialised)
+            .map(|t| (t.estimate.height_m - target_m).powi(2))
+            .collect();
+        (!squares.is_empty()).then(|| (squares.iter().sum::<f64>() / squares.len() as f64).sqrt())
+    }
+
     /// The command applied over time.
     pub fn commands(&self) -> (Vec<f64>, Vec<f64>) {
         let t = self.ticks.iter().map(|t| t.t_s).collect();

@@ -6,12 +6,12 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::Path;
 
+use crate::observers::TruthLog;
 use anyhow::Context;
 use blimp_baseline::DpPolicy;
 use blimp_core::Decision;
 use blimp_learn::gp_q::GpQ;
 use blimp_learn::mc::MonteCarloLearner;
-use blimp_online::TruthLog;
 use blimp_plot::{
     png_and_svg, policy_heatmaps, time_series_with_panel, Heatmap, Panel, Resolution, Series,
 };
@@ -328,7 +328,7 @@ pub fn write_dp_policy(
     out: &Path,
     resolution: Resolution,
     policy: &DpPolicy,
-    config: &blimp_flight::config::Config,
+    config: &crate::config::Config,
 ) -> anyhow::Result<(std::path::PathBuf, std::path::PathBuf)> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     // The (d, v) policy on a fine grid over the whole hall.

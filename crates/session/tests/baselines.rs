@@ -1,9 +1,9 @@
 //! The classical baselines fly the default simulator safely and hold altitude.
 
 use blimp_control::Pd2T2;
-use blimp_flight::config::Config;
-use blimp_flight::controllers::thrust_model;
-use blimp_flight::tuning::{score, tuning_cost};
+use blimp_session::config::Config;
+use blimp_session::controllers::thrust_model;
+use blimp_session::tuning::{score, tuning_cost};
 
 #[test]
 fn tuned_pd2t2_holds_two_metres_without_collisions() {

@@ -12,7 +12,6 @@ use blimp_baseline::dp::{DpController, DpError, DpKey, DpPolicy};
 use blimp_control::{Pd2T2, ThrustModel};
 use blimp_core::Controller;
 use blimp_learn::gp_q::{ModelError, ModelFile};
-use blimp_learn::mc::MonteCarloLearner;
 
 use crate::config::Config;
 
@@ -174,12 +173,13 @@ impl ControllerSpec {
                         path: path.clone(),
                         source,
                     })?;
-                let mut learner = MonteCarloLearner::new(q, file.learn, config.epsilon.clone(), 0)
-                    .map_err(|source| ControllerBuildError::Learner {
-                        path: path.clone(),
-                        source,
+                let learner =
+                    crate::learner::frozen(file, q, config.epsilon.clone()).map_err(|source| {
+                        ControllerBuildError::Learner {
+                            path: path.clone(),
+                            source,
+                        }
                     })?;
-                learner.freeze();
                 Ok(Box::new(learner))
             }
         }

@@ -8,11 +8,11 @@ use blimp_core::{
     RangeReading, Step, TrueState,
 };
 use blimp_estimate::KalmanFilter;
-use blimp_flight::config::Config;
 use blimp_flight::{fly, FlightPlan};
 use blimp_learn::gp_q::{FitMode, GpQ, ModelFile};
 use blimp_learn::mc::{MonteCarloLearner, QFunction};
-use blimp_online::{Checkpoint, CheckpointError, Pilot, PilotSettings, FAILSAFE_COMMAND};
+use blimp_session::config::Config;
+use blimp_session::{Checkpoint, CheckpointError, Pilot, PilotSettings, FAILSAFE_COMMAND};
 
 /// Seconds without a reading before the scripted link reports itself down
 /// (the gondola env's default `link_timeout_s`).
@@ -226,7 +226,7 @@ fn silence_means_failsafe_within_the_timeout_and_learning_pauses_then_resumes() 
         .collect();
     assert!(!during.is_empty());
     assert!(
-        during.iter().all(|c| *c == FAILSAFE_COMMAND),
+        during.iter().all(|c| *c == FAILSAFE_COMMAND.value()),
         "commands while down: {during:?}"
     );
     // After the link is back, the learner commands again.
@@ -237,7 +237,7 @@ fn silence_means_failsafe_within_the_timeout_and_learning_pauses_then_resumes() 
         .map(|(_, c)| *c)
         .collect();
     assert!(
-        after.iter().any(|c| *c != FAILSAFE_COMMAND),
+        after.iter().any(|c| *c != FAILSAFE_COMMAND.value()),
         "the learner flies again after the link is back"
     );
 }

@@ -13,21 +13,12 @@ use blimp_estimate::KalmanFilter;
 use blimp_sim::SimEnv;
 use serde::{Deserialize, Serialize};
 
+use blimp_flight::metrics::{HoldMetrics, HoldSummary, ScoredFlight};
+use blimp_flight::{fly, Fanout, FlightObserver, FlightPlan};
+
 use crate::config::Config;
 use crate::controllers::thrust_model;
-use crate::metrics::{HoldMetrics, HoldSummary};
-use crate::{fly, FlightError, FlightPlan};
-
-/// One scored flight.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct ScoredFlight {
-    /// Seed of the disturbances.
-    pub seed: u64,
-    /// Start height, metres.
-    pub start_m: f64,
-    /// The figures.
-    pub summary: HoldSummary,
-}
+use crate::SessionError;
 
 /// Fly `controller` once on the configured simulator (from its configured
 /// start height) for `seconds` with `seed`, scoring it; `observers` watch too.
@@ -36,8 +27,8 @@ pub fn fly_scored(
     controller: &mut dyn Controller,
     seconds: f64,
     seed: u64,
-    observers: &mut [&mut dyn crate::FlightObserver],
-) -> Result<HoldSummary, FlightError> {
+    observers: &mut [&mut dyn FlightObserver],
+) -> Result<HoldSummary, SessionError> {
     let mut env = SimEnv::new(config.sim.clone())?;
     let mut filter = KalmanFilter::new(config.filter.clone())?;
     let mut metrics = HoldMetrics::default();
@@ -51,7 +42,7 @@ pub fn fly_scored(
         &mut filter,
         controller,
         &plan,
-        &mut [&mut metrics, &mut crate::Fanout(observers)],
+        &mut [&mut metrics, &mut Fanout(observers)],
     )?;
     Ok(metrics.summary())
 }
@@ -63,7 +54,7 @@ pub fn score(
     seconds: f64,
     seeds: &[u64],
     starts_m: &[f64],
-) -> Result<Vec<ScoredFlight>, FlightError> {
+) -> Result<Vec<ScoredFlight>, SessionError> {
     let mut flights = Vec::with_capacity(seeds.len() * starts_m.len());
     for &start_m in starts_m {
         let mut at_start = config.clone();
@@ -140,7 +131,7 @@ struct Problem<'a> {
 }
 
 /// The tuning cost of a set of gains.
-pub fn tuning_cost(config: &Config, gains: Pd2T2Gains) -> Result<f64, FlightError> {
+pub fn tuning_cost(config: &Config, gains: Pd2T2Gains) -> Result<f64, SessionError> {
     let mut controller = Pd2T2::new(gains, thrust_model(config), 1.0 / config.sim.sensor.rate_hz);
     let flights = score(
         config,
@@ -171,7 +162,7 @@ pub fn tune_pd2t2(
     config: &Config,
     initial: Pd2T2Gains,
     max_iterations: u64,
-) -> Result<TuningResult, FlightError> {
+) -> Result<TuningResult, SessionError> {
     let x0 = vector_from(&initial);
     let initial_cost = tuning_cost(config, gains_from(&x0))?;
     // Nelder-Mead from a simplex around the start (each gain 40% larger, or
@@ -190,11 +181,11 @@ pub fn tune_pd2t2(
         }
         let solver = NelderMead::new(simplex)
             .with_sd_tolerance(1e-6)
-            .map_err(|e| FlightError::Tuning(e.into()))?;
+            .map_err(|e| SessionError::Tuning(e.into()))?;
         let result = Executor::new(Problem { config }, solver)
             .configure(|state| state.max_iters(iterations_per_round(max_iterations, iterations)))
             .run()
-            .map_err(|e| FlightError::Tuning(e.into()))?;
+            .map_err(|e| SessionError::Tuning(e.into()))?;
         let state = result.state();
         iterations += state.get_iter();
         let round_cost = state.get_best_cost();

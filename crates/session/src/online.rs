@@ -7,32 +7,15 @@ use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 use blimp_core::{Env as _, GroundTruth};
-use blimp_estimate::{FilterConfigError, KalmanFilter};
-use blimp_flight::config::Config;
+use blimp_estimate::KalmanFilter;
 use blimp_flight::interrupt::Interruptible;
-use blimp_flight::{fly, Fanout, FlightError, FlightObserver, FlightPlan};
+use blimp_flight::{fly, Fanout, FlightObserver, FlightPlan};
 use blimp_learn::mc::{Decision, MonteCarloLearner, QFunction};
-use blimp_sim::{SimConfigError, SimEnv};
+use blimp_sim::SimEnv;
 
+use crate::config::Config;
 use crate::observers::{CurvePoint, DecisionLog, LearningCurve, TruthLog};
-
-/// Why a learning flight could not be flown.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum OnlineError {
-    /// The simulator's configuration is invalid.
-    #[error("the simulator cannot be built")]
-    Sim(#[from] SimConfigError),
-    /// The filter's configuration is invalid.
-    #[error("the Kalman filter cannot be built")]
-    Filter(#[from] FilterConfigError),
-    /// The configuration for a hold is invalid (say, its start height).
-    #[error("invalid configuration for the hold")]
-    Config(#[from] blimp_flight::config::ConfigError),
-    /// The flight failed.
-    #[error("the flight failed")]
-    Flight(#[from] FlightError),
-}
+use crate::SessionError;
 
 /// What one learning flight left behind.
 pub struct OnlineRun<Q> {
@@ -77,7 +60,7 @@ pub fn learn_online<Q: QFunction>(
     reference: &[f64],
     schedule: Schedule,
     watchers: &mut [&mut dyn FlightObserver],
-) -> Result<OnlineRun<Q>, OnlineError> {
+) -> Result<OnlineRun<Q>, SessionError> {
     let never = Arc::new(AtomicBool::new(false));
     learn_online_until(config, learner, reference, schedule, watchers, never)
 }
@@ -91,7 +74,7 @@ pub fn learn_online_until<Q: QFunction>(
     schedule: Schedule,
     watchers: &mut [&mut dyn FlightObserver],
     stop: Arc<AtomicBool>,
-) -> Result<OnlineRun<Q>, OnlineError> {
+) -> Result<OnlineRun<Q>, SessionError> {
     let Schedule {
         seconds,
         seed,

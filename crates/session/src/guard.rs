@@ -4,9 +4,11 @@
 //! controller (PD^2-T_2, a learned model flown without learning, a constant
 //! command), noting the changes as events like the pilot's.
 
-use blimp_core::{Controller, ControllerError, Decision, EnvHealth, StateEstimate};
+use blimp_core::{Controller, ControllerError, Decision, EnvHealth, MotorCommand, StateEstimate};
 
-use crate::pilot::FAILSAFE_COMMAND;
+/// The command sent while the link is silent and when a flight ends: motors
+/// off, as the gondola's own failsafe (docs/protocol.md).
+pub const FAILSAFE_COMMAND: MotorCommand = MotorCommand::ZERO;
 
 /// A change of the link at a decision.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -126,7 +128,7 @@ impl Controller for Guarded {
             None => {}
         }
         if !gate.fly {
-            return Ok(FAILSAFE_COMMAND);
+            return Ok(FAILSAFE_COMMAND.value());
         }
         self.inner.decide(estimate, target_m)
     }
@@ -172,7 +174,7 @@ mod tests {
         };
         assert_eq!(
             decide(&mut g, 0.0, false),
-            FAILSAFE_COMMAND,
+            FAILSAFE_COMMAND.value(),
             "no reading yet"
         );
         assert_eq!(decide(&mut g, 0.1, true), 0.4);
@@ -180,7 +182,11 @@ mod tests {
             up: false,
             ..EnvHealth::default()
         });
-        assert_eq!(decide(&mut g, 0.2, true), FAILSAFE_COMMAND, "link down");
+        assert_eq!(
+            decide(&mut g, 0.2, true),
+            FAILSAFE_COMMAND.value(),
+            "link down"
+        );
         assert!(g.in_failsafe());
         g.observe_env_health(&EnvHealth {
             up: true,
@@ -201,7 +207,7 @@ mod tests {
         });
         assert_eq!(
             g.decide(&estimate(0.2, true), 2.0).expect("a command"),
-            FAILSAFE_COMMAND
+            FAILSAFE_COMMAND.value()
         );
         let (_, said) = &g.events()[0];
         assert!(said.contains("gondola is in its own failsafe"), "{said}");

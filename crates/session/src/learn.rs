@@ -1,0 +1,312 @@
+//! `blimp learn` as a library: switch the simulated blimp on, learn altitude
+//! control online with GP Monte Carlo, freeze the policy, fly the hold with
+//! it, with PD^2-T_2 and with the DP on the same disturbances, and write
+//! every output.
+
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::Context;
+use blimp_baseline::DpPolicy;
+use blimp_flight::metrics::HoldSummary;
+use blimp_flight::FlightObserver;
+use blimp_learn::gp_q::{FitMode, FitRecord, ModelFile};
+use blimp_learn::mc::QFunction;
+use blimp_plot::{png_and_svg, time_series_with_panel, Panel, Resolution};
+use serde::{Deserialize, Serialize};
+
+use crate::config::Config;
+use crate::hold::{dp_hold, hold_against_pd2t2, HoldProtocol};
+use crate::online::{learn_online_until, OnlineRun, Schedule};
+use crate::order::percentile;
+use crate::outputs::{
+    commands_beside_pd2t2, epsilon_series, height_series, latency_by_samples, write_policy,
+    write_trace, DrawnFlight, HyperparameterSummary, LatencyBand, PD2T2_FIGURE_LABEL,
+};
+
+/// How often the learning curve (policy error vs DP) is recorded, seconds.
+pub const CURVE_EVERY_S: f64 = 30.0;
+
+/// What a learning run is asked to do (checked by the caller: positive,
+/// finite times; a start height the configuration accepts).
+#[derive(Debug, Clone)]
+pub struct LearnSettings {
+    /// Simulated seconds of online learning.
+    pub seconds: f64,
+    /// The evaluation hold after learning (and its PD^2-T_2 and DP comparisons).
+    pub hold: HoldProtocol,
+    /// Resolution of the PNG figures (each is written as SVG too).
+    pub resolution: Resolution,
+    /// Set (by Ctrl-C or SIGTERM) to end the learning early: the run then
+    /// writes what it learned, without the hold, marked interrupted.
+    pub stop: Option<Arc<AtomicBool>>,
+}
+
+/// `summary.json` of one learning run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LearnSummary {
+    /// Seconds learned.
+    pub seconds: f64,
+    /// Seed of the disturbances and the exploration.
+    pub seed: u64,
+    /// Samples in the GP at the end.
+    pub samples: usize,
+    /// Returns handed to the GP.
+    pub returns: u64,
+    /// Floor or ceiling contacts while learning.
+    pub collisions: u32,
+    /// Seconds of the hold.
+    pub hold_seconds: f64,
+    /// Start height of the hold, metres.
+    pub hold_start_m: f64,
+    /// Seconds between the learned hold's decisions (`[learn]
+    /// hold_decision_period_s`; absent in summaries from before it existed,
+    /// whose holds decided once per control period).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hold_decision_period_s: Option<f64>,
+    /// Time constant of the integral action around the greedy policy,
+    /// seconds (`[learn] target_trim_time_s`, 0 = none; absent in summaries
+    /// from before it existed, which had none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_trim_time_s: Option<f64>,
+    /// RMS error of the learned hold, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
+    pub hold_rms_error_m: f64,
+    /// Contacts during the learned hold.
+    pub hold_collisions: u32,
+    /// RMS error of PD^2-T_2's hold, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
+    pub pd2t2_hold_rms_error_m: f64,
+    /// The learned hold's RMS over PD^2-T_2's.
+    #[serde(with = "blimp_core::nan_as_null")]
+    pub hold_ratio_to_pd2t2: f64,
+    /// RMS error of the learned hold after its first 60 s, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
+    pub hold_settled_rms_error_m: f64,
+    /// The same for PD^2-T_2, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
+    pub pd2t2_hold_settled_rms_error_m: f64,
+    /// RMS error of the DP policy's hold (same period, start, disturbances), metres.
+    #[serde(with = "blimp_core::nan_as_null")]
+    pub dp_hold_rms_error_m: f64,
+    /// The learned hold's RMS over the DP's: the learner's quality apart
+    /// from what the control period allows.
+    #[serde(with = "blimp_core::nan_as_null")]
+    pub hold_ratio_to_dp: f64,
+    /// The learned hold's figures.
+    pub hold: HoldSummary,
+    /// PD^2-T_2's.
+    pub pd2t2_hold: HoldSummary,
+    /// The DP policy's.
+    pub dp_hold: HoldSummary,
+    /// Policy error vs DP at the end of learning.
+    #[serde(with = "blimp_core::nan_as_null")]
+    pub policy_error_vs_dp: f64,
+    /// Median decision time, milliseconds.
+    #[serde(with = "blimp_core::nan_as_null")]
+    pub decision_p50_ms: f64,
+    /// 99th percentile decision time, milliseconds.
+    #[serde(with = "blimp_core::nan_as_null")]
+    pub decision_p99_ms: f64,
+    /// Decision times by how many samples the GP held, so the cost at the
+    /// budget is visible apart from the cheap early decisions.
+    pub decision_ms_by_samples: Vec<LatencyBand>,
+    /// The GP's hyperparameters at the end.
+    pub hyperparameters: HyperparameterSummary,
+    /// Every hyperparameter fit.
+    pub fits: Vec<FitRecord>,
+    /// Wall time of the run, seconds.
+    pub wall_seconds: f64,
+    /// Whether learning was stopped early (Ctrl-C, SIGTERM): `seconds` is
+    /// then the time learned and no hold was flown (its figures are null).
+    #[serde(default)]
+    pub interrupted: bool,
+}
+
+/// One learning run and its hold; writes `trace.csv`, `learning_curve.csv`,
+/// `model.json`, `policy.csv`, the plots and `summary.json` into `out`.
+/// `watchers` (a progress bar, a live view) observe the learning flight.
+pub fn learn(
+    config: &Config,
+    dp: &Arc<DpPolicy>,
+    reference: &[f64],
+    settings: &LearnSettings,
+    seed: u64,
+    out: &Path,
+    watchers: &mut [&mut dyn FlightObserver],
+) -> anyhow::Result<LearnSummary> {
+    let wall = Instant::now();
+    let learner = config.learner(seed, FitMode::Deterministic)?;
+    let checkpoints: Vec<f64> = (0..)
+        .map(|k| f64::from(k) * CURVE_EVERY_S)
+        .take_while(|t| *t < settings.seconds)
+        .collect();
+    let run = learn_online_until(
+        config,
+        learner,
+        reference,
+        Schedule {
+            seconds: settings.seconds,
+            seed,
+            checkpoints: &checkpoints,
+            keep_truth: true,
+        },
+        watchers,
+        settings
+            .stop
+            .clone()
+            .unwrap_or_else(|| Arc::new(AtomicBool::new(false))),
+    )?;
+    let OnlineRun {
+        mut learner,
+        decisions,
+        curve: curve_points,
+        truth,
+        collisions,
+        learned_s,
+        interrupted,
+    } = run;
+    let truth = truth.unwrap_or_default();
+    let final_error = curve_points.last().map_or(f64::NAN, |p| p.policy_error);
+    let decision_ms: Vec<f64> = decisions.iter().map(|d| d.choose_s * 1e3).collect();
+    learner.freeze();
+    // A stopped run flies no hold: what was learned is written at once.
+    let holds = if interrupted {
+        None
+    } else {
+        let holds = hold_against_pd2t2(config, &mut learner, settings.hold, seed)?;
+        let dp_summary = dp_hold(config, dp, settings.hold, seed)?;
+        Some((holds, dp_summary))
+    };
+    let ratio = holds.as_ref().map_or(f64::NAN, |(h, _)| h.ratio());
+    let (hold_summary, pd_summary, dp_summary) = holds.as_ref().map_or(
+        (
+            HoldSummary::not_flown(),
+            HoldSummary::not_flown(),
+            HoldSummary::not_flown(),
+        ),
+        |(h, dp)| (h.learned, h.pd2t2, *dp),
+    );
+
+    write_trace(&out.join("trace.csv"), &decisions, &truth)?;
+    let curve_path = out.join("learning_curve.csv");
+    let mut curve = csv::Writer::from_path(&curve_path)
+        .with_context(|| format!("cannot create {}", curve_path.display()))?;
+    curve.write_record(["t_s", "policy_error_vs_dp", "samples"])?;
+    for p in &curve_points {
+        curve.write_record([
+            p.t_s.to_string(),
+            p.policy_error.to_string(),
+            p.samples.to_string(),
+        ])?;
+    }
+    curve.flush()?;
+    ModelFile::of(learner.q(), learner.config()).save(&out.join("model.json"))?;
+    write_policy(
+        out,
+        settings.resolution,
+        &learner,
+        dp,
+        config.flight.target_m,
+    )?;
+    let target = Some((config.flight.target_m, "target"));
+    let heights = [height_series(&DrawnFlight::of(&truth), "height, learning")];
+    let epsilon = [epsilon_series(&decisions)];
+    png_and_svg(
+        &out.join("altitude"),
+        settings.resolution,
+        |path, resolution| {
+            time_series_with_panel(
+                path,
+                resolution,
+                "Learning online from switch-on (paper, Fig. 4)",
+                Panel {
+                    y_label: "height (m)",
+                    series: &heights,
+                    reference: target,
+                },
+                Panel {
+                    y_label: "epsilon",
+                    series: &epsilon,
+                    reference: None,
+                },
+            )
+        },
+    )?;
+    if let Some((holds, _)) = &holds {
+        let (learned, pd2t2) = (
+            DrawnFlight::of(&holds.learned_log),
+            DrawnFlight::of(&holds.pd2t2_log),
+        );
+        let hold_heights = [
+            height_series(&learned, "learned"),
+            height_series(&pd2t2, PD2T2_FIGURE_LABEL),
+        ];
+        let hold_commands = commands_beside_pd2t2(&learned, "learned", &pd2t2);
+        let hold_title = format!(
+        "Hold: frozen learned policy vs {PD2T2_FIGURE_LABEL}, same disturbances (paper, Fig. 6)"
+    );
+        png_and_svg(
+            &out.join("hold"),
+            settings.resolution,
+            |path, resolution| {
+                time_series_with_panel(
+                    path,
+                    resolution,
+                    &hold_title,
+                    Panel {
+                        y_label: "height (m)",
+                        series: &hold_heights,
+                        reference: target,
+                    },
+                    Panel {
+                        y_label: "command",
+                        series: &hold_commands,
+                        reference: None,
+                    },
+                )
+            },
+        )?;
+    }
+
+    let summary = LearnSummary {
+        seconds: learned_s,
+        seed,
+        samples: learner.q().samples(),
+        returns: learner.returns(),
+        collisions,
+        hold_seconds: if interrupted {
+            0.0
+        } else {
+            settings.hold.seconds
+        },
+        hold_start_m: settings.hold.start_m,
+        hold_decision_period_s: Some(learner.config().hold_decision_period_s),
+        target_trim_time_s: Some(learner.config().target_trim_time_s),
+        hold_rms_error_m: hold_summary.rms_error_m,
+        hold_collisions: hold_summary.collisions,
+        pd2t2_hold_rms_error_m: pd_summary.rms_error_m,
+        hold_ratio_to_pd2t2: ratio,
+        hold_settled_rms_error_m: hold_summary.rms_error_settled_m,
+        pd2t2_hold_settled_rms_error_m: pd_summary.rms_error_settled_m,
+        dp_hold_rms_error_m: dp_summary.rms_error_m,
+        hold_ratio_to_dp: hold_summary.rms_error_m / dp_summary.rms_error_m,
+        hold: hold_summary,
+        pd2t2_hold: pd_summary,
+        dp_hold: dp_summary,
+        policy_error_vs_dp: final_error,
+        decision_p50_ms: percentile(&decision_ms, 0.5),
+        decision_p99_ms: percentile(&decision_ms, 0.99),
+        decision_ms_by_samples: latency_by_samples(&decisions),
+        hyperparameters: HyperparameterSummary::of(&learner),
+        fits: learner.q().fits().to_vec(),
+        wall_seconds: wall.elapsed().as_secs_f64(),
+        interrupted,
+    };
+    let path = out.join("summary.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&summary)? + "\n")
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(summary)
+}
