@@ -10,6 +10,7 @@ use blimp_experiments::paper::{
 };
 use blimp_experiments::shard::Shard;
 use blimp_plot::Resolution;
+use blimp_session::controllers::DEFAULT_CACHE_DIR;
 use blimp_session::ErrorClass;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -39,7 +40,7 @@ type Finding = (String, String, f64);
 /// are copies of the user's). Returns each finished experiment's (name,
 /// finding, wall seconds); none for a slice.
 #[pyfunction]
-#[pyo3(signature = (name, out, *, runs=10, seed=0, seconds=None, shard=None, config=None, learner=None, fig2_refit_every=2000, cache=PathBuf::from("runs/cache"), jobs=None, dpi=100, config_as=None, learner_as=None))]
+#[pyo3(signature = (name, out, *, runs=10, seed=0, seconds=None, shard=None, config=None, learner=None, fig2_refit_every=2000, cache=PathBuf::from(DEFAULT_CACHE_DIR), jobs=None, dpi=100, config_as=None, learner_as=None))]
 #[allow(clippy::too_many_arguments)] // the command line's flags, one argument each
 pub fn run_experiment(
     py: Python<'_>,
@@ -110,7 +111,7 @@ pub fn run_experiment(
 /// does. Returns each experiment's (name, finding, wall seconds), or for a
 /// study over seeds one row ("seeds", a summary, 0.0).
 #[pyfunction]
-#[pyo3(signature = (shard_dirs, out, *, cache=PathBuf::from("runs/cache"), jobs=None, dpi=100))]
+#[pyo3(signature = (shard_dirs, out, *, cache=PathBuf::from(DEFAULT_CACHE_DIR), jobs=None, dpi=100))]
 pub fn merge_experiments(
     py: Python<'_>,
     shard_dirs: Vec<PathBuf>,

@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use blimp_plot::Resolution;
+use blimp_session::controllers::DEFAULT_CACHE_DIR;
 use blimp_session::HoldProtocol;
 use clap::{Args, Parser, Subcommand};
 
@@ -165,7 +166,7 @@ pub struct FlyArgs {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Folder where solved DP policies are cached (the policy-error yardstick).
-    #[arg(long, default_value = "runs/cache")]
+    #[arg(long, default_value = DEFAULT_CACHE_DIR)]
     pub cache: PathBuf,
     /// Live terminal view instead of log lines.
     #[arg(long)]
@@ -253,7 +254,7 @@ pub struct ExperimentArgs {
     #[arg(long, default_value_t = 2000)]
     pub fig2_refit_every: u64,
     /// Folder where solved DP policies are cached.
-    #[arg(long, default_value = "runs/cache")]
+    #[arg(long, default_value = DEFAULT_CACHE_DIR)]
     pub cache: PathBuf,
     /// No progress bars.
     #[arg(long)]
@@ -290,7 +291,7 @@ pub struct EvalArgs {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Folder where solved DP policies are cached.
-    #[arg(long, default_value = "runs/cache")]
+    #[arg(long, default_value = DEFAULT_CACHE_DIR)]
     pub cache: PathBuf,
 }
 
@@ -354,7 +355,7 @@ pub struct DpArgs {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Folder where solved DP policies are cached.
-    #[arg(long, default_value = "runs/cache")]
+    #[arg(long, default_value = DEFAULT_CACHE_DIR)]
     pub cache: PathBuf,
 }
 
@@ -379,7 +380,7 @@ pub struct SimArgs {
     #[arg(long, default_value = "constant:0.3")]
     pub controller: String,
     /// Folder where solved DP policies are cached.
-    #[arg(long, default_value = "runs/cache")]
+    #[arg(long, default_value = DEFAULT_CACHE_DIR)]
     pub cache: PathBuf,
     /// Simulated seconds to fly.
     #[arg(long, default_value_t = 120.0)]
@@ -448,7 +449,7 @@ pub struct LearnArgs {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Folder where solved DP policies are cached.
-    #[arg(long, default_value = "runs/cache")]
+    #[arg(long, default_value = DEFAULT_CACHE_DIR)]
     pub cache: PathBuf,
     /// Seconds of the evaluation hold after learning.
     #[arg(long, default_value_t = HoldProtocol::PAPER.seconds)]

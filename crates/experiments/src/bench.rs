@@ -91,6 +91,25 @@ fn model(n: usize, seed: u64) -> anyhow::Result<Gp<SquaredExponentialArd>> {
     Ok(Gp::with_samples(hyper, tuning, store, &inputs, &targets)?)
 }
 
+impl std::fmt::Display for SizeResult {
+    /// The timings at one size, in one line.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "N = {:5}: greedy choice p50 {:6.3} ms, p99 {:6.3} ms; with the return in (evicting one) p50 {:6.3} ms, p99 {:6.3} ms; policy of (d, v) p50 {:6.3} ms, p99 {:6.3} ms; warm refit {:7.1} ms ({} evaluations)",
+            self.n,
+            self.choose_p50_ms,
+            self.choose_p99_ms,
+            self.decision_p50_ms,
+            self.decision_p99_ms,
+            self.policy_dv_p50_ms,
+            self.policy_dv_p99_ms,
+            self.refit_ms,
+            self.refit_evaluations
+        )
+    }
+}
+
 /// Time `repeats` decisions and one warm refit of a GP with `n` samples.
 pub fn measure(n: usize, repeats: usize) -> anyhow::Result<SizeResult> {
     let mut rng = Pcg64::seed_from_u64(7 + n as u64);

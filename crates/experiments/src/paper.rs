@@ -321,6 +321,78 @@ pub struct Done {
     pub wall_s: f64,
 }
 
+/// What `blimp experiment --json` prints: each finished experiment with its
+/// finding, JSON file and wall time, and the folder (fields in alphabetical
+/// order, as the first releases printed them).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct DoneReport {
+    /// The finished experiments.
+    pub experiments: Vec<DoneEntry>,
+    /// The output folder.
+    pub out: PathBuf,
+}
+
+/// One finished experiment in a [`DoneReport`].
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct DoneEntry {
+    /// Its name.
+    pub experiment: String,
+    /// What it found, in a line.
+    pub finding: String,
+    /// Its JSON file.
+    pub json: PathBuf,
+    /// Wall time, seconds.
+    pub wall_seconds: f64,
+}
+
+impl DoneReport {
+    /// The report of `done`, written into `out`.
+    pub fn of(out: &Path, done: &[Done]) -> DoneReport {
+        DoneReport {
+            out: out.to_path_buf(),
+            experiments: done
+                .iter()
+                .map(|d| DoneEntry {
+                    experiment: d.outcome.name.to_string(),
+                    finding: d.outcome.finding.clone(),
+                    wall_seconds: d.wall_s,
+                    json: out.join(format!("{}.json", d.outcome.name)),
+                })
+                .collect(),
+        }
+    }
+}
+
+/// The warning to give when `--config` (`file`) sets a learner that none
+/// of `figures` flies: those beyond the paper fly `--learner`'s on the
+/// configured blimp, and a lever passed through `--config` to them was
+/// silently dropped (a whole fault campaign came back as the default's,
+/// run for run). `None`: nothing to warn of.
+pub fn unread_learner(
+    figures: &[Figure],
+    config: &Config,
+    learner: &Config,
+    file: &Path,
+    learner_name: &str,
+) -> Option<String> {
+    if figures.iter().any(|f| f.flies_the_configured_learner()) {
+        return None;
+    }
+    // The file loaded a moment ago; unreadable now, it sets nothing to warn of.
+    let text = std::fs::read_to_string(file).unwrap_or_default();
+    let dropped = blimp_session::presets::learner_sections_dropped(&text, config, learner);
+    if dropped.is_empty() {
+        return None;
+    }
+    let sections: Vec<String> = dropped.iter().map(|s| format!("[{s}]")).collect();
+    Some(format!(
+        "{} of {} {} not read: this experiment flies the learner of --learner ({learner_name}) on the blimp of --config; pass the file with --learner to fly its learner",
+        sections.join(", "),
+        file.display(),
+        if dropped.len() == 1 { "is" } else { "are" },
+    ))
+}
+
 /// Every figure in [`Figure`] order, for `all`.
 pub const ALL: [Figure; 9] = [
     Figure::Fig2,
@@ -503,28 +575,9 @@ fn refuse(message: String) -> anyhow::Result<Vec<Done>> {
 
 /// Run the experiments of `settings` into `settings.out`.
 pub fn run(config: &Config, settings: &ExperimentSettings) -> anyhow::Result<Vec<Done>> {
-    if settings.runs == 0 {
-        return refuse("--runs must be at least 1".into());
-    }
-    if settings
-        .seed
-        .checked_add(settings.runs as u64 - 1)
-        .is_none()
-    {
-        return refuse(format!(
-            "--seed {} with --runs {} runs past the largest seed, {}",
-            settings.seed,
-            settings.runs,
-            u64::MAX
-        ));
-    }
+    blimp_session::settings::seed_range(settings.seed, settings.runs as u64, "--runs")?;
     if let Some(s) = settings.seconds {
-        if !(1.0..=blimp_flight::LONGEST_FLIGHT_S).contains(&s) {
-            return refuse(format!(
-                "--seconds must be a number in [1, {}], not {s}",
-                blimp_flight::LONGEST_FLIGHT_S
-            ));
-        }
+        blimp_session::settings::in_range("--seconds", s, 1.0, blimp_flight::LONGEST_FLIGHT_S)?;
     }
     if settings.fig2_refit_every == 0 {
         return refuse("--fig2-refit-every must be at least 1".into());

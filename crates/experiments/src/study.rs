@@ -104,6 +104,45 @@ pub struct SeedStudy {
     pub per_seed: Vec<SeedFigures>,
 }
 
+impl SeedStudy {
+    /// The study for people: the medians (and the file they are in,
+    /// `out/seeds.json`), then a line per seed.
+    pub fn describe(&self, out: &Path) -> String {
+        let report = self;
+        let n = report.per_seed.len();
+        let mut text = format!(
+        "learned {:.0} s on {n} seeds: hold ratio to PD^2-T_2 median {:.2} (worst {:.2}, {}/{n} within 1.2x), to the DP median {:.2}; hold RMS median {:.3} m, {:.3} m after 60 s (PD^2-T_2 {:.3} / {:.3} m); {} collisions learning, {} holding; wrote {}",
+        report.seconds,
+        report.median_hold_ratio_to_pd2t2,
+        report.worst_hold_ratio_to_pd2t2,
+        report.seeds_within_1_2x,
+        report.median_hold_ratio_to_dp,
+        report.median_hold_rms_error_m,
+        report.median_hold_settled_rms_error_m,
+        report.median_pd2t2_hold_rms_error_m,
+        report.median_pd2t2_hold_settled_rms_error_m,
+        report.collisions_learning,
+        report.collisions_hold,
+        out.join("seeds.json").display()
+    );
+        text.push('\n');
+        for s in &report.per_seed {
+            text += &format!(
+            "  seed {}: ratio {:.2} to PD^2-T_2, {:.2} to the DP; hold RMS {:.3} m ({:.3} m after 60 s); {} + {} collisions",
+            s.seed,
+            s.hold_ratio_to_pd2t2,
+            s.hold_ratio_to_dp,
+            s.hold_rms_error_m,
+            s.hold_settled_rms_error_m,
+            s.collisions,
+            s.hold_collisions
+        );
+            text.push('\n');
+        }
+        text
+    }
+}
+
 /// The experiment name of a study's shard file (`seeds.shard.json`).
 pub const STUDY_SHARD: &str = "seeds";
 

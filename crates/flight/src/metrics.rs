@@ -242,6 +242,49 @@ impl EvalReport {
     }
 }
 
+impl std::fmt::Display for EvalReport {
+    /// The report for a person: the means, then a line per flight.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let m = &self.mean;
+        let n = self.per_seed.len();
+        let settling = |s: Option<f64>| s.map_or("never".to_string(), |s| format!("{s:.1} s"));
+        // The settled error needs more than 60 s of flight.
+        let metres = |x: f64| {
+            if x.is_finite() {
+                format!("{x:.3} m")
+            } else {
+                "none".to_string()
+            }
+        };
+        let mut text = format!(
+            "{} over {n} flight(s) of {:.0} s from {} m to {} m:\n  RMS error {:.3} m, {} after the first 60 s; settled in {}/{n} (mean {}); overshoot {:.3} m; {:.1} collisions per flight; mean |action| {:.2}\n",
+            self.controller,
+            self.seconds,
+            self.start_m,
+            self.target_m,
+            m.rms_error_m,
+            metres(m.rms_error_settled_m),
+            m.settled_flights,
+            settling(m.settling_time_s),
+            m.overshoot_m,
+            m.collisions,
+            m.mean_abs_action,
+        );
+        for s in &self.per_seed {
+            text += &format!(
+                "  seed {}: RMS {:.3} m (after 60 s: {}), settling {}, overshoot {:.3} m, {} collisions\n",
+                s.seed,
+                s.rms_error_m,
+                metres(s.rms_error_settled_m),
+                settling(s.settling_time_s),
+                s.overshoot_m,
+                s.collisions
+            );
+        }
+        f.write_str(&text)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use blimp_core::{StateEstimate, TrueState};

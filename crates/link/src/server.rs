@@ -99,6 +99,51 @@ pub struct ServerReport {
     pub mavlink: Option<crate::mav::FrameCounters>,
 }
 
+impl std::fmt::Display for ServerReport {
+    /// The report for people, in one line.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if let Some(frames) = &self.mavlink {
+            write!(
+            f,
+            "served {:.0} s: {} overrides applied, {} heartbeat(s) heard, {} failsafe entries ({:.1} s in failsafe), {} collisions; MAVLink: {} frames accepted, {} unsigned, {} bad signatures, {} malformed, {} checksum failures, {} unknown messages, {} from other systems, {} junk bytes",
+            self.seconds,
+            self.commands,
+            self.hellos,
+            self.failsafe_entries,
+            self.failsafe_seconds,
+            self.collisions,
+            frames.accepted,
+            frames.unsigned,
+            frames.bad_signatures,
+            frames.malformed,
+            frames.checksum_failures,
+            frames.unknown_messages,
+            frames.other_systems,
+            frames.junk_bytes,
+        )
+        } else {
+            write!(
+            f,
+            "served {:.0} s: {} commands applied, {} hello(s), {} session(s), {} failsafe entries ({:.1} s in failsafe), {} collisions; link: {} lines accepted, {} unauthenticated, {} malformed, {} checksum failures, {} duplicates, {} out of order, {} lost",
+            self.seconds,
+            self.commands,
+            self.hellos,
+            self.sessions,
+            self.failsafe_entries,
+            self.failsafe_seconds,
+            self.collisions,
+            self.counters.accepted,
+            self.counters.unauthenticated,
+            self.counters.malformed,
+            self.counters.checksum_failures,
+            self.counters.duplicates,
+            self.counters.out_of_order,
+            self.counters.lost,
+        )
+        }
+    }
+}
+
 /// Why the server stopped with an error.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]

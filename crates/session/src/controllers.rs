@@ -51,6 +51,10 @@ pub fn thrust_model(config: &Config) -> ThrustModel {
     }
 }
 
+/// Where solved DP policies are cached unless told otherwise (`--cache`),
+/// relative to the working folder.
+pub const DEFAULT_CACHE_DIR: &str = "runs/cache";
+
 /// The DP policy for a configuration, from the cache or solved.
 pub fn dp_policy(config: &Config, cache_dir: &Path) -> Result<DpPolicy, DpError> {
     let key = DpKey::new(

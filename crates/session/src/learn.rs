@@ -25,6 +25,7 @@ use crate::outputs::{
     commands_beside_pd2t2, epsilon_series, height_series, latency_by_samples, write_policy,
     write_trace, DrawnFlight, HyperparameterSummary, LatencyBand, PD2T2_FIGURE_LABEL,
 };
+use crate::settings::{in_range, SettingsError};
 
 /// How often the learning curve (policy error vs DP) is recorded, seconds.
 pub const CURVE_EVERY_S: f64 = 30.0;
@@ -123,6 +124,55 @@ pub struct LearnSummary {
     /// then the time learned and no hold was flown (its figures are null).
     #[serde(default)]
     pub interrupted: bool,
+}
+
+impl LearnSummary {
+    /// The run for people, in one line naming the output folder `out`.
+    pub fn describe(&self, out: &Path) -> String {
+        let summary = self;
+        if summary.interrupted {
+            return format!(
+            "stopped after learning {:.0} s (seed {}): {} samples, {} collisions, policy error vs DP {:.1}; no hold flown; wrote the model, trace and policy to {}",
+            summary.seconds,
+            summary.seed,
+            summary.samples,
+            summary.collisions,
+            summary.policy_error_vs_dp,
+            out.display()
+        );
+        }
+        format!(
+        "learned {:.0} s (seed {}): {} samples, {} collisions, policy error vs DP {:.1}; hold RMS {:.3} m vs PD^2-T_2 {:.3} m ({:.2}x) and DP {:.3} m ({:.2}x), {} hold collisions; decision p99 {:.2} ms; wrote {}",
+        summary.seconds,
+        summary.seed,
+        summary.samples,
+        summary.collisions,
+        summary.policy_error_vs_dp,
+        summary.hold_rms_error_m,
+        summary.pd2t2_hold_rms_error_m,
+        summary.hold_ratio_to_pd2t2,
+        summary.dp_hold_rms_error_m,
+        summary.hold_ratio_to_dp,
+        summary.hold_collisions,
+        summary.decision_p99_ms,
+        out.display()
+    )
+    }
+}
+
+impl LearnSettings {
+    /// Check the learning time and the hold's: a positive learning time
+    /// up to the longest flight, and a hold of at least a second (the hold
+    /// is what a run is scored by).
+    pub fn check_times(seconds: f64, hold: HoldProtocol) -> Result<(), SettingsError> {
+        const LONGEST_S: f64 = blimp_flight::LONGEST_FLIGHT_S;
+        if !(seconds > 0.0 && seconds <= LONGEST_S) {
+            return Err(SettingsError::new(format!(
+                "--seconds must be a number in (0, {LONGEST_S}], not {seconds}"
+            )));
+        }
+        in_range("--hold-seconds", hold.seconds, 1.0, LONGEST_S)
+    }
 }
 
 /// One learning run and its hold; writes `trace.csv`, `learning_curve.csv`,

@@ -61,6 +61,7 @@ pub mod outputs;
 pub mod pilot;
 pub mod presets;
 pub mod settings;
+pub mod simulate;
 pub mod tuning;
 
 pub use checkpoint::{Checkpoint, CheckpointError};

@@ -25,6 +25,25 @@ pub fn in_range(name: &str, value: f64, least: f64, most: f64) -> Result<(), Set
     }
 }
 
+/// The seeds `seed, seed + 1, ..., seed + count - 1`; refused when `count`
+/// (set by the flag `count_flag`) is 0 or the range runs past the largest seed.
+pub fn seed_range(
+    seed: u64,
+    count: u64,
+    count_flag: &str,
+) -> Result<std::ops::RangeInclusive<u64>, SettingsError> {
+    if count == 0 {
+        return Err(SettingsError(format!("{count_flag} must be at least 1")));
+    }
+    let last = seed.checked_add(count - 1).ok_or_else(|| {
+        SettingsError(format!(
+            "--seed {seed} with {count_flag} {count} runs past the largest seed, {}",
+            u64::MAX
+        ))
+    })?;
+    Ok(seed..=last)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -39,5 +58,18 @@ mod tests {
             "--speed must be a number in [0.01, 1000], not 0"
         );
         assert!(in_range("--speed", f64::NAN, 0.01, 1000.0).is_err());
+    }
+
+    #[test]
+    fn a_seed_range_has_at_least_one_seed_and_ends_at_the_largest() {
+        assert_eq!(seed_range(3, 2, "--seeds"), Ok(3..=4));
+        assert_eq!(seed_range(u64::MAX, 1, "--seeds"), Ok(u64::MAX..=u64::MAX));
+        let none = seed_range(3, 0, "--runs").expect_err("no seeds");
+        assert_eq!(none.to_string(), "--runs must be at least 1");
+        let past = seed_range(u64::MAX, 2, "--seeds").expect_err("past the end");
+        assert!(
+            past.to_string().contains("runs past the largest seed"),
+            "{past}"
+        );
     }
 }

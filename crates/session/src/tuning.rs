@@ -84,6 +84,26 @@ pub struct TuningResult {
     pub iterations: u64,
 }
 
+impl TuningResult {
+    /// The result as the `[pd2t2]` section of a config file, under a comment
+    /// with its cost.
+    pub fn pd2t2_section(&self) -> String {
+        let g = &self.gains;
+        format!(
+            "# cost {:.4} (from {:.4}) after {} iterations\n[pd2t2]\nkp_n_per_m = {}\nkd_n_s_per_m = {}\nkdd_n_s2_per_m = {}\nt1_s = {}\nt2_s = {}\nfeedforward_n = {}\n",
+            self.cost,
+            self.initial_cost,
+            self.iterations,
+            g.kp_n_per_m,
+            g.kd_n_s_per_m,
+            g.kdd_n_s2_per_m,
+            g.t1_s,
+            g.t2_s,
+            g.feedforward_n
+        )
+    }
+}
+
 /// The tuning scenario: start heights and seeds (kept apart from `blimp eval`'s seeds 0..).
 pub const TUNING_STARTS_M: [f64; 3] = [0.5, 1.2, 3.2];
 /// Seeds of the tuning flights.

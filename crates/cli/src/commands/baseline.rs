@@ -45,19 +45,8 @@ pub fn tune(args: &TuneArgs) -> anyhow::Result<ExitCode> {
         args.iterations
     );
     let result = tune_pd2t2(&config, config.pd2t2, args.iterations)?;
-    let mut out = std::io::stdout().lock();
-    writeln!(
-        out,
-        "# cost {:.4} (from {:.4}) after {} iterations",
-        result.cost, result.initial_cost, result.iterations
-    )?;
-    writeln!(out, "[pd2t2]")?;
-    let g = result.gains;
-    writeln!(out, "kp_n_per_m = {}", g.kp_n_per_m)?;
-    writeln!(out, "kd_n_s_per_m = {}", g.kd_n_s_per_m)?;
-    writeln!(out, "kdd_n_s2_per_m = {}", g.kdd_n_s2_per_m)?;
-    writeln!(out, "t1_s = {}", g.t1_s)?;
-    writeln!(out, "t2_s = {}", g.t2_s)?;
-    writeln!(out, "feedforward_n = {}", g.feedforward_n)?;
+    std::io::stdout()
+        .lock()
+        .write_all(result.pd2t2_section().as_bytes())?;
     Ok(ExitCode::SUCCESS)
 }

@@ -35,10 +35,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     for n in sizes {
         let r = measure(n, args.repeats)?;
         if !args.json {
-            println!(
-                "N = {:5}: greedy choice p50 {:6.3} ms, p99 {:6.3} ms; with the return in (evicting one) p50 {:6.3} ms, p99 {:6.3} ms; policy of (d, v) p50 {:6.3} ms, p99 {:6.3} ms; warm refit {:7.1} ms ({} evaluations)",
-                r.n, r.choose_p50_ms, r.choose_p99_ms, r.decision_p50_ms, r.decision_p99_ms, r.policy_dv_p50_ms, r.policy_dv_p99_ms, r.refit_ms, r.refit_evaluations
-            );
+            println!("{r}");
         }
         results.push(r);
     }

@@ -1,48 +1,16 @@
 //! `blimp experiment`: the paper's figures; the work is
 //! `blimp_experiments::paper`.
 
-use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
 
-use blimp_experiments::figures::Figure;
 use blimp_experiments::paper::{
-    configurations, figures_named, merge_folders, run as run_experiments, ExperimentSettings,
-    MergeOutcome, MergeSettings,
+    configurations, figures_named, merge_folders, run as run_experiments, unread_learner,
+    ExperimentSettings, MergeOutcome, MergeSettings,
 };
-use blimp_session::config::Config;
 use clap::ValueEnum;
 
 use crate::cli::{ExperimentArgs, ExperimentName};
-
-/// Warn when `--config` sets a learner that none of `figures` flies: those
-/// beyond the paper fly `--learner`'s on the configured blimp, and a lever
-/// passed through `--config` to them was silently dropped (a whole fault
-/// campaign came back as the default's, run for run).
-fn warn_of_unread_learner(
-    figures: &[Figure],
-    config: &Config,
-    learner: &Config,
-    file: &Path,
-    learner_name: &str,
-) {
-    if figures.iter().any(|f| f.flies_the_configured_learner()) {
-        return;
-    }
-    // The file loaded a moment ago; unreadable now, it sets nothing to warn of.
-    let text = std::fs::read_to_string(file).unwrap_or_default();
-    let dropped = blimp_session::presets::learner_sections_dropped(&text, config, learner);
-    if dropped.is_empty() {
-        return;
-    }
-    let sections: Vec<String> = dropped.iter().map(|s| format!("[{s}]")).collect();
-    eprintln!(
-        "warning: {} of {} {} not read: this experiment flies the learner of --learner ({learner_name}) on the blimp of --config; pass the file with --learner to fly its learner",
-        sections.join(", "),
-        file.display(),
-        if dropped.len() == 1 { "is" } else { "are" },
-    );
-}
 
 pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
     if args.name == ExperimentName::Merge {
@@ -65,7 +33,9 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
         anyhow::bail!("`{name}` names no experiment");
     };
     if let Some(file) = &args.config {
-        warn_of_unread_learner(&figures, &config, &learner, file, &learner_name);
+        if let Some(warning) = unread_learner(&figures, &config, &learner, file, &learner_name) {
+            eprintln!("warning: {warning}");
+        }
     }
     let out = super::output_folder("experiment", &args.output)?;
     let settings = ExperimentSettings {
@@ -165,31 +135,15 @@ fn print_done(
     started: Instant,
 ) -> anyhow::Result<ExitCode> {
     if json {
-        let experiments: Vec<serde_json::Value> = done
-            .iter()
-            .map(|d| {
-                serde_json::json!({
-                    "experiment": d.outcome.name,
-                    "finding": d.outcome.finding,
-                    "wall_seconds": d.wall_s,
-                    "json": out.join(format!("{}.json", d.outcome.name)),
-                })
-            })
-            .collect();
+        let report = blimp_experiments::paper::DoneReport::of(out, done);
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
         println!(
-            "{}",
-            serde_json::to_string_pretty(&serde_json::json!({
-                "out": out,
-                "experiments": experiments,
-            }))?
+            "wrote {} experiment(s) to {} in {:.0} s",
+            done.len(),
+            out.display(),
+            started.elapsed().as_secs_f64()
         );
-        return Ok(ExitCode::SUCCESS);
     }
-    println!(
-        "wrote {} experiment(s) to {} in {:.0} s",
-        done.len(),
-        out.display(),
-        started.elapsed().as_secs_f64()
-    );
     Ok(ExitCode::SUCCESS)
 }

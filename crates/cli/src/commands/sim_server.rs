@@ -61,42 +61,8 @@ pub fn run(args: &SimServerArgs) -> anyhow::Result<ExitCode> {
     };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
-    } else if let Some(frames) = &report.mavlink {
-        println!(
-            "served {:.0} s: {} overrides applied, {} heartbeat(s) heard, {} failsafe entries ({:.1} s in failsafe), {} collisions; MAVLink: {} frames accepted, {} unsigned, {} bad signatures, {} malformed, {} checksum failures, {} unknown messages, {} from other systems, {} junk bytes",
-            report.seconds,
-            report.commands,
-            report.hellos,
-            report.failsafe_entries,
-            report.failsafe_seconds,
-            report.collisions,
-            frames.accepted,
-            frames.unsigned,
-            frames.bad_signatures,
-            frames.malformed,
-            frames.checksum_failures,
-            frames.unknown_messages,
-            frames.other_systems,
-            frames.junk_bytes,
-        );
     } else {
-        println!(
-            "served {:.0} s: {} commands applied, {} hello(s), {} session(s), {} failsafe entries ({:.1} s in failsafe), {} collisions; link: {} lines accepted, {} unauthenticated, {} malformed, {} checksum failures, {} duplicates, {} out of order, {} lost",
-            report.seconds,
-            report.commands,
-            report.hellos,
-            report.sessions,
-            report.failsafe_entries,
-            report.failsafe_seconds,
-            report.collisions,
-            report.counters.accepted,
-            report.counters.unauthenticated,
-            report.counters.malformed,
-            report.counters.checksum_failures,
-            report.counters.duplicates,
-            report.counters.out_of_order,
-            report.counters.lost,
-        );
+        println!("{report}");
     }
     Ok(super::signals::exit_code())
 }
