@@ -4,10 +4,8 @@
 
 use std::path::PathBuf;
 
-use blimp_experiments::paper::{
-    configurations, figures_named, merge_folders, run, ExperimentSettings, MergeOutcome,
-    MergeSettings, ALL,
-};
+use blimp_experiments::experiment::{experiments_named, ExperimentSettings, ALL};
+use blimp_experiments::runner::{configurations, merge_folders, run, MergeOutcome, MergeSettings};
 use blimp_experiments::shard::Shard;
 use blimp_plot::Resolution;
 use blimp_session::controllers::DEFAULT_CACHE_DIR;
@@ -59,10 +57,10 @@ pub fn run_experiment(
     config_as: Option<String>,
     learner_as: Option<String>,
 ) -> PyResult<Vec<Finding>> {
-    let figures = figures_named(name).ok_or_else(|| {
+    let figures = experiments_named(name).ok_or_else(|| {
         PyValueError::new_err(format!(
             "`{name}` names no experiment: all, {}",
-            ALL.map(|f| f.name()).join(", ")
+            ALL.map(|e| e.name()).join(", ")
         ))
     })?;
     let shard = shard

@@ -176,33 +176,18 @@ pub struct FlyArgs {
     pub quiet: bool,
 }
 
-/// Which experiment.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum ExperimentName {
-    /// GP Monte Carlo vs tabular Monte Carlo, policy error vs DP over long runs.
-    Fig2,
-    /// The online learning curve over the first minutes.
-    Fig3,
-    /// Altitude of one learning run and the epsilon schedule.
-    Fig4,
-    /// The learned policy after 300 s beside the DP policy.
-    Fig5,
-    /// The learned policy vs PD^2-T_2 from the same start.
-    Fig6,
-    /// Time to parity: hold ratio to PD^2-T_2 after 30-300 s of learning, per learner.
-    Parity,
-    /// The default learner on the variant blimps of presets/blimps/.
-    Variants,
-    /// Learning on through a payload step and a lift drift after 300 s, vs PD^2-T_2.
-    Adapt,
-    /// The fault campaign: learning and holding through sensor faults, a
-    /// payload step, a lift drift and 3x gusts (`--runs 1000` for the full one).
-    Faults,
-    /// All of them, and report.md.
-    All,
-    /// Put the slices of experiments (or of a `blimp learn` study over
-    /// seeds) run with `--shard K/N` back together: `experiment merge DIR... --out DIR`.
-    Merge,
+/// The experiments by name (`fig2` ... `faults`), `all` and `merge`, each
+/// with what it shows, for the help and for checking the name.
+fn experiment_names() -> Vec<clap::builder::PossibleValue> {
+    use clap::builder::PossibleValue;
+    let each =
+        blimp_experiments::experiment::ALL.map(|e| PossibleValue::new(e.name()).help(e.about()));
+    each.into_iter()
+        .chain([
+            PossibleValue::new("all").help("All of them, and report.md."),
+            PossibleValue::new("merge").help("Put the slices of experiments (or of a `blimp learn` study over seeds) run with `--shard K/N` back together: `experiment merge DIR... --out DIR`."),
+        ])
+        .collect()
 }
 
 /// `blimp experiment`.
@@ -212,8 +197,8 @@ pub struct ExperimentArgs {
     #[arg(long)]
     pub json: bool,
     /// The experiment.
-    #[arg(value_enum)]
-    pub name: ExperimentName,
+    #[arg(value_parser = clap::builder::PossibleValuesParser::new(experiment_names()))]
+    pub name: String,
     /// For `merge`: the --out folders of the slices.
     #[arg(value_name = "SHARD_DIR")]
     pub shard_dirs: Vec<PathBuf>,

@@ -21,7 +21,7 @@ use blimp_session::{
 };
 use rayon::prelude::*;
 
-use crate::paper::{Context, Outcome};
+use crate::experiment::{Context, Outcome};
 use crate::progress::SharedBar;
 use crate::results::{
     AdaptCase, AdaptRow, AdaptSummary, FigureData, FigureResult, ParityCell, ParityRow,

@@ -16,7 +16,7 @@ use blimp_sim::{SensorFault, SensorFaultKind};
 use rand::Rng;
 use rand_pcg::Pcg64;
 
-use crate::paper::{Context, Outcome};
+use crate::experiment::{Context, Outcome};
 use crate::progress::SharedBar;
 use crate::results::{FaultRow, FaultsSummary, FigureData, FigureResult};
 use blimp_session::order::median;

@@ -15,7 +15,7 @@ use blimp_session::{
     hold_against_pd2t2, learn_online, CurvePoint, HoldProtocol, OnlineRun, Schedule,
 };
 
-use crate::paper::{Context, Outcome};
+use crate::experiment::{Context, Outcome, SINGLE_RUN};
 use crate::progress::SharedBar;
 use crate::results::{
     Fig2Row, Fig2Summary, Fig3Row, Fig3Summary, Fig4Row, Fig4Summary, Fig5Row, Fig5Summary,
@@ -26,65 +26,6 @@ use blimp_session::order::median;
 use blimp_session::outputs::{
     commands_beside_pd2t2, height_series, policy_grid, DrawnFlight, PD2T2_FIGURE_LABEL,
 };
-
-/// One concrete experiment.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Figure {
-    /// GP-MC vs tabular MC, long runs.
-    Fig2,
-    /// Online learning curve.
-    Fig3,
-    /// Altitude and epsilon of one run.
-    Fig4,
-    /// The policy of that run beside the DP's.
-    Fig5,
-    /// Learned policy vs PD^2-T_2 from the same start.
-    Fig6,
-    /// Hold ratio against learning time per learner (not in the paper).
-    Parity,
-    /// The default learner on variant blimps (not in the paper).
-    Variants,
-    /// Learning on through a change of payload or lift (not in the paper).
-    Adapt,
-    /// Learning and holding through sensor faults, a payload step, a lift
-    /// drift and strong gusts (not in the paper).
-    Faults,
-}
-
-impl Figure {
-    /// The experiment's name, as in its files (`fig2.json`) and the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            Figure::Fig2 => "fig2",
-            Figure::Fig3 => "fig3",
-            Figure::Fig4 => "fig4",
-            Figure::Fig5 => "fig5",
-            Figure::Fig6 => "fig6",
-            Figure::Parity => "parity",
-            Figure::Variants => "variants",
-            Figure::Adapt => "adapt",
-            Figure::Faults => "faults",
-        }
-    }
-
-    /// Whether its learner is the configuration's own (`--config`'s
-    /// `[learn]`, `[gp]` and `[epsilon]`): the paper's figures. The others
-    /// fly the learner beyond the paper (`--learner`) on the configured blimp.
-    pub fn flies_the_configured_learner(self) -> bool {
-        matches!(
-            self,
-            Figure::Fig2 | Figure::Fig3 | Figure::Fig4 | Figure::Fig5 | Figure::Fig6
-        )
-    }
-
-    /// The name of its runs in a shard: figures 4 and 5 share one run.
-    pub fn shard_name(self) -> &'static str {
-        match self {
-            Figure::Fig4 | Figure::Fig5 => SINGLE_RUN,
-            other => other.name(),
-        }
-    }
-}
 
 /// Confidence level of the bands and intervals.
 const LEVEL: f64 = 0.95;
@@ -431,9 +372,6 @@ pub struct SingleRun {
     #[serde(with = "blimp_core::nan_as_null")]
     policy_error: f64,
 }
-
-/// The name of figures 4 and 5's shared run in a shard.
-const SINGLE_RUN: &str = "fig4-fig5";
 
 /// Learn once (seed = the first seed) for figures 4 and 5 (`None` in a shard).
 pub fn single_run(ctx: &Context) -> anyhow::Result<Option<SingleRun>> {

@@ -8,10 +8,11 @@
 //!
 //! * [`study`]: learning over many seeds (`blimp learn --seeds`), each a
 //!   `blimp_session::learn` run, with their medians, sliced and merged.
-//! * [`paper`]: the paper's Fig. 2-6 from independent seeded runs in
-//!   parallel, with [`stats`] (confidence intervals, Welch's test) and the
-//!   [`report`]; one function per figure in [`figures`], each returning the
-//!   typed rows and summary of [`results`].
+//! * [`runner`]: every experiment from independent seeded runs in
+//!   parallel (or a slice of them, or their merge), with [`stats`]
+//!   (confidence intervals, Welch's test) and the [`report`]; the paper's
+//!   Fig. 2-6 one function each in [`figures`], each returning the typed
+//!   rows and summary of [`results`]; what they share in [`experiment`].
 //! * [`beyond`]: what the paper does not have: time to parity with
 //!   PD^2-T_2 per learner, and the default learner on variant blimps.
 //! * [`progress`]: progress bars as observers of the flight loop.
@@ -33,12 +34,13 @@ use blimp_session::ErrorClass;
 
 pub mod bench;
 pub mod beyond;
+pub mod experiment;
 pub mod faults;
 pub mod figures;
-pub mod paper;
 pub mod progress;
 pub mod report;
 pub mod results;
+pub mod runner;
 pub mod shard;
 pub mod stats;
 pub mod study;

@@ -8,7 +8,7 @@ use std::path::Path;
 use anyhow::Context as _;
 use blimp_session::config::Config;
 
-use crate::paper::{Done, ExperimentSettings, DEFAULT_LEARNER_DIR};
+use crate::experiment::{Done, ExperimentSettings, DEFAULT_LEARNER_DIR};
 
 /// The commit the binary was built from (see build.rs).
 const COMMIT: &str = env!("BLIMP_COMMIT");

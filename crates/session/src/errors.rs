@@ -13,7 +13,7 @@ use blimp_link::LinkError;
 use crate::checkpoint::CheckpointError;
 use crate::config::ConfigError;
 use crate::fly::FlyError;
-use crate::settings::SettingsError;
+use crate::settings::{KeyChoiceError, SettingsError};
 
 /// The class of a failure.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -59,6 +59,13 @@ pub fn classify(error: &(dyn Error + 'static)) -> Option<ErrorClass> {
 fn class_of(cause: &(dyn Error + 'static)) -> Option<ErrorClass> {
     if cause.is::<SettingsError>() {
         return Some(ErrorClass::Usage);
+    }
+    if let Some(e) = cause.downcast_ref::<KeyChoiceError>() {
+        return match e {
+            KeyChoiceError::Missing { .. } => Some(ErrorClass::Usage),
+            KeyChoiceError::Env(e) => classify(e),
+            _ => None,
+        };
     }
     if cause.is::<LinkError>() {
         return Some(ErrorClass::Unavailable);

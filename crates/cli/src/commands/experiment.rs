@@ -1,19 +1,19 @@
-//! `blimp experiment`: the paper's figures; the work is
-//! `blimp_experiments::paper`.
+//! `blimp experiment`: the paper's figures and the experiments beyond it;
+//! the work is `blimp_experiments::runner`.
 
 use std::process::ExitCode;
 use std::time::Instant;
 
-use blimp_experiments::paper::{
-    configurations, figures_named, merge_folders, run as run_experiments, unread_learner,
-    ExperimentSettings, MergeOutcome, MergeSettings,
+use blimp_experiments::experiment::{experiments_named, ExperimentSettings};
+use blimp_experiments::runner::{
+    configurations, merge_folders, run as run_experiments, unread_learner, MergeOutcome,
+    MergeSettings,
 };
-use clap::ValueEnum;
 
-use crate::cli::{ExperimentArgs, ExperimentName};
+use crate::cli::ExperimentArgs;
 
 pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
-    if args.name == ExperimentName::Merge {
+    if args.name == "merge" {
         return merge(args);
     }
     if !args.shard_dirs.is_empty() {
@@ -24,12 +24,8 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
     }
     let ((config, config_name), (learner, learner_name)) =
         configurations(args.config.as_deref(), args.learner.as_deref())?;
-    let name = args
-        .name
-        .to_possible_value()
-        .map(|v| v.get_name().to_owned())
-        .unwrap_or_default();
-    let Some(figures) = figures_named(&name) else {
+    let name = &args.name;
+    let Some(figures) = experiments_named(name) else {
         anyhow::bail!("`{name}` names no experiment");
     };
     if let Some(file) = &args.config {
@@ -131,11 +127,11 @@ fn merge(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
 fn print_done(
     json: bool,
     out: &std::path::Path,
-    done: &[blimp_experiments::paper::Done],
+    done: &[blimp_experiments::experiment::Done],
     started: Instant,
 ) -> anyhow::Result<ExitCode> {
     if json {
-        let report = blimp_experiments::paper::DoneReport::of(out, done);
+        let report = blimp_experiments::runner::DoneReport::of(out, done);
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         println!(

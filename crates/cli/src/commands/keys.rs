@@ -2,8 +2,7 @@
 
 use std::process::ExitCode;
 
-use anyhow::Context as _;
-use blimp_link::auth::{LinkKey, KEY_ENV};
+use blimp_link::auth::LinkKey;
 
 use crate::cli::{KeyArgs, KeygenArgs};
 
@@ -37,27 +36,10 @@ pub fn keygen(args: &KeygenArgs) -> anyhow::Result<ExitCode> {
 /// `side` names the command in the messages; `mavlink` says which
 /// protocol the key is for (the warning differs).
 pub fn link_key(args: &KeyArgs, side: &str, mavlink: bool) -> anyhow::Result<Option<LinkKey>> {
-    if args.insecure {
-        if mavlink {
-            eprintln!(
-                "WARNING: {side} --insecure sends and accepts unsigned MAVLink: anyone who can reach the vehicle's link can steer the blimp with RC overrides, and anyone who can send to this side can feed it readings. Use it only on a network you control."
-            );
-        } else {
-            eprintln!(
-                "WARNING: {side} --insecure speaks protocol version 1, which is unauthenticated: anyone who can send to the gondola can steer the blimp, and anyone who can send to this controller can feed it readings. Use it only with a gondola that cannot speak version 2, on a network you control."
-            );
-        }
-        return Ok(None);
+    let (key, warning) =
+        blimp_session::settings::link_key(args.key_file.as_deref(), args.insecure, side, mavlink)?;
+    if let Some(warning) = warning {
+        eprintln!("{warning}");
     }
-    if let Some(path) = &args.key_file {
-        return Ok(Some(LinkKey::load(path).with_context(|| {
-            format!("{side} --key-file {}", path.display())
-        })?));
-    }
-    if let Some(key) = LinkKey::from_env()? {
-        return Ok(Some(key));
-    }
-    crate::exit::usage(format!(
-        "{side} needs the link key: --key-file FILE, or ${KEY_ENV} set to its 64 hex digits (`blimp keygen --out FILE` writes a new one); --insecure speaks the unauthenticated protocol version 1"
-    ))
+    Ok(key)
 }

@@ -1,4 +1,5 @@
-//! `blimp experiment` as a library: the paper's figures 2-6 regenerated from
+//! The experiment runner, `blimp experiment` as a library: the paper's
+//! figures 2-6 and the experiments beyond it regenerated from
 //! independent seeded runs, in parallel, each written as NAME.csv / .json /
 //! .png / .svg, and for all five a report beside the paper's claims.
 //!
@@ -11,210 +12,22 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Context as _;
-use blimp_baseline::{dp_reference, DpPolicy};
+use blimp_baseline::dp_reference;
 use blimp_plot::Resolution;
 use blimp_session::config::Config;
 use blimp_session::controllers::dp_policy;
 use indicatif::MultiProgress;
-use rayon::prelude::*;
-use serde::de::DeserializeOwned;
-use serde::Serialize;
 use serde_json::{Map, Value};
 
 use crate::beyond;
-use crate::figures::{self, Figure};
-use crate::progress::{say, Progress};
+use crate::experiment::{
+    Context, Done, Experiment, ExperimentSettings, Outcome, Plan, ALL, DEFAULT_LEARNER_DIR,
+    SIDE_BY_SIDE,
+};
+use crate::figures;
+use crate::progress::say;
 use crate::report;
-use crate::results::FigureResult;
-use crate::shard::{self, Merged, Shard, ShardFile};
-
-/// What one experiment produced.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Outcome {
-    /// `fig2` ... `fig6`.
-    pub name: &'static str,
-    /// The figure's rows and summary, typed.
-    pub result: FigureResult,
-    /// The paper's claim, in its words.
-    pub claim: &'static str,
-    /// What we measured, in one or two sentences with the numbers.
-    pub finding: String,
-}
-
-/// What every experiment needs.
-pub struct Context<'a> {
-    /// The configuration (defaults overridden by `--config`).
-    pub config: &'a Config,
-    /// The learner beyond the paper (its `[learn]`, `[gp]` and `[epsilon]`;
-    /// the rest is ignored): what the parity, variant and adaptation
-    /// experiments test and the report shows beside the paper's.
-    pub learner: &'a Config,
-    /// The DP policy the policy error is measured against.
-    pub dp: &'a DpPolicy,
-    /// The DP's actions on the policy-error grid.
-    pub reference: &'a [f64],
-    /// Independent runs.
-    pub runs: usize,
-    /// First seed; run k uses seed + k.
-    pub seed: u64,
-    /// Learning seconds, if given (else each experiment's default).
-    pub seconds: Option<f64>,
-    /// Hyperparameter refit interval of fig2's long runs, returns.
-    pub fig2_refit_every: u64,
-    /// Output folder.
-    pub out: &'a Path,
-    /// Resolution of the PNG figures.
-    pub resolution: Resolution,
-    /// Folder where solved DP policies are cached (for the variant blimps').
-    pub cache: &'a Path,
-    /// Progress bars.
-    pub bars: &'a MultiProgress,
-    /// Whether to draw bars.
-    pub quiet: bool,
-    /// All runs, a slice of them, or the runs of merged slices.
-    pub plan: &'a Plan<'a>,
-    /// When the present experiment started (a slice's wall time counts its
-    /// setup too: a PD^2-T_2 tuning, a DP solved).
-    pub experiment_started: std::sync::Mutex<Instant>,
-}
-
-/// Where an experiment's runs come from.
-pub enum Plan<'a> {
-    /// Fly every run.
-    Whole,
-    /// Fly one slice and write its records to `NAME.shard.json`.
-    Shard {
-        /// Which slice.
-        shard: Shard,
-        /// What every slice of the experiment shares (see [`ShardFile`]).
-        settings: Value,
-        /// Where the configuration came from, for the report.
-        labels: Value,
-    },
-    /// Take every run from slices flown before, by experiment.
-    Merge(&'a BTreeMap<String, Merged>),
-}
-
-impl Context<'_> {
-    /// Progress over `total` simulated seconds for one experiment.
-    pub fn bar(&self, name: &str, total: u64) -> Progress {
-        if self.quiet || matches!(self.plan, Plan::Merge(_)) {
-            return Progress::hidden();
-        }
-        Progress::new(self.bars, name, total)
-    }
-
-    /// The seeds of the runs.
-    pub fn seeds(&self) -> Vec<u64> {
-        (0..self.runs as u64).map(|k| self.seed + k).collect()
-    }
-
-    /// How many of the experiment's runs this process flies (for the bars):
-    /// all, a slice's, or none when merging.
-    pub fn flown(&self) -> usize {
-        self.flown_of(self.runs)
-    }
-
-    /// How many of `runs` runs this process flies.
-    pub(crate) fn flown_of(&self, runs: usize) -> usize {
-        match self.plan {
-            Plan::Whole => runs,
-            Plan::Shard { shard, .. } => shard.runs_in(runs),
-            Plan::Merge(_) => 0,
-        }
-    }
-
-    /// Every run's record in seed order: flown here by `fly` (in parallel)
-    /// or taken from merged slices. In a shard the slice's runs are flown,
-    /// written to `NAME.shard.json`, and `None` is returned: the experiment's
-    /// tables and figures wait for the merge.
-    pub fn each_run<R>(
-        &self,
-        experiment: &str,
-        progress: &Progress,
-        fly: impl Fn(u64) -> anyhow::Result<R> + Sync,
-    ) -> anyhow::Result<Option<Vec<R>>>
-    where
-        R: Serialize + DeserializeOwned + Send,
-    {
-        self.each_run_of(experiment, &self.seeds(), progress, fly)
-    }
-
-    /// [`Context::each_run`] over the runs of `seeds` (one for figures 4
-    /// and 5, which show one run).
-    pub fn each_run_of<R>(
-        &self,
-        experiment: &str,
-        seeds: &[u64],
-        progress: &Progress,
-        fly: impl Fn(u64) -> anyhow::Result<R> + Sync,
-    ) -> anyhow::Result<Option<Vec<R>>>
-    where
-        R: Serialize + DeserializeOwned + Send,
-    {
-        progress.expect_runs(self.flown_of(seeds.len()));
-        let fly = |seed| {
-            let record = fly(seed);
-            progress.run_done();
-            record
-        };
-        match self.plan {
-            Plan::Whole => Ok(Some(
-                seeds
-                    .par_iter()
-                    .map(|seed| fly(*seed))
-                    .collect::<anyhow::Result<_>>()?,
-            )),
-            Plan::Shard {
-                shard,
-                settings,
-                labels,
-            } => {
-                let mine: Vec<(usize, u64)> = seeds
-                    .iter()
-                    .copied()
-                    .enumerate()
-                    .filter(|(i, _)| shard.holds(*i))
-                    .collect();
-                let runs = mine
-                    .par_iter()
-                    .map(|&(index, seed)| -> anyhow::Result<shard::RunRecord> {
-                        Ok(shard::encode(experiment, index, seed, &fly(seed)?)?)
-                    })
-                    .collect::<anyhow::Result<_>>()?;
-                let wall_seconds = self
-                    .experiment_started
-                    .lock()
-                    .map_or(0.0, |t| t.elapsed().as_secs_f64());
-                shard::write(
-                    self.out,
-                    &ShardFile::of_this_build(
-                        experiment,
-                        *shard,
-                        seeds,
-                        settings.clone(),
-                        labels.clone(),
-                        wall_seconds,
-                        runs,
-                    ),
-                )?;
-                Ok(None)
-            }
-            Plan::Merge(merged) => {
-                let runs = merged.get(experiment).ok_or_else(|| {
-                    anyhow::anyhow!("the shards hold no runs of {experiment}: pass the shards' folders of every experiment to merge")
-                })?;
-                if runs.seeds != seeds {
-                    anyhow::bail!(
-                        "the shards of {experiment} hold the runs of seeds {:?}, its settings ask for {seeds:?}",
-                        runs.seeds
-                    );
-                }
-                Ok(Some(shard::decode(runs)?))
-            }
-        }
-    }
-}
+use crate::shard::{self, Merged};
 
 fn field(v: f64) -> String {
     if v.is_finite() {
@@ -272,55 +85,6 @@ fn write_outcome(out: &Path, outcome: &Outcome, wall_s: f64) -> anyhow::Result<(
     Ok(())
 }
 
-/// What `blimp experiment` is asked to do (checked by [`run`]).
-#[derive(Debug, Clone, PartialEq)]
-pub struct ExperimentSettings {
-    /// Which figures, in order; all five also write `report.md`.
-    pub figures: Vec<Figure>,
-    /// Independent runs (seeds `seed`, `seed + 1`, ...).
-    pub runs: usize,
-    /// First seed.
-    pub seed: u64,
-    /// Learning seconds of every run (default: each figure's).
-    pub seconds: Option<f64>,
-    /// Runs in parallel (`None`: all cores).
-    pub jobs: Option<usize>,
-    /// Returns between hyperparameter fits in fig2's GP runs.
-    pub fig2_refit_every: u64,
-    /// Output folder.
-    pub out: PathBuf,
-    /// Resolution of the PNG figures.
-    pub resolution: Resolution,
-    /// Folder where solved DP policies are cached.
-    pub cache: PathBuf,
-    /// Where the configuration came from, for the report: a file given
-    /// with `--config`, or the built-in paper preset.
-    pub config_name: String,
-    /// Whether the configuration came from `--config` (the report then
-    /// repeats the flag).
-    pub config_file: Option<PathBuf>,
-    /// The learner beyond the paper: the defaults, or `--learner FILE`'s
-    /// `[learn]`, `[gp]` and `[epsilon]`.
-    pub learner: Config,
-    /// Where that learner came from, for the report.
-    pub learner_name: String,
-    /// The `--learner` file, if one was given (the report repeats the flag).
-    pub learner_file: Option<PathBuf>,
-    /// No progress bars or findings on stderr.
-    pub quiet: bool,
-    /// Fly only this slice of the runs and write `NAME.shard.json`
-    /// (merged by [`merge`]).
-    pub shard: Option<Shard>,
-}
-
-/// One figure done: what it found and how long it took.
-pub struct Done {
-    /// The figure's outcome.
-    pub outcome: Outcome,
-    /// Wall time, seconds.
-    pub wall_s: f64,
-}
-
 /// What `blimp experiment --json` prints: each finished experiment with its
 /// finding, JSON file and wall time, and the folder (fields in alphabetical
 /// order, as the first releases printed them).
@@ -369,7 +133,7 @@ impl DoneReport {
 /// silently dropped (a whole fault campaign came back as the default's,
 /// run for run). `None`: nothing to warn of.
 pub fn unread_learner(
-    figures: &[Figure],
+    figures: &[Experiment],
     config: &Config,
     learner: &Config,
     file: &Path,
@@ -391,28 +155,6 @@ pub fn unread_learner(
         file.display(),
         if dropped.len() == 1 { "is" } else { "are" },
     ))
-}
-
-/// Every figure in [`Figure`] order, for `all`.
-pub const ALL: [Figure; 9] = [
-    Figure::Fig2,
-    Figure::Fig3,
-    Figure::Fig4,
-    Figure::Fig5,
-    Figure::Fig6,
-    Figure::Parity,
-    Figure::Variants,
-    Figure::Adapt,
-    Figure::Faults,
-];
-
-/// The figures an experiment's name stands for: `all`, or one of [`ALL`]'s
-/// names (`fig2`, ..., `faults`).
-pub fn figures_named(name: &str) -> Option<Vec<Figure>> {
-    if name == "all" {
-        return Some(ALL.to_vec());
-    }
-    ALL.into_iter().find(|f| f.name() == name).map(|f| vec![f])
 }
 
 /// A configuration and the name the report gives it.
@@ -439,12 +181,6 @@ pub fn configurations(
     };
     Ok((config, learner))
 }
-
-/// The figures `experiment all` also shows for the default learner.
-pub const SIDE_BY_SIDE: [Figure; 3] = [Figure::Fig2, Figure::Fig3, Figure::Fig6];
-
-/// Subfolder of `experiment all`'s output with the default learner's figures.
-pub const DEFAULT_LEARNER_DIR: &str = "default-learner";
 
 /// What every slice of an experiment run with `config` shares: the
 /// settings besides the seed that decide its runs.
@@ -474,7 +210,7 @@ fn labels(settings: &ExperimentSettings) -> Value {
 fn run_figures(
     config: &Config,
     settings: &ExperimentSettings,
-    figures: &[Figure],
+    figures: &[Experiment],
     out: &Path,
     bars: &MultiProgress,
     merged: Option<&BTreeMap<String, Merged>>,
@@ -517,24 +253,24 @@ fn run_figures(
             *started = wall;
         }
         let outcome = match name {
-            Figure::Fig2 => figures::fig2(&context)?,
-            Figure::Fig3 => figures::fig3(&context)?,
-            Figure::Fig4 | Figure::Fig5 => {
+            Experiment::Fig2 => figures::fig2(&context)?,
+            Experiment::Fig3 => figures::fig3(&context)?,
+            Experiment::Fig4 | Experiment::Fig5 => {
                 if single.is_none() {
                     // Flown (or merged) once for both; None in a shard.
                     single = Some(figures::single_run(&context)?);
                 }
                 match single.as_ref().and_then(Option::as_ref) {
-                    Some(run) if *name == Figure::Fig4 => Some(figures::fig4(&context, run)?),
+                    Some(run) if *name == Experiment::Fig4 => Some(figures::fig4(&context, run)?),
                     Some(run) => Some(figures::fig5(&context, run)?),
                     None => None,
                 }
             }
-            Figure::Fig6 => figures::fig6(&context)?,
-            Figure::Parity => beyond::parity(&context)?,
-            Figure::Variants => beyond::variants(&context)?,
-            Figure::Adapt => beyond::adapt(&context)?,
-            Figure::Faults => crate::faults::faults(&context)?,
+            Experiment::Fig6 => figures::fig6(&context)?,
+            Experiment::Parity => beyond::parity(&context)?,
+            Experiment::Variants => beyond::variants(&context)?,
+            Experiment::Adapt => beyond::adapt(&context)?,
+            Experiment::Faults => crate::faults::faults(&context)?,
         };
         // A merge's figure took the slices' time, not the merge's.
         let wall_s = match merged.and_then(|m| m.get(name.shard_name())) {
@@ -686,7 +422,7 @@ pub fn merge(
     dirs: &[PathBuf],
     merge: &MergeSettings,
 ) -> anyhow::Result<Vec<Done>> {
-    let figures: Vec<Figure> = ALL
+    let figures: Vec<Experiment> = ALL
         .into_iter()
         .filter(|f| merged.contains_key(f.shard_name()))
         .collect();
