@@ -133,7 +133,7 @@ fn fly_on(
     settings: &ValidFlySettings,
     link: &mut ScriptedLink,
     out: &Path,
-) -> Result<FlySummary, FlyError> {
+) -> Result<FlySummary, Box<FlyError>> {
     let prepared = settings.prepare(config).expect("prepared");
     let outputs = FlyOutputs {
         out: out.to_path_buf(),
@@ -142,7 +142,7 @@ fn fly_on(
     let stop = AtomicBool::new(false);
     let outcome = fly(config, settings, prepared, link, &outputs, &stop, &mut []);
     assert!(outcome.failsafe_not_sent.is_none());
-    outcome.result
+    outcome.result.map_err(Box::new)
 }
 
 fn learned(summary: FlySummary) -> Box<blimp_session::fly::LearnedFlight> {
@@ -324,14 +324,13 @@ fn files_that_cannot_be_written_are_named_and_the_rest_are_written() {
         &mut link,
         dir.path(),
     )
-    .err()
-    .expect("an output failed");
-    let FlyError::Outputs { names, .. } = &refused else {
+    .expect_err("an output failed");
+    let FlyError::Outputs { names, .. } = refused.as_ref() else {
         panic!("not an output failure: {refused}");
     };
     assert_eq!(names, &["readings.csv".to_string()]);
     assert_eq!(
-        blimp_session::classify(&refused),
+        blimp_session::classify(refused.as_ref()),
         Some(blimp_session::ErrorClass::Io)
     );
     // What was learned landed, and the summary says what did not.
@@ -365,7 +364,7 @@ fn settings_out_of_range_are_refused_by_flag_before_anything_flies() {
         resume: None,
         cache_dir: "unused".into(),
     };
-    let refused = |s: FlySettings| s.check().err().expect("refused").to_string();
+    let refused = |s: FlySettings| s.check().expect_err("refused").to_string();
     assert!(refused(FlySettings {
         speed: 0.0,
         ..base.clone()
@@ -387,8 +386,7 @@ fn settings_out_of_range_are_refused_by_flag_before_anything_flies() {
         ..base
     }
     .check()
-    .err()
-    .expect("no such scheme");
+    .expect_err("no such scheme");
     assert_eq!(
         blimp_session::classify(&link),
         Some(blimp_session::ErrorClass::Unavailable)
