@@ -2,8 +2,10 @@
 
 The simulator and Kalman filter behind the Gymnasium API
 (:class:`BlimpAltitudeEnv`, registered as ``blimp_rl/BlimpAltitude-v0``) and
-a scikit-learn-style Gaussian process (:class:`GaussianProcessRegressor`)
-and the GP Monte Carlo learner of ``blimp learn`` (:class:`GpMonteCarlo`), all backed by the same Rust crates the ``blimp`` command line uses.
+a scikit-learn-style Gaussian process (:class:`GaussianProcessRegressor`),
+the GP Monte Carlo learner of ``blimp learn`` (:class:`GpMonteCarlo`) and
+``blimp fly`` over a link (:func:`fly`), all backed by the same Rust crates
+the ``blimp`` command line uses.
 """
 
 from blimp_rl._native import __version__
@@ -11,6 +13,7 @@ from blimp_rl.env import BlimpAltitudeEnv
 from blimp_rl.gp import GaussianProcessRegressor
 from blimp_rl.learner import GpMonteCarlo
 from blimp_rl.hold import hold, pd2t2_hold
+from blimp_rl.fly import fly
 from blimp_rl.config import default_config_toml, default_control_period_s, check_config
 
 __all__ = [
@@ -18,6 +21,7 @@ __all__ = [
     "GaussianProcessRegressor",
     "GpMonteCarlo",
     "check_config",
+    "fly",
     "hold",
     "pd2t2_hold",
     "default_config_toml",

@@ -6,6 +6,8 @@ import numpy as np
 import numpy.typing as npt
 
 __version__: str
+HOLD_SECONDS: float
+HOLD_START_M: float
 
 def default_config_toml() -> str: ...
 def default_control_period_s() -> float: ...
@@ -135,3 +137,23 @@ class Learner:
     def returns(self) -> int: ...
     @property
     def control_period_s(self) -> float: ...
+def fly(
+    link: str,
+    *,
+    controller: str = "learner",
+    seconds: float = 300.0,
+    hold_seconds: float = 0.0,
+    checkpoint_every: float = 30.0,
+    link_timeout: float = 1.0,
+    speed: float = 1.0,
+    seed: int = 0,
+    resume: Optional[str] = None,
+    out: Optional[str] = None,
+    force: bool = False,
+    key_file: Optional[str] = None,
+    insecure: bool = False,
+    path: Optional[str] = None,
+    json: Optional[str] = None,
+    cache: str = "runs/cache",
+    dpi: int = 100,
+) -> Tuple[str, List[str]]: ...

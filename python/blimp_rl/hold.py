@@ -12,9 +12,10 @@ from blimp_rl import _native
 from blimp_rl.config import ConfigLike, config_arguments
 from blimp_rl.env import BlimpAltitudeEnv
 
-#: The hold of ``blimp learn``: 180 s from 0.5 m.
-HOLD_SECONDS = 180.0
-HOLD_START_M = 0.5
+#: The hold of ``blimp learn`` (180 s from 0.5 m), as the native module
+#: defines it.
+HOLD_SECONDS: float = _native.HOLD_SECONDS
+HOLD_START_M: float = _native.HOLD_START_M
 
 Policy = Callable[[np.ndarray, Dict[str, Any]], Any]
 

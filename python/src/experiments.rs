@@ -17,7 +17,7 @@ use pyo3::prelude::*;
 /// codes follow too: settings that cannot work, files that cannot work and
 /// files that are not there are the caller's `ValueError`, the rest a
 /// `RuntimeError`; both carry the whole chain of causes.
-fn to_python(error: anyhow::Error) -> PyErr {
+pub(crate) fn to_python(error: anyhow::Error) -> PyErr {
     let message = format!("{error:#}");
     let root: &(dyn std::error::Error + 'static) = error.as_ref();
     match blimp_experiments::classify(root) {

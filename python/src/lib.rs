@@ -1,13 +1,14 @@
 //! The `blimp_rl._native` extension module: the library crates behind
 //! Python classes, with no logic of their own beyond converting arguments,
 //! arrays and errors. The Python package (`python/blimp_rl`) wraps them
-//! into a Gymnasium environment, a scikit-learn-style regressor and the
-//! GP Monte Carlo learner.
+//! into a Gymnasium environment, a scikit-learn-style regressor, the GP
+//! Monte Carlo learner, the experiment runner and `fly` over a link.
 
 use pyo3::prelude::*;
 
 mod config;
 mod experiments;
+mod fly;
 mod gp;
 mod learner;
 mod sim;
@@ -24,6 +25,11 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sim::pd2t2_hold, m)?)?;
     m.add_function(wrap_pyfunction!(experiments::run_experiment, m)?)?;
     m.add_function(wrap_pyfunction!(experiments::merge_experiments, m)?)?;
+    m.add_function(wrap_pyfunction!(fly::fly, m)?)?;
+    // The hold every learning run is scored by, so that Python's hold is
+    // the CLI's without repeating its numbers.
+    m.add("HOLD_SECONDS", blimp_session::HoldProtocol::PAPER.seconds)?;
+    m.add("HOLD_START_M", blimp_session::HoldProtocol::PAPER.start_m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
