@@ -62,12 +62,8 @@ pub fn fly(
         .check()?;
         let prepared = settings.prepare(&config)?;
         let mavlink = matches!(settings.address, AnyAddress::Mavlink(_));
-        let (key, warning) = blimp_session::settings::link_key(
-            key_file.as_deref(),
-            insecure,
-            "blimp_rl.fly",
-            mavlink,
-        )?;
+        let (key, warning) =
+            blimp_session::keys::link_key(key_file.as_deref(), insecure, "blimp_rl.fly", mavlink)?;
         let mut warnings: Vec<String> = warning.into_iter().collect();
         let out = blimp_session::outputs::output_folder("fly", out.as_deref(), force)?;
         // Python's Ctrl-C is not seen while the flight runs: it ends at its time.

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::{EnvHealth, StateEstimate};
+use crate::{EnvHealth, Event, StateEstimate};
 
 /// What a controller reports about one decision, for the flight loop's
 /// observers (trace, learning curve, progress, live view). A learner reports
@@ -80,9 +80,9 @@ pub trait Controller {
         Vec::new()
     }
 
-    /// Events the controller noted so far (time in seconds, what happened:
-    /// "link lost", "learning done", ...), oldest first, for logs and views.
-    fn events(&self) -> &[(f64, String)] {
+    /// Events the controller noted so far (the link lost and back,
+    /// learning done, ...), oldest first, for logs, views and ground stations.
+    fn events(&self) -> &[Event] {
         &[]
     }
 

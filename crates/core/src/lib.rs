@@ -25,6 +25,7 @@
 mod action;
 mod controller;
 mod env;
+mod event;
 pub mod files;
 pub mod nan_as_null;
 mod state;
@@ -35,5 +36,6 @@ pub use controller::{Controller, ControllerError, Decision};
 pub use env::{
     Env, EnvError, EnvHealth, EnvSpec, GroundTruth, Observation, RangeReading, Step, TrueState,
 };
+pub use event::{Event, EventKind, LinkDown, Severity};
 pub use state::StateEstimate;
 pub use validation::{FieldDocs, FieldError, Fields};

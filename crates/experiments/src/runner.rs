@@ -85,6 +85,33 @@ fn write_outcome(out: &Path, outcome: &Outcome, wall_s: f64) -> anyhow::Result<(
     Ok(())
 }
 
+/// What a slice of experiments (`--shard K/N`) did. Serialised in
+/// alphabetical order, as the first releases printed it.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ExperimentSlice {
+    /// The experiments of the slice, by name.
+    pub experiments: Vec<&'static str>,
+    /// The slice's folder.
+    pub out: PathBuf,
+    /// Which slice (`K/N`).
+    pub shard: String,
+    /// Wall time, seconds.
+    pub wall_seconds: f64,
+}
+
+impl std::fmt::Display for ExperimentSlice {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "wrote slice {} of {} to {} in {:.0} s; put the slices together with `blimp experiment merge DIR... --out DIR`",
+            self.shard,
+            self.experiments.join(", "),
+            self.out.display(),
+            self.wall_seconds
+        )
+    }
+}
+
 /// What `blimp experiment --json` prints: each finished experiment with its
 /// finding, JSON file and wall time, and the folder (fields in alphabetical
 /// order, as the first releases printed them).

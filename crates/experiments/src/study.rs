@@ -105,6 +105,17 @@ pub struct SeedStudy {
 }
 
 impl SeedStudy {
+    /// The merge of `shards` slices into `out`, in one line.
+    pub fn merged_line(&self, shards: usize, out: &Path) -> String {
+        format!(
+            "merged {shards} slices of a study over {} seeds: hold ratio to PD^2-T_2 median {:.2} (worst {:.2}); wrote {}",
+            self.seeds.len(),
+            self.median_hold_ratio_to_pd2t2,
+            self.worst_hold_ratio_to_pd2t2,
+            out.join("seeds.json").display()
+        )
+    }
+
     /// The study for people: the medians (and the file they are in,
     /// `out/seeds.json`), then a line per seed.
     pub fn describe(&self, out: &Path) -> String {
@@ -140,6 +151,34 @@ impl SeedStudy {
             text.push('\n');
         }
         text
+    }
+}
+
+/// What a slice of a study (`blimp learn --seeds K --shard I/N`) did.
+/// Serialised in alphabetical order, as the first releases printed it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StudySlice {
+    /// The slice's folder.
+    pub out: std::path::PathBuf,
+    /// Seeds learned in the slice.
+    pub seeds_learned: usize,
+    /// Which slice (`I/N`).
+    pub shard: String,
+    /// Seeds in the whole study.
+    #[serde(skip)]
+    pub seeds: usize,
+}
+
+impl std::fmt::Display for StudySlice {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "learned slice {} ({} of the {} seeds) into {}; put the slices together with `blimp experiment merge DIR... --out DIR`",
+            self.shard,
+            self.seeds_learned,
+            self.seeds,
+            self.out.display()
+        )
     }
 }
 

@@ -13,7 +13,8 @@ use blimp_link::LinkError;
 use crate::checkpoint::CheckpointError;
 use crate::config::ConfigError;
 use crate::fly::FlyError;
-use crate::settings::{KeyChoiceError, SettingsError};
+use crate::keys::{KeyChoiceError, NewKeyError};
+use crate::settings::SettingsError;
 
 /// The class of a failure.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -59,6 +60,12 @@ pub fn classify(error: &(dyn Error + 'static)) -> Option<ErrorClass> {
 fn class_of(cause: &(dyn Error + 'static)) -> Option<ErrorClass> {
     if cause.is::<SettingsError>() {
         return Some(ErrorClass::Usage);
+    }
+    if let Some(e) = cause.downcast_ref::<NewKeyError>() {
+        return match e {
+            NewKeyError::Exists { .. } => Some(ErrorClass::Usage),
+            NewKeyError::Key(e) => classify(e),
+        };
     }
     if let Some(e) = cause.downcast_ref::<KeyChoiceError>() {
         return match e {

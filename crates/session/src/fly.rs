@@ -15,7 +15,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use blimp_baseline::{dp_reference, policy_error_against};
-use blimp_core::{Controller, Env, EnvError, GroundTruth, MotorCommand};
+use blimp_core::{Controller, Env, EnvError, Event, GroundTruth, MotorCommand};
 use blimp_estimate::{FilterStats, KalmanFilter};
 use blimp_flight::metrics::SETTLED_AFTER_S;
 use blimp_flight::{FlightError, FlightObserver, FlightPlan};
@@ -461,7 +461,7 @@ pub struct LearnedFlight {
     /// rejected as impossible in the hall, restarts.
     pub filter: FilterStats,
     /// What the pilot noted (link lost and back, learning done), with times.
-    pub events: Vec<(f64, String)>,
+    pub events: Vec<Event>,
     /// Files that could not be written, and why (a full disk, say).
     pub outputs_not_written: Vec<String>,
     /// Checkpoints written.
@@ -498,7 +498,7 @@ pub struct FixedFlight {
     /// What the filter did with the readings.
     pub filter: FilterStats,
     /// What the failsafe noted, with times.
-    pub events: Vec<(f64, String)>,
+    pub events: Vec<Event>,
     /// Files that could not be written, and why (a full disk, say).
     pub outputs_not_written: Vec<String>,
     /// RMS of the estimated height's error after the first

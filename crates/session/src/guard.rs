@@ -4,7 +4,10 @@
 //! controller (PD^2-T_2, a learned model flown without learning, a constant
 //! command), noting the changes as events like the pilot's.
 
-use blimp_core::{Controller, ControllerError, Decision, EnvHealth, MotorCommand, StateEstimate};
+use blimp_core::{
+    Controller, ControllerError, Decision, EnvHealth, Event, EventKind, LinkDown, MotorCommand,
+    StateEstimate,
+};
 
 /// The command sent while the link is silent and when a flight ends: motors
 /// off, as the gondola's own failsafe (docs/protocol.md).
@@ -54,11 +57,11 @@ impl LinkFailsafe {
 
     /// Why the link counts as down, for events: readings stopped, or the
     /// vehicle says it is in its own failsafe (it does not apply commands).
-    pub(crate) fn why_down(&self) -> &'static str {
+    pub(crate) fn why_down(&self) -> LinkDown {
         if self.health.as_ref().is_some_and(|h| h.vehicle_failsafe) {
-            "the gondola is in its own failsafe (it does not apply our commands)"
+            LinkDown::VehicleFailsafe
         } else {
-            "link lost"
+            LinkDown::Silent
         }
     }
 
@@ -82,7 +85,7 @@ impl LinkFailsafe {
 pub struct Guarded {
     inner: Box<dyn Controller>,
     link: LinkFailsafe,
-    events: Vec<(f64, String)>,
+    events: Vec<Event>,
 }
 
 impl Guarded {
@@ -118,13 +121,17 @@ impl Controller for Guarded {
     fn decide(&mut self, estimate: &StateEstimate, target_m: f64) -> Result<f64, ControllerError> {
         let gate = self.link.gate(estimate);
         match gate.change {
-            Some(Change::Lost) => self.events.push((
-                estimate.t_s,
-                format!("{}: failsafe (motors off)", self.link.why_down()),
-            )),
-            Some(Change::Back) => self
-                .events
-                .push((estimate.t_s, "link back: controller resumed".into())),
+            Some(Change::Lost) => self.events.push(Event {
+                t_s: estimate.t_s,
+                kind: EventKind::LinkLost {
+                    cause: self.link.why_down(),
+                    learning_paused: false,
+                },
+            }),
+            Some(Change::Back) => self.events.push(Event {
+                t_s: estimate.t_s,
+                kind: EventKind::LinkBack { learning: false },
+            }),
             None => {}
         }
         if !gate.fly {
@@ -145,7 +152,7 @@ impl Controller for Guarded {
         self.inner.greedy_action(d_m, v_mps)
     }
 
-    fn events(&self) -> &[(f64, String)] {
+    fn events(&self) -> &[Event] {
         &self.events
     }
 }
@@ -209,7 +216,20 @@ mod tests {
             g.decide(&estimate(0.2, true), 2.0).expect("a command"),
             FAILSAFE_COMMAND.value()
         );
-        let (_, said) = &g.events()[0];
-        assert!(said.contains("gondola is in its own failsafe"), "{said}");
+        let said = &g.events()[0];
+        assert!(
+            matches!(
+                said.kind,
+                EventKind::LinkLost {
+                    cause: LinkDown::VehicleFailsafe,
+                    ..
+                }
+            ),
+            "{said:?}"
+        );
+        assert!(said
+            .kind
+            .to_string()
+            .contains("gondola is in its own failsafe"));
     }
 }

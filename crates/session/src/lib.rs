@@ -22,7 +22,8 @@
 //!   [`checkpoint`]: the link failsafe, the learner supervised (learning
 //!   paused and resumed, checkpoints), and the checkpoint a flight resumes
 //!   from.
-//! * [`settings`]: settings refused before anything flies; [`errors`]: the
+//! * [`settings`]: settings refused before anything flies; [`keys`]: the
+//!   link key a command flies with, and new key files; [`errors`]: the
 //!   class of a failure, which the CLI's exit codes and Python's exceptions
 //!   both follow.
 //! * [`outputs`]: the files a flight leaves (trace, readings, policy,
@@ -52,6 +53,7 @@ pub mod errors;
 pub mod fly;
 pub mod guard;
 pub mod hold;
+pub mod keys;
 pub mod learn;
 pub mod learner;
 pub mod observers;

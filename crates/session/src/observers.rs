@@ -180,13 +180,12 @@ impl FlightObserver for GroundStationReports {
             self.ground.value("action", decision.action);
         }
         let events = event.controller.events();
-        for (_, what) in events.get(self.sent_events..).unwrap_or_default() {
-            let severity = if what.starts_with("link lost") || what.contains("failsafe") {
-                Severity::Warning
-            } else {
-                Severity::Notice
+        for e in events.get(self.sent_events..).unwrap_or_default() {
+            let severity = match e.severity() {
+                blimp_core::Severity::Warning => Severity::Warning,
+                blimp_core::Severity::Notice => Severity::Notice,
             };
-            self.ground.text(severity, format!("blimp-rl: {what}"));
+            self.ground.text(severity, format!("blimp-rl: {}", e.kind));
         }
         self.sent_events = events.len();
         Ok(())

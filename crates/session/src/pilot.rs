@@ -11,7 +11,9 @@
 
 use std::path::PathBuf;
 
-use blimp_core::{Controller, ControllerError, Decision, EnvHealth, StateEstimate};
+use blimp_core::{
+    Controller, ControllerError, Decision, EnvHealth, Event, EventKind, StateEstimate,
+};
 use blimp_learn::gp_q::{GpQ, ModelFile};
 use blimp_learn::mc::{EpsilonSchedule, MonteCarloLearner, QFunction};
 
@@ -43,7 +45,7 @@ pub struct Pilot {
     learner: MonteCarloLearner<GpQ>,
     settings: PilotSettings,
     link: LinkFailsafe,
-    events: Vec<(f64, String)>,
+    events: Vec<Event>,
     reported: Option<Decision>,
     next_checkpoint_s: f64,
     checkpoints_written: u64,
@@ -118,8 +120,8 @@ impl Pilot {
         self.last_decision_t_s
     }
 
-    fn note(&mut self, t_s: f64, what: String) {
-        self.events.push((t_s, what));
+    fn note(&mut self, t_s: f64, kind: EventKind) {
+        self.events.push(Event { t_s, kind });
     }
 
     /// Write a checkpoint now (at flight time `t_s`); a failure is noted as
@@ -151,16 +153,17 @@ impl Pilot {
             Ok(()) => {
                 self.checkpoints_written += 1;
                 let samples = self.learner.q().samples();
-                self.note(t_s, format!("checkpoint written: {samples} samples"));
+                self.note(t_s, EventKind::CheckpointWritten { samples });
                 true
             }
             Err(e) => {
                 let message = chain(&e);
                 self.note(
                     t_s,
-                    format!(
-                        "{message}; the previous one is kept, retrying in {CHECKPOINT_RETRY_S} s"
-                    ),
+                    EventKind::CheckpointFailed {
+                        error: message.clone(),
+                        retry_s: CHECKPOINT_RETRY_S,
+                    },
                 );
                 self.checkpoint_errors.push(message);
                 false
@@ -194,13 +197,16 @@ impl Controller for Pilot {
         match gate.change {
             Some(Change::Lost) => {
                 self.learner.interrupt();
-                let why = self.link.why_down();
+                let cause = self.link.why_down();
                 self.note(
                     t_s,
-                    format!("{why}: failsafe (motors off), learning paused"),
+                    EventKind::LinkLost {
+                        cause,
+                        learning_paused: true,
+                    },
                 );
             }
-            Some(Change::Back) => self.note(t_s, "link back: learning resumed".into()),
+            Some(Change::Back) => self.note(t_s, EventKind::LinkBack { learning: true }),
             None => {}
         }
         if !gate.fly {
@@ -211,7 +217,7 @@ impl Controller for Pilot {
         if t_s >= self.settings.learn_seconds && self.learner.is_learning() {
             self.checkpoint(t_s);
             self.learner.freeze();
-            self.note(t_s, "learning done: flying the frozen greedy policy".into());
+            self.note(t_s, EventKind::LearningDone);
         }
         let action = self.learner.decide(estimate, target_m)?;
         self.reported = self.learner.last_decision();
@@ -244,7 +250,7 @@ impl Controller for Pilot {
         self.learner.q().fitted_numbers()
     }
 
-    fn events(&self) -> &[(f64, String)] {
+    fn events(&self) -> &[Event] {
         &self.events
     }
 }

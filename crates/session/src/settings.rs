@@ -44,66 +44,6 @@ pub fn seed_range(
     Ok(seed..=last)
 }
 
-/// Why the link key of a command could not be had.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum KeyChoiceError {
-    /// Neither `--key-file`, nor `$BLIMP_LINK_KEY`, nor `--insecure`.
-    #[error("{side} needs the link key: --key-file FILE, or ${} set to its 64 hex digits (`blimp keygen --out FILE` writes a new one); --insecure speaks the unauthenticated protocol version 1", blimp_link::auth::KEY_ENV)]
-    Missing {
-        /// The command that needs it.
-        side: String,
-    },
-    /// The key file could not be read or is not a key.
-    #[error("{side} --key-file {}", path.display())]
-    File {
-        /// The command.
-        side: String,
-        /// The file.
-        path: std::path::PathBuf,
-        /// Why.
-        #[source]
-        source: blimp_link::auth::KeyError,
-    },
-    /// `$BLIMP_LINK_KEY` is not a key.
-    #[error(transparent)]
-    Env(#[from] blimp_link::auth::KeyError),
-}
-
-/// The link key a command flies with: `key_file`'s, or else
-/// `$BLIMP_LINK_KEY`'s; with `insecure`, none, and the warning to say
-/// loudly (for `side`, over MAVLink when `mavlink`).
-pub fn link_key(
-    key_file: Option<&std::path::Path>,
-    insecure: bool,
-    side: &str,
-    mavlink: bool,
-) -> Result<(Option<blimp_link::auth::LinkKey>, Option<String>), KeyChoiceError> {
-    use blimp_link::auth::LinkKey;
-    if insecure {
-        let warning = if mavlink {
-            format!("WARNING: {side} --insecure sends and accepts unsigned MAVLink: anyone who can reach the vehicle's link can steer the blimp with RC overrides, and anyone who can send to this side can feed it readings. Use it only on a network you control.")
-        } else {
-            format!("WARNING: {side} --insecure speaks protocol version 1, which is unauthenticated: anyone who can send to the gondola can steer the blimp, and anyone who can send to this controller can feed it readings. Use it only with a gondola that cannot speak version 2, on a network you control.")
-        };
-        return Ok((None, Some(warning)));
-    }
-    if let Some(path) = key_file {
-        let key = LinkKey::load(path).map_err(|source| KeyChoiceError::File {
-            side: side.to_owned(),
-            path: path.to_path_buf(),
-            source,
-        })?;
-        return Ok((Some(key), None));
-    }
-    match LinkKey::from_env()? {
-        Some(key) => Ok((Some(key), None)),
-        None => Err(KeyChoiceError::Missing {
-            side: side.to_owned(),
-        }),
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -174,9 +174,23 @@ fn the_failsafe_holds_while_the_link_is_down_and_learning_goes_on_after() {
         late.iter().all(|c| *c == FAILSAFE_COMMAND.value()),
         "{late:?}"
     );
-    let said: Vec<&str> = summary.events.iter().map(|(_, e)| e.as_str()).collect();
-    assert!(said.iter().any(|e| e.starts_with("link lost")), "{said:?}");
-    assert!(said.iter().any(|e| e.contains("back")), "{said:?}");
+    use blimp_core::EventKind;
+    let said: Vec<&EventKind> = summary.events.iter().map(|e| &e.kind).collect();
+    assert!(
+        said.iter().any(|e| matches!(
+            e,
+            EventKind::LinkLost {
+                learning_paused: true,
+                ..
+            }
+        )),
+        "{said:?}"
+    );
+    assert!(
+        said.iter()
+            .any(|e| matches!(e, EventKind::LinkBack { learning: true })),
+        "{said:?}"
+    );
     assert_eq!(summary.link_health.outages, 1);
     assert!((summary.seconds_flown - 40.0).abs() < 1e-9);
     assert!(summary.samples > 0, "learned before and after the gap");

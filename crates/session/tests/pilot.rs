@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 
+use blimp_core::EventKind;
 use blimp_core::{
     Controller, Env, EnvError, EnvHealth, EnvSpec, GroundTruth, MotorCommand, Observation,
     RangeReading, Step, TrueState,
@@ -142,9 +143,10 @@ fn a_failed_checkpoint_is_retried_soon() {
     let retry = pilot
         .events()
         .iter()
-        .find(|(_, e)| e.contains("retrying in"))
+        .find(|e| matches!(e.kind, EventKind::CheckpointFailed { .. }))
         .expect("the failure is an event");
-    assert!((20.0..21.0 + 1e-9).contains(&retry.0), "{retry:?}");
+    assert!(retry.kind.to_string().contains("retrying in"), "{retry:?}");
+    assert!((20.0..21.0 + 1e-9).contains(&retry.t_s), "{retry:?}");
     let saved = saved.expect("the retried checkpoint");
     assert!(
         (25.0 - 1e-9..=26.0 + 1e-9).contains(&saved),
@@ -196,18 +198,18 @@ fn silence_means_failsafe_within_the_timeout_and_learning_pauses_then_resumes() 
     let mut pilot = pilot(&config, &dir, 1000.0);
     fly_pilot(&mut pilot, &mut env, &config, 100.0);
 
-    let events: Vec<&str> = pilot.events().iter().map(|(_, e)| e.as_str()).collect();
+    let events: Vec<String> = pilot.events().iter().map(|e| e.kind.to_string()).collect();
     let lost = pilot
         .events()
         .iter()
-        .find(|(_, e)| e.starts_with("link lost"))
-        .map(|(t, _)| *t)
+        .find(|e| matches!(e.kind, EventKind::LinkLost { .. }))
+        .map(|e| e.t_s)
         .expect("the pilot noticed the silence");
     let back = pilot
         .events()
         .iter()
-        .find(|(_, e)| e.starts_with("link back"))
-        .map(|(t, _)| *t)
+        .find(|e| matches!(e.kind, EventKind::LinkBack { .. }))
+        .map(|e| e.t_s)
         .expect("the pilot noticed the readings return");
     // The link is declared down LINK_TIMEOUT_S after the last reading; the
     // pilot acts at its next decision (one control period later at most).

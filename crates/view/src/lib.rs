@@ -335,8 +335,8 @@ impl LiveView {
     /// controller's greedy policy only then).
     fn update(&mut self, event: &DecisionEvent<'_>) -> std::io::Result<()> {
         let controller = event.controller;
-        if let Some((t_s, what)) = controller.events().last() {
-            self.state.event = Some(format!("{t_s:.0} s: {what}"));
+        if let Some(e) = controller.events().last() {
+            self.state.event = Some(format!("{:.0} s: {}", e.t_s, e.kind));
         }
         let Some(decision) = event.decision else {
             return Ok(());

@@ -6,8 +6,8 @@ use std::time::Instant;
 
 use blimp_experiments::experiment::{experiments_named, ExperimentSettings};
 use blimp_experiments::runner::{
-    configurations, merge_folders, run as run_experiments, unread_learner, MergeOutcome,
-    MergeSettings,
+    configurations, merge_folders, run as run_experiments, unread_learner, ExperimentSlice,
+    MergeOutcome, MergeSettings,
 };
 
 use crate::cli::ExperimentArgs;
@@ -55,24 +55,15 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
     let started = Instant::now();
     let done = run_experiments(&config, &settings)?;
     if let Some(shard) = args.shard {
-        let names: Vec<&str> = settings.figures.iter().map(|f| f.name()).collect();
-        if args.json {
-            println!(
-                "{}",
-                serde_json::to_string_pretty(&serde_json::json!({
-                    "out": out,
-                    "shard": shard.to_string(),
-                    "experiments": names,
-                    "wall_seconds": started.elapsed().as_secs_f64(),
-                }))?
-            );
-        } else {
-            println!(
-                "wrote slice {shard} of {} to {} in {:.0} s; put the slices together with `blimp experiment merge DIR... --out DIR`",
-                names.join(", "),
-                out.display(),
-                started.elapsed().as_secs_f64()
-            );
+        let slice = ExperimentSlice {
+            experiments: settings.figures.iter().map(|f| f.name()).collect(),
+            out,
+            shard: shard.to_string(),
+            wall_seconds: started.elapsed().as_secs_f64(),
+        };
+        match args.json {
+            true => println!("{}", serde_json::to_string_pretty(&slice)?),
+            false => println!("{slice}"),
         }
         return Ok(ExitCode::SUCCESS);
     }
@@ -107,16 +98,9 @@ fn merge(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
     let done = match merged {
         MergeOutcome::Experiments(done) => done,
         MergeOutcome::Study { study, shards } => {
-            if args.json {
-                println!("{}", serde_json::to_string_pretty(&study)?);
-            } else {
-                println!(
-                    "merged {shards} slices of a study over {} seeds: hold ratio to PD^2-T_2 median {:.2} (worst {:.2}); wrote {}",
-                    study.seeds.len(),
-                    study.median_hold_ratio_to_pd2t2,
-                    study.worst_hold_ratio_to_pd2t2,
-                    out.join("seeds.json").display()
-                );
+            match args.json {
+                true => println!("{}", serde_json::to_string_pretty(&study)?),
+                false => println!("{}", study.merged_line(shards, &out)),
             }
             return Ok(ExitCode::SUCCESS);
         }

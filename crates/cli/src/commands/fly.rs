@@ -25,8 +25,8 @@ impl FlightObserver for EventLines {
     }
 
     fn decided(&mut self, event: &DecisionEvent<'_>) -> Result<(), ObserverError> {
-        for (t_s, what) in &event.controller.events()[self.printed..] {
-            eprintln!("[{t_s:7.1} s] {what}");
+        for e in &event.controller.events()[self.printed..] {
+            eprintln!("[{:7.1} s] {}", e.t_s, e.kind);
         }
         self.printed = event.controller.events().len();
         Ok(())

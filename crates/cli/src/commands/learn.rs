@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use blimp_baseline::dp_reference;
 use blimp_experiments::progress::{DetailedBar, Progress};
-use blimp_experiments::study::study;
+use blimp_experiments::study::{study, StudySlice};
 use blimp_flight::FlightObserver;
 use blimp_session::config::Config;
 use blimp_session::controllers::dp_policy;
@@ -57,22 +57,15 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
             &config, &dp, &reference, &settings, &seeds, &out, args.shard, &progress,
         )?;
         let Some(report) = studied else {
-            let shard = args.shard.map(|s| s.to_string()).unwrap_or_default();
-            if args.json {
-                println!(
-                    "{}",
-                    serde_json::to_string_pretty(&serde_json::json!({
-                        "out": out,
-                        "shard": shard,
-                        "seeds_learned": learned,
-                    }))?
-                );
-            } else {
-                println!(
-                    "learned slice {shard} ({learned} of the {} seeds) into {}; put the slices together with `blimp experiment merge DIR... --out DIR`",
-                    seeds.len(),
-                    out.display()
-                );
+            let slice = StudySlice {
+                out: out.clone(),
+                seeds_learned: learned,
+                shard: args.shard.map(|s| s.to_string()).unwrap_or_default(),
+                seeds: seeds.len(),
+            };
+            match args.json {
+                true => println!("{}", serde_json::to_string_pretty(&slice)?),
+                false => println!("{slice}"),
             }
             return Ok(super::signals::exit_code());
         };
@@ -83,38 +76,30 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
         }
         return Ok(super::signals::exit_code());
     }
-    let summary = if args.quiet {
-        learn(
-            &config,
-            &dp,
-            &reference,
-            &settings,
-            args.seed,
-            &out,
-            &mut [],
-        )?
+    // One watcher at most: the live view, a progress bar, or none. The
+    // view leaves the terminal when dropped, before the summary is printed.
+    let mut view = None;
+    let mut bar = None;
+    let watcher: Option<&mut dyn FlightObserver> = if args.quiet {
+        None
     } else if args.tui {
         let title = format!("blimp learn, seed {}", args.seed);
-        let mut view = blimp_view::LiveView::start(title, config.flight.target_m)?;
-        let watchers: &mut [&mut dyn FlightObserver] = &mut [&mut view];
-        learn(
-            &config, &dp, &reference, &settings, args.seed, &out, watchers,
-        )?
-        // The view leaves the terminal when dropped, before the summary is printed.
+        let target_m = config.flight.target_m;
+        Some(view.insert(blimp_view::LiveView::start(title, target_m)?))
     } else {
-        let mut bar = DetailedBar::new(args.seconds);
-        let summary = learn(
-            &config,
-            &dp,
-            &reference,
-            &settings,
-            args.seed,
-            &out,
-            &mut [&mut bar],
-        )?;
-        bar.finish();
-        summary
+        Some(bar.insert(DetailedBar::new(args.seconds)))
     };
+    let watchers: &mut [&mut dyn FlightObserver] = match watcher {
+        Some(w) => &mut [w],
+        None => &mut [],
+    };
+    let summary = learn(
+        &config, &dp, &reference, &settings, args.seed, &out, watchers,
+    )?;
+    drop(view);
+    if let Some(bar) = bar {
+        bar.finish();
+    }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
