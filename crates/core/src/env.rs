@@ -11,8 +11,6 @@
 //! There is no reward here on purpose: the reward `-|d|` depends on the target
 //! altitude, which belongs to the task, not to the vehicle.
 
-use std::borrow::Cow;
-
 use serde::{Deserialize, Serialize};
 
 use crate::MotorCommand;
@@ -86,20 +84,63 @@ pub struct EnvHealth {
     pub up: bool,
     /// The vehicle says it is in its own failsafe (motors at its failsafe command).
     pub vehicle_failsafe: bool,
-    /// Named counters for logs and live views (`"outages"`, `"seconds lost"`,
-    /// `"deadline misses"`, `"accepted"`, ...), in a stable order. The names
-    /// are borrowed when the env reports them, so reporting at every tick
-    /// allocates no strings; they are owned when read back from a file.
-    pub counters: Vec<(Cow<'static, str>, f64)>,
+    /// What the link counted, for logs and live views (`None`: no link).
+    /// Typed, so that a reader names a field the compiler checks; copied at
+    /// every tick without allocating.
+    pub link: Option<LinkCounts>,
 }
 
-impl EnvHealth {
-    /// The counter called `name`, if reported.
-    pub fn counter(&self, name: &str) -> Option<f64> {
-        self.counters
-            .iter()
-            .find_map(|(n, v)| (n == name).then_some(*v))
-    }
+/// What a link to the vehicle counted since it opened. Missing fields read
+/// as zero.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct LinkCounts {
+    /// Times the link was lost.
+    pub outages: u64,
+    /// Flight seconds spent with the link lost.
+    pub seconds_lost: f64,
+    /// Ticks that started after their deadline (the loop was late).
+    pub deadline_misses: u64,
+    /// Readings received.
+    pub readings: u64,
+    /// Messages sent.
+    pub sent: u64,
+    /// Messages accepted.
+    pub accepted: u64,
+    /// Messages dropped as malformed.
+    pub malformed: u64,
+    /// Messages dropped for a bad checksum.
+    pub checksum_failures: u64,
+    /// Messages dropped as duplicates.
+    pub duplicates: u64,
+    /// Messages dropped as out of order.
+    pub out_of_order: u64,
+    /// Messages never received (gaps in the sequence).
+    pub lost: u64,
+    /// Messages dropped as not authenticated.
+    pub unauthenticated: u64,
+    /// Lines dropped for length.
+    pub too_long: u64,
+    /// The vehicle's battery, millivolts, if it reports it.
+    pub battery_mv: Option<u32>,
+    /// MAVLink links: the frames dropped by reason.
+    pub mavlink: Option<MavlinkCounts>,
+}
+
+/// What a MAVLink link dropped, by reason.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct MavlinkCounts {
+    /// Bytes that were no frame.
+    pub junk_bytes: u64,
+    /// Frames of messages this side does not know.
+    pub unknown_messages: u64,
+    /// Frames without a signature where one is required.
+    pub unsigned: u64,
+    /// Frames whose signature does not check.
+    pub bad_signatures: u64,
+    /// Frames from other systems.
+    pub other_systems: u64,
 }
 
 /// A vertical-axis blimp the controller can fly: simulated or real.

@@ -14,8 +14,8 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use blimp_core::{
-    Env, EnvError, EnvHealth, EnvSpec, GroundTruth, MotorCommand, Observation, RangeReading, Step,
-    TrueState,
+    Env, EnvError, EnvHealth, EnvSpec, GroundTruth, LinkCounts, MavlinkCounts, MotorCommand,
+    Observation, RangeReading, Step, TrueState,
 };
 use serde::{Deserialize, Serialize};
 
@@ -310,46 +310,35 @@ impl GondolaEnv {
 
 impl LinkHealth {
     /// The health as the flight loop carries it: up, the gondola's own
-    /// failsafe, and the counters by name.
+    /// failsafe, and what the link counted.
     pub fn as_env_health(&self) -> EnvHealth {
         let c = &self.counters;
-        let counters = [
-            ("outages", self.outages as f64),
-            ("seconds lost", self.seconds_lost),
-            ("deadline misses", self.deadline_misses as f64),
-            ("readings", self.readings as f64),
-            ("sent", self.sent as f64),
-            ("accepted", c.accepted as f64),
-            ("malformed", c.malformed as f64),
-            ("checksum failures", c.checksum_failures as f64),
-            ("duplicates", c.duplicates as f64),
-            ("out of order", c.out_of_order as f64),
-            ("lost", c.lost as f64),
-            ("unauthenticated", c.unauthenticated as f64),
-            ("too long", self.too_long as f64),
-        ];
-        let battery = self
-            .gondola
-            .battery_mv
-            .map(|mv| ("battery mV", f64::from(mv)));
-        let mavlink = self.mavlink.iter().flat_map(|m| {
-            [
-                ("junk bytes", m.junk_bytes as f64),
-                ("unknown messages", m.unknown_messages as f64),
-                ("unsigned", m.unsigned as f64),
-                ("bad signatures", m.bad_signatures as f64),
-                ("other systems", m.other_systems as f64),
-            ]
-        });
         EnvHealth {
             up: self.up,
             vehicle_failsafe: self.gondola.gondola_failsafe,
-            counters: counters
-                .into_iter()
-                .chain(battery)
-                .chain(mavlink)
-                .map(|(name, value)| (name.into(), value))
-                .collect(),
+            link: Some(LinkCounts {
+                outages: self.outages,
+                seconds_lost: self.seconds_lost,
+                deadline_misses: self.deadline_misses,
+                readings: self.readings,
+                sent: self.sent,
+                accepted: c.accepted,
+                malformed: c.malformed,
+                checksum_failures: c.checksum_failures,
+                duplicates: c.duplicates,
+                out_of_order: c.out_of_order,
+                lost: c.lost,
+                unauthenticated: c.unauthenticated,
+                too_long: self.too_long,
+                battery_mv: self.gondola.battery_mv,
+                mavlink: self.mavlink.map(|m| MavlinkCounts {
+                    junk_bytes: m.junk_bytes,
+                    unknown_messages: m.unknown_messages,
+                    unsigned: m.unsigned,
+                    bad_signatures: m.bad_signatures,
+                    other_systems: m.other_systems,
+                }),
+            }),
         }
     }
 }

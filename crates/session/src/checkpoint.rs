@@ -13,14 +13,16 @@ use serde::{Deserialize, Serialize};
 /// Format name of `checkpoint.json`.
 pub const CHECKPOINT_FORMAT: &str = "blimp-rl fly checkpoint";
 /// Format version of `checkpoint.json`. The `link` field holds the link's
-/// health as the flight loop reports it ([`EnvHealth`]); files written before
-/// the loop carried it hold the link's own counters there, which read as an
-/// `EnvHealth` with its `up` flag (the field is for inspection only).
+/// health as the flight loop reports it ([`EnvHealth`], its counts typed);
+/// files written before hold other counters there (the link's own, or
+/// named pairs), which read as an `EnvHealth` with its `up` flag (the field
+/// is for inspection only).
 /// Version 2 carries a SHA-256 of its content, which must match; version 1
 /// files (before digests) are still resumed.
 pub const CHECKPOINT_VERSION: u32 = 2;
 /// The version before content digests, still resumed.
 pub const CHECKPOINT_VERSION_UNCHECKED: u32 = 1;
+
 /// Why a checkpoint could not be read or used. A refused checkpoint is left
 /// as it was.
 #[derive(Debug, thiserror::Error)]

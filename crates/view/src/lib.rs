@@ -233,7 +233,7 @@ fn draw_policy(frame: &mut Frame, area: Rect, state: &LiveState) {
 fn draw_link(frame: &mut Frame, area: Rect, state: &LiveState) {
     let lines = match &state.link {
         Some(h) => {
-            let n = |name: &str| h.counter(name).unwrap_or(0.0);
+            let c = h.link.unwrap_or_default();
             vec![
                 Line::from(vec![
                     Span::raw("link     "),
@@ -246,17 +246,19 @@ fn draw_link(frame: &mut Frame, area: Rect, state: &LiveState) {
                 Line::from(format!("messages {:.0}/s", state.messages_per_s)),
                 Line::from(format!(
                     "dropped  {} (bad {}, dup {}, late {})",
-                    n("malformed") + n("checksum failures") + n("duplicates") + n("out of order"),
-                    n("malformed") + n("checksum failures"),
-                    n("duplicates"),
-                    n("out of order")
+                    c.malformed + c.checksum_failures + c.duplicates + c.out_of_order,
+                    c.malformed + c.checksum_failures,
+                    c.duplicates,
+                    c.out_of_order
                 )),
-                Line::from(format!("lost     {}  outages {}", n("lost"), n("outages"))),
-                Line::from(format!("deadline misses {}", n("deadline misses"))),
+                Line::from(format!("lost     {}  outages {}", c.lost, c.outages)),
+                Line::from(format!("deadline misses {}", c.deadline_misses)),
                 Line::from(format!(
                     "battery  {}",
-                    h.counter("battery mV")
-                        .map_or("-".to_string(), |mv| format!("{:.2} V", mv / 1000.0))
+                    c.battery_mv.map_or("-".to_string(), |mv| format!(
+                        "{:.2} V",
+                        f64::from(mv) / 1000.0
+                    ))
                 )),
             ]
         }
@@ -349,7 +351,7 @@ impl LiveView {
         s.samples = decision.samples;
         s.push_height(decision.t_s, event.estimate.height_m);
         if let Some(h) = event.health {
-            let accepted = h.counter("accepted").unwrap_or(0.0);
+            let accepted = h.link.map_or(0.0, |c| c.accepted as f64);
             let now = (Instant::now(), accepted);
             if let Some((then, count)) = self.accepted {
                 let dt = now.0.duration_since(then).as_secs_f64();
@@ -491,7 +493,11 @@ mod tests {
             link: Some(EnvHealth {
                 up: false,
                 vehicle_failsafe: false,
-                counters: vec![("outages".into(), 1.0), ("deadline misses".into(), 3.0)],
+                link: Some(blimp_core::LinkCounts {
+                    outages: 1,
+                    deadline_misses: 3,
+                    ..blimp_core::LinkCounts::default()
+                }),
             }),
             messages_per_s: 11.0,
             event: Some("link lost".into()),
