@@ -21,6 +21,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::auth::LinkKey;
 use crate::protocol::{LinkCounters, Message};
+use crate::realtime::{Stamper, Tick, TickClock};
 use crate::session::ControllerSession;
 use crate::transport::Transport;
 
@@ -155,11 +156,10 @@ pub struct GondolaEnv {
     /// Greeting again after an outage (the first hello of it was fresh).
     regreeting: bool,
     tick_s: f64,
-    started: Option<Instant>,
-    tick: u64,
-    /// Flight time minus gondola time, set by the first reading after (re)connection.
-    clock_offset_s: Option<f64>,
-    last_reading_t_s: f64,
+    clock: TickClock,
+    /// Readings on the flight's clock by the gondola's (its offset set by
+    /// the first reading after (re)connection).
+    stamper: Stamper,
     last_heard_gondola_s: Option<f64>,
     health: LinkHealth,
     stop: Arc<AtomicBool>,
@@ -183,16 +183,15 @@ impl GondolaEnv {
         stop: Arc<AtomicBool>,
     ) -> Result<GondolaEnv, EnvError> {
         config.validate()?;
+        let clock = TickClock::new(0.1, config.speed);
         Ok(GondolaEnv {
             transport,
             config,
             session: ControllerSession::new(key),
             regreeting: false,
             tick_s: 0.1,
-            started: None,
-            tick: 0,
-            clock_offset_s: None,
-            last_reading_t_s: 0.0,
+            clock,
+            stamper: Stamper::default(),
             last_heard_gondola_s: None,
             health: LinkHealth::default(),
             stop,
@@ -243,10 +242,6 @@ impl GondolaEnv {
         self.send_line(&line)
     }
 
-    fn wall(&self, flight_s: f64) -> Duration {
-        Duration::from_secs_f64(flight_s / self.config.speed)
-    }
-
     /// Handle what arrived; readings go to `readings`.
     fn absorb(&mut self, now_s: f64, readings: &mut Vec<RangeReading>) {
         let lines = std::mem::take(&mut self.lines);
@@ -269,7 +264,7 @@ impl GondolaEnv {
                         self.rate_changed_to = Some(sensor_rate_hz);
                     }
                     // A (re)started gondola: its clock starts anew.
-                    self.clock_offset_s = None;
+                    self.stamper.clock_restarted();
                     self.update_health(|h| {
                         h.gondola.sensor_rate_hz = sensor_rate_hz;
                         h.gondola.failsafe_timeout_ms = failsafe_timeout_ms;
@@ -277,12 +272,7 @@ impl GondolaEnv {
                     });
                 }
                 Message::Range { t_ms, range_mm } => {
-                    let gondola_s = t_ms as f64 / 1000.0;
-                    let offset = *self.clock_offset_s.get_or_insert(now_s - gondola_s);
-                    // Stamped on the flight's clock by the gondola's, kept in
-                    // order and never in the future (the filter needs both).
-                    let t_s = (gondola_s + offset).clamp(self.last_reading_t_s, now_s);
-                    self.last_reading_t_s = t_s;
+                    let t_s = self.stamper.stamp(t_ms as f64 / 1000.0, now_s);
                     self.last_heard_gondola_s = Some(now_s);
                     readings.push(RangeReading {
                         t_s,
@@ -392,10 +382,8 @@ impl Env for GondolaEnv {
                                 h.gondola.failsafe_command = failsafe_command;
                                 h.up = true;
                             });
-                            self.started = Some(Instant::now());
-                            self.tick = 0;
-                            self.clock_offset_s = None;
-                            self.last_reading_t_s = 0.0;
+                            self.clock.start(self.tick_s);
+                            self.stamper.reset();
                             self.last_heard_gondola_s = Some(0.0);
                             self.lines = lines;
                             return Ok(Observation::default());
@@ -426,11 +414,12 @@ impl Env for GondolaEnv {
     }
 
     fn step(&mut self, command: MotorCommand) -> Result<Step, EnvError> {
-        let started = self.started.ok_or(EnvError::NotReset)?;
-        self.tick += 1;
-        let now_s = self.tick as f64 * self.tick_s;
-        let deadline = started + self.wall(now_s);
-        let late = Instant::now() > deadline;
+        let Tick {
+            index: tick,
+            now_s,
+            deadline,
+            late,
+        } = self.clock.next()?;
         self.send(Message::Command {
             command: command.value(),
         })?;
@@ -460,18 +449,11 @@ impl Env for GondolaEnv {
         let too_long = self.transport.too_long();
         let counters = self.session.counters();
         let tick_s = self.tick_s;
+        let arrived = readings.len();
         self.update_health(|h| {
-            if h.up && !up {
-                h.outages = h.outages.saturating_add(1);
-            }
-            if !up {
-                h.seconds_lost += tick_s;
-            }
-            h.up = up;
+            h.account_tick(up, tick_s, arrived, late);
             h.counters = counters;
             h.too_long = too_long;
-            h.readings = h.readings.saturating_add(readings.len() as u64);
-            h.deadline_misses = h.deadline_misses.saturating_add(u64::from(late));
         });
         if up {
             self.regreeting = false;
@@ -481,12 +463,9 @@ impl Env for GondolaEnv {
             // one that hears us but applies nothing may have lost our
             // session: a new one is offered either way.
             if !hearing {
-                self.clock_offset_s = None;
+                self.stamper.clock_restarted();
             }
-            if self
-                .tick
-                .is_multiple_of((0.5 / self.tick_s).round().max(1.0) as u64)
-            {
+            if tick.is_multiple_of((0.5 / self.tick_s).round().max(1.0) as u64) {
                 // A new handshake at the first hello of an outage (a
                 // restarted gondola remembers no session), then that one
                 // again, so a slow answer still counts.

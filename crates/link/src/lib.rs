@@ -16,6 +16,7 @@ pub mod gondola;
 pub mod link_env;
 pub mod mav;
 pub mod protocol;
+mod realtime;
 pub mod server;
 pub mod session;
 pub mod transport;

@@ -35,6 +35,7 @@ use super::frames::{Frame, FrameReader, FrameWriter, SequenceGaps};
 use super::port::MavPort;
 use crate::auth::LinkKey;
 use crate::gondola::{LinkConfig, LinkHealth};
+use crate::realtime::{Stamper, Tick, TickClock};
 
 /// Seconds between our HEARTBEATs: MAVLink's heartbeat microservice rate.
 pub const HEARTBEAT_PERIOD_S: f64 = 1.0;
@@ -222,12 +223,11 @@ pub struct MavlinkEnv {
     /// then ignored (the same reading twice would count double).
     distance_sensor_seen: bool,
     tick_s: f64,
-    started: Option<Instant>,
-    tick: u64,
-    /// Flight time minus vehicle boot time, from the first timed reading.
-    clock_offset_s: Option<f64>,
+    clock: TickClock,
+    /// Readings on the flight's clock by the vehicle's boot clock (its
+    /// offset from the first timed reading).
+    stamper: Stamper,
     last_boot_ms: Option<u32>,
-    last_reading_t_s: f64,
     last_reading_heard_s: f64,
     /// Why the vehicle could not be flown at the last tick (said once).
     not_flyable: Option<String>,
@@ -251,11 +251,12 @@ impl MavlinkEnv {
         let options = address.options.clone();
         let mut health = LinkHealth::default();
         health.gondola.sensor_rate_hz = options.sensor_rate_hz;
+        let (tick_s, speed) = (1.0 / options.sensor_rate_hz, config.speed);
         Ok(MavlinkEnv {
             port,
             reader: FrameReader::new(secret),
             writer: FrameWriter::new(options.system_id, options.component_id, secret),
-            tick_s: 1.0 / options.sensor_rate_hz,
+            tick_s,
             options,
             config,
             signed: secret.is_some(),
@@ -269,11 +270,9 @@ impl MavlinkEnv {
             last_heartbeat_sent_s: f64::NEG_INFINITY,
             overriding: false,
             distance_sensor_seen: false,
-            started: None,
-            tick: 0,
-            clock_offset_s: None,
+            clock: TickClock::new(tick_s, speed),
+            stamper: Stamper::default(),
             last_boot_ms: None,
-            last_reading_t_s: 0.0,
             last_reading_heard_s: 0.0,
             not_flyable: None,
             health,
@@ -391,7 +390,7 @@ impl MavlinkEnv {
     }
 
     fn flight_ms(&self) -> u32 {
-        (self.tick as f64 * self.tick_s * 1000.0).round() as u32
+        (self.clock.ticks() as f64 * self.tick_s * 1000.0).round() as u32
     }
 
     /// Release the override and say so, now: when blimp-rl stops (the
@@ -464,8 +463,7 @@ impl MavlinkEnv {
                     self.last_reading_heard_s = now_s;
                 }
                 MavMessage::RANGEFINDER(r) if !self.distance_sensor_seen => {
-                    let t_s = now_s.max(self.last_reading_t_s);
-                    self.last_reading_t_s = t_s;
+                    let t_s = self.stamper.stamp_now(now_s);
                     let distance = f64::from(r.distance);
                     readings.push(RangeReading {
                         t_s,
@@ -487,14 +485,11 @@ impl MavlinkEnv {
             .last_boot_ms
             .is_some_and(|last| d.time_boot_ms.saturating_add(1000) < last)
         {
-            self.clock_offset_s = None;
+            self.stamper.clock_restarted();
         }
         self.last_boot_ms = Some(d.time_boot_ms);
-        let vehicle_s = f64::from(d.time_boot_ms) / 1000.0;
-        let offset = *self.clock_offset_s.get_or_insert(now_s - vehicle_s);
-        let t_s = (vehicle_s + offset).clamp(self.last_reading_t_s, now_s);
-        self.last_reading_t_s = t_s;
-        t_s
+        self.stamper
+            .stamp(f64::from(d.time_boot_ms) / 1000.0, now_s)
     }
 
     fn receive_until(
@@ -587,11 +582,9 @@ impl Env for MavlinkEnv {
                 let heard = self.vehicle_heard(&frames);
                 self.frames = frames;
                 if heard {
-                    self.started = Some(Instant::now());
-                    self.tick = 0;
-                    self.clock_offset_s = None;
+                    self.clock.start(self.tick_s);
+                    self.stamper.reset();
                     self.last_boot_ms = None;
-                    self.last_reading_t_s = 0.0;
                     self.last_reading_heard_s = 0.0;
                     self.last_vehicle_heartbeat_s = 0.0;
                     self.last_heartbeat_sent_s = 0.0;
@@ -637,11 +630,12 @@ impl Env for MavlinkEnv {
     }
 
     fn step(&mut self, command: MotorCommand) -> Result<Step, EnvError> {
-        let started = self.started.ok_or(EnvError::NotReset)?;
-        self.tick += 1;
-        let now_s = self.tick as f64 * self.tick_s;
-        let deadline = started + Duration::from_secs_f64(now_s / self.config.speed);
-        let late = Instant::now() > deadline;
+        let Tick {
+            now_s,
+            deadline,
+            late,
+            ..
+        } = self.clock.next()?;
         let vehicle_heard = now_s - self.last_vehicle_heartbeat_s <= VEHICLE_TIMEOUT_S;
         if vehicle_heard {
             let pwm = self.options.pwm_of(command.value());
@@ -677,17 +671,8 @@ impl Env for MavlinkEnv {
             self.not_flyable = not_flyable;
         }
         let up = hearing && self.not_flyable.is_none();
-        let tick_s = self.tick_s;
-        let h = &mut self.health;
-        if h.up && !up {
-            h.outages = h.outages.saturating_add(1);
-        }
-        if !up {
-            h.seconds_lost += tick_s;
-        }
-        h.up = up;
-        h.readings = h.readings.saturating_add(readings.len() as u64);
-        h.deadline_misses = h.deadline_misses.saturating_add(u64::from(late));
+        self.health
+            .account_tick(up, self.tick_s, readings.len(), late);
         self.refresh_counters();
         Ok(Step {
             observation: Observation { readings },
