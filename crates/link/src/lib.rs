@@ -8,7 +8,10 @@
 //! know which they fly; [`server`] is the simulator speaking the gondola's
 //! side, for tests and for rehearsing a flight. [`mav`] does the same for
 //! flight controllers that speak MAVLink 2 (docs/mavlink.md), and
-//! [`link_env::LinkEnv`] is either, chosen by the address.
+//! [`link_env::LinkEnv`] is either, chosen by the address. What the
+//! controller's side is set to and knows of its link is in [`state`]; the
+//! real-time bookkeeping both protocols share (the tick clock, stamping,
+//! outages) in one private module.
 #![deny(missing_docs)]
 
 pub mod auth;
@@ -19,13 +22,14 @@ pub mod protocol;
 mod realtime;
 pub mod server;
 pub mod session;
+pub mod state;
 pub mod transport;
 
-pub use gondola::{
-    speed_is_valid, GondolaEnv, GondolaInfo, LinkConfig, LinkHealth, SPEED_MAX, SPEED_MIN,
-    TIMEOUT_MAX_S,
-};
+pub use gondola::GondolaEnv;
 pub use link_env::{AnyAddress, LinkEnv, LinkEnvError};
 pub use protocol::{LinkCounters, Message};
 pub use server::{serve, ServerOptions, ServerReport};
+pub use state::{
+    speed_is_valid, GondolaInfo, LinkConfig, LinkHealth, SPEED_MAX, SPEED_MIN, TIMEOUT_MAX_S,
+};
 pub use transport::{LinkAddress, LinkError, Transport};

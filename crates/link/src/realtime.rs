@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use blimp_core::EnvError;
 
-use crate::gondola::LinkHealth;
+use crate::state::LinkHealth;
 
 /// The flight's clock: tick `k` ends at flight time `k * tick_s`, which is
 /// `k * tick_s / speed` seconds of wall time after the flight started.

@@ -34,7 +34,7 @@ use super::address::{MavAddress, MavOptions};
 use super::frames::{Frame, FrameReader, FrameWriter, SequenceGaps};
 use super::port::MavPort;
 use crate::auth::LinkKey;
-use crate::gondola::{LinkConfig, LinkHealth};
+use crate::state::{LinkConfig, LinkHealth};
 use crate::realtime::{Stamper, Tick, TickClock};
 
 /// Seconds between our HEARTBEATs: MAVLink's heartbeat microservice rate.
