@@ -22,9 +22,7 @@ use crate::auth::LinkKey;
 use crate::protocol::Message;
 use crate::realtime::{Stamper, Tick, TickClock};
 use crate::session::ControllerSession;
-pub use crate::state::{
-    speed_is_valid, GondolaInfo, LinkConfig, LinkHealth, SPEED_MAX, SPEED_MIN, TIMEOUT_MAX_S,
-};
+use crate::state::{LinkConfig, LinkHealth};
 use crate::transport::Transport;
 
 /// The gondola as an [`Env`].

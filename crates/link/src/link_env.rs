@@ -10,8 +10,9 @@ use blimp_core::{
 };
 
 use crate::auth::LinkKey;
-use crate::gondola::{GondolaEnv, LinkConfig, LinkHealth};
+use crate::gondola::GondolaEnv;
 use crate::mav::{GroundStation, MavAddress, MavlinkEnv};
+use crate::state::{LinkConfig, LinkHealth};
 use crate::transport::{LinkAddress, LinkError};
 
 /// Where the blimp is: a gondola's address or a MAVLink vehicle's.

@@ -48,15 +48,15 @@ impl ServerOptions {
     /// Check the speed, the failsafe timeout and the failsafe command (the
     /// messages name the `blimp sim-server` flags that set them).
     pub fn validate(&self) -> Result<(), ServerError> {
-        if !crate::gondola::speed_is_valid(self.speed) {
+        if !crate::state::speed_is_valid(self.speed) {
             return Err(ServerError::Option(format!(
                 "--speed {} must be in [{}, {}] times real time",
                 self.speed,
-                crate::gondola::SPEED_MIN,
-                crate::gondola::SPEED_MAX
+                crate::state::SPEED_MIN,
+                crate::state::SPEED_MAX
             )));
         }
-        let timeout_max = crate::gondola::TIMEOUT_MAX_S;
+        let timeout_max = crate::state::TIMEOUT_MAX_S;
         if !(self.failsafe_timeout_s > 0.0 && self.failsafe_timeout_s <= timeout_max) {
             return Err(ServerError::Option(format!(
                 "--failsafe-timeout {} must be in (0, {timeout_max}] seconds",

@@ -34,8 +34,8 @@ use super::address::{MavAddress, MavOptions};
 use super::frames::{Frame, FrameReader, FrameWriter, SequenceGaps};
 use super::port::MavPort;
 use crate::auth::LinkKey;
-use crate::state::{LinkConfig, LinkHealth};
 use crate::realtime::{Stamper, Tick, TickClock};
+use crate::state::{LinkConfig, LinkHealth};
 
 /// Seconds between our HEARTBEATs: MAVLink's heartbeat microservice rate.
 pub const HEARTBEAT_PERIOD_S: f64 = 1.0;
