@@ -232,10 +232,8 @@ pub struct ExperimentArgs {
     /// First seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Returns between hyperparameter fits in fig2's GP runs once the
-    /// interval has grown (the paper refits every 100 episodes; at the
-    /// 2000-sample budget one fit takes seconds, and 100 would put ~500 fits
-    /// in a 50,000 s run).
+    /// Returns between hyperparameter fits in fig2's GP runs once the interval
+    /// has grown (the paper's 100 would put ~500 fits of seconds in 50,000 s).
     #[arg(long, default_value_t = 2000)]
     pub fig2_refit_every: u64,
     /// Folder where solved DP policies are cached.
@@ -293,8 +291,7 @@ pub enum BaselineCommand {
 #[derive(Debug, Args)]
 pub struct OutputArgs {
     /// Output folder (default: a new runs/<command>-<unix time>, with -2,
-    /// -3, ... for runs started in the same second). A resumed fly writes a
-    /// new folder too, and its summary names the one it resumed from.
+    /// -3, ... for runs started in the same second).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Write into an --out folder that already holds files (they may be overwritten).

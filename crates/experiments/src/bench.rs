@@ -110,6 +110,38 @@ impl std::fmt::Display for SizeResult {
     }
 }
 
+/// The GP sizes of `sizes` (comma-separated sample counts, `--sizes`),
+/// checked with `repeats` (`--repeats`) before anything is timed: sizes
+/// from 2 to 10,000 (10,000 samples make an 800 MB covariance factor, a
+/// third of a small machine's memory; the learner's budget is 2,000), and
+/// 10 to 1,000,000 repeats (for a p99 to mean anything).
+pub fn sizes_and_repeats(
+    sizes: &str,
+    repeats: usize,
+) -> Result<Vec<usize>, blimp_session::SettingsError> {
+    use blimp_session::SettingsError;
+    const LARGEST: usize = 10_000;
+    let sizes: Vec<usize> = sizes
+        .split(',')
+        .map(|s| {
+            s.trim()
+                .parse::<usize>()
+                .map_err(|_| SettingsError(format!("--sizes: `{s}` is not a whole number")))
+        })
+        .collect::<Result<_, _>>()?;
+    if let Some(n) = sizes.iter().find(|n| !(2..=LARGEST).contains(*n)) {
+        return Err(SettingsError(format!(
+            "--sizes: {n} is not between 2 and {LARGEST} samples"
+        )));
+    }
+    if !(10..=1_000_000).contains(&repeats) {
+        return Err(SettingsError(format!(
+            "--repeats {repeats} must be between 10 (for a p99 to mean anything) and 1000000"
+        )));
+    }
+    Ok(sizes)
+}
+
 /// Time `repeats` decisions and one warm refit of a GP with `n` samples.
 pub fn measure(n: usize, repeats: usize) -> anyhow::Result<SizeResult> {
     let mut rng = Pcg64::seed_from_u64(7 + n as u64);

@@ -45,6 +45,21 @@ pub struct ServerOptions {
 }
 
 impl ServerOptions {
+    /// What the server is about to do, in a line (`mavlink`: as a MAVLink
+    /// vehicle, else as a gondola).
+    pub fn describe(&self, mavlink: bool) -> String {
+        format!(
+            "sim-server on {}://{}, {}x real time, seed {}; true state to {}",
+            if mavlink { "mavlink+udp" } else { "udp" },
+            self.listen,
+            self.speed,
+            self.seed,
+            self.truth_log
+                .as_deref()
+                .map_or("nowhere".to_string(), |p| p.display().to_string())
+        )
+    }
+
     /// Check the speed, the failsafe timeout and the failsafe command (the
     /// messages name the `blimp sim-server` flags that set them).
     pub fn validate(&self) -> Result<(), ServerError> {
@@ -172,6 +187,9 @@ impl TruthCsv {
         let Some(path) = path else {
             return Ok(TruthCsv(None));
         };
+        if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(parent)?;
+        }
         // One write per line: a kill -9 (or a power cut) leaves whole
         // lines, never a torn last one.
         let mut file = std::io::LineWriter::new(std::fs::File::create(path)?);

@@ -72,6 +72,35 @@ pub struct Config {
     pub epsilon: EpsilonSchedule,
 }
 
+impl Config {
+    /// This configuration with the simulator starting at `start_m` and,
+    /// if given, another target, checked (the flags `--start` and
+    /// `--target` set them).
+    pub fn starting_at(
+        &self,
+        start_m: f64,
+        target_m: Option<f64>,
+    ) -> Result<Config, crate::settings::SettingsError> {
+        let mut config = self.clone();
+        if let Some(target) = target_m {
+            config.flight.target_m = target;
+        }
+        config.sim.start_height_m = start_m;
+        config
+            .validate("the command line (--start/--target)")
+            .map_err(|e| {
+                let mut text = e.to_string();
+                let mut cause = std::error::Error::source(&e);
+                while let Some(c) = cause {
+                    text += &format!(": {c}");
+                    cause = c.source();
+                }
+                crate::settings::SettingsError(format!("invalid --start or --target: {text}"))
+            })?;
+        Ok(config)
+    }
+}
+
 /// Why a configuration was refused.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]

@@ -25,7 +25,7 @@ use crate::outputs::{
     commands_beside_pd2t2, epsilon_series, height_series, latency_by_samples, write_policy,
     write_trace, DrawnFlight, HyperparameterSummary, LatencyBand, PD2T2_FIGURE_LABEL,
 };
-use crate::settings::{in_range, SettingsError};
+use crate::settings::{flight_seconds, in_range, SettingsError};
 
 /// How often the learning curve (policy error vs DP) is recorded, seconds.
 pub const CURVE_EVERY_S: f64 = 30.0;
@@ -165,13 +165,13 @@ impl LearnSettings {
     /// up to the longest flight, and a hold of at least a second (the hold
     /// is what a run is scored by).
     pub fn check_times(seconds: f64, hold: HoldProtocol) -> Result<(), SettingsError> {
-        const LONGEST_S: f64 = blimp_flight::LONGEST_FLIGHT_S;
-        if !(seconds > 0.0 && seconds <= LONGEST_S) {
-            return Err(SettingsError::new(format!(
-                "--seconds must be a number in (0, {LONGEST_S}], not {seconds}"
-            )));
-        }
-        in_range("--hold-seconds", hold.seconds, 1.0, LONGEST_S)
+        flight_seconds("--seconds", seconds)?;
+        in_range(
+            "--hold-seconds",
+            hold.seconds,
+            1.0,
+            blimp_flight::LONGEST_FLIGHT_S,
+        )
     }
 }
 

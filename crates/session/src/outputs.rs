@@ -321,6 +321,57 @@ impl HyperparameterSummary {
     }
 }
 
+/// What `blimp baseline dp` reports: how the value iteration converged and
+/// where the policy was written (fields in alphabetical order, as the first
+/// releases printed them).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DpReport {
+    /// The largest Bellman residual of the solved values.
+    pub bellman_residual: f64,
+    /// The largest change of a value in the last sweep.
+    pub last_change: f64,
+    /// The policy as CSV.
+    pub policy_csv: PathBuf,
+    /// The policy as a figure.
+    pub policy_png: PathBuf,
+    /// Sweeps of value iteration.
+    pub sweeps: usize,
+}
+
+impl DpReport {
+    /// Write `policy`'s files into `out` and report them.
+    pub fn write(
+        out: &Path,
+        resolution: Resolution,
+        policy: &DpPolicy,
+        config: &crate::config::Config,
+    ) -> anyhow::Result<DpReport> {
+        let (sweeps, last_change) = policy.convergence();
+        let (policy_csv, policy_png) = write_dp_policy(out, resolution, policy, config)?;
+        Ok(DpReport {
+            bellman_residual: policy.bellman_residual(),
+            last_change,
+            policy_csv,
+            policy_png,
+            sweeps,
+        })
+    }
+}
+
+impl std::fmt::Display for DpReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "DP policy: {} sweeps, last change {:.1e}, Bellman residual {:.1e}; wrote {} and {}",
+            self.sweeps,
+            self.last_change,
+            self.bellman_residual,
+            self.policy_csv.display(),
+            self.policy_png.display()
+        )
+    }
+}
+
 /// `policy.csv`, `policy.png` and `policy.svg` of the DP policy alone, on a
 /// fine grid over the whole hall (`d` every 0.05 m, `v` every 0.02 m/s from
 /// -0.4 to 0.4); returns the CSV's and the PNG's paths.

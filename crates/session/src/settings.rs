@@ -25,6 +25,19 @@ pub fn in_range(name: &str, value: f64, least: f64, most: f64) -> Result<(), Set
     }
 }
 
+/// `Ok` if `value` of `name` is a duration a flight can last: above 0 and
+/// at most the longest flight.
+pub fn flight_seconds(name: &str, value: f64) -> Result<(), SettingsError> {
+    const LONGEST_S: f64 = blimp_flight::LONGEST_FLIGHT_S;
+    if value > 0.0 && value <= LONGEST_S {
+        Ok(())
+    } else {
+        Err(SettingsError(format!(
+            "{name} must be a number in (0, {LONGEST_S}], not {value}"
+        )))
+    }
+}
+
 /// The seeds `seed, seed + 1, ..., seed + count - 1`; refused when `count`
 /// (set by the flag `count_flag`) is 0 or the range runs past the largest seed.
 pub fn seed_range(

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use blimp_session::config::Config;
 use blimp_session::controllers::dp_policy;
-use blimp_session::outputs::write_dp_policy;
+use blimp_session::outputs::DpReport;
 use blimp_session::tuning::{tune_pd2t2, TUNING_SECONDS, TUNING_SEEDS, TUNING_STARTS_M};
 
 use crate::cli::{DpArgs, TuneArgs};
@@ -13,28 +13,9 @@ use crate::cli::{DpArgs, TuneArgs};
 pub fn dp(args: &DpArgs) -> anyhow::Result<ExitCode> {
     let config = Config::load_or_default(args.config.as_deref())?;
     let policy = dp_policy(&config, &args.cache)?;
-    let (sweeps, change) = policy.convergence();
     let out = super::output_folder("dp", &args.output)?;
-    let (csv_path, png) = write_dp_policy(&out, args.figures.resolution()?, &policy, &config)?;
-    if args.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&serde_json::json!({
-                "sweeps": sweeps,
-                "last_change": change,
-                "bellman_residual": policy.bellman_residual(),
-                "policy_csv": csv_path,
-                "policy_png": png,
-            }))?
-        );
-        return Ok(ExitCode::SUCCESS);
-    }
-    println!(
-        "DP policy: {sweeps} sweeps, last change {change:.1e}, Bellman residual {:.1e}; wrote {} and {}",
-        policy.bellman_residual(),
-        csv_path.display(),
-        png.display()
-    );
+    let report = DpReport::write(&out, args.figures.resolution()?, &policy, &config)?;
+    super::print_result(args.json, &report, |r| r.to_string())?;
     Ok(ExitCode::SUCCESS)
 }
 

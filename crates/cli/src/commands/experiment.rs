@@ -61,10 +61,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
             shard: shard.to_string(),
             wall_seconds: started.elapsed().as_secs_f64(),
         };
-        match args.json {
-            true => println!("{}", serde_json::to_string_pretty(&slice)?),
-            false => println!("{slice}"),
-        }
+        super::print_result(args.json, &slice, |s| s.to_string())?;
         return Ok(ExitCode::SUCCESS);
     }
     print_done(args.json, &out, &done, started)
@@ -98,10 +95,7 @@ fn merge(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
     let done = match merged {
         MergeOutcome::Experiments(done) => done,
         MergeOutcome::Study { study, shards } => {
-            match args.json {
-                true => println!("{}", serde_json::to_string_pretty(&study)?),
-                false => println!("{}", study.merged_line(shards, &out)),
-            }
+            super::print_result(args.json, &study, |s| s.merged_line(shards, &out))?;
             return Ok(ExitCode::SUCCESS);
         }
     };

@@ -63,17 +63,10 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
                 shard: args.shard.map(|s| s.to_string()).unwrap_or_default(),
                 seeds: seeds.len(),
             };
-            match args.json {
-                true => println!("{}", serde_json::to_string_pretty(&slice)?),
-                false => println!("{slice}"),
-            }
+            super::print_result(args.json, &slice, |s| s.to_string())?;
             return Ok(super::signals::exit_code());
         };
-        if args.json {
-            println!("{}", serde_json::to_string_pretty(&report)?);
-        } else {
-            print!("{}", report.describe(&out));
-        }
+        super::print_result(args.json, &report, |r| r.describe(&out))?;
         return Ok(super::signals::exit_code());
     }
     // One watcher at most: the live view, a progress bar, or none. The
@@ -100,10 +93,6 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
     if let Some(bar) = bar {
         bar.finish();
     }
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
-    } else {
-        println!("{}", summary.describe(&out));
-    }
+    super::print_result(args.json, &summary, |s| s.describe(&out))?;
     Ok(super::signals::exit_code())
 }

@@ -19,3 +19,17 @@ use std::path::PathBuf;
 pub fn output_folder(prefix: &str, output: &crate::cli::OutputArgs) -> anyhow::Result<PathBuf> {
     blimp_session::outputs::output_folder(prefix, output.out.as_deref(), output.force)
 }
+
+/// Print `value` as pretty JSON with `--json`, else the sentence `text`
+/// makes (one trailing newline either way).
+pub fn print_result<T: serde::Serialize>(
+    json: bool,
+    value: &T,
+    text: impl FnOnce(&T) -> String,
+) -> anyhow::Result<()> {
+    match json {
+        true => println!("{}", serde_json::to_string_pretty(value)?),
+        false => println!("{}", text(value).trim_end_matches('\n')),
+    }
+    Ok(())
+}

@@ -14,10 +14,8 @@ pub fn run(args: &SimArgs) -> anyhow::Result<ExitCode> {
     let prepared = prepare(&config, &spec, &args.cache)?;
     let out = super::output_folder("sim", &args.output)?;
     let summary = simulate(&config, prepared, args.seconds, args.seed, &out)?;
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
-    } else {
-        println!("{summary}; wrote {}", out.display());
-    }
+    super::print_result(args.json, &summary, |s| {
+        format!("{s}; wrote {}", out.display())
+    })?;
     Ok(ExitCode::SUCCESS)
 }

@@ -38,20 +38,10 @@ pub fn run(args: &SimServerArgs) -> anyhow::Result<ExitCode> {
         "sim-server",
         args.protocol == ServedProtocol::Mavlink,
     )?;
-    if let Some(parent) = args.truth.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent)
-            .with_context(|| format!("cannot create {}", parent.display()))?;
-    }
     let stop = stop_flag()?;
-    let scheme = match args.protocol {
-        ServedProtocol::Text => "udp",
-        ServedProtocol::Mavlink => "mavlink+udp",
-    };
     eprintln!(
-        "sim-server on {scheme}://{listen}, {}x real time, seed {}; true state to {}",
-        args.speed,
-        args.seed,
-        args.truth.display()
+        "{}",
+        options.describe(args.protocol == ServedProtocol::Mavlink)
     );
     let report = match args.protocol {
         ServedProtocol::Text => serve(config.sim.clone(), &options, &stop)?,
@@ -59,10 +49,6 @@ pub fn run(args: &SimServerArgs) -> anyhow::Result<ExitCode> {
             blimp_link::mav::serve_mavlink(config.sim.clone(), &options, &stop)?
         }
     };
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
-    } else {
-        println!("{report}");
-    }
+    super::print_result(args.json, &report, |r| r.to_string())?;
     Ok(super::signals::exit_code())
 }
