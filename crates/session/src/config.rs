@@ -1,5 +1,7 @@
-//! The whole configuration: `[sim]`, `[filter]`, `[flight]`, loaded from a
-//! partial TOML file over the defaults and validated once, here at the edge.
+//! The whole configuration, nine sections (`[sim]`, `[filter]`, `[flight]`,
+//! `[learn]`, `[dp]`, `[pd2t2]`, `[tabular]`, `[gp]`, `[epsilon]`), loaded
+//! from a partial TOML file over the defaults and validated once, here at
+//! the edge.
 
 use std::fmt::Write as _;
 use std::path::Path;
