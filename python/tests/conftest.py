@@ -3,6 +3,8 @@
 import os
 import pathlib
 import shutil
+import socket
+import subprocess
 
 import pytest
 
@@ -20,3 +22,18 @@ def blimp_binary() -> pathlib.Path:
         if candidate and os.access(candidate, os.X_OK):
             return pathlib.Path(candidate)
     pytest.fail("no `blimp` binary: run `cargo build` first or set BLIMP_BIN")
+
+
+def free_port() -> int:
+    """A UDP port on loopback that nothing listens on now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def link_key(tmp_path, blimp_binary) -> pathlib.Path:
+    """A new link key file, written by `blimp keygen`."""
+    path = tmp_path / "link.key"
+    subprocess.run([str(blimp_binary), "keygen", "--out", str(path)], check=True, capture_output=True)
+    return path

@@ -2,11 +2,12 @@
 simulator served by ``blimp sim-server`` on loopback (the same library call
 ``blimp fly`` makes), and settings refused before anything flies."""
 
-import socket
 import subprocess
 import time
 
 import pytest
+
+from conftest import free_port
 
 import blimp_rl
 
@@ -16,20 +17,8 @@ SPEED = 20.0
 SECONDS = 30.0
 
 
-def free_port():
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@pytest.fixture
-def key(tmp_path, blimp_binary):
-    path = tmp_path / "link.key"
-    subprocess.run([str(blimp_binary), "keygen", "--out", str(path)], check=True, capture_output=True)
-    return path
-
-
-def test_fly_learns_on_the_served_simulator_and_writes_its_files(tmp_path, key, blimp_binary):
+def test_fly_learns_on_the_served_simulator_and_writes_its_files(tmp_path, link_key, blimp_binary):
+    key = link_key
     port = free_port()
     server = subprocess.Popen(
         [

@@ -14,6 +14,8 @@ import time
 
 import pytest
 
+from conftest import free_port
+
 # pymavlink speaks MAVLink 1 unless told otherwise before it is imported;
 # signing needs MAVLink 2.
 os.environ["MAVLINK20"] = "1"
@@ -36,17 +38,9 @@ PWM_LOWEST, PWM_HIGHEST = TRIM_US - 0.8 * HALF_RANGE_US, TRIM_US + 0.8 * HALF_RA
 VEHICLE_TIMEOUT_S = 3.0
 
 
-def free_port():
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture
-def key(tmp_path, blimp_binary):
-    path = tmp_path / "link.key"
-    subprocess.run([str(blimp_binary), "keygen", "--out", str(path)], check=True, capture_output=True)
-    return path, bytes.fromhex(path.read_text().strip())
+def key(link_key):
+    return link_key, bytes.fromhex(link_key.read_text().strip())
 
 
 def connect(device, secret, system, component):
