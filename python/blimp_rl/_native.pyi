@@ -8,6 +8,7 @@ import numpy.typing as npt
 __version__: str
 HOLD_SECONDS: float
 HOLD_START_M: float
+DEFAULT_CACHE_DIR: str
 
 def default_config_toml() -> str: ...
 def default_control_period_s() -> float: ...

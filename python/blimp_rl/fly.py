@@ -32,7 +32,7 @@ def fly(
     key_file: Optional[PathLike] = None,
     insecure: bool = False,
     config: ConfigLike = None,
-    cache: PathLike = "runs/cache",
+    cache: PathLike = _native.DEFAULT_CACHE_DIR,
     dpi: int = 100,
 ) -> Dict[str, Any]:
     """Fly the blimp at ``link`` (``udp://HOST:PORT``,

@@ -74,7 +74,7 @@ def run_sharded(
     config: Optional[PathLike] = None,
     learner: Optional[PathLike] = None,
     fig2_refit_every: int = 2000,
-    cache: PathLike = "runs/cache",
+    cache: PathLike = _native.DEFAULT_CACHE_DIR,
     dpi: int = 100,
     address: Optional[str] = None,
     cpus_per_task: int = 1,
@@ -146,7 +146,7 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     parser.add_argument("--config", type=pathlib.Path, default=None, help="TOML over the paper preset")
     parser.add_argument("--learner", type=pathlib.Path, default=None, help="TOML of the learner beside the paper's")
     parser.add_argument("--fig2-refit-every", type=int, default=2000)
-    parser.add_argument("--cache", type=pathlib.Path, default=pathlib.Path("runs/cache"),
+    parser.add_argument("--cache", type=pathlib.Path, default=pathlib.Path(_native.DEFAULT_CACHE_DIR),
                         help="DP cache folder on every worker")
     parser.add_argument("--dpi", type=int, default=100)
     parser.add_argument("--address", default=None, help="Ray cluster address (default: a local Ray)")

@@ -30,6 +30,10 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // the CLI's without repeating its numbers.
     m.add("HOLD_SECONDS", blimp_session::HoldProtocol::PAPER.seconds)?;
     m.add("HOLD_START_M", blimp_session::HoldProtocol::PAPER.start_m)?;
+    m.add(
+        "DEFAULT_CACHE_DIR",
+        blimp_session::controllers::DEFAULT_CACHE_DIR,
+    )?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -45,12 +45,12 @@ fn gp_learner(
     seed: u64,
     refit_every: Option<u64>,
 ) -> anyhow::Result<MonteCarloLearner<GpQ>> {
-    let mut gp = ctx.config.gp.clone();
-    if let Some(every) = refit_every {
-        gp.refit_every_returns = every;
-    }
-    let q = GpQ::new(gp, FitMode::Deterministic, &ctx.config.learn)?;
-    Ok(ctx.config.learner_over(q, seed)?)
+    let Some(every) = refit_every else {
+        return Ok(ctx.config.learner(seed, FitMode::Deterministic)?);
+    };
+    let mut config = ctx.config.clone();
+    config.gp.refit_every_returns = every;
+    Ok(config.learner(seed, FitMode::Deterministic)?)
 }
 
 /// One GP learning run with the configured learner, seeded by the schedule.
