@@ -254,9 +254,10 @@ pub enum FlyError {
         out: PathBuf,
         /// The files not written.
         names: Vec<String>,
-        /// The first failure.
+        /// The first failure, its causes kept (an I/O error decides the
+        /// class).
         #[source]
-        source: Box<dyn std::error::Error + Send + Sync>,
+        source: anyhow::Error,
     },
     /// The summary could not be encoded.
     #[error("the summary cannot be encoded")]
@@ -609,7 +610,7 @@ impl Written {
         Err(FlyError::Outputs {
             out: out.to_path_buf(),
             names,
-            source: first.into(),
+            source: first,
         })
     }
 
