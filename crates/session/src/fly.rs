@@ -638,6 +638,43 @@ fn stop_reason<T, E>(flown: &Result<T, E>, stop: &AtomicBool) -> &'static str {
     }
 }
 
+/// Fly `controller` on `vehicle` by `plan` with `recorders`, `watchers`
+/// and the ground station's reports observing; then, whatever happened,
+/// stop commanding the vehicle (the motors to failsafe; a MAVLink vehicle's
+/// override released to its own failsafe). The flight, and why the last
+/// command could not be sent, if it could not.
+#[allow(clippy::too_many_arguments)] // one flight's parts, each once
+fn fly_then_stop<V: Vehicle>(
+    vehicle: &mut V,
+    filter: &mut KalmanFilter,
+    controller: &mut dyn Controller,
+    plan: &FlightPlan,
+    recorders: Vec<&mut dyn FlightObserver>,
+    watchers: &mut [&mut dyn FlightObserver],
+    ground: Option<&mut GroundStationReports>,
+    stop: &AtomicBool,
+) -> (
+    Result<blimp_flight::FlightOutcome, FlightError>,
+    Option<EnvError>,
+) {
+    let flown = {
+        let mut watchers = blimp_flight::Fanout(watchers);
+        let mut observers: Vec<&mut dyn FlightObserver> = recorders
+            .into_iter()
+            .map(|o| -> &mut dyn FlightObserver { o })
+            .collect();
+        observers.push(&mut watchers);
+        if let Some(ground) = ground {
+            observers.push(ground);
+        }
+        blimp_flight::fly(vehicle, filter, controller, plan, &mut observers)
+    };
+    let failsafe_not_sent = vehicle
+        .stop_commanding(FAILSAFE_COMMAND, stop_reason(&flown, stop))
+        .err();
+    (flown, failsafe_not_sent)
+}
+
 /// Fly `prepared` on `vehicle` (its filter from `config`) by `settings`,
 /// then write the outputs into `outputs.out`: readings.csv, summary.json and
 /// altitude.png / .svg for every flight; for the learner also model.json,
@@ -676,17 +713,16 @@ pub fn fly<V: Vehicle>(
             pd2t2,
             mut controller,
         } => {
-            let flown = {
-                let mut watchers = blimp_flight::Fanout(watchers);
-                let mut observers: Vec<&mut dyn FlightObserver> = vec![&mut ticks, &mut watchers];
-                if let Some(ground) = ground.as_mut() {
-                    observers.push(ground);
-                }
-                blimp_flight::fly(vehicle, &mut filter, &mut controller, &plan, &mut observers)
-            };
-            let failsafe_not_sent = vehicle
-                .stop_commanding(FAILSAFE_COMMAND, stop_reason(&flown, stop))
-                .err();
+            let (flown, failsafe_not_sent) = fly_then_stop(
+                vehicle,
+                &mut filter,
+                &mut controller,
+                &plan,
+                vec![&mut ticks],
+                watchers,
+                ground.as_mut(),
+                stop,
+            );
             let result = flown
                 .map_err(|source| FlyError::Flight {
                     checkpoint_in: None,
@@ -751,20 +787,16 @@ pub fn fly<V: Vehicle>(
                 );
             }
             let mut decisions = DecisionLog::default();
-            let flown = {
-                let mut watchers = blimp_flight::Fanout(watchers);
-                let mut observers: Vec<&mut dyn FlightObserver> =
-                    vec![&mut ticks, &mut decisions, &mut watchers];
-                if let Some(ground) = ground.as_mut() {
-                    observers.push(ground);
-                }
-                blimp_flight::fly(vehicle, &mut filter, &mut pilot, &plan, &mut observers)
-            };
-            // Whatever happened, the motors go to failsafe first (a MAVLink
-            // vehicle's override is released to its own failsafe).
-            let failsafe_not_sent = vehicle
-                .stop_commanding(FAILSAFE_COMMAND, stop_reason(&flown, stop))
-                .err();
+            let (flown, failsafe_not_sent) = fly_then_stop(
+                vehicle,
+                &mut filter,
+                &mut pilot,
+                &plan,
+                vec![&mut ticks, &mut decisions],
+                watchers,
+                ground.as_mut(),
+                stop,
+            );
             let result = match flown {
                 Err(source) => {
                     // Keep what was learned before the failure (if anything was).
