@@ -16,7 +16,8 @@
 //! * [`online`]: one learning flight from switch-on on the simulator, with
 //!   its recorders ([`observers`]); [`hold`]: the frozen policy, PD^2-T_2
 //!   and the DP flown by one [`HoldProtocol`] on the same disturbances.
-//! * [`learn`]: `blimp learn` (a learning flight, its hold, every file).
+//! * [`learn`]: `blimp learn` (a learning flight, its hold, every file);
+//!   [`simulate`]: `blimp sim` (a fixed controller on the simulator).
 //! * [`fly`]: `blimp fly` (the learner or a fixed controller on a real
 //!   blimp behind its link, every file); [`guard`], [`pilot`],
 //!   [`checkpoint`]: the link failsafe, the learner supervised (learning
