@@ -1,4 +1,4 @@
-//! The link failsafe every flight over a link obeys ([`LinkFailsafe`]): the
+//! The link failsafe every flight over a link obeys (`LinkFailsafe`): the
 //! motors get the failsafe command whenever the link is down or no reading
 //! has come yet. The pilot applies it to the learner; [`Guarded`] to a fixed
 //! controller (PD^2-T_2, a learned model flown without learning, a constant

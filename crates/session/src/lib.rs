@@ -18,7 +18,7 @@
 //!   and the DP flown by one [`HoldProtocol`] on the same disturbances.
 //! * [`learn`]: `blimp learn` (a learning flight, its hold, every file);
 //!   [`simulate`]: `blimp sim` (a fixed controller on the simulator).
-//! * [`fly`]: `blimp fly` (the learner or a fixed controller on a real
+//! * [`fly`](mod@fly): `blimp fly` (the learner or a fixed controller on a real
 //!   blimp behind its link, every file); [`guard`], [`pilot`],
 //!   [`checkpoint`]: the link failsafe, the learner supervised (learning
 //!   paused and resumed, checkpoints), and the checkpoint a flight resumes
