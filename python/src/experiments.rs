@@ -4,8 +4,9 @@
 
 use std::path::PathBuf;
 
-use blimp_experiments::experiment::{experiments_named, ExperimentSettings, ALL};
-use blimp_experiments::runner::{configurations, merge_folders, run, MergeOutcome, MergeSettings};
+use blimp_experiments::runner::{
+    merge_folders, run, ExperimentRequest, MergeOutcome, MergeSettings,
+};
 use blimp_experiments::shard::Shard;
 use blimp_plot::Resolution;
 use blimp_session::controllers::DEFAULT_CACHE_DIR;
@@ -57,45 +58,30 @@ pub fn run_experiment(
     config_as: Option<String>,
     learner_as: Option<String>,
 ) -> PyResult<Vec<Finding>> {
-    let figures = experiments_named(name).ok_or_else(|| {
-        PyValueError::new_err(format!(
-            "`{name}` names no experiment: all, {}",
-            ALL.map(|e| e.name()).join(", ")
-        ))
-    })?;
     let shard = shard
         .map(|(k, n)| Shard::new(k, n))
         .transpose()
         .map_err(|e| PyValueError::new_err(e.to_string()))?;
     let resolution = Resolution::from_dpi(dpi).map_err(|e| PyValueError::new_err(e.to_string()))?;
-    let (config_path, learner_path) = (config, learner);
-    py.detach(move || {
-        let ((config, config_name), (learner, learner_name)) =
-            configurations(config_path.as_deref(), learner_path.as_deref())?;
+    let request = ExperimentRequest {
+        name: name.to_owned(),
+        runs,
+        seed,
+        seconds,
+        jobs,
+        fig2_refit_every,
+        resolution,
+        cache,
+        config_file: config,
+        learner_file: learner,
         // The report names the user's files, not the copies run here.
-        let config_name = config_as.clone().unwrap_or(config_name);
-        let learner_name = learner_as.clone().unwrap_or(learner_name);
-        let config_file = config_as.map(PathBuf::from).or(config_path);
-        let learner_file = learner_as.map(PathBuf::from).or(learner_path);
+        names_as: (config_as, learner_as),
+        quiet: true,
+        shard,
+    };
+    py.detach(move || {
+        let (config, settings) = request.check(out.clone())?;
         std::fs::create_dir_all(&out)?;
-        let settings = ExperimentSettings {
-            figures,
-            runs,
-            seed,
-            seconds,
-            jobs,
-            fig2_refit_every,
-            out,
-            resolution,
-            cache,
-            config_name,
-            config_file,
-            learner,
-            learner_name,
-            learner_file,
-            quiet: true,
-            shard,
-        };
         let done = run(&config, &settings)?;
         Ok(done
             .into_iter()

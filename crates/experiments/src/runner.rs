@@ -21,13 +21,13 @@ use serde_json::{Map, Value};
 
 use crate::beyond;
 use crate::experiment::{
-    Context, Done, Experiment, ExperimentSettings, Outcome, Plan, ALL, DEFAULT_LEARNER_DIR,
-    SIDE_BY_SIDE,
+    experiments_named, Context, Done, Experiment, ExperimentSettings, Outcome, Plan, ALL,
+    DEFAULT_LEARNER_DIR, SIDE_BY_SIDE,
 };
 use crate::figures;
 use crate::progress::say;
 use crate::report;
-use crate::shard::{self, Merged};
+use crate::shard::{self, Merged, Shard};
 
 fn field(v: f64) -> String {
     if v.is_finite() {
@@ -207,6 +207,78 @@ pub fn configurations(
         None => (Config::default(), "the default learner".to_string()),
     };
     Ok((config, learner))
+}
+
+/// What `blimp experiment NAME` (or Python's `run_experiment`) is asked,
+/// as given; [`ExperimentRequest::check`] reads its files and names its
+/// experiments into the configuration and the [`ExperimentSettings`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExperimentRequest {
+    /// `all`, or one experiment's name.
+    pub name: String,
+    /// Independent runs.
+    pub runs: usize,
+    /// First seed.
+    pub seed: u64,
+    /// Learning seconds of every run (default: each experiment's).
+    pub seconds: Option<f64>,
+    /// Runs in parallel (`None`: all cores).
+    pub jobs: Option<usize>,
+    /// Returns between hyperparameter fits in fig2's GP runs.
+    pub fig2_refit_every: u64,
+    /// Resolution of the PNG figures.
+    pub resolution: Resolution,
+    /// Folder where solved DP policies are cached.
+    pub cache: PathBuf,
+    /// `--config`: the blimp and the paper's learner (default: the paper preset).
+    pub config_file: Option<PathBuf>,
+    /// `--learner`: the learner beyond the paper (default: the default learner).
+    pub learner_file: Option<PathBuf>,
+    /// What the report calls `config_file` and `learner_file`, when they are
+    /// copies of the user's files (a worker's); by default their paths.
+    pub names_as: (Option<String>, Option<String>),
+    /// No progress bars or findings on stderr.
+    pub quiet: bool,
+    /// Fly only this slice of the runs.
+    pub shard: Option<Shard>,
+}
+
+impl ExperimentRequest {
+    /// The configuration to run with and the settings, writing into `out`;
+    /// refused if the name names no experiment or a file does not load.
+    pub fn check(self, out: PathBuf) -> anyhow::Result<(Config, ExperimentSettings)> {
+        let Some(figures) = experiments_named(&self.name) else {
+            let names: Vec<&str> = ALL.iter().map(|e| e.name()).collect();
+            return Err(SettingsError(format!(
+                "`{}` names no experiment: all, {}",
+                self.name,
+                names.join(", ")
+            ))
+            .into());
+        };
+        let ((config, config_name), (learner, learner_name)) =
+            configurations(self.config_file.as_deref(), self.learner_file.as_deref())?;
+        let (config_as, learner_as) = self.names_as;
+        let settings = ExperimentSettings {
+            figures,
+            runs: self.runs,
+            seed: self.seed,
+            seconds: self.seconds,
+            jobs: self.jobs,
+            fig2_refit_every: self.fig2_refit_every,
+            out,
+            resolution: self.resolution,
+            cache: self.cache,
+            config_name: config_as.clone().unwrap_or(config_name),
+            config_file: config_as.map(PathBuf::from).or(self.config_file),
+            learner,
+            learner_name: learner_as.clone().unwrap_or(learner_name),
+            learner_file: learner_as.map(PathBuf::from).or(self.learner_file),
+            quiet: self.quiet,
+            shard: self.shard,
+        };
+        Ok((config, settings))
+    }
 }
 
 /// What every slice of an experiment run with `config` shares: the

@@ -4,9 +4,8 @@
 use std::process::ExitCode;
 use std::time::Instant;
 
-use blimp_experiments::experiment::{experiments_named, ExperimentSettings};
 use blimp_experiments::runner::{
-    configurations, merge_folders, run as run_experiments, unread_learner, ExperimentSlice,
+    merge_folders, run as run_experiments, unread_learner, ExperimentRequest, ExperimentSlice,
     MergeOutcome, MergeSettings,
 };
 
@@ -22,36 +21,31 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
             args.shard_dirs[0].display()
         ));
     }
-    let ((config, config_name), (learner, learner_name)) =
-        configurations(args.config.as_deref(), args.learner.as_deref())?;
-    let name = &args.name;
-    let Some(figures) = experiments_named(name) else {
-        anyhow::bail!("`{name}` names no experiment");
-    };
-    if let Some(file) = &args.config {
-        if let Some(warning) = unread_learner(&figures, &config, &learner, file, &learner_name) {
-            eprintln!("warning: {warning}");
-        }
-    }
     let out = super::output_folder("experiment", &args.output)?;
-    let settings = ExperimentSettings {
-        figures,
+    let (config, settings) = ExperimentRequest {
+        name: args.name.clone(),
         runs: args.runs,
         seed: args.seed,
         seconds: args.seconds,
         jobs: args.jobs,
         fig2_refit_every: args.fig2_refit_every,
-        out: out.clone(),
         resolution: args.figures.resolution()?,
         cache: args.cache.clone(),
-        config_name,
         config_file: args.config.clone(),
-        learner,
-        learner_name,
         learner_file: args.learner.clone(),
+        names_as: (None, None),
         quiet: args.quiet,
         shard: args.shard,
-    };
+    }
+    .check(out.clone())?;
+    if let Some(file) = &args.config {
+        let (figures, learner) = (&settings.figures, &settings.learner);
+        if let Some(warning) =
+            unread_learner(figures, &config, learner, file, &settings.learner_name)
+        {
+            eprintln!("warning: {warning}");
+        }
+    }
     let started = Instant::now();
     let done = run_experiments(&config, &settings)?;
     if let Some(shard) = args.shard {
