@@ -325,28 +325,28 @@ fn a_fixed_controller_flies_behind_the_failsafe() {
     );
 }
 
+/// A learning flight into `out` ends refusing `file` alone, as an I/O failure.
+fn assert_outputs_refused(config: &Config, out: &Path, file: &str) {
+    let mut link = ScriptedLink::new(config, f64::INFINITY, f64::INFINITY);
+    let refused = fly_on(config, &settings("learner", 10.0, None), &mut link, out)
+        .expect_err("an output failed");
+    let FlyError::Outputs { names, .. } = refused.as_ref() else {
+        panic!("not an output failure: {refused}");
+    };
+    assert_eq!(names, &[file.to_string()]);
+    assert_eq!(
+        blimp_session::classify(refused.as_ref()),
+        Some(blimp_session::ErrorClass::Io)
+    );
+}
+
 #[test]
 fn files_that_cannot_be_written_are_named_and_the_rest_are_written() {
     let config = Config::default();
     let dir = tempfile::tempdir().expect("a folder");
     // A folder where readings.csv should be: that file cannot be created.
     std::fs::create_dir(dir.path().join("readings.csv")).expect("in the way");
-    let mut link = ScriptedLink::new(&config, f64::INFINITY, f64::INFINITY);
-    let refused = fly_on(
-        &config,
-        &settings("learner", 10.0, None),
-        &mut link,
-        dir.path(),
-    )
-    .expect_err("an output failed");
-    let FlyError::Outputs { names, .. } = refused.as_ref() else {
-        panic!("not an output failure: {refused}");
-    };
-    assert_eq!(names, &["readings.csv".to_string()]);
-    assert_eq!(
-        blimp_session::classify(refused.as_ref()),
-        Some(blimp_session::ErrorClass::Io)
-    );
+    assert_outputs_refused(&config, dir.path(), "readings.csv");
     // What was learned landed, and the summary says what did not.
     assert!(dir.path().join("model.json").is_file());
     assert!(dir.path().join("trace.csv").is_file());
@@ -416,20 +416,5 @@ fn a_full_disk_under_one_file_is_an_io_failure() {
     let config = Config::default();
     let dir = tempfile::tempdir().expect("a folder");
     std::os::unix::fs::symlink("/dev/full", dir.path().join("trace.csv")).expect("symlink");
-    let mut link = ScriptedLink::new(&config, f64::INFINITY, f64::INFINITY);
-    let refused = fly_on(
-        &config,
-        &settings("learner", 10.0, None),
-        &mut link,
-        dir.path(),
-    )
-    .expect_err("an output failed");
-    let FlyError::Outputs { names, .. } = refused.as_ref() else {
-        panic!("not an output failure: {refused}");
-    };
-    assert_eq!(names, &["trace.csv".to_string()]);
-    assert_eq!(
-        blimp_session::classify(refused.as_ref()),
-        Some(blimp_session::ErrorClass::Io)
-    );
+    assert_outputs_refused(&config, dir.path(), "trace.csv");
 }
