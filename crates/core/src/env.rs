@@ -105,26 +105,37 @@ pub struct LinkCounts {
     pub readings: u64,
     /// Messages sent.
     pub sent: u64,
-    /// Messages accepted.
-    pub accepted: u64,
-    /// Messages dropped as malformed.
-    pub malformed: u64,
-    /// Messages dropped for a bad checksum.
-    pub checksum_failures: u64,
-    /// Messages dropped as duplicates.
-    pub duplicates: u64,
-    /// Messages dropped as out of order.
-    pub out_of_order: u64,
-    /// Messages never received (gaps in the sequence).
-    pub lost: u64,
-    /// Messages dropped as not authenticated.
-    pub unauthenticated: u64,
+    /// What the receiver accepted and dropped.
+    pub messages: LinkCounters,
     /// Lines dropped for length.
     pub too_long: u64,
     /// The vehicle's battery, millivolts, if it reports it.
     pub battery_mv: Option<u32>,
     /// MAVLink links: the frames dropped by reason.
     pub mavlink: Option<MavlinkCounts>,
+}
+
+/// Counts of what a receiver saw on a link.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LinkCounters {
+    /// Frames accepted.
+    pub accepted: u64,
+    /// Lines that were not messages (framing, fields, unknown type, too long).
+    pub malformed: u64,
+    /// Lines whose checksum failed.
+    pub checksum_failures: u64,
+    /// Frames seen before (same sequence number), dropped.
+    pub duplicates: u64,
+    /// Frames older than the newest, dropped.
+    pub out_of_order: u64,
+    /// Sequence numbers skipped (frames that never arrived, or arrive late).
+    pub lost: u64,
+    /// Lines without a valid MAC of the session or its handshake (version
+    /// 2): a stranger's, a replay of another session's, or corrupted. They
+    /// are dropped before anything in them is believed, so they move no
+    /// sequence number.
+    #[serde(default)]
+    pub unauthenticated: u64,
 }
 
 /// What a MAVLink link dropped, by reason.

@@ -34,8 +34,8 @@ mod validation;
 pub use action::{CommandError, MotorCommand, COMMAND_MAX, COMMAND_MIN};
 pub use controller::{Controller, ControllerError, Decision};
 pub use env::{
-    Env, EnvError, EnvHealth, EnvSpec, GroundTruth, LinkCounts, MavlinkCounts, Observation,
-    RangeReading, Step, TrueState,
+    Env, EnvError, EnvHealth, EnvSpec, GroundTruth, LinkCounters, LinkCounts, MavlinkCounts,
+    Observation, RangeReading, Step, TrueState,
 };
 pub use event::{Event, EventKind, LinkDown, Severity};
 pub use state::StateEstimate;

@@ -408,28 +408,9 @@ pub enum Order {
     Late,
 }
 
-/// Counts of what a receiver saw on a link.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub struct LinkCounters {
-    /// Frames accepted.
-    pub accepted: u64,
-    /// Lines that were not messages (framing, fields, unknown type, too long).
-    pub malformed: u64,
-    /// Lines whose checksum failed.
-    pub checksum_failures: u64,
-    /// Frames seen before (same sequence number), dropped.
-    pub duplicates: u64,
-    /// Frames older than the newest, dropped.
-    pub out_of_order: u64,
-    /// Sequence numbers skipped (frames that never arrived, or arrive late).
-    pub lost: u64,
-    /// Lines without a valid MAC of the session or its handshake (version
-    /// 2): a stranger's, a replay of another session's, or corrupted. They
-    /// are dropped before anything in them is believed, so they move no
-    /// sequence number.
-    #[serde(default)]
-    pub unauthenticated: u64,
-}
+/// Counts of what a receiver saw on a link (the type lives in core, where
+/// the flight loop's `EnvHealth` carries it too).
+pub use blimp_core::LinkCounters;
 
 /// Tracks one sender's sequence numbers and counts what was dropped.
 #[derive(Debug, Clone, Default)]

@@ -135,7 +135,6 @@ impl LinkHealth {
     /// The health as the flight loop carries it: up, the gondola's own
     /// failsafe, and what the link counted.
     pub fn as_env_health(&self) -> EnvHealth {
-        let c = &self.counters;
         EnvHealth {
             up: self.up,
             vehicle_failsafe: self.gondola.gondola_failsafe,
@@ -145,13 +144,7 @@ impl LinkHealth {
                 deadline_misses: self.deadline_misses,
                 readings: self.readings,
                 sent: self.sent,
-                accepted: c.accepted,
-                malformed: c.malformed,
-                checksum_failures: c.checksum_failures,
-                duplicates: c.duplicates,
-                out_of_order: c.out_of_order,
-                lost: c.lost,
-                unauthenticated: c.unauthenticated,
+                messages: self.counters,
                 too_long: self.too_long,
                 battery_mv: self.gondola.battery_mv,
                 mavlink: self.mavlink.map(|m| MavlinkCounts {

@@ -234,6 +234,7 @@ fn draw_link(frame: &mut Frame, area: Rect, state: &LiveState) {
     let lines = match &state.link {
         Some(h) => {
             let c = h.link.unwrap_or_default();
+            let m = c.messages;
             vec![
                 Line::from(vec![
                     Span::raw("link     "),
@@ -246,12 +247,12 @@ fn draw_link(frame: &mut Frame, area: Rect, state: &LiveState) {
                 Line::from(format!("messages {:.0}/s", state.messages_per_s)),
                 Line::from(format!(
                     "dropped  {} (bad {}, dup {}, late {})",
-                    c.malformed + c.checksum_failures + c.duplicates + c.out_of_order,
-                    c.malformed + c.checksum_failures,
-                    c.duplicates,
-                    c.out_of_order
+                    m.malformed + m.checksum_failures + m.duplicates + m.out_of_order,
+                    m.malformed + m.checksum_failures,
+                    m.duplicates,
+                    m.out_of_order
                 )),
-                Line::from(format!("lost     {}  outages {}", c.lost, c.outages)),
+                Line::from(format!("lost     {}  outages {}", m.lost, c.outages)),
                 Line::from(format!("deadline misses {}", c.deadline_misses)),
                 Line::from(format!(
                     "battery  {}",
@@ -351,7 +352,7 @@ impl LiveView {
         s.samples = decision.samples;
         s.push_height(decision.t_s, event.estimate.height_m);
         if let Some(h) = event.health {
-            let accepted = h.link.map_or(0.0, |c| c.accepted as f64);
+            let accepted = h.link.map_or(0.0, |c| c.messages.accepted as f64);
             let now = (Instant::now(), accepted);
             if let Some((then, count)) = self.accepted {
                 let dt = now.0.duration_since(then).as_secs_f64();
