@@ -35,13 +35,14 @@ const uint8_t NONCE_BYTES = 16;
 const uint8_t MAX_PENDING = 2;              // unconfirmed handshakes kept (RAM is short)
 
 struct Keys { uint8_t toGondola[32]; uint8_t toController[32]; };
+struct Pending { Keys keys; uint8_t nc[NONCE_BYTES]; uint8_t ng[NONCE_BYTES]; };
 
 Servo motorA, motorB;
 uint32_t seqOut = 0;            // our sequence numbers
 bool bound = false;             // a controller session is bound
 Keys session;                   // its keys
 int32_t newestIn = -1;          // newest sequence number in it
-Keys pending[MAX_PENDING];      // handshakes answered, not yet confirmed
+Pending pending[MAX_PENDING];   // handshakes answered, not yet confirmed
 uint8_t pendingCount = 0;
 uint8_t helloToGondola[32], helloToController[32];
 float command = FAILSAFE_COMMAND;
@@ -122,23 +123,41 @@ void formatMillis(char *out, size_t size, float value) {
   snprintf(out, size, "%s%ld.%03ld", sign, m / 1000, m % 1000);
 }
 
-// Answer a controller hello with nonce nc: a fresh nonce of ours, a pending
-// session from both, and "HI,seq,2,rate,timeout,failsafe,nc,ng".
-void answerHello(const uint8_t *nc) {
+// Answer a controller hello (helloBytes long) with nonce nc:
+// "HI,seq,2,rate,timeout,failsafe,nc,ng". A repeated hello gets the nonce
+// it got before (no new handshake); a new one a fresh nonce of ours and a
+// pending session. An answer longer than the hello is never sent.
+void answerHello(const uint8_t *nc, size_t helloBytes) {
   uint8_t ng[NONCE_BYTES];
-  if (!RNG.available(NONCE_BYTES)) return;  // not enough entropy yet: it retries
-  RNG.rand(ng, NONCE_BYTES);
-  if (pendingCount == MAX_PENDING) {
-    memmove(&pending[0], &pending[1], sizeof(Keys) * (MAX_PENDING - 1));
-    pendingCount--;
+  int8_t known = -1;
+  for (uint8_t k = 0; k < pendingCount; k++) {
+    if (memcmp(pending[k].nc, nc, NONCE_BYTES) == 0) known = k;
   }
-  deriveSession(nc, ng, pending[pendingCount++]);
+  if (known >= 0) {
+    memcpy(ng, pending[known].ng, NONCE_BYTES);
+  } else {
+    if (!RNG.available(NONCE_BYTES)) return;  // not enough entropy yet: it retries
+    RNG.rand(ng, NONCE_BYTES);
+  }
   char body[160], rate[12], fs[12], ncHex[33], ngHex[33];
   formatMillis(rate, sizeof rate, 1000.0 / SENSOR_PERIOD_MS);
   formatMillis(fs, sizeof fs, FAILSAFE_COMMAND);
   toHex(nc, NONCE_BYTES, ncHex);
   toHex(ng, NONCE_BYTES, ngHex);
-  snprintf(body, sizeof body, "HI,%lu,2,%s,%lu,%s,%s,%s", seqOut++, rate, FAILSAFE_TIMEOUT_MS, fs, ncHex, ngHex);
+  snprintf(body, sizeof body, "HI,%lu,2,%s,%lu,%s,%s,%s", seqOut, rate, FAILSAFE_TIMEOUT_MS, fs, ncHex, ngHex);
+  // '$', the body, '#', the MAC's hex digits and '\n'.
+  if (strlen(body) + 3 + 2 * TAG_BYTES > helloBytes) return;
+  if (known < 0) {
+    if (pendingCount == MAX_PENDING) {
+      memmove(&pending[0], &pending[1], sizeof(Pending) * (MAX_PENDING - 1));
+      pendingCount--;
+    }
+    Pending &p = pending[pendingCount++];
+    memcpy(p.nc, nc, NONCE_BYTES);
+    memcpy(p.ng, ng, NONCE_BYTES);
+    deriveSession(nc, ng, p.keys);
+  }
+  seqOut++;
   sendBody(body, helloToController);
 }
 
@@ -187,22 +206,26 @@ void handleLine(char *text) {
     return;
   }
   for (uint8_t k = 0; k < pendingCount; k++) {
-    if (verify(pending[k].toGondola, body, tag)) {
+    if (verify(pending[k].keys.toGondola, body, tag)) {
       // The controller's first line in a session we answered: bind to it.
+      // Handshakes answered before it are over; a newer one may follow.
       if (strcmp(type, "CM") != 0 && strcmp(type, "HB") != 0) return;
-      session = pending[k];
+      session = pending[k].keys;
       bound = true;
-      pendingCount = 0;
+      memmove(&pending[0], &pending[k + 1], sizeof(Pending) * (pendingCount - k - 1));
+      pendingCount -= k + 1;
       newestIn = seq;
       obey(type, rest);
       return;
     }
   }
   if (strcmp(type, "CH") == 0 && verify(helloToGondola, body, tag)) {
+    // "CH,seq,2,nc,000...": the padding makes it as long as our answer.
+    size_t helloBytes = strlen(body) + 3 + 2 * TAG_BYTES;
     char *version = strtok(rest, ",");
     char *nonceText = strtok(NULL, ",");
     uint8_t nc[NONCE_BYTES];
-    if (version && atoi(version) == 2 && nonceText && fromHex(nonceText, nc, NONCE_BYTES)) answerHello(nc);
+    if (version && atoi(version) == 2 && nonceText && fromHex(nonceText, nc, NONCE_BYTES)) answerHello(nc, helloBytes);
   }
 }
 

@@ -21,23 +21,21 @@ use blimp_core::{
 use crate::auth::LinkKey;
 use crate::protocol::Message;
 use crate::realtime::{Stamper, Tick, TickClock};
-use crate::session::ControllerSession;
 use crate::state::{LinkConfig, LinkHealth};
+use crate::supervisor::{ControllerLink, TickEnd};
 use crate::transport::Transport;
 
 /// The gondola as an [`Env`].
 pub struct GondolaEnv {
     transport: Box<dyn Transport>,
     config: LinkConfig,
-    session: ControllerSession,
-    /// Greeting again after an outage (the first hello of it was fresh).
-    regreeting: bool,
+    /// Which lines are believed, what the gondola said, when to greet.
+    link: ControllerLink,
     tick_s: f64,
     clock: TickClock,
     /// Readings on the flight's clock by the gondola's (its offset set by
     /// the first reading after (re)connection).
     stamper: Stamper,
-    last_heard_gondola_s: Option<f64>,
     health: LinkHealth,
     stop: Arc<AtomicBool>,
     lines: Vec<Vec<u8>>,
@@ -61,15 +59,14 @@ impl GondolaEnv {
     ) -> Result<GondolaEnv, EnvError> {
         config.validate()?;
         let clock = TickClock::new(0.1, config.speed);
+        let link = ControllerLink::new(key, config.link_timeout_s);
         Ok(GondolaEnv {
             transport,
             config,
-            session: ControllerSession::new(key),
-            regreeting: false,
+            link,
             tick_s: 0.1,
             clock,
             stamper: Stamper::default(),
-            last_heard_gondola_s: None,
             health: LinkHealth::default(),
             stop,
             lines: Vec::new(),
@@ -98,7 +95,7 @@ impl GondolaEnv {
     /// Send `message` in the session; before a session is agreed nothing
     /// the gondola would act on can be sent, and nothing is.
     fn send(&mut self, message: Message) -> Result<(), EnvError> {
-        let Some(line) = self.session.seal(message) else {
+        let Some(line) = self.link.seal(message) else {
             return Ok(());
         };
         self.send_line(&line)
@@ -113,7 +110,7 @@ impl GondolaEnv {
     /// Say hello: a new handshake if `fresh`, else the one under way again.
     fn greet(&mut self, fresh: bool) -> Result<(), EnvError> {
         let line = self
-            .session
+            .link
             .hello(fresh)
             .map_err(|e| EnvError::Link(format!("cannot start a session: {e}")))?;
         self.send_line(&line)
@@ -123,18 +120,12 @@ impl GondolaEnv {
     fn absorb(&mut self, now_s: f64, readings: &mut Vec<RangeReading>) {
         let lines = std::mem::take(&mut self.lines);
         for line in &lines {
-            let Some(message) = self.session.accept(line) else {
-                continue;
-            };
-            match message {
-                Message::GondolaHello {
+            match self.link.receive(line, now_s) {
+                Some(Message::GondolaHello {
                     version,
                     sensor_rate_hz,
-                    failsafe_timeout_ms,
-                    failsafe_command,
                     ..
-                } if version == self.session.version() => {
-                    self.regreeting = false;
+                }) if version == self.link.session().version() => {
                     if (sensor_rate_hz * self.tick_s - 1.0).abs() > 1e-6 {
                         // The tick is one sensor period: a new rate would
                         // need another plan for the whole flight.
@@ -142,36 +133,22 @@ impl GondolaEnv {
                     }
                     // A (re)started gondola: its clock starts anew.
                     self.stamper.clock_restarted();
-                    self.update_health(|h| {
-                        h.gondola.sensor_rate_hz = sensor_rate_hz;
-                        h.gondola.failsafe_timeout_ms = failsafe_timeout_ms;
-                        h.gondola.failsafe_command = failsafe_command;
-                    });
                 }
-                Message::Range { t_ms, range_mm } => {
+                Some(Message::Range { t_ms, range_mm }) => {
                     let t_s = self.stamper.stamp(t_ms as f64 / 1000.0, now_s);
-                    self.last_heard_gondola_s = Some(now_s);
                     readings.push(RangeReading {
                         t_s,
                         range_m: range_mm.map(|mm| f64::from(mm) / 1000.0),
                     });
                 }
-                Message::Status {
-                    battery_mv,
-                    command,
-                    failsafe,
-                    ..
-                } => self.update_health(|h| {
-                    h.gondola.battery_mv = Some(battery_mv);
-                    h.gondola.applied_command = Some(command);
-                    h.gondola.gondola_failsafe = failsafe;
-                }),
-                // A hello of another version, or controller messages echoed back: ignored.
+                // Status is noted by the link; a hello of another version,
+                // or controller messages echoed back, are ignored.
                 _ => {}
             }
         }
         self.lines = lines;
         self.lines.clear();
+        self.health.gondola = *self.link.gondola();
     }
 }
 
@@ -189,7 +166,8 @@ impl Env for GondolaEnv {
     fn reset(&mut self, _seed: u64) -> Result<Observation, EnvError> {
         let deadline =
             Instant::now() + Duration::from_secs_f64(self.config.handshake_timeout_s.max(0.1));
-        self.session.begin();
+        self.link.begin();
+        let first_hello = Instant::now();
         let mut fresh = true;
         loop {
             self.greet(fresh)?;
@@ -202,7 +180,7 @@ impl Env for GondolaEnv {
                     .map_err(link_err)?;
                 let arrived: Vec<Vec<u8>> = std::mem::take(&mut lines);
                 for line in arrived {
-                    match self.session.accept(&line) {
+                    match self.link.receive(&line, 0.0) {
                         Some(Message::GondolaHello {
                             version,
                             sensor_rate_hz,
@@ -210,7 +188,7 @@ impl Env for GondolaEnv {
                             failsafe_command,
                             ..
                         }) => {
-                            let speaks = self.session.version();
+                            let speaks = self.link.session().version();
                             if version != speaks {
                                 return Err(EnvError::Link(format!(
                                     "the gondola speaks protocol version {version}; this controller speaks {speaks}{}",
@@ -225,8 +203,10 @@ impl Env for GondolaEnv {
                                 h.up = true;
                             });
                             self.clock.start(self.tick_s);
+                            let round_trip_s =
+                                first_hello.elapsed().as_secs_f64() * self.config.speed;
+                            self.link.start(round_trip_s);
                             self.stamper.reset();
-                            self.last_heard_gondola_s = Some(0.0);
                             self.lines = lines;
                             return Ok(Observation::default());
                         }
@@ -236,8 +216,8 @@ impl Env for GondolaEnv {
                 self.lines = lines;
             }
             if Instant::now() >= deadline {
-                self.health.counters = self.session.counters();
-                let why = if self.session.insecure_hellos() > 0 {
+                self.health.counters = self.link.counters();
+                let why = if self.link.session().insecure_hellos() > 0 {
                     " It answered in protocol version 1, which is unauthenticated: give both sides --insecure to fly it anyway, or update the gondola.".to_string()
                 } else if self.health.counters.unauthenticated > 0 {
                     format!(
@@ -257,7 +237,6 @@ impl Env for GondolaEnv {
 
     fn step(&mut self, command: MotorCommand) -> Result<Step, EnvError> {
         let Tick {
-            index: tick,
             now_s,
             deadline,
             late,
@@ -282,14 +261,12 @@ impl Env for GondolaEnv {
                 1.0 / self.tick_s
             )));
         }
-        let silent_for = now_s - self.last_heard_gondola_s.unwrap_or(0.0);
-        let hearing = silent_for <= self.config.link_timeout_s;
-        // A gondola in its own failsafe does not apply our commands: the
-        // link is down for flying (an outage, learning paused) until it
-        // says it applies them again.
-        let up = hearing && !self.health.gondola.gondola_failsafe;
+        let TickEnd { hearing, up, hello } = self
+            .link
+            .end_tick(now_s)
+            .map_err(|e| EnvError::Link(format!("cannot start a session: {e}")))?;
         let too_long = self.transport.too_long();
-        let counters = self.session.counters();
+        let counters = self.link.counters();
         let tick_s = self.tick_s;
         let arrived = readings.len();
         self.update_health(|h| {
@@ -297,24 +274,12 @@ impl Env for GondolaEnv {
             h.counters = counters;
             h.too_long = too_long;
         });
-        if up {
-            self.regreeting = false;
-        } else {
-            // The gondola's clock may have restarted meanwhile, and a
-            // restarted gondola streams only to a controller that greets it;
-            // one that hears us but applies nothing may have lost our
-            // session: a new one is offered either way.
-            if !hearing {
-                self.stamper.clock_restarted();
-            }
-            if tick.is_multiple_of((0.5 / self.tick_s).round().max(1.0) as u64) {
-                // A new handshake at the first hello of an outage (a
-                // restarted gondola remembers no session), then that one
-                // again, so a slow answer still counts.
-                let fresh = !self.regreeting;
-                self.regreeting = true;
-                self.greet(fresh)?;
-            }
+        if !hearing {
+            // The gondola's clock may have restarted meanwhile.
+            self.stamper.clock_restarted();
+        }
+        if let Some(line) = hello {
+            self.send_line(&line)?;
         }
         Ok(Step {
             observation: Observation { readings },

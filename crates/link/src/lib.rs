@@ -11,18 +11,24 @@
 //! [`link_env::LinkEnv`] is either, chosen by the address. What the
 //! controller's side is set to and knows of its link is in [`state`]; the
 //! real-time bookkeeping both protocols share (the tick clock, stamping,
-//! outages) in one private module.
+//! outages) in one private module. How the controller comes back after an
+//! outage is [`recovery`] (the timers) and [`supervisor`] (what it knows of
+//! the gondola); [`fault_proxy`] is a faulty loopback network to test it.
 #![deny(missing_docs)]
 
 pub mod auth;
+pub mod campaign;
+pub mod fault_proxy;
 pub mod gondola;
 pub mod link_env;
 pub mod mav;
 pub mod protocol;
 mod realtime;
+pub mod recovery;
 pub mod server;
 pub mod session;
 pub mod state;
+pub mod supervisor;
 pub mod transport;
 
 pub use gondola::GondolaEnv;

@@ -27,6 +27,11 @@ pub const INSECURE_VERSION: u32 = 1;
 /// is 164 bytes with every number at its widest; version 1 lines fit in 96.
 pub const MAX_LINE: usize = 192;
 
+/// Bytes a version 2 controller hello is padded to: the gondola answers a
+/// hello only with a line no longer than it (QUIC's anti-amplification
+/// rule, RFC 9000 section 8.1), and the widest gondola hello is 164 bytes.
+pub const HELLO_LINE_BYTES: usize = 176;
+
 /// A message, either direction.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Message {
@@ -68,6 +73,10 @@ pub enum Message {
         version: u32,
         /// Version 2: the controller's fresh nonce for the session.
         nonce: Option<Nonce>,
+        /// Version 2: `0` characters after the nonce, so that the hello is
+        /// at least as long as the gondola's answer ([`HELLO_LINE_BYTES`]):
+        /// a replayed hello then never draws more bytes than it costs.
+        padding: u8,
     },
     /// Motor command, in [-0.8, 0.8] (the gondola clamps anything else).
     Command {
@@ -207,7 +216,16 @@ fn encode_body(frame: &Frame) -> String {
             number(command),
             u8::from(failsafe)
         ),
-        Message::ControllerHello { version, nonce } => match nonce {
+        Message::ControllerHello {
+            version,
+            nonce,
+            padding,
+        } => match nonce {
+            Some(n) if padding > 0 => format!(
+                "CH,{seq},{version},{},{}",
+                n.to_hex(),
+                "0".repeat(usize::from(padding))
+            ),
             Some(n) => format!("CH,{seq},{version},{}", n.to_hex()),
             None => format!("CH,{seq},{version}"),
         },
@@ -330,6 +348,7 @@ pub fn parse_body(body: &[u8]) -> Result<Frame, ParseError> {
         "HI" => ("HI", 6),
         "RG" => ("RG", 4),
         "ST" => ("ST", 6),
+        "CH" if fields.len() == 5 => ("CH", 5),
         "CH" if fields.len() == 4 => ("CH", 4),
         "CH" => ("CH", 3),
         "CM" => ("CM", 3),
@@ -342,6 +361,15 @@ pub fn parse_body(body: &[u8]) -> Result<Frame, ParseError> {
             kind: name,
             reason: format!("nonce `{text}` is not 32 hex digits"),
         })
+    };
+    let padding = |text: &str| {
+        u8::try_from(text.len())
+            .ok()
+            .filter(|_| !text.is_empty() && text.bytes().all(|b| b == b'0'))
+            .ok_or_else(|| ParseError::Field {
+                kind: name,
+                reason: "padding is not a run of `0`s".into(),
+            })
     };
     let seq: u64 = field(name, "sequence number", seq_text)?;
     let command_range = (blimp_core::COMMAND_MIN, blimp_core::COMMAND_MAX);
@@ -383,10 +411,15 @@ pub fn parse_body(body: &[u8]) -> Result<Frame, ParseError> {
         },
         "CH" => Message::ControllerHello {
             version: field(name, "version", fields[2])?,
-            nonce: if want_fields == 4 {
+            nonce: if want_fields >= 4 {
                 Some(nonce(fields[3])?)
             } else {
                 None
+            },
+            padding: if want_fields == 5 {
+                padding(fields[4])?
+            } else {
+                0
             },
         },
         "CM" => Message::Command {
@@ -582,10 +615,17 @@ mod tests {
             Message::ControllerHello {
                 version: 1,
                 nonce: None,
+                padding: 0,
             },
             Message::ControllerHello {
                 version: 2,
                 nonce: Some(Nonce([0xfe; 16])),
+                padding: 0,
+            },
+            Message::ControllerHello {
+                version: 2,
+                nonce: Some(Nonce([0xfe; 16])),
+                padding: 60,
             },
             Message::Command { command: 0.8 },
             Message::Heartbeat,

@@ -22,8 +22,6 @@ pub(crate) struct TickClock {
 /// One tick of the flight's clock.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Tick {
-    /// Its index, from 1.
-    pub(crate) index: u64,
     /// Flight time at its end, seconds.
     pub(crate) now_s: f64,
     /// When it ends on the wall clock: whatever arrives before is its.
@@ -64,7 +62,6 @@ impl TickClock {
         let now_s = self.tick as f64 * self.tick_s;
         let deadline = started + Duration::from_secs_f64(now_s / self.speed);
         Ok(Tick {
-            index: self.tick,
             now_s,
             deadline,
             late: Instant::now() > deadline,
@@ -168,7 +165,8 @@ mod tests {
         clock.start(0.1);
         let first = clock.next().expect("started");
         let second = clock.next().expect("started");
-        assert_eq!((first.index, second.index), (1, 2));
+        assert_eq!(clock.ticks(), 2);
+        assert!((first.now_s - 0.1).abs() < 1e-12);
         assert!((second.now_s - 0.2).abs() < 1e-12);
         let gap = second.deadline - first.deadline;
         assert!((gap.as_secs_f64() - 0.01).abs() < 1e-6, "{gap:?}");

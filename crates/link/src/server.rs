@@ -108,6 +108,10 @@ pub struct ServerReport {
     /// Controller sessions bound (the first confirmed command of each).
     #[serde(default)]
     pub sessions: u64,
+    /// Authentic hellos left unanswered: over their sender's budget, or
+    /// shorter than the answer (a replay flood, or an old controller).
+    #[serde(default)]
+    pub hellos_refused: u64,
     /// MAVLink vehicle (`--protocol mavlink`): frames accepted and dropped,
     /// by reason.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -139,10 +143,11 @@ impl std::fmt::Display for ServerReport {
         } else {
             write!(
             f,
-            "served {:.0} s: {} commands applied, {} hello(s), {} session(s), {} failsafe entries ({:.1} s in failsafe), {} collisions; link: {} lines accepted, {} unauthenticated, {} malformed, {} checksum failures, {} duplicates, {} out of order, {} lost",
+            "served {:.0} s: {} commands applied, {} hello(s) ({} refused), {} session(s), {} failsafe entries ({:.1} s in failsafe), {} collisions; link: {} lines accepted, {} unauthenticated, {} malformed, {} checksum failures, {} duplicates, {} out of order, {} lost",
             self.seconds,
             self.commands,
             self.hellos,
+            self.hellos_refused,
             self.sessions,
             self.failsafe_entries,
             self.failsafe_seconds,
@@ -366,7 +371,7 @@ pub fn serve(
         listen_until(&socket, deadline, &mut buffer, |datagram, from| {
             lines.push_datagram(datagram, &mut complete);
             for line in complete.drain(..) {
-                match sessions.accept(&line, from) {
+                match sessions.accept(&line, from, started.elapsed().as_secs_f64()) {
                     Heard::Hello { reply } => {
                         report.hellos = report.hellos.saturating_add(1);
                         send(&socket, from, Some(reply));
@@ -411,5 +416,6 @@ pub fn serve(
     log.finish()?;
     report.counters = sessions.counters();
     report.sessions = sessions.sessions();
+    report.hellos_refused = sessions.hellos_refused();
     Ok(report)
 }

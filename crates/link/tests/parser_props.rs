@@ -54,8 +54,15 @@ fn message() -> impl Strategy<Value = Message> {
                 }
             }
         ),
-        (any::<u32>(), proptest::option::of(nonce()))
-            .prop_map(|(version, nonce)| Message::ControllerHello { version, nonce }),
+        (any::<u32>(), proptest::option::of(nonce()), 0u8..80).prop_map(
+            |(version, nonce, padding)| {
+                Message::ControllerHello {
+                    version,
+                    padding: if nonce.is_some() { padding } else { 0 },
+                    nonce,
+                }
+            }
+        ),
         command().prop_map(|command| Message::Command { command }),
         Just(Message::Heartbeat),
     ]
@@ -120,7 +127,7 @@ proptest! {
         let mut controller = ControllerSession::new(Some(key));
         let _ = controller.hello(true).expect("random");
         for line in &lines {
-            prop_assert_eq!(gondola.accept(line, 7), Heard::Nothing);
+            prop_assert_eq!(gondola.accept(line, 7, 0.0), Heard::Nothing);
             prop_assert_eq!(controller.accept(line), None);
         }
         prop_assert_eq!(gondola.peer(), None);

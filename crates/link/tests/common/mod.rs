@@ -32,6 +32,8 @@ pub struct ScriptedGondola {
     next_reading: Instant,
     t_ms: u64,
     script: Script,
+    /// When it was switched on (its hello budget's clock).
+    started: Instant,
     /// Commands it obeyed.
     pub commands: u64,
 }
@@ -45,6 +47,7 @@ impl ScriptedGondola {
             next_reading: Instant::now(),
             t_ms: 0,
             script,
+            started: Instant::now(),
             commands: 0,
         }
     }
@@ -61,7 +64,10 @@ pub fn sealed(gondola: &mut GondolaSessions<()>, message: Message) -> Vec<Vec<u8
 
 impl Transport for ScriptedGondola {
     fn send(&mut self, line: &[u8]) -> std::io::Result<()> {
-        match self.gondola.accept(line, ()) {
+        match self
+            .gondola
+            .accept(line, (), self.started.elapsed().as_secs_f64())
+        {
             Heard::Hello { reply } => self.outbox.push(reply.into_bytes()),
             Heard::Controller(Message::Command { .. }) => self.commands += 1,
             _ => {}
