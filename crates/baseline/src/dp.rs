@@ -143,6 +143,17 @@ impl DpConfig {
     /// [`MAX_TRANSITIONS`] (the memory and time of the solve).
     pub fn validate_for(&self, max_height_m: f64, target_m: f64) -> Result<(), DpError> {
         self.validate()?;
+        // A grid needs a few cells across the hall (a step of 1e308 made
+        // a grid of one point, and the solve panicked on it).
+        if self.d_step_m > max_height_m / 4.0 {
+            return Err(Fields::section("dp")
+                .invalid(
+                    "d_step_m",
+                    self.d_step_m,
+                    "must be at most a quarter of the hall's height (the grid needs cells to interpolate in)",
+                )
+                .into());
+        }
         let n = transitions(self, max_height_m, target_m);
         if n.is_nan() || n > MAX_TRANSITIONS {
             return Err(Fields::section("dp")

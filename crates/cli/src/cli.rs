@@ -91,7 +91,7 @@ pub struct SimServerArgs {
     #[arg(long, value_enum, default_value_t = ServedProtocol::Text)]
     pub protocol: ServedProtocol,
     /// Times real time.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = finite_number, allow_negative_numbers = true)]
     pub speed: f64,
     /// Seed of the disturbances and sensor noise.
     #[arg(long, default_value_t = 0)]
@@ -103,13 +103,13 @@ pub struct SimServerArgs {
     #[arg(long, default_value = "runs/sim-server/truth.csv")]
     pub truth: PathBuf,
     /// Stop after this many simulated seconds (default: until Ctrl-C).
-    #[arg(long)]
+    #[arg(long, value_parser = finite_number, allow_negative_numbers = true)]
     pub seconds: Option<f64>,
     /// Failsafe after this many simulated seconds without a command or heartbeat.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = 2.0, value_parser = finite_number, allow_negative_numbers = true)]
     pub failsafe_timeout: f64,
     /// The failsafe motor command (0: motors off).
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    #[arg(long, default_value_t = 0.0, value_parser = finite_number, allow_negative_numbers = true)]
     pub failsafe_command: f64,
     /// Who may fly the served blimp.
     #[command(flatten)]
@@ -136,10 +136,10 @@ pub struct FlyArgs {
     #[arg(long)]
     pub json: bool,
     /// Seconds of online learning in this flight.
-    #[arg(long, default_value_t = 300.0)]
+    #[arg(long, default_value_t = 300.0, value_parser = finite_number, allow_negative_numbers = true)]
     pub seconds: f64,
     /// Seconds of flying the frozen greedy policy after learning.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = finite_number, allow_negative_numbers = true)]
     pub hold_seconds: f64,
     /// Continue from the checkpoint in this folder (its samples, hyperparameters, schedule), or from the model.json of a `blimp learn` folder (learned on the simulator, say).
     #[arg(long)]
@@ -151,13 +151,13 @@ pub struct FlyArgs {
     #[command(flatten)]
     pub figures: FigureArgs,
     /// Times real time (against a sim-server running at the same speed).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = finite_number, allow_negative_numbers = true)]
     pub speed: f64,
     /// Flight seconds between checkpoints.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, value_parser = finite_number, allow_negative_numbers = true)]
     pub checkpoint_every: f64,
     /// Seconds without a reading before the controller goes to failsafe.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = finite_number, allow_negative_numbers = true)]
     pub link_timeout: f64,
     /// Seed of the learner's exploration.
     #[arg(long, default_value_t = 0)]
@@ -210,7 +210,7 @@ pub struct ExperimentArgs {
     #[arg(long, default_value_t = 10)]
     pub runs: usize,
     /// Learning seconds of every run (default: fig2 50000, fig3 600, fig4-fig6 300).
-    #[arg(long)]
+    #[arg(long, value_parser = finite_number, allow_negative_numbers = true)]
     pub seconds: Option<f64>,
     /// Runs in parallel (default: all cores).
     #[arg(long)]
@@ -253,7 +253,7 @@ pub struct EvalArgs {
     #[arg(long)]
     pub controller: String,
     /// Seconds per flight (the hold's).
-    #[arg(long, default_value_t = HoldProtocol::PAPER.seconds)]
+    #[arg(long, default_value_t = HoldProtocol::PAPER.seconds, value_parser = finite_number, allow_negative_numbers = true)]
     pub seconds: f64,
     /// Flights with seeds S, S+1, ..., S+K-1 (the same disturbances for every controller).
     #[arg(long, default_value_t = 10)]
@@ -265,10 +265,10 @@ pub struct EvalArgs {
     #[arg(long)]
     pub json: bool,
     /// Start height of the sensor above the floor, metres (the hold's).
-    #[arg(long, default_value_t = HoldProtocol::PAPER.start_m)]
+    #[arg(long, default_value_t = HoldProtocol::PAPER.start_m, value_parser = finite_number, allow_negative_numbers = true)]
     pub start: f64,
     /// Target altitude, metres (default: the configuration's).
-    #[arg(long)]
+    #[arg(long, value_parser = finite_number, allow_negative_numbers = true)]
     pub target: Option<f64>,
     /// TOML file whose settings override the defaults.
     #[arg(long)]
@@ -365,7 +365,7 @@ pub struct SimArgs {
     #[arg(long, default_value = DEFAULT_CACHE_DIR)]
     pub cache: PathBuf,
     /// Simulated seconds to fly.
-    #[arg(long, default_value_t = 120.0)]
+    #[arg(long, default_value_t = 120.0, value_parser = finite_number, allow_negative_numbers = true)]
     pub seconds: f64,
     /// Seed of every random stream (gusts, sensor noise).
     #[arg(long, default_value_t = 0)]
@@ -404,7 +404,7 @@ pub struct BenchArgs {
 #[derive(Debug, Args)]
 pub struct LearnArgs {
     /// Simulated seconds of online learning.
-    #[arg(long, default_value_t = 300.0)]
+    #[arg(long, default_value_t = 300.0, value_parser = finite_number, allow_negative_numbers = true)]
     pub seconds: f64,
     /// Seed of the disturbances and of the learner's exploration.
     #[arg(long, default_value_t = 0)]
@@ -434,10 +434,10 @@ pub struct LearnArgs {
     #[arg(long, default_value = DEFAULT_CACHE_DIR)]
     pub cache: PathBuf,
     /// Seconds of the evaluation hold after learning.
-    #[arg(long, default_value_t = HoldProtocol::PAPER.seconds)]
+    #[arg(long, default_value_t = HoldProtocol::PAPER.seconds, value_parser = finite_number, allow_negative_numbers = true)]
     pub hold_seconds: f64,
     /// Start height of the hold (and of its PD^2-T_2 comparison), metres.
-    #[arg(long, default_value_t = HoldProtocol::PAPER.start_m)]
+    #[arg(long, default_value_t = HoldProtocol::PAPER.start_m, value_parser = finite_number, allow_negative_numbers = true)]
     pub hold_start: f64,
     /// No progress bar.
     #[arg(long)]
@@ -445,4 +445,16 @@ pub struct LearnArgs {
     /// Live terminal view instead of the progress bar (a single run only).
     #[arg(long)]
     pub tui: bool,
+}
+
+/// A flag's number: any finite decimal, negative ones included (so that
+/// `--seconds -5` reaches the range check that names the flag, instead of
+/// being taken for an unknown flag). `nan` and `inf` are refused here:
+/// nothing a flag sets means anything at either.
+fn finite_number(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(_) => Err(format!("`{text}` is not a finite number")),
+        Err(_) => Err(format!("`{text}` is not a number")),
+    }
 }

@@ -14,7 +14,7 @@ fn main() -> ExitCode {
     match run() {
         Ok(code) => code,
         Err(error) => {
-            eprintln!("error: {error:#}");
+            commands::note(format_args!("error: {error:#}"));
             exit::exit_code_for(&error)
         }
     }

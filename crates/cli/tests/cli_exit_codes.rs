@@ -100,6 +100,27 @@ fn an_output_that_cannot_be_written_exits_74() {
     );
 }
 
+/// The landed `blimp config > /dev/full` panicked (exit 101) in
+/// `println!`; a full standard output is an I/O failure like any other.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_full_standard_output_exits_74_with_a_message() {
+    for args in [&["config"][..], &["--help"][..], &["config", "--help"][..]] {
+        let full = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .expect("/dev/full");
+        let o = Command::new(env!("CARGO_BIN_EXE_blimp"))
+            .args(args)
+            .stdout(Stdio::from(full))
+            .output()
+            .expect("runs");
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(74), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
+}
+
 #[test]
 fn an_unreachable_gondola_exits_69() {
     // A port nobody listens on (bound, then released).

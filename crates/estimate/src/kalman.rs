@@ -91,6 +91,19 @@ pub enum FilterConfigError {
     Invalid(#[from] FieldError),
 }
 
+/// The largest range noise or resolution, metres: a sensor that noisy sees
+/// nothing in a 5 m hall, and squares of larger values overflow the
+/// filter's variances to infinity (NaN estimates).
+const RANGE_NOISE_MOST_M: f64 = 1.0;
+/// The largest acceleration noise density, m^2/s^3: 10^5 times the
+/// default; beyond it the filter follows every reading raw.
+const ACCEL_PSD_MOST: f64 = 100.0;
+/// The widest innovation gate, standard deviations: any wider gates nothing.
+const GATE_SIGMA_MOST: f64 = 1000.0;
+/// The largest speed a filter setting speaks of, m/s: an indoor blimp
+/// moves at under 1 m/s.
+const SPEED_MOST_MPS: f64 = 100.0;
+
 impl FilterConfig {
     /// Check every field.
     pub fn validate(&self) -> Result<(), FilterConfigError> {
@@ -98,26 +111,26 @@ impl FilterConfig {
             (
                 "accel_noise_psd_m2_s3",
                 self.accel_noise_psd_m2_s3,
-                self.accel_noise_psd_m2_s3 > 0.0,
-                "must be > 0",
+                self.accel_noise_psd_m2_s3 > 0.0 && self.accel_noise_psd_m2_s3 <= ACCEL_PSD_MOST,
+                "must be in (0, 100] m^2/s^3",
             ),
             (
                 "range_noise_std_m",
                 self.range_noise_std_m,
-                self.range_noise_std_m >= 0.0,
-                "must be >= 0",
+                (0.0..=RANGE_NOISE_MOST_M).contains(&self.range_noise_std_m),
+                "must be in [0, 1] metres",
             ),
             (
                 "range_resolution_m",
                 self.range_resolution_m,
-                self.range_resolution_m >= 0.0,
-                "must be >= 0",
+                (0.0..=RANGE_NOISE_MOST_M).contains(&self.range_resolution_m),
+                "must be in [0, 1] metres",
             ),
             (
                 "gate_sigma",
                 self.gate_sigma,
-                self.gate_sigma > 0.0,
-                "must be > 0",
+                self.gate_sigma > 0.0 && self.gate_sigma <= GATE_SIGMA_MOST,
+                "must be in (0, 1000] standard deviations",
             ),
             (
                 "reinit_after_rejections",
@@ -128,14 +141,15 @@ impl FilterConfig {
             (
                 "initial_velocity_std_mps",
                 self.initial_velocity_std_mps,
-                self.initial_velocity_std_mps > 0.0,
-                "must be > 0",
+                self.initial_velocity_std_mps > 0.0
+                    && self.initial_velocity_std_mps <= SPEED_MOST_MPS,
+                "must be in (0, 100] m/s",
             ),
             (
                 "reinit_max_speed_mps",
                 self.reinit_max_speed_mps,
-                self.reinit_max_speed_mps > 0.0,
-                "must be > 0",
+                self.reinit_max_speed_mps > 0.0 && self.reinit_max_speed_mps <= SPEED_MOST_MPS,
+                "must be in (0, 100] m/s",
             ),
             (
                 "repeat_motion_m",

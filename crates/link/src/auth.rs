@@ -141,6 +141,14 @@ impl LinkKey {
         }
         let mut bytes = [0u8; KEY_BYTES];
         hex::decode_to_slice(text, &mut bytes).map_err(|e| bad(format!("not hexadecimal: {e}")))?;
+        if bytes.iter().all(|b| *b == bytes[0]) {
+            // All zeros (an unset variable's placeholder), all ones: a key
+            // anyone would guess first.
+            return Err(bad(format!(
+                "every byte is {:#04x}, which is no secret",
+                bytes[0]
+            )));
+        }
         Ok(LinkKey(bytes))
     }
 
@@ -151,14 +159,19 @@ impl LinkKey {
             path: path.to_path_buf(),
             source,
         };
+        let metadata = std::fs::metadata(path).map_err(read_err)?;
+        if !metadata.is_file() {
+            // A FIFO would be read until someone writes to it, a device
+            // forever.
+            return Err(read_err(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "not a regular file",
+            )));
+        }
         #[cfg(unix)]
         {
             use std::os::unix::fs::PermissionsExt as _;
-            let mode = std::fs::metadata(path)
-                .map_err(read_err)?
-                .permissions()
-                .mode()
-                & 0o777;
+            let mode = metadata.permissions().mode() & 0o777;
             if mode & 0o077 != 0 {
                 return Err(KeyError::Permissions {
                     path: path.to_path_buf(),
@@ -213,8 +226,15 @@ impl LinkKey {
             options.mode(0o600);
         }
         let mut file = options.open(path).map_err(write_err)?;
-        writeln!(file, "{}", self.to_hex()).map_err(write_err)?;
-        file.sync_all().map_err(write_err)
+        let written = writeln!(file, "{}", self.to_hex()).and_then(|()| file.sync_all());
+        if let Err(e) = written {
+            // A full disk must not leave an empty key file behind, which
+            // would refuse the retry as "exists" and then fail to parse.
+            drop(file);
+            let _ = std::fs::remove_file(path);
+            return Err(write_err(e));
+        }
+        Ok(())
     }
 
     fn derive(&self, label: &[u8], nonces: &[&Nonce]) -> MacKey {
@@ -339,6 +359,8 @@ mod tests {
         assert!(short.to_string().contains("4 characters"), "{short}");
         let not_hex = LinkKey::from_hex(&"zz".repeat(32), "t").expect_err("not hex");
         assert!(not_hex.to_string().contains("not hexadecimal"), "{not_hex}");
+        let zero = LinkKey::from_hex(&"00".repeat(32), "t").expect_err("all zero");
+        assert!(zero.to_string().contains("no secret"), "{zero}");
         assert_eq!(format!("{key:?}"), "LinkKey(..)", "a key is never printed");
     }
 
@@ -392,6 +414,22 @@ mod tests {
             .expect_err("big")
             .to_string()
             .contains("longer than"));
+        #[cfg(target_os = "linux")]
+        {
+            let fifo = dir.join("fifo.key");
+            let made = std::process::Command::new("mkfifo")
+                .arg(&fifo)
+                .status()
+                .is_ok_and(|s| s.success());
+            if made {
+                let e = LinkKey::load(&fifo).expect_err("a FIFO");
+                assert!(
+                    format!("{e}: {:?}", std::error::Error::source(&e))
+                        .contains("not a regular file"),
+                    "{e}"
+                );
+            }
+        }
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

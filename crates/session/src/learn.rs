@@ -160,18 +160,19 @@ impl LearnSummary {
     }
 }
 
+/// The longest hold a run is scored by, seconds: an hour, 20 times the
+/// paper's 180 s. The hold keeps every tick's state to score it (about
+/// 300 bytes a tick at 10 Hz: 11 MB for an hour), so a typo of 1e6 would
+/// ask for gigabytes before the first tick.
+pub const HOLD_SECONDS_MOST: f64 = 3600.0;
+
 impl LearnSettings {
     /// Check the learning time and the hold's: a positive learning time
     /// up to the longest flight, and a hold of at least a second (the hold
-    /// is what a run is scored by).
+    /// is what a run is scored by) and at most [`HOLD_SECONDS_MOST`].
     pub fn check_times(seconds: f64, hold: HoldProtocol) -> Result<(), SettingsError> {
         flight_seconds("--seconds", seconds)?;
-        in_range(
-            "--hold-seconds",
-            hold.seconds,
-            1.0,
-            blimp_flight::LONGEST_FLIGHT_S,
-        )
+        in_range("--hold-seconds", hold.seconds, 1.0, HOLD_SECONDS_MOST)
     }
 }
 

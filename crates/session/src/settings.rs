@@ -38,8 +38,16 @@ pub fn flight_seconds(name: &str, value: f64) -> Result<(), SettingsError> {
     }
 }
 
+/// The most seeds one command takes. A study of this many is already
+/// 100,000 learning flights (weeks of one computer at 300 s each), and
+/// every seed holds its summary in memory until the study is written:
+/// more is a typo, not a plan (a cluster shards a larger study, each shard
+/// a range of its own).
+pub const MOST_SEEDS: u64 = 100_000;
+
 /// The seeds `seed, seed + 1, ..., seed + count - 1`; refused when `count`
-/// (set by the flag `count_flag`) is 0 or the range runs past the largest seed.
+/// (set by the flag `count_flag`) is 0 or above [`MOST_SEEDS`], or the
+/// range runs past the largest seed.
 pub fn seed_range(
     seed: u64,
     count: u64,
@@ -47,6 +55,11 @@ pub fn seed_range(
 ) -> Result<std::ops::RangeInclusive<u64>, SettingsError> {
     if count == 0 {
         return Err(SettingsError(format!("{count_flag} must be at least 1")));
+    }
+    if count > MOST_SEEDS {
+        return Err(SettingsError(format!(
+            "{count_flag} {count} is more than the {MOST_SEEDS} one command runs (shard a larger study)"
+        )));
     }
     let last = seed.checked_add(count - 1).ok_or_else(|| {
         SettingsError(format!(
@@ -78,6 +91,9 @@ mod tests {
         assert_eq!(seed_range(3, 2, "--seeds"), Ok(3..=4));
         assert_eq!(seed_range(u64::MAX, 1, "--seeds"), Ok(u64::MAX..=u64::MAX));
         let none = seed_range(3, 0, "--runs").expect_err("no seeds");
+        assert!(seed_range(0, MOST_SEEDS, "--seeds").is_ok());
+        let many = seed_range(0, u64::MAX, "--seeds").expect_err("too many");
+        assert!(many.to_string().contains("more than the 100000"), "{many}");
         assert_eq!(none.to_string(), "--runs must be at least 1");
         let past = seed_range(u64::MAX, 2, "--seeds").expect_err("past the end");
         assert!(

@@ -21,10 +21,10 @@ pub fn dp(args: &DpArgs) -> anyhow::Result<ExitCode> {
 
 pub fn tune(args: &TuneArgs) -> anyhow::Result<ExitCode> {
     let config = Config::load_or_default(args.config.as_deref())?;
-    eprintln!(
+    super::note(format_args!(
         "tuning PD^2-T_2: starts {TUNING_STARTS_M:?} m, seeds {TUNING_SEEDS:?}, {TUNING_SECONDS} s each, at most {} iterations",
         args.iterations
-    );
+    ));
     let result = tune_pd2t2(&config, config.pd2t2, args.iterations)?;
     std::io::stdout()
         .lock()

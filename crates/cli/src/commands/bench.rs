@@ -13,15 +13,15 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     for n in sizes {
         let r = measure(n, args.repeats)?;
         if !args.json {
-            println!("{r}");
+            super::say(format_args!("{r}"))?;
         }
         results.push(r);
     }
     if args.json {
-        println!(
+        super::say(format_args!(
             "{}",
             serde_json::to_string(&serde_json::json!({ "sizes": results }))?
-        );
+        ))?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -8,6 +8,6 @@ use crate::cli::ConfigArgs;
 
 pub fn run(args: &ConfigArgs) -> anyhow::Result<ExitCode> {
     let config = Config::load_or_default(args.config.as_deref())?;
-    print!("{}", config.documented_toml()?);
+    super::write_stdout(&config.documented_toml()?)?;
     Ok(ExitCode::SUCCESS)
 }

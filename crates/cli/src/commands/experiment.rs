@@ -43,7 +43,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
         if let Some(warning) =
             unread_learner(figures, &config, learner, file, &settings.learner_name)
         {
-            eprintln!("warning: {warning}");
+            super::note(format_args!("warning: {warning}"));
         }
     }
     let started = Instant::now();
@@ -104,14 +104,14 @@ fn print_done(
 ) -> anyhow::Result<ExitCode> {
     if json {
         let report = blimp_experiments::runner::DoneReport::of(out, done);
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        super::say(format_args!("{}", serde_json::to_string_pretty(&report)?))?;
     } else {
-        println!(
+        super::say(format_args!(
             "wrote {} experiment(s) to {} in {:.0} s",
             done.len(),
             out.display(),
             started.elapsed().as_secs_f64()
-        );
+        ))?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -26,7 +26,7 @@ impl FlightObserver for EventLines {
 
     fn decided(&mut self, event: &DecisionEvent<'_>) -> Result<(), ObserverError> {
         for e in &event.controller.events()[self.printed..] {
-            eprintln!("[{:7.1} s] {}", e.t_s, e.kind);
+            super::note(format_args!("[{:7.1} s] {}", e.t_s, e.kind));
         }
         self.printed = event.controller.events().len();
         Ok(())
@@ -54,10 +54,10 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         ..
     } = &prepared
     {
-        eprintln!(
+        super::note(format_args!(
             "resuming from {}: {} samples, {:.0} s learned, {} returns",
             from.dir, from.samples, from.learning_s, from.returns
-        );
+        ));
     }
     let resolution = args.figures.resolution()?;
     let mavlink = matches!(settings.address, AnyAddress::Mavlink(_));
@@ -68,7 +68,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     // The live view is the learner's; a fixed controller's flight prints lines.
     let tui = args.tui && matches!(prepared, Prepared::Learner { .. });
     if !(args.quiet || tui) {
-        eprintln!("{}", settings.describe(&prepared, &out));
+        super::note(format_args!("{}", settings.describe(&prepared, &out)));
     }
     let mut view = if tui {
         let title = format!("blimp fly {}", settings.address);
@@ -98,13 +98,15 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     // Leave the live view before anything is printed.
     drop(view);
     if let Some(e) = flown.failsafe_not_sent {
-        eprintln!("warning: the final failsafe command could not be sent: {e}");
+        super::note(format_args!(
+            "warning: the final failsafe command could not be sent: {e}"
+        ));
     }
     let summary = flown.result?;
     if args.json {
-        println!("{}", summary.to_json()?);
+        super::say(format_args!("{}", summary.to_json()?))?;
     } else {
-        println!("{summary}; wrote {}", outputs.out.display());
+        super::say(format_args!("{summary}; wrote {}", outputs.out.display()))?;
     }
     Ok(super::signals::exit_code())
 }

@@ -10,8 +10,8 @@ use crate::cli::{KeyArgs, KeygenArgs};
 pub fn keygen(args: &KeygenArgs) -> anyhow::Result<ExitCode> {
     let key = blimp_session::keys::write_new_key(&args.out)?;
     match args.json {
-        true => println!("{}", serde_json::to_string(&key)?),
-        false => println!("{key}"),
+        true => super::say(format_args!("{}", serde_json::to_string(&key)?))?,
+        false => super::say(format_args!("{key}"))?,
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -24,7 +24,7 @@ pub fn link_key(args: &KeyArgs, side: &str, mavlink: bool) -> anyhow::Result<Opt
     let (key, warning) =
         blimp_session::keys::link_key(args.key_file.as_deref(), args.insecure, side, mavlink)?;
     if let Some(warning) = warning {
-        eprintln!("{warning}");
+        super::note(format_args!("{warning}"));
     }
     Ok(key)
 }

@@ -31,10 +31,10 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
     let seeds = seed_range(args.seed, args.seeds, "--seeds")?;
     let out = super::output_folder("learn", &args.output)?;
     if !args.quiet {
-        eprintln!(
+        super::note(format_args!(
             "DP baseline (the learning curve's yardstick; solved once, then cached in {})",
             args.cache.display()
-        );
+        ));
     }
     let dp = std::sync::Arc::new(dp_policy(&config, &args.cache)?);
     let reference = dp_reference(&dp);

@@ -12,7 +12,33 @@ pub mod signals;
 pub mod sim;
 pub mod sim_server;
 
+use std::io::Write as _;
 use std::path::PathBuf;
+
+use anyhow::Context as _;
+
+/// Write `text` to standard output as it is. A write that fails (a full
+/// disk behind `>`, `/dev/full`) is an error naming standard output, which
+/// ends the program with 74 (EX_IOERR) instead of `println!`'s panic; a
+/// closed pipe ends it quietly first (SIGPIPE, see `main`).
+pub fn write_stdout(text: &str) -> anyhow::Result<()> {
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|()| out.flush())
+        .context("cannot write to standard output")
+}
+
+/// [`write_stdout`] of `text` and a newline.
+pub fn say(text: impl std::fmt::Display) -> anyhow::Result<()> {
+    write_stdout(&format!("{text}\n"))
+}
+
+/// A line for people on standard error. If even that fails there is no one
+/// left to tell, and the command's own outcome (its files, its exit code)
+/// stands: the failure is ignored rather than turned into a panic.
+pub fn note(text: impl std::fmt::Display) {
+    let _ = writeln!(std::io::stderr().lock(), "{text}");
+}
 
 /// The folder a command writes to, created (see
 /// `blimp_session::outputs::output_folder`).
@@ -28,8 +54,7 @@ pub fn print_result<T: serde::Serialize>(
     text: impl FnOnce(&T) -> String,
 ) -> anyhow::Result<()> {
     match json {
-        true => println!("{}", serde_json::to_string_pretty(value)?),
-        false => println!("{}", text(value).trim_end_matches('\n')),
+        true => say(serde_json::to_string_pretty(value)?),
+        false => say(text(value).trim_end_matches('\n')),
     }
-    Ok(())
 }

@@ -39,10 +39,10 @@ pub fn run(args: &SimServerArgs) -> anyhow::Result<ExitCode> {
         args.protocol == ServedProtocol::Mavlink,
     )?;
     let stop = stop_flag()?;
-    eprintln!(
+    super::note(format_args!(
         "{}",
         options.describe(args.protocol == ServedProtocol::Mavlink)
-    );
+    ));
     let report = match args.protocol {
         ServedProtocol::Text => serve(config.sim.clone(), &options, &stop)?,
         ServedProtocol::Mavlink => {
