@@ -195,14 +195,20 @@ impl LearnConfig {
                 "with theta gives episodes longer than 1000 steps (gamma^p < theta needs p <= 1000)",
             );
         }
-        if !(self.safety_distance_m.is_finite() && self.safety_distance_m > 0.0) {
-            return fail("safety_distance_m", self.safety_distance_m, "must be > 0");
+        // Beyond 10 m the rule would be in force everywhere in any hall a
+        // blimp flies in (the paper's is 5 m high).
+        if !(self.safety_distance_m > 0.0 && self.safety_distance_m <= 10.0) {
+            return fail(
+                "safety_distance_m",
+                self.safety_distance_m,
+                "must be in (0, 10] metres",
+            );
         }
-        if !(self.safety_lookahead_s.is_finite() && self.safety_lookahead_s >= 0.0) {
+        if !(0.0..=60.0).contains(&self.safety_lookahead_s) {
             return fail(
                 "safety_lookahead_s",
                 self.safety_lookahead_s,
-                "must be >= 0",
+                "must be in [0, 60] seconds",
             );
         }
         if !(0.0..=0.8).contains(&self.safety_min_command) {

@@ -22,6 +22,10 @@ pub const CHECKPOINT_FORMAT: &str = "blimp-rl fly checkpoint";
 pub const CHECKPOINT_VERSION: u32 = 2;
 /// The version before content digests, still resumed.
 pub const CHECKPOINT_VERSION_UNCHECKED: u32 = 1;
+/// The most learning a checkpoint may carry, seconds: 1e9 s is 30 years of
+/// flight; anything beyond is a damaged or forged number (which would put
+/// the exploration schedule past every floor).
+pub const LEARNING_S_MOST: f64 = 1e9;
 
 /// Why a checkpoint could not be read or used. A refused checkpoint is left
 /// as it was.
@@ -218,13 +222,26 @@ impl Checkpoint {
             .require(
                 "learning_s",
                 checkpoint.learning_s,
-                checkpoint.learning_s >= 0.0,
-                "must be >= 0",
+                (0.0..=LEARNING_S_MOST).contains(&checkpoint.learning_s),
+                "must be in [0, 1e9] seconds",
             )
             .map_err(settings)?;
+        // At most one return a decision: the learning time over the
+        // control period, and one more for the return in hand.
+        let decisions = checkpoint.learning_s / checkpoint.model.learn.control_period_s;
+        fields
+            .require(
+                "returns",
+                checkpoint.returns as f64,
+                checkpoint.returns as f64 <= decisions.ceil() + 1.0,
+                "must be at most one a decision of the learning time (learning_s / control_period_s)",
+            )
+            .map_err(settings)?;
+        let shown = path.display().to_string();
         checkpoint
             .model
-            .check(&path.display().to_string())
+            .check_header(&shown)
+            .and_then(|()| checkpoint.model.check(&shown))
             .map_err(|source| CheckpointError::ModelSettings {
                 path: path.clone(),
                 source,
@@ -271,7 +288,9 @@ impl Checkpoint {
             q,
             self.model.learn.clone(),
             self.epsilon.clone(),
-            self.seed + self.returns,
+            // A fresh stream: the first flight's seed moved on by the
+            // returns (wrapping, as seeds are any 64-bit number).
+            self.seed.wrapping_add(self.returns),
         )
         .map_err(|source| CheckpointError::Settings { path, source })?;
         learner.continue_after(self.learning_s, self.returns);

@@ -127,30 +127,50 @@ pub struct GpQConfig {
     pub previous_action_length_scale_bounds: [f64; 2],
 }
 
+/// The longest length-scale a bound may name: the inputs span a few metres,
+/// m/s and command units, so 1000 already switches an input off.
+pub const LENGTH_SCALE_MOST: f64 = 1000.0;
+
 impl GpQConfig {
     /// Check every field (`gp.*`).
     pub fn validate(&self) -> Result<(), blimp_core::FieldError> {
         let fields = blimp_core::Fields::section("gp");
         let count = |n: u64| n as f64;
+        // The fit keeps the signal variance in [1e-2, 1e4] and every
+        // length-scale in its [min, max]: a start outside would be refused
+        // by the GP naming a hyperparameter rather than the field.
         fields.require(
             "signal_variance",
             self.signal_variance,
-            self.signal_variance > 0.0,
-            "must be > 0",
+            (1e-2..=1e4).contains(&self.signal_variance),
+            "must be in [0.01, 10000] (the fit's range)",
         )?;
-        for l in self.length_scales {
+        for k in 0..3 {
+            let (low, high) = (self.min_length_scales[k], self.max_length_scales[k]);
+            fields.require(
+                "min_length_scales",
+                low,
+                low > 0.0 && low <= LENGTH_SCALE_MOST,
+                "every bound must be in (0, 1000]",
+            )?;
+            fields.require(
+                "max_length_scales",
+                high,
+                high >= low && high <= LENGTH_SCALE_MOST,
+                "every bound must be in [min_length_scales, 1000]",
+            )?;
             fields.require(
                 "length_scales",
-                l,
-                l > 0.0,
-                "every length-scale must be > 0",
+                self.length_scales[k],
+                (low..=high).contains(&self.length_scales[k]),
+                "every length-scale must lie in [min_length_scales, max_length_scales]",
             )?;
         }
         fields.require(
             "noise_variance",
             self.noise_variance,
-            self.noise_variance > 0.0,
-            "must be > 0",
+            self.noise_variance >= self.noise_floor && self.noise_variance <= 1e3,
+            "must be in [noise_floor, 1000] (the fit's range)",
         )?;
         fields.require(
             "noise_floor",
@@ -173,8 +193,8 @@ impl GpQConfig {
         fields.require(
             "merge_distance",
             self.merge_distance,
-            self.merge_distance >= 0.0,
-            "must be >= 0",
+            (0.0..=1.0).contains(&self.merge_distance),
+            "must be in [0, 1] (the paper's is 0.01; at 1 every sample in a length-scale merges)",
         )?;
         fields.require(
             "candidates",
@@ -235,8 +255,14 @@ impl GpQConfig {
         fields.require(
             "previous_action_length_scale_bounds",
             low,
-            low > 0.0 && high.is_finite() && low <= high,
-            "must be [low, high] with 0 < low <= high",
+            low > 0.0 && high <= LENGTH_SCALE_MOST && low <= high,
+            "must be [low, high] with 0 < low <= high <= 1000",
+        )?;
+        fields.require(
+            "previous_action_length_scale",
+            self.previous_action_length_scale,
+            (low..=high).contains(&self.previous_action_length_scale),
+            "must lie in previous_action_length_scale_bounds",
         )?;
         fields.require(
             "trend_ridge",

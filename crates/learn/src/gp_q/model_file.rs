@@ -34,6 +34,43 @@ pub struct ModelFile {
 
 const MODEL_FORMAT: &str = "blimp-rl GP Q-function";
 
+/// The largest height error a return or an input may speak of, metres: no
+/// hall a blimp flies in is 100 m high (the paper's is 5 m).
+const DISTANCE_MOST_M: f64 = 100.0;
+/// The largest vertical speed an input may carry, m/s (an indoor blimp
+/// moves at under 1 m/s).
+const SPEED_MOST_MPS: f64 = 100.0;
+/// The largest signal variance a fit may choose (its upper bound).
+const SIGNAL_VARIANCE_MOST: f64 = 1e4;
+/// The largest noise variance a fit may choose (its upper bound).
+const NOISE_VARIANCE_MOST: f64 = 1e3;
+
+/// `value` of a hyperparameter is positive and finite, and within its
+/// fit's bounds when fitted (the bounds themselves positive, ordered and at
+/// most `most`); otherwise what it must be.
+fn within_tuning(
+    _field: &str,
+    value: f64,
+    tuning: &blimp_gp::ParamTuning,
+    most: f64,
+) -> Result<(), &'static str> {
+    if !(value > 0.0 && value <= most) {
+        return Err("must be positive and at most the fit's largest bound");
+    }
+    if let blimp_gp::ParamTuning::Fitted { lower, upper } = *tuning {
+        if !(lower > 0.0 && lower <= upper && upper <= most) {
+            return Err("has fit bounds that are not 0 < lower <= upper <= the largest allowed");
+        }
+        // The fit works in log space: its optimum lands on a bound to
+        // within rounding.
+        let slack = 1e-9;
+        if !(value >= lower * (1.0 - slack) && value <= upper * (1.0 + slack)) {
+            return Err("must lie within its fit's bounds (gp.tuning)");
+        }
+    }
+    Ok(())
+}
+
 /// Why a model file could not be used.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -110,6 +147,19 @@ pub enum ModelError {
         /// How many length-scales its kernel has.
         inputs: usize,
     },
+    /// A value in it is out of what a learner could have written (checked
+    /// whether or not the digest holds: anyone can recompute a digest).
+    #[error("model file {path}: {field} = {value} {requirement}")]
+    Value {
+        /// The file.
+        path: String,
+        /// The field, by its path in the file.
+        field: String,
+        /// Its value, as text.
+        value: String,
+        /// What it must be.
+        requirement: &'static str,
+    },
     /// The GP in it is invalid.
     #[error("model file {path}: the GP cannot be rebuilt")]
     Gp {
@@ -146,9 +196,27 @@ impl ModelFile {
         crate::files::write_atomically(path, &crate::files::with_digest(&value)).map_err(io)
     }
 
-    /// Check the settings the file carries (named `shown` in errors): the
-    /// learning constants, the Q-function's settings, and no more samples
-    /// than its budget. The GP's own consistency is checked when it is rebuilt.
+    /// Check the file's format and version (a model nested in a
+    /// checkpoint has them too), named `shown` in errors.
+    pub fn check_header(&self, shown: &str) -> Result<(), ModelError> {
+        let known = self.version == MODEL_VERSION || self.version == MODEL_VERSION_UNCHECKED;
+        if self.format != MODEL_FORMAT || !known {
+            return Err(ModelError::Version {
+                path: shown.to_owned(),
+                format: self.format.clone(),
+                version: self.version,
+            });
+        }
+        Ok(())
+    }
+
+    /// Check everything the file carries (named `shown` in errors), by the
+    /// rules the configuration and the GP follow: the learning constants,
+    /// the Q-function's settings, no more samples than its budget, and
+    /// every value of the GP ([`ModelFile::check_values`]). The GP's
+    /// shape (lengths, counts, ids below `next_id`) is checked when it is
+    /// rebuilt. A valid digest only says the file is as it was written;
+    /// these checks say a learner could have written it.
     pub fn check(&self, shown: &str) -> Result<(), ModelError> {
         self.learn
             .validate()
@@ -182,6 +250,184 @@ impl ModelFile {
                 budget: self.gp_q.budget,
             });
         }
+        self.check_values(shown)
+    }
+
+    /// Every value of the GP against what a learner with the file's own
+    /// settings could have written: the store as its settings make it, each
+    /// hyperparameter finite and within its fit's bounds, the mean and the
+    /// targets within the largest return a hall could give, inputs within
+    /// the commands' range and physical bounds, counts no more than the
+    /// updates, ids unique.
+    pub fn check_values(&self, shown: &str) -> Result<(), ModelError> {
+        let bad = |field: &str, value: String, requirement: &'static str| ModelError::Value {
+            path: shown.to_owned(),
+            field: field.to_owned(),
+            value,
+            requirement,
+        };
+        let gp = &self.gp;
+        let store = &gp.store;
+        if store.budget != Some(self.gp_q.budget.max(1)) {
+            return Err(bad(
+                "gp.store.budget",
+                format!("{:?}", store.budget),
+                "must be gp_q.budget",
+            ));
+        }
+        if store.merge_distance != self.gp_q.merge_distance {
+            return Err(bad(
+                "gp.store.merge_distance",
+                store.merge_distance.to_string(),
+                "must be gp_q.merge_distance",
+            ));
+        }
+        if store.evict_among != self.gp_q.evict_among_oldest.max(1) {
+            return Err(bad(
+                "gp.store.evict_among",
+                store.evict_among.to_string(),
+                "must be gp_q.evict_among_oldest",
+            ));
+        }
+        if let Some(s) = store
+            .input_scale
+            .iter()
+            .find(|s| !(**s > 0.0 && **s <= 1e3))
+        {
+            return Err(bad(
+                "gp.store.input_scale",
+                s.to_string(),
+                "must be in (0, 1000]",
+            ));
+        }
+        let hyper = &gp.hyperparameters;
+        let kernel = &hyper.kernel;
+        let tuning = &gp.tuning;
+        let values: Vec<(String, f64)> = std::iter::once((
+            "gp.hyperparameters.kernel.signal_variance".to_string(),
+            kernel.signal_variance,
+        ))
+        .chain(
+            kernel
+                .length_scales
+                .iter()
+                .enumerate()
+                .map(|(k, l)| (format!("gp.hyperparameters.kernel.length_scales[{k}]"), *l)),
+        )
+        .collect();
+        if tuning.kernel.len() != values.len() {
+            return Err(bad(
+                "gp.tuning.kernel",
+                format!("{} entries", tuning.kernel.len()),
+                "must have one entry per kernel hyperparameter",
+            ));
+        }
+        let most = [SIGNAL_VARIANCE_MOST]
+            .into_iter()
+            .chain(std::iter::repeat(super::config::LENGTH_SCALE_MOST));
+        for (((field, value), bounds), most) in values.iter().zip(&tuning.kernel).zip(most) {
+            within_tuning(field, *value, bounds, most)
+                .map_err(|r| bad(field, value.to_string(), r))?;
+        }
+        within_tuning(
+            "gp.hyperparameters.noise_variance",
+            hyper.noise_variance,
+            &tuning.noise,
+            NOISE_VARIANCE_MOST,
+        )
+        .map_err(|r| {
+            bad(
+                "gp.hyperparameters.noise_variance",
+                hyper.noise_variance.to_string(),
+                r,
+            )
+        })?;
+        if let Some(shared) = &hyper.shared_noise {
+            within_tuning(
+                "gp.hyperparameters.shared_noise.variance",
+                shared.variance,
+                &tuning.shared_noise,
+                NOISE_VARIANCE_MOST,
+            )
+            .map_err(|r| {
+                bad(
+                    "gp.hyperparameters.shared_noise.variance",
+                    shared.variance.to_string(),
+                    r,
+                )
+            })?;
+        }
+        let largest_return = DISTANCE_MOST_M * super::discount_sum(&self.learn);
+        if !(-largest_return..=largest_return).contains(&hyper.mean) {
+            return Err(bad(
+                "gp.hyperparameters.mean",
+                hyper.mean.to_string(),
+                "must be a return a hall could give (|mean| <= 100 m times the discount sum)",
+            ));
+        }
+        if let Some(t) = gp
+            .targets
+            .iter()
+            .find(|t| !(-2.0 * largest_return..=2.0 * largest_return).contains(*t))
+        {
+            return Err(bad(
+                "gp.targets",
+                t.to_string(),
+                "must each be a return a hall could give, less the trend (|target| <= 200 m times the discount sum)",
+            ));
+        }
+        let dim = kernel.length_scales.len().max(1);
+        for (k, x) in gp.inputs.iter().enumerate() {
+            let coordinate = k % dim;
+            // d and v first; the command (and the previous command) last.
+            let (ok, requirement) = match coordinate {
+                0 => (
+                    x.abs() <= DISTANCE_MOST_M,
+                    "must be a height error within 100 m",
+                ),
+                1 => (x.abs() <= SPEED_MOST_MPS, "must be a speed within 100 m/s"),
+                _ => (
+                    (blimp_core::COMMAND_MIN..=blimp_core::COMMAND_MAX).contains(x),
+                    "must be a command in [-0.8, 0.8]",
+                ),
+            };
+            if !ok {
+                return Err(bad(&format!("gp.inputs[{k}]"), x.to_string(), requirement));
+            }
+        }
+        let represented: u64 = gp.counts.iter().map(|c| u64::from(*c)).sum();
+        if represented > gp.clock.max(gp.targets.len() as u64) {
+            return Err(bad(
+                "gp.counts",
+                format!("{represented} in all"),
+                "must sum to no more than the updates the store saw (gp.clock)",
+            ));
+        }
+        let mut ids = gp.ids.clone();
+        ids.sort_unstable();
+        if let Some(pair) = ids.windows(2).find(|w| w[0] == w[1]) {
+            return Err(bad("gp.ids", pair[0].to_string(), "must each be unique"));
+        }
+        if let Some(s) = gp.stamps.iter().find(|s| **s > gp.clock) {
+            return Err(bad(
+                "gp.stamps",
+                s.to_string(),
+                "must each be no later than gp.clock",
+            ));
+        }
+        if let Some(t) = self.trend {
+            if let Some(w) = t
+                .weights
+                .iter()
+                .find(|w| !(-largest_return..=largest_return).contains(*w))
+            {
+                return Err(bad(
+                    "trend.weights",
+                    w.to_string(),
+                    "must each be at most the largest return",
+                ));
+            }
+        }
         Ok(())
     }
 
@@ -208,14 +454,7 @@ impl ModelFile {
         };
         let (digest, covered) = crate::files::split_digest(bytes);
         let file: ModelFile = serde_json::from_slice(&covered).map_err(json)?;
-        let known = file.version == MODEL_VERSION || file.version == MODEL_VERSION_UNCHECKED;
-        if file.format != MODEL_FORMAT || !known {
-            return Err(ModelError::Version {
-                path: shown,
-                format: file.format,
-                version: file.version,
-            });
-        }
+        file.check_header(&shown)?;
         use crate::files::DigestCheck;
         match (digest, file.version) {
             (DigestCheck::Valid, MODEL_VERSION)
