@@ -2,9 +2,6 @@
 //! checkpoints), safely when several processes write the same file at once;
 //! and reading them back with a bound on their size.
 
-use std::io::Write;
-use std::path::Path;
-
 /// The longest configuration file read, bytes: the whole documented
 /// configuration (`blimp config`) is about 15 kB.
 pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
@@ -82,46 +79,7 @@ pub fn split_digest(bytes: &[u8]) -> (DigestCheck, std::borrow::Cow<'_, [u8]>) {
 
 pub use blimp_core::files::read_capped;
 
-/// Write `bytes` to `path` so that a reader never sees a half-written file
-/// and concurrent writers never clash: write a temporary file with a unique
-/// name beside it (`tempfile` picks the name and creates it exclusively),
-/// sync it to disk, rename it over `path` (atomic within one folder), and
-/// sync the folder so the rename itself survives a power cut. Of several
-/// processes writing the same entry, the last rename wins and every reader
-/// sees one whole file; no temporary file is left behind, also on error.
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let mut builder = tempfile::Builder::new();
-    builder.prefix(".blimp-").suffix(".tmp");
-    // A temporary file is the owner's alone by default; the file it becomes
-    // gets what `File::create` gives (0o666 less the umask), so that a DP
-    // cache or a shard shared by a group stays readable to it.
-    #[cfg(unix)]
-    builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666));
-    let mut temporary = builder.tempfile_in(dir)?;
-    temporary.write_all(bytes)?;
-    temporary.as_file().sync_all()?;
-    temporary.persist(path).map_err(|e| e.error)?;
-    sync_folder(dir)
-}
-
-/// Make a rename in `dir` durable (Unix: fsync the folder; elsewhere a
-/// folder cannot be opened for syncing and the rename is as durable as the
-/// file system makes it).
-fn sync_folder(dir: &Path) -> std::io::Result<()> {
-    #[cfg(unix)]
-    {
-        std::fs::File::open(dir)?.sync_all()
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = dir;
-        Ok(())
-    }
-}
+pub use blimp_core::files::write_atomically;
 
 #[cfg(test)]
 mod tests {

@@ -172,6 +172,7 @@ pub fn fly(scenario: Scenario, speed: f64, seed: u64) -> Result<RunOutcome, Camp
         seconds: None,
         truth_log: None,
         key: Some(key.clone()),
+        signing_state: None,
     };
     let (faults, restart) = scenario.faults(speed, seed);
     let healed_at_s = restart

@@ -42,6 +42,9 @@ pub struct ServerOptions {
     /// The link key (protocol version 2), or `None` for the unauthenticated
     /// version 1 (`--insecure`).
     pub key: Option<LinkKey>,
+    /// MAVLink: where the signing timestamps seen are kept across runs
+    /// (beside the key file); `None` keeps them for this run alone.
+    pub signing_state: Option<PathBuf>,
 }
 
 impl ServerOptions {
@@ -180,6 +183,9 @@ pub enum ServerError {
     /// The simulator could not step.
     #[error("sim-server: the simulator stopped")]
     Env(#[from] blimp_core::EnvError),
+    /// The MAVLink signing state could not be read or kept.
+    #[error("sim-server: the MAVLink signing state")]
+    SigningState(#[from] crate::mav::replay::ReplayStateError),
 }
 
 /// A served blimp's true state, one CSV line per tick (both protocols'

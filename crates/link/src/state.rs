@@ -40,6 +40,11 @@ pub struct LinkConfig {
     pub handshake_timeout_s: f64,
     /// Highest safe height the hall allows, metres (the paper's hall: 5 m).
     pub max_height_m: f64,
+    /// MAVLink links: where the signing timestamps seen are kept across
+    /// runs (beside the key file: [`crate::mav::replay::state_path_for`]);
+    /// `None` keeps them for this run alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub signing_state: Option<std::path::PathBuf>,
 }
 
 impl Default for LinkConfig {
@@ -49,6 +54,7 @@ impl Default for LinkConfig {
             link_timeout_s: 1.0,
             handshake_timeout_s: 5.0,
             max_height_m: 5.0,
+            signing_state: None,
         }
     }
 }

@@ -361,20 +361,25 @@ impl ValidFlySettings {
     }
 
     /// Open the blimp's link: `key` authenticates (text protocol v2) or
-    /// signs (MAVLink 2), `None` is `--insecure`; `stop` ends the wait for
-    /// the blimp and the flight.
+    /// signs (MAVLink 2), `None` is `--insecure`; a MAVLink link keeps its
+    /// signing timestamps beside `key_file` (if the key came from one), so
+    /// that frames from before a restart are refused after it; `stop` ends
+    /// the wait for the blimp and the flight.
     pub fn open_link(
         &self,
         config: &Config,
         key: Option<LinkKey>,
+        key_file: Option<&Path>,
         stop: Arc<AtomicBool>,
     ) -> Result<LinkEnv, FlyError> {
-        Ok(LinkEnv::open(
-            &self.address,
-            self.link_config(config),
-            key,
-            stop,
-        )?)
+        let link = LinkConfig {
+            signing_state: key
+                .as_ref()
+                .and(key_file)
+                .map(blimp_link::mav::replay::state_path_for),
+            ..self.link_config(config)
+        };
+        Ok(LinkEnv::open(&self.address, link, key, stop)?)
     }
 
     /// What the flight is about to do, for a line on the terminal.

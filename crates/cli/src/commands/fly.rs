@@ -64,7 +64,12 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     let key = super::keys::link_key(&args.key, "fly", mavlink)?;
     let out = super::output_folder("fly", &args.output)?;
     let stop = stop_flag()?;
-    let mut vehicle = settings.open_link(&config, key, Arc::clone(&stop))?;
+    let mut vehicle = settings.open_link(
+        &config,
+        key,
+        args.key.key_file.as_deref(),
+        Arc::clone(&stop),
+    )?;
     // The live view is the learner's; a fixed controller's flight prints lines.
     let tui = args.tui && matches!(prepared, Prepared::Learner { .. });
     if !(args.quiet || tui) {

@@ -30,6 +30,7 @@ pub fn run(args: &SimServerArgs) -> anyhow::Result<ExitCode> {
         seconds: args.seconds,
         truth_log: Some(args.truth.clone()),
         key: None,
+        signing_state: None,
     };
     // Before any file is created.
     options.validate()?;
@@ -38,6 +39,15 @@ pub fn run(args: &SimServerArgs) -> anyhow::Result<ExitCode> {
         "sim-server",
         args.protocol == ServedProtocol::Mavlink,
     )?;
+    // MAVLink signing timestamps are kept beside the key file, so frames
+    // captured before a restart are refused after it.
+    if options.key.is_some() && args.protocol == ServedProtocol::Mavlink {
+        options.signing_state = args
+            .key
+            .key_file
+            .as_deref()
+            .map(blimp_link::mav::replay::state_path_for);
+    }
     let stop = stop_flag()?;
     super::note(format_args!(
         "{}",

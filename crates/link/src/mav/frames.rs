@@ -16,6 +16,8 @@ use mavlink::{
 };
 use serde::{Deserialize, Serialize};
 
+use super::replay::{now_timestamp, ReplayGuard, ReplayStateError, Verdict};
+
 /// First byte of a MAVLink 1 frame.
 const STX_V1: u8 = 0xFE;
 /// First byte of a MAVLink 2 frame.
@@ -54,8 +56,13 @@ pub struct FrameCounters {
     /// With signing on: frames without a signature (MAVLink 1 included).
     pub unsigned: u64,
     /// With signing on: frames whose signature is wrong, or whose timestamp
-    /// is not newer than the last of their stream (a replay).
+    /// is not newer than the last of their stream within this run.
     pub bad_signatures: u64,
+    /// With signing on: signed frames whose timestamp is older than any
+    /// seen before this run (frames captured before a restart, replayed),
+    /// or more than a minute ahead of this computer's clock.
+    #[serde(default)]
+    pub replayed: u64,
     /// Frames from a system other than the peer's, dropped (counted by
     /// the side that knows who its peer is).
     pub other_systems: u64,
@@ -85,6 +92,7 @@ enum Drop {
     Unknown,
     Unsigned,
     BadSignature,
+    Replayed,
 }
 
 /// Signing of one direction of a link.
@@ -101,17 +109,38 @@ pub struct FrameReader {
     /// as it comes.
     pending: Vec<u8>,
     signing: Option<SigningData>,
+    /// The signing timestamps seen (this run's, and any kept before it).
+    replay: ReplayGuard,
     counters: FrameCounters,
 }
 
 impl FrameReader {
-    /// A reader that, with `secret`, accepts signed MAVLink 2 frames only.
+    /// A reader that, with `secret`, accepts signed MAVLink 2 frames only;
+    /// its signing timestamps are this run's alone.
     pub fn new(secret: Option<[u8; 32]>) -> FrameReader {
+        FrameReader::with_replay_guard(secret, ReplayGuard::in_memory())
+    }
+
+    /// A reader that, with `secret`, accepts signed MAVLink 2 frames only,
+    /// and only those newer than every timestamp `replay` has kept.
+    pub fn with_replay_guard(secret: Option<[u8; 32]>, replay: ReplayGuard) -> FrameReader {
         FrameReader {
             pending: Vec::with_capacity(2 * MAX_FRAME),
             signing: signing(secret),
+            replay,
             counters: FrameCounters::default(),
         }
+    }
+
+    /// Keep the signing timestamps seen (now and then while frames arrive;
+    /// see [`ReplayGuard::save_now_and_then`]).
+    pub fn keep_timestamps(&mut self) -> Result<(), ReplayStateError> {
+        self.replay.save_now_and_then()
+    }
+
+    /// Keep the signing timestamps seen, now (at a clean stop).
+    pub fn keep_timestamps_now(&mut self) -> Result<(), ReplayStateError> {
+        self.replay.save()
     }
 
     /// What was accepted and dropped so far.
@@ -172,7 +201,7 @@ impl FrameReader {
                 at += 1;
                 continue;
             };
-            match check(&rest[..length], self.signing.as_ref()) {
+            match check(&rest[..length], self.signing.as_ref(), &mut self.replay) {
                 Ok(frame) => {
                     self.counters.accepted = self.counters.accepted.saturating_add(1);
                     out.push(frame);
@@ -186,12 +215,13 @@ impl FrameReader {
                         Drop::Unknown => &mut c.unknown_messages,
                         Drop::Unsigned => &mut c.unsigned,
                         Drop::BadSignature => &mut c.bad_signatures,
+                        Drop::Replayed => &mut c.replayed,
                     };
                     *counter = counter.saturating_add(1);
                     at += match why {
                         // A frame with a good CRC is a real frame (MAVLink's
                         // readers consume it whole too): skipped whole.
-                        Drop::Unsigned | Drop::BadSignature => length,
+                        Drop::Unsigned | Drop::BadSignature | Drop::Replayed => length,
                         // The start byte may have been noise and a real
                         // frame may begin inside: look again one byte on.
                         // A good CRC over a payload that does not decode is
@@ -223,7 +253,11 @@ fn frame_length(bytes: &[u8]) -> Option<usize> {
 }
 
 /// Check one whole candidate frame and decode it.
-fn check(frame: &[u8], signing: Option<&SigningData>) -> Result<Frame, Drop> {
+fn check(
+    frame: &[u8],
+    signing: Option<&SigningData>,
+    replay: &mut ReplayGuard,
+) -> Result<Frame, Drop> {
     let (version, header_len, message_id, header) = if frame[0] == STX_V2 {
         if frame[2] & !IFLAG_SIGNED != 0 {
             return Err(Drop::UnknownFlags);
@@ -259,6 +293,16 @@ fn check(frame: &[u8], signing: Option<&SigningData>) -> Result<Frame, Drop> {
         raw.as_mut_slice()[..frame.len()].copy_from_slice(frame);
         if !signing.verify_signature(&raw) {
             return Err(Drop::BadSignature);
+        }
+        // The signature holds, so its timestamp is the sender's: link id,
+        // then six bytes of timestamp, little-endian.
+        let at = frame.len() - SIGNATURE_BYTES;
+        let mut stamp = [0u8; 8];
+        stamp[..6].copy_from_slice(&frame[at + 1..at + 7]);
+        let stream = (frame[at], frame[5], frame[6]);
+        match replay.judge(stream, u64::from_le_bytes(stamp), now_timestamp()) {
+            Verdict::Fresh => {}
+            Verdict::Stale | Verdict::Future => return Err(Drop::Replayed),
         }
     }
     let message = MavMessage::parse(version, message_id, &frame[header_len..payload_end])

@@ -3,13 +3,14 @@
 //!
 //! [`address`] parses `mavlink+udp://`, `mavlink+udpin://` and
 //! `mavlink+serial://` links; [`frames`] finds, checks, counts and signs
-//! frames; [`port`] carries them; [`vehicle::MavlinkEnv`] is the vehicle
+//! frames; [`replay`] keeps the signing timestamps across restarts; [`port`] carries them; [`vehicle::MavlinkEnv`] is the vehicle
 //! behind the `Env` trait; [`server`] is the simulator as a vehicle. The
 //! messages both ways and the vehicle's parameters are in docs/mavlink.md.
 
 pub mod address;
 pub mod frames;
 pub mod port;
+pub mod replay;
 pub mod server;
 pub mod vehicle;
 

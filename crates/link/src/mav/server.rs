@@ -23,6 +23,7 @@ use mavlink::dialects::ardupilotmega::{
 
 use super::address::MavOptions;
 use super::frames::{Frame, FrameReader, FrameWriter};
+use super::replay::ReplayGuard;
 use super::vehicle::ARDUPILOT_BLIMP_MANUAL;
 use crate::server::{
     listen_until, CommandHold, ServerError, ServerOptions, ServerReport, TruthCsv,
@@ -79,11 +80,20 @@ pub fn serve_mavlink(
         .key
         .as_ref()
         .map(crate::auth::LinkKey::mavlink_secret);
-    let mut reader = FrameReader::new(secret);
+    let replay = match (&options.signing_state, secret) {
+        (Some(path), Some(_)) => ReplayGuard::load(path)?,
+        _ => ReplayGuard::in_memory(),
+    };
+    let mut reader = FrameReader::with_replay_guard(secret, replay);
     let mut writer = FrameWriter::new(VEHICLE_SYSTEM_ID, VEHICLE_COMPONENT_ID, secret);
     let pwm = MavOptions::default();
     let mut report = ServerReport::default();
     let mut peer: Option<SocketAddr> = None;
+    // The ground station that commands: its component, and when it was
+    // last heard (simulated seconds). Another component of system 255 (a
+    // second keyholder) is neither obeyed nor streamed to until it has been
+    // silent for the failsafe timeout.
+    let mut bound: Option<(u8, f64)> = None;
     let mut hold = CommandHold::new(options);
     let mut announced: Option<MavState> = None;
     let mut buffer = vec![0u8; 2048];
@@ -106,28 +116,44 @@ pub fn serve_mavlink(
         let deadline = started + Duration::from_secs_f64(sim_s / options.speed);
         listen_until(&socket, deadline, &mut buffer, |datagram, from| {
             reader.push_datagram(datagram, &mut frames);
-            // The ground station is streamed to: the last address its
-            // system's frames came from (signed ones, with a key).
-            if frames
-                .iter()
-                .any(|f| f.header.system_id == u32::from(GROUND_SYSTEM_ID))
-            {
-                peer = Some(from);
-            }
             for frame in frames.drain(..) {
                 let system = frame.header.system_id as u8;
+                let component = frame.header.component_id;
+                // The commanding component, while it is alive.
+                let commander = bound
+                    .filter(|(_, heard_s)| sim_s - heard_s <= options.failsafe_timeout_s)
+                    .map(|(c, _)| c);
+                let ours = commander.is_none_or(|c| c == component);
+                if system == GROUND_SYSTEM_ID {
+                    if ours {
+                        // Streamed to at the address its frames come from.
+                        peer = Some(from);
+                        if commander.is_some() {
+                            bound = Some((component, sim_s));
+                        }
+                    } else if peer != Some(from) {
+                        // Another ground station elsewhere while ours is
+                        // alive: it does not redirect the stream. (Another
+                        // component at our station's address, say a
+                        // MAVProxy in between, is heard but not obeyed.)
+                        reader.count_other_system();
+                        continue;
+                    }
+                }
                 match frame.message {
                     MavMessage::HEARTBEAT(_) => {
                         report.hellos = report.hellos.saturating_add(1);
                     }
                     MavMessage::RC_CHANNELS_OVERRIDE(o) => {
                         if system != GROUND_SYSTEM_ID
+                            || !ours
                             || o.target_system != VEHICLE_SYSTEM_ID
                             || !matches!(o.target_component, 0 | VEHICLE_COMPONENT_ID)
                         {
                             reader.count_other_system();
                             continue;
                         }
+                        bound = Some((component, sim_s));
                         match o.chan3_raw {
                             // Released to the RC radio, which this vehicle
                             // does not have: its radio failsafe, at once.
@@ -140,6 +166,7 @@ pub fn serve_mavlink(
                 }
             }
         })?;
+        reader.keep_timestamps()?;
         let (applied, failsafe) = hold.applied(sim_s, spec.tick_s, &mut report);
         let (motor, _) = MotorCommand::clamped(applied);
         let step = env.step(motor)?;
@@ -204,6 +231,7 @@ pub fn serve_mavlink(
         report.collisions = truth.map_or(0, |t| t.collisions);
     }
     log.finish()?;
+    reader.keep_timestamps_now()?;
     let c = reader.counters();
     report.counters.accepted = c.accepted;
     report.counters.malformed = c.malformed.saturating_add(c.unknown_messages);

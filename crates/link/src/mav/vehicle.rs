@@ -33,6 +33,7 @@ use serde::{Deserialize, Serialize};
 use super::address::{MavAddress, MavOptions};
 use super::frames::{Frame, FrameReader, FrameWriter, SequenceGaps};
 use super::port::MavPort;
+use super::replay::ReplayGuard;
 use crate::auth::LinkKey;
 use crate::realtime::{Stamper, Tick, TickClock};
 use crate::state::{LinkConfig, LinkHealth};
@@ -252,9 +253,14 @@ impl MavlinkEnv {
         let mut health = LinkHealth::default();
         health.gondola.sensor_rate_hz = options.sensor_rate_hz;
         let (tick_s, speed) = (1.0 / options.sensor_rate_hz, config.speed);
+        let replay = match (&config.signing_state, secret) {
+            (Some(path), Some(_)) => ReplayGuard::load(path)
+                .map_err(|e| EnvError::Invalid(super::replay::describe(&e)))?,
+            _ => ReplayGuard::in_memory(),
+        };
         Ok(MavlinkEnv {
             port,
-            reader: FrameReader::new(secret),
+            reader: FrameReader::with_replay_guard(secret, replay),
             writer: FrameWriter::new(options.system_id, options.component_id, secret),
             tick_s,
             options,
@@ -402,6 +408,10 @@ impl MavlinkEnv {
             self.override_throttle(0)?;
         }
         self.overriding = false;
+        // The flight is over: the timestamps seen are kept for the next.
+        self.reader
+            .keep_timestamps_now()
+            .map_err(|e| EnvError::Invalid(super::replay::describe(&e)))?;
         let text = format!("blimp-rl {why}: RC override released");
         self.status_text(Severity::Warning, &text)
     }
@@ -636,6 +646,9 @@ impl Env for MavlinkEnv {
             late,
             ..
         } = self.clock.next()?;
+        self.reader
+            .keep_timestamps()
+            .map_err(|e| EnvError::Invalid(super::replay::describe(&e)))?;
         let vehicle_heard = now_s - self.last_vehicle_heartbeat_s <= VEHICLE_TIMEOUT_S;
         if vehicle_heard {
             let pwm = self.options.pwm_of(command.value());
