@@ -216,8 +216,12 @@ impl DpConfig {
                 "must be in [1, 100000]",
             );
         }
-        if !(self.tolerance > 0.0 && self.tolerance.is_finite()) {
-            return fail("tolerance", self.tolerance, "must be > 0");
+        if !(self.tolerance > 0.0 && self.tolerance <= 1.0) {
+            return fail(
+                "tolerance",
+                self.tolerance,
+                "must be in (0, 1] (a value change in metres of return; at 1 the first sweep already stops)",
+            );
         }
         Ok(())
     }

@@ -33,19 +33,35 @@ pub struct Pd2T2Gains {
     pub feedforward_n: f64,
 }
 
+/// The largest gain (or static thrust) in its own unit.
+const GAIN_MOST: f64 = 1000.0;
+
 impl Pd2T2Gains {
-    /// Check every gain (`pd2t2.*`): finite, and delays not negative.
+    /// Check every gain (`pd2t2.*`): delays in [0, 60] s and gains within
+    /// +-1000 of their units (the tuned gains are below 1: a gain of 1000 N
+    /// per metre already saturates the motors at a millimetre).
     pub fn validate(&self) -> Result<(), blimp_core::FieldError> {
         let fields = blimp_core::Fields::section("pd2t2");
-        fields.require("t1_s", self.t1_s, self.t1_s >= 0.0, "must be >= 0")?;
-        fields.require("t2_s", self.t2_s, self.t2_s >= 0.0, "must be >= 0")?;
+        for (field, value) in [("t1_s", self.t1_s), ("t2_s", self.t2_s)] {
+            fields.require(
+                field,
+                value,
+                (0.0..=60.0).contains(&value),
+                "must be in [0, 60] s",
+            )?;
+        }
         for (field, value) in [
             ("kp_n_per_m", self.kp_n_per_m),
             ("kd_n_s_per_m", self.kd_n_s_per_m),
             ("kdd_n_s2_per_m", self.kdd_n_s2_per_m),
             ("feedforward_n", self.feedforward_n),
         ] {
-            fields.require(field, value, true, "must be finite")?;
+            fields.require(
+                field,
+                value,
+                (-GAIN_MOST..=GAIN_MOST).contains(&value),
+                "must be in [-1000, 1000]",
+            )?;
         }
         Ok(())
     }

@@ -160,8 +160,8 @@ impl FilterConfig {
             (
                 "repeat_braking_mps2",
                 self.repeat_braking_mps2,
-                self.repeat_braking_mps2 > 0.0 && self.repeat_braking_mps2.is_finite(),
-                "must be > 0 m/s^2 and finite",
+                self.repeat_braking_mps2 > 0.0 && self.repeat_braking_mps2 <= 1e3,
+                "must be in (0, 1000] m/s^2",
             ),
         ];
         let fields = Fields::section("filter");

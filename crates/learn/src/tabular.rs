@@ -81,14 +81,14 @@ impl TabularConfig {
         fields.require(
             "d_max_m",
             self.d_max_m,
-            self.d_max_m > self.d_min_m,
-            "must exceed tabular.d_min_m",
+            self.d_max_m > self.d_min_m && self.d_max_m - self.d_min_m <= 200.0,
+            "must exceed tabular.d_min_m, by at most 200 m (a hall is at most 100 m high)",
         )?;
         fields.require(
             "v_max_mps",
             self.v_max_mps,
-            self.v_max_mps > self.v_min_mps,
-            "must exceed tabular.v_min_mps",
+            self.v_max_mps > self.v_min_mps && self.v_max_mps - self.v_min_mps <= 200.0,
+            "must exceed tabular.v_min_mps, by at most 200 m/s",
         )
     }
 }

@@ -2,12 +2,14 @@
 //! from the same start on the same disturbances (the paper's Fig. 6, and the
 //! score of every `blimp learn`).
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use blimp_baseline::{DpController, DpPolicy};
 use blimp_control::{Pd2T2, Pd2T2Gains};
 use blimp_core::Controller;
 use blimp_flight::metrics::HoldSummary;
+use blimp_flight::{FlightObserver, ObserverError, TickRecord};
 
 use crate::config::Config;
 use crate::controllers::thrust_model;
@@ -68,14 +70,27 @@ pub fn hold_against_pd2t2(
     protocol: HoldProtocol,
     seed: u64,
 ) -> Result<Holds, SessionError> {
+    hold_against_pd2t2_until(config, learner, protocol, seed, None)
+}
+
+/// [`hold_against_pd2t2`], ended with an error at the first tick after
+/// `stop` is set (Ctrl-C during a hold: the caller writes what it learned).
+pub fn hold_against_pd2t2_until(
+    config: &Config,
+    learner: &mut dyn Controller,
+    protocol: HoldProtocol,
+    seed: u64,
+    stop: Option<&AtomicBool>,
+) -> Result<Holds, SessionError> {
     let HoldProtocol { seconds, start_m } = protocol;
     let hold_config = starting_at(config, start_m)?;
-    let (learned, learned_log) = hold(&hold_config, learner, seconds, seed)?;
+    let (learned, learned_log) = hold(&hold_config, learner, seconds, seed, stop)?;
     let (pd2t2, pd2t2_log) = hold(
         &hold_config,
         &mut pd2t2_of(config, config.pd2t2),
         seconds,
         seed,
+        stop,
     )?;
     Ok(Holds {
         learned,
@@ -101,7 +116,14 @@ pub fn pd2t2_hold(
 ) -> Result<HoldSummary, SessionError> {
     let HoldProtocol { seconds, start_m } = protocol;
     let hold_config = starting_at(config, start_m)?;
-    Ok(hold(&hold_config, &mut pd2t2_of(config, gains), seconds, seed)?.0)
+    Ok(hold(
+        &hold_config,
+        &mut pd2t2_of(config, gains),
+        seconds,
+        seed,
+        None,
+    )?
+    .0)
 }
 
 /// `config` with the simulator starting at `start_m` metres, checked.
@@ -112,14 +134,39 @@ fn starting_at(config: &Config, start_m: f64) -> Result<Config, SessionError> {
     Ok(hold_config)
 }
 
+/// Ends a flight with an error at the first tick after its flag is set.
+struct StopWhenAsked<'a>(&'a AtomicBool);
+
+impl FlightObserver for StopWhenAsked<'_> {
+    fn observe(&mut self, _record: &TickRecord) -> Result<(), ObserverError> {
+        if self.0.load(Ordering::Relaxed) {
+            return Err(ObserverError::new("stop", "stopped while holding"));
+        }
+        Ok(())
+    }
+}
+
 fn hold(
     config: &Config,
     controller: &mut dyn Controller,
     seconds: f64,
     seed: u64,
+    stop: Option<&AtomicBool>,
 ) -> Result<(HoldSummary, TruthLog), SessionError> {
     let mut log = TruthLog::default();
-    let summary = fly_scored(config, controller, seconds, seed, &mut [&mut log])?;
+    let summary = match stop {
+        Some(flag) => {
+            let mut watch = StopWhenAsked(flag);
+            fly_scored(
+                config,
+                controller,
+                seconds,
+                seed,
+                &mut [&mut log, &mut watch],
+            )?
+        }
+        None => fly_scored(config, controller, seconds, seed, &mut [&mut log])?,
+    };
     Ok((summary, log))
 }
 
@@ -132,8 +179,19 @@ pub fn dp_hold(
     protocol: HoldProtocol,
     seed: u64,
 ) -> Result<HoldSummary, SessionError> {
+    dp_hold_until(config, dp, protocol, seed, None)
+}
+
+/// [`dp_hold`], ended with an error at the first tick after `stop` is set.
+pub fn dp_hold_until(
+    config: &Config,
+    dp: &Arc<DpPolicy>,
+    protocol: HoldProtocol,
+    seed: u64,
+    stop: Option<&AtomicBool>,
+) -> Result<HoldSummary, SessionError> {
     let HoldProtocol { seconds, start_m } = protocol;
     let hold_config = starting_at(config, start_m)?;
     let mut controller = DpController::new(Arc::clone(dp));
-    Ok(hold(&hold_config, &mut controller, seconds, seed)?.0)
+    Ok(hold(&hold_config, &mut controller, seconds, seed, stop)?.0)
 }

@@ -18,7 +18,7 @@ use blimp_plot::{png_and_svg, time_series_with_panel, Panel, Resolution};
 use serde::{Deserialize, Serialize};
 
 use crate::config::Config;
-use crate::hold::{dp_hold, hold_against_pd2t2, HoldProtocol};
+use crate::hold::{dp_hold_until, hold_against_pd2t2_until, HoldProtocol};
 use crate::online::{learn_online_until, OnlineRun, Schedule};
 use crate::order::percentile;
 use crate::outputs::{
@@ -223,14 +223,24 @@ pub fn learn(
     let final_error = curve_points.last().map_or(f64::NAN, |p| p.policy_error);
     let decision_ms: Vec<f64> = decisions.iter().map(|d| d.choose_s * 1e3).collect();
     learner.freeze();
-    // A stopped run flies no hold: what was learned is written at once.
+    // A stopped run flies no hold, and a stop during the holds ends them:
+    // what was learned is written at once either way.
+    let stop = settings.stop.as_deref();
+    let stopped = || stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed));
     let holds = if interrupted {
         None
     } else {
-        let holds = hold_against_pd2t2(config, &mut learner, settings.hold, seed)?;
-        let dp_summary = dp_hold(config, dp, settings.hold, seed)?;
-        Some((holds, dp_summary))
+        let flown = hold_against_pd2t2_until(config, &mut learner, settings.hold, seed, stop)
+            .and_then(|holds| {
+                dp_hold_until(config, dp, settings.hold, seed, stop).map(|dp| (holds, dp))
+            });
+        match flown {
+            Ok(holds) => Some(holds),
+            Err(_) if stopped() => None,
+            Err(e) => return Err(e.into()),
+        }
     };
+    let interrupted = interrupted || holds.is_none();
     let ratio = holds.as_ref().map_or(f64::NAN, |(h, _)| h.ratio());
     let (hold_summary, pd_summary, dp_summary) = holds.as_ref().map_or(
         (
@@ -243,8 +253,7 @@ pub fn learn(
 
     write_trace(&out.join("trace.csv"), &decisions, &truth)?;
     let curve_path = out.join("learning_curve.csv");
-    let mut curve = csv::Writer::from_path(&curve_path)
-        .with_context(|| format!("cannot create {}", curve_path.display()))?;
+    let mut curve = crate::outputs::CsvFile::new(&curve_path);
     curve.write_record(["t_s", "policy_error_vs_dp", "samples"])?;
     for p in &curve_points {
         curve.write_record([
@@ -253,7 +262,7 @@ pub fn learn(
             p.samples.to_string(),
         ])?;
     }
-    curve.flush()?;
+    curve.finish()?;
     ModelFile::of(learner.q(), learner.config()).save(&out.join("model.json"))?;
     write_policy(
         out,

@@ -2,8 +2,6 @@
 //! `blimp fly`: the decision trace, the policy beside the DP's, decision
 //! times by sample count.
 
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use crate::observers::TruthLog;
@@ -77,14 +75,57 @@ fn what_was_done(d: &Decision) -> [String; 4] {
     ]
 }
 
+/// A CSV file written whole or not at all: its rows go to memory, then
+/// [`CsvFile::finish`] writes the file atomically (a temporary beside it,
+/// renamed), so a full disk or a killed run leaves no empty or cut file
+/// (a rerun would find it in its way), and a failure names the file. It
+/// derefs to the `csv` writer, whose `write_record` takes the rows.
+pub struct CsvFile {
+    path: std::path::PathBuf,
+    csv: csv::Writer<Vec<u8>>,
+}
+
+impl CsvFile {
+    /// A CSV file to be written to `path`.
+    pub fn new(path: &Path) -> CsvFile {
+        CsvFile {
+            path: path.to_path_buf(),
+            csv: csv::Writer::from_writer(Vec::new()),
+        }
+    }
+
+    /// Write the file.
+    pub fn finish(self) -> anyhow::Result<()> {
+        let path = self.path;
+        let bytes = self
+            .csv
+            .into_inner()
+            .map_err(|e| anyhow::anyhow!("cannot encode {}: {}", path.display(), e.error()))?;
+        blimp_core::files::write_atomically(&path, &bytes)
+            .with_context(|| format!("cannot write {}", path.display()))
+    }
+}
+
+impl std::ops::Deref for CsvFile {
+    type Target = csv::Writer<Vec<u8>>;
+    fn deref(&self) -> &Self::Target {
+        &self.csv
+    }
+}
+
+impl std::ops::DerefMut for CsvFile {
+    fn deref_mut(&mut self) -> &mut Self::Target {
+        &mut self.csv
+    }
+}
+
 /// `readings.csv`: every reading of a flight as it arrived, so that a flight
 /// can be replayed and analysed: `vehicle_t_s` (when the echo was taken, on
 /// the vehicle's clock), `flight_t_s` (the end of the tick it arrived in),
 /// `range_m` (empty without an echo), `echo` (1 or 0) and `outcome` (what
 /// the filter did with it: accepted, gated, invalid, missing, initialised).
 pub fn write_readings(path: &Path, ticks: &TruthLog) -> anyhow::Result<()> {
-    let file = File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-    let mut csv = csv::Writer::from_writer(BufWriter::new(file));
+    let mut csv = CsvFile::new(path);
     csv.write_record(["vehicle_t_s", "flight_t_s", "range_m", "echo", "outcome"])?;
     for tick in &ticks.ticks {
         for (reading, outcome) in &tick.readings {
@@ -98,16 +139,13 @@ pub fn write_readings(path: &Path, ticks: &TruthLog) -> anyhow::Result<()> {
             ])?;
         }
     }
-    csv.flush()
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    csv.finish()
 }
 
 /// `trace.csv` of a learning flight on the simulator: one row per decision,
 /// with the true and estimated state at the tick that ended when it was taken.
 pub fn write_trace(path: &Path, decisions: &[Decision], truth: &TruthLog) -> anyhow::Result<()> {
-    let file = File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-    let mut csv = csv::Writer::from_writer(BufWriter::new(file));
+    let mut csv = CsvFile::new(path);
     csv.write_record([
         "t_s",
         "true_height_m",
@@ -137,14 +175,13 @@ pub fn write_trace(path: &Path, decisions: &[Decision], truth: &TruthLog) -> any
         ];
         csv.write_record(state.into_iter().chain(what_was_done(d)))?;
     }
-    csv.flush()?;
+    csv.finish()?;
     Ok(())
 }
 
 /// `trace.csv` of a flight without ground truth (a gondola): one row per decision.
 pub fn write_decisions(path: &Path, decisions: &[Decision]) -> anyhow::Result<()> {
-    let mut csv = csv::Writer::from_path(path)
-        .with_context(|| format!("cannot create {}", path.display()))?;
+    let mut csv = CsvFile::new(path);
     csv.write_record([
         "t_s", "d_m", "v_mps", "action", "epsilon", "random", "samples",
     ])?;
@@ -156,7 +193,7 @@ pub fn write_decisions(path: &Path, decisions: &[Decision]) -> anyhow::Result<()
         ];
         csv.write_record(state.into_iter().chain(what_was_done(d)))?;
     }
-    csv.flush()?;
+    csv.finish()?;
     Ok(())
 }
 
@@ -179,8 +216,7 @@ pub fn write_policy(
 ) -> anyhow::Result<()> {
     let (d, v) = policy_grid();
     let path = out.join("policy.csv");
-    let mut csv = csv::Writer::from_path(&path)
-        .with_context(|| format!("cannot create {}", path.display()))?;
+    let mut csv = CsvFile::new(&path);
     csv.write_record(["d_m", "v_mps", "action", "dp_action"])?;
     let mut learned = Vec::with_capacity(d.len() * v.len());
     let mut optimal = Vec::with_capacity(d.len() * v.len());
@@ -198,7 +234,7 @@ pub fn write_policy(
             ])?;
         }
     }
-    csv.flush()?;
+    csv.finish()?;
     let panels = [
         Heatmap {
             title: "learned (GP Monte Carlo)".into(),
@@ -391,8 +427,7 @@ pub fn write_dp_policy(
     let v: Vec<f64> = (0..=40).map(|j| -0.4 + 0.02 * f64::from(j)).collect();
     let mut actions = Vec::with_capacity(d.len() * v.len());
     let csv_path = out.join("policy.csv");
-    let mut csv = csv::Writer::from_path(&csv_path)
-        .with_context(|| format!("cannot create {}", csv_path.display()))?;
+    let mut csv = CsvFile::new(&csv_path);
     csv.write_record(["d_m", "v_mps", "action"])?;
     for di in &d {
         for vj in &v {
@@ -401,7 +436,7 @@ pub fn write_dp_policy(
             csv.write_record([format!("{di:.3}"), format!("{vj:.3}"), format!("{a}")])?;
         }
     }
-    csv.flush()?;
+    csv.finish()?;
     let panels = [Heatmap {
         title: format!(
             "target {} m, gamma {}",

@@ -345,8 +345,8 @@ impl SimConfig {
         check(
             "hull.air_density_kg_m3",
             h.air_density_kg_m3,
-            h.air_density_kg_m3 > 0.0,
-            "must be > 0",
+            h.air_density_kg_m3 > 0.0 && h.air_density_kg_m3 <= 10.0,
+            "must be in (0, 10] kg/m^3 (air at sea level is 1.2)",
         )?;
         check(
             "hull.helium_density_kg_m3",
@@ -363,14 +363,14 @@ impl SimConfig {
         check(
             "hull.drag_coefficient",
             h.drag_coefficient,
-            h.drag_coefficient >= 0.0,
-            "must be >= 0",
+            (0.0..=10.0).contains(&h.drag_coefficient),
+            "must be in [0, 10] (a flat plate is about 1.2)",
         )?;
         check(
             "hull.linear_damping_n_s_per_m",
             h.linear_damping_n_s_per_m,
-            h.linear_damping_n_s_per_m >= 0.0,
-            "must be >= 0",
+            (0.0..=1e3).contains(&h.linear_damping_n_s_per_m),
+            "must be in [0, 1000] N s/m",
         )?;
         let m = &self.motors;
         check(
@@ -382,8 +382,8 @@ impl SimConfig {
         check(
             "motors.max_thrust_per_motor_n",
             m.max_thrust_per_motor_n,
-            m.max_thrust_per_motor_n >= 0.0,
-            "must be >= 0",
+            (0.0..=1e3).contains(&m.max_thrust_per_motor_n),
+            "must be in [0, 1000] N (a small blimp's motors give about 0.1 N)",
         )?;
         check(
             "motors.dead_zone",
@@ -397,25 +397,30 @@ impl SimConfig {
             (0.0..=1.0).contains(&m.reverse_thrust_ratio),
             "must be in [0, 1]",
         )?;
-        check("motors.lag_s", m.lag_s, m.lag_s > 0.0, "must be > 0")?;
+        check(
+            "motors.lag_s",
+            m.lag_s,
+            m.lag_s > 0.0 && m.lag_s <= 60.0,
+            "must be in (0, 60] s",
+        )?;
         let g = &self.gust;
         check(
             "gust.force_std_n",
             g.force_std_n,
-            g.force_std_n >= 0.0,
-            "must be >= 0",
+            (0.0..=1e3).contains(&g.force_std_n),
+            "must be in [0, 1000] N",
         )?;
         check(
             "gust.correlation_time_s",
             g.correlation_time_s,
-            g.correlation_time_s > 0.0,
-            "must be > 0",
+            g.correlation_time_s > 0.0 && g.correlation_time_s <= 1e6,
+            "must be in (0, 1e6] s",
         )?;
         check(
             "scenario.lift_drift_n_per_s",
             self.scenario.lift_drift_n_per_s,
-            true,
-            "must be finite",
+            self.scenario.lift_drift_n_per_s.abs() <= 1.0,
+            "must be in [-1, 1] N/s (the default is -1e-5: a leak of helium)",
         )?;
         for step in &self.scenario.payload_steps {
             check(
@@ -462,14 +467,14 @@ impl SimConfig {
         check(
             "sensor.noise_std_m",
             s.noise_std_m,
-            s.noise_std_m >= 0.0,
-            "must be >= 0",
+            (0.0..=1.0).contains(&s.noise_std_m),
+            "must be in [0, 1] m",
         )?;
         check(
             "sensor.resolution_m",
             s.resolution_m,
-            s.resolution_m >= 0.0,
-            "must be >= 0 (0 = no quantisation)",
+            (0.0..=1.0).contains(&s.resolution_m),
+            "must be in [0, 1] m (0 = no quantisation)",
         )?;
         check(
             "sensor.min_range_m",
@@ -480,8 +485,8 @@ impl SimConfig {
         check(
             "sensor.max_range_m",
             s.max_range_m,
-            s.max_range_m > s.min_range_m,
-            "must exceed sensor.min_range_m",
+            s.max_range_m > s.min_range_m && s.max_range_m <= 1e3,
+            "must exceed sensor.min_range_m and be at most 1000 m",
         )?;
         check(
             "sensor.spike_probability",
