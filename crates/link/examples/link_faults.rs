@@ -83,8 +83,8 @@ fn main() -> Result<(), String> {
     let results = results.into_inner().map_err(|e| e.to_string())?;
     println!("recovery after the network heals, {runs} runs each at {speed}x real time (seeds {seed}..{}):", seed + runs as u64 - 1);
     println!();
-    println!("| scenario | within {TARGET_S} s | median s | worst s | outages (median) | sessions (median) | failed runs |");
-    println!("|---|---|---|---|---|---|---|");
+    println!("| scenario | within {TARGET_S} s | median s | worst s | outages (median) | sessions (median) | handshake (worst, wall ms) | replayed bytes answered | failed runs |");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for scenario in Scenario::ALL {
         let mine: Vec<&Result<RunOutcome, String>> = results
             .iter()
@@ -114,8 +114,17 @@ fn main() -> Result<(), String> {
                 "never".to_string()
             }
         };
+        let handshake_ms = ok.iter().map(|o| o.handshake_s * 1e3).fold(0.0, f64::max);
+        let (out, back) = ok.iter().fold((0u64, 0u64), |(a, b), o| {
+            (a + o.replayed_bytes.0, b + o.replayed_bytes.1)
+        });
+        let answered = if out == 0 {
+            "-".to_string()
+        } else {
+            format!("{back} of {out} ({:.3})", back as f64 / out as f64)
+        };
         println!(
-            "| {} | {within} of {} | {} | {} | {} | {} | {} |",
+            "| {} | {within} of {} | {} | {} | {} | {} | {handshake_ms:.0} | {answered} | {} |",
             scenario.name(),
             ok.len(),
             show(median(times.clone())),

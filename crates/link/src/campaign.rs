@@ -43,16 +43,24 @@ pub enum Scenario {
     /// 10 s of 5 % loss either way with up to 20 ms of jitter (datagrams
     /// overtake each other) and 2 % duplicates.
     LossyReordering,
+    /// The gondola restarts (off for 1 s) while someone replays an
+    /// authentic controller hello at it 20 times a second.
+    RestartUnderReplay,
+    /// 2,000 replayed hellos a second from before the flight starts until
+    /// the end: the opening handshake and the flight under a flood.
+    ReplayFlood,
 }
 
 impl Scenario {
     /// Every scenario, in the order the campaign flies them.
-    pub const ALL: [Scenario; 5] = [
+    pub const ALL: [Scenario; 7] = [
         Scenario::LossToGondola,
         Scenario::LossBothWays,
         Scenario::GondolaRestart,
         Scenario::Delay,
         Scenario::LossyReordering,
+        Scenario::RestartUnderReplay,
+        Scenario::ReplayFlood,
     ];
 
     /// Its name in tables.
@@ -63,6 +71,18 @@ impl Scenario {
             Scenario::GondolaRestart => "1 s gondola restart",
             Scenario::Delay => "0.1 s delay each way",
             Scenario::LossyReordering => "5 % loss, reordering",
+            Scenario::RestartUnderReplay => "restart under 20 replayed hellos/s",
+            Scenario::ReplayFlood => "2,000 replayed hellos/s",
+        }
+    }
+
+    /// Replayed hellos a second, sent straight to the gondola from another
+    /// socket (the proxy's faults do not touch them).
+    fn replays_per_s(self) -> f64 {
+        match self {
+            Scenario::RestartUnderReplay => 20.0,
+            Scenario::ReplayFlood => 2000.0,
+            _ => 0.0,
         }
     }
 
@@ -82,7 +102,10 @@ impl Scenario {
                 faults.cut_to_gondola = vec![strike];
                 faults.cut_to_controller = vec![strike];
             }
-            Scenario::GondolaRestart => restart = Some((FAULT_AT_S, FAULT_AT_S + 1.0)),
+            Scenario::GondolaRestart | Scenario::RestartUnderReplay => {
+                restart = Some((FAULT_AT_S, FAULT_AT_S + 1.0));
+            }
+            Scenario::ReplayFlood => {}
             Scenario::Delay => faults.delay_s = 0.1,
             Scenario::LossyReordering => {
                 faults.lossy = vec![(wall(FAULT_AT_S), wall(FAULT_AT_S + 10.0))];
@@ -112,6 +135,57 @@ pub struct RunOutcome {
     pub sessions: u64,
     /// Authentic hellos the gondola left unanswered.
     pub hellos_refused: u64,
+    /// Wall seconds the opening handshake took (from the first hello to
+    /// the flight's start).
+    pub handshake_s: f64,
+    /// Bytes the replayer sent, and the bytes the gondola answered it with.
+    pub replayed_bytes: (u64, u64),
+}
+
+/// Authentic controller hellos replayed at `rate_hz` from their own socket
+/// until stopped; counts the bytes out and the bytes answered.
+struct Replayer {
+    stop: Arc<AtomicBool>,
+    thread: JoinHandle<(u64, u64)>,
+}
+
+impl Replayer {
+    fn start(key: &LinkKey, to: SocketAddr, rate_hz: f64) -> std::io::Result<Replayer> {
+        let socket = UdpSocket::bind("127.0.0.1:0")?;
+        socket.set_nonblocking(true)?;
+        // An attacker's captured hello: authentic, of a handshake long over.
+        let hello = crate::session::ControllerSession::new(Some(key.clone()))
+            .hello(true)
+            .map_err(|e| std::io::Error::other(e.to_string()))?;
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = Arc::clone(&stop);
+        let thread = std::thread::spawn(move || {
+            let (mut out, mut back) = (0u64, 0u64);
+            let started = std::time::Instant::now();
+            let mut sent = 0u64;
+            let mut buffer = [0u8; 512];
+            while !flag.load(Ordering::Relaxed) {
+                let due = (started.elapsed().as_secs_f64() * rate_hz) as u64;
+                while sent < due {
+                    if socket.send_to(hello.as_bytes(), to).is_ok() {
+                        out += hello.len() as u64;
+                    }
+                    sent += 1;
+                }
+                while let Ok(n) = socket.recv(&mut buffer) {
+                    back += n as u64;
+                }
+                std::thread::sleep(Duration::from_micros(500));
+            }
+            (out, back)
+        });
+        Ok(Replayer { stop, thread })
+    }
+
+    fn stop(self) -> (u64, u64) {
+        self.stop.store(true, Ordering::Relaxed);
+        self.thread.join().unwrap_or((0, 0))
+    }
 }
 
 /// Why a run could not be flown.
@@ -190,8 +264,18 @@ pub fn fly(scenario: Scenario, speed: f64, seed: u64) -> Result<RunOutcome, Camp
     let transport = Box::new(
         UdpTransport::connect(proxy.address()).map_err(|e| std::io::Error::other(e.to_string()))?,
     );
+    let replayer = match scenario.replays_per_s() {
+        r if r > 0.0 => Some(Replayer::start(&key, listen, r)?),
+        _ => None,
+    };
+    if replayer.is_some() {
+        // The flood is on before the first hello.
+        std::thread::sleep(Duration::from_millis(100));
+    }
     let mut env = GondolaEnv::new(transport, config, Some(key), stop)?;
+    let handshake = std::time::Instant::now();
     env.reset(seed)?;
+    let handshake_s = handshake.elapsed().as_secs_f64();
     let tick_s = env.spec().tick_s;
     let end_s = healed_at_s.max(FAULT_AT_S) + AFTER_HEAL_S;
     let mut sessions = 0;
@@ -225,6 +309,7 @@ pub fn fly(scenario: Scenario, speed: f64, seed: u64) -> Result<RunOutcome, Camp
         hellos_refused += report.hellos_refused;
     }
     drop(proxy);
+    let replayed_bytes = replayer.map_or((0, 0), Replayer::stop);
     let health = env.link_health();
     let recovered_after_s = match last_down_s {
         None => Some(0.0),
@@ -238,5 +323,7 @@ pub fn fly(scenario: Scenario, speed: f64, seed: u64) -> Result<RunOutcome, Camp
         seconds_lost: health.seconds_lost,
         sessions,
         hellos_refused,
+        handshake_s,
+        replayed_bytes,
     })
 }

@@ -1269,4 +1269,42 @@ mod tests {
             Heard::Controller(Message::Command { command: 0.15 })
         );
     }
+
+    #[test]
+    fn an_unsolicited_version_1_hello_changes_nothing() {
+        // Under --insecure anyone can send `HI`; the landed controller
+        // believed one with rate 1000 mid-flight and ended the flight.
+        let mut c = ControllerSession::new(None);
+        let mut g: GondolaSessions<u16> = GondolaSessions::new(None, FACTS);
+        let hello = c.hello(true).expect("no randomness needed");
+        let Heard::Hello { reply } = g.accept(hello.as_bytes(), CONTROLLER, 0.0) else {
+            panic!("answered");
+        };
+        assert!(
+            c.accept(reply.as_bytes()).is_some(),
+            "the answer to our hello"
+        );
+        let forged = encode(&Frame {
+            seq: 0,
+            message: Message::GondolaHello {
+                version: INSECURE_VERSION,
+                sensor_rate_hz: 1000.0,
+                failsafe_timeout_ms: 1,
+                failsafe_command: 0.8,
+                nonces: None,
+            },
+        });
+        assert_eq!(c.accept(forged.as_bytes()), None, "nobody asked");
+        assert_eq!(c.counters().unauthenticated, 1);
+        let reading = g
+            .seal(Message::Range {
+                t_ms: 100,
+                range_mm: Some(1500),
+            })
+            .expect("bound");
+        assert!(
+            c.accept(reading.as_bytes()).is_some(),
+            "numbering untouched"
+        );
+    }
 }

@@ -271,3 +271,52 @@ fn every_number_at_an_extreme_is_refused_or_flies_without_nan() {
     }
     assert!(refused > 0 && flown > 0, "{refused} refused, {flown} flown");
 }
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 256, ..Default::default() })]
+
+    /// Whatever bytes a model, a checkpoint or a signing state file holds
+    /// (random, or a real file with bytes spliced in), loading it never
+    /// panics: it loads or says why not.
+    #[test]
+    fn any_bytes_load_or_are_refused_without_a_panic(
+        noise in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..400),
+        at in proptest::prelude::any::<proptest::sample::Index>(),
+        keep in proptest::prelude::any::<bool>(),
+    ) {
+        let real = small_model_bytes();
+        let spliced = if keep {
+            let i = at.index(real.len());
+            let mut b = real[..i].to_vec();
+            b.extend_from_slice(&noise);
+            b.extend_from_slice(&real[i..]);
+            b
+        } else {
+            noise.clone()
+        };
+        let _ = ModelFile::from_bytes(&spliced, "m.json");
+        let _ = Checkpoint::from_bytes(&spliced, Path::new("checkpoint.json"));
+        let dir = tempfile::tempdir().expect("a folder");
+        let state = dir.path().join("k.mavlink-timestamps");
+        std::fs::write(&state, &spliced).expect("write");
+        let _ = blimp_link::mav::replay::ReplayGuard::load(&state);
+    }
+}
+
+/// A model file as written, with a few samples (cheap enough per case).
+fn small_model_bytes() -> Vec<u8> {
+    use std::sync::OnceLock;
+    static BYTES: OnceLock<Vec<u8>> = OnceLock::new();
+    BYTES
+        .get_or_init(|| {
+            let config = Config::default();
+            let mut learner = config
+                .learner(5, FitMode::Deterministic)
+                .expect("the default learner");
+            fly_scored(&config, &mut learner, 10.0, 5, &mut []).expect("flies");
+            let value =
+                serde_json::to_value(ModelFile::of(learner.q(), learner.config())).expect("json");
+            with_digest(&value)
+        })
+        .clone()
+}
