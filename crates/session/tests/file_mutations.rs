@@ -138,14 +138,33 @@ fn every_invalid_model_value_is_refused_by_name_sealed_or_not() {
     for bytes in sealed_and_downgraded(&value, MODEL_VERSION_UNCHECKED) {
         ModelFile::from_bytes(&bytes, "m.json").expect("a learned model loads");
     }
-    for (path, new, field) in invalid_model_mutations(&value) {
+    assert_refused_by_name(
+        &value,
+        invalid_model_mutations(&value),
+        MODEL_VERSION_UNCHECKED,
+        |bytes| {
+            ModelFile::from_bytes(bytes, "m.json")
+                .map(|_| ())
+                .map_err(|e| message(&e))
+        },
+    );
+}
+
+/// Each mutation of `value`, sealed and downgraded to `version_one`, is
+/// refused by `load` with a message naming its field.
+fn assert_refused_by_name(
+    value: &Value,
+    mutations: Vec<(String, Value, &'static str)>,
+    version_one: u32,
+    load: impl Fn(&[u8]) -> Result<(), String>,
+) {
+    for (path, new, field) in mutations {
         let mut mutated = value.clone();
         *at(&mut mutated, &path) = new.clone();
-        for bytes in sealed_and_downgraded(&mutated, MODEL_VERSION_UNCHECKED) {
-            let error = ModelFile::from_bytes(&bytes, "m.json")
+        for bytes in sealed_and_downgraded(&mutated, version_one) {
+            let text = load(&bytes)
                 .err()
                 .unwrap_or_else(|| panic!("{path} = {new} loaded"));
-            let text = message(&error);
             assert!(
                 text.contains(field),
                 "{path} = {new}: `{text}` does not name {field}"
@@ -178,20 +197,11 @@ fn every_invalid_checkpoint_value_is_refused_by_name_sealed_or_not() {
     for (path, new, field) in invalid_model_mutations(&value["model"]) {
         mutations.push((format!("model.{path}"), new, field));
     }
-    for (path, new, field) in mutations {
-        let mut mutated = value.clone();
-        *at(&mut mutated, &path) = new.clone();
-        for bytes in sealed_and_downgraded(&mutated, CHECKPOINT_VERSION_UNCHECKED) {
-            let error = Checkpoint::from_bytes(&bytes, dir)
-                .err()
-                .unwrap_or_else(|| panic!("{path} = {new} loaded"));
-            let text = message(&error);
-            assert!(
-                text.contains(field),
-                "{path} = {new}: `{text}` does not name {field}"
-            );
-        }
-    }
+    assert_refused_by_name(&value, mutations, CHECKPOINT_VERSION_UNCHECKED, |bytes| {
+        Checkpoint::from_bytes(bytes, dir)
+            .map(|_| ())
+            .map_err(|e| message(&e))
+    });
     // A seed at the top of the range resumes without overflowing.
     let mut top = value.clone();
     top["seed"] = Value::from(u64::MAX);
