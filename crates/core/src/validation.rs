@@ -7,7 +7,7 @@ use std::borrow::Cow;
 
 /// A configuration field whose value cannot work.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{section}.{field} = {value} is invalid: {requirement}")]
+#[error("{section}.{field} = {} is invalid: {requirement}", shown(*.value))]
 pub struct FieldError {
     /// The section, as in the TOML file (`sim`, `learn`, `gp`, ...).
     pub section: &'static str,
@@ -28,6 +28,8 @@ pub struct FieldError {
 /// assert!(fields.require("gamma", 0.9, 0.9 < 1.0, "must be in (0, 1)").is_ok());
 /// let error = fields.require("gamma", f64::NAN, true, "must be in (0, 1)").unwrap_err();
 /// assert_eq!(error.to_string(), "learn.gamma = NaN is invalid: must be in (0, 1)");
+/// let huge = fields.require("gamma", 1e308, false, "must be in (0, 1)").unwrap_err();
+/// assert_eq!(huge.to_string(), "learn.gamma = 1e308 is invalid: must be in (0, 1)");
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Fields {
@@ -98,4 +100,15 @@ macro_rules! field_docs_from_doc_comments {
             }
         )+
     };
+}
+
+/// A value as a person reads it: in full when it is of everyday size,
+/// else in scientific notation (1e308 is not 309 digits).
+fn shown(value: f64) -> String {
+    let magnitude = value.abs();
+    if value == 0.0 || !value.is_finite() || (1e-4..1e9).contains(&magnitude) {
+        value.to_string()
+    } else {
+        format!("{value:e}")
+    }
 }
