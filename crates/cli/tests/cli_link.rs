@@ -766,8 +766,10 @@ fn a_controller_with_another_key_is_not_answered() {
 /// A full disk at the end of a flight: the landed fly lost everything (no
 /// summary, no trace) when one file could not be written. Now each file is
 /// tried, the summary names the one that failed, and the exit code is 74.
-/// The disk is "full" for one file: `trace.csv` is a link to /dev/full,
-/// where every write fails with ENOSPC.
+/// One file cannot be written: a folder stands where `trace.csv` goes (a
+/// full disk fails the same way: files are written to a temporary beside
+/// them and renamed, and either step can fail; a link to /dev/full would
+/// just be replaced by the rename).
 #[cfg(target_os = "linux")]
 #[test]
 fn a_full_disk_loses_only_the_file_that_could_not_be_written() {
@@ -776,7 +778,7 @@ fn a_full_disk_loses_only_the_file_that_could_not_be_written() {
     let srv = server(port, &dir.join("truth.csv"), "1000");
     let out = dir.join("run");
     std::fs::create_dir_all(&out).expect("out");
-    std::os::unix::fs::symlink("/dev/full", out.join("trace.csv")).expect("symlink");
+    std::fs::create_dir_all(out.join("trace.csv").join("in-the-way")).expect("a folder");
     let o = fly(
         port,
         &out,
@@ -791,10 +793,7 @@ fn a_full_disk_loses_only_the_file_that_could_not_be_written() {
         String::from_utf8_lossy(&o.stderr)
     );
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains("trace.csv") && err.contains("No space left"),
-        "{err}"
-    );
+    assert!(err.contains("trace.csv"), "{err}");
     for written in [
         "model.json",
         "checkpoint.json",

@@ -406,15 +406,3 @@ fn settings_out_of_range_are_refused_by_flag_before_anything_flies() {
         Some(blimp_session::ErrorClass::Unavailable)
     );
 }
-
-/// A full disk under one file (`trace.csv` a link to /dev/full, where every
-/// write fails with ENOSPC): the failure's class is still an I/O error,
-/// whatever wraps it (the CLI exits 74 on it).
-#[cfg(target_os = "linux")]
-#[test]
-fn a_full_disk_under_one_file_is_an_io_failure() {
-    let config = Config::default();
-    let dir = tempfile::tempdir().expect("a folder");
-    std::os::unix::fs::symlink("/dev/full", dir.path().join("trace.csv")).expect("symlink");
-    assert_outputs_refused(&config, dir.path(), "trace.csv");
-}

@@ -49,7 +49,6 @@ const NOISE_VARIANCE_MOST: f64 = 1e3;
 /// fit's bounds when fitted (the bounds themselves positive, ordered and at
 /// most `most`); otherwise what it must be.
 fn within_tuning(
-    _field: &str,
     value: f64,
     tuning: &blimp_gp::ParamTuning,
     most: f64,
@@ -326,16 +325,9 @@ impl ModelFile {
             .into_iter()
             .chain(std::iter::repeat(super::config::LENGTH_SCALE_MOST));
         for (((field, value), bounds), most) in values.iter().zip(&tuning.kernel).zip(most) {
-            within_tuning(field, *value, bounds, most)
-                .map_err(|r| bad(field, value.to_string(), r))?;
+            within_tuning(*value, bounds, most).map_err(|r| bad(field, value.to_string(), r))?;
         }
-        within_tuning(
-            "gp.hyperparameters.noise_variance",
-            hyper.noise_variance,
-            &tuning.noise,
-            NOISE_VARIANCE_MOST,
-        )
-        .map_err(|r| {
+        within_tuning(hyper.noise_variance, &tuning.noise, NOISE_VARIANCE_MOST).map_err(|r| {
             bad(
                 "gp.hyperparameters.noise_variance",
                 hyper.noise_variance.to_string(),
@@ -343,19 +335,15 @@ impl ModelFile {
             )
         })?;
         if let Some(shared) = &hyper.shared_noise {
-            within_tuning(
-                "gp.hyperparameters.shared_noise.variance",
-                shared.variance,
-                &tuning.shared_noise,
-                NOISE_VARIANCE_MOST,
-            )
-            .map_err(|r| {
-                bad(
-                    "gp.hyperparameters.shared_noise.variance",
-                    shared.variance.to_string(),
-                    r,
-                )
-            })?;
+            within_tuning(shared.variance, &tuning.shared_noise, NOISE_VARIANCE_MOST).map_err(
+                |r| {
+                    bad(
+                        "gp.hyperparameters.shared_noise.variance",
+                        shared.variance.to_string(),
+                        r,
+                    )
+                },
+            )?;
         }
         let largest_return = DISTANCE_MOST_M * super::discount_sum(&self.learn);
         if !(-largest_return..=largest_return).contains(&hyper.mean) {
