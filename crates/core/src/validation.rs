@@ -102,11 +102,13 @@ macro_rules! field_docs_from_doc_comments {
     };
 }
 
-/// A value as a person reads it: in full when it is of everyday size,
-/// else in scientific notation (1e308 is not 309 digits).
+/// A value as a person reads it: in full when it is of everyday size (or
+/// a count, up to 16 digits), else in scientific notation (1e308 is not 309
+/// digits).
 fn shown(value: f64) -> String {
     let magnitude = value.abs();
-    if value == 0.0 || !value.is_finite() || (1e-4..1e9).contains(&magnitude) {
+    let count = value.fract() == 0.0 && magnitude < 1e16;
+    if value == 0.0 || !value.is_finite() || count || (1e-4..1e9).contains(&magnitude) {
         value.to_string()
     } else {
         format!("{value:e}")
