@@ -19,16 +19,7 @@ pub(crate) enum Source<'a> {
 }
 
 /// Every error of a chain, outermost first, as one message.
-pub(crate) fn chain(error: &dyn std::error::Error) -> String {
-    let mut message = error.to_string();
-    let mut source = error.source();
-    while let Some(cause) = source {
-        message.push_str(": ");
-        message.push_str(&cause.to_string());
-        source = cause.source();
-    }
-    message
-}
+pub(crate) use blimp_core::error_chain as chain;
 
 /// The configuration `source` describes, or a `ValueError` naming what is wrong.
 pub(crate) fn load(source: Source<'_>) -> PyResult<Config> {

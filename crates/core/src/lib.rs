@@ -23,6 +23,7 @@
 #![deny(missing_docs)]
 
 mod action;
+mod chain;
 mod controller;
 mod env;
 mod event;
@@ -32,6 +33,7 @@ mod state;
 mod validation;
 
 pub use action::{CommandError, MotorCommand, COMMAND_MAX, COMMAND_MIN};
+pub use chain::error_chain;
 pub use controller::{Controller, ControllerError, Decision};
 pub use env::{
     Env, EnvError, EnvHealth, EnvSpec, GroundTruth, LinkCounters, LinkCounts, MavlinkCounts,

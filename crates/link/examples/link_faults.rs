@@ -65,15 +65,8 @@ fn main() -> Result<(), String> {
                 let Some((scenario, run_seed)) = work.get(k).copied() else {
                     break;
                 };
-                let outcome = fly(scenario, speed, run_seed).map_err(|e| {
-                    let mut text = e.to_string();
-                    let mut source = std::error::Error::source(&e);
-                    while let Some(s) = source {
-                        text.push_str(&format!(": {s}"));
-                        source = s.source();
-                    }
-                    text
-                });
+                let outcome =
+                    fly(scenario, speed, run_seed).map_err(|e| blimp_core::error_chain(&e));
                 if let Ok(mut r) = results.lock() {
                     r.push((scenario, outcome));
                 }

@@ -142,7 +142,7 @@ impl LinkKey {
         let mut bytes = [0u8; KEY_BYTES];
         hex::decode_to_slice(text, &mut bytes).map_err(|e| bad(format!("not hexadecimal: {e}")))?;
         if bytes.iter().all(|b| *b == bytes[0]) {
-            // All zeros (an unset variable's placeholder), all ones: a key
+            // All zeros (what an unfilled template holds), all ones: a key
             // anyone would guess first.
             return Err(bad(format!(
                 "every byte is {:#04x}, which is no secret",

@@ -4,7 +4,7 @@
 //! flight time so that it can be tested over any schedule of loss, delay
 //! and restarts.
 //!
-//! The rules, each for a failure the landed link did not survive:
+//! The rules, each for a failure seen on a real network:
 //! * greet only while the gondola is *silent* (no line of any agreed
 //!   session for the link timeout). A gondola that streams in our session
 //!   but reports its failsafe has our session and gets our commands again

@@ -21,6 +21,8 @@ use blimp_link::protocol::Message;
 use blimp_link::session::{GondolaFacts, GondolaSessions, Heard};
 use blimp_link::supervisor::ControllerLink;
 use proptest::prelude::*;
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
 
 /// One sensor period, seconds of flight time.
 const TICK_S: f64 = 0.1;
@@ -33,30 +35,8 @@ const FACTS: GondolaFacts = GondolaFacts {
 const CONTROLLER: u8 = 1;
 const REPLAYER: u8 = 2;
 
-/// A deterministic generator (SplitMix64) for the network's coin flips.
-struct Coins(u64);
-
-impl Coins {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    fn chance(&mut self, p: f64) -> bool {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64 <= p
-    }
-
-    fn below(&mut self, n: u64) -> u64 {
-        if n == 0 {
-            0
-        } else {
-            self.next() % n
-        }
-    }
-}
+/// The network's coin flips: seeded, so a failing schedule replays.
+type Coins = Pcg64;
 
 /// What goes wrong, in ticks of flight time.
 #[derive(Debug, Clone)]
@@ -119,12 +99,16 @@ impl Wire {
 
     fn send(&mut self, line: Vec<u8>, tick: u64, faults: &Faults, coins: &mut Coins, cut: bool) {
         let lossy = Faults::lost(faults.lossy, tick);
-        if cut || (lossy && coins.chance(faults.random_loss)) {
+        if cut || (lossy && coins.gen_bool(faults.random_loss.clamp(0.0, 1.0))) {
             return;
         }
-        let copies = if coins.chance(faults.duplicate) { 2 } else { 1 };
+        let copies = if coins.gen_bool(faults.duplicate.clamp(0.0, 1.0)) {
+            2
+        } else {
+            1
+        };
         for _ in 0..copies {
-            let at = tick + faults.delay + coins.below(faults.jitter + 1);
+            let at = tick + faults.delay + coins.gen_range(0..=faults.jitter);
             self.order += 1;
             self.in_flight.push((at, self.order, line.clone()));
         }
@@ -178,7 +162,7 @@ struct Flight {
 
 fn fly(faults: &Faults, ticks: u64) -> Flight {
     let key = LinkKey::from_bytes([5; 32]);
-    let mut coins = Coins(faults.seed);
+    let mut coins = Coins::seed_from_u64(faults.seed);
     let mut gondola = Gondola::new(&key);
     let mut controller = ControllerLink::new(Some(key.clone()), 1.0);
     // The opening handshake, on a quiet network (a flight does not start

@@ -91,13 +91,10 @@ impl Config {
         config
             .validate("the command line (--start/--target)")
             .map_err(|e| {
-                let mut text = e.to_string();
-                let mut cause = std::error::Error::source(&e);
-                while let Some(c) = cause {
-                    text += &format!(": {c}");
-                    cause = c.source();
-                }
-                crate::settings::SettingsError(format!("invalid --start or --target: {text}"))
+                crate::settings::SettingsError(format!(
+                    "invalid --start or --target: {}",
+                    blimp_core::error_chain(&e)
+                ))
             })?;
         Ok(config)
     }

@@ -11,6 +11,8 @@
 
 use std::path::PathBuf;
 
+// `chain`: an error and its causes on one line, as the summary keeps them.
+use blimp_core::error_chain as chain;
 use blimp_core::{
     Controller, ControllerError, Decision, EnvHealth, Event, EventKind, StateEstimate,
 };
@@ -52,17 +54,6 @@ pub struct Pilot {
     checkpoint_errors: Vec<String>,
     last_estimate: Option<StateEstimate>,
     last_decision_t_s: Option<f64>,
-}
-
-/// An error and its causes on one line, as the summary keeps them.
-fn chain(error: &dyn std::error::Error) -> String {
-    let mut text = error.to_string();
-    let mut cause = error.source();
-    while let Some(c) = cause {
-        text = format!("{text}: {c}");
-        cause = c.source();
-    }
-    text
 }
 
 impl Pilot {

@@ -11,6 +11,7 @@
 
 use std::path::Path;
 
+use blimp_core::error_chain as message;
 use blimp_learn::files::{with_digest, DIGEST_FIELD};
 use blimp_learn::gp_q::{FitMode, ModelFile, MODEL_VERSION_UNCHECKED};
 use blimp_session::checkpoint::{Checkpoint, CHECKPOINT_VERSION_UNCHECKED};
@@ -47,17 +48,6 @@ fn sealed_and_downgraded(value: &Value, version_one: u32) -> [Vec<u8>; 2] {
     let mut old = plain.clone();
     old["version"] = version_one.into();
     [sealed, serde_json::to_vec(&old).expect("json")]
-}
-
-fn message(e: &dyn std::error::Error) -> String {
-    let mut text = e.to_string();
-    let mut cause = e.source();
-    while let Some(c) = cause {
-        text.push_str(": ");
-        text.push_str(&c.to_string());
-        cause = c.source();
-    }
-    text
 }
 
 /// The mutations no learner writes, each with the word the refusal must

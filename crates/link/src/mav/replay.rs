@@ -228,14 +228,6 @@ impl ReplayGuard {
     }
 }
 
-/// The error and its cause in one line (for an `EnvError`'s text).
-pub fn describe(e: &ReplayStateError) -> String {
-    match std::error::Error::source(e) {
-        Some(cause) => format!("{e}: {cause}"),
-        None => e.to_string(),
-    }
-}
-
 /// Where the signing state of the key in `key_file` is kept: beside it.
 pub fn state_path_for(key_file: &Path) -> PathBuf {
     let mut name = key_file.as_os_str().to_owned();

@@ -255,7 +255,7 @@ impl MavlinkEnv {
         let (tick_s, speed) = (1.0 / options.sensor_rate_hz, config.speed);
         let replay = match (&config.signing_state, secret) {
             (Some(path), Some(_)) => ReplayGuard::load(path)
-                .map_err(|e| EnvError::Invalid(super::replay::describe(&e)))?,
+                .map_err(|e| EnvError::Invalid(blimp_core::error_chain(&e)))?,
             _ => ReplayGuard::in_memory(),
         };
         Ok(MavlinkEnv {
@@ -411,7 +411,7 @@ impl MavlinkEnv {
         // The flight is over: the timestamps seen are kept for the next.
         self.reader
             .keep_timestamps_now()
-            .map_err(|e| EnvError::Invalid(super::replay::describe(&e)))?;
+            .map_err(|e| EnvError::Invalid(blimp_core::error_chain(&e)))?;
         let text = format!("blimp-rl {why}: RC override released");
         self.status_text(Severity::Warning, &text)
     }
@@ -648,7 +648,7 @@ impl Env for MavlinkEnv {
         } = self.clock.next()?;
         self.reader
             .keep_timestamps()
-            .map_err(|e| EnvError::Invalid(super::replay::describe(&e)))?;
+            .map_err(|e| EnvError::Invalid(blimp_core::error_chain(&e)))?;
         let vehicle_heard = now_s - self.last_vehicle_heartbeat_s <= VEHICLE_TIMEOUT_S;
         if vehicle_heard {
             let pwm = self.options.pwm_of(command.value());
