@@ -9,7 +9,7 @@ use clap::{Args, Parser, Subcommand};
 
 /// Learn blimp altitude control online with Gaussian-process Monte Carlo RL.
 #[derive(Debug, Parser)]
-#[command(name = "blimp", version, about)]
+#[command(name = "blimp", version = blimp_core::provenance::VERSION_LINE, about)]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
@@ -99,9 +99,14 @@ pub struct SimServerArgs {
     /// TOML file whose settings override the defaults (the `[sim]` section is used).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// CSV file for the true state at every tick.
-    #[arg(long, default_value = "runs/sim-server/truth.csv")]
-    pub truth: PathBuf,
+    /// CSV file for the true state at every tick (default: truth.csv in a
+    /// new runs/sim-server-<unix time>); an existing file is refused
+    /// without --force.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+    /// Write over an existing --truth file.
+    #[arg(long)]
+    pub force: bool,
     /// Stop after this many simulated seconds (default: until Ctrl-C).
     #[arg(long, value_parser = finite_number, allow_negative_numbers = true)]
     pub seconds: Option<f64>,

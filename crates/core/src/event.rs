@@ -76,6 +76,21 @@ impl Event {
     }
 }
 
+impl EventKind {
+    /// The event's name in logs (`events.jsonl`): `link_lost`,
+    /// `link_back`, `checkpoint_written`, `checkpoint_failed`,
+    /// `learning_done`.
+    pub fn code(&self) -> &'static str {
+        match self {
+            EventKind::LinkLost { .. } => "link_lost",
+            EventKind::LinkBack { .. } => "link_back",
+            EventKind::CheckpointWritten { .. } => "checkpoint_written",
+            EventKind::CheckpointFailed { .. } => "checkpoint_failed",
+            EventKind::LearningDone => "learning_done",
+        }
+    }
+}
+
 impl std::fmt::Display for EventKind {
     /// The event in words, as logs and summaries give it.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {

@@ -38,3 +38,23 @@ mod tests {
         assert!(serde_json::from_str::<Figure>(r#"{"rms_m":"x"}"#).is_err());
     }
 }
+
+/// The figure for people: `value` with `decimals` decimals and `unit`
+/// after it (`"0.012 m"`), or "none" where JSON has null, never "NaN".
+pub fn shown(value: f64, decimals: usize, unit: &str) -> String {
+    if value.is_nan() {
+        "none".to_string()
+    } else {
+        format!("{value:.decimals$}{unit}")
+    }
+}
+
+#[cfg(test)]
+mod shown_tests {
+    #[test]
+    fn a_figure_that_is_not_a_number_reads_none() {
+        assert_eq!(super::shown(0.01234, 3, " m"), "0.012 m");
+        assert_eq!(super::shown(f64::NAN, 3, " m"), "none");
+        assert_eq!(super::shown(1.2, 2, "x"), "1.20x");
+    }
+}

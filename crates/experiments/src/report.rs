@@ -11,7 +11,7 @@ use blimp_session::config::Config;
 use crate::experiment::{Done, ExperimentSettings, DEFAULT_LEARNER_DIR};
 
 /// The commit the binary was built from (see build.rs).
-const COMMIT: &str = env!("BLIMP_COMMIT");
+use blimp_core::provenance::COMMIT;
 
 const TITLES: &[(&str, &str)] = &[
     (

@@ -60,6 +60,11 @@ fn write_outcome(out: &Path, outcome: &Outcome, wall_s: f64) -> anyhow::Result<(
     let mut json = Map::new();
     json.insert("format".into(), EXPERIMENT_FORMAT.into());
     json.insert("version".into(), EXPERIMENT_VERSION.into());
+    json.insert(
+        "blimp_version".into(),
+        blimp_core::provenance::BLIMP_VERSION.into(),
+    );
+    json.insert("commit".into(), blimp_core::provenance::COMMIT.into());
     json.insert("experiment".into(), outcome.name.into());
     json.insert("paper_claim".into(), outcome.claim.into());
     json.insert("finding".into(), outcome.finding.clone().into());

@@ -24,7 +24,7 @@ pub const SHARD_FORMAT: &str = "blimp-rl shard";
 /// Raised when a field of a shard file changes meaning or goes away.
 pub const SHARD_VERSION: u32 = 1;
 /// The commit the binary was built from (with a note if the tree was dirty).
-pub const COMMIT: &str = env!("BLIMP_COMMIT");
+pub use blimp_core::provenance::COMMIT;
 /// The ending of a shard file's name: `fig2.shard.json`.
 pub const SHARD_SUFFIX: &str = ".shard.json";
 /// Largest shard file a merge reads. The largest records are the ones
@@ -110,6 +110,10 @@ pub struct ShardFile {
     pub shard: Shard,
     /// The commit the runs were flown with.
     pub commit: String,
+    /// The blimp-rl version they were flown with (empty in slices written
+    /// before it was recorded).
+    #[serde(default)]
+    pub blimp_version: String,
     /// The seed of every run of the whole experiment, by run index.
     pub seeds: Vec<u64>,
     /// Everything besides the seed that decides a run: every shard of one
@@ -140,6 +144,7 @@ impl ShardFile {
             experiment: experiment.into(),
             shard,
             commit: COMMIT.into(),
+            blimp_version: blimp_core::provenance::BLIMP_VERSION.into(),
             seeds: seeds.to_vec(),
             settings,
             labels,

@@ -8,6 +8,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use blimp_baseline::DpPolicy;
+use blimp_core::nan_as_null::shown;
 use blimp_session::config::Config;
 use blimp_session::learn::{learn, LearnSettings, LearnSummary};
 use blimp_session::order::median;
@@ -71,6 +72,9 @@ pub struct SeedStudy {
     /// [`STUDY_VERSION`] (0 in files written before it was recorded).
     #[serde(default)]
     pub version: u32,
+    /// The build that wrote it (empty in files written before it was recorded).
+    #[serde(flatten)]
+    pub made_by: blimp_core::provenance::MadeBy,
     /// Seconds learned per seed.
     pub seconds: f64,
     /// The seeds.
@@ -108,10 +112,10 @@ impl SeedStudy {
     /// The merge of `shards` slices into `out`, in one line.
     pub fn merged_line(&self, shards: usize, out: &Path) -> String {
         format!(
-            "merged {shards} slices of a study over {} seeds: hold ratio to PD^2-T_2 median {:.2} (worst {:.2}); wrote {}",
+            "merged {shards} slices of a study over {} seeds: hold ratio to PD^2-T_2 median {} (worst {}); wrote {}",
             self.seeds.len(),
-            self.median_hold_ratio_to_pd2t2,
-            self.worst_hold_ratio_to_pd2t2,
+            shown(self.median_hold_ratio_to_pd2t2, 2, ""),
+            shown(self.worst_hold_ratio_to_pd2t2, 2, ""),
             out.join("seeds.json").display()
         )
     }
@@ -121,33 +125,35 @@ impl SeedStudy {
     pub fn describe(&self, out: &Path) -> String {
         let report = self;
         let n = report.per_seed.len();
+        let m = |v: f64| shown(v, 3, " m");
+        let x = |v: f64| shown(v, 2, "");
         let mut text = format!(
-        "learned {:.0} s on {n} seeds: hold ratio to PD^2-T_2 median {:.2} (worst {:.2}, {}/{n} within 1.2x), to the DP median {:.2}; hold RMS median {:.3} m, {:.3} m after 60 s (PD^2-T_2 {:.3} / {:.3} m); {} collisions learning, {} holding; wrote {}",
-        report.seconds,
-        report.median_hold_ratio_to_pd2t2,
-        report.worst_hold_ratio_to_pd2t2,
-        report.seeds_within_1_2x,
-        report.median_hold_ratio_to_dp,
-        report.median_hold_rms_error_m,
-        report.median_hold_settled_rms_error_m,
-        report.median_pd2t2_hold_rms_error_m,
-        report.median_pd2t2_hold_settled_rms_error_m,
-        report.collisions_learning,
-        report.collisions_hold,
-        out.join("seeds.json").display()
-    );
+            "learned {:.0} s on {n} seeds: hold ratio to PD^2-T_2 median {} (worst {}, {}/{n} within 1.2x), to the DP median {}; hold RMS median {}, {} after 60 s (PD^2-T_2 {} / {}); {} collisions learning, {} holding; wrote {}",
+            report.seconds,
+            x(report.median_hold_ratio_to_pd2t2),
+            x(report.worst_hold_ratio_to_pd2t2),
+            report.seeds_within_1_2x,
+            x(report.median_hold_ratio_to_dp),
+            m(report.median_hold_rms_error_m),
+            m(report.median_hold_settled_rms_error_m),
+            m(report.median_pd2t2_hold_rms_error_m),
+            m(report.median_pd2t2_hold_settled_rms_error_m),
+            report.collisions_learning,
+            report.collisions_hold,
+            out.join("seeds.json").display()
+        );
         text.push('\n');
         for s in &report.per_seed {
             text += &format!(
-            "  seed {}: ratio {:.2} to PD^2-T_2, {:.2} to the DP; hold RMS {:.3} m ({:.3} m after 60 s); {} + {} collisions",
-            s.seed,
-            s.hold_ratio_to_pd2t2,
-            s.hold_ratio_to_dp,
-            s.hold_rms_error_m,
-            s.hold_settled_rms_error_m,
-            s.collisions,
-            s.hold_collisions
-        );
+                "  seed {}: ratio {} to PD^2-T_2, {} to the DP; hold RMS {} ({} after 60 s); {} + {} collisions",
+                s.seed,
+                x(s.hold_ratio_to_pd2t2),
+                x(s.hold_ratio_to_dp),
+                m(s.hold_rms_error_m),
+                m(s.hold_settled_rms_error_m),
+                s.collisions,
+                s.hold_collisions
+            );
             text.push('\n');
         }
         text
@@ -307,6 +313,7 @@ fn write_study(
     };
     let report = SeedStudy {
         format: STUDY_FORMAT.into(),
+        made_by: blimp_core::provenance::MadeBy::this_build(),
         version: STUDY_VERSION,
         seconds,
         seeds: seeds.to_vec(),

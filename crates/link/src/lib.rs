@@ -32,6 +32,10 @@ pub mod supervisor;
 pub mod transport;
 
 pub use gondola::GondolaEnv;
+
+/// Every form of link address `blimp fly --link` takes, for messages that
+/// refuse one.
+pub const EVERY_SCHEME: &str = "expected udp://HOST:PORT or serial://PATH?baud=N (a gondola), or mavlink+udp://HOST:PORT, mavlink+udpin://HOST:PORT or mavlink+serial://PATH?baud=N (a MAVLink flight controller)";
 pub use link_env::{AnyAddress, LinkEnv, LinkEnvError};
 pub use protocol::{LinkCounters, Message};
 pub use server::{serve, ServerOptions, ServerReport};

@@ -83,7 +83,7 @@ impl ServerOptions {
         }
         if !(COMMAND_MIN..=COMMAND_MAX).contains(&self.failsafe_command) {
             return Err(ServerError::Option(format!(
-                "failsafe command {} outside [{COMMAND_MIN}, {COMMAND_MAX}]",
+                "--failsafe-command must be a motor command in [{COMMAND_MIN}, {COMMAND_MAX}], not {}",
                 self.failsafe_command
             )));
         }

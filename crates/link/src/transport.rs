@@ -19,6 +19,15 @@ pub enum LinkError {
         /// What is wrong.
         reason: String,
     },
+    /// The address names a host that does not resolve (a network or name
+    /// service problem, or a typo in the name).
+    #[error("link address `{address}`: {reason}")]
+    Unresolved {
+        /// What was given.
+        address: String,
+        /// What the resolver said.
+        reason: String,
+    },
     /// The operating system refused.
     #[error("link {address}")]
     Io {
@@ -60,12 +69,16 @@ impl std::str::FromStr for LinkAddress {
             address: s.to_string(),
             reason: reason.to_string(),
         };
+        let unresolved = |reason: String| LinkError::Unresolved {
+            address: s.to_string(),
+            reason,
+        };
         if let Some(rest) = s.strip_prefix("udp://") {
             let addr = rest
                 .to_socket_addrs()
-                .map_err(|e| bad(&format!("cannot resolve `{rest}`: {e}")))?
+                .map_err(|e| unresolved(format!("cannot resolve `{rest}`: {e}")))?
                 .next()
-                .ok_or_else(|| bad("the host resolves to no address"))?;
+                .ok_or_else(|| unresolved("the host resolves to no address".into()))?;
             Ok(LinkAddress::Udp(addr))
         } else if let Some(rest) = s.strip_prefix("serial://") {
             let (path, query) = rest.split_once('?').unwrap_or((rest, ""));
@@ -89,7 +102,7 @@ impl std::str::FromStr for LinkAddress {
                 baud,
             })
         } else {
-            Err(bad("expected udp://HOST:PORT or serial://PATH?baud=N"))
+            Err(bad(crate::EVERY_SCHEME))
         }
     }
 }

@@ -123,6 +123,9 @@ pub struct Checkpoint {
     pub format: String,
     /// [`CHECKPOINT_VERSION`].
     pub version: u32,
+    /// The build that wrote it (empty in checkpoints from before it was recorded).
+    #[serde(flatten)]
+    pub made_by: blimp_core::provenance::MadeBy,
     /// Learning seconds over all flights so far.
     pub learning_s: f64,
     /// Returns handed to the GP so far.
@@ -155,6 +158,7 @@ impl Checkpoint {
         Checkpoint {
             format: CHECKPOINT_FORMAT.into(),
             version: CHECKPOINT_VERSION,
+            made_by: blimp_core::provenance::MadeBy::this_build(),
             learning_s: learning_s.max(0.0),
             returns: 0,
             seed,

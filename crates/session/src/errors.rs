@@ -74,8 +74,13 @@ fn class_of(cause: &(dyn Error + 'static)) -> Option<ErrorClass> {
             _ => None,
         };
     }
-    if cause.is::<LinkError>() {
-        return Some(ErrorClass::Unavailable);
+    if let Some(e) = cause.downcast_ref::<LinkError>() {
+        // An address that is not one is a flag's value; the rest is the
+        // network's or the device's.
+        return Some(match e {
+            LinkError::Address { .. } => ErrorClass::Usage,
+            _ => ErrorClass::Unavailable,
+        });
     }
     if let Some(ServerError::Option(_)) = cause.downcast_ref::<ServerError>() {
         return Some(ErrorClass::Usage);
@@ -83,7 +88,7 @@ fn class_of(cause: &(dyn Error + 'static)) -> Option<ErrorClass> {
     if let Some(e) = cause.downcast_ref::<FlyError>() {
         return match e {
             FlyError::Settings(_) => Some(ErrorClass::Usage),
-            FlyError::Address(_) => Some(ErrorClass::Unavailable),
+            FlyError::Address(e) => classify(e),
             FlyError::NothingToResume { .. } => Some(ErrorClass::NoInput),
             FlyError::Checkpoint(e) => classify(e),
             FlyError::Model(e) => classify(e),

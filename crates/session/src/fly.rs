@@ -15,6 +15,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use blimp_baseline::{dp_reference, policy_error_against};
+use blimp_core::provenance::Header;
 use blimp_core::{Controller, Env, EnvError, Event, GroundTruth, MotorCommand};
 use blimp_estimate::{FilterStats, KalmanFilter};
 use blimp_flight::metrics::SETTLED_AFTER_S;
@@ -31,11 +32,11 @@ use crate::checkpoint::{Checkpoint, CheckpointError};
 use crate::config::Config;
 use crate::controllers::{dp_policy, BuildContext, ControllerSpec};
 use crate::guard::{Guarded, FAILSAFE_COMMAND};
+use crate::live_log::LiveLogs;
 use crate::observers::{DecisionLog, GroundStationReports, TruthLog};
 use crate::order::percentile;
 use crate::outputs::{
-    estimated_altitude_plot, write_decisions, write_policy, write_readings, HyperparameterSummary,
-    PD2T2_FIGURE_LABEL,
+    estimated_altitude_plot, write_policy, HyperparameterSummary, PD2T2_FIGURE_LABEL,
 };
 use crate::pilot::{Pilot, PilotSettings};
 use crate::settings::{in_range, SettingsError};
@@ -438,9 +439,18 @@ fn resume_point(dir: &Path, config: &Config, seed: u64) -> Result<Checkpoint, Fl
     ))
 }
 
+/// `format` of a flight's `summary.json` over a link (version 1), the
+/// learner's and a fixed controller's alike.
+pub const FLY_SUMMARY_FORMAT: &str = "blimp-rl fly summary";
+
 /// `summary.json` of a learning flight over a link.
 #[derive(Debug, Clone, Serialize)]
 pub struct LearnedFlight {
+    /// [`FLY_SUMMARY_FORMAT`] version 1, and the build that wrote it.
+    #[serde(flatten)]
+    pub header: Header,
+    /// Target altitude, metres.
+    pub target_m: f64,
     /// The blimp's address.
     pub link: String,
     /// Times real time.
@@ -489,6 +499,11 @@ pub struct LearnedFlight {
 /// `summary.json` of a fixed controller's flight over a link.
 #[derive(Debug, Clone, Serialize)]
 pub struct FixedFlight {
+    /// [`FLY_SUMMARY_FORMAT`] version 1, and the build that wrote it.
+    #[serde(flatten)]
+    pub header: Header,
+    /// Target altitude, metres.
+    pub target_m: f64,
     /// The blimp's address.
     pub link: String,
     /// The controller as named.
@@ -591,6 +606,19 @@ struct Written {
 }
 
 impl Written {
+    /// Files so far, with the streamed logs that are incomplete (each
+    /// `name: why`) among the failures.
+    fn logged(incomplete: Vec<String>) -> Written {
+        let failed = incomplete
+            .into_iter()
+            .map(|why| {
+                let name = why.split(':').next().unwrap_or("a log").to_string();
+                (name, anyhow::anyhow!(why))
+            })
+            .collect();
+        Written { failed }
+    }
+
     fn write(&mut self, name: &str, write: impl FnOnce() -> anyhow::Result<()>) {
         if let Err(e) = write() {
             self.failed.push((name.to_string(), e));
@@ -629,6 +657,15 @@ impl Written {
                 .with_context(|| format!("cannot write {}", path.display()))
         });
         Ok(())
+    }
+}
+
+/// How a flight ended, for the last line of its event log.
+fn end_reason<T>(flown: &Result<T, FlightError>, stop: &AtomicBool) -> String {
+    match flown {
+        Err(e) => format!("failed: {}", blimp_core::error_chain(e)),
+        Ok(_) if stop.load(Ordering::Relaxed) => "stopped by a signal".to_string(),
+        Ok(_) => "finished".to_string(),
     }
 }
 
@@ -681,9 +718,11 @@ fn fly_then_stop<V: Vehicle>(
 }
 
 /// Fly `prepared` on `vehicle` (its filter from `config`) by `settings`,
-/// then write the outputs into `outputs.out`: readings.csv, summary.json and
-/// altitude.png / .svg for every flight; for the learner also model.json,
-/// trace.csv, policy.csv / .png / .svg and checkpoints as it flies. `stop`
+/// then write the outputs into `outputs.out`: as it flies, readings.csv,
+/// trace.csv, events.jsonl (and for the learner scalars.csv and
+/// checkpoints, see [`crate::live_log`]); at the end summary.json and
+/// altitude.png / .svg, for the learner also model.json and policy.csv /
+/// .png / .svg. `stop`
 /// (set by a signal) ends the flight early, with everything written;
 /// `watchers` (event lines, a live view) observe the flight.
 pub fn fly<V: Vehicle>(
@@ -718,16 +757,19 @@ pub fn fly<V: Vehicle>(
             pd2t2,
             mut controller,
         } => {
+            let about = format!("{name} on {}", settings.address);
+            let mut logs = LiveLogs::create(&outputs.out, false, &about);
             let (flown, failsafe_not_sent) = fly_then_stop(
                 vehicle,
                 &mut filter,
                 &mut controller,
                 &plan,
-                vec![&mut ticks],
+                vec![&mut ticks, &mut logs],
                 watchers,
                 ground.as_mut(),
                 stop,
             );
+            let logs_incomplete = logs.finish(&end_reason(&flown, stop));
             let result = flown
                 .map_err(|source| FlyError::Flight {
                     checkpoint_in: None,
@@ -740,9 +782,11 @@ pub fn fly<V: Vehicle>(
                         "Flying {} with {label} (estimated height)",
                         settings.address
                     );
-                    let mut written = Written::default();
-                    write_flown(&mut written, outputs, &ticks, &[], &title, config);
+                    let mut written = Written::logged(logs_incomplete);
+                    write_altitude(&mut written, outputs, &ticks, &[], &title, config);
                     let summary = FlySummary::Fixed(Box::new(FixedFlight {
+                        header: Header::new(FLY_SUMMARY_FORMAT, 1),
+                        target_m: config.flight.target_m,
                         link: settings.address.to_string(),
                         controller: name,
                         speed: settings.speed,
@@ -792,16 +836,19 @@ pub fn fly<V: Vehicle>(
                 );
             }
             let mut decisions = DecisionLog::default();
+            let about = format!("the GP learner on {}", settings.address);
+            let mut logs = LiveLogs::create(&outputs.out, false, &about);
             let (flown, failsafe_not_sent) = fly_then_stop(
                 vehicle,
                 &mut filter,
                 &mut pilot,
                 &plan,
-                vec![&mut ticks, &mut decisions],
+                vec![&mut ticks, &mut decisions, &mut logs],
                 watchers,
                 ground.as_mut(),
                 stop,
             );
+            let logs_incomplete = logs.finish(&end_reason(&flown, stop));
             let result = match flown {
                 Err(source) => {
                     // Keep what was learned before the failure (if anything was).
@@ -823,6 +870,7 @@ pub fn fly<V: Vehicle>(
                         filter: filter.stats(),
                         stopped: stop.load(Ordering::Relaxed),
                         wall,
+                        logs_incomplete,
                     };
                     write_learned(config, settings, &mut pilot, vehicle, outputs, learned)
                 }
@@ -835,8 +883,8 @@ pub fn fly<V: Vehicle>(
     }
 }
 
-/// readings.csv and the altitude figure of any flight over a link.
-fn write_flown(
+/// The altitude figure of any flight over a link.
+fn write_altitude(
     written: &mut Written,
     outputs: &FlyOutputs,
     ticks: &TruthLog,
@@ -845,9 +893,6 @@ fn write_flown(
     config: &Config,
 ) {
     let out = &outputs.out;
-    written.write("readings.csv", || {
-        write_readings(&out.join("readings.csv"), ticks)
-    });
     written.write("altitude.png/.svg", || {
         estimated_altitude_plot(
             &out.join("altitude"),
@@ -869,6 +914,7 @@ struct LearnedRun<'a> {
     filter: FilterStats,
     stopped: bool,
     wall: Instant,
+    logs_incomplete: Vec<String>,
 }
 
 /// Freeze what was learned and write every file of a learning flight.
@@ -888,17 +934,9 @@ fn write_learned<V: Vehicle>(
     let learner = pilot.learner();
     let out = &outputs.out;
     // What was learned first: it is what a full disk must not take.
-    let mut written = Written::default();
+    let mut written = Written::logged(run.logs_incomplete);
     written.write("model.json", || {
         Ok(ModelFile::of(learner.q(), learner.config()).save(&out.join("model.json"))?)
-    });
-    written.write("trace.csv", || {
-        write_decisions(&out.join("trace.csv"), &run.decisions.decisions)
-    });
-    // readings.csv, then the policy, then the altitude figure, as written
-    // before these were shared with the fixed controller's flight.
-    written.write("readings.csv", || {
-        write_readings(&out.join("readings.csv"), run.ticks)
     });
     written.write("policy.csv/.png/.svg", || {
         write_policy(
@@ -931,6 +969,8 @@ fn write_learned<V: Vehicle>(
         .collect();
     let earlier_s = run.resumed_from.as_ref().map_or(0.0, |r| r.learning_s);
     let summary = FlySummary::Learned(Box::new(LearnedFlight {
+        header: Header::new(FLY_SUMMARY_FORMAT, 1),
+        target_m: config.flight.target_m,
         link: settings.address.to_string(),
         speed: settings.speed,
         seconds_flown: run.seconds_flown,

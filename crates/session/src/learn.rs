@@ -10,6 +10,8 @@ use std::time::Instant;
 
 use anyhow::Context;
 use blimp_baseline::DpPolicy;
+use blimp_core::nan_as_null::shown;
+use blimp_core::provenance::Header;
 use blimp_flight::metrics::HoldSummary;
 use blimp_flight::FlightObserver;
 use blimp_learn::gp_q::{FitMode, FitRecord, ModelFile};
@@ -19,11 +21,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::Config;
 use crate::hold::{dp_hold_until, hold_against_pd2t2_until, HoldProtocol};
+use crate::live_log::LiveLogs;
 use crate::online::{learn_online_until, OnlineRun, Schedule};
 use crate::order::percentile;
 use crate::outputs::{
     commands_beside_pd2t2, epsilon_series, height_series, latency_by_samples, write_policy,
-    write_trace, DrawnFlight, HyperparameterSummary, LatencyBand, PD2T2_FIGURE_LABEL,
+    DrawnFlight, HyperparameterSummary, LatencyBand, PD2T2_FIGURE_LABEL,
 };
 use crate::settings::{flight_seconds, in_range, SettingsError};
 
@@ -45,9 +48,21 @@ pub struct LearnSettings {
     pub stop: Option<Arc<AtomicBool>>,
 }
 
+/// `format` of a learning run's `summary.json`.
+pub const LEARN_SUMMARY_FORMAT: &str = "blimp-rl learn summary";
+/// Its version: 1 is the first with a format.
+pub const LEARN_SUMMARY_VERSION: u32 = 1;
+
 /// `summary.json` of one learning run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LearnSummary {
+    /// [`LEARN_SUMMARY_FORMAT`] version [`LEARN_SUMMARY_VERSION`], and the
+    /// build that wrote it.
+    #[serde(flatten)]
+    pub header: Header,
+    /// Target altitude, metres (`[flight] target_m`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_m: Option<f64>,
     /// Seconds learned.
     pub seconds: f64,
     /// Seed of the disturbances and the exploration.
@@ -132,31 +147,33 @@ impl LearnSummary {
         let summary = self;
         if summary.interrupted {
             return format!(
-            "stopped after learning {:.0} s (seed {}): {} samples, {} collisions, policy error vs DP {:.1}; no hold flown; wrote the model, trace and policy to {}",
+            "stopped after learning {:.0} s (seed {}): {} samples, {} collisions, policy error vs DP {}; no hold flown; wrote the model, trace and policy to {}",
             summary.seconds,
             summary.seed,
             summary.samples,
             summary.collisions,
-            summary.policy_error_vs_dp,
+            shown(summary.policy_error_vs_dp, 1, ""),
             out.display()
         );
         }
+        let m = |v: f64| shown(v, 3, " m");
+        let x = |v: f64| shown(v, 2, "x");
         format!(
-        "learned {:.0} s (seed {}): {} samples, {} collisions, policy error vs DP {:.1}; hold RMS {:.3} m vs PD^2-T_2 {:.3} m ({:.2}x) and DP {:.3} m ({:.2}x), {} hold collisions; decision p99 {:.2} ms; wrote {}",
-        summary.seconds,
-        summary.seed,
-        summary.samples,
-        summary.collisions,
-        summary.policy_error_vs_dp,
-        summary.hold_rms_error_m,
-        summary.pd2t2_hold_rms_error_m,
-        summary.hold_ratio_to_pd2t2,
-        summary.dp_hold_rms_error_m,
-        summary.hold_ratio_to_dp,
-        summary.hold_collisions,
-        summary.decision_p99_ms,
-        out.display()
-    )
+            "learned {:.0} s (seed {}): {} samples, {} collisions, policy error vs DP {}; hold RMS {} vs PD^2-T_2 {} ({}) and DP {} ({}), {} hold collisions; decision p99 {}; wrote {}",
+            summary.seconds,
+            summary.seed,
+            summary.samples,
+            summary.collisions,
+            shown(summary.policy_error_vs_dp, 1, ""),
+            m(summary.hold_rms_error_m),
+            m(summary.pd2t2_hold_rms_error_m),
+            x(summary.hold_ratio_to_pd2t2),
+            m(summary.dp_hold_rms_error_m),
+            x(summary.hold_ratio_to_dp),
+            summary.hold_collisions,
+            shown(summary.decision_p99_ms, 2, " ms"),
+            out.display()
+        )
     }
 }
 
@@ -176,7 +193,9 @@ impl LearnSettings {
     }
 }
 
-/// One learning run and its hold; writes `trace.csv`, `learning_curve.csv`,
+/// One learning run and its hold; writes `trace.csv`, `readings.csv`,
+/// `events.jsonl` and `scalars.csv` as it learns ([`crate::live_log`]),
+/// then `learning_curve.csv`,
 /// `model.json`, `policy.csv`, the plots and `summary.json` into `out`.
 /// `watchers` (a progress bar, a live view) observe the learning flight.
 pub fn learn(
@@ -194,22 +213,38 @@ pub fn learn(
         .map(|k| f64::from(k) * CURVE_EVERY_S)
         .take_while(|t| *t < settings.seconds)
         .collect();
-    let run = learn_online_until(
-        config,
-        learner,
-        reference,
-        Schedule {
-            seconds: settings.seconds,
-            seed,
-            checkpoints: &checkpoints,
-            keep_truth: true,
-        },
-        watchers,
-        settings
-            .stop
-            .clone()
-            .unwrap_or_else(|| Arc::new(AtomicBool::new(false))),
-    )?;
+    let about = format!("learning on the simulator, seed {seed}");
+    let mut logs = LiveLogs::create(out, true, &about);
+    let stop_flag = settings
+        .stop
+        .clone()
+        .unwrap_or_else(|| Arc::new(AtomicBool::new(false)));
+    let flown = {
+        let mut watchers = blimp_flight::Fanout(watchers);
+        let mut observers: [&mut dyn FlightObserver; 2] = [&mut watchers, &mut logs];
+        learn_online_until(
+            config,
+            learner,
+            reference,
+            Schedule {
+                seconds: settings.seconds,
+                seed,
+                checkpoints: &checkpoints,
+                keep_truth: true,
+            },
+            &mut observers,
+            Arc::clone(&stop_flag),
+        )
+    };
+    let why = match &flown {
+        Err(e) => format!("failed: {}", blimp_core::error_chain(e)),
+        Ok(run) if run.interrupted => "stopped by a signal".to_string(),
+        Ok(_) => "finished".to_string(),
+    };
+    if let Some(first) = logs.finish(&why).into_iter().next() {
+        anyhow::bail!("cannot write the logs in {}: {first}", out.display());
+    }
+    let run = flown?;
     let OnlineRun {
         mut learner,
         decisions,
@@ -251,7 +286,6 @@ pub fn learn(
         |(h, dp)| (h.learned, h.pd2t2, *dp),
     );
 
-    write_trace(&out.join("trace.csv"), &decisions, &truth)?;
     let curve_path = out.join("learning_curve.csv");
     let mut curve = crate::outputs::CsvFile::new(&curve_path);
     curve.write_record(["t_s", "policy_error_vs_dp", "samples"])?;
@@ -332,6 +366,8 @@ pub fn learn(
     }
 
     let summary = LearnSummary {
+        header: Header::new(LEARN_SUMMARY_FORMAT, LEARN_SUMMARY_VERSION),
+        target_m: Some(config.flight.target_m),
         seconds: learned_s,
         seed,
         samples: learner.q().samples(),

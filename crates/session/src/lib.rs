@@ -28,7 +28,9 @@
 //!   class of a failure, which the CLI's exit codes and Python's exceptions
 //!   both follow.
 //! * [`outputs`]: the files a flight leaves (trace, readings, policy,
-//!   figures); [`order`]: medians and percentiles.
+//!   figures); [`live_log`]: the logs written as a flight goes;
+//!   [`run_folder`]: a run's folder, described and taken back on failure;
+//!   [`order`]: medians and percentiles.
 //!
 //! ```
 //! use blimp_session::config::Config;
@@ -57,12 +59,14 @@ pub mod hold;
 pub mod keys;
 pub mod learn;
 pub mod learner;
+pub mod live_log;
 pub mod observers;
 pub mod online;
 pub mod order;
 pub mod outputs;
 pub mod pilot;
 pub mod presets;
+pub mod run_folder;
 pub mod settings;
 pub mod simulate;
 pub mod tuning;

@@ -123,6 +123,7 @@ impl Pilot {
         let checkpoint = Checkpoint {
             format: CHECKPOINT_FORMAT.into(),
             version: CHECKPOINT_VERSION,
+            made_by: blimp_core::provenance::MadeBy::this_build(),
             learning_s: self
                 .learner
                 .learning_time_s(t_s.min(self.settings.learn_seconds)),

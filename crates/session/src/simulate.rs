@@ -17,9 +17,15 @@ use serde::Serialize;
 use crate::config::Config;
 use crate::controllers::{BuildContext, ControllerSpec};
 
+/// `format` of a simulated flight's `summary.json` (version 1).
+pub const SIM_SUMMARY_FORMAT: &str = "blimp-rl sim summary";
+
 /// `summary.json` of a simulated flight.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SimSummary {
+    /// [`SIM_SUMMARY_FORMAT`] version 1, and the build that wrote it.
+    #[serde(flatten)]
+    pub header: blimp_core::provenance::Header,
     /// The controller, as it names itself.
     pub controller: String,
     /// Seconds flown.
@@ -107,6 +113,7 @@ pub fn simulate(
     )?;
     let errors = stats.summary();
     let summary = SimSummary {
+        header: blimp_core::provenance::Header::new(SIM_SUMMARY_FORMAT, 1),
         controller: controller.name(),
         seconds: outcome.ticks as f64 * env.spec().tick_s,
         seed,

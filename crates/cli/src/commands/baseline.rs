@@ -13,8 +13,9 @@ use crate::cli::{DpArgs, TuneArgs};
 pub fn dp(args: &DpArgs) -> anyhow::Result<ExitCode> {
     let config = Config::load_or_default(args.config.as_deref())?;
     let policy = dp_policy(&config, &args.cache)?;
-    let out = super::output_folder("dp", &args.output)?;
-    let report = DpReport::write(&out, args.figures.resolution()?, &policy, &config)?;
+    let mut folder = super::run_folder("dp", &args.output, Some(&config))?;
+    let report = DpReport::write(folder.path(), args.figures.resolution()?, &policy, &config)?;
+    folder.keep();
     super::print_result(args.json, &report, |r| r.to_string())?;
     Ok(ExitCode::SUCCESS)
 }

@@ -4,7 +4,7 @@ use std::process::ExitCode;
 
 use blimp_flight::metrics::EvalReport;
 use blimp_session::config::Config;
-use blimp_session::controllers::{BuildContext, ControllerSpec};
+use blimp_session::controllers::BuildContext;
 use blimp_session::settings::{flight_seconds, seed_range};
 use blimp_session::tuning::score;
 
@@ -15,7 +15,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         Config::load_or_default(args.config.as_deref())?.starting_at(args.start, args.target)?;
     let seeds: Vec<u64> = seed_range(args.seed, args.seeds, "--seeds")?.collect();
     flight_seconds("--seconds", args.seconds)?;
-    let spec: ControllerSpec = args.controller.parse()?;
+    let spec = super::controller_flag(&args.controller)?;
     let mut controller = spec.build(BuildContext {
         config: &config,
         cache_dir: &args.cache,

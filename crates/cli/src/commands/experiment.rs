@@ -21,7 +21,8 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
             args.shard_dirs[0].display()
         ));
     }
-    let out = super::output_folder("experiment", &args.output)?;
+    let mut folder = super::run_folder("experiment", &args.output, None)?;
+    let out = folder.path().to_path_buf();
     let (config, settings) = ExperimentRequest {
         name: args.name.clone(),
         runs: args.runs,
@@ -38,6 +39,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
         shard: args.shard,
     }
     .check(out.clone())?;
+    folder.describe(Some(&config), &std::env::args().collect::<Vec<_>>())?;
     if let Some(file) = &args.config {
         let (figures, learner) = (&settings.figures, &settings.learner);
         if let Some(warning) =
@@ -47,6 +49,8 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
         }
     }
     let started = Instant::now();
+    // The runs start: what they write is kept, whatever happens next.
+    folder.keep();
     let done = run_experiments(&config, &settings)?;
     if let Some(shard) = args.shard {
         let slice = ExperimentSlice {
@@ -74,7 +78,8 @@ fn merge(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
             "--shard {shard} runs a slice; a merge takes every slice"
         ));
     }
-    let out = super::output_folder("merge", &args.output)?;
+    let mut folder = super::run_folder("merge", &args.output, None)?;
+    let out = folder.path().to_path_buf();
     let started = Instant::now();
     let merged = merge_folders(
         &args.shard_dirs,
@@ -86,6 +91,7 @@ fn merge(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
             quiet: args.quiet,
         },
     )?;
+    folder.keep();
     let done = match merged {
         MergeOutcome::Experiments(done) => done,
         MergeOutcome::Study { study, shards } => {

@@ -62,7 +62,8 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     let resolution = args.figures.resolution()?;
     let mavlink = matches!(settings.address, AnyAddress::Mavlink(_));
     let key = super::keys::link_key(&args.key, "fly", mavlink)?;
-    let out = super::output_folder("fly", &args.output)?;
+    let mut folder = super::run_folder("fly", &args.output, Some(&config))?;
+    let out = folder.path().to_path_buf();
     let stop = stop_flag()?;
     let mut vehicle = settings.open_link(
         &config,
@@ -70,6 +71,9 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         args.key.key_file.as_deref(),
         Arc::clone(&stop),
     )?;
+    // The blimp answered: from here the folder holds the flight's logs,
+    // whatever happens to the flight.
+    folder.keep();
     // The live view is the learner's; a fixed controller's flight prints lines.
     let tui = args.tui && matches!(prepared, Prepared::Learner { .. });
     if !(args.quiet || tui) {

@@ -11,7 +11,7 @@ use blimp_flight::FlightObserver;
 use blimp_session::config::Config;
 use blimp_session::controllers::dp_policy;
 use blimp_session::learn::{learn, LearnSettings};
-use blimp_session::settings::seed_range;
+use blimp_session::settings::{seed_range, SettingsError};
 use blimp_session::HoldProtocol;
 
 use crate::cli::LearnArgs;
@@ -29,7 +29,16 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
         ));
     }
     let seeds = seed_range(args.seed, args.seeds, "--seeds")?;
-    let out = super::output_folder("learn", &args.output)?;
+    // The hold's start is a flag: checked before the DP is solved.
+    config.starting_at(args.hold_start, None).map_err(|e| {
+        SettingsError::new(format!(
+            "--hold-start {}: {}",
+            args.hold_start,
+            blimp_core::error_chain(&e)
+        ))
+    })?;
+    let mut folder = super::run_folder("learn", &args.output, Some(&config))?;
+    let out = folder.path().to_path_buf();
     if !args.quiet {
         super::note(format_args!(
             "DP baseline (the learning curve's yardstick; solved once, then cached in {})",
@@ -38,6 +47,9 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
     }
     let dp = std::sync::Arc::new(dp_policy(&config, &args.cache)?);
     let reference = dp_reference(&dp);
+    // Learning starts: from here the folder holds its logs and results,
+    // whatever happens next.
+    folder.keep();
     let settings = LearnSettings {
         seconds: args.seconds,
         hold,

@@ -12,8 +12,8 @@ pub mod signals;
 pub mod sim;
 pub mod sim_server;
 
+use blimp_session::run_folder::RunFolder;
 use std::io::Write as _;
-use std::path::PathBuf;
 
 use anyhow::Context as _;
 
@@ -41,9 +41,18 @@ pub fn note(text: impl std::fmt::Display) {
 }
 
 /// The folder a command writes to, created (see
-/// `blimp_session::outputs::output_folder`).
-pub fn output_folder(prefix: &str, output: &crate::cli::OutputArgs) -> anyhow::Result<PathBuf> {
-    blimp_session::outputs::output_folder(prefix, output.out.as_deref(), output.force)
+/// `blimp_session::run_folder::RunFolder`) and described by the effective
+/// `config` and this command line; taken back unless the command calls
+/// `keep` on it.
+pub fn run_folder(
+    prefix: &str,
+    output: &crate::cli::OutputArgs,
+    config: Option<&blimp_session::Config>,
+) -> anyhow::Result<RunFolder> {
+    let folder = RunFolder::create(prefix, output.out.as_deref(), output.force)?;
+    let command_line: Vec<String> = std::env::args().collect();
+    folder.describe(config, &command_line)?;
+    Ok(folder)
 }
 
 /// Print `value` as pretty JSON with `--json`, else the sentence `text`
@@ -57,4 +66,17 @@ pub fn print_result<T: serde::Serialize>(
         true => say(serde_json::to_string_pretty(value)?),
         false => say(text(value).trim_end_matches('\n')),
     }
+}
+
+/// `--controller NAME` parsed: a name that is not one is a usage error
+/// (64), like any flag's value out of range.
+pub fn controller_flag(name: &str) -> anyhow::Result<blimp_session::controllers::ControllerSpec> {
+    name.parse()
+        .map_err(|e: blimp_session::controllers::ControllerSpecError| {
+            blimp_session::SettingsError::new(format!(
+                "--controller {}",
+                blimp_core::error_chain(&e)
+            ))
+            .into()
+        })
 }

@@ -3,17 +3,20 @@
 use std::process::ExitCode;
 
 use blimp_session::config::Config;
-use blimp_session::controllers::ControllerSpec;
+use blimp_session::settings::flight_seconds;
 use blimp_session::simulate::{prepare, simulate};
 
 use crate::cli::SimArgs;
 
 pub fn run(args: &SimArgs) -> anyhow::Result<ExitCode> {
     let config = Config::load_or_default(args.config.as_deref())?;
-    let spec: ControllerSpec = args.controller.parse()?;
+    flight_seconds("--seconds", args.seconds)?;
+    let spec = super::controller_flag(&args.controller)?;
     let prepared = prepare(&config, &spec, &args.cache)?;
-    let out = super::output_folder("sim", &args.output)?;
+    let mut folder = super::run_folder("sim", &args.output, Some(&config))?;
+    let out = folder.path().to_path_buf();
     let summary = simulate(&config, prepared, args.seconds, args.seed, &out)?;
+    folder.keep();
     super::print_result(args.json, &summary, |s| {
         format!("{s}; wrote {}", out.display())
     })?;

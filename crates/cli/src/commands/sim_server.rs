@@ -4,7 +4,6 @@
 use std::net::ToSocketAddrs;
 use std::process::ExitCode;
 
-use anyhow::Context;
 use blimp_link::{serve, ServerOptions};
 use blimp_session::config::Config;
 
@@ -15,12 +14,18 @@ use crate::cli::SimServerArgs;
 
 pub fn run(args: &SimServerArgs) -> anyhow::Result<ExitCode> {
     let config = Config::load_or_default(args.config.as_deref())?;
-    let listen = args
-        .listen
-        .to_socket_addrs()
-        .with_context(|| format!("--listen `{}` is not HOST:PORT", args.listen))?
-        .next()
-        .with_context(|| format!("--listen `{}` resolves to no address", args.listen))?;
+    let listen = match args.listen.to_socket_addrs().map(|mut a| a.next()) {
+        Ok(Some(address)) => address,
+        Ok(None) => {
+            return crate::exit::usage(format!("--listen `{}` resolves to no address", args.listen))
+        }
+        Err(e) => {
+            return crate::exit::usage(format!(
+                "--listen `{}` is not HOST:PORT (such as 127.0.0.1:9000): {e}",
+                args.listen
+            ))
+        }
+    };
     let mut options = ServerOptions {
         listen,
         speed: args.speed,
@@ -28,7 +33,7 @@ pub fn run(args: &SimServerArgs) -> anyhow::Result<ExitCode> {
         failsafe_timeout_s: args.failsafe_timeout,
         failsafe_command: args.failsafe_command,
         seconds: args.seconds,
-        truth_log: Some(args.truth.clone()),
+        truth_log: None,
         key: None,
         signing_state: None,
     };
@@ -48,17 +53,45 @@ pub fn run(args: &SimServerArgs) -> anyhow::Result<ExitCode> {
             .as_deref()
             .map(blimp_link::mav::replay::state_path_for);
     }
+    // The truth log follows every --out's rule: a new file, or --force.
+    let mut folder = None;
+    let truth = match &args.truth {
+        Some(path) if path.exists() && !args.force => {
+            return crate::exit::usage(format!(
+                "--truth {} exists: pass --force to write over it, or choose another file",
+                path.display()
+            ))
+        }
+        Some(path) => path.clone(),
+        None => {
+            let output = crate::cli::OutputArgs {
+                out: None,
+                force: false,
+            };
+            let made: &mut blimp_session::run_folder::RunFolder =
+                folder.insert(super::run_folder("sim-server", &output, Some(&config))?);
+            made.path().join("truth.csv")
+        }
+    };
+    options.truth_log = Some(truth);
     let stop = stop_flag()?;
     super::note(format_args!(
         "{}",
         options.describe(args.protocol == ServedProtocol::Mavlink)
     ));
-    let report = match args.protocol {
-        ServedProtocol::Text => serve(config.sim.clone(), &options, &stop)?,
+    let served = match args.protocol {
+        ServedProtocol::Text => serve(config.sim.clone(), &options, &stop),
         ServedProtocol::Mavlink => {
-            blimp_link::mav::serve_mavlink(config.sim.clone(), &options, &stop)?
+            blimp_link::mav::serve_mavlink(config.sim.clone(), &options, &stop)
         }
     };
+    // A server that started has a truth log to keep, even if it failed later.
+    if let Some(folder) = folder.as_mut() {
+        if folder.path().join("truth.csv").exists() {
+            folder.keep();
+        }
+    }
+    let report = served?;
     super::print_result(args.json, &report, |r| r.to_string())?;
     Ok(super::signals::exit_code())
 }

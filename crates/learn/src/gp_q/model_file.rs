@@ -20,6 +20,9 @@ pub struct ModelFile {
     pub format: String,
     /// [`MODEL_VERSION`] when written.
     pub version: u32,
+    /// The build that wrote it (empty in files from before it was recorded).
+    #[serde(flatten)]
+    pub made_by: blimp_core::provenance::MadeBy,
     /// Learning constants (the safety rule, the control period).
     pub learn: crate::LearnConfig,
     /// Q-function settings.
@@ -175,6 +178,7 @@ impl ModelFile {
         ModelFile {
             format: MODEL_FORMAT.into(),
             version: MODEL_VERSION,
+            made_by: blimp_core::provenance::MadeBy::this_build(),
             learn: learn.clone(),
             gp_q: q.config.clone(),
             gp: q.gp.state(),

@@ -101,11 +101,15 @@ impl MavAddress {
     }
 }
 
-fn resolve(text: &str, bad: &dyn Fn(&str) -> LinkError) -> Result<SocketAddr, LinkError> {
+fn resolve(text: &str, address: &str) -> Result<SocketAddr, LinkError> {
+    let unresolved = |reason: String| LinkError::Unresolved {
+        address: address.to_string(),
+        reason,
+    };
     text.to_socket_addrs()
-        .map_err(|e| bad(&format!("cannot resolve `{text}`: {e}")))?
+        .map_err(|e| unresolved(format!("cannot resolve `{text}`: {e}")))?
         .next()
-        .ok_or_else(|| bad("the host resolves to no address"))
+        .ok_or_else(|| unresolved("the host resolves to no address".into()))
 }
 
 fn number<T: std::str::FromStr>(
@@ -133,9 +137,9 @@ impl std::str::FromStr for MavAddress {
         let rest = s.strip_prefix(SCHEME_PREFIX).ok_or_else(|| {
             bad("a MAVLink link starts with mavlink+udp://, mavlink+udpin:// or mavlink+serial://")
         })?;
-        let (scheme, rest) = rest.split_once("://").ok_or_else(|| {
-            bad("expected mavlink+udp://HOST:PORT, mavlink+udpin://HOST:PORT or mavlink+serial://PATH")
-        })?;
+        let (scheme, rest) = rest
+            .split_once("://")
+            .ok_or_else(|| bad(crate::EVERY_SCHEME))?;
         let (place, query) = rest.split_once('?').unwrap_or((rest, ""));
         let mut options = MavOptions::default();
         let mut baud = None;
@@ -210,8 +214,8 @@ impl std::str::FromStr for MavAddress {
             }
         }
         let carrier = match scheme {
-            "udp" => MavCarrier::Udp(resolve(place, &bad)?),
-            "udpin" => MavCarrier::UdpIn(resolve(place, &bad)?),
+            "udp" => MavCarrier::Udp(resolve(place, s)?),
+            "udpin" => MavCarrier::UdpIn(resolve(place, s)?),
             "serial" => {
                 if place.is_empty() {
                     return Err(bad(
