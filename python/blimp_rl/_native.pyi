@@ -31,7 +31,7 @@ def run_experiment(
     config: Optional[str] = None,
     learner: Optional[str] = None,
     fig2_refit_every: int = 2000,
-    cache: str = "runs/cache",
+    cache: str | None = None,
     jobs: Optional[int] = None,
     dpi: int = 100,
     config_as: Optional[str] = None,
@@ -41,7 +41,7 @@ def merge_experiments(
     shard_dirs: List[str],
     out: str,
     *,
-    cache: str = "runs/cache",
+    cache: str | None = None,
     jobs: Optional[int] = None,
     dpi: int = 100,
 ) -> List[Tuple[str, str, float]]: ...
@@ -155,6 +155,6 @@ def fly(
     insecure: bool = False,
     path: Optional[str] = None,
     json: Optional[str] = None,
-    cache: str = "runs/cache",
+    cache: str | None = None,
     dpi: int = 100,
 ) -> Tuple[str, List[str]]: ...

@@ -9,7 +9,6 @@ use blimp_experiments::runner::{
 };
 use blimp_experiments::shard::Shard;
 use blimp_plot::Resolution;
-use blimp_session::controllers::DEFAULT_CACHE_DIR;
 use blimp_session::ErrorClass;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -39,7 +38,7 @@ type Finding = (String, String, f64);
 /// are copies of the user's). Returns each finished experiment's (name,
 /// finding, wall seconds); none for a slice.
 #[pyfunction]
-#[pyo3(signature = (name, out, *, runs=10, seed=0, seconds=None, shard=None, config=None, learner=None, fig2_refit_every=2000, cache=PathBuf::from(DEFAULT_CACHE_DIR), jobs=None, dpi=100, config_as=None, learner_as=None))]
+#[pyo3(signature = (name, out, *, runs=10, seed=0, seconds=None, shard=None, config=None, learner=None, fig2_refit_every=2000, cache=None, jobs=None, dpi=100, config_as=None, learner_as=None))]
 #[allow(clippy::too_many_arguments)] // the command line's flags, one argument each
 pub fn run_experiment(
     py: Python<'_>,
@@ -52,7 +51,7 @@ pub fn run_experiment(
     config: Option<PathBuf>,
     learner: Option<PathBuf>,
     fig2_refit_every: u64,
-    cache: PathBuf,
+    cache: Option<PathBuf>,
     jobs: Option<usize>,
     dpi: u32,
     config_as: Option<String>,
@@ -71,7 +70,7 @@ pub fn run_experiment(
         jobs,
         fig2_refit_every,
         resolution,
-        cache,
+        cache: cache.unwrap_or_else(blimp_session::controllers::default_cache_dir),
         config_file: config,
         learner_file: learner,
         // The report names the user's files, not the copies run here.
@@ -95,12 +94,12 @@ pub fn run_experiment(
 /// does. Returns each experiment's (name, finding, wall seconds), or for a
 /// study over seeds one row ("seeds", a summary, 0.0).
 #[pyfunction]
-#[pyo3(signature = (shard_dirs, out, *, cache=PathBuf::from(DEFAULT_CACHE_DIR), jobs=None, dpi=100))]
+#[pyo3(signature = (shard_dirs, out, *, cache=None, jobs=None, dpi=100))]
 pub fn merge_experiments(
     py: Python<'_>,
     shard_dirs: Vec<PathBuf>,
     out: PathBuf,
-    cache: PathBuf,
+    cache: Option<PathBuf>,
     jobs: Option<usize>,
     dpi: u32,
 ) -> PyResult<Vec<Finding>> {
@@ -112,7 +111,7 @@ pub fn merge_experiments(
             &MergeSettings {
                 out,
                 resolution,
-                cache,
+                cache: cache.unwrap_or_else(blimp_session::controllers::default_cache_dir),
                 jobs,
                 quiet: true,
             },

@@ -8,7 +8,6 @@ use std::sync::Arc;
 
 use blimp_link::AnyAddress;
 use blimp_plot::Resolution;
-use blimp_session::controllers::DEFAULT_CACHE_DIR;
 use blimp_session::fly::{fly as fly_session, FlyOutputs, FlySettings};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -22,7 +21,7 @@ use crate::experiments::to_python;
 /// summary (`summary.json`, as JSON text) and the warnings to give (an
 /// insecure link, a final failsafe that could not be sent).
 #[pyfunction]
-#[pyo3(signature = (link, *, controller="learner".to_owned(), seconds=300.0, hold_seconds=0.0, checkpoint_every=30.0, link_timeout=1.0, speed=1.0, seed=0, resume=None, out=None, force=false, key_file=None, insecure=false, path=None, json=None, cache=PathBuf::from(DEFAULT_CACHE_DIR), dpi=100))]
+#[pyo3(signature = (link, *, controller="learner".to_owned(), seconds=300.0, hold_seconds=0.0, checkpoint_every=30.0, link_timeout=1.0, speed=1.0, seed=0, resume=None, out=None, force=false, key_file=None, insecure=false, path=None, json=None, cache=None, dpi=100))]
 #[allow(clippy::too_many_arguments)] // the command line's flags, one argument each
 pub fn fly(
     py: Python<'_>,
@@ -41,7 +40,7 @@ pub fn fly(
     insecure: bool,
     path: Option<&str>,
     json: Option<&str>,
-    cache: PathBuf,
+    cache: Option<PathBuf>,
     dpi: u32,
 ) -> PyResult<(String, Vec<String>)> {
     let config = load(source(path, json)?)?;
@@ -57,7 +56,7 @@ pub fn fly(
             speed,
             seed,
             resume,
-            cache_dir: cache,
+            cache_dir: cache.unwrap_or_else(blimp_session::controllers::default_cache_dir),
         }
         .check()?;
         let prepared = settings.prepare(&config)?;

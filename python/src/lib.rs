@@ -30,9 +30,13 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // the CLI's without repeating its numbers.
     m.add("HOLD_SECONDS", blimp_session::HoldProtocol::PAPER.seconds)?;
     m.add("HOLD_START_M", blimp_session::HoldProtocol::PAPER.start_m)?;
+    // Where solved DP policies go unless `cache=` says otherwise:
+    // $BLIMP_CACHE, else blimp-rl's folder in the user's cache, as for the CLI.
     m.add(
         "DEFAULT_CACHE_DIR",
-        blimp_session::controllers::DEFAULT_CACHE_DIR,
+        blimp_session::controllers::default_cache_dir()
+            .to_string_lossy()
+            .into_owned(),
     )?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

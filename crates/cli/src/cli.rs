@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use blimp_plot::Resolution;
-use blimp_session::controllers::DEFAULT_CACHE_DIR;
+use blimp_session::controllers::default_cache_dir;
 use blimp_session::HoldProtocol;
 use clap::{Args, Parser, Subcommand};
 
@@ -40,6 +40,18 @@ pub enum Command {
     Fly(FlyArgs),
     /// Write a new link key for `fly` and the gondola (protocol version 2).
     Keygen(KeygenArgs),
+    /// Print a shell completion script: `blimp completions bash > ~/.local/share/bash-completion/completions/blimp`.
+    Completions(CompletionsArgs),
+    /// Print the manual page (roff): `blimp man > blimp.1; man ./blimp.1`.
+    Man,
+}
+
+/// `blimp completions`.
+#[derive(Debug, Args)]
+pub struct CompletionsArgs {
+    /// The shell.
+    #[arg(value_enum)]
+    pub shell: clap_complete::Shell,
 }
 
 /// `--key-file FILE | --insecure`, shared by both ends of a link.
@@ -97,7 +109,7 @@ pub struct SimServerArgs {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// TOML file whose settings override the defaults (the `[sim]` section is used).
-    #[arg(long)]
+    #[arg(short, long)]
     pub config: Option<PathBuf>,
     /// CSV file for the true state at every tick (default: truth.csv in a
     /// new runs/sim-server-<unix time>); an existing file is refused
@@ -167,17 +179,19 @@ pub struct FlyArgs {
     /// Seed of the learner's exploration.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// TOML file whose settings override the defaults.
-    #[arg(long)]
+    /// TOML file whose settings override the defaults (or preset:NAME, see
+    /// `blimp config --preset`).
+    #[arg(short, long)]
     pub config: Option<PathBuf>,
-    /// Folder where solved DP policies are cached (the policy-error yardstick).
-    #[arg(long, default_value = DEFAULT_CACHE_DIR)]
+    /// Folder where solved DP policies are cached (the policy-error yardstick;
+    /// default: $BLIMP_CACHE, else blimp-rl's folder in your cache).
+    #[arg(long, default_value_os_t = default_cache_dir())]
     pub cache: PathBuf,
     /// Live terminal view instead of log lines.
     #[arg(long)]
     pub tui: bool,
     /// No progress lines.
-    #[arg(long)]
+    #[arg(short, long)]
     pub quiet: bool,
 }
 
@@ -218,7 +232,7 @@ pub struct ExperimentArgs {
     #[arg(long, value_parser = finite_number, allow_negative_numbers = true)]
     pub seconds: Option<f64>,
     /// Runs in parallel (default: all cores).
-    #[arg(long)]
+    #[arg(short, long)]
     pub jobs: Option<usize>,
     /// Where the outputs go.
     #[command(flatten)]
@@ -226,8 +240,9 @@ pub struct ExperimentArgs {
     /// Figure resolution.
     #[command(flatten)]
     pub figures: FigureArgs,
-    /// TOML file whose settings override the defaults.
-    #[arg(long)]
+    /// TOML file whose settings override the defaults (or preset:NAME, see
+    /// `blimp config --preset`).
+    #[arg(short, long)]
     pub config: Option<PathBuf>,
     /// TOML file whose [learn], [gp] and [epsilon] are the learner beyond the
     /// paper (parity, variants, adaptation and the report's side by side);
@@ -241,11 +256,12 @@ pub struct ExperimentArgs {
     /// has grown (the paper's 100 would put ~500 fits of seconds in 50,000 s).
     #[arg(long, default_value_t = 2000)]
     pub fig2_refit_every: u64,
-    /// Folder where solved DP policies are cached.
-    #[arg(long, default_value = DEFAULT_CACHE_DIR)]
+    /// Folder where solved DP policies are cached (default: $BLIMP_CACHE,
+    /// else blimp-rl's folder in your cache).
+    #[arg(long, default_value_os_t = default_cache_dir())]
     pub cache: PathBuf,
     /// No progress bars.
-    #[arg(long)]
+    #[arg(short, long)]
     pub quiet: bool,
 }
 
@@ -275,11 +291,13 @@ pub struct EvalArgs {
     /// Target altitude, metres (default: the configuration's).
     #[arg(long, value_parser = finite_number, allow_negative_numbers = true)]
     pub target: Option<f64>,
-    /// TOML file whose settings override the defaults.
-    #[arg(long)]
+    /// TOML file whose settings override the defaults (or preset:NAME, see
+    /// `blimp config --preset`).
+    #[arg(short, long)]
     pub config: Option<PathBuf>,
-    /// Folder where solved DP policies are cached.
-    #[arg(long, default_value = DEFAULT_CACHE_DIR)]
+    /// Folder where solved DP policies are cached (default: $BLIMP_CACHE,
+    /// else blimp-rl's folder in your cache).
+    #[arg(long, default_value_os_t = default_cache_dir())]
     pub cache: PathBuf,
 }
 
@@ -297,7 +315,7 @@ pub enum BaselineCommand {
 pub struct OutputArgs {
     /// Output folder (default: a new runs/<command>-<unix time>, with -2,
     /// -3, ... for runs started in the same second).
-    #[arg(long)]
+    #[arg(short, long)]
     pub out: Option<PathBuf>,
     /// Write into an --out folder that already holds files (they may be overwritten).
     #[arg(long)]
@@ -338,11 +356,13 @@ pub struct DpArgs {
     /// Figure resolution.
     #[command(flatten)]
     pub figures: FigureArgs,
-    /// TOML file whose settings override the defaults.
-    #[arg(long)]
+    /// TOML file whose settings override the defaults (or preset:NAME, see
+    /// `blimp config --preset`).
+    #[arg(short, long)]
     pub config: Option<PathBuf>,
-    /// Folder where solved DP policies are cached.
-    #[arg(long, default_value = DEFAULT_CACHE_DIR)]
+    /// Folder where solved DP policies are cached (default: $BLIMP_CACHE,
+    /// else blimp-rl's folder in your cache).
+    #[arg(long, default_value_os_t = default_cache_dir())]
     pub cache: PathBuf,
 }
 
@@ -353,7 +373,7 @@ pub struct TuneArgs {
     #[arg(long, default_value_t = blimp_session::tuning::TUNING_ITERATIONS)]
     pub iterations: u64,
     /// TOML file whose settings override the defaults (its [pd2t2] is the start).
-    #[arg(long)]
+    #[arg(short, long)]
     pub config: Option<PathBuf>,
 }
 
@@ -366,8 +386,9 @@ pub struct SimArgs {
     /// Controller: `constant:U` with U in [-0.8, 0.8], `pd2t2` or `dp`.
     #[arg(long, default_value = "constant:0.3")]
     pub controller: String,
-    /// Folder where solved DP policies are cached.
-    #[arg(long, default_value = DEFAULT_CACHE_DIR)]
+    /// Folder where solved DP policies are cached (default: $BLIMP_CACHE,
+    /// else blimp-rl's folder in your cache).
+    #[arg(long, default_value_os_t = default_cache_dir())]
     pub cache: PathBuf,
     /// Simulated seconds to fly.
     #[arg(long, default_value_t = 120.0, value_parser = finite_number, allow_negative_numbers = true)]
@@ -379,7 +400,7 @@ pub struct SimArgs {
     #[command(flatten)]
     pub output: OutputArgs,
     /// TOML file whose settings override the defaults (see `blimp config`).
-    #[arg(long)]
+    #[arg(short, long)]
     pub config: Option<PathBuf>,
 }
 
@@ -387,8 +408,13 @@ pub struct SimArgs {
 #[derive(Debug, Args)]
 pub struct ConfigArgs {
     /// Show this file's settings merged over the defaults instead of the defaults.
-    #[arg(long)]
+    #[arg(short, long, conflicts_with = "preset")]
     pub config: Option<PathBuf>,
+    /// Print a built-in preset file as it is (paper, large-heavy,
+    /// small-light, leaky-payload); any command takes it as
+    /// `--config preset:NAME`.
+    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(blimp_session::presets::names()))]
+    pub preset: Option<String>,
 }
 
 /// `blimp bench`.
@@ -432,11 +458,13 @@ pub struct LearnArgs {
     /// Figure resolution.
     #[command(flatten)]
     pub figures: FigureArgs,
-    /// TOML file whose settings override the defaults.
-    #[arg(long)]
+    /// TOML file whose settings override the defaults (or preset:NAME, see
+    /// `blimp config --preset`).
+    #[arg(short, long)]
     pub config: Option<PathBuf>,
-    /// Folder where solved DP policies are cached.
-    #[arg(long, default_value = DEFAULT_CACHE_DIR)]
+    /// Folder where solved DP policies are cached (default: $BLIMP_CACHE,
+    /// else blimp-rl's folder in your cache).
+    #[arg(long, default_value_os_t = default_cache_dir())]
     pub cache: PathBuf,
     /// Seconds of the evaluation hold after learning.
     #[arg(long, default_value_t = HoldProtocol::PAPER.seconds, value_parser = finite_number, allow_negative_numbers = true)]
@@ -445,7 +473,7 @@ pub struct LearnArgs {
     #[arg(long, default_value_t = HoldProtocol::PAPER.start_m, value_parser = finite_number, allow_negative_numbers = true)]
     pub hold_start: f64,
     /// No progress bar.
-    #[arg(long)]
+    #[arg(short, long)]
     pub quiet: bool,
     /// Live terminal view instead of the progress bar (a single run only).
     #[arg(long)]

@@ -61,5 +61,7 @@ fn run() -> anyhow::Result<ExitCode> {
         cli::Command::SimServer(a) => commands::sim_server::run(&a),
         cli::Command::Fly(a) => commands::fly::run(&a),
         cli::Command::Keygen(a) => commands::keys::keygen(&a),
+        cli::Command::Completions(a) => commands::manual::completions(&a),
+        cli::Command::Man => commands::manual::man(),
     }
 }

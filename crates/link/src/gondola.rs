@@ -169,9 +169,32 @@ impl Env for GondolaEnv {
         self.link.begin();
         let first_hello = Instant::now();
         let mut fresh = true;
+        let mut heard_anything = false;
+        let mut probed_at: Option<Instant> = None;
+        let wait = Duration::from_secs_f64(self.config.handshake_timeout_s.max(0.1));
         loop {
             self.greet(fresh)?;
             fresh = false;
+            // Silent for half the wait: perhaps an old gondola that does not
+            // read version 2. A version 1 hello (it binds nothing a command
+            // would move) once a second tells: its answer names version 1.
+            let silent_half = !heard_anything && first_hello.elapsed() >= wait / 2;
+            let secure = self.link.session().version() > crate::protocol::INSECURE_VERSION;
+            if secure
+                && silent_half
+                && probed_at.is_none_or(|t| t.elapsed() >= Duration::from_secs(1))
+            {
+                probed_at = Some(Instant::now());
+                let probe = crate::protocol::encode(&crate::protocol::Frame {
+                    seq: 0,
+                    message: Message::ControllerHello {
+                        version: crate::protocol::INSECURE_VERSION,
+                        nonce: None,
+                        padding: 0,
+                    },
+                });
+                self.send_line(&probe)?;
+            }
             let retry = Instant::now() + Duration::from_millis(200);
             while Instant::now() < retry {
                 let mut lines = std::mem::take(&mut self.lines);
@@ -179,6 +202,7 @@ impl Env for GondolaEnv {
                     .receive(retry.saturating_duration_since(Instant::now()), &mut lines)
                     .map_err(link_err)?;
                 let arrived: Vec<Vec<u8>> = std::mem::take(&mut lines);
+                heard_anything |= !arrived.is_empty();
                 for line in arrived {
                     match self.link.receive(&line, 0.0) {
                         Some(Message::GondolaHello {
@@ -224,11 +248,18 @@ impl Env for GondolaEnv {
                         " {} of its lines failed authentication: do both sides hold the same link key?",
                         self.health.counters.unauthenticated
                     )
+                } else if heard_anything {
+                    " Lines came back but none was a hello: is it a blimp-rl gondola at that address?".to_string()
+                } else if self.transport.refused() > 0 {
+                    format!(
+                        " Nothing listens there: the address refused {} of our hellos (port unreachable). Is the gondola's program running, and the port right?",
+                        self.transport.refused()
+                    )
                 } else {
-                    String::new()
+                    " Nothing came back, and nothing refused: most likely the gondola holds another link key (a version 2 gondola never answers a hello it cannot authenticate: give both sides the same key file); else it is off or out of reach, or the address is wrong.".to_string()
                 };
                 return Err(EnvError::Link(format!(
-                    "no hello from the gondola within {} s (is it powered, and the address right?).{why}",
+                    "no hello from the gondola within {} s.{why}",
                     self.config.handshake_timeout_s
                 )));
             }

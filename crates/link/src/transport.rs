@@ -127,6 +127,13 @@ pub trait Transport: Send {
 
     /// Lines dropped for being too long.
     fn too_long(&self) -> u64;
+
+    /// Sends or receives the operating system said nobody listens for (a
+    /// UDP port that answered "port unreachable"): a gondola that is off,
+    /// or a wrong port, told apart from one that hears but stays silent.
+    fn refused(&self) -> u64 {
+        0
+    }
 }
 
 /// A socket's wait must be positive.
@@ -153,6 +160,7 @@ pub struct UdpTransport {
     socket: UdpSocket,
     lines: LineBuffer,
     buffer: Vec<u8>,
+    refused: u64,
 }
 
 impl UdpTransport {
@@ -173,7 +181,14 @@ impl UdpTransport {
             socket,
             lines: LineBuffer::default(),
             buffer: vec![0; 2048],
+            refused: 0,
         })
+    }
+
+    fn count_refusal(&mut self, e: &std::io::Error) {
+        if e.kind() == ErrorKind::ConnectionRefused {
+            self.refused = self.refused.saturating_add(1);
+        }
     }
 }
 
@@ -181,7 +196,10 @@ impl Transport for UdpTransport {
     fn send(&mut self, line: &[u8]) -> std::io::Result<()> {
         match self.socket.send(line) {
             Ok(_) => Ok(()),
-            Err(e) if quiet(e.kind()) => Ok(()),
+            Err(e) if quiet(e.kind()) => {
+                self.count_refusal(&e);
+                Ok(())
+            }
             Err(e) => Err(e),
         }
     }
@@ -194,13 +212,20 @@ impl Transport for UdpTransport {
                 self.lines.push_datagram(&self.buffer[..n], out);
                 Ok(())
             }
-            Err(e) if quiet(e.kind()) => Ok(()),
+            Err(e) if quiet(e.kind()) => {
+                self.count_refusal(&e);
+                Ok(())
+            }
             Err(e) => Err(e),
         }
     }
 
     fn too_long(&self) -> u64 {
         self.lines.too_long
+    }
+
+    fn refused(&self) -> u64 {
+        self.refused
     }
 }
 

@@ -112,6 +112,12 @@ pub enum ConfigError {
         /// The I/O error.
         source: std::io::Error,
     },
+    /// `preset:NAME` names no built-in preset.
+    #[error("no preset `{name}`: the built-in presets are {}", crate::presets::names().join(", "))]
+    UnknownPreset {
+        /// The name given.
+        name: String,
+    },
     /// The TOML is malformed, names an unknown field or has a value of the wrong type.
     #[error("config {origin}")]
     Parse {
@@ -177,8 +183,16 @@ impl Config {
         Ok(config)
     }
 
-    /// Load a (partial) TOML file over the defaults and validate it.
+    /// Load a (partial) TOML file over the defaults and validate it;
+    /// `preset:NAME` is the built-in preset NAME (see [`crate::presets`]).
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        if let Some(name) = path.to_str().and_then(|p| p.strip_prefix("preset:")) {
+            return crate::presets::named(name)
+                .ok_or_else(|| ConfigError::UnknownPreset {
+                    name: name.to_owned(),
+                })?
+                .config();
+        }
         let read_err = |source| ConfigError::Read {
             path: path.display().to_string(),
             source,

@@ -4,7 +4,7 @@
 //! `blimp-control` for classical ones), add a variant here, its parse rule
 //! and its `build` arm.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::str::FromStr;
 use std::sync::Arc;
 
@@ -51,9 +51,23 @@ pub fn thrust_model(config: &Config) -> ThrustModel {
     }
 }
 
-/// Where solved DP policies are cached unless told otherwise (`--cache`),
-/// relative to the working folder.
-pub const DEFAULT_CACHE_DIR: &str = "runs/cache";
+/// Where solved DP policies are cached where the user's cache folder is
+/// unknown (no home folder), relative to the working folder.
+pub const FALLBACK_CACHE_DIR: &str = "runs/cache";
+
+/// Where solved DP policies are cached unless `--cache` says otherwise:
+/// `$BLIMP_CACHE` if set, else blimp-rl's folder in the user's cache
+/// (`$XDG_CACHE_HOME/blimp-rl` or `~/.cache/blimp-rl` on Linux,
+/// `~/Library/Caches/blimp-rl` on macOS), shared by every working folder,
+/// so that a solve (seconds) happens once per configuration per machine.
+pub fn default_cache_dir() -> PathBuf {
+    if let Some(dir) = std::env::var_os("BLIMP_CACHE").filter(|d| !d.is_empty()) {
+        return PathBuf::from(dir);
+    }
+    directories::ProjectDirs::from("", "", "blimp-rl")
+        .map(|dirs| dirs.cache_dir().to_path_buf())
+        .unwrap_or_else(|| PathBuf::from(FALLBACK_CACHE_DIR))
+}
 
 /// The DP policy for a configuration, from the cache or solved.
 pub fn dp_policy(config: &Config, cache_dir: &Path) -> Result<DpPolicy, DpError> {

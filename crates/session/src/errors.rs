@@ -126,6 +126,9 @@ fn class_of(cause: &(dyn Error + 'static)) -> Option<ErrorClass> {
         }
     }
     if let Some(e) = cause.downcast_ref::<ConfigError>() {
+        if matches!(e, ConfigError::UnknownPreset { .. }) {
+            return Some(ErrorClass::Usage);
+        }
         if !matches!(e, ConfigError::Read { .. }) {
             return Some(ErrorClass::Data);
         }

@@ -28,6 +28,25 @@ pub const BLIMPS: [Preset; 3] = [
     },
 ];
 
+/// Every built-in preset by its short name (`preset:NAME` wherever a
+/// config file goes, `blimp config --preset NAME`): the file's name
+/// without its folder and `.toml`.
+pub fn every() -> impl Iterator<Item = (&'static str, Preset)> {
+    std::iter::once(PAPER)
+        .chain(BLIMPS)
+        .map(|p| (p.short_name(), p))
+}
+
+/// The short names of [`every`] preset.
+pub fn names() -> Vec<&'static str> {
+    every().map(|(name, _)| name).collect()
+}
+
+/// The preset of short name `name`.
+pub fn named(name: &str) -> Option<Preset> {
+    every().find(|(n, _)| *n == name).map(|(_, p)| p)
+}
+
 /// One preset file, by its path in the repository.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Preset {
@@ -38,6 +57,12 @@ pub struct Preset {
 }
 
 impl Preset {
+    /// `paper` for `presets/paper.toml`.
+    pub fn short_name(&self) -> &'static str {
+        let file = self.name.rsplit('/').next().unwrap_or(self.name);
+        file.strip_suffix(".toml").unwrap_or(file)
+    }
+
     /// The preset over the defaults, validated.
     pub fn config(&self) -> Result<Config, ConfigError> {
         Config::from_toml_str(self.toml, self.name)
@@ -86,6 +111,24 @@ pub fn with_default_learner(config: &Config) -> Config {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_preset_is_found_by_its_short_name_and_as_a_config_path() {
+        assert_eq!(
+            names(),
+            ["paper", "large-heavy", "small-light", "leaky-payload"]
+        );
+        for (name, preset) in every() {
+            let by_path = Config::load(std::path::Path::new(&format!("preset:{name}")))
+                .expect("a built-in preset loads");
+            assert_eq!(by_path, preset.config().expect("valid"), "{name}");
+        }
+        let unknown = Config::load(std::path::Path::new("preset:papr")).expect_err("no such");
+        assert!(
+            unknown.to_string().contains("paper, large-heavy"),
+            "{unknown}"
+        );
+    }
 
     #[test]
     fn the_paper_preset_carries_the_papers_parameters() {

@@ -7,6 +7,12 @@ use blimp_session::config::Config;
 use crate::cli::ConfigArgs;
 
 pub fn run(args: &ConfigArgs) -> anyhow::Result<ExitCode> {
+    if let Some(name) = &args.preset {
+        let preset = blimp_session::presets::named(name)
+            .ok_or_else(|| anyhow::anyhow!("no preset `{name}`"))?;
+        super::write_stdout(preset.toml)?;
+        return Ok(ExitCode::SUCCESS);
+    }
     let config = Config::load_or_default(args.config.as_deref())?;
     super::write_stdout(&config.documented_toml()?)?;
     Ok(ExitCode::SUCCESS)

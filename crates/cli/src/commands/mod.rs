@@ -8,6 +8,7 @@ pub mod experiment;
 pub mod fly;
 pub mod keys;
 pub mod learn;
+pub mod manual;
 pub mod signals;
 pub mod sim;
 pub mod sim_server;
