@@ -32,7 +32,7 @@ use crate::checkpoint::{Checkpoint, CheckpointError};
 use crate::config::Config;
 use crate::controllers::{dp_policy, BuildContext, ControllerSpec};
 use crate::guard::{Guarded, FAILSAFE_COMMAND};
-use crate::live_log::LiveLogs;
+use crate::live_log::{LiveLogs, LogIncomplete};
 use crate::observers::{DecisionLog, GroundStationReports, TruthLog};
 use crate::order::percentile;
 use crate::outputs::{
@@ -608,12 +608,13 @@ struct Written {
 impl Written {
     /// Files so far, with the streamed logs that are incomplete (each
     /// `name: why`) among the failures.
-    fn logged(incomplete: Vec<String>) -> Written {
+    fn logged(incomplete: Vec<LogIncomplete>) -> Written {
         let failed = incomplete
             .into_iter()
-            .map(|why| {
-                let name = why.split(':').next().unwrap_or("a log").to_string();
-                (name, anyhow::anyhow!(why))
+            .map(|log| {
+                let why =
+                    anyhow::Error::new(log.error).context(format!("cannot write {}", log.name));
+                (log.name.to_string(), why)
             })
             .collect();
         Written { failed }
@@ -914,7 +915,7 @@ struct LearnedRun<'a> {
     filter: FilterStats,
     stopped: bool,
     wall: Instant,
-    logs_incomplete: Vec<String>,
+    logs_incomplete: Vec<LogIncomplete>,
 }
 
 /// Freeze what was learned and write every file of a learning flight.

@@ -241,8 +241,11 @@ pub fn learn(
         Ok(run) if run.interrupted => "stopped by a signal".to_string(),
         Ok(_) => "finished".to_string(),
     };
-    if let Some(first) = logs.finish(&why).into_iter().next() {
-        anyhow::bail!("cannot write the logs in {}: {first}", out.display());
+    if let Some(log) = logs.finish(&why).into_iter().next() {
+        let path = out.join(log.name);
+        return Err(
+            anyhow::Error::new(log.error).context(format!("cannot write {}", path.display()))
+        );
     }
     let run = flown?;
     let OnlineRun {

@@ -47,7 +47,16 @@ pub const READINGS: [&str; 5] = ["vehicle_t_s", "flight_t_s", "range_m", "echo",
 struct LineFile {
     name: &'static str,
     writer: Option<BufWriter<File>>,
-    error: Option<String>,
+    error: Option<std::io::Error>,
+}
+
+/// A log that could not be written whole: its name and the first error.
+#[derive(Debug)]
+pub struct LogIncomplete {
+    /// The file's name in the run folder (`trace.csv`).
+    pub name: &'static str,
+    /// Why (its kind decides the exit code: a full disk is an I/O error).
+    pub error: std::io::Error,
 }
 
 impl LineFile {
@@ -63,7 +72,7 @@ impl LineFile {
             Err(e) => LineFile {
                 name,
                 writer: None,
-                error: Some(format!("cannot create {}: {e}", path.display())),
+                error: Some(e),
             },
         };
         if let Some(header) = header {
@@ -92,18 +101,20 @@ impl LineFile {
 
     fn fail(&mut self, e: std::io::Error) {
         self.writer = None;
-        self.error
-            .get_or_insert_with(|| format!("{}: {e}", self.name));
+        self.error.get_or_insert(e);
     }
 
     /// Flush and sync; why the file is incomplete, if it is.
-    fn finish(&mut self) -> Option<String> {
+    fn finish(&mut self) -> Option<LogIncomplete> {
         self.flush();
         if let Some(Err(e)) = self.writer.as_mut().map(|w| w.get_ref().sync_data()) {
             self.fail(e);
         }
         self.writer = None;
-        self.error.clone()
+        self.error.take().map(|error| LogIncomplete {
+            name: self.name,
+            error,
+        })
     }
 }
 
@@ -255,10 +266,10 @@ impl LiveLogs {
     /// The flight is over (`why`: "finished", "failed: ...", "stopped by
     /// a signal"): the last event, every file flushed and synced. The logs
     /// that are incomplete, and why.
-    pub fn finish(&mut self, why: &str) -> Vec<String> {
+    pub fn finish(&mut self, why: &str) -> Vec<LogIncomplete> {
         let t_s = self.t_s;
         self.event(t_s, "flight_ended", serde_json::json!({ "why": why }));
-        let mut incomplete: Vec<String> = [
+        let mut incomplete: Vec<LogIncomplete> = [
             self.readings.finish(),
             self.trace.finish(),
             self.events.finish(),

@@ -71,9 +71,6 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         args.key.key_file.as_deref(),
         Arc::clone(&stop),
     )?;
-    // The blimp answered: from here the folder holds the flight's logs,
-    // whatever happens to the flight.
-    folder.keep();
     // The live view is the learner's; a fixed controller's flight prints lines.
     let tui = args.tui && matches!(prepared, Prepared::Learner { .. });
     if !(args.quiet || tui) {
@@ -106,6 +103,12 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     };
     // Leave the live view before anything is printed.
     drop(view);
+    // A flight that heard its blimp keeps its folder (the logs, a
+    // checkpoint), whatever happened next; one that never started (no
+    // hello) leaves nothing behind.
+    if flown.result.is_ok() || heard_the_blimp(&outputs.out) {
+        folder.keep();
+    }
     if let Some(e) = flown.failsafe_not_sent {
         super::note(format_args!(
             "warning: the final failsafe command could not be sent: {e}"
@@ -118,4 +121,12 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         super::say(format_args!("{summary}; wrote {}", outputs.out.display()))?;
     }
     Ok(super::signals::exit_code())
+}
+
+/// Whether the flight in `out` logged a reading (its first line is the header).
+fn heard_the_blimp(out: &std::path::Path) -> bool {
+    use std::io::BufRead as _;
+    std::fs::File::open(out.join("readings.csv"))
+        .map(|f| std::io::BufReader::new(f).lines().nth(1).is_some())
+        .unwrap_or(false)
 }
