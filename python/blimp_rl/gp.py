@@ -15,9 +15,47 @@ import numpy as np
 
 from blimp_rl import _native
 
+try:  # scikit-learn is optional: with it the regressor is one of its estimators.
+    from sklearn.base import BaseEstimator as _Estimator
+    from sklearn.base import RegressorMixin as _Regressor
+except ImportError:  # pragma: no cover - exercised where scikit-learn is absent
 
-class GaussianProcessRegressor:
+    class _Estimator:  # type: ignore[no-redef]
+        """get_params / set_params as scikit-learn's, from ``__init__``'s names."""
+
+        def get_params(self, deep: bool = True) -> Dict[str, Any]:
+            import inspect
+
+            names = [
+                p for p in inspect.signature(type(self).__init__).parameters if p != "self"
+            ]
+            return {name: getattr(self, name) for name in names}
+
+        def set_params(self, **params: Any) -> Any:
+            valid = self.get_params()
+            for name, value in params.items():
+                if name not in valid:
+                    raise ValueError(f"unknown parameter {name!r}; known: {sorted(valid)}")
+                setattr(self, name, value)
+            return self
+
+    class _Regressor:  # type: ignore[no-redef]
+        """``score``: the coefficient of determination R^2, as scikit-learn's."""
+
+        def score(self, X: Any, y: Any, sample_weight: Any = None) -> float:
+            y = np.asarray(y, dtype=np.float64).reshape(-1)
+            w = np.ones_like(y) if sample_weight is None else np.asarray(sample_weight, float)
+            residual = np.sum(w * (y - self.predict(X)) ** 2)
+            total = np.sum(w * (y - np.average(y, weights=w)) ** 2)
+            return float(1.0 - residual / total) if total > 0 else 0.0
+
+
+class GaussianProcessRegressor(_Regressor, _Estimator):
     """SE-ARD Gaussian process regression with white noise.
+
+    A scikit-learn estimator (``BaseEstimator`` and ``RegressorMixin`` when
+    scikit-learn is installed): ``get_params``/``set_params``, ``score``
+    (R^2), cloning, pipelines, ``cross_val_score`` and ``GridSearchCV``.
 
     Parameters
     ----------
@@ -61,30 +99,8 @@ class GaussianProcessRegressor:
         self.noise_variance_bounds = noise_variance_bounds
         self.mean = mean
         self.max_iterations = max_iterations
-        self._model: Optional[_native.GaussianProcess] = None
-
-    # -- scikit-learn's estimator protocol -------------------------------
-    def get_params(self, deep: bool = True) -> Dict[str, Any]:
-        names = (
-            "length_scale",
-            "signal_variance",
-            "noise_variance",
-            "optimizer",
-            "length_scale_bounds",
-            "signal_variance_bounds",
-            "noise_variance_bounds",
-            "mean",
-            "max_iterations",
-        )
-        return {name: getattr(self, name) for name in names}
-
-    def set_params(self, **params: Any) -> "GaussianProcessRegressor":
-        valid = self.get_params()
-        for name, value in params.items():
-            if name not in valid:
-                raise ValueError(f"unknown parameter {name!r}; known: {sorted(valid)}")
-            setattr(self, name, value)
-        return self
+        # scikit-learn's rule: __init__ only stores its parameters; the
+        # fitted model (``model_``) exists after ``fit``.
 
     # -- fitting and prediction ------------------------------------------
     def fit(self, X: Any, y: Any) -> "GaussianProcessRegressor":
@@ -98,7 +114,7 @@ class GaussianProcessRegressor:
         scales = np.broadcast_to(
             np.asarray(self.length_scale, dtype=np.float64), (X.shape[1],)
         ).tolist()
-        self._model = _native.GaussianProcess.fitted(
+        self.model_ = _native.GaussianProcess.fitted(
             X,
             y,
             float(self.signal_variance),
@@ -111,20 +127,70 @@ class GaussianProcessRegressor:
             self.mean,
             int(self.max_iterations),
         )
+        self.n_features_in_ = X.shape[1]
         return self
 
     def predict(
-        self, X: Any, return_std: bool = False, include_noise: bool = True
+        self,
+        X: Any,
+        return_std: bool = False,
+        return_cov: bool = False,
+        include_noise: bool = True,
     ) -> Union[np.ndarray, Tuple[np.ndarray, np.ndarray]]:
-        """Predictive means at the rows of ``X``, and with ``return_std``
-        their standard deviations: of a new observation (with the white
-        noise, as scikit-learn's with a ``WhiteKernel``) or, with
+        """Predictive means at the rows of ``X``; with ``return_std`` their
+        standard deviations, with ``return_cov`` their covariance matrix
+        (one or the other, as scikit-learn's): of new observations (with
+        the white noise, as scikit-learn's with a ``WhiteKernel``) or, with
         ``include_noise=False``, of the latent function."""
+        if return_std and return_cov:
+            raise RuntimeError("at most one of return_std and return_cov can be requested")
         model = self._fitted()
-        mean, latent, noisy = model.predict(_matrix(X, "X"))
+        X = _matrix(X, "X")
+        self._check_width(X)
+        mean, latent, noisy = model.predict(X)
+        if return_cov:
+            return mean, self._covariance(X, include_noise)
         if not return_std:
             return mean
         return mean, np.sqrt(noisy if include_noise else latent)
+
+    def sample_y(self, X: Any, n_samples: int = 1, random_state: Any = 0) -> np.ndarray:
+        """Draws of the latent function at the rows of ``X`` from the
+        posterior, ``n_samples`` columns (scikit-learn's shape for one
+        target: n x n_samples); ``random_state`` an int, a numpy Generator
+        or RandomState, or None."""
+        mean, cov = self.predict(X, return_cov=True, include_noise=False)
+        if isinstance(random_state, np.random.RandomState):
+            draw = random_state.multivariate_normal
+        else:
+            draw = np.random.default_rng(random_state).multivariate_normal
+        return draw(mean, cov, int(n_samples)).T
+
+    def _covariance(self, X: np.ndarray, include_noise: bool) -> np.ndarray:
+        """The posterior covariance at ``X``, from the fitted
+        hyperparameters and training inputs (numpy; the Rust model gives
+        means and variances, not whole matrices)."""
+        train = self.X_train_
+        scales = self.length_scales_
+        sf2, sn2 = self.signal_variance_, self.noise_variance_
+
+        def kernel(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+            diff = (a[:, None, :] - b[None, :, :]) / scales
+            return sf2 * np.exp(-0.5 * np.sum(diff * diff, axis=-1))
+
+        k_train = kernel(train, train) + sn2 * np.eye(len(train))
+        k_cross = kernel(X, train)
+        factor = np.linalg.cholesky(k_train)
+        v = np.linalg.solve(factor, k_cross.T)
+        cov = kernel(X, X) - v.T @ v
+        if include_noise:
+            cov = cov + sn2 * np.eye(len(X))
+        return cov
+
+    def _check_width(self, X: np.ndarray) -> None:
+        width = getattr(self, "n_features_in_", X.shape[1])
+        if X.shape[1] != width:
+            raise ValueError(f"X has {X.shape[1]} features, but this regressor was fitted on {width}")
 
     def log_marginal_likelihood(self) -> float:
         """Log marginal likelihood of the training data at the fitted hyperparameters."""
@@ -142,9 +208,14 @@ class GaussianProcessRegressor:
 
     # -- fitted attributes -----------------------------------------------
     def _fitted(self) -> "_native.GaussianProcess":
-        if self._model is None:
-            raise AttributeError("this GaussianProcessRegressor is not fitted yet; call fit(X, y)")
-        return self._model
+        model = getattr(self, "model_", None)
+        if model is None:
+            try:
+                from sklearn.exceptions import NotFittedError as _NotFitted
+            except ImportError:  # pragma: no cover
+                _NotFitted = AttributeError  # type: ignore[misc,assignment]
+            raise _NotFitted("this GaussianProcessRegressor is not fitted yet; call fit(X, y)")
+        return model
 
     @property
     def length_scales_(self) -> np.ndarray:

@@ -140,6 +140,7 @@ class GpMonteCarlo:
         time limit) is reset and learning goes on, with no return joined
         across the gap. Returns what the flight did."""
         steps = int(round(seconds / self.control_period_s))
+        env = _without_time_limit(env, steps)
         observation, info = env.reset(seed=self.seed if seed is None else seed)
         self._native.reset()
         self._t_offset_s = 0.0
@@ -167,3 +168,38 @@ class GpMonteCarlo:
             "collisions": collisions,
             "mean_reward": total / max(steps, 1),
         }
+
+
+def _without_time_limit(env: Any, steps: int) -> Any:
+    """``env`` without an outer Gymnasium ``TimeLimit`` that would end the
+    flight before ``steps`` (``gymnasium.make`` adds one from the
+    registration's ``max_episode_steps``): learning online is one flight
+    from switch-on, as ``blimp learn`` flies it, and a reset in the middle
+    would make another run. Peeled with a warning that says so; a time
+    limit deeper in the wrappers cannot be peeled and is refused."""
+    import warnings
+
+    try:
+        from gymnasium.wrappers import TimeLimit
+    except ImportError:  # pragma: no cover - gymnasium is a dependency
+        return env
+    limit = lambda e: getattr(e, "_max_episode_steps", None)  # noqa: E731
+    while isinstance(env, TimeLimit) and (limit(env) or 0) < steps:
+        warnings.warn(
+            f"GpMonteCarlo.learn: the env's TimeLimit (max_episode_steps={limit(env)}) "
+            f"would reset the flight before its {steps} steps; learning flies the env "
+            "inside it, as `blimp learn` does (gymnasium.make(..., max_episode_steps=N) "
+            "or env.unwrapped avoid this warning)",
+            stacklevel=3,
+        )
+        env = env.env
+    inner = getattr(env, "env", None)
+    while inner is not None:
+        if isinstance(inner, TimeLimit) and (limit(inner) or 0) < steps:
+            raise ValueError(
+                f"GpMonteCarlo.learn: a TimeLimit (max_episode_steps={limit(inner)}) inside "
+                f"the env's wrappers would reset the flight before its {steps} steps: "
+                "pass an env without it"
+            )
+        inner = getattr(inner, "env", None)
+    return env

@@ -108,3 +108,58 @@ def test_bad_input_is_refused_with_a_message():
         gp.predict([[0.0, 0.0, 0.0]])
     with pytest.raises(ValueError, match="unknown parameter"):
         gp.set_params(kernel="rbf")
+
+
+def test_the_regressor_is_a_scikit_learn_estimator_in_pipelines_and_searches():
+    from sklearn.base import clone, is_regressor
+    from sklearn.model_selection import GridSearchCV, cross_val_score
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    X, y, X_test = data(4)
+    gp = GaussianProcessRegressor(length_scale=0.7, noise_variance=0.05)
+    assert is_regressor(gp)
+    assert clone(gp).get_params() == gp.get_params()
+    scores = cross_val_score(gp, X, y, cv=3)
+    assert scores.shape == (3,) and np.all(scores > 0.5), scores
+    pipe = make_pipeline(StandardScaler(), GaussianProcessRegressor()).fit(X, y)
+    assert pipe.score(X, y) > 0.9
+    search = GridSearchCV(
+        GaussianProcessRegressor(optimizer=None), {"length_scale": [0.1, 1.0]}, cv=3
+    ).fit(X, y)
+    assert search.best_params_ == {"length_scale": 1.0}
+    assert 0.0 < gp.fit(X, y).score(X_test, np.sin(2.0 * X_test[:, 0])) <= 1.0
+
+
+def test_covariance_and_samples_agree_with_the_variances_and_scikit_learn():
+    X, y, X_test = data(5, n=30)
+    gp = GaussianProcessRegressor(optimizer=None, length_scale=[0.8, 1.1, 1.4], noise_variance=0.02).fit(X, y)
+    mean, std = gp.predict(X_test, return_std=True)
+    same_mean, cov = gp.predict(X_test, return_cov=True)
+    np.testing.assert_allclose(same_mean, mean)
+    np.testing.assert_allclose(np.sqrt(np.diag(cov)), std, rtol=1e-7)
+    sk = sklearn_model(1.0, [0.8, 1.1, 1.4], 0.02, None).fit(X, y)
+    _, sk_cov = sk.predict(X_test, return_cov=True)
+    np.testing.assert_allclose(cov, sk_cov, atol=1e-8)
+    draws = gp.sample_y(X_test, n_samples=4000, random_state=1)
+    assert draws.shape == (40, 4000)
+    np.testing.assert_allclose(draws.mean(axis=1), mean, atol=0.05)
+    with pytest.raises(RuntimeError):
+        gp.predict(X_test, return_std=True, return_cov=True)
+
+
+def test_scikit_learns_estimator_checks_pass():
+    from sklearn.utils.estimator_checks import check_estimator
+
+    # The Rust model is not picklable, and a GP with white noise does not
+    # interpolate a few random points as the generic regressor checks ask.
+    expected = {
+        "check_estimators_pickle": "the fitted Rust model is not picklable",
+        "check_regressors_train": "a GP with white noise on 20 random targets",
+        "check_fit2d_1sample": "one sample gives no likelihood to fit",
+    }
+    results = check_estimator(
+        GaussianProcessRegressor(), expected_failed_checks=expected, on_fail=None
+    )
+    failed = [r["check_name"] for r in results if r["status"] == "failed"]
+    assert failed == [], failed

@@ -53,6 +53,21 @@ def test_a_model_from_blimp_learn_loads_and_predicts_under_the_safety_rule(blimp
     assert grid[4, 2] == pytest.approx(frozen.predict([0.0, 0.0])[0][0])
 
 
+def test_a_time_limited_env_is_flown_whole_and_says_so():
+    import gymnasium
+
+    seed, seconds = 3, 300
+    env = gymnasium.make("blimp_rl/BlimpAltitude-v0")
+    with pytest.warns(UserWarning, match="TimeLimit"):
+        flown = GpMonteCarlo(seed=seed).learn(env, seconds=seconds)
+    whole = GpMonteCarlo(seed=seed).learn(BlimpAltitudeEnv(), seconds=seconds)
+    assert flown["episodes"] == 1
+    assert flown == whole
+    inner = gymnasium.wrappers.TimeLimit(BlimpAltitudeEnv(), max_episode_steps=10)
+    with pytest.raises(ValueError, match="inside the env's wrappers"):
+        GpMonteCarlo(seed=seed).learn(gymnasium.wrappers.RecordEpisodeStatistics(inner), seconds=30)
+
+
 def test_step_wise_use_and_bad_input():
     learner = GpMonteCarlo(seed=0)
     env = BlimpAltitudeEnv()

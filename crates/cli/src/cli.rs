@@ -188,7 +188,7 @@ pub struct FlyArgs {
     #[arg(long, default_value_os_t = default_cache_dir())]
     pub cache: PathBuf,
     /// Live terminal view instead of log lines.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "quiet")]
     pub tui: bool,
     /// No progress lines.
     #[arg(short, long)]
@@ -268,9 +268,9 @@ pub struct ExperimentArgs {
 /// `blimp eval`.
 #[derive(Debug, Args)]
 pub struct EvalArgs {
-    /// `pd2t2`, `dp`, `dp-dv` (the DP policy of `(d, v)` alone, blind to
-    /// its previous command as the learners are), `constant:U` or
-    /// `model:PATH`.
+    /// `pd2t2`, `dp`, `dp-dv` (the DP policy of `(d, v)` alone: the DP's
+    /// state without the previous command, as the paper's learner sees
+    /// it), `constant:U` or `model:PATH` (a model.json of `blimp learn`).
     #[arg(long)]
     pub controller: String,
     /// Seconds per flight (the hold's).
@@ -383,7 +383,8 @@ pub struct SimArgs {
     /// Print the results as one JSON document instead of a summary.
     #[arg(long)]
     pub json: bool,
-    /// Controller: `constant:U` with U in [-0.8, 0.8], `pd2t2` or `dp`.
+    /// Controller: `constant:U` with U in [-0.8, 0.8], `pd2t2`, `dp`,
+    /// `dp-dv` or `model:PATH` (a model.json of `blimp learn`).
     #[arg(long, default_value = "constant:0.3")]
     pub controller: String,
     /// Folder where solved DP policies are cached (default: $BLIMP_CACHE,
@@ -476,7 +477,7 @@ pub struct LearnArgs {
     #[arg(short, long)]
     pub quiet: bool,
     /// Live terminal view instead of the progress bar (a single run only).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "quiet")]
     pub tui: bool,
 }
 

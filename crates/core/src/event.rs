@@ -121,9 +121,7 @@ impl std::fmt::Display for EventKind {
                 f,
                 "{error}; the previous one is kept, retrying in {retry_s} s"
             ),
-            EventKind::LearningDone => {
-                f.write_str("learning done: flying the frozen greedy policy")
-            }
+            EventKind::LearningDone => f.write_str("learning done: the greedy policy is frozen"),
         }
     }
 }

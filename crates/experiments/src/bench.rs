@@ -219,3 +219,81 @@ pub fn measure(n: usize, repeats: usize) -> anyhow::Result<SizeResult> {
         refit_evaluations: outcome.report.evaluations,
     })
 }
+
+/// The answer `blimp bench` gives: can this computer run the learner at
+/// its control rate? A decision is taken within one sensor tick (the
+/// flight loop's step: a decision slower than the tick delays the next
+/// command, a deadline miss); hyperparameter refits run in the background
+/// between decisions.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Verdict {
+    /// The learner's sample budget (`[gp] budget`).
+    pub budget: usize,
+    /// The measured size the verdict is of: the budget if measured, else
+    /// the largest size measured.
+    pub at_samples: usize,
+    /// Seconds between the learner's decisions while it learns.
+    pub control_period_s: f64,
+    /// The sensor tick a decision must fit in, seconds.
+    pub tick_s: f64,
+    /// 99th percentile decision at `at_samples`, milliseconds.
+    pub decision_p99_ms: f64,
+    /// That, as a share of the tick.
+    pub share_of_tick: f64,
+    /// A warm refit at `at_samples`, seconds.
+    pub refit_s: f64,
+    /// Whether decisions fit in the tick with room to spare (p99 under half of it).
+    pub keeps_up: bool,
+}
+
+impl Verdict {
+    /// The verdict on `results` for the learner and blimp of `config`.
+    pub fn of(results: &[SizeResult], config: &blimp_session::Config) -> Option<Verdict> {
+        let budget = config.gp.budget;
+        let at = results
+            .iter()
+            .find(|r| r.n == budget)
+            .or_else(|| results.iter().max_by_key(|r| r.n))?;
+        let tick_s = 1.0 / config.sim.sensor.rate_hz;
+        let share = at.decision_p99_ms / 1e3 / tick_s;
+        Some(Verdict {
+            budget,
+            at_samples: at.n,
+            control_period_s: config.learn.control_period_s,
+            tick_s,
+            decision_p99_ms: at.decision_p99_ms,
+            share_of_tick: share,
+            refit_s: at.refit_ms / 1e3,
+            keeps_up: share < 0.5,
+        })
+    }
+}
+
+impl std::fmt::Display for Verdict {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let size = if self.at_samples == self.budget {
+            format!("at the learner's budget of {} samples", self.budget)
+        } else {
+            format!(
+                "at {} samples (the budget, {}, was not measured)",
+                self.at_samples, self.budget
+            )
+        };
+        write!(
+            f,
+            "{size} a decision takes p99 {:.2} ms, {:.1}% of the {:.0} ms sensor tick it must fit in, and a refit {:.2} s in the background: {}",
+            self.decision_p99_ms,
+            100.0 * self.share_of_tick,
+            self.tick_s * 1e3,
+            self.refit_s,
+            if self.keeps_up {
+                format!(
+                    "this computer runs the learner at its control rate ({} Hz)",
+                    1.0 / self.control_period_s
+                )
+            } else {
+                "this computer is too slow for the learner at this budget: lower [gp] budget".to_string()
+            }
+        )
+    }
+}

@@ -3,7 +3,7 @@
 
 use std::process::ExitCode;
 
-use blimp_experiments::bench::measure;
+use blimp_experiments::bench::{measure, Verdict};
 
 use crate::cli::BenchArgs;
 
@@ -17,11 +17,15 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         }
         results.push(r);
     }
+    let config = blimp_session::Config::default();
+    let verdict = Verdict::of(&results, &config);
     if args.json {
         super::say(format_args!(
             "{}",
-            serde_json::to_string(&serde_json::json!({ "sizes": results }))?
+            serde_json::to_string(&serde_json::json!({ "sizes": results, "verdict": verdict }))?
         ))?;
+    } else if let Some(verdict) = verdict {
+        super::say(verdict)?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -29,6 +29,12 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
         ));
     }
     let seeds = seed_range(args.seed, args.seeds, "--seeds")?;
+    if args.tui && args.seeds > 1 {
+        return crate::exit::usage(format!(
+            "--tui shows one learning run; --seeds {} learns {} in parallel (drop --tui: a progress bar counts them)",
+            args.seeds, args.seeds
+        ));
+    }
     // The hold's start is a flag: checked before the DP is solved.
     config.starting_at(args.hold_start, None).map_err(|e| {
         SettingsError::new(format!(
