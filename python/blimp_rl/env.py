@@ -39,7 +39,11 @@ class BlimpAltitudeEnv(gym.Env):
     control period (``[learn] control_period_s``, 0.5 s by default), or
     for ``decision_period_s`` seconds when that is given (``hold`` flies
     ``[learn] hold_decision_period_s``, 0.1 s, as ``blimp learn``'s hold
-    does).
+    does). The space is the motor's own range (the paper's, Sec. VI), not
+    ``[-1, 1]``: a command means the same here, in ``blimp learn`` and on
+    the gondola. Agents that want a normalised space (stable-baselines3's
+    env checker warns) wrap the env:
+    ``gymnasium.wrappers.RescaleAction(env, -1.0, 1.0)``.
 
     Reward: ``-|d|`` per step, with the filter's ``d`` (the paper's reward,
     as the learner sees it); ``info["true_offset_m"]`` has the true one.

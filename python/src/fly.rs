@@ -67,8 +67,13 @@ pub fn fly(
         let out = blimp_session::outputs::output_folder("fly", out.as_deref(), force)?;
         // Python's Ctrl-C is not seen while the flight runs: it ends at its time.
         let stop = Arc::new(AtomicBool::new(false));
-        let mut vehicle =
-            settings.open_link(&config, key, key_file.as_deref(), Arc::clone(&stop))?;
+        let mut vehicle = settings.open_link(
+            &config,
+            key,
+            key_file.as_deref(),
+            Some(&out),
+            Arc::clone(&stop),
+        )?;
         let outputs = FlyOutputs { out, resolution };
         let flown = fly_session(
             &config,

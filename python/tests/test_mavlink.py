@@ -272,6 +272,22 @@ def test_fly_commands_in_range_and_releases_the_override_when_it_stops(tmp_path,
     # No reading of the other system reached the filter (599 cm never flew).
     readings = (tmp_path / "signal" / "readings.csv").read_text()
     assert ",5.99," not in readings
+    # The telemetry log holds every frame both ways, as pymavlink reads a tlog.
+    tlog = summary["link_health"]["tlog"]
+    log = mavutil.mavlink_connection(str(tmp_path / "signal" / "flight.tlog"))
+    logged = {"sent": 0, "received": 0}
+    kinds = set()
+    while (m := log.recv_match()) is not None:
+        if m.get_type() == "BAD_DATA":
+            continue
+        kinds.add(m.get_type())
+        ours = (m.get_srcSystem(), m.get_srcComponent()) == (255, 191)
+        logged["sent" if ours else "received"] += 1
+        assert m._timestamp > 1.7e9, m._timestamp
+    assert logged == {"sent": tlog["frames_sent"], "received": tlog["frames_received"]}, (logged, tlog)
+    assert tlog["frames_sent"] == summary["link_health"]["sent"]
+    assert tlog["frames_received"] == frames["accepted"]
+    assert {"RC_CHANNELS_OVERRIDE", "HEARTBEAT", "DISTANCE_SENSOR", "STATUSTEXT"} <= kinds, kinds
 
 
 def test_fly_releases_the_override_when_the_vehicle_stops_heartbeating(tmp_path, key, blimp_binary):

@@ -271,8 +271,10 @@ pub struct EvalArgs {
     /// `pd2t2`, `dp`, `dp-dv` (the DP policy of `(d, v)` alone: the DP's
     /// state without the previous command, as the paper's learner sees
     /// it), `constant:U` or `model:PATH` (a model.json of `blimp learn`).
-    #[arg(long)]
-    pub controller: String,
+    /// Given more than once, each is flown on the same seeds and they are
+    /// reported side by side.
+    #[arg(long, required = true)]
+    pub controller: Vec<String>,
     /// Seconds per flight (the hold's).
     #[arg(long, default_value_t = HoldProtocol::PAPER.seconds, value_parser = finite_number, allow_negative_numbers = true)]
     pub seconds: f64,

@@ -257,20 +257,32 @@ impl DetailedBar {
         }
     }
 
-    /// Leave the bar at its last state (a log says where it ended).
+    /// Leave the bar where the run ended (an interrupted run short of its
+    /// length; a log says where too).
     pub fn finish(&self) {
-        self.bar.finish();
+        self.bar.abandon();
         if let Some((started, _)) = self.log {
             eprintln!("{}", self.log_line(started));
         }
     }
 
     fn log_line(&self, started: Instant) -> String {
+        let (position, length) = (self.bar.position(), self.bar.length().unwrap_or(0));
+        let share = if length == 0 {
+            1.0
+        } else {
+            position.min(length) as f64 / length as f64
+        };
+        let elapsed = started.elapsed().as_secs_f64();
+        let left = if share > 0.0 {
+            format!("about {} left", clock(elapsed * (1.0 - share) / share))
+        } else {
+            "time left unknown".to_string()
+        };
         format!(
-            "learn: {}/{} s simulated, {} elapsed, {}",
-            self.bar.position(),
-            self.bar.length().unwrap_or(0),
-            clock(started.elapsed().as_secs_f64()),
+            "learn: {:.0}% of {length} simulated s ({position} s), {} elapsed, {left}; {}",
+            100.0 * share,
+            clock(elapsed),
             self.bar.message()
         )
     }
@@ -355,5 +367,44 @@ mod tests {
         assert!(log
             .line(1000, 1000)
             .starts_with("fig2: 100% of 1000 simulated s"));
+    }
+}
+
+/// A wait with no count to show (the DP solve: seconds, once per
+/// configuration), as a ticking spinner on a terminal and one log line
+/// otherwise; it goes when dropped, saying how long it took.
+pub struct Spinner {
+    bar: Option<ProgressBar>,
+    what: String,
+    started: Instant,
+}
+
+impl Spinner {
+    /// Show `what` (a terminal's spinner, a batch log's line).
+    pub fn start(what: &str) -> Spinner {
+        let bar = if stderr_is_terminal() {
+            let bar = ProgressBar::new_spinner();
+            bar.set_message(what.to_string());
+            bar.enable_steady_tick(Duration::from_millis(120));
+            Some(bar)
+        } else {
+            eprintln!("{what}");
+            None
+        };
+        Spinner {
+            bar,
+            what: what.to_string(),
+            started: Instant::now(),
+        }
+    }
+}
+
+impl Drop for Spinner {
+    fn drop(&mut self) {
+        let took = clock(self.started.elapsed().as_secs_f64());
+        match self.bar.take() {
+            Some(bar) => bar.finish_with_message(format!("{} ({took})", self.what)),
+            None => eprintln!("{}: done in {took}", self.what),
+        }
     }
 }

@@ -45,6 +45,10 @@ pub struct LinkConfig {
     /// `None` keeps them for this run alone.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub signing_state: Option<std::path::PathBuf>,
+    /// MAVLink links: the telemetry log of every frame both ways
+    /// ([`crate::mav::tlog`]); `None` keeps none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tlog: Option<std::path::PathBuf>,
 }
 
 impl Default for LinkConfig {
@@ -55,6 +59,7 @@ impl Default for LinkConfig {
             handshake_timeout_s: 5.0,
             max_height_m: 5.0,
             signing_state: None,
+            tlog: None,
         }
     }
 }
@@ -135,6 +140,9 @@ pub struct LinkHealth {
     /// MAVLink links: the vehicle as its last HEARTBEAT described it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub vehicle: Option<crate::mav::VehicleStatus>,
+    /// MAVLink links: the telemetry log, what it holds (at the flight's end).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tlog: Option<crate::mav::tlog::TlogCounts>,
 }
 
 impl LinkHealth {

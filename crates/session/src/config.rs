@@ -24,18 +24,37 @@ use serde::{Deserialize, Serialize};
 pub struct FlightConfig {
     /// Target altitude `h*` of the range sensor above the floor, metres (paper, Fig. 4: 2 m).
     pub target_m: f64,
+    /// The real hall's ceiling above the range sensor's floor, metres, for
+    /// `blimp fly`: a reading beyond it is impossible and never reaches the
+    /// filter (the paper's hall is 5 m high; the simulated hall is `[sim.hall]`).
+    pub hall_ceiling_m: f64,
 }
 
 impl Default for FlightConfig {
     fn default() -> Self {
-        FlightConfig { target_m: 2.0 }
+        FlightConfig {
+            target_m: 2.0,
+            hall_ceiling_m: 5.0,
+        }
     }
 }
+
+/// The highest hall a flight over a link is planned for, metres: no
+/// indoor hall a blimp flies in is higher (an airship hangar is about 100 m).
+const HALL_CEILING_MOST_M: f64 = 100.0;
 
 impl FlightConfig {
     /// Check the task against the hall: the target lies between the floor
     /// and `highest_m`, the highest the range sensor can be.
     pub fn validate(&self, highest_m: f64) -> Result<(), FieldError> {
+        let c = self.hall_ceiling_m;
+        if !(c > 0.0 && c <= HALL_CEILING_MOST_M) {
+            return Err(Fields::section("flight").invalid(
+                "hall_ceiling_m",
+                c,
+                format!("must be a height in (0, {HALL_CEILING_MOST_M}] m"),
+            ));
+        }
         let t = self.target_m;
         if t.is_finite() && t > 0.0 && t < highest_m {
             return Ok(());

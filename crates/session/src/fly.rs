@@ -41,6 +41,9 @@ use crate::outputs::{
 use crate::pilot::{Pilot, PilotSettings};
 use crate::settings::{in_range, SettingsError};
 
+/// The telemetry log of a MAVLink flight, in its folder.
+pub const TLOG_NAME: &str = "flight.tlog";
+
 /// `controller`'s name for the GP learner, learning online (the default).
 pub const LEARNER: &str = "learner";
 
@@ -351,12 +354,12 @@ impl ValidFlySettings {
         }
     }
 
-    /// The link settings of this flight in the configured hall.
+    /// The link settings of this flight in the real hall (`[flight] hall_ceiling_m`).
     pub fn link_config(&self, config: &Config) -> LinkConfig {
         LinkConfig {
             speed: self.speed,
             link_timeout_s: self.link_timeout_s,
-            max_height_m: config.sim.hall.ceiling_m,
+            max_height_m: config.flight.hall_ceiling_m,
             ..LinkConfig::default()
         }
     }
@@ -364,20 +367,24 @@ impl ValidFlySettings {
     /// Open the blimp's link: `key` authenticates (text protocol v2) or
     /// signs (MAVLink 2), `None` is `--insecure`; a MAVLink link keeps its
     /// signing timestamps beside `key_file` (if the key came from one), so
-    /// that frames from before a restart are refused after it; `stop` ends
-    /// the wait for the blimp and the flight.
+    /// that frames from before a restart are refused after it, and its
+    /// telemetry log, `flight.tlog`, in `out` (the flight's folder); `stop`
+    /// ends the wait for the blimp and the flight.
     pub fn open_link(
         &self,
         config: &Config,
         key: Option<LinkKey>,
         key_file: Option<&Path>,
+        out: Option<&Path>,
         stop: Arc<AtomicBool>,
     ) -> Result<LinkEnv, FlyError> {
+        let mavlink = matches!(self.address, AnyAddress::Mavlink(_));
         let link = LinkConfig {
             signing_state: key
                 .as_ref()
                 .and(key_file)
                 .map(blimp_link::mav::replay::state_path_for),
+            tlog: out.filter(|_| mavlink).map(|dir| dir.join(TLOG_NAME)),
             ..self.link_config(config)
         };
         Ok(LinkEnv::open(&self.address, link, key, stop)?)
@@ -759,7 +766,7 @@ pub fn fly<V: Vehicle>(
             mut controller,
         } => {
             let about = format!("{name} on {}", settings.address);
-            let mut logs = LiveLogs::create(&outputs.out, false, &about);
+            let mut logs = LiveLogs::create(&outputs.out, false, false, &about);
             let (flown, failsafe_not_sent) = fly_then_stop(
                 vehicle,
                 &mut filter,
@@ -838,7 +845,7 @@ pub fn fly<V: Vehicle>(
             }
             let mut decisions = DecisionLog::default();
             let about = format!("the GP learner on {}", settings.address);
-            let mut logs = LiveLogs::create(&outputs.out, false, &about);
+            let mut logs = LiveLogs::create(&outputs.out, false, true, &about);
             let (flown, failsafe_not_sent) = fly_then_stop(
                 vehicle,
                 &mut filter,

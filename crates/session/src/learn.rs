@@ -214,7 +214,7 @@ pub fn learn(
         .take_while(|t| *t < settings.seconds)
         .collect();
     let about = format!("learning on the simulator, seed {seed}");
-    let mut logs = LiveLogs::create(out, true, &about);
+    let mut logs = LiveLogs::create(out, true, true, &about);
     let stop_flag = settings
         .stop
         .clone()

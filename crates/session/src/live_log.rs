@@ -132,6 +132,7 @@ pub struct LiveLogs {
     scalars: Option<LineFile>,
     dir: PathBuf,
     with_truth: bool,
+    learner: bool,
     last_tick: Option<(Option<TrueState>, StateEstimate)>,
     events_logged: usize,
     fitted: Vec<(&'static str, f64)>,
@@ -142,9 +143,11 @@ pub struct LiveLogs {
 impl LiveLogs {
     /// Logs in `dir` (which exists): `with_truth` for a flight whose
     /// environment knows its true state (the simulator), which `trace.csv`
-    /// then carries. `about` is the first event's description of the
-    /// flight (what flies, where).
-    pub fn create(dir: &Path, with_truth: bool, about: &str) -> LiveLogs {
+    /// then carries; `learner` for a learner's flight, whose trace holds
+    /// the decisions it reports (a fixed controller's, every command).
+    /// `about` is the first event's description of the flight (what
+    /// flies, where).
+    pub fn create(dir: &Path, with_truth: bool, learner: bool, about: &str) -> LiveLogs {
         let trace_header = if with_truth {
             TRACE_WITH_TRUTH.join(",")
         } else {
@@ -157,6 +160,7 @@ impl LiveLogs {
             scalars: None,
             dir: dir.to_path_buf(),
             with_truth,
+            learner,
             last_tick: None,
             events_logged: 0,
             fitted: Vec::new(),
@@ -305,7 +309,11 @@ impl FlightObserver for LiveLogs {
         let state = [estimate.height_m - event.target_m, estimate.velocity_mps];
         match event.decision.as_ref() {
             Some(d) => self.trace_row(d.t_s, d.state, Some(d), event.command),
-            None => self.trace_row(estimate.t_s, state, None, event.command),
+            // A learner's trace is of its decisions (none while a
+            // supervisor holds the failsafe); a fixed controller reports
+            // none, and its trace is of every command it chose.
+            None if !self.learner => self.trace_row(estimate.t_s, state, None, event.command),
+            None => {}
         }
         let events = event.controller.events();
         for e in events.get(self.events_logged..).unwrap_or_default() {

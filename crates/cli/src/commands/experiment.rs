@@ -48,6 +48,10 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
             super::note(format_args!("warning: {warning}"));
         }
     }
+    let flies = who_flies(&settings);
+    if !args.quiet {
+        super::note(format_args!("{flies}"));
+    }
     let started = Instant::now();
     // The runs start: what they write is kept, whatever happens next.
     folder.keep();
@@ -62,7 +66,38 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
         super::print_result(args.json, &slice, |s| s.to_string())?;
         return Ok(ExitCode::SUCCESS);
     }
-    print_done(args.json, &out, &done, started)
+    print_done(args.json, &out, &done, started, &flies)
+}
+
+/// Which learner each experiment flies, in words: the paper's figures fly
+/// `--config` (the paper preset by default), the others `--learner` (the
+/// default learner by default).
+fn who_flies(settings: &blimp_experiments::experiment::ExperimentSettings) -> String {
+    use blimp_experiments::experiment::Experiment;
+    let (paper, beyond): (Vec<Experiment>, Vec<Experiment>) =
+        settings.figures.iter().partition(|e| {
+            matches!(
+                e,
+                Experiment::Fig2
+                    | Experiment::Fig3
+                    | Experiment::Fig4
+                    | Experiment::Fig5
+                    | Experiment::Fig6
+            )
+        });
+    let names = |list: &[Experiment]| list.iter().map(|e| e.name()).collect::<Vec<_>>().join(", ");
+    let mut parts = Vec::new();
+    if !paper.is_empty() {
+        parts.push(format!(
+            "{} with the learner of {}",
+            names(&paper),
+            settings.config_name
+        ));
+    }
+    if !beyond.is_empty() {
+        parts.push(format!("{} with {}", names(&beyond), settings.learner_name));
+    }
+    parts.join("; ")
 }
 
 /// `blimp experiment merge DIR... --out DIR`: experiments' slices into their
@@ -99,7 +134,7 @@ fn merge(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::SUCCESS);
         }
     };
-    print_done(args.json, &out, &done, started)
+    print_done(args.json, &out, &done, started, "")
 }
 
 fn print_done(
@@ -107,13 +142,19 @@ fn print_done(
     out: &std::path::Path,
     done: &[blimp_experiments::experiment::Done],
     started: Instant,
+    flies: &str,
 ) -> anyhow::Result<ExitCode> {
     if json {
         let report = blimp_experiments::runner::DoneReport::of(out, done);
         super::say(format_args!("{}", serde_json::to_string_pretty(&report)?))?;
     } else {
+        let flies = if flies.is_empty() {
+            String::new()
+        } else {
+            format!(" ({flies})")
+        };
         super::say(format_args!(
-            "wrote {} experiment(s) to {} in {:.0} s",
+            "wrote {} experiment(s) to {} in {:.0} s{flies}",
             done.len(),
             out.display(),
             started.elapsed().as_secs_f64()

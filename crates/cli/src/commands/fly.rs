@@ -69,6 +69,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
         &config,
         key,
         args.key.key_file.as_deref(),
+        Some(&out),
         Arc::clone(&stop),
     )?;
     // The live view is the learner's; a fixed controller's flight prints lines.

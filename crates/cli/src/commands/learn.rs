@@ -45,13 +45,15 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
     })?;
     let mut folder = super::run_folder("learn", &args.output, Some(&config))?;
     let out = folder.path().to_path_buf();
-    if !args.quiet {
-        super::note(format_args!(
-            "DP baseline (the learning curve's yardstick; solved once, then cached in {})",
-            args.cache.display()
-        ));
-    }
-    let dp = std::sync::Arc::new(dp_policy(&config, &args.cache)?);
+    let dp = {
+        let _shown = (!args.quiet).then(|| {
+            blimp_experiments::progress::Spinner::start(&format!(
+                "DP baseline (the learning curve's yardstick; solved once, then cached in {})",
+                args.cache.display()
+            ))
+        });
+        std::sync::Arc::new(dp_policy(&config, &args.cache)?)
+    };
     let reference = dp_reference(&dp);
     // Learning starts: from here the folder holds its logs and results,
     // whatever happens next.

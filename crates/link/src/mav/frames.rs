@@ -112,9 +112,25 @@ pub struct FrameReader {
     /// The signing timestamps seen (this run's, and any kept before it).
     replay: ReplayGuard,
     counters: FrameCounters,
+    /// With recording on, the bytes of every accepted frame since the
+    /// last [`FrameReader::take_recorded`] (for a telemetry log).
+    recorded: Option<Vec<Vec<u8>>>,
 }
 
 impl FrameReader {
+    /// Keep the bytes of every accepted frame, for [`FrameReader::take_recorded`].
+    pub fn record(&mut self) {
+        self.recorded.get_or_insert_with(Vec::new);
+    }
+
+    /// The accepted frames' bytes since the last call (none unless recording).
+    pub fn take_recorded(&mut self) -> Vec<Vec<u8>> {
+        self.recorded
+            .as_mut()
+            .map(std::mem::take)
+            .unwrap_or_default()
+    }
+
     /// A reader that, with `secret`, accepts signed MAVLink 2 frames only;
     /// its signing timestamps are this run's alone.
     pub fn new(secret: Option<[u8; 32]>) -> FrameReader {
@@ -129,6 +145,7 @@ impl FrameReader {
             signing: signing(secret),
             replay,
             counters: FrameCounters::default(),
+            recorded: None,
         }
     }
 
@@ -204,6 +221,9 @@ impl FrameReader {
             match check(&rest[..length], self.signing.as_ref(), &mut self.replay) {
                 Ok(frame) => {
                     self.counters.accepted = self.counters.accepted.saturating_add(1);
+                    if let Some(recorded) = self.recorded.as_mut() {
+                        recorded.push(rest[..length].to_vec());
+                    }
                     out.push(frame);
                     at += length;
                 }

@@ -12,6 +12,7 @@ pub mod frames;
 pub mod port;
 pub mod replay;
 pub mod server;
+pub mod tlog;
 pub mod vehicle;
 
 pub use address::{MavAddress, MavCarrier, MavOptions};

@@ -234,6 +234,8 @@ pub struct MavlinkEnv {
     not_flyable: Option<String>,
     health: LinkHealth,
     frames: Vec<Frame>,
+    /// The telemetry log, if the flight keeps one.
+    tlog: Option<super::tlog::Tlog>,
 }
 
 impl MavlinkEnv {
@@ -257,6 +259,10 @@ impl MavlinkEnv {
             (Some(path), Some(_)) => ReplayGuard::load(path)
                 .map_err(|e| EnvError::Invalid(blimp_core::error_chain(&e)))?,
             _ => ReplayGuard::in_memory(),
+        };
+        let tlog = match &config.tlog {
+            Some(path) => Some(super::tlog::Tlog::create(path).map_err(EnvError::LinkIo)?),
+            None => None,
         };
         Ok(MavlinkEnv {
             port,
@@ -283,6 +289,13 @@ impl MavlinkEnv {
             not_flyable: None,
             health,
             frames: Vec::new(),
+            tlog,
+        })
+        .map(|mut env| {
+            if env.tlog.is_some() {
+                env.reader.record();
+            }
+            env
         })
     }
 
@@ -299,6 +312,9 @@ impl MavlinkEnv {
     fn send(&mut self, message: &MavMessage) -> Result<(), EnvError> {
         let frame = self.writer.encode(message);
         self.port.send(&frame).map_err(EnvError::LinkIo)?;
+        if let Some(tlog) = self.tlog.as_mut() {
+            tlog.sent(&frame);
+        }
         self.health.sent = self.health.sent.saturating_add(1);
         Ok(())
     }
@@ -413,7 +429,12 @@ impl MavlinkEnv {
             .keep_timestamps_now()
             .map_err(|e| EnvError::Invalid(blimp_core::error_chain(&e)))?;
         let text = format!("blimp-rl {why}: RC override released");
-        self.status_text(Severity::Warning, &text)
+        let said = self.status_text(Severity::Warning, &text);
+        if let Some(tlog) = self.tlog.as_mut() {
+            tlog.finish();
+            self.health.tlog = Some(tlog.counts().clone());
+        }
+        said
     }
 
     /// Wait up to `timeout` for frames, into the link's reusable buffer
@@ -424,6 +445,11 @@ impl MavlinkEnv {
         self.port
             .receive(timeout, &mut self.reader, &mut frames)
             .map_err(EnvError::LinkIo)?;
+        if let Some(tlog) = self.tlog.as_mut() {
+            for frame in self.reader.take_recorded() {
+                tlog.received(&frame);
+            }
+        }
         Ok(frames)
     }
 
