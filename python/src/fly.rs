@@ -64,7 +64,10 @@ pub fn fly(
         let (key, warning) =
             blimp_session::keys::link_key(key_file.as_deref(), insecure, "blimp_rl.fly", mavlink)?;
         let mut warnings: Vec<String> = warning.into_iter().collect();
-        let out = blimp_session::outputs::output_folder("fly", out.as_deref(), force)?;
+        let mut folder =
+            blimp_session::run_folder::RunFolder::create("fly", out.as_deref(), force)?;
+        folder.describe(Some(&config), &["blimp_rl.fly".to_string(), settings.address.to_string()])?;
+        let out = folder.path().to_path_buf();
         // Python's Ctrl-C is not seen while the flight runs: it ends at its time.
         let stop = Arc::new(AtomicBool::new(false));
         let mut vehicle = settings.open_link(
@@ -84,6 +87,10 @@ pub fn fly(
             &stop,
             &mut [],
         );
+        // A flight that heard its blimp keeps its folder, whatever happened next.
+        if flown.result.is_ok() || blimp_session::live_log::logged_a_reading(&outputs.out) {
+            folder.keep();
+        }
         if let Some(e) = flown.failsafe_not_sent {
             warnings.push(format!("the final failsafe command could not be sent: {e}"));
         }

@@ -44,6 +44,18 @@ pub enum Command {
     Completions(CompletionsArgs),
     /// Print the manual page (roff): `blimp man > blimp.1; man ./blimp.1`.
     Man,
+    /// Draw a run's figures again from its folder alone (its CSV files and config.toml).
+    Plot(PlotArgs),
+}
+
+/// `blimp plot`.
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// The folder of a `blimp learn`, `fly` or `sim` run.
+    pub dir: PathBuf,
+    /// Figure resolution.
+    #[command(flatten)]
+    pub figures: FigureArgs,
 }
 
 /// `blimp completions`.
@@ -179,8 +191,8 @@ pub struct FlyArgs {
     /// Seed of the learner's exploration.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// TOML file whose settings override the defaults (or preset:NAME, see
-    /// `blimp config --preset`).
+    /// TOML file whose settings override the defaults, or preset:NAME (a
+    /// built-in preset, as `blimp config` prints them).
     #[arg(short, long)]
     pub config: Option<PathBuf>,
     /// Folder where solved DP policies are cached (the policy-error yardstick;
@@ -240,8 +252,8 @@ pub struct ExperimentArgs {
     /// Figure resolution.
     #[command(flatten)]
     pub figures: FigureArgs,
-    /// TOML file whose settings override the defaults (or preset:NAME, see
-    /// `blimp config --preset`).
+    /// TOML file whose settings override the defaults, or preset:NAME (a
+    /// built-in preset, as `blimp config` prints them).
     #[arg(short, long)]
     pub config: Option<PathBuf>,
     /// TOML file whose [learn], [gp] and [epsilon] are the learner beyond the
@@ -293,8 +305,8 @@ pub struct EvalArgs {
     /// Target altitude, metres (default: the configuration's).
     #[arg(long, value_parser = finite_number, allow_negative_numbers = true)]
     pub target: Option<f64>,
-    /// TOML file whose settings override the defaults (or preset:NAME, see
-    /// `blimp config --preset`).
+    /// TOML file whose settings override the defaults, or preset:NAME (a
+    /// built-in preset, as `blimp config` prints them).
     #[arg(short, long)]
     pub config: Option<PathBuf>,
     /// Folder where solved DP policies are cached (default: $BLIMP_CACHE,
@@ -358,8 +370,8 @@ pub struct DpArgs {
     /// Figure resolution.
     #[command(flatten)]
     pub figures: FigureArgs,
-    /// TOML file whose settings override the defaults (or preset:NAME, see
-    /// `blimp config --preset`).
+    /// TOML file whose settings override the defaults, or preset:NAME (a
+    /// built-in preset, as `blimp config` prints them).
     #[arg(short, long)]
     pub config: Option<PathBuf>,
     /// Folder where solved DP policies are cached (default: $BLIMP_CACHE,
@@ -461,8 +473,8 @@ pub struct LearnArgs {
     /// Figure resolution.
     #[command(flatten)]
     pub figures: FigureArgs,
-    /// TOML file whose settings override the defaults (or preset:NAME, see
-    /// `blimp config --preset`).
+    /// TOML file whose settings override the defaults, or preset:NAME (a
+    /// built-in preset, as `blimp config` prints them).
     #[arg(short, long)]
     pub config: Option<PathBuf>,
     /// Folder where solved DP policies are cached (default: $BLIMP_CACHE,

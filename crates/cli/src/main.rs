@@ -63,5 +63,6 @@ fn run() -> anyhow::Result<ExitCode> {
         cli::Command::Keygen(a) => commands::keys::keygen(&a),
         cli::Command::Completions(a) => commands::manual::completions(&a),
         cli::Command::Man => commands::manual::man(),
+        cli::Command::Plot(a) => commands::plot::run(&a),
     }
 }

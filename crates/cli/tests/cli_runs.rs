@@ -169,6 +169,25 @@ fn every_json_of_a_run_says_what_made_it_and_its_config_flies_it_again() {
         Some("flight_ended".into())
     );
     assert!(lines.iter().any(|e| e["event"] == "fit"), "{events}");
+    // Every figure drawn again from the folder alone, at another resolution.
+    for stem in ["altitude", "policy", "hold"] {
+        std::fs::remove_file(first.join(format!("{stem}.png"))).expect("a figure to remove");
+    }
+    let o = blimp_in(&dir, &["plot", "first", "--dpi", "50"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for stem in ["altitude", "policy", "hold"] {
+        let png = std::fs::read(first.join(format!("{stem}.png"))).expect("redrawn");
+        // A PNG's width is at bytes 16-19: 9 in at 50 dpi.
+        let width = u32::from_be_bytes(png[16..20].try_into().expect("4 bytes"));
+        assert_eq!(width, 450, "{stem}.png at 50 dpi");
+    }
+    let hold = std::fs::read_to_string(first.join("hold.csv")).expect("hold.csv");
+    assert!(hold.starts_with("t_s,learned_height_m,learned_command,pd2t2_height_m,pd2t2_command\n"));
+    assert_eq!(hold.lines().count(), 1 + 200, "20 s at 10 Hz");
+    let empty = dir.join("empty");
+    std::fs::create_dir_all(&empty).expect("dir");
+    assert_eq!(blimp_in(&dir, &["plot", "empty"]).status.code(), Some(66));
+    std::fs::remove_dir(&empty).expect("removed");
     let scalars = std::fs::read_to_string(first.join("scalars.csv")).expect("scalars");
     assert!(
         scalars.starts_with("t_s,reward,action,epsilon,samples,l_d,l_v"),
@@ -385,4 +404,37 @@ fn a_silent_gondola_is_told_apart_from_another_key_and_an_old_version() {
         Vec::<String>::new(),
         "no folder of a flight that never started"
     );
+}
+
+#[test]
+fn eval_flies_several_controllers_on_the_same_seeds_side_by_side() {
+    let dir = fresh_dir("runs-eval");
+    write_quick_config(&dir);
+    let o = blimp_in(
+        &dir,
+        &[
+            "eval", "--controller", "pd2t2", "--controller", "constant:0.3", "--seeds", "2",
+            "--seconds", "60", "--json", "--config", "quick.toml",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let both: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let reports = both["controllers"].as_array().expect("an array");
+    assert_eq!(reports.len(), 2);
+    assert_eq!(reports[0]["controller"], "pd2t2");
+    let rms = |r: &serde_json::Value| r["mean"]["rms_error_m"].as_f64().expect("rms");
+    assert!(rms(&reports[0]) < rms(&reports[1]), "PD^2-T_2 holds better than a constant");
+    let alone = blimp_in(
+        &dir,
+        &["eval", "--controller", "pd2t2", "--seeds", "2", "--seconds", "60", "--json", "--config", "quick.toml"],
+    );
+    let alone: serde_json::Value = serde_json::from_slice(&alone.stdout).expect("json");
+    assert_eq!(alone["mean"], reports[0]["mean"], "the same flights as alone");
+    let table = blimp_in(
+        &dir,
+        &["eval", "--controller", "pd2t2", "--controller", "dp-dv", "--seeds", "1", "--seconds", "30", "--config", "quick.toml"],
+    );
+    let text = String::from_utf8_lossy(&table.stdout);
+    assert!(text.starts_with("controller"), "{text}");
+    assert!(text.contains("dp-dv"), "{text}");
 }

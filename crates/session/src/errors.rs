@@ -125,6 +125,12 @@ fn class_of(cause: &(dyn Error + 'static)) -> Option<ErrorClass> {
             return Some(ErrorClass::Data);
         }
     }
+    if let Some(e) = cause.downcast_ref::<crate::redraw::RedrawError>() {
+        return Some(match e {
+            crate::redraw::RedrawError::Nothing { .. } => ErrorClass::NoInput,
+            _ => ErrorClass::Data,
+        });
+    }
     if let Some(e) = cause.downcast_ref::<ConfigError>() {
         if matches!(e, ConfigError::UnknownPreset { .. }) {
             return Some(ErrorClass::Usage);

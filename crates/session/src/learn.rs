@@ -16,7 +16,7 @@ use blimp_flight::metrics::HoldSummary;
 use blimp_flight::FlightObserver;
 use blimp_learn::gp_q::{FitMode, FitRecord, ModelFile};
 use blimp_learn::mc::QFunction;
-use blimp_plot::{png_and_svg, time_series_with_panel, Panel, Resolution};
+use blimp_plot::Resolution;
 use serde::{Deserialize, Serialize};
 
 use crate::config::Config;
@@ -25,8 +25,8 @@ use crate::live_log::LiveLogs;
 use crate::online::{learn_online_until, OnlineRun, Schedule};
 use crate::order::percentile;
 use crate::outputs::{
-    commands_beside_pd2t2, epsilon_series, height_series, latency_by_samples, write_policy,
-    DrawnFlight, HyperparameterSummary, LatencyBand, PD2T2_FIGURE_LABEL,
+    draw_hold, draw_learning_altitude, epsilon_series, latency_by_samples, write_hold,
+    write_policy, DrawnFlight, HyperparameterSummary, LatencyBand,
 };
 use crate::settings::{flight_seconds, in_range, SettingsError};
 
@@ -195,7 +195,7 @@ impl LearnSettings {
 
 /// One learning run and its hold; writes `trace.csv`, `readings.csv`,
 /// `events.jsonl` and `scalars.csv` as it learns ([`crate::live_log`]),
-/// then `learning_curve.csv`,
+/// then `learning_curve.csv`, `hold.csv`,
 /// `model.json`, `policy.csv`, the plots and `summary.json` into `out`.
 /// `watchers` (a progress bar, a live view) observe the learning flight.
 pub fn learn(
@@ -308,64 +308,20 @@ pub fn learn(
         dp,
         config.flight.target_m,
     )?;
-    let target = Some((config.flight.target_m, "target"));
-    let heights = [height_series(&DrawnFlight::of(&truth), "height, learning")];
-    let epsilon = [epsilon_series(&decisions)];
-    png_and_svg(
-        &out.join("altitude"),
+    draw_learning_altitude(
+        out,
         settings.resolution,
-        |path, resolution| {
-            time_series_with_panel(
-                path,
-                resolution,
-                "Learning online from switch-on (paper, Fig. 4)",
-                Panel {
-                    y_label: "height (m)",
-                    series: &heights,
-                    reference: target,
-                },
-                Panel {
-                    y_label: "epsilon",
-                    series: &epsilon,
-                    reference: None,
-                },
-            )
-        },
+        &DrawnFlight::of(&truth),
+        epsilon_series(&decisions),
+        config.flight.target_m,
     )?;
     if let Some((holds, _)) = &holds {
         let (learned, pd2t2) = (
             DrawnFlight::of(&holds.learned_log),
             DrawnFlight::of(&holds.pd2t2_log),
         );
-        let hold_heights = [
-            height_series(&learned, "learned"),
-            height_series(&pd2t2, PD2T2_FIGURE_LABEL),
-        ];
-        let hold_commands = commands_beside_pd2t2(&learned, "learned", &pd2t2);
-        let hold_title = format!(
-        "Hold: frozen learned policy vs {PD2T2_FIGURE_LABEL}, same disturbances (paper, Fig. 6)"
-    );
-        png_and_svg(
-            &out.join("hold"),
-            settings.resolution,
-            |path, resolution| {
-                time_series_with_panel(
-                    path,
-                    resolution,
-                    &hold_title,
-                    Panel {
-                        y_label: "height (m)",
-                        series: &hold_heights,
-                        reference: target,
-                    },
-                    Panel {
-                        y_label: "command",
-                        series: &hold_commands,
-                        reference: None,
-                    },
-                )
-            },
-        )?;
+        write_hold(out, &learned, &pd2t2)?;
+        draw_hold(out, settings.resolution, &learned, &pd2t2, config.flight.target_m)?;
     }
 
     let summary = LearnSummary {

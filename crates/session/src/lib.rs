@@ -30,6 +30,7 @@
 //! * [`outputs`]: the files a flight leaves (trace, readings, policy,
 //!   figures); [`live_log`]: the logs written as a flight goes;
 //!   [`run_folder`]: a run's folder, described and taken back on failure;
+//!   [`redraw`]: a run's figures drawn again from its folder alone;
 //!   [`order`]: medians and percentiles.
 //!
 //! ```
@@ -66,6 +67,7 @@ pub mod order;
 pub mod outputs;
 pub mod pilot;
 pub mod presets;
+pub mod redraw;
 pub mod run_folder;
 pub mod settings;
 pub mod simulate;

@@ -43,6 +43,16 @@ pub const TRACE_WITHOUT_TRUTH: [&str; 7] = [
 /// The columns of `readings.csv`.
 pub const READINGS: [&str; 5] = ["vehicle_t_s", "flight_t_s", "range_m", "echo", "outcome"];
 
+/// Whether the flight logged in `dir` heard its blimp: `readings.csv`
+/// holds a reading (its first line is the header). A flight that never
+/// did (no hello) has nothing worth keeping.
+pub fn logged_a_reading(dir: &Path) -> bool {
+    use std::io::BufRead as _;
+    File::open(dir.join("readings.csv"))
+        .map(|f| std::io::BufReader::new(f).lines().nth(1).is_some())
+        .unwrap_or(false)
+}
+
 /// One file written a line at a time.
 struct LineFile {
     name: &'static str,

@@ -235,6 +235,20 @@ pub fn write_policy(
         }
     }
     csv.finish()?;
+    draw_policy(out, resolution, d, v, learned, optimal, target_m)
+}
+
+/// `policy.png` and `.svg`: the learned and the DP's actions over the
+/// grid `d` x `v` (`d` outer, as `policy.csv` lists them).
+pub fn draw_policy(
+    out: &Path,
+    resolution: Resolution,
+    d: Vec<f64>,
+    v: Vec<f64>,
+    learned: Vec<f64>,
+    optimal: Vec<f64>,
+    target_m: f64,
+) -> anyhow::Result<()> {
     let panels = [
         Heatmap {
             title: "learned (GP Monte Carlo)".into(),
@@ -252,6 +266,101 @@ pub fn write_policy(
     let title = format!("Greedy policy after learning (target {target_m} m) beside the DP policy");
     png_and_svg(&out.join("policy"), resolution, |path, resolution| {
         policy_heatmaps(path, resolution, &title, &panels)
+    })?;
+    Ok(())
+}
+
+/// The columns of `hold.csv`: every tick of the learned hold and of
+/// PD^2-T_2's on the same disturbances.
+pub const HOLD_COLUMNS: [&str; 5] = [
+    "t_s",
+    "learned_height_m",
+    "learned_command",
+    "pd2t2_height_m",
+    "pd2t2_command",
+];
+
+/// `hold.csv`: the two holds tick by tick (what `hold.png` draws).
+pub fn write_hold(out: &Path, learned: &DrawnFlight, pd2t2: &DrawnFlight) -> anyhow::Result<()> {
+    let mut csv = CsvFile::new(&out.join("hold.csv"));
+    csv.write_record(HOLD_COLUMNS)?;
+    for (k, t_s) in learned.t_s.iter().enumerate() {
+        let pd = |values: &[f64]| field(values.get(k).copied());
+        csv.write_record([
+            t_s.to_string(),
+            field(Some(learned.height_m[k]).filter(|h| !h.is_nan())),
+            learned.command[k].to_string(),
+            pd(&pd2t2.height_m),
+            pd(&pd2t2.command),
+        ])?;
+    }
+    csv.finish()
+}
+
+/// `hold.png` and `.svg`: the frozen learned policy's hold beside
+/// PD^2-T_2's on the same disturbances (the paper's Fig. 6).
+pub fn draw_hold(
+    out: &Path,
+    resolution: Resolution,
+    learned: &DrawnFlight,
+    pd2t2: &DrawnFlight,
+    target_m: f64,
+) -> anyhow::Result<()> {
+    let heights = [
+        height_series(learned, "learned"),
+        height_series(pd2t2, PD2T2_FIGURE_LABEL),
+    ];
+    let commands = commands_beside_pd2t2(learned, "learned", pd2t2);
+    let title = format!(
+        "Hold: frozen learned policy vs {PD2T2_FIGURE_LABEL}, same disturbances (paper, Fig. 6)"
+    );
+    png_and_svg(&out.join("hold"), resolution, |path, resolution| {
+        time_series_with_panel(
+            path,
+            resolution,
+            &title,
+            Panel {
+                y_label: "height (m)",
+                series: &heights,
+                reference: Some((target_m, "target")),
+            },
+            Panel {
+                y_label: "command",
+                series: &commands,
+                reference: None,
+            },
+        )
+    })?;
+    Ok(())
+}
+
+/// `altitude.png` and `.svg` of a learning flight: the true height with
+/// the exploration rate beneath (the paper's Fig. 4).
+pub fn draw_learning_altitude(
+    out: &Path,
+    resolution: Resolution,
+    flight: &DrawnFlight,
+    epsilon: Series,
+    target_m: f64,
+) -> anyhow::Result<()> {
+    let heights = [height_series(flight, "height, learning")];
+    let epsilon = [epsilon];
+    png_and_svg(&out.join("altitude"), resolution, |path, resolution| {
+        time_series_with_panel(
+            path,
+            resolution,
+            "Learning online from switch-on (paper, Fig. 4)",
+            Panel {
+                y_label: "height (m)",
+                series: &heights,
+                reference: Some((target_m, "target")),
+            },
+            Panel {
+                y_label: "epsilon",
+                series: &epsilon,
+                reference: None,
+            },
+        )
     })?;
     Ok(())
 }

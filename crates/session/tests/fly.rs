@@ -401,8 +401,11 @@ fn settings_out_of_range_are_refused_by_flag_before_anything_flies() {
     }
     .check()
     .expect_err("no such scheme");
+    // An address that is not one is the flag's fault (64), and the
+    // message lists every scheme there is.
     assert_eq!(
         blimp_session::classify(&link),
-        Some(blimp_session::ErrorClass::Unavailable)
+        Some(blimp_session::ErrorClass::Usage)
     );
+    assert!(link.to_string().contains("mavlink+udp://"), "{link}");
 }

@@ -107,7 +107,7 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     // A flight that heard its blimp keeps its folder (the logs, a
     // checkpoint), whatever happened next; one that never started (no
     // hello) leaves nothing behind.
-    if flown.result.is_ok() || heard_the_blimp(&outputs.out) {
+    if flown.result.is_ok() || blimp_session::live_log::logged_a_reading(&outputs.out) {
         folder.keep();
     }
     if let Some(e) = flown.failsafe_not_sent {
@@ -124,10 +124,3 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     Ok(super::signals::exit_code())
 }
 
-/// Whether the flight in `out` logged a reading (its first line is the header).
-fn heard_the_blimp(out: &std::path::Path) -> bool {
-    use std::io::BufRead as _;
-    std::fs::File::open(out.join("readings.csv"))
-        .map(|f| std::io::BufReader::new(f).lines().nth(1).is_some())
-        .unwrap_or(false)
-}

@@ -9,6 +9,7 @@ pub mod fly;
 pub mod keys;
 pub mod learn;
 pub mod manual;
+pub mod plot;
 pub mod signals;
 pub mod sim;
 pub mod sim_server;
