@@ -18,7 +18,9 @@ from blimp_rl import _native
 try:  # scikit-learn is optional: with it the regressor is one of its estimators.
     from sklearn.base import BaseEstimator as _Estimator
     from sklearn.base import RegressorMixin as _Regressor
+    from sklearn.utils.validation import validate_data as _validate_data
 except ImportError:  # pragma: no cover - exercised where scikit-learn is absent
+    _validate_data = None
 
     class _Estimator:  # type: ignore[no-redef]
         """get_params / set_params as scikit-learn's, from ``__init__``'s names."""
@@ -105,10 +107,16 @@ class GaussianProcessRegressor(_Regressor, _Estimator):
     # -- fitting and prediction ------------------------------------------
     def fit(self, X: Any, y: Any) -> "GaussianProcessRegressor":
         """Fit to inputs ``X`` (n x d) and targets ``y`` (n)."""
+        if _validate_data is not None:
+            # scikit-learn's own checks and messages (sparse, complex and
+            # empty input, a column vector y, NaN, n_features_in_).
+            X, y = _validate_data(self, X, y, y_numeric=True, dtype=np.float64)
         X = _matrix(X, "X")
         y = np.ascontiguousarray(np.asarray(y, dtype=np.float64).reshape(-1))
         if y.shape[0] != X.shape[0]:
             raise ValueError(f"X has {X.shape[0]} rows but y has {y.shape[0]} values")
+        if not np.all(np.isfinite(y)):
+            raise ValueError("y holds a value that is not finite (NaN or inf)")
         if self.optimizer not in (None, "fmin_l_bfgs_b"):
             raise ValueError(f"optimizer {self.optimizer!r}: must be 'fmin_l_bfgs_b' or None")
         scales = np.broadcast_to(
@@ -145,6 +153,8 @@ class GaussianProcessRegressor(_Regressor, _Estimator):
         if return_std and return_cov:
             raise RuntimeError("at most one of return_std and return_cov can be requested")
         model = self._fitted()
+        if _validate_data is not None:
+            X = _validate_data(self, X, reset=False, dtype=np.float64)
         X = _matrix(X, "X")
         self._check_width(X)
         mean, latent, noisy = model.predict(X)
@@ -190,7 +200,10 @@ class GaussianProcessRegressor(_Regressor, _Estimator):
     def _check_width(self, X: np.ndarray) -> None:
         width = getattr(self, "n_features_in_", X.shape[1])
         if X.shape[1] != width:
-            raise ValueError(f"X has {X.shape[1]} features, but this regressor was fitted on {width}")
+            raise ValueError(
+                f"X has {X.shape[1]} features, but {type(self).__name__} is expecting "
+                f"{width} features as input (columns of X)"
+            )
 
     def log_marginal_likelihood(self) -> float:
         """Log marginal likelihood of the training data at the fitted hyperparameters."""
@@ -205,6 +218,39 @@ class GaussianProcessRegressor(_Regressor, _Estimator):
     def remove(self, index: int) -> None:
         """Remove the sample at ``index`` (the samples after it move up one)."""
         self._fitted().remove(int(index))
+
+    # -- pickling: the Rust model is rebuilt from its data and hyperparameters
+    def __getstate__(self) -> Dict[str, Any]:
+        state = self.__dict__.copy()
+        model = state.pop("model_", None)
+        if model is not None:
+            state["_fitted_state"] = {
+                "X": self.X_train_,
+                "y": self.y_train_,
+                "length_scales": self.length_scales_.tolist(),
+                "signal_variance": self.signal_variance_,
+                "noise_variance": self.noise_variance_,
+            }
+        return state
+
+    def __setstate__(self, state: Dict[str, Any]) -> None:
+        fitted = state.pop("_fitted_state", None)
+        self.__dict__.update(state)
+        if fitted is not None:
+            # The fitted hyperparameters, not fitted again: the same model.
+            self.model_ = _native.GaussianProcess.fitted(
+                np.ascontiguousarray(fitted["X"]),
+                np.ascontiguousarray(fitted["y"]),
+                float(fitted["signal_variance"]),
+                fitted["length_scales"],
+                float(fitted["noise_variance"]),
+                False,
+                _bounds(self.signal_variance_bounds, "signal_variance_bounds"),
+                _bounds(self.length_scale_bounds, "length_scale_bounds"),
+                _bounds(self.noise_variance_bounds, "noise_variance_bounds"),
+                self.mean,
+                int(self.max_iterations),
+            )
 
     # -- fitted attributes -----------------------------------------------
     def _fitted(self) -> "_native.GaussianProcess":
@@ -262,7 +308,10 @@ def _bounds(bounds: Any, name: str) -> Tuple[float, float]:
 def _matrix(X: Any, name: str) -> np.ndarray:
     X = np.asarray(X, dtype=np.float64)
     if X.ndim != 2:
-        raise ValueError(f"{name} must be 2-D (n samples x d inputs), not {X.ndim}-D")
+        raise ValueError(
+            f"{name} must be 2-D (n samples x d inputs), not {X.ndim}-D: "
+            "Reshape your data (X.reshape(-1, 1) for one input)"
+        )
     if not np.all(np.isfinite(X)):
-        raise ValueError(f"{name} holds a value that is not finite")
+        raise ValueError(f"{name} holds a value that is not finite (NaN or inf)")
     return np.ascontiguousarray(X)

@@ -51,7 +51,8 @@ def test_fly_refuses_settings_that_cannot_work(tmp_path):
         blimp_rl.fly("udp://127.0.0.1:9", speed=0.0, insecure=True, out=tmp_path / "a")
     with pytest.raises(ValueError, match="--resume continues learning"):
         blimp_rl.fly("udp://127.0.0.1:9", controller="pd2t2", resume=tmp_path, insecure=True)
-    with pytest.raises(RuntimeError):
+    # An address that is not one is a bad argument; its message lists every scheme.
+    with pytest.raises(ValueError, match=r"mavlink\+udp://"):
         blimp_rl.fly("http://nowhere", insecure=True, out=tmp_path / "b")
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
 

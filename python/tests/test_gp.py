@@ -93,20 +93,22 @@ def test_bad_input_is_refused_with_a_message():
     gp = GaussianProcessRegressor(optimizer=None)
     with pytest.raises(AttributeError, match="not fitted"):
         gp.predict([[0.0, 0.0, 0.0]])
-    with pytest.raises(ValueError, match="2-D"):
+    # scikit-learn's messages where it is installed (its checks run first),
+    # the package's own without it.
+    with pytest.raises(ValueError, match="2-D|2D"):
         gp.fit([1.0, 2.0], [1.0, 2.0])
-    with pytest.raises(ValueError, match="not finite"):
+    with pytest.raises(ValueError, match="not finite|NaN"):
         gp.fit([[np.nan, 0.0]], [1.0])
-    with pytest.raises(ValueError, match="rows"):
+    with pytest.raises(ValueError, match="rows|inconsistent numbers of samples"):
         gp.fit([[0.0], [1.0]], [1.0])
     with pytest.raises(ValueError, match="mean"):
         GaussianProcessRegressor(mean="median").fit([[0.0], [1.0]], [0.0, 1.0])
     with pytest.raises(ValueError, match="length_scale_bounds"):
         GaussianProcessRegressor(length_scale_bounds=(1.0, 0.5)).fit([[0.0], [1.0]], [0.0, 1.0])
     gp.fit([[0.0, 0.0], [1.0, 1.0]], [0.0, 1.0])
-    with pytest.raises(ValueError, match="columns"):
+    with pytest.raises(ValueError, match="3 features, but GaussianProcessRegressor is expecting 2"):
         gp.predict([[0.0, 0.0, 0.0]])
-    with pytest.raises(ValueError, match="unknown parameter"):
+    with pytest.raises(ValueError, match="unknown parameter|Invalid parameter"):
         gp.set_params(kernel="rbf")
 
 
@@ -128,7 +130,8 @@ def test_the_regressor_is_a_scikit_learn_estimator_in_pipelines_and_searches():
         GaussianProcessRegressor(optimizer=None), {"length_scale": [0.1, 1.0]}, cv=3
     ).fit(X, y)
     assert search.best_params_ == {"length_scale": 1.0}
-    assert 0.0 < gp.fit(X, y).score(X_test, np.sin(2.0 * X_test[:, 0])) <= 1.0
+    truth = np.sin(2.0 * X_test[:, 0]) - 0.5 * X_test[:, 1] ** 2 + 0.3 * X_test[:, 2]
+    assert 0.5 < gp.fit(X, y).score(X_test, truth) <= 1.0
 
 
 def test_covariance_and_samples_agree_with_the_variances_and_scikit_learn():
@@ -151,15 +154,16 @@ def test_covariance_and_samples_agree_with_the_variances_and_scikit_learn():
 def test_scikit_learns_estimator_checks_pass():
     from sklearn.utils.estimator_checks import check_estimator
 
-    # The Rust model is not picklable, and a GP with white noise does not
-    # interpolate a few random points as the generic regressor checks ask.
-    expected = {
-        "check_estimators_pickle": "the fitted Rust model is not picklable",
-        "check_regressors_train": "a GP with white noise on 20 random targets",
-        "check_fit2d_1sample": "one sample gives no likelihood to fit",
-    }
-    results = check_estimator(
-        GaussianProcessRegressor(), expected_failed_checks=expected, on_fail=None
-    )
-    failed = [r["check_name"] for r in results if r["status"] == "failed"]
+    results = check_estimator(GaussianProcessRegressor(), on_fail=None)
+    failed = [(r["check_name"], str(r["exception"])[:200]) for r in results if r["status"] == "failed"]
     assert failed == [], failed
+
+
+def test_a_fitted_regressor_pickles_to_the_same_predictions():
+    import pickle
+
+    X, y, X_test = data(6)
+    gp = GaussianProcessRegressor().fit(X, y)
+    again = pickle.loads(pickle.dumps(gp))
+    np.testing.assert_array_equal(again.predict(X_test), gp.predict(X_test))
+    assert again.get_params() == gp.get_params()
