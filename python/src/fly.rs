@@ -66,7 +66,10 @@ pub fn fly(
         let mut warnings: Vec<String> = warning.into_iter().collect();
         let mut folder =
             blimp_session::run_folder::RunFolder::create("fly", out.as_deref(), force)?;
-        folder.describe(Some(&config), &["blimp_rl.fly".to_string(), settings.address.to_string()])?;
+        folder.describe(
+            Some(&config),
+            &["blimp_rl.fly".to_string(), settings.address.to_string()],
+        )?;
         let out = folder.path().to_path_buf();
         // Python's Ctrl-C is not seen while the flight runs: it ends at its time.
         let stop = Arc::new(AtomicBool::new(false));

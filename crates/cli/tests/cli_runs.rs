@@ -413,8 +413,18 @@ fn eval_flies_several_controllers_on_the_same_seeds_side_by_side() {
     let o = blimp_in(
         &dir,
         &[
-            "eval", "--controller", "pd2t2", "--controller", "constant:0.3", "--seeds", "2",
-            "--seconds", "60", "--json", "--config", "quick.toml",
+            "eval",
+            "--controller",
+            "pd2t2",
+            "--controller",
+            "constant:0.3",
+            "--seeds",
+            "2",
+            "--seconds",
+            "60",
+            "--json",
+            "--config",
+            "quick.toml",
         ],
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -423,16 +433,45 @@ fn eval_flies_several_controllers_on_the_same_seeds_side_by_side() {
     assert_eq!(reports.len(), 2);
     assert_eq!(reports[0]["controller"], "pd2t2");
     let rms = |r: &serde_json::Value| r["mean"]["rms_error_m"].as_f64().expect("rms");
-    assert!(rms(&reports[0]) < rms(&reports[1]), "PD^2-T_2 holds better than a constant");
+    assert!(
+        rms(&reports[0]) < rms(&reports[1]),
+        "PD^2-T_2 holds better than a constant"
+    );
     let alone = blimp_in(
         &dir,
-        &["eval", "--controller", "pd2t2", "--seeds", "2", "--seconds", "60", "--json", "--config", "quick.toml"],
+        &[
+            "eval",
+            "--controller",
+            "pd2t2",
+            "--seeds",
+            "2",
+            "--seconds",
+            "60",
+            "--json",
+            "--config",
+            "quick.toml",
+        ],
     );
     let alone: serde_json::Value = serde_json::from_slice(&alone.stdout).expect("json");
-    assert_eq!(alone["mean"], reports[0]["mean"], "the same flights as alone");
+    assert_eq!(
+        alone["mean"], reports[0]["mean"],
+        "the same flights as alone"
+    );
     let table = blimp_in(
         &dir,
-        &["eval", "--controller", "pd2t2", "--controller", "dp-dv", "--seeds", "1", "--seconds", "30", "--config", "quick.toml"],
+        &[
+            "eval",
+            "--controller",
+            "pd2t2",
+            "--controller",
+            "dp-dv",
+            "--seeds",
+            "1",
+            "--seconds",
+            "30",
+            "--config",
+            "quick.toml",
+        ],
     );
     let text = String::from_utf8_lossy(&table.stdout);
     assert!(text.starts_with("controller"), "{text}");

@@ -321,6 +321,45 @@ impl FlightObserver for DetailedBar {
     }
 }
 
+/// A wait with no count to show (the DP solve: seconds, once per
+/// configuration), as a ticking spinner on a terminal and one log line
+/// otherwise; it goes when dropped, saying how long it took.
+pub struct Spinner {
+    bar: Option<ProgressBar>,
+    what: String,
+    started: Instant,
+}
+
+impl Spinner {
+    /// Show `what` (a terminal's spinner, a batch log's line).
+    pub fn start(what: &str) -> Spinner {
+        let bar = if stderr_is_terminal() {
+            let bar = ProgressBar::new_spinner();
+            bar.set_message(what.to_string());
+            bar.enable_steady_tick(Duration::from_millis(120));
+            Some(bar)
+        } else {
+            eprintln!("{what}");
+            None
+        };
+        Spinner {
+            bar,
+            what: what.to_string(),
+            started: Instant::now(),
+        }
+    }
+}
+
+impl Drop for Spinner {
+    fn drop(&mut self) {
+        let took = clock(self.started.elapsed().as_secs_f64());
+        match self.bar.take() {
+            Some(bar) => bar.finish_with_message(format!("{} ({took})", self.what)),
+            None => eprintln!("{}: done in {took}", self.what),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -367,44 +406,5 @@ mod tests {
         assert!(log
             .line(1000, 1000)
             .starts_with("fig2: 100% of 1000 simulated s"));
-    }
-}
-
-/// A wait with no count to show (the DP solve: seconds, once per
-/// configuration), as a ticking spinner on a terminal and one log line
-/// otherwise; it goes when dropped, saying how long it took.
-pub struct Spinner {
-    bar: Option<ProgressBar>,
-    what: String,
-    started: Instant,
-}
-
-impl Spinner {
-    /// Show `what` (a terminal's spinner, a batch log's line).
-    pub fn start(what: &str) -> Spinner {
-        let bar = if stderr_is_terminal() {
-            let bar = ProgressBar::new_spinner();
-            bar.set_message(what.to_string());
-            bar.enable_steady_tick(Duration::from_millis(120));
-            Some(bar)
-        } else {
-            eprintln!("{what}");
-            None
-        };
-        Spinner {
-            bar,
-            what: what.to_string(),
-            started: Instant::now(),
-        }
-    }
-}
-
-impl Drop for Spinner {
-    fn drop(&mut self) {
-        let took = clock(self.started.elapsed().as_secs_f64());
-        match self.bar.take() {
-            Some(bar) => bar.finish_with_message(format!("{} ({took})", self.what)),
-            None => eprintln!("{}: done in {took}", self.what),
-        }
     }
 }

@@ -486,7 +486,7 @@ pub enum MergeOutcome {
     /// The slices of a `blimp learn --seeds` study: its `seeds.json`.
     Study {
         /// The study.
-        study: crate::study::SeedStudy,
+        study: Box<crate::study::SeedStudy>,
         /// How many slices it came in.
         shards: usize,
     },
@@ -507,7 +507,7 @@ pub fn merge_folders(dirs: &[PathBuf], merge: &MergeSettings) -> anyhow::Result<
             .into());
         }
         return Ok(MergeOutcome::Study {
-            study: crate::study::merge_study(study, &merge.out)?,
+            study: Box::new(crate::study::merge_study(study, &merge.out)?),
             shards: study.shards,
         });
     }

@@ -321,7 +321,13 @@ pub fn learn(
             DrawnFlight::of(&holds.pd2t2_log),
         );
         write_hold(out, &learned, &pd2t2)?;
-        draw_hold(out, settings.resolution, &learned, &pd2t2, config.flight.target_m)?;
+        draw_hold(
+            out,
+            settings.resolution,
+            &learned,
+            &pd2t2,
+            config.flight.target_m,
+        )?;
     }
 
     let summary = LearnSummary {

@@ -123,4 +123,3 @@ pub fn run(args: &FlyArgs) -> anyhow::Result<ExitCode> {
     }
     Ok(super::signals::exit_code())
 }
-

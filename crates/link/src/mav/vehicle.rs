@@ -235,7 +235,7 @@ pub struct MavlinkEnv {
     health: LinkHealth,
     frames: Vec<Frame>,
     /// The telemetry log, if the flight keeps one.
-    tlog: Option<super::tlog::Tlog>,
+    tlog: Option<Box<super::tlog::Tlog>>,
 }
 
 impl MavlinkEnv {
@@ -261,7 +261,9 @@ impl MavlinkEnv {
             _ => ReplayGuard::in_memory(),
         };
         let tlog = match &config.tlog {
-            Some(path) => Some(super::tlog::Tlog::create(path).map_err(EnvError::LinkIo)?),
+            Some(path) => Some(Box::new(
+                super::tlog::Tlog::create(path).map_err(EnvError::LinkIo)?,
+            )),
             None => None,
         };
         Ok(MavlinkEnv {
