@@ -297,3 +297,48 @@ impl std::fmt::Display for Verdict {
         )
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(n: usize, decision_p99_ms: f64) -> SizeResult {
+        SizeResult {
+            n,
+            decision_p50_ms: decision_p99_ms / 2.0,
+            decision_p99_ms,
+            add_sample_ms: 0.1,
+            choose_p50_ms: 0.1,
+            choose_p99_ms: 0.2,
+            policy_dv_p50_ms: 0.1,
+            policy_dv_p99_ms: 0.2,
+            refit_ms: 900.0,
+            refit_evaluations: 40,
+        }
+    }
+
+    #[test]
+    fn the_verdict_is_of_the_budget_against_the_sensor_tick() {
+        let config = blimp_session::Config::default();
+        let fast = Verdict::of(&[at(500, 0.5), at(2000, 2.0)], &config).expect("a verdict");
+        assert_eq!((fast.budget, fast.at_samples), (2000, 2000));
+        assert!(fast.keeps_up, "{fast}");
+        assert!(
+            (fast.share_of_tick - 0.02).abs() < 1e-12,
+            "2 ms of a 100 ms tick"
+        );
+        assert!(
+            fast.to_string()
+                .contains("runs the learner at its control rate (2 Hz)"),
+            "{fast}"
+        );
+        let slow = Verdict::of(&[at(1000, 80.0)], &config).expect("a verdict");
+        assert_eq!(slow.at_samples, 1000, "the largest measured");
+        assert!(
+            !slow.keeps_up && slow.to_string().contains("too slow"),
+            "{slow}"
+        );
+        assert!(slow.to_string().contains("was not measured"), "{slow}");
+        assert!(Verdict::of(&[], &config).is_none());
+    }
+}

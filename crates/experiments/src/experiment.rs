@@ -149,6 +149,9 @@ pub struct Outcome {
 pub struct Context<'a> {
     /// The configuration (defaults overridden by `--config`).
     pub config: &'a Config,
+    /// Where `config` came from (the paper preset, or a `--config` file),
+    /// for the figures' legends.
+    pub config_name: &'a str,
     /// The learner beyond the paper (its `[learn]`, `[gp]` and `[epsilon]`;
     /// the rest is ignored): what the parity, variant and adaptation
     /// experiments test and the report shows beside the paper's.

@@ -174,7 +174,8 @@ pub fn fig2(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     };
     let (gp_runs, tab_runs): (Vec<Vec<f64>>, Vec<Vec<f64>>) =
         runs.into_iter().map(|r| (r.gp, r.tabular)).unzip();
-    let (gp_band, gp_mean) = band("GP Monte Carlo", &checkpoints, &gp_runs);
+    let gp_label = format!("GP Monte Carlo ({})", ctx.config_name);
+    let (gp_band, gp_mean) = band(&gp_label, &checkpoints, &gp_runs);
     let (tab_band, tab_mean) = band("tabular Monte Carlo", &checkpoints, &tab_runs);
     let p_values: Vec<Option<f64>> = (0..checkpoints.len())
         .map(|i| {
@@ -295,7 +296,8 @@ pub fn fig3(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     };
     let mut times = checkpoints.clone();
     times.push(seconds);
-    let (curve, means) = band("GP Monte Carlo, online", &times, &runs);
+    let label = format!("GP Monte Carlo, online ({})", ctx.config_name);
+    let (curve, means) = band(&label, &times, &runs);
     let rows: Vec<Fig3Row> = (0..times.len())
         .map(|i| Fig3Row {
             t_s: times[i],

@@ -332,6 +332,7 @@ fn run_figures(
         (None, None) => Plan::Whole,
     };
     let context = Context {
+        config_name: &settings.config_name,
         config,
         learner: &settings.learner,
         dp: &dp,

@@ -65,16 +65,6 @@ fn field(value: Option<f64>) -> String {
     value.map_or(String::new(), |v| v.to_string())
 }
 
-/// The columns both traces end with: `action`, `epsilon`, `random`, `samples`.
-fn what_was_done(d: &Decision) -> [String; 4] {
-    [
-        d.action.to_string(),
-        d.epsilon.to_string(),
-        u8::from(d.random).to_string(),
-        d.samples.to_string(),
-    ]
-}
-
 /// A CSV file written whole or not at all: its rows go to memory, then
 /// [`CsvFile::finish`] writes the file atomically (a temporary beside it,
 /// renamed), so a full disk or a killed run leaves no empty or cut file
@@ -117,84 +107,6 @@ impl std::ops::DerefMut for CsvFile {
     fn deref_mut(&mut self) -> &mut Self::Target {
         &mut self.csv
     }
-}
-
-/// `readings.csv`: every reading of a flight as it arrived, so that a flight
-/// can be replayed and analysed: `vehicle_t_s` (when the echo was taken, on
-/// the vehicle's clock), `flight_t_s` (the end of the tick it arrived in),
-/// `range_m` (empty without an echo), `echo` (1 or 0) and `outcome` (what
-/// the filter did with it: accepted, gated, invalid, missing, initialised).
-pub fn write_readings(path: &Path, ticks: &TruthLog) -> anyhow::Result<()> {
-    let mut csv = CsvFile::new(path);
-    csv.write_record(["vehicle_t_s", "flight_t_s", "range_m", "echo", "outcome"])?;
-    for tick in &ticks.ticks {
-        for (reading, outcome) in &tick.readings {
-            let outcome = outcome.name();
-            csv.write_record([
-                reading.t_s.to_string(),
-                tick.t_s.to_string(),
-                field(reading.range_m),
-                u8::from(reading.range_m.is_some()).to_string(),
-                outcome.to_string(),
-            ])?;
-        }
-    }
-    csv.finish()
-}
-
-/// `trace.csv` of a learning flight on the simulator: one row per decision,
-/// with the true and estimated state at the tick that ended when it was taken.
-pub fn write_trace(path: &Path, decisions: &[Decision], truth: &TruthLog) -> anyhow::Result<()> {
-    let mut csv = CsvFile::new(path);
-    csv.write_record([
-        "t_s",
-        "true_height_m",
-        "true_velocity_mps",
-        "est_height_m",
-        "est_velocity_mps",
-        "d_m",
-        "action",
-        "epsilon",
-        "random",
-        "samples",
-    ])?;
-    let mut ticks = truth.ticks.iter().peekable();
-    for d in decisions {
-        let mut at = None;
-        while let Some(t) = ticks.next_if(|t| t.t_s <= d.t_s + 1e-9) {
-            at = Some(t);
-        }
-        let truth = at.and_then(|t| t.truth);
-        let state = [
-            d.t_s.to_string(),
-            field(truth.map(|t| t.height_m)),
-            field(truth.map(|t| t.velocity_mps)),
-            field(at.map(|t| t.estimate.height_m)),
-            field(at.map(|t| t.estimate.velocity_mps)),
-            d.state[0].to_string(),
-        ];
-        csv.write_record(state.into_iter().chain(what_was_done(d)))?;
-    }
-    csv.finish()?;
-    Ok(())
-}
-
-/// `trace.csv` of a flight without ground truth (a gondola): one row per decision.
-pub fn write_decisions(path: &Path, decisions: &[Decision]) -> anyhow::Result<()> {
-    let mut csv = CsvFile::new(path);
-    csv.write_record([
-        "t_s", "d_m", "v_mps", "action", "epsilon", "random", "samples",
-    ])?;
-    for d in decisions {
-        let state = [
-            d.t_s.to_string(),
-            d.state[0].to_string(),
-            d.state[1].to_string(),
-        ];
-        csv.write_record(state.into_iter().chain(what_was_done(d)))?;
-    }
-    csv.finish()?;
-    Ok(())
 }
 
 /// The `(d, v)` grid of `policy.csv` and the policy plots: `d` from -2 to 2 m
@@ -280,6 +192,38 @@ pub const HOLD_COLUMNS: [&str; 5] = [
     "pd2t2_command",
 ];
 
+/// `STEM.png` and `STEM.svg`: heights over time against the target, with
+/// `bottom` (a command, the exploration rate) beneath, the layout of every
+/// flight's figure.
+pub fn heights_over_panel(
+    stem: &Path,
+    resolution: Resolution,
+    title: &str,
+    heights: &[Series],
+    target_m: f64,
+    bottom_label: &str,
+    bottom: &[Series],
+) -> anyhow::Result<()> {
+    png_and_svg(stem, resolution, |path, resolution| {
+        time_series_with_panel(
+            path,
+            resolution,
+            title,
+            Panel {
+                y_label: "height (m)",
+                series: heights,
+                reference: Some((target_m, "target")),
+            },
+            Panel {
+                y_label: bottom_label,
+                series: bottom,
+                reference: None,
+            },
+        )
+    })?;
+    Ok(())
+}
+
 /// `hold.csv`: the two holds tick by tick (what `hold.png` draws).
 pub fn write_hold(out: &Path, learned: &DrawnFlight, pd2t2: &DrawnFlight) -> anyhow::Result<()> {
     let mut csv = CsvFile::new(&out.join("hold.csv"));
@@ -314,24 +258,15 @@ pub fn draw_hold(
     let title = format!(
         "Hold: frozen learned policy vs {PD2T2_FIGURE_LABEL}, same disturbances (paper, Fig. 6)"
     );
-    png_and_svg(&out.join("hold"), resolution, |path, resolution| {
-        time_series_with_panel(
-            path,
-            resolution,
-            &title,
-            Panel {
-                y_label: "height (m)",
-                series: &heights,
-                reference: Some((target_m, "target")),
-            },
-            Panel {
-                y_label: "command",
-                series: &commands,
-                reference: None,
-            },
-        )
-    })?;
-    Ok(())
+    heights_over_panel(
+        &out.join("hold"),
+        resolution,
+        &title,
+        &heights,
+        target_m,
+        "command",
+        &commands,
+    )
 }
 
 /// `altitude.png` and `.svg` of a learning flight: the true height with
@@ -345,24 +280,15 @@ pub fn draw_learning_altitude(
 ) -> anyhow::Result<()> {
     let heights = [height_series(flight, "height, learning")];
     let epsilon = [epsilon];
-    png_and_svg(&out.join("altitude"), resolution, |path, resolution| {
-        time_series_with_panel(
-            path,
-            resolution,
-            "Learning online from switch-on (paper, Fig. 4)",
-            Panel {
-                y_label: "height (m)",
-                series: &heights,
-                reference: Some((target_m, "target")),
-            },
-            Panel {
-                y_label: "epsilon",
-                series: &epsilon,
-                reference: None,
-            },
-        )
-    })?;
-    Ok(())
+    heights_over_panel(
+        &out.join("altitude"),
+        resolution,
+        "Learning online from switch-on (paper, Fig. 4)",
+        &heights,
+        target_m,
+        "epsilon",
+        &epsilon,
+    )
 }
 
 /// PD^2-T_2 as the figures print it (the bundled font has the glyphs).
@@ -602,24 +528,15 @@ pub fn estimated_altitude_plot(
     } else {
         ("epsilon", vec![epsilon_series(decisions)])
     };
-    png_and_svg(stem, resolution, |path, resolution| {
-        time_series_with_panel(
-            path,
-            resolution,
-            title,
-            Panel {
-                y_label: "height (m)",
-                series: &heights,
-                reference: Some((target_m, "target")),
-            },
-            Panel {
-                y_label: bottom_label,
-                series: &bottom,
-                reference: None,
-            },
-        )
-    })?;
-    Ok(())
+    heights_over_panel(
+        stem,
+        resolution,
+        title,
+        &heights,
+        target_m,
+        bottom_label,
+        &bottom,
+    )
 }
 
 /// Most existing names listed when an `--out` folder is refused.

@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
-use blimp_plot::{time_series_with_panel, Panel, Resolution, Series};
+use blimp_plot::{Resolution, Series};
 
 use crate::config::Config;
 use crate::outputs::{draw_hold, draw_policy, DrawnFlight, HOLD_COLUMNS};
@@ -166,23 +166,15 @@ pub fn redraw(dir: &Path, resolution: Resolution) -> anyhow::Result<Vec<String>>
             let estimated: Vec<f64> = table.column("d_m")?.iter().map(|d| d + target_m).collect();
             let heights = [Series::new("estimated height", t_s.clone(), estimated)];
             let commands = [Series::new("command", t_s, table.column("action")?)];
-            blimp_plot::png_and_svg(&dir.join("altitude"), resolution, |path, resolution| {
-                time_series_with_panel(
-                    path,
-                    resolution,
-                    "A flight over a link (estimated height, from trace.csv)",
-                    Panel {
-                        y_label: "height (m)",
-                        series: &heights,
-                        reference: Some((target_m, "target")),
-                    },
-                    Panel {
-                        y_label: "command",
-                        series: &commands,
-                        reference: None,
-                    },
-                )
-            })?;
+            crate::outputs::heights_over_panel(
+                &dir.join("altitude"),
+                resolution,
+                "A flight over a link (estimated height, from trace.csv)",
+                &heights,
+                target_m,
+                "command",
+                &commands,
+            )?;
         }
         drawn.push("altitude".to_string());
     }
