@@ -182,6 +182,12 @@ fn a_mavlink_vehicle_is_flown_and_learns_while_strangers_are_dropped() {
         report["commands"].as_u64().unwrap_or(u64::MAX) <= 3601,
         "{report}"
     );
+    // A vehicle's report speaks MAVLink: heartbeats, not the text protocol's
+    // hellos, sessions and line counters.
+    assert!(report["heartbeats"].as_u64() > Some(0), "{report}");
+    for text_only in ["hellos", "sessions", "hellos_refused", "counters"] {
+        assert!(report.get(text_only).is_none(), "{text_only} in {report}");
+    }
 }
 
 #[test]

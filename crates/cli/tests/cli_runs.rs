@@ -169,18 +169,23 @@ fn every_json_of_a_run_says_what_made_it_and_its_config_flies_it_again() {
         Some("flight_ended".into())
     );
     assert!(lines.iter().any(|e| e["event"] == "fit"), "{events}");
-    // Every figure drawn again from the folder alone, at another resolution.
-    for stem in ["altitude", "policy", "hold"] {
+    // Every figure drawn again from the folder alone, at half the resolution.
+    // A PNG's width is at bytes 16-19.
+    let width = |stem: &str| {
+        let png = std::fs::read(first.join(format!("{stem}.png"))).expect("a figure");
+        u32::from_be_bytes(png[16..20].try_into().expect("4 bytes"))
+    };
+    let stems = ["altitude", "policy", "hold"];
+    let at_100: Vec<u32> = stems.iter().map(|stem| width(stem)).collect();
+    for stem in stems {
         std::fs::remove_file(first.join(format!("{stem}.png"))).expect("a figure to remove");
     }
     let o = blimp_in(&dir, &["plot", "first", "--dpi", "50"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    for stem in ["altitude", "policy", "hold"] {
-        let png = std::fs::read(first.join(format!("{stem}.png"))).expect("redrawn");
-        // A PNG's width is at bytes 16-19: 9 in at 50 dpi.
-        let width = u32::from_be_bytes(png[16..20].try_into().expect("4 bytes"));
-        assert_eq!(width, 450, "{stem}.png at 50 dpi");
+    for (stem, before) in stems.iter().zip(at_100) {
+        assert_eq!(width(stem), before / 2, "{stem}.png at 50 dpi");
     }
+    assert_eq!(at_100[0], 900, "a 9 in time series at 100 dpi");
     let hold = std::fs::read_to_string(first.join("hold.csv")).expect("hold.csv");
     assert!(hold.starts_with("t_s,learned_height_m,learned_command,pd2t2_height_m,pd2t2_command\n"));
     assert_eq!(hold.lines().count(), 1 + 200, "20 s at 10 Hz");

@@ -91,8 +91,11 @@ impl ServerOptions {
     }
 }
 
-/// What the server saw.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+/// What the server saw. As JSON, a MAVLink vehicle's report has only the
+/// fields it speaks of (`heartbeats` heard, `commands` for the overrides
+/// applied, `mavlink`); the text protocol's hellos, sessions and line
+/// counters are the gondola's alone.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 pub struct ServerReport {
     /// Simulated seconds run.
     pub seconds: f64,
@@ -119,6 +122,61 @@ pub struct ServerReport {
     /// by reason.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mavlink: Option<crate::mav::FrameCounters>,
+}
+
+impl Serialize for ServerReport {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        /// The gondola's report: every field.
+        #[derive(Serialize)]
+        struct Gondola<'a> {
+            seconds: f64,
+            collisions: u32,
+            failsafe_entries: u64,
+            failsafe_seconds: f64,
+            commands: u64,
+            counters: &'a LinkCounters,
+            hellos: u64,
+            sessions: u64,
+            hellos_refused: u64,
+        }
+        /// A MAVLink vehicle's: what it speaks of.
+        #[derive(Serialize)]
+        struct Vehicle<'a> {
+            seconds: f64,
+            collisions: u32,
+            failsafe_entries: u64,
+            failsafe_seconds: f64,
+            /// Overrides applied.
+            commands: u64,
+            /// HEARTBEATs heard from the ground station.
+            heartbeats: u64,
+            mavlink: &'a crate::mav::FrameCounters,
+        }
+        match &self.mavlink {
+            Some(frames) => Vehicle {
+                seconds: self.seconds,
+                collisions: self.collisions,
+                failsafe_entries: self.failsafe_entries,
+                failsafe_seconds: self.failsafe_seconds,
+                commands: self.commands,
+                heartbeats: self.hellos,
+                mavlink: frames,
+            }
+            .serialize(serializer),
+            None => Gondola {
+                seconds: self.seconds,
+                collisions: self.collisions,
+                failsafe_entries: self.failsafe_entries,
+                failsafe_seconds: self.failsafe_seconds,
+                commands: self.commands,
+                counters: &self.counters,
+                hellos: self.hellos,
+                sessions: self.sessions,
+                hellos_refused: self.hellos_refused,
+            }
+            .serialize(serializer),
+        }
+    }
 }
 
 impl std::fmt::Display for ServerReport {
