@@ -182,7 +182,7 @@ fn every_json_of_a_run_says_what_made_it_and_its_config_flies_it_again() {
     }
     let o = blimp_in(&dir, &["plot", "first", "--dpi", "50"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    for (stem, before) in stems.iter().zip(at_100) {
+    for (stem, before) in stems.iter().zip(&at_100) {
         assert_eq!(width(stem), before / 2, "{stem}.png at 50 dpi");
     }
     assert_eq!(at_100[0], 900, "a 9 in time series at 100 dpi");
