@@ -482,3 +482,46 @@ fn eval_flies_several_controllers_on_the_same_seeds_side_by_side() {
     assert!(text.starts_with("controller"), "{text}");
     assert!(text.contains("dp-dv"), "{text}");
 }
+
+/// In a batch log (stderr not a terminal) a learning run says how far it
+/// is, that the DP is being solved, and each hold as it begins.
+#[test]
+fn a_batch_log_follows_the_run_through_the_dp_the_learning_and_the_holds() {
+    let dir = fresh_dir("runs-batch-log");
+    write_quick_config(&dir);
+    let o = blimp_in(
+        &dir,
+        &[
+            "learn",
+            "--seconds",
+            "20",
+            "--hold-seconds",
+            "5",
+            "--config",
+            "quick.toml",
+            "--out",
+            "run",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let log = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        log.contains("DP baseline") && log.contains(": done in"),
+        "{log}"
+    );
+    assert!(
+        log.contains("learn: 100% of 20 simulated s (20 s)"),
+        "{log}"
+    );
+    assert!(log.trim_end().ends_with("after learning began"), "{log}");
+    let holds: Vec<&str> = log.lines().filter(|l| l.starts_with("hold ")).collect();
+    assert_eq!(
+        holds,
+        [
+            "hold 1/3: learned, 5 s",
+            "hold 2/3: PD^2-T_2, 5 s",
+            "hold 3/3: DP, 5 s"
+        ],
+        "{log}"
+    );
+}

@@ -239,6 +239,8 @@ pub struct DetailedBar {
     recent_sq: VecDeque<f64>,
     /// In a batch log: when learning started and the last line was printed.
     log: Option<(Instant, Instant)>,
+    /// Set when the holds took the bar over (see [`DetailedBar::holds`]).
+    holds_began: Arc<std::sync::atomic::AtomicBool>,
 }
 
 impl DetailedBar {
@@ -254,6 +256,19 @@ impl DetailedBar {
             bar,
             recent_sq: VecDeque::new(),
             log,
+            holds_began: Arc::new(std::sync::atomic::AtomicBool::new(false)),
+        }
+    }
+
+    /// The holds after this run's learning on the same bar: it turns into
+    /// their bar (three flights of `hold_s` each) when the first begins.
+    pub fn holds(&self, hold_s: f64) -> HoldBar {
+        HoldBar {
+            bar: self.bar.clone(),
+            learning_log: self.log.map(|(started, _)| started),
+            hold_s,
+            flights: Mutex::new(Vec::new()),
+            began: Arc::clone(&self.holds_began),
         }
     }
 
@@ -262,29 +277,20 @@ impl DetailedBar {
     pub fn finish(&self) {
         self.bar.abandon();
         if let Some((started, _)) = self.log {
-            eprintln!("{}", self.log_line(started));
+            if self.holds_began.load(Ordering::Relaxed) {
+                // The learning's last line was printed when the holds began.
+                eprintln!(
+                    "holds done, {} after learning began",
+                    clock(started.elapsed().as_secs_f64())
+                );
+            } else {
+                eprintln!("{}", self.log_line(started));
+            }
         }
     }
 
     fn log_line(&self, started: Instant) -> String {
-        let (position, length) = (self.bar.position(), self.bar.length().unwrap_or(0));
-        let share = if length == 0 {
-            1.0
-        } else {
-            position.min(length) as f64 / length as f64
-        };
-        let elapsed = started.elapsed().as_secs_f64();
-        let left = if share > 0.0 {
-            format!("about {} left", clock(elapsed * (1.0 - share) / share))
-        } else {
-            "time left unknown".to_string()
-        };
-        format!(
-            "learn: {:.0}% of {length} simulated s ({position} s), {} elapsed, {left}; {}",
-            100.0 * share,
-            clock(elapsed),
-            self.bar.message()
-        )
+        learning_line(&self.bar, started)
     }
 }
 
@@ -318,6 +324,76 @@ impl FlightObserver for DetailedBar {
             }
         }
         Ok(())
+    }
+}
+
+/// The holds after learning (the learned policy, PD^2-T_2 and the DP on
+/// the same disturbances, one after the other), on the learning run's bar;
+/// in a batch log, a line as each begins.
+#[derive(Debug)]
+pub struct HoldBar {
+    bar: ProgressBar,
+    /// In a batch log: when the learning began.
+    learning_log: Option<Instant>,
+    hold_s: f64,
+    /// The flights begun, in order.
+    flights: Mutex<Vec<&'static str>>,
+    /// Told to the learning's bar, which then ends with the holds' line.
+    began: Arc<std::sync::atomic::AtomicBool>,
+}
+
+/// The holds flown after learning: the learned policy, PD^2-T_2, the DP.
+const HOLDS: u64 = 3;
+
+/// A batch log's line of a learning run on `bar`: percent, simulated
+/// seconds, time elapsed since `started` and left, the bar's message.
+fn learning_line(bar: &ProgressBar, started: Instant) -> String {
+    let (position, length) = (bar.position(), bar.length().unwrap_or(0));
+    let share = if length == 0 {
+        1.0
+    } else {
+        position.min(length) as f64 / length as f64
+    };
+    let elapsed = started.elapsed().as_secs_f64();
+    let left = if share > 0.0 {
+        format!("about {} left", clock(elapsed * (1.0 - share) / share))
+    } else {
+        "time left unknown".to_string()
+    };
+    format!(
+        "learn: {:.0}% of {length} simulated s ({position} s), {} elapsed, {left}; {}",
+        100.0 * share,
+        clock(elapsed),
+        bar.message()
+    )
+}
+
+impl blimp_session::HoldProgress for HoldBar {
+    fn holding(&self, which: &'static str, t_s: f64, _seconds: f64) {
+        let Ok(mut flights) = self.flights.lock() else {
+            return;
+        };
+        if !flights.contains(&which) {
+            flights.push(which);
+            if flights.len() == 1 {
+                // Where the learning ended, before the bar becomes the holds'.
+                if let Some(started) = self.learning_log {
+                    eprintln!("{}", learning_line(&self.bar, started));
+                }
+                self.began.store(true, Ordering::Relaxed);
+                self.bar.set_length(HOLDS * self.hold_s as u64);
+                self.bar.set_position(0);
+            }
+            if self.learning_log.is_some() {
+                eprintln!("hold {}/{HOLDS}: {which}, {} s", flights.len(), self.hold_s);
+            }
+        }
+        let done = (flights.len() as u64 - 1) * self.hold_s as u64;
+        self.bar.set_position(done + t_s as u64);
+        self.bar.set_message(format!(
+            "hold {}/{HOLDS}: {which} (the same disturbances for each)",
+            flights.len()
+        ));
     }
 }
 

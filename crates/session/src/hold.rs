@@ -70,27 +70,46 @@ pub fn hold_against_pd2t2(
     protocol: HoldProtocol,
     seed: u64,
 ) -> Result<Holds, SessionError> {
-    hold_against_pd2t2_until(config, learner, protocol, seed, None)
+    hold_against_pd2t2_until(config, learner, protocol, seed, HoldWatch::default())
 }
 
-/// [`hold_against_pd2t2`], ended with an error at the first tick after
-/// `stop` is set (Ctrl-C during a hold: the caller writes what it learned).
+/// Told how the holds after learning go, for a progress bar: they fly
+/// one after the other, each from switch-on.
+pub trait HoldProgress: Send + Sync + std::fmt::Debug {
+    /// The hold of `which` ("learned", "PD^2-T_2", "DP") has flown `t_s` of
+    /// its `seconds`.
+    fn holding(&self, which: &'static str, t_s: f64, seconds: f64);
+}
+
+/// What watches a hold: a flag that ends it (Ctrl-C; the caller then
+/// writes what it learned) and a progress display, each if any.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct HoldWatch<'a> {
+    /// Set to end the hold with an error at its next tick.
+    pub stop: Option<&'a AtomicBool>,
+    /// Told of every second flown.
+    pub progress: Option<&'a dyn HoldProgress>,
+}
+
+/// [`hold_against_pd2t2`], watched by `watch` (ended at the first tick
+/// after its flag is set, its progress told).
 pub fn hold_against_pd2t2_until(
     config: &Config,
     learner: &mut dyn Controller,
     protocol: HoldProtocol,
     seed: u64,
-    stop: Option<&AtomicBool>,
+    watch: HoldWatch<'_>,
 ) -> Result<Holds, SessionError> {
     let HoldProtocol { seconds, start_m } = protocol;
     let hold_config = starting_at(config, start_m)?;
-    let (learned, learned_log) = hold(&hold_config, learner, seconds, seed, stop)?;
+    let (learned, learned_log) = hold(&hold_config, learner, seconds, seed, watch, "learned")?;
     let (pd2t2, pd2t2_log) = hold(
         &hold_config,
         &mut pd2t2_of(config, config.pd2t2),
         seconds,
         seed,
-        stop,
+        watch,
+        "PD^2-T_2",
     )?;
     Ok(Holds {
         learned,
@@ -121,7 +140,8 @@ pub fn pd2t2_hold(
         &mut pd2t2_of(config, gains),
         seconds,
         seed,
-        None,
+        HoldWatch::default(),
+        "PD^2-T_2",
     )?
     .0)
 }
@@ -134,13 +154,25 @@ fn starting_at(config: &Config, start_m: f64) -> Result<Config, SessionError> {
     Ok(hold_config)
 }
 
-/// Ends a flight with an error at the first tick after its flag is set.
-struct StopWhenAsked<'a>(&'a AtomicBool);
+/// Watches one hold: ends it with an error at the first tick after the
+/// flag is set, and tells its progress once a flight second.
+struct Watching<'a> {
+    watch: HoldWatch<'a>,
+    which: &'static str,
+    seconds: f64,
+    told_s: f64,
+}
 
-impl FlightObserver for StopWhenAsked<'_> {
-    fn observe(&mut self, _record: &TickRecord) -> Result<(), ObserverError> {
-        if self.0.load(Ordering::Relaxed) {
+impl FlightObserver for Watching<'_> {
+    fn observe(&mut self, record: &TickRecord) -> Result<(), ObserverError> {
+        if self.watch.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
             return Err(ObserverError::new("stop", "stopped while holding"));
+        }
+        if let Some(progress) = self.watch.progress {
+            if record.t_s >= self.told_s + 1.0 || record.t_s + 1e-9 >= self.seconds {
+                self.told_s = record.t_s;
+                progress.holding(self.which, record.t_s, self.seconds);
+            }
         }
         Ok(())
     }
@@ -151,22 +183,23 @@ fn hold(
     controller: &mut dyn Controller,
     seconds: f64,
     seed: u64,
-    stop: Option<&AtomicBool>,
+    watch: HoldWatch<'_>,
+    which: &'static str,
 ) -> Result<(HoldSummary, TruthLog), SessionError> {
     let mut log = TruthLog::default();
-    let summary = match stop {
-        Some(flag) => {
-            let mut watch = StopWhenAsked(flag);
-            fly_scored(
-                config,
-                controller,
-                seconds,
-                seed,
-                &mut [&mut log, &mut watch],
-            )?
-        }
-        None => fly_scored(config, controller, seconds, seed, &mut [&mut log])?,
+    let mut watching = Watching {
+        watch,
+        which,
+        seconds,
+        told_s: f64::NEG_INFINITY,
     };
+    let summary = fly_scored(
+        config,
+        controller,
+        seconds,
+        seed,
+        &mut [&mut log, &mut watching],
+    )?;
     Ok((summary, log))
 }
 
@@ -179,19 +212,19 @@ pub fn dp_hold(
     protocol: HoldProtocol,
     seed: u64,
 ) -> Result<HoldSummary, SessionError> {
-    dp_hold_until(config, dp, protocol, seed, None)
+    dp_hold_until(config, dp, protocol, seed, HoldWatch::default())
 }
 
-/// [`dp_hold`], ended with an error at the first tick after `stop` is set.
+/// [`dp_hold`], watched by `watch`.
 pub fn dp_hold_until(
     config: &Config,
     dp: &Arc<DpPolicy>,
     protocol: HoldProtocol,
     seed: u64,
-    stop: Option<&AtomicBool>,
+    watch: HoldWatch<'_>,
 ) -> Result<HoldSummary, SessionError> {
     let HoldProtocol { seconds, start_m } = protocol;
     let hold_config = starting_at(config, start_m)?;
     let mut controller = DpController::new(Arc::clone(dp));
-    Ok(hold(&hold_config, &mut controller, seconds, seed, stop)?.0)
+    Ok(hold(&hold_config, &mut controller, seconds, seed, watch, "DP")?.0)
 }

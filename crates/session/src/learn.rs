@@ -46,6 +46,8 @@ pub struct LearnSettings {
     /// Set (by Ctrl-C or SIGTERM) to end the learning early: the run then
     /// writes what it learned, without the hold, marked interrupted.
     pub stop: Option<Arc<AtomicBool>>,
+    /// Told how the holds after learning go (a progress bar), if anything is.
+    pub hold_progress: Option<Arc<dyn crate::hold::HoldProgress>>,
 }
 
 /// `format` of a learning run's `summary.json`.
@@ -268,9 +270,13 @@ pub fn learn(
     let holds = if interrupted {
         None
     } else {
-        let flown = hold_against_pd2t2_until(config, &mut learner, settings.hold, seed, stop)
+        let watch = crate::hold::HoldWatch {
+            stop,
+            progress: settings.hold_progress.as_deref(),
+        };
+        let flown = hold_against_pd2t2_until(config, &mut learner, settings.hold, seed, watch)
             .and_then(|holds| {
-                dp_hold_until(config, dp, settings.hold, seed, stop).map(|dp| (holds, dp))
+                dp_hold_until(config, dp, settings.hold, seed, watch).map(|dp| (holds, dp))
             });
         match flown {
             Ok(holds) => Some(holds),

@@ -48,6 +48,7 @@ fn a_stop_during_the_hold_ends_it_and_the_run_says_interrupted() {
         },
         resolution: blimp_plot::Resolution::from_dpi(50).expect("dpi"),
         stop: Some(Arc::clone(&flag)),
+        hold_progress: None,
     };
     let out = tempfile::tempdir().expect("a folder");
     let mut watcher = StopAtTheEnd {

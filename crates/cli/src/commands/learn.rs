@@ -12,7 +12,7 @@ use blimp_session::config::Config;
 use blimp_session::controllers::dp_policy;
 use blimp_session::learn::{learn, LearnSettings};
 use blimp_session::settings::{seed_range, SettingsError};
-use blimp_session::HoldProtocol;
+use blimp_session::{HoldProgress, HoldProtocol};
 
 use crate::cli::LearnArgs;
 
@@ -64,6 +64,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
         resolution: args.figures.resolution()?,
         // Ctrl-C or SIGTERM ends the learning early; what was learned is written.
         stop: Some(super::signals::stop_flag()?),
+        hold_progress: None,
     };
     if args.seeds > 1 {
         let seeds: Vec<u64> = seeds.collect();
@@ -93,6 +94,7 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
     // view leaves the terminal when dropped, before the summary is printed.
     let mut view = None;
     let mut bar = None;
+    let mut holds = None;
     let watcher: Option<&mut dyn FlightObserver> = if args.quiet {
         None
     } else if args.tui {
@@ -100,7 +102,13 @@ pub fn run(args: &LearnArgs) -> anyhow::Result<ExitCode> {
         let target_m = config.flight.target_m;
         Some(view.insert(blimp_view::LiveView::start(title, target_m)?))
     } else {
-        Some(bar.insert(DetailedBar::new(args.seconds)))
+        let bar = bar.insert(DetailedBar::new(args.seconds));
+        holds = Some(bar.holds(args.hold_seconds));
+        Some(bar)
+    };
+    let settings = LearnSettings {
+        hold_progress: holds.map(|h| std::sync::Arc::new(h) as std::sync::Arc<dyn HoldProgress>),
+        ..settings
     };
     let watchers: &mut [&mut dyn FlightObserver] = match watcher {
         Some(w) => &mut [w],
