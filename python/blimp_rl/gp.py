@@ -111,12 +111,14 @@ class GaussianProcessRegressor(_Regressor, _Estimator):
             # scikit-learn's own checks and messages (sparse, complex and
             # empty input, a column vector y, NaN, n_features_in_).
             X, y = _validate_data(self, X, y, y_numeric=True, dtype=np.float64)
-        X = _matrix(X, "X")
-        y = np.ascontiguousarray(np.asarray(y, dtype=np.float64).reshape(-1))
-        if y.shape[0] != X.shape[0]:
-            raise ValueError(f"X has {X.shape[0]} rows but y has {y.shape[0]} values")
-        if not np.all(np.isfinite(y)):
-            raise ValueError("y holds a value that is not finite (NaN or inf)")
+            X, y = np.ascontiguousarray(X), np.ascontiguousarray(y, dtype=np.float64)
+        else:
+            X = _matrix(X, "X")
+            y = np.ascontiguousarray(np.asarray(y, dtype=np.float64).reshape(-1))
+            if y.shape[0] != X.shape[0]:
+                raise ValueError(f"X has {X.shape[0]} rows but y has {y.shape[0]} values")
+            if not np.all(np.isfinite(y)):
+                raise ValueError("y holds a value that is not finite (NaN or inf)")
         if self.optimizer not in (None, "fmin_l_bfgs_b"):
             raise ValueError(f"optimizer {self.optimizer!r}: must be 'fmin_l_bfgs_b' or None")
         scales = np.broadcast_to(
@@ -154,9 +156,10 @@ class GaussianProcessRegressor(_Regressor, _Estimator):
             raise RuntimeError("at most one of return_std and return_cov can be requested")
         model = self._fitted()
         if _validate_data is not None:
-            X = _validate_data(self, X, reset=False, dtype=np.float64)
-        X = _matrix(X, "X")
-        self._check_width(X)
+            X = np.ascontiguousarray(_validate_data(self, X, reset=False, dtype=np.float64))
+        else:
+            X = _matrix(X, "X")
+            self._check_width(X)
         mean, latent, noisy = model.predict(X)
         if return_cov:
             return mean, self._covariance(X, include_noise)

@@ -668,15 +668,6 @@ impl Written {
     }
 }
 
-/// How a flight ended, for the last line of its event log.
-fn end_reason<T>(flown: &Result<T, FlightError>, stop: &AtomicBool) -> String {
-    match flown {
-        Err(e) => format!("failed: {}", blimp_core::error_chain(e)),
-        Ok(_) if stop.load(Ordering::Relaxed) => "stopped by a signal".to_string(),
-        Ok(_) => "finished".to_string(),
-    }
-}
-
 /// Why a flight's commanding ends, for the vehicle's ground station.
 fn stop_reason<T, E>(flown: &Result<T, E>, stop: &AtomicBool) -> &'static str {
     if flown.is_err() {
@@ -777,7 +768,10 @@ pub fn fly<V: Vehicle>(
                 ground.as_mut(),
                 stop,
             );
-            let logs_incomplete = logs.finish(&end_reason(&flown, stop));
+            let logs_incomplete = logs.finish(
+                flown.as_ref().err().map(|e| e as &dyn std::error::Error),
+                stop.load(Ordering::Relaxed),
+            );
             let result = flown
                 .map_err(|source| FlyError::Flight {
                     checkpoint_in: None,
@@ -856,7 +850,10 @@ pub fn fly<V: Vehicle>(
                 ground.as_mut(),
                 stop,
             );
-            let logs_incomplete = logs.finish(&end_reason(&flown, stop));
+            let logs_incomplete = logs.finish(
+                flown.as_ref().err().map(|e| e as &dyn std::error::Error),
+                stop.load(Ordering::Relaxed),
+            );
             let result = match flown {
                 Err(source) => {
                     // Keep what was learned before the failure (if anything was).

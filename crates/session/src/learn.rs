@@ -238,12 +238,9 @@ pub fn learn(
             Arc::clone(&stop_flag),
         )
     };
-    let why = match &flown {
-        Err(e) => format!("failed: {}", blimp_core::error_chain(e)),
-        Ok(run) if run.interrupted => "stopped by a signal".to_string(),
-        Ok(_) => "finished".to_string(),
-    };
-    if let Some(log) = logs.finish(&why).into_iter().next() {
+    let failure = flown.as_ref().err().map(|e| e as &dyn std::error::Error);
+    let stopped = flown.as_ref().is_ok_and(|run| run.interrupted);
+    if let Some(log) = logs.finish(failure, stopped).into_iter().next() {
         let path = out.join(log.name);
         return Err(
             anyhow::Error::new(log.error).context(format!("cannot write {}", path.display()))

@@ -277,10 +277,19 @@ impl LiveLogs {
         self.last_flush = Instant::now();
     }
 
-    /// The flight is over (`why`: "finished", "failed: ...", "stopped by
-    /// a signal"): the last event, every file flushed and synced. The logs
-    /// that are incomplete, and why.
-    pub fn finish(&mut self, why: &str) -> Vec<LogIncomplete> {
+    /// The flight is over, by `failure` if one ended it, else finished or
+    /// `stopped` by a signal: the last event, every file flushed and
+    /// synced. The logs that are incomplete, and why.
+    pub fn finish(
+        &mut self,
+        failure: Option<&dyn std::error::Error>,
+        stopped: bool,
+    ) -> Vec<LogIncomplete> {
+        let why = match failure {
+            Some(e) => format!("failed: {}", blimp_core::error_chain(e)),
+            None if stopped => "stopped by a signal".to_string(),
+            None => "finished".to_string(),
+        };
         let t_s = self.t_s;
         self.event(t_s, "flight_ended", serde_json::json!({ "why": why }));
         let mut incomplete: Vec<LogIncomplete> = [

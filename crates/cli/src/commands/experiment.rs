@@ -21,7 +21,12 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
             args.shard_dirs[0].display()
         ));
     }
-    let mut folder = super::run_folder("experiment", &args.output, None)?;
+    // Described once its configuration is checked, below.
+    let mut folder = blimp_session::run_folder::RunFolder::create(
+        "experiment",
+        args.output.out.as_deref(),
+        args.output.force,
+    )?;
     let out = folder.path().to_path_buf();
     let (config, settings) = ExperimentRequest {
         name: args.name.clone(),
