@@ -46,6 +46,41 @@ pub enum Command {
     Man,
     /// Draw a run's figures again from its folder alone (its CSV files and config.toml).
     Plot(PlotArgs),
+    /// Fit the simulator's vertical model to flights (`--controller excite`) and write it as a config.
+    Identify(IdentifyArgs),
+}
+
+/// `blimp identify`.
+#[derive(Debug, Args)]
+pub struct IdentifyArgs {
+    /// Run folders of the flights to fit (`blimp fly --controller excite`
+    /// or `blimp sim --controller excite`); their readings.csv and trace.csv.
+    #[arg(required = true)]
+    pub runs: Vec<PathBuf>,
+    /// The configuration file to write (only its `[sim]` section): the
+    /// identified blimp, for `--config` of any command.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Overwrite --out and its report folder (`FILE` without `.toml`, plus `.identify`).
+    #[arg(long)]
+    pub force: bool,
+    /// A held-out flight to validate on (default: the last 30% of the last run, not fitted).
+    #[arg(long)]
+    pub validate: Option<PathBuf>,
+    /// The configuration whose hull geometry and hall are known and whose
+    /// values the fit starts from (default: the first run's config.toml).
+    #[arg(short, long)]
+    pub config: Option<PathBuf>,
+    /// A configuration known to be the blimp's (say, the one `sim-server`
+    /// serves), to report each identified quantity's error against.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Figure resolution.
+    #[command(flatten)]
+    pub figures: FigureArgs,
 }
 
 /// `blimp plot`.
@@ -154,7 +189,8 @@ pub struct FlyArgs {
     #[arg(long)]
     pub link: String,
     /// What flies: `learner` (the GP learner, learning online), or a fixed
-    /// controller: `pd2t2`, `dp`, `dp-dv`, `constant:U`, `model:PATH` (a model.json
+    /// controller: `pd2t2`, `dp`, `dp-dv`, `constant:U`, `excite` (the
+    /// identification flight of `blimp identify`), `model:PATH` (a model.json
     /// learned by `blimp learn`, flown without learning).
     #[arg(long, default_value = "learner")]
     pub controller: String,
@@ -282,11 +318,16 @@ pub struct ExperimentArgs {
 pub struct EvalArgs {
     /// `pd2t2`, `dp`, `dp-dv` (the DP policy of `(d, v)` alone: the DP's
     /// state without the previous command, as the paper's learner sees
-    /// it), `constant:U` or `model:PATH` (a model.json of `blimp learn`).
+    /// it), `constant:U`, `excite` or `model:PATH` (a model.json of `blimp learn`).
     /// Given more than once, each is flown on the same seeds and they are
     /// reported side by side.
     #[arg(long, required = true)]
     pub controller: Vec<String>,
+    /// Fly the controllers (built from --config) on the simulator of this
+    /// file's `[sim]` section instead: a controller tuned on an identified
+    /// model, flown on the true blimp.
+    #[arg(long)]
+    pub plant: Option<PathBuf>,
     /// Seconds per flight (the hold's).
     #[arg(long, default_value_t = HoldProtocol::PAPER.seconds, value_parser = finite_number, allow_negative_numbers = true)]
     pub seconds: f64,
@@ -398,7 +439,8 @@ pub struct SimArgs {
     #[arg(long)]
     pub json: bool,
     /// Controller: `constant:U` with U in [-0.8, 0.8], `pd2t2`, `dp`,
-    /// `dp-dv` or `model:PATH` (a model.json of `blimp learn`).
+    /// `dp-dv`, `excite` (the identification flight of `blimp identify`)
+    /// or `model:PATH` (a model.json of `blimp learn`).
     #[arg(long, default_value = "constant:0.3")]
     pub controller: String,
     /// Folder where solved DP policies are cached (default: $BLIMP_CACHE,

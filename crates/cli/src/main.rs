@@ -64,5 +64,6 @@ fn run() -> anyhow::Result<ExitCode> {
         cli::Command::Completions(a) => commands::manual::completions(&a),
         cli::Command::Man => commands::manual::man(),
         cli::Command::Plot(a) => commands::plot::run(&a),
+        cli::Command::Identify(a) => commands::identify::run(&a),
     }
 }

@@ -1,7 +1,8 @@
 //! # blimp-control: classical controllers
 //!
-//! [`Constant`] (open loop) and [`Pd2T2`], the paper's hand-tuned PD^2-T_2
-//! with its [`VirtualPwm`] for the motor dead zone.
+//! [`Constant`] (open loop), [`Pd2T2`], the paper's hand-tuned PD^2-T_2
+//! with its [`VirtualPwm`] for the motor dead zone, and [`Excite`], the
+//! excitation flight that system identification fits a model to.
 //!
 //! Controllers that need no learning. Each implements
 //! [`blimp_core::Controller`]; a new one goes in its own module here and gets a
@@ -18,9 +19,11 @@
 #![deny(missing_docs)]
 
 mod constant;
+pub mod excite;
 pub mod pd2t2;
 pub mod pwm;
 
 pub use constant::Constant;
+pub use excite::Excite;
 pub use pd2t2::{Pd2T2, Pd2T2Gains};
 pub use pwm::{ThrustModel, VirtualPwm};

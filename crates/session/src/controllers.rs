@@ -30,6 +30,8 @@ pub enum ControllerSpec {
     DpDv,
     /// `model:PATH`: a learned GP policy saved by `blimp learn`, flown frozen.
     Model(std::path::PathBuf),
+    /// `excite`: the excitation flight `blimp identify` fits a model to.
+    Excite,
 }
 
 /// What building a controller may need besides its name.
@@ -85,7 +87,7 @@ pub fn dp_policy(config: &Config, cache_dir: &Path) -> Result<DpPolicy, DpError>
 #[non_exhaustive]
 pub enum ControllerSpecError {
     /// Unknown controller name.
-    #[error("unknown controller `{0}`; known: constant:U (U a command in [-0.8, 0.8]), pd2t2, dp, dp-dv, model:PATH")]
+    #[error("unknown controller `{0}`; known: constant:U (U a command in [-0.8, 0.8]), pd2t2, dp, dp-dv, model:PATH, excite")]
     Unknown(String),
     /// The parameter of a controller is not a number.
     #[error("controller `{spec}`: `{parameter}` is not a number; write e.g. constant:0.3")]
@@ -157,6 +159,7 @@ impl FromStr for ControllerSpec {
             "pd2t2" if parameter.is_empty() => Ok(ControllerSpec::Pd2T2),
             "dp" if parameter.is_empty() => Ok(ControllerSpec::Dp),
             "dp-dv" if parameter.is_empty() => Ok(ControllerSpec::DpDv),
+            "excite" if parameter.is_empty() => Ok(ControllerSpec::Excite),
             "model" if !parameter.is_empty() => Ok(ControllerSpec::Model(parameter.into())),
             _ => Err(ControllerSpecError::Unknown(s.to_owned())),
         }
@@ -172,6 +175,9 @@ impl ControllerSpec {
         let config = context.config;
         match self {
             ControllerSpec::Constant(u) => Ok(Box::new(blimp_control::Constant::new(*u))),
+            ControllerSpec::Excite => Ok(Box::new(blimp_control::Excite::new(
+                1.0 / config.sim.sensor.rate_hz,
+            ))),
             ControllerSpec::Pd2T2 => Ok(Box::new(Pd2T2::new(
                 config.pd2t2,
                 thrust_model(config),
@@ -222,6 +228,7 @@ mod tests {
         assert_eq!("pd2t2".parse(), Ok(ControllerSpec::Pd2T2));
         assert_eq!("dp".parse(), Ok(ControllerSpec::Dp));
         assert_eq!("dp-dv".parse(), Ok(ControllerSpec::DpDv));
+        assert_eq!("excite".parse(), Ok(ControllerSpec::Excite));
         assert!(matches!(
             "warp".parse::<ControllerSpec>(),
             Err(ControllerSpecError::Unknown(_))

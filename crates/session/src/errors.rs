@@ -125,6 +125,17 @@ fn class_of(cause: &(dyn Error + 'static)) -> Option<ErrorClass> {
             return Some(ErrorClass::Data);
         }
     }
+    if let Some(e) = cause.downcast_ref::<crate::identify::IdentifyError>() {
+        use crate::identify::IdentifyError as E;
+        return match e {
+            E::NotAFolder { .. } | E::NoReadings { .. } | E::NoTrace { .. } => {
+                Some(ErrorClass::NoInput)
+            }
+            E::Read { source, .. } => classify(source),
+            E::Config { source, .. } => classify(source.as_ref()),
+            _ => Some(ErrorClass::Data),
+        };
+    }
     if let Some(e) = cause.downcast_ref::<crate::redraw::RedrawError>() {
         return Some(match e {
             crate::redraw::RedrawError::Nothing { .. } => ErrorClass::NoInput,

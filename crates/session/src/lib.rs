@@ -57,6 +57,7 @@ pub mod errors;
 pub mod fly;
 pub mod guard;
 pub mod hold;
+pub mod identify;
 pub mod keys;
 pub mod learn;
 pub mod learner;

@@ -21,6 +21,16 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
         .iter()
         .map(|name| super::controller_flag(name))
         .collect::<anyhow::Result<Vec<_>>>()?;
+    // The blimp flown: the configuration's own, or another's [sim] (a
+    // controller built for an identified model, flown on the true blimp).
+    let flown = match &args.plant {
+        Some(path) => {
+            let mut plant = config.clone();
+            plant.sim = Config::load(path)?.sim;
+            plant.starting_at(args.start, args.target)?
+        }
+        None => config.clone(),
+    };
     let mut reports = Vec::with_capacity(specs.len());
     for (name, spec) in args.controller.iter().zip(&specs) {
         let mut controller = spec.build(BuildContext {
@@ -28,7 +38,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<ExitCode> {
             cache_dir: &args.cache,
         })?;
         let flights = score(
-            &config,
+            &flown,
             controller.as_mut(),
             args.seconds,
             &seeds,

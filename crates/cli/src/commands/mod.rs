@@ -6,6 +6,7 @@ pub mod config;
 pub mod eval;
 pub mod experiment;
 pub mod fly;
+pub mod identify;
 pub mod keys;
 pub mod learn;
 pub mod manual;

@@ -1,0 +1,280 @@
+//! The excitation flight for system identification (`--controller excite`).
+//!
+//! A model fit needs a flight that moves the blimp through every regime
+//! its parameters act in: climbs and descents at several thrusts (the
+//! thrust gain, the reverse ratio and both drag terms set the speeds they
+//! settle at), commands just outside and inside the dead zone (its width),
+//! sudden reversals (the motor lag and the inertia) and coasting with the
+//! motors off (the trim and the drag alone). A fixed input sequence cannot
+//! do that safely on an unknown blimp (it drifts off with an unknown trim),
+//! so this is a relay with a schedule: each segment holds one command
+//! amplitude from a fixed pseudo-random list, in the direction of the
+//! target band's far side, until the height *predicted* a look-ahead ahead
+//! (`h + v T`) leaves the band or the segment's longest duration is up;
+//! then the next segment turns back. The amplitudes and durations are a
+//! multi-level pseudo-random binary sequence in the sense of system
+//! identification texts (Ljung, *System Identification*, 2nd ed., 1999,
+//! sec. 13.3): persistently exciting, bounded, and the same on every
+//! flight, so two flights of one blimp are comparable.
+//!
+//! Safety: outside a guard band (wider than the target band, inside the
+//! learner's 1.5 m safety distance) the command is full thrust back
+//! towards the target, whatever the schedule says; a blimp the filter has
+//! not yet located gets no thrust. The excitation never commands more than
+//! [`EXCITE_MOST`], the paper's motor limit.
+
+use blimp_core::{Controller, ControllerError, StateEstimate};
+
+/// The largest command the excitation gives, the paper's motor limit (Sec. VI).
+pub const EXCITE_MOST: f64 = 0.8;
+
+/// Half the height band the segments turn in, metres: around the 2 m
+/// target, 1.2 to 2.8 m, clear of the floor and of a 5 m ceiling by more
+/// than the 0.5 m a full-thrust blimp needs to stop from its top speed.
+pub const BAND_HALF_M: f64 = 0.8;
+
+/// Half the band outside of which the guard takes over, metres (below the
+/// learner's 1.5 m safety distance, so the excitation obeys that rule too).
+pub const GUARD_HALF_M: f64 = 1.2;
+
+/// How far ahead the relay predicts the height, seconds: 2.5 s at the
+/// default blimp's 0.35 m/s top speed is 0.9 m, about its stopping
+/// distance at full reverse thrust with the motor lag.
+pub const LOOK_AHEAD_S: f64 = 2.5;
+
+/// One segment of the schedule: a command amplitude (its sign is the relay's)
+/// and the longest it is held, seconds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Segment {
+    /// Command magnitude, in `[0, EXCITE_MOST]`; 0 coasts with the motors off.
+    pub amplitude: f64,
+    /// Longest hold, seconds.
+    pub max_s: f64,
+}
+
+/// The schedule, about 150 s on the default blimp (segments end early at
+/// the band). The amplitudes cover full thrust, mid thrusts, the dead
+/// zones of small and large motors (0.1 to 0.25 on the variant blimps;
+/// 0.12 to 0.33 brackets them) and coasting; the durations are long enough
+/// (>= 4 s, about ten motor lags of a sluggish motor) for speeds to settle.
+/// Their order was drawn once by hand to mix large and small steps, as a
+/// PRBS does.
+pub const SCHEDULE: [Segment; 18] = [
+    Segment {
+        amplitude: 0.8,
+        max_s: 10.0,
+    },
+    Segment {
+        amplitude: 0.45,
+        max_s: 8.0,
+    },
+    Segment {
+        amplitude: 0.25,
+        max_s: 6.0,
+    },
+    Segment {
+        amplitude: 0.6,
+        max_s: 9.0,
+    },
+    Segment {
+        amplitude: 0.0,
+        max_s: 6.0,
+    },
+    Segment {
+        amplitude: 0.35,
+        max_s: 8.0,
+    },
+    Segment {
+        amplitude: 0.8,
+        max_s: 7.0,
+    },
+    Segment {
+        amplitude: 0.18,
+        max_s: 6.0,
+    },
+    Segment {
+        amplitude: 0.5,
+        max_s: 9.0,
+    },
+    Segment {
+        amplitude: 0.3,
+        max_s: 7.0,
+    },
+    Segment {
+        amplitude: 0.0,
+        max_s: 8.0,
+    },
+    Segment {
+        amplitude: 0.7,
+        max_s: 8.0,
+    },
+    Segment {
+        amplitude: 0.12,
+        max_s: 5.0,
+    },
+    Segment {
+        amplitude: 0.4,
+        max_s: 10.0,
+    },
+    Segment {
+        amplitude: 0.22,
+        max_s: 6.0,
+    },
+    Segment {
+        amplitude: 0.8,
+        max_s: 6.0,
+    },
+    Segment {
+        amplitude: 0.28,
+        max_s: 7.0,
+    },
+    Segment {
+        amplitude: 0.55,
+        max_s: 8.0,
+    },
+];
+
+/// The excitation controller. See the module documentation.
+#[derive(Debug, Clone)]
+pub struct Excite {
+    period_s: f64,
+    phase: Phase,
+    last_command: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Phase {
+    /// Rising from the floor to the band at full thrust.
+    Climb,
+    /// Segment `index` of the schedule (cycled), going `direction`, since `since_s`.
+    Segment {
+        index: usize,
+        direction: f64,
+        since_s: f64,
+    },
+}
+
+impl Excite {
+    /// An excitation deciding every `period_s` seconds (the sensor period:
+    /// the relay turns within one reading of the band's edge).
+    pub fn new(period_s: f64) -> Excite {
+        Excite {
+            period_s,
+            phase: Phase::Climb,
+            last_command: 0.0,
+        }
+    }
+
+    fn relay(&mut self, t_s: f64, d_m: f64, predicted_d_m: f64) -> f64 {
+        let phase = match self.phase {
+            Phase::Climb if d_m < -BAND_HALF_M * 0.5 => return EXCITE_MOST,
+            Phase::Climb => Phase::Segment {
+                index: 0,
+                direction: -1.0,
+                since_s: t_s,
+            },
+            other => other,
+        };
+        let Phase::Segment {
+            index,
+            direction,
+            since_s,
+        } = phase
+        else {
+            unreachable!("the climb returned or became a segment")
+        };
+        let segment = SCHEDULE[index % SCHEDULE.len()];
+        let past_far_side = predicted_d_m * direction > BAND_HALF_M;
+        let (index, direction, since_s) = if past_far_side || t_s - since_s >= segment.max_s {
+            // Turn towards the side of the band the blimp is not heading to.
+            let towards = if predicted_d_m > 0.0 { -1.0 } else { 1.0 };
+            (index + 1, towards, t_s)
+        } else {
+            (index, direction, since_s)
+        };
+        self.phase = Phase::Segment {
+            index,
+            direction,
+            since_s,
+        };
+        direction * SCHEDULE[index % SCHEDULE.len()].amplitude
+    }
+}
+
+impl Controller for Excite {
+    fn name(&self) -> String {
+        "excite".to_string()
+    }
+
+    fn period_s(&self) -> f64 {
+        self.period_s
+    }
+
+    fn decide(&mut self, estimate: &StateEstimate, target_m: f64) -> Result<f64, ControllerError> {
+        if !estimate.initialised {
+            self.last_command = 0.0;
+            return Ok(0.0);
+        }
+        let d_m = estimate.height_m - target_m;
+        let predicted_d_m = d_m + estimate.velocity_mps * LOOK_AHEAD_S;
+        let command = if d_m.abs() > GUARD_HALF_M && self.phase != Phase::Climb {
+            -d_m.signum() * EXCITE_MOST
+        } else {
+            self.relay(estimate.t_s, d_m, predicted_d_m)
+        };
+        self.last_command = command.clamp(-EXCITE_MOST, EXCITE_MOST);
+        Ok(self.last_command)
+    }
+
+    fn reset(&mut self) {
+        *self = Excite::new(self.period_s);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn at(t_s: f64, height_m: f64, velocity_mps: f64) -> StateEstimate {
+        StateEstimate {
+            t_s,
+            height_m,
+            velocity_mps,
+            initialised: true,
+            reading_age_s: 0.0,
+        }
+    }
+
+    #[test]
+    fn climbs_to_the_band_then_turns_at_its_far_side() {
+        let mut excite = Excite::new(0.1);
+        assert_eq!(excite.decide(&at(0.0, 0.0, 0.0), 2.0).unwrap(), 0.8);
+        // In the band and rising: the first segment goes down at 0.8.
+        assert_eq!(excite.decide(&at(5.0, 1.8, 0.3), 2.0).unwrap(), -0.8);
+        // Predicted below the band: the next segment climbs at 0.45.
+        assert_eq!(excite.decide(&at(6.0, 1.5, -0.2), 2.0).unwrap(), 0.45);
+        // Past its longest hold it turns even inside the band.
+        assert_eq!(excite.decide(&at(14.1, 2.0, 0.0), 2.0).unwrap(), 0.25);
+    }
+
+    #[test]
+    fn outside_the_guard_band_it_pushes_back_at_full_thrust() {
+        let mut excite = Excite::new(0.1);
+        excite.decide(&at(0.0, 1.9, 0.0), 2.0).unwrap();
+        assert_eq!(excite.decide(&at(1.0, 3.3, 0.0), 2.0).unwrap(), -0.8);
+        assert_eq!(excite.decide(&at(2.0, 0.7, 0.0), 2.0).unwrap(), 0.8);
+        let mut blind = Excite::new(0.1);
+        let unknown = StateEstimate {
+            initialised: false,
+            ..at(0.0, 0.0, 0.0)
+        };
+        assert_eq!(blind.decide(&unknown, 2.0).unwrap(), 0.0);
+    }
+
+    #[test]
+    fn every_command_is_within_the_motor_limit() {
+        assert!(SCHEDULE
+            .iter()
+            .all(|s| (0.0..=EXCITE_MOST).contains(&s.amplitude) && s.max_s > 0.0));
+    }
+}
