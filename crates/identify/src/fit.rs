@@ -49,8 +49,10 @@ impl Default for FitOptions {
             // Enough for 11 coordinates to converge from the default blimp
             // to any variant in presets/blimps (measured: 1,500-2,500).
             max_iterations: 4000,
-            // 0 to 0.3 s in reading periods: a link adds one or two.
-            delays_s: vec![0.0, 0.1, 0.2, 0.3],
+            // 0 to 0.3 s in half reading periods: a link adds one or two
+            // periods, and a delay trades against the motor lag, so the
+            // grid is finer than the readings.
+            delays_s: vec![0.0, 0.05, 0.1, 0.15, 0.2, 0.3],
         }
     }
 }

@@ -61,7 +61,7 @@ pub enum IdentifyError {
         dir: PathBuf,
     },
     /// A run folder without readings.
-    #[error("{}: no readings.csv; blimp identify reads the readings.csv and trace.csv that `blimp fly` and `blimp sim` write into a run folder", dir.display())]
+    #[error("{}: no readings (no trace.csv, or neither a readings.csv nor a trace.csv with readings); blimp identify reads the run folders of `blimp fly`, `blimp sim` and `blimp learn`", dir.display())]
     NoReadings {
         /// The folder.
         dir: PathBuf,
@@ -319,15 +319,16 @@ pub fn read_flight(dir: &Path) -> Result<Flight, IdentifyError> {
         });
     }
     let readings_path = dir.join("readings.csv");
-    if !readings_path.is_file() {
-        return Err(IdentifyError::NoReadings {
-            dir: dir.to_path_buf(),
-        });
-    }
     let trace_path = dir.join("trace.csv");
     if !trace_path.is_file() {
-        return Err(IdentifyError::NoTrace {
-            dir: dir.to_path_buf(),
+        return Err(if readings_path.is_file() {
+            IdentifyError::NoTrace {
+                dir: dir.to_path_buf(),
+            }
+        } else {
+            IdentifyError::NoReadings {
+                dir: dir.to_path_buf(),
+            }
         });
     }
     let summary_path = dir.join("summary.json");
@@ -349,65 +350,11 @@ pub fn read_flight(dir: &Path) -> Result<Flight, IdentifyError> {
             });
         }
     }
-    let (_, rows) = csv_rows(&readings_path, &READINGS)?;
-    let mut readings = Vec::with_capacity(rows.len());
-    for (k, row) in rows.iter().enumerate() {
-        let line = k + 2;
-        let fields: Vec<&str> = row.split(',').collect();
-        let [_, flight_t, range, _, outcome] = fields[..] else {
-            return Err(IdentifyError::Row {
-                path: readings_path,
-                line,
-                reason: format!("{} fields, {} expected", fields.len(), READINGS.len()),
-            });
-        };
-        let range_m = if range.is_empty() {
-            None
-        } else {
-            Some(number(&readings_path, line, "range_m", range)?)
-        };
-        readings.push(Reading {
-            t_s: number(&readings_path, line, "flight_t_s", flight_t)?,
-            range_m,
-            refused: matches!(outcome, "invalid" | "implausible" | "repeated"),
-        });
-    }
-    // Both trace layouts (with and without a true state) start with t_s;
-    // the command is the `action` column.
-    let (columns, rows) = csv_rows(&trace_path, &TRACE_WITHOUT_TRUTH[..1])?;
-    let action =
-        columns
-            .iter()
-            .position(|c| c == "action")
-            .ok_or_else(|| IdentifyError::Columns {
-                path: trace_path.clone(),
-                found: columns.join(","),
-                expected: "t_s,...,action,...".to_string(),
-            })?;
-    let mut commands = Vec::with_capacity(rows.len());
-    for (k, row) in rows.iter().enumerate() {
-        let line = k + 2;
-        let fields: Vec<&str> = row.split(',').collect();
-        if fields.len() != columns.len() {
-            return Err(IdentifyError::Row {
-                path: trace_path,
-                line,
-                reason: format!("{} fields, {} expected", fields.len(), columns.len()),
-            });
-        }
-        let command = number(&trace_path, line, "action", fields[action])?;
-        if !(-1.0..=1.0).contains(&command) {
-            return Err(IdentifyError::Row {
-                path: trace_path,
-                line,
-                reason: format!("action {command} is not a motor command"),
-            });
-        }
-        commands.push(Command {
-            t_s: number(&trace_path, line, "t_s", fields[0])?,
-            command,
-        });
-    }
+    let (readings, commands) = if readings_path.is_file() {
+        (read_readings(&readings_path)?, read_decisions(&trace_path)?)
+    } else {
+        read_ticks(dir, &trace_path)?
+    };
     for (name, times) in [
         (
             "readings.csv",
@@ -428,6 +375,165 @@ pub fn read_flight(dir: &Path) -> Result<Flight, IdentifyError> {
         readings,
         commands,
     })
+}
+
+/// `readings.csv` of the streamed logs (`blimp fly`, `blimp learn`).
+fn read_readings(path: &Path) -> Result<Vec<Reading>, IdentifyError> {
+    let (_, rows) = csv_rows(path, &READINGS)?;
+    let mut readings = Vec::with_capacity(rows.len());
+    let mut arrivals = Vec::with_capacity(rows.len());
+    for (k, row) in rows.iter().enumerate() {
+        let line = k + 2;
+        let fields: Vec<&str> = row.split(',').collect();
+        let [vehicle_t, flight_t, range, _, outcome] = fields[..] else {
+            return Err(IdentifyError::Row {
+                path: path.to_path_buf(),
+                line,
+                reason: format!("{} fields, {} expected", fields.len(), READINGS.len()),
+            });
+        };
+        let range_m = if range.is_empty() {
+            None
+        } else {
+            Some(number(path, line, "range_m", range)?)
+        };
+        readings.push(Reading {
+            t_s: number(path, line, "vehicle_t_s", vehicle_t)?,
+            range_m,
+            refused: refused(outcome),
+        });
+        arrivals.push(number(path, line, "flight_t_s", flight_t)?);
+    }
+    // A reading is stamped twice: when the gondola took it (its clock,
+    // evenly spaced) and when the flight loop had it (the controller's
+    // clock, the commands' clock, with the link's jitter and a tick's
+    // rounding). The gondola's stamps moved onto the controller's clock by
+    // their median offset keep the even spacing; what latency is left is
+    // the fit's delay.
+    let mut offsets: Vec<f64> = readings
+        .iter()
+        .zip(&arrivals)
+        .map(|(r, arrived)| arrived - r.t_s)
+        .collect();
+    offsets.sort_by(f64::total_cmp);
+    let offset = offsets.get(offsets.len() / 2).copied().unwrap_or(0.0);
+    for r in &mut readings {
+        r.t_s += offset;
+    }
+    Ok(readings)
+}
+
+/// Whether the flight's filter refused a reading as no evidence of the
+/// height (a spike it gated is left to the fit's own gate).
+fn refused(outcome: &str) -> bool {
+    matches!(outcome, "invalid" | "implausible" | "repeated")
+}
+
+/// A motor command from a log's `action` field.
+fn command(path: &Path, line: usize, text: &str) -> Result<f64, IdentifyError> {
+    let command = number(path, line, "action", text)?;
+    if !(-1.0..=1.0).contains(&command) {
+        return Err(IdentifyError::Row {
+            path: path.to_path_buf(),
+            line,
+            reason: format!("action {command} is not a motor command"),
+        });
+    }
+    Ok(command)
+}
+
+/// The rows of `path` split into fields, each row as long as the header.
+fn fields_of(
+    path: &Path,
+    columns: &[String],
+    rows: &[String],
+) -> Result<Vec<Vec<String>>, IdentifyError> {
+    rows.iter()
+        .enumerate()
+        .map(|(k, row)| {
+            let fields: Vec<String> = row.split(',').map(str::to_string).collect();
+            if fields.len() == columns.len() {
+                Ok(fields)
+            } else {
+                Err(IdentifyError::Row {
+                    path: path.to_path_buf(),
+                    line: k + 2,
+                    reason: format!("{} fields, {} expected", fields.len(), columns.len()),
+                })
+            }
+        })
+        .collect()
+}
+
+fn column(path: &Path, columns: &[String], name: &str) -> Result<usize, IdentifyError> {
+    columns
+        .iter()
+        .position(|c| c == name)
+        .ok_or_else(|| IdentifyError::Columns {
+            path: path.to_path_buf(),
+            found: columns.join(","),
+            expected: format!("t_s,...,{name},..."),
+        })
+}
+
+/// `trace.csv` of the streamed logs: a row per decision, its command
+/// applied from its time on. Both of its layouts (with and without a true
+/// state) start with `t_s`; the command is the `action` column.
+fn read_decisions(path: &Path) -> Result<Vec<Command>, IdentifyError> {
+    let (columns, rows) = csv_rows(path, &TRACE_WITHOUT_TRUTH[..1])?;
+    let action = column(path, &columns, "action")?;
+    fields_of(path, &columns, &rows)?
+        .iter()
+        .enumerate()
+        .map(|(k, fields)| {
+            Ok(Command {
+                t_s: number(path, k + 2, "t_s", &fields[0])?,
+                command: command(path, k + 2, &fields[action])?,
+            })
+        })
+        .collect()
+}
+
+/// `trace.csv` of `blimp sim`: a row per tick ending at `t_s`, with the
+/// tick's reading and the command applied during it (decided at the
+/// tick's start, the previous row's time).
+fn read_ticks(dir: &Path, path: &Path) -> Result<(Vec<Reading>, Vec<Command>), IdentifyError> {
+    let (columns, rows) = csv_rows(path, &TRACE_WITHOUT_TRUTH[..1])?;
+    let (Ok(reading), Ok(outcome)) = (
+        column(path, &columns, "reading_m"),
+        column(path, &columns, "reading_outcome"),
+    ) else {
+        return Err(IdentifyError::NoReadings {
+            dir: dir.to_path_buf(),
+        });
+    };
+    let action = column(path, &columns, "action")?;
+    let mut readings = Vec::with_capacity(rows.len());
+    let mut commands = Vec::with_capacity(rows.len());
+    let mut tick_start = 0.0;
+    for (k, fields) in fields_of(path, &columns, &rows)?.iter().enumerate() {
+        let line = k + 2;
+        let t_s = number(path, line, "t_s", &fields[0])?;
+        commands.push(Command {
+            t_s: tick_start,
+            command: command(path, line, &fields[action])?,
+        });
+        tick_start = t_s;
+        if fields[outcome] == "none" {
+            continue;
+        }
+        let range_m = if fields[reading].is_empty() {
+            None
+        } else {
+            Some(number(path, line, "reading_m", &fields[reading])?)
+        };
+        readings.push(Reading {
+            t_s,
+            range_m,
+            refused: refused(&fields[outcome]),
+        });
+    }
+    Ok((readings, commands))
 }
 
 fn load(path: &Path, what: &str) -> Result<Config, IdentifyError> {
