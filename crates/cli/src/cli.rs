@@ -46,22 +46,22 @@ pub enum Command {
     Man,
     /// Draw a run's figures again from its folder alone (its CSV files and config.toml).
     Plot(PlotArgs),
-    /// Fit the simulator's vertical model to flights (`--controller excite`) and write it as a config.
+    /// Fit the simulator's vertical model to excitation flights and write it as a config.
     Identify(IdentifyArgs),
 }
 
 /// `blimp identify`.
 #[derive(Debug, Args)]
 pub struct IdentifyArgs {
-    /// Run folders of the flights to fit (`blimp fly --controller excite`
-    /// or `blimp sim --controller excite`); their readings.csv and trace.csv.
+    /// Run folders of the flights to fit (`blimp fly` or `blimp sim` with
+    /// the `excite` controller); their readings.csv and trace.csv.
     #[arg(required = true)]
     pub runs: Vec<PathBuf>,
     /// The configuration file to write (only its `[sim]` section): the
     /// identified blimp, for `--config` of any command.
     #[arg(long)]
     pub out: PathBuf,
-    /// Overwrite --out and its report folder (`FILE` without `.toml`, plus `.identify`).
+    /// Overwrite the output file and its report folder (`FILE` without `.toml`, plus `.identify`).
     #[arg(long)]
     pub force: bool,
     /// A held-out flight to validate on (default: the last 30% of the last run, not fitted).
