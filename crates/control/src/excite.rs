@@ -138,20 +138,19 @@ pub const SCHEDULE: [Segment; 18] = [
 #[derive(Debug, Clone)]
 pub struct Excite {
     period_s: f64,
-    phase: Phase,
-    last_command: f64,
+    /// The segment under way; `None` while climbing from the floor.
+    turn: Option<Turn>,
 }
 
+/// The segment under way once the climb is over.
 #[derive(Debug, Clone, Copy, PartialEq)]
-enum Phase {
-    /// Rising from the floor to the band at full thrust.
-    Climb,
-    /// Segment `index` of the schedule (cycled), going `direction`, since `since_s`.
-    Segment {
-        index: usize,
-        direction: f64,
-        since_s: f64,
-    },
+struct Turn {
+    /// Index into the (cycled) schedule.
+    index: usize,
+    /// Up (+1) or down (-1).
+    direction: f64,
+    /// When it began, seconds.
+    since_s: f64,
 }
 
 impl Excite {
@@ -160,44 +159,36 @@ impl Excite {
     pub fn new(period_s: f64) -> Excite {
         Excite {
             period_s,
-            phase: Phase::Climb,
-            last_command: 0.0,
+            turn: None,
         }
     }
 
+    /// The relay's command at `t_s`, `d_m` from the target and heading for
+    /// `predicted_d_m`; `None` (no segment yet) is the climb from the floor.
     fn relay(&mut self, t_s: f64, d_m: f64, predicted_d_m: f64) -> f64 {
-        let phase = match self.phase {
-            Phase::Climb if d_m < -BAND_HALF_M * 0.5 => return EXCITE_MOST,
-            Phase::Climb => Phase::Segment {
+        let turn = match self.turn {
+            None if d_m < -BAND_HALF_M * 0.5 => return EXCITE_MOST,
+            None => Turn {
                 index: 0,
                 direction: -1.0,
                 since_s: t_s,
             },
-            other => other,
+            Some(turn) => turn,
         };
-        let Phase::Segment {
-            index,
-            direction,
-            since_s,
-        } = phase
-        else {
-            unreachable!("the climb returned or became a segment")
-        };
-        let segment = SCHEDULE[index % SCHEDULE.len()];
-        let past_far_side = predicted_d_m * direction > BAND_HALF_M;
-        let (index, direction, since_s) = if past_far_side || t_s - since_s >= segment.max_s {
+        let segment = SCHEDULE[turn.index % SCHEDULE.len()];
+        let past_far_side = predicted_d_m * turn.direction > BAND_HALF_M;
+        let turn = if past_far_side || t_s - turn.since_s >= segment.max_s {
             // Turn towards the side of the band the blimp is not heading to.
-            let towards = if predicted_d_m > 0.0 { -1.0 } else { 1.0 };
-            (index + 1, towards, t_s)
+            Turn {
+                index: turn.index + 1,
+                direction: if predicted_d_m > 0.0 { -1.0 } else { 1.0 },
+                since_s: t_s,
+            }
         } else {
-            (index, direction, since_s)
+            turn
         };
-        self.phase = Phase::Segment {
-            index,
-            direction,
-            since_s,
-        };
-        direction * SCHEDULE[index % SCHEDULE.len()].amplitude
+        self.turn = Some(turn);
+        turn.direction * SCHEDULE[turn.index % SCHEDULE.len()].amplitude
     }
 }
 
@@ -212,18 +203,16 @@ impl Controller for Excite {
 
     fn decide(&mut self, estimate: &StateEstimate, target_m: f64) -> Result<f64, ControllerError> {
         if !estimate.initialised {
-            self.last_command = 0.0;
             return Ok(0.0);
         }
         let d_m = estimate.height_m - target_m;
         let predicted_d_m = d_m + estimate.velocity_mps * LOOK_AHEAD_S;
-        let command = if d_m.abs() > GUARD_HALF_M && self.phase != Phase::Climb {
+        let command = if d_m.abs() > GUARD_HALF_M && self.turn.is_some() {
             -d_m.signum() * EXCITE_MOST
         } else {
             self.relay(estimate.t_s, d_m, predicted_d_m)
         };
-        self.last_command = command.clamp(-EXCITE_MOST, EXCITE_MOST);
-        Ok(self.last_command)
+        Ok(command.clamp(-EXCITE_MOST, EXCITE_MOST))
     }
 
     fn reset(&mut self) {
@@ -234,6 +223,13 @@ impl Controller for Excite {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The command `excite` gives at `estimate` for the 2 m target.
+    fn command(excite: &mut Excite, estimate: StateEstimate) -> f64 {
+        excite
+            .decide(&estimate, 2.0)
+            .expect("the excitation always has a command")
+    }
 
     fn at(t_s: f64, height_m: f64, velocity_mps: f64) -> StateEstimate {
         StateEstimate {
@@ -248,27 +244,27 @@ mod tests {
     #[test]
     fn climbs_to_the_band_then_turns_at_its_far_side() {
         let mut excite = Excite::new(0.1);
-        assert_eq!(excite.decide(&at(0.0, 0.0, 0.0), 2.0).unwrap(), 0.8);
+        assert_eq!(command(&mut excite, at(0.0, 0.0, 0.0)), 0.8);
         // In the band and rising: the first segment goes down at 0.8.
-        assert_eq!(excite.decide(&at(5.0, 1.8, 0.3), 2.0).unwrap(), -0.8);
+        assert_eq!(command(&mut excite, at(5.0, 1.8, 0.3)), -0.8);
         // Predicted below the band: the next segment climbs at 0.45.
-        assert_eq!(excite.decide(&at(6.0, 1.5, -0.2), 2.0).unwrap(), 0.45);
+        assert_eq!(command(&mut excite, at(6.0, 1.5, -0.2)), 0.45);
         // Past its longest hold it turns even inside the band.
-        assert_eq!(excite.decide(&at(14.1, 2.0, 0.0), 2.0).unwrap(), 0.25);
+        assert_eq!(command(&mut excite, at(14.1, 2.0, 0.0)), 0.25);
     }
 
     #[test]
     fn outside_the_guard_band_it_pushes_back_at_full_thrust() {
         let mut excite = Excite::new(0.1);
-        excite.decide(&at(0.0, 1.9, 0.0), 2.0).unwrap();
-        assert_eq!(excite.decide(&at(1.0, 3.3, 0.0), 2.0).unwrap(), -0.8);
-        assert_eq!(excite.decide(&at(2.0, 0.7, 0.0), 2.0).unwrap(), 0.8);
+        command(&mut excite, at(0.0, 1.9, 0.0));
+        assert_eq!(command(&mut excite, at(1.0, 3.3, 0.0)), -0.8);
+        assert_eq!(command(&mut excite, at(2.0, 0.7, 0.0)), 0.8);
         let mut blind = Excite::new(0.1);
         let unknown = StateEstimate {
             initialised: false,
             ..at(0.0, 0.0, 0.0)
         };
-        assert_eq!(blind.decide(&unknown, 2.0).unwrap(), 0.0);
+        assert_eq!(command(&mut blind, unknown), 0.0);
     }
 
     #[test]

@@ -42,6 +42,10 @@ pub const GATE_SIGMAS: f64 = 5.0;
 /// evaluations of a fit) must not throw away good readings of a fast climb.
 pub const GATE_MIN_M: f64 = 0.15;
 
+/// Heights within this of floor or ceiling take the height's column of
+/// the Jacobian by finite differences too (the contact depends on it), metres.
+const CONTACT_MARGIN_M: f64 = 0.05;
+
 /// Initial uncertainty of the vertical speed at lift-off, m/s.
 const START_SPEED_STD_MPS: f64 = 0.3;
 
@@ -250,7 +254,18 @@ impl Model {
         // Steps small against the state's spread, large against rounding.
         let steps = [1e-4, 1e-4, 1e-5];
         let mut f = [[0.0; 3]; 3];
-        for (j, step) in steps.iter().enumerate() {
+        // Away from floor and ceiling nothing in the dynamics depends on
+        // the height itself: its column is (1, 0) and needs no propagation
+        // (a quarter of the filter's cost).
+        let clear =
+            |h: f64| h > CONTACT_MARGIN_M && h < self.plant.max_height_m() - CONTACT_MARGIN_M;
+        let first_column = if clear(plant.height_m) && clear(mean.height_m) {
+            f[0][0] = 1.0;
+            1
+        } else {
+            0
+        };
+        for (j, step) in steps.iter().enumerate().skip(first_column) {
             let mut moved = *plant;
             let mut g = *gust_n;
             match j {

@@ -217,7 +217,7 @@ pub struct IdentifyReport {
     pub excitation: Excitation,
     /// Every fitted parameter, with its uncertainty.
     pub estimates: Vec<Estimate>,
-    /// The delay chosen, seconds, and the likelihood per reading at each tried.
+    /// The delay from a command to the readings chosen, seconds.
     pub delay_s: f64,
     /// `(delay, negative log-likelihood per reading)` for each delay tried.
     pub by_delay: Vec<(f64, f64)>,

@@ -67,14 +67,19 @@ pub fn run(args: &IdentifyArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Write `text` to `path` whole (a temporary file renamed over it), then
-/// load it back as a configuration.
+/// Write `text` to `path` whole: into a temporary file beside it, loaded
+/// back as a configuration, then renamed over `path`. A file that would not
+/// load never takes the place of one that did.
 fn write_checked(path: &std::path::Path, text: &str) -> anyhow::Result<()> {
-    let tmp = path.with_extension("toml.tmp");
-    std::fs::write(&tmp, text)?;
-    std::fs::rename(&tmp, path)?;
-    blimp_session::Config::load(path)?;
-    Ok(())
+    let tmp = path.with_extension("tmp.toml");
+    let written = std::fs::write(&tmp, text)
+        .map_err(anyhow::Error::from)
+        .and_then(|()| Ok(blimp_session::Config::load(&tmp)?))
+        .and_then(|_| Ok(std::fs::rename(&tmp, path)?));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
 }
 
 /// `identify.png` and `.svg`: the validation flight's readings against the
