@@ -256,6 +256,15 @@ pub fn fit(
         ..start
     };
     let (mut best, mut best_cost) = solve(&gated, basic, &without_drift)?;
+    // The spikes decided by the base model leave out good readings of a
+    // blimp far from it (its fast transients, where the lag and the delay
+    // show): decided again by the basic fit, before anything is chosen by
+    // likelihood on them.
+    let again = detect(&best);
+    if again != gated {
+        gated = again;
+        (best, best_cost) = solve(&gated, best, &without_drift)?;
+    }
     if !best_cost.is_finite() || best_cost >= f64::MAX / 8.0 {
         return Err(FitError::NoData);
     }
