@@ -133,8 +133,8 @@ pub const FITTED: [Fitted; 11] = [
         key: "sim.motors.reverse_thrust_ratio",
         unit: "",
         // Propellers reversed give 0.6-0.8 of their forward thrust; the
-        // bounds leave room on both sides (the configuration allows (0, 2]).
-        map: Map::Logistic { lo: 0.05, hi: 1.6 },
+        // configuration allows [0, 1].
+        map: Map::Logistic { lo: 0.05, hi: 1.0 },
         get: |p| p.reverse_thrust_ratio,
         set: |p, v| p.reverse_thrust_ratio = v,
     },
@@ -149,14 +149,19 @@ pub const FITTED: [Fitted; 11] = [
     Fitted {
         key: "sim.motors.lag_s",
         unit: "s",
-        map: Map::Log,
+        // At least twice the filter's 25 ms integration step: RK4 is
+        // unstable for lags under 9 ms and inaccurate near it, and a lag that
+        // short is a delay, which the delay grid models. Small coreless
+        // motors take ~0.1 s.
+        map: Map::Logistic { lo: 0.05, hi: 10.0 },
         get: |p| p.lag_s,
         set: |p, v| p.lag_s = v,
     },
     Fitted {
         key: "sim.hull.drag_coefficient",
         unit: "",
-        map: Map::Log,
+        // The configuration's range, (0, 10].
+        map: Map::Logistic { lo: 0.01, hi: 10.0 },
         get: |p| p.drag_coefficient,
         set: |p, v| p.drag_coefficient = v,
     },
@@ -337,6 +342,26 @@ mod tests {
         assert_eq!(applied.hull.length_m, sim.hull.length_m);
         assert!((applied.sensor.noise_std_m - sim.sensor.noise_std_m).abs() < 1e-12);
         assert_eq!(Params::from_sim(&applied), p);
+    }
+
+    #[test]
+    fn the_bounded_parameters_stay_inside_the_configuration_at_any_coordinate() {
+        let sim = SimConfig::default();
+        let p = Params::from_sim(&sim);
+        for far in [-40.0, 40.0] {
+            let mut x = p.to_x();
+            for key in [
+                "sim.motors.reverse_thrust_ratio",
+                "sim.motors.dead_zone",
+                "sim.motors.lag_s",
+                "sim.hull.drag_coefficient",
+            ] {
+                let i = FITTED.iter().position(|f| f.key == key).expect("fitted");
+                x[i] = far;
+            }
+            let applied = p.with_x(&x).apply(&sim);
+            assert!(applied.validate().is_ok(), "{far}: {applied:?}");
+        }
     }
 
     #[test]
