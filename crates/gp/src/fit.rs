@@ -22,6 +22,7 @@ use argmin::solver::quasinewton::LBFGS;
 use serde::{Deserialize, Serialize};
 
 use crate::likelihood::{lml_with_gradient, profiled_mean_for, MeanMode};
+use crate::samples::Samples;
 use crate::shared_noise::Shared;
 use crate::{Gp, GpError, Hyperparameters, Kernel, MeanTuning, ParamTuning, SharedNoise};
 
@@ -38,6 +39,13 @@ pub struct FitOptions {
     /// scikit-learn uses, but a little looser: 1e-8 of the likelihood is far
     /// below what changes a prediction).
     pub relative_cost_tolerance: f64,
+    /// Most samples the likelihood is evaluated on (`None`: all). Above it
+    /// the fit sees evenly spaced samples in the order they were stored (see
+    /// [`Snapshot::fit`]) and the model is then factorised on all of them
+    /// with what it chose: a subset-of-data fit, O(M^3) per evaluation
+    /// instead of O(N^3).
+    #[serde(default)]
+    pub most_samples: Option<usize>,
 }
 
 impl Default for FitOptions {
@@ -46,6 +54,7 @@ impl Default for FitOptions {
             max_iterations: 100,
             gradient_tolerance_per_sample: 1e-4,
             relative_cost_tolerance: 1e-6,
+            most_samples: None,
         }
     }
 }
@@ -76,7 +85,8 @@ pub struct FitReport<K> {
     pub evaluations: u64,
     /// L-BFGS iterations.
     pub iterations: u64,
-    /// Samples in the snapshot.
+    /// Samples the likelihood was evaluated on (all of the snapshot's, or
+    /// the subset of [`FitOptions::most_samples`]).
     pub samples: usize,
     /// Wall time of the fit, seconds.
     pub seconds: f64,
@@ -419,6 +429,35 @@ fn fit_timed<K: Kernel>(
     )
 }
 
+/// The samples a subset-of-data fit sees (`None`: all of them, there are
+/// at most `most`): evenly spaced runs of consecutive samples by id.
+fn subset_of(samples: &Samples, most: usize, shared: Option<&SharedNoise>) -> Option<Samples> {
+    let n = samples.len();
+    if n <= most || most < 2 {
+        return None;
+    }
+    let mut by_id: Vec<usize> = (0..n).collect();
+    by_id.sort_unstable_by_key(|&i| samples.ids[i]);
+    let run = shared.map_or(1, |s| (s.window as usize).clamp(1, most));
+    let runs = (most / run).max(1);
+    let mut subset = Samples::new(samples.dim);
+    for r in 0..runs {
+        // The run's first position in id order, spread over [0, n - run].
+        let start = r * (n - run) / runs.saturating_sub(1).max(1);
+        for &i in &by_id[start..(start + run).min(n)] {
+            subset.push(
+                samples.input(i),
+                samples.targets[i],
+                samples.counts[i],
+                samples.ids[i],
+                samples.stamps[i],
+                samples.times[i],
+            );
+        }
+    }
+    Some(subset)
+}
+
 impl<K: Kernel> Snapshot<K> {
     /// Samples in the snapshot.
     pub fn len(&self) -> usize {
@@ -432,15 +471,45 @@ impl<K: Kernel> Snapshot<K> {
 
     /// Fit the hyperparameters and factorise the snapshot's samples with them.
     /// Runs anywhere (it owns its data); the live model is not touched.
+    ///
+    /// With more samples than [`FitOptions::most_samples`], the likelihood
+    /// is that of a subset: runs of consecutive samples (in the order they
+    /// were stored, one sample long without shared noise, a shared-noise
+    /// window long with it, so that the noise they share stays visible),
+    /// evenly spaced over the store. Successive returns share all but one
+    /// reward, so evenly spaced ones lose less than their number suggests.
+    /// A prior mean set to the target mean is that of all the targets.
     pub fn fit(&self, options: &FitOptions) -> FitOutcome<K> {
-        let mut report = fit_timed(
-            &self.data.hyper,
-            &self.data.tuning,
-            &self.data.samples.inputs,
-            &self.data.samples.targets,
-            &self.data.samples.times,
-            options,
-        );
+        let samples = &self.data.samples;
+        let subset = options
+            .most_samples
+            .and_then(|most| subset_of(samples, most, self.data.hyper.shared_noise.as_ref()));
+        let mut report = match &subset {
+            None => fit_timed(
+                &self.data.hyper,
+                &self.data.tuning,
+                &samples.inputs,
+                &samples.targets,
+                &samples.times,
+                options,
+            ),
+            Some(subset) => {
+                let mut base = self.data.hyper.clone();
+                let mut tuning = self.data.tuning.clone();
+                if tuning.mean == MeanTuning::TargetMean {
+                    base.mean = target_mean(&samples.targets, base.mean);
+                    tuning.mean = MeanTuning::Fixed;
+                }
+                fit_timed(
+                    &base,
+                    &tuning,
+                    &subset.inputs,
+                    &subset.targets,
+                    &subset.times,
+                    options,
+                )
+            }
+        };
         let model = match self.data.rebuilt_with(report.hyperparameters.clone()) {
             Ok(m) => Some(m),
             Err(e) => {

@@ -30,8 +30,31 @@ use crate::outputs::{
 };
 use crate::settings::{flight_seconds, in_range, SettingsError};
 
-/// How often the learning curve (policy error vs DP) is recorded, seconds.
+/// How often the learning curve (policy error vs DP) is recorded over the
+/// first 300 s (the paper's run), seconds; after that every 300 s, and
+/// after 3,000 s every 3,000 s (see [`curve_checkpoints`]).
 pub const CURVE_EVERY_S: f64 = 30.0;
+
+/// The times the learning curve of a run of `seconds` is recorded at: every
+/// 30 s to 300 s, every 300 s to 3,000 s, then every 3,000 s, evenly on the
+/// log-time axis the learning curves are read on. One point costs 403
+/// greedy policies of the learned Q-function; at a fixed 30 s spacing the
+/// curve was most of the CPU time of an hour's run.
+pub fn curve_checkpoints(seconds: f64) -> Vec<f64> {
+    let mut times = Vec::new();
+    let mut t = 0.0;
+    while t < seconds {
+        times.push(t);
+        t += if t < 300.0 {
+            CURVE_EVERY_S
+        } else if t < 3000.0 {
+            10.0 * CURVE_EVERY_S
+        } else {
+            100.0 * CURVE_EVERY_S
+        };
+    }
+    times
+}
 
 /// What a learning run is asked to do (checked by the caller: positive,
 /// finite times; a start height the configuration accepts).
@@ -211,10 +234,7 @@ pub fn learn(
 ) -> anyhow::Result<LearnSummary> {
     let wall = Instant::now();
     let learner = config.learner(seed, FitMode::Deterministic)?;
-    let checkpoints: Vec<f64> = (0..)
-        .map(|k| f64::from(k) * CURVE_EVERY_S)
-        .take_while(|t| *t < settings.seconds)
-        .collect();
+    let checkpoints = curve_checkpoints(settings.seconds);
     let about = format!("learning on the simulator, seed {seed}");
     let mut logs = LiveLogs::create(out, true, true, &about);
     let stop_flag = settings
@@ -373,4 +393,18 @@ pub fn learn(
     std::fs::write(&path, serde_json::to_string_pretty(&summary)? + "\n")
         .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_curve_is_dense_over_the_papers_run_and_sparse_after() {
+        let times = super::curve_checkpoints(10_000.0);
+        assert_eq!(&times[..3], &[0.0, 30.0, 60.0]);
+        assert!(times.contains(&300.0) && times.contains(&600.0) && times.contains(&3000.0));
+        assert!(!times.contains(&330.0) && !times.contains(&3300.0));
+        assert_eq!(times.last(), Some(&9000.0));
+        assert_eq!(times.len(), 10 + 9 + 3);
+        assert_eq!(super::curve_checkpoints(300.0).len(), 10);
+    }
 }

@@ -167,8 +167,12 @@ mod tests {
             "a sliding store: the least recently updated sample goes"
         );
         assert_eq!(
-            (paper.gp.first_refit_returns, paper.gp.refit_every_returns),
-            (100, 100),
+            (
+                paper.gp.first_refit_returns,
+                paper.gp.refit_every_returns,
+                paper.gp.refit_longest_every_returns
+            ),
+            (100, 100, 100),
             "Sec. IV-B: after each round of 100 episodes"
         );
         // The blimp and the baselines are the defaults.

@@ -60,6 +60,21 @@ pub struct GpQConfig {
     pub first_refit_returns: u64,
     /// Refit interval once grown, returns (paper: 100 episodes).
     pub refit_every_returns: u64,
+    /// While refits raise the likelihood by less than 3 nats (nothing the
+    /// samples ask for), the refit interval doubles from
+    /// `refit_every_returns` up to this many returns; a refit that gains
+    /// more sets it back. Once the store is full the hyperparameters sit
+    /// still (most on their bounds), and refits at the full budget were 80%
+    /// of the CPU time of a 3,000 s run (BENCHMARKS.md, "Learning for
+    /// hours"). Paper preset: 100, a refit after each round of 100 episodes.
+    pub refit_longest_every_returns: u64,
+    /// Most samples a refit's marginal likelihood is evaluated on (0 = all
+    /// of them): above it, evenly spaced samples in the order they were
+    /// stored (`blimp_gp::Snapshot::fit`), and the model is then factorised
+    /// on all of them with what the fit chose. An evaluation costs O(M^3)
+    /// rather than O(N^3): at the full budget of 2000, 500 samples make it
+    /// 64 times cheaper. Decisions use the exact GP of every sample.
+    pub fit_most_samples: usize,
     /// Most L-BFGS iterations per refit.
     pub fit_max_iterations: u64,
     /// Whether the noise of returns whose windows overlap is modelled as
@@ -209,6 +224,18 @@ impl GpQConfig {
             "must be at least 1",
         )?;
         fields.require(
+            "refit_longest_every_returns",
+            count(self.refit_longest_every_returns),
+            self.refit_longest_every_returns >= self.refit_every_returns,
+            "must be at least refit_every_returns",
+        )?;
+        fields.require(
+            "fit_most_samples",
+            self.fit_most_samples as f64,
+            self.fit_most_samples == 0 || (50..=10_000).contains(&self.fit_most_samples),
+            "must be 0 (all samples) or between 50 and 10000",
+        )?;
+        fields.require(
             "fit_max_iterations",
             count(self.fit_max_iterations),
             self.fit_max_iterations <= 10_000,
@@ -288,6 +315,8 @@ impl Default for GpQConfig {
             candidates: 65,
             first_refit_returns: 25,
             refit_every_returns: 100,
+            refit_longest_every_returns: 1600,
+            fit_most_samples: 500,
             fit_max_iterations: 50,
             shared_return_noise: false,
             shared_noise_variance: 0.5,

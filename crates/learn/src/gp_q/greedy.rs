@@ -1,7 +1,8 @@
 //! The greedy action: the maximum of the GP mean (plus the trend under it,
 //! if any) over the allowed actions at a state. A dense grid of candidates
-//! (one separable grid prediction over `a`) finds the best region;
-//! golden-section search refines it. Written by hand:
+//! (one separable grid prediction over `a`) finds the best region; the
+//! vertex of the parabola through the best candidate and its neighbours
+//! refines it. Written by hand:
 //! the grid prediction shares the kernel's `(d, v)` factor across all
 //! candidates, which a generic optimiser would not.
 
@@ -121,45 +122,51 @@ pub(crate) fn best(
         return (fallback.0, f64::NEG_INFINITY);
     }
     let q = |a: f64| surface.at(d, v, a);
-    // Best allowed grid point; the interval's ends are candidates too.
-    let mut best = (q(lo), lo);
-    let high = q(hi);
-    if high > best.0 {
-        best = (high, hi);
-    }
-    for (k, m) in means.iter().enumerate() {
-        let a = blimp_core::COMMAND_MIN + k as f64 * step;
-        let m = m + surface.trend_at(d, v, a);
-        if a >= lo && a <= hi && m > best.0 {
-            best = (m, a);
+    let action = |k: usize| blimp_core::COMMAND_MIN + k as f64 * step;
+    let values: Vec<f64> = means
+        .iter()
+        .enumerate()
+        .map(|(k, m)| m + surface.trend_at(d, v, action(k)))
+        .collect();
+    let allowed_at = |k: usize| (lo..=hi).contains(&action(k));
+    // Best allowed grid point; the interval's ends are candidates too (one
+    // prediction each, unless they are grid points).
+    let mut best = (f64::NEG_INFINITY, lo, None);
+    for (k, value) in values.iter().enumerate() {
+        if allowed_at(k) && *value > best.0 {
+            best = (*value, action(k), Some(k));
         }
     }
-    // Golden-section search on the bracket around it.
-    let (mut x0, mut x3) = ((best.1 - step).max(lo), (best.1 + step).min(hi));
-    let ratio = (5f64.sqrt() - 1.0) / 2.0;
-    let (mut x1, mut x2) = (x3 - ratio * (x3 - x0), x0 + ratio * (x3 - x0));
-    let (mut f1, mut f2) = (q(x1), q(x2));
-    for _ in 0..12 {
-        if f1 > f2 {
-            x3 = x2;
-            x2 = x1;
-            f2 = f1;
-            x1 = x3 - ratio * (x3 - x0);
-            f1 = q(x1);
-        } else {
-            x0 = x1;
-            x1 = x2;
-            f1 = f2;
-            x2 = x0 + ratio * (x3 - x0);
-            f2 = q(x2);
+    for end in [lo, hi] {
+        let k = ((end - blimp_core::COMMAND_MIN) / step).round();
+        let on_grid = (0.0..count as f64).contains(&k) && (action(k as usize) - end).abs() < 1e-12;
+        if !on_grid {
+            let value = q(end);
+            if value > best.0 {
+                best = (value, end, None);
+            }
         }
     }
-    let (refined, value) = if f1 > f2 { (x1, f1) } else { (x2, f2) };
-    if value > best.0 {
-        (refined, value)
-    } else {
-        (best.1, best.0)
+    // Refined at the vertex of the parabola through the best grid point and
+    // its neighbours, checked by one prediction. The mean is smooth on the
+    // grid's scale (its spacing, 0.025 at 65 candidates, is an eighth of the
+    // smallest action length-scale), so the vertex is as good as a
+    // golden-section search's end at a twelfth of the predictions.
+    if let Some(k) = best.2 {
+        if k > 0 && k + 1 < count && allowed_at(k - 1) && allowed_at(k + 1) {
+            let (below, at, above) = (values[k - 1], values[k], values[k + 1]);
+            let curvature = below - 2.0 * at + above;
+            if curvature < 0.0 {
+                let shift = (0.5 * (below - above) / curvature).clamp(-0.5, 0.5);
+                let vertex = (action(k) + shift * step).clamp(lo, hi);
+                let value = q(vertex);
+                if value > best.0 {
+                    return (vertex, value);
+                }
+            }
+        }
     }
+    (best.1, best.0)
 }
 
 /// The grid action in `allowed` with the highest `mean + bonus * std`,

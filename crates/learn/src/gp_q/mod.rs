@@ -6,11 +6,13 @@
 //! Returns go into a [`blimp_gp::Gp`] with the paper's sample merging
 //! (distance 0.01 in raw units, Sec. VI-A) and a budget. The greedy action
 //! is the maximum of the GP mean (and trend) over the allowed interval: a grid of
-//! candidates (one separable grid prediction) refined by golden-section
-//! search around the best one. Hyperparameters are refitted by marginal
+//! candidates (one separable grid prediction) refined at the vertex of the
+//! parabola through the best one and its neighbours. Hyperparameters are refitted by marginal
 //! likelihood at fixed numbers of returns: first early (when they change
 //! most), then every `refit_every_returns` (paper: after each round of 100
-//! episodes). In [`FitMode::Deterministic`] the fit runs in place, so a seed
+//! episodes), the interval growing to `refit_longest_every_returns` while
+//! refits leave them where they were; at a large store the likelihood is
+//! that of evenly spaced samples (`fit_most_samples`). In [`FitMode::Deterministic`] the fit runs in place, so a seed
 //! reproduces a run exactly; in [`FitMode::Background`] it runs on a thread
 //! from a snapshot and is adopted when done, so no decision waits for it.
 //! Both go through the same snapshot -> fit -> adopt path. With bootstrapped
@@ -386,6 +388,7 @@ impl GpQ {
     /// mode ends here). The targets go in first, so that adopting the fit
     /// (made on them) replays only what changed since its snapshot.
     fn adopt(&mut self, at_returns: u64, refit: Refit) {
+        self.schedule_after(at_returns, &refit.outcome.report);
         let mut entry = record(at_returns, &refit.outcome.report);
         if let Err(e) = bootstrap::apply(&mut self.gp, &refit.targets) {
             entry.status = format!("{}; targets not re-estimated: {e}", entry.status);
@@ -396,9 +399,28 @@ impl GpQ {
         self.fits.push(entry);
     }
 
+    /// The next refit after the one started at `at_returns`: while the
+    /// interval is still growing to `refit_every_returns` it doubles
+    /// whatever the fit did; from there it doubles up to
+    /// `refit_longest_every_returns` while fits find nothing the samples
+    /// ask for, and falls back to `refit_every_returns` when one does.
+    fn schedule_after(&mut self, at_returns: u64, report: &FitReport<SquaredExponentialArd>) {
+        let regular = self.config.refit_every_returns.max(1);
+        let longest = self.config.refit_longest_every_returns.max(regular);
+        self.interval = if self.interval < regular {
+            (self.interval * 2).min(regular)
+        } else if hyperparameters_moved(report) {
+            regular
+        } else {
+            (self.interval * 2).min(longest)
+        };
+        self.next_refit = at_returns + self.interval;
+    }
+
     fn options(&self) -> FitOptions {
         FitOptions {
             max_iterations: self.config.fit_max_iterations,
+            most_samples: (self.config.fit_most_samples > 0).then_some(self.config.fit_most_samples),
             ..FitOptions::default()
         }
     }
@@ -407,8 +429,8 @@ impl GpQ {
         if self.returns < self.next_refit {
             return;
         }
-        self.interval = (self.interval * 2).min(self.config.refit_every_returns.max(1));
-        self.next_refit = self.returns + self.interval;
+        // Until the fit is adopted (which reschedules), the regular interval.
+        self.next_refit = self.returns + self.interval.min(self.config.refit_every_returns.max(1));
         // A running fit was made on the present targets, so they change only
         // between fits.
         if self.pending.is_none() {
@@ -534,6 +556,23 @@ impl GpQ {
     fn baseline(&self, d: f64) -> f64 {
         -d.abs() * self.baseline_per_m
     }
+}
+
+/// A refit that raises the log marginal likelihood of its samples by less
+/// than this found nothing the data ask for: 3 nats, about the 5% level of
+/// a likelihood-ratio test of the six hyperparameters (chi-square with 6
+/// degrees of freedom at 95% is 12.6, half of it 6.3) taken at half, so
+/// that a drift accumulating over rounds is still caught. On a full store
+/// a refit after 100 returns gains 0.2-2.5 nats (BENCHMARKS.md, "Learning
+/// for hours").
+const SETTLED_GAIN_NATS: f64 = 3.0;
+
+/// Whether a refit found hyperparameters the samples ask for: a gain of at
+/// least [`SETTLED_GAIN_NATS`] (a refit that kept the previous ones found
+/// none).
+fn hyperparameters_moved(report: &FitReport<SquaredExponentialArd>) -> bool {
+    matches!(report.status, FitStatus::Improved)
+        && report.lml_after - report.lml_before >= SETTLED_GAIN_NATS
 }
 
 /// A refit's work, owned, so that it runs in place or on a thread alike.
