@@ -8,8 +8,8 @@ use std::path::Path;
 
 use common::{blimp, fresh_dir, write_quick_config};
 
-const FIGURES: [&str; 8] = [
-    "fig2", "fig3", "fig4", "fig5", "fig6", "parity", "variants", "faults",
+const FIGURES: [&str; 9] = [
+    "fig2", "fig3", "fig4", "fig5", "fig6", "parity", "variants", "faults", "lifelong",
 ];
 /// Experiments with a table but no drawing.
 const UNDRAWN: [&str; 2] = ["variants", "faults"];
@@ -233,6 +233,77 @@ fn every_experiment_writes_consistent_outputs_reproducibly() {
         }
     }
     assert!(report.contains("[gp]"), "report includes the configuration");
+    // lifelong: at 120 s, the one learning time is the run's length.
+    let (header, rows) = csv_rows(&out.join("lifelong.csv"));
+    assert_eq!(header.len(), 19);
+    assert_eq!(rows.len(), 1);
+    assert_eq!(rows[0][0], Some(120.0));
+}
+
+/// `experiment lifelong` with a budget the learner under test fills early:
+/// a hold at every learning time below the run's length and one at its
+/// end, each learner's worst at least its median, the runs' holds in the
+/// JSON, and the report's line naming the limit cycles.
+#[test]
+fn learning_for_hours_holds_at_every_learning_time() {
+    let dir = fresh_dir("lifelong");
+    write_quick_config(&dir);
+    std::fs::write(dir.join("small.toml"), "[gp]\nbudget = 100\n").expect("write small.toml");
+    let out = dir.join("out");
+    let o = blimp(&[
+        "experiment",
+        "lifelong",
+        "--runs",
+        "2",
+        "--seconds",
+        "400",
+        "--quiet",
+        "--json",
+        "--out",
+        out.to_str().expect("utf-8"),
+        "--cache",
+        dir.join("cache").to_str().expect("utf-8"),
+        "--config",
+        dir.join("quick.toml").to_str().expect("utf-8"),
+        "--learner",
+        dir.join("small.toml").to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (_, rows) = csv_rows(&out.join("lifelong.csv"));
+    let times: Vec<f64> = rows.iter().map(|r| r[0].expect("t")).collect();
+    assert_eq!(times, [120.0, 300.0, 400.0]);
+    for r in &rows {
+        for learner in 0..2 {
+            let at = |k: usize| r[1 + 9 * learner + k].expect("a number");
+            let (median, q25, q75, worst) = (at(0), at(1), at(2), at(3));
+            assert!(
+                q25 <= median && median <= q75 && q75 <= worst && q25 > 0.0,
+                "{r:?}"
+            );
+            assert!(at(4) <= 2.0 && at(6) <= 2.0, "at most the two runs: {r:?}");
+        }
+    }
+    let summary = json(&out.join("lifelong.json"));
+    let holds = summary["holds"].as_array().expect("holds");
+    assert_eq!(holds.len(), 2, "two learners");
+    for learner in holds {
+        let by_time = learner.as_array().expect("by time");
+        assert_eq!(by_time.len(), 3);
+        for (hold, t) in by_time.iter().zip(&times) {
+            let runs = hold.as_array().expect("runs");
+            assert_eq!(runs.len(), 2);
+            for run in runs {
+                assert_eq!(run["t_s"].as_f64(), Some(*t));
+                assert!(
+                    run["oscillation"]["amplitude_m"]
+                        .as_f64()
+                        .expect("amplitude")
+                        >= 0.0
+                );
+            }
+        }
+    }
+    assert_eq!(summary["limit_cycle_amplitude_m"].as_f64(), Some(0.05));
 }
 
 #[test]

@@ -42,7 +42,7 @@ const WITHIN: f64 = 1.2;
 
 /// Which learner a parity run flies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Learner {
+pub(crate) enum Learner {
     /// GP Monte Carlo with the default learner settings.
     GpDefault,
     /// GP Monte Carlo with the paper's (presets/paper.toml).
@@ -54,7 +54,7 @@ enum Learner {
 const LEARNERS: [Learner; 3] = [Learner::GpDefault, Learner::GpPaper, Learner::Tabular];
 
 impl Learner {
-    fn label(self) -> &'static str {
+    pub(crate) fn label(self) -> &'static str {
         match self {
             Learner::GpDefault => "GP Monte Carlo, learner under test",
             Learner::GpPaper => "GP Monte Carlo, paper preset",
@@ -63,7 +63,7 @@ impl Learner {
     }
 
     /// The blimp and task of `base` with this learner's settings.
-    fn config(self, ctx: &Context, paper: &Config) -> Config {
+    pub(crate) fn config(self, ctx: &Context, paper: &Config) -> Config {
         match self {
             Learner::GpDefault => presets::with_learner_of(ctx.config, ctx.learner),
             Learner::GpPaper | Learner::Tabular => presets::with_learner_of(ctx.config, paper),

@@ -45,6 +45,8 @@ pub enum Experiment {
     /// Learning and holding through sensor faults, a payload step, a lift
     /// drift and strong gusts (not in the paper).
     Faults,
+    /// The hold after minutes to hours of learning (not in the paper).
+    Lifelong,
 }
 
 impl Experiment {
@@ -60,6 +62,7 @@ impl Experiment {
             Experiment::Variants => "variants",
             Experiment::Adapt => "adapt",
             Experiment::Faults => "faults",
+            Experiment::Lifelong => "lifelong",
         }
     }
 
@@ -75,6 +78,7 @@ impl Experiment {
             Experiment::Variants => "The default learner on the variant blimps of presets/blimps/.",
             Experiment::Adapt => "Learning on through a payload step and a lift drift after 300 s, vs PD^2-T_2.",
             Experiment::Faults => "The fault campaign: learning and holding through sensor faults, a payload step, a lift drift and 3x gusts (`--runs 1000` for the full one).",
+            Experiment::Lifelong => "Learning for hours: hold ratio to PD^2-T_2 after 120 s to 10,000 s of learning (up to --seconds), limit cycles, holds worse than after 300 s.",
         }
     }
 
@@ -105,7 +109,7 @@ impl Experiment {
 pub(crate) const SINGLE_RUN: &str = "fig4-fig5";
 
 /// Every figure in [`Experiment`] order, for `all`.
-pub const ALL: [Experiment; 9] = [
+pub const ALL: [Experiment; 10] = [
     Experiment::Fig2,
     Experiment::Fig3,
     Experiment::Fig4,
@@ -115,6 +119,7 @@ pub const ALL: [Experiment; 9] = [
     Experiment::Variants,
     Experiment::Adapt,
     Experiment::Faults,
+    Experiment::Lifelong,
 ];
 
 /// The experiments an experiment's name stands for: `all`, or one of [`ALL`]'s

@@ -14,7 +14,8 @@
 //!   Fig. 2-6 one function each in [`figures`], each returning the typed
 //!   rows and summary of [`results`]; what they share in [`experiment`].
 //! * [`beyond`]: what the paper does not have: time to parity with
-//!   PD^2-T_2 per learner, and the default learner on variant blimps.
+//!   PD^2-T_2 per learner, and the default learner on variant blimps;
+//!   [`lifelong`]: the hold after minutes to hours of learning.
 //! * [`progress`]: progress bars as observers of the flight loop.
 //! * [`shard`]: an experiment's runs cut into slices over processes or
 //!   machines (`--shard K/N`) and merged back.
@@ -37,6 +38,7 @@ pub mod beyond;
 pub mod experiment;
 pub mod faults;
 pub mod figures;
+pub mod lifelong;
 pub mod progress;
 pub mod report;
 pub mod results;

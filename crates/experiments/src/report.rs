@@ -38,6 +38,10 @@ const TITLES: &[(&str, &str)] = &[
         "faults",
         "The fault campaign: sensor faults, a payload step, a drift and 3x gusts at once (not in the paper)",
     ),
+    (
+        "lifelong",
+        "Learning for hours: the hold after 120 s to 10,000 s of learning (not in the paper)",
+    ),
 ];
 
 fn title(name: &str) -> &str {

@@ -601,6 +601,105 @@ pub struct AdaptSummary {
     pub cases: Vec<AdaptCase>,
 }
 
+/// Learning for hours at one learning time: per learner the hold ratio's
+/// median, band and worst over runs, and what went wrong.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LifelongRow {
+    /// Learning time before the hold, seconds.
+    pub t_s: f64,
+    /// Per learner, in the summary's `learners` order.
+    pub learners: [LifelongCell; 2],
+}
+
+/// One learner's holds at one learning time.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LifelongCell {
+    /// Median hold ratio to PD^2-T_2.
+    pub median: f64,
+    /// 25th percentile.
+    pub q25: f64,
+    /// 75th percentile.
+    pub q75: f64,
+    /// Worst run.
+    pub worst: f64,
+    /// Runs within 1.2x.
+    pub within_1_2x: usize,
+    /// Median RMS after the hold's first 60 s, metres.
+    pub settled_median_m: f64,
+    /// Holds in a limit cycle (`blimp_session::Oscillation`).
+    pub limit_cycles: usize,
+    /// Contacts in the holds.
+    pub collisions: u32,
+    /// At T >= 1,000 s: runs whose hold is worse than 1.05x their own
+    /// after 300 s (0 before).
+    pub worse_than_300_s: usize,
+}
+
+impl FigureRow for LifelongRow {
+    const COLUMNS: &'static [&'static str] = &[
+        "t_s",
+        "gp_default_median_ratio",
+        "gp_default_q25_ratio",
+        "gp_default_q75_ratio",
+        "gp_default_worst_ratio",
+        "gp_default_within_1_2x",
+        "gp_default_settled_median_m",
+        "gp_default_limit_cycles",
+        "gp_default_collisions",
+        "gp_default_worse_than_300_s",
+        "gp_paper_median_ratio",
+        "gp_paper_q25_ratio",
+        "gp_paper_q75_ratio",
+        "gp_paper_worst_ratio",
+        "gp_paper_within_1_2x",
+        "gp_paper_settled_median_m",
+        "gp_paper_limit_cycles",
+        "gp_paper_collisions",
+        "gp_paper_worse_than_300_s",
+    ];
+
+    fn values(&self) -> Vec<f64> {
+        let mut v = vec![self.t_s];
+        for c in &self.learners {
+            v.extend([
+                c.median,
+                c.q25,
+                c.q75,
+                c.worst,
+                c.within_1_2x as f64,
+                c.settled_median_m,
+                c.limit_cycles as f64,
+                f64::from(c.collisions),
+                c.worse_than_300_s as f64,
+            ]);
+        }
+        v
+    }
+}
+
+/// The lifelong experiment's summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LifelongSummary {
+    /// Runs per learner.
+    pub runs: usize,
+    /// Their seeds.
+    pub seeds: Vec<u64>,
+    /// The learners, in column order.
+    pub learners: Vec<String>,
+    /// Learning times of the holds, seconds.
+    pub times_s: Vec<f64>,
+    /// Hold seconds.
+    pub hold_seconds: f64,
+    /// Start of the holds, metres.
+    pub hold_start_m: f64,
+    /// Settled oscillation above which a hold is a limit cycle, metres.
+    pub limit_cycle_amplitude_m: f64,
+    /// Every hold, per learner, per learning time, per run.
+    pub holds: Vec<Vec<Vec<crate::lifelong::LifelongHold>>>,
+    /// Contacts while learning, per learner over all runs.
+    pub collisions_learning: Vec<u32>,
+}
+
 /// One figure's rows and summary.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FigureData<R, S> {
@@ -632,6 +731,8 @@ pub enum FigureResult {
     Adapt(FigureData<AdaptRow, AdaptSummary>),
     /// Learning and holding through faults.
     Faults(FigureData<FaultRow, FaultsSummary>),
+    /// Learning for hours.
+    Lifelong(FigureData<LifelongRow, LifelongSummary>),
 }
 
 /// One run of the fault campaign.
@@ -740,6 +841,7 @@ impl FigureResult {
             FigureResult::Variants(f) => table(&f.rows),
             FigureResult::Adapt(f) => table(&f.rows),
             FigureResult::Faults(f) => table(&f.rows),
+            FigureResult::Lifelong(f) => table(&f.rows),
         }
     }
 
@@ -755,6 +857,7 @@ impl FigureResult {
             FigureResult::Variants(f) => serde_json::to_value(&f.summary),
             FigureResult::Adapt(f) => serde_json::to_value(&f.summary),
             FigureResult::Faults(f) => serde_json::to_value(&f.summary),
+            FigureResult::Lifelong(f) => serde_json::to_value(&f.summary),
         }
     }
 }

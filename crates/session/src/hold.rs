@@ -228,3 +228,95 @@ pub fn dp_hold_until(
     let mut controller = DpController::new(Arc::clone(dp));
     Ok(hold(&hold_config, &mut controller, seconds, seed, watch, "DP")?.0)
 }
+
+/// The oscillation left in a hold once it has settled: what tells a limit
+/// cycle (a policy that keeps overshooting both ways) from gusts.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Oscillation {
+    /// Amplitude of the settled error about its mean, metres: sqrt(2) times
+    /// its RMS, a sinusoid's amplitude.
+    pub amplitude_m: f64,
+    /// Times the settled error crosses its mean.
+    pub crossings: usize,
+}
+
+impl Oscillation {
+    /// Amplitude above which a settled hold's oscillation is a limit
+    /// cycle, metres: 0.05 m, four times the settled RMS of PD^2-T_2's
+    /// hold on the default blimp (0.011 m, BENCHMARKS.md) times sqrt(2).
+    pub const LIMIT_CYCLE_M: f64 = 0.05;
+
+    /// Fewest mean crossings of a limit cycle: three periods. An offset
+    /// that drifts back once is not one.
+    pub const LIMIT_CYCLE_CROSSINGS: usize = 6;
+
+    /// The settled part of `log` (after `after_s`): its error from
+    /// `target_m` about its mean. `None` if no tick there knows the true
+    /// height.
+    pub fn of(log: &TruthLog, target_m: f64, after_s: f64) -> Option<Oscillation> {
+        let errors: Vec<f64> = log
+            .ticks
+            .iter()
+            .filter(|t| t.t_s > after_s)
+            .filter_map(|t| t.truth.map(|x| x.height_m - target_m))
+            .collect();
+        Oscillation::of_errors(&errors)
+    }
+
+    /// The oscillation of a series of errors about their mean (`None` for
+    /// none).
+    pub fn of_errors(errors: &[f64]) -> Option<Oscillation> {
+        if errors.is_empty() {
+            return None;
+        }
+        let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+        let rms =
+            (errors.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / errors.len() as f64).sqrt();
+        let crossings = errors
+            .windows(2)
+            .filter(|w| (w[0] - mean).signum() != (w[1] - mean).signum())
+            .count();
+        Some(Oscillation {
+            amplitude_m: std::f64::consts::SQRT_2 * rms,
+            crossings,
+        })
+    }
+
+    /// Whether it is a limit cycle: above [`Oscillation::LIMIT_CYCLE_M`]
+    /// with at least [`Oscillation::LIMIT_CYCLE_CROSSINGS`] crossings.
+    pub fn is_limit_cycle(&self) -> bool {
+        self.amplitude_m > Oscillation::LIMIT_CYCLE_M
+            && self.crossings >= Oscillation::LIMIT_CYCLE_CROSSINGS
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Oscillation;
+
+    #[test]
+    fn a_cycle_is_told_from_an_offset_and_from_small_gusts() {
+        let series = |f: &dyn Fn(f64) -> f64| -> Vec<f64> {
+            (0..1200).map(|k| f(f64::from(k) * 0.1)).collect()
+        };
+        // +-0.2 m every 8 s: the limit cycle of an unlearning seed.
+        let cycle =
+            Oscillation::of_errors(&series(&|t| 0.2 * (t * std::f64::consts::TAU / 8.0).sin()))
+                .expect("errors");
+        assert!((cycle.amplitude_m - 0.2).abs() < 0.01, "{cycle:?}");
+        assert!(cycle.is_limit_cycle());
+        // A steady offset of 0.3 m, and one drifting back once: no cycle.
+        let offset = Oscillation::of_errors(&series(&|_| 0.3)).expect("errors");
+        assert!(offset.amplitude_m < 1e-12 && !offset.is_limit_cycle());
+        let drift = Oscillation::of_errors(&series(&|t| 0.3 * (-t / 20.0).exp())).expect("errors");
+        assert!(
+            drift.crossings < Oscillation::LIMIT_CYCLE_CROSSINGS,
+            "{drift:?}"
+        );
+        assert!(!drift.is_limit_cycle());
+        // A settled hold's wobble of 1 cm: no cycle, however often it crosses.
+        let wobble = Oscillation::of_errors(&series(&|t| 0.01 * (t * 3.0).sin())).expect("errors");
+        assert!(wobble.crossings > 50 && !wobble.is_limit_cycle());
+        assert_eq!(Oscillation::of_errors(&[]), None);
+    }
+}

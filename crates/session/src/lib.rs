@@ -81,11 +81,13 @@ pub use fly::{fly, FlyError, FlySettings, FlySummary, ValidFlySettings, Vehicle}
 pub use guard::{Guarded, FAILSAFE_COMMAND};
 pub use hold::{
     dp_hold, dp_hold_until, hold_against_pd2t2, hold_against_pd2t2_until, pd2t2_hold, HoldProgress,
-    HoldProtocol, HoldWatch, Holds,
+    HoldProtocol, HoldWatch, Holds, Oscillation,
 };
 pub use learner::LearnerError;
 pub use observers::{CurvePoint, DecisionLog, GroundStationReports, LearningCurve, TruthLog};
-pub use online::{learn_online, learn_online_until, OnlineRun, Schedule};
+pub use online::{
+    learn_online, learn_online_until, learn_online_visited, OnlineRun, Schedule, Visits,
+};
 pub use pilot::{Pilot, PilotSettings};
 pub use settings::SettingsError;
 

@@ -69,11 +69,105 @@ pub fn learn_online<Q: QFunction>(
 /// holds what was learned until then, its `seconds` the time learned.
 pub fn learn_online_until<Q: QFunction>(
     config: &Config,
+    learner: MonteCarloLearner<Q>,
+    reference: &[f64],
+    schedule: Schedule,
+    watchers: &mut [&mut dyn FlightObserver],
+    stop: Arc<AtomicBool>,
+) -> Result<OnlineRun<Q>, SessionError> {
+    learn_online_visited(config, learner, reference, schedule, watchers, stop, None)
+}
+
+/// What looks at the learner at given moments of a learning flight (a
+/// frozen copy flown at each of them, say): `visit(t_s, learner)` runs
+/// after the first decision at or after each of `times_s`, so it sees the
+/// learner a learning flight of `t_s` seconds ends with (that flight's
+/// last decision is at its end).
+pub struct Visits<'a, Q> {
+    /// When, seconds of learning, ascending.
+    pub times_s: &'a [f64],
+    /// What to do then; an error ends the flight with it.
+    pub visit: &'a mut dyn FnMut(f64, &MonteCarloLearner<Q>) -> Result<(), SessionError>,
+}
+
+/// The learner as the flight loop drives it, visited at the moments of a
+/// [`Visits`] on the way.
+struct Visited<'a, 'v, Q> {
+    learner: &'a mut MonteCarloLearner<Q>,
+    visits: Option<Visits<'v, Q>>,
+    next: usize,
+    failure: Option<SessionError>,
+}
+
+impl<Q: QFunction> blimp_core::Controller for Visited<'_, '_, Q> {
+    fn name(&self) -> String {
+        self.learner.name()
+    }
+
+    fn period_s(&self) -> f64 {
+        self.learner.period_s()
+    }
+
+    fn decide(
+        &mut self,
+        estimate: &blimp_core::StateEstimate,
+        target_m: f64,
+    ) -> Result<f64, blimp_core::ControllerError> {
+        let command = self.learner.decide(estimate, target_m)?;
+        if let Some(visits) = self.visits.as_mut() {
+            while visits
+                .times_s
+                .get(self.next)
+                .is_some_and(|t| estimate.t_s >= *t)
+            {
+                let t_s = visits.times_s[self.next];
+                self.next += 1;
+                if let Err(e) = (visits.visit)(t_s, self.learner) {
+                    self.failure = Some(e);
+                    return Err(blimp_core::ControllerError::Failed {
+                        name: self.learner.name(),
+                        reason: format!("what looked at the learner after {t_s} s failed"),
+                    });
+                }
+            }
+        }
+        Ok(command)
+    }
+
+    fn reset(&mut self) {
+        self.learner.reset();
+    }
+
+    fn last_decision(&self) -> Option<Decision> {
+        self.learner.last_decision()
+    }
+
+    fn greedy_action(&self, d_m: f64, v_mps: f64) -> Option<f64> {
+        self.learner.greedy_action(d_m, v_mps)
+    }
+
+    fn fitted_numbers(&self) -> Vec<(&'static str, f64)> {
+        self.learner.fitted_numbers()
+    }
+
+    fn events(&self) -> &[blimp_core::Event] {
+        self.learner.events()
+    }
+
+    fn observe_env_health(&mut self, health: &blimp_core::EnvHealth) {
+        self.learner.observe_env_health(health);
+    }
+}
+
+/// [`learn_online_until`] with the learner looked at on the way by `visits`.
+pub fn learn_online_visited<Q: QFunction>(
+    config: &Config,
     mut learner: MonteCarloLearner<Q>,
     reference: &[f64],
     schedule: Schedule,
     watchers: &mut [&mut dyn FlightObserver],
     stop: Arc<AtomicBool>,
+    visits: Option<Visits<'_, Q>>,
 ) -> Result<OnlineRun<Q>, SessionError> {
     let Schedule {
         seconds,
@@ -102,7 +196,17 @@ pub fn learn_online_until<Q: QFunction>(
         observers.push(&mut truth);
     }
     observers.push(&mut watchers);
-    let flown = fly(&mut env, &mut filter, &mut learner, &plan, &mut observers)?;
+    let mut visited = Visited {
+        learner: &mut learner,
+        visits,
+        next: 0,
+        failure: None,
+    };
+    let flown = fly(&mut env, &mut filter, &mut visited, &plan, &mut observers);
+    if let Some(failure) = visited.failure {
+        return Err(failure);
+    }
+    let flown = flown?;
     learner.q_mut().settle();
     let interrupted = env.stopped();
     // An interrupted run ends where it stopped.

@@ -106,6 +106,33 @@ pub struct GpQ {
     return_clock: ReturnClock,
 }
 
+/// A copy of everything learned and of the refit schedule, for freezing
+/// one at a moment of a flight; a background fit still running is not
+/// copied (the copy fits on its own schedule from then on, as if that fit
+/// had kept the previous hyperparameters). In [`FitMode::Deterministic`]
+/// none is ever running, and the copy is exact.
+impl Clone for GpQ {
+    fn clone(&self) -> GpQ {
+        GpQ {
+            gp: self.gp.clone(),
+            config: self.config.clone(),
+            mode: self.mode,
+            returns: self.returns,
+            next_refit: self.next_refit,
+            interval: self.interval,
+            pending: None,
+            fits: self.fits.clone(),
+            insert_failures: self.insert_failures,
+            baseline_per_m: self.baseline_per_m,
+            bootstrap: self.bootstrap.clone(),
+            forgetting: self.forgetting.clone(),
+            forgotten: self.forgotten,
+            trend: self.trend,
+            return_clock: self.return_clock,
+        }
+    }
+}
+
 /// Numbers the returns by control step, for the noise overlapping returns
 /// share ([`SharedNoise`]).
 #[derive(Debug, Clone, Copy)]
@@ -420,7 +447,8 @@ impl GpQ {
     fn options(&self) -> FitOptions {
         FitOptions {
             max_iterations: self.config.fit_max_iterations,
-            most_samples: (self.config.fit_most_samples > 0).then_some(self.config.fit_most_samples),
+            most_samples: (self.config.fit_most_samples > 0)
+                .then_some(self.config.fit_most_samples),
             ..FitOptions::default()
         }
     }
