@@ -606,3 +606,43 @@ fn a_batch_prediction_is_the_pointwise_one() {
         assert!(gp.predict_batch(&bad).is_err());
     }
 }
+
+/// A subset-of-data fit: the likelihood of evenly spaced samples chooses
+/// hyperparameters near the full fit's on a smooth function, the report
+/// says how many samples it saw, the model it returns holds every sample,
+/// and its prior mean is the mean of all the targets.
+#[test]
+fn a_fit_on_a_subset_finds_what_the_whole_finds_and_keeps_every_sample() {
+    let (x, y) = data(600, 21);
+    let h = hyper();
+    let tuning = Tuning::all_fitted(&h.kernel, 1e-2, 1e2, 1e-4, MeanTuning::TargetMean);
+    let gp = Gp::with_samples(h, tuning, no_merge(), &x, &y).expect("gp");
+    let whole = gp.snapshot().fit(&FitOptions::default());
+    let options = FitOptions {
+        most_samples: Some(200),
+        ..FitOptions::default()
+    };
+    let mut subset_model = gp.clone();
+    let subset = subset_model.fit(&options).expect("adopted");
+    assert_eq!(whole.report.samples, 600);
+    assert_eq!(subset.samples, 200);
+    assert_eq!(subset.status, FitStatus::Improved);
+    assert_eq!(subset_model.len(), 600, "the model keeps every sample");
+    let mean = y.iter().sum::<f64>() / y.len() as f64;
+    assert_relative_eq!(subset.hyperparameters.mean, mean, epsilon = 1e-12);
+    let (a, b) = (&whole.report.hyperparameters, &subset.hyperparameters);
+    for (la, lb) in a.kernel.length_scales.iter().zip(&b.kernel.length_scales) {
+        assert!((la / lb).ln().abs() < 0.5f64.ln().abs(), "{a:?} vs {b:?}");
+    }
+    assert!((a.noise_variance / b.noise_variance).ln().abs() < 2f64.ln(), "{a:?} vs {b:?}");
+    // Fewer samples than the limit: the fit is the whole one.
+    let small = gp
+        .snapshot()
+        .fit(&FitOptions {
+            most_samples: Some(1000),
+            ..FitOptions::default()
+        })
+        .report;
+    assert_eq!(small.samples, 600);
+    assert_eq!(small.hyperparameters, whole.report.hyperparameters);
+}

@@ -120,9 +120,11 @@ fn a_saved_model_reloads_and_gives_the_same_greedy_actions() {
                 loaded.greedy(&at(d, v), (-0.8, 0.8)),
             );
             total += 1;
-            // Predictions agree to ~1e-12; a greedy action may differ only
-            // where two actions' values tie to that precision.
-            if x == y {
+            // Predictions agree to ~1e-12, and so does the refined action
+            // (the parabola's vertex moves with them continuously); a
+            // greedy action may differ more only where two actions' values
+            // tie to that precision.
+            if (x - y).abs() < 1e-6 {
                 same += 1;
             } else {
                 let (qx, qy) = (
@@ -544,4 +546,34 @@ fn returns_are_cut_at_exploration_only_when_asked_and_only_where_it_happened() {
         "{cut} of {samples}"
     );
     assert_eq!(fly(false).0, 0);
+}
+
+/// Refits on a surface that does not change: after the early doubling the
+/// interval grows past `refit_every_returns` up to
+/// `refit_longest_every_returns` (the refits find nothing new), and the
+/// paper's schedule, with the two equal, refits every 100 returns.
+#[test]
+fn refits_space_out_while_they_find_nothing_new() {
+    let config = GpQConfig {
+        budget: 300,
+        fit_most_samples: 100,
+        ..GpQConfig::default()
+    };
+    let mut q = GpQ::new(config.clone(), FitMode::Deterministic, &LearnConfig::default())
+        .expect("valid");
+    feed(&mut q, 4, 4000, 2.0, 0.4);
+    let at: Vec<u64> = q.fits().iter().map(|f| f.at_returns).collect();
+    let gaps: Vec<u64> = at.windows(2).map(|w| w[1] - w[0]).collect();
+    assert_eq!(&gaps[..2], &[50, 100], "{at:?}");
+    assert!(gaps.iter().all(|g| *g <= 1600), "{gaps:?}");
+    assert!(gaps.iter().any(|g| *g >= 800), "{gaps:?}");
+    assert!(at.len() < 15, "{at:?}");
+    let paper = GpQConfig {
+        refit_longest_every_returns: 100,
+        ..config
+    };
+    let mut q = GpQ::new(paper, FitMode::Deterministic, &LearnConfig::default()).expect("valid");
+    feed(&mut q, 4, 1000, 2.0, 0.4);
+    let at: Vec<u64> = q.fits().iter().map(|f| f.at_returns).collect();
+    assert!(at.windows(2).skip(2).all(|w| w[1] - w[0] == 100), "{at:?}");
 }
