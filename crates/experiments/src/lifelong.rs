@@ -3,17 +3,24 @@
 //! `--seconds`), each hold flown by a frozen copy of one learning flight at
 //! that moment, for the learner under test and the paper preset; whether
 //! any hold is a limit cycle ([`Oscillation`]) and whether any seed's hold
-//! got worse than after 300 s.
+//! got worse than after 300 s. Beside them, one flight of the learner under
+//! test learning on for 4 h through a payload step at 1 h and a lift drift
+//! from 2 h, its rolling 60 s RMS error against PD^2-T_2's on the same
+//! disturbances ([`LearningOn`]).
 
+use blimp_control::Pd2T2;
 use blimp_learn::gp_q::FitMode;
-use blimp_plot::{curves_with_bands, Band, BandAxes};
+use blimp_plot::{curves_with_bands, time_series_with_panel, Band, BandAxes, Panel, Series};
 use blimp_session::config::Config;
+use blimp_session::controllers::thrust_model;
 use blimp_session::order::{median, percentile};
 use blimp_session::outputs::PD2T2_FIGURE_LABEL;
 use blimp_session::presets;
+use blimp_session::tuning::fly_scored;
 use blimp_session::{
     hold_against_pd2t2, learn_online_visited, HoldProtocol, Holds, Oscillation, Schedule, Visits,
 };
+use blimp_session::{learn_online, TruthLog};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -35,6 +42,203 @@ const WITHIN: f64 = 1.2;
 /// A hold after T >= 1,000 s worse than this times the same seed's hold
 /// after 300 s is a seed that unlearned.
 const WORSE_THAN_300_S: f64 = 1.05;
+
+/// Length of the learning-on flight with the longest learning time at
+/// 10,000 s, seconds (4 h); with a shorter `--seconds` it shrinks in
+/// proportion, its changes with it.
+pub const LEARNING_ON_S: f64 = 4.0 * 3600.0;
+
+/// The payload picked up a quarter into the learning-on flight (1 h),
+/// newtons: the adaptation experiment's 4 g.
+const PAYLOAD_STEP_N: f64 = -0.004;
+
+/// The lift lost from half-way (2 h), newtons per second: 2 uN/s, 7.2 mN per
+/// hour, 0.2% of the default envelope's 3.5 N of gross lift per hour (a
+/// slowly leaking envelope). At 4 h the blimp is then 0.025 N heavier than
+/// at switch-on, a fifth of the two motors' 0.12 N.
+const DRIFT_N_PER_S: f64 = -2e-6;
+
+/// The rolling window of the learning-on flight's score, seconds.
+const ROLLING_S: f64 = 60.0;
+
+/// Minutes scored from this time on, when exploring stops (the paper's
+/// 300 s of learning).
+const SCORED_FROM_S: f64 = 300.0;
+
+/// Within this factor of PD^2-T_2's rolling error, a minute is as good.
+const LEARNING_ON_WITHIN: f64 = 1.5;
+
+/// The learning-on flight: the learner under test and PD^2-T_2 through the
+/// same payload step and drift, minute by minute.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LearningOn {
+    /// Seed of its disturbances and exploration.
+    pub seed: u64,
+    /// Length, seconds.
+    pub seconds: f64,
+    /// When the payload was picked up, seconds.
+    pub payload_at_s: f64,
+    /// The payload, newtons.
+    pub payload_n: f64,
+    /// When the lift started to drift, seconds.
+    pub drift_from_s: f64,
+    /// The drift, newtons per second.
+    pub drift_n_per_s: f64,
+    /// End of each scored minute, seconds.
+    pub minute_end_s: Vec<f64>,
+    /// The learner's RMS error over the 60 s before each, metres.
+    pub learned_rms_m: Vec<f64>,
+    /// PD^2-T_2's, metres.
+    pub pd2t2_rms_m: Vec<f64>,
+    /// Their ratio.
+    pub ratio: Vec<f64>,
+    /// Minutes within 1.5x of PD^2-T_2.
+    pub minutes_within_1_5x: usize,
+    /// The worst minute's ratio.
+    pub worst_ratio: f64,
+    /// Contacts while learning on.
+    pub collisions: u32,
+}
+
+/// RMS of the errors from `target_m` of `log`'s ticks in `[from, to)`.
+fn rms_in(log: &TruthLog, target_m: f64, from: f64, to: f64) -> f64 {
+    let squares: Vec<f64> = log
+        .ticks
+        .iter()
+        .filter(|t| t.t_s >= from && t.t_s < to)
+        .filter_map(|t| t.truth.map(|x| (x.height_m - target_m).powi(2)))
+        .collect();
+    if squares.is_empty() {
+        return f64::NAN;
+    }
+    (squares.iter().sum::<f64>() / squares.len() as f64).sqrt()
+}
+
+/// Fly the learning-on flight of `seconds` on `seed`.
+fn learning_on(
+    ctx: &Context,
+    base: &Config,
+    seconds: f64,
+    seed: u64,
+    bar: &crate::progress::Progress,
+) -> anyhow::Result<LearningOn> {
+    let (payload_at_s, drift_from_s) = (seconds / 4.0, seconds / 2.0);
+    let mut config = base.clone();
+    config
+        .sim
+        .scenario
+        .payload_steps
+        .push(blimp_sim::config::PayloadStep {
+            t_s: payload_at_s,
+            delta_lift_n: PAYLOAD_STEP_N,
+        });
+    config.sim.scenario.lift_drift_n_per_s = DRIFT_N_PER_S;
+    config.sim.scenario.lift_drift_from_s = drift_from_s;
+    // Exploring stops when the scoring starts: from then on it learns on
+    // from the greedy policy's own experience (as `experiment adapt`).
+    config.epsilon.explore_until_s = SCORED_FROM_S;
+    let mut progress = SharedBar::new(bar.clone());
+    let run = learn_online(
+        &config,
+        config.learner(seed, FitMode::Deterministic)?,
+        ctx.reference,
+        Schedule {
+            seconds,
+            seed,
+            checkpoints: &[],
+            keep_truth: true,
+        },
+        &mut [&mut progress],
+    )?;
+    let learned = run.truth.unwrap_or_default();
+    let mut pd = Pd2T2::new(
+        config.pd2t2,
+        thrust_model(&config),
+        1.0 / config.sim.sensor.rate_hz,
+    );
+    let mut pd_log = TruthLog::default();
+    fly_scored(&config, &mut pd, seconds, seed, &mut [&mut pd_log])?;
+    let target_m = config.flight.target_m;
+    let minute_end_s: Vec<f64> = (1..)
+        .map(|k| SCORED_FROM_S + f64::from(k) * ROLLING_S)
+        .take_while(|t| *t <= seconds + 1e-9)
+        .collect();
+    let learned_rms_m: Vec<f64> = minute_end_s
+        .iter()
+        .map(|t| rms_in(&learned, target_m, t - ROLLING_S, *t))
+        .collect();
+    let pd2t2_rms_m: Vec<f64> = minute_end_s
+        .iter()
+        .map(|t| rms_in(&pd_log, target_m, t - ROLLING_S, *t))
+        .collect();
+    let ratio: Vec<f64> = learned_rms_m
+        .iter()
+        .zip(&pd2t2_rms_m)
+        .map(|(l, p)| l / p)
+        .collect();
+    Ok(LearningOn {
+        seed,
+        seconds,
+        payload_at_s,
+        payload_n: PAYLOAD_STEP_N,
+        drift_from_s,
+        drift_n_per_s: DRIFT_N_PER_S,
+        minutes_within_1_5x: ratio.iter().filter(|r| **r <= LEARNING_ON_WITHIN).count(),
+        // A minute that is not a number counts as the worst.
+        worst_ratio: ratio
+            .iter()
+            .map(|r| if r.is_nan() { f64::INFINITY } else { *r })
+            .fold(0.0, f64::max),
+        minute_end_s,
+        learned_rms_m,
+        pd2t2_rms_m,
+        ratio,
+        collisions: run.collisions,
+    })
+}
+
+/// The learning-on flight's figure: both rolling errors, and their ratio.
+fn draw_learning_on(ctx: &Context, on: &LearningOn) -> anyhow::Result<()> {
+    let line = |label: &str, values: &[f64], colour: usize| Series {
+        label: label.to_string(),
+        t_s: on.minute_end_s.clone(),
+        values: values.to_vec(),
+        colour: Some(colour),
+        faint: false,
+    };
+    let errors = [
+        line("learner under test, learning on", &on.learned_rms_m, 0),
+        line(PD2T2_FIGURE_LABEL, &on.pd2t2_rms_m, 1),
+    ];
+    let ratio = [line("ratio", &on.ratio, 0)];
+    let title = format!(
+        "Learning on for {:.1} h (seed {}): payload {} N at {:.0} s, lift drift {:.0} uN/s from {:.0} s",
+        on.seconds / 3600.0,
+        on.seed,
+        on.payload_n,
+        on.payload_at_s,
+        on.drift_n_per_s * 1e6,
+        on.drift_from_s
+    );
+    crate::figures::both_formats(ctx, "lifelong-on", |p, r| {
+        time_series_with_panel(
+            p,
+            r,
+            &title,
+            Panel {
+                y_label: "RMS error over the last 60 s (m)",
+                series: &errors,
+                reference: None,
+            },
+            Panel {
+                y_label: "ratio to PD^2-T_2",
+                series: &ratio,
+                reference: Some((LEARNING_ON_WITHIN, "1.5x")),
+            },
+        )
+    })?;
+    Ok(())
+}
 
 /// One frozen copy's hold.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -175,10 +379,20 @@ pub fn lifelong(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
                 .collect()
         },
     )?;
+    let on_seconds = LEARNING_ON_S * longest / 10_000.0;
+    let on_bar = ctx.bar("lifelong 4 h", (on_seconds * ctx.flown_of(1) as f64) as u64);
+    let on = ctx.each_run_of("lifelong-on", &[ctx.seed], &on_bar, |seed| {
+        learning_on(ctx, &configs[0], on_seconds, seed, &on_bar)
+    })?;
     bar.finish();
-    let Some(runs) = runs else {
+    on_bar.finish();
+    let (Some(runs), Some(on)) = (runs, on) else {
         return Ok(None);
     };
+    let on = on.into_iter().next();
+    if let Some(on) = &on {
+        draw_learning_on(ctx, on)?;
+    }
     // holds[learner][time][run].
     let holds: Vec<Vec<Vec<LifelongHold>>> = (0..LEARNERS.len())
         .map(|l| {
@@ -258,8 +472,18 @@ pub fn lifelong(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
                 .sum()
         })
         .collect();
+    let on_finding = on.as_ref().map_or(String::new(), |on| {
+        format!(
+            "; learning on for {:.1} h through a payload step and a lift drift: the rolling 60 s RMS within {LEARNING_ON_WITHIN}x of PD^2-T_2's in {} of {} minutes after {SCORED_FROM_S:.0} s, worst {:.2}x, {} collisions",
+            on.seconds / 3600.0,
+            on.minutes_within_1_5x,
+            on.ratio.len(),
+            on.worst_ratio,
+            on.collisions
+        )
+    });
     let finding = format!(
-        "{}; {}; collisions while learning {} / {}",
+        "{}; {}; collisions while learning {} / {}{on_finding}",
         describe(0),
         describe(1),
         collisions_learning[0],
@@ -275,6 +499,7 @@ pub fn lifelong(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
         limit_cycle_amplitude_m: Oscillation::LIMIT_CYCLE_M,
         holds,
         collisions_learning,
+        learning_on: on,
     };
     Ok(Some(Outcome {
         name: "lifelong",

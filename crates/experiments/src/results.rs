@@ -698,6 +698,9 @@ pub struct LifelongSummary {
     pub holds: Vec<Vec<Vec<crate::lifelong::LifelongHold>>>,
     /// Contacts while learning, per learner over all runs.
     pub collisions_learning: Vec<u32>,
+    /// The learner under test learning on for hours through a payload step
+    /// and a lift drift, against PD^2-T_2.
+    pub learning_on: Option<crate::lifelong::LearningOn>,
 }
 
 /// One figure's rows and summary.

@@ -634,7 +634,10 @@ fn a_fit_on_a_subset_finds_what_the_whole_finds_and_keeps_every_sample() {
     for (la, lb) in a.kernel.length_scales.iter().zip(&b.kernel.length_scales) {
         assert!((la / lb).ln().abs() < 0.5f64.ln().abs(), "{a:?} vs {b:?}");
     }
-    assert!((a.noise_variance / b.noise_variance).ln().abs() < 2f64.ln(), "{a:?} vs {b:?}");
+    assert!(
+        (a.noise_variance / b.noise_variance).ln().abs() < 2f64.ln(),
+        "{a:?} vs {b:?}"
+    );
     // Fewer samples than the limit: the fit is the whole one.
     let small = gp
         .snapshot()

@@ -559,8 +559,12 @@ fn refits_space_out_while_they_find_nothing_new() {
         fit_most_samples: 100,
         ..GpQConfig::default()
     };
-    let mut q = GpQ::new(config.clone(), FitMode::Deterministic, &LearnConfig::default())
-        .expect("valid");
+    let mut q = GpQ::new(
+        config.clone(),
+        FitMode::Deterministic,
+        &LearnConfig::default(),
+    )
+    .expect("valid");
     feed(&mut q, 4, 4000, 2.0, 0.4);
     let at: Vec<u64> = q.fits().iter().map(|f| f.at_returns).collect();
     let gaps: Vec<u64> = at.windows(2).map(|w| w[1] - w[0]).collect();

@@ -340,7 +340,10 @@ mod tests {
         }
         // A steady offset, one decaying back, and a 1 cm wobble: no cycle.
         let offset = settled(&|_| 0.3).expect("errors");
-        assert!(offset.amplitude_m < 1e-9 && !offset.is_limit_cycle(), "{offset:?}");
+        assert!(
+            offset.amplitude_m < 1e-9 && !offset.is_limit_cycle(),
+            "{offset:?}"
+        );
         let drift = settled(&|t| 0.3 * (-t / 10.0).exp()).expect("errors");
         assert!(!drift.is_limit_cycle(), "{drift:?}");
         let wobble = settled(&|t| 0.01 * (t * 3.0).sin()).expect("errors");

@@ -224,6 +224,8 @@ pub struct ScenarioConfig {
     /// Linear drift of the net lift, newtons per second (helium loss through the
     /// envelope, warming or cooling of the gas). Off by default.
     pub lift_drift_n_per_s: f64,
+    /// When the drift starts, seconds after switch-on (0: from switch-on).
+    pub lift_drift_from_s: f64,
     /// Step changes of payload. None by default.
     pub payload_steps: Vec<PayloadStep>,
     /// Sensor faults (spike bursts, dropouts, a stuck reading) by time. None
@@ -420,7 +422,13 @@ impl SimConfig {
             "scenario.lift_drift_n_per_s",
             self.scenario.lift_drift_n_per_s,
             self.scenario.lift_drift_n_per_s.abs() <= 1.0,
-            "must be in [-1, 1] N/s (the default is -1e-5: a leak of helium)",
+            "must be in [-1, 1] N/s (-1e-5 is a leak of helium)",
+        )?;
+        check(
+            "scenario.lift_drift_from_s",
+            self.scenario.lift_drift_from_s,
+            self.scenario.lift_drift_from_s >= 0.0,
+            "must be a time >= 0 s",
         )?;
         for step in &self.scenario.payload_steps {
             check(

@@ -56,7 +56,8 @@ pub fn net_lift_n(trim_n: f64, scenario: &ScenarioConfig, t_s: f64) -> f64 {
         .filter(|step| t_s >= step.t_s)
         .map(|step| step.delta_lift_n)
         .sum();
-    trim_n + scenario.lift_drift_n_per_s * t_s + payload
+    let drifting_s = (t_s - scenario.lift_drift_from_s).max(0.0);
+    trim_n + scenario.lift_drift_n_per_s * drifting_s + payload
 }
 
 #[cfg(test)]
@@ -107,8 +108,16 @@ mod tests {
                 delta_lift_n: -0.002,
             }],
             sensor_faults: Vec::new(),
+            lift_drift_from_s: 0.0,
         };
         assert_eq!(net_lift_n(0.001, &scenario, 0.0), 0.001);
         assert!((net_lift_n(0.001, &scenario, 20.0) - (0.001 - 2e-4 - 0.002)).abs() < 1e-15);
+        // A drift from 15 s on has drifted for 5 s at 20 s, and not at 10 s.
+        let late = ScenarioConfig {
+            lift_drift_from_s: 15.0,
+            ..scenario
+        };
+        assert_eq!(net_lift_n(0.001, &late, 9.0), 0.001);
+        assert!((net_lift_n(0.001, &late, 20.0) - (0.001 - 5e-5 - 0.002)).abs() < 1e-15);
     }
 }
