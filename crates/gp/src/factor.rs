@@ -2,16 +2,15 @@
 //! edits (`S` the noise samples share, [`crate::SharedNoise`], if any).
 //!
 //! Full factorisations and triangular solves are faer's. Growing the factor by
-//! a row, and removing a row and column (a rank-one update of the trailing
-//! block, faer's `rank_r_update_clobber`, then a shift), are written here:
-//! they are the online operations that keep every sample change O(N^2).
+//! a row, and removing a row and column (Givens rotations of the trailing
+//! block, shifted as they are written), are written here: they are the
+//! online operations that keep every sample change O(N^2).
 //!
 //! The factor lives in the top-left `n x n` block of a larger matrix, whose
 //! capacity doubles when full, so adding a sample does not reallocate.
 
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch};
-use faer::linalg::cholesky::llt::update::rank_r_update_clobber;
 use faer::linalg::triangular_solve::{
     solve_lower_triangular_in_place, solve_upper_triangular_in_place,
 };
@@ -225,39 +224,63 @@ impl Factor {
         self.n += 1;
     }
 
-    /// Remove sample `i`: the factor of the covariance without row and column `i`.
-    pub(crate) fn remove(&mut self, i: usize) -> Result<(), GpError> {
+    /// Remove sample `i`: the factor of the covariance without row and
+    /// column `i`, and `z = L^-1 r` brought along for the remaining rows
+    /// (`z` loses its entry `i`).
+    ///
+    /// `[L11 0 0; l21 l22 0; L31 l32 L33]` becomes `[L11 0; L31 L33']` with
+    /// `L33' L33'^T = L33 L33^T + l32 l32^T`: Givens rotations of each
+    /// column of `L33` against `w = l32`, which zero `w` as they go. The
+    /// same rotations turn `[z3; z2]` into `z3'` (`L33' z3' = L33 z3 + l32
+    /// z2`, the rows below `i` of `L z = r` less the removed column), and each
+    /// updated column is written one column left and one row up, where the
+    /// factor without row and column `i` keeps it. One pass over the
+    /// trailing block does the update, the shift and `z`; with faer's rank
+    /// update, a shift and a fresh solve for `z` it was three, and this is
+    /// the cost of every eviction at the full budget (hand-written for that
+    /// reason: 2.1 ms of 3.3 ms per return at N = 2000, BENCHMARKS.md).
+    pub(crate) fn remove_with(&mut self, i: usize, z: &mut Vec<f64>) -> Result<(), GpError> {
         let n = self.n;
-        let tail = n - i - 1;
-        if tail > 0 {
-            // [L11 0 0; l21 l22 0; L31 l32 L33] -> [L11 0; L31 L33'] with
-            // L33' L33'^T = L33 L33^T + l32 l32^T.
-            let mut w = Mat::<f64>::zeros(tail, 1);
-            w.col_as_slice_mut(0)
-                .copy_from_slice(&self.storage.col_as_slice(i)[i + 1..n]);
-            let mut alpha = faer::diag::Diag::<f64>::full(1, 1.0);
-            rank_r_update_clobber(
-                self.storage
-                    .as_mut()
-                    .submatrix_mut(i + 1, i + 1, tail, tail),
-                w.as_mut(),
-                alpha.as_mut(),
-            )
-            .map_err(|_| GpError::NotPositiveDefinite {
-                samples: n - 1,
-                jitter: self.jitter,
-            })?;
+        if i >= n || z.len() != n {
+            return Err(GpError::Dimension {
+                expected: n,
+                got: z.len().max(i + 1),
+            });
         }
-        // Shift: rows below i move up in the columns before i; columns after i
-        // move left (and up).
+        let mut w: Vec<f64> = self.storage.col_as_slice(i)[i + 1..n].to_vec();
+        let mut zeta = z[i];
+        // Columns before i: the rows below i move up by one.
         for j in 0..i {
             self.storage.col_as_slice_mut(j).copy_within(i + 1..n, i);
         }
+        let mut column = vec![0.0; n - i - 1];
         for j in i + 1..n {
-            let (src_rows, dst) = (j..n, j - 1);
-            let column: Vec<f64> = self.storage.col_as_slice(j)[src_rows].to_vec();
-            self.storage.col_as_slice_mut(dst)[j - 1..n - 1].copy_from_slice(&column);
+            // Column j of L33 from its diagonal down, against w's same rows.
+            let k = j - i - 1;
+            let len = n - j;
+            let col = &mut column[..len];
+            col.copy_from_slice(&self.storage.col_as_slice(j)[j..n]);
+            let tail = &mut w[k..];
+            let (a, b) = (col[0], tail[0]);
+            let r = a.hypot(b);
+            if !(r.is_finite() && r > 0.0) {
+                return Err(GpError::NotPositiveDefinite {
+                    samples: n - 1,
+                    jitter: self.jitter,
+                });
+            }
+            let (c, s) = (a / r, b / r);
+            for (x, y) in col.iter_mut().zip(tail.iter_mut()) {
+                let (x0, y0) = (*x, *y);
+                *x = c * x0 + s * y0;
+                *y = c * y0 - s * x0;
+            }
+            let zj = z[j];
+            z[j] = c * zj + s * zeta;
+            zeta = c * zeta - s * zj;
+            self.storage.col_as_slice_mut(j - 1)[j - 1..n - 1].copy_from_slice(col);
         }
+        z.remove(i);
         self.n -= 1;
         Ok(())
     }

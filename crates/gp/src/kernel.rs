@@ -41,6 +41,27 @@ pub trait Kernel: Clone + std::fmt::Debug + Send + Sync + 'static {
         }
     }
 
+    /// The largest correlation `k(x_i, x_j) / sqrt(k(x_i, x_i) k(x_j,
+    /// x_j))` of row `i` of `train` with any other row (minus infinity if
+    /// there is none): how redundant sample `i` is, for eviction.
+    fn strongest_correlation(&self, train: &[f64], i: usize) -> f64 {
+        let d = self.input_dim();
+        let n = train.len() / d;
+        let Some(x) = train.get(i * d..(i + 1) * d) else {
+            return f64::NEG_INFINITY;
+        };
+        let mut row = vec![0.0; n];
+        self.cross(train, x, &mut row);
+        let own = self.diag(x).sqrt();
+        train
+            .chunks_exact(d)
+            .zip(&row)
+            .enumerate()
+            .filter(|(j, _)| *j != i)
+            .map(|(_, (t, k))| k / (own * self.diag(t).sqrt()))
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+
     /// `sum_i w_i k(x, t_i)`: the predictive mean's inner product, without a buffer.
     fn weighted_sum(&self, train: &[f64], x: &[f64], weights: &[f64]) -> f64 {
         let d = self.input_dim();
@@ -250,6 +271,35 @@ impl Kernel for SquaredExponentialArd {
             for (o, t) in out.iter_mut().zip(train.chunks_exact(d)) {
                 *o = self.eval(t, x);
             }
+        }
+    }
+
+    /// The correlation is `exp(-s / 2)` of the scaled squared distance
+    /// `s`, so the strongest is that of the nearest row in the scaled
+    /// metric: no exponential but one, where the default pays one per row
+    /// (32 rows of N per eviction at the full budget).
+    fn strongest_correlation(&self, train: &[f64], i: usize) -> f64 {
+        let d = self.input_dim();
+        let Some(x) = train.get(i * d..(i + 1) * d) else {
+            return f64::NEG_INFINITY;
+        };
+        let inv: Vec<f64> = self.length_scales.iter().map(|l| 1.0 / l).collect();
+        let nearest = train
+            .chunks_exact(d)
+            .enumerate()
+            .filter(|(j, _)| *j != i)
+            .map(|(_, t)| {
+                t.iter()
+                    .zip(x)
+                    .zip(&inv)
+                    .map(|((a, b), l)| ((a - b) * l).powi(2))
+                    .sum::<f64>()
+            })
+            .fold(f64::INFINITY, f64::min);
+        if nearest.is_finite() {
+            (-0.5 * nearest).exp()
+        } else {
+            f64::NEG_INFINITY
         }
     }
 

@@ -438,11 +438,11 @@ impl<K: Kernel> Gp<K> {
     pub fn remove(&mut self, index: usize) -> Result<(), GpError> {
         self.check_index(index)?;
         self.samples.remove(index);
-        if self.factor.remove(index).is_err() {
+        if self.factor.remove_with(index, &mut self.z).is_err() {
             self.diagnostics.jitter_escalations += 1;
             self.refactorise(self.factor.jitter)?;
         } else {
-            self.recompute_weights();
+            self.refresh_alpha();
         }
         Ok(())
     }
@@ -519,9 +519,8 @@ impl<K: Kernel> Gp<K> {
     }
 
     /// The sample an eviction removes (see [`StoreOptions::evict_among`]):
-    /// O(N) to find the k least recently updated, then k rows of the
-    /// kernel's `cross` (its unrolled loop) for their best-correlated
-    /// neighbours. Ties go to the less recently updated. The store must not
+    /// O(N) to find the k least recently updated, then for each the
+    /// kernel's [`Kernel::strongest_correlation`] with any other sample. Ties go to the less recently updated. The store must not
     /// be empty.
     fn eviction_victim(&self) -> usize {
         let n = self.len();
@@ -538,21 +537,11 @@ impl<K: Kernel> Gp<K> {
             oldest.truncate(k);
         }
         oldest.sort_unstable_by_key(by_age);
-        let dim = self.samples.dim;
         let inputs = &self.samples.inputs;
         let kernel = &self.hyper.kernel;
-        let scale: Vec<f64> = inputs
-            .chunks_exact(dim)
-            .map(|x| kernel.diag(x).sqrt())
-            .collect();
-        let mut row = vec![0.0; n];
         let mut best = (oldest[0], f64::NEG_INFINITY);
         for &i in &oldest {
-            kernel.cross(inputs, &inputs[i * dim..(i + 1) * dim], &mut row);
-            let correlation = (0..n)
-                .filter(|&j| j != i)
-                .map(|j| row[j] / (scale[i] * scale[j]))
-                .fold(f64::NEG_INFINITY, f64::max);
+            let correlation = kernel.strongest_correlation(inputs, i);
             if correlation > best.1 {
                 best = (i, correlation);
             }

@@ -649,3 +649,28 @@ fn a_fit_on_a_subset_finds_what_the_whole_finds_and_keeps_every_sample() {
     assert_eq!(small.samples, 600);
     assert_eq!(small.hyperparameters, whole.report.hyperparameters);
 }
+
+/// The squared exponential's strongest correlation (from the nearest row in
+/// its metric) is the largest normalised kernel value over the other rows,
+/// as the trait's default computes it from the kernel.
+#[test]
+fn the_strongest_correlation_is_that_of_the_most_correlated_other_row() {
+    let (x, _) = data(50, 8);
+    let kernel = hyper().kernel;
+    for i in [0, 17, 49] {
+        let xi = &x[3 * i..3 * i + 3];
+        let by_hand = x
+            .chunks_exact(3)
+            .enumerate()
+            .filter(|(j, _)| *j != i)
+            .map(|(_, t)| kernel.eval(xi, t) / kernel.signal_variance)
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert_relative_eq!(
+            kernel.strongest_correlation(&x, i),
+            by_hand,
+            epsilon = 1e-14
+        );
+    }
+    assert_eq!(kernel.strongest_correlation(&x[..3], 0), f64::NEG_INFINITY);
+    assert_eq!(kernel.strongest_correlation(&x, 50), f64::NEG_INFINITY);
+}
