@@ -20,6 +20,7 @@ def pd2t2_hold(
     path: Optional[str] = None,
     json: Optional[str] = None,
 ) -> Dict[str, Any]: ...
+def experiment_names() -> List[str]: ...
 def run_experiment(
     name: str,
     out: str,

@@ -27,8 +27,9 @@ from . import _native
 
 PathLike = Union[str, "os.PathLike[str]"]
 
-#: The experiments, as ``blimp experiment`` names them.
-EXPERIMENTS = ("all", "fig2", "fig3", "fig4", "fig5", "fig6", "parity", "variants", "adapt", "faults")
+#: The experiments, as ``blimp experiment`` names them (from the native
+#: module, so that a new experiment is here without a second list).
+EXPERIMENTS = tuple(_native.experiment_names())
 
 
 def _slice(

@@ -31,7 +31,16 @@ pub(crate) fn to_python(error: anyhow::Error) -> PyErr {
 /// One experiment's result: its name, finding and wall time (seconds).
 type Finding = (String, String, f64);
 
-/// Run experiment `name` (`all`, `fig2`, ..., `faults`) into `out` as
+/// The experiments' names, as `blimp experiment` takes them: `all`, then
+/// each one's.
+#[pyfunction]
+pub fn experiment_names() -> Vec<&'static str> {
+    std::iter::once("all")
+        .chain(blimp_experiments::experiment::ALL.iter().map(|e| e.name()))
+        .collect()
+}
+
+/// Run experiment `name` (`all`, `fig2`, ..., `lifelong`) into `out` as
 /// `blimp experiment NAME` does; with `shard=(k, n)` only the k-th of n
 /// slices of its runs, written as NAME.shard.json. `config_as` and
 /// `learner_as` are the names the report gives the two files (when they

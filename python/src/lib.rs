@@ -24,6 +24,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(config::check_config, m)?)?;
     m.add_function(wrap_pyfunction!(sim::pd2t2_hold, m)?)?;
     m.add_function(wrap_pyfunction!(experiments::run_experiment, m)?)?;
+    m.add_function(wrap_pyfunction!(experiments::experiment_names, m)?)?;
     m.add_function(wrap_pyfunction!(experiments::merge_experiments, m)?)?;
     m.add_function(wrap_pyfunction!(fly::fly, m)?)?;
     // The hold every learning run is scored by, so that Python's hold is

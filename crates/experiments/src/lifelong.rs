@@ -82,6 +82,8 @@ pub struct LearningOn {
     pub payload_n: f64,
     /// When the lift started to drift, seconds.
     pub drift_from_s: f64,
+    /// When exploring stopped and the scoring began, seconds.
+    pub scored_from_s: f64,
     /// The drift, newtons per second.
     pub drift_n_per_s: f64,
     /// End of each scored minute, seconds.
@@ -135,8 +137,10 @@ fn learning_on(
     config.sim.scenario.lift_drift_n_per_s = DRIFT_N_PER_S;
     config.sim.scenario.lift_drift_from_s = drift_from_s;
     // Exploring stops when the scoring starts: from then on it learns on
-    // from the greedy policy's own experience (as `experiment adapt`).
-    config.epsilon.explore_until_s = SCORED_FROM_S;
+    // from the greedy policy's own experience (as `experiment adapt`). A
+    // flight shortened by `--seconds` starts scoring a quarter in at most.
+    let scored_from_s = SCORED_FROM_S.min(seconds / 4.0);
+    config.epsilon.explore_until_s = scored_from_s;
     let mut progress = SharedBar::new(bar.clone());
     let run = learn_online(
         &config,
@@ -160,7 +164,7 @@ fn learning_on(
     fly_scored(&config, &mut pd, seconds, seed, &mut [&mut pd_log])?;
     let target_m = config.flight.target_m;
     let minute_end_s: Vec<f64> = (1..)
-        .map(|k| SCORED_FROM_S + f64::from(k) * ROLLING_S)
+        .map(|k| scored_from_s + f64::from(k) * ROLLING_S)
         .take_while(|t| *t <= seconds + 1e-9)
         .collect();
     let learned_rms_m: Vec<f64> = minute_end_s
@@ -182,6 +186,7 @@ fn learning_on(
         payload_at_s,
         payload_n: PAYLOAD_STEP_N,
         drift_from_s,
+        scored_from_s,
         drift_n_per_s: DRIFT_N_PER_S,
         minutes_within_1_5x: ratio.iter().filter(|r| **r <= LEARNING_ON_WITHIN).count(),
         // A minute that is not a number counts as the worst.
@@ -238,6 +243,14 @@ fn draw_learning_on(ctx: &Context, on: &LearningOn) -> anyhow::Result<()> {
         )
     })?;
     Ok(())
+}
+
+/// One seed's runs: a flight per learner, and for the first seed the
+/// learning-on flight.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct SeedRecord {
+    flights: Vec<LifelongFlight>,
+    learning_on: Option<LearningOn>,
 }
 
 /// One frozen copy's hold.
@@ -367,32 +380,40 @@ pub fn lifelong(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     let configs: Vec<Config> = LEARNERS.iter().map(|l| l.config(ctx, &paper)).collect();
     let bar = ctx.bar(
         "lifelong",
-        (longest * (LEARNERS.len() * ctx.flown()) as f64) as u64,
+        (longest * (LEARNERS.len() * ctx.flown()) as f64 + LEARNING_ON_S * longest / 10_000.0)
+            as u64,
     );
-    let runs = ctx.each_run(
-        "lifelong",
-        &bar,
-        |seed| -> anyhow::Result<Vec<LifelongFlight>> {
-            configs
-                .par_iter()
-                .map(|config| one_flight(ctx, config, &times, seed, &bar))
-                .collect()
-        },
-    )?;
     let on_seconds = LEARNING_ON_S * longest / 10_000.0;
-    let on_bar = ctx.bar("lifelong 4 h", (on_seconds * ctx.flown_of(1) as f64) as u64);
-    let on = ctx.each_run_of("lifelong-on", &[ctx.seed], &on_bar, |seed| {
-        learning_on(ctx, &configs[0], on_seconds, seed, &on_bar)
+    // The first seed's run also flies the learning-on flight, so that a
+    // slice of the runs (`--shard`) carries it with that seed's record.
+    let runs = ctx.each_run("lifelong", &bar, |seed| -> anyhow::Result<SeedRecord> {
+        let (flights, on) = rayon::join(
+            || -> anyhow::Result<Vec<LifelongFlight>> {
+                configs
+                    .par_iter()
+                    .map(|config| one_flight(ctx, config, &times, seed, &bar))
+                    .collect()
+            },
+            || {
+                (seed == ctx.seed)
+                    .then(|| learning_on(ctx, &configs[0], on_seconds, seed, &bar))
+                    .transpose()
+            },
+        );
+        Ok(SeedRecord {
+            flights: flights?,
+            learning_on: on?,
+        })
     })?;
     bar.finish();
-    on_bar.finish();
-    let (Some(runs), Some(on)) = (runs, on) else {
+    let Some(records) = runs else {
         return Ok(None);
     };
-    let on = on.into_iter().next();
-    if let Some(on) = &on {
+    let on = records.iter().find_map(|r| r.learning_on.clone());
+    if let Some(on) = on.as_ref().filter(|on| !on.minute_end_s.is_empty()) {
         draw_learning_on(ctx, on)?;
     }
+    let runs: Vec<Vec<LifelongFlight>> = records.into_iter().map(|r| r.flights).collect();
     // holds[learner][time][run].
     let holds: Vec<Vec<Vec<LifelongHold>>> = (0..LEARNERS.len())
         .map(|l| {
@@ -474,10 +495,11 @@ pub fn lifelong(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
         .collect();
     let on_finding = on.as_ref().map_or(String::new(), |on| {
         format!(
-            "; learning on for {:.1} h through a payload step and a lift drift: the rolling 60 s RMS within {LEARNING_ON_WITHIN}x of PD^2-T_2's in {} of {} minutes after {SCORED_FROM_S:.0} s, worst {:.2}x, {} collisions",
+            "; learning on for {:.1} h through a payload step and a lift drift: the rolling 60 s RMS within {LEARNING_ON_WITHIN}x of PD^2-T_2's in {} of {} minutes after {:.0} s, worst {:.2}x, {} collisions",
             on.seconds / 3600.0,
             on.minutes_within_1_5x,
             on.ratio.len(),
+            on.scored_from_s,
             on.worst_ratio,
             on.collisions
         )
