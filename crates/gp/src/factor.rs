@@ -254,7 +254,7 @@ impl Factor {
             self.storage.col_as_slice_mut(j).copy_within(i + 1..n, i);
         }
         let mut column = vec![0.0; n - i - 1];
-        for j in i + 1..n {
+        for (j, zj) in z.iter_mut().enumerate().skip(i + 1) {
             // Column j of L33 from its diagonal down, against w's same rows.
             let k = j - i - 1;
             let len = n - j;
@@ -275,9 +275,9 @@ impl Factor {
                 *x = c * x0 + s * y0;
                 *y = c * y0 - s * x0;
             }
-            let zj = z[j];
-            z[j] = c * zj + s * zeta;
-            zeta = c * zeta - s * zj;
+            let z0 = *zj;
+            *zj = c * z0 + s * zeta;
+            zeta = c * zeta - s * z0;
             self.storage.col_as_slice_mut(j - 1)[j - 1..n - 1].copy_from_slice(col);
         }
         z.remove(i);

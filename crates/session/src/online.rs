@@ -87,8 +87,11 @@ pub struct Visits<'a, Q> {
     /// When, seconds of learning, ascending.
     pub times_s: &'a [f64],
     /// What to do then; an error ends the flight with it.
-    pub visit: &'a mut dyn FnMut(f64, &MonteCarloLearner<Q>) -> Result<(), SessionError>,
+    pub visit: &'a mut Visit<'a, Q>,
 }
+
+/// What a [`Visits`] does at each of its moments: `visit(t_s, learner)`.
+pub type Visit<'a, Q> = dyn FnMut(f64, &MonteCarloLearner<Q>) -> Result<(), SessionError> + 'a;
 
 /// The learner as the flight loop drives it, visited at the moments of a
 /// [`Visits`] on the way.
