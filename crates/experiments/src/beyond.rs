@@ -126,6 +126,47 @@ fn cell(ratios: &[f64]) -> ParityCell {
     }
 }
 
+/// The hold ratio to PD^2-T_2 against learning time, one band per
+/// learner: `quartiles[learner][time]` is its 25th percentile, median and
+/// 75th percentile. Drawn as `NAME.png` and `NAME.svg`.
+pub(crate) fn draw_ratio_curves(
+    ctx: &Context,
+    name: &str,
+    title: &str,
+    learners: &[Learner],
+    times: &[f64],
+    quartiles: &[Vec<[f64; 3]>],
+    log_x: bool,
+) -> anyhow::Result<()> {
+    let bands: Vec<Band> = learners
+        .iter()
+        .zip(quartiles)
+        .map(|(learner, q)| Band {
+            label: format!("{} (median, 25-75%)", learner.label()),
+            x: times.to_vec(),
+            mean: q.iter().map(|c| c[1]).collect(),
+            lower: q.iter().map(|c| c[0]).collect(),
+            upper: q.iter().map(|c| c[2]).collect(),
+        })
+        .collect();
+    let y_label = format!("hold RMS ratio to {PD2T2_FIGURE_LABEL}");
+    crate::figures::both_formats(ctx, name, |p, r| {
+        curves_with_bands(
+            p,
+            r,
+            title,
+            BandAxes {
+                x_label: "learning time before the hold (s)",
+                y_label: &y_label,
+                log_x,
+                reference: Some((1.0, "parity")),
+            },
+            &bands,
+        )
+    })?;
+    Ok(())
+}
+
 /// Time to parity: the hold ratio to PD^2-T_2 after 30, 60, 90, 120, 180 and
 /// 300 s of learning (or up to `--seconds`), median and interquartile band
 /// over runs, for GP-MC with the default learner, GP-MC with the paper's and
@@ -180,36 +221,18 @@ pub fn parity(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
             ],
         })
         .collect();
-    let bands: Vec<Band> = LEARNERS
-        .iter()
-        .enumerate()
-        .map(|(l, learner)| Band {
-            label: format!("{} (median, 25-75%)", learner.label()),
-            x: times.clone(),
-            mean: rows.iter().map(|r| r.learners[l].median).collect(),
-            lower: rows.iter().map(|r| r.learners[l].q25).collect(),
-            upper: rows.iter().map(|r| r.learners[l].q75).collect(),
-        })
-        .collect();
     let title = format!(
         "Time to parity: hold RMS / {PD2T2_FIGURE_LABEL}'s after learning, median and quartiles over {} runs",
         seeds.len()
     );
-    let y_label = format!("hold RMS ratio to {PD2T2_FIGURE_LABEL}");
-    crate::figures::both_formats(ctx, "parity", |p, r| {
-        curves_with_bands(
-            p,
-            r,
-            &title,
-            BandAxes {
-                x_label: "learning time before the hold (s)",
-                y_label: &y_label,
-                log_x: false,
-                reference: Some((1.0, "parity")),
-            },
-            &bands,
-        )
-    })?;
+    let quartiles: Vec<Vec<[f64; 3]>> = (0..LEARNERS.len())
+        .map(|l| {
+            rows.iter()
+                .map(|r| [r.learners[l].q25, r.learners[l].median, r.learners[l].q75])
+                .collect()
+        })
+        .collect();
+    draw_ratio_curves(ctx, "parity", &title, &LEARNERS, &times, &quartiles, false)?;
     let describe = |l: usize| {
         let first = rows
             .iter()

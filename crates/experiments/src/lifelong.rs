@@ -10,7 +10,7 @@
 
 use blimp_control::Pd2T2;
 use blimp_learn::gp_q::FitMode;
-use blimp_plot::{curves_with_bands, time_series_with_panel, Band, BandAxes, Panel, Series};
+use blimp_plot::{time_series_with_panel, Panel, Series};
 use blimp_session::config::Config;
 use blimp_session::controllers::thrust_model;
 use blimp_session::order::{median, percentile};
@@ -439,36 +439,18 @@ pub fn lifelong(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
             }
         })
         .collect();
-    let bands: Vec<Band> = LEARNERS
-        .iter()
-        .enumerate()
-        .map(|(l, learner)| Band {
-            label: format!("{} (median, 25-75%)", learner.label()),
-            x: times.clone(),
-            mean: rows.iter().map(|r| r.learners[l].median).collect(),
-            lower: rows.iter().map(|r| r.learners[l].q25).collect(),
-            upper: rows.iter().map(|r| r.learners[l].q75).collect(),
-        })
-        .collect();
     let title = format!(
         "Learning for hours: hold RMS / {PD2T2_FIGURE_LABEL}'s after learning, median and quartiles over {} runs",
         runs.len()
     );
-    let y_label = format!("hold RMS ratio to {PD2T2_FIGURE_LABEL}");
-    crate::figures::both_formats(ctx, "lifelong", |p, r| {
-        curves_with_bands(
-            p,
-            r,
-            &title,
-            BandAxes {
-                x_label: "learning time before the hold (s)",
-                y_label: &y_label,
-                log_x: true,
-                reference: Some((1.0, "parity")),
-            },
-            &bands,
-        )
-    })?;
+    let quartiles: Vec<Vec<[f64; 3]>> = (0..LEARNERS.len())
+        .map(|l| {
+            rows.iter()
+                .map(|r| [r.learners[l].q25, r.learners[l].median, r.learners[l].q75])
+                .collect()
+        })
+        .collect();
+    crate::beyond::draw_ratio_curves(ctx, "lifelong", &title, &LEARNERS, &times, &quartiles, true)?;
     let describe = |l: usize| {
         let medians: Vec<String> = rows
             .iter()
