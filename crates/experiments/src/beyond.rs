@@ -127,34 +127,43 @@ fn cell(ratios: &[f64]) -> ParityCell {
 }
 
 /// The hold ratio to PD^2-T_2 against learning time, one band per
-/// learner: `quartiles[learner][time]` is its 25th percentile, median and
-/// 75th percentile. Drawn as `NAME.png` and `NAME.svg`.
+/// learner over `runs` runs: `quartile(learner, time)` is its 25th
+/// percentile, median and 75th percentile at `times[time]`. Drawn as
+/// `NAME.png` and `NAME.svg`, titled `heading: ...`.
+#[allow(clippy::too_many_arguments)] // one figure's parts, each named
 pub(crate) fn draw_ratio_curves(
     ctx: &Context,
     name: &str,
-    title: &str,
+    heading: &str,
+    runs: usize,
     learners: &[Learner],
     times: &[f64],
-    quartiles: &[Vec<[f64; 3]>],
+    quartile: impl Fn(usize, usize) -> [f64; 3],
     log_x: bool,
 ) -> anyhow::Result<()> {
     let bands: Vec<Band> = learners
         .iter()
-        .zip(quartiles)
-        .map(|(learner, q)| Band {
-            label: format!("{} (median, 25-75%)", learner.label()),
-            x: times.to_vec(),
-            mean: q.iter().map(|c| c[1]).collect(),
-            lower: q.iter().map(|c| c[0]).collect(),
-            upper: q.iter().map(|c| c[2]).collect(),
+        .enumerate()
+        .map(|(l, learner)| {
+            let q: Vec<[f64; 3]> = (0..times.len()).map(|t| quartile(l, t)).collect();
+            Band {
+                label: format!("{} (median, 25-75%)", learner.label()),
+                x: times.to_vec(),
+                mean: q.iter().map(|c| c[1]).collect(),
+                lower: q.iter().map(|c| c[0]).collect(),
+                upper: q.iter().map(|c| c[2]).collect(),
+            }
         })
         .collect();
+    let title = format!(
+        "{heading}: hold RMS / {PD2T2_FIGURE_LABEL}'s after learning, median and quartiles over {runs} runs"
+    );
     let y_label = format!("hold RMS ratio to {PD2T2_FIGURE_LABEL}");
     crate::figures::both_formats(ctx, name, |p, r| {
         curves_with_bands(
             p,
             r,
-            title,
+            &title,
             BandAxes {
                 x_label: "learning time before the hold (s)",
                 y_label: &y_label,
@@ -221,18 +230,19 @@ pub fn parity(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
             ],
         })
         .collect();
-    let title = format!(
-        "Time to parity: hold RMS / {PD2T2_FIGURE_LABEL}'s after learning, median and quartiles over {} runs",
-        seeds.len()
-    );
-    let quartiles: Vec<Vec<[f64; 3]>> = (0..LEARNERS.len())
-        .map(|l| {
-            rows.iter()
-                .map(|r| [r.learners[l].q25, r.learners[l].median, r.learners[l].q75])
-                .collect()
-        })
-        .collect();
-    draw_ratio_curves(ctx, "parity", &title, &LEARNERS, &times, &quartiles, false)?;
+    draw_ratio_curves(
+        ctx,
+        "parity",
+        "Time to parity",
+        seeds.len(),
+        &LEARNERS,
+        &times,
+        |l, t| {
+            let c = rows[t].learners[l];
+            [c.q25, c.median, c.q75]
+        },
+        false,
+    )?;
     let describe = |l: usize| {
         let first = rows
             .iter()

@@ -439,18 +439,19 @@ pub fn lifelong(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
             }
         })
         .collect();
-    let title = format!(
-        "Learning for hours: hold RMS / {PD2T2_FIGURE_LABEL}'s after learning, median and quartiles over {} runs",
-        runs.len()
-    );
-    let quartiles: Vec<Vec<[f64; 3]>> = (0..LEARNERS.len())
-        .map(|l| {
-            rows.iter()
-                .map(|r| [r.learners[l].q25, r.learners[l].median, r.learners[l].q75])
-                .collect()
-        })
-        .collect();
-    crate::beyond::draw_ratio_curves(ctx, "lifelong", &title, &LEARNERS, &times, &quartiles, true)?;
+    crate::beyond::draw_ratio_curves(
+        ctx,
+        "lifelong",
+        "Learning for hours",
+        runs.len(),
+        &LEARNERS,
+        &times,
+        |l, t| {
+            let c = rows[t].learners[l];
+            [c.q25, c.median, c.q75]
+        },
+        true,
+    )?;
     let describe = |l: usize| {
         let medians: Vec<String> = rows
             .iter()

@@ -436,7 +436,7 @@ impl GpQ {
         let longest = self.config.refit_longest_every_returns.max(regular);
         self.interval = if self.interval < regular {
             (self.interval * 2).min(regular)
-        } else if hyperparameters_moved(report) {
+        } else if refit_found_something(report) {
             regular
         } else {
             (self.interval * 2).min(longest)
@@ -598,7 +598,7 @@ const SETTLED_GAIN_NATS: f64 = 3.0;
 /// Whether a refit found hyperparameters the samples ask for: a gain of at
 /// least [`SETTLED_GAIN_NATS`] (a refit that kept the previous ones found
 /// none).
-fn hyperparameters_moved(report: &FitReport<SquaredExponentialArd>) -> bool {
+fn refit_found_something(report: &FitReport<SquaredExponentialArd>) -> bool {
     matches!(report.status, FitStatus::Improved)
         && report.lml_after - report.lml_before >= SETTLED_GAIN_NATS
 }
