@@ -9,7 +9,8 @@
 //! * [`dp`]: value iteration over `(d, v, a_prev)` on the simulator's plant,
 //!   its on-disk cache, and the policy flown as a controller.
 //! * [`policy_error`]: the sum of squared action differences to the DP over a
-//!   fixed grid of 403 states.
+//!   fixed grid of 403 states, uniformly (the paper's) or weighted by the
+//!   states a flight visited.
 //!
 //! ```
 //! use blimp_baseline::policy_error::{policy_error_against, policy_error_grid};
@@ -27,4 +28,8 @@ pub mod dp;
 pub mod policy_error;
 
 pub use dp::{DpConfig, DpController, DpError, DpKey, DpPolicy};
-pub use policy_error::{dp_reference, policy_error, policy_error_against, policy_error_grid};
+pub use policy_error::{
+    dp_reference, grid_actions, nearest_grid_state, policy_error, policy_error_against,
+    policy_error_grid, policy_error_of_actions, visited_policy_error, visits_on_grid,
+    weighted_policy_error,
+};

@@ -22,6 +22,7 @@ use crate::results::{
     Fig6Row, Fig6Summary, FigureData, FigureResult, ShownHold,
 };
 use crate::stats::{mean_ci, welch_less};
+use blimp_baseline::{visited_policy_error, visits_on_grid, weighted_policy_error};
 use blimp_session::order::median;
 use blimp_session::outputs::{
     commands_beside_pd2t2, height_series, policy_grid, DrawnFlight, PD2T2_FIGURE_LABEL,
@@ -267,8 +268,46 @@ pub fn fig2(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     }))
 }
 
+/// One run's learning curve under the three policy-error metrics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub(crate) struct MetricCurves {
+    /// The paper's: uniform over the grid.
+    pub uniform: Vec<f64>,
+    /// Weighted by how often the run was at each grid state.
+    pub visit_weighted: Vec<f64>,
+    /// Uniform over the grid states the run visited at all.
+    pub visited: Vec<f64>,
+    /// The share of the grid's states the run visited.
+    pub visited_share: f64,
+}
+
+impl MetricCurves {
+    /// The three metrics at each of `run`'s curve points, the visits those
+    /// of the whole run (every decision's state): one weighting per run,
+    /// so its curve shows the policy improving, not the weights moving.
+    pub(crate) fn of<Q>(run: &OnlineRun<Q>, reference: &[f64]) -> MetricCurves {
+        let visits = visits_on_grid(run.decisions.iter().map(|d| d.state));
+        let nan = |e: Option<f64>| e.unwrap_or(f64::NAN);
+        MetricCurves {
+            uniform: errors(&run.curve),
+            visit_weighted: run
+                .policies
+                .iter()
+                .map(|a| nan(weighted_policy_error(reference, a, &visits)))
+                .collect(),
+            visited: run
+                .policies
+                .iter()
+                .map(|a| nan(visited_policy_error(reference, a, &visits)))
+                .collect(),
+            visited_share: visits.iter().filter(|w| **w > 0.0).count() as f64 / visits.len() as f64,
+        }
+    }
+}
+
 /// Fig. 3: the online learning curve over the first minutes (`None` in a
-/// shard).
+/// shard), under the paper's uniform metric and, beside it, weighted by
+/// the states the learner visited and on those states alone.
 pub fn fig3(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     let seconds = ctx.seconds.unwrap_or(FIG3_SECONDS);
     let checkpoints: Vec<f64> = (0..)
@@ -277,7 +316,7 @@ pub fn fig3(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
         .collect();
     let seeds = ctx.seeds();
     let bar = ctx.bar("fig3", ctx.flown() as u64 * seconds as u64);
-    let runs = ctx.each_run("fig3", &bar, |seed| -> anyhow::Result<Vec<f64>> {
+    let runs = ctx.each_run("fig3", &bar, |seed| -> anyhow::Result<MetricCurves> {
         let run = learn_gp(
             ctx,
             Schedule {
@@ -288,7 +327,7 @@ pub fn fig3(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
             },
             &bar,
         )?;
-        Ok(errors(&run.curve))
+        Ok(MetricCurves::of(&run, ctx.reference))
     })?;
     bar.finish();
     let Some(runs) = runs else {
@@ -296,21 +335,31 @@ pub fn fig3(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     };
     let mut times = checkpoints.clone();
     times.push(seconds);
-    let label = format!("GP Monte Carlo, online ({})", ctx.config_name);
-    let (curve, means) = band(&label, &times, &runs);
+    let uniform: Vec<Vec<f64>> = runs.iter().map(|r| r.uniform.clone()).collect();
+    let weighted: Vec<Vec<f64>> = runs.iter().map(|r| r.visit_weighted.clone()).collect();
+    let visited: Vec<Vec<f64>> = runs.iter().map(|r| r.visited.clone()).collect();
+    let (curve, means) = band(
+        &format!("uniform grid (paper), {}", ctx.config_name),
+        &times,
+        &uniform,
+    );
+    let (weighted_curve, weighted_means) = band("weighted by visits", &times, &weighted);
+    let (visited_curve, visited_means) = band("visited states only", &times, &visited);
     let rows: Vec<Fig3Row> = (0..times.len())
         .map(|i| Fig3Row {
             t_s: times[i],
             mean_error: curve.mean[i],
             ci_low: curve.lower[i],
             ci_high: curve.upper[i],
+            mean_error_visit_weighted: weighted_means[i],
+            mean_error_visited: visited_means[i],
         })
         .collect();
     let title = format!(
         "Online learning curve, mean and 95% CI over {} runs (paper, Fig. 3)",
         seeds.len()
     );
-    let drawn = [curve.clone()];
+    let drawn = [curve.clone(), weighted_curve, visited_curve];
     both_formats(ctx, "fig3", |p, r| {
         curves_with_bands(
             p,
@@ -325,6 +374,34 @@ pub fn fig3(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
             &drawn,
         )
     })?;
+    let visited_share = runs.iter().map(|r| r.visited_share).sum::<f64>() / runs.len() as f64;
+    let finding = format!(
+        "mean policy error {}; weighted by the states visited {}; on the visited states alone {} (the runs visited {:.0}% of the grid's states)",
+        fig3_course(&times, &means, seconds),
+        fig3_course(&times, &weighted_means, seconds),
+        fig3_course(&times, &visited_means, seconds),
+        100.0 * visited_share,
+    );
+    let summary = Fig3Summary {
+        runs: seeds.len(),
+        seeds,
+        seconds,
+        errors_per_run: uniform,
+        visit_weighted_errors_per_run: weighted,
+        visited_errors_per_run: visited,
+        visited_share,
+    };
+    Ok(Some(Outcome {
+        name: "fig3",
+        result: FigureResult::Fig3(FigureData { rows, summary }),
+        claim: "A good policy is learned after only a few states have been visited; unstable at first, the learning rate stabilises and converges quickly close to the base-line policy.",
+        finding,
+    }))
+}
+
+/// A metric's mean at switch-on, after 60 and 180 s (those the run reached)
+/// and at the end, with the end as a share of the start.
+fn fig3_course(times: &[f64], means: &[f64], seconds: f64) -> String {
     let at = |t: f64| {
         times
             .iter()
@@ -333,28 +410,15 @@ pub fn fig3(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     };
     let start = means.first().copied().unwrap_or(f64::NAN);
     let end = means.last().copied().unwrap_or(f64::NAN);
-    // Only the marks the run reached, in order, then its end.
     let marks: String = [60.0, 180.0]
         .iter()
         .filter(|t| **t < seconds)
         .map(|t| format!("{:.1} after {t:.0} s, ", at(*t)))
         .collect();
-    let finding = format!(
-        "mean policy error {start:.1} at switch-on, {marks}{end:.1} after {seconds:.0} s ({:.0}% of the start)",
+    format!(
+        "{start:.1} at switch-on, {marks}{end:.1} after {seconds:.0} s ({:.0}% of the start)",
         100.0 * end / start
-    );
-    let summary = Fig3Summary {
-        runs: seeds.len(),
-        seeds,
-        seconds,
-        errors_per_run: runs,
-    };
-    Ok(Some(Outcome {
-        name: "fig3",
-        result: FigureResult::Fig3(FigureData { rows, summary }),
-        claim: "A good policy is learned after only a few states have been visited; unstable at first, the learning rate stabilises and converges quickly close to the base-line policy.",
-        finding,
-    }))
+    )
 }
 
 /// The one learning run figures 4 and 5 show, as they show it.

@@ -107,19 +107,39 @@ pub struct Fig2Summary {
 pub struct Fig3Row {
     /// Time since switch-on, seconds.
     pub t_s: f64,
-    /// Mean policy error.
+    /// Mean policy error (the paper's uniform grid).
     pub mean_error: f64,
     /// Lower end of its interval.
     pub ci_low: f64,
     /// Upper end of its interval.
     pub ci_high: f64,
+    /// Mean policy error weighted by the states each run visited.
+    #[serde(with = "blimp_core::nan_as_null")]
+    pub mean_error_visit_weighted: f64,
+    /// Mean policy error on the visited states alone.
+    #[serde(with = "blimp_core::nan_as_null")]
+    pub mean_error_visited: f64,
 }
 
 impl FigureRow for Fig3Row {
-    const COLUMNS: &'static [&'static str] = &["t_s", "mean_error", "ci_low", "ci_high"];
+    const COLUMNS: &'static [&'static str] = &[
+        "t_s",
+        "mean_error",
+        "ci_low",
+        "ci_high",
+        "mean_error_visit_weighted",
+        "mean_error_visited",
+    ];
 
     fn values(&self) -> Vec<f64> {
-        vec![self.t_s, self.mean_error, self.ci_low, self.ci_high]
+        vec![
+            self.t_s,
+            self.mean_error,
+            self.ci_low,
+            self.ci_high,
+            self.mean_error_visit_weighted,
+            self.mean_error_visited,
+        ]
     }
 }
 
@@ -134,6 +154,13 @@ pub struct Fig3Summary {
     pub seconds: f64,
     /// Every run's errors, per checkpoint.
     pub errors_per_run: Vec<Vec<f64>>,
+    /// Every run's errors weighted by the states it visited over the whole
+    /// run, per checkpoint.
+    pub visit_weighted_errors_per_run: Vec<Vec<f64>>,
+    /// Every run's errors on the states it visited at all, per checkpoint.
+    pub visited_errors_per_run: Vec<Vec<f64>>,
+    /// Mean share of the grid's states each run visited.
+    pub visited_share: f64,
 }
 
 /// Fig. 4 at one decision of the shown run.

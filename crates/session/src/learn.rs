@@ -271,6 +271,7 @@ pub fn learn(
         mut learner,
         decisions,
         curve: curve_points,
+        policies: _,
         truth,
         collisions,
         learned_s,

@@ -1,7 +1,7 @@
 //! What a learning flight records, as observers of the flight loop, and
 //! what it tells a MAVLink ground station.
 
-use blimp_baseline::policy_error_against;
+use blimp_baseline::{grid_actions, policy_error_of_actions};
 use blimp_core::Decision;
 use blimp_flight::{DecisionEvent, FlightObserver, ObserverError, TickRecord};
 use blimp_link::mav::{GroundStation, Severity};
@@ -85,13 +85,17 @@ impl FlightObserver for TruthLog {
 
 /// The policy error of the controller's greedy policy against the DP's
 /// actions on the policy-error grid, at the first decision at or after each
-/// checkpoint.
+/// checkpoint, and the greedy actions it was measured on (to weigh by the
+/// states the flight visits, once it is over).
 #[derive(Debug, Clone)]
 pub struct LearningCurve<'a> {
     reference: &'a [f64],
     checkpoints: std::iter::Peekable<std::vec::IntoIter<f64>>,
     /// The points so far.
     pub points: Vec<CurvePoint>,
+    /// The greedy actions on [`blimp_baseline::policy_error_grid`] at each
+    /// of `points`.
+    pub policies: Vec<Vec<f64>>,
 }
 
 impl<'a> LearningCurve<'a> {
@@ -104,21 +108,19 @@ impl<'a> LearningCurve<'a> {
             reference,
             checkpoints: marks.into_iter().peekable(),
             points: Vec::new(),
+            policies: Vec::new(),
         }
     }
 
-    /// The point of `greedy` at `t_s` with `samples` samples.
-    pub fn point(
-        &self,
-        t_s: f64,
-        samples: usize,
-        greedy: impl FnMut(f64, f64) -> f64,
-    ) -> CurvePoint {
-        CurvePoint {
+    /// Record the point of `greedy` at `t_s` with `samples` samples.
+    pub fn record(&mut self, t_s: f64, samples: usize, greedy: impl FnMut(f64, f64) -> f64) {
+        let actions = grid_actions(greedy);
+        self.points.push(CurvePoint {
             t_s,
-            policy_error: policy_error_against(self.reference, greedy),
+            policy_error: policy_error_of_actions(self.reference, &actions),
             samples,
-        }
+        });
+        self.policies.push(actions);
     }
 }
 
@@ -132,10 +134,9 @@ impl FlightObserver for LearningCurve<'_> {
         while self.checkpoints.next_if(|c| t_s + 1e-9 >= *c).is_some() {
             let controller = event.controller;
             let samples = event.decision.map_or(0, |d| d.samples);
-            let point = self.point(t_s, samples, |d, v| {
+            self.record(t_s, samples, |d, v| {
                 controller.greedy_action(d, v).unwrap_or(f64::NAN)
             });
-            self.points.push(point);
         }
         Ok(())
     }

@@ -25,6 +25,10 @@ pub struct OnlineRun<Q> {
     pub decisions: Vec<Decision>,
     /// Policy error at each checkpoint, the last at the end of the flight.
     pub curve: Vec<CurvePoint>,
+    /// The greedy actions on [`blimp_baseline::policy_error_grid`] at each
+    /// point of `curve` (weigh them with
+    /// [`blimp_baseline::visits_on_grid`] of `decisions`' states).
+    pub policies: Vec<Vec<f64>>,
     /// Every tick, if asked for.
     pub truth: Option<TruthLog>,
     /// Floor or ceiling contacts after lift-off.
@@ -219,16 +223,15 @@ pub fn learn_online_visited<Q: QFunction>(
     } else {
         seconds
     };
-    let last = curve.point(learned_s, learner.q().samples(), |d, v| {
+    curve.record(learned_s, learner.q().samples(), |d, v| {
         learner.greedy(d, v)
     });
-    let mut points = curve.points;
-    points.push(last);
     Ok(OnlineRun {
         collisions: env.true_state().map_or(0, |t| t.collisions),
         learner,
         decisions: decisions.decisions,
-        curve: points,
+        curve: curve.points,
+        policies: curve.policies,
         truth: keep_truth.then_some(truth),
         learned_s,
         interrupted,

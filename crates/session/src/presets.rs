@@ -28,6 +28,112 @@ pub const BLIMPS: [Preset; 3] = [
     },
 ];
 
+/// One step of the ablation ladder from the paper's learner to the default
+/// (`presets/ladder/`): the step before it with the fields `changes` set to
+/// the default learner's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LadderStep {
+    /// The step's configuration file.
+    pub preset: Preset,
+    /// The fields it changes from the step before, `section.field`.
+    pub changes: &'static [&'static str],
+}
+
+impl LadderStep {
+    /// `prior-mean` for `presets/ladder/01-prior-mean.toml`.
+    pub fn short_name(&self) -> &'static str {
+        let name = self.preset.short_name();
+        name.split_once('-').map_or(name, |(_, rest)| rest)
+    }
+}
+
+/// The ablation ladder, in order: [`PAPER`] is the step before the first,
+/// and the last is the default learner. `blimp experiment ladder` flies
+/// every step.
+pub const LADDER: [LadderStep; 11] = [
+    LadderStep {
+        preset: Preset {
+            name: "presets/ladder/01-prior-mean.toml",
+            toml: include_str!("../../../presets/ladder/01-prior-mean.toml"),
+        },
+        changes: &["gp.prior_mean"],
+    },
+    LadderStep {
+        preset: Preset {
+            name: "presets/ladder/02-period.toml",
+            toml: include_str!("../../../presets/ladder/02-period.toml"),
+        },
+        changes: &[
+            "learn.control_period_s",
+            "learn.gamma",
+            "learn.hold_decision_period_s",
+        ],
+    },
+    LadderStep {
+        preset: Preset {
+            name: "presets/ladder/03-hold-decisions.toml",
+            toml: include_str!("../../../presets/ladder/03-hold-decisions.toml"),
+        },
+        changes: &["learn.hold_decision_period_s"],
+    },
+    LadderStep {
+        preset: Preset {
+            name: "presets/ladder/04-previous-command.toml",
+            toml: include_str!("../../../presets/ladder/04-previous-command.toml"),
+        },
+        changes: &["gp.previous_action"],
+    },
+    LadderStep {
+        preset: Preset {
+            name: "presets/ladder/05-trend.toml",
+            toml: include_str!("../../../presets/ladder/05-trend.toml"),
+        },
+        changes: &["gp.trend"],
+    },
+    LadderStep {
+        preset: Preset {
+            name: "presets/ladder/06-exploration.toml",
+            toml: include_str!("../../../presets/ladder/06-exploration.toml"),
+        },
+        changes: &["epsilon.persistence", "epsilon.decay_s"],
+    },
+    LadderStep {
+        preset: Preset {
+            name: "presets/ladder/07-safety.toml",
+            toml: include_str!("../../../presets/ladder/07-safety.toml"),
+        },
+        changes: &["learn.safety_lookahead_s", "learn.safety_min_command"],
+    },
+    LadderStep {
+        preset: Preset {
+            name: "presets/ladder/08-refits.toml",
+            toml: include_str!("../../../presets/ladder/08-refits.toml"),
+        },
+        changes: &["gp.first_refit_returns", "gp.refit_longest_every_returns"],
+    },
+    LadderStep {
+        preset: Preset {
+            name: "presets/ladder/09-action-length-scale.toml",
+            toml: include_str!("../../../presets/ladder/09-action-length-scale.toml"),
+        },
+        changes: &["gp.max_length_scales"],
+    },
+    LadderStep {
+        preset: Preset {
+            name: "presets/ladder/10-eviction.toml",
+            toml: include_str!("../../../presets/ladder/10-eviction.toml"),
+        },
+        changes: &["gp.evict_among_oldest"],
+    },
+    LadderStep {
+        preset: Preset {
+            name: "presets/ladder/11-trim.toml",
+            toml: include_str!("../../../presets/ladder/11-trim.toml"),
+        },
+        changes: &["learn.target_trim_time_s"],
+    },
+];
+
 /// Every built-in preset by its short name (`preset:NAME` wherever a
 /// config file goes, `blimp config --preset NAME`): the file's name
 /// without its folder and `.toml`.
@@ -163,6 +269,11 @@ mod tests {
             "Sec. V: the Q-function of (d, v, a), not of the previous command"
         );
         assert_eq!(
+            paper.gp.prior_mean,
+            blimp_learn::gp_q::PriorMean::Zero,
+            "Sec. IV-B, eq. 6: q* = k* (K + sigma_n^2 I)^-1 q"
+        );
+        assert_eq!(
             paper.gp.evict_among_oldest, 1,
             "a sliding store: the least recently updated sample goes"
         );
@@ -180,6 +291,77 @@ mod tests {
         assert_eq!(paper.sim, defaults.sim);
         assert_eq!(paper.pd2t2, defaults.pd2t2);
         assert_eq!(paper.dp, defaults.dp);
+    }
+
+    /// `section.field` of every learner field, with its value.
+    fn learner_fields(config: &Config) -> std::collections::BTreeMap<String, serde_json::Value> {
+        let mut fields = std::collections::BTreeMap::new();
+        for (section, value) in [
+            ("learn", serde_json::to_value(&config.learn)),
+            ("gp", serde_json::to_value(&config.gp)),
+            ("epsilon", serde_json::to_value(&config.epsilon)),
+        ] {
+            let Ok(serde_json::Value::Object(map)) = value else {
+                panic!("{section} is a table");
+            };
+            for (key, v) in map {
+                fields.insert(format!("{section}.{key}"), v);
+            }
+        }
+        fields
+    }
+
+    #[test]
+    fn each_ladder_step_changes_exactly_the_fields_it_names_and_the_last_is_the_default() {
+        let mut before = PAPER.config().expect("the paper preset is valid");
+        let mut before_name = PAPER.name;
+        for step in LADDER {
+            let config = step
+                .preset
+                .config()
+                .unwrap_or_else(|e| panic!("{}: {e:?}", step.preset.name));
+            assert_eq!(
+                (
+                    &config.sim,
+                    &config.flight,
+                    &config.pd2t2,
+                    &config.dp,
+                    &config.filter
+                ),
+                (
+                    &before.sim,
+                    &before.flight,
+                    &before.pd2t2,
+                    &before.dp,
+                    &before.filter
+                ),
+                "{} changes the learner only",
+                step.preset.name
+            );
+            let (was, now) = (learner_fields(&before), learner_fields(&config));
+            let changed: Vec<&str> = now
+                .iter()
+                .filter(|(k, v)| was.get(*k) != Some(*v))
+                .map(|(k, _)| k.as_str())
+                .collect();
+            let mut named = step.changes.to_vec();
+            named.sort_unstable();
+            assert_eq!(changed, named, "{} against {before_name}", step.preset.name);
+            assert!(
+                step.preset.toml.contains(&step.changes.join(", ")),
+                "{} names its changes in its header",
+                step.preset.name
+            );
+            assert!(!step.short_name().is_empty());
+            before = config;
+            before_name = step.preset.name;
+        }
+        let defaults = Config::default();
+        assert_eq!(
+            learner_fields(&before),
+            learner_fields(&defaults),
+            "the ladder ends at the default learner"
+        );
     }
 
     #[test]

@@ -140,6 +140,23 @@ pub struct GpQConfig {
     /// command: [0.05, 10], as measured on development seeds (10 lets the
     /// fit switch the input off where it does not matter).
     pub previous_action_length_scale_bounds: [f64; 2],
+    /// The GP's prior mean of the returns (what it predicts far from every
+    /// sample): `"mean_return"` (default), the mean of the stored returns,
+    /// set at every refit; or `"zero"`, the paper's eq. 6 (`q* = k* (K +
+    /// sigma_n^2 I)^-1 q`, kept in `presets/paper.toml`). Every return is
+    /// negative, so under a zero mean an action far from the samples looks
+    /// better than any tried, and the greedy action there is the untried one.
+    pub prior_mean: PriorMean,
+}
+
+/// The GP's prior mean of the returns (`[gp] prior_mean`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PriorMean {
+    /// Zero everywhere (the paper's eq. 6).
+    Zero,
+    /// The mean of the stored returns, set at every refit (zero until the first).
+    MeanReturn,
 }
 
 /// The longest length-scale a bound may name: the inputs span a few metres,
@@ -330,6 +347,7 @@ impl Default for GpQConfig {
             previous_action: true,
             previous_action_length_scale: 0.5,
             previous_action_length_scale_bounds: [0.05, 10.0],
+            prior_mean: PriorMean::MeanReturn,
         }
     }
 }

@@ -43,7 +43,7 @@ mod greedy;
 mod model_file;
 mod trend;
 
-pub use config::GpQConfig;
+pub use config::{GpQConfig, PriorMean};
 pub use model_file::{ModelError, ModelFile, MODEL_VERSION, MODEL_VERSION_UNCHECKED};
 pub use trend::{Trend, TREND_FEATURES};
 
@@ -267,7 +267,10 @@ fn initial_hyperparameters(
         } else {
             ParamTuning::Fixed
         },
-        mean: MeanTuning::TargetMean,
+        mean: match config.prior_mean {
+            PriorMean::Zero => MeanTuning::Fixed,
+            PriorMean::MeanReturn => MeanTuning::TargetMean,
+        },
     };
     (hyper, tuning)
 }
