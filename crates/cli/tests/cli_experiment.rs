@@ -8,8 +8,8 @@ use std::path::Path;
 
 use common::{blimp, fresh_dir, write_quick_config};
 
-const FIGURES: [&str; 9] = [
-    "fig2", "fig3", "fig4", "fig5", "fig6", "parity", "variants", "faults", "lifelong",
+const FIGURES: [&str; 10] = [
+    "fig2", "fig3", "fig4", "fig5", "fig6", "parity", "variants", "faults", "lifelong", "ladder",
 ];
 /// Experiments with a table but no drawing.
 const UNDRAWN: [&str; 2] = ["variants", "faults"];
@@ -238,6 +238,40 @@ fn every_experiment_writes_consistent_outputs_reproducibly() {
     assert_eq!(header.len(), 19);
     assert_eq!(rows.len(), 1);
     assert_eq!(rows[0][0], Some(120.0));
+    // ladder: the paper's learner, then every step of presets/ladder/ in
+    // order, each named in the report with the fields it changes.
+    let ladder = json(&out.join("ladder.json"));
+    let steps = ladder["steps"].as_array().expect("steps");
+    assert_eq!(steps.len(), 12);
+    assert_eq!(steps[0]["file"], "presets/paper.toml");
+    assert_eq!(steps[1]["changes"][0], "gp.prior_mean");
+    assert_eq!(steps[11]["name"], "trim");
+    let flights = ladder["flights"].as_array().expect("flights");
+    assert!(flights
+        .iter()
+        .all(|runs| runs.as_array().is_some_and(|r| r.len() == 2)));
+    let (header, rows) = csv_rows(&out.join("ladder.csv"));
+    let column = |name: &str| header.iter().position(|h| h == name).expect(name);
+    let steps_in_order: Vec<f64> = rows.iter().map(|r| r[0].expect("step")).collect();
+    assert_eq!(steps_in_order, (0..12).map(f64::from).collect::<Vec<_>>());
+    for r in &rows {
+        for name in ["fig3_uniform", "fig3_weighted", "fig2_gp", "fig2_tabular"] {
+            let e = r[column(name)].expect(name);
+            assert!((0.0..=403.0 * 1.6 * 1.6).contains(&e), "{name}: {r:?}");
+        }
+        let (q25, median, q75) = (
+            r[column("hold_q25")].expect("q25"),
+            r[column("hold_median")].expect("median"),
+            r[column("hold_q75")].expect("q75"),
+        );
+        assert!(0.0 < q25 && q25 <= median && median <= q75, "{r:?}");
+    }
+    assert!(
+        report.contains("| step | changes from the step before")
+            && report.contains("| 1 prior-mean | `gp.prior_mean` |"),
+        "the report shows the ladder's table"
+    );
+    assert!(out.join("ladder-hold.png").exists());
 }
 
 /// `experiment lifelong` with a budget the learner under test fills early:

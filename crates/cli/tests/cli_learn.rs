@@ -102,6 +102,12 @@ fn learn_writes_everything_reproducibly_and_its_model_flies() {
     }
     let number = |key: &str| summary[key].as_f64().expect(key);
     assert!(number("dp_hold_rms_error_m") > 0.0);
+    // Where it flew is part of the grid, so its error is a policy error too.
+    let where_flown = number("policy_error_visit_weighted");
+    assert!(
+        (0.0..=403.0 * 1.6 * 1.6).contains(&where_flown),
+        "{where_flown}"
+    );
     assert_eq!(
         number("hold_decision_period_s"),
         blimp_learn::LearnConfig::default().hold_decision_period_s,

@@ -47,6 +47,9 @@ pub enum Experiment {
     Faults,
     /// The hold after minutes to hours of learning (not in the paper).
     Lifelong,
+    /// The ablation ladder from the paper's learner to the default (not in
+    /// the paper).
+    Ladder,
 }
 
 impl Experiment {
@@ -63,6 +66,7 @@ impl Experiment {
             Experiment::Adapt => "adapt",
             Experiment::Faults => "faults",
             Experiment::Lifelong => "lifelong",
+            Experiment::Ladder => "ladder",
         }
     }
 
@@ -79,6 +83,7 @@ impl Experiment {
             Experiment::Adapt => "Learning on through a payload step and a lift drift after 300 s, vs PD^2-T_2.",
             Experiment::Faults => "The fault campaign: learning and holding through sensor faults, a payload step, a lift drift and 3x gusts (`--runs 1000` for the full one).",
             Experiment::Lifelong => "Learning for hours: hold ratio to PD^2-T_2 after 120 s to 10,000 s of learning (up to --seconds), limit cycles, holds worse than after 300 s.",
+            Experiment::Ladder => "The ablation ladder from the paper's learner to the default, one change at a time (presets/ladder/): Fig. 3's error after 600 s, Fig. 2's after --seconds (5,000 s) beside tabular MC, Fig. 6's hold ratio, collisions.",
         }
     }
 
@@ -109,7 +114,7 @@ impl Experiment {
 pub(crate) const SINGLE_RUN: &str = "fig4-fig5";
 
 /// Every figure in [`Experiment`] order, for `all`.
-pub const ALL: [Experiment; 10] = [
+pub const ALL: [Experiment; 11] = [
     Experiment::Fig2,
     Experiment::Fig3,
     Experiment::Fig4,
@@ -120,6 +125,7 @@ pub const ALL: [Experiment; 10] = [
     Experiment::Adapt,
     Experiment::Faults,
     Experiment::Lifelong,
+    Experiment::Ladder,
 ];
 
 /// The experiments an experiment's name stands for: `all`, or one of [`ALL`]'s

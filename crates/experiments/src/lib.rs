@@ -15,7 +15,8 @@
 //!   rows and summary of [`results`]; what they share in [`experiment`].
 //! * [`beyond`]: what the paper does not have: time to parity with
 //!   PD^2-T_2 per learner, and the default learner on variant blimps;
-//!   [`lifelong`]: the hold after minutes to hours of learning.
+//!   [`lifelong`]: the hold after minutes to hours of learning; [`ladder`]:
+//!   the ablation ladder from the paper's learner to the default.
 //! * [`progress`]: progress bars as observers of the flight loop.
 //! * [`shard`]: an experiment's runs cut into slices over processes or
 //!   machines (`--shard K/N`) and merged back.
@@ -38,6 +39,7 @@ pub mod beyond;
 pub mod experiment;
 pub mod faults;
 pub mod figures;
+pub mod ladder;
 pub mod lifelong;
 pub mod progress;
 pub mod report;

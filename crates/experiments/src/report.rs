@@ -42,6 +42,10 @@ const TITLES: &[(&str, &str)] = &[
         "lifelong",
         "Learning for hours: the hold after 120 s to 10,000 s of learning (not in the paper)",
     ),
+    (
+        "ladder",
+        "The ablation ladder: from the paper's learner to the default, one change at a time (not in the paper)",
+    ),
 ];
 
 fn title(name: &str) -> &str {
@@ -122,6 +126,9 @@ pub fn write(
         }
         writeln!(md, "* The paper: {}", o.claim)?;
         writeln!(md, "* We measured: {}", o.finding)?;
+        if let Some(table) = o.result.markdown_table() {
+            writeln!(md, "\n{table}")?;
+        }
         let vector = if out.join(format!("{}.svg", o.name)).exists() {
             format!(", vector figure [{0}.svg]({0}.svg)", o.name)
         } else {

@@ -704,6 +704,180 @@ impl FigureRow for LifelongRow {
     }
 }
 
+/// The three policy errors of one greedy policy (see
+/// [`blimp_baseline::weighted_policy_error`]): uniform over the paper's
+/// grid, weighted by the states a flight visited, and on those states alone.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LadderErrors {
+    /// The paper's metric.
+    pub uniform: f64,
+    /// Weighted by visits (NaN: nothing visited on the grid).
+    #[serde(with = "blimp_core::nan_as_null")]
+    pub visit_weighted: f64,
+    /// On the visited states alone.
+    #[serde(with = "blimp_core::nan_as_null")]
+    pub visited: f64,
+}
+
+/// One step of the ablation ladder, as the report names it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LadderStepInfo {
+    /// Its short name (`paper`, `prior-mean`, ...).
+    pub name: String,
+    /// Its configuration file in the repository.
+    pub file: String,
+    /// The fields it changes from the step before, `section.field`.
+    pub changes: Vec<String>,
+}
+
+/// One step of the ladder over the runs: means of the policy errors, the
+/// one-sided Welch test of GP below tabular after the whole flight, and
+/// the hold ratio's quartiles.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LadderRow {
+    /// Step index (0 = the paper's learner).
+    pub step: f64,
+    /// Fig. 3 at switch-on, uniform grid.
+    pub fig3_uniform_start: f64,
+    /// Fig. 3 after 600 s, uniform grid.
+    pub fig3_uniform: f64,
+    /// Fig. 3 at switch-on, weighted by the visits of the first 600 s.
+    pub fig3_weighted_start: f64,
+    /// Fig. 3 after 600 s, weighted alike.
+    pub fig3_weighted: f64,
+    /// Fig. 3 at switch-on, on the states visited in the first 600 s.
+    pub fig3_visited_start: f64,
+    /// Fig. 3 after 600 s, on those states.
+    pub fig3_visited: f64,
+    /// Fig. 2: GP-MC at the end, uniform grid.
+    pub fig2_gp: f64,
+    /// Fig. 2: GP-MC at the end, weighted by the whole flight's visits.
+    pub fig2_gp_weighted: f64,
+    /// Fig. 2: tabular MC at the end, uniform grid.
+    pub fig2_tabular: f64,
+    /// Fig. 2: tabular MC at the end, weighted by its own visits.
+    pub fig2_tabular_weighted: f64,
+    /// One-sided Welch p-value of GP-MC below tabular MC (uniform).
+    pub fig2_p_value: f64,
+    /// Fig. 6: median hold ratio to PD^2-T_2.
+    pub hold_median: f64,
+    /// Its lower quartile.
+    pub hold_q25: f64,
+    /// Its upper quartile.
+    pub hold_q75: f64,
+    /// The worst.
+    pub hold_worst: f64,
+    /// Contacts while learning, over the runs.
+    pub collisions_learning: f64,
+    /// Contacts in the holds, over the runs.
+    pub collisions_hold: f64,
+}
+
+impl FigureRow for LadderRow {
+    const COLUMNS: &'static [&'static str] = &[
+        "step",
+        "fig3_uniform_start",
+        "fig3_uniform",
+        "fig3_weighted_start",
+        "fig3_weighted",
+        "fig3_visited_start",
+        "fig3_visited",
+        "fig2_gp",
+        "fig2_gp_weighted",
+        "fig2_tabular",
+        "fig2_tabular_weighted",
+        "fig2_p_value",
+        "hold_median",
+        "hold_q25",
+        "hold_q75",
+        "hold_worst",
+        "collisions_learning",
+        "collisions_hold",
+    ];
+
+    fn values(&self) -> Vec<f64> {
+        vec![
+            self.step,
+            self.fig3_uniform_start,
+            self.fig3_uniform,
+            self.fig3_weighted_start,
+            self.fig3_weighted,
+            self.fig3_visited_start,
+            self.fig3_visited,
+            self.fig2_gp,
+            self.fig2_gp_weighted,
+            self.fig2_tabular,
+            self.fig2_tabular_weighted,
+            self.fig2_p_value,
+            self.hold_median,
+            self.hold_q25,
+            self.hold_q75,
+            self.hold_worst,
+            self.collisions_learning,
+            self.collisions_hold,
+        ]
+    }
+}
+
+/// The ladder's summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LadderSummary {
+    /// Runs per step.
+    pub runs: usize,
+    /// Their seeds (the same for every step).
+    pub seeds: Vec<u64>,
+    /// Learning seconds per flight (Fig. 2's read-out).
+    pub seconds: f64,
+    /// Fig. 3's read-out, seconds of learning.
+    pub fig3_at_s: f64,
+    /// Learning before Fig. 6's hold, seconds.
+    pub hold_after_s: f64,
+    /// The steps, in order.
+    pub steps: Vec<LadderStepInfo>,
+    /// Every flight, `[step][run]`.
+    pub flights: Vec<Vec<crate::ladder::StepFlight>>,
+}
+
+impl LadderSummary {
+    /// The ladder as a Markdown table, one line per step.
+    pub fn markdown(&self, rows: &[LadderRow]) -> String {
+        let pct = |a: f64, b: f64| format!("{:.0}%", 100.0 * a / b);
+        let mut md = format!(
+            "| step | changes from the step before | Fig. 3 after {:.0} s, % of switch-on: uniform / weighted / visited | Fig. 2 after {:.0} s: GP-MC (weighted) vs tabular (weighted), p | Fig. 6 hold ratio after {:.0} s: median (worst) | collisions learning / holding |\n|---|---|---|---|---|---|\n",
+            self.fig3_at_s, self.seconds, self.hold_after_s
+        );
+        for (info, r) in self.steps.iter().zip(rows) {
+            let changes = if info.changes.is_empty() {
+                format!("`{}`", info.file)
+            } else {
+                info.changes
+                    .iter()
+                    .map(|c| format!("`{c}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            md.push_str(&format!(
+                "| {} {} | {changes} | {} / {} / {} | {:.1} ({:.1}) vs {:.1} ({:.1}), {:.3} | {:.2} ({:.2}) | {:.0} / {:.0} |\n",
+                r.step,
+                info.name,
+                pct(r.fig3_uniform, r.fig3_uniform_start),
+                pct(r.fig3_weighted, r.fig3_weighted_start),
+                pct(r.fig3_visited, r.fig3_visited_start),
+                r.fig2_gp,
+                r.fig2_gp_weighted,
+                r.fig2_tabular,
+                r.fig2_tabular_weighted,
+                r.fig2_p_value,
+                r.hold_median,
+                r.hold_worst,
+                r.collisions_learning,
+                r.collisions_hold,
+            ));
+        }
+        md
+    }
+}
+
 /// The lifelong experiment's summary.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LifelongSummary {
@@ -763,6 +937,8 @@ pub enum FigureResult {
     Faults(FigureData<FaultRow, FaultsSummary>),
     /// Learning for hours.
     Lifelong(FigureData<LifelongRow, LifelongSummary>),
+    /// The ablation ladder from the paper's learner to the default.
+    Ladder(FigureData<LadderRow, LadderSummary>),
 }
 
 /// One run of the fault campaign.
@@ -872,6 +1048,7 @@ impl FigureResult {
             FigureResult::Adapt(f) => table(&f.rows),
             FigureResult::Faults(f) => table(&f.rows),
             FigureResult::Lifelong(f) => table(&f.rows),
+            FigureResult::Ladder(f) => table(&f.rows),
         }
     }
 
@@ -888,6 +1065,16 @@ impl FigureResult {
             FigureResult::Adapt(f) => serde_json::to_value(&f.summary),
             FigureResult::Faults(f) => serde_json::to_value(&f.summary),
             FigureResult::Lifelong(f) => serde_json::to_value(&f.summary),
+            FigureResult::Ladder(f) => serde_json::to_value(&f.summary),
+        }
+    }
+
+    /// A table for the report beyond the figure and the finding, in
+    /// Markdown (the ladder's).
+    pub fn markdown_table(&self) -> Option<String> {
+        match self {
+            FigureResult::Ladder(f) => Some(f.summary.markdown(&f.rows)),
+            _ => None,
         }
     }
 }
@@ -921,6 +1108,8 @@ mod tests {
             mean_error: 1.0,
             ci_low: 0.0,
             ci_high: 2.0,
+            mean_error_visit_weighted: 0.5,
+            mean_error_visited: 0.7,
         });
         same_width(Fig4Row {
             t_s: 1.0,
@@ -990,5 +1179,44 @@ mod tests {
             learned_settled_rms_m: 0.05,
             collisions: 0,
         });
+        let ladder = LadderRow {
+            step: 3.0,
+            fig3_uniform_start: 240.0,
+            fig3_uniform: 120.0,
+            fig3_weighted_start: 200.0,
+            fig3_weighted: 50.0,
+            fig3_visited_start: 230.0,
+            fig3_visited: 90.0,
+            fig2_gp: 100.0,
+            fig2_gp_weighted: 20.0,
+            fig2_tabular: 250.0,
+            fig2_tabular_weighted: 60.0,
+            fig2_p_value: 0.01,
+            hold_median: 1.1,
+            hold_q25: 1.0,
+            hold_q75: 1.2,
+            hold_worst: 1.5,
+            collisions_learning: 0.0,
+            collisions_hold: 1.0,
+        };
+        same_width(ladder);
+        let summary = LadderSummary {
+            runs: 2,
+            seeds: vec![0, 1],
+            seconds: 5000.0,
+            fig3_at_s: 600.0,
+            hold_after_s: 300.0,
+            steps: vec![LadderStepInfo {
+                name: "trend".into(),
+                file: "presets/ladder/05-trend.toml".into(),
+                changes: vec!["gp.trend".into()],
+            }],
+            flights: Vec::new(),
+        };
+        let table = summary.markdown(&[ladder]);
+        assert!(
+            table.contains("| 3 trend | `gp.trend` | 50% / 25% / 39% | 100.0 (20.0) vs 250.0 (60.0), 0.010 | 1.10 (1.50) | 0 / 1 |"),
+            "{table}"
+        );
     }
 }

@@ -377,6 +377,7 @@ fn run_figures(
             Experiment::Adapt => beyond::adapt(&context)?,
             Experiment::Faults => crate::faults::faults(&context)?,
             Experiment::Lifelong => crate::lifelong::lifelong(&context)?,
+            Experiment::Ladder => crate::ladder::ladder(&context)?,
         };
         // A merge's figure took the slices' time, not the merge's.
         let wall_s = match merged.and_then(|m| m.get(name.shard_name())) {

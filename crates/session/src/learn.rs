@@ -142,9 +142,16 @@ pub struct LearnSummary {
     pub pd2t2_hold: HoldSummary,
     /// The DP policy's.
     pub dp_hold: HoldSummary,
-    /// Policy error vs DP at the end of learning.
+    /// Policy error vs DP at the end of learning (the paper's Fig. 2
+    /// metric, uniform over its grid of states).
     #[serde(with = "blimp_core::nan_as_null")]
     pub policy_error_vs_dp: f64,
+    /// The same, each grid state weighted by how often the flight was there
+    /// while learning, on the same scale
+    /// ([`blimp_baseline::weighted_policy_error`]): the error where the
+    /// learner had a chance to learn.
+    #[serde(with = "blimp_core::nan_as_null")]
+    pub policy_error_visit_weighted: f64,
     /// Median decision time, milliseconds.
     #[serde(with = "blimp_core::nan_as_null")]
     pub decision_p50_ms: f64,
@@ -172,24 +179,26 @@ impl LearnSummary {
         let summary = self;
         if summary.interrupted {
             return format!(
-            "stopped after learning {:.0} s (seed {}): {} samples, {} collisions, policy error vs DP {}; no hold flown; wrote the model, trace and policy to {}",
+            "stopped after learning {:.0} s (seed {}): {} samples, {} collisions, policy error vs DP {} ({} where it flew); no hold flown; wrote the model, trace and policy to {}",
             summary.seconds,
             summary.seed,
             summary.samples,
             summary.collisions,
             shown(summary.policy_error_vs_dp, 1, ""),
+            shown(summary.policy_error_visit_weighted, 1, ""),
             out.display()
         );
         }
         let m = |v: f64| shown(v, 3, " m");
         let x = |v: f64| shown(v, 2, "x");
         format!(
-            "learned {:.0} s (seed {}): {} samples, {} collisions, policy error vs DP {}; hold RMS {} vs PD^2-T_2 {} ({}) and DP {} ({}), {} hold collisions; decision p99 {}; wrote {}",
+            "learned {:.0} s (seed {}): {} samples, {} collisions, policy error vs DP {} ({} where it flew); hold RMS {} vs PD^2-T_2 {} ({}) and DP {} ({}), {} hold collisions; decision p99 {}; wrote {}",
             summary.seconds,
             summary.seed,
             summary.samples,
             summary.collisions,
             shown(summary.policy_error_vs_dp, 1, ""),
+            shown(summary.policy_error_visit_weighted, 1, ""),
             m(summary.hold_rms_error_m),
             m(summary.pd2t2_hold_rms_error_m),
             x(summary.hold_ratio_to_pd2t2),
@@ -271,7 +280,7 @@ pub fn learn(
         mut learner,
         decisions,
         curve: curve_points,
-        policies: _,
+        policies,
         truth,
         collisions,
         learned_s,
@@ -279,6 +288,11 @@ pub fn learn(
     } = run;
     let truth = truth.unwrap_or_default();
     let final_error = curve_points.last().map_or(f64::NAN, |p| p.policy_error);
+    let visits = blimp_baseline::visits_on_grid(decisions.iter().map(|d| d.state));
+    let final_error_where_flown = policies
+        .last()
+        .and_then(|actions| blimp_baseline::weighted_policy_error(reference, actions, &visits))
+        .unwrap_or(f64::NAN);
     let decision_ms: Vec<f64> = decisions.iter().map(|d| d.choose_s * 1e3).collect();
     learner.freeze();
     // A stopped run flies no hold, and a stop during the holds ends them:
@@ -382,6 +396,7 @@ pub fn learn(
         pd2t2_hold: pd_summary,
         dp_hold: dp_summary,
         policy_error_vs_dp: final_error,
+        policy_error_visit_weighted: final_error_where_flown,
         decision_p50_ms: percentile(&decision_ms, 0.5),
         decision_p99_ms: percentile(&decision_ms, 0.99),
         decision_ms_by_samples: latency_by_samples(&decisions),

@@ -79,28 +79,33 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<ExitCode> {
 /// default learner by default).
 fn who_flies(settings: &blimp_experiments::experiment::ExperimentSettings) -> String {
     use blimp_experiments::experiment::Experiment;
-    let (paper, beyond): (Vec<Experiment>, Vec<Experiment>) =
-        settings.figures.iter().partition(|e| {
-            matches!(
-                e,
-                Experiment::Fig2
-                    | Experiment::Fig3
-                    | Experiment::Fig4
-                    | Experiment::Fig5
-                    | Experiment::Fig6
-            )
-        });
-    let names = |list: &[Experiment]| list.iter().map(|e| e.name()).collect::<Vec<_>>().join(", ");
+    let named = |pick: &dyn Fn(&Experiment) -> bool| {
+        settings
+            .figures
+            .iter()
+            .filter(|e| pick(e))
+            .map(|e| e.name())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let paper = named(&|e| e.flies_the_configured_learner());
+    let ladder = named(&|e| *e == Experiment::Ladder);
+    let beyond = named(&|e| !e.flies_the_configured_learner() && *e != Experiment::Ladder);
     let mut parts = Vec::new();
     if !paper.is_empty() {
         parts.push(format!(
-            "{} with the learner of {}",
-            names(&paper),
+            "{paper} with the learner of {}",
+            settings.config_name
+        ));
+    }
+    if !ladder.is_empty() {
+        parts.push(format!(
+            "{ladder} with the learners of presets/ladder/ on the blimp of {}",
             settings.config_name
         ));
     }
     if !beyond.is_empty() {
-        parts.push(format!("{} with {}", names(&beyond), settings.learner_name));
+        parts.push(format!("{beyond} with {}", settings.learner_name));
     }
     parts.join("; ")
 }
