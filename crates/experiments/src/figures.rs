@@ -129,11 +129,40 @@ pub(crate) fn both_formats(
     Ok(())
 }
 
-/// One seed of Fig. 2: the policy error of each learner at the checkpoints.
+/// One seed of Fig. 2: the policy error of each learner at the
+/// checkpoints, uniform over the grid and weighted by the states either
+/// learner visited on the seed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct Fig2Run {
     gp: Vec<f64>,
     tabular: Vec<f64>,
+    gp_weighted: Vec<f64>,
+    tabular_weighted: Vec<f64>,
+}
+
+/// One learner's flight of a Fig. 2 seed: its curve, the greedy actions
+/// at each point, and its visits on the grid.
+struct Fig2Flight {
+    errors: Vec<f64>,
+    policies: Vec<Vec<f64>>,
+    visits: Vec<f64>,
+}
+
+impl Fig2Flight {
+    fn of<Q>(run: OnlineRun<Q>) -> Fig2Flight {
+        Fig2Flight {
+            errors: errors(&run.curve),
+            visits: visits_on_grid(run.decisions.iter().map(|d| d.state)),
+            policies: run.policies,
+        }
+    }
+
+    fn weighted(&self, reference: &[f64], visits: &[f64]) -> Vec<f64> {
+        self.policies
+            .iter()
+            .map(|a| weighted_policy_error(reference, a, visits).unwrap_or(f64::NAN))
+            .collect()
+    }
 }
 
 /// Fig. 2: GP Monte Carlo vs tabular Monte Carlo over long runs (`None` in
@@ -143,7 +172,7 @@ pub fn fig2(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     let checkpoints = fig2_checkpoints(seconds);
     let seeds = ctx.seeds();
     let bar = ctx.bar("fig2", 2 * ctx.flown() as u64 * seconds as u64);
-    let fly = |seed: u64, gp: bool| -> anyhow::Result<Vec<f64>> {
+    let fly = |seed: u64, gp: bool| -> anyhow::Result<Fig2Flight> {
         let schedule = Schedule {
             seconds,
             seed,
@@ -152,29 +181,57 @@ pub fn fig2(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
         };
         let mut progress = SharedBar::new(bar.clone());
         let watchers: &mut [&mut dyn blimp_flight::FlightObserver] = &mut [&mut progress];
-        let curve = if gp {
+        Ok(if gp {
             let learner = gp_learner(ctx, seed, Some(ctx.fig2_refit_every))?;
-            learn_online(ctx.config, learner, ctx.reference, schedule, watchers)?.curve
+            Fig2Flight::of(learn_online(
+                ctx.config,
+                learner,
+                ctx.reference,
+                schedule,
+                watchers,
+            )?)
         } else {
             let learner = tabular_learner(ctx, seed)?;
-            learn_online(ctx.config, learner, ctx.reference, schedule, watchers)?.curve
-        };
-        Ok(errors(&curve))
+            Fig2Flight::of(learn_online(
+                ctx.config,
+                learner,
+                ctx.reference,
+                schedule,
+                watchers,
+            )?)
+        })
     };
     let runs = ctx.each_run("fig2", &bar, |seed| {
         // The two learners of a seed are independent: fly them side by side.
         let (gp, tabular) = rayon::join(|| fly(seed, true), || fly(seed, false));
+        let (gp, tabular) = (gp?, tabular?);
+        // One weighting for both: the states either of them visited.
+        let visits: Vec<f64> = gp
+            .visits
+            .iter()
+            .zip(&tabular.visits)
+            .map(|(a, b)| a + b)
+            .collect();
         Ok(Fig2Run {
-            gp: gp?,
-            tabular: tabular?,
+            gp_weighted: gp.weighted(ctx.reference, &visits),
+            tabular_weighted: tabular.weighted(ctx.reference, &visits),
+            gp: gp.errors,
+            tabular: tabular.errors,
         })
     })?;
     bar.finish();
     let Some(runs) = runs else {
         return Ok(None);
     };
+    let gp_weighted: Vec<Vec<f64>> = runs.iter().map(|r| r.gp_weighted.clone()).collect();
+    let tab_weighted: Vec<Vec<f64>> = runs.iter().map(|r| r.tabular_weighted.clone()).collect();
     let (gp_runs, tab_runs): (Vec<Vec<f64>>, Vec<Vec<f64>>) =
         runs.into_iter().map(|r| (r.gp, r.tabular)).unzip();
+    let column = |runs: &[Vec<f64>], i: usize| -> Vec<f64> { runs.iter().map(|r| r[i]).collect() };
+    let mean_at = |runs: &[Vec<f64>], i: usize| mean_ci(&column(runs, i), LEVEL).mean;
+    let p_weighted: Vec<Option<f64>> = (0..checkpoints.len())
+        .map(|i| welch_less(&column(&gp_weighted, i), &column(&tab_weighted, i)))
+        .collect();
     let gp_label = format!("GP Monte Carlo ({})", ctx.config_name);
     let (gp_band, gp_mean) = band(&gp_label, &checkpoints, &gp_runs);
     let (tab_band, tab_mean) = band("tabular Monte Carlo", &checkpoints, &tab_runs);
@@ -200,6 +257,9 @@ pub fn fig2(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
             tabular_ci_high: tab_band.upper[i],
             p_value: p_values[i],
             gp_significantly_better: better[i],
+            gp_mean_error_visit_weighted: mean_at(&gp_weighted, i),
+            tabular_mean_error_visit_weighted: mean_at(&tab_weighted, i),
+            p_value_visit_weighted: p_weighted[i],
         })
         .collect();
     let title = format!(
@@ -236,8 +296,16 @@ pub fn fig2(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
             format!("{} s", times.join(", "))
         }
     };
+    let weighted_below = rows
+        .iter()
+        .filter(|r| r.gp_mean_error_visit_weighted < r.tabular_mean_error_visit_weighted)
+        .count();
+    let weighted_better = p_weighted
+        .iter()
+        .filter(|p| p.is_some_and(|p| p < ALPHA))
+        .count();
     let finding = format!(
-        "GP-MC's mean error is {} tabular MC's at every checkpoint to {seconds:.0} s ({:.1} vs {:.1} at the end); significantly lower (one-sided Welch, alpha 0.05) at {} of {} checkpoints ({}), not at {}",
+        "GP-MC's mean error is {} tabular MC's at every checkpoint to {seconds:.0} s ({:.1} vs {:.1} at the end); significantly lower (one-sided Welch, alpha 0.05) at {} of {} checkpoints ({}), not at {}; weighted by the states either learner visited, below at {weighted_below} and significantly at {weighted_better} of {} ({:.1} vs {:.1} at the end)",
         if below_everywhere { "below" } else { "NOT below" },
         gp_mean.last().copied().unwrap_or(f64::NAN),
         tab_mean.last().copied().unwrap_or(f64::NAN),
@@ -245,6 +313,9 @@ pub fn fig2(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
         checkpoints.len(),
         listed(true),
         listed(false),
+        checkpoints.len(),
+        rows.last().map_or(f64::NAN, |r| r.gp_mean_error_visit_weighted),
+        rows.last().map_or(f64::NAN, |r| r.tabular_mean_error_visit_weighted),
     );
     let summary = Fig2Summary {
         runs: seeds.len(),
@@ -259,6 +330,8 @@ pub fn fig2(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
         gp_below_tabular_everywhere: below_everywhere,
         gp_errors_per_run: gp_runs,
         tabular_errors_per_run: tab_runs,
+        gp_visit_weighted_errors_per_run: gp_weighted,
+        tabular_visit_weighted_errors_per_run: tab_weighted,
     };
     Ok(Some(Outcome {
         name: "fig2",

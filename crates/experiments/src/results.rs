@@ -43,6 +43,15 @@ pub struct Fig2Row {
     pub p_value: Option<f64>,
     /// `p_value < 0.05`.
     pub gp_significantly_better: bool,
+    /// GP's mean error weighted by the states either learner visited on
+    /// the run's seed.
+    #[serde(with = "blimp_core::nan_as_null")]
+    pub gp_mean_error_visit_weighted: f64,
+    /// Tabular's, weighted alike.
+    #[serde(with = "blimp_core::nan_as_null")]
+    pub tabular_mean_error_visit_weighted: f64,
+    /// p of the one-sided Welch test on the weighted errors.
+    pub p_value_visit_weighted: Option<f64>,
 }
 
 impl FigureRow for Fig2Row {
@@ -56,6 +65,9 @@ impl FigureRow for Fig2Row {
         "tabular_ci_high",
         "p_value",
         "gp_significantly_better",
+        "gp_mean_error_visit_weighted",
+        "tabular_mean_error_visit_weighted",
+        "p_value_visit_weighted",
     ];
 
     fn values(&self) -> Vec<f64> {
@@ -69,6 +81,9 @@ impl FigureRow for Fig2Row {
             self.tabular_ci_high,
             self.p_value.unwrap_or(f64::NAN),
             flag(self.gp_significantly_better),
+            self.gp_mean_error_visit_weighted,
+            self.tabular_mean_error_visit_weighted,
+            self.p_value_visit_weighted.unwrap_or(f64::NAN),
         ]
     }
 }
@@ -100,6 +115,11 @@ pub struct Fig2Summary {
     pub gp_errors_per_run: Vec<Vec<f64>>,
     /// Every tabular run's errors, per checkpoint.
     pub tabular_errors_per_run: Vec<Vec<f64>>,
+    /// Every GP run's errors weighted by the states either learner visited
+    /// on its seed, per checkpoint.
+    pub gp_visit_weighted_errors_per_run: Vec<Vec<f64>>,
+    /// Every tabular run's, weighted alike.
+    pub tabular_visit_weighted_errors_per_run: Vec<Vec<f64>>,
 }
 
 /// Fig. 3 at one checkpoint: the mean policy error with its interval.
@@ -1099,6 +1119,9 @@ mod tests {
             tabular_ci_high: 2.5,
             p_value: None,
             gp_significantly_better: true,
+            gp_mean_error_visit_weighted: 10.0,
+            tabular_mean_error_visit_weighted: 20.0,
+            p_value_visit_weighted: Some(0.01),
         };
         assert!(fig2.values()[7].is_nan());
         assert_eq!(fig2.values()[8], 1.0);
