@@ -30,6 +30,6 @@ pub mod policy_error;
 pub use dp::{DpConfig, DpController, DpError, DpKey, DpPolicy};
 pub use policy_error::{
     dp_reference, grid_actions, nearest_grid_state, policy_error, policy_error_against,
-    policy_error_grid, policy_error_of_actions, visited_policy_error, visits_on_grid,
-    weighted_policy_error,
+    policy_error_grid, policy_error_of_actions, unvisited_policy_error, visited_policy_error,
+    visits_on_grid, weighted_policy_error,
 };

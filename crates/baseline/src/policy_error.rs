@@ -119,6 +119,17 @@ pub fn visited_policy_error(reference: &[f64], actions: &[f64], visits: &[f64]) 
     weighted_policy_error(reference, actions, &visited)
 }
 
+/// The uniform metric restricted to the grid states a flight never visited
+/// (zero weight in `visits`), on the same scale: what the paper's metric
+/// adds to [`visited_policy_error`]. `None` if every state was visited.
+pub fn unvisited_policy_error(reference: &[f64], actions: &[f64], visits: &[f64]) -> Option<f64> {
+    let unvisited: Vec<f64> = visits
+        .iter()
+        .map(|w| f64::from(u8::from(*w <= 0.0)))
+        .collect();
+    weighted_policy_error(reference, actions, &unvisited)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

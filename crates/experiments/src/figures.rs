@@ -22,7 +22,9 @@ use crate::results::{
     Fig6Row, Fig6Summary, FigureData, FigureResult, ShownHold,
 };
 use crate::stats::{mean_ci, welch_less};
-use blimp_baseline::{visited_policy_error, visits_on_grid, weighted_policy_error};
+use blimp_baseline::{
+    unvisited_policy_error, visited_policy_error, visits_on_grid, weighted_policy_error,
+};
 use blimp_session::order::median;
 use blimp_session::outputs::{
     commands_beside_pd2t2, height_series, policy_grid, DrawnFlight, PD2T2_FIGURE_LABEL,
@@ -350,6 +352,8 @@ pub(crate) struct MetricCurves {
     pub visit_weighted: Vec<f64>,
     /// Uniform over the grid states the run visited at all.
     pub visited: Vec<f64>,
+    /// Uniform over the grid states it never visited.
+    pub unvisited: Vec<f64>,
     /// The share of the grid's states the run visited.
     pub visited_share: f64,
 }
@@ -372,6 +376,11 @@ impl MetricCurves {
                 .policies
                 .iter()
                 .map(|a| nan(visited_policy_error(reference, a, &visits)))
+                .collect(),
+            unvisited: run
+                .policies
+                .iter()
+                .map(|a| nan(unvisited_policy_error(reference, a, &visits)))
                 .collect(),
             visited_share: visits.iter().filter(|w| **w > 0.0).count() as f64 / visits.len() as f64,
         }
@@ -411,6 +420,7 @@ pub fn fig3(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     let uniform: Vec<Vec<f64>> = runs.iter().map(|r| r.uniform.clone()).collect();
     let weighted: Vec<Vec<f64>> = runs.iter().map(|r| r.visit_weighted.clone()).collect();
     let visited: Vec<Vec<f64>> = runs.iter().map(|r| r.visited.clone()).collect();
+    let unvisited: Vec<Vec<f64>> = runs.iter().map(|r| r.unvisited.clone()).collect();
     let (curve, means) = band(
         &format!("uniform grid (paper), {}", ctx.config_name),
         &times,
@@ -418,6 +428,7 @@ pub fn fig3(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     );
     let (weighted_curve, weighted_means) = band("weighted by visits", &times, &weighted);
     let (visited_curve, visited_means) = band("visited states only", &times, &visited);
+    let (_, unvisited_means) = band("states never visited", &times, &unvisited);
     let rows: Vec<Fig3Row> = (0..times.len())
         .map(|i| Fig3Row {
             t_s: times[i],
@@ -426,6 +437,7 @@ pub fn fig3(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
             ci_high: curve.upper[i],
             mean_error_visit_weighted: weighted_means[i],
             mean_error_visited: visited_means[i],
+            mean_error_unvisited: unvisited_means[i],
         })
         .collect();
     let title = format!(
@@ -449,11 +461,12 @@ pub fn fig3(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     })?;
     let visited_share = runs.iter().map(|r| r.visited_share).sum::<f64>() / runs.len() as f64;
     let finding = format!(
-        "mean policy error {}; weighted by the states visited {}; on the visited states alone {} (the runs visited {:.0}% of the grid's states)",
+        "mean policy error {}; weighted by the states visited {}; on the visited states alone {}; on the {:.0}% of the grid's states never visited {}",
         fig3_course(&times, &means, seconds),
         fig3_course(&times, &weighted_means, seconds),
         fig3_course(&times, &visited_means, seconds),
-        100.0 * visited_share,
+        100.0 * (1.0 - visited_share),
+        fig3_course(&times, &unvisited_means, seconds),
     );
     let summary = Fig3Summary {
         runs: seeds.len(),
@@ -462,6 +475,7 @@ pub fn fig3(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
         errors_per_run: uniform,
         visit_weighted_errors_per_run: weighted,
         visited_errors_per_run: visited,
+        unvisited_errors_per_run: unvisited,
         visited_share,
     };
     Ok(Some(Outcome {

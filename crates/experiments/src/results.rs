@@ -139,6 +139,10 @@ pub struct Fig3Row {
     /// Mean policy error on the visited states alone.
     #[serde(with = "blimp_core::nan_as_null")]
     pub mean_error_visited: f64,
+    /// Mean policy error on the states never visited (the rest of the
+    /// uniform grid's sum).
+    #[serde(with = "blimp_core::nan_as_null")]
+    pub mean_error_unvisited: f64,
 }
 
 impl FigureRow for Fig3Row {
@@ -149,6 +153,7 @@ impl FigureRow for Fig3Row {
         "ci_high",
         "mean_error_visit_weighted",
         "mean_error_visited",
+        "mean_error_unvisited",
     ];
 
     fn values(&self) -> Vec<f64> {
@@ -159,6 +164,7 @@ impl FigureRow for Fig3Row {
             self.ci_high,
             self.mean_error_visit_weighted,
             self.mean_error_visited,
+            self.mean_error_unvisited,
         ]
     }
 }
@@ -179,6 +185,8 @@ pub struct Fig3Summary {
     pub visit_weighted_errors_per_run: Vec<Vec<f64>>,
     /// Every run's errors on the states it visited at all, per checkpoint.
     pub visited_errors_per_run: Vec<Vec<f64>>,
+    /// Every run's errors on the states it never visited, per checkpoint.
+    pub unvisited_errors_per_run: Vec<Vec<f64>>,
     /// Mean share of the grid's states each run visited.
     pub visited_share: f64,
 }
@@ -1133,6 +1141,7 @@ mod tests {
             ci_high: 2.0,
             mean_error_visit_weighted: 0.5,
             mean_error_visited: 0.7,
+            mean_error_unvisited: 1.2,
         });
         same_width(Fig4Row {
             t_s: 1.0,
