@@ -84,7 +84,7 @@ pub fn write(
     )?;
     writeln!(
         md,
-        "Produced by `blimp experiment all --runs {} --seed {}{}{}` from commit `{COMMIT}` in {} wall time. Every run uses the deterministic fit mode, so the same command reproduces these numbers. The policy error is the sum of squared differences between the greedy action and the DP policy's over the fixed grid of 31 x 13 states d in [-1.5, 1.5] m (step 0.1), v in [-0.3, 0.3] m/s (step 0.05); its bands are 95% t-intervals of the mean over runs, clipped at 0 (an error cannot be negative).\n",
+        "Produced by `blimp experiment all --runs {} --seed {}{}{}` from commit `{COMMIT}` in {} wall time. Every run uses the deterministic fit mode, so the same command reproduces these numbers. The policy error is the sum of squared differences between the greedy action and the DP policy's over the fixed grid of 31 x 13 states d in [-1.5, 1.5] m (step 0.1), v in [-0.3, 0.3] m/s (step 0.05); its bands are 95% t-intervals of the mean over runs, clipped at 0 (an error cannot be negative). Beside it, on the same scale (403 times a mean squared difference, so a policy wrong by the same amount everywhere scores the same on each): the error weighted by how often the flight was at each grid state (its visits, at the nearest grid state), on the states it visited at all, and on those it never visited; the uniform sum is the visited and the never-visited parts, each by its share of the grid.\n",
         args.runs,
         args.seed,
         args.seconds.map_or(String::new(), |s| format!(" --seconds {s}")),
