@@ -472,6 +472,10 @@ pub struct ConfigArgs {
     /// `--config preset:NAME`.
     #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(blimp_session::presets::names()))]
     pub preset: Option<String>,
+    /// Print the configuration as a Markdown reference (a table per
+    /// section: field, value, meaning), as docs/configuration.md is.
+    #[arg(long, conflicts_with = "preset")]
+    pub markdown: bool,
 }
 
 /// `blimp bench`.

@@ -289,6 +289,69 @@ impl Config {
         }
         Ok(out)
     }
+
+    /// Every field of this configuration as a Markdown reference: a table
+    /// per section (`[sim.hull]`, ...) of field, value and documentation,
+    /// the page `docs/configuration.md` is (`blimp config --markdown`).
+    pub fn markdown_reference(&self) -> Result<String, ConfigError> {
+        let value = toml::Value::try_from(self).map_err(ConfigError::Serialise)?;
+        let mut out = String::from(
+            "# Configuration reference\n\n\
+             Every field a configuration file may set, by section, with its default and\n\
+             what it means (the same text `blimp config` prints as comments). A file\n\
+             passed with `--config FILE` only needs the fields it changes; `blimp config\n\
+             --config FILE` shows it merged over the defaults, and `--config preset:NAME`\n\
+             takes a built-in preset (`blimp config --preset NAME` prints it). This page\n\
+             is generated: `blimp config --markdown > docs/configuration.md`.\n",
+        );
+        if let toml::Value::Table(table) = value {
+            write_markdown_table(&mut out, "", &table);
+        }
+        Ok(out)
+    }
+}
+
+/// A section's fields as a Markdown table, then its subsections.
+fn write_markdown_table(
+    out: &mut String,
+    prefix: &str,
+    table: &toml::map::Map<String, toml::Value>,
+) {
+    let mut subtables = vec![];
+    let mut rows = String::new();
+    for (key, value) in table {
+        let path = if prefix.is_empty() {
+            key.clone()
+        } else {
+            format!("{prefix}.{key}")
+        };
+        match value {
+            toml::Value::Table(t) => subtables.push((path, t)),
+            _ => {
+                // One line per row: the doc comment's lines joined, and a
+                // `|` in it escaped so it does not end the cell.
+                let doc = field_doc(&path)
+                    .unwrap_or("(undocumented)")
+                    .split_whitespace()
+                    .collect::<Vec<_>>()
+                    .join(" ")
+                    .replace('|', "\\|");
+                let shown = value.to_string().replace('|', "\\|");
+                // Writing to a String cannot fail.
+                let _ = writeln!(rows, "| `{key}` | `{shown}` | {doc} |");
+            }
+        }
+    }
+    if !rows.is_empty() {
+        let _ = writeln!(
+            out,
+            "\n## `[{prefix}]`\n\n| field | default | meaning |\n|---|---|---|"
+        );
+        out.push_str(&rows);
+    }
+    for (path, t) in subtables {
+        write_markdown_table(out, &path, t);
+    }
 }
 
 /// The documentation of a field by its dotted path (`sim.hull.length_m`):
@@ -369,6 +432,21 @@ mod tests {
         } else {
             out.push(prefix.to_owned());
         }
+    }
+
+    #[test]
+    fn the_configuration_reference_in_docs_is_current() {
+        let page = Config::default()
+            .markdown_reference()
+            .expect("the defaults serialise");
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/configuration.md");
+        let committed = std::fs::read_to_string(path).unwrap_or_default();
+        assert!(
+            committed == page,
+            "docs/configuration.md is not the defaults' reference: run `cargo run --release -- config --markdown > docs/configuration.md`"
+        );
+        assert!(page.contains("| `control_period_s` | `0.5` |"), "{page}");
+        assert!(page.contains("## `[sim.hull]`"), "{page}");
     }
 
     #[test]

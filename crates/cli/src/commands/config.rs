@@ -14,6 +14,11 @@ pub fn run(args: &ConfigArgs) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     let config = Config::load_or_default(args.config.as_deref())?;
-    super::write_stdout(&config.documented_toml()?)?;
+    let text = if args.markdown {
+        config.markdown_reference()?
+    } else {
+        config.documented_toml()?
+    };
+    super::write_stdout(&text)?;
     Ok(ExitCode::SUCCESS)
 }
