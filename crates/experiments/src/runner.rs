@@ -181,8 +181,13 @@ pub fn unread_learner(
         return None;
     }
     let sections: Vec<String> = dropped.iter().map(|s| format!("[{s}]")).collect();
+    let flown = if figures.iter().all(|f| *f == Experiment::Ladder) {
+        "the learners of presets/ladder/ on the blimp of --config".to_string()
+    } else {
+        format!("the learner of --learner ({learner_name}) on the blimp of --config; pass the file with --learner to fly its learner")
+    };
     Some(format!(
-        "{} of {} {} not read: this experiment flies the learner of --learner ({learner_name}) on the blimp of --config; pass the file with --learner to fly its learner",
+        "{} of {} {} not read: this experiment flies {flown}",
         sections.join(", "),
         file.display(),
         if dropped.len() == 1 { "is" } else { "are" },
