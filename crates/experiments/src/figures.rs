@@ -3,7 +3,7 @@
 
 use blimp_flight::metrics::HoldSummary;
 use blimp_learn::gp_q::{FitMode, GpQ};
-use blimp_learn::mc::MonteCarloLearner;
+use blimp_learn::mc::{MonteCarloLearner, QFunction};
 use blimp_learn::tabular::TabularQ;
 use blimp_plot::{
     curves_with_bands, png_and_svg, policy_heatmaps, time_series_with_panel, Band, BandAxes,
@@ -151,12 +151,19 @@ struct Fig2Flight {
 }
 
 impl Fig2Flight {
-    fn of<Q>(run: OnlineRun<Q>) -> Fig2Flight {
-        Fig2Flight {
+    /// Fly `learner` on the schedule and keep what Fig. 2 reads of it.
+    fn flown<Q: QFunction>(
+        ctx: &Context,
+        learner: MonteCarloLearner<Q>,
+        schedule: Schedule,
+        watchers: &mut [&mut dyn blimp_flight::FlightObserver],
+    ) -> anyhow::Result<Fig2Flight> {
+        let run = learn_online(ctx.config, learner, ctx.reference, schedule, watchers)?;
+        Ok(Fig2Flight {
             errors: errors(&run.curve),
             visits: visits_on_grid(run.decisions.iter().map(|d| d.state)),
             policies: run.policies,
-        }
+        })
     }
 
     fn weighted(&self, reference: &[f64], visits: &[f64]) -> Vec<f64> {
@@ -183,25 +190,12 @@ pub fn fig2(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
         };
         let mut progress = SharedBar::new(bar.clone());
         let watchers: &mut [&mut dyn blimp_flight::FlightObserver] = &mut [&mut progress];
-        Ok(if gp {
+        if gp {
             let learner = gp_learner(ctx, seed, Some(ctx.fig2_refit_every))?;
-            Fig2Flight::of(learn_online(
-                ctx.config,
-                learner,
-                ctx.reference,
-                schedule,
-                watchers,
-            )?)
+            Fig2Flight::flown(ctx, learner, schedule, watchers)
         } else {
-            let learner = tabular_learner(ctx, seed)?;
-            Fig2Flight::of(learn_online(
-                ctx.config,
-                learner,
-                ctx.reference,
-                schedule,
-                watchers,
-            )?)
-        })
+            Fig2Flight::flown(ctx, tabular_learner(ctx, seed)?, schedule, watchers)
+        }
     };
     let runs = ctx.each_run("fig2", &bar, |seed| {
         // The two learners of a seed are independent: fly them side by side.

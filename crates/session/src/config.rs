@@ -285,7 +285,7 @@ impl Config {
              # --config only needs the fields it changes.\n",
         );
         if let toml::Value::Table(table) = value {
-            write_table(&mut out, "", &table);
+            write_table(&mut out, &table);
         }
         Ok(out)
     }
@@ -305,52 +305,9 @@ impl Config {
              is generated: `blimp config --markdown > docs/configuration.md`.\n",
         );
         if let toml::Value::Table(table) = value {
-            write_markdown_table(&mut out, "", &table);
+            write_markdown_table(&mut out, &table);
         }
         Ok(out)
-    }
-}
-
-/// A section's fields as a Markdown table, then its subsections.
-fn write_markdown_table(
-    out: &mut String,
-    prefix: &str,
-    table: &toml::map::Map<String, toml::Value>,
-) {
-    let mut subtables = vec![];
-    let mut rows = String::new();
-    for (key, value) in table {
-        let path = if prefix.is_empty() {
-            key.clone()
-        } else {
-            format!("{prefix}.{key}")
-        };
-        match value {
-            toml::Value::Table(t) => subtables.push((path, t)),
-            _ => {
-                // One line per row: the doc comment's lines joined, and a
-                // `|` in it escaped so it does not end the cell.
-                let doc = field_doc(&path)
-                    .unwrap_or("(undocumented)")
-                    .split_whitespace()
-                    .collect::<Vec<_>>()
-                    .join(" ")
-                    .replace('|', "\\|");
-                let shown = value.to_string().replace('|', "\\|");
-                // Writing to a String cannot fail.
-                let _ = writeln!(rows, "| `{key}` | `{shown}` | {doc} |");
-            }
-        }
-    }
-    if !rows.is_empty() {
-        let _ = writeln!(
-            out,
-            "\n## `[{prefix}]`\n\n| field | default | meaning |\n|---|---|---|"
-        );
-        out.push_str(&rows);
-    }
-    for (path, t) in subtables {
-        write_markdown_table(out, &path, t);
     }
 }
 
@@ -392,7 +349,17 @@ fn write_comment(out: &mut String, doc: &str) {
     }
 }
 
-fn write_table(out: &mut String, prefix: &str, table: &toml::map::Map<String, toml::Value>) {
+/// One section of a configuration's TOML: its dotted path (empty at the
+/// top) and its fields that are not sections, as `(key, dotted path, value)`.
+struct Section<'a> {
+    path: String,
+    fields: Vec<(&'a str, String, &'a toml::Value)>,
+}
+
+/// Every section of `table` under `prefix`, each before its subsections,
+/// in the table's order.
+fn sections<'a>(prefix: &str, table: &'a toml::map::Map<String, toml::Value>) -> Vec<Section<'a>> {
+    let mut fields = vec![];
     let mut subtables = vec![];
     for (key, value) in table {
         let path = if prefix.is_empty() {
@@ -402,16 +369,58 @@ fn write_table(out: &mut String, prefix: &str, table: &toml::map::Map<String, to
         };
         match value {
             toml::Value::Table(t) => subtables.push((path, t)),
-            _ => {
-                write_comment(out, field_doc(&path).unwrap_or("(undocumented)"));
-                // Writing to a String cannot fail.
-                let _ = writeln!(out, "{key} = {value}");
-            }
+            _ => fields.push((key.as_str(), path, value)),
         }
     }
+    let mut all = vec![Section {
+        path: prefix.to_string(),
+        fields,
+    }];
     for (path, t) in subtables {
-        let _ = writeln!(out, "\n[{path}]");
-        write_table(out, &path, t);
+        all.extend(sections(&path, t));
+    }
+    all
+}
+
+/// The documented TOML of every section of `table` (see [`Config::documented_toml`]).
+fn write_table(out: &mut String, table: &toml::map::Map<String, toml::Value>) {
+    for section in sections("", table) {
+        if !section.path.is_empty() {
+            // Writing to a String cannot fail.
+            let _ = writeln!(out, "\n[{}]", section.path);
+        }
+        for (key, path, value) in section.fields {
+            write_comment(out, field_doc(&path).unwrap_or("(undocumented)"));
+            let _ = writeln!(out, "{key} = {value}");
+        }
+    }
+}
+
+/// Every section of `table` with fields as a Markdown table of field,
+/// value and documentation (see [`Config::markdown_reference`]).
+fn write_markdown_table(out: &mut String, table: &toml::map::Map<String, toml::Value>) {
+    for section in sections("", table) {
+        if section.fields.is_empty() {
+            continue;
+        }
+        // Writing to a String cannot fail.
+        let _ = writeln!(
+            out,
+            "\n## `[{}]`\n\n| field | default | meaning |\n|---|---|---|",
+            section.path
+        );
+        for (key, path, value) in section.fields {
+            // One line per row: the doc comment's lines joined, and a `|`
+            // in it escaped so it does not end the cell.
+            let doc = field_doc(&path)
+                .unwrap_or("(undocumented)")
+                .split_whitespace()
+                .collect::<Vec<_>>()
+                .join(" ")
+                .replace('|', "\\|");
+            let shown = value.to_string().replace('|', "\\|");
+            let _ = writeln!(out, "| `{key}` | `{shown}` | {doc} |");
+        }
     }
 }
 
