@@ -9,9 +9,7 @@
 //! the same settings, and Fig. 6's hold ratio to PD^2-T_2 of a frozen copy
 //! after 300 s, with the collisions.
 
-use blimp_baseline::{
-    dp_reference, visited_policy_error, visits_on_grid, weighted_policy_error, DpPolicy,
-};
+use blimp_baseline::{dp_reference, visited_policy_error, visits_on_grid, weighted_policy_error};
 use blimp_learn::gp_q::FitMode;
 use blimp_learn::mc::MonteCarloLearner;
 use blimp_plot::{curves_with_bands, Band, BandAxes};
@@ -58,7 +56,9 @@ const LEVEL: f64 = 0.95;
 struct Step {
     info: LadderStepInfo,
     config: Config,
-    dp: DpPolicy,
+    /// The DP's actions on the policy-error grid, for this step's period,
+    /// discount and safety rule (once per step, not per seed).
+    reference: Vec<f64>,
 }
 
 /// The steps: the paper's learner, then every step of [`presets::LADDER`].
@@ -83,8 +83,12 @@ fn steps(ctx: &Context) -> anyhow::Result<Vec<Step>> {
         .chain(ladder)
         .map(|(info, preset)| -> anyhow::Result<Step> {
             let config = with_learner_of(ctx.config, &preset.config()?);
-            let dp = dp_policy(&config, ctx.cache)?;
-            Ok(Step { info, config, dp })
+            let reference = dp_reference(&dp_policy(&config, ctx.cache)?);
+            Ok(Step {
+                info,
+                config,
+                reference,
+            })
         })
         .collect()
 }
@@ -151,7 +155,7 @@ fn fly_step(
     bar: &crate::progress::Progress,
 ) -> anyhow::Result<StepFlight> {
     let config = &step.config;
-    let reference = dp_reference(&step.dp);
+    let reference = &step.reference;
     let fig3_at = FIG3_AT_S.min(seconds);
     let hold_after = HOLD_AFTER_S.min(seconds);
     let mut hold = None;
@@ -180,7 +184,7 @@ fn fly_step(
             let run = learn_online_visited(
                 config,
                 config.learner(seed, FitMode::Deterministic)?,
-                &reference,
+                reference,
                 schedule,
                 &mut [&mut progress],
                 std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)),
@@ -196,7 +200,7 @@ fn fly_step(
             Ok(learn_online(
                 config,
                 config.tabular_learner(seed)?,
-                &reference,
+                reference,
                 Schedule {
                     checkpoints: &[],
                     ..schedule
@@ -218,11 +222,11 @@ fn fly_step(
     let early = visits_before(&gp, fig3_at);
     let all = visits_before(&gp, f64::INFINITY);
     Ok(StepFlight {
-        switch_on: errors_of(&reference, actions_at(&gp, 0.0), &early),
-        fig3: errors_of(&reference, actions_at(&gp, fig3_at), &early),
-        fig2: errors_of(&reference, actions_at(&gp, seconds), &all),
+        switch_on: errors_of(reference, actions_at(&gp, 0.0), &early),
+        fig3: errors_of(reference, actions_at(&gp, fig3_at), &early),
+        fig2: errors_of(reference, actions_at(&gp, seconds), &all),
         tabular: errors_of(
-            &reference,
+            reference,
             actions_at(&tabular, seconds),
             &visits_before(&tabular, f64::INFINITY),
         ),
