@@ -81,3 +81,141 @@ fn the_readme_lists_every_flag_of_every_command() {
     assert!(problems.is_empty(), "README's command table: {problems:#?}");
     assert!(rows >= 10, "{rows} command rows found");
 }
+
+/// The README's fenced shell lines that run `blimp` (or `cargo run --release
+/// -- ...`, the same binary), in order, as words, with the file a `>`
+/// sends standard output to. Comments after `#` are dropped.
+fn fenced_blimp_commands(readme: &str) -> Vec<(Vec<String>, Option<String>)> {
+    let mut commands = Vec::new();
+    let mut in_shell = false;
+    for line in readme.lines() {
+        let trimmed = line.trim();
+        if trimmed.starts_with("```") {
+            in_shell = !in_shell && trimmed == "```sh";
+            continue;
+        }
+        if !in_shell {
+            continue;
+        }
+        let code = trimmed.split(" #").next().unwrap_or("").trim();
+        let (code, stdout_to) = match code.split_once(" > ") {
+            Some((command, file)) => (command.trim(), Some(file.trim().to_string())),
+            None => (code, None),
+        };
+        let words: Vec<String> = code.split_whitespace().map(str::to_string).collect();
+        let args = match words.first().map(String::as_str) {
+            Some("blimp") => words[1..].to_vec(),
+            Some("cargo")
+                if words.get(1..4) == Some(&["run".into(), "--release".into(), "--".into()]) =>
+            {
+                words[4..].to_vec()
+            }
+            _ => continue,
+        };
+        commands.push((args, stdout_to));
+    }
+    commands
+}
+
+/// The first-column file names of the README's table of what `blimp
+/// learn` writes.
+fn files_learn_writes(readme: &str) -> Vec<String> {
+    let start = readme
+        .find("## What `blimp learn` writes")
+        .expect("a section on what blimp learn writes");
+    let section = &readme[start..];
+    let table = section
+        .lines()
+        .skip_while(|l| !l.starts_with("| file"))
+        .skip(2)
+        .take_while(|l| l.starts_with('|'));
+    let mut files = Vec::new();
+    for row in table {
+        let cell = row.split('|').nth(1).unwrap_or("");
+        for name in cell.split('`').skip(1).step_by(2) {
+            files.push(name.to_string());
+        }
+    }
+    files
+}
+
+#[test]
+fn the_readme_is_short_and_its_lines_fit_a_screen() {
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md"))
+        .expect("README.md");
+    let lines = readme.lines().count();
+    assert!(
+        lines <= 250,
+        "README.md has {lines} lines; at most 250 (guides go in docs/)"
+    );
+    for (number, line) in readme.lines().enumerate() {
+        let in_command_table = line.starts_with("| `blimp ");
+        assert!(
+            in_command_table || line.chars().count() <= 200,
+            "README.md line {} has {} characters: {line}",
+            number + 1,
+            line.chars().count()
+        );
+    }
+}
+
+/// Every fenced `blimp` command of the README runs, in order, in one fresh
+/// folder, as a newcomer would paste them, and `blimp learn` leaves every
+/// file the README says it writes.
+#[test]
+fn every_fenced_blimp_command_of_the_readme_runs() {
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md"))
+        .expect("README.md");
+    let commands = fenced_blimp_commands(&readme);
+    assert!(
+        commands
+            .iter()
+            .any(|(args, _)| args.first().map(String::as_str) == Some("learn")),
+        "the README shows no fenced `blimp learn`: {commands:?}"
+    );
+    let dir = common::fresh_dir("readme-commands");
+    let cache = dir.join("cache");
+    for (args, stdout_to) in &commands {
+        let output = std::process::Command::new(env!("CARGO_BIN_EXE_blimp"))
+            .args(args)
+            .current_dir(&dir)
+            .env("BLIMP_CACHE", &cache)
+            .output()
+            .expect("the blimp binary runs");
+        assert!(
+            output.status.success(),
+            "README's `blimp {}` failed: {}",
+            args.join(" "),
+            String::from_utf8_lossy(&output.stderr)
+        );
+        if let Some(file) = stdout_to {
+            std::fs::write(dir.join(file), &output.stdout).expect("write the redirected output");
+        }
+        // A `learn` with `--out DIR` leaves every file the README names.
+        let out = args
+            .iter()
+            .position(|a| a == "--out")
+            .map(|i| dir.join(&args[i + 1]));
+        if let (Some("learn"), Some(out)) = (args.first().map(String::as_str), out) {
+            if args.iter().any(|a| a == "--seeds") {
+                assert!(
+                    out.join("seeds.json").is_file(),
+                    "`blimp {}` wrote no seeds.json",
+                    args.join(" ")
+                );
+                continue;
+            }
+            for name in files_learn_writes(&readme) {
+                assert!(
+                    out.join(&name).is_file(),
+                    "`blimp {}` wrote no {name}",
+                    args.join(" ")
+                );
+                if let Some(stem) = name.strip_suffix(".png") {
+                    assert!(out.join(format!("{stem}.svg")).is_file(), "no {stem}.svg");
+                }
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
