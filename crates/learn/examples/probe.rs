@@ -1,8 +1,8 @@
 //! Look into a learned model: its fitted hyperparameters and its greedy
 //! action over a grid of offsets `d` (rows) and previous commands (columns)
 //! at one vertical speed, to see where a policy of `(d, v, a_prev)` changes
-//! sign or settles on a fixed point away from the target (BENCHMARKS.md,
-//! "Where the learned switching rule goes wrong").
+//! sign or settles on a fixed point away from the target (docs/learning.md,
+//! "How the defaults were chosen").
 //!
 //! `cargo run --release -p blimp-learn --example probe -- MODEL.json [V_MPS]`
 

@@ -16,8 +16,8 @@ pub struct LearnConfig {
     /// second (0.7746^2), so with theta = 0.1 episodes of p = 10 steps, 5 s,
     /// still long enough to see the blimp arrive at the target from the
     /// 1.5 m safety band at its ~0.35 m/s top speed (~4.3 s). Chosen on
-    /// development seeds 100-219 at 0.5 s (BENCHMARKS.md, "Levers tried for
-    /// PD^2-T_2 parity"): 0.7 per second (0.8367, 6.5 s) left a few seeds per
+    /// development seeds 100-219 at 0.5 s (docs/learning.md, "How the defaults were chosen"): 0.7
+    /// per second (0.8367, 6.5 s) left a few seeds per
     /// set whose climb from 0.5 m stalls (worst 4.06x), 0.5 per second
     /// (0.7071, 3.5 s, too short to see the arrival) held 1.18-1.22x, 0.6
     /// per second 120 of 120 within 1.2x, 0.65 per second (0.8062) as well
@@ -37,8 +37,8 @@ pub struct LearnConfig {
     /// inside the hall (see `safety.rs`) on the heavier hulls too: at 2 s,
     /// with exploration falling off in 50 s, large-heavy's report seed 605
     /// climbed greedily at full thrust through the target, the rule took
-    /// over at 3.3 m and the hull stopped at the ceiling (BENCHMARKS.md,
-    /// "Levers tried for PD^2-T_2 parity").
+    /// over at 3.3 m and the hull stopped at the ceiling (docs/learning.md,
+    /// "How the defaults were chosen").
     pub safety_lookahead_s: f64,
     /// Smallest inward command when the look-ahead triggers (0 = the paper's
     /// rule). 0.8, full thrust: at 0.4 the blimp needs ~3 m to stop.
@@ -59,7 +59,7 @@ pub struct LearnConfig {
     /// DP-optimal policy limit-cycles about +-0.1 m around the target (0.064
     /// m RMS settled) where at 0.5 s it settles at 0.021 m; with `gamma`
     /// at 0.6 per second the learner at 0.5 s holds better than at 1 s
-    /// after 120 s and after 300 s on every development set (BENCHMARKS.md).
+    /// after 120 s and after 300 s on every development set (docs/learning.md).
     /// `gamma` and `[epsilon] persistence` are per decision: change them
     /// with the period.
     pub control_period_s: f64,
@@ -71,8 +71,8 @@ pub struct LearnConfig {
     /// period (`in_force.rs`). Default 0.1, the sensor's 10 Hz period
     /// (deciding faster sees no new reading): on development seeds 100-139
     /// the same learned models hold 0.024 m RMS settled against 0.039 m when
-    /// re-deciding only every 0.5 s (BENCHMARKS.md, "Re-deciding the frozen
-    /// policy"). A learning flight decides every `control_period_s` while
+    /// re-deciding only every 0.5 s (docs/learning.md, "How the defaults were chosen"). A
+    /// learning flight decides every `control_period_s` while
     /// it explores; once exploring has ended (`[epsilon] explore_until_s`)
     /// it decides every this many seconds too, learning one transition per
     /// control period from that period's mean command (`mc.rs`).
@@ -92,7 +92,7 @@ pub struct LearnConfig {
     /// Carlo return values an action by the random actions that happened to
     /// follow it, so early in learning (epsilon near 1) it estimates the
     /// exploring policy's value instead of the greedy one's. Off: the
-    /// paper's returns (BENCHMARKS.md, "Levers tried for PD^2-T_2 parity").
+    /// paper's returns (docs/learning.md, "How the defaults were chosen").
     pub cut_returns_at_exploration: bool,
     /// Integral action around the greedy policy (`target_trim.rs`): while
     /// the policy decides greedily (the frozen hold, and learning on once
@@ -122,10 +122,10 @@ impl Default for LearnConfig {
             hold_decision_period_s: 0.1,
             bootstrap_s: 0.0,
             cut_returns_at_exploration: false,
-            // 5 s: BENCHMARKS.md, "Integral action around the greedy policy".
+            // 5 s: docs/learning.md, "How the defaults were chosen".
             target_trim_time_s: 5.0,
             // 0.1 m each, not tuned: four times the 2.4 cm offset seen on
-            // development seeds (BENCHMARKS.md), so a payload's offset fits
+            // development seeds (docs/learning.md), so a payload's offset fits
             // inside, and small beside the hold's 1.5 m climb, which must
             // wind nothing up.
             target_trim_band_m: 0.1,

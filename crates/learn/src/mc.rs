@@ -74,9 +74,8 @@ pub trait QFunction {
 /// against 1.147 / 1.217 / 1.181 at 100 s; 3 seeds of 120 over 1.5x against
 /// 18), after 300 s 119 of 120 seeds are within 1.2x (against 118; medians
 /// 1.052 / 1.057 / 1.049 against 1.033 / 1.048 / 1.045), and the fault
-/// campaign's worst hold of 1000 is 1.85x against 2.72x; BENCHMARKS.md,
-/// "How the learner's defaults were chosen" and "Levers tried for PD^2-T_2
-/// parity".
+/// campaign's worst hold of 1000 is 1.85x against 2.72x; docs/learning.md,
+/// "How the defaults were chosen".
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, DocumentedFields)]
 #[serde(default, deny_unknown_fields)]
 pub struct EpsilonSchedule {
@@ -99,7 +98,7 @@ pub struct EpsilonSchedule {
     /// slow blimp responds, so exploration stays near where the blimp is;
     /// repeated ones move it. Default 0.837 at the 0.5 s period, 0.7 per
     /// second (0.837^2), so a random action lasts ~3 s on average as with
-    /// 0.7 at 1 s, which was chosen on development seeds (BENCHMARKS.md); at
+    /// 0.7 at 1 s, which was chosen on development seeds (docs/learning.md); at
     /// 0.5 s, 0.7 per decision (a random action of ~1.7 s) held worse.
     pub persistence: f64,
     /// Exploration stops at this learning time, seconds (epsilon 0 from

@@ -8,7 +8,7 @@
 //! motors' asymmetry, a payload it has not learned yet) shows as a steady
 //! offset. On development seeds the learner's settled hold was mostly that:
 //! about 2.4 cm below the target with 0.9 cm of scatter around it
-//! (BENCHMARKS.md, "Integral action around the greedy policy"). The trim
+//! (docs/learning.md, "How the defaults were chosen"). The trim
 //! integrates the offset the greedy policy leaves, `trim' = -d / tau`, the
 //! reference shaping of a classic integral loop (Astrom and Murray,
 //! "Feedback Systems", 2008, Sec. 10.3), and hands the Q-function `d -

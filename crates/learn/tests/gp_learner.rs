@@ -233,7 +233,7 @@ fn bootstrapped_targets_reach_the_fixed_point_of_the_observed_transitions() {
     // at 0.7 (-3.16 |d|) it is near this fixed point's -3.57 |d|; with the
     // baselines of 0.7746 and 0.8 (-4.15 and -4.66 |d|) the bootstrapped
     // fit lands 0.31 and 0.53 above the fixed point at d = -0.6 (an open
-    // finding on the option, which is off by default; BENCHMARKS.md).
+    // finding on the option, which is off by default; docs/learning.md).
     let learn = LearnConfig {
         bootstrap_s: 1.0,
         control_period_s: 1.0,

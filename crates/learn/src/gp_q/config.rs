@@ -21,8 +21,8 @@ pub struct GpQConfig {
     /// the likelihood alone drives the length-scales to their lower bounds
     /// and the noise to its floor. Default [0.2 m, 0.05 m/s, 0.2]: about
     /// what one 1 s step moves the state near the target, and an eighth of
-    /// the action range; chosen on development seeds (BENCHMARKS.md, "How
-    /// the learner's defaults were chosen").
+    /// the action range; chosen on development seeds (docs/learning.md, "How the defaults were
+    /// chosen").
     pub min_length_scales: [f64; 3],
     /// Largest length-scales a fit may choose. For `a`, 8: five times the
     /// action interval's width. At the width (1.6, the default before) every
@@ -30,7 +30,7 @@ pub struct GpQConfig {
     /// curved in `a` beyond it, and 8 gave better tails on the development
     /// seeds of the default hull and of the three variant blimps (2.5 and 4
     /// give a better median on large-heavy, but a seed over 3x on another
-    /// hull; BENCHMARKS.md, "Levers tried for PD^2-T_2 parity").
+    /// hull; docs/learning.md, "How the defaults were chosen").
     pub max_length_scales: [f64; 3],
     /// Noise floor for fitting, squared return units: 0.03, a standard
     /// deviation of 0.17 against returns spanning ~20 (see
@@ -48,7 +48,7 @@ pub struct GpQConfig {
     /// while keeping hundreds near the target. After 5000 s on development
     /// seeds 100-109: hold ratio median 1.066 and worst 1.12 against 1.164
     /// and 2.20 with 1, policy error vs DP 38.7 against 56.7
-    /// (BENCHMARKS.md). Costs 32 N kernel evaluations per eviction (about 1
+    /// (docs/learning.md). Costs 32 N kernel evaluations per eviction (about 1
     /// ms at 2000 samples), after the command is out.
     pub evict_among_oldest: usize,
     /// Merge distance (paper: 0.01), raw units.
@@ -80,7 +80,7 @@ pub struct GpQConfig {
     /// Whether the noise of returns whose windows overlap is modelled as
     /// shared (Engel, Mannor and Meir's Monte Carlo GPTD; `blimp_gp::SharedNoise`):
     /// successive returns share all but one reward. Off: worse on development
-    /// seeds (BENCHMARKS.md, "Levers tried for PD^2-T_2 parity").
+    /// seeds (docs/learning.md, "How the defaults were chosen").
     pub shared_return_noise: bool,
     /// Initial variance of the shared noise, squared return units.
     pub shared_noise_variance: f64,
@@ -103,8 +103,7 @@ pub struct GpQConfig {
     /// hyperparameter fit, the GP modelling what it leaves, so that where
     /// there are no samples the action's effect seen elsewhere still
     /// decides. Default on (the paper: off, a constant prior mean), chosen
-    /// on development seeds (BENCHMARKS.md, "Levers tried for PD^2-T_2
-    /// parity").
+    /// on development seeds (docs/learning.md, "How the defaults were chosen").
     pub trend: bool,
     /// Ridge of the trend's least squares, in squared feature units (a
     /// feature is of order 1 over the hall): 100. It shrinks the trend's
@@ -114,8 +113,8 @@ pub struct GpQConfig {
     /// `a`, whose argmax is a proportional rule, with an offset on a hull
     /// that needs a large bias command. Chosen on development seeds of the
     /// default hull and of the three variant blimps against 10 (the default
-    /// before), and on large-heavy's against 1, 3 and 30 (BENCHMARKS.md,
-    /// "Levers tried for PD^2-T_2 parity").
+    /// before), and on large-heavy's against 1, 3 and 30 (docs/learning.md,
+    /// "How the defaults were chosen").
     pub trend_ridge: f64,
     /// The trend is first fitted at the first refit after at least this
     /// many returns (until then it is zero). Fitted on the first minute's
@@ -132,7 +131,7 @@ pub struct GpQConfig {
     /// PD^2-T_2 at 1 s (settled 0.077 m) where with it it holds 1.04x
     /// (0.064 m) (`blimp eval --controller dp-dv` / `dp`). Model-free: the
     /// learner's own last command. Default on (the paper: off), chosen on
-    /// development seeds (BENCHMARKS.md, "Levers tried for PD^2-T_2 parity").
+    /// development seeds (docs/learning.md, "How the defaults were chosen").
     pub previous_action: bool,
     /// Initial length-scale of the previous command.
     pub previous_action_length_scale: f64,
