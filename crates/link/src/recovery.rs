@@ -15,7 +15,7 @@
 //! * a session just agreed is given a round trip (twice, and a retry
 //!   interval) to be heard before a new handshake would race it.
 //! * no session's lines are dropped for a handshake: the controller keeps
-//!   the keys of its last sessions and believes any of them, so whatever
+//!   the keys of its most recent sessions and believes any of them, so whatever
 //!   the timers, the two sides converge on the session the gondola is
 //!   bound to, and a network that delays more than the link timeout
 //!   converges too.
