@@ -40,7 +40,7 @@ fn json(path: &Path) -> serde_json::Value {
 #[test]
 fn each_refusal_exits_with_its_code_and_leaves_no_file() {
     let dir = fresh_dir("runs-refusals");
-    let cases: [(&[&str], i32, &str); 9] = [
+    let cases: [(&[&str], i32, &str); 12] = [
         (&["eval", "--controller", "foo"], 64, "unknown controller"),
         (
             &["eval", "--controller", "constant:5"],
@@ -61,6 +61,21 @@ fn each_refusal_exits_with_its_code_and_leaves_no_file() {
             &["learn", "--seconds", "-5", "--out", "Y"],
             64,
             "--seconds must be a number in (0,",
+        ),
+        (
+            &["experiment", "fig3", "--runs", "0"],
+            64,
+            "--runs must be at least 1",
+        ),
+        (
+            &["experiment", "fig3", "--seconds", "1e300", "--out", "E"],
+            64,
+            "not 1e300",
+        ),
+        (
+            &["experiment", "fig2", "--fig2-refit-every", "0"],
+            64,
+            "--fig2-refit-every must be at least 1",
         ),
         (
             &["learn", "--config", "preset:papr"],

@@ -255,7 +255,8 @@ pub struct ExperimentRequest {
 
 impl ExperimentRequest {
     /// The configuration to run with and the settings, writing into `out`;
-    /// refused if the name names no experiment or a file does not load.
+    /// refused if the name names no experiment, a file does not load, or a
+    /// count or duration cannot work.
     pub fn check(self, out: PathBuf) -> anyhow::Result<(Config, ExperimentSettings)> {
         let Some(figures) = experiments_named(&self.name) else {
             let names: Vec<&str> = ALL.iter().map(|e| e.name()).collect();
@@ -287,6 +288,7 @@ impl ExperimentRequest {
             quiet: self.quiet,
             shard: self.shard,
         };
+        check_settings(&settings)?;
         Ok((config, settings))
     }
 }
@@ -417,19 +419,25 @@ fn run_figures(
 
 pub use blimp_session::SettingsError;
 
-fn refuse(message: String) -> anyhow::Result<Vec<Done>> {
-    Err(SettingsError(message).into())
-}
-
-/// Run the experiments of `settings` into `settings.out`.
-pub fn run(config: &Config, settings: &ExperimentSettings) -> anyhow::Result<Vec<Done>> {
+/// `Ok` if the counts and durations of `settings` can work; checked by
+/// [`ExperimentRequest::check`] before a command makes its folder, and
+/// again by [`run`] for callers that build settings themselves.
+fn check_settings(settings: &ExperimentSettings) -> Result<(), SettingsError> {
     blimp_session::settings::seed_range(settings.seed, settings.runs as u64, "--runs")?;
     if let Some(s) = settings.seconds {
         blimp_session::settings::in_range("--seconds", s, 1.0, blimp_flight::LONGEST_FLIGHT_S)?;
     }
     if settings.fig2_refit_every == 0 {
-        return refuse("--fig2-refit-every must be at least 1".into());
+        return Err(SettingsError(
+            "--fig2-refit-every must be at least 1".into(),
+        ));
     }
+    Ok(())
+}
+
+/// Run the experiments of `settings` into `settings.out`.
+pub fn run(config: &Config, settings: &ExperimentSettings) -> anyhow::Result<Vec<Done>> {
+    check_settings(settings)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(settings.jobs.unwrap_or(0))
         .build()

@@ -19,6 +19,9 @@ use crate::config::Config;
 pub struct RunFolder {
     path: PathBuf,
     made_here: bool,
+    /// The folders above it that were made for it (`runs/`, or the parents
+    /// of a new `--out`), deepest first: a failed command leaves none.
+    parents_made: Vec<PathBuf>,
     held_before: HashSet<OsString>,
     kept: bool,
 }
@@ -33,10 +36,19 @@ impl RunFolder {
             Some(dir) if existed => entries(dir),
             _ => HashSet::new(),
         };
+        // The default folder is made inside `runs/`.
+        let planned = out.map_or_else(|| Path::new("runs").join(prefix), Path::to_path_buf);
+        let parents_made: Vec<PathBuf> = planned
+            .ancestors()
+            .skip(1)
+            .filter(|dir| !dir.as_os_str().is_empty() && !dir.exists())
+            .map(Path::to_path_buf)
+            .collect();
         let path = crate::outputs::output_folder(prefix, out, force)?;
         Ok(RunFolder {
             path,
             made_here: !existed,
+            parents_made,
             held_before,
             kept: false,
         })
@@ -86,6 +98,11 @@ impl Drop for RunFolder {
         // and the command's own error is what the user hears about.
         if self.made_here {
             let _ = std::fs::remove_dir_all(&self.path);
+            // `remove_dir` takes only an empty folder: one another run
+            // has written into since is left alone.
+            for parent in &self.parents_made {
+                let _ = std::fs::remove_dir(parent);
+            }
             return;
         }
         for name in entries(&self.path).difference(&self.held_before) {
@@ -134,6 +151,20 @@ mod tests {
             run.keep();
         }
         assert!(dir.exists(), "a kept folder stays");
+    }
+
+    #[test]
+    fn a_failed_run_takes_back_the_parents_it_made_and_only_those() {
+        let root = tempfile::tempdir().expect("temp");
+        let dir = root.path().join("a").join("b").join("new");
+        drop(RunFolder::create("x", Some(&dir), false).expect("made"));
+        assert_eq!(entries(root.path()), HashSet::new(), "no parent is left");
+        // A parent another run has written into since stays.
+        let run = RunFolder::create("x", Some(&dir), false).expect("made");
+        std::fs::write(root.path().join("a").join("other.csv"), "t_s\n").expect("written");
+        drop(run);
+        assert!(!root.path().join("a").join("b").exists());
+        assert!(root.path().join("a").join("other.csv").exists());
     }
 
     #[test]

@@ -14,13 +14,25 @@ impl SettingsError {
     }
 }
 
+/// `value` as a person would type it: `1e300`, not its 301 digits (Rust's
+/// `Display` of an `f64` never uses an exponent).
+fn shown(value: f64) -> String {
+    let magnitude = value.abs();
+    if magnitude != 0.0 && !(1e-4..1e7).contains(&magnitude) {
+        format!("{value:e}")
+    } else {
+        format!("{value}")
+    }
+}
+
 /// `Ok` if `value` of `name` lies in `[least, most]` (NaN never does).
 pub fn in_range(name: &str, value: f64, least: f64, most: f64) -> Result<(), SettingsError> {
     if (least..=most).contains(&value) {
         Ok(())
     } else {
         Err(SettingsError(format!(
-            "{name} must be a number in [{least}, {most}], not {value}"
+            "{name} must be a number in [{least}, {most}], not {}",
+            shown(value)
         )))
     }
 }
@@ -33,7 +45,8 @@ pub fn flight_seconds(name: &str, value: f64) -> Result<(), SettingsError> {
         Ok(())
     } else {
         Err(SettingsError(format!(
-            "{name} must be a number in (0, {LONGEST_S}], not {value}"
+            "{name} must be a number in (0, {LONGEST_S}], not {}",
+            shown(value)
         )))
     }
 }
@@ -72,6 +85,19 @@ pub fn seed_range(
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_refused_value_reads_as_it_was_typed() {
+        let huge = in_range("--seconds", 1e300, 1.0, 1e7).expect_err("refused");
+        assert_eq!(
+            huge.to_string(),
+            "--seconds must be a number in [1, 10000000], not 1e300"
+        );
+        let tiny = flight_seconds("--seconds", -2.5e-9).expect_err("refused");
+        assert!(tiny.to_string().ends_with("not -2.5e-9"), "{tiny}");
+        let plain = flight_seconds("--seconds", -5.0).expect_err("refused");
+        assert!(plain.to_string().ends_with("not -5"), "{plain}");
+    }
+
     use super::*;
 
     #[test]
