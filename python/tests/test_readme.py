@@ -28,7 +28,8 @@ def test_the_package_readme_examples_run(tmp_path, monkeypatch):
     assert (tmp_path / "model.json").is_file()
     # What the example computes is what its comments say.
     action = np.asarray(namespace["action"])
-    assert action.shape == (1,) and -0.8 <= float(action[0]) <= 0.8
+    # float32, as the action space: 0.8 there is 0.800000011920929.
+    assert action.shape == (1,) and abs(action[0]) <= np.float32(0.8)
     assert namespace["mean"].shape == (5,) and namespace["std"].shape == (5,)
     assert (namespace["std"] > 0).all()
 
