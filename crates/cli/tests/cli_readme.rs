@@ -7,6 +7,12 @@ use std::collections::BTreeSet;
 
 use common::blimp;
 
+/// The project's README.md.
+fn readme() -> String {
+    std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md"))
+        .expect("README.md")
+}
+
 /// `--flag` tokens in `text`.
 fn flags(text: &str) -> BTreeSet<String> {
     let mut found = BTreeSet::new();
@@ -32,8 +38,7 @@ fn flags(text: &str) -> BTreeSet<String> {
 
 #[test]
 fn the_readme_lists_every_flag_of_every_command() {
-    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md"))
-        .expect("README.md");
+    let readme = readme();
     let mut rows = 0;
     let mut problems = Vec::new();
     for line in readme.lines().filter(|l| l.starts_with("| `blimp ")) {
@@ -141,8 +146,7 @@ fn files_learn_writes(readme: &str) -> Vec<String> {
 
 #[test]
 fn the_readme_is_short_and_its_lines_fit_a_screen() {
-    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md"))
-        .expect("README.md");
+    let readme = readme();
     let lines = readme.lines().count();
     assert!(
         lines <= 250,
@@ -164,8 +168,7 @@ fn the_readme_is_short_and_its_lines_fit_a_screen() {
 /// file the README says it writes.
 #[test]
 fn every_fenced_blimp_command_of_the_readme_runs() {
-    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md"))
-        .expect("README.md");
+    let readme = readme();
     let commands = fenced_blimp_commands(&readme);
     assert!(
         commands

@@ -42,4 +42,4 @@ pub use env::{
 };
 pub use event::{Event, EventKind, LinkDown, Severity};
 pub use state::StateEstimate;
-pub use validation::{FieldDocs, FieldError, Fields};
+pub use validation::{readable_number, FieldDocs, FieldError, Fields};

@@ -7,7 +7,7 @@ use std::borrow::Cow;
 
 /// A configuration field whose value cannot work.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{section}.{field} = {} is invalid: {requirement}", shown(*.value))]
+#[error("{section}.{field} = {} is invalid: {requirement}", readable_number(*.value))]
 pub struct FieldError {
     /// The section, as in the TOML file (`sim`, `learn`, `gp`, ...).
     pub section: &'static str,
@@ -105,7 +105,7 @@ macro_rules! field_docs_from_doc_comments {
 /// A value as a person reads it: in full when it is of everyday size (or
 /// a count, up to 16 digits), else in scientific notation (1e308 is not 309
 /// digits).
-fn shown(value: f64) -> String {
+pub fn readable_number(value: f64) -> String {
     let magnitude = value.abs();
     let count = value.fract() == 0.0 && magnitude < 1e16;
     if value == 0.0 || !value.is_finite() || count || (1e-4..1e9).contains(&magnitude) {

@@ -539,6 +539,10 @@ pub fn estimated_altitude_plot(
     )
 }
 
+/// Where a command's folder goes without `--out`: `runs/` of the working
+/// folder.
+pub const DEFAULT_RUNS_DIR: &str = "runs";
+
 /// Most existing names listed when an `--out` folder is refused.
 const LISTED: usize = 5;
 
@@ -573,7 +577,7 @@ pub fn output_folder(prefix: &str, out: Option<&Path>, force: bool) -> anyhow::R
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
         return Ok(dir.to_path_buf());
     }
-    let runs = Path::new("runs");
+    let runs = Path::new(DEFAULT_RUNS_DIR);
     std::fs::create_dir_all(runs).with_context(|| format!("cannot create {}", runs.display()))?;
     let seconds = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)

@@ -36,8 +36,10 @@ impl RunFolder {
             Some(dir) if existed => entries(dir),
             _ => HashSet::new(),
         };
-        // The default folder is made inside `runs/`.
-        let planned = out.map_or_else(|| Path::new("runs").join(prefix), Path::to_path_buf);
+        let planned = out.map_or_else(
+            || Path::new(crate::outputs::DEFAULT_RUNS_DIR).join(prefix),
+            Path::to_path_buf,
+        );
         let parents_made: Vec<PathBuf> = planned
             .ancestors()
             .skip(1)

@@ -14,17 +14,6 @@ impl SettingsError {
     }
 }
 
-/// `value` as a person would type it: `1e300`, not its 301 digits (Rust's
-/// `Display` of an `f64` never uses an exponent).
-fn shown(value: f64) -> String {
-    let magnitude = value.abs();
-    if magnitude != 0.0 && !(1e-4..1e7).contains(&magnitude) {
-        format!("{value:e}")
-    } else {
-        format!("{value}")
-    }
-}
-
 /// `Ok` if `value` of `name` lies in `[least, most]` (NaN never does).
 pub fn in_range(name: &str, value: f64, least: f64, most: f64) -> Result<(), SettingsError> {
     if (least..=most).contains(&value) {
@@ -32,7 +21,7 @@ pub fn in_range(name: &str, value: f64, least: f64, most: f64) -> Result<(), Set
     } else {
         Err(SettingsError(format!(
             "{name} must be a number in [{least}, {most}], not {}",
-            shown(value)
+            blimp_core::readable_number(value)
         )))
     }
 }
@@ -46,7 +35,7 @@ pub fn flight_seconds(name: &str, value: f64) -> Result<(), SettingsError> {
     } else {
         Err(SettingsError(format!(
             "{name} must be a number in (0, {LONGEST_S}], not {}",
-            shown(value)
+            blimp_core::readable_number(value)
         )))
     }
 }
@@ -85,6 +74,8 @@ pub fn seed_range(
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+
     #[test]
     fn a_refused_value_reads_as_it_was_typed() {
         let huge = in_range("--seconds", 1e300, 1.0, 1e7).expect_err("refused");
@@ -97,8 +88,6 @@ mod tests {
         let plain = flight_seconds("--seconds", -5.0).expect_err("refused");
         assert!(plain.to_string().ends_with("not -5"), "{plain}");
     }
-
-    use super::*;
 
     #[test]
     fn a_value_outside_its_range_is_refused_by_name() {
