@@ -1,22 +1,97 @@
 #!/usr/bin/env python3
-"""The table of BENCHMARKS.md from the outputs of scripts/identify-variants.sh."""
+"""The table of BENCHMARKS.md from the outputs of scripts/identify-variants.sh.
+
+Each quantity's error against the truth, with the fit's own two-sigma bound
+(Cramér-Rao) beside it where the quantity is one fitted parameter. The link's
+true delay is measured from the server's log (`--truth` of sim-server): the
+time a command took from the controller's decision to the simulated motors,
+on the clock `blimp identify` puts the readings on.
+"""
+import csv
 import json
+import statistics
 import sys
 from pathlib import Path
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "runs/identify-variants")
 names = [f"{b}-{s}" for b in ("large-heavy", "small-light", "leaky-payload") for s in ("clean", "faulty")]
+# The fitted parameter behind each quantity (a force per mass has the force's relative sigma).
+PARAMETER = {
+    "trim / mass": "sim.hull.trim_net_lift_n",
+    "lift drift / mass": "sim.scenario.lift_drift_n_per_s",
+    "full thrust / mass": "sim.motors.max_thrust_per_motor_n",
+    "reverse thrust ratio": "sim.motors.reverse_thrust_ratio",
+    "dead zone": "sim.motors.dead_zone",
+    "motor lag": "sim.motors.lag_s",
+    "gust force / mass": "sim.gust.force_std_n",
+    "gust correlation time": "sim.gust.correlation_time_s",
+    "reading noise": "sim.sensor.noise_std_m",
+}
+
+
+def rows_of(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def link_delay_s(run: Path, served: Path) -> float:
+    """Median time from a decision to the served motors, on identify's clock."""
+    readings = rows_of(run / "readings.csv")
+    offset = statistics.median(float(r["flight_t_s"]) - float(r["vehicle_t_s"]) for r in readings)
+    ticks = rows_of(served)
+    t = [float(r["t_s"]) for r in ticks]
+    u = [float(r["command"]) for r in ticks]
+    height = {round(10 * ti): float(r["height_m"]) for ti, r in zip(t, ticks)}
+    # The server's clock runs from its start, the gondola's stamps from the hello:
+    # the shift that puts the served heights on the readings.
+    best = None
+    for shift in range(0, 600):
+        errors = [abs(height[k] - float(r["range_m"]))
+                  for r in readings[::5] if r["range_m"] and r["outcome"] == "accepted"
+                  for k in [round(10 * float(r["vehicle_t_s"])) + shift] if k in height]
+        if len(errors) > 50 and (best is None or statistics.median(errors) < best[0]):
+            best = (statistics.median(errors), shift / 10)
+    shift_s = best[1]
+    delays, previous = [], None
+    for r in rows_of(run / "trace.csv"):
+        if r["action"] == "":
+            continue
+        decided, command = float(r["t_s"]), float(r["action"])
+        if previous is not None and abs(command - previous) > 1e-9:
+            k = next((k for k in range(1, len(t))
+                      if t[k] - shift_s + offset >= decided - 0.05
+                      and abs(u[k] - command) < 1e-9 and abs(u[k - 1] - command) > 1e-9), None)
+            if k is not None:
+                # A served row's command acted over the tick that ends at its time.
+                delays.append(t[k] - 0.1 - shift_s + offset - decided)
+        previous = command
+    return statistics.median(delays)
+
+
 rows = {}
 for name in names:
     report = json.loads((out / f"{name}.identify.json").read_text())
-    col = {q["quantity"]: q["error"] for q in report["quantities"]}
+    estimates = {e["key"]: e for e in report["estimates"]}
+    col = {}
+    for q in report["quantities"]:
+        e = estimates.get(PARAMETER.get(q["quantity"], ""))
+        two_sigma = (2 * e["std"] / abs(e["value"])) if e and e["std"] and e["value"] else None
+        col[q["quantity"]] = (q["error"], two_sigma)
+    lag = next(q for q in report["quantities"] if q["quantity"] == "motor lag")
+    delay = statistics.mean(link_delay_s(out / f"{name}-{s}", out / f"{name}-{s}.served.csv") for s in (101, 102))
+    response = report["delay_s"] + lag["identified"]
+    lo, hi = report["response_time_range_s"]
+    col["link delay, measured (s)"] = f"{delay:.2f}"
+    col["delay fitted (s)"] = f"{report['delay_s']:.2f}"
+    col["motor lag + delay / true lag + link delay"] = (response / (lag["truth"] + delay) - 1, None)
+    col["  over the delays the flights cannot tell apart"] = (
+        f"{100 * (lo / (lag['truth'] + delay) - 1):+.0f}% to {100 * (hi / (lag['truth'] + delay) - 1):+.0f}%")
     for v in report["validation"]:
-        col[f"{v['horizon_s']:.0f} s prediction / true model's"] = v["identified_rms_m"] / v["truth_rms_m"]
+        col[f"{v['horizon_s']:.0f} s prediction / true model's"] = f"{v['identified_rms_m'] / v['truth_rms_m']:.2f}x"
         col[f"{v['horizon_s']:.0f} s prediction, cm (true, default)"] = (
             f"{100 * v['identified_rms_m']:.1f} ({100 * v['truth_rms_m']:.1f}, {100 * v['base_rms_m']:.1f})")
     r = report["readings"]
     col["readings: false echoes, no echo, refused"] = f"{r['spikes']}, {r['missing']}, {r['refused']}"
-    col["delay (s)"] = report["delay_s"]
     for c in ("pd2t2", "dp"):
         mine = json.loads((out / f"{name}.{c}-id.json").read_text())["mean"]
         true = json.loads((out / f"{name}.{c}-true.json").read_text())["mean"]
@@ -24,19 +99,23 @@ for name in names:
             f"{mine['rms_error_m'] / true['rms_error_m']:.3f} "
             f"({mine['rms_error_settled_m'] / true['rms_error_settled_m']:.2f})")
     rows[name] = col
+
+
+def cell(v):
+    if v is None:
+        return "-"
+    if isinstance(v, tuple):
+        error, two_sigma = v
+        if error is None:
+            return "-" if two_sigma is None else f"- (+-{100 * two_sigma:.0f})"
+        text = f"{100 * error:+.1f}%"
+        return text if two_sigma is None else f"{text} (+-{100 * two_sigma:.0f})"
+    return str(v)
+
+
 keys = list(rows[names[0]].keys())
+print("Error against the truth, (+-N): the fit's own two-sigma bound, %.\n")
 print("| | " + " | ".join(names) + " |")
 print("|---" * (len(names) + 1) + "|")
 for k in keys:
-    cells = []
-    for n in names:
-        v = rows[n].get(k)
-        if v is None:
-            cells.append("-")
-        elif isinstance(v, float) and "error" not in k and "delay" not in k and "/" in k and "true model" in k:
-            cells.append(f"{v:.2f}x")
-        elif isinstance(v, float) and k != "delay (s)":
-            cells.append(f"{100 * v:+.1f}%")
-        else:
-            cells.append(str(v))
-    print(f"| {k} | " + " | ".join(cells) + " |")
+    print(f"| {k} | " + " | ".join(cell(rows[n].get(k)) for n in names) + " |")

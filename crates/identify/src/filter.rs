@@ -96,15 +96,51 @@ pub struct FilterRun {
 pub struct Model {
     plant: Plant,
     params: Params,
+    /// Probability that an echo is a false one, uniform over the sensor's
+    /// span (the simulator's spike model, and multipath's).
+    spike_probability: f64,
+    /// The density of a false echo, 1/m: one over [`Model::false_echo_span_m`].
+    spike_density_per_m: f64,
 }
 
 impl Model {
-    /// The model of `params` with the geometry and hall of `base`.
+    /// The model of `params` with the geometry and hall of `base`; every
+    /// echo the gate passes is taken as true ([`Model::with_spikes`] otherwise).
     pub fn new(params: &Params, base: &SimConfig) -> Model {
+        let plant = Plant::from_config(&params.apply(base));
+        let span_m = Self::span_m(base, &plant);
         Model {
-            plant: Plant::from_config(&params.apply(base)),
+            plant,
             params: *params,
+            spike_probability: 0.0,
+            spike_density_per_m: 1.0 / span_m,
         }
+    }
+
+    fn span_m(base: &SimConfig, plant: &Plant) -> f64 {
+        let top = base.sensor.max_range_m.min(plant.max_height_m());
+        (top - base.sensor.min_range_m).max(1e-3)
+    }
+
+    /// Where the false echoes that reach the fit land, metres: from the
+    /// sensor's shortest range to the highest height in the hall (a flight's
+    /// filter refuses anything beyond as implausible).
+    pub fn false_echo_span_m(&self) -> f64 {
+        1.0 / self.spike_density_per_m
+    }
+
+    /// The same model with a share `probability` of the echoes false.
+    ///
+    /// The gate leaves out the false echoes far from the prediction; the
+    /// ones that land inside it (a uniform false echo lands within 15 cm
+    /// of the truth 5% of the time on a 6 m sensor) would widen the fitted
+    /// reading noise. With a false-echo share, each reading's likelihood is
+    /// the mixture `(1 - p) N(y; 0, s) + p / span`, and the update is the
+    /// probabilistic data association filter's (Bar-Shalom and Tse, 1975):
+    /// weighted by the chance that the echo is true.
+    pub fn with_spikes(mut self, probability: f64) -> Model {
+        self.spike_probability = probability.clamp(0.0, 0.5);
+        self
     }
 
     /// The parameters.
@@ -211,17 +247,21 @@ impl Model {
                     if matches!(gate, Gate::Detect) && spike {
                         run.gated.push(index);
                     } else {
+                        let (nll, weight) = self.reading_likelihood(y, s);
                         let k = [p[0][0] / s, p[1][0] / s, p[2][0] / s];
-                        plant.height_m += k[0] * y;
-                        plant.velocity_mps += k[1] * y;
-                        gust_n += k[2] * y;
+                        plant.height_m += weight * k[0] * y;
+                        plant.velocity_mps += weight * k[1] * y;
+                        gust_n += weight * k[2] * y;
+                        // P <- P - w K S K' + w (1 - w) (K y)(K y)': the
+                        // spread of the two hypotheses (PDAF).
                         let row = p[0];
-                        for (i, ki) in k.iter().enumerate() {
+                        let spread = weight * (1.0 - weight) * y * y;
+                        for i in 0..3 {
                             for j in 0..3 {
-                                p[i][j] -= ki * row[j];
+                                p[i][j] += -weight * k[i] * row[j] + spread * k[i] * k[j];
                             }
                         }
-                        run.nll += 0.5 * ((2.0 * std::f64::consts::PI * s).ln() + y * y / s);
+                        run.nll += nll;
                         run.used += 1;
                     }
                 }
@@ -235,6 +275,21 @@ impl Model {
             }
         }
         run
+    }
+
+    /// The negative log-likelihood of an innovation `y` of variance `s`,
+    /// and the chance that its echo is true.
+    fn reading_likelihood(&self, y: f64, s: f64) -> (f64, f64) {
+        let gaussian_nll = 0.5 * ((2.0 * std::f64::consts::PI * s).ln() + y * y / s);
+        if self.spike_probability <= 0.0 {
+            return (gaussian_nll, 1.0);
+        }
+        // In logs: the Gaussian's density underflows for a far echo.
+        let true_log = (1.0 - self.spike_probability).ln() - gaussian_nll;
+        let false_log = (self.spike_probability * self.spike_density_per_m).ln();
+        let top = true_log.max(false_log);
+        let total = top + ((true_log - top).exp() + (false_log - top).exp()).ln();
+        (-total, (true_log - total).exp())
     }
 
     /// One prediction from `t0_s` to `t1_s`: the mean by the plant, the
@@ -323,5 +378,47 @@ impl Model {
             out.push((index, plant.height_m));
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn model(spikes: f64) -> Model {
+        let sim = SimConfig::default();
+        Model::new(&Params::from_sim(&sim), &sim).with_spikes(spikes)
+    }
+
+    #[test]
+    fn without_false_echoes_a_reading_is_gaussian_and_fully_trusted() {
+        let (nll, weight) = model(0.0).reading_likelihood(0.02, 1e-4);
+        let gaussian = 0.5 * ((2.0 * std::f64::consts::PI * 1e-4).ln() + 4.0);
+        assert!((nll - gaussian).abs() < 1e-12);
+        assert_eq!(weight, 1.0);
+    }
+
+    #[test]
+    fn a_far_echo_is_taken_for_a_false_one_and_a_near_one_for_a_true_one() {
+        let m = model(0.05);
+        let s = 1e-4; // a 1 cm innovation standard deviation
+        let (_, near) = m.reading_likelihood(0.005, s);
+        let (_, far) = m.reading_likelihood(0.12, s);
+        assert!(near > 0.99, "{near}");
+        assert!(far < 1e-6, "{far}");
+        // Far out, the likelihood is the false echo's density, not a
+        // Gaussian's tail: it stops growing.
+        let (at_12, _) = m.reading_likelihood(0.12, s);
+        let (at_14, _) = m.reading_likelihood(0.14, s);
+        assert!((at_14 - at_12).abs() < 1e-3, "{at_12} {at_14}");
+        // And it is the mixture's density, above each of its weighted parts.
+        let (mixed, _) = m.reading_likelihood(0.03, s);
+        let (gaussian, _) = model(0.0).reading_likelihood(0.03, s);
+        let true_part = gaussian - (1.0 - 0.05f64).ln();
+        let false_part = -(0.05 * m.spike_density_per_m).ln();
+        assert!(
+            mixed < true_part && mixed < false_part,
+            "{mixed} {true_part} {false_part}"
+        );
     }
 }

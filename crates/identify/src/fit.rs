@@ -16,9 +16,10 @@ use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::neldermead::NelderMead;
 use blimp_sim::SimConfig;
 use faer::Mat;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::filter::{FilterRun, Gate, Model};
+use crate::filter::{FilterRun, Gate, Model, GATE_MIN_M};
 use crate::flight::Flight;
 use crate::params::{Params, FITTED};
 
@@ -99,11 +100,49 @@ pub struct Identified {
     pub refused: usize,
     /// Nelder-Mead iterations over every delay and restart.
     pub iterations: u64,
-    /// The negative log-likelihood per reading at each delay tried.
-    pub by_delay: Vec<(f64, f64)>,
+    /// The fit at each delay tried, the chosen one among them.
+    pub by_delay: Vec<DelayFit>,
     /// Whether a lift drift passed the likelihood-ratio test and was fitted
     /// (else it is 0, and has no uncertainty).
     pub drift_fitted: bool,
+    /// The share of the echoes the flights' filters let through taken for
+    /// false ones: those the gate left out, and in proportion those inside it.
+    pub spike_probability: f64,
+}
+
+/// The best fit at one delay of the grid: what separates a delay from a
+/// motor lag. At 10 Hz readings a short lag and a delay with a shorter lag
+/// predict alike, so several delays fit within the likelihood-ratio test
+/// of each other, each with its own lag; their sum is what such flights
+/// determine ([`Identified::response_time_s`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DelayFit {
+    /// The delay, s.
+    pub delay_s: f64,
+    /// The negative log-likelihood per used reading.
+    pub nll_per_reading: f64,
+    /// The motor lag fitted with it, s.
+    pub lag_s: f64,
+    /// Whether its likelihood is within [`ADDED_PARAMETER_NLL`] of the
+    /// chosen delay's: the flights cannot tell the two apart.
+    pub consistent: bool,
+}
+
+impl Identified {
+    /// The delay plus the motor lag, over the delays the flights cannot
+    /// tell apart ([`DelayFit::consistent`]): (least, chosen, greatest), s.
+    /// The mean time from a command to its thrust, which a flight pins
+    /// down even where it cannot split it into a delay and a lag.
+    pub fn response_time_s(&self) -> (f64, f64, f64) {
+        let chosen = self.params.delay_s + self.params.lag_s;
+        self.by_delay
+            .iter()
+            .filter(|d| d.consistent)
+            .map(|d| d.delay_s + d.lag_s)
+            .fold((chosen, chosen, chosen), |(lo, c, hi), t| {
+                (lo.min(t), c, hi.max(t))
+            })
+    }
 }
 
 /// The fit's objective: the filters' negative log-likelihood over all
@@ -115,6 +154,8 @@ struct Likelihood<'a> {
     base: &'a SimConfig,
     start: Params,
     free: &'a [usize],
+    /// The share of false echoes ([`Model::with_spikes`]).
+    spike_probability: f64,
 }
 
 impl Likelihood<'_> {
@@ -132,9 +173,11 @@ impl Likelihood<'_> {
     }
 
     fn run(&self, y: &[f64]) -> Vec<FilterRun> {
-        let model = Model::new(&self.params(y), self.base);
+        let model = Model::new(&self.params(y), self.base).with_spikes(self.spike_probability);
+        // One filter per flight, in parallel: they are independent, and a
+        // fit runs thousands of them.
         self.flights
-            .iter()
+            .par_iter()
             .zip(self.gated)
             .map(|(flight, gated)| model.filter(flight, Gate::Fixed(gated), false))
             .collect()
@@ -205,11 +248,14 @@ fn minimise(
 }
 
 /// How much a parameter beyond the basic model (a lift drift, a delay)
-/// must lower the negative log-likelihood to be kept: half the 95% point
-/// of chi-square with one degree of freedom (3.84 / 2), the likelihood-ratio
-/// test for one added parameter. Without it a fit "finds" a drift or a
-/// delay in the noise, and the trim it trades against gets worse.
-pub const ADDED_PARAMETER_NLL: f64 = 1.92;
+/// must lower the negative log-likelihood to be kept: the likelihood-ratio
+/// test for one added parameter, at a 5% chance of a false find over the
+/// whole family of tests a fit makes (the drift and five delays:
+/// Bonferroni, 5% / 6 each), half the 99.17% point of chi-square with one
+/// degree of freedom (6.96 / 2). Without it a fit "finds" a drift or a
+/// delay in the noise, and the trim or the lag it trades against gets
+/// worse; at 5% per test, one fit in four would.
+pub const ADDED_PARAMETER_NLL: f64 = 3.48;
 
 /// Index of the lift drift among the [`FITTED`] coordinates.
 const DRIFT: usize = 1;
@@ -226,69 +272,85 @@ pub fn fit(
     start: Params,
     options: &FitOptions,
 ) -> Result<Identified, FitError> {
-    let detect = |params: &Params| -> Vec<Vec<usize>> {
-        let model = Model::new(params, base);
-        flights
-            .iter()
-            .map(|f| model.filter(f, Gate::Detect, false).gated)
-            .collect()
+    // The readings the gate leaves out, and the share of false echoes that
+    // makes: those it found, over the share of the sensor's span outside the
+    // gate (a uniform false echo lands inside it too).
+    let detect = |params: &Params, spike_probability: f64| -> (Vec<Vec<usize>>, f64) {
+        let model = Model::new(params, base).with_spikes(spike_probability);
+        let runs: Vec<FilterRun> = flights
+            .par_iter()
+            .map(|f| model.filter(f, Gate::Detect, false))
+            .collect();
+        let gated: usize = runs.iter().map(|r| r.gated.len()).sum();
+        let echoes = gated + runs.iter().map(|r| r.used).sum::<usize>();
+        let outside = (1.0 - 2.0 * GATE_MIN_M / model.false_echo_span_m()).max(0.5);
+        let share = gated as f64 / echoes.max(1) as f64 / outside;
+        (runs.into_iter().map(|r| r.gated).collect(), share)
     };
-    let mut gated = detect(&start);
+    let (mut gated, mut spike_probability) = detect(&start, 0.0);
     let all: Vec<usize> = (0..FITTED.len()).collect();
     let without_drift: Vec<usize> = all.iter().copied().filter(|&i| i != DRIFT).collect();
     let mut iterations = 0;
-    let mut solve =
-        |gated: &[Vec<usize>], from: Params, free: &[usize]| -> Result<(Params, f64), FitError> {
-            let problem = Likelihood {
-                flights,
-                gated,
-                base,
-                start: from,
-                free,
-            };
-            let (params, cost, used) = minimise(&problem, &from, options.max_iterations)?;
-            iterations += used;
-            Ok((params, cost))
+    let mut solve = |gated: &[Vec<usize>],
+                     spike_probability: f64,
+                     from: Params,
+                     free: &[usize]|
+     -> Result<(Params, f64), FitError> {
+        let problem = Likelihood {
+            flights,
+            gated,
+            base,
+            start: from,
+            free,
+            spike_probability,
         };
+        let (params, cost, used) = minimise(&problem, &from, options.max_iterations)?;
+        iterations += used;
+        Ok((params, cost))
+    };
     let basic = Params {
         lift_drift_n_per_s: 0.0,
         delay_s: 0.0,
         ..start
     };
-    let (mut best, mut best_cost) = solve(&gated, basic, &without_drift)?;
+    let (mut best, mut best_cost) = solve(&gated, spike_probability, basic, &without_drift)?;
     // The spikes decided by the base model leave out good readings of a
     // blimp far from it (its fast transients, where the lag and the delay
     // show): decided again by the basic fit, before anything is chosen by
     // likelihood on them.
-    let again = detect(&best);
+    let (again, share) = detect(&best, spike_probability);
     if again != gated {
-        gated = again;
-        (best, best_cost) = solve(&gated, best, &without_drift)?;
+        (gated, spike_probability) = (again, share);
+        (best, best_cost) = solve(&gated, spike_probability, best, &without_drift)?;
     }
     if !best_cost.is_finite() || best_cost >= f64::MAX / 8.0 {
         return Err(FitError::NoData);
     }
-    let (drifting, drift_cost) = solve(&gated, best, &all)?;
+    let (drifting, drift_cost) = solve(&gated, spike_probability, best, &all)?;
     let free: &[usize] = if drift_cost < best_cost - ADDED_PARAMETER_NLL {
         (best, best_cost) = (drifting, drift_cost);
         &all
     } else {
         &without_drift
     };
-    let mut by_delay = vec![(0.0, best_cost)];
+    let mut by_delay = vec![(0.0, best_cost, best.lag_s)];
     let zero_delay_cost = best_cost;
     for &delay_s in options.delays_s.iter().filter(|d| **d != 0.0) {
-        let (params, cost) = solve(&gated, Params { delay_s, ..best }, free)?;
-        by_delay.push((delay_s, cost));
+        let (params, cost) = solve(&gated, spike_probability, Params { delay_s, ..best }, free)?;
+        by_delay.push((delay_s, cost, params.lag_s));
         if cost < best_cost && cost < zero_delay_cost - ADDED_PARAMETER_NLL {
             (best, best_cost) = (params, cost);
         }
     }
+    let chosen_cost = by_delay
+        .iter()
+        .find(|d| d.0 == best.delay_s)
+        .map_or(best_cost, |d| d.1);
     // The spikes again, by the fitted model; refit once if they changed.
-    let again = detect(&best);
+    let (again, share) = detect(&best, spike_probability);
     if again != gated {
-        gated = again;
-        (best, best_cost) = solve(&gated, best, free)?;
+        (gated, spike_probability) = (again, share);
+        (best, best_cost) = solve(&gated, spike_probability, best, free)?;
     }
     let problem = Likelihood {
         flights,
@@ -296,6 +358,7 @@ pub fn fit(
         base,
         start: best,
         free,
+        spike_probability,
     };
     let y = problem.free_x(&best);
     let runs = problem.run(&y);
@@ -313,9 +376,15 @@ pub fn fit(
         iterations,
         by_delay: by_delay
             .into_iter()
-            .map(|(d, c)| (d, per_reading(c)))
+            .map(|(delay_s, cost, lag_s)| DelayFit {
+                delay_s,
+                nll_per_reading: per_reading(cost),
+                lag_s,
+                consistent: cost < chosen_cost + ADDED_PARAMETER_NLL,
+            })
             .collect(),
         drift_fitted: free.len() == all.len(),
+        spike_probability,
     })
 }
 
@@ -341,16 +410,24 @@ fn uncertainties(problem: &Likelihood<'_>, y: &[f64], params: &Params) -> Vec<Es
         problem.nll(&z)
     };
     let centre = at(&[]);
+    // The entries in parallel: hundreds of likelihoods, each independent.
+    let entries: Vec<(usize, usize)> = (0..n).flat_map(|i| (0..=i).map(move |j| (i, j))).collect();
+    let values: Vec<f64> = entries
+        .par_iter()
+        .map(|&(i, j)| {
+            if i == j {
+                (at(&[(i, h)]) - 2.0 * centre + at(&[(i, -h)])) / (h * h)
+            } else {
+                (at(&[(i, h), (j, h)]) - at(&[(i, h), (j, -h)]) - at(&[(i, -h), (j, h)])
+                    + at(&[(i, -h), (j, -h)]))
+                    / (4.0 * h * h)
+            }
+        })
+        .collect();
     let mut hessian = Mat::<f64>::zeros(n, n);
-    for i in 0..n {
-        hessian[(i, i)] = (at(&[(i, h)]) - 2.0 * centre + at(&[(i, -h)])) / (h * h);
-        for j in 0..i {
-            let ij = (at(&[(i, h), (j, h)]) - at(&[(i, h), (j, -h)]) - at(&[(i, -h), (j, h)])
-                + at(&[(i, -h), (j, -h)]))
-                / (4.0 * h * h);
-            hessian[(i, j)] = ij;
-            hessian[(j, i)] = ij;
-        }
+    for (&(i, j), &v) in entries.iter().zip(&values) {
+        hessian[(i, j)] = v;
+        hessian[(j, i)] = v;
     }
     let covariance = pseudo_inverse(&hessian);
     let slopes = Params::slopes(&params.to_x());

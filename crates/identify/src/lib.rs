@@ -22,6 +22,6 @@ pub mod params;
 
 pub use excitation::Excitation;
 pub use filter::Model;
-pub use fit::{fit, predict, Estimate, FitError, FitOptions, Identified, Prediction};
+pub use fit::{fit, predict, DelayFit, Estimate, FitError, FitOptions, Identified, Prediction};
 pub use flight::{Command, Flight, Reading};
 pub use params::{per_mass, Params, FITTED};

@@ -161,3 +161,47 @@ fn a_flight_that_never_descends_fast_is_refused_with_what_is_missing() {
         "{missing:?}"
     );
 }
+
+#[test]
+fn false_echoes_inside_the_gate_do_not_widen_the_fitted_reading_noise() {
+    // A cluttered hall: 5% false echoes, uniform over the sensor's span, of
+    // which one in twenty lands within the gate's 15 cm of the truth.
+    let mut truth = SimConfig::default();
+    truth.sensor.spike_probability = 0.05;
+    truth.sensor.dropout_probability = 0.1;
+    let flights = [
+        excitation_flight(&truth, 21, 150.0),
+        excitation_flight(&truth, 23, 150.0),
+    ];
+    let t = Params::from_sim(&truth);
+    let identified = fit(&flights, &truth, t, &FitOptions::default()).unwrap();
+    let p = identified.params;
+    assert!(
+        off(p.reading_std_m, t.reading_std_m) <= 0.05,
+        "reading noise {} against {}",
+        p.reading_std_m,
+        t.reading_std_m
+    );
+    // The share of false echoes among the echoes that reach the fit (those
+    // above the hall's highest height the flight's filter refuses), those
+    // inside the gate counted.
+    let model = Model::new(&t, &truth);
+    let reaching =
+        model.false_echo_span_m() / (truth.sensor.max_range_m - truth.sensor.min_range_m);
+    let spikes = truth.sensor.spike_probability * reaching;
+    let echo_share =
+        spikes / (1.0 - truth.sensor.dropout_probability - truth.sensor.spike_probability + spikes);
+    assert!(
+        off(identified.spike_probability, echo_share) <= 0.25,
+        "false-echo share {} against {echo_share}",
+        identified.spike_probability
+    );
+    // The motors are still what they were.
+    for (name, got, want) in [
+        ("thrust", p.max_thrust_per_motor_n, t.max_thrust_per_motor_n),
+        ("dead zone", p.dead_zone, t.dead_zone),
+        ("lag", p.lag_s + p.delay_s, t.lag_s),
+    ] {
+        assert!(off(got, want) <= 0.1, "{name}: {got} against {want}");
+    }
+}

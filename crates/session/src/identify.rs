@@ -14,8 +14,8 @@ use std::path::{Path, PathBuf};
 
 use blimp_core::provenance::Header;
 use blimp_identify::{
-    fit, per_mass, predict, Command, Estimate, Excitation, FitError, FitOptions, Flight, Model,
-    Params, Reading,
+    fit, per_mass, predict, Command, DelayFit, Estimate, Excitation, FitError, FitOptions, Flight,
+    Model, Params, Reading,
 };
 use serde::{Deserialize, Serialize};
 
@@ -219,8 +219,13 @@ pub struct IdentifyReport {
     pub estimates: Vec<Estimate>,
     /// The delay from a command to the readings chosen, seconds.
     pub delay_s: f64,
-    /// `(delay, negative log-likelihood per reading)` for each delay tried.
-    pub by_delay: Vec<(f64, f64)>,
+    /// The fit at each delay tried: its likelihood, its lag, and whether
+    /// the flights can tell it from the chosen one.
+    pub by_delay: Vec<DelayFit>,
+    /// The delay plus the motor lag, least and greatest over the delays the
+    /// flights cannot tell apart, seconds: what they determine when they
+    /// cannot split the two.
+    pub response_time_range_s: (f64, f64),
     /// What a height sensor sees, identified, at the base and (with `--truth`) true.
     pub quantities: Vec<Quantity>,
     /// Open-loop prediction on the validation flight.
@@ -231,7 +236,9 @@ pub struct IdentifyReport {
     pub readings: ReadingCounts,
     /// Parameters determined within 10% (two standard deviations).
     pub well_identified: Vec<String>,
-    /// The others, each with the excitation that would pin it down.
+    /// The others, each with the excitation that would pin it down and how
+    /// many flights like these would (the bound falls as one over the square
+    /// root of the readings).
     pub poorly_identified: Vec<(String, String)>,
     /// Nelder-Mead iterations.
     pub iterations: u64,
@@ -565,6 +572,16 @@ fn advice(key: &str) -> &'static str {
     }
 }
 
+/// How many flights like the `flights` fitted would bring a parameter of
+/// relative standard deviation `relative_std` within [`WELL_IDENTIFIED`]
+/// (the Cramér-Rao bound falls as one over the square root of the
+/// readings); `None` when the flights do not determine it at all.
+fn flights_needed(relative_std: Option<f64>, flights: usize) -> Option<u64> {
+    let r = relative_std.filter(|r| r.is_finite())?;
+    let factor = (r / WELL_IDENTIFIED).powi(2);
+    Some((factor * flights.max(1) as f64).ceil().min(1e6) as u64)
+}
+
 /// Fit the configuration of the blimp that flew `settings.runs`.
 pub fn identify(settings: &IdentifySettings) -> Result<IdentifyOutcome, IdentifyError> {
     let mut flights = settings
@@ -605,8 +622,10 @@ pub fn identify(settings: &IdentifySettings) -> Result<IdentifyOutcome, Identify
     let mut config = base.clone();
     config.sim = identified.params.apply(&base.sim);
     let total = (identified.used + identified.gated + identified.missing).max(1) as f64;
-    config.sim.sensor.spike_probability = identified.gated as f64 / total;
-    config.sim.sensor.dropout_probability = identified.missing as f64 / total;
+    let dropout = identified.missing as f64 / total;
+    // The fit's share is of the echoes; the simulator's, of every reading.
+    config.sim.sensor.spike_probability = identified.spike_probability * (1.0 - dropout);
+    config.sim.sensor.dropout_probability = dropout;
     config
         .validate("the identified model")
         .map_err(|source| IdentifyError::Config {
@@ -635,6 +654,7 @@ pub fn identify(settings: &IdentifySettings) -> Result<IdentifyOutcome, Identify
             }
         })
         .collect();
+    let (least, chosen, greatest) = identified.response_time_s();
     let identified_per_mass = per_mass(&config.sim);
     let base_per_mass = per_mass(&base.sim);
     let truth_per_mass = truth.as_ref().map(|t| per_mass(&t.sim));
@@ -652,24 +672,46 @@ pub fn identify(settings: &IdentifySettings) -> Result<IdentifyOutcome, Identify
                 error: true_value.filter(|t| *t != 0.0).map(|t| value / t - 1.0),
             }
         })
+        .chain(std::iter::once({
+            // The simulator has no delay: the truth's response time is its lag.
+            let true_lag = truth.as_ref().map(|t| t.sim.motors.lag_s);
+            Quantity {
+                quantity: "motor lag + delay".to_string(),
+                unit: "s".to_string(),
+                identified: chosen,
+                base: base.sim.motors.lag_s,
+                truth: true_lag,
+                error: true_lag.map(|t| chosen / t - 1.0),
+            }
+        }))
         .collect();
     let mut well_identified = Vec::new();
     let mut poorly_identified = Vec::new();
     for e in &identified.estimates {
         match e.relative_std() {
             Some(r) if r <= WELL_IDENTIFIED => well_identified.push(e.key.clone()),
-            _ => poorly_identified.push((e.key.clone(), advice(&e.key).to_string())),
+            r => poorly_identified.push((
+                e.key.clone(),
+                format!(
+                    "{}{}",
+                    advice(&e.key),
+                    flights_needed(r, flights.len()).map_or(String::new(), |n| format!(
+                        "; or about {n} flights like these"
+                    ))
+                ),
+            )),
         }
     }
     let drawn = drawn_validation(&validation, from_s, &fitted_model, &base_model);
     let report = IdentifyReport {
-        header: Header::new(IDENTIFY_SUMMARY_FORMAT, 1),
+        header: Header::new(IDENTIFY_SUMMARY_FORMAT, 2),
         flights: flights.iter().map(|f| f.name.clone()).collect(),
         validated_on: (validation.name.clone(), from_s),
         excitation,
         estimates: identified.estimates,
         delay_s: identified.params.delay_s,
-        by_delay: identified.by_delay,
+        by_delay: identified.by_delay.clone(),
+        response_time_range_s: (least, greatest),
         quantities,
         validation: validation_rows,
         reading_std_m: identified.params.reading_std_m,
@@ -810,6 +852,21 @@ impl std::fmt::Display for IdentifyReport {
             self.readings.missing,
             self.delay_s
         )?;
+        let (least, greatest) = self.response_time_range_s;
+        if greatest - least > 1e-3 {
+            writeln!(
+                f,
+                "the flights cannot split the delay from the motor lag: their sum is {:.2}-{:.2} s over delays of {}",
+                least,
+                greatest,
+                self.by_delay
+                    .iter()
+                    .filter(|d| d.consistent)
+                    .map(|d| format!("{:.2} s (lag {:.2} s)", d.delay_s, d.lag_s))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )?;
+        }
         writeln!(
             f,
             "{:<26} {:>12} {:>12} {:>12}",
