@@ -11,6 +11,7 @@ import csv
 import json
 import statistics
 import sys
+import tomllib
 from pathlib import Path
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "runs/identify-variants")
@@ -34,16 +35,15 @@ def rows_of(path):
         return list(csv.DictReader(f))
 
 
-def link_delay_s(run: Path, served: Path) -> float:
-    """Median time from a decision to the served motors, on identify's clock."""
+def alignment(run: Path, served: Path):
+    """The readings, the served ticks, the readings' offset onto the
+    controller's clock, and the shift from the gondola's stamps to the
+    server's clock (which runs from its start; the stamps from the hello),
+    found as the one that puts the served heights on the readings."""
     readings = rows_of(run / "readings.csv")
     offset = statistics.median(float(r["flight_t_s"]) - float(r["vehicle_t_s"]) for r in readings)
     ticks = rows_of(served)
-    t = [float(r["t_s"]) for r in ticks]
-    u = [float(r["command"]) for r in ticks]
-    height = {round(10 * ti): float(r["height_m"]) for ti, r in zip(t, ticks)}
-    # The server's clock runs from its start, the gondola's stamps from the hello:
-    # the shift that puts the served heights on the readings.
+    height = {round(10 * float(r["t_s"])): float(r["height_m"]) for r in ticks}
     best = None
     for shift in range(0, 600):
         errors = [abs(height[k] - float(r["range_m"]))
@@ -51,7 +51,31 @@ def link_delay_s(run: Path, served: Path) -> float:
                   for k in [round(10 * float(r["vehicle_t_s"])) + shift] if k in height]
         if len(errors) > 50 and (best is None or statistics.median(errors) < best[0]):
             best = (statistics.median(errors), shift / 10)
-    shift_s = best[1]
+    return readings, ticks, offset, best[1]
+
+
+def mean_lift_ratio(run: Path, served: Path, truth: dict) -> float:
+    """The net lift the airborne flight met on average, over the trim at
+    switch-on: a constant-trim model fits that mean when the drift and the
+    payload steps are not identified."""
+    readings, _, _, shift_s = alignment(run, served)
+    hull, scenario = truth["sim"]["hull"], truth["sim"].get("scenario", {})
+    trim = hull["trim_net_lift_n"]
+    drift = scenario.get("lift_drift_n_per_s", 0.0)
+    drift_from = scenario.get("lift_drift_from_s", 0.0)
+    steps = scenario.get("payload_steps", [])
+    airborne = [float(r["vehicle_t_s"]) + shift_s for r in readings
+                if r["range_m"] and float(r["range_m"]) > 0.3]
+    lifts = [trim + drift * max(0.0, t - drift_from) + sum(s["delta_lift_n"] for s in steps if t >= s["t_s"])
+             for t in airborne]
+    return statistics.mean(lifts) / trim
+
+
+def link_delay_s(run: Path, served: Path) -> float:
+    """Median time from a decision to the served motors, on identify's clock."""
+    _, ticks, offset, shift_s = alignment(run, served)
+    t = [float(r["t_s"]) for r in ticks]
+    u = [float(r["command"]) for r in ticks]
     delays, previous = [], None
     for r in rows_of(run / "trace.csv"):
         if r["action"] == "":
@@ -77,6 +101,12 @@ for name in names:
         e = estimates.get(PARAMETER.get(q["quantity"], ""))
         two_sigma = (2 * e["std"] / abs(e["value"])) if e and e["std"] and e["value"] else None
         col[q["quantity"]] = (q["error"], two_sigma)
+    truth = tomllib.loads((out / f"{name}.truth.toml").read_text())
+    trim = next(q for q in report["quantities"] if q["quantity"] == "trim / mass")
+    met = statistics.mean(mean_lift_ratio(out / f"{name}-{s}", out / f"{name}-{s}.served.csv", truth)
+                          for s in (101, 102))
+    col["trim / mass against the mean net lift the flights met"] = (
+        trim["identified"] / (trim["truth"] * met) - 1, col["trim / mass"][1])
     lag = next(q for q in report["quantities"] if q["quantity"] == "motor lag")
     delay = statistics.mean(link_delay_s(out / f"{name}-{s}", out / f"{name}-{s}.served.csv") for s in (101, 102))
     response = report["delay_s"] + lag["identified"]

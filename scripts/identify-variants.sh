@@ -13,7 +13,8 @@
 #  3. PD^2-T_2 tuned on the identified model and on the true one, and the DP
 #     solved on each, all flown on the true blimp (`eval --plant`, the hold:
 #     180 s from 0.5 m to 2 m, seeds 0-9).
-# Usage: scripts/identify-variants.sh [OUT_DIR]   (blimp on the PATH, or $BLIMP)
+# Usage: scripts/identify-variants.sh [OUT_DIR]   (blimp on the PATH, or $BLIMP;
+# SPEED=N, REFLY=1)
 # Then: scripts/identify-variants-table.py OUT_DIR
 set -euo pipefail
 B=${BLIMP:-blimp}
@@ -53,6 +54,12 @@ fly_case() {
 port=47311
 pids=()
 for name in "${cases[@]}"; do
+  # Flights already flown are kept (REFLY=1 flies them again): a new
+  # identifier is measured on the same flights.
+  if [ -f "$name-103/summary.json" ] && [ -z "${REFLY:-}" ]; then
+    port=$((port + 1))
+    continue
+  fi
   fly_case "$name" "$port" &
   pids+=($!)
   port=$((port + 1))

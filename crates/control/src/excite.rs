@@ -50,6 +50,12 @@ pub struct Segment {
     pub amplitude: f64,
     /// Longest hold, seconds.
     pub max_s: f64,
+    /// Half-period of a reversal every so often, seconds (0: the command
+    /// is held). A dither at full command around the relay's direction: its
+    /// transients come every half-period, and its response fades with the
+    /// motor lag at frequencies above one over the lag, where a delay
+    /// would only shift it, which is what tells a lag from a delay.
+    pub dither_half_s: f64,
 }
 
 /// The schedule, about 150 s on the default blimp (segments end early at
@@ -58,79 +64,115 @@ pub struct Segment {
 /// 0.12 to 0.33 brackets them) and coasting; the durations are long enough
 /// (>= 4 s, about ten motor lags of a sluggish motor) for speeds to settle.
 /// Their order was drawn once by hand to mix large and small steps, as a
-/// PRBS does.
-pub const SCHEDULE: [Segment; 18] = [
+/// PRBS does. Three dithers at full command, with half-periods of 0.2 s,
+/// 0.5 s and 1 s (above one over the lag of quick, default and sluggish
+/// motors: 0.15, 0.3 and 0.6 s on the blimp presets), give the lag its
+/// own evidence.
+pub const SCHEDULE: [Segment; 21] = [
     Segment {
         amplitude: 0.8,
         max_s: 10.0,
+        dither_half_s: 0.0,
     },
     Segment {
         amplitude: 0.45,
         max_s: 8.0,
+        dither_half_s: 0.0,
     },
     Segment {
         amplitude: 0.25,
         max_s: 6.0,
+        dither_half_s: 0.0,
     },
     Segment {
         amplitude: 0.6,
         max_s: 9.0,
+        dither_half_s: 0.0,
+    },
+    Segment {
+        amplitude: 0.8,
+        max_s: 6.0,
+        dither_half_s: 0.2,
     },
     Segment {
         amplitude: 0.0,
         max_s: 6.0,
+        dither_half_s: 0.0,
     },
     Segment {
         amplitude: 0.35,
         max_s: 8.0,
+        dither_half_s: 0.0,
     },
     Segment {
         amplitude: 0.8,
         max_s: 7.0,
+        dither_half_s: 0.0,
     },
     Segment {
         amplitude: 0.18,
         max_s: 6.0,
+        dither_half_s: 0.0,
     },
     Segment {
         amplitude: 0.5,
         max_s: 9.0,
+        dither_half_s: 0.0,
     },
     Segment {
         amplitude: 0.3,
         max_s: 7.0,
-    },
-    Segment {
-        amplitude: 0.0,
-        max_s: 8.0,
-    },
-    Segment {
-        amplitude: 0.7,
-        max_s: 8.0,
-    },
-    Segment {
-        amplitude: 0.12,
-        max_s: 5.0,
-    },
-    Segment {
-        amplitude: 0.4,
-        max_s: 10.0,
-    },
-    Segment {
-        amplitude: 0.22,
-        max_s: 6.0,
+        dither_half_s: 0.0,
     },
     Segment {
         amplitude: 0.8,
         max_s: 6.0,
+        dither_half_s: 0.5,
+    },
+    Segment {
+        amplitude: 0.0,
+        max_s: 8.0,
+        dither_half_s: 0.0,
+    },
+    Segment {
+        amplitude: 0.7,
+        max_s: 8.0,
+        dither_half_s: 0.0,
+    },
+    Segment {
+        amplitude: 0.12,
+        max_s: 5.0,
+        dither_half_s: 0.0,
+    },
+    Segment {
+        amplitude: 0.4,
+        max_s: 10.0,
+        dither_half_s: 0.0,
+    },
+    Segment {
+        amplitude: 0.22,
+        max_s: 6.0,
+        dither_half_s: 0.0,
+    },
+    Segment {
+        amplitude: 0.8,
+        max_s: 6.0,
+        dither_half_s: 1.0,
+    },
+    Segment {
+        amplitude: 0.8,
+        max_s: 6.0,
+        dither_half_s: 0.0,
     },
     Segment {
         amplitude: 0.28,
         max_s: 7.0,
+        dither_half_s: 0.0,
     },
     Segment {
         amplitude: 0.55,
         max_s: 8.0,
+        dither_half_s: 0.0,
     },
 ];
 
@@ -176,7 +218,12 @@ impl Excite {
             Some(turn) => turn,
         };
         let segment = SCHEDULE[turn.index % SCHEDULE.len()];
-        let past_far_side = predicted_d_m * turn.direction > BAND_HALF_M;
+        // A dither moves little either way: it ends at either side.
+        let past_far_side = if segment.dither_half_s > 0.0 {
+            predicted_d_m.abs() > BAND_HALF_M
+        } else {
+            predicted_d_m * turn.direction > BAND_HALF_M
+        };
         let turn = if past_far_side || t_s - turn.since_s >= segment.max_s {
             // Turn towards the side of the band the blimp is not heading to.
             Turn {
@@ -188,7 +235,20 @@ impl Excite {
             turn
         };
         self.turn = Some(turn);
-        turn.direction * SCHEDULE[turn.index % SCHEDULE.len()].amplitude
+        let segment = SCHEDULE[turn.index % SCHEDULE.len()];
+        let sign = if segment.dither_half_s > 0.0 {
+            // Rounded so that a decision on the half-period's boundary
+            // does not flip on floating-point noise.
+            let halves = ((t_s - turn.since_s) / segment.dither_half_s + 1e-6).floor() as i64;
+            if halves % 2 == 0 {
+                1.0
+            } else {
+                -1.0
+            }
+        } else {
+            1.0
+        };
+        sign * turn.direction * segment.amplitude
     }
 }
 
@@ -268,9 +328,41 @@ mod tests {
     }
 
     #[test]
+    fn a_dither_reverses_every_half_period_and_ends_at_either_side_of_the_band() {
+        let (index, dither) = SCHEDULE
+            .iter()
+            .enumerate()
+            .find(|(_, s)| s.dither_half_s > 0.0)
+            .expect("the schedule has a dither");
+        let mut excite = Excite::new(0.1);
+        excite.turn = Some(Turn {
+            index,
+            direction: 1.0,
+            since_s: 100.0,
+        });
+        let half = dither.dither_half_s;
+        let commands: Vec<f64> = (0..8)
+            .map(|k| command(&mut excite, at(100.0 + (k as f64 + 0.5) * half, 2.0, 0.0)))
+            .collect();
+        for (k, u) in commands.iter().enumerate() {
+            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+            assert_eq!(*u, sign * dither.amplitude, "half-period {k}: {commands:?}");
+        }
+        // Heading out of the band on the side it started from (up), it ends:
+        // the next segment turns back down.
+        let t = 100.0 + 8.5 * half;
+        let next = command(&mut excite, at(t, 2.5, 0.2));
+        let turn = excite.turn.expect("a segment is under way");
+        assert_eq!((turn.index, turn.direction), (index + 1, -1.0));
+        assert_eq!(next, -SCHEDULE[index + 1].amplitude);
+    }
+
+    #[test]
     fn every_command_is_within_the_motor_limit() {
         assert!(SCHEDULE
             .iter()
-            .all(|s| (0.0..=EXCITE_MOST).contains(&s.amplitude) && s.max_s > 0.0));
+            .all(|s| (0.0..=EXCITE_MOST).contains(&s.amplitude)
+                && s.max_s > 0.0
+                && s.dither_half_s >= 0.0));
     }
 }

@@ -346,8 +346,26 @@ impl Model {
                 p[i][j] = (0..3).map(|k| fp[i][k] * f[j][k]).sum();
             }
         }
+        // The gust's noise enters all through the step, and what entered
+        // early has moved the speed and the height by its end: the
+        // continuous-discrete process noise of a white-noise force through
+        // the double integrator (Maybeck, *Stochastic Models, Estimation and
+        // Control*, vol. 1, 1979, sec. 4.9), with the step's own
+        // sensitivities `dv/dg` and `dh/dg` (`t` and `t^2 / 2` over the
+        // mass): one entering at the end only would reach the readings a
+        // step late.
+        let (dh, dv) = (f[0][2], f[1][2]);
+        let q = [
+            [dh * dh / 5.0, dh * dv / 4.0, dh / 3.0],
+            [dh * dv / 4.0, dv * dv / 3.0, dv / 2.0],
+            [dh / 3.0, dv / 2.0, 1.0],
+        ];
+        for i in 0..3 {
+            for j in 0..3 {
+                p[i][j] += gust_variance * q[i][j];
+            }
+        }
         p[1][1] += SPEED_NOISE_FLOOR * dt;
-        p[2][2] += gust_variance;
         *plant = mean;
         *gust_n *= decay;
     }

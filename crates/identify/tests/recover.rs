@@ -196,12 +196,21 @@ fn false_echoes_inside_the_gate_do_not_widen_the_fitted_reading_noise() {
         "false-echo share {} against {echo_share}",
         identified.spike_probability
     );
-    // The motors are still what they were.
-    for (name, got, want) in [
-        ("thrust", p.max_thrust_per_motor_n, t.max_thrust_per_motor_n),
-        ("dead zone", p.dead_zone, t.dead_zone),
-        ("lag", p.lag_s + p.delay_s, t.lag_s),
-    ] {
-        assert!(off(got, want) <= 0.1, "{name}: {got} against {want}");
+    // The motors are still what they were, within the bounds the fit gives.
+    assert!(off(p.max_thrust_per_motor_n, t.max_thrust_per_motor_n) <= 0.1);
+    for e in &identified.estimates {
+        if let Some(std) = e.std {
+            let f = blimp_identify::FITTED
+                .iter()
+                .find(|f| f.key == e.key)
+                .unwrap();
+            let want = f.value(&t);
+            assert!(
+                (e.value - want).abs() <= 3.0 * std,
+                "{}: {} +- {std} against {want}",
+                e.key,
+                e.value
+            );
+        }
     }
 }
