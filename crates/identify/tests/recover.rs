@@ -49,6 +49,26 @@ fn excitation_flight(sim: &SimConfig, seed: u64, seconds: f64) -> Flight {
     }
 }
 
+/// Every estimate with an uncertainty is within three of its standard
+/// deviations of the truth `t`.
+fn assert_within_three_sigmas(identified: &blimp_identify::Identified, t: &Params) {
+    for e in &identified.estimates {
+        if let Some(std) = e.std {
+            let f = blimp_identify::FITTED
+                .iter()
+                .find(|f| f.key == e.key)
+                .unwrap();
+            let want = f.value(t);
+            assert!(
+                (e.value - want).abs() <= 3.0 * std,
+                "{}: {} +- {std} against {want}",
+                e.key,
+                e.value
+            );
+        }
+    }
+}
+
 /// Relative error of `got` against `want`.
 fn off(got: f64, want: f64) -> f64 {
     (got / want - 1.0).abs()
@@ -116,21 +136,7 @@ fn the_fit_recovers_the_default_blimp_from_two_noisy_excitation_flights() {
     }
     // Every estimate the flights determine has an uncertainty that covers
     // the truth within three standard deviations.
-    for e in &identified.estimates {
-        if let Some(std) = e.std {
-            let f = blimp_identify::FITTED
-                .iter()
-                .find(|f| f.key == e.key)
-                .unwrap();
-            let want = f.value(&t);
-            assert!(
-                (e.value - want).abs() <= 3.0 * std,
-                "{}: {} +- {std} against {want}",
-                e.key,
-                e.value
-            );
-        }
-    }
+    assert_within_three_sigmas(&identified, &t);
     // On a held-out flight the identified model predicts as well as the truth.
     let held_out = excitation_flight(&truth, 12, 150.0);
     for horizon in [10.0, 30.0] {
@@ -198,19 +204,5 @@ fn false_echoes_inside_the_gate_do_not_widen_the_fitted_reading_noise() {
     );
     // The motors are still what they were, within the bounds the fit gives.
     assert!(off(p.max_thrust_per_motor_n, t.max_thrust_per_motor_n) <= 0.1);
-    for e in &identified.estimates {
-        if let Some(std) = e.std {
-            let f = blimp_identify::FITTED
-                .iter()
-                .find(|f| f.key == e.key)
-                .unwrap();
-            let want = f.value(&t);
-            assert!(
-                (e.value - want).abs() <= 3.0 * std,
-                "{}: {} +- {std} against {want}",
-                e.key,
-                e.value
-            );
-        }
-    }
+    assert_within_three_sigmas(&identified, &t);
 }
