@@ -26,9 +26,13 @@ fn an_excitation_flight_over_the_link_identifies_the_served_blimp() {
     let key = write_key(&dir);
     let port = free_port();
     let served = "preset:small-light";
+    // At 5 times real time: at 20, a few milliseconds of the host's jitter
+    // became 0.1-0.5 s of simulated delay between a command and the served
+    // motors (measured from the server's log), which no real link has.
+    let speed = "5";
     let mut server = sim_server(
         port,
-        "20",
+        speed,
         &dir.join("truth.csv"),
         "400",
         &key,
@@ -40,7 +44,7 @@ fn an_excitation_flight_over_the_link_identifies_the_served_blimp() {
         let flight = dir.join(format!("excite-{k}"));
         let out = fly_over(
             &format!("udp://127.0.0.1:{port}"),
-            "20",
+            speed,
             &flight,
             &dir.join("cache"),
             &key,
@@ -83,15 +87,29 @@ fn an_excitation_flight_over_the_link_identifies_the_served_blimp() {
     };
     // Not told which blimp it is, the fit finds the small hull's quick
     // motors and its thrust per mass, far from the default's.
-    for name in [
-        "full thrust / mass",
-        "drag at 0.3 m/s / mass",
-        "gust force / mass",
-    ] {
+    for name in ["full thrust / mass", "drag at 0.3 m/s / mass"] {
         let q = quantity(name);
         let error = q["error"].as_f64().expect("an error against the truth");
         assert!(error.abs() <= 0.2, "{name}: {q}");
     }
+    // The gust's strength is known only as well as the one draught the
+    // flights met lets it be (about 7% at one sigma here): within three of
+    // the fit's own standard deviations, and nearer than the default's.
+    let gust = quantity("gust force / mass");
+    let estimate = report["estimates"]
+        .as_array()
+        .expect("estimates")
+        .iter()
+        .find(|e| e["key"] == "sim.gust.force_std_n")
+        .expect("the gust force's estimate")
+        .clone();
+    let relative_std =
+        estimate["std"].as_f64().expect("a bound") / estimate["value"].as_f64().expect("a value");
+    let error = gust["error"].as_f64().expect("an error against the truth");
+    assert!(error.abs() <= 3.0 * relative_std, "{gust} {estimate}");
+    let base_error =
+        gust["base"].as_f64().expect("base") / gust["truth"].as_f64().expect("truth") - 1.0;
+    assert!(error.abs() < base_error.abs(), "{gust}");
     // The lag (0.15 s, the default's 0.3 s) trades against the link's
     // latency; it still comes out nearer the truth than the start.
     let lag = quantity("motor lag");
