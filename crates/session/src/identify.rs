@@ -553,7 +553,9 @@ fn load(path: &Path, what: &str) -> Result<Config, IdentifyError> {
 /// The excitation that pins a parameter down, for the report.
 fn advice(key: &str) -> &'static str {
     match key {
-        "sim.hull.trim_net_lift_n" => "coast longer with the motors off or in the dead zone",
+        // A draught and a net lift are the same force: only time (or still
+        // air) averages the draughts out (docs/flying.md).
+        "sim.hull.trim_net_lift_n" => "a longer flight, or several, in as still air as you can",
         "sim.scenario.lift_drift_n_per_s" => "a longer flight: a drift shows over minutes",
         "sim.motors.max_thrust_per_motor_n" => "climb at full command until the speed settles",
         "sim.motors.reverse_thrust_ratio" => {
