@@ -54,11 +54,11 @@ def alignment(run: Path, served: Path):
     return readings, ticks, offset, best[1]
 
 
-def mean_lift_ratio(run: Path, served: Path, truth: dict) -> float:
+def mean_lift_ratio(aligned, truth: dict) -> float:
     """The net lift the airborne flight met on average, over the trim at
     switch-on: a constant-trim model fits that mean when the drift and the
     payload steps are not identified."""
-    readings, _, _, shift_s = alignment(run, served)
+    readings, _, _, shift_s = aligned
     hull, scenario = truth["sim"]["hull"], truth["sim"].get("scenario", {})
     trim = hull["trim_net_lift_n"]
     drift = scenario.get("lift_drift_n_per_s", 0.0)
@@ -71,9 +71,9 @@ def mean_lift_ratio(run: Path, served: Path, truth: dict) -> float:
     return statistics.mean(lifts) / trim
 
 
-def link_delay_s(run: Path, served: Path) -> float:
+def link_delay_s(aligned, run: Path) -> float:
     """Median time from a decision to the served motors, on identify's clock."""
-    _, ticks, offset, shift_s = alignment(run, served)
+    _, ticks, offset, shift_s = aligned
     t = [float(r["t_s"]) for r in ticks]
     u = [float(r["command"]) for r in ticks]
     delays, previous = [], None
@@ -103,13 +103,15 @@ for name in names:
         col[q["quantity"]] = (q["error"], two_sigma)
     truth = tomllib.loads((out / f"{name}.truth.toml").read_text())
     trim = next(q for q in report["quantities"] if q["quantity"] == "trim / mass")
-    met = statistics.mean(mean_lift_ratio(out / f"{name}-{s}", out / f"{name}-{s}.served.csv", truth)
-                          for s in (101, 102))
+    # Each fitted flight put on the server's clock once, for both measures.
+    aligned = {s: (out / f"{name}-{s}", alignment(out / f"{name}-{s}", out / f"{name}-{s}.served.csv"))
+               for s in (101, 102)}
+    met = statistics.mean(mean_lift_ratio(a, truth) for _, a in aligned.values())
     col["trim / mass against the mean net lift the flights met"] = (
         trim["identified"] / (trim["truth"] * met) - 1, col["trim / mass"][1])
     lag = next(q for q in report["quantities"] if q["quantity"] == "motor lag")
-    delay = statistics.mean(link_delay_s(out / f"{name}-{s}", out / f"{name}-{s}.served.csv") for s in (101, 102))
-    response = report["delay_s"] + lag["identified"]
+    delay = statistics.mean(link_delay_s(a, run) for run, a in aligned.values())
+    response = next(q for q in report["quantities"] if q["quantity"] == "motor lag + delay")["identified"]
     lo, hi = report["response_time_range_s"]
     col["link delay, measured (s)"] = f"{delay:.2f}"
     col["delay fitted (s)"] = f"{report['delay_s']:.2f}"

@@ -58,6 +58,26 @@ pub struct Segment {
     pub dither_half_s: f64,
 }
 
+impl Segment {
+    /// One command of `amplitude` held for at most `max_s`.
+    pub const fn hold(amplitude: f64, max_s: f64) -> Segment {
+        Segment {
+            amplitude,
+            max_s,
+            dither_half_s: 0.0,
+        }
+    }
+
+    /// Full command reversed every `half_s`, for at most `max_s`.
+    pub const fn dither(half_s: f64, max_s: f64) -> Segment {
+        Segment {
+            amplitude: EXCITE_MOST,
+            max_s,
+            dither_half_s: half_s,
+        }
+    }
+}
+
 /// The schedule, about 150 s on the default blimp (segments end early at
 /// the band). The amplitudes cover full thrust, mid thrusts, the dead
 /// zones of small and large motors (0.1 to 0.25 on the variant blimps;
@@ -69,111 +89,27 @@ pub struct Segment {
 /// motors: 0.15, 0.3 and 0.6 s on the blimp presets), give the lag its
 /// own evidence.
 pub const SCHEDULE: [Segment; 21] = [
-    Segment {
-        amplitude: 0.8,
-        max_s: 10.0,
-        dither_half_s: 0.0,
-    },
-    Segment {
-        amplitude: 0.45,
-        max_s: 8.0,
-        dither_half_s: 0.0,
-    },
-    Segment {
-        amplitude: 0.25,
-        max_s: 6.0,
-        dither_half_s: 0.0,
-    },
-    Segment {
-        amplitude: 0.6,
-        max_s: 9.0,
-        dither_half_s: 0.0,
-    },
-    Segment {
-        amplitude: 0.8,
-        max_s: 6.0,
-        dither_half_s: 0.2,
-    },
-    Segment {
-        amplitude: 0.0,
-        max_s: 6.0,
-        dither_half_s: 0.0,
-    },
-    Segment {
-        amplitude: 0.35,
-        max_s: 8.0,
-        dither_half_s: 0.0,
-    },
-    Segment {
-        amplitude: 0.8,
-        max_s: 7.0,
-        dither_half_s: 0.0,
-    },
-    Segment {
-        amplitude: 0.18,
-        max_s: 6.0,
-        dither_half_s: 0.0,
-    },
-    Segment {
-        amplitude: 0.5,
-        max_s: 9.0,
-        dither_half_s: 0.0,
-    },
-    Segment {
-        amplitude: 0.3,
-        max_s: 7.0,
-        dither_half_s: 0.0,
-    },
-    Segment {
-        amplitude: 0.8,
-        max_s: 6.0,
-        dither_half_s: 0.5,
-    },
-    Segment {
-        amplitude: 0.0,
-        max_s: 8.0,
-        dither_half_s: 0.0,
-    },
-    Segment {
-        amplitude: 0.7,
-        max_s: 8.0,
-        dither_half_s: 0.0,
-    },
-    Segment {
-        amplitude: 0.12,
-        max_s: 5.0,
-        dither_half_s: 0.0,
-    },
-    Segment {
-        amplitude: 0.4,
-        max_s: 10.0,
-        dither_half_s: 0.0,
-    },
-    Segment {
-        amplitude: 0.22,
-        max_s: 6.0,
-        dither_half_s: 0.0,
-    },
-    Segment {
-        amplitude: 0.8,
-        max_s: 6.0,
-        dither_half_s: 1.0,
-    },
-    Segment {
-        amplitude: 0.8,
-        max_s: 6.0,
-        dither_half_s: 0.0,
-    },
-    Segment {
-        amplitude: 0.28,
-        max_s: 7.0,
-        dither_half_s: 0.0,
-    },
-    Segment {
-        amplitude: 0.55,
-        max_s: 8.0,
-        dither_half_s: 0.0,
-    },
+    Segment::hold(0.8, 10.0),
+    Segment::hold(0.45, 8.0),
+    Segment::hold(0.25, 6.0),
+    Segment::hold(0.6, 9.0),
+    Segment::dither(0.2, 6.0),
+    Segment::hold(0.0, 6.0),
+    Segment::hold(0.35, 8.0),
+    Segment::hold(0.8, 7.0),
+    Segment::hold(0.18, 6.0),
+    Segment::hold(0.5, 9.0),
+    Segment::hold(0.3, 7.0),
+    Segment::dither(0.5, 6.0),
+    Segment::hold(0.0, 8.0),
+    Segment::hold(0.7, 8.0),
+    Segment::hold(0.12, 5.0),
+    Segment::hold(0.4, 10.0),
+    Segment::hold(0.22, 6.0),
+    Segment::dither(1.0, 6.0),
+    Segment::hold(0.8, 6.0),
+    Segment::hold(0.28, 7.0),
+    Segment::hold(0.55, 8.0),
 ];
 
 /// The excitation controller. See the module documentation.
@@ -236,18 +172,11 @@ impl Excite {
         };
         self.turn = Some(turn);
         let segment = SCHEDULE[turn.index % SCHEDULE.len()];
-        let sign = if segment.dither_half_s > 0.0 {
-            // Rounded so that a decision on the half-period's boundary
-            // does not flip on floating-point noise.
-            let halves = ((t_s - turn.since_s) / segment.dither_half_s + 1e-6).floor() as i64;
-            if halves % 2 == 0 {
-                1.0
-            } else {
-                -1.0
-            }
-        } else {
-            1.0
-        };
+        // Odd half-periods of a dither go the other way (the 1e-6 keeps a
+        // decision on a boundary from flipping on floating-point noise).
+        let reversed = segment.dither_half_s > 0.0
+            && ((t_s - turn.since_s) / segment.dither_half_s + 1e-6).floor() as i64 % 2 == 1;
+        let sign = if reversed { -1.0 } else { 1.0 };
         sign * turn.direction * segment.amplitude
     }
 }

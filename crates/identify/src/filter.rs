@@ -96,11 +96,12 @@ pub struct FilterRun {
 pub struct Model {
     plant: Plant,
     params: Params,
-    /// Probability that an echo is a false one, uniform over the sensor's
-    /// span (the simulator's spike model, and multipath's).
-    spike_probability: f64,
-    /// The density of a false echo, 1/m: one over [`Model::false_echo_span_m`].
-    spike_density_per_m: f64,
+    /// Where the false echoes that reach the fit land, metres ([`Model::false_echo_span_m`]).
+    false_echo_span_m: f64,
+    /// With a share of false echoes ([`Model::with_spikes`]), the mixture's
+    /// two log weights: `ln(1 - p)` for a true echo and `ln(p / span)` for
+    /// a false one, taken once here rather than at every reading.
+    false_echoes: Option<(f64, f64)>,
 }
 
 impl Model {
@@ -108,25 +109,20 @@ impl Model {
     /// echo the gate passes is taken as true ([`Model::with_spikes`] otherwise).
     pub fn new(params: &Params, base: &SimConfig) -> Model {
         let plant = Plant::from_config(&params.apply(base));
-        let span_m = Self::span_m(base, &plant);
+        let top = base.sensor.max_range_m.min(plant.max_height_m());
         Model {
             plant,
             params: *params,
-            spike_probability: 0.0,
-            spike_density_per_m: 1.0 / span_m,
+            false_echo_span_m: (top - base.sensor.min_range_m).max(1e-3),
+            false_echoes: None,
         }
-    }
-
-    fn span_m(base: &SimConfig, plant: &Plant) -> f64 {
-        let top = base.sensor.max_range_m.min(plant.max_height_m());
-        (top - base.sensor.min_range_m).max(1e-3)
     }
 
     /// Where the false echoes that reach the fit land, metres: from the
     /// sensor's shortest range to the highest height in the hall (a flight's
     /// filter refuses anything beyond as implausible).
     pub fn false_echo_span_m(&self) -> f64 {
-        1.0 / self.spike_density_per_m
+        self.false_echo_span_m
     }
 
     /// The same model with a share `probability` of the echoes false.
@@ -139,7 +135,9 @@ impl Model {
     /// probabilistic data association filter's (Bar-Shalom and Tse, 1975):
     /// weighted by the chance that the echo is true.
     pub fn with_spikes(mut self, probability: f64) -> Model {
-        self.spike_probability = probability.clamp(0.0, 0.5);
+        let p = probability.clamp(0.0, 0.5);
+        let density_per_m = 1.0 / self.false_echo_span_m;
+        self.false_echoes = (p > 0.0).then(|| ((1.0 - p).ln(), (p * density_per_m).ln()));
         self
     }
 
@@ -281,12 +279,11 @@ impl Model {
     /// and the chance that its echo is true.
     fn reading_likelihood(&self, y: f64, s: f64) -> (f64, f64) {
         let gaussian_nll = 0.5 * ((2.0 * std::f64::consts::PI * s).ln() + y * y / s);
-        if self.spike_probability <= 0.0 {
+        let Some((true_prior_log, false_log)) = self.false_echoes else {
             return (gaussian_nll, 1.0);
-        }
+        };
         // In logs: the Gaussian's density underflows for a far echo.
-        let true_log = (1.0 - self.spike_probability).ln() - gaussian_nll;
-        let false_log = (self.spike_probability * self.spike_density_per_m).ln();
+        let true_log = true_prior_log - gaussian_nll;
         let top = true_log.max(false_log);
         let total = top + ((true_log - top).exp() + (false_log - top).exp()).ln();
         (-total, (true_log - total).exp())
@@ -433,7 +430,7 @@ mod tests {
         let (mixed, _) = m.reading_likelihood(0.03, s);
         let (gaussian, _) = model(0.0).reading_likelihood(0.03, s);
         let true_part = gaussian - (1.0 - 0.05f64).ln();
-        let false_part = -(0.05 * m.spike_density_per_m).ln();
+        let false_part = -(0.05 * (1.0 / m.false_echo_span_m)).ln();
         assert!(
             mixed < true_part && mixed < false_part,
             "{mixed} {true_part} {false_part}"

@@ -150,12 +150,19 @@ impl Identified {
 /// `start`'s).
 struct Likelihood<'a> {
     flights: &'a [Flight],
-    gated: &'a [Vec<usize>],
+    spikes: &'a Spikes,
     base: &'a SimConfig,
     start: Params,
     free: &'a [usize],
-    /// The share of false echoes ([`Model::with_spikes`]).
-    spike_probability: f64,
+}
+
+/// What the gate found over the flights: the readings it left out (per
+/// flight, sorted) and the share of false echoes that makes, those inside
+/// it counted ([`Model::with_spikes`]). Decided together, used together.
+#[derive(Debug)]
+struct Spikes {
+    gated: Vec<Vec<usize>>,
+    share: f64,
 }
 
 impl Likelihood<'_> {
@@ -173,12 +180,12 @@ impl Likelihood<'_> {
     }
 
     fn run(&self, y: &[f64]) -> Vec<FilterRun> {
-        let model = Model::new(&self.params(y), self.base).with_spikes(self.spike_probability);
+        let model = Model::new(&self.params(y), self.base).with_spikes(self.spikes.share);
         // One filter per flight, in parallel: they are independent, and a
         // fit runs thousands of them.
         self.flights
             .par_iter()
-            .zip(self.gated)
+            .zip(&self.spikes.gated)
             .map(|(flight, gated)| model.filter(flight, Gate::Fixed(gated), false))
             .collect()
     }
@@ -275,8 +282,8 @@ pub fn fit(
     // The readings the gate leaves out, and the share of false echoes that
     // makes: those it found, over the share of the sensor's span outside the
     // gate (a uniform false echo lands inside it too).
-    let detect = |params: &Params, spike_probability: f64| -> (Vec<Vec<usize>>, f64) {
-        let model = Model::new(params, base).with_spikes(spike_probability);
+    let detect = |params: &Params, share: f64| -> Spikes {
+        let model = Model::new(params, base).with_spikes(share);
         let runs: Vec<FilterRun> = flights
             .par_iter()
             .map(|f| model.filter(f, Gate::Detect, false))
@@ -284,49 +291,47 @@ pub fn fit(
         let gated: usize = runs.iter().map(|r| r.gated.len()).sum();
         let echoes = gated + runs.iter().map(|r| r.used).sum::<usize>();
         let outside = (1.0 - 2.0 * GATE_MIN_M / model.false_echo_span_m()).max(0.5);
-        let share = gated as f64 / echoes.max(1) as f64 / outside;
-        (runs.into_iter().map(|r| r.gated).collect(), share)
+        Spikes {
+            gated: runs.into_iter().map(|r| r.gated).collect(),
+            share: gated as f64 / echoes.max(1) as f64 / outside,
+        }
     };
-    let (mut gated, mut spike_probability) = detect(&start, 0.0);
+    let mut spikes = detect(&start, 0.0);
     let all: Vec<usize> = (0..FITTED.len()).collect();
     let without_drift: Vec<usize> = all.iter().copied().filter(|&i| i != DRIFT).collect();
     let mut iterations = 0;
-    let mut solve = |gated: &[Vec<usize>],
-                     spike_probability: f64,
-                     from: Params,
-                     free: &[usize]|
-     -> Result<(Params, f64), FitError> {
-        let problem = Likelihood {
-            flights,
-            gated,
-            base,
-            start: from,
-            free,
-            spike_probability,
+    let mut solve =
+        |spikes: &Spikes, from: Params, free: &[usize]| -> Result<(Params, f64), FitError> {
+            let problem = Likelihood {
+                flights,
+                spikes,
+                base,
+                start: from,
+                free,
+            };
+            let (params, cost, used) = minimise(&problem, &from, options.max_iterations)?;
+            iterations += used;
+            Ok((params, cost))
         };
-        let (params, cost, used) = minimise(&problem, &from, options.max_iterations)?;
-        iterations += used;
-        Ok((params, cost))
-    };
     let basic = Params {
         lift_drift_n_per_s: 0.0,
         delay_s: 0.0,
         ..start
     };
-    let (mut best, mut best_cost) = solve(&gated, spike_probability, basic, &without_drift)?;
+    let (mut best, mut best_cost) = solve(&spikes, basic, &without_drift)?;
     // The spikes decided by the base model leave out good readings of a
     // blimp far from it (its fast transients, where the lag and the delay
     // show): decided again by the basic fit, before anything is chosen by
     // likelihood on them.
-    let (again, share) = detect(&best, spike_probability);
-    if again != gated {
-        (gated, spike_probability) = (again, share);
-        (best, best_cost) = solve(&gated, spike_probability, best, &without_drift)?;
+    let again = detect(&best, spikes.share);
+    if again.gated != spikes.gated {
+        spikes = again;
+        (best, best_cost) = solve(&spikes, best, &without_drift)?;
     }
     if !best_cost.is_finite() || best_cost >= f64::MAX / 8.0 {
         return Err(FitError::NoData);
     }
-    let (drifting, drift_cost) = solve(&gated, spike_probability, best, &all)?;
+    let (drifting, drift_cost) = solve(&spikes, best, &all)?;
     let free: &[usize] = if drift_cost < best_cost - ADDED_PARAMETER_NLL {
         (best, best_cost) = (drifting, drift_cost);
         &all
@@ -336,29 +341,26 @@ pub fn fit(
     let mut by_delay = vec![(0.0, best_cost, best.lag_s)];
     let zero_delay_cost = best_cost;
     for &delay_s in options.delays_s.iter().filter(|d| **d != 0.0) {
-        let (params, cost) = solve(&gated, spike_probability, Params { delay_s, ..best }, free)?;
+        let (params, cost) = solve(&spikes, Params { delay_s, ..best }, free)?;
         by_delay.push((delay_s, cost, params.lag_s));
         if cost < best_cost && cost < zero_delay_cost - ADDED_PARAMETER_NLL {
             (best, best_cost) = (params, cost);
         }
     }
-    let chosen_cost = by_delay
-        .iter()
-        .find(|d| d.0 == best.delay_s)
-        .map_or(best_cost, |d| d.1);
+    // The chosen delay's (zero's when none passed the test).
+    let chosen_cost = best_cost;
     // The spikes again, by the fitted model; refit once if they changed.
-    let (again, share) = detect(&best, spike_probability);
-    if again != gated {
-        (gated, spike_probability) = (again, share);
-        (best, best_cost) = solve(&gated, spike_probability, best, free)?;
+    let again = detect(&best, spikes.share);
+    if again.gated != spikes.gated {
+        spikes = again;
+        (best, best_cost) = solve(&spikes, best, free)?;
     }
     let problem = Likelihood {
         flights,
-        gated: &gated,
+        spikes: &spikes,
         base,
         start: best,
         free,
-        spike_probability,
     };
     let y = problem.free_x(&best);
     let runs = problem.run(&y);
@@ -384,7 +386,7 @@ pub fn fit(
             })
             .collect(),
         drift_fitted: free.len() == all.len(),
-        spike_probability,
+        spike_probability: spikes.share,
     })
 }
 

@@ -712,7 +712,7 @@ pub fn identify(settings: &IdentifySettings) -> Result<IdentifyOutcome, Identify
         excitation,
         estimates: identified.estimates,
         delay_s: identified.params.delay_s,
-        by_delay: identified.by_delay.clone(),
+        by_delay: identified.by_delay,
         response_time_range_s: (least, greatest),
         quantities,
         validation: validation_rows,
