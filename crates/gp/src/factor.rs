@@ -240,6 +240,39 @@ impl Factor {
     /// the cost of every eviction at the full budget (hand-written for that
     /// reason: 2.1 ms of 3.3 ms per return at N = 2000, BENCHMARKS.md).
     pub(crate) fn remove_with(&mut self, i: usize, z: &mut Vec<f64>) -> Result<(), GpError> {
+        self.remove_solving(i, z, None)
+    }
+
+    /// [`Factor::remove_with`], and in the same pass the forward solve of
+    /// the factor without sample `i` against `k` (the covariances of a
+    /// sample about to be appended, `i`'s entry already left out): `k`
+    /// becomes `l` with `L' l = k`, what [`Factor::push`] takes. Each column
+    /// of the new factor is used by the solve as soon as it is written,
+    /// while it is still in cache, so an eviction and the insertion after
+    /// it read the factor from memory once instead of twice: at the full
+    /// budget of 2,000 samples the factor (16 MB) is twice the size of a
+    /// typical L3 cache, and both are memory-bound.
+    pub(crate) fn remove_and_solve(
+        &mut self,
+        i: usize,
+        z: &mut Vec<f64>,
+        k: &mut [f64],
+    ) -> Result<(), GpError> {
+        if k.len() + 1 != self.n {
+            return Err(GpError::Dimension {
+                expected: self.n.saturating_sub(1),
+                got: k.len(),
+            });
+        }
+        self.remove_solving(i, z, Some(k))
+    }
+
+    fn remove_solving(
+        &mut self,
+        i: usize,
+        z: &mut Vec<f64>,
+        mut k: Option<&mut [f64]>,
+    ) -> Result<(), GpError> {
         let n = self.n;
         if i >= n || z.len() != n {
             return Err(GpError::Dimension {
@@ -247,41 +280,73 @@ impl Factor {
                 got: z.len().max(i + 1),
             });
         }
+        let not_definite = GpError::NotPositiveDefinite {
+            samples: n - 1,
+            jitter: self.jitter,
+        };
         let mut w: Vec<f64> = self.storage.col_as_slice(i)[i + 1..n].to_vec();
         let mut zeta = z[i];
-        // Columns before i: the rows below i move up by one.
+        // Columns before i: the rows below i move up by one; the solve
+        // then takes the column as it is.
         for j in 0..i {
-            self.storage.col_as_slice_mut(j).copy_within(i + 1..n, i);
+            let col = self.storage.col_as_slice_mut(j);
+            col.copy_within(i + 1..n, i);
+            if let Some(k) = k.as_deref_mut() {
+                solve_step(j, &col[j..n - 1], k).ok_or_else(|| not_definite.clone())?;
+            }
         }
-        let mut column = vec![0.0; n - i - 1];
         for (j, zj) in z.iter_mut().enumerate().skip(i + 1) {
-            // Column j of L33 from its diagonal down, against w's same rows.
-            let k = j - i - 1;
-            let len = n - j;
-            let col = &mut column[..len];
-            col.copy_from_slice(&self.storage.col_as_slice(j)[j..n]);
-            let tail = &mut w[k..];
+            // Column j of L33 from its diagonal down, against w's same rows,
+            // read from column j and written one column left and one row up.
+            let k_index = j - i - 1;
+            let (left, right) = self.storage.two_cols_mut(j - 1, j);
+            // An owned matrix's columns are contiguous (faer's own
+            // `col_as_slice` relies on it); were one not, the caller
+            // refactorises, as after any failed edit.
+            let (Some(left), Some(right)) = (left.try_as_col_major_mut(), right.try_as_col_major())
+            else {
+                return Err(not_definite);
+            };
+            let col = &right.as_slice()[j..n];
+            let out = &mut left.as_slice_mut()[j - 1..n - 1];
+            let tail = &mut w[k_index..];
             let (a, b) = (col[0], tail[0]);
             let r = a.hypot(b);
             if !(r.is_finite() && r > 0.0) {
-                return Err(GpError::NotPositiveDefinite {
-                    samples: n - 1,
-                    jitter: self.jitter,
-                });
+                return Err(not_definite);
             }
             let (c, s) = (a / r, b / r);
-            for (x, y) in col.iter_mut().zip(tail.iter_mut()) {
+            for ((o, x), y) in out.iter_mut().zip(col).zip(tail.iter_mut()) {
                 let (x0, y0) = (*x, *y);
-                *x = c * x0 + s * y0;
+                *o = c * x0 + s * y0;
                 *y = c * y0 - s * x0;
             }
             let z0 = *zj;
             *zj = c * z0 + s * zeta;
             zeta = c * zeta - s * z0;
-            self.storage.col_as_slice_mut(j - 1)[j - 1..n - 1].copy_from_slice(col);
+            if let Some(k) = k.as_deref_mut() {
+                solve_step(j - 1, out, k).ok_or_else(|| not_definite.clone())?;
+            }
         }
         z.remove(i);
         self.n -= 1;
         Ok(())
     }
+}
+
+/// One column of a forward substitution `L l = k` done in place on `k`:
+/// `column` is column `j` of `L` from its diagonal down. `None` if the
+/// diagonal is not positive.
+#[inline]
+fn solve_step(j: usize, column: &[f64], k: &mut [f64]) -> Option<()> {
+    let (&diagonal, below) = column.split_first()?;
+    if !(diagonal > 0.0) {
+        return None;
+    }
+    let l_j = k[j] / diagonal;
+    k[j] = l_j;
+    for (kr, lr) in k[j + 1..].iter_mut().zip(below) {
+        *kr -= lr * l_j;
+    }
+    Some(())
 }

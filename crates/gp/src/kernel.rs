@@ -169,6 +169,76 @@ impl SquaredExponentialArd {
 /// 1e-250 of the signal variance changes no mean.
 const NEGLIGIBLE: f64 = 1e-250;
 
+/// How far, in length-scales, a sample's grid coordinate and the grid's
+/// half-width may reach together for the power sum of
+/// [`SquaredExponentialArd::weighted_sum_on_grid`]: its terms' exponents
+/// lie within `+-(|tau| + h)^2 / 2`, and at 36 that is 648, inside a
+/// double's range (`exp(709)`). The default action length-scales (at least
+/// 0.2 over a grid 1.6 wide) reach at most 8.
+const POWER_SUM_REACH: f64 = 36.0;
+
+/// Lanes of the power sum's accumulators: two 256-bit vectors, so that
+/// consecutive adds do not wait on each other.
+const LANES: usize = 8;
+
+/// `sum_i terms_i`, then `terms_i *= ratios_i`: one grid point of the power sum.
+#[inline]
+fn advance_and_sum(terms: &mut [f64], ratios: &[f64]) -> f64 {
+    let mut acc = [0.0; LANES];
+    let mut chunks = terms.chunks_exact_mut(LANES);
+    let mut ratio_chunks = ratios.chunks_exact(LANES);
+    for (t, r) in (&mut chunks).zip(&mut ratio_chunks) {
+        for l in 0..LANES {
+            acc[l] += t[l];
+            t[l] *= r[l];
+        }
+    }
+    let mut sum: f64 = acc.iter().sum();
+    for (t, r) in chunks
+        .into_remainder()
+        .iter_mut()
+        .zip(ratio_chunks.remainder())
+    {
+        sum += *t;
+        *t *= r;
+    }
+    sum
+}
+
+/// Adds `amplitude exp(-(c delta - offset)^2 / 2)` to `out[c]` for one
+/// sample at `offset` length-scales from the grid's first point: the
+/// two-term recurrence `g_{c+1} = g_c r_c`, `r_{c+1} = r_c exp(-delta^2)`,
+/// run outwards from the grid point nearest the sample, where `g`
+/// decreases monotonically, so once `g` is negligible that direction ends.
+/// For samples out of the power sum's reach.
+fn add_grid_recurrence(amplitude: f64, offset: f64, delta: f64, out: &mut [f64]) {
+    let count = out.len();
+    let q = (-delta * delta).exp();
+    let peak = (offset / delta).round().clamp(0.0, (count - 1) as f64) as usize;
+    let off = peak as f64 * delta - offset;
+    let g_peak = (-0.5 * off * off).exp();
+    // Upwards from the peak.
+    let (mut g, mut r) = (g_peak, (-0.5 * delta * delta - delta * off).exp());
+    for o in &mut out[peak..] {
+        *o += amplitude * g;
+        g *= r;
+        r *= q;
+        if g < NEGLIGIBLE {
+            break;
+        }
+    }
+    // Downwards from just below the peak.
+    let (mut g, mut r) = (g_peak, (-0.5 * delta * delta + delta * off).exp());
+    for o in out[..peak].iter_mut().rev() {
+        g *= r;
+        r *= q;
+        *o += amplitude * g;
+        if g < NEGLIGIBLE {
+            break;
+        }
+    }
+}
+
 /// Scaled squared distance, fixed-size so the compiler unrolls it.
 #[inline(always)]
 fn scaled_sq<const D: usize>(a: &[f64], b: &[f64], inv: &[f64; D]) -> f64 {
@@ -303,15 +373,21 @@ impl Kernel for SquaredExponentialArd {
         }
     }
 
-    /// Separable along the grid axis: `k = sf2 exp(-s_i / 2) g(a_c - t_ia)`
-    /// with `s_i` the other coordinates' scaled distance, and along a uniform
-    /// grid `g` obeys a two-term multiplicative recurrence
-    /// (`g_{c+1} = g_c r_c`, `r_{c+1} = r_c exp(-delta^2)`, `delta = step / l`).
-    /// So each sample costs three exponentials and `count` multiply-adds
-    /// instead of `count` exponentials. The recurrence runs outwards from the
-    /// grid point nearest the sample, where `g` decreases monotonically, so
-    /// once `g` is negligible that direction ends.
-    /// Hand-written: this is the learner's per-decision hot loop.
+    /// Separable along the grid axis: `k = sf2 exp(-s_i / 2) g(u_c - tau_i)`
+    /// with `s_i` the other coordinates' scaled distance and `u_c`, `tau_i`
+    /// the grid point's and the sample's coordinate over the length-scale.
+    /// On a uniform grid centred at 0 (`u_c = -h + c delta`),
+    /// `g(u_c - tau) = exp(-u_c^2 / 2) w(tau) rho(tau)^c` with `w = exp(-tau^2
+    /// / 2 - h tau)` and `rho = exp(delta tau)`: every grid point's sum is
+    /// then `exp(-u_c^2 / 2) sum_i A_i w_i rho_i^c`, one multiply and one add
+    /// per sample and point, independent across samples, so the loop runs on
+    /// the CPU's vector lanes. Each sample costs three exponentials. The
+    /// terms stay within the floating-point range while `|tau| + h` is at
+    /// most [`POWER_SUM_REACH`]; a sample beyond it (a length-scale far
+    /// below the grid's width) is summed by [`add_grid_recurrence`] instead.
+    /// Hand-written: this is the learner's per-decision hot loop (the
+    /// per-sample recurrence, a serial chain along the grid, cost four
+    /// times as much at 2,000 samples and 65 points).
     fn weighted_sum_on_grid(
         &self,
         train: &[f64],
@@ -334,8 +410,11 @@ impl Kernel for SquaredExponentialArd {
             grid_point_by_point(self, train, x, axis, start, step, weights, out);
             return;
         }
-        let q = (-delta * delta).exp();
-        let u0 = start * inv[axis];
+        let half = 0.5 * (count - 1) as f64 * delta;
+        let centre = start * inv[axis] + half;
+        // Per sample in reach: A_i w_i (advanced along the grid) and rho_i.
+        let mut terms: Vec<f64> = Vec::with_capacity(weights.len());
+        let mut ratios: Vec<f64> = Vec::with_capacity(weights.len());
         for (t, w) in train.chunks_exact(d).zip(weights) {
             let mut s = 0.0;
             for j in 0..d {
@@ -348,30 +427,20 @@ impl Kernel for SquaredExponentialArd {
             if amplitude == 0.0 {
                 continue;
             }
-            let tau = t[axis] * inv[axis];
-            let peak = ((tau - u0) / delta).round().clamp(0.0, (count - 1) as f64) as usize;
-            let offset = u0 + peak as f64 * delta - tau;
-            let g_peak = (-0.5 * offset * offset).exp();
-            // Upwards from the peak.
-            let (mut g, mut r) = (g_peak, (-0.5 * delta * delta - delta * offset).exp());
-            for o in &mut out[peak..] {
-                *o += amplitude * g;
-                g *= r;
-                r *= q;
-                if g < NEGLIGIBLE {
-                    break;
-                }
+            let tau = t[axis] * inv[axis] - centre;
+            if tau.abs() + half <= POWER_SUM_REACH {
+                terms.push(amplitude * (-0.5 * tau * tau - half * tau).exp());
+                ratios.push((delta * tau).exp());
+            } else {
+                add_grid_recurrence(amplitude, tau + half, delta, out);
             }
-            // Downwards from just below the peak.
-            let (mut g, mut r) = (g_peak, (-0.5 * delta * delta + delta * offset).exp());
-            for o in out[..peak].iter_mut().rev() {
-                g *= r;
-                r *= q;
-                *o += amplitude * g;
-                if g < NEGLIGIBLE {
-                    break;
-                }
-            }
+        }
+        if terms.is_empty() {
+            return;
+        }
+        for (c, o) in out.iter_mut().enumerate() {
+            let u = -half + c as f64 * delta;
+            *o += (-0.5 * u * u).exp() * advance_and_sum(&mut terms, &ratios);
         }
     }
 

@@ -98,6 +98,18 @@ pub struct Gp<K: Kernel> {
 }
 
 /// Position of every sample id.
+/// What the store keeps beside a sample's input and target.
+struct Tags {
+    /// Returns merged into it.
+    count: u32,
+    /// Its id, unique over the model's life.
+    id: u64,
+    /// When it was last updated, in store edits.
+    stamp: u64,
+    /// Its step for the shared noise (negative = none).
+    time: i64,
+}
+
 fn index_by_id(ids: &[u64]) -> std::collections::HashMap<u64, usize> {
     ids.iter().enumerate().map(|(i, id)| (*id, i)).collect()
 }
@@ -339,6 +351,29 @@ impl<K: Kernel> Gp<K> {
         self.push_sample(x, y, 1, id, self.clock, time)
     }
 
+    /// The covariances of a new sample at `x` (observed at step `time`) with
+    /// every stored one, and its own variance with the noise and jitter.
+    fn covariances(&self, x: &[f64], time: i64) -> (Vec<f64>, f64) {
+        let mut k = vec![0.0; self.len()];
+        self.hyper.kernel.cross(&self.samples.inputs, x, &mut k);
+        if let Some(shared) = self.hyper.shared_noise.as_ref().filter(|_| time >= 0) {
+            for (ki, &ti) in k.iter_mut().zip(&self.samples.times) {
+                *ki += shared.covariance(ti, time);
+            }
+        }
+        (k, self.own_variance(x, time))
+    }
+
+    /// A new sample's variance: the kernel's, the noise (shared too, if it
+    /// has a time) and the factor's jitter.
+    fn own_variance(&self, x: &[f64], time: i64) -> f64 {
+        let shared = match &self.hyper.shared_noise {
+            Some(shared) if time >= 0 => shared.variance,
+            _ => 0.0,
+        };
+        self.hyper.kernel.diag(x) + self.hyper.noise_variance + self.factor.jitter + shared
+    }
+
     fn push_sample(
         &mut self,
         x: &[f64],
@@ -348,21 +383,36 @@ impl<K: Kernel> Gp<K> {
         stamp: u64,
         time: i64,
     ) -> Result<usize, GpError> {
-        let n = self.len();
-        let mut l = vec![0.0; n];
-        self.hyper.kernel.cross(&self.samples.inputs, x, &mut l);
-        let mut diag = self.hyper.kernel.diag(x) + self.hyper.noise_variance + self.factor.jitter;
-        if let Some(shared) = &self.hyper.shared_noise {
-            if time >= 0 {
-                diag += shared.variance;
-                for (li, &ti) in l.iter_mut().zip(&self.samples.times) {
-                    *li += shared.covariance(ti, time);
-                }
-            }
-        }
+        let (mut l, diag) = self.covariances(x, time);
         self.factor.solve_lower(&mut l);
+        self.push_solved(
+            x,
+            y,
+            Tags {
+                count,
+                id,
+                stamp,
+                time,
+            },
+            &l,
+            diag,
+        )
+    }
+
+    /// Append a sample whose row of the factor solves `L l = k`, with `diag`
+    /// its variance from [`Gp::covariances`].
+    fn push_solved(
+        &mut self,
+        x: &[f64],
+        y: f64,
+        tags: Tags,
+        l: &[f64],
+        diag: f64,
+    ) -> Result<usize, GpError> {
+        let n = self.len();
+        self.samples
+            .push(x, y, tags.count, tags.id, tags.stamp, tags.time);
         let schur = diag - l.iter().map(|v| v * v).sum::<f64>();
-        self.samples.push(x, y, count, id, stamp, time);
         // A Schur complement this small means the new point is numerically a
         // duplicate: growing the factor would lose definiteness, so rebuild it
         // with more jitter instead.
@@ -371,7 +421,7 @@ impl<K: Kernel> Gp<K> {
             let z_n =
                 (y - self.hyper.mean - l.iter().zip(&self.z).map(|(a, b)| a * b).sum::<f64>())
                     / l_nn;
-            self.factor.push(&l, l_nn);
+            self.factor.push(l, l_nn);
             self.z.push(z_n);
             self.refresh_alpha();
         } else {
@@ -384,6 +434,46 @@ impl<K: Kernel> Gp<K> {
             }
         }
         Ok(n)
+    }
+
+    /// Remove sample `victim` and add one at `x` in its stead (at the end),
+    /// reading the factor once for both (see `Factor::remove_and_solve`):
+    /// what an insertion into a full store does.
+    fn replace_sample(
+        &mut self,
+        victim: usize,
+        x: &[f64],
+        y: f64,
+        time: i64,
+    ) -> Result<usize, GpError> {
+        self.check_index(victim)?;
+        let (mut l, _) = self.covariances(x, time);
+        l.remove(victim);
+        self.samples.remove(victim);
+        let diag = if self
+            .factor
+            .remove_and_solve(victim, &mut self.z, &mut l)
+            .is_ok()
+        {
+            self.own_variance(x, time)
+        } else {
+            self.diagnostics.jitter_escalations += 1;
+            self.refactorise(self.factor.jitter)?;
+            let (k, diag) = self.covariances(x, time);
+            l = k;
+            self.factor.solve_lower(&mut l);
+            diag
+        };
+        let id = self.next_id;
+        self.next_id += 1;
+        self.clock += 1;
+        let tags = Tags {
+            count: 1,
+            id,
+            stamp: self.clock,
+            time,
+        };
+        self.push_solved(x, y, tags, &l, diag)
     }
 
     fn drop_last_sample(&mut self) {
@@ -501,21 +591,18 @@ impl<K: Kernel> Gp<K> {
                 });
             }
         }
-        let evicted = match self.store.budget {
+        match self.store.budget {
             Some(budget) if self.len() >= budget => {
                 let victim = self.eviction_victim();
-                let id = self.samples.ids[victim];
-                self.remove(victim)?;
+                let evicted_id = self.samples.ids[victim];
                 self.diagnostics.evictions += 1;
-                Some(id)
+                let index = self.replace_sample(victim, x, y, time)?;
+                Ok(Insertion::AddedEvicting { index, evicted_id })
             }
-            _ => None,
-        };
-        let index = self.add_at(x, y, time)?;
-        Ok(match evicted {
-            Some(evicted_id) => Insertion::AddedEvicting { index, evicted_id },
-            None => Insertion::Added { index },
-        })
+            _ => Ok(Insertion::Added {
+                index: self.add_at(x, y, time)?,
+            }),
+        }
     }
 
     /// The sample an eviction removes (see [`StoreOptions::evict_among`]):

@@ -460,6 +460,53 @@ proptest! {
 }
 
 proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    /// An insertion into a full store (the victim removed and the new
+    /// sample solved against the factor in one pass) leaves the model a
+    /// fresh factorisation of what it keeps would be, for victims anywhere
+    /// in the store (`evict_among`) and with noise shared between steps.
+    #[test]
+    fn an_insertion_into_a_full_store_equals_a_fresh_factorisation(
+        seed in 0u64..10_000,
+        budget in 2usize..40,
+        evict_among in 1usize..12,
+        shared in any::<bool>(),
+    ) {
+        let mut h = hyper();
+        h.shared_noise = shared.then_some(blimp_gp::SharedNoise {
+            variance: 0.05,
+            discount: 0.7,
+            window: 5,
+        });
+        let store = StoreOptions {
+            budget: Some(budget),
+            evict_among,
+            merge_distance: 0.0,
+            ..StoreOptions::default()
+        };
+        let mut gp = Gp::new(h.clone(), fixed(&h), store).expect("valid");
+        let (x, y) = data(3 * budget + 5, seed);
+        for (step, (p, t)) in x.chunks(3).zip(&y).enumerate() {
+            gp.insert_at(p, *t, step as i64).expect("inserts");
+            prop_assert!(gp.len() <= budget);
+        }
+        let state = gp.state();
+        let fresh = Gp::with_timed_samples(
+            h.clone(),
+            fixed(&h),
+            no_merge(),
+            gp.inputs(),
+            gp.targets(),
+            &state.times,
+        )
+        .expect("valid");
+        assert_same_predictions(&gp, &fresh, 1e-8);
+        prop_assert!(gp.diagnostics().evictions as usize == x.len() / 3 - budget);
+    }
+}
+
+proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 
     /// The separable grid recurrence gives the same means as pointwise prediction,
