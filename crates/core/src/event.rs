@@ -55,6 +55,27 @@ pub enum EventKind {
     },
     /// Learning time is up: the frozen greedy policy flies from now on.
     LearningDone,
+    /// Learning made the greedy policy fly worse (the learner's own mean
+    /// `|d|` over its last windows against the recent good ones): the
+    /// champion, the Q-function as it was after its last good window, is
+    /// flown and learned on from here.
+    RolledBack {
+        /// Mean `|d|` of the last window, metres.
+        window_error_m: f64,
+        /// Median mean `|d|` of the recent good windows, metres.
+        reference_error_m: f64,
+        /// Learning time the champion is from, seconds.
+        champion_at_s: f64,
+        /// Whether the rollback came as learning ended (the frozen policy
+        /// is the champion's) rather than while learning.
+        at_freeze: bool,
+    },
+    /// After a rollback the champion flew as badly: the blimp or its air
+    /// changed, not the learning; the guard measures anew from this level.
+    GuardReset {
+        /// Mean `|d|` of the champion's window, metres.
+        window_error_m: f64,
+    },
 }
 
 /// One event: when, and what.
@@ -70,7 +91,7 @@ impl Event {
     /// How much it matters: the failsafe is a warning, the rest notices.
     pub fn severity(&self) -> Severity {
         match self.kind {
-            EventKind::LinkLost { .. } => Severity::Warning,
+            EventKind::LinkLost { .. } | EventKind::RolledBack { .. } => Severity::Warning,
             _ => Severity::Notice,
         }
     }
@@ -79,7 +100,7 @@ impl Event {
 impl EventKind {
     /// The event's name in logs (`events.jsonl`): `link_lost`,
     /// `link_back`, `checkpoint_written`, `checkpoint_failed`,
-    /// `learning_done`.
+    /// `learning_done`, `rolled_back`, `guard_reset`.
     pub fn code(&self) -> &'static str {
         match self {
             EventKind::LinkLost { .. } => "link_lost",
@@ -87,6 +108,8 @@ impl EventKind {
             EventKind::CheckpointWritten { .. } => "checkpoint_written",
             EventKind::CheckpointFailed { .. } => "checkpoint_failed",
             EventKind::LearningDone => "learning_done",
+            EventKind::RolledBack { .. } => "rolled_back",
+            EventKind::GuardReset { .. } => "guard_reset",
         }
     }
 }
@@ -122,6 +145,28 @@ impl std::fmt::Display for EventKind {
                 "{error}; the previous one is kept, retrying in {retry_s} s"
             ),
             EventKind::LearningDone => f.write_str("learning done: the greedy policy is frozen"),
+            EventKind::RolledBack {
+                window_error_m,
+                reference_error_m,
+                champion_at_s,
+                at_freeze,
+            } => {
+                let then = if *at_freeze {
+                    "the frozen policy is"
+                } else {
+                    "flying and learning on from"
+                };
+                write!(
+                    f,
+                    "learning made the policy worse (mean |d| {window_error_m:.3} m against \
+                     {reference_error_m:.3} m): {then} the champion of {champion_at_s:.0} s"
+                )
+            }
+            EventKind::GuardReset { window_error_m } => write!(
+                f,
+                "the champion flew as badly after the rollback (mean |d| {window_error_m:.3} m): \
+                 the blimp or its air changed; the guard measures anew"
+            ),
         }
     }
 }

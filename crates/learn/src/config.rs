@@ -107,6 +107,29 @@ pub struct LearnConfig {
     pub target_trim_band_m: f64,
     /// The trim stays within this many metres either way.
     pub target_trim_limit_m: f64,
+    /// The champion guard (`champion.rs`): windows of this many seconds of
+    /// learning are scored by the learner's own mean `|d|`, the best
+    /// Q-function so far is kept, and when learning makes the policy fly
+    /// worse for `champion_strikes` windows in a row, the champion is
+    /// flown and learned on from there. 0 = off (the paper,
+    /// `presets/paper.toml`). Default 60 s: long enough that a random
+    /// action's excursion is a small part of a window, short enough that a
+    /// bad policy flies two minutes before it is replaced.
+    pub champion_window_s: f64,
+    /// A window whose mean `|d|` is above this times the median of the
+    /// last five good ones is worse. Default 2: on development seeds
+    /// 100-109 (10,000 s each, budget 1,000) the windows of flights that
+    /// kept their hold scattered up to 1.8x that median at the 99th
+    /// percentile and 2.2x at most, where the flights that fell into a
+    /// cycle flew 3-10x (docs/learning.md, "Learning for hours").
+    pub champion_worse_factor: f64,
+    /// Worse windows in a row before a rollback: 2, so one gusty window
+    /// alone is a strike, not a rollback.
+    pub champion_strikes: u32,
+    /// Learning time the first window starts at, seconds: 300, the paper's
+    /// learning time; before it the policy improves by more than the
+    /// factor from one minute to the next.
+    pub champion_from_s: f64,
 }
 
 impl Default for LearnConfig {
@@ -130,6 +153,10 @@ impl Default for LearnConfig {
             // wind nothing up.
             target_trim_band_m: 0.1,
             target_trim_limit_m: 0.1,
+            champion_window_s: 60.0,
+            champion_worse_factor: 2.0,
+            champion_strikes: 2,
+            champion_from_s: 300.0,
         }
     }
 }
@@ -270,6 +297,34 @@ impl LearnConfig {
                 "target_trim_limit_m",
                 self.target_trim_limit_m,
                 "must be in [0, 1] metres",
+            );
+        }
+        if !(self.champion_window_s.is_finite() && (0.0..=1e4).contains(&self.champion_window_s)) {
+            return fail(
+                "champion_window_s",
+                self.champion_window_s,
+                "must be in [0, 10000] seconds (0 = no champion guard)",
+            );
+        }
+        if !(self.champion_worse_factor.is_finite() && self.champion_worse_factor > 1.0) {
+            return fail(
+                "champion_worse_factor",
+                self.champion_worse_factor,
+                "must be a factor > 1 (a window this many times the good ones' error is worse)",
+            );
+        }
+        if !(1..=1000).contains(&self.champion_strikes) {
+            return fail(
+                "champion_strikes",
+                f64::from(self.champion_strikes),
+                "must be in [1, 1000] windows",
+            );
+        }
+        if !(self.champion_from_s.is_finite() && self.champion_from_s >= 0.0) {
+            return fail(
+                "champion_from_s",
+                self.champion_from_s,
+                "must be a number of seconds >= 0",
             );
         }
         Ok(())

@@ -35,6 +35,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod champion;
 pub mod config;
 pub mod files;
 pub mod gp_q;

@@ -9,6 +9,7 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 
+use crate::champion::{Champion, ChampionSettings};
 use crate::in_force::{CommandInForce, SAME_TIME_S};
 use crate::returns::{Return, ReturnWindow, Transition};
 use crate::safety::{allowed_actions, allowed_actions_at_age, enforce, enforce_at_age};
@@ -27,8 +28,9 @@ pub struct LearnerState {
     pub previous_action: f64,
 }
 
-/// A Q-function a Monte Carlo learner can train and act on.
-pub trait QFunction {
+/// A Q-function a Monte Carlo learner can train and act on. Cloned to keep
+/// a champion ([`crate::champion`]) and to freeze a copy.
+pub trait QFunction: Clone {
     /// Take in one completed return.
     fn update(&mut self, ret: &Return);
 
@@ -219,6 +221,8 @@ pub struct MonteCarloLearner<Q> {
     /// Learning time before this flight (a resumed run), seconds: the
     /// exploration schedule continues from it.
     earlier_s: f64,
+    /// The champion guard, if configured (`[learn] champion_window_s`).
+    champion: Option<Champion<Q>>,
 }
 
 impl<Q: QFunction> MonteCarloLearner<Q> {
@@ -239,6 +243,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
             window = window.cut_at_exploration();
         }
         let trim = config.target_trim().map(TargetTrim::new);
+        let champion = ChampionSettings::of(&config).map(Champion::new);
         Ok(MonteCarloLearner {
             in_force: CommandInForce::new(config.control_period_s),
             window,
@@ -256,6 +261,7 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
             trim,
             returns: 0,
             earlier_s: 0.0,
+            champion,
         })
     }
 
@@ -334,6 +340,10 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
 
     /// Stop exploring and learning (epsilon 0, no updates): the frozen greedy policy.
     pub fn freeze(&mut self) {
+        if let (Some(champion), true) = (self.champion.as_mut(), self.learning) {
+            let t_s = self.last.map_or(0.0, |d| d.t_s);
+            champion.at_freeze(t_s, &mut self.q);
+        }
         self.learning = false;
         self.redeciding = false;
         self.pending = None;
@@ -448,6 +458,9 @@ impl<Q: QFunction> MonteCarloLearner<Q> {
                 self.q.update(&ret);
                 self.returns += 1;
             }
+            if let Some(champion) = self.champion.as_mut() {
+                champion.observe(self.earlier_s + t_s, t_s, d, &mut self.q);
+            }
             self.period_began_s = Some(t_s);
         }
         self.in_force.record(t_s, action);
@@ -515,6 +528,10 @@ impl<Q: QFunction> Controller for MonteCarloLearner<Q> {
     fn fitted_numbers(&self) -> Vec<(&'static str, f64)> {
         self.q.fitted_numbers()
     }
+
+    fn events(&self) -> &[blimp_core::Event] {
+        self.champion.as_ref().map_or(&[], |c| c.events())
+    }
 }
 
 #[cfg(test)]
@@ -523,6 +540,7 @@ mod tests {
 
     /// A Q-function whose greedy action is `policy` of the state; it
     /// records the returns it is given.
+    #[derive(Clone)]
     struct Scripted {
         policy: fn(&LearnerState) -> f64,
         returns: Vec<Return>,

@@ -165,12 +165,49 @@ pub struct LearnSummary {
     pub hyperparameters: HyperparameterSummary,
     /// Every hyperparameter fit.
     pub fits: Vec<FitRecord>,
+    /// What the champion guard did (`[learn] champion_window_s`): every
+    /// rollback to the best policy so far and every reset of its
+    /// reference, with its flight time (empty in summaries from before it).
+    #[serde(default)]
+    pub guard_events: Vec<GuardEvent>,
     /// Wall time of the run, seconds.
     pub wall_seconds: f64,
     /// Whether learning was stopped early (Ctrl-C, SIGTERM): `seconds` is
     /// then the time learned and no hold was flown (its figures are null).
     #[serde(default)]
     pub interrupted: bool,
+}
+
+/// One event of the champion guard in `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GuardEvent {
+    /// Flight time, seconds.
+    pub t_s: f64,
+    /// `rolled_back` or `guard_reset` ([`blimp_core::EventKind::code`]).
+    pub code: String,
+    /// What happened, in words.
+    pub what: String,
+}
+
+impl GuardEvent {
+    /// The guard's events among a learner's `events`.
+    pub fn all_of(events: &[blimp_core::Event]) -> Vec<GuardEvent> {
+        events
+            .iter()
+            .filter(|e| {
+                matches!(
+                    e.kind,
+                    blimp_core::EventKind::RolledBack { .. }
+                        | blimp_core::EventKind::GuardReset { .. }
+                )
+            })
+            .map(|e| GuardEvent {
+                t_s: e.t_s,
+                code: e.kind.code().to_string(),
+                what: e.kind.to_string(),
+            })
+            .collect()
+    }
 }
 
 impl LearnSummary {
@@ -402,6 +439,7 @@ pub fn learn(
         decision_ms_by_samples: latency_by_samples(&decisions),
         hyperparameters: HyperparameterSummary::of(&learner),
         fits: learner.q().fits().to_vec(),
+        guard_events: GuardEvent::all_of(blimp_core::Controller::events(&learner)),
         wall_seconds: wall.elapsed().as_secs_f64(),
         interrupted,
     };

@@ -54,6 +54,8 @@ pub struct Pilot {
     checkpoint_errors: Vec<String>,
     last_estimate: Option<StateEstimate>,
     last_decision_t_s: Option<f64>,
+    /// The learner's own events (its champion guard's) copied into `events` so far.
+    learner_events_seen: usize,
 }
 
 impl Pilot {
@@ -68,6 +70,7 @@ impl Pilot {
             reported: None,
             checkpoints_written: 0,
             checkpoint_errors: Vec::new(),
+            learner_events_seen: 0,
             last_estimate: None,
             last_decision_t_s: None,
         }
@@ -113,6 +116,18 @@ impl Pilot {
 
     fn note(&mut self, t_s: f64, kind: EventKind) {
         self.events.push(Event { t_s, kind });
+    }
+
+    /// Copy the learner's new events (a rollback of its champion guard)
+    /// into the flight's, in the order they came.
+    fn take_learner_events(&mut self) {
+        let new = self
+            .learner
+            .events()
+            .get(self.learner_events_seen..)
+            .unwrap_or_default();
+        self.learner_events_seen += new.len();
+        self.events.extend_from_slice(new);
     }
 
     /// Write a checkpoint now (at flight time `t_s`); a failure is noted as
@@ -209,9 +224,11 @@ impl Controller for Pilot {
         if t_s >= self.settings.learn_seconds && self.learner.is_learning() {
             self.checkpoint(t_s);
             self.learner.freeze();
+            self.take_learner_events();
             self.note(t_s, EventKind::LearningDone);
         }
         let action = self.learner.decide(estimate, target_m)?;
+        self.take_learner_events();
         self.reported = self.learner.last_decision();
         self.last_decision_t_s = Some(t_s);
         if self.learner.is_learning() && t_s >= self.next_checkpoint_s {

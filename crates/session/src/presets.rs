@@ -50,7 +50,7 @@ impl LadderStep {
 /// The ablation ladder, in order: [`PAPER`] is the step before the first,
 /// and the last is the default learner. `blimp experiment ladder` flies
 /// every step.
-pub const LADDER: [LadderStep; 11] = [
+pub const LADDER: [LadderStep; 12] = [
     LadderStep {
         preset: Preset {
             name: "presets/ladder/01-prior-mean.toml",
@@ -131,6 +131,13 @@ pub const LADDER: [LadderStep; 11] = [
             toml: include_str!("../../../presets/ladder/11-trim.toml"),
         },
         changes: &["learn.target_trim_time_s"],
+    },
+    LadderStep {
+        preset: Preset {
+            name: "presets/ladder/12-champion.toml",
+            toml: include_str!("../../../presets/ladder/12-champion.toml"),
+        },
+        changes: &["learn.champion_window_s"],
     },
 ];
 
