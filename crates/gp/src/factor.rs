@@ -340,7 +340,8 @@ impl Factor {
 #[inline]
 fn solve_step(j: usize, column: &[f64], k: &mut [f64]) -> Option<()> {
     let (&diagonal, below) = column.split_first()?;
-    if !(diagonal > 0.0) {
+    // Positive and not NaN.
+    if diagonal.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return None;
     }
     let l_j = k[j] / diagonal;
