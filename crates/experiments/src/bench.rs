@@ -320,8 +320,10 @@ mod tests {
     #[test]
     fn the_verdict_is_of_the_budget_against_the_sensor_tick() {
         let config = blimp_session::Config::default();
-        let fast = Verdict::of(&[at(500, 0.5), at(2000, 2.0)], &config).expect("a verdict");
-        assert_eq!((fast.budget, fast.at_samples), (2000, 2000));
+        let budget = config.gp.budget;
+        let fast =
+            Verdict::of(&[at(budget / 2, 0.5), at(budget, 2.0)], &config).expect("a verdict");
+        assert_eq!((fast.budget, fast.at_samples), (budget, budget));
         assert!(fast.keeps_up, "{fast}");
         assert!(
             (fast.share_of_tick - 0.02).abs() < 1e-12,
@@ -332,8 +334,8 @@ mod tests {
                 .contains("runs the learner at its control rate (2 Hz)"),
             "{fast}"
         );
-        let slow = Verdict::of(&[at(1000, 80.0)], &config).expect("a verdict");
-        assert_eq!(slow.at_samples, 1000, "the largest measured");
+        let slow = Verdict::of(&[at(budget / 2, 80.0)], &config).expect("a verdict");
+        assert_eq!(slow.at_samples, budget / 2, "the largest measured");
         assert!(
             !slow.keeps_up && slow.to_string().contains("too slow"),
             "{slow}"

@@ -50,7 +50,7 @@ impl LadderStep {
 /// The ablation ladder, in order: [`PAPER`] is the step before the first,
 /// and the last is the default learner. `blimp experiment ladder` flies
 /// every step.
-pub const LADDER: [LadderStep; 12] = [
+pub const LADDER: [LadderStep; 13] = [
     LadderStep {
         preset: Preset {
             name: "presets/ladder/01-prior-mean.toml",
@@ -138,6 +138,13 @@ pub const LADDER: [LadderStep; 12] = [
             toml: include_str!("../../../presets/ladder/12-champion.toml"),
         },
         changes: &["learn.champion_window_s"],
+    },
+    LadderStep {
+        preset: Preset {
+            name: "presets/ladder/13-budget.toml",
+            toml: include_str!("../../../presets/ladder/13-budget.toml"),
+        },
+        changes: &["gp.budget"],
     },
 ];
 

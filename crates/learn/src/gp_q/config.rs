@@ -36,20 +36,27 @@ pub struct GpQConfig {
     /// deviation of 0.17 against returns spanning ~20 (see
     /// `min_length_scales` for the measurement behind it).
     pub noise_floor: f64,
-    /// Most samples kept (see `evict_among_oldest`): ~2000 keeps a
-    /// decision near 2 ms on a small computer (BENCHMARKS.md).
+    /// Most samples kept (see `evict_among_oldest`). Default 1000: the
+    /// factor of 1000 samples (4 MB) stays in a typical 8 MB L3 cache where
+    /// that of 2000 (16 MB) does not, so a learning second at the full
+    /// store costs about a quarter as much (BENCHMARKS.md, "Learning for
+    /// hours"); on development seeds 100-109, with `evict_among_oldest` at
+    /// 256, the holds after 3,000 and 10,000 s were as good as with 2000
+    /// (docs/learning.md, "How the defaults were chosen").
     pub budget: usize,
     /// At the full budget, the sample evicted is, of this many least
     /// recently updated, the one the kernel correlates most with another
     /// (1 = the least recently updated, a sliding store, kept in
-    /// `presets/paper.toml`). Default 32: the budget fills after about
-    /// 2000 s of learning, and from then on a sliding store drops the only
-    /// samples of the states the blimp rarely visits (the climb from below)
-    /// while keeping hundreds near the target. After 5000 s on development
-    /// seeds 100-109: hold ratio median 1.066 and worst 1.12 against 1.164
-    /// and 2.20 with 1, policy error vs DP 38.7 against 56.7
-    /// (docs/learning.md). Costs 32 N kernel evaluations per eviction (about 1
-    /// ms at 2000 samples), after the command is out.
+    /// `presets/paper.toml`). Default 256, a quarter of the budget: the
+    /// oldest samples are the first minutes' exploration, the only ones of
+    /// the actions the greedy policy no longer takes, and evicting among
+    /// the 32 oldest removed them first: on development seeds 100-109
+    /// (budget 1000) 2 of 10 flights then flew 3-10x their mean `|d|` for
+    /// 5-30 minutes once the store filled. Among 256, no flight did so for
+    /// more than a minute (1,000 = all of them: none at all, at 40% more
+    /// CPU); the holds after 3,000 s had median 1.006 against 1.010 with
+    /// 32 (docs/learning.md). Costs 256 N kernel evaluations per eviction
+    /// (about 1 ms at 1000 samples), after the command is out.
     pub evict_among_oldest: usize,
     /// Merge distance (paper: 0.01), raw units.
     pub merge_distance: f64,
@@ -72,8 +79,8 @@ pub struct GpQConfig {
     /// of them): above it, evenly spaced samples in the order they were
     /// stored (`blimp_gp::Snapshot::fit`), and the model is then factorised
     /// on all of them with what the fit chose. An evaluation costs O(M^3)
-    /// rather than O(N^3): at the full budget of 2000, 500 samples make it
-    /// 64 times cheaper. Decisions use the exact GP of every sample.
+    /// rather than O(N^3): at the full budget of 1000, 500 samples make it
+    /// 8 times cheaper. Decisions use the exact GP of every sample.
     pub fit_most_samples: usize,
     /// Most L-BFGS iterations per refit.
     pub fit_max_iterations: u64,
@@ -325,8 +332,8 @@ impl Default for GpQConfig {
             min_length_scales: [0.2, 0.05, 0.2],
             max_length_scales: [20.0, 10.0, 8.0],
             noise_floor: 0.03,
-            budget: 2000,
-            evict_among_oldest: 32,
+            budget: 1000,
+            evict_among_oldest: 256,
             merge_distance: 0.01,
             candidates: 65,
             first_refit_returns: 25,
