@@ -9,7 +9,7 @@
 //! on. What it guards against was measured on development seeds 100-109:
 //! when the store fills and evictions begin, 3 to 4 flights in 10 flew
 //! 3-10x their earlier mean `|d|` for 10-30 minutes (docs/learning.md,
-//! "Learning for hours").
+//! "How the defaults were chosen").
 //!
 //! A worse window is one above `worse_factor` times the median of the last
 //! [`REFERENCE_WINDOWS`] good ones. After a rollback the champion's own

@@ -121,7 +121,7 @@ pub struct LearnConfig {
     /// 100-109 (10,000 s each, budget 1,000) the windows of flights that
     /// kept their hold scattered up to 1.8x that median at the 99th
     /// percentile and 2.2x at most, where the flights that fell into a
-    /// cycle flew 3-10x (docs/learning.md, "Learning for hours").
+    /// cycle flew 3-10x (docs/learning.md, "How the defaults were chosen").
     pub champion_worse_factor: f64,
     /// Worse windows in a row before a rollback: 2, so one gusty window
     /// alone is a strike, not a rollback.
