@@ -242,10 +242,12 @@ fn every_experiment_writes_consistent_outputs_reproducibly() {
     // order, each named in the report with the fields it changes.
     let ladder = json(&out.join("ladder.json"));
     let steps = ladder["steps"].as_array().expect("steps");
-    assert_eq!(steps.len(), 12);
+    assert_eq!(steps.len(), 14);
     assert_eq!(steps[0]["file"], "presets/paper.toml");
     assert_eq!(steps[1]["changes"][0], "gp.prior_mean");
     assert_eq!(steps[11]["name"], "trim");
+    assert_eq!(steps[12]["name"], "champion");
+    assert_eq!(steps[13]["name"], "budget");
     let flights = ladder["flights"].as_array().expect("flights");
     assert!(flights
         .iter()
@@ -253,7 +255,7 @@ fn every_experiment_writes_consistent_outputs_reproducibly() {
     let (header, rows) = csv_rows(&out.join("ladder.csv"));
     let column = |name: &str| header.iter().position(|h| h == name).expect(name);
     let steps_in_order: Vec<f64> = rows.iter().map(|r| r[0].expect("step")).collect();
-    assert_eq!(steps_in_order, (0..12).map(f64::from).collect::<Vec<_>>());
+    assert_eq!(steps_in_order, (0..14).map(f64::from).collect::<Vec<_>>());
     for r in &rows {
         for name in ["fig3_uniform", "fig3_weighted", "fig2_gp", "fig2_tabular"] {
             let e = r[column(name)].expect(name);
