@@ -97,7 +97,6 @@ pub struct Gp<K: Kernel> {
     diagnostics: Diagnostics,
 }
 
-/// Position of every sample id.
 /// What the store keeps beside a sample's input and target.
 struct Tags {
     /// Returns merged into it.
@@ -110,6 +109,7 @@ struct Tags {
     time: i64,
 }
 
+/// Position of every sample id.
 fn index_by_id(ids: &[u64]) -> std::collections::HashMap<u64, usize> {
     ids.iter().enumerate().map(|(i, id)| (*id, i)).collect()
 }
