@@ -29,6 +29,7 @@ mod env;
 mod event;
 pub mod files;
 pub mod nan_as_null;
+pub mod order;
 pub mod provenance;
 mod state;
 mod validation;

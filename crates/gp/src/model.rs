@@ -352,26 +352,19 @@ impl<K: Kernel> Gp<K> {
     }
 
     /// The covariances of a new sample at `x` (observed at step `time`) with
-    /// every stored one, and its own variance with the noise and jitter.
+    /// every stored one, and its own variance: the kernel's, the noise
+    /// (shared too, if it has a time) and the factor's jitter.
     fn covariances(&self, x: &[f64], time: i64) -> (Vec<f64>, f64) {
         let mut k = vec![0.0; self.len()];
         self.hyper.kernel.cross(&self.samples.inputs, x, &mut k);
+        let mut own = self.hyper.kernel.diag(x) + self.hyper.noise_variance + self.factor.jitter;
         if let Some(shared) = self.hyper.shared_noise.as_ref().filter(|_| time >= 0) {
+            own += shared.variance;
             for (ki, &ti) in k.iter_mut().zip(&self.samples.times) {
                 *ki += shared.covariance(ti, time);
             }
         }
-        (k, self.own_variance(x, time))
-    }
-
-    /// A new sample's variance: the kernel's, the noise (shared too, if it
-    /// has a time) and the factor's jitter.
-    fn own_variance(&self, x: &[f64], time: i64) -> f64 {
-        let shared = match &self.hyper.shared_noise {
-            Some(shared) if time >= 0 => shared.variance,
-            _ => 0.0,
-        };
-        self.hyper.kernel.diag(x) + self.hyper.noise_variance + self.factor.jitter + shared
+        (k, own)
     }
 
     fn push_sample(
@@ -447,23 +440,20 @@ impl<K: Kernel> Gp<K> {
         time: i64,
     ) -> Result<usize, GpError> {
         self.check_index(victim)?;
-        let (mut l, _) = self.covariances(x, time);
+        let (mut l, mut diag) = self.covariances(x, time);
         l.remove(victim);
         self.samples.remove(victim);
-        let diag = if self
+        if self
             .factor
             .remove_and_solve(victim, &mut self.z, &mut l)
-            .is_ok()
+            .is_err()
         {
-            self.own_variance(x, time)
-        } else {
+            // Rebuilt with what the samples now are; the jitter may have grown.
             self.diagnostics.jitter_escalations += 1;
             self.refactorise(self.factor.jitter)?;
-            let (k, diag) = self.covariances(x, time);
-            l = k;
+            (l, diag) = self.covariances(x, time);
             self.factor.solve_lower(&mut l);
-            diag
-        };
+        }
         let id = self.next_id;
         self.next_id += 1;
         self.clock += 1;

@@ -18,8 +18,6 @@
 //! the reference starts again from that level instead of rolling back for
 //! ever.
 
-use std::collections::VecDeque;
-
 use blimp_core::{Event, EventKind};
 
 use crate::LearnConfig;
@@ -70,7 +68,9 @@ struct Window {
 pub struct Champion<Q> {
     settings: ChampionSettings,
     best: Option<(Q, f64)>,
-    good_m: VecDeque<f64>,
+    /// Mean `|d|` of the last good windows, oldest first (at most
+    /// [`REFERENCE_WINDOWS`]).
+    good_m: Vec<f64>,
     window: Option<Window>,
     strikes: u32,
     last_struck_m: Option<(f64, f64)>,
@@ -84,7 +84,7 @@ impl<Q: Clone> Champion<Q> {
         Champion {
             settings,
             best: None,
-            good_m: VecDeque::with_capacity(REFERENCE_WINDOWS + 1),
+            good_m: Vec::with_capacity(REFERENCE_WINDOWS + 1),
             window: None,
             strikes: 0,
             last_struck_m: None,
@@ -100,17 +100,7 @@ impl<Q: Clone> Champion<Q> {
 
     /// The reference: the median mean `|d|` of the recent good windows.
     pub fn reference_m(&self) -> Option<f64> {
-        if self.good_m.len() < REFERENCE_AT_LEAST {
-            return None;
-        }
-        let mut sorted: Vec<f64> = self.good_m.iter().copied().collect();
-        sorted.sort_by(f64::total_cmp);
-        let mid = sorted.len() / 2;
-        Some(if sorted.len() % 2 == 1 {
-            sorted[mid]
-        } else {
-            0.5 * (sorted[mid - 1] + sorted[mid])
-        })
+        (self.good_m.len() >= REFERENCE_AT_LEAST).then(|| blimp_core::order::median(&self.good_m))
     }
 
     /// One learning decision at `learning_s` seconds of learning (`t_s` of
@@ -144,31 +134,37 @@ impl<Q: Clone> Champion<Q> {
     /// Learning ends: a policy whose last window was worse than the
     /// reference is replaced by the champion.
     pub fn at_freeze(&mut self, t_s: f64, q: &mut Q) {
-        if self.strikes == 0 {
-            return;
-        }
-        if let (Some((best, at_s)), Some((window_m, reference_m))) =
-            (self.best.as_ref(), self.last_struck_m)
-        {
-            *q = best.clone();
-            self.events.push(Event {
-                t_s,
-                kind: EventKind::RolledBack {
-                    window_error_m: window_m,
-                    reference_error_m: reference_m,
-                    champion_at_s: *at_s,
-                    at_freeze: true,
-                },
-            });
+        if self.strikes > 0 && self.roll_back(t_s, q, true) {
             self.strikes = 0;
         }
     }
 
+    /// Replace `q` by the champion and note it, judged by the last worse
+    /// window; whether there was a champion to roll back to.
+    fn roll_back(&mut self, t_s: f64, q: &mut Q, at_freeze: bool) -> bool {
+        let (Some((best, at_s)), Some((window_m, reference_m))) =
+            (self.best.as_ref(), self.last_struck_m)
+        else {
+            return false;
+        };
+        *q = best.clone();
+        self.events.push(Event {
+            t_s,
+            kind: EventKind::RolledBack {
+                window_error_m: window_m,
+                reference_error_m: reference_m,
+                champion_at_s: *at_s,
+                at_freeze,
+            },
+        });
+        true
+    }
+
     fn promote(&mut self, score_m: f64, learning_s: f64, q: &Q) {
         self.strikes = 0;
-        self.good_m.push_back(score_m);
-        while self.good_m.len() > REFERENCE_WINDOWS {
-            self.good_m.pop_front();
+        self.good_m.push(score_m);
+        if self.good_m.len() > REFERENCE_WINDOWS {
+            self.good_m.remove(0);
         }
         self.best = Some((q.clone(), learning_s));
     }
@@ -198,19 +194,7 @@ impl<Q: Clone> Champion<Q> {
         if self.strikes < self.settings.strikes {
             return;
         }
-        if let Some((best, at_s)) = self.best.as_ref() {
-            *q = best.clone();
-            self.events.push(Event {
-                t_s,
-                kind: EventKind::RolledBack {
-                    window_error_m: score_m,
-                    reference_error_m: reference_m,
-                    champion_at_s: *at_s,
-                    at_freeze: false,
-                },
-            });
-            self.after_rollback = true;
-        }
+        self.after_rollback = self.roll_back(t_s, q, false);
         self.strikes = 0;
     }
 }

@@ -64,7 +64,7 @@ pub mod learner;
 pub mod live_log;
 pub mod observers;
 pub mod online;
-pub mod order;
+pub use blimp_core::order;
 pub mod outputs;
 pub mod pilot;
 pub mod presets;

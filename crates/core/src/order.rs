@@ -1,4 +1,5 @@
-//! Order statistics for the figures the commands print.
+//! Order statistics: for the figures the commands print, and for the
+//! learner's own scores (its champion guard's reference).
 
 /// The `p`-quantile (0..=1) by nearest rank; NaN for no values.
 pub fn percentile(values: &[f64], p: f64) -> f64 {
