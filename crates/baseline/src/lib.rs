@@ -8,6 +8,8 @@
 //!
 //! * [`dp`]: value iteration over `(d, v, a_prev)` on the simulator's plant,
 //!   its on-disk cache, and the policy flown as a controller.
+//! * [`mpc`]: model-predictive control on the true plant, the limit a
+//!   hold ratio is shown against.
 //! * [`policy_error`]: the sum of squared action differences to the DP over a
 //!   fixed grid of 403 states, uniformly (the paper's) or weighted by the
 //!   states a flight visited.
@@ -25,9 +27,11 @@
 #![deny(missing_docs)]
 
 pub mod dp;
+pub mod mpc;
 pub mod policy_error;
 
 pub use dp::{DpConfig, DpController, DpError, DpKey, DpPolicy};
+pub use mpc::{MpcController, MpcSettings};
 pub use policy_error::{
     dp_reference, grid_actions, nearest_grid_state, policy_error, policy_error_against,
     policy_error_grid, policy_error_of_actions, unvisited_policy_error, visited_policy_error,

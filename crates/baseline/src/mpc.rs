@@ -1,0 +1,589 @@
+//! The limit (not in the paper): model-predictive control on the true
+//! plant, the best hold this project knows how to fly on its simulator.
+//!
+//! Every sensor period the controller plans the commands of the next
+//! [`MpcSettings::horizon_s`] so as to minimise the integral of `d^2` (the
+//! hold's own squared error) on the simulator's plant (`blimp_sim::plant`:
+//! the same hull, motors, drag, dead zone, floor and ceiling, the
+//! configured net lift with its payload steps and drift), flies the plan's
+//! first command and plans again (receding horizon).
+//!
+//! * **What it sees**: what every controller sees, the filter's estimate of
+//!   height and velocity. The rotor speed it keeps itself, by running its
+//!   own commands through the motor model.
+//! * **Gusts**: a force observer. The velocity the model predicted over the
+//!   last period is compared with the estimate's; the difference, times the
+//!   effective mass over the period, is the force the model missed, and the
+//!   estimate of the gust follows it with time constant
+//!   [`MpcSettings::observer_time_s`]. In the plan the gust decays as the
+//!   simulator's Ornstein-Uhlenbeck gust does on average,
+//!   `exp(-t / correlation_time)`.
+//! * **Decision variables**: one per block of the horizon (the first
+//!   [`MpcSettings::fine_blocks`] one period long, then blocks of
+//!   [`MpcSettings::coarse_block_s`]), the steady thrust the block asks for
+//!   as a fraction `p` in `[-1, 1]` of the most the command limit allows
+//!   (`p = sign(w) (w / w_max)^2` for rotor speed `w`). In `p` the dead zone
+//!   and the quadratic thrust curve are gone, so the cost is smooth where
+//!   the hold spends its time, near hover.
+//! * **Optimiser**: projected Levenberg-Marquardt on the residuals
+//!   `sqrt(dt) d(t_i)`, the Jacobian by forward differences, each block's
+//!   column simulated from the state at the block's start; variables at a
+//!   bound whose gradient pushes outwards are held there. Written here
+//!   because `argmin` 0.11 has no bounded least-squares solver, and a
+//!   squashed parameterisation crawls at the bounds, where a climb's
+//!   commands sit. Warm-started from the last plan shifted by one period.
+//!
+//! Nothing proves it optimal: its hold is an upper bound on the best one,
+//! and the ratio of its hold to PD^2-T_2's says how far below 1.0 a hold
+//! ratio can be shown to go.
+
+use blimp_core::{Controller, ControllerError, StateEstimate, COMMAND_MAX};
+use blimp_sim::disturbance::net_lift_n;
+use blimp_sim::plant::{ExternalForces, Plant, PlantState};
+use blimp_sim::SimConfig;
+use faer::linalg::solvers::Solve;
+use faer::{Mat, Side};
+
+/// How the controller plans.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MpcSettings {
+    /// Length of the plan, seconds. 10 s: the hold's longest manoeuvre, the
+    /// climb of 1.5 m from 0.5 m at up to ~0.36 m/s and the braking after
+    /// it, takes about 8 s; a 15 s horizon flies the same climb (see the
+    /// module's tests).
+    pub horizon_s: f64,
+    /// Blocks of one period at the start of the plan: the commands of the
+    /// next half second matter most, and are re-planned most often.
+    pub fine_blocks: usize,
+    /// Length of the later blocks, seconds: 0.5 s, under two rotor lags.
+    pub coarse_block_s: f64,
+    /// Levenberg-Marquardt iterations per decision at most (warm-started,
+    /// the cost stops falling after 2-4).
+    pub iterations: usize,
+    /// Time constant of the gust observer, seconds: a third of the gust's
+    /// 3 s correlation time, so it follows a draught within a second while
+    /// averaging the estimate's velocity noise over ten readings.
+    pub observer_time_s: f64,
+}
+
+impl Default for MpcSettings {
+    fn default() -> Self {
+        MpcSettings {
+            horizon_s: 10.0,
+            fine_blocks: 5,
+            coarse_block_s: 0.5,
+            iterations: 6,
+            observer_time_s: 1.0,
+        }
+    }
+}
+
+/// A stretch of the plan with one decision variable.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Block {
+    /// Index of its first period in the plan.
+    first_step: usize,
+    /// Periods in it.
+    steps: usize,
+}
+
+/// What the controller knew at its last decision, to check its prediction
+/// against the next estimate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LastDecision {
+    t_s: f64,
+    state: PlantState,
+    command: f64,
+}
+
+/// Model-predictive control on the true plant (see the module's docs).
+#[derive(Debug, Clone)]
+pub struct MpcController {
+    plant: Plant,
+    sim: SimConfig,
+    period_s: f64,
+    settings: MpcSettings,
+    blocks: Vec<Block>,
+    /// Periods in the plan.
+    steps: usize,
+    /// Rotor speed the largest command gives, normalised.
+    max_rotor_speed: f64,
+    /// The last plan, `p` per block.
+    plan: Vec<f64>,
+    /// The rotor speed now, normalised (the controller's own bookkeeping).
+    rotor_speed: f64,
+    /// The gust force inferred, newtons.
+    gust_n: f64,
+    last: Option<LastDecision>,
+}
+
+/// Finite-difference step in `p`; thrust is linear in `p`, so its size
+/// matters only against the contacts and the dead zone's rounding.
+const DIFFERENCE_STEP: f64 = 1e-4;
+
+impl MpcController {
+    /// A controller on the plant of `sim`, deciding every `period_s` seconds.
+    pub fn new(sim: &SimConfig, period_s: f64, settings: MpcSettings) -> MpcController {
+        let steps_of = |seconds: f64| ((seconds / period_s).round() as usize).max(1);
+        let mut blocks = Vec::new();
+        let total = steps_of(settings.horizon_s);
+        let mut first_step = 0;
+        while first_step < total {
+            let steps = if blocks.len() < settings.fine_blocks {
+                1
+            } else {
+                steps_of(settings.coarse_block_s)
+            }
+            .min(total - first_step);
+            blocks.push(Block { first_step, steps });
+            first_step += steps;
+        }
+        let plant = Plant::from_config(sim);
+        let max_rotor_speed = plant.motors().commanded_speed(COMMAND_MAX);
+        MpcController {
+            plan: vec![0.0; blocks.len()],
+            plant,
+            sim: sim.clone(),
+            period_s,
+            settings,
+            blocks,
+            steps: total,
+            max_rotor_speed,
+            rotor_speed: 0.0,
+            gust_n: 0.0,
+            last: None,
+        }
+    }
+
+    /// The gust force the observer infers now, newtons.
+    pub fn gust_estimate_n(&self) -> f64 {
+        self.gust_n
+    }
+
+    /// The command that asks for thrust fraction `p`: the rotor speed
+    /// `w = sign(p) sqrt(|p|) w_max`, through the inverse of the dead zone.
+    fn command_of(&self, p: f64) -> f64 {
+        let speed = p.signum() * p.abs().min(1.0).sqrt() * self.max_rotor_speed;
+        if speed == 0.0 {
+            return 0.0;
+        }
+        let dead_zone = self.sim.motors.dead_zone;
+        (speed.signum() * (dead_zone + (1.0 - dead_zone) * speed.abs()))
+            .clamp(-COMMAND_MAX, COMMAND_MAX)
+    }
+
+    fn forces(&self, t_s: f64, gust_n: f64) -> ExternalForces {
+        ExternalForces {
+            net_lift_n: net_lift_n(self.sim.hull.trim_net_lift_n, &self.sim.scenario, t_s),
+            gust_n,
+        }
+    }
+
+    /// Move `state` on by `seconds` under `command`, at the simulator's own
+    /// integration step, the gust held.
+    fn advance(&self, state: &mut PlantState, command: f64, t_s: f64, seconds: f64, gust_n: f64) {
+        let substeps = ((seconds / self.sim.integration_step_s).ceil() as usize).max(1);
+        let dt = seconds / substeps as f64;
+        for k in 0..substeps {
+            let forces = self.forces(t_s + k as f64 * dt, gust_n);
+            self.plant.step(state, command, forces, dt);
+        }
+    }
+
+    /// The gust observer: the velocity predicted from the last decision
+    /// against the estimate's.
+    fn observe(&mut self, estimate: &StateEstimate) {
+        let Some(last) = self.last else {
+            return;
+        };
+        let elapsed_s = estimate.t_s - last.t_s;
+        if elapsed_s <= 0.0 {
+            return;
+        }
+        let mut predicted = last.state;
+        self.advance(&mut predicted, last.command, last.t_s, elapsed_s, self.gust_n);
+        self.rotor_speed = predicted.rotor_speed;
+        let decay = (-elapsed_s / self.sim.gust.correlation_time_s).exp();
+        let missed_n =
+            self.plant.hull().effective_mass_kg() * (estimate.velocity_mps - predicted.velocity_mps)
+                / elapsed_s;
+        let gain = (elapsed_s / self.settings.observer_time_s).min(1.0);
+        self.gust_n = self.gust_n * decay + gain * missed_n;
+    }
+
+    /// Simulate the plan from block `from` on, starting at `state` (the
+    /// state at that block's start), writing the residuals of its periods
+    /// and, if asked, each later block's starting state.
+    fn simulate(
+        &self,
+        plan: &[f64],
+        from: usize,
+        mut state: PlantState,
+        context: &Horizon,
+        residuals: &mut [f64],
+        mut block_states: Option<&mut [PlantState]>,
+    ) {
+        let weight = self.period_s.sqrt();
+        for (j, block) in self.blocks.iter().enumerate().skip(from) {
+            if let Some(states) = block_states.as_deref_mut() {
+                states[j] = state;
+            }
+            let command = self.command_of(plan[j]);
+            for step in block.first_step..block.first_step + block.steps {
+                self.plant
+                    .step(&mut state, command, context.forces[step], self.period_s);
+                residuals[step] = weight * (state.height_m - context.target_m);
+            }
+        }
+    }
+
+    /// Optimise the plan from `start` (warm: the last plan shifted by one period).
+    fn optimise(&mut self, start: PlantState, context: &Horizon) {
+        let n = self.blocks.len();
+        let m = self.steps;
+        let mut plan = self.shifted_plan();
+        let mut residuals = vec![0.0; m];
+        let mut block_states = vec![start; n];
+        self.simulate(
+            &plan,
+            0,
+            start,
+            context,
+            &mut residuals,
+            Some(&mut block_states),
+        );
+        let mut cost: f64 = residuals.iter().map(|r| r * r).sum();
+        let mut damping = 1e-3;
+        let mut jacobian = Mat::<f64>::zeros(m, n);
+        let mut trial_residuals = vec![0.0; m];
+        for _ in 0..self.settings.iterations {
+            for j in 0..n {
+                let step = if plan[j] + DIFFERENCE_STEP > 1.0 {
+                    -DIFFERENCE_STEP
+                } else {
+                    DIFFERENCE_STEP
+                };
+                let mut perturbed = plan.clone();
+                perturbed[j] += step;
+                trial_residuals.copy_from_slice(&residuals);
+                self.simulate(
+                    &perturbed,
+                    j,
+                    block_states[j],
+                    context,
+                    &mut trial_residuals,
+                    None,
+                );
+                for i in 0..m {
+                    jacobian[(i, j)] = (trial_residuals[i] - residuals[i]) / step;
+                }
+            }
+            let gradient: Vec<f64> = (0..n)
+                .map(|j| (0..m).map(|i| jacobian[(i, j)] * residuals[i]).sum())
+                .collect();
+            // Held at a bound: the variable sits there and descent pushes it out.
+            let free: Vec<usize> = (0..n)
+                .filter(|&j| !(plan[j] <= -1.0 && gradient[j] > 0.0))
+                .filter(|&j| !(plan[j] >= 1.0 && gradient[j] < 0.0))
+                .collect();
+            if free.is_empty() {
+                break;
+            }
+            let gram = Mat::<f64>::from_fn(free.len(), free.len(), |a, b| {
+                (0..m)
+                    .map(|i| jacobian[(i, free[a])] * jacobian[(i, free[b])])
+                    .sum()
+            });
+            let mut improved = false;
+            for _ in 0..8 {
+                let damped = Mat::<f64>::from_fn(free.len(), free.len(), |a, b| {
+                    if a == b {
+                        gram[(a, a)] * (1.0 + damping) + 1e-12
+                    } else {
+                        gram[(a, b)]
+                    }
+                });
+                let rhs = Mat::<f64>::from_fn(free.len(), 1, |a, _| -gradient[free[a]]);
+                let Ok(llt) = damped.llt(Side::Lower) else {
+                    damping *= 10.0;
+                    continue;
+                };
+                let delta = llt.solve(&rhs);
+                let mut trial = plan.clone();
+                for (a, &j) in free.iter().enumerate() {
+                    trial[j] = (plan[j] + delta[(a, 0)]).clamp(-1.0, 1.0);
+                }
+                let mut trial_states = vec![start; n];
+                self.simulate(
+                    &trial,
+                    0,
+                    start,
+                    context,
+                    &mut trial_residuals,
+                    Some(&mut trial_states),
+                );
+                let trial_cost: f64 = trial_residuals.iter().map(|r| r * r).sum();
+                if trial_cost < cost {
+                    let gain = cost - trial_cost;
+                    plan = trial;
+                    residuals.copy_from_slice(&trial_residuals);
+                    block_states = trial_states;
+                    cost = trial_cost;
+                    damping = (damping / 3.0).max(1e-9);
+                    improved = gain > 1e-9 * cost.max(1e-12);
+                    break;
+                }
+                damping *= 4.0;
+            }
+            if !improved {
+                break;
+            }
+        }
+        self.plan = plan;
+    }
+
+    /// The last plan moved on by one period, its last block repeated.
+    fn shifted_plan(&self) -> Vec<f64> {
+        let value_at = |step: usize| {
+            self.blocks
+                .iter()
+                .position(|b| step < b.first_step + b.steps)
+                .map_or(self.plan[self.plan.len() - 1], |j| self.plan[j])
+        };
+        self.blocks
+            .iter()
+            .map(|b| value_at(b.first_step + 1))
+            .collect()
+    }
+
+    /// The planned cost, `integral of d^2` over the horizon, of `plan` from
+    /// `state` at `t_s`, for tests of the optimiser.
+    #[cfg(test)]
+    fn planned_cost(&self, plan: &[f64], state: PlantState, t_s: f64, target_m: f64) -> f64 {
+        let context = self.horizon(t_s, target_m);
+        let mut residuals = vec![0.0; self.steps];
+        self.simulate(plan, 0, state, &context, &mut residuals, None);
+        residuals.iter().map(|r| r * r).sum()
+    }
+
+    fn horizon(&self, t_s: f64, target_m: f64) -> Horizon {
+        let decay = (-self.period_s / self.sim.gust.correlation_time_s).exp();
+        let mut gust_n = self.gust_n;
+        let forces = (0..self.steps)
+            .map(|step| {
+                let forces = self.forces(t_s + step as f64 * self.period_s, gust_n);
+                gust_n *= decay;
+                forces
+            })
+            .collect();
+        Horizon { forces, target_m }
+    }
+}
+
+/// What a plan is flown against: the forces of each period, the target.
+#[derive(Debug, Clone)]
+struct Horizon {
+    forces: Vec<ExternalForces>,
+    target_m: f64,
+}
+
+impl Controller for MpcController {
+    fn name(&self) -> String {
+        "mpc".to_string()
+    }
+
+    fn period_s(&self) -> f64 {
+        self.period_s
+    }
+
+    fn decide(&mut self, estimate: &StateEstimate, target_m: f64) -> Result<f64, ControllerError> {
+        if !estimate.height_m.is_finite() || !estimate.velocity_mps.is_finite() {
+            return Err(ControllerError::Failed {
+                name: self.name(),
+                reason: format!(
+                    "the estimate is not a number (height {} m, velocity {} m/s)",
+                    estimate.height_m, estimate.velocity_mps
+                ),
+            });
+        }
+        self.observe(estimate);
+        let start = PlantState {
+            height_m: estimate.height_m.clamp(0.0, self.plant.max_height_m()),
+            velocity_mps: estimate.velocity_mps,
+            rotor_speed: self.rotor_speed,
+        };
+        let command = if estimate.initialised {
+            let context = self.horizon(estimate.t_s, target_m);
+            self.optimise(start, &context);
+            self.command_of(self.plan[0])
+        } else {
+            0.0
+        };
+        self.last = Some(LastDecision {
+            t_s: estimate.t_s,
+            state: start,
+            command,
+        });
+        Ok(command)
+    }
+
+    fn reset(&mut self) {
+        self.plan.iter_mut().for_each(|p| *p = 0.0);
+        self.rotor_speed = 0.0;
+        self.gust_n = 0.0;
+        self.last = None;
+    }
+
+    fn fitted_numbers(&self) -> Vec<(&'static str, f64)> {
+        vec![("gust_n", self.gust_n)]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Fly the true plant for `seconds` with the controller reading the
+    /// true state (no filter), a constant extra force `push_n` the model
+    /// does not know; the height at every period.
+    fn fly(sim: &SimConfig, start_m: f64, seconds: f64, push_n: f64) -> Vec<f64> {
+        let period_s = 0.1;
+        let mut controller = MpcController::new(sim, period_s, MpcSettings::default());
+        let plant = Plant::from_config(sim);
+        let mut state = PlantState {
+            height_m: start_m,
+            velocity_mps: 0.0,
+            rotor_speed: 0.0,
+        };
+        let mut heights = Vec::new();
+        let periods = (seconds / period_s).round() as usize;
+        for k in 0..periods {
+            let t_s = k as f64 * period_s;
+            let estimate = StateEstimate {
+                t_s,
+                height_m: state.height_m,
+                velocity_mps: state.velocity_mps,
+                initialised: true,
+                reading_age_s: 0.0,
+            };
+            let command = controller.decide(&estimate, 2.0).expect("decides");
+            assert!(command.abs() <= COMMAND_MAX, "command {command}");
+            let forces = ExternalForces {
+                net_lift_n: sim.hull.trim_net_lift_n,
+                gust_n: push_n,
+            };
+            for _ in 0..10 {
+                plant.step(&mut state, command, forces, period_s / 10.0);
+            }
+            heights.push(state.height_m);
+        }
+        heights
+    }
+
+    #[test]
+    fn the_climb_is_near_time_optimal_and_does_not_overshoot() {
+        let sim = SimConfig::default();
+        let heights = fly(&sim, 0.5, 40.0, 0.0);
+        // Full thrust up from rest covers 1.5 m in about 6 s on this hull
+        // (accelerating at ~0.09 m/s^2 to ~0.36 m/s); braking takes ~2 s more.
+        let arrived = heights
+            .iter()
+            .position(|h| (h - 2.0).abs() < 0.02)
+            .expect("reaches the target") as f64
+            * 0.1;
+        assert!(arrived < 10.0, "within 2 cm only after {arrived} s");
+        // The least integral of d^2 overshoots a little (5.4 cm here): the
+        // blimp arrives sooner than one braking to a creep.
+        let highest = heights.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        assert!(highest < 2.08, "overshoots to {highest} m");
+        let settled = heights[300..].iter().map(|h| (h - 2.0).abs()).fold(0.0, f64::max);
+        assert!(settled < 1e-3, "settled within {settled} m");
+    }
+
+    #[test]
+    fn the_gust_observer_removes_the_offset_of_an_unknown_force() {
+        let sim = SimConfig::default();
+        // 5 mN up, more than the default gusts' standard deviation; without
+        // the observer the plan expects it to be gone, and the blimp sits
+        // where the push balances the planned descent.
+        let heights = fly(&sim, 2.0, 60.0, 0.005);
+        let late = &heights[400..];
+        let mean = late.iter().sum::<f64>() / late.len() as f64;
+        assert!((mean - 2.0).abs() < 5e-3, "held at {mean} m");
+    }
+
+    #[test]
+    fn the_optimised_plan_costs_no_more_than_any_constant_plan() {
+        let sim = SimConfig::default();
+        let mut controller = MpcController::new(&sim, 0.1, MpcSettings::default());
+        let start = PlantState {
+            height_m: 0.7,
+            velocity_mps: -0.1,
+            rotor_speed: 0.0,
+        };
+        let estimate = StateEstimate {
+            t_s: 0.0,
+            height_m: start.height_m,
+            velocity_mps: start.velocity_mps,
+            initialised: true,
+            reading_age_s: 0.0,
+        };
+        // Several decisions from the same state: the warm start converges.
+        for _ in 0..5 {
+            controller.reset();
+            controller.decide(&estimate, 2.0).expect("decides");
+        }
+        let optimised = controller.planned_cost(&controller.plan.clone(), start, 0.0, 2.0);
+        for i in 0..=20 {
+            let p = -1.0 + 0.1 * f64::from(i);
+            let constant = vec![p; controller.plan.len()];
+            let cost = controller.planned_cost(&constant, start, 0.0, 2.0);
+            assert!(optimised <= cost, "p = {p}: {cost} below the plan's {optimised}");
+        }
+        // Full thrust first: the climb of 1.3 m cannot wait.
+        assert!(controller.plan[0] > 0.99, "first block {}", controller.plan[0]);
+    }
+
+    #[test]
+    fn a_longer_horizon_or_more_iterations_fly_the_same_climb() {
+        let sim = SimConfig::default();
+        let rms = |settings: MpcSettings| {
+            let mut controller = MpcController::new(&sim, 0.1, settings);
+            let plant = Plant::from_config(&sim);
+            let mut state = PlantState {
+                height_m: 0.5,
+                velocity_mps: 0.0,
+                rotor_speed: 0.0,
+            };
+            let mut sum = 0.0;
+            for k in 0..300 {
+                let estimate = StateEstimate {
+                    t_s: f64::from(k) * 0.1,
+                    height_m: state.height_m,
+                    velocity_mps: state.velocity_mps,
+                    initialised: true,
+                    reading_age_s: 0.0,
+                };
+                let command = controller.decide(&estimate, 2.0).expect("decides");
+                let forces = ExternalForces {
+                    net_lift_n: sim.hull.trim_net_lift_n,
+                    gust_n: 0.0,
+                };
+                plant.step(&mut state, command, forces, 0.1);
+                sum += (state.height_m - 2.0).powi(2);
+            }
+            (sum / 300.0).sqrt()
+        };
+        let ten = rms(MpcSettings::default());
+        let fifteen = rms(MpcSettings {
+            horizon_s: 15.0,
+            ..MpcSettings::default()
+        });
+        assert!((ten / fifteen - 1.0).abs() < 0.01, "10 s {ten}, 15 s {fifteen}");
+        let thorough = rms(MpcSettings {
+            iterations: 30,
+            ..MpcSettings::default()
+        });
+        assert!((ten / thorough - 1.0).abs() < 1e-3, "6 iterations {ten}, 30: {thorough}");
+    }
+}
