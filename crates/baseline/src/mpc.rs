@@ -503,13 +503,14 @@ mod tests {
     #[test]
     fn the_gust_observer_removes_the_offset_of_an_unknown_force() {
         let sim = SimConfig::default();
-        // 5 mN up, more than the default gusts' standard deviation; without
-        // the observer the plan expects it to be gone, and the blimp sits
-        // where the push balances the planned descent.
+        // 5 mN up, more than the default gusts' standard deviation. Without
+        // the observer the plan expects no push, and the blimp sits 1.1 mm
+        // high, where the push balances the descent each plan starts; with
+        // it, 0.13 mm.
         let heights = fly(&sim, 2.0, 60.0, 0.005);
         let late = &heights[400..];
         let mean = late.iter().sum::<f64>() / late.len() as f64;
-        assert!((mean - 2.0).abs() < 5e-3, "held at {mean} m");
+        assert!((mean - 2.0).abs() < 4e-4, "held at {mean} m");
     }
 
     #[test]
