@@ -8,14 +8,18 @@
 //! configured net lift with its payload steps and drift), flies the plan's
 //! first command and plans again (receding horizon).
 //!
-//! * **What it sees**: what every controller sees, the filter's estimate of
-//!   height and velocity. The rotor speed it keeps itself, by running its
-//!   own commands through the motor model.
-//! * **Gusts**: a force observer. The velocity the model predicted over the
-//!   last period is compared with the estimate's; the difference, times the
-//!   effective mass over the period, is the force the model missed, and the
-//!   estimate of the gust follows it with time constant
-//!   [`MpcSettings::observer_time_s`]. In the plan the gust decays as the
+//! * **What it sees**: what every controller sees, the filter's estimate.
+//!   Knowing the model, it estimates better than a model-free filter can.
+//!   From two consecutive estimates and the filter's steady-state gain
+//!   (`blimp_estimate::steady_state_gain`) it recovers the reading the
+//!   filter fused; its own state `(h, v, F)` (height, velocity, gust force)
+//!   is moved on each period through the plant under the command it gave,
+//!   then corrected by that reading with a steady-state Kalman gain
+//!   ([`steady_state_gain`]). The rotor speed it keeps itself, by running
+//!   its own commands through the motor model. Planning from the filter's
+//!   estimate instead, which lags the truth by about half a second, flies
+//!   a limit cycle of 1-5 cm.
+//! * **Gusts**: in the plan the gust estimated now decays as the
 //!   simulator's Ornstein-Uhlenbeck gust does on average,
 //!   `exp(-t / correlation_time)`.
 //! * **Decision variables**: one per block of the horizon (the first
@@ -38,6 +42,7 @@
 //! ratio can be shown to go.
 
 use blimp_core::{Controller, ControllerError, StateEstimate, COMMAND_MAX};
+use blimp_estimate::FilterConfig;
 use blimp_sim::disturbance::net_lift_n;
 use blimp_sim::plant::{ExternalForces, Plant, PlantState};
 use blimp_sim::SimConfig;
@@ -60,10 +65,6 @@ pub struct MpcSettings {
     /// Levenberg-Marquardt iterations per decision at most (warm-started,
     /// the cost stops falling after 2-4).
     pub iterations: usize,
-    /// Time constant of the gust observer, seconds: a third of the gust's
-    /// 3 s correlation time, so it follows a draught within a second while
-    /// averaging the estimate's velocity noise over ten readings.
-    pub observer_time_s: f64,
 }
 
 impl Default for MpcSettings {
@@ -73,7 +74,6 @@ impl Default for MpcSettings {
             fine_blocks: 5,
             coarse_block_s: 0.5,
             iterations: 6,
-            observer_time_s: 1.0,
         }
     }
 }
@@ -92,7 +92,10 @@ struct Block {
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct LastDecision {
     t_s: f64,
-    state: PlantState,
+    /// The filter's height then, metres.
+    estimate_m: f64,
+    /// The filter's velocity then, m/s.
+    estimate_mps: f64,
     command: f64,
 }
 
@@ -110,10 +113,18 @@ pub struct MpcController {
     max_rotor_speed: f64,
     /// The last plan, `p` per block.
     plan: Vec<f64>,
-    /// The rotor speed now, normalised (the controller's own bookkeeping).
-    rotor_speed: f64,
+    /// The model's estimate of the state now; its rotor speed is the
+    /// controller's own bookkeeping of its commands.
+    state: PlantState,
     /// The gust force inferred, newtons.
     gust_n: f64,
+    /// Steady-state Kalman gain of height, velocity and gust on the height
+    /// innovation.
+    gain: [f64; 3],
+    /// The filter's own steady-state gain, to recover its readings.
+    filter_gain: [f64; 2],
+    /// Seconds between readings.
+    sensor_period_s: f64,
     last: Option<LastDecision>,
 }
 
@@ -122,8 +133,14 @@ pub struct MpcController {
 const DIFFERENCE_STEP: f64 = 1e-4;
 
 impl MpcController {
-    /// A controller on the plant of `sim`, deciding every `period_s` seconds.
-    pub fn new(sim: &SimConfig, period_s: f64, settings: MpcSettings) -> MpcController {
+    /// A controller on the plant of `sim`, deciding every `period_s` seconds
+    /// on the estimates of a filter configured by `filter`.
+    pub fn new(
+        sim: &SimConfig,
+        filter: &FilterConfig,
+        period_s: f64,
+        settings: MpcSettings,
+    ) -> MpcController {
         let steps_of = |seconds: f64| ((seconds / period_s).round() as usize).max(1);
         let mut blocks = Vec::new();
         let total = steps_of(settings.horizon_s);
@@ -149,8 +166,15 @@ impl MpcController {
             blocks,
             steps: total,
             max_rotor_speed,
-            rotor_speed: 0.0,
+            state: PlantState {
+                height_m: 0.0,
+                velocity_mps: 0.0,
+                rotor_speed: 0.0,
+            },
             gust_n: 0.0,
+            gain: steady_state_gain(sim, period_s),
+            filter_gain: blimp_estimate::steady_state_gain(filter, 1.0 / sim.sensor.rate_hz),
+            sensor_period_s: 1.0 / sim.sensor.rate_hz,
             last: None,
         }
     }
@@ -190,25 +214,61 @@ impl MpcController {
         }
     }
 
-    /// The gust observer: the velocity predicted from the last decision
-    /// against the estimate's.
-    fn observe(&mut self, estimate: &StateEstimate) {
+    /// The reading the filter fused into `estimate`, recovered from it and
+    /// the estimate before with the filter's steady-state gain; the
+    /// filter's height if no reading can be recovered (the first estimate,
+    /// or one more than a period after the last); `None` if the filter
+    /// fused nothing (a dropout or a spike: it only predicted).
+    fn fused_reading_m(&self, estimate: &StateEstimate) -> Option<f64> {
+        if estimate.reading_age_s > 0.0 {
+            return None;
+        }
         let Some(last) = self.last else {
+            return Some(estimate.height_m);
+        };
+        let elapsed_s = estimate.t_s - last.t_s;
+        if (elapsed_s - self.sensor_period_s).abs() > 1e-6 * self.sensor_period_s {
+            return Some(estimate.height_m);
+        }
+        let predicted_m = last.estimate_m + elapsed_s * last.estimate_mps;
+        Some(predicted_m + (estimate.height_m - predicted_m) / self.filter_gain[0])
+    }
+
+    /// The model's own estimate of the state: the last one moved on through
+    /// the plant under the last command, corrected by the fused reading with
+    /// the steady-state Kalman gain.
+    fn observe(&mut self, estimate: &StateEstimate) {
+        let reading_m = self.fused_reading_m(estimate);
+        let Some(last) = self.last else {
+            self.state = PlantState {
+                height_m: estimate.height_m.clamp(0.0, self.plant.max_height_m()),
+                velocity_mps: estimate.velocity_mps,
+                rotor_speed: 0.0,
+            };
             return;
         };
         let elapsed_s = estimate.t_s - last.t_s;
         if elapsed_s <= 0.0 {
             return;
         }
-        let mut predicted = last.state;
-        self.advance(&mut predicted, last.command, last.t_s, elapsed_s, self.gust_n);
-        self.rotor_speed = predicted.rotor_speed;
+        let mut predicted = self.state;
+        self.advance(
+            &mut predicted,
+            last.command,
+            last.t_s,
+            elapsed_s,
+            self.gust_n,
+        );
         let decay = (-elapsed_s / self.sim.gust.correlation_time_s).exp();
-        let missed_n =
-            self.plant.hull().effective_mass_kg() * (estimate.velocity_mps - predicted.velocity_mps)
-                / elapsed_s;
-        let gain = (elapsed_s / self.settings.observer_time_s).min(1.0);
-        self.gust_n = self.gust_n * decay + gain * missed_n;
+        let innovation_m = reading_m.map_or(0.0, |z| z - predicted.height_m);
+        let [k_height, k_velocity, k_gust] = self.gain;
+        self.state = PlantState {
+            height_m: (predicted.height_m + k_height * innovation_m)
+                .clamp(0.0, self.plant.max_height_m()),
+            velocity_mps: predicted.velocity_mps + k_velocity * innovation_m,
+            rotor_speed: predicted.rotor_speed,
+        };
+        self.gust_n = self.gust_n * decay + k_gust * innovation_m;
     }
 
     /// Simulate the plan from block `from` on, starting at `state` (the
@@ -380,6 +440,71 @@ impl MpcController {
     }
 }
 
+/// The steady-state Kalman gain of the state `(h, v, F)` on one height
+/// measurement a period, for the plant linearised at hover: `v' = (F - c v)
+/// / m` with `c` the linear damping (the quadratic drag vanishes there), `F`
+/// the gust decaying over its correlation time. The gust's innovations are
+/// the process noise; the measurement, the filter's height, is taken to be
+/// as noisy as one reading (range noise and quantisation), which it is at
+/// most.
+fn steady_state_gain(sim: &SimConfig, period_s: f64) -> [f64; 3] {
+    let hull = blimp_sim::hull::Hull::new(&sim.hull);
+    let mass_kg = hull.effective_mass_kg();
+    let damping = sim.hull.linear_damping_n_s_per_m;
+    let dt = period_s;
+    let decay = (-dt / sim.gust.correlation_time_s).exp();
+    let a = [
+        [1.0, dt, dt * dt / (2.0 * mass_kg)],
+        [0.0, 1.0 - damping * dt / mass_kg, dt / mass_kg],
+        [0.0, 0.0, decay],
+    ];
+    // A floor under the gust's innovations keeps the gain alive on a
+    // configuration without gusts (the model then still corrects drift).
+    let gust_variance = (sim.gust.force_std_n.powi(2) * (1.0 - decay * decay)).max(1e-12);
+    let reading_variance =
+        (sim.sensor.noise_std_m.powi(2) + sim.sensor.resolution_m.powi(2) / 12.0).max(1e-8);
+    let mut covariance = [[0.0; 3]; 3];
+    covariance[0][0] = reading_variance;
+    covariance[2][2] = sim.gust.force_std_n.powi(2).max(1e-12);
+    let mut gain = [0.0; 3];
+    // The Riccati recursion converges geometrically; 10,000 periods is
+    // over 300 gust correlation times.
+    for _ in 0..10_000 {
+        // Predict: P = A P A^T + Q.
+        let mut predicted = [[0.0; 3]; 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                predicted[i][j] = (0..3)
+                    .map(|k| {
+                        (0..3)
+                            .map(|l| a[i][k] * covariance[k][l] * a[j][l])
+                            .sum::<f64>()
+                    })
+                    .sum();
+            }
+        }
+        predicted[2][2] += gust_variance;
+        // Update on the height: K = P H^T / (H P H^T + R).
+        let innovation_variance = predicted[0][0] + reading_variance;
+        let next_gain = [
+            predicted[0][0] / innovation_variance,
+            predicted[1][0] / innovation_variance,
+            predicted[2][0] / innovation_variance,
+        ];
+        for i in 0..3 {
+            for j in 0..3 {
+                covariance[i][j] = predicted[i][j] - next_gain[i] * predicted[0][j];
+            }
+        }
+        let settled = (0..3).all(|i| (next_gain[i] - gain[i]).abs() <= 1e-12 * next_gain[i].abs());
+        gain = next_gain;
+        if settled {
+            break;
+        }
+    }
+    gain
+}
+
 /// What a plan is flown against: the forces of each period, the target.
 #[derive(Debug, Clone)]
 struct Horizon {
@@ -406,22 +531,19 @@ impl Controller for MpcController {
                 ),
             });
         }
+        if !estimate.initialised {
+            // Nothing to estimate from yet: motors off, and start afresh.
+            self.reset();
+            return Ok(0.0);
+        }
         self.observe(estimate);
-        let start = PlantState {
-            height_m: estimate.height_m.clamp(0.0, self.plant.max_height_m()),
-            velocity_mps: estimate.velocity_mps,
-            rotor_speed: self.rotor_speed,
-        };
-        let command = if estimate.initialised {
-            let context = self.horizon(estimate.t_s, target_m);
-            self.optimise(start, &context);
-            self.command_of(self.plan[0])
-        } else {
-            0.0
-        };
+        let context = self.horizon(estimate.t_s, target_m);
+        self.optimise(self.state, &context);
+        let command = self.command_of(self.plan[0]);
         self.last = Some(LastDecision {
             t_s: estimate.t_s,
-            state: start,
+            estimate_m: estimate.height_m,
+            estimate_mps: estimate.velocity_mps,
             command,
         });
         Ok(command)
@@ -429,7 +551,7 @@ impl Controller for MpcController {
 
     fn reset(&mut self) {
         self.plan.iter_mut().for_each(|p| *p = 0.0);
-        self.rotor_speed = 0.0;
+        self.state.rotor_speed = 0.0;
         self.gust_n = 0.0;
         self.last = None;
     }
@@ -448,7 +570,12 @@ mod tests {
     /// does not know; the height at every period.
     fn fly(sim: &SimConfig, start_m: f64, seconds: f64, push_n: f64) -> Vec<f64> {
         let period_s = 0.1;
-        let mut controller = MpcController::new(sim, period_s, MpcSettings::default());
+        let mut controller = MpcController::new(
+            sim,
+            &FilterConfig::default(),
+            period_s,
+            MpcSettings::default(),
+        );
         let plant = Plant::from_config(sim);
         let mut state = PlantState {
             height_m: start_m,
@@ -496,7 +623,10 @@ mod tests {
         // blimp arrives sooner than one braking to a creep.
         let highest = heights.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         assert!(highest < 2.08, "overshoots to {highest} m");
-        let settled = heights[300..].iter().map(|h| (h - 2.0).abs()).fold(0.0, f64::max);
+        let settled = heights[300..]
+            .iter()
+            .map(|h| (h - 2.0).abs())
+            .fold(0.0, f64::max);
         assert!(settled < 1e-3, "settled within {settled} m");
     }
 
@@ -516,7 +646,8 @@ mod tests {
     #[test]
     fn the_optimised_plan_costs_no_more_than_any_constant_plan() {
         let sim = SimConfig::default();
-        let mut controller = MpcController::new(&sim, 0.1, MpcSettings::default());
+        let mut controller =
+            MpcController::new(&sim, &FilterConfig::default(), 0.1, MpcSettings::default());
         let start = PlantState {
             height_m: 0.7,
             velocity_mps: -0.1,
@@ -539,17 +670,24 @@ mod tests {
             let p = -1.0 + 0.1 * f64::from(i);
             let constant = vec![p; controller.plan.len()];
             let cost = controller.planned_cost(&constant, start, 0.0, 2.0);
-            assert!(optimised <= cost, "p = {p}: {cost} below the plan's {optimised}");
+            assert!(
+                optimised <= cost,
+                "p = {p}: {cost} below the plan's {optimised}"
+            );
         }
         // Full thrust first: the climb of 1.3 m cannot wait.
-        assert!(controller.plan[0] > 0.99, "first block {}", controller.plan[0]);
+        assert!(
+            controller.plan[0] > 0.99,
+            "first block {}",
+            controller.plan[0]
+        );
     }
 
     #[test]
     fn a_longer_horizon_or_more_iterations_fly_the_same_climb() {
         let sim = SimConfig::default();
         let rms = |settings: MpcSettings| {
-            let mut controller = MpcController::new(&sim, 0.1, settings);
+            let mut controller = MpcController::new(&sim, &FilterConfig::default(), 0.1, settings);
             let plant = Plant::from_config(&sim);
             let mut state = PlantState {
                 height_m: 0.5,
@@ -580,11 +718,17 @@ mod tests {
             horizon_s: 15.0,
             ..MpcSettings::default()
         });
-        assert!((ten / fifteen - 1.0).abs() < 0.01, "10 s {ten}, 15 s {fifteen}");
+        assert!(
+            (ten / fifteen - 1.0).abs() < 0.01,
+            "10 s {ten}, 15 s {fifteen}"
+        );
         let thorough = rms(MpcSettings {
             iterations: 30,
             ..MpcSettings::default()
         });
-        assert!((ten / thorough - 1.0).abs() < 1e-3, "6 iterations {ten}, 30: {thorough}");
+        assert!(
+            (ten / thorough - 1.0).abs() < 1e-3,
+            "6 iterations {ten}, 30: {thorough}"
+        );
     }
 }

@@ -189,9 +189,11 @@ pub struct FlyArgs {
     #[arg(long)]
     pub link: String,
     /// What flies: `learner` (the GP learner, learning online), or a fixed
-    /// controller: `pd2t2`, `dp`, `dp-dv`, `constant:U`, `excite` (the
-    /// identification flight of `blimp identify`), `model:PATH` (a model.json
-    /// learned by `blimp learn`, flown without learning).
+    /// controller: `pd2t2`, `dp`, `dp-dv`, `mpc` (model-predictive control
+    /// on the configured `[sim]` plant, say an identified one),
+    /// `constant:U`, `excite` (the identification flight of `blimp
+    /// identify`), `model:PATH` (a model.json learned by `blimp learn`,
+    /// flown without learning).
     #[arg(long, default_value = "learner")]
     pub controller: String,
     /// The link's key.
@@ -318,7 +320,8 @@ pub struct ExperimentArgs {
 pub struct EvalArgs {
     /// `pd2t2`, `dp`, `dp-dv` (the DP policy of `(d, v)` alone: the DP's
     /// state without the previous command, as the paper's learner sees
-    /// it), `constant:U`, `excite` or `model:PATH` (a model.json of `blimp learn`).
+    /// it), `mpc` (model-predictive control on the true plant: the limit),
+    /// `constant:U`, `excite` or `model:PATH` (a model.json of `blimp learn`).
     /// Given more than once, each is flown on the same seeds and they are
     /// reported side by side.
     #[arg(long, required = true)]
@@ -439,8 +442,9 @@ pub struct SimArgs {
     #[arg(long)]
     pub json: bool,
     /// Controller: `constant:U` with U in [-0.8, 0.8], `pd2t2`, `dp`,
-    /// `dp-dv`, `excite` (the identification flight of `blimp identify`)
-    /// or `model:PATH` (a model.json of `blimp learn`).
+    /// `dp-dv`, `mpc` (model-predictive control on the true plant), `excite`
+    /// (the identification flight of `blimp identify`) or `model:PATH` (a
+    /// model.json of `blimp learn`).
     #[arg(long, default_value = "constant:0.3")]
     pub controller: String,
     /// Folder where solved DP policies are cached (default: $BLIMP_CACHE,

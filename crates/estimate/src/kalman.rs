@@ -395,15 +395,9 @@ impl KalmanFilter {
         if !self.initialised {
             return;
         }
-        let q = self.config.accel_noise_psd_m2_s3;
         let [h, v] = self.x;
         self.x = [h + dt * v, v];
-        let p = self.p;
-        // P' = F P F^T + Q for F = [[1, dt], [0, 1]].
-        let p00 = p[0][0] + dt * (p[0][1] + p[1][0]) + dt * dt * p[1][1] + q * dt.powi(3) / 3.0;
-        let p01 = p[0][1] + dt * p[1][1] + q * dt * dt / 2.0;
-        let p11 = p[1][1] + q * dt;
-        self.p = [[p00, p01], [p01, p11]];
+        self.p = predicted_covariance(self.p, self.config.accel_noise_psd_m2_s3, dt);
         if let Some((lo, hi)) = self.plausible_m {
             if !(lo - ESTIMATE_MARGIN_M..=hi + ESTIMATE_MARGIN_M).contains(&self.x[0]) {
                 // Diverged: nothing may act on it; the next reading restarts.
@@ -538,22 +532,61 @@ impl KalmanFilter {
         self.last_fused_t_s = Some(self.t_s);
         let k = [self.p[0][0] / s, self.p[1][0] / s];
         self.x = [self.x[0] + k[0] * innovation, self.x[1] + k[1] * innovation];
-        // Joseph form keeps P symmetric positive definite under rounding.
-        let p = self.p;
-        let a = [[1.0 - k[0], 0.0], [-k[1], 1.0]];
-        let apa = |i: usize, j: usize| {
-            (0..2)
-                .map(|m| (0..2).map(|n| a[i][m] * p[m][n] * a[j][n]).sum::<f64>())
-                .sum::<f64>()
-        };
-        let p01 = apa(0, 1) + k[0] * k[1] * r;
-        self.p = [
-            [apa(0, 0) + k[0] * k[0] * r, p01],
-            [p01, apa(1, 1) + k[1] * k[1] * r],
-        ];
+        self.p = updated_covariance(self.p, k, r);
         self.stats.accepted += 1;
         ReadingOutcome::Accepted
     }
+}
+
+/// `P' = F P F^T + Q` over `dt_s` for `F = [[1, dt], [0, 1]]` and white
+/// acceleration noise of spectral density `psd`.
+fn predicted_covariance(p: [[f64; 2]; 2], psd: f64, dt_s: f64) -> [[f64; 2]; 2] {
+    let dt = dt_s;
+    let p00 = p[0][0] + dt * (p[0][1] + p[1][0]) + dt * dt * p[1][1] + psd * dt.powi(3) / 3.0;
+    let p01 = p[0][1] + dt * p[1][1] + psd * dt * dt / 2.0;
+    let p11 = p[1][1] + psd * dt;
+    [[p00, p01], [p01, p11]]
+}
+
+/// The covariance after fusing a reading of variance `r` with gain `k`, in
+/// Joseph form, which keeps it symmetric positive definite under rounding.
+fn updated_covariance(p: [[f64; 2]; 2], k: [f64; 2], r: f64) -> [[f64; 2]; 2] {
+    let a = [[1.0 - k[0], 0.0], [-k[1], 1.0]];
+    let apa = |i: usize, j: usize| {
+        (0..2)
+            .map(|m| (0..2).map(|n| a[i][m] * p[m][n] * a[j][n]).sum::<f64>())
+            .sum::<f64>()
+    };
+    let p01 = apa(0, 1) + k[0] * k[1] * r;
+    [
+        [apa(0, 0) + k[0] * k[0] * r, p01],
+        [p01, apa(1, 1) + k[1] * k[1] * r],
+    ]
+}
+
+/// The gain `[height, velocity]` the filter settles to when it fuses a
+/// reading every `period_s` seconds: its covariance recursion run until the
+/// gain stops changing (it does not depend on the readings). A controller
+/// that knows it can tell from two consecutive estimates `(h0, v0)` and
+/// `(h1, v1)` which reading was fused: `h0 + dt v0 + (h1 - h0 - dt v0) / k_h`.
+pub fn steady_state_gain(config: &FilterConfig, period_s: f64) -> [f64; 2] {
+    let r = config.measurement_variance_m2();
+    let mut p = [[r, 0.0], [0.0, config.initial_velocity_std_mps.powi(2)]];
+    let mut gain = [0.0; 2];
+    // Geometric convergence; 100,000 periods is far beyond any filter's
+    // settling (seconds to minutes).
+    for _ in 0..100_000 {
+        let predicted = predicted_covariance(p, config.accel_noise_psd_m2_s3, period_s);
+        let s = predicted[0][0] + r;
+        let next = [predicted[0][0] / s, predicted[1][0] / s];
+        p = updated_covariance(predicted, next, r);
+        let settled = (0..2).all(|i| (next[i] - gain[i]).abs() <= 1e-13 * next[i].abs());
+        gain = next;
+        if settled {
+            break;
+        }
+    }
+    gain
 }
 
 /// The least distance, metres, that a body moving at `speed_mps` covers in

@@ -41,4 +41,6 @@
 
 mod kalman;
 
-pub use kalman::{FilterConfig, FilterConfigError, FilterStats, KalmanFilter, ReadingOutcome};
+pub use kalman::{
+    steady_state_gain, FilterConfig, FilterConfigError, FilterStats, KalmanFilter, ReadingOutcome,
+};

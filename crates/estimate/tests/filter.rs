@@ -440,3 +440,36 @@ fn default_process_noise_is_near_the_best_on_the_simulator() {
         "default q = {default_q}: {at_default}; sweep {sweep:?}"
     );
 }
+
+#[test]
+fn the_steady_state_gain_recovers_each_fused_reading_from_two_estimates() {
+    let config = FilterConfig::default();
+    let period_s = 0.1;
+    let gain = blimp_estimate::steady_state_gain(&config, period_s);
+    let mut filter = KalmanFilter::new(config).expect("default config");
+    let mut previous: Option<(f64, f64)> = None;
+    let mut worst_after_30_s: f64 = 0.0;
+    for k in 1..=600 {
+        let t_s = f64::from(k) * period_s;
+        // A climb and a sway, on the sensor's 1 cm grid, each reading new.
+        let z: f64 =
+            ((1.0 + 0.3 * (0.4 * t_s).sin() + 0.004 * f64::from(k % 7)) * 100.0).round() / 100.0;
+        filter.process(&RangeReading {
+            t_s,
+            range_m: Some(z),
+        });
+        let now = filter.estimate();
+        if let Some((h0, v0)) = previous {
+            let predicted = h0 + period_s * v0;
+            let recovered = predicted + (now.height_m - predicted) / gain[0];
+            if t_s > 30.0 {
+                worst_after_30_s = worst_after_30_s.max((recovered - z).abs());
+            }
+        }
+        previous = Some((now.height_m, now.velocity_mps));
+    }
+    assert!(
+        worst_after_30_s < 1e-9,
+        "recovered within {worst_after_30_s} m"
+    );
+}

@@ -9,6 +9,7 @@ use std::str::FromStr;
 use std::sync::Arc;
 
 use blimp_baseline::dp::{DpController, DpError, DpKey, DpPolicy};
+use blimp_baseline::mpc::{MpcController, MpcSettings};
 use blimp_control::{Pd2T2, ThrustModel};
 use blimp_core::Controller;
 use blimp_learn::gp_q::{ModelError, ModelFile};
@@ -32,6 +33,9 @@ pub enum ControllerSpec {
     Model(std::path::PathBuf),
     /// `excite`: the excitation flight `blimp identify` fits a model to.
     Excite,
+    /// `mpc`: model-predictive control on the configured simulator's plant,
+    /// the limit hold ratios are shown against.
+    Mpc,
 }
 
 /// What building a controller may need besides its name.
@@ -51,6 +55,17 @@ pub fn thrust_model(config: &Config) -> ThrustModel {
         full_thrust_n: f64::from(m.count) * m.max_thrust_per_motor_n,
         reverse_ratio: m.reverse_thrust_ratio,
     }
+}
+
+/// The limit controller on the configured simulator's plant, deciding at
+/// the sensor's rate (as PD^2-T_2).
+pub fn limit_controller(config: &Config) -> MpcController {
+    MpcController::new(
+        &config.sim,
+        &config.filter,
+        1.0 / config.sim.sensor.rate_hz,
+        MpcSettings::default(),
+    )
 }
 
 /// Where solved DP policies are cached where the user's cache folder is
@@ -87,7 +102,7 @@ pub fn dp_policy(config: &Config, cache_dir: &Path) -> Result<DpPolicy, DpError>
 #[non_exhaustive]
 pub enum ControllerSpecError {
     /// Unknown controller name.
-    #[error("unknown controller `{0}`; known: constant:U (U a command in [-0.8, 0.8]), pd2t2, dp, dp-dv, model:PATH, excite")]
+    #[error("unknown controller `{0}`; known: constant:U (U a command in [-0.8, 0.8]), pd2t2, dp, dp-dv, mpc, model:PATH, excite")]
     Unknown(String),
     /// The parameter of a controller is not a number.
     #[error("controller `{spec}`: `{parameter}` is not a number; write e.g. constant:0.3")]
@@ -160,6 +175,7 @@ impl FromStr for ControllerSpec {
             "dp" if parameter.is_empty() => Ok(ControllerSpec::Dp),
             "dp-dv" if parameter.is_empty() => Ok(ControllerSpec::DpDv),
             "excite" if parameter.is_empty() => Ok(ControllerSpec::Excite),
+            "mpc" if parameter.is_empty() => Ok(ControllerSpec::Mpc),
             "model" if !parameter.is_empty() => Ok(ControllerSpec::Model(parameter.into())),
             _ => Err(ControllerSpecError::Unknown(s.to_owned())),
         }
@@ -183,6 +199,7 @@ impl ControllerSpec {
                 thrust_model(config),
                 1.0 / config.sim.sensor.rate_hz,
             ))),
+            ControllerSpec::Mpc => Ok(Box::new(limit_controller(config))),
             ControllerSpec::Dp => Ok(Box::new(DpController::new(Arc::new(dp_policy(
                 config,
                 context.cache_dir,
@@ -229,6 +246,7 @@ mod tests {
         assert_eq!("dp".parse(), Ok(ControllerSpec::Dp));
         assert_eq!("dp-dv".parse(), Ok(ControllerSpec::DpDv));
         assert_eq!("excite".parse(), Ok(ControllerSpec::Excite));
+        assert_eq!("mpc".parse(), Ok(ControllerSpec::Mpc));
         assert!(matches!(
             "warp".parse::<ControllerSpec>(),
             Err(ControllerSpecError::Unknown(_))

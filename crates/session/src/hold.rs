@@ -229,6 +229,28 @@ pub fn dp_hold_until(
     Ok(hold(&hold_config, &mut controller, seconds, seed, watch, "DP")?.0)
 }
 
+/// The limit controller's hold ([`blimp_baseline::mpc`]) from the same
+/// start on the same seed: the best hold known on these disturbances, so
+/// that a ratio to PD^2-T_2 shows how far below 1.0 it can go.
+pub fn limit_hold(
+    config: &Config,
+    protocol: HoldProtocol,
+    seed: u64,
+) -> Result<HoldSummary, SessionError> {
+    let HoldProtocol { seconds, start_m } = protocol;
+    let hold_config = starting_at(config, start_m)?;
+    let mut controller = crate::controllers::limit_controller(config);
+    Ok(hold(
+        &hold_config,
+        &mut controller,
+        seconds,
+        seed,
+        HoldWatch::default(),
+        "limit",
+    )?
+    .0)
+}
+
 /// The oscillation left in a hold once it has settled: what tells a limit
 /// cycle (a policy that keeps overshooting both ways at one period) from
 /// the broadband wander gusts cause.

@@ -80,8 +80,8 @@ pub use errors::{classify, ErrorClass};
 pub use fly::{fly, FlyError, FlySettings, FlySummary, ValidFlySettings, Vehicle};
 pub use guard::{Guarded, FAILSAFE_COMMAND};
 pub use hold::{
-    dp_hold, dp_hold_until, hold_against_pd2t2, hold_against_pd2t2_until, pd2t2_hold, HoldProgress,
-    HoldProtocol, HoldWatch, Holds, Oscillation,
+    dp_hold, dp_hold_until, hold_against_pd2t2, hold_against_pd2t2_until, limit_hold, pd2t2_hold,
+    HoldProgress, HoldProtocol, HoldWatch, Holds, Oscillation,
 };
 pub use learner::LearnerError;
 pub use observers::{CurvePoint, DecisionLog, GroundStationReports, LearningCurve, TruthLog};
