@@ -279,7 +279,7 @@ fn every_experiment_writes_consistent_outputs_reproducibly() {
 /// `experiment lifelong` with a budget the learner under test fills early:
 /// a hold at every learning time below the run's length and one at its
 /// end, each learner's worst at least its median, the runs' holds in the
-/// JSON, and the report's line naming the limit cycles.
+/// JSON, the report's line naming the limit cycles, and the limit's holds.
 #[test]
 fn learning_for_hours_holds_at_every_learning_time() {
     let dir = fresh_dir("lifelong");
@@ -340,6 +340,19 @@ fn learning_for_hours_holds_at_every_learning_time() {
         }
     }
     assert_eq!(summary["limit_cycle_amplitude_m"].as_f64(), Some(0.05));
+    // The limit holds each seed at least as well as PD^2-T_2, and settles
+    // closer: it is the yardstick below the baseline.
+    let limit = summary["limit"].as_array().expect("limit");
+    assert_eq!(limit.len(), 2, "one limit hold per run");
+    for hold in limit {
+        let number = |k: &str| hold[k].as_f64().expect(k);
+        assert!(number("ratio") > 0.9 && number("ratio") < 1.0, "{hold}");
+        assert!(
+            number("settled_rms_m") < number("pd2t2_settled_rms_m"),
+            "{hold}"
+        );
+        assert_eq!(hold["collisions"].as_u64(), Some(0), "{hold}");
+    }
 }
 
 #[test]

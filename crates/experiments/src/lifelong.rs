@@ -6,7 +6,9 @@
 //! got worse than after 300 s. Beside them, one flight of the learner under
 //! test learning on for 4 h through a payload step at 1 h and a lift drift
 //! from 2 h, its rolling 60 s RMS error against PD^2-T_2's on the same
-//! disturbances ([`LearningOn`]).
+//! disturbances ([`LearningOn`]). And the limit: the hold of model-predictive
+//! control on the true plant on each seed ([`LimitHold`]), how far below
+//! PD^2-T_2 any hold can be shown to go.
 
 use blimp_control::Pd2T2;
 use blimp_learn::gp_q::FitMode;
@@ -18,7 +20,8 @@ use blimp_session::outputs::PD2T2_FIGURE_LABEL;
 use blimp_session::presets;
 use blimp_session::tuning::fly_scored;
 use blimp_session::{
-    hold_against_pd2t2, learn_online_visited, HoldProtocol, Holds, Oscillation, Schedule, Visits,
+    hold_against_pd2t2, learn_online_visited, limit_hold, pd2t2_hold, HoldProtocol, Holds,
+    Oscillation, Schedule, Visits,
 };
 use blimp_session::{learn_online, TruthLog};
 use rayon::prelude::*;
@@ -245,12 +248,44 @@ fn draw_learning_on(ctx: &Context, on: &LearningOn) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// One seed's runs: a flight per learner, and for the first seed the
-/// learning-on flight.
+/// One seed's runs: a flight per learner, the limit's hold, and for the
+/// first seed the learning-on flight.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct SeedRecord {
     flights: Vec<LifelongFlight>,
+    /// Absent from shards written before the limit was flown.
+    #[serde(default)]
+    limit: Option<LimitHold>,
     learning_on: Option<LearningOn>,
+}
+
+/// The limit controller's hold ([`blimp_session::limit_hold`]: model-predictive
+/// control on the true plant) on one seed, against PD^2-T_2's.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LimitHold {
+    /// Hold RMS over PD^2-T_2's.
+    #[serde(with = "blimp_core::nan_as_null")]
+    pub ratio: f64,
+    /// The limit's RMS after the hold's first 60 s, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
+    pub settled_rms_m: f64,
+    /// PD^2-T_2's, metres.
+    #[serde(with = "blimp_core::nan_as_null")]
+    pub pd2t2_settled_rms_m: f64,
+    /// Contacts in the limit's hold.
+    pub collisions: u32,
+}
+
+/// Fly the limit and PD^2-T_2 by the hold protocol on `seed`.
+fn limit_of(config: &Config, seed: u64) -> anyhow::Result<LimitHold> {
+    let limit = limit_hold(config, HoldProtocol::PAPER, seed)?;
+    let pd2t2 = pd2t2_hold(config, config.pd2t2, HoldProtocol::PAPER, seed)?;
+    Ok(LimitHold {
+        ratio: limit.rms_error_m / pd2t2.rms_error_m,
+        settled_rms_m: limit.rms_error_settled_m,
+        pd2t2_settled_rms_m: pd2t2.rms_error_settled_m,
+        collisions: limit.collisions,
+    })
 }
 
 /// One frozen copy's hold.
@@ -402,6 +437,7 @@ pub fn lifelong(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
         );
         Ok(SeedRecord {
             flights: flights?,
+            limit: Some(limit_of(&configs[0], seed)?),
             learning_on: on?,
         })
     })?;
@@ -410,6 +446,7 @@ pub fn lifelong(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
         return Ok(None);
     };
     let on = records.iter().find_map(|r| r.learning_on.clone());
+    let limits: Vec<LimitHold> = records.iter().filter_map(|r| r.limit).collect();
     if let Some(on) = on.as_ref().filter(|on| !on.minute_end_s.is_empty()) {
         draw_learning_on(ctx, on)?;
     }
@@ -487,8 +524,25 @@ pub fn lifelong(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
             on.collisions
         )
     });
+    let limit_finding = if limits.is_empty() {
+        String::new()
+    } else {
+        let ratios: Vec<f64> = limits.iter().map(|l| l.ratio).collect();
+        let settled: Vec<f64> = limits.iter().map(|l| l.settled_rms_m).collect();
+        let pd_settled: Vec<f64> = limits.iter().map(|l| l.pd2t2_settled_rms_m).collect();
+        format!(
+            "; the limit (model-predictive control on the true plant) holds median {:.3} (range {:.3}-{:.3}) over {} seeds, settled median {:.4} m against PD^2-T_2's {:.4} m, {} collisions",
+            median(&ratios),
+            ratios.iter().copied().fold(f64::INFINITY, f64::min),
+            ratios.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            limits.len(),
+            median(&settled),
+            median(&pd_settled),
+            limits.iter().map(|l| l.collisions).sum::<u32>()
+        )
+    };
     let finding = format!(
-        "{}; {}; collisions while learning {} / {}{on_finding}",
+        "{}; {}; collisions while learning {} / {}{limit_finding}{on_finding}",
         describe(0),
         describe(1),
         collisions_learning[0],
@@ -504,6 +558,7 @@ pub fn lifelong(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
         limit_cycle_amplitude_m: Oscillation::LIMIT_CYCLE_M,
         holds,
         collisions_learning,
+        limit: limits,
         learning_on: on,
     };
     Ok(Some(Outcome {

@@ -927,6 +927,10 @@ pub struct LifelongSummary {
     pub holds: Vec<Vec<Vec<crate::lifelong::LifelongHold>>>,
     /// Contacts while learning, per learner over all runs.
     pub collisions_learning: Vec<u32>,
+    /// The limit's hold per run (model-predictive control on the true
+    /// plant), in run order; empty from shards written before it was flown.
+    #[serde(default)]
+    pub limit: Vec<crate::lifelong::LimitHold>,
     /// The learner under test learning on for hours through a payload step
     /// and a lift drift, against PD^2-T_2.
     pub learning_on: Option<crate::lifelong::LearningOn>,
