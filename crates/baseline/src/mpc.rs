@@ -96,6 +96,8 @@ struct LastDecision {
     estimate_m: f64,
     /// The filter's velocity then, m/s.
     estimate_mps: f64,
+    /// Whether the filter trusted its estimate then.
+    initialised: bool,
     command: f64,
 }
 
@@ -157,7 +159,7 @@ impl MpcController {
         }
         let plant = Plant::from_config(sim);
         let max_rotor_speed = plant.motors().commanded_speed(COMMAND_MAX);
-        MpcController {
+        let mut controller = MpcController {
             plan: vec![0.0; blocks.len()],
             plant,
             sim: sim.clone(),
@@ -176,6 +178,26 @@ impl MpcController {
             filter_gain: blimp_estimate::steady_state_gain(filter, 1.0 / sim.sensor.rate_hz),
             sensor_period_s: 1.0 / sim.sensor.rate_hz,
             last: None,
+        };
+        controller.reset();
+        controller
+    }
+
+    /// The thrust fraction that balances the trim's net lift: the plan
+    /// starts from it. (From `p = 0` a heavy blimp resting on the floor
+    /// would not move for any small change of a command, and the
+    /// optimiser would see no gradient.)
+    fn hover_fraction(&self) -> f64 {
+        let needed_n = -self.sim.hull.trim_net_lift_n;
+        let most_n = self
+            .plant
+            .motors()
+            .steady_thrust_n(COMMAND_MAX.copysign(needed_n))
+            .abs();
+        if most_n > 0.0 {
+            (needed_n / most_n).clamp(-1.0, 1.0)
+        } else {
+            0.0
         }
     }
 
@@ -239,12 +261,13 @@ impl MpcController {
     /// the steady-state Kalman gain.
     fn observe(&mut self, estimate: &StateEstimate) {
         let reading_m = self.fused_reading_m(estimate);
+        let as_estimated = |rotor_speed: f64| PlantState {
+            height_m: estimate.height_m.clamp(0.0, self.plant.max_height_m()),
+            velocity_mps: estimate.velocity_mps,
+            rotor_speed,
+        };
         let Some(last) = self.last else {
-            self.state = PlantState {
-                height_m: estimate.height_m.clamp(0.0, self.plant.max_height_m()),
-                velocity_mps: estimate.velocity_mps,
-                rotor_speed: 0.0,
-            };
+            self.state = as_estimated(0.0);
             return;
         };
         let elapsed_s = estimate.t_s - last.t_s;
@@ -259,6 +282,13 @@ impl MpcController {
             elapsed_s,
             self.gust_n,
         );
+        if !last.initialised || !estimate.initialised {
+            // The filter is starting (or starting over): nothing to check a
+            // prediction against yet; take its estimate as it is.
+            self.state = as_estimated(predicted.rotor_speed);
+            self.gust_n = 0.0;
+            return;
+        }
         let decay = (-elapsed_s / self.sim.gust.correlation_time_s).exp();
         let innovation_m = reading_m.map_or(0.0, |z| z - predicted.height_m);
         let [k_height, k_velocity, k_gust] = self.gain;
@@ -289,10 +319,13 @@ impl MpcController {
                 states[j] = state;
             }
             let command = self.command_of(plan[j]);
-            for step in block.first_step..block.first_step + block.steps {
-                self.plant
-                    .step(&mut state, command, context.forces[step], self.period_s);
-                residuals[step] = weight * (state.height_m - context.target_m);
+            let periods = block.first_step..block.first_step + block.steps;
+            for (residual, forces) in residuals[periods.clone()]
+                .iter_mut()
+                .zip(&context.forces[periods])
+            {
+                self.plant.step(&mut state, command, *forces, self.period_s);
+                *residual = weight * (state.height_m - context.target_m);
             }
         }
     }
@@ -531,11 +564,9 @@ impl Controller for MpcController {
                 ),
             });
         }
-        if !estimate.initialised {
-            // Nothing to estimate from yet: motors off, and start afresh.
-            self.reset();
-            return Ok(0.0);
-        }
+        // An estimate the filter does not trust yet (no reading, at
+        // switch-on) is flown on as it is, as every controller flies it: the
+        // hold's first tenth of a second matters.
         self.observe(estimate);
         let context = self.horizon(estimate.t_s, target_m);
         self.optimise(self.state, &context);
@@ -544,13 +575,15 @@ impl Controller for MpcController {
             t_s: estimate.t_s,
             estimate_m: estimate.height_m,
             estimate_mps: estimate.velocity_mps,
+            initialised: estimate.initialised,
             command,
         });
         Ok(command)
     }
 
     fn reset(&mut self) {
-        self.plan.iter_mut().for_each(|p| *p = 0.0);
+        let hover = self.hover_fraction();
+        self.plan.iter_mut().for_each(|p| *p = hover);
         self.state.rotor_speed = 0.0;
         self.gust_n = 0.0;
         self.last = None;
@@ -565,17 +598,24 @@ impl Controller for MpcController {
 mod tests {
     use super::*;
 
-    /// Fly the true plant for `seconds` with the controller reading the
-    /// true state (no filter), a constant extra force `push_n` the model
-    /// does not know; the height at every period.
-    fn fly(sim: &SimConfig, start_m: f64, seconds: f64, push_n: f64) -> Vec<f64> {
+    /// Fly the true plant for `seconds` from `start_m` on the controller
+    /// `prepared` makes of the one with `settings`, under the extra force
+    /// `push_n(period)` the model does not know, deciding every 0.1 s on
+    /// the estimates of the project's filter fed exact readings; the true
+    /// height at every period.
+    fn fly_with(
+        settings: MpcSettings,
+        prepared: impl FnOnce(&mut MpcController),
+        sim: &SimConfig,
+        start_m: f64,
+        seconds: f64,
+        mut push_n: impl FnMut(usize) -> f64,
+    ) -> Vec<f64> {
         let period_s = 0.1;
-        let mut controller = MpcController::new(
-            sim,
-            &FilterConfig::default(),
-            period_s,
-            MpcSettings::default(),
-        );
+        let filter_config = FilterConfig::default();
+        let mut controller = MpcController::new(sim, &filter_config, period_s, settings);
+        prepared(&mut controller);
+        let mut filter = blimp_estimate::KalmanFilter::new(filter_config).expect("default filter");
         let plant = Plant::from_config(sim);
         let mut state = PlantState {
             height_m: start_m,
@@ -586,18 +626,15 @@ mod tests {
         let periods = (seconds / period_s).round() as usize;
         for k in 0..periods {
             let t_s = k as f64 * period_s;
-            let estimate = StateEstimate {
+            filter.process(&blimp_core::RangeReading {
                 t_s,
-                height_m: state.height_m,
-                velocity_mps: state.velocity_mps,
-                initialised: true,
-                reading_age_s: 0.0,
-            };
-            let command = controller.decide(&estimate, 2.0).expect("decides");
+                range_m: Some(state.height_m),
+            });
+            let command = controller.decide(&filter.estimate(), 2.0).expect("decides");
             assert!(command.abs() <= COMMAND_MAX, "command {command}");
             let forces = ExternalForces {
                 net_lift_n: sim.hull.trim_net_lift_n,
-                gust_n: push_n,
+                gust_n: push_n(k),
             };
             for _ in 0..10 {
                 plant.step(&mut state, command, forces, period_s / 10.0);
@@ -607,10 +644,15 @@ mod tests {
         heights
     }
 
+    /// The climb from 0.5 m in still air.
+    fn fly(sim: &SimConfig, seconds: f64) -> Vec<f64> {
+        fly_with(MpcSettings::default(), |_| {}, sim, 0.5, seconds, |_| 0.0)
+    }
+
     #[test]
     fn the_climb_is_near_time_optimal_and_does_not_overshoot() {
         let sim = SimConfig::default();
-        let heights = fly(&sim, 0.5, 40.0, 0.0);
+        let heights = fly(&sim, 40.0);
         // Full thrust up from rest covers 1.5 m in about 6 s on this hull
         // (accelerating at ~0.09 m/s^2 to ~0.36 m/s); braking takes ~2 s more.
         let arrived = heights
@@ -631,16 +673,58 @@ mod tests {
     }
 
     #[test]
-    fn the_gust_observer_removes_the_offset_of_an_unknown_force() {
+    fn the_gust_estimate_lowers_the_error_gusts_leave() {
         let sim = SimConfig::default();
-        // 5 mN up, more than the default gusts' standard deviation. Without
-        // the observer the plan expects no push, and the blimp sits 1.1 mm
-        // high, where the push balances the descent each plan starts; with
-        // it, 0.13 mm.
-        let heights = fly(&sim, 2.0, 60.0, 0.005);
-        let late = &heights[400..];
-        let mean = late.iter().sum::<f64>() / late.len() as f64;
-        assert!((mean - 2.0).abs() < 4e-4, "held at {mean} m");
+        // The simulator's own gusts (3 mN, 3 s), one draw for both flights.
+        let gusts: Vec<f64> = {
+            use rand::SeedableRng;
+            let mut gust = blimp_sim::disturbance::Gust::new(
+                &sim.gust,
+                0.1,
+                rand_pcg::Pcg64::seed_from_u64(11),
+            );
+            (0..1200)
+                .map(|_| {
+                    gust.advance();
+                    gust.force_n()
+                })
+                .collect()
+        };
+        let settled_rms = |prepared: &dyn Fn(&mut MpcController)| {
+            let heights = fly_with(MpcSettings::default(), prepared, &sim, 2.0, 120.0, |k| {
+                gusts[k]
+            });
+            let late = &heights[200..];
+            (late.iter().map(|h| (h - 2.0).powi(2)).sum::<f64>() / late.len() as f64).sqrt()
+        };
+        let estimated = settled_rms(&|_| {});
+        // Without it the gust stays 0 in the model, and in every plan.
+        let ignored = settled_rms(&|c| c.gain[2] = 0.0);
+        // 3.6 mm against 4.7 mm on this draw.
+        assert!(
+            estimated < 0.85 * ignored,
+            "settled RMS {estimated} m with the gust estimated, {ignored} m without"
+        );
+    }
+
+    #[test]
+    fn a_heavy_blimp_on_the_floor_climbs_from_the_first_decision() {
+        // At switch-on the filter has no reading: height 0, not trusted.
+        let mut controller = MpcController::new(
+            &SimConfig::default(),
+            &FilterConfig::default(),
+            0.1,
+            MpcSettings::default(),
+        );
+        let estimate = StateEstimate {
+            t_s: 0.0,
+            height_m: 0.0,
+            velocity_mps: 0.0,
+            initialised: false,
+            reading_age_s: 0.0,
+        };
+        let command = controller.decide(&estimate, 2.0).expect("decides");
+        assert_eq!(command, COMMAND_MAX);
     }
 
     #[test]
@@ -687,31 +771,9 @@ mod tests {
     fn a_longer_horizon_or_more_iterations_fly_the_same_climb() {
         let sim = SimConfig::default();
         let rms = |settings: MpcSettings| {
-            let mut controller = MpcController::new(&sim, &FilterConfig::default(), 0.1, settings);
-            let plant = Plant::from_config(&sim);
-            let mut state = PlantState {
-                height_m: 0.5,
-                velocity_mps: 0.0,
-                rotor_speed: 0.0,
-            };
-            let mut sum = 0.0;
-            for k in 0..300 {
-                let estimate = StateEstimate {
-                    t_s: f64::from(k) * 0.1,
-                    height_m: state.height_m,
-                    velocity_mps: state.velocity_mps,
-                    initialised: true,
-                    reading_age_s: 0.0,
-                };
-                let command = controller.decide(&estimate, 2.0).expect("decides");
-                let forces = ExternalForces {
-                    net_lift_n: sim.hull.trim_net_lift_n,
-                    gust_n: 0.0,
-                };
-                plant.step(&mut state, command, forces, 0.1);
-                sum += (state.height_m - 2.0).powi(2);
-            }
-            (sum / 300.0).sqrt()
+            let heights = fly_with(settings, |_| {}, &sim, 0.5, 30.0, |_| 0.0);
+            let sum: f64 = heights.iter().map(|h| (h - 2.0).powi(2)).sum();
+            (sum / heights.len() as f64).sqrt()
         };
         let ten = rms(MpcSettings::default());
         let fifteen = rms(MpcSettings {
