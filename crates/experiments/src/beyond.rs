@@ -128,8 +128,10 @@ fn cell(ratios: &[f64]) -> ParityCell {
 
 /// The hold ratio to PD^2-T_2 against learning time, one band per
 /// learner over `runs` runs: `quartile(learner, time)` is its 25th
-/// percentile, median and 75th percentile at `times[time]`. Drawn as
-/// `NAME.png` and `NAME.svg`, titled `heading: ...`.
+/// percentile, median and 75th percentile at `times[time]`; and, if given,
+/// the limit's ratio (lowest, median, highest over the runs) as a flat
+/// band, since no learning time changes it. Drawn as `NAME.png` and
+/// `NAME.svg`, titled `heading: ...`.
 #[allow(clippy::too_many_arguments)] // one figure's parts, each named
 pub(crate) fn draw_ratio_curves(
     ctx: &Context,
@@ -139,9 +141,10 @@ pub(crate) fn draw_ratio_curves(
     learners: &[Learner],
     times: &[f64],
     quartile: impl Fn(usize, usize) -> [f64; 3],
+    limit: Option<[f64; 3]>,
     log_x: bool,
 ) -> anyhow::Result<()> {
-    let bands: Vec<Band> = learners
+    let mut bands: Vec<Band> = learners
         .iter()
         .enumerate()
         .map(|(l, learner)| {
@@ -155,6 +158,17 @@ pub(crate) fn draw_ratio_curves(
             }
         })
         .collect();
+    if let Some([lowest, median, highest]) = limit {
+        let flat = |value: f64| vec![value; times.len()];
+        bands.push(Band {
+            label: "the limit: model-predictive control on the true plant (median, range)"
+                .to_string(),
+            x: times.to_vec(),
+            mean: flat(median),
+            lower: flat(lowest),
+            upper: flat(highest),
+        });
+    }
     let title = format!(
         "{heading}: hold RMS / {PD2T2_FIGURE_LABEL}'s after learning, median and quartiles over {runs} runs"
     );
@@ -241,6 +255,7 @@ pub fn parity(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
             let c = rows[t].learners[l];
             [c.q25, c.median, c.q75]
         },
+        None,
         false,
     )?;
     let describe = |l: usize| {

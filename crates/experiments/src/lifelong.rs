@@ -276,6 +276,18 @@ pub struct LimitHold {
     pub collisions: u32,
 }
 
+/// The limit's ratios' lowest, median and highest; `None` without any.
+fn limit_band(limits: &[LimitHold]) -> Option<[f64; 3]> {
+    let ratios: Vec<f64> = limits.iter().map(|l| l.ratio).collect();
+    (!ratios.is_empty()).then(|| {
+        [
+            ratios.iter().copied().fold(f64::INFINITY, f64::min),
+            median(&ratios),
+            ratios.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        ]
+    })
+}
+
 /// Fly the limit and PD^2-T_2 by the hold protocol on `seed`.
 fn limit_of(config: &Config, seed: u64) -> anyhow::Result<LimitHold> {
     let limit = limit_hold(config, HoldProtocol::PAPER, seed)?;
@@ -487,6 +499,7 @@ pub fn lifelong(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
             let c = rows[t].learners[l];
             [c.q25, c.median, c.q75]
         },
+        limit_band(&limits),
         true,
     )?;
     let describe = |l: usize| {
@@ -524,23 +537,17 @@ pub fn lifelong(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
             on.collisions
         )
     });
-    let limit_finding = if limits.is_empty() {
-        String::new()
-    } else {
-        let ratios: Vec<f64> = limits.iter().map(|l| l.ratio).collect();
+    let limit_finding = limit_band(&limits).map_or(String::new(), |[lowest, middle, highest]| {
         let settled: Vec<f64> = limits.iter().map(|l| l.settled_rms_m).collect();
         let pd_settled: Vec<f64> = limits.iter().map(|l| l.pd2t2_settled_rms_m).collect();
         format!(
-            "; the limit (model-predictive control on the true plant) holds median {:.3} (range {:.3}-{:.3}) over {} seeds, settled median {:.4} m against PD^2-T_2's {:.4} m, {} collisions",
-            median(&ratios),
-            ratios.iter().copied().fold(f64::INFINITY, f64::min),
-            ratios.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            "; the limit (model-predictive control on the true plant) holds median {middle:.3} (range {lowest:.3}-{highest:.3}) over {} seeds, settled median {:.4} m against PD^2-T_2's {:.4} m, {} collisions",
             limits.len(),
             median(&settled),
             median(&pd_settled),
             limits.iter().map(|l| l.collisions).sum::<u32>()
         )
-    };
+    });
     let finding = format!(
         "{}; {}; collisions while learning {} / {}{limit_finding}{on_finding}",
         describe(0),
