@@ -203,6 +203,16 @@ class ScriptedVehicle:
             assert m.get_srcSystem() == 255 and m.get_srcComponent() == 191
             assert m.type == mavlink.MAV_TYPE_ONBOARD_CONTROLLER
 
+    def drain(self, seconds, until):
+        """Read what is already on its way, sending nothing (the other end
+        may be gone), for up to `seconds` of wall time or until `until()`."""
+        end = time.monotonic() + seconds
+        while not until() and time.monotonic() < end:
+            m = self.conn.recv_match(blocking=True, timeout=max(0.001, end - time.monotonic()))
+            if m is not None:
+                self.note(m)
+        return until()
+
     def released_since(self, wall):
         return any(t >= wall and c == 0 for t, c, _ in self.overrides)
 
@@ -264,7 +274,10 @@ def test_fly_commands_in_range_and_releases_the_override_when_it_stops(tmp_path,
             fly.kill()
     vehicle.assert_commands_in_range()
     assert any("connected" in t for t in vehicle.texts), vehicle.texts
-    assert any("RC override released" in t for t in vehicle.texts), vehicle.texts
+    # The text follows the released overrides; on a busy machine it can
+    # arrive after the tick in which the vehicle saw them.
+    said = lambda: any("RC override released" in t for t in vehicle.texts)
+    assert vehicle.drain(2.0, until=said), vehicle.texts
     assert {"epsilon", "samples", "d", "action"} <= vehicle.values, vehicle.values
     summary = json.loads((tmp_path / "signal" / "summary.json").read_text())
     frames = summary["link_health"]["mavlink"]
