@@ -123,8 +123,8 @@ pub struct MpcController {
     /// Steady-state Kalman gain of height, velocity and gust on the height
     /// innovation.
     gain: [f64; 3],
-    /// The filter's own steady-state gain, to recover its readings.
-    filter_gain: [f64; 2],
+    /// The filter's own steady-state gain on height, to recover its readings.
+    filter_height_gain: f64,
     /// Seconds between readings.
     sensor_period_s: f64,
     last: Option<LastDecision>,
@@ -175,7 +175,8 @@ impl MpcController {
             },
             gust_n: 0.0,
             gain: steady_state_gain(sim, period_s),
-            filter_gain: blimp_estimate::steady_state_gain(filter, 1.0 / sim.sensor.rate_hz),
+            filter_height_gain: blimp_estimate::steady_state_gain(filter, 1.0 / sim.sensor.rate_hz)
+                [0],
             sensor_period_s: 1.0 / sim.sensor.rate_hz,
             last: None,
         };
@@ -253,7 +254,7 @@ impl MpcController {
             return Some(estimate.height_m);
         }
         let predicted_m = last.estimate_m + elapsed_s * last.estimate_mps;
-        Some(predicted_m + (estimate.height_m - predicted_m) / self.filter_gain[0])
+        Some(predicted_m + (estimate.height_m - predicted_m) / self.filter_height_gain)
     }
 
     /// The model's own estimate of the state: the last one moved on through
@@ -356,17 +357,18 @@ impl MpcController {
                 } else {
                     DIFFERENCE_STEP
                 };
-                let mut perturbed = plan.clone();
-                perturbed[j] += step;
+                let kept = plan[j];
+                plan[j] = kept + step;
                 trial_residuals.copy_from_slice(&residuals);
                 self.simulate(
-                    &perturbed,
+                    &plan,
                     j,
                     block_states[j],
                     context,
                     &mut trial_residuals,
                     None,
                 );
+                plan[j] = kept;
                 for i in 0..m {
                     jacobian[(i, j)] = (trial_residuals[i] - residuals[i]) / step;
                 }

@@ -459,6 +459,7 @@ pub fn lifelong(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
     };
     let on = records.iter().find_map(|r| r.learning_on.clone());
     let limits: Vec<LimitHold> = records.iter().filter_map(|r| r.limit).collect();
+    let band = limit_band(&limits);
     if let Some(on) = on.as_ref().filter(|on| !on.minute_end_s.is_empty()) {
         draw_learning_on(ctx, on)?;
     }
@@ -499,7 +500,7 @@ pub fn lifelong(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
             let c = rows[t].learners[l];
             [c.q25, c.median, c.q75]
         },
-        limit_band(&limits),
+        band,
         true,
     )?;
     let describe = |l: usize| {
@@ -537,7 +538,7 @@ pub fn lifelong(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
             on.collisions
         )
     });
-    let limit_finding = limit_band(&limits).map_or(String::new(), |[lowest, middle, highest]| {
+    let limit_finding = band.map_or(String::new(), |[lowest, middle, highest]| {
         let settled: Vec<f64> = limits.iter().map(|l| l.settled_rms_m).collect();
         let pd_settled: Vec<f64> = limits.iter().map(|l| l.pd2t2_settled_rms_m).collect();
         format!(
