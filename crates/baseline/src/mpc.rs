@@ -746,11 +746,11 @@ mod tests {
             initialised: true,
             reading_age_s: 0.0,
         };
-        // Several decisions from the same state: the warm start converges.
-        for _ in 0..5 {
-            controller.reset();
-            controller.decide(&estimate, 2.0).expect("decides");
-        }
+        // One decision from the hover plan: the iterations of a single
+        // decision, with no warm start to help, already beat every
+        // constant command.
+        controller.reset();
+        controller.decide(&estimate, 2.0).expect("decides");
         let optimised = controller.planned_cost(&controller.plan.clone(), start, 0.0, 2.0);
         for i in 0..=20 {
             let p = -1.0 + 0.1 * f64::from(i);
