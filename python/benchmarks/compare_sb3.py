@@ -24,36 +24,36 @@ import time
 
 import numpy as np
 
-from blimp_rl import BlimpAltitudeEnv, GpMonteCarlo, hold
+from blimp_rl import BlimpAltitudeEnv, GpMonteCarlo, default_control_period_s, hold
 
 BUDGETS_S = [120, 300, 1000, 3000, 10000]
 
 
 def gp_monte_carlo(seed, budgets):
-    rows, wall = [], 0.0
+    rows = []
     for budget in budgets:
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         learner = GpMonteCarlo(seed=seed)
         learner.learn(BlimpAltitudeEnv(), seconds=budget)
         learner.freeze()
         wall_budget = time.perf_counter() - start
+        cpu_budget = time.process_time() - start_cpu
         scored = hold(lambda o, i: learner.act(o, i, np.float64), seed)
         steps = int(round(budget / learner.control_period_s))
         rows.append(dict(budget_s=budget, steps_seen=steps, ratio=scored["ratio"],
                          rms_m=scored["rms_error_m"], collisions=scored["collisions"],
-                         learn_wall_s=wall_budget))
-        wall += wall_budget
-    return rows, wall
+                         learn_wall_s=wall_budget, learn_cpu_s=cpu_budget))
+    return rows
 
 
-# One tuning per agent, chosen before the report seeds were run (on
+# One tuning per agent, chosen before any report seed was run (on
 # development seed 100, at 1,000 and 3,000 s) from what the task is: its
-# reward looks a few seconds ahead (the paper discounts by 0.8 per 1 s
-# step), so SB3's default discount of 0.99 (a 100-step horizon) is long;
-# and PPO's default rollout of 2,048 steps means no update at all within
-# 2,000 s of flight. Chosen, and the results in docs/ taken, when the
-# default period was 1 s; at the 0.5 s default a step is half as long, so
-# the same gamma looks half as far ahead (not re-run since).
+# reward looks a few seconds ahead (GP Monte Carlo discounts by 0.6 per
+# second by default, presets/paper.toml by 0.8), so SB3's default discount
+# of 0.99 (a 100-step horizon) is long; and PPO's default rollout of 2,048
+# steps means no update at all within 1,000 s of flight. At the 0.5 s
+# control period every method here decides at, a gamma of 0.9 per step is
+# 0.81 per second.
 TUNED = {
     "sac-tuned": ("sac", dict(gamma=0.9, learning_rate=1e-3, policy_kwargs=dict(net_arch=[64, 64]))),
     "ppo-tuned": ("ppo", dict(gamma=0.9, gae_lambda=0.9, n_steps=128, batch_size=32,
@@ -61,27 +61,52 @@ TUNED = {
 }
 
 
-def sb3_agent(name, seed, budgets):
+def sb3_agent(name, seed, budgets, torch_threads):
+    import torch
     from stable_baselines3 import PPO, SAC
+
+    # One core by default, as GP Monte Carlo learns on one: the CPU times
+    # compare, and runs split over processes do not fight for the cores.
+    torch.set_num_threads(torch_threads)
 
     base, hyperparameters = TUNED.get(name, (name, {}))
     algorithm = {"sac": SAC, "ppo": PPO}[base]
     env = BlimpAltitudeEnv()
     model = algorithm("MlpPolicy", env, seed=seed, verbose=0, device="cpu", **hyperparameters)
-    rows, wall = [], 0.0
+    rows, wall, cpu = [], 0.0, 0.0
     for budget in budgets:
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         steps = int(round(budget / env.control_period_s))
         if model.num_timesteps < steps:
             model.learn(total_timesteps=steps - model.num_timesteps, reset_num_timesteps=False)
         wall += time.perf_counter() - start
+        cpu += time.process_time() - start_cpu
         scored = hold(lambda o, i: model.predict(o, deterministic=True)[0], seed)
         # PPO collects whole rollouts (2,048 steps by default) before it
         # stops, so it may have seen more flight than the budget.
         rows.append(dict(budget_s=budget, steps_seen=int(model.num_timesteps), ratio=scored["ratio"],
                          rms_m=scored["rms_error_m"], collisions=scored["collisions"],
-                         learn_wall_s=wall))
-    return rows, wall
+                         learn_wall_s=wall, learn_cpu_s=cpu))
+    return rows
+
+
+def seed_list(seeds):
+    """Seeds as a reader scans them: runs of consecutive seeds as ``a-b``."""
+    seeds, spans = sorted(seeds), []
+    for seed in seeds:
+        if spans and seed == spans[-1][1] + 1:
+            spans[-1][1] = seed
+        else:
+            spans.append([seed, seed])
+    return ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in spans)
+
+
+def learning_time(method, rows, key):
+    """A run's learning time over all its budgets (``key``: wall or CPU):
+    GP Monte Carlo learns every budget from scratch, so the sum; SB3's
+    agents learn on through them, so the last budget's."""
+    times = [row.get(key, float("nan")) for row in rows]
+    return sum(times) if method == "gp-mc" else times[-1]
 
 
 def merged(folders, budgets):
@@ -92,22 +117,44 @@ def merged(folders, budgets):
     for folder in folders:
         for method, method_runs in json.loads((folder / "results.json").read_text()).items():
             for run in method_runs:
-                slot = runs.setdefault((method, run["seed"]), dict(rows={}, wall_s=0.0))
+                slot = runs.setdefault((method, run["seed"]), dict(rows={}))
                 for row in run["rows"]:
                     slot["rows"][row["budget_s"]] = row
-                slot["wall_s"] = max(slot["wall_s"], run["wall_s"])
     results = {}
     for (method, seed), slot in runs.items():
         missing = [b for b in budgets if b not in slot["rows"]]
         if missing:
             raise SystemExit(f"{method} seed {seed} has no row for budget(s) {missing}")
-        # GP Monte Carlo learns every budget from scratch: its wall time is
-        # the sum; SB3's agents learn on, and the last budget's is the total.
-        wall = (sum(slot["rows"][b]["learn_wall_s"] for b in budgets) if method == "gp-mc"
-                else slot["rows"][budgets[-1]]["learn_wall_s"])
+        rows = [slot["rows"][b] for b in budgets]
         results.setdefault(method, []).append(
-            dict(seed=seed, rows=[slot["rows"][b] for b in budgets], wall_s=wall))
+            dict(seed=seed, rows=rows, wall_s=learning_time(method, rows, "learn_wall_s"),
+                 cpu_s=learning_time(method, rows, "learn_cpu_s")))
     return results
+
+
+def table(results, budgets):
+    """The Markdown table of ``results`` (method -> runs, as results.json
+    holds them): per method and budget the median ratio and its range over
+    seeds, the holds' contacts, the learning time per seed."""
+    lines = ["| method (seeds) | " + " | ".join(f"{b:,} s" for b in budgets)
+             + " | contacts in holds | learning wall / CPU time (all budgets, median per seed) |",
+             "|---|" + "---|" * len(budgets) + "---|---|"]
+    for method, runs in results.items():
+        cells = []
+        for k in range(len(budgets)):
+            ratios = [run["rows"][k]["ratio"] for run in runs]
+            cells.append(f"{np.median(ratios):.2f} ({min(ratios):.2f}-{max(ratios):.2f})")
+        contacts = sum(r["collisions"] for run in runs for r in run["rows"])
+        wall = np.median([run["wall_s"] for run in runs])
+        cpu = np.median([run.get("cpu_s", float("nan")) for run in runs])
+        lines.append(f"| {method} ({seed_list(run['seed'] for run in runs)}) | " + " | ".join(cells)
+                     + f" | {contacts} | {wall:.0f} s / {cpu:.0f} s |")
+        # Steps, not seconds: a method that learned from more flight than
+        # the budget (PPO finishes its rollout) says how much more.
+        seen = [max(run["rows"][k]["steps_seen"] for run in runs) for k in range(len(budgets))]
+        if seen != [round(b / default_control_period_s()) for b in budgets]:
+            lines.append(f"| {method}: steps learned from | " + " | ".join(f"{s:,}" for s in seen) + " | | |")
+    return "\n".join(lines) + "\n"
 
 
 def main():
@@ -117,6 +164,8 @@ def main():
     parser.add_argument("--methods", nargs="+", default=["gp-mc", "sac", "ppo", *TUNED],
                         choices=["gp-mc", "sac", "ppo", *TUNED])
     parser.add_argument("--out", type=pathlib.Path, default=pathlib.Path("runs/compare-sb3"))
+    parser.add_argument("--torch-threads", type=int, default=1,
+                        help="threads torch may use for SAC and PPO (default 1, as GP Monte Carlo)")
     parser.add_argument("--merge", type=pathlib.Path, nargs="+", default=[],
                         help="instead of learning, merge the results.json of these folders "
                              "(runs split by method, seed or budget) into one table and figure "
@@ -129,30 +178,19 @@ def main():
     for method in [] if args.merge else args.methods:
         for seed in args.seeds:
             if method == "gp-mc":
-                rows, wall = gp_monte_carlo(seed, args.budgets)
+                rows = gp_monte_carlo(seed, args.budgets)
             else:
-                rows, wall = sb3_agent(method, seed, args.budgets)
-            results.setdefault(method, []).append(dict(seed=seed, rows=rows, wall_s=wall))
-            print(method, seed, [round(r["ratio"], 2) for r in rows], f"{wall:.0f} s", flush=True)
+                rows = sb3_agent(method, seed, args.budgets, args.torch_threads)
+            wall, cpu = (learning_time(method, rows, key) for key in ("learn_wall_s", "learn_cpu_s"))
+            results.setdefault(method, []).append(dict(seed=seed, rows=rows, wall_s=wall, cpu_s=cpu))
+            print(method, seed, [round(r["ratio"], 2) for r in rows],
+                  f"{wall:.0f} s wall, {cpu:.0f} s CPU", flush=True)
             (args.out / "results.json").write_text(json.dumps(results, indent=1))
     if args.merge:
         (args.out / "results.json").write_text(json.dumps(results, indent=1))
-    lines = ["| method (seeds) | " + " | ".join(f"{b:,} s" for b in args.budgets) + " | contacts in holds | learning wall time (all budgets, per seed) |",
-             "|---|" + "---|" * len(args.budgets) + "---|---|"]
-    for method, runs in results.items():
-        cells = []
-        for k in range(len(args.budgets)):
-            ratios = [run["rows"][k]["ratio"] for run in runs]
-            cells.append(f"{np.median(ratios):.2f} ({min(ratios):.2f}-{max(ratios):.2f})")
-        contacts = sum(r["collisions"] for run in runs for r in run["rows"])
-        wall = np.median([run["wall_s"] for run in runs])
-        seeds = ", ".join(str(run["seed"]) for run in runs)
-        lines.append(f"| {method} ({seeds}) | " + " | ".join(cells) + f" | {contacts} | {wall:.0f} s |")
-        seen = [max(run["rows"][k]["steps_seen"] for run in runs) for k in range(len(args.budgets))]
-        if seen != list(args.budgets):
-            lines.append(f"| {method}: steps learned from | " + " | ".join(f"{s:,}" for s in seen) + " | | |")
-    (args.out / "table.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    text = table(results, args.budgets)
+    (args.out / "table.md").write_text(text)
+    print(text, end="")
     try:
         import matplotlib
 
