@@ -135,16 +135,18 @@ def merged(folders, budgets):
 def table(results, budgets):
     """The Markdown table of ``results`` (method -> runs, as results.json
     holds them): per method and budget the median ratio and its range over
-    seeds, the holds' contacts, the learning time per seed."""
+    seeds and the holds' contacts summed over seeds; the learning time per
+    seed."""
     lines = ["| method (seeds) | " + " | ".join(f"{b:,} s" for b in budgets)
-             + " | contacts in holds | learning wall / CPU time (all budgets, median per seed) |",
+             + " | contacts in the holds, per budget | learning wall / CPU time (all budgets, median per seed) |",
              "|---|" + "---|" * len(budgets) + "---|---|"]
     for method, runs in results.items():
         cells = []
         for k in range(len(budgets)):
             ratios = [run["rows"][k]["ratio"] for run in runs]
             cells.append(f"{np.median(ratios):.2f} ({min(ratios):.2f}-{max(ratios):.2f})")
-        contacts = sum(r["collisions"] for run in runs for r in run["rows"])
+        contacts = " / ".join(str(sum(run["rows"][k]["collisions"] for run in runs))
+                              for k in range(len(budgets)))
         wall = np.median([run["wall_s"] for run in runs])
         cpu = np.median([run.get("cpu_s", float("nan")) for run in runs])
         lines.append(f"| {method} ({seed_list(run['seed'] for run in runs)}) | " + " | ".join(cells)

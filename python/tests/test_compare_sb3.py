@@ -74,8 +74,8 @@ def test_the_table_gives_medians_ranges_and_the_steps_a_rollout_overran(compare)
                      wall_s=1.0, cpu_s=1.0)],
     }
     lines = compare.table(results, budgets).splitlines()
-    assert lines[2] == "| gp-mc (0-2) | 1.30 (1.20-1.40) | 1.20 (1.10-1.30) | 0 | 3 s / 3 s |"
-    assert lines[3].startswith("| ppo (0) | 8.80 (8.80-8.80) | 8.80 (8.80-8.80) | 80 |")
+    assert lines[2] == "| gp-mc (0-2) | 1.30 (1.20-1.40) | 1.20 (1.10-1.30) | 0 / 0 | 3 s / 3 s |"
+    assert lines[3].startswith("| ppo (0) | 8.80 (8.80-8.80) | 8.80 (8.80-8.80) | 40 / 40 |")
     assert lines[4] == "| ppo: steps learned from | 2,048 | 2,048 | | |"
     assert len(lines) == 5, "GP Monte Carlo learned from its budgets' steps exactly: no steps row"
 
