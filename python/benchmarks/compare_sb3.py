@@ -203,7 +203,7 @@ def main():
         fig, ax = plt.subplots(figsize=(7, 4.2), dpi=120)
         for method, runs in results.items():
             ratios = np.array([[r["ratio"] for r in run["rows"]] for run in runs])
-            ax.plot(args.budgets, np.median(ratios, axis=0), marker="o", label=method)
+            ax.plot(args.budgets, np.median(ratios, axis=0), marker="o", label=f"{method} ({len(runs)} seeds)")
             ax.fill_between(args.budgets, ratios.min(axis=0), ratios.max(axis=0), alpha=0.15)
         ax.axhline(1.0, color="grey", lw=0.8, ls="--", label="PD$^2$-T$_2$ (parity)")
         ax.set_xscale("log")
