@@ -1,9 +1,13 @@
 """GP Monte Carlo against Stable-Baselines3's SAC and PPO on
-``BlimpAltitudeEnv`` (not run in CI; needs ``stable-baselines3`` and torch,
-and matplotlib for the figure).
+``BlimpAltitudeEnv`` (the benchmark is not run in CI, its bookkeeping is tested; needs
+``stable-baselines3`` and torch, and matplotlib for the figure).
 
     pip install ./python stable-baselines3 matplotlib
-    python python/benchmarks/compare_sb3.py --seeds 0 1 2 3 4 --out runs/compare-sb3
+    OMP_NUM_THREADS=1 python python/benchmarks/compare_sb3.py --out runs/compare-sb3
+
+By default the report seeds of BENCHMARKS.md (6000-6009) and every method:
+about 4.5 hours of CPU, 3 of them SAC at its defaults; ``--methods`` and ``--seeds`` split
+it over processes, ``--merge`` puts the parts together.
 
 Each method learns online on the default simulator from switch-on (SB3's
 agents with their default hyperparameters, and ``sac-tuned`` and
@@ -161,7 +165,7 @@ def table(results, budgets):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    parser.add_argument("--seeds", type=int, nargs="+", default=list(range(6000, 6010)))
     parser.add_argument("--budgets", type=int, nargs="+", default=BUDGETS_S)
     parser.add_argument("--methods", nargs="+", default=["gp-mc", "sac", "ppo", *TUNED],
                         choices=["gp-mc", "sac", "ppo", *TUNED])
