@@ -1,13 +1,14 @@
 """GP Monte Carlo against Stable-Baselines3's SAC and PPO on
-``BlimpAltitudeEnv`` (the benchmark is not run in CI, its bookkeeping is tested; needs
-``stable-baselines3`` and torch, and matplotlib for the figure).
+``BlimpAltitudeEnv`` (the benchmark is not run in CI, its bookkeeping is
+tested; needs ``stable-baselines3`` and torch, and matplotlib for the
+figure).
 
     pip install ./python stable-baselines3 matplotlib
     OMP_NUM_THREADS=1 python python/benchmarks/compare_sb3.py --out runs/compare-sb3
 
 By default the report seeds of BENCHMARKS.md (6000-6009) and every method:
-about 4.5 hours of CPU, 3 of them SAC at its defaults; ``--methods`` and ``--seeds`` split
-it over processes, ``--merge`` puts the parts together.
+about 4.5 hours of CPU, 3 of them SAC at its defaults; ``--methods`` and
+``--seeds`` split it over processes, ``--merge`` puts the parts together.
 
 Each method learns online on the default simulator from switch-on (SB3's
 agents with their default hyperparameters, and ``sac-tuned`` and
@@ -144,6 +145,9 @@ def table(results, budgets):
     lines = ["| method (seeds) | " + " | ".join(f"{b:,} s" for b in budgets)
              + " | contacts in the holds, per budget | learning wall / CPU time (all budgets, median per seed) |",
              "|---|" + "---|" * len(budgets) + "---|---|"]
+    # Steps, not seconds: a method that learned from more flight than the
+    # budget (PPO finishes its rollout) says how much more.
+    budget_steps = [round(b / default_control_period_s()) for b in budgets]
     for method, runs in results.items():
         cells = []
         for k in range(len(budgets)):
@@ -155,10 +159,8 @@ def table(results, budgets):
         cpu = np.median([run.get("cpu_s", float("nan")) for run in runs])
         lines.append(f"| {method} ({seed_list(run['seed'] for run in runs)}) | " + " | ".join(cells)
                      + f" | {contacts} | {wall:.0f} s / {cpu:.0f} s |")
-        # Steps, not seconds: a method that learned from more flight than
-        # the budget (PPO finishes its rollout) says how much more.
         seen = [max(run["rows"][k]["steps_seen"] for run in runs) for k in range(len(budgets))]
-        if seen != [round(b / default_control_period_s()) for b in budgets]:
+        if seen != budget_steps:
             lines.append(f"| {method}: steps learned from | " + " | ".join(f"{s:,}" for s in seen) + " | | |")
     return "\n".join(lines) + "\n"
 

@@ -159,6 +159,10 @@ impl MpcController {
         }
         let plant = Plant::from_config(sim);
         let max_rotor_speed = plant.motors().commanded_speed(COMMAND_MAX);
+        let sensor_period_s = 1.0 / sim.sensor.rate_hz;
+        // The filter's gain on height: its velocity gain is not needed to
+        // recover the reading it fused.
+        let [filter_height_gain, _] = blimp_estimate::steady_state_gain(filter, sensor_period_s);
         let mut controller = MpcController {
             plan: vec![0.0; blocks.len()],
             plant,
@@ -175,9 +179,8 @@ impl MpcController {
             },
             gust_n: 0.0,
             gain: steady_state_gain(sim, period_s),
-            filter_height_gain: blimp_estimate::steady_state_gain(filter, 1.0 / sim.sensor.rate_hz)
-                [0],
-            sensor_period_s: 1.0 / sim.sensor.rate_hz,
+            filter_height_gain,
+            sensor_period_s,
             last: None,
         };
         controller.reset();
