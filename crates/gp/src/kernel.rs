@@ -41,25 +41,45 @@ pub trait Kernel: Clone + std::fmt::Debug + Send + Sync + 'static {
         }
     }
 
+    /// For every row `t_j` of `train`, a key of how correlated `x` is with
+    /// it, into `out`: smaller is more correlated, and
+    /// [`Kernel::correlation_of_key`] turns the smallest into the
+    /// correlation. Symmetric (the key of `x` to `t` is that of `t` to `x`),
+    /// so the eviction's cache (`nearest.rs`) can keep each pair's key once
+    /// for both samples. Default: minus `k(t, x) / sqrt(k(t, t) k(x, x))`.
+    fn redundancy_keys(&self, train: &[f64], x: &[f64], out: &mut [f64]) {
+        let d = self.input_dim();
+        let own = self.diag(x).sqrt();
+        for (o, t) in out.iter_mut().zip(train.chunks_exact(d)) {
+            *o = -(self.eval(t, x) / (own * self.diag(t).sqrt()));
+        }
+    }
+
+    /// The correlation a [`Kernel::redundancy_keys`] key stands for (minus
+    /// infinity for the key of no row, plus infinity).
+    fn correlation_of_key(&self, key: f64) -> f64 {
+        -key
+    }
+
     /// The largest correlation `k(x_i, x_j) / sqrt(k(x_i, x_i) k(x_j,
     /// x_j))` of row `i` of `train` with any other row (minus infinity if
-    /// there is none): how redundant sample `i` is, for eviction.
+    /// there is none): how redundant sample `i` is, for eviction. Computed
+    /// from [`Kernel::redundancy_keys`], as the eviction's cache computes it.
     fn strongest_correlation(&self, train: &[f64], i: usize) -> f64 {
         let d = self.input_dim();
         let n = train.len() / d;
         let Some(x) = train.get(i * d..(i + 1) * d) else {
             return f64::NEG_INFINITY;
         };
-        let mut row = vec![0.0; n];
-        self.cross(train, x, &mut row);
-        let own = self.diag(x).sqrt();
-        train
-            .chunks_exact(d)
-            .zip(&row)
+        let mut keys = vec![0.0; n];
+        self.redundancy_keys(train, x, &mut keys);
+        let nearest = keys
+            .iter()
             .enumerate()
             .filter(|(j, _)| *j != i)
-            .map(|(_, (t, k))| k / (own * self.diag(t).sqrt()))
-            .fold(f64::NEG_INFINITY, f64::max)
+            .map(|(_, k)| *k)
+            .fold(f64::INFINITY, f64::min);
+        self.correlation_of_key(nearest)
     }
 
     /// `sum_i w_i k(x, t_i)`: the predictive mean's inner product, without a buffer.
@@ -344,30 +364,28 @@ impl Kernel for SquaredExponentialArd {
         }
     }
 
-    /// The correlation is `exp(-s / 2)` of the scaled squared distance
-    /// `s`, so the strongest is that of the nearest row in the scaled
-    /// metric: no exponential but one, where the default pays one per row
-    /// (32 rows of N per eviction at the full budget).
-    fn strongest_correlation(&self, train: &[f64], i: usize) -> f64 {
+    /// The key is the scaled squared distance `s`, and the correlation is
+    /// `exp(-s / 2)`: the strongest is that of the nearest row in the
+    /// scaled metric, with no exponential but one, where the default pays
+    /// one per row.
+    fn redundancy_keys(&self, train: &[f64], x: &[f64], out: &mut [f64]) {
         let d = self.input_dim();
-        let Some(x) = train.get(i * d..(i + 1) * d) else {
-            return f64::NEG_INFINITY;
-        };
         let inv: Vec<f64> = self.length_scales.iter().map(|l| 1.0 / l).collect();
-        let nearest = train
-            .chunks_exact(d)
-            .enumerate()
-            .filter(|(j, _)| *j != i)
-            .map(|(_, t)| {
-                t.iter()
-                    .zip(x)
-                    .zip(&inv)
-                    .map(|((a, b), l)| ((a - b) * l).powi(2))
-                    .sum::<f64>()
-            })
-            .fold(f64::INFINITY, f64::min);
-        if nearest.is_finite() {
-            (-0.5 * nearest).exp()
+        for (o, t) in out.iter_mut().zip(train.chunks_exact(d)) {
+            // `(t - x) * l` is exactly minus `(x - t) * l`: the key is
+            // symmetric to the bit, as the eviction's cache needs.
+            *o = t
+                .iter()
+                .zip(x)
+                .zip(&inv)
+                .map(|((a, b), l)| ((a - b) * l).powi(2))
+                .sum::<f64>();
+        }
+    }
+
+    fn correlation_of_key(&self, key: f64) -> f64 {
+        if key.is_finite() {
+            (-0.5 * key).exp()
         } else {
             f64::NEG_INFINITY
         }

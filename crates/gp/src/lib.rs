@@ -47,6 +47,7 @@ mod fit;
 mod kernel;
 mod likelihood;
 mod model;
+mod nearest;
 mod params;
 mod samples;
 mod shared_noise;

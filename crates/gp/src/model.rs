@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::factor::Factor;
 use crate::likelihood::profiled_mean;
+use crate::nearest::Nearest;
 use crate::samples::Samples;
 use crate::shared_noise::Shared;
 use crate::{GpError, Hyperparameters, Kernel, MeanTuning, StoreOptions, Tuning};
@@ -94,6 +95,10 @@ pub struct Gp<K: Kernel> {
     /// for `alpha` is paid once per prediction round, however many edits came
     /// between two rounds.
     alpha: OnceLock<Vec<f64>>,
+    /// Each sample's nearest other under the kernel, for evictions among
+    /// more than one: built by the first such eviction, kept by every edit,
+    /// dropped when the kernel changes (`nearest.rs`).
+    nearest: Option<Nearest>,
     diagnostics: Diagnostics,
 }
 
@@ -142,6 +147,7 @@ impl<K: Kernel> Gp<K> {
             factor: Factor::empty(),
             z: Vec::new(),
             alpha: OnceLock::new(),
+            nearest: None,
             diagnostics: Diagnostics::default(),
         })
     }
@@ -290,6 +296,7 @@ impl<K: Kernel> Gp<K> {
             });
         }
         let previous = std::mem::replace(&mut self.hyper, hyper);
+        self.nearest = None;
         if let Err(e) = self.refactorise(0.0) {
             self.hyper = previous;
             self.refactorise(0.0)?;
@@ -405,6 +412,9 @@ impl<K: Kernel> Gp<K> {
         let n = self.len();
         self.samples
             .push(x, y, tags.count, tags.id, tags.stamp, tags.time);
+        if let Some(nearest) = self.nearest.as_mut() {
+            nearest.pushed(&self.hyper.kernel, &self.samples);
+        }
         let schur = diag - l.iter().map(|v| v * v).sum::<f64>();
         // A Schur complement this small means the new point is numerically a
         // duplicate: growing the factor would lose definiteness, so rebuild it
@@ -442,7 +452,7 @@ impl<K: Kernel> Gp<K> {
         self.check_index(victim)?;
         let (mut l, mut diag) = self.covariances(x, time);
         l.remove(victim);
-        self.samples.remove(victim);
+        self.remove_sample_row(victim);
         if self
             .factor
             .remove_and_solve(victim, &mut self.z, &mut l)
@@ -469,6 +479,18 @@ impl<K: Kernel> Gp<K> {
     fn drop_last_sample(&mut self) {
         let n = self.len() - 1;
         self.samples.truncate(n);
+        // Rare (a failed insertion): built again when an eviction asks.
+        self.nearest = None;
+    }
+
+    /// Take sample `index` out of the samples (and the nearest keys), not
+    /// the factor.
+    fn remove_sample_row(&mut self, index: usize) {
+        let id = self.samples.ids[index];
+        self.samples.remove(index);
+        if let Some(nearest) = self.nearest.as_mut() {
+            nearest.removed(&self.hyper.kernel, &self.samples, index, id);
+        }
     }
 
     /// Change the target of sample `index` (O(N^2)).
@@ -517,7 +539,7 @@ impl<K: Kernel> Gp<K> {
     /// Remove sample `index` (O(N^2): a rank-one update of the factor's trailing block).
     pub fn remove(&mut self, index: usize) -> Result<(), GpError> {
         self.check_index(index)?;
-        self.samples.remove(index);
+        self.remove_sample_row(index);
         if self.factor.remove_with(index, &mut self.z).is_err() {
             self.diagnostics.jitter_escalations += 1;
             self.refactorise(self.factor.jitter)?;
@@ -597,9 +619,10 @@ impl<K: Kernel> Gp<K> {
 
     /// The sample an eviction removes (see [`StoreOptions::evict_among`]):
     /// O(N) to find the k least recently updated, then for each the
-    /// kernel's [`Kernel::strongest_correlation`] with any other sample. Ties go to the less recently updated. The store must not
-    /// be empty.
-    fn eviction_victim(&self) -> usize {
+    /// kernel's [`Kernel::strongest_correlation`] with any other sample,
+    /// read from the nearest keys the edits keep (`nearest.rs`). Ties go to
+    /// the less recently updated. The store must not be empty.
+    fn eviction_victim(&mut self) -> usize {
         let n = self.len();
         let stamps = &self.samples.stamps;
         let by_age = |&i: &usize| (stamps[i], i);
@@ -614,11 +637,14 @@ impl<K: Kernel> Gp<K> {
             oldest.truncate(k);
         }
         oldest.sort_unstable_by_key(by_age);
-        let inputs = &self.samples.inputs;
         let kernel = &self.hyper.kernel;
+        let samples = &self.samples;
+        let nearest = self
+            .nearest
+            .get_or_insert_with(|| Nearest::build(kernel, samples));
         let mut best = (oldest[0], f64::NEG_INFINITY);
         for &i in &oldest {
-            let correlation = kernel.strongest_correlation(inputs, i);
+            let correlation = kernel.correlation_of_key(nearest.key(i));
             if correlation > best.1 {
                 best = (i, correlation);
             }
@@ -821,6 +847,7 @@ impl<K: Kernel> Gp<K> {
             factor: Factor::empty(),
             z: Vec::new(),
             alpha: OnceLock::new(),
+            nearest: None,
             ..self.clone_data()
         };
         gp.refactorise(0.0)?;
@@ -839,6 +866,7 @@ impl<K: Kernel> Gp<K> {
             factor: Factor::empty(),
             z: Vec::new(),
             alpha: OnceLock::new(),
+            nearest: None,
             diagnostics: self.diagnostics,
         }
     }
