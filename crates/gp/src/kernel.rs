@@ -44,9 +44,9 @@ pub trait Kernel: Clone + std::fmt::Debug + Send + Sync + 'static {
     /// For every row `t_j` of `train`, a key of how correlated `x` is with
     /// it, into `out`: smaller is more correlated, and
     /// [`Kernel::correlation_of_key`] turns the smallest into the
-    /// correlation. Symmetric (the key of `x` to `t` is that of `t` to `x`),
-    /// so the eviction's cache (`nearest.rs`) can keep each pair's key once
-    /// for both samples. Default: minus `k(t, x) / sqrt(k(t, t) k(x, x))`.
+    /// correlation. It must be symmetric (the key of `x` to `t` that of `t`
+    /// to `x`, to the bit): the eviction's cache (`nearest.rs`) keeps each
+    /// pair's key once for both samples. Default: minus `k(t, x) / sqrt(k(t, t) k(x, x))`.
     fn redundancy_keys(&self, train: &[f64], x: &[f64], out: &mut [f64]) {
         let d = self.input_dim();
         let own = self.diag(x).sqrt();
