@@ -140,8 +140,11 @@ fn learning_on(
     config.sim.scenario.lift_drift_n_per_s = DRIFT_N_PER_S;
     config.sim.scenario.lift_drift_from_s = drift_from_s;
     // Exploring stops when the scoring starts: from then on it learns on
-    // from the greedy policy's own experience (as `experiment adapt`). A
-    // flight shortened by `--seconds` starts scoring a quarter in at most.
+    // from the greedy policy's own experience (as `experiment adapt`).
+    // Exploring on at the floor costs more than it teaches: on development
+    // seeds 101 and 102, 18 and 55 of 235 minutes within 1.5x, against 177
+    // and 151 with exploring stopped (2026-12-25). A flight shortened by
+    // `--seconds` starts scoring a quarter in at most.
     let scored_from_s = SCORED_FROM_S.min(seconds / 4.0);
     config.epsilon.explore_until_s = scored_from_s;
     let mut progress = SharedBar::new(bar.clone());
