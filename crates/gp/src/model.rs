@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::factor::Factor;
 use crate::likelihood::profiled_mean;
-use crate::nearest::Nearest;
+use crate::nearest::NearestKeys;
 use crate::samples::Samples;
 use crate::shared_noise::Shared;
 use crate::{GpError, Hyperparameters, Kernel, MeanTuning, StoreOptions, Tuning};
@@ -98,7 +98,7 @@ pub struct Gp<K: Kernel> {
     /// Each sample's nearest other under the kernel, for evictions among
     /// more than one: built by the first such eviction, kept by every edit,
     /// dropped when the kernel changes (`nearest.rs`).
-    nearest: Option<Nearest>,
+    nearest_keys: Option<NearestKeys>,
     diagnostics: Diagnostics,
 }
 
@@ -147,7 +147,7 @@ impl<K: Kernel> Gp<K> {
             factor: Factor::empty(),
             z: Vec::new(),
             alpha: OnceLock::new(),
-            nearest: None,
+            nearest_keys: None,
             diagnostics: Diagnostics::default(),
         })
     }
@@ -296,7 +296,7 @@ impl<K: Kernel> Gp<K> {
             });
         }
         let previous = std::mem::replace(&mut self.hyper, hyper);
-        self.nearest = None;
+        self.nearest_keys = None;
         if let Err(e) = self.refactorise(0.0) {
             self.hyper = previous;
             self.refactorise(0.0)?;
@@ -412,8 +412,8 @@ impl<K: Kernel> Gp<K> {
         let n = self.len();
         self.samples
             .push(x, y, tags.count, tags.id, tags.stamp, tags.time);
-        if let Some(nearest) = self.nearest.as_mut() {
-            nearest.pushed(&self.hyper.kernel, &self.samples);
+        if let Some(keys) = self.nearest_keys.as_mut() {
+            keys.pushed(&self.hyper.kernel, &self.samples);
         }
         let schur = diag - l.iter().map(|v| v * v).sum::<f64>();
         // A Schur complement this small means the new point is numerically a
@@ -480,7 +480,7 @@ impl<K: Kernel> Gp<K> {
         let n = self.len() - 1;
         self.samples.truncate(n);
         // Rare (a failed insertion): built again when an eviction asks.
-        self.nearest = None;
+        self.nearest_keys = None;
     }
 
     /// Take sample `index` out of the samples (and the nearest keys), not
@@ -488,8 +488,8 @@ impl<K: Kernel> Gp<K> {
     fn remove_sample_row(&mut self, index: usize) {
         let id = self.samples.ids[index];
         self.samples.remove(index);
-        if let Some(nearest) = self.nearest.as_mut() {
-            nearest.removed(&self.hyper.kernel, &self.samples, index, id);
+        if let Some(keys) = self.nearest_keys.as_mut() {
+            keys.removed(&self.hyper.kernel, &self.samples, index, id);
         }
     }
 
@@ -639,12 +639,14 @@ impl<K: Kernel> Gp<K> {
         oldest.sort_unstable_by_key(by_age);
         let kernel = &self.hyper.kernel;
         let samples = &self.samples;
-        let nearest = self
-            .nearest
-            .get_or_insert_with(|| Nearest::build(kernel, samples));
+        let keys = self
+            .nearest_keys
+            .get_or_insert_with(|| NearestKeys::build(kernel, samples));
         let mut best = (oldest[0], f64::NEG_INFINITY);
+        // Compared as correlations, not keys: two keys that round to one
+        // correlation are a tie, and a tie goes to the less recently updated.
         for &i in &oldest {
-            let correlation = kernel.correlation_of_key(nearest.key(i));
+            let correlation = kernel.correlation_of_key(keys.key(i));
             if correlation > best.1 {
                 best = (i, correlation);
             }
@@ -847,7 +849,7 @@ impl<K: Kernel> Gp<K> {
             factor: Factor::empty(),
             z: Vec::new(),
             alpha: OnceLock::new(),
-            nearest: None,
+            nearest_keys: None,
             ..self.clone_data()
         };
         gp.refactorise(0.0)?;
@@ -866,7 +868,7 @@ impl<K: Kernel> Gp<K> {
             factor: Factor::empty(),
             z: Vec::new(),
             alpha: OnceLock::new(),
-            nearest: None,
+            nearest_keys: None,
             diagnostics: self.diagnostics,
         }
     }

@@ -23,13 +23,13 @@ struct Entry {
 
 /// The nearest-sample keys, one entry per stored sample, in the store's order.
 #[derive(Debug, Clone, Default, PartialEq)]
-pub(crate) struct Nearest {
+pub(crate) struct NearestKeys {
     entries: Vec<Entry>,
 }
 
-impl Nearest {
+impl NearestKeys {
     /// The keys of `samples` under `kernel`, from scratch (`O(N^2)`).
-    pub(crate) fn build<K: Kernel>(kernel: &K, samples: &Samples) -> Nearest {
+    pub(crate) fn build<K: Kernel>(kernel: &K, samples: &Samples) -> NearestKeys {
         let n = samples.len();
         let mut keys = vec![0.0; n];
         let entries = (0..n)
@@ -38,7 +38,7 @@ impl Nearest {
                 nearest_of(i, &keys, &samples.ids)
             })
             .collect();
-        Nearest { entries }
+        NearestKeys { entries }
     }
 
     /// The smallest key of sample `i` to any other.
@@ -84,9 +84,11 @@ impl Nearest {
         if index < self.entries.len() {
             self.entries.remove(index);
         }
-        let mut keys = vec![0.0; samples.len()];
+        // Most evictions leave no sample without its nearest: no buffer then.
+        let mut keys = Vec::new();
         for i in 0..self.entries.len() {
             if self.entries[i].partner == Some(removed_id) {
+                keys.resize(samples.len(), 0.0);
                 kernel.redundancy_keys(&samples.inputs, samples.input(i), &mut keys);
                 self.entries[i] = nearest_of(i, &keys, &samples.ids);
             }
@@ -144,7 +146,7 @@ mod tests {
         fn the_kept_keys_are_those_of_a_scan(edits in prop::collection::vec(edit(), 1..80)) {
             let kernel = SquaredExponentialArd::new(2.0, vec![0.5, 0.2, 1.5]);
             let mut samples = Samples::new(3);
-            let mut nearest = Nearest::default();
+            let mut nearest = NearestKeys::default();
             let mut next_id = 0;
             for e in edits {
                 match e {
@@ -162,7 +164,7 @@ mod tests {
                     }
                     Edit::Remove(_) => {}
                 }
-                let scan = Nearest::build(&kernel, &samples);
+                let scan = NearestKeys::build(&kernel, &samples);
                 prop_assert_eq!(nearest.len(), samples.len());
                 for i in 0..samples.len() {
                     prop_assert_eq!(nearest.key(i).to_bits(), scan.key(i).to_bits());
