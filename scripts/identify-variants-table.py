@@ -9,6 +9,7 @@ on the clock `blimp identify` puts the readings on.
 """
 import csv
 import json
+import math
 import statistics
 import sys
 import tomllib
@@ -71,6 +72,26 @@ def mean_lift_ratio(aligned, truth: dict) -> float:
     return statistics.mean(lifts) / trim
 
 
+def draught_met(aligned, truth: dict):
+    """The gust force the airborne flight met (the server's log), over the
+    gust process's own statistics: its RMS over the stationary standard
+    deviation, and its correlation time (from the lag-one autocorrelation
+    of the 0.1 s ticks, the maximum-likelihood estimate for a zero-mean
+    Ornstein-Uhlenbeck process) over the configured one. One flight meets
+    one realisation, and a fit can know no more of the process than that."""
+    readings, ticks, _, shift_s = aligned
+    airborne = [float(r["vehicle_t_s"]) + shift_s for r in readings
+                if r["range_m"] and float(r["range_m"]) > 0.3]
+    first, last = min(airborne), max(airborne)
+    gust = [float(r["gust_force_n"]) for r in ticks if first <= float(r["t_s"]) <= last]
+    square = sum(g * g for g in gust)
+    rho = sum(a * b for a, b in zip(gust, gust[1:])) / square
+    tick_s = float(ticks[1]["t_s"]) - float(ticks[0]["t_s"])
+    g = truth["sim"]["gust"]
+    rms = (square / len(gust)) ** 0.5
+    return rms / g["force_std_n"], -tick_s / math.log(rho) / g["correlation_time_s"]
+
+
 def link_delay_s(aligned, run: Path) -> float:
     """Median time from a decision to the served motors, on identify's clock."""
     _, ticks, offset, shift_s = aligned
@@ -109,6 +130,12 @@ for name in names:
     met = statistics.mean(mean_lift_ratio(a, truth) for _, a in aligned.values())
     col["trim / mass against the mean net lift the flights met"] = (
         trim["identified"] / (trim["truth"] * met) - 1, col["trim / mass"][1])
+    # The gust statistics against the draught the fitted flights met, pooled.
+    met_force, met_time = (statistics.mean(m) for m in zip(*(draught_met(a, truth) for _, a in aligned.values())))
+    for quantity, ratio in (("gust force / mass", met_force), ("gust correlation time", met_time)):
+        error, two_sigma = col[quantity]
+        col[f"{quantity} against the draught the flights met"] = ((1 + error) / ratio - 1, two_sigma)
+        col[f"  {quantity.split(' / ')[0]} the flights met / the process's"] = f"{ratio:.2f}"
     lag = next(q for q in report["quantities"] if q["quantity"] == "motor lag")
     delay = statistics.mean(link_delay_s(a, run) for run, a in aligned.values())
     response = next(q for q in report["quantities"] if q["quantity"] == "motor lag + delay")["identified"]

@@ -247,7 +247,9 @@ pub enum ServerError {
 }
 
 /// A served blimp's true state, one CSV line per tick (both protocols'
-/// servers write it).
+/// servers write it), with the draught acting on it: what an identified
+/// model's gust statistics are checked against (`scripts/identify-variants-table.py`),
+/// since one flight meets one realisation of the gust process.
 pub(crate) struct TruthCsv(Option<std::io::LineWriter<std::fs::File>>);
 
 impl TruthCsv {
@@ -264,15 +266,17 @@ impl TruthCsv {
         let mut file = std::io::LineWriter::new(std::fs::File::create(path)?);
         writeln!(
             file,
-            "t_s,height_m,velocity_mps,command,failsafe,collisions"
+            "t_s,height_m,velocity_mps,command,failsafe,collisions,gust_force_n"
         )?;
         Ok(TruthCsv(Some(file)))
     }
 
-    /// The tick's line: the true state, the command applied, whether in failsafe.
+    /// The tick's line: the true state, the command applied, whether in
+    /// failsafe, and the gust force, newtons (empty before the first reset).
     pub(crate) fn write(
         &mut self,
         truth: Option<blimp_core::TrueState>,
+        gust_n: Option<f64>,
         applied: f64,
         failsafe: bool,
     ) -> std::io::Result<()> {
@@ -281,13 +285,14 @@ impl TruthCsv {
         };
         writeln!(
             file,
-            "{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{}",
             t.t_s,
             t.height_m,
             t.velocity_mps,
             applied,
             u8::from(failsafe),
-            t.collisions
+            t.collisions,
+            gust_n.map_or(String::new(), |g| g.to_string())
         )
     }
 
@@ -473,7 +478,7 @@ pub fn serve(
             }
         }
         let truth = env.true_state();
-        log.write(truth, applied, failsafe)?;
+        log.write(truth, env.gust_n(), applied, failsafe)?;
         report.seconds = sim_s;
         report.collisions = truth.map_or(0, |t| t.collisions);
     }

@@ -226,7 +226,7 @@ pub fn serve_mavlink(
             send(&socket, peer, &mut writer, &message);
         }
         let truth = env.true_state();
-        log.write(truth, applied, failsafe)?;
+        log.write(truth, env.gust_n(), applied, failsafe)?;
         report.seconds = sim_s;
         report.collisions = truth.map_or(0, |t| t.collisions);
     }
