@@ -92,6 +92,16 @@ def draught_met(aligned, truth: dict):
     return rms / g["force_std_n"], -tick_s / math.log(rho) / g["correlation_time_s"]
 
 
+def mean_draught_n(aligned) -> float:
+    """The mean gust force over the airborne flight, newtons: a constant
+    force like the trim, which one flight cannot tell from it."""
+    readings, ticks, _, shift_s = aligned
+    airborne = [float(r["vehicle_t_s"]) + shift_s for r in readings
+                if r["range_m"] and float(r["range_m"]) > 0.3]
+    first, last = min(airborne), max(airborne)
+    return statistics.mean(float(r["gust_force_n"]) for r in ticks if first <= float(r["t_s"]) <= last)
+
+
 def link_delay_s(aligned, run: Path) -> float:
     """Median time from a decision to the served motors, on identify's clock."""
     _, ticks, offset, shift_s = aligned
@@ -130,6 +140,11 @@ for name in names:
     met = statistics.mean(mean_lift_ratio(a, truth) for _, a in aligned.values())
     col["trim / mass against the mean net lift the flights met"] = (
         trim["identified"] / (trim["truth"] * met) - 1, col["trim / mass"][1])
+    draught = statistics.mean(mean_draught_n(a) for _, a in aligned.values())
+    lift_trim = truth["sim"]["hull"]["trim_net_lift_n"]
+    col["trim / mass against the mean net lift and draught the flights met"] = (
+        trim["identified"] / (trim["truth"] * (met + draught / lift_trim)) - 1, col["trim / mass"][1])
+    col["  mean draught the flights met, mN"] = f"{1000 * draught:+.2f}"
     # The gust statistics against the draught the fitted flights met, pooled.
     met_force, met_time = (statistics.mean(m) for m in zip(*(draught_met(a, truth) for _, a in aligned.values())))
     for quantity, ratio in (("gust force / mass", met_force), ("gust correlation time", met_time)):

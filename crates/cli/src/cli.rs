@@ -158,9 +158,9 @@ pub struct SimServerArgs {
     /// TOML file whose settings override the defaults (the `[sim]` section is used).
     #[arg(short, long)]
     pub config: Option<PathBuf>,
-    /// CSV file for the true state at every tick (default: truth.csv in a
-    /// new runs/sim-server-<unix time>); an existing file is refused
-    /// without --force.
+    /// CSV file for the true state and the gust force at every tick
+    /// (default: truth.csv in a new runs/sim-server-<unix time>; columns in
+    /// docs/files.md); an existing file is refused without --force.
     #[arg(long)]
     pub truth: Option<PathBuf>,
     /// Write over an existing --truth file.
