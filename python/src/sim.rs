@@ -117,6 +117,15 @@ impl Simulation {
                     "decision_period_s = {period_s}: must be in (0, 10] seconds"
                 ))
             })?;
+        // A step of 0.25 s at 10 Hz would last 0.3 s: refused, as `[learn]`'s
+        // periods are (`blimp_session::Config::validate`).
+        let ticks = period_s / tick_s;
+        if (ticks - ticks_per_period as f64).abs() > 1e-6 * ticks {
+            return Err(PyValueError::new_err(format!(
+                "decision_period_s = {period_s}: must be a whole number of the sensor's {tick_s} s \
+                 periods ([sim.sensor] rate_hz): a step lasts whole readings"
+            )));
+        }
         Ok(Simulation {
             config,
             env,

@@ -45,7 +45,8 @@ def test_a_step_lasts_the_decision_period_given_and_a_bad_one_is_named():
     _, info = fast.reset(seed=1)
     _, _, _, _, info = fast.step(np.array([0.3], dtype=np.float32))
     assert info["t_s"] == pytest.approx(default.hold_decision_period_s)
-    for bad in (0.0, -1.0, float("nan"), 11.0):
+    # 0.25 s at 10 Hz would step 0.3 s; 0.05 s would step one 0.1 s reading.
+    for bad in (0.0, -1.0, float("nan"), 11.0, 0.25, 0.05):
         with pytest.raises(ValueError, match="decision_period_s"):
             BlimpAltitudeEnv(decision_period_s=bad)
 

@@ -61,7 +61,9 @@ pub struct LearnConfig {
     /// at 0.6 per second the learner at 0.5 s holds better than at 1 s
     /// after 120 s and after 300 s on every development set (docs/learning.md).
     /// `gamma` and `[epsilon] persistence` are per decision: change them
-    /// with the period.
+    /// with the period. A whole number of sensor periods (`[sim.sensor]
+    /// rate_hz`), as `hold_decision_period_s`: a flight decides when a
+    /// reading comes.
     pub control_period_s: f64,
     /// Seconds between two decisions of the frozen greedy policy (the hold,
     /// and any flight of a saved model), at most the control period. It
@@ -76,7 +78,9 @@ pub struct LearnConfig {
     /// it explores; once exploring has ended (`[epsilon] explore_until_s`)
     /// it decides every this many seconds too, learning one transition per
     /// control period from that period's mean command (`mc.rs`).
-    /// `presets/paper.toml` sets both to the paper's 1 s.
+    /// `presets/paper.toml` sets both to the paper's 1 s. A whole number of
+    /// sensor periods: 0.05 s at 10 Hz would decide every 0.1 s, so it is
+    /// refused.
     pub hold_decision_period_s: f64,
     /// Seconds of observed rewards in each return before the rest is
     /// estimated from the learned Q-function (`R = sum_{i<n} gamma^i r +

@@ -266,6 +266,7 @@ impl Config {
             origin: origin.to_owned(),
             source,
         };
+        self.learn_periods_in_whole_ticks().map_err(field)?;
         self.tabular.validate().map_err(field)?;
         self.gp.validate().map_err(field)?;
         self.epsilon.validate().map_err(field)?;
@@ -274,6 +275,43 @@ impl Config {
         self.flight
             .validate(self.sim.hall.ceiling_m - hull_height)
             .map_err(field)?;
+        Ok(())
+    }
+
+    /// The learner's two periods are whole numbers of sensor periods
+    /// (`[sim.sensor] rate_hz`, which the controllers of `fly` take as the
+    /// gondola's rate too). A flight decides only when a reading has come
+    /// (`blimp_flight::fly` rounds a controller's period to whole ticks), so
+    /// 0.25 s at 10 Hz would fly as 0.2 s or 0.3 s while the discount and
+    /// the exploration's persistence, which are per decision, stayed as set
+    /// for 0.25 s.
+    fn learn_periods_in_whole_ticks(&self) -> Result<(), FieldError> {
+        let tick_s = 1.0 / self.sim.sensor.rate_hz;
+        // Seconds for a message: 3 x 0.1 s reads as 0.3, not 0.30000000000000004.
+        let to_microseconds = |s: f64| blimp_core::readable_number((s * 1e6).round() / 1e6);
+        let fields = Fields::section("learn");
+        for (name, period_s) in [
+            ("control_period_s", self.learn.control_period_s),
+            ("hold_decision_period_s", self.learn.hold_decision_period_s),
+        ] {
+            let ticks = period_s / tick_s;
+            // Decimal periods are not exact in binary: 0.3 / 0.1 is
+            // 2.9999999999999996.
+            let whole = ticks.round() >= 1.0 && (ticks - ticks.round()).abs() <= 1e-6 * ticks;
+            if !whole {
+                return Err(fields.invalid(
+                    name,
+                    period_s,
+                    format!(
+                        "must be a whole number of the sensor's {} s periods ([sim.sensor] rate_hz = {}): \
+                         a flight decides when a reading comes, so it would decide every {} s",
+                        to_microseconds(tick_s),
+                        blimp_core::readable_number(self.sim.sensor.rate_hz),
+                        to_microseconds(ticks.round().max(1.0) * tick_s),
+                    ),
+                ));
+            }
+        }
         Ok(())
     }
 
@@ -516,6 +554,26 @@ mod tests {
         );
         let m = message("[learn]\ncontrol_period_s = 1e6\n");
         assert!(m.contains("learn.control_period_s = 1000000"), "{m}");
+        // Periods the flight would round to whole sensor ticks.
+        let m = message("[learn]\nhold_decision_period_s = 0.05\n");
+        assert!(
+            m.contains("learn.hold_decision_period_s = 0.05")
+                && m.contains("0.1 s periods")
+                && m.contains("decide every 0.1 s"),
+            "{m}"
+        );
+        let m = message("[learn]\ncontrol_period_s = 0.25\n");
+        assert!(
+            m.contains("learn.control_period_s = 0.25") && m.contains("decide every 0.3 s"),
+            "{m}"
+        );
+        let faster = "[sim.sensor]\nrate_hz = 20.0\n[learn]\ncontrol_period_s = 0.25\nhold_decision_period_s = 0.05\n";
+        assert!(Config::from_toml_str(faster, "fast.toml").is_ok());
+        let odd = "[learn]\ncontrol_period_s = 0.3\nhold_decision_period_s = 0.3\n";
+        assert!(
+            Config::from_toml_str(odd, "odd.toml").is_ok(),
+            "0.3 s is three 0.1 s ticks"
+        );
         let m = message("[gp]\ncandidates = 100000000\n");
         assert!(m.contains("gp.candidates = 100000000"), "{m}");
         let m = message("[gp]\nbudget = 1000000\n");
