@@ -59,17 +59,31 @@ def mean_lift_ratio(aligned, truth: dict) -> float:
     """The net lift the airborne flight met on average, over the trim at
     switch-on: a constant-trim model fits that mean when the drift and the
     payload steps are not identified."""
-    readings, _, _, shift_s = aligned
     hull, scenario = truth["sim"]["hull"], truth["sim"].get("scenario", {})
     trim = hull["trim_net_lift_n"]
     drift = scenario.get("lift_drift_n_per_s", 0.0)
     drift_from = scenario.get("lift_drift_from_s", 0.0)
     steps = scenario.get("payload_steps", [])
-    airborne = [float(r["vehicle_t_s"]) + shift_s for r in readings
-                if r["range_m"] and float(r["range_m"]) > 0.3]
+    airborne = airborne_times_s(aligned)
     lifts = [trim + drift * max(0.0, t - drift_from) + sum(s["delta_lift_n"] for s in steps if t >= s["t_s"])
              for t in airborne]
     return statistics.mean(lifts) / trim
+
+
+def airborne_times_s(aligned):
+    """The server-clock times of the readings taken in the air (over 0.3 m)."""
+    readings, _, _, shift_s = aligned
+    return [float(r["vehicle_t_s"]) + shift_s for r in readings
+            if r["range_m"] and float(r["range_m"]) > 0.3]
+
+
+def airborne_gust_n(aligned):
+    """The served gust force at each tick from the first reading in the air
+    to the last, newtons."""
+    _, ticks, _, _ = aligned
+    airborne = airborne_times_s(aligned)
+    first, last = min(airborne), max(airborne)
+    return [float(r["gust_force_n"]) for r in ticks if first <= float(r["t_s"]) <= last]
 
 
 def draught_met(aligned, truth: dict):
@@ -79,11 +93,8 @@ def draught_met(aligned, truth: dict):
     of the 0.1 s ticks, the maximum-likelihood estimate for a zero-mean
     Ornstein-Uhlenbeck process) over the configured one. One flight meets
     one realisation, and a fit can know no more of the process than that."""
-    readings, ticks, _, shift_s = aligned
-    airborne = [float(r["vehicle_t_s"]) + shift_s for r in readings
-                if r["range_m"] and float(r["range_m"]) > 0.3]
-    first, last = min(airborne), max(airborne)
-    gust = [float(r["gust_force_n"]) for r in ticks if first <= float(r["t_s"]) <= last]
+    _, ticks, _, _ = aligned
+    gust = airborne_gust_n(aligned)
     square = sum(g * g for g in gust)
     rho = sum(a * b for a, b in zip(gust, gust[1:])) / square
     tick_s = float(ticks[1]["t_s"]) - float(ticks[0]["t_s"])
@@ -95,11 +106,7 @@ def draught_met(aligned, truth: dict):
 def mean_draught_n(aligned) -> float:
     """The mean gust force over the airborne flight, newtons: a constant
     force like the trim, which one flight cannot tell from it."""
-    readings, ticks, _, shift_s = aligned
-    airborne = [float(r["vehicle_t_s"]) + shift_s for r in readings
-                if r["range_m"] and float(r["range_m"]) > 0.3]
-    first, last = min(airborne), max(airborne)
-    return statistics.mean(float(r["gust_force_n"]) for r in ticks if first <= float(r["t_s"]) <= last)
+    return statistics.mean(airborne_gust_n(aligned))
 
 
 def link_delay_s(aligned, run: Path) -> float:

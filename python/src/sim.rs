@@ -6,7 +6,7 @@
 use blimp_core::{Env, MotorCommand};
 use blimp_estimate::KalmanFilter;
 use blimp_flight::metrics::{HoldMetrics, HoldSummary};
-use blimp_flight::{ticks_in, FlightObserver, Ticker};
+use blimp_flight::{is_whole_ticks, ticks_in, FlightObserver, Ticker};
 use blimp_session::config::Config;
 use blimp_session::HoldProtocol;
 use blimp_sim::SimEnv;
@@ -119,8 +119,7 @@ impl Simulation {
             })?;
         // A step of 0.25 s at 10 Hz would last 0.3 s: refused, as `[learn]`'s
         // periods are (`blimp_session::Config::validate`).
-        let ticks = period_s / tick_s;
-        if (ticks - ticks_per_period as f64).abs() > 1e-6 * ticks {
+        if !is_whole_ticks(period_s, tick_s) {
             return Err(PyValueError::new_err(format!(
                 "decision_period_s = {period_s}: must be a whole number of the sensor's {tick_s} s \
                  periods ([sim.sensor] rate_hz): a step lasts whole readings"

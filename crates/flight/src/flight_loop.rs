@@ -177,6 +177,18 @@ pub fn ticks_in(period_s: f64, tick_s: f64) -> Option<u64> {
     (period_s.is_finite() && period_s > 0.0).then(|| ((period_s / tick_s).round() as u64).max(1))
 }
 
+/// Whether `period_s` is exactly a whole number of ticks (to a millionth of
+/// the count: decimal periods are not exact in binary, 0.3 / 0.1 is
+/// 2.9999999999999996), so that [`ticks_in`] does not round it: the
+/// configuration's check of the learner's periods and Python's stepper
+/// refuse the rest.
+pub fn is_whole_ticks(period_s: f64, tick_s: f64) -> bool {
+    ticks_in(period_s, tick_s).is_some_and(|n| {
+        let ticks = period_s / tick_s;
+        (ticks - n as f64).abs() <= 1e-6 * ticks
+    })
+}
+
 /// Fly `controller` on `env` for `plan.seconds`, filtering readings with `filter`.
 ///
 /// The controller decides at reset and then every `controller.period_s()`
@@ -381,7 +393,7 @@ fn decide(
 
 #[cfg(test)]
 mod tests {
-    use super::ticks_in;
+    use super::{is_whole_ticks, ticks_in};
 
     /// Periods round to whole ticks, never fewer than one; a period that is
     /// not a positive number of seconds has none.
@@ -393,6 +405,19 @@ mod tests {
         assert_eq!(ticks_in(0.01, 0.1), Some(1));
         for bad in [0.0, -0.5, f64::NAN, f64::INFINITY] {
             assert_eq!(ticks_in(bad, 0.1), None, "{bad}");
+        }
+    }
+
+    /// Only periods the rounding leaves as they are count as whole, decimal
+    /// ones included (0.3 / 0.1 is not 3 in binary).
+    #[test]
+    fn whole_ticks_are_the_periods_ticks_in_does_not_round() {
+        for whole in [0.1, 0.3, 0.5, 0.7, 1.0, 2.9, 1e3] {
+            assert!(is_whole_ticks(whole, 0.1), "{whole}");
+        }
+        assert!(is_whole_ticks(0.05, 0.05) && is_whole_ticks(0.25, 0.05));
+        for rounded in [0.05, 0.25, 0.26, 0.1001, 0.0, -0.5, f64::NAN] {
+            assert!(!is_whole_ticks(rounded, 0.1), "{rounded}");
         }
     }
 }

@@ -35,6 +35,6 @@ pub mod stats;
 pub mod trace;
 
 pub use flight_loop::{
-    fly, ticks_in, DecisionEvent, Fanout, FlightError, FlightObserver, FlightOutcome, FlightPlan,
-    ObserverError, TickRecord, TickStep, Ticker, LONGEST_FLIGHT_S,
+    fly, is_whole_ticks, ticks_in, DecisionEvent, Fanout, FlightError, FlightObserver,
+    FlightOutcome, FlightPlan, ObserverError, TickRecord, TickStep, Ticker, LONGEST_FLIGHT_S,
 };

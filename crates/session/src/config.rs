@@ -288,26 +288,24 @@ impl Config {
     fn learn_periods_in_whole_ticks(&self) -> Result<(), FieldError> {
         let tick_s = 1.0 / self.sim.sensor.rate_hz;
         // Seconds for a message: 3 x 0.1 s reads as 0.3, not 0.30000000000000004.
-        let to_microseconds = |s: f64| blimp_core::readable_number((s * 1e6).round() / 1e6);
+        let seconds_text = |s: f64| blimp_core::readable_number((s * 1e6).round() / 1e6);
         let fields = Fields::section("learn");
         for (name, period_s) in [
             ("control_period_s", self.learn.control_period_s),
             ("hold_decision_period_s", self.learn.hold_decision_period_s),
         ] {
-            let ticks = period_s / tick_s;
-            // Decimal periods are not exact in binary: 0.3 / 0.1 is
-            // 2.9999999999999996.
-            let whole = ticks.round() >= 1.0 && (ticks - ticks.round()).abs() <= 1e-6 * ticks;
-            if !whole {
+            if !blimp_flight::is_whole_ticks(period_s, tick_s) {
                 return Err(fields.invalid(
                     name,
                     period_s,
                     format!(
                         "must be a whole number of the sensor's {} s periods ([sim.sensor] rate_hz = {}): \
                          a flight decides when a reading comes, so it would decide every {} s",
-                        to_microseconds(tick_s),
+                        seconds_text(tick_s),
                         blimp_core::readable_number(self.sim.sensor.rate_hz),
-                        to_microseconds(ticks.round().max(1.0) * tick_s),
+                        seconds_text(
+                            blimp_flight::ticks_in(period_s, tick_s).unwrap_or(1) as f64 * tick_s
+                        ),
                     ),
                 ));
             }
