@@ -77,36 +77,27 @@ def airborne_times_s(aligned):
             if r["range_m"] and float(r["range_m"]) > 0.3]
 
 
-def airborne_gust_n(aligned):
-    """The served gust force at each tick from the first reading in the air
-    to the last, newtons."""
+def draught_met(aligned, truth: dict):
+    """The gust force the airborne flight met (the server's log, from the
+    first reading in the air to the last), against the gust process's own
+    statistics: its RMS over the stationary standard deviation, its
+    correlation time (from the lag-one autocorrelation of the 0.1 s ticks,
+    the maximum-likelihood estimate for a zero-mean Ornstein-Uhlenbeck
+    process) over the configured one, and its mean in newtons (a constant
+    force like the trim, which one flight cannot tell from it). One flight
+    meets one realisation, and a fit can know no more of the process than
+    that."""
     _, ticks, _, _ = aligned
     airborne = airborne_times_s(aligned)
     first, last = min(airborne), max(airborne)
-    return [float(r["gust_force_n"]) for r in ticks if first <= float(r["t_s"]) <= last]
-
-
-def draught_met(aligned, truth: dict):
-    """The gust force the airborne flight met (the server's log), over the
-    gust process's own statistics: its RMS over the stationary standard
-    deviation, and its correlation time (from the lag-one autocorrelation
-    of the 0.1 s ticks, the maximum-likelihood estimate for a zero-mean
-    Ornstein-Uhlenbeck process) over the configured one. One flight meets
-    one realisation, and a fit can know no more of the process than that."""
-    _, ticks, _, _ = aligned
-    gust = airborne_gust_n(aligned)
+    gust = [float(r["gust_force_n"]) for r in ticks if first <= float(r["t_s"]) <= last]
     square = sum(g * g for g in gust)
     rho = sum(a * b for a, b in zip(gust, gust[1:])) / square
     tick_s = float(ticks[1]["t_s"]) - float(ticks[0]["t_s"])
     g = truth["sim"]["gust"]
     rms = (square / len(gust)) ** 0.5
-    return rms / g["force_std_n"], -tick_s / math.log(rho) / g["correlation_time_s"]
-
-
-def mean_draught_n(aligned) -> float:
-    """The mean gust force over the airborne flight, newtons: a constant
-    force like the trim, which one flight cannot tell from it."""
-    return statistics.mean(airborne_gust_n(aligned))
+    return (rms / g["force_std_n"], -tick_s / math.log(rho) / g["correlation_time_s"],
+            statistics.mean(gust))
 
 
 def link_delay_s(aligned, run: Path) -> float:
@@ -147,13 +138,14 @@ for name in names:
     met = statistics.mean(mean_lift_ratio(a, truth) for _, a in aligned.values())
     col["trim / mass against the mean net lift the flights met"] = (
         trim["identified"] / (trim["truth"] * met) - 1, col["trim / mass"][1])
-    draught = statistics.mean(mean_draught_n(a) for _, a in aligned.values())
+    # The draught the fitted flights met, pooled: RMS and correlation time
+    # over the process's, and its mean.
+    met_force, met_time, draught = (
+        statistics.mean(m) for m in zip(*(draught_met(a, truth) for _, a in aligned.values())))
     lift_trim = truth["sim"]["hull"]["trim_net_lift_n"]
     col["trim / mass against the mean net lift and draught the flights met"] = (
         trim["identified"] / (trim["truth"] * (met + draught / lift_trim)) - 1, col["trim / mass"][1])
     col["  mean draught the flights met, mN"] = f"{1000 * draught:+.2f}"
-    # The gust statistics against the draught the fitted flights met, pooled.
-    met_force, met_time = (statistics.mean(m) for m in zip(*(draught_met(a, truth) for _, a in aligned.values())))
     for quantity, ratio in (("gust force / mass", met_force), ("gust correlation time", met_time)):
         error, two_sigma = col[quantity]
         col[f"{quantity} against the draught the flights met"] = ((1 + error) / ratio - 1, two_sigma)
