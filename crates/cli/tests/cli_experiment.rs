@@ -353,6 +353,16 @@ fn learning_for_hours_holds_at_every_learning_time() {
         );
         assert_eq!(hold["collisions"].as_u64(), Some(0), "{hold}");
     }
+    // The learning-on flight lists what its champion guard did, each event
+    // inside the flight.
+    let on = &summary["learning_on"];
+    let seconds = on["seconds"].as_f64().expect("seconds");
+    for event in on["guard_events"].as_array().expect("guard_events") {
+        let t = event["t_s"].as_f64().expect("t_s");
+        assert!((0.0..=seconds).contains(&t), "{event}");
+        let code = event["code"].as_str().expect("code");
+        assert!(["rolled_back", "guard_reset"].contains(&code), "{event}");
+    }
 }
 
 #[test]

@@ -15,6 +15,7 @@ use blimp_learn::gp_q::FitMode;
 use blimp_plot::{time_series_with_panel, Panel, Series};
 use blimp_session::config::Config;
 use blimp_session::controllers::thrust_model;
+use blimp_session::learn::GuardEvent;
 use blimp_session::order::{median, percentile};
 use blimp_session::outputs::PD2T2_FIGURE_LABEL;
 use blimp_session::presets;
@@ -103,6 +104,11 @@ pub struct LearningOn {
     pub worst_ratio: f64,
     /// Contacts while learning on.
     pub collisions: u32,
+    /// What the champion guard did while learning on (`[learn]
+    /// champion_*`): each rollback and reset with its flight time (empty
+    /// in results from before it was recorded).
+    #[serde(default)]
+    pub guard_events: Vec<GuardEvent>,
 }
 
 /// RMS of the errors from `target_m` of `log`'s ticks in `[from, to)`.
@@ -160,6 +166,7 @@ fn learning_on(
         },
         &mut [&mut progress],
     )?;
+    let guard_events = GuardEvent::all_of(blimp_core::Controller::events(&run.learner));
     let learned = run.truth.unwrap_or_default();
     let mut pd = Pd2T2::new(
         config.pd2t2,
@@ -205,7 +212,42 @@ fn learning_on(
         pd2t2_rms_m,
         ratio,
         collisions: run.collisions,
+        guard_events,
     })
+}
+
+/// The champion guard's events of a flight in words: how many rollbacks
+/// and resets, and when.
+fn guard_said(events: &[GuardEvent]) -> String {
+    let at = |code: &str| -> Vec<String> {
+        events
+            .iter()
+            .filter(|e| e.code == code)
+            .map(|e| format!("{:.0}", e.t_s))
+            .collect()
+    };
+    let (rolled, reset) = (at("rolled_back"), at("guard_reset"));
+    let listed = |times: &[String]| {
+        if times.is_empty() {
+            String::new()
+        } else {
+            format!(" (at {} s)", times.join(", "))
+        }
+    };
+    let counted = |n: usize, what: &str| {
+        if n == 1 {
+            format!("1 {what}")
+        } else {
+            format!("{n} {what}s")
+        }
+    };
+    format!(
+        "{} by the champion guard{}, {}{}",
+        counted(rolled.len(), "rollback"),
+        listed(&rolled),
+        counted(reset.len(), "reset"),
+        listed(&reset)
+    )
 }
 
 /// The learning-on flight's figure: both rolling errors, and their ratio.
@@ -532,13 +574,14 @@ pub fn lifelong(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
         .collect();
     let on_finding = on.as_ref().map_or(String::new(), |on| {
         format!(
-            "; learning on for {:.1} h through a payload step and a lift drift: the rolling 60 s RMS within {LEARNING_ON_WITHIN}x of PD^2-T_2's in {} of {} minutes after {:.0} s, worst {:.2}x, {} collisions",
+            "; learning on for {:.1} h through a payload step and a lift drift: the rolling 60 s RMS within {LEARNING_ON_WITHIN}x of PD^2-T_2's in {} of {} minutes after {:.0} s, worst {:.2}x, {} collisions, {}",
             on.seconds / 3600.0,
             on.minutes_within_1_5x,
             on.ratio.len(),
             on.scored_from_s,
             on.worst_ratio,
-            on.collisions
+            on.collisions,
+            guard_said(&on.guard_events)
         )
     });
     let limit_finding = band.map_or(String::new(), |[lowest, middle, highest]| {
@@ -578,4 +621,34 @@ pub fn lifelong(ctx: &Context) -> anyhow::Result<Option<Outcome>> {
         claim: "(not in the paper) Learning on does not make the policy worse: the hold after hours is as good as after 300 s.",
         finding,
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn event(t_s: f64, code: &str) -> GuardEvent {
+        GuardEvent {
+            t_s,
+            code: code.to_string(),
+            what: String::new(),
+        }
+    }
+
+    #[test]
+    fn the_guards_events_are_counted_with_their_times() {
+        assert_eq!(
+            guard_said(&[]),
+            "0 rollbacks by the champion guard, 0 resets"
+        );
+        let events = [
+            event(2280.4, "rolled_back"),
+            event(3180.0, "rolled_back"),
+            event(3780.0, "guard_reset"),
+        ];
+        assert_eq!(
+            guard_said(&events),
+            "2 rollbacks by the champion guard (at 2280, 3180 s), 1 reset (at 3780 s)"
+        );
+    }
 }
