@@ -98,6 +98,11 @@ impl Event {
 }
 
 impl EventKind {
+    /// [`EventKind::RolledBack`]'s code, for readers of logs and summaries.
+    pub const ROLLED_BACK: &'static str = "rolled_back";
+    /// [`EventKind::GuardReset`]'s code.
+    pub const GUARD_RESET: &'static str = "guard_reset";
+
     /// The event's name in logs (`events.jsonl`): `link_lost`,
     /// `link_back`, `checkpoint_written`, `checkpoint_failed`,
     /// `learning_done`, `rolled_back`, `guard_reset`.
@@ -108,8 +113,8 @@ impl EventKind {
             EventKind::CheckpointWritten { .. } => "checkpoint_written",
             EventKind::CheckpointFailed { .. } => "checkpoint_failed",
             EventKind::LearningDone => "learning_done",
-            EventKind::RolledBack { .. } => "rolled_back",
-            EventKind::GuardReset { .. } => "guard_reset",
+            EventKind::RolledBack { .. } => Self::ROLLED_BACK,
+            EventKind::GuardReset { .. } => Self::GUARD_RESET,
         }
     }
 }

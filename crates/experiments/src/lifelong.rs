@@ -11,6 +11,7 @@
 //! PD^2-T_2 any hold can be shown to go.
 
 use blimp_control::Pd2T2;
+use blimp_core::EventKind;
 use blimp_learn::gp_q::FitMode;
 use blimp_plot::{time_series_with_panel, Panel, Series};
 use blimp_session::config::Config;
@@ -219,35 +220,24 @@ fn learning_on(
 /// The champion guard's events of a flight in words: how many rollbacks
 /// and resets, and when.
 fn guard_said(events: &[GuardEvent]) -> String {
-    let at = |code: &str| -> Vec<String> {
-        events
+    // "N things" and " (at t1, t2 s)" for the events of one code.
+    let of = |code: &str, thing: &str| {
+        let times: Vec<String> = events
             .iter()
             .filter(|e| e.code == code)
             .map(|e| format!("{:.0}", e.t_s))
-            .collect()
-    };
-    let (rolled, reset) = (at("rolled_back"), at("guard_reset"));
-    let listed = |times: &[String]| {
-        if times.is_empty() {
+            .collect();
+        let plural = if times.len() == 1 { "" } else { "s" };
+        let at = if times.is_empty() {
             String::new()
         } else {
             format!(" (at {} s)", times.join(", "))
-        }
+        };
+        (format!("{} {thing}{plural}", times.len()), at)
     };
-    let counted = |n: usize, what: &str| {
-        if n == 1 {
-            format!("1 {what}")
-        } else {
-            format!("{n} {what}s")
-        }
-    };
-    format!(
-        "{} by the champion guard{}, {}{}",
-        counted(rolled.len(), "rollback"),
-        listed(&rolled),
-        counted(reset.len(), "reset"),
-        listed(&reset)
-    )
+    let (rollbacks, rolled_at) = of(EventKind::ROLLED_BACK, "rollback");
+    let (resets, reset_at) = of(EventKind::GUARD_RESET, "reset");
+    format!("{rollbacks} by the champion guard{rolled_at}, {resets}{reset_at}")
 }
 
 /// The learning-on flight's figure: both rolling errors, and their ratio.
