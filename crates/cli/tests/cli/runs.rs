@@ -5,13 +5,11 @@
 //! and the manual come from the binary alone; the DP cache is shared by
 //! every working folder.
 
-mod common;
-
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{free_port, fresh_dir, sim_server, write_key, write_quick_config};
+use crate::common::{free_port, fresh_dir, sim_server, write_key, write_quick_config};
 
 /// `blimp ARGS` run in `dir`, with its DP cache in `dir/cache` unless the
 /// test says otherwise by `cache_home`.

@@ -2,11 +2,9 @@
 //! (`blimp experiment merge`): the merge writes the rows the unsharded run
 //! writes, and refuses slices that do not make one experiment, naming why.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 
-use common::{blimp, fresh_dir, write_quick_config};
+use crate::common::{blimp, fresh_dir, write_quick_config};
 
 fn text(path: &Path) -> String {
     path.to_str().expect("utf-8").to_string()

@@ -3,8 +3,6 @@
 //! mid-flight and a resume against its restart, a lossy link, and a damaged
 //! checkpoint.
 
-mod common;
-
 use std::net::{SocketAddr, UdpSocket};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -12,7 +10,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use common::{
+use crate::common::{
     blimp, fly_over, free_port, fresh_dir, sim_server, truth, write_key, Commanded, TruthRow,
 };
 
@@ -144,7 +142,7 @@ fn a_served_blimp_is_flown_and_learns_over_udp() {
         end,
         commanded,
         hold_rms_m: rms,
-    } = common::commanded(&rows);
+    } = crate::common::commanded(&rows);
     assert!(
         commanded as f64 >= 0.95 * (end + 1) as f64,
         "only {commanded} of {} ticks commanded",
@@ -540,7 +538,7 @@ fn fixed_controllers_fly_the_gondola() {
 /// `blimp learn` for `seconds` on the simulator into `dir/learned` (quick
 /// DP grid): a model to fly or go on learning from over the link.
 fn learned_on_the_simulator(dir: &Path, cache: &Path, seconds: &str) -> std::path::PathBuf {
-    common::write_quick_config(dir);
+    crate::common::write_quick_config(dir);
     let learned = dir.join("learned");
     let o = blimp(&[
         "learn",

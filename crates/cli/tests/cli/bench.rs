@@ -1,8 +1,6 @@
 //! `blimp bench` prints the figures a user needs, in JSON when asked.
 
-mod common;
-
-use common::blimp;
+use crate::common::blimp;
 
 #[test]
 fn bench_json_has_the_documented_fields_per_size() {

@@ -12,7 +12,6 @@ pub fn blimp(args: &[&str]) -> Output {
 }
 
 /// An empty folder for this test process, named `name`.
-#[allow(dead_code)] // not every test file needs one
 pub fn fresh_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("blimp-cli-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -22,7 +21,6 @@ pub fn fresh_dir(name: &str) -> PathBuf {
 
 /// Write `dir/quick.toml`: a coarse DP grid, which keeps CLI tests quick
 /// (the DP is only the yardstick of the policy error there).
-#[allow(dead_code)] // not every test file needs one
 pub fn write_quick_config(dir: &std::path::Path) {
     std::fs::write(
         dir.join("quick.toml"),
@@ -33,7 +31,6 @@ pub fn write_quick_config(dir: &std::path::Path) {
 
 /// A new link key in `dir/link.key` (by `blimp keygen`), for both ends of
 /// a loopback link; returns its path as text.
-#[allow(dead_code)] // not every test file needs one
 pub fn write_key(dir: &std::path::Path) -> String {
     let path = dir.join("link.key");
     if !path.exists() {
@@ -44,7 +41,6 @@ pub fn write_key(dir: &std::path::Path) -> String {
 }
 
 /// A free UDP port on 127.0.0.1, for loopback link tests.
-#[allow(dead_code)] // not every test file needs one
 pub fn free_port() -> u16 {
     std::net::UdpSocket::bind("127.0.0.1:0")
         .and_then(|s| s.local_addr())
@@ -56,7 +52,6 @@ pub fn free_port() -> u16 {
 /// seed 3, for `seconds`, its true state to `truth`, keyed by `key`, with
 /// `extra` flags (`--protocol mavlink`, say); its stdout piped, and 300 ms
 /// to bind before the test goes on.
-#[allow(dead_code)] // not every test file needs one
 pub fn sim_server(
     port: u16,
     speed: &str,
@@ -81,7 +76,6 @@ pub fn sim_server(
 
 /// `blimp fly` over `link` at `speed`, quietly, keyed by `key`, its DP
 /// cache in `cache` and its outputs in `out`, with `extra` flags.
-#[allow(dead_code)] // not every test file needs one
 pub fn fly_over(
     link: &str,
     speed: &str,
@@ -119,7 +113,6 @@ pub struct TruthRow {
 }
 
 /// Every row of the truth log at `path` (both protocols' servers write it).
-#[allow(dead_code)] // not every test file needs one
 pub fn truth(path: &std::path::Path) -> Vec<TruthRow> {
     let mut reader = csv::Reader::from_path(path).expect("truth log");
     reader
@@ -139,7 +132,6 @@ pub fn truth(path: &std::path::Path) -> Vec<TruthRow> {
 }
 
 /// What a served flight did while a controller commanded it.
-#[allow(dead_code)] // not every test file needs one
 pub struct Commanded {
     /// Index of the last row not in failsafe.
     pub end: usize,
@@ -150,7 +142,6 @@ pub struct Commanded {
 }
 
 /// [`Commanded`] of a truth log (panics if no row was ever commanded).
-#[allow(dead_code)] // not every test file needs one
 pub fn commanded(rows: &[TruthRow]) -> Commanded {
     let end = rows
         .iter()

@@ -1,8 +1,6 @@
 //! `blimp eval` and `blimp baseline dp` end to end.
 
-mod common;
-
-use common::{blimp, fresh_dir};
+use crate::common::{blimp, fresh_dir};
 
 #[test]
 fn eval_prints_the_documented_json() {

@@ -2,9 +2,7 @@
 //! default and exactly one JSON document with `--json` (progress and logs
 //! go to stderr).
 
-mod common;
-
-use common::{blimp, fresh_dir, write_quick_config};
+use crate::common::{blimp, fresh_dir, write_quick_config};
 
 fn one_document(args: &[&str]) -> serde_json::Value {
     let o = blimp(args);

@@ -2,11 +2,9 @@
 //! the CSV and the JSON hold the same numbers, nothing is NaN, and the same
 //! command gives the same numbers.
 
-mod common;
-
 use std::path::Path;
 
-use common::{blimp, fresh_dir, write_quick_config};
+use crate::common::{blimp, fresh_dir, write_quick_config};
 
 const FIGURES: [&str; 10] = [
     "fig2", "fig3", "fig4", "fig5", "fig6", "parity", "variants", "faults", "lifelong", "ladder",
