@@ -1,6 +1,6 @@
 //! What every CLI test needs: run the binary, get a fresh folder.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 /// Run `blimp` with `args` and collect its output.
@@ -9,6 +9,12 @@ pub fn blimp(args: &[&str]) -> Output {
         .args(args)
         .output()
         .expect("the blimp binary runs")
+}
+
+/// The JSON document in the file at `path`.
+pub fn read_json(path: &Path) -> serde_json::Value {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("read {}: {e}", path.display()));
+    serde_json::from_slice(&bytes).unwrap_or_else(|e| panic!("{} is not JSON: {e}", path.display()))
 }
 
 /// An empty folder for this test process, named `name`.

@@ -11,7 +11,8 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use crate::common::{
-    blimp, fly_over, free_port, fresh_dir, sim_server, truth, write_key, Commanded, TruthRow,
+    blimp, fly_over, free_port, fresh_dir, read_json, sim_server, truth, write_key, Commanded,
+    TruthRow,
 };
 
 const SPEED: &str = "20";
@@ -35,10 +36,6 @@ fn fly(port: u16, out: &Path, cache: &Path, extra: &[&str]) -> std::process::Out
         key(),
         extra,
     )
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_slice(&std::fs::read(path).expect("read")).expect("json")
 }
 
 /// Send SIGTERM, as a service manager or Ctrl-C would.
@@ -82,7 +79,7 @@ fn a_served_blimp_is_flown_and_learns_over_udp() {
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     terminate(srv);
-    let summary = json(&out.join("summary.json"));
+    let summary = read_json(&out.join("summary.json"));
     // An outage is 5 flight seconds (250 ms of wall time at 20x) without a
     // reading; a CI machine busy with the other link tests can stall a
     // process that long once. A broken link loses far more.
@@ -184,7 +181,7 @@ fn a_killed_server_means_failsafe_and_a_checkpoint_and_resume_continues() {
     assert!(rows.len() > 300, "{} rows before the kill", rows.len());
     let o = flight.join().expect("fly thread");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let summary = json(&out.join("summary.json"));
+    let summary = read_json(&out.join("summary.json"));
     assert!(
         summary["link_health"]["outages"].as_u64() >= Some(1),
         "{summary}"
@@ -195,7 +192,7 @@ fn a_killed_server_means_failsafe_and_a_checkpoint_and_resume_continues() {
     );
     let events = summary["events"].to_string();
     assert!(events.contains("link lost"), "{events}");
-    let checkpoint = json(&out.join("checkpoint.json"));
+    let checkpoint = read_json(&out.join("checkpoint.json"));
     // One target per sample (each has 3 or 4 inputs).
     let saved = checkpoint["model"]["gp"]["targets"]
         .as_array()
@@ -222,7 +219,7 @@ fn a_killed_server_means_failsafe_and_a_checkpoint_and_resume_continues() {
         first_trace,
         "the resumed flight leaves the first one's files alone"
     );
-    let resumed = json(&again.join("summary.json"));
+    let resumed = read_json(&again.join("summary.json"));
     assert_eq!(
         resumed["resumed_from"]["dir"].as_str(),
         out.to_str(),
@@ -308,7 +305,7 @@ fn a_lossy_link_is_counted_not_fatal() {
     let _ = srv.kill();
     let _ = srv.wait();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let summary = json(&out.join("summary.json"));
+    let summary = read_json(&out.join("summary.json"));
     let counters = &summary["link_health"]["counters"];
     for key in ["lost", "duplicates", "out_of_order"] {
         assert!(counters[key].as_u64() > Some(0), "{key}: {counters}");
@@ -393,7 +390,7 @@ fn sigterm_stops_a_flight_cleanly() {
         Some(143),
         "a clean stop, reported as 128 + SIGTERM"
     );
-    let summary = json(&out.join("summary.json"));
+    let summary = read_json(&out.join("summary.json"));
     assert_eq!(summary["stopped_by_signal"], true, "{summary}");
     let flown = summary["seconds_flown"].as_f64().unwrap_or(0.0);
     assert!(flown > 10.0 && flown < 600.0, "stopped early: {flown} s");
@@ -435,7 +432,7 @@ fn a_flight_resumes_from_a_model_learned_on_the_simulator() {
     let dir = fresh_dir("link-from-learn");
     let cache = dir.join("cache");
     let learned = learned_on_the_simulator(&dir, &cache, "60");
-    let model = json(&learned.join("model.json"));
+    let model = read_json(&learned.join("model.json"));
     let samples = model["gp"]["targets"].as_array().map_or(0, |a| a.len());
     assert!(samples > 10, "{samples}");
 
@@ -456,7 +453,7 @@ fn a_flight_resumes_from_a_model_learned_on_the_simulator() {
     let _ = srv.kill();
     let _ = srv.wait();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let summary = json(&out.join("summary.json"));
+    let summary = read_json(&out.join("summary.json"));
     assert_eq!(
         summary["resumed_from"]["samples"].as_u64(),
         Some(samples as u64),
@@ -499,7 +496,7 @@ fn fixed_controllers_fly_the_gondola() {
             "{name}: {}",
             String::from_utf8_lossy(&o.stderr)
         );
-        let summary = json(&out.join("summary.json"));
+        let summary = read_json(&out.join("summary.json"));
         assert_eq!(summary["controller"], controller, "{summary}");
         // A fixed controller's flight is plotted too (height, command beneath).
         for file in ["readings.csv", "altitude.png", "altitude.svg"] {
@@ -651,7 +648,7 @@ fn keeps_control_against(name: &str, lines: Vec<Vec<u8>>, forbidden_command: Opt
         String::from_utf8_lossy(&o.stderr)
     );
     assert!(sent > 100, "{name}: the stranger sent only {sent} lines");
-    let summary = json(&out.join("summary.json"));
+    let summary = read_json(&out.join("summary.json"));
     assert_eq!(summary["link_health"]["outages"], 0, "{name}: {summary}");
     let rows = truth(&truth_path);
     let flying: Vec<&TruthRow> = rows
@@ -801,7 +798,7 @@ fn a_full_disk_loses_only_the_file_that_could_not_be_written() {
     ] {
         assert!(out.join(written).exists(), "{written} was not written");
     }
-    let summary = json(&out.join("summary.json"));
+    let summary = read_json(&out.join("summary.json"));
     let missing = summary["outputs_not_written"].as_array().expect("a list");
     assert_eq!(missing.len(), 1, "{summary}");
     assert!(
