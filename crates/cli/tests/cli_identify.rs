@@ -2,9 +2,11 @@
 //! blimp, fitted, written as a configuration that loads and flies; and the
 //! refusals of what cannot be fitted, each naming what is wrong.
 
+mod common;
+
 use std::path::Path;
 
-use crate::common::{blimp, fly_over, free_port, fresh_dir, sim_server, write_key};
+use common::{blimp, fly_over, free_port, fresh_dir, sim_server, write_key};
 
 fn text(output: &std::process::Output) -> String {
     format!(

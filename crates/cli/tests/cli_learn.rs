@@ -1,8 +1,10 @@
 //! `blimp learn` end to end: outputs, reproducibility, the saved model.
 
+mod common;
+
 use std::path::Path;
 
-use crate::common::{blimp, fresh_dir, write_quick_config};
+use common::{blimp, fresh_dir, write_quick_config};
 
 fn learn(dir: &Path, name: &str, seed: &str) -> std::process::Output {
     blimp(&[

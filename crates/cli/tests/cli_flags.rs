@@ -10,7 +10,9 @@
 //! * `bench --sizes 100000` panicked allocating an 80 GB matrix.
 //! * A duration of 1e300 s ran for ever.
 
-use crate::common::{blimp, fresh_dir};
+mod common;
+
+use common::{blimp, fresh_dir};
 
 fn refused(args: &[&str], names: &str) {
     let o = blimp(args);

@@ -2,9 +2,11 @@
 //! even for runs started in the same second, and an `--out` that already
 //! holds files is refused (naming them) unless `--force`.
 
+mod common;
+
 use std::process::{Command, Stdio};
 
-use crate::common::{blimp, fresh_dir};
+use common::{blimp, fresh_dir};
 
 #[test]
 fn runs_started_together_write_to_different_default_folders() {

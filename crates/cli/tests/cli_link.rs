@@ -3,6 +3,8 @@
 //! mid-flight and a resume against its restart, a lossy link, and a damaged
 //! checkpoint.
 
+mod common;
+
 use std::net::{SocketAddr, UdpSocket};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -10,9 +12,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use crate::common::{
-    blimp, fly_over, free_port, fresh_dir, read_json, sim_server, truth, write_key, Commanded,
-    TruthRow,
+use common::{
+    blimp, fly_over, free_port, fresh_dir, sim_server, truth, write_key, Commanded, TruthRow,
 };
 
 const SPEED: &str = "20";
@@ -36,6 +37,10 @@ fn fly(port: u16, out: &Path, cache: &Path, extra: &[&str]) -> std::process::Out
         key(),
         extra,
     )
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).expect("read")).expect("json")
 }
 
 /// Send SIGTERM, as a service manager or Ctrl-C would.
@@ -79,7 +84,7 @@ fn a_served_blimp_is_flown_and_learns_over_udp() {
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     terminate(srv);
-    let summary = read_json(&out.join("summary.json"));
+    let summary = json(&out.join("summary.json"));
     // An outage is 5 flight seconds (250 ms of wall time at 20x) without a
     // reading; a CI machine busy with the other link tests can stall a
     // process that long once. A broken link loses far more.
@@ -139,7 +144,7 @@ fn a_served_blimp_is_flown_and_learns_over_udp() {
         end,
         commanded,
         hold_rms_m: rms,
-    } = crate::common::commanded(&rows);
+    } = common::commanded(&rows);
     assert!(
         commanded as f64 >= 0.95 * (end + 1) as f64,
         "only {commanded} of {} ticks commanded",
@@ -181,7 +186,7 @@ fn a_killed_server_means_failsafe_and_a_checkpoint_and_resume_continues() {
     assert!(rows.len() > 300, "{} rows before the kill", rows.len());
     let o = flight.join().expect("fly thread");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let summary = read_json(&out.join("summary.json"));
+    let summary = json(&out.join("summary.json"));
     assert!(
         summary["link_health"]["outages"].as_u64() >= Some(1),
         "{summary}"
@@ -192,7 +197,7 @@ fn a_killed_server_means_failsafe_and_a_checkpoint_and_resume_continues() {
     );
     let events = summary["events"].to_string();
     assert!(events.contains("link lost"), "{events}");
-    let checkpoint = read_json(&out.join("checkpoint.json"));
+    let checkpoint = json(&out.join("checkpoint.json"));
     // One target per sample (each has 3 or 4 inputs).
     let saved = checkpoint["model"]["gp"]["targets"]
         .as_array()
@@ -219,7 +224,7 @@ fn a_killed_server_means_failsafe_and_a_checkpoint_and_resume_continues() {
         first_trace,
         "the resumed flight leaves the first one's files alone"
     );
-    let resumed = read_json(&again.join("summary.json"));
+    let resumed = json(&again.join("summary.json"));
     assert_eq!(
         resumed["resumed_from"]["dir"].as_str(),
         out.to_str(),
@@ -305,7 +310,7 @@ fn a_lossy_link_is_counted_not_fatal() {
     let _ = srv.kill();
     let _ = srv.wait();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let summary = read_json(&out.join("summary.json"));
+    let summary = json(&out.join("summary.json"));
     let counters = &summary["link_health"]["counters"];
     for key in ["lost", "duplicates", "out_of_order"] {
         assert!(counters[key].as_u64() > Some(0), "{key}: {counters}");
@@ -390,7 +395,7 @@ fn sigterm_stops_a_flight_cleanly() {
         Some(143),
         "a clean stop, reported as 128 + SIGTERM"
     );
-    let summary = read_json(&out.join("summary.json"));
+    let summary = json(&out.join("summary.json"));
     assert_eq!(summary["stopped_by_signal"], true, "{summary}");
     let flown = summary["seconds_flown"].as_f64().unwrap_or(0.0);
     assert!(flown > 10.0 && flown < 600.0, "stopped early: {flown} s");
@@ -432,7 +437,7 @@ fn a_flight_resumes_from_a_model_learned_on_the_simulator() {
     let dir = fresh_dir("link-from-learn");
     let cache = dir.join("cache");
     let learned = learned_on_the_simulator(&dir, &cache, "60");
-    let model = read_json(&learned.join("model.json"));
+    let model = json(&learned.join("model.json"));
     let samples = model["gp"]["targets"].as_array().map_or(0, |a| a.len());
     assert!(samples > 10, "{samples}");
 
@@ -453,7 +458,7 @@ fn a_flight_resumes_from_a_model_learned_on_the_simulator() {
     let _ = srv.kill();
     let _ = srv.wait();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let summary = read_json(&out.join("summary.json"));
+    let summary = json(&out.join("summary.json"));
     assert_eq!(
         summary["resumed_from"]["samples"].as_u64(),
         Some(samples as u64),
@@ -496,7 +501,7 @@ fn fixed_controllers_fly_the_gondola() {
             "{name}: {}",
             String::from_utf8_lossy(&o.stderr)
         );
-        let summary = read_json(&out.join("summary.json"));
+        let summary = json(&out.join("summary.json"));
         assert_eq!(summary["controller"], controller, "{summary}");
         // A fixed controller's flight is plotted too (height, command beneath).
         for file in ["readings.csv", "altitude.png", "altitude.svg"] {
@@ -535,7 +540,7 @@ fn fixed_controllers_fly_the_gondola() {
 /// `blimp learn` for `seconds` on the simulator into `dir/learned` (quick
 /// DP grid): a model to fly or go on learning from over the link.
 fn learned_on_the_simulator(dir: &Path, cache: &Path, seconds: &str) -> std::path::PathBuf {
-    crate::common::write_quick_config(dir);
+    common::write_quick_config(dir);
     let learned = dir.join("learned");
     let o = blimp(&[
         "learn",
@@ -648,7 +653,7 @@ fn keeps_control_against(name: &str, lines: Vec<Vec<u8>>, forbidden_command: Opt
         String::from_utf8_lossy(&o.stderr)
     );
     assert!(sent > 100, "{name}: the stranger sent only {sent} lines");
-    let summary = read_json(&out.join("summary.json"));
+    let summary = json(&out.join("summary.json"));
     assert_eq!(summary["link_health"]["outages"], 0, "{name}: {summary}");
     let rows = truth(&truth_path);
     let flying: Vec<&TruthRow> = rows
@@ -798,7 +803,7 @@ fn a_full_disk_loses_only_the_file_that_could_not_be_written() {
     ] {
         assert!(out.join(written).exists(), "{written} was not written");
     }
-    let summary = read_json(&out.join("summary.json"));
+    let summary = json(&out.join("summary.json"));
     let missing = summary["outputs_not_written"].as_array().expect("a list");
     assert_eq!(missing.len(), 1, "{summary}");
     assert!(

@@ -1,6 +1,8 @@
 //! `blimp eval` and `blimp baseline dp` end to end.
 
-use crate::common::{blimp, fresh_dir};
+mod common;
+
+use common::{blimp, fresh_dir};
 
 #[test]
 fn eval_prints_the_documented_json() {

@@ -1,6 +1,6 @@
 //! What every CLI test needs: run the binary, get a fresh folder.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Command, Output};
 
 /// Run `blimp` with `args` and collect its output.
@@ -11,13 +11,8 @@ pub fn blimp(args: &[&str]) -> Output {
         .expect("the blimp binary runs")
 }
 
-/// The JSON document in the file at `path`.
-pub fn read_json(path: &Path) -> serde_json::Value {
-    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("read {}: {e}", path.display()));
-    serde_json::from_slice(&bytes).unwrap_or_else(|e| panic!("{} is not JSON: {e}", path.display()))
-}
-
 /// An empty folder for this test process, named `name`.
+#[allow(dead_code)] // not every test file needs one
 pub fn fresh_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("blimp-cli-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -27,6 +22,7 @@ pub fn fresh_dir(name: &str) -> PathBuf {
 
 /// Write `dir/quick.toml`: a coarse DP grid, which keeps CLI tests quick
 /// (the DP is only the yardstick of the policy error there).
+#[allow(dead_code)] // not every test file needs one
 pub fn write_quick_config(dir: &std::path::Path) {
     std::fs::write(
         dir.join("quick.toml"),
@@ -37,6 +33,7 @@ pub fn write_quick_config(dir: &std::path::Path) {
 
 /// A new link key in `dir/link.key` (by `blimp keygen`), for both ends of
 /// a loopback link; returns its path as text.
+#[allow(dead_code)] // not every test file needs one
 pub fn write_key(dir: &std::path::Path) -> String {
     let path = dir.join("link.key");
     if !path.exists() {
@@ -47,6 +44,7 @@ pub fn write_key(dir: &std::path::Path) -> String {
 }
 
 /// A free UDP port on 127.0.0.1, for loopback link tests.
+#[allow(dead_code)] // not every test file needs one
 pub fn free_port() -> u16 {
     std::net::UdpSocket::bind("127.0.0.1:0")
         .and_then(|s| s.local_addr())
@@ -58,6 +56,7 @@ pub fn free_port() -> u16 {
 /// seed 3, for `seconds`, its true state to `truth`, keyed by `key`, with
 /// `extra` flags (`--protocol mavlink`, say); its stdout piped, and 300 ms
 /// to bind before the test goes on.
+#[allow(dead_code)] // not every test file needs one
 pub fn sim_server(
     port: u16,
     speed: &str,
@@ -82,6 +81,7 @@ pub fn sim_server(
 
 /// `blimp fly` over `link` at `speed`, quietly, keyed by `key`, its DP
 /// cache in `cache` and its outputs in `out`, with `extra` flags.
+#[allow(dead_code)] // not every test file needs one
 pub fn fly_over(
     link: &str,
     speed: &str,
@@ -119,6 +119,7 @@ pub struct TruthRow {
 }
 
 /// Every row of the truth log at `path` (both protocols' servers write it).
+#[allow(dead_code)] // not every test file needs one
 pub fn truth(path: &std::path::Path) -> Vec<TruthRow> {
     let mut reader = csv::Reader::from_path(path).expect("truth log");
     reader
@@ -138,6 +139,7 @@ pub fn truth(path: &std::path::Path) -> Vec<TruthRow> {
 }
 
 /// What a served flight did while a controller commanded it.
+#[allow(dead_code)] // not every test file needs one
 pub struct Commanded {
     /// Index of the last row not in failsafe.
     pub end: usize,
@@ -148,6 +150,7 @@ pub struct Commanded {
 }
 
 /// [`Commanded`] of a truth log (panics if no row was ever commanded).
+#[allow(dead_code)] // not every test file needs one
 pub fn commanded(rows: &[TruthRow]) -> Commanded {
     let end = rows
         .iter()

@@ -2,11 +2,13 @@
 //! (sysexits.h, and 128 + N after signal N), as scripts and service
 //! managers expect; the README lists them.
 
+mod common;
+
 use std::net::UdpSocket;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use crate::common::{blimp, fresh_dir};
+use common::{blimp, fresh_dir};
 
 fn code(args: &[&str]) -> (Option<i32>, String) {
     let o = blimp(args);
@@ -253,7 +255,7 @@ fn learn_stopped_by_ctrl_c_writes_what_it_learned() {
     use nix::sys::signal::{kill, Signal};
     use nix::unistd::Pid;
     let dir = fresh_dir("exit-learn-signal");
-    crate::common::write_quick_config(&dir);
+    common::write_quick_config(&dir);
     let out = dir.join("run");
     let child = Command::new(env!("CARGO_BIN_EXE_blimp"))
         .args([

@@ -2,7 +2,9 @@
 //! default and exactly one JSON document with `--json` (progress and logs
 //! go to stderr).
 
-use crate::common::{blimp, fresh_dir, write_quick_config};
+mod common;
+
+use common::{blimp, fresh_dir, write_quick_config};
 
 fn one_document(args: &[&str]) -> serde_json::Value {
     let o = blimp(args);

@@ -5,11 +5,13 @@
 //! and the manual come from the binary alone; the DP cache is shared by
 //! every working folder.
 
+mod common;
+
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::common::{free_port, fresh_dir, read_json, sim_server, write_key, write_quick_config};
+use common::{free_port, fresh_dir, sim_server, write_key, write_quick_config};
 
 /// `blimp ARGS` run in `dir`, with its DP cache in `dir/cache` unless the
 /// test says otherwise by `cache_home`.
@@ -29,6 +31,10 @@ fn names_in(dir: &Path) -> Vec<String> {
         .collect();
     names.sort();
     names
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).expect("read")).expect("json")
 }
 
 #[test]
@@ -145,7 +151,7 @@ fn every_json_of_a_run_says_what_made_it_and_its_config_flies_it_again() {
     assert!(!said.contains("NaN"), "{said}");
     let first = dir.join("first");
     for name in names_in(&first).iter().filter(|n| n.ends_with(".json")) {
-        let file = read_json(&first.join(name));
+        let file = json(&first.join(name));
         for field in ["format", "version", "blimp_version", "commit"] {
             assert!(
                 file.get(field).is_some_and(|v| !v.is_null() && v != ""),
@@ -154,7 +160,7 @@ fn every_json_of_a_run_says_what_made_it_and_its_config_flies_it_again() {
         }
         assert_eq!(file["blimp_version"], env!("CARGO_PKG_VERSION"), "{name}");
     }
-    let summary = read_json(&first.join("summary.json"));
+    let summary = json(&first.join("summary.json"));
     assert_eq!(summary["format"], "blimp-rl learn summary");
     assert_eq!(summary["target_m"], 2.0);
     let command = std::fs::read_to_string(first.join("command.txt")).expect("command.txt");

@@ -3,6 +3,8 @@
 //! flight with signing on while strangers send to the vehicle, the override
 //! released when fly stops, and the errors a user meets first.
 
+mod common;
+
 use std::net::UdpSocket;
 use std::path::Path;
 use std::process::Child;
@@ -10,12 +12,10 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use crate::common::{
-    blimp, fly_over, free_port, fresh_dir, sim_server, truth, write_key, Commanded,
-};
 use blimp_link::auth::LinkKey;
 use blimp_link::mav::dialect::{MavMessage, RC_CHANNELS_OVERRIDE_DATA};
 use blimp_link::mav::FrameWriter;
+use common::{blimp, fly_over, free_port, fresh_dir, sim_server, truth, write_key, Commanded};
 
 const SPEED: &str = "20";
 
@@ -126,7 +126,7 @@ fn a_mavlink_vehicle_is_flown_and_learns_while_strangers_are_dropped() {
     stop.store(true, Ordering::Relaxed);
     let report = json(&server.stdout);
     let summary = json(&std::fs::read(out.join("summary.json")).expect("summary"));
-    // What the text protocol's flight must deliver (link.rs), the same bounds.
+    // What the text protocol's flight must deliver (cli_link.rs), the same bounds.
     let health = &summary["link_health"];
     assert!(
         health["outages"].as_u64().unwrap_or(u64::MAX) <= 1
@@ -152,7 +152,7 @@ fn a_mavlink_vehicle_is_flown_and_learns_while_strangers_are_dropped() {
         end,
         commanded,
         hold_rms_m: rms,
-    } = crate::common::commanded(&rows);
+    } = common::commanded(&rows);
     assert!(
         commanded as f64 >= 0.95 * (end + 1) as f64,
         "only {commanded} of {} ticks commanded",

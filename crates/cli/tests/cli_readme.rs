@@ -1,9 +1,11 @@
 //! The README's command table lists every flag of every command, and no flag
 //! that is not there: checked against clap's own `--help`.
 
+mod common;
+
 use std::collections::BTreeSet;
 
-use crate::common::blimp;
+use common::blimp;
 
 /// The project's README.md.
 fn readme() -> String {
@@ -174,7 +176,7 @@ fn every_fenced_blimp_command_of_the_readme_runs() {
             .any(|(args, _)| args.first().map(String::as_str) == Some("learn")),
         "the README shows no fenced `blimp learn`: {commands:?}"
     );
-    let dir = crate::common::fresh_dir("readme-commands");
+    let dir = common::fresh_dir("readme-commands");
     let cache = dir.join("cache");
     for (args, stdout_to) in &commands {
         let output = std::process::Command::new(env!("CARGO_BIN_EXE_blimp"))

@@ -4,9 +4,11 @@
 //! used the same `<name>.tmp`, so two could interleave or rename each
 //! other's half-written file.
 
+mod common;
+
 use std::process::Command;
 
-use crate::common::{blimp, fresh_dir, write_quick_config};
+use common::{blimp, fresh_dir, write_quick_config};
 
 #[test]
 fn four_processes_filling_one_dp_cache_entry_leave_one_valid_file() {

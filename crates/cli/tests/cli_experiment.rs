@@ -2,9 +2,11 @@
 //! the CSV and the JSON hold the same numbers, nothing is NaN, and the same
 //! command gives the same numbers.
 
+mod common;
+
 use std::path::Path;
 
-use crate::common::{blimp, fresh_dir, read_json, write_quick_config};
+use common::{blimp, fresh_dir, write_quick_config};
 
 const FIGURES: [&str; 10] = [
     "fig2", "fig3", "fig4", "fig5", "fig6", "parity", "variants", "faults", "lifelong", "ladder",
@@ -31,6 +33,10 @@ fn quick(dir: &Path, name: &str) {
         dir.join("quick.toml").to_str().expect("utf-8"),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).expect("read json")).expect("valid json")
 }
 
 /// The CSV's rows, an empty field read as None.
@@ -73,7 +79,7 @@ fn every_experiment_writes_consistent_outputs_reproducibly() {
             let size = std::fs::metadata(&file).map(|m| m.len()).unwrap_or(0);
             assert!(size > 0, "{} missing or empty", file.display());
         }
-        let summary = read_json(&out.join(format!("{name}.json")));
+        let summary = json(&out.join(format!("{name}.json")));
         assert_eq!(summary["format"], "blimp-rl experiment", "{name}");
         assert_eq!(summary["version"], 1, "{name}");
         let (header, rows) = csv_rows(&out.join(format!("{name}.csv")));
@@ -101,7 +107,7 @@ fn every_experiment_writes_consistent_outputs_reproducibly() {
                 }
             }
         }
-        let again = read_json(&dir.join("b").join(format!("{name}.json")));
+        let again = json(&dir.join("b").join(format!("{name}.json")));
         assert_eq!(
             summary["rows"], again["rows"],
             "{name}: the same command gives the same numbers"
@@ -111,7 +117,7 @@ fn every_experiment_writes_consistent_outputs_reproducibly() {
     // fig2 has what the issue asks for, one entry per checkpoint, and the
     // two learners' errors are real policy errors (>= 0, at most the grid's
     // 403 states times the largest squared difference 1.6^2).
-    let fig2 = read_json(&out.join("fig2.json"));
+    let fig2 = json(&out.join("fig2.json"));
     let checkpoints = fig2["checkpoints_s"].as_array().expect("checkpoints").len();
     assert_eq!(checkpoints, 2, "100 s and the end at 120 s");
     for key in [
@@ -168,7 +174,7 @@ fn every_experiment_writes_consistent_outputs_reproducibly() {
         assert!((learned / pd - r[6].expect("ratio")).abs() < 1e-9);
         assert!((learned / tuned - r[7].expect("ratio")).abs() < 1e-9);
     }
-    let variants = read_json(&out.join("variants.json"));
+    let variants = json(&out.join("variants.json"));
     assert_eq!(variants["variants"].as_array().map(Vec::len), Some(3));
     // adapt: one row per change and run, before and after the change each
     // against PD^2-T_2 over the same window.
@@ -190,7 +196,7 @@ fn every_experiment_writes_consistent_outputs_reproducibly() {
         assert!((before - r[4].expect("ratio")).abs() < 1e-9);
         assert!((after - r[7].expect("ratio")).abs() < 1e-9);
     }
-    let adapt = read_json(&out.join("adapt.json"));
+    let adapt = json(&out.join("adapt.json"));
     for case in adapt["cases"].as_array().expect("cases") {
         assert!(case["median_ratio_before"].as_f64().expect("ratio") > 0.0);
     }
@@ -234,7 +240,7 @@ fn every_experiment_writes_consistent_outputs_reproducibly() {
     assert_eq!(rows[0][0], Some(120.0));
     // ladder: the paper's learner, then every step of presets/ladder/ in
     // order, each named in the report with the fields it changes.
-    let ladder = read_json(&out.join("ladder.json"));
+    let ladder = json(&out.join("ladder.json"));
     let steps = ladder["steps"].as_array().expect("steps");
     assert_eq!(steps.len(), 14);
     assert_eq!(steps[0]["file"], "presets/paper.toml");
@@ -313,7 +319,7 @@ fn learning_for_hours_holds_at_every_learning_time() {
             assert!(at(4) <= 2.0 && at(6) <= 2.0, "at most the two runs: {r:?}");
         }
     }
-    let summary = read_json(&out.join("lifelong.json"));
+    let summary = json(&out.join("lifelong.json"));
     let holds = summary["holds"].as_array().expect("holds");
     assert_eq!(holds.len(), 2, "two learners");
     for learner in holds {
@@ -433,7 +439,7 @@ fn a_fault_campaign_replay_flies_its_worst_run_again() {
         dir.join("quick.toml").to_str().expect("utf-8"),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let faults = read_json(&out.join("faults.json"));
+    let faults = json(&out.join("faults.json"));
     let columns: Vec<&str> = faults["columns"]
         .as_array()
         .expect("columns")
@@ -483,7 +489,7 @@ fn a_fault_campaign_replay_flies_its_worst_run_again() {
         cache.to_str().expect("utf-8"),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let summary = read_json(&replay.join("summary.json"));
+    let summary = json(&replay.join("summary.json"));
     let replayed = summary["hold_ratio_to_pd2t2"].as_f64().expect("a ratio");
     assert!(
         (replayed - ratio).abs() <= 1e-9 * ratio,
@@ -526,7 +532,7 @@ fn a_learner_passed_to_a_campaign_through_config_is_named_as_unread() {
         args.extend_from_slice(extra);
         let o = blimp(&args);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let faults = read_json(&out.join("faults.json"));
+        let faults = json(&out.join("faults.json"));
         (
             String::from_utf8_lossy(&o.stderr).into_owned(),
             faults["rows"].clone(),

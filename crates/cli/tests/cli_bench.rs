@@ -1,6 +1,8 @@
 //! `blimp bench` prints the figures a user needs, in JSON when asked.
 
-use crate::common::blimp;
+mod common;
+
+use common::blimp;
 
 #[test]
 fn bench_json_has_the_documented_fields_per_size() {

@@ -1,9 +1,11 @@
 //! The `blimp` binary end to end: `sim` and `config`.
 
+mod common;
+
 use std::path::Path;
 use std::process::Output;
 
-use crate::common::{blimp, fresh_dir as temp_dir};
+use common::{blimp, fresh_dir as temp_dir};
 
 fn sim(out: &Path, seed: &str) -> Output {
     blimp(&[

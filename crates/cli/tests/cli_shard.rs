@@ -2,12 +2,18 @@
 //! (`blimp experiment merge`): the merge writes the rows the unsharded run
 //! writes, and refuses slices that do not make one experiment, naming why.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
-use crate::common::{blimp, fresh_dir, read_json, write_quick_config};
+use common::{blimp, fresh_dir, write_quick_config};
 
 fn text(path: &Path) -> String {
     path.to_str().expect("utf-8").to_string()
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).expect("read json")).expect("valid json")
 }
 
 /// `blimp experiment NAME --runs 3 --seconds 120 --config quick.toml` into
@@ -90,8 +96,8 @@ fn three_slices_of_fig2_fig3_and_fig6_merge_to_the_unsharded_outputs() {
     let merged = dir.join("merged");
     ok(&merge(&slices.iter().collect::<Vec<_>>(), &merged));
     for name in ["fig2", "fig3", "fig6"] {
-        let a = read_json(&whole.join(format!("{name}.json")));
-        let b = read_json(&merged.join(format!("{name}.json")));
+        let a = json(&whole.join(format!("{name}.json")));
+        let b = json(&merged.join(format!("{name}.json")));
         assert_eq!(a["rows"], b["rows"], "{name} rows");
         assert_eq!(without_wall_time(a), without_wall_time(b), "{name}");
         assert_eq!(
@@ -171,7 +177,7 @@ fn three_slices_of_fig2_fig3_and_fig6_merge_to_the_unsharded_outputs() {
     // A run taken out of its slice, and a run copied into another.
     let tampered = dir.join("tampered");
     std::fs::create_dir_all(&tampered).expect("dir");
-    let mut file = read_json(&slices[1].join("fig3.shard.json"));
+    let mut file = json(&slices[1].join("fig3.shard.json"));
     let run = file["runs"][0].clone();
     file["runs"] = serde_json::json!([]);
     std::fs::write(tampered.join("fig3.shard.json"), file.to_string()).expect("write");
@@ -186,7 +192,7 @@ fn three_slices_of_fig2_fig3_and_fig6_merge_to_the_unsharded_outputs() {
         "run(s) 1 (seeds 1) are given twice",
     );
     // A slice built from another commit.
-    let mut file = read_json(&slices[1].join("fig3.shard.json"));
+    let mut file = json(&slices[1].join("fig3.shard.json"));
     file["commit"] = serde_json::json!("0123456789ab");
     std::fs::write(tampered.join("fig3.shard.json"), file.to_string()).expect("write");
     refused(
@@ -257,8 +263,8 @@ fn a_study_over_seeds_merges_from_its_slices() {
         v
     };
     assert_eq!(
-        untimed(read_json(&dir.join("whole/seeds.json"))),
-        untimed(read_json(&merged.join("seeds.json")))
+        untimed(json(&dir.join("whole/seeds.json"))),
+        untimed(json(&merged.join("seeds.json")))
     );
     for seed in 5..8 {
         assert!(merged.join(format!("seed-{seed}/summary.json")).exists());
@@ -348,8 +354,8 @@ fn every_experiment_of_all_merges_from_two_slices_with_its_report() {
         let (a, b) = (whole.join(file), merged.join(file));
         if file.extension().is_some_and(|e| e == "json") {
             assert_eq!(
-                without_wall_time(read_json(&a)),
-                without_wall_time(read_json(&b)),
+                without_wall_time(json(&a)),
+                without_wall_time(json(&b)),
                 "{file:?}"
             );
         } else {
